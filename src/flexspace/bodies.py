@@ -15,118 +15,133 @@ so both momentum and energy are conserved.
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
-from .rotations import cross, dot3, mm, mmt, mtv, mv, skew
+from .rotations import add3, cross3, dot3, matvec3, mm3_into, modal3, put3, scale3, sub3, tmatvec3, vec3
 
 
 @njit(cache=True)
-def body_mass_and_bias(m, i, a, ad, wb, M, b):
-    """Body-frame generalized mass ``M`` (eq. 29) and inertia bias ``b`` (eq. 30).
+def _set_rigid_block(Mw, mass, S, AI, A):
+    """Rows/columns 0-5 of ``M_i`` in the absolute frame: ``[[m 1, -skew(S)], [skew(S), AI A^T]]``."""
+    for r in range(6):
+        for c in range(6):
+            Mw[r, c] = 0.0
+    for r in range(3):
+        Mw[r, r] = mass
+        for c in range(3):
+            Mw[3 + r, 3 + c] = AI[r, 0] * A[c, 0] + AI[r, 1] * A[c, 1] + AI[r, 2] * A[c, 2]
+    Mw[0, 4], Mw[0, 5], Mw[1, 3], Mw[1, 5], Mw[2, 3], Mw[2, 4] = S[2], -S[1], -S[2], S[0], S[1], -S[0]
+    Mw[4, 0], Mw[5, 0], Mw[3, 1], Mw[5, 1], Mw[3, 2], Mw[4, 2] = S[2], -S[1], -S[2], S[0], S[1], -S[0]
 
-    ``a``/``ad``: modal coordinates and rates (m, m/s), ``wb``: body-frame angular
-    velocity (rad/s). ``M`` is (6+s) x (6+s) in kg, kg m, kg m^2; ``b`` in N, N m.
+
+@njit(cache=True)
+def rigid_body_terms(mass, S0, I0, gravity, A, om, AI, Mw, bw, fw):
+    """``M_i``, inertia bias and gravity force of a rigid body straight in the absolute frame
+    (the s = 0 case of eqs. 29-31; ``om`` angular velocity tuple, ``AI`` 3x3 scratch): with ``S = A S0`` and ``I = A I0 A^T``,
+    ``M = [[m 1, -skew(S)], [skew(S), I]]``, ``b = [w x (w x S), w x I w]``, ``f = [m g, S x g]``."""
+    for r in range(6):
+        bw[r] = 0.0
+        fw[r] = 0.0
+    if mass == 0.0:
+        for r in range(6):
+            for c in range(6):
+                Mw[r, c] = 0.0
+        return
+    S = matvec3(A, S0)
+    mm3_into(A, I0, AI)
+    _set_rigid_block(Mw, mass, S, AI, A)
+    put3(bw, 0, cross3(om, cross3(om, S)))
+    put3(bw, 3, cross3(om, matvec3(Mw[3:6, 3:6], om)))
+    put3(fw, 0, scale3(mass, gravity))
+    put3(fw, 3, cross3(S, gravity))
+
+
+@njit(cache=True)
+def flexible_body_terms(m, w, i, a, ad):
+    """``M_i`` (eq. 29), inertia bias ``f_i^w`` (eq. 30) and applied force (eq. 32: gravity,
+    modal elastic and damping forces ``-(K_a a + C_a a_dot)``) of a flexible body, from the
+    modal invariants, into ``w.Mw[i]``, ``w.bw[i]``, ``w.fw[i]`` (absolute frame).
+
+    ``a``/``ad``: modal coordinates and rates (m, m/s). In the body frame, with
+    ``S = S0 + S1 a``, ``I = I0 + (2 tr Y + tr U) 1 - Y - Y^T - U`` (``Y = sum a_b P_b``,
+    ``U = sum a_b a_c Q_bc``), ``Sr = Sr0 + sum a_b Sr1_b`` and ``V_b = P_b + sum_c a_c Q_bc``:
+    ``M = [[m 1, -skew(S), S1], [skew(S), I, Sr], [S1^T, Sr^T, Me]]``, rotated by
+    ``diag(A, A, 1)``. Units kg, kg m, kg m^2; N, N m.
     """
     s = a.size
+    A = w.A[i]
+    Mw, bw, fw = w.Mw[i], w.bw[i], w.fw[i]
     mass = m.mass[i]
-    S = m.S0[i].copy()
+    I, W, V, AI = w.R33[0], w.R33[1], w.R33[2], w.R33[3]
+    Sr = w.R3S[0]
+    ob = tmatvec3(A, vec3(w.vel[i], 3))  # body-frame angular velocity
+    Sb = add3(vec3(m.S0[i]), modal3(m.S1[i], a, s))
+    S1ad = modal3(m.S1[i], ad, s)
+    I[:, :] = m.I0[i]
+    W[:, :] = 0.0
+    ww = dot3(ob, ob)
+    for b in range(s):
+        # V_b and the modal rows of the bias: w.V_b w - |w|^2 tr V_b + 2 sum_c ad_c w.Sr1_c[:, b]
+        for r in range(3):
+            for c in range(3):
+                acc = m.P[i, b, r, c]
+                for e in range(s):
+                    acc += a[e] * m.Q[i, b, e, r, c]
+                V[r, c] = acc
+                W[r, c] += ad[b] * acc
+        acc = dot3(ob, matvec3(V, ob)) - ww * (V[0, 0] + V[1, 1] + V[2, 2])
+        for c in range(s):
+            acc += 2.0 * ad[c] * (ob[0] * m.Sr1[i, c, 0, b] + ob[1] * m.Sr1[i, c, 1, b] + ob[2] * m.Sr1[i, c, 2, b])
+        bw[6 + b] = acc
+        # I(a): the a_b P_b and a_b a_c Q_bc terms
+        P = m.P[i, b]
+        ab = a[b]
+        tr = P[0, 0] + P[1, 1] + P[2, 2]
+        for r in range(3):
+            for c in range(3):
+                I[r, c] -= ab * (P[r, c] + P[c, r])
+            I[r, r] += 2.0 * ab * tr
+        for c2 in range(s):
+            Qm = m.Q[i, b, c2]
+            f = ab * a[c2]
+            trq = Qm[0, 0] + Qm[1, 1] + Qm[2, 2]
+            for r in range(3):
+                for c in range(3):
+                    I[r, c] -= f * Qm[r, c]
+                I[r, r] += f * trq
+        # Sr(a) column b
+        for r in range(3):
+            acc = m.Sr0[i, r, b]
+            for c in range(s):
+                acc += a[c] * m.Sr1[i, c, r, b]
+            Sr[r, b] = acc
+    S = matvec3(A, Sb)
+    mm3_into(A, I, AI)
+    _set_rigid_block(Mw, mass, S, AI, A)
     for c in range(s):
-        S += m.S1[i, :, c] * a[c]
-    # Y = sum_b a_b P_b ; Uu = sum_bc a_b a_c Q_bc ; I(a) = I0 + (2trY + trUu) 1 - Y - Y^T - Uu
-    Y = np.zeros((3, 3))
-    Uu = np.zeros((3, 3))
-    for bb in range(s):
-        Y += a[bb] * m.P[i, bb]
-        for c in range(s):
-            Uu += (a[bb] * a[c]) * m.Q[i, bb, c]
-    I = m.I0[i] + (2.0 * np.trace(Y) + np.trace(Uu)) * np.eye(3) - Y - Y.T - Uu
-    Sr = m.Sr0[i, :, :s].copy()
-    for bb in range(s):
-        Sr += a[bb] * m.Sr1[i, bb, :, :s]
-    sS = skew(S)
-    M[:, :] = 0.0
-    for k in range(3):
-        M[k, k] = mass
-        for l in range(3):
-            M[k, 3 + l] = -sS[k, l]
-            M[3 + k, l] = sS[k, l]
-            M[3 + k, 3 + l] = I[k, l]
-        for c in range(s):
-            M[k, 6 + c] = m.S1[i, k, c]
-            M[6 + c, k] = m.S1[i, k, c]
-            M[3 + k, 6 + c] = Sr[k, c]
-            M[6 + c, 3 + k] = Sr[k, c]
-    for bb in range(s):
-        for c in range(s):
-            M[6 + bb, 6 + c] = m.Me[i, bb, c]
-
-    # velocity terms
-    S1ad = np.zeros(3)
-    for c in range(s):
-        S1ad += m.S1[i, :, c] * ad[c]
-    bt = 2.0 * cross(wb, S1ad) + cross(wb, cross(wb, S))
-    # W = sum m (Phi a_dot) rho^T = sum_b ad_b (P_b + sum_c a_c Q_bc)
-    W = np.zeros((3, 3))
-    for bb in range(s):
-        Vb = m.P[i, bb].copy()
-        for c in range(s):
-            Vb += a[c] * m.Q[i, bb, c]
-        W += ad[bb] * Vb
-    br = cross(wb, mv(I, wb)) + 2.0 * (np.trace(W) * wb - mv(W, wb))
+        put3(Mw[:, 6 + c], 0, matvec3(A, m.S1[i, :, c]))
+        put3(Mw[:, 6 + c], 3, matvec3(A, Sr[:, c]))
+        for r in range(6):
+            Mw[6 + c, r] = Mw[r, 6 + c]
+        for b in range(s):
+            Mw[6 + b, 6 + c] = m.Me[i, b, c]
+    # velocity terms (body frame), then rotated
+    bt = add3(scale3(2.0, cross3(ob, S1ad)), cross3(ob, cross3(ob, Sb)))
+    trW = W[0, 0] + W[1, 1] + W[2, 2]
+    br = add3(cross3(ob, matvec3(I, ob)), scale3(2.0, sub3(scale3(trW, ob), matvec3(W, ob))))
     if s > 0:
-        br += cross(wb, mv(m.JPsi[i, :, :s], ad))
-    b[:] = 0.0
-    for k in range(3):
-        b[k] = bt[k]
-        b[3 + k] = br[k]
-    ww = dot3(wb, wb)
-    for bb in range(s):
-        Vb = m.P[i, bb].copy()
+        br = add3(br, cross3(ob, modal3(m.JPsi[i], ad, s)))
+    put3(bw, 0, matvec3(A, bt))
+    put3(bw, 3, matvec3(A, br))
+    # applied: gravity and the modal elastic/damping forces
+    gb = tmatvec3(A, m.gravity)
+    put3(fw, 0, scale3(mass, m.gravity))
+    put3(fw, 3, cross3(S, m.gravity))
+    for b in range(s):
+        acc = m.S1[i, 0, b] * gb[0] + m.S1[i, 1, b] * gb[1] + m.S1[i, 2, b] * gb[2]
         for c in range(s):
-            Vb += a[c] * m.Q[i, bb, c]
-        acc = dot3(wb, mv(Vb, wb)) - ww * np.trace(Vb)
-        for c in range(s):
-            acc += 2.0 * ad[c] * dot3(wb, m.Sr1[i, c, :, bb])
-        b[6 + bb] = acc
-
-
-@njit(cache=True)
-def applied_body_force(m, i, A, a, ad, f):
-    """Generalized applied force on body ``i`` (body frame): gravity, modal elastic
-    and damping forces ``-(K_a a + C_a a_dot)`` (eq. 32, sign: acting on the body)."""
-    s = a.size
-    f[:] = 0.0
-    g = mtv(A, m.gravity)
-    mass = m.mass[i]
-    if mass > 0.0:
-        S = m.S0[i].copy()
-        for c in range(s):
-            S += m.S1[i, :, c] * a[c]
-        mom = cross(S, g)
-        for k in range(3):
-            f[k] = mass * g[k]
-            f[3 + k] = mom[k]
-        for c in range(s):
-            f[6 + c] = dot3(m.S1[i, :, c], g)
-    for bb in range(s):
-        acc = 0.0
-        for c in range(s):
-            acc += m.Ka[i, bb, c] * a[c] + m.Ca[i, bb, c] * ad[c]
-        f[6 + bb] -= acc
-
-
-@njit(cache=True)
-def rotate_to_absolute(A, s, Mb, bb, fb, Mw, bw, fw):
-    """``M_w = R M_b R^T``, ``b_w = R b_b`` with ``R = diag(A, A, I_s)``."""
-    n = 6 + s
-    R = np.eye(n)
-    R[0:3, 0:3] = A
-    R[3:6, 0:3] = 0.0
-    R[3:6, 3:6] = A
-    Mw[:n, :n] = mmt(mm(R, Mb[:n, :n]), R)
-    bw[:n] = mv(R, bb[:n])
-    fw[:n] = mv(R, fb[:n])
+            acc -= m.Ka[i, b, c] * a[c] + m.Ca[i, b, c] * ad[c]
+        fw[6 + b] = acc
 
 
 @njit(cache=True)
@@ -139,60 +154,14 @@ def add_loads(m, w, q):
         qa = m.qstart[i] + (7 if m.jtype[i] == 0 else m.nj[i])
         a = q[qa:qa + s]
         A = w.A[i]
-        rho = m.load_pos[k].copy()
-        for c in range(s):
-            rho += m.load_phi[k, :, c] * a[c]
-        rho = mv(A, rho)
-        F = m.load_force[k]
-        T = m.load_torque[k]
-        mom = T + cross(rho, F)
+        rho = matvec3(A, add3(vec3(m.load_pos[k]), modal3(m.load_phi[k], a, s)))
+        F = vec3(m.load_force[k])
+        T = vec3(m.load_torque[k])
+        mom = add3(T, cross3(rho, F))
         for r in range(3):
             w.fw[i, r] += F[r]
             w.fw[i, 3 + r] += mom[r]
-        Fb = mtv(A, F)
-        Tb = mtv(A, T)
+        Fb = tmatvec3(A, F)
+        Tb = tmatvec3(A, T)
         for c in range(s):
             w.fw[i, 6 + c] += dot3(m.load_phi[k, :, c], Fb) + dot3(m.load_psi[k, :, c], Tb)
-
-
-@njit(cache=True)
-def rigid_body_terms(m, i, A, w, Mw, bw, fw):
-    """``M_i``, inertia bias and gravity force of a rigid body straight in the absolute frame
-    (the s = 0 case of eqs. 29-31, without the body-frame round trip): with ``S = A S0`` and
-    ``I = A I0 A^T``, ``M = [[m 1, -skew(S)], [skew(S), I]]``, ``b = [w x (w x S), w x I w]``."""
-    mass = m.mass[i]
-    for r in range(6):
-        bw[r] = 0.0
-        fw[r] = 0.0
-        for c in range(6):
-            Mw[r, c] = 0.0
-    if mass == 0.0:
-        return
-    S0 = m.S0[i]
-    I0 = m.I0[i]
-    S = np.zeros(3)
-    for r in range(3):
-        S[r] = A[r, 0] * S0[0] + A[r, 1] * S0[1] + A[r, 2] * S0[2]
-    AI = np.zeros((3, 3))
-    for r in range(3):
-        for c in range(3):
-            AI[r, c] = A[r, 0] * I0[0, c] + A[r, 1] * I0[1, c] + A[r, 2] * I0[2, c]
-    for r in range(3):
-        Mw[r, r] = mass
-        for c in range(3):
-            Mw[3 + r, 3 + c] = AI[r, 0] * A[c, 0] + AI[r, 1] * A[c, 1] + AI[r, 2] * A[c, 2]
-    Mw[0, 4], Mw[0, 5], Mw[1, 3], Mw[1, 5], Mw[2, 3], Mw[2, 4] = S[2], -S[1], -S[2], S[0], S[1], -S[0]
-    Mw[4, 0], Mw[5, 0], Mw[3, 1], Mw[5, 1], Mw[3, 2], Mw[4, 2] = S[2], -S[1], -S[2], S[0], S[1], -S[0]
-    wxS = cross(w, S)
-    bt = cross(w, wxS)
-    Iw = np.zeros(3)
-    for r in range(3):
-        Iw[r] = Mw[3 + r, 3] * w[0] + Mw[3 + r, 4] * w[1] + Mw[3 + r, 5] * w[2]
-    br = cross(w, Iw)
-    g = m.gravity
-    mom = cross(S, g)
-    for r in range(3):
-        bw[r] = bt[r]
-        bw[3 + r] = br[r]
-        fw[r] = mass * g[r]
-        fw[3 + r] = mom[r]

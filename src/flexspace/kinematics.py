@@ -20,17 +20,9 @@ import numpy as np
 from numba import njit
 
 from .model.compiled import FREE, REVOLUTE
-from .rotations import axis_angle, cross, expmap, left_jacobian, left_jacobian_rate, mm, mmt, mv, quat_rate, quat_to_matrix, skew
-
-
-@njit(cache=True)
-def _modal_vec(mat, a, n):
-    """mat[:, :n] @ a[:n] for a 3 x S matrix."""
-    out = np.zeros(3)
-    for c in range(n):
-        for r in range(3):
-            out[r] += mat[r, c] * a[c]
-    return out
+from .rotations import (add3, axis_angle_into, cross3, expmap_into, left_jacobian_into, left_jacobian_rate3,
+                        matvec3, mm3_into, mmt3_into, modal3, put3, quat_rate, quat_to_matrix_into, scale3, sub3,
+                        vec3)
 
 
 @njit(cache=True)
@@ -39,14 +31,16 @@ def forward_kinematics(m, w, q, v):
 
     Fills, per tree body ``i``: ``w.r`` origin (m), ``w.A`` direction cosine matrix,
     ``w.AF`` joint (moving) frame at ``P_i``, ``w.rhoQ``/``w.rhoP`` joint-point
-    offsets (absolute frame, m), ``w.vel`` = ``v_i``, ``w.T`` = ``T_ij`` (eq. 44),
-    ``w.U`` = ``U_i`` (eq. 45) and ``w.beta`` = ``beta_i`` (eqs. 47, 49).
+    offsets (absolute frame, m), ``w.vel`` = ``v_i``, ``T_ij`` (eq. 44) as ``w.d``/``w.TQ``,
+    the top six rows of ``U_i`` (eq. 45) as ``w.U`` and ``w.beta`` = ``beta_i`` (eqs. 47, 49).
     ``q`` and ``v`` are the generalized coordinates and speeds (see docs/conventions.md).
+
+    ``T_ij`` is stored by its structure: ``[[1, -skew(d), TQ_t], [0, 1, TQ_r], [0, 0, 0]]``
+    with ``d = r_i - r_j`` and ``TQ`` the inboard body's modal columns; the modal rows of
+    ``U_i`` are the identity on ``a_dot_i``. Nothing is allocated.
     """
-    nb = m.parent.size
-    zero3 = np.zeros(3)
-    eye3 = np.eye(3)
-    for i in range(nb):
+    R = w.R33
+    for i in range(m.parent.size):
         j = m.parent[i]
         nji = m.nj[i]
         ns = m.ns[i]
@@ -54,148 +48,150 @@ def forward_kinematics(m, w, q, v):
         qs = m.qstart[i]
         qa = qs + (7 if m.jtype[i] == FREE else nji)  # first modal coordinate in q
         va = vs + nji
-        w.T[i, :, :] = 0.0
-        w.U[i, :, :] = 0.0
-        w.beta[i, :] = 0.0
-        w.vel[i, :] = 0.0
+        U = w.U[i]
         if m.jtype[i] == FREE:
-            w.r[i] = q[qs:qs + 3]
-            w.A[i] = quat_to_matrix(q[qs + 3:qs + 7])
+            put3(w.r[i], 0, vec3(q, qs))
+            quat_to_matrix_into(q, qs + 3, w.A[i])
             w.AF[i] = w.A[i]
-            w.rhoQ[i] = zero3
-            w.rhoP[i] = zero3
+            w.rhoQ[i] = 0.0
+            w.rhoP[i] = 0.0
+            w.d[i] = 0.0
+            U[:, :] = 0.0
             for k in range(6):
-                w.U[i, k, k] = 1.0
+                U[k, k] = 1.0
+            for k in range(6 + ns):
                 w.vel[i, k] = v[vs + k]
-            for c in range(ns):
-                w.U[i, 6 + c, 6 + c] = 1.0
-                w.vel[i, 6 + c] = v[va + c]
+            w.beta[i] = 0.0
             continue
 
         # --- joint frame on the inboard body (marker Q_i), eqs. 36-41 ---
         if j >= 0:
             sp = m.ns[j]
-            Aj = w.A[j]
-            rj = w.r[j]
-            aj = q[m.qstart[j] + (7 if m.jtype[j] == FREE else m.nj[j]):][:sp]
-            adj = w.vel[j, 6:6 + sp]
-            wj = w.vel[j, 3:6]
+            aj = q[m.qstart[j] + (7 if m.jtype[j] == FREE else m.nj[j]):]
+            adj = w.vel[j, 6:]
+            wj = vec3(w.vel[j], 3)
+            rj = vec3(w.r[j])
         else:
             sp = 0
-            Aj = eye3
-            rj = zero3
-            aj = np.zeros(0)
-            adj = np.zeros(0)
-            wj = zero3
-        # rigid connection points (no modes there) skip the deformation terms
-        if sp > 0:
-            rhoQb = m.q_pos[i] + _modal_vec(m.q_phi[i], aj, sp)
-            psiQ = _modal_vec(m.q_psi[i], aj, sp)
-            CQ = mm(expmap(psiQ), m.q_rot[i])
-            EQw = mm(Aj, mm(left_jacobian(psiQ), m.q_psi[i][:, :sp]))  # A_j E^Q
-            PhiQw = mm(Aj, m.q_phi[i][:, :sp])  # A_j Phi^Q
+            aj = q[:0]
+            adj = q[:0]
+            wj = (0.0, 0.0, 0.0)
+            rj = (0.0, 0.0, 0.0)
+        EQ = w.EQ[i]
+        PhiQ = w.PhiQ[i]
+        if sp > 0:  # rigid connection points (no modes there) skip the deformation terms
+            rhoQb = add3(vec3(m.q_pos[i]), modal3(m.q_phi[i], aj, sp))
+            psiQ = modal3(m.q_psi[i], aj, sp)
+            expmap_into(psiQ, R[0])
+            mm3_into(R[0], m.q_rot[i], R[1])
+            left_jacobian_into(psiQ, R[0])
+            mm3_into(w.A[j], R[0], R[2])  # A_j J_l(psi^Q)
+            for c in range(sp):
+                put3(EQ[:, c], 0, matvec3(R[2], m.q_psi[i][:, c]))  # A_j E^Q
+                put3(PhiQ[:, c], 0, matvec3(w.A[j], m.q_phi[i][:, c]))  # A_j Phi^Q
+            CQ = R[1]
         else:
-            rhoQb = m.q_pos[i]
-            psiQ = zero3
+            rhoQb = vec3(m.q_pos[i])
+            psiQ = (0.0, 0.0, 0.0)
             CQ = m.q_rot[i]
-            EQw = np.zeros((3, 0))
-            PhiQw = EQw
-        AF = mm(Aj, CQ)
-        rhoQ = mv(Aj, rhoQb)
+        if j >= 0:
+            mm3_into(w.A[j], CQ, R[3])
+            rhoQ = matvec3(w.A[j], rhoQb)
+        else:
+            R[3] = CQ
+            rhoQ = rhoQb
+        AF = R[3]
 
         # --- the joint itself ---
-        n = mv(AF, m.axis[i])  # axis, absolute frame
+        n = matvec3(AF, m.axis[i])  # axis, absolute frame
+        AM = w.AF[i]
         if m.jtype[i] == REVOLUTE:
-            AM = mm(AF, axis_angle(m.axis[i], q[qs]))
+            axis_angle_into(m.axis[i], q[qs], R[0])
+            mm3_into(AF, R[0], AM)
         else:
-            AM = AF
+            AM[:, :] = AF
 
         # --- attachment on the outboard body (marker P_i) ---
         ai = q[qa:qa + ns]
         adi = v[va:va + ns]
+        Ai = w.A[i]
+        EP = w.EP[i]
+        PhiP = w.PhiP[i]
         if ns > 0:
-            psiP = _modal_vec(m.p_psi[i], ai, ns)
-            Ai = mmt(AM, mm(expmap(psiP), m.p_rot[i]))
-            rhoP = mv(Ai, m.p_pos[i] + _modal_vec(m.p_phi[i], ai, ns))
-            EPw = mm(Ai, mm(left_jacobian(psiP), m.p_psi[i][:, :ns]))
-            PhiPw = mm(Ai, m.p_phi[i][:, :ns])
+            psiP = modal3(m.p_psi[i], ai, ns)
+            expmap_into(psiP, R[0])
+            mm3_into(R[0], m.p_rot[i], R[1])
+            mmt3_into(AM, R[1], Ai)
+            rhoP = matvec3(Ai, add3(vec3(m.p_pos[i]), modal3(m.p_phi[i], ai, ns)))
+            left_jacobian_into(psiP, R[0])
+            mm3_into(Ai, R[0], R[2])
+            for c in range(ns):
+                put3(EP[:, c], 0, matvec3(R[2], m.p_psi[i][:, c]))  # A_i E^P
+                put3(PhiP[:, c], 0, matvec3(Ai, m.p_phi[i][:, c]))  # A_i Phi^P
         else:
-            psiP = zero3
-            Ai = mmt(AM, m.p_rot[i])
-            rhoP = mv(Ai, m.p_pos[i])
-            EPw = np.zeros((3, 0))
-            PhiPw = EPw
-        w.A[i] = Ai
-        w.AF[i] = AM
-        w.rhoQ[i] = rhoQ
-        w.rhoP[i] = rhoP
-        w.r[i] = rj + rhoQ - rhoP
+            mmt3_into(AM, m.p_rot[i], Ai)
+            rhoP = matvec3(Ai, m.p_pos[i])
+        put3(w.rhoQ[i], 0, rhoQ)
+        put3(w.rhoP[i], 0, rhoP)
+        d = sub3(rhoQ, rhoP)
+        put3(w.d[i], 0, d)
+        put3(w.r[i], 0, add3(rj, d))
 
-        # --- T_ij (eq. 44, with a flexible inboard body) ---
-        sP = skew(rhoP)
-        sQ = skew(rhoQ)
-        for k in range(3):
-            w.T[i, k, k] = 1.0
-            w.T[i, 3 + k, 3 + k] = 1.0
-            for l in range(3):
-                w.T[i, k, 3 + l] = sP[k, l] - sQ[k, l]
+        # --- T_ij modal columns (eq. 44, with a flexible inboard body) ---
+        TQ = w.TQ[i]
         for c in range(sp):
-            for k in range(3):
-                acc = PhiQw[k, c]
-                for l in range(3):
-                    acc += sP[k, l] * EQw[l, c]
-                w.T[i, k, 6 + c] = acc
-                w.T[i, 3 + k, 6 + c] = EQw[k, c]
+            e = vec3(EQ[:, c])
+            put3(TQ[:, c], 0, add3(vec3(PhiQ[:, c]), cross3(rhoP, e)))
+            put3(TQ[:, c], 3, e)
 
-        # --- U_i (eq. 45) ---
+        # --- U_i (eq. 45), top six rows ---
         col = 0
         if m.jtype[i] == REVOLUTE:
-            sn = cross(rhoP, n)
-            for k in range(3):
-                w.U[i, k, 0] = sn[k]
-                w.U[i, 3 + k, 0] = n[k]
+            put3(U[:, 0], 0, cross3(rhoP, n))
+            put3(U[:, 0], 3, n)
             col = 1
         for c in range(ns):
-            for k in range(3):
-                acc = PhiPw[k, c]
-                for l in range(3):
-                    acc += sP[k, l] * EPw[l, c]
-                w.U[i, k, col + c] = -acc
-                w.U[i, 3 + k, col + c] = -EPw[k, c]
-            w.U[i, 6 + c, col + c] = 1.0
+            e = vec3(EP[:, c])
+            put3(U[:, col + c], 0, scale3(-1.0, add3(vec3(PhiP[:, c]), cross3(rhoP, e))))
+            put3(U[:, col + c], 3, scale3(-1.0, e))
 
         # --- v_i = T_ij v_j + U_i y_dot_i (eq. 43) ---
-        ny = nji + ns
-        for r in range(6 + ns):
-            acc = 0.0
-            if j >= 0:
-                for k in range(6 + sp):
-                    acc += w.T[i, r, k] * w.vel[j, k]
-            for k in range(ny):
-                acc += w.U[i, r, k] * v[vs + k]
-            w.vel[i, r] = acc
+        if j >= 0:
+            vt = add3(vec3(w.vel[j]), cross3(wj, d))
+        else:
+            vt = (0.0, 0.0, 0.0)
+        vr = wj
+        for c in range(sp):
+            vt = add3(vt, scale3(adj[c], vec3(TQ[:, c])))
+            vr = add3(vr, scale3(adj[c], vec3(TQ[:, c], 3)))
+        for c in range(nji + ns):
+            vt = add3(vt, scale3(v[vs + c], vec3(U[:, c])))
+            vr = add3(vr, scale3(v[vs + c], vec3(U[:, c], 3)))
+        put3(w.vel[i], 0, vt)
+        put3(w.vel[i], 3, vr)
+        for c in range(ns):
+            w.vel[i, 6 + c] = adi[c]
 
         # --- beta_i (eqs. 47, 49): acceleration terms without v_dot_j and y_ddot_i ---
-        wi = w.vel[i, 3:6]
+        wi = vr
         if m.jtype[i] == REVOLUTE:
-            b2 = cross(wj, n) * v[vs]
+            b2 = scale3(v[vs], cross3(wj, n))
         else:
-            b2 = np.zeros(3)
-        b1 = cross(wj, cross(wj, rhoQ)) - cross(wi, cross(wi, rhoP))
+            b2 = (0.0, 0.0, 0.0)
+        b1 = sub3(cross3(wj, cross3(wj, rhoQ)), cross3(wi, cross3(wi, rhoP)))
         if sp > 0:
-            EQad = _modal_vec(EQw, adj, sp)
-            b2 += cross(wj, EQad) + mv(Aj, left_jacobian_rate(psiQ, _modal_vec(m.q_psi[i], adj, sp)))
+            EQad = modal3(EQ, adj, sp)
+            b2 = add3(b2, add3(cross3(wj, EQad), matvec3(w.A[j], left_jacobian_rate3(psiQ, modal3(m.q_psi[i], adj, sp)))))
             if m.jtype[i] == REVOLUTE:
-                b2 += cross(EQad, n) * v[vs]  # omega_F = omega_j + A_j E^Q a_dot_j
-            b1 += 2.0 * cross(wj, _modal_vec(PhiQw, adj, sp))
+                b2 = add3(b2, scale3(v[vs], cross3(EQad, n)))  # omega_F = omega_j + A_j E^Q a_dot_j
+            b1 = add3(b1, scale3(2.0, cross3(wj, modal3(PhiQ, adj, sp))))
         if ns > 0:
-            b2 -= cross(wi, _modal_vec(EPw, adi, ns))
-            b2 -= mv(Ai, left_jacobian_rate(psiP, _modal_vec(m.p_psi[i], adi, ns)))
-            b1 -= 2.0 * cross(wi, _modal_vec(PhiPw, adi, ns))
-        b1 += cross(rhoP, b2)
-        for k in range(3):
-            w.beta[i, k] = b1[k]
-            w.beta[i, 3 + k] = b2[k]
+            b2 = sub3(b2, cross3(wi, modal3(EP, adi, ns)))
+            b2 = sub3(b2, matvec3(Ai, left_jacobian_rate3(psiP, modal3(m.p_psi[i], adi, ns))))
+            b1 = sub3(b1, scale3(2.0, cross3(wi, modal3(PhiP, adi, ns))))
+        b1 = add3(b1, cross3(rhoP, b2))
+        put3(w.beta[i], 0, b1)
+        put3(w.beta[i], 3, b2)
 
 
 @njit(cache=True)
@@ -226,12 +222,13 @@ def point_kinematics(w, i, pos, phi, psi, a, ad, acc_i):
     """
     s = a.size
     A = w.A[i]
-    rho = mv(A, pos + _modal_vec(phi, a, s))
-    wi = w.vel[i, 3:6]
-    dw = acc_i[3:6]
-    ud = mv(A, _modal_vec(phi, ad, s))
-    udd = mv(A, _modal_vec(phi, acc_i[6:6 + s], s))
-    r = w.r[i] + rho
-    rd = w.vel[i, 0:3] + cross(wi, rho) + ud
-    rdd = acc_i[0:3] + cross(dw, rho) + cross(wi, cross(wi, rho)) + 2.0 * cross(wi, ud) + udd
-    return r, rd, rdd
+    rho = matvec3(A, add3(vec3(pos), modal3(phi, a, s)))
+    wi = vec3(w.vel[i], 3)
+    dw = vec3(acc_i, 3)
+    ud = matvec3(A, modal3(phi, ad, s))
+    udd = matvec3(A, modal3(phi, acc_i[6:], s))
+    r = add3(vec3(w.r[i]), rho)
+    rd = add3(add3(vec3(w.vel[i]), cross3(wi, rho)), ud)
+    rdd = add3(add3(add3(vec3(acc_i), cross3(dw, rho)), cross3(wi, cross3(wi, rho))),
+               add3(scale3(2.0, cross3(wi, ud)), udd))
+    return np.array(r), np.array(rd), np.array(rdd)

@@ -17,21 +17,19 @@ from __future__ import annotations
 
 from numba import njit
 
-from .rotations import cross, mm, mtv
+from .rotations import cross3, mm3_into, put3, sub3, tmatvec3, vec3
 
 
 @njit(cache=True)
 def joint_wrench(m, w, i, out):
     """Wrench (N, N m) the inboard joint of tree body ``i`` transmits, in its joint frame,
     from ``w.Fhat`` after the recursive inverse dynamics; linear in ``w.Fhat``."""
-    F = w.Fhat[i, 0:3].copy()
-    M = w.Fhat[i, 3:6] - cross(w.rhoP[i], F)
-    R = mm(w.AF[i], m.out_rot[i])
-    Fl = mtv(R, F)
-    Ml = mtv(R, M)
-    for k in range(3):
-        out[k] = Fl[k]
-        out[3 + k] = Ml[k]
+    F = vec3(w.Fhat[i])
+    M = sub3(vec3(w.Fhat[i], 3), cross3(w.rhoP[i], F))  # moment about the joint point P_i
+    R = w.R33[0]
+    mm3_into(w.AF[i], m.out_rot[i], R)
+    put3(out, 0, tmatvec3(R, F))
+    put3(out, 3, tmatvec3(R, M))
 
 
 @njit(cache=True)

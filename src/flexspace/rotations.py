@@ -205,3 +205,157 @@ def mtv(A, x):
 @njit(cache=True)
 def dot3(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+# Allocation-free forms for the hot path. A 3-vector is a tuple ``(x, y, z)`` (kept in
+# registers by Numba; a NumPy temporary costs a heap allocation, ~20 ns); 3x3 results go
+# into caller-owned buffers.
+@njit(cache=True)
+def vec3(a, k=0):
+    """``a[k:k+3]`` as a tuple."""
+    return (a[k], a[k + 1], a[k + 2])
+
+
+@njit(cache=True)
+def put3(out, k, x):
+    """``out[k:k+3] = x``."""
+    out[k] = x[0]
+    out[k + 1] = x[1]
+    out[k + 2] = x[2]
+
+
+@njit(cache=True)
+def add3(a, b):
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+@njit(cache=True)
+def sub3(a, b):
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+@njit(cache=True)
+def scale3(s, a):
+    return (s * a[0], s * a[1], s * a[2])
+
+
+@njit(cache=True)
+def cross3(a, b):
+    """``a x b`` of two tuples (or arrays) as a tuple."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@njit(cache=True)
+def matvec3(A, x):
+    """``A @ x`` for a 3x3 array ``A`` as a tuple."""
+    return (A[0, 0] * x[0] + A[0, 1] * x[1] + A[0, 2] * x[2],
+            A[1, 0] * x[0] + A[1, 1] * x[1] + A[1, 2] * x[2],
+            A[2, 0] * x[0] + A[2, 1] * x[1] + A[2, 2] * x[2])
+
+
+@njit(cache=True)
+def tmatvec3(A, x):
+    """``A.T @ x`` for a 3x3 array ``A`` as a tuple."""
+    return (A[0, 0] * x[0] + A[1, 0] * x[1] + A[2, 0] * x[2],
+            A[0, 1] * x[0] + A[1, 1] * x[1] + A[2, 1] * x[2],
+            A[0, 2] * x[0] + A[1, 2] * x[1] + A[2, 2] * x[2])
+
+
+@njit(cache=True)
+def modal3(Phi, a, n):
+    """``Phi[:, :n] @ a[:n]`` for a 3 x S mode-shape matrix, as a tuple."""
+    x = y = z = 0.0
+    for c in range(n):
+        x += Phi[0, c] * a[c]
+        y += Phi[1, c] * a[c]
+        z += Phi[2, c] * a[c]
+    return (x, y, z)
+
+
+@njit(cache=True)
+def mm3_into(A, B, out):
+    """``out = A @ B`` for 3x3 arrays (``out`` distinct from both)."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+
+
+@njit(cache=True)
+def mmt3_into(A, B, out):
+    """``out = A @ B.T`` for 3x3 arrays (``out`` distinct from both)."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[j, 0] + A[i, 1] * B[j, 1] + A[i, 2] * B[j, 2]
+
+
+@njit(cache=True)
+def quat_to_matrix_into(q, k, out):
+    """Direction cosine matrix of the quaternion ``q[k:k+4]`` (normalised first) into ``out``."""
+    n = np.sqrt(q[k] * q[k] + q[k + 1] * q[k + 1] + q[k + 2] * q[k + 2] + q[k + 3] * q[k + 3])
+    w, x, y, z = q[k] / n, q[k + 1] / n, q[k + 2] / n, q[k + 3] / n
+    out[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    out[0, 1] = 2.0 * (x * y - w * z)
+    out[0, 2] = 2.0 * (x * z + w * y)
+    out[1, 0] = 2.0 * (x * y + w * z)
+    out[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    out[1, 2] = 2.0 * (y * z - w * x)
+    out[2, 0] = 2.0 * (x * z - w * y)
+    out[2, 1] = 2.0 * (y * z + w * x)
+    out[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+
+
+@njit(cache=True)
+def axis_angle_into(n, theta, out):
+    """Rotation by ``theta`` (rad) about the unit axis ``n`` (Rodrigues) into ``out``."""
+    c, sn = np.cos(theta), np.sin(theta)
+    omc = 1.0 - c
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = omc * n[i] * n[j]
+        out[i, i] += c
+    out[0, 1] -= sn * n[2]
+    out[0, 2] += sn * n[1]
+    out[1, 0] += sn * n[2]
+    out[1, 2] -= sn * n[0]
+    out[2, 0] -= sn * n[1]
+    out[2, 1] += sn * n[0]
+
+
+@njit(cache=True)
+def _eye_skew_sq(psi, ca, cb, out):
+    """``out = 1 + ca skew(psi) + cb skew(psi)^2`` with ``skew^2 = psi psi^T - |psi|^2 1``."""
+    t2 = psi[0] * psi[0] + psi[1] * psi[1] + psi[2] * psi[2]
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = cb * psi[i] * psi[j]
+        out[i, i] += 1.0 - cb * t2
+    out[0, 1] -= ca * psi[2]
+    out[0, 2] += ca * psi[1]
+    out[1, 0] += ca * psi[2]
+    out[1, 2] -= ca * psi[0]
+    out[2, 0] -= ca * psi[1]
+    out[2, 1] += ca * psi[0]
+
+
+@njit(cache=True)
+def expmap_into(psi, out):
+    """``exp(skew(psi))`` of a rotation vector ``psi`` (rad, tuple) into ``out``."""
+    t2 = psi[0] * psi[0] + psi[1] * psi[1] + psi[2] * psi[2]
+    c1, c2, _, _ = _coefficients(t2)
+    _eye_skew_sq(psi, 1.0 - t2 * c2, c1, out)  # sin(t)/t = 1 - t^2 c2
+
+
+@njit(cache=True)
+def left_jacobian_into(psi, out):
+    """Left Jacobian ``J_l(psi)`` of SO(3) into ``out``."""
+    c1, c2, _, _ = _coefficients(psi[0] * psi[0] + psi[1] * psi[1] + psi[2] * psi[2])
+    _eye_skew_sq(psi, c1, c2, out)
+
+
+@njit(cache=True)
+def left_jacobian_rate3(psi, psid):
+    """``(d/dt J_l(psi)) psi_dot`` as a tuple (see :func:`left_jacobian_rate`)."""
+    c1, c2, d1, d2 = _coefficients(psi[0] ** 2 + psi[1] ** 2 + psi[2] ** 2)
+    dot = psi[0] * psid[0] + psi[1] * psid[1] + psi[2] * psid[2]
+    pxd = cross3(psi, psid)
+    return add3(add3(scale3(d1 * dot, pxd), scale3(d2 * dot, cross3(psi, pxd))), scale3(c2, cross3(psid, pxd)))

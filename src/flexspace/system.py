@@ -16,10 +16,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .bodies import add_loads, applied_body_force, body_mass_and_bias, rigid_body_terms, rotate_to_absolute
+from .bodies import add_loads, flexible_body_terms, rigid_body_terms
 from .kinematics import forward_kinematics
 from .model.compiled import FREE
-from .rotations import mtv
+from .rotations import vec3
 
 
 @njit(cache=True)
@@ -32,37 +32,82 @@ def modal_slice_q(m, q, i):
 def body_terms(m, w, q, v):
     """Kinematics, then ``M_i``, inertia bias and applied force of every body (absolute frame)."""
     forward_kinematics(m, w, q, v)
-    D = w.vel.shape[1]
-    Mb = np.zeros((D, D))
-    bb = np.zeros(D)
-    fb = np.zeros(D)
     for i in range(m.parent.size):
-        s = m.ns[i]
-        if s == 0:  # rigid or massless: directly in the absolute frame
-            rigid_body_terms(m, i, w.A[i], w.vel[i, 3:6], w.Mw[i], w.bw[i], w.fw[i])
-            continue
-        a = modal_slice_q(m, q, i)
-        ad = v[m.vstart[i] + m.nj[i]:m.vstart[i] + m.nj[i] + s]
-        A = w.A[i]
-        wb = mtv(A, w.vel[i, 3:6])
-        body_mass_and_bias(m, i, a, ad, wb, Mb, bb)
-        applied_body_force(m, i, A, a, ad, fb)
-        w.Mw[i] = 0.0
-        w.bw[i] = 0.0
-        w.fw[i] = 0.0
-        rotate_to_absolute(A, s, Mb, bb, fb, w.Mw[i], w.bw[i], w.fw[i])
+        if m.ns[i] == 0:  # rigid or massless
+            rigid_body_terms(m.mass[i], m.S0[i], m.I0[i], m.gravity, w.A[i], vec3(w.vel[i], 3), w.R33[0],
+                             w.Mw[i], w.bw[i], w.fw[i])
+        else:
+            flexible_body_terms(m, w, i, modal_slice_q(m, q, i), w.vel[i, 6:6 + m.ns[i]])
     add_loads(m, w, q)
 
 
+# Products with T_ij and U_i by their structure (kinematics.py): T_ij = [[1, -skew(d), TQ_t],
+# [0, 1, TQ_r], [0, 0, 0]] and U_i = [U6; 0 | 1_s]. A dense product would cost (6+s)^2 per body.
 @njit(cache=True)
-def _tmul(T, X, n_out, n_in, ncol, out):
-    """out[:n_in, :ncol] = T[:n_out, :n_in]^T X[:n_out, :ncol]."""
-    for r in range(n_in):
-        for c in range(ncol):
-            acc = 0.0
-            for k in range(n_out):
-                acc += T[k, r] * X[k, c]
-            out[r, c] = acc
+def motion_from_parent(d, TQ, sp, xj, out):
+    """``out[:6] = (T_ij xj)[:6]`` for a motion-like ``xj`` of the inboard body (6 + sp rows);
+    ``d``, ``TQ``: body ``i``'s ``w.d[i]``, ``w.TQ[i]``."""
+    for r in range(3):
+        out[r] = xj[r]
+        out[3 + r] = xj[3 + r]
+    out[0] += xj[4] * d[2] - xj[5] * d[1]  # omega_j x d
+    out[1] += xj[5] * d[0] - xj[3] * d[2]
+    out[2] += xj[3] * d[1] - xj[4] * d[0]
+    for c in range(sp):
+        x = xj[6 + c]
+        for r in range(6):
+            out[r] += TQ[r, c] * x
+
+
+@njit(cache=True)
+def force_to_parent(d, TQ, sp, f, out):
+    """``out[:6 + sp] += T_ij^T f`` for a force-like ``f`` of body ``i`` (its rows 0-5 count)."""
+    for r in range(3):
+        out[r] += f[r]
+    out[3] += f[3] + d[1] * f[2] - d[2] * f[1]  # moment of f_t about the inboard origin
+    out[4] += f[4] + d[2] * f[0] - d[0] * f[2]
+    out[5] += f[5] + d[0] * f[1] - d[1] * f[0]
+    for c in range(sp):
+        acc = 0.0
+        for r in range(6):
+            acc += TQ[r, c] * f[r]
+        out[6 + c] += acc
+
+
+@njit(cache=True)
+def force_to_parent_inplace(d, TQ, sp, f):
+    """``f[:6 + sp] = T_ij^T f``: a force-like vector of body ``i`` moved to its inboard body."""
+    for c in range(sp):  # first: the modal rows read the rigid rows before they change
+        acc = 0.0
+        for r in range(6):
+            acc += TQ[r, c] * f[r]
+        f[6 + c] = acc
+    f[3] += d[1] * f[2] - d[2] * f[1]
+    f[4] += d[2] * f[0] - d[0] * f[2]
+    f[5] += d[0] * f[1] - d[1] * f[0]
+
+
+@njit(cache=True)
+def u_apply(U, nj, ns, y, out):
+    """``out[:6 + ns] += U_i y`` (``U = w.U[i]``; ``y``: the body's joint and modal rates or
+    accelerations; ``nj`` joint coordinates, ``ns`` modes)."""
+    for c in range(nj + ns):
+        x = y[c]
+        for r in range(6):
+            out[r] += U[r, c] * x
+    for c in range(ns):
+        out[6 + c] += y[nj + c]
+
+
+@njit(cache=True)
+def u_transpose(U, nj, f, c):
+    """``(U_i^T f)[c]`` for a force-like ``f`` of body ``i`` (``U = w.U[i]``, ``nj`` joint coordinates)."""
+    acc = 0.0
+    for r in range(6):
+        acc += U[r, c] * f[r]
+    if c >= nj:
+        acc += f[6 + c - nj]
+    return acc
 
 
 @njit(cache=True)
@@ -73,89 +118,73 @@ def mass_matrix_and_bias(m, w):
     ``f_s`` and inputs are added by the caller.
     """
     nb = m.parent.size
-    D = w.vel.shape[1]
     # bias accelerations g_i = T_ij g_j + beta_i (eq. 57)
     for i in range(nb):
         j = m.parent[i]
-        for r in range(D):
-            acc = w.beta[i, r]
-            if j >= 0:
-                for k in range(6 + m.ns[j]):
-                    acc += w.T[i, r, k] * w.gacc[j, k]
-            w.gacc[i, r] = acc
-    # composite mass and bias force of every subtree
-    w.Z[:, :] = 0.0
+        if j >= 0:
+            motion_from_parent(w.d[i], w.TQ[i], m.ns[j], w.gacc[j], w.gacc[i])
+        else:
+            w.gacc[i, :6] = 0.0
+        for r in range(6):
+            w.gacc[i, r] += w.beta[i, r]
+        for r in range(6, 6 + m.ns[i]):
+            w.gacc[i, r] = w.beta[i, r]
+    # composite mass and bias force of every subtree (leaves to root)
     for i in range(nb):
         n = 6 + m.ns[i]
-        w.Mhat[i, :, :] = w.Mw[i]
         for r in range(n):
             acc = w.bw[i, r] - w.fw[i, r]
             for k in range(n):
+                w.Mhat[i, r, k] = w.Mw[i, r, k]
                 acc += w.Mw[i, r, k] * w.gacc[i, k]
             w.Bhat[i, r] = acc
-    tmp = np.zeros((D, D))
+    X, Y = w.X, w.Y
     for i in range(nb - 1, -1, -1):
         j = m.parent[i]
         if j < 0:
             continue
-        ni = 6 + m.ns[i]
-        nj = 6 + m.ns[j]
-        # M^_j += T^T M^_i T
-        _tmul(w.T[i], w.Mhat[i], ni, nj, ni, tmp)
-        for r in range(nj):
-            for c in range(nj):
-                acc = 0.0
-                for k in range(ni):
-                    acc += tmp[r, k] * w.T[i, k, c]
-                w.Mhat[j, r, c] += acc
-            acc = 0.0
-            for k in range(ni):
-                acc += w.T[i, k, r] * w.Bhat[i, k]
-            w.Bhat[j, r] += acc
-    # z = -U^T B^ ; Z_lk = U_l^T (T ... T)^T M^_k U_k
-    X = np.zeros((D, D))
-    Y = np.zeros((D, D))
+        sp = m.ns[j]
+        # M^_j += T^T M^_i T: only the rigid 6x6 block of M^_i meets T's nonzero rows.
+        # Y = T^T M^_i (column by column), then the rows of Y T = (T^T Y^T)^T.
+        for c in range(6):
+            for r in range(6 + sp):
+                Y[r, c] = 0.0
+            force_to_parent(w.d[i], w.TQ[i], sp, w.Mhat[i, :, c], Y[:, c])
+        for r in range(6 + sp):
+            force_to_parent(w.d[i], w.TQ[i], sp, Y[r], w.Mhat[j, r])
+        force_to_parent(w.d[i], w.TQ[i], sp, w.Bhat[i], w.Bhat[j])
+    # z = -U^T B^ ; Z_lk = U_l^T (T ... T)^T M^_k U_k, walking from k to the root
     for k in range(nb):
         ny = m.nj[k] + m.ns[k]
         if ny == 0:
             continue
         n = 6 + m.ns[k]
         vk = m.vstart[k]
+        nj = m.nj[k]
+        U = w.U[k]
         for c in range(ny):
-            acc = 0.0
-            for r in range(n):
-                acc += w.U[k, r, c] * w.Bhat[k, r]
-            w.z[vk + c] = -acc
-        for r in range(n):
-            for c in range(ny):
+            w.z[vk + c] = -u_transpose(w.U[k], m.nj[k], w.Bhat[k], c)
+            for r in range(n):  # X = M^_k U_k
                 acc = 0.0
-                for l in range(n):
-                    acc += w.Mhat[k, r, l] * w.U[k, l, c]
+                for l in range(6):
+                    acc += w.Mhat[k, r, l] * U[l, c]
+                if c >= nj:
+                    acc += w.Mhat[k, r, 6 + c - nj]
                 X[r, c] = acc
         for r in range(ny):
             for c in range(ny):
-                acc = 0.0
-                for l in range(n):
-                    acc += w.U[k, l, r] * X[l, c]
-                w.Z[vk + r, vk + c] = acc
+                w.Z[vk + r, vk + c] = u_transpose(w.U[k], m.nj[k], X[:, c], r)
         l = k
-        nl = n
         while m.parent[l] >= 0:
             p = m.parent[l]
-            npar = 6 + m.ns[p]
-            _tmul(w.T[l], X, nl, npar, ny, Y)
-            for r in range(npar):
-                for c in range(ny):
-                    X[r, c] = Y[r, c]
+            sp = m.ns[p]
+            for c in range(ny):
+                force_to_parent_inplace(w.d[l], w.TQ[l], sp, X[:, c])
             l = p
-            nl = npar
-            nyl = m.nj[l] + m.ns[l]
             vl = m.vstart[l]
-            for r in range(nyl):
+            for r in range(m.nj[l] + m.ns[l]):
                 for c in range(ny):
-                    acc = 0.0
-                    for t in range(nl):
-                        acc += w.U[l, t, r] * X[t, c]
+                    acc = u_transpose(w.U[l], m.nj[l], X[:, c], r)
                     w.Z[vl + r, vk + c] = acc
                     w.Z[vk + c, vl + r] = acc
 
@@ -223,11 +252,10 @@ def forward_dynamics(m, w, q, v, u, vdot):
     """
     body_terms(m, w, q, v)
     mass_matrix_and_bias(m, w)
-    rhs = np.empty(vdot.size)
-    unconstrained_rhs(m, w, q, v, u, rhs)
+    unconstrained_rhs(m, w, q, v, u, w.rhs)
     if not cholesky_factor(w.Z, w.L):
         return False
-    cholesky_solve(w.L, rhs, vdot)
+    cholesky_solve(w.L, w.rhs, vdot)
     return True
 
 
@@ -243,16 +271,19 @@ def recursive_inverse_dynamics(m, w, vdot, tau, bias=True):
     for i in range(nb):
         j = m.parent[i]
         n = 6 + m.ns[i]
-        ny = m.nj[i] + m.ns[i]
         vs = m.vstart[i]
-        for r in range(n):
-            acc = w.beta[i, r] if bias else 0.0
-            if j >= 0:
-                for k in range(6 + m.ns[j]):
-                    acc += w.T[i, r, k] * w.acc[j, k]
-            for k in range(ny):
-                acc += w.U[i, r, k] * vdot[vs + k]
-            w.acc[i, r] = acc
+        # v_dot_i = T_ij v_dot_j + U_i y_ddot_i + beta_i (eq. 50)
+        if j >= 0:
+            motion_from_parent(w.d[i], w.TQ[i], m.ns[j], w.acc[j], w.acc[i])
+        else:
+            w.acc[i, :6] = 0.0
+        for r in range(6, n):
+            w.acc[i, r] = 0.0
+        if bias:
+            for r in range(n):
+                w.acc[i, r] += w.beta[i, r]
+        u_apply(w.U[i], m.nj[i], m.ns[i], vdot[vs:], w.acc[i])
+        # M_i v_dot_i + f^w_i - f_i
         for r in range(n):
             acc = w.bw[i, r] - w.fw[i, r] if bias else 0.0
             for k in range(n):
@@ -260,20 +291,12 @@ def recursive_inverse_dynamics(m, w, vdot, tau, bias=True):
             w.Fhat[i, r] = acc
     for i in range(nb - 1, -1, -1):
         j = m.parent[i]
-        if j < 0:
-            continue
-        for r in range(6 + m.ns[j]):
-            acc = 0.0
-            for k in range(6 + m.ns[i]):
-                acc += w.T[i, k, r] * w.Fhat[i, k]
-            w.Fhat[j, r] += acc
+        if j >= 0:
+            force_to_parent(w.d[i], w.TQ[i], m.ns[j], w.Fhat[i], w.Fhat[j])
     for i in range(nb):
         vs = m.vstart[i]
         for c in range(m.nj[i] + m.ns[i]):
-            acc = 0.0
-            for r in range(6 + m.ns[i]):
-                acc += w.U[i, r, c] * w.Fhat[i, r]
-            tau[vs + c] = acc
+            tau[vs + c] = u_transpose(w.U[i], m.nj[i], w.Fhat[i], c)
 
 
 @njit(cache=True)
@@ -281,7 +304,6 @@ def inverse_dynamics(m, w, q, v, vdot, u):
     """Applied generalized forces ``u`` (= f_e) that produce ``vdot``: ``u = Z vdot - z - f_s``."""
     body_terms(m, w, q, v)
     recursive_inverse_dynamics(m, w, vdot, u)
-    fs = np.empty(u.size)
-    joint_spring_forces(m, q, v, fs)
+    joint_spring_forces(m, q, v, w.rhs)
     for k in range(u.size):
-        u[k] -= fs[k]
+        u[k] -= w.rhs[k]

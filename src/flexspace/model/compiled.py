@@ -49,8 +49,13 @@ N_FR_PAR = 16
 Workspace = namedtuple(
     "Workspace",
     [
-        "r", "A", "AF", "rhoQ", "rhoP", "vel", "T", "U", "beta", "gacc",
-        "Mw", "bw", "fw", "Mhat", "Bhat", "acc", "Fhat", "Z", "z", "L", "tmp",
+        # kinematics (kinematics.py): T_ij as d = r_i - r_j and the inboard modal columns TQ,
+        # the top six rows of U_i, connection-point mode shapes in the absolute frame
+        "r", "A", "AF", "rhoQ", "rhoP", "vel", "d", "TQ", "U", "beta", "EQ", "PhiQ", "EP", "PhiP",
+        # body terms, composite recursion and system matrices (bodies.py, system.py)
+        "gacc", "Mw", "bw", "fw", "Mhat", "Bhat", "acc", "Fhat", "Z", "z", "L", "rhs", "X", "Y",
+        # 3x3 and 3 x S scratch of the kernels
+        "R33", "R3S",
         # friction loop (friction.py): per friction joint k
         "fW0", "fW", "fC", "fdy", "fG", "fT", "fWprev", "fJ", "fstate",
     ],
@@ -67,11 +72,13 @@ def workspace(m: ModelArrays) -> Workspace:
     return Workspace(
         r=np.zeros((nb, 3)), A=np.zeros((nb, 3, 3)), AF=np.zeros((nb, 3, 3)),
         rhoQ=np.zeros((nb, 3)), rhoP=np.zeros((nb, 3)), vel=np.zeros((nb, D)),
-        T=np.zeros((nb, D, D)), U=np.zeros((nb, D, 6 + S)), beta=np.zeros((nb, D)),
+        d=np.zeros((nb, 3)), TQ=np.zeros((nb, 6, S)), U=np.zeros((nb, 6, D)), beta=np.zeros((nb, D)),
+        EQ=np.zeros((nb, 3, S)), PhiQ=np.zeros((nb, 3, S)), EP=np.zeros((nb, 3, S)), PhiP=np.zeros((nb, 3, S)),
         gacc=np.zeros((nb, D)), Mw=np.zeros((nb, D, D)), bw=np.zeros((nb, D)),
         fw=np.zeros((nb, D)), Mhat=np.zeros((nb, D, D)), Bhat=np.zeros((nb, D)),
         acc=np.zeros((nb, D)), Fhat=np.zeros((nb, D)), Z=np.zeros((nv, nv)),
-        z=np.zeros(nv), L=np.zeros((nv, nv)), tmp=np.zeros((D, 6 + S)),
+        z=np.zeros(nv), L=np.zeros((nv, nv)), rhs=np.zeros(nv), X=np.zeros((D, D)), Y=np.zeros((D, D)),
+        R33=np.zeros((4, 3, 3)), R3S=np.zeros((2, 3, S)),
         fW0=np.zeros((nf, 6)), fW=np.zeros((nf, 6)), fC=np.zeros((nf, nf, 6)), fdy=np.zeros((nf, nv)),
         fG=np.zeros((nf, nf)), fT=np.zeros(nf), fWprev=np.zeros((nf, 6)), fJ=np.zeros((nf, nf)),
         fstate=np.zeros(nf, np.int64),
