@@ -21,7 +21,7 @@ from numba import njit
 
 from .model.compiled import FREE, REVOLUTE
 from .rotations import (add3, axis_angle_into, cross3, expmap_into, left_jacobian_into, left_jacobian_rate3,
-                        matvec3, mm3_into, mmt3_into, modal3, put3, quat_rate, quat_to_matrix_into, scale3, sub3,
+                        matvec3, mm3_into, mmt3_into, modal3, modal3_rows, put3, quat_rate, quat_to_matrix_into, scale3, sub3,
                         vec3)
 
 
@@ -37,7 +37,9 @@ def forward_kinematics(m, w, q, v):
 
     ``T_ij`` is stored by its structure: ``[[1, -skew(d), TQ_t], [0, 1, TQ_r], [0, 0, 0]]``
     with ``d = r_i - r_j`` and ``TQ`` the inboard body's modal columns; the modal rows of
-    ``U_i`` are the identity on ``a_dot_i``. Nothing is allocated.
+    ``U_i`` are the identity on ``a_dot_i``. Columns are stored as rows (``w.U[i, c]`` is
+    column ``c``, likewise ``TQ``, ``EQ``, ``PhiQ``, ``EP``, ``PhiP``) so that every
+    product reads contiguous memory. Nothing is allocated.
     """
     R = w.R33
     for i in range(m.parent.size):
@@ -87,8 +89,8 @@ def forward_kinematics(m, w, q, v):
             left_jacobian_into(psiQ, R[0])
             mm3_into(w.A[j], R[0], R[2])  # A_j J_l(psi^Q)
             for c in range(sp):
-                put3(EQ[:, c], 0, matvec3(R[2], m.q_psi[i][:, c]))  # A_j E^Q
-                put3(PhiQ[:, c], 0, matvec3(w.A[j], m.q_phi[i][:, c]))  # A_j Phi^Q
+                put3(EQ[c], 0, matvec3(R[2], m.q_psi[i][:, c]))  # A_j E^Q
+                put3(PhiQ[c], 0, matvec3(w.A[j], m.q_phi[i][:, c]))  # A_j Phi^Q
             CQ = R[1]
         else:
             rhoQb = vec3(m.q_pos[i])
@@ -126,8 +128,8 @@ def forward_kinematics(m, w, q, v):
             left_jacobian_into(psiP, R[0])
             mm3_into(Ai, R[0], R[2])
             for c in range(ns):
-                put3(EP[:, c], 0, matvec3(R[2], m.p_psi[i][:, c]))  # A_i E^P
-                put3(PhiP[:, c], 0, matvec3(Ai, m.p_phi[i][:, c]))  # A_i Phi^P
+                put3(EP[c], 0, matvec3(R[2], m.p_psi[i][:, c]))  # A_i E^P
+                put3(PhiP[c], 0, matvec3(Ai, m.p_phi[i][:, c]))  # A_i Phi^P
         else:
             mmt3_into(AM, m.p_rot[i], Ai)
             rhoP = matvec3(Ai, m.p_pos[i])
@@ -140,20 +142,20 @@ def forward_kinematics(m, w, q, v):
         # --- T_ij modal columns (eq. 44, with a flexible inboard body) ---
         TQ = w.TQ[i]
         for c in range(sp):
-            e = vec3(EQ[:, c])
-            put3(TQ[:, c], 0, add3(vec3(PhiQ[:, c]), cross3(rhoP, e)))
-            put3(TQ[:, c], 3, e)
+            e = vec3(EQ[c])
+            put3(TQ[c], 0, add3(vec3(PhiQ[c]), cross3(rhoP, e)))
+            put3(TQ[c], 3, e)
 
         # --- U_i (eq. 45), top six rows ---
         col = 0
         if m.jtype[i] == REVOLUTE:
-            put3(U[:, 0], 0, cross3(rhoP, n))
-            put3(U[:, 0], 3, n)
+            put3(U[0], 0, cross3(rhoP, n))
+            put3(U[0], 3, n)
             col = 1
         for c in range(ns):
-            e = vec3(EP[:, c])
-            put3(U[:, col + c], 0, scale3(-1.0, add3(vec3(PhiP[:, c]), cross3(rhoP, e))))
-            put3(U[:, col + c], 3, scale3(-1.0, e))
+            e = vec3(EP[c])
+            put3(U[col + c], 0, scale3(-1.0, add3(vec3(PhiP[c]), cross3(rhoP, e))))
+            put3(U[col + c], 3, scale3(-1.0, e))
 
         # --- v_i = T_ij v_j + U_i y_dot_i (eq. 43) ---
         if j >= 0:
@@ -162,11 +164,11 @@ def forward_kinematics(m, w, q, v):
             vt = (0.0, 0.0, 0.0)
         vr = wj
         for c in range(sp):
-            vt = add3(vt, scale3(adj[c], vec3(TQ[:, c])))
-            vr = add3(vr, scale3(adj[c], vec3(TQ[:, c], 3)))
+            vt = add3(vt, scale3(adj[c], vec3(TQ[c])))
+            vr = add3(vr, scale3(adj[c], vec3(TQ[c], 3)))
         for c in range(nji + ns):
-            vt = add3(vt, scale3(v[vs + c], vec3(U[:, c])))
-            vr = add3(vr, scale3(v[vs + c], vec3(U[:, c], 3)))
+            vt = add3(vt, scale3(v[vs + c], vec3(U[c])))
+            vr = add3(vr, scale3(v[vs + c], vec3(U[c], 3)))
         put3(w.vel[i], 0, vt)
         put3(w.vel[i], 3, vr)
         for c in range(ns):
@@ -180,15 +182,15 @@ def forward_kinematics(m, w, q, v):
             b2 = (0.0, 0.0, 0.0)
         b1 = sub3(cross3(wj, cross3(wj, rhoQ)), cross3(wi, cross3(wi, rhoP)))
         if sp > 0:
-            EQad = modal3(EQ, adj, sp)
+            EQad = modal3_rows(EQ, adj, sp)
             b2 = add3(b2, add3(cross3(wj, EQad), matvec3(w.A[j], left_jacobian_rate3(psiQ, modal3(m.q_psi[i], adj, sp)))))
             if m.jtype[i] == REVOLUTE:
                 b2 = add3(b2, scale3(v[vs], cross3(EQad, n)))  # omega_F = omega_j + A_j E^Q a_dot_j
-            b1 = add3(b1, scale3(2.0, cross3(wj, modal3(PhiQ, adj, sp))))
+            b1 = add3(b1, scale3(2.0, cross3(wj, modal3_rows(PhiQ, adj, sp))))
         if ns > 0:
-            b2 = sub3(b2, cross3(wi, modal3(EP, adi, ns)))
+            b2 = sub3(b2, cross3(wi, modal3_rows(EP, adi, ns)))
             b2 = sub3(b2, matvec3(Ai, left_jacobian_rate3(psiP, modal3(m.p_psi[i], adi, ns))))
-            b1 = sub3(b1, scale3(2.0, cross3(wi, modal3(PhiP, adi, ns))))
+            b1 = sub3(b1, scale3(2.0, cross3(wi, modal3_rows(PhiP, adi, ns))))
         b1 = add3(b1, cross3(rhoP, b2))
         put3(w.beta[i], 0, b1)
         put3(w.beta[i], 3, b2)

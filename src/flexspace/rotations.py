@@ -273,6 +273,17 @@ def modal3(Phi, a, n):
 
 
 @njit(cache=True)
+def modal3_rows(Phi_t, a, n):
+    """``Phi_t[:n].T @ a[:n]`` for mode shapes stored as rows (S x 3), as a tuple."""
+    x = y = z = 0.0
+    for c in range(n):
+        x += Phi_t[c, 0] * a[c]
+        y += Phi_t[c, 1] * a[c]
+        z += Phi_t[c, 2] * a[c]
+    return (x, y, z)
+
+
+@njit(cache=True)
 def mm3_into(A, B, out):
     """``out = A @ B`` for 3x3 arrays (``out`` distinct from both)."""
     for i in range(3):

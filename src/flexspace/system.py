@@ -56,7 +56,7 @@ def motion_from_parent(d, TQ, sp, xj, out):
     for c in range(sp):
         x = xj[6 + c]
         for r in range(6):
-            out[r] += TQ[r, c] * x
+            out[r] += TQ[c, r] * x
 
 
 @njit(cache=True)
@@ -70,7 +70,7 @@ def force_to_parent(d, TQ, sp, f, out):
     for c in range(sp):
         acc = 0.0
         for r in range(6):
-            acc += TQ[r, c] * f[r]
+            acc += TQ[c, r] * f[r]
         out[6 + c] += acc
 
 
@@ -80,7 +80,7 @@ def force_to_parent_inplace(d, TQ, sp, f):
     for c in range(sp):  # first: the modal rows read the rigid rows before they change
         acc = 0.0
         for r in range(6):
-            acc += TQ[r, c] * f[r]
+            acc += TQ[c, r] * f[r]
         f[6 + c] = acc
     f[3] += d[1] * f[2] - d[2] * f[1]
     f[4] += d[2] * f[0] - d[0] * f[2]
@@ -94,7 +94,7 @@ def u_apply(U, nj, ns, y, out):
     for c in range(nj + ns):
         x = y[c]
         for r in range(6):
-            out[r] += U[r, c] * x
+            out[r] += U[c, r] * x
     for c in range(ns):
         out[6 + c] += y[nj + c]
 
@@ -104,10 +104,66 @@ def u_transpose(U, nj, f, c):
     """``(U_i^T f)[c]`` for a force-like ``f`` of body ``i`` (``U = w.U[i]``, ``nj`` joint coordinates)."""
     acc = 0.0
     for r in range(6):
-        acc += U[r, c] * f[r]
+        acc += U[c, r] * f[r]
     if c >= nj:
         acc += f[6 + c - nj]
     return acc
+
+
+@njit(cache=True)
+def composite_to_parent(d, TQ, sp, Mi, Mj, col):
+    """``M^_j += T_ij^T M^_i T_ij`` (``col``: a scratch row of length >= 6).
+
+    Only the rigid 6x6 block of ``M^_i`` meets the nonzero rows of ``T_ij``. That block is
+    a spatial inertia about the body origin, ``[[m 1, -skew(c)], [skew(c), C]]`` (true of
+    every ``M_i`` in the absolute frame and kept by the shift), so its rigid part moves by
+    the parallel-axis theorem: ``m`` stays, ``c += m d``,
+    ``C += -(c d^T + d c^T) + 2 (d.c) 1 - m (d d^T - |d|^2 1)``. The inboard modal
+    rows and columns (``TQ``) are dense: ``(T^T M^_i TQ_b)``.
+    """
+    mass = Mi[0, 0]
+    c = (Mi[1, 5], Mi[2, 3], Mi[0, 4])  # -skew(c) is the (t, r) block
+    dc = d[0] * c[0] + d[1] * c[1] + d[2] * c[2]
+    dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+    cn = (c[0] + mass * d[0], c[1] + mass * d[1], c[2] + mass * d[2])
+    for r in range(3):
+        Mj[r, r] += mass
+        for k in range(3):
+            Mj[3 + r, 3 + k] += Mi[3 + r, 3 + k] - (c[r] * d[k] + d[r] * c[k]) - mass * d[r] * d[k]
+        Mj[3 + r, 3 + r] += 2.0 * dc + mass * dd
+    # (t, r) block -skew(c + m d) and its transpose
+    Mj[0, 4] += cn[2]
+    Mj[0, 5] -= cn[1]
+    Mj[1, 3] -= cn[2]
+    Mj[1, 5] += cn[0]
+    Mj[2, 3] += cn[1]
+    Mj[2, 4] -= cn[0]
+    Mj[4, 0] += cn[2]
+    Mj[5, 0] -= cn[1]
+    Mj[3, 1] -= cn[2]
+    Mj[5, 1] += cn[0]
+    Mj[3, 2] += cn[1]
+    Mj[4, 2] -= cn[0]
+    for b in range(sp):
+        for r in range(6):  # col = M^_i[:6, :6] TQ_b
+            acc = 0.0
+            for k in range(6):
+                acc += Mi[r, k] * TQ[b, k]
+            col[r] = acc
+        for a in range(b, sp):
+            acc = 0.0
+            for k in range(6):
+                acc += TQ[a, k] * col[k]
+            Mj[6 + a, 6 + b] += acc
+            if a != b:
+                Mj[6 + b, 6 + a] += acc
+        t = (col[3] + d[1] * col[2] - d[2] * col[1], col[4] + d[2] * col[0] - d[0] * col[2],
+             col[5] + d[0] * col[1] - d[1] * col[0])
+        for r in range(3):
+            Mj[r, 6 + b] += col[r]
+            Mj[6 + b, r] += col[r]
+            Mj[3 + r, 6 + b] += t[r]
+            Mj[6 + b, 3 + r] += t[r]
 
 
 @njit(cache=True)
@@ -144,16 +200,10 @@ def mass_matrix_and_bias(m, w):
         if j < 0:
             continue
         sp = m.ns[j]
-        # M^_j += T^T M^_i T: only the rigid 6x6 block of M^_i meets T's nonzero rows.
-        # Y = T^T M^_i (column by column), then the rows of Y T = (T^T Y^T)^T.
-        for c in range(6):
-            for r in range(6 + sp):
-                Y[r, c] = 0.0
-            force_to_parent(w.d[i], w.TQ[i], sp, w.Mhat[i, :, c], Y[:, c])
-        for r in range(6 + sp):
-            force_to_parent(w.d[i], w.TQ[i], sp, Y[r], w.Mhat[j, r])
+        composite_to_parent(w.d[i], w.TQ[i], sp, w.Mhat[i], w.Mhat[j], X[0])
         force_to_parent(w.d[i], w.TQ[i], sp, w.Bhat[i], w.Bhat[j])
-    # z = -U^T B^ ; Z_lk = U_l^T (T ... T)^T M^_k U_k, walking from k to the root
+    # z = -U^T B^ ; Z_lk = U_l^T (T ... T)^T M^_k U_k, walking from k to the root.
+    # X[c] holds column c of M^_k U_k (then of its transport to each ancestor).
     for k in range(nb):
         ny = m.nj[k] + m.ns[k]
         if ny == 0:
@@ -163,28 +213,28 @@ def mass_matrix_and_bias(m, w):
         nj = m.nj[k]
         U = w.U[k]
         for c in range(ny):
-            w.z[vk + c] = -u_transpose(w.U[k], m.nj[k], w.Bhat[k], c)
-            for r in range(n):  # X = M^_k U_k
+            w.z[vk + c] = -u_transpose(U, nj, w.Bhat[k], c)
+            for r in range(n):
                 acc = 0.0
                 for l in range(6):
-                    acc += w.Mhat[k, r, l] * U[l, c]
+                    acc += w.Mhat[k, r, l] * U[c, l]
                 if c >= nj:
                     acc += w.Mhat[k, r, 6 + c - nj]
-                X[r, c] = acc
+                X[c, r] = acc
         for r in range(ny):
             for c in range(ny):
-                w.Z[vk + r, vk + c] = u_transpose(w.U[k], m.nj[k], X[:, c], r)
+                w.Z[vk + r, vk + c] = u_transpose(U, nj, X[c], r)
         l = k
         while m.parent[l] >= 0:
             p = m.parent[l]
             sp = m.ns[p]
             for c in range(ny):
-                force_to_parent_inplace(w.d[l], w.TQ[l], sp, X[:, c])
+                force_to_parent_inplace(w.d[l], w.TQ[l], sp, X[c])
             l = p
             vl = m.vstart[l]
             for r in range(m.nj[l] + m.ns[l]):
                 for c in range(ny):
-                    acc = u_transpose(w.U[l], m.nj[l], X[:, c], r)
+                    acc = u_transpose(w.U[l], m.nj[l], X[c], r)
                     w.Z[vl + r, vk + c] = acc
                     w.Z[vk + c, vl + r] = acc
 
