@@ -29,8 +29,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .loads import joint_wrench
-from .model.compiled import (FR_MUD, FR_MUS, FR_PRELOAD, FR_RB, FR_RN, FR_RP, FR_SIG0, FR_SIG1, FR_STICK,
+from .loads import joint_frame, joint_wrench_in
+from .model.compiled import (FV_B, FV_COEF, FV_DT, FV_R, FV_SDD0, FV_SGN, FV_T, FV_TN, FV_X, FR_MUD, FR_MUS, FR_PRELOAD, FR_RB, FR_RN, FR_RP, FR_SIG0, FR_SIG1, FR_STICK,
                              FR_USE_BEND, FR_USE_FORCE, FR_USE_PRE, FR_VISC, FR_VS, FR_VSTICK, FR_VSTR)
 from .system import body_terms, cholesky_factor, cholesky_solve, mass_matrix_and_bias, recursive_inverse_dynamics
 from .system import unconstrained_rhs
@@ -126,11 +126,9 @@ def normal_load(par, W, grad):
 
 
 @njit(cache=True)
-def _solve_small(A, b, x):
-    """Gaussian elimination with partial pivoting for a small dense system (copies A, b)."""
-    n = b.size
-    M = A.copy()
-    r = b.copy()
+def _solve_small(M, n, x):
+    """Solve the n x n system held as the augmented matrix ``M[:n, :n+1]`` (overwritten)
+    by Gaussian elimination with partial pivoting. False if it is singular."""
     for c in range(n):
         p = c
         for i in range(c + 1, n):
@@ -139,16 +137,14 @@ def _solve_small(A, b, x):
         if M[p, c] == 0.0:
             return False
         if p != c:
-            for j in range(n):
+            for j in range(n + 1):
                 M[c, j], M[p, j] = M[p, j], M[c, j]
-            r[c], r[p] = r[p], r[c]
         for i in range(c + 1, n):
             f = M[i, c] / M[c, c]
-            for j in range(c, n):
+            for j in range(c, n + 1):
                 M[i, j] -= f * M[c, j]
-            r[i] -= f * r[c]
     for i in range(n - 1, -1, -1):
-        t = r[i]
+        t = M[i, n]
         for j in range(i + 1, n):
             t -= M[i, j] * x[j]
         x[i] = t / M[i, i]
@@ -210,47 +206,45 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
     body_terms(m, w, q, v)
     mass_matrix_and_bias(m, w)
     nv = ydd.size
-    rhs = np.empty(nv)
-    unconstrained_rhs(m, w, q, v, u, rhs)
+    unconstrained_rhs(m, w, q, v, u, w.rhs)
     if not cholesky_factor(w.Z, w.L):
         info[INFO_STATUS] = NOT_SPD
         return
-    cholesky_solve(w.L, rhs, ydd)
+    cholesky_solve(w.L, w.rhs, ydd)
     nf = m.fr_body.size
     if nf == 0 or mode == OFF:
         for k in range(nf):
             w.fT[k] = 0.0
         return
     implicit = mode == IMPLICIT
-    tau = np.empty(nv)
-    recursive_inverse_dynamics(m, w, ydd, tau, True)
+    # W(T) = W0 + sum_k C_k T_k: the loads at y0, and per unit friction torque d_k = Z^-1 e_k
     for k in range(nf):
-        joint_wrench(m, w, m.fr_body[k], w.fW0[k])
-    e = np.zeros(nv)
+        joint_frame(m, w, m.fr_body[k], w.fR[k])
+    recursive_inverse_dynamics(m, w, ydd, w.rhs, True)
+    for k in range(nf):
+        joint_wrench_in(w, m.fr_body[k], w.fR[k], w.fW0[k])
+    e = w.fe
+    e[:] = 0.0
     for k in range(nf):
         e[m.fr_v[k]] = 1.0
         cholesky_solve(w.L, e, w.fdy[k])
         e[m.fr_v[k]] = 0.0
-        recursive_inverse_dynamics(m, w, w.fdy[k], tau, False)
+        recursive_inverse_dynamics(m, w, w.fdy[k], w.rhs, False)
         for l in range(nf):
-            joint_wrench(m, w, m.fr_body[l], w.fC[k, l])
+            joint_wrench_in(w, m.fr_body[l], w.fR[l], w.fC[k, l])
             w.fG[k, l] = w.fdy[k, m.fr_v[l]]
-    sdd0 = np.empty(nf)
-    state = np.zeros(nf, np.int64)
-    sgn = np.zeros(nf)
+    fv = w.fvec
+    T, Tn, sdd0, sgn, coef, R, dT, xs = fv[FV_T], fv[FV_TN], fv[FV_SDD0], fv[FV_SGN], fv[FV_COEF], fv[FV_R], fv[FV_DT], fv[FV_X]
+    state = w.fstate_k
+    Wt, grad, A, idx = w.fWt, w.fgrad, w.fA, w.fidx
     for k in range(nf):
         sdd0[k] = ydd[m.fr_v[k]]
+        sgn[k] = 0.0
+        state[k] = SLIPPING
         par = m.fr_par[k]
         if par[FR_STICK] > 0 and abs(v[m.fr_v[k]]) < par[FR_VSTICK]:
             state[k] = STUCK
-    T = w.fT.copy()  # warm start from the last evaluation
-    Tn = np.empty(nf)
-    Wt = np.empty((nf, 6))
-    grad = np.empty((nf, 6))
-    coef = np.empty(nf)
-    R = np.empty(nf)
-    J = w.fJ
-    dT = np.empty(nf)
+        T[k] = w.fT[k]  # warm start from the last evaluation
     iters = 0
     newton = 0
     for _round in range(nf + 1):  # active set: held joints that exceed mu_s L break away
@@ -267,27 +261,19 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
             nst = 0
             for k in range(nf):
                 if state[k] == STUCK:
+                    idx[nst] = k
                     nst += 1
             if nst > 0:  # G_SS T_S = -(sdd0_S + G_SN T_N)
-                A = np.empty((nst, nst))
-                b = np.empty(nst)
-                idx = np.empty(nst, np.int64)
-                c = 0
-                for k in range(nf):
-                    if state[k] == STUCK:
-                        idx[c] = k
-                        c += 1
                 for a in range(nst):
                     ka = idx[a]
                     acc = -sdd0[ka]
                     for l in range(nf):
                         if state[l] != STUCK:
                             acc -= w.fG[l, ka] * Tn[l]
-                    b[a] = acc
+                    A[a, nst] = acc
                     for bb in range(nst):
                         A[a, bb] = w.fG[idx[bb], ka]
-                xs = np.empty(nst)
-                _solve_small(A, b, xs)
+                _solve_small(A, nst, xs)
                 for a in range(nst):
                     Tn[idx[a]] = xs[a]
             diff = 0.0
@@ -307,14 +293,14 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
                 for k in range(nf):
                     for l in range(nf):
                         if state[k] == STUCK:
-                            J[k, l] = w.fG[l, k]
+                            A[k, l] = w.fG[l, k]
                         else:
                             acc = 1.0 if k == l else 0.0
                             for c in range(6):
                                 acc -= coef[k] * grad[k, c] * w.fC[l, k, c]
-                            J[k, l] = acc
-                    R[k] = -R[k]
-                if not _solve_small(J, R, dT):
+                            A[k, l] = acc
+                    A[k, nf] = -R[k]
+                if not _solve_small(A, nf, dT):
                     break
                 step = 0.0
                 for k in range(nf):
@@ -381,15 +367,16 @@ def stick_impulse(m, w, v, joints, n):
     at ``v``. Returns the kinetic energy it removes (J, >= 0)."""
     if n == 0:
         return 0.0
-    A = np.empty((n, n))
-    b = np.empty(n)
+    A = w.fA
+    lam = w.fvec[FV_X]
+    b = w.fvec[FV_B]
     for a in range(n):
         ka = joints[a]
         b[a] = -v[m.fr_v[ka]]
+        A[a, n] = b[a]
         for c in range(n):
             A[a, c] = w.fG[joints[c], ka]
-    lam = np.empty(n)
-    if not _solve_small(A, b, lam):
+    if not _solve_small(A, n, lam):
         return 0.0
     loss = 0.0
     for a in range(n):

@@ -179,32 +179,32 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
         _track(info, acc)
         for k in range(nz):
             crossed[k] = False
-        qa[:] = q + 0.5 * dt * k1q
-        va[:] = v + 0.5 * dt * k1v
-        za[:] = zb + 0.5 * dt * k1z
+        _axpy(qa, q, 0.5 * dt, k1q)
+        _axpy(va, v, 0.5 * dt, k1v)
+        _axpy(za, zb, 0.5 * dt, k1z)
         if not _rhs(m, w, qa, va, za, u0, amp, om, ph, t + 0.5 * dt, fmode, ftol, fmaxit, k2q, k2v, k2z, u, info):
             return rows, step, 1, -1
         _track(info, acc)
         _crossings(m, v, va, crossed)
-        qa[:] = q + 0.5 * dt * k2q
-        va[:] = v + 0.5 * dt * k2v
-        za[:] = zb + 0.5 * dt * k2z
+        _axpy(qa, q, 0.5 * dt, k2q)
+        _axpy(va, v, 0.5 * dt, k2v)
+        _axpy(za, zb, 0.5 * dt, k2z)
         if not _rhs(m, w, qa, va, za, u0, amp, om, ph, t + 0.5 * dt, fmode, ftol, fmaxit, k3q, k3v, k3z, u, info):
             return rows, step, 1, -1
         _track(info, acc)
         _crossings(m, v, va, crossed)
-        qa[:] = q + dt * k3q
-        va[:] = v + dt * k3v
-        za[:] = zb + dt * k3z
+        _axpy(qa, q, dt, k3q)
+        _axpy(va, v, dt, k3v)
+        _axpy(za, zb, dt, k3z)
         if not _rhs(m, w, qa, va, za, u0, amp, om, ph, t + dt, fmode, ftol, fmaxit, k4q, k4v, k4z, u, info):
             return rows, step, 1, -1
         _track(info, acc)
         _crossings(m, v, va, crossed)
         for k in range(nz):
             prev[k] = v[m.fr_v[k]]
-        q += (dt / 6.0) * (k1q + 2.0 * k2q + 2.0 * k3q + k4q)
-        v += (dt / 6.0) * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
-        zb += (dt / 6.0) * (k1z + 2.0 * k2z + 2.0 * k3z + k4z)
+        _rk4_update(q, dt, k1q, k2q, k3q, k4q)
+        _rk4_update(v, dt, k1v, k2v, k3v, k4v)
+        _rk4_update(zb, dt, k1z, k2z, k3z, k4z)
         _normalize_quaternions(m, q)
         for k in range(nq):
             if not np.isfinite(q[k]):
@@ -219,6 +219,20 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
                     out_q, out_v, out_u, out_f, out_info, out_z, out_loss, acc[0])
             rows += 1
     return rows, nsteps, 0, -1
+
+
+@njit(cache=True)
+def _axpy(out, x, h, k):
+    """``out = x + h k`` without temporaries."""
+    for r in range(out.size):
+        out[r] = x[r] + h * k[r]
+
+
+@njit(cache=True)
+def _rk4_update(x, dt, k1, k2, k3, k4):
+    """``x += dt/6 (k1 + 2 k2 + 2 k3 + k4)`` without temporaries."""
+    for r in range(x.size):
+        x[r] += (dt / 6.0) * (k1[r] + 2.0 * k2[r] + 2.0 * k3[r] + k4[r])
 
 
 @njit(cache=True)

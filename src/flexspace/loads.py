@@ -21,15 +21,28 @@ from .rotations import cross3, mm3_into, put3, sub3, tmatvec3, vec3
 
 
 @njit(cache=True)
-def joint_wrench(m, w, i, out):
-    """Wrench (N, N m) the inboard joint of tree body ``i`` transmits, in its joint frame,
-    from ``w.Fhat`` after the recursive inverse dynamics; linear in ``w.Fhat``."""
+def joint_frame(m, w, i, R):
+    """Rotation (into ``R``) from the output frame of tree body ``i``'s inboard joint, whose
+    x axis is the joint axis, to the absolute frame, after the kinematics."""
+    mm3_into(w.AF[i], m.out_rot[i], R)
+
+
+@njit(cache=True)
+def joint_wrench_in(w, i, R, out):
+    """Wrench (N, N m) the inboard joint of tree body ``i`` transmits, in the frame ``R``
+    (from :func:`joint_frame`), from ``w.Fhat`` after the recursive inverse dynamics;
+    linear in ``w.Fhat``."""
     F = vec3(w.Fhat[i])
     M = sub3(vec3(w.Fhat[i], 3), cross3(w.rhoP[i], F))  # moment about the joint point P_i
-    R = w.R33[0]
-    mm3_into(w.AF[i], m.out_rot[i], R)
     put3(out, 0, tmatvec3(R, F))
     put3(out, 3, tmatvec3(R, M))
+
+
+@njit(cache=True)
+def joint_wrench(m, w, i, out):
+    """Wrench (N, N m) the inboard joint of tree body ``i`` transmits, in its output frame."""
+    joint_frame(m, w, i, w.R33[0])
+    joint_wrench_in(w, i, w.R33[0], out)
 
 
 @njit(cache=True)

@@ -45,19 +45,26 @@ LAW_CODES = {"coulomb": 0, "adams": 1, "tanh": 2, "stribeck": 3, "lugre": 4}
 (FR_MUS, FR_MUD, FR_VS, FR_RN, FR_RP, FR_RB, FR_PRELOAD, FR_USE_PRE, FR_USE_FORCE, FR_USE_BEND,
  FR_VISC, FR_VSTR, FR_SIG0, FR_SIG1, FR_STICK, FR_VSTICK) = range(16)
 N_FR_PAR = 16
+# rows of Workspace.fvec: the friction loop's per-joint vectors
+FV_T, FV_TN, FV_SDD0, FV_SGN, FV_COEF, FV_R, FV_DT, FV_B, FV_X = range(9)
+N_FV = 9
 
 Workspace = namedtuple(
     "Workspace",
     [
         # kinematics (kinematics.py): T_ij as d = r_i - r_j and the inboard modal columns TQ,
-        # the top six rows of U_i, connection-point mode shapes in the absolute frame
+        # the top six rows of U_i, connection-point mode shapes in the absolute frame (columns
+        # stored as rows: U[i, c] is column c)
         "r", "A", "AF", "rhoQ", "rhoP", "vel", "d", "TQ", "U", "beta", "EQ", "PhiQ", "EP", "PhiP",
         # body terms, composite recursion and system matrices (bodies.py, system.py)
         "gacc", "Mw", "bw", "fw", "Mhat", "Bhat", "acc", "Fhat", "Z", "z", "L", "rhs", "X", "Y",
         # 3x3 and 3 x S scratch of the kernels
         "R33", "R3S",
         # friction loop (friction.py): per friction joint k
-        "fW0", "fW", "fC", "fdy", "fG", "fT", "fWprev", "fJ", "fstate",
+        "fW0", "fW", "fC", "fdy", "fG", "fT", "fWprev", "fstate",
+        # its scratch: joint-frame rotations, per-joint vectors (columns FV_*), trial loads and
+        # load gradients, a small system, a held-joint index and a unit vector in v
+        "fR", "fvec", "fWt", "fgrad", "fA", "fidx", "fstate_k", "fe",
     ],
 )
 
@@ -72,14 +79,16 @@ def workspace(m: ModelArrays) -> Workspace:
     return Workspace(
         r=np.zeros((nb, 3)), A=np.zeros((nb, 3, 3)), AF=np.zeros((nb, 3, 3)),
         rhoQ=np.zeros((nb, 3)), rhoP=np.zeros((nb, 3)), vel=np.zeros((nb, D)),
-        d=np.zeros((nb, 3)), TQ=np.zeros((nb, 6, S)), U=np.zeros((nb, 6, D)), beta=np.zeros((nb, D)),
-        EQ=np.zeros((nb, 3, S)), PhiQ=np.zeros((nb, 3, S)), EP=np.zeros((nb, 3, S)), PhiP=np.zeros((nb, 3, S)),
+        d=np.zeros((nb, 3)), TQ=np.zeros((nb, S, 6)), U=np.zeros((nb, D, 6)), beta=np.zeros((nb, D)),
+        EQ=np.zeros((nb, S, 3)), PhiQ=np.zeros((nb, S, 3)), EP=np.zeros((nb, S, 3)), PhiP=np.zeros((nb, S, 3)),
         gacc=np.zeros((nb, D)), Mw=np.zeros((nb, D, D)), bw=np.zeros((nb, D)),
         fw=np.zeros((nb, D)), Mhat=np.zeros((nb, D, D)), Bhat=np.zeros((nb, D)),
         acc=np.zeros((nb, D)), Fhat=np.zeros((nb, D)), Z=np.zeros((nv, nv)),
         z=np.zeros(nv), L=np.zeros((nv, nv)), rhs=np.zeros(nv), X=np.zeros((D, D)), Y=np.zeros((D, D)),
         R33=np.zeros((4, 3, 3)), R3S=np.zeros((2, 3, S)),
         fW0=np.zeros((nf, 6)), fW=np.zeros((nf, 6)), fC=np.zeros((nf, nf, 6)), fdy=np.zeros((nf, nv)),
-        fG=np.zeros((nf, nf)), fT=np.zeros(nf), fWprev=np.zeros((nf, 6)), fJ=np.zeros((nf, nf)),
+        fG=np.zeros((nf, nf)), fT=np.zeros(nf), fWprev=np.zeros((nf, 6)),
         fstate=np.zeros(nf, np.int64),
+        fR=np.zeros((nf, 3, 3)), fvec=np.zeros((N_FV, nf)), fWt=np.zeros((nf, 6)), fgrad=np.zeros((nf, 6)),
+        fA=np.zeros((nf, nf + 1)), fidx=np.zeros(nf, np.int64), fstate_k=np.zeros(nf, np.int64), fe=np.zeros(nv),
     )
