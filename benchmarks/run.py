@@ -23,7 +23,7 @@ from flexspace.model import preset_path
 from flexspace.model.compiled import workspace
 
 ROOT = Path(__file__).resolve().parents[1]
-DT_42 = 1e-3  # step of the paper-4.2 timing (its scenario file uses 5e-4)
+DT_42 = 5e-4  # step of the paper-4.2 timing (its scenario file's)
 sys.path.insert(0, str(ROOT / "tests"))
 
 
@@ -271,6 +271,7 @@ def main():
               "max joint-angle change when dt is halved (rad) |", "|---|---|---|---|---|---|"]
     scen = {}
     for name, law, dt, ov in (("paper-4.1-verification", "-", 5e-4, None), ("paper-4.2-friction", "adams", DT_42, ADAMS),
+                              ("paper-4.2-friction", "adams", 2 * DT_42, ADAMS),
                               ("paper-4.2-friction", "coulomb", DT_42, None),
                               ("paper-4.2-friction", "coulomb", DT_42 / 4, None)):
         w, err, dur = scenario_timing(name, dt, overrides=ov)
@@ -315,14 +316,24 @@ def main():
                ("warm-cache start <= 2 s", warm <= 2.0, f"{warm:.2f} s")]
     lines += ["", "## Targets (issue #6)", "", "| target | met | measured |", "|---|---|---|"]
     lines += [f"| {a} | {'yes' if b else 'no'} | {c} |" for a, b, c in verdict]
-    lines += ["", "What limits the rest: the kernels form Z by the composite recursion and factor it densely, "
-              "allocate small temporaries per body, and the friction loop adds one triangular solve and one "
-              "Newton-Euler pass per friction joint; controllers run in Python once per control cycle. An "
-              "articulated-body (O(n)) pass with preallocated buffers and a compiled controller loop are the "
-              "next steps. The step-halving figure for paper-4.2 is with the Coulomb law (non-smooth: stick-slip "
-              "switches inside steps). With the smooth `adams` law (mu_s 0.12, mu_d 0.1) the same halving changes "
-              "the joint angles by 1.7e-8 rad over the first 2 s (5e-4 -> 2.5e-4 s; measured by hand with "
-              "tests/test_friction.py's paper_with).", ""]
+    evals = int(round(10.0 / DT_42)) * 4
+    e2 = scen[("paper-4.2-friction", "adams", 2 * DT_42)][1]
+    lines += ["", "How the kernels are written: no allocation per evaluation (3-vectors are tuples in registers, "
+              "every matrix lives in the Workspace); T_ij and U_i are applied by their structure (a shift and the "
+              "inboard modal columns; U's modal rows are the identity), composite inertias move by the "
+              "parallel-axis theorem, columns are stored as rows so products read contiguous memory; the friction "
+              "loop reuses one Cholesky factor, warm-starts from the last evaluation and computes each friction "
+              "joint's frame once; RK4 stages and the input are inside the compiled loop.", "",
+              "What limits the rest. (a): the tree is built for flexible robots, so the paper robot with rigid joints "
+              "still has 13 tree bodies for 12 coordinates (each rotor and the link welded to it are separate bodies, "
+              "Pinocchio merges them) and Z is formed by walking every coordinate to the root (O(n depth)) and "
+              "factorised densely; merging welded bodies when the model is compiled and an articulated-body pass "
+              "are the next steps. (d): the loop needs one triangular solve and one linear Newton-Euler pass per "
+              "friction joint (six here), about as much again as (c). paper-4.2: the accuracy asked for "
+              f"(halving changes joint angles by <= 1e-6 rad) needs dt = {DT_42:g} s with the adams law "
+              f"({2 * DT_42:g} s gives {e2:.1e} rad), i.e. {evals} friction evaluations for 10 s; 1 s wall would need "
+              f"{1e6 / evals:.0f} µs each. Controllers (paper-4.3) are still sampled from Python once per control "
+              "cycle.", ""]
     (ROOT / "docs" / "performance.md").write_text("\n".join(lines) + "\n")
     print("wrote docs/performance.md")
 

@@ -21,19 +21,6 @@ _SERIES = 0.3  # below this angle the Jacobian coefficients use their Taylor ser
 
 
 @njit(cache=True)
-def skew(w):
-    """Cross-product matrix of ``w`` (eq. 13)."""
-    s = np.zeros((3, 3))
-    s[0, 1] = -w[2]
-    s[0, 2] = w[1]
-    s[1, 0] = w[2]
-    s[1, 2] = -w[0]
-    s[2, 0] = -w[1]
-    s[2, 1] = w[0]
-    return s
-
-
-@njit(cache=True)
 def cross(a, b):
     """Vector product ``a x b``."""
     out = np.empty(3)
@@ -41,28 +28,6 @@ def cross(a, b):
     out[1] = a[2] * b[0] - a[0] * b[2]
     out[2] = a[0] * b[1] - a[1] * b[0]
     return out
-
-
-@njit(cache=True)
-def quat_to_matrix(q):
-    """Direction cosine matrix of the unit quaternion ``q = (qw, qx, qy, qz)``.
-
-    The quaternion is normalised first, so a slightly drifted state still gives a
-    rotation matrix.
-    """
-    n = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    w, x, y, z = q[0] / n, q[1] / n, q[2] / n, q[3] / n
-    a = np.empty((3, 3))
-    a[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    a[0, 1] = 2.0 * (x * y - w * z)
-    a[0, 2] = 2.0 * (x * z + w * y)
-    a[1, 0] = 2.0 * (x * y + w * z)
-    a[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    a[1, 2] = 2.0 * (y * z - w * x)
-    a[2, 0] = 2.0 * (x * z - w * y)
-    a[2, 1] = 2.0 * (y * z + w * x)
-    a[2, 2] = 1.0 - 2.0 * (x * x + y * y)
-    return a
 
 
 @njit(cache=True)
@@ -78,26 +43,6 @@ def quat_rate(q, w):
     out[2] = 0.5 * (-w[0] * q[3] + w[1] * q[0] + w[2] * q[1])
     out[3] = 0.5 * (w[0] * q[2] - w[1] * q[1] + w[2] * q[0])
     return out
-
-
-@njit(cache=True)
-def axis_angle(n, theta):
-    """Rotation by ``theta`` (rad) about the unit axis ``n`` (Rodrigues)."""
-    # R = I + sin(t) [n] + (1 - cos(t)) [n]^2, with [n]^2 = n n^T - I for a unit n
-    c, sn = np.cos(theta), np.sin(theta)
-    omc = 1.0 - c
-    R = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            R[i, j] = omc * n[i] * n[j]
-        R[i, i] += c
-    R[0, 1] -= sn * n[2]
-    R[0, 2] += sn * n[1]
-    R[1, 0] += sn * n[2]
-    R[1, 2] -= sn * n[0]
-    R[2, 0] -= sn * n[1]
-    R[2, 1] += sn * n[0]
-    return R
 
 
 @njit(cache=True)
@@ -120,64 +65,6 @@ def _coefficients(t2):
 
 
 @njit(cache=True)
-def expmap(psi):
-    """Rotation matrix ``exp(skew(psi))`` of a rotation vector ``psi`` (rad)."""
-    c1, c2, _, _ = _coefficients(psi[0] ** 2 + psi[1] ** 2 + psi[2] ** 2)
-    s = skew(psi)
-    # sin(t)/t = 1 - t^2 c2
-    t2 = psi[0] ** 2 + psi[1] ** 2 + psi[2] ** 2
-    return np.eye(3) + (1.0 - t2 * c2) * s + c1 * mm(s, s)
-
-
-@njit(cache=True)
-def left_jacobian(psi):
-    """Left Jacobian ``J_l`` of SO(3): angular velocity of ``exp(skew(psi))`` is ``J_l psi_dot``."""
-    c1, c2, _, _ = _coefficients(psi[0] ** 2 + psi[1] ** 2 + psi[2] ** 2)
-    s = skew(psi)
-    return np.eye(3) + c1 * s + c2 * mm(s, s)
-
-
-@njit(cache=True)
-def left_jacobian_rate(psi, psid):
-    """``(d/dt J_l(psi)) psi_dot`` for a rotation vector moving at ``psid``."""
-    c1, c2, d1, d2 = _coefficients(psi[0] ** 2 + psi[1] ** 2 + psi[2] ** 2)
-    dot = psi[0] * psid[0] + psi[1] * psid[1] + psi[2] * psid[2]
-    pxd = cross(psi, psid)
-    return d1 * dot * pxd + d2 * dot * cross(psi, pxd) + c2 * cross(psid, pxd)
-
-
-# Small dense products written as loops: for 3x3 and 3xs operands they are several times
-# faster than `@`, which dispatches to BLAS.
-@njit(cache=True)
-def mm(A, B):
-    """``A @ B`` for small matrices."""
-    n, k = A.shape
-    p = B.shape[1]
-    out = np.zeros((n, p))
-    for i in range(n):
-        for l in range(k):
-            a = A[i, l]
-            for j in range(p):
-                out[i, j] += a * B[l, j]
-    return out
-
-
-@njit(cache=True)
-def mmt(A, B):
-    """``A @ B.T`` for small matrices."""
-    n, k = A.shape
-    p = B.shape[0]
-    out = np.zeros((n, p))
-    for i in range(n):
-        for j in range(p):
-            acc = 0.0
-            for l in range(k):
-                acc += A[i, l] * B[j, l]
-            out[i, j] = acc
-    return out
-
-
-@njit(cache=True)
 def mv(A, x):
     """``A @ x`` for a small matrix."""
     n, k = A.shape
@@ -187,18 +74,6 @@ def mv(A, x):
         for l in range(k):
             acc += A[i, l] * x[l]
         out[i] = acc
-    return out
-
-
-@njit(cache=True)
-def mtv(A, x):
-    """``A.T @ x`` for a small matrix."""
-    n, k = A.shape
-    out = np.zeros(k)
-    for l in range(n):
-        a = x[l]
-        for i in range(k):
-            out[i] += A[l, i] * a
     return out
 
 
@@ -365,7 +240,7 @@ def left_jacobian_into(psi, out):
 
 @njit(cache=True)
 def left_jacobian_rate3(psi, psid):
-    """``(d/dt J_l(psi)) psi_dot`` as a tuple (see :func:`left_jacobian_rate`)."""
+    """``(d/dt J_l(psi)) psi_dot`` for a rotation vector ``psi`` moving at ``psid`` (tuples), as a tuple."""
     c1, c2, d1, d2 = _coefficients(psi[0] ** 2 + psi[1] ** 2 + psi[2] ** 2)
     dot = psi[0] * psid[0] + psi[1] * psid[1] + psi[2] * psid[2]
     pxd = cross3(psi, psid)
