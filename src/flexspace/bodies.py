@@ -56,7 +56,7 @@ def rigid_body_terms(mass, S0, I0, gravity, A, om, AI, Mw, bw, fw):
     put3(fw, 3, cross3(S, gravity))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def flexible_body_terms(m, w, i, a, ad):
     """``M_i`` (eq. 29), inertia bias ``f_i^w`` (eq. 30) and applied force (eq. 32: gravity,
     modal elastic and damping forces ``-(K_a a + C_a a_dot)``) of a flexible body, from the
@@ -144,7 +144,7 @@ def flexible_body_terms(m, w, i, a, ad):
         fw[6 + b] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def add_loads(m, w, q):
     """Add the constant external loads (absolute-frame force and torque at a body
     marker) to ``w.fw`` as generalized forces (eq. 31)."""

@@ -125,7 +125,7 @@ def cmd_info(args) -> int:
         print(f"  {t.name:<16} {t.body.kind:<9} m = {t.body.inv.mass:<8.4g}{extra}")
     for j in robot.joints:
         if j.flexible:
-            Ir = d.tree[j.motor].body.inv.I0 @ d.tree[j.motor].axis @ d.tree[j.motor].axis
+            Ir = d.tree[j.motor].motor_inertia
             print(f"  joint {j.name:<8} flexible k = {j.stiffness:g} N m/rad, c = {j.damping:g} N m s/rad, "
                   f"rotor-on-spring {np.sqrt(j.stiffness / Ir) / 2 / np.pi:.2f} Hz")
         else:

@@ -215,8 +215,7 @@ class RealisableComputedTorque(_Base):
                  kp=None, kd=None, limits=None, friction_compensation=True, reaction_wheel=False,
                  wheel_gains=(400.0, 800.0), wheel_limit=20.0):
         super().__init__(robot, trajectory, control_dt, limits, friction_compensation)
-        J = np.array([robot.description.tree[j.motor].body.inv.I0 @ robot.description.tree[j.motor].axis
-                      @ robot.description.tree[j.motor].axis for j in robot.joints])
+        J = np.array([robot.description.tree[j.motor].motor_inertia for j in robot.joints])
         self.kp_j = np.asarray(kp, float) * np.ones(len(J)) if kp is not None else kp_per_inertia * J
         self.kd_j = np.asarray(kd, float) * np.ones(len(J)) if kd is not None else kd_per_inertia * J
         self.reaction_wheel = reaction_wheel

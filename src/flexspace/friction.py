@@ -12,9 +12,10 @@ generalized force (eqs. 90-91: an internal action-reaction pair).
 
 The algebraic loop. Friction needs ``W``, ``W`` needs ``y_ddot``, ``y_ddot`` needs friction.
 ``y_ddot = y0 + sum_k d_k T_k`` with ``d_k = Z^-1 e_k`` and ``W`` is affine in
-``y_ddot``, hence ``W(T) = W0 + sum_k C_k T_k``: one Cholesky factor and one linear
-Newton-Euler pass per friction joint turn the loop into a small system in the friction
-torques alone, solved by fixed-point iteration with a Newton fallback.
+``y_ddot``, hence ``W(T) = W0 + sum_k C_k T_k``: one Cholesky factor, one triangular
+solve and one forward acceleration pass per friction joint (the subtree forces then come
+from the composite inertias Z was formed with) turn the loop into a small system in the
+friction torques alone, solved by fixed-point iteration with a Newton fallback.
 
 Stick-slip (Karnopp). A joint whose law has stiction and whose slip rate is below
 ``stick_velocity`` is held (``omega_dot = 0``) by the torque that takes, found from the
@@ -29,11 +30,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .loads import joint_frame, joint_wrench_in
-from .model.compiled import (FV_B, FV_COEF, FV_DT, FV_R, FV_SDD0, FV_SGN, FV_T, FV_TN, FV_X, FR_MUD, FR_MUS, FR_PRELOAD, FR_RB, FR_RN, FR_RP, FR_SIG0, FR_SIG1, FR_STICK,
+from .loads import joint_frame, wrench_in_joint_frame
+from .model.compiled import (FR_MUD, FR_MUS, FR_PRELOAD, FR_RB, FR_RN, FR_RP, FR_SIG0, FR_SIG1, FR_STICK,
                              FR_USE_BEND, FR_USE_FORCE, FR_USE_PRE, FR_VISC, FR_VS, FR_VSTICK, FR_VSTR)
-from .system import body_terms, cholesky_factor, cholesky_solve, mass_matrix_and_bias, recursive_inverse_dynamics
-from .system import unconstrained_rhs
+from .model.compiled import FV_B, FV_COEF, FV_DT, FV_R, FV_SDD0, FV_SGN, FV_T, FV_TN, FV_X
+from .system import (body_accelerations, body_terms, cholesky_factor, cholesky_solve, mass_matrix_and_bias,
+                     subtree_force, unconstrained_rhs)
 
 COULOMB, ADAMS, TANH, STRIBECK, LUGRE = 0, 1, 2, 3, 4
 IMPLICIT, LAGGED, OFF = 0, 1, 2
@@ -151,7 +153,7 @@ def _solve_small(M, n, x):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _loads_at(w, nf, T, implicit, out):
     """W(T) = W0 + sum_l C_l T_l (implicit) or the previous loads (lagged)."""
     for k in range(nf):
@@ -165,7 +167,7 @@ def _loads_at(w, nf, T, implicit, out):
             out[k, c] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _residual(m, w, v, zb, nf, T, state, sgn, sdd0, implicit, Wt, grad, coef, R):
     """Loop residual R (N m for slipping joints, rad/s^2 for held ones) and, per joint,
     dphi/dL into ``coef`` and dL/dW into ``grad``."""
@@ -217,21 +219,28 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
             w.fT[k] = 0.0
         return
     implicit = mode == IMPLICIT
-    # W(T) = W0 + sum_k C_k T_k: the loads at y0, and per unit friction torque d_k = Z^-1 e_k
+    # W(T) = W0 + sum_k C_k T_k: the loads at y0, and per unit friction torque d_k = Z^-1 e_k,
+    # from the composite quantities of Z (system.subtree_force): no Newton-Euler pass
+    F = w.X[0]  # scratch: a subtree force
     for k in range(nf):
         joint_frame(m, w, m.fr_body[k], w.fR[k])
-    recursive_inverse_dynamics(m, w, ydd, w.rhs, True)
+    body_accelerations(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, ydd, w.acc)
     for k in range(nf):
-        joint_wrench_in(w, m.fr_body[k], w.fR[k], w.fW0[k])
+        i = m.fr_body[k]
+        subtree_force(w.Mhat[i], w.Bhat[i], w.acc[i, :6 + m.ns[i]], w.Fsub[k], m.vstart[i] + m.nj[i] + m.ns[i], ydd, True, F)
+        wrench_in_joint_frame(w.fR[k], w.rhoP[i], F, w.fW0[k])
     e = w.fe
     e[:] = 0.0
     for k in range(nf):
         e[m.fr_v[k]] = 1.0
         cholesky_solve(w.L, e, w.fdy[k])
         e[m.fr_v[k]] = 0.0
-        recursive_inverse_dynamics(m, w, w.fdy[k], w.rhs, False)
+        body_accelerations(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, w.fdy[k], w.acc)
         for l in range(nf):
-            joint_wrench_in(w, m.fr_body[l], w.fR[l], w.fC[k, l])
+            i = m.fr_body[l]
+            subtree_force(w.Mhat[i], w.Bhat[i], w.acc[i, :6 + m.ns[i]], w.Fsub[l], m.vstart[i] + m.nj[i] + m.ns[i], w.fdy[k],
+                          False, F)
+            wrench_in_joint_frame(w.fR[l], w.rhoP[i], F, w.fC[k, l])
             w.fG[k, l] = w.fdy[k, m.fr_v[l]]
     fv = w.fvec
     T, Tn, sdd0, sgn, coef, R, dT, xs = fv[FV_T], fv[FV_TN], fv[FV_SDD0], fv[FV_SGN], fv[FV_COEF], fv[FV_R], fv[FV_DT], fv[FV_X]

@@ -25,7 +25,7 @@ from .rotations import (add3, axis_angle_into, cross3, expmap_into, left_jacobia
                         vec3)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def forward_kinematics(m, w, q, v):
     """Positions, orientations, velocities and the recursive matrices of every body.
 

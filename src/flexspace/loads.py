@@ -20,7 +20,7 @@ from numba import njit
 from .rotations import cross3, mm3_into, put3, sub3, tmatvec3, vec3
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def joint_frame(m, w, i, R):
     """Rotation (into ``R``) from the output frame of tree body ``i``'s inboard joint, whose
     x axis is the joint axis, to the absolute frame, after the kinematics."""
@@ -28,12 +28,12 @@ def joint_frame(m, w, i, R):
 
 
 @njit(cache=True)
-def joint_wrench_in(w, i, R, out):
-    """Wrench (N, N m) the inboard joint of tree body ``i`` transmits, in the frame ``R``
-    (from :func:`joint_frame`), from ``w.Fhat`` after the recursive inverse dynamics;
-    linear in ``w.Fhat``."""
-    F = vec3(w.Fhat[i])
-    M = sub3(vec3(w.Fhat[i], 3), cross3(w.rhoP[i], F))  # moment about the joint point P_i
+def wrench_in_joint_frame(R, rhoP, F6, out):
+    """The joint wrench (N, N m) in the frame ``R`` (from :func:`joint_frame`) of the
+    subtree force ``F6`` (force, moment about the body origin: rows 0-5 of ``F^_i``), with
+    ``rhoP`` the joint point's offset from the body origin; linear in ``F6``."""
+    F = vec3(F6)
+    M = sub3(vec3(F6, 3), cross3(rhoP, F))  # moment about the joint point P_i
     put3(out, 0, tmatvec3(R, F))
     put3(out, 3, tmatvec3(R, M))
 
@@ -42,7 +42,7 @@ def joint_wrench_in(w, i, R, out):
 def joint_wrench(m, w, i, out):
     """Wrench (N, N m) the inboard joint of tree body ``i`` transmits, in its output frame."""
     joint_frame(m, w, i, w.R33[0])
-    joint_wrench_in(w, i, w.R33[0], out)
+    wrench_in_joint_frame(w.R33[0], w.rhoP[i], w.Fhat[i], out)
 
 
 @njit(cache=True)

@@ -28,7 +28,7 @@ def modal_slice_q(m, q, i):
     return q[qa:qa + m.ns[i]]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def body_terms(m, w, q, v):
     """Kinematics, then ``M_i``, inertia bias and applied force of every body (absolute frame)."""
     forward_kinematics(m, w, q, v)
@@ -166,12 +166,13 @@ def composite_to_parent(d, TQ, sp, Mi, Mj, col):
             Mj[6 + b, 3 + r] += t[r]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def mass_matrix_and_bias(m, w):
     """``Z`` (eq. 96) into ``w.Z`` and ``z`` into ``w.z`` after ``body_terms``.
 
     ``z`` holds the velocity, gravity, load and modal elastic terms; joint springs
-    ``f_s`` and inputs are added by the caller.
+    ``f_s`` and inputs are added by the caller. Also fills ``w.gacc`` (bias accelerations),
+    ``w.Mhat``/``w.Bhat`` (composite mass and bias force of each subtree) and ``w.Fsub``.
     """
     nb = m.parent.size
     # bias accelerations g_i = T_ij g_j + beta_i (eq. 57)
@@ -194,7 +195,7 @@ def mass_matrix_and_bias(m, w):
                 w.Mhat[i, r, k] = w.Mw[i, r, k]
                 acc += w.Mw[i, r, k] * w.gacc[i, k]
             w.Bhat[i, r] = acc
-    X, Y = w.X, w.Y
+    X = w.X
     for i in range(nb - 1, -1, -1):
         j = m.parent[i]
         if j < 0:
@@ -203,7 +204,9 @@ def mass_matrix_and_bias(m, w):
         composite_to_parent(w.d[i], w.TQ[i], sp, w.Mhat[i], w.Mhat[j], X[0])
         force_to_parent(w.d[i], w.TQ[i], sp, w.Bhat[i], w.Bhat[j])
     # z = -U^T B^ ; Z_lk = U_l^T (T ... T)^T M^_k U_k, walking from k to the root.
-    # X[c] holds column c of M^_k U_k (then of its transport to each ancestor).
+    # X[c] holds column c of M^_k U_k (then of its transport to each ancestor); at the body
+    # of a friction joint it is also kept: w.Fsub[f, c] (zero for coordinates outside its subtree).
+    w.Fsub[:, :, :] = 0.0
     for k in range(nb):
         ny = m.nj[k] + m.ns[k]
         if ny == 0:
@@ -232,11 +235,50 @@ def mass_matrix_and_bias(m, w):
                 force_to_parent_inplace(w.d[l], w.TQ[l], sp, X[c])
             l = p
             vl = m.vstart[l]
+            f = m.fr_of_body[l]
+            if f >= 0:  # the force map of the subtree at a friction joint (friction.py)
+                for c in range(ny):
+                    for r in range(6):
+                        w.Fsub[f, vk + c, r] = X[c, r]
             for r in range(m.nj[l] + m.ns[l]):
                 for c in range(ny):
                     acc = u_transpose(w.U[l], m.nj[l], X[c], r)
                     w.Z[vl + r, vk + c] = acc
                     w.Z[vk + c, vl + r] = acc
+
+
+@njit(cache=True)
+def body_accelerations(parent, nj, ns, vstart, d, TQ, U, ydd, acc):
+    """``acc[i]`` = the part of ``v_dot_i`` linear in ``y_ddot`` (eq. 50 without ``beta``):
+    ``T_ij v_dot_j + U_i y_ddot_i``, for the model's tree (``parent``, ``nj``, ``ns``,
+    ``vstart``) and the kinematics' ``w.d``, ``w.TQ``, ``w.U`` (plain arrays: a call that passes
+    the whole model and workspace costs more than this pass)."""
+    for i in range(parent.size):
+        j = parent[i]
+        if j >= 0:
+            motion_from_parent(d[i], TQ[i], ns[j], acc[j], acc[i])
+        else:
+            acc[i, :6] = 0.0
+        for r in range(6, 6 + ns[i]):
+            acc[i, r] = 0.0
+        u_apply(U[i], nj[i], ns[i], ydd[vstart[i]:], acc[i])
+
+
+@njit(cache=True)
+def subtree_force(Mhat, Bhat, acc, Fsub, first, ydd, bias, out):
+    """Rows 0-5 of ``F^_i`` (the inertia minus applied force of the subtree of body ``i``,
+    about its origin) for accelerations ``ydd``, from ``Mhat = w.Mhat[i]``, ``Bhat = w.Bhat[i]``,
+    ``acc = w.acc[i, :6 + s]`` (after :func:`body_accelerations`) and ``Fsub = w.Fsub[f]`` of its friction
+    index ``f``: ``F^_i = M^_i v_dot_i + sum_k (T...)^T M^_k U_k y_ddot_k`` over the strict
+    subtree (whose coordinates start at ``first``; the composite-rigid-body identity), plus
+    ``B^_i`` with ``bias`` (the velocity, gravity and load terms)."""
+    for r in range(6):
+        a = Bhat[r] if bias else 0.0
+        for k in range(acc.size):
+            a += Mhat[r, k] * acc[k]
+        for c in range(first, ydd.size):
+            a += Fsub[c, r] * ydd[c]
+        out[r] = a
 
 
 @njit(cache=True)
@@ -285,7 +327,7 @@ def cholesky_solve(L, b, x):
         x[i] = t / L[i, i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def unconstrained_rhs(m, w, q, v, u, rhs):
     """``z + f_s + u`` after ``mass_matrix_and_bias`` (the right side of eq. 97 without friction)."""
     joint_spring_forces(m, q, v, rhs)
@@ -309,7 +351,7 @@ def forward_dynamics(m, w, q, v, u, vdot):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def recursive_inverse_dynamics(m, w, vdot, tau, bias=True):
     """After ``body_terms``: body accelerations ``v_dot_i`` (eq. 50), subtree wrenches
     ``w.Fhat`` and generalized forces ``tau = Z y_ddot - z`` (Newton-Euler backward pass).

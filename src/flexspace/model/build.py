@@ -6,12 +6,15 @@ Joints of the file expand into tree bodies the way the paper models them (§2.2,
   the outboard body on a second revolute about the same axis (theta+, the elastic
   deflection) carrying the spring k and damper c (eq. 34);
 - a rigid revolute with a rotor keeps the rotor on the joint coordinate and welds the
-  outboard body to it (the k -> infinity limit of the Spong joint).
+  outboard body to it (the k -> infinity limit of the Spong joint). Where the outboard
+  body's frame origin (the joint point) has no deformation, as on any rigid body or a beam
+  root, the rotor is merged into it: one tree body instead of two (as Pinocchio merges
+  bodies on fixed joints), the same mechanics at about half the cost.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -199,6 +202,15 @@ class TreeBody:
     joint: str = ""  # name of the file's joint (sub-joint name for Cardan axes)
     role: str = ""  # "motor" | "link" | "rigid" | "weld" | "free" | "fixed"
     friction: object = None  # schema.Friction of the revolute axis, on its motor/rigid tree body
+    rotor_axial_inertia: float | None = None  # kg m^2, when a rotor rides on this body's coordinate
+
+    @property
+    def motor_inertia(self) -> float:
+        """Inertia on the joint coordinate's own body about the axis (kg m^2): the rotor's
+        where there is one (also when merged into the link), else the body's."""
+        if self.rotor_axial_inertia is not None:
+            return self.rotor_axial_inertia
+        return float(self.body.inv.I0 @ self.axis @ self.axis)
 
 
 def _perpendicular_frame(n: np.ndarray) -> np.ndarray:
@@ -263,12 +275,19 @@ def expand_tree(spec, bodies: dict[str, PhysicalBody], source: str) -> list[Tree
         if ax.flexible:
             r = add(TreeBody(rname, rb, parent, REVOLUTE, n, q_marker, Marker(np.zeros(3), np.zeros((3, 0)),
                              np.zeros((3, 0))), f"{ax.name}.motor", joint=ax.name, role="motor",
-                             friction=ax.friction))
+                             friction=ax.friction, rotor_axial_inertia=float(rb.inv.I0 @ n @ n)))
             rq = Marker(np.zeros(3), np.zeros((3, 0)), np.zeros((3, 0)))
             return add(TreeBody(child_body.name, child_body, r, REVOLUTE, n, rq, child_body.marker([0.0, 0.0, 0.0], where),
                                 f"{ax.name}.deflection", ax.stiffness, ax.damping, joint=ax.name, role="link"))
+        p_marker = child_body.marker([0.0, 0.0, 0.0], where)
+        if not (p_marker.phi.any() or p_marker.psi.any()):  # merge the rotor into the link
+            merged = replace(child_body, inv=inv.with_rigid_point_body(child_body.inv, rb.inv.mass, rb.inv.I0))
+            return add(TreeBody(child_body.name, merged, parent, REVOLUTE, n, q_marker, p_marker, ax.name,
+                                joint=ax.name, role="rigid", friction=ax.friction,
+                                rotor_axial_inertia=float(rb.inv.I0 @ n @ n)))
         r = add(TreeBody(rname, rb, parent, REVOLUTE, n, q_marker, Marker(np.zeros(3), np.zeros((3, 0)),
-                         np.zeros((3, 0))), ax.name, joint=ax.name, role="rigid", friction=ax.friction))
+                         np.zeros((3, 0))), ax.name, joint=ax.name, role="rigid", friction=ax.friction,
+                         rotor_axial_inertia=float(rb.inv.I0 @ n @ n)))
         rq = Marker(np.zeros(3), np.zeros((3, 0)), np.zeros((3, 0)))
         return add(TreeBody(child_body.name, child_body, r, FIXED, np.zeros(3), rq,
                             child_body.marker([0.0, 0.0, 0.0], where), None, joint=ax.name, role="weld"))
@@ -427,8 +446,10 @@ def compile_arrays(tree: list[TreeBody], gravity, loads) -> tuple[ModelArrays, l
         p[FR_VISC], p[FR_VSTR], p[FR_SIG0], p[FR_SIG1] = f.viscous, f.stribeck_velocity, f.lugre_sigma0, f.lugre_sigma1
         p[FR_STICK], p[FR_VSTICK] = f.uses_stiction() and ms > 0.0, f.stick_velocity  # nothing sticks at mu_s = 0
 
+    fr_of_body = np.full(nb, -1, np.int64)
+    fr_of_body[fr_body] = np.arange(nf)
     arrays = ModelArrays(
-        fr_body=fr_body, fr_v=fr_v, fr_law=fr_law, fr_par=fr_par,
+        fr_body=fr_body, fr_v=fr_v, fr_law=fr_law, fr_par=fr_par, fr_of_body=fr_of_body,
         parent=parent, jtype=jtype, nj=nj, ns=ns, vstart=vstart, qstart=qstart, nv=nv, nq=nq,
         mass=mass, jk=jk, jc=jc, gravity=np.asarray(gravity, float), load_body=lb, load_pos=lpos,
         load_phi=lphi, load_psi=lpsi, load_force=lf, load_torque=lt, **a)

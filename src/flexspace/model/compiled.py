@@ -36,8 +36,8 @@ ModelArrays = namedtuple(
         # joint output frame: rotation from the joint frame to the frame with x = axis
         "out_rot",
         # joint friction: tree body whose inboard joint carries it, its slip coordinate in v,
-        # law code and parameters (columns FR_* below)
-        "fr_body", "fr_v", "fr_law", "fr_par",
+        # law code and parameters (columns FR_* below); per tree body its friction index or -1
+        "fr_body", "fr_v", "fr_law", "fr_par", "fr_of_body",
     ],
 )
 
@@ -57,7 +57,7 @@ Workspace = namedtuple(
         # stored as rows: U[i, c] is column c)
         "r", "A", "AF", "rhoQ", "rhoP", "vel", "d", "TQ", "U", "beta", "EQ", "PhiQ", "EP", "PhiP",
         # body terms, composite recursion and system matrices (bodies.py, system.py)
-        "gacc", "Mw", "bw", "fw", "Mhat", "Bhat", "acc", "Fhat", "Z", "z", "L", "rhs", "X", "Y",
+        "gacc", "Mw", "bw", "fw", "Mhat", "Bhat", "acc", "Fhat", "Z", "z", "L", "rhs", "X",
         # 3x3 and 3 x S scratch of the kernels
         "R33", "R3S",
         # friction loop (friction.py): per friction joint k
@@ -65,6 +65,8 @@ Workspace = namedtuple(
         # its scratch: joint-frame rotations, per-joint vectors (columns FV_*), trial loads and
         # load gradients, a small system, a held-joint index and a unit vector in v
         "fR", "fvec", "fWt", "fgrad", "fA", "fidx", "fstate_k", "fe",
+        # subtree force map at each friction joint's body (system.mass_matrix_and_bias)
+        "Fsub",
     ],
 )
 
@@ -84,11 +86,12 @@ def workspace(m: ModelArrays) -> Workspace:
         gacc=np.zeros((nb, D)), Mw=np.zeros((nb, D, D)), bw=np.zeros((nb, D)),
         fw=np.zeros((nb, D)), Mhat=np.zeros((nb, D, D)), Bhat=np.zeros((nb, D)),
         acc=np.zeros((nb, D)), Fhat=np.zeros((nb, D)), Z=np.zeros((nv, nv)),
-        z=np.zeros(nv), L=np.zeros((nv, nv)), rhs=np.zeros(nv), X=np.zeros((D, D)), Y=np.zeros((D, D)),
+        z=np.zeros(nv), L=np.zeros((nv, nv)), rhs=np.zeros(nv), X=np.zeros((D, D)),
         R33=np.zeros((4, 3, 3)), R3S=np.zeros((2, 3, S)),
         fW0=np.zeros((nf, 6)), fW=np.zeros((nf, 6)), fC=np.zeros((nf, nf, 6)), fdy=np.zeros((nf, nv)),
         fG=np.zeros((nf, nf)), fT=np.zeros(nf), fWprev=np.zeros((nf, 6)),
         fstate=np.zeros(nf, np.int64),
         fR=np.zeros((nf, 3, 3)), fvec=np.zeros((N_FV, nf)), fWt=np.zeros((nf, 6)), fgrad=np.zeros((nf, 6)),
         fA=np.zeros((nf, nf + 1)), fidx=np.zeros(nf, np.int64), fstate_k=np.zeros(nf, np.int64), fe=np.zeros(nv),
+        Fsub=np.zeros((nf, nv, 6)),
     )

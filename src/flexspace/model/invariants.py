@@ -85,3 +85,12 @@ def rigid(mass: float, com, inertia_com) -> Invariants:
         Q=np.zeros((0, 0, 3, 3)), Sr0=z3s, Sr1=np.zeros((0, 3, 0)), JPsi=z3s,
         Me=np.zeros((0, 0)),
     )
+
+
+def with_rigid_point_body(I: Invariants, mass: float, inertia) -> Invariants:
+    """``I`` plus a rigid body of ``mass`` (kg) centred at the frame origin with ``inertia``
+    (kg m^2, about the origin), where the mode shapes vanish (a clamped root): only the mass
+    and the inertia about the origin change; every modal invariant is a sum weighted by the
+    mode shapes there, i.e. zero."""
+    return Invariants(mass=I.mass + float(mass), S0=I.S0.copy(), S1=I.S1, I0=I.I0 + np.asarray(inertia, float),
+                      P=I.P, Q=I.Q, Sr0=I.Sr0, Sr1=I.Sr1, JPsi=I.JPsi, Me=I.Me)
