@@ -131,6 +131,24 @@ def test_solved_loop_satisfies_equations_and_matches_brute_force_root(law):
         assert np.abs(brute.x - sol["vdot"]).max() <= 1e-8 * max(1.0, np.abs(sol["vdot"]).max())
 
 
+@pytest.mark.parametrize("location", ["motor", "link"])
+def test_loop_loads_equal_newton_euler_wrenches(location):
+    """The loop forms its loads from the composite inertias of Z (system.subtree_force), not by
+    a Newton-Euler pass: at the solution they must equal the recursive inverse dynamics'
+    joint wrenches (robot.reaction_wrenches), component by component, flexible links included."""
+    robot = paper_with(law="adams", mu_static=0.12, mu_dynamic=0.1, location=location,
+                       preload=0.3, use_bending_moment=True)
+    rng = np.random.default_rng(11)
+    for _ in range(4):
+        q = robot.neutral()
+        q[7:] = rng.normal(size=robot.nq - 7) * 0.3
+        v = rng.normal(size=robot.nv)
+        u = robot.joint_actuation() @ (DRIVE * rng.uniform(-1, 1, 6))
+        sol = robot.friction_dynamics(q, v, u)
+        W = robot.reaction_wrenches(q, v, sol["vdot"])[robot.model.fr_body]
+        assert np.abs(sol["wrench"] - W).max() <= 1e-11 * np.abs(W).max()
+
+
 def test_lagged_approaches_implicit_for_small_steps():
     robot = paper_with(law="adams", mu_static=0.12, mu_dynamic=0.1)
     imp = run(robot, 0.5, 2.5e-4, friction="implicit", sample_dt=0.01)

@@ -233,7 +233,7 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
     e[:] = 0.0
     for k in range(nf):
         e[m.fr_v[k]] = 1.0
-        cholesky_solve(w.L, e, w.fdy[k])
+        cholesky_solve(w.L, e, w.fdy[k], m.fr_v[k])
         e[m.fr_v[k]] = 0.0
         body_accelerations(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, w.fdy[k], w.acc)
         for l in range(nf):
