@@ -132,3 +132,52 @@ def test_torque_saturation_per_actuator(paper_robot):
     res = flexspace.simulate(paper_robot, 0.2, inputs=ctl, dt=5e-4, sample_dt=0.01, friction="off")
     drive = res.u[:, [j.motor_v for j in paper_robot.joints]]
     assert np.abs(drive).max() <= 0.05 and np.isclose(np.abs(drive).max(), 0.05)
+
+
+def _python_sampled(cls):
+    """The same controller with ``__call__`` overridden: simulate then samples it from Python
+    every cycle instead of running its compiled law (feedback.py)."""
+    class Sampled(cls):
+        def __call__(self, *args):
+            return super().__call__(*args)
+
+    return Sampled
+
+
+@pytest.fixture(scope="module")
+def smooth_friction_robot():
+    """The paper robot with the smooth adams law: Coulomb stick-slip would turn round-off
+    differences between the two evaluation orders into different stick decisions."""
+    d = copy.deepcopy(tomllib.loads(preset_path("paper").read_text()))
+    for j in d["joints"]:
+        for ax in j.get("axes", [j]):
+            if "friction" in ax:
+                ax["friction"].update(law="adams", mu_static=0.12, mu_dynamic=0.1)
+    return flexspace.robot_from_dict(d, "paper, adams friction")
+
+
+@pytest.mark.parametrize("case", ["paper", "realisable-wheel", "jointpd", "realisable-lagged"])
+def test_compiled_control_loop_equals_python_sampled_controller(smooth_friction_robot, case):
+    """The whole controlled loop runs compiled (law, friction compensation, RK4); it must give
+    what calling the Python controller each cycle gives, friction compensation included."""
+    paper_robot = smooth_friction_robot
+    tr = trajectory.Quintic(np.zeros(6), TARGETS, 1.0)
+    kw, fmode = {}, "implicit"
+    if case == "paper":
+        cls, kw = control.PaperComputedTorque, dict(control_dt=0.01, controlled=("base", "joints", "modes"))
+    elif case == "jointpd":
+        cls, kw = control.JointPD, dict(control_dt=0.002)
+    else:
+        cls, kw = control.RealisableComputedTorque, dict(reaction_wheel=True, limits=5.0)
+        fmode = "lagged" if case.endswith("lagged") else "implicit"
+    runs = []
+    for c in (cls, _python_sampled(cls)):
+        ctl = c(paper_robot, tr, **kw)
+        assert (ctl.feedback_law(0.01, 3) is None) == (c is not cls)
+        res = flexspace.simulate(paper_robot, 0.3, inputs=ctl, dt=5e-4, sample_dt=0.01, friction=fmode)
+        assert res.ok
+        runs.append((res, ctl.log))
+    (a, log_a), (b, log_b) = runs
+    assert len(log_a) == len(log_b) and np.allclose([t for t, _ in log_a], [t for t, _ in log_b], rtol=0, atol=1e-12)
+    assert np.abs(a.u - b.u).max() <= 1e-9 * max(1.0, np.abs(b.u).max())
+    assert np.abs(a.q - b.q).max() <= 1e-10 and np.abs(a.v - b.v).max() <= 1e-8

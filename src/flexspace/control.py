@@ -140,6 +140,39 @@ class _Base:
         self.log.append((t, u.copy()))
         return u
 
+    def feedback_law(self, cycle_dt: float, n_cycles: int):
+        """This controller as arrays for the compiled loop (feedback.FeedbackLaw), sampled at
+        ``k cycle_dt`` (s) for ``k < n_cycles``; None when a subclass changed ``__call__``
+        without giving its law (the loop then calls it from Python every cycle)."""
+        mro = type(self).__mro__
+        if next(c for c in mro if "__call__" in c.__dict__) is not next(c for c in mro if "_law" in c.__dict__):
+            return None
+        r, g = self.robot, self.groups
+        th, thd, thdd, _ = self.trajectory(np.arange(n_cycles) * cycle_dt)
+        nv, nj = r.nv, len(r.joints)
+        qs = r.model.qstart
+        law = dict(ct=np.zeros(nv), kp=np.zeros(nv), kd=np.zeros(nv), exclude_springs=0, pd_kp=np.zeros(nj),
+                   pd_kd=np.zeros(nj), wheel=np.zeros(4), friction_comp=0)
+        law.update(self._law())
+        law["ct"] = np.asarray(law["ct"], float)
+        ints = lambda x: np.asarray(x, np.int64)  # noqa: E731
+        from .feedback import FeedbackLaw
+
+        return FeedbackLaw(
+            traj=np.ascontiguousarray(np.stack([th, thd, thdd], axis=1)),
+            motor_v=ints([j.motor_v for j in r.joints]), motor_q=ints([qs[j.motor] for j in r.joints]),
+            defl_v=ints([j.deflection_v for j in r.joints if j.flexible]),
+            defl_q=ints([qs[j.link] for j in r.joints if j.flexible]),
+            mode_v=ints(g.modes), mode_q=ints([r.q_index(r.v_labels[iv]) for iv in g.modes]),
+            base_v=g.base_translation[0] if g.base_translation else -1,
+            limits=self.limits.astype(float), **{k: (np.asarray(x, float) if np.ndim(x) else x)
+                                                 for k, x in law.items()})
+
+    def record_log(self, times, u, q_start):
+        """After a compiled run: the (t, u) of every control sample, as calling it would log."""
+        self.log = [(float(t), x.copy()) for t, x in zip(times, u)]
+        self._base0 = np.asarray(q_start, float).copy()
+
 
 class PaperComputedTorque(_Base):
     """The paper's computed-torque controller with friction compensation (eqs. 103-106):
@@ -186,6 +219,11 @@ class PaperComputedTorque(_Base):
         a = acc + self.kd * edot + self.kp * e
         C = self.C
         return self._finish(t, self._computed_torque(q, v, C, a[C], friction_force))
+
+    def _law(self):
+        ct = np.zeros(self.robot.nv)
+        ct[self.C] = 1.0
+        return dict(ct=ct, kp=self.kp, kd=self.kd, friction_comp=int(self.friction_compensation))
 
 
 class RealisableComputedTorque(_Base):
@@ -242,6 +280,13 @@ class RealisableComputedTorque(_Base):
             u[br] = tw
         return self._finish(t, u)
 
+    def _law(self):
+        ct = np.zeros(self.robot.nv)
+        ct[self.groups.motor] = 1.0
+        wheel = [float(bool(self.reaction_wheel and self.groups.base_rotation)), *self.wheel_gains, self.wheel_limit]
+        return dict(ct=ct, exclude_springs=1, pd_kp=self.kp_j, pd_kd=self.kd_j, wheel=wheel,
+                    friction_comp=int(self.friction_compensation))
+
 
 class JointPD(_Base):
     """Baseline: independent PD on each joint's motor-side angle with trajectory feed-forward
@@ -261,6 +306,9 @@ class JointPD(_Base):
         for k, j in enumerate(r.joints):
             u[j.motor_v] = self.kp_j[k] * (th[k] - q[r.model.qstart[j.motor]]) + self.kd_j[k] * (thd[k] - v[j.motor_v])
         return self._finish(t, u)
+
+    def _law(self):
+        return dict(pd_kp=self.kp_j, pd_kd=self.kd_j)
 
 
 # ------------------------------------------------------------------------------ metrics

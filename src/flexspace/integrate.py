@@ -20,6 +20,7 @@ from numba import njit
 from .kinematics import coordinate_rates
 from .friction import (IMPLICIT, INFO_ITER, INFO_RESIDUAL, INFO_STATUS, LAGGED, LUGRE, NOT_CONVERGED, NOT_SPD,
                        OFF, STUCK, friction_outputs, friction_solve, lugre_rate, stick_impulse)
+from .feedback import feedback_force
 from .model.compiled import FR_STICK, FREE, workspace
 
 _METHODS_ADAPTIVE = ("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA")
@@ -222,6 +223,44 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
 
 
 @njit(cache=True)
+def rk4_feedback(m, w, wc, law, q, v, zb, prev, q_start, u, u_prev, scratch, c0, c1, hold, dt, nsteps, every,
+                 fmode, ftol, fmaxit, max_speed, row0, out_q, out_v, out_u, out_f, out_info, out_z, out_loss, acc,
+                 u_log):
+    """Control cycles ``c0 .. c1-1`` of a sampled feedback law (feedback.py) held over ``hold``
+    RK4 steps each, all compiled: at each cycle the law's output ``u`` at the current state
+    (logged in ``u_log[c]``), then :func:`rk4_segment`. Cycle 0 also records sample 0.
+    ``u_prev`` carries the last cycle's output; ``scratch``: (5, nv). Returns ``(rows_written, steps_done, code,
+    index)`` as rk4_segment, counting from cycle ``c0``."""
+    nv = v.size
+    zero = scratch[4]
+    rows = 0
+    done = 0
+    for c in range(c0, c1):
+        k = c * hold
+        if k >= nsteps:
+            break
+        if not feedback_force(m, w, wc, law, c, q, v, q_start, u_prev, fmode, ftol, fmaxit, scratch[:4], u):
+            return rows, done, 1, -1
+        for r in range(nv):
+            u_log[c, r] = u[r]
+            u_prev[r] = u[r]
+            zero[r] = 0.0
+        if c == 0:
+            _record(m, w, q, v, zb, u, zero, zero, zero, 0.0, fmode, ftol, fmaxit, row0, out_q, out_v, out_u,
+                    out_f, out_info, out_z, out_loss, 0.0)
+            rows += 1
+        n = min(hold, nsteps - k)
+        r, s_done, code, idx = rk4_segment(m, w, q, v, zb, prev, k * dt, k, dt, n, every, u, zero, zero, zero,
+                                           fmode, ftol, fmaxit, max_speed, row0 + rows, out_q, out_v, out_u,
+                                           out_f, out_info, out_z, out_loss, acc)
+        rows += r
+        done += s_done
+        if code:
+            return rows, done, code, idx
+    return rows, done, 0, -1
+
+
+@njit(cache=True)
 def _axpy(out, x, h, k):
     """``out = x + h k`` without temporaries."""
     for r in range(out.size):
@@ -349,6 +388,31 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
             ff = robot.friction_actuation() @ np.where(d["state"] == STUCK, 0.0, d["torque"])
         return np.asarray(inputs(t, q, v, ff), float)
 
+    law = inputs.feedback_law(hold * dt, -(-nsteps // hold)) if hasattr(inputs, "feedback_law") else None
+    if law is not None:  # the whole loop compiled: the law at every cycle, then its RK4 steps
+        wc = workspace(m)
+        ncyc = law.traj.shape[0]
+        u_log = np.zeros((ncyc, robot.nv))
+        u, u_prev, scratch = np.zeros(robot.nv), np.zeros(robot.nv), np.zeros((5, robot.nv))
+        q_start = q.copy()
+        chunk = max(1, ncyc // 50) if progress is not None else ncyc
+        rows = step = 0
+        code, idx = 0, -1
+        for c0 in range(0, ncyc, chunk):
+            r, s_done, code, idx = rk4_feedback(m, w, wc, law, q, v, zb, prev, q_start, u, u_prev, scratch, c0,
+                                                min(ncyc, c0 + chunk), hold, dt, nsteps, every, fmode, ftol, fmaxit,
+                                                max_speed, rows, out_q, out_v, out_u, out_f, out_info, out_z,
+                                                out_loss, acc, u_log)
+            rows += r
+            step += s_done
+            if progress is not None:
+                progress(step * dt, nsteps * dt)
+            if code:
+                break
+        ran = -(-step // hold) if step else 0
+        inputs.record_log(np.arange(ncyc)[:max(ran, 1)] * hold * dt, u_log[:max(ran, 1)], q_start)
+        return _result(robot, m, nf, nout, every, dt, rows, step, code, idx, acc, strict, out_q, out_v, out_u,
+                       out_f, out_info, out_z, out_loss)
     first = inputs.arrays(robot.nv) if sine else (u_at(0.0), zero, zero, zero)
     _record(m, w, q, v, zb, *first, 0.0, fmode, ftol, fmaxit, 0, out_q, out_v, out_u, out_f, out_info, out_z,
             out_loss, 0.0)
@@ -367,6 +431,14 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
         k += n
         if progress is not None:
             progress(step * dt, nsteps * dt)
+    return _result(robot, m, nf, nout, every, dt, rows, step, code, idx, acc, strict, out_q, out_v, out_u, out_f,
+                   out_info, out_z, out_loss)
+
+
+def _result(robot, m, nf, nout, every, dt, rows, step, code, idx, acc, strict, out_q, out_v, out_u, out_f, out_info,
+            out_z, out_loss):
+    """The SimulationResult of an RK4 run from its output arrays (``rows`` written, ``step``
+    steps done, failure ``code``/``idx`` as rk4_segment's)."""
     t = np.arange(nout) * every * dt
     stats = {"steps": int(step), "evaluations": 4 * int(step), "dt": dt, "impulse_loss": float(acc[0]),
              "friction_nonconverged": int(acc[1]), "friction_max_iterations": int(acc[2]),
