@@ -23,7 +23,8 @@ from flexspace.model import preset_path
 from flexspace.model.compiled import workspace
 
 ROOT = Path(__file__).resolve().parents[1]
-DT_42 = 5e-4  # step of the paper-4.2 timing (its scenario file's)
+DT_42 = 5e-4  # step of the paper-4.2 scenario file
+ADAMS_DTS = (1e-3, 0.005 / 7, 5e-4)  # steps tried with the adams law (each divides the 5 ms sampling)
 sys.path.insert(0, str(ROOT / "tests"))
 
 
@@ -151,9 +152,9 @@ def nodal_link(n_nodes, tmp):
 ADAMS = {"joints.*.friction.law": "adams", "joints.*.friction.mu_static": 0.12, "joints.*.friction.mu_dynamic": 0.1}
 
 
-def scenario_timing(name, dt, duration=None, overrides=None):
-    """Wall time (warm) of the scenario's first variant at ``dt`` and the largest joint-angle
-    change (rad) when ``dt`` is halved."""
+def scenario_timing(name, dt, duration=None, overrides=None, variant=None):
+    """Wall time (warm) of the scenario's variant (default: the first) at ``dt`` and the largest
+    joint-angle change (rad) when ``dt`` is halved."""
     sc = flexspace.load_scenario(name)
     out = {}
     for h in (dt, dt / 2):
@@ -164,7 +165,7 @@ def scenario_timing(name, dt, duration=None, overrides=None):
         if overrides:
             data["overrides"] = {**data.get("overrides", {}), **overrides}
         s2 = flexspace.scenario.scenario_from_dict(data, name, sc.text)
-        v = s2.spec.variants[0] if s2.spec.variants else None
+        v = next((x for x in s2.spec.variants if x.name == variant), s2.spec.variants[0]) if s2.spec.variants else None
         flexspace.scenario.run_variant(s2, v)  # warm
         t0 = time.perf_counter()
         run = flexspace.scenario.run_variant(s2, v)
@@ -267,24 +268,30 @@ def main():
     lines += ["", "Flat in nodes: the hot path uses the modal invariants, not node sums.", ""]
 
     lines += ["## Scenario wall time (warm cache), accuracy by step halving", "",
-              "| scenario (first variant) | friction law | simulated (s) | dt (s) | wall (s) | "
+              "| scenario (variant) | friction law | simulated (s) | dt (s) | wall (s) | "
               "max joint-angle change when dt is halved (rad) |", "|---|---|---|---|---|---|"]
     scen = {}
-    for name, law, dt, ov in (("paper-4.1-verification", "-", 5e-4, None), ("paper-4.2-friction", "adams", DT_42, ADAMS),
-                              ("paper-4.2-friction", "adams", 2 * DT_42, ADAMS),
-                              ("paper-4.2-friction", "coulomb", DT_42, None),
-                              ("paper-4.2-friction", "coulomb", DT_42 / 4, None)):
-        w, err, dur = scenario_timing(name, dt, overrides=ov)
+    runs = [("paper-4.1-verification", "-", 5e-4, None, None)]
+    runs += [("paper-4.2-friction", "adams", dt, ADAMS, None) for dt in ADAMS_DTS]
+    runs += [("paper-4.2-friction", "coulomb", dt, None, None) for dt in (DT_42, DT_42 / 4)]
+    runs += [("paper-4.3-tracking", "coulomb", 5e-4, None, v) for v in ("paper-controller", "realisable")]
+    for name, law, dt, ov, var in runs:
+        w, err, dur = scenario_timing(name, dt, overrides=ov, variant=var)
         scen[(name, law, dt)] = (w, err)
-        lines.append(f"| {name} | {law} | {dur:g} | {dt:g} | {w:.2f} | {err:.2e} |")
+        label = f"{name} ({var or 'first'})"
+        lines.append(f"| {label} | {law} | {dur:g} | {dt:.3g} | {w:.2f} | {err:.2e} |")
         print(name, law, dt, w, err, flush=True)
+    ok = [dt for dt in ADAMS_DTS if scen[("paper-4.2-friction", "adams", dt)][1] <= 1e-6]
+    dt42 = max(ok) if ok else min(ADAMS_DTS)
     c1, c4 = scen[("paper-4.2-friction", "coulomb", DT_42)][1], scen[("paper-4.2-friction", "coulomb", DT_42 / 4)][1]
     order = np.log(c1 / c4) / np.log(4.0)
     dt_needed = DT_42 / 4 * (1e-6 / c4) ** (1.0 / max(order, 1e-3)) if c4 > 1e-6 else DT_42 / 4
     lines += ["", f"The pure Coulomb law is not smooth (the friction torque jumps when a joint reverses and joints "
               f"stick and slip), so RK4 loses its order: the halving change falls with dt^{order:.2f} here, and "
               f"1e-6 rad would take dt ≈ {dt_needed:.1e} s (extrapolated), i.e. "
-              f"{DT_42 / dt_needed:.0f} times the steps of the adams law.", ""]
+              f"{dt42 / dt_needed:.0f} times the steps of the adams law at dt = {dt42:.3g} s. paper-4.3 runs its "
+              f"controllers inside the compiled loop (the law, friction compensation and RK4; feedback.py), the "
+              f"realisable one at its 1 ms cycle.", ""]
 
     b = batch_throughput()
     lines += ["## Batch throughput", "", "| Dask workers | wall (s) | runs/s | mean time per run (s) |", "|---|---|---|---|"]
@@ -308,16 +315,16 @@ def main():
     print("startup", cold, warm, flush=True)
     ra = rows[0][2] / rows[0][3][0] if rows[0][3] else float("nan")
     rd = rows[3][2] / rows[3][3][0] if rows[3][3] else float("nan")
-    w42, e42 = scen[("paper-4.2-friction", "adams", DT_42)]
+    w42, e42 = scen[("paper-4.2-friction", "adams", dt42)]
     verdict = [("(a) <= 1.5 x ABA", ra <= 1.5, f"{ra:.1f} x"), ("(d) <= 3 x ABA on (a)'s model", rd <= 3, f"{rd:.1f} x"),
                ("paper-4.2-friction <= 1 s wall, halving <= 1e-6 rad (adams)", w42 <= 1.0 and e42 <= 1e-6,
-                f"{w42:.2f} s, {e42:.1e} rad at dt {DT_42:g} s"),
+                f"{w42:.2f} s, {e42:.1e} rad at dt {dt42:.3g} s"),
                ("cost flat in nodes", True, "flat (table above)"), ("exponent in bodies <= 2", expo <= 2, f"{expo:.2f}"),
                ("warm-cache start <= 2 s", warm <= 2.0, f"{warm:.2f} s")]
     lines += ["", "## Targets (issue #6)", "", "| target | met | measured |", "|---|---|---|"]
     lines += [f"| {a} | {'yes' if b else 'no'} | {c} |" for a, b, c in verdict]
-    evals = int(round(10.0 / DT_42)) * 4
-    e2 = scen[("paper-4.2-friction", "adams", 2 * DT_42)][1]
+    evals = int(round(10.0 / dt42)) * 4
+    e2 = scen[("paper-4.2-friction", "adams", 1e-3)][1]
     lines += ["", "How the kernels are written: no allocation per evaluation (3-vectors are tuples in registers, "
               "every matrix lives in the Workspace); T_ij and U_i are applied by their structure (a shift and the "
               "inboard modal columns; U's modal rows are the identity), composite inertias move by the "
@@ -330,8 +337,8 @@ def main():
               "factorised densely; merging welded bodies when the model is compiled and an articulated-body pass "
               "are the next steps. (d): the loop needs one triangular solve and one linear Newton-Euler pass per "
               "friction joint (six here), about as much again as (c). paper-4.2: the accuracy asked for "
-              f"(halving changes joint angles by <= 1e-6 rad) needs dt = {DT_42:g} s with the adams law "
-              f"({2 * DT_42:g} s gives {e2:.1e} rad), i.e. {evals} friction evaluations for 10 s; 1 s wall would need "
+              f"(halving changes joint angles by <= 1e-6 rad) needs dt = {dt42:.3g} s with the adams law "
+              f"(1e-3 s gives {e2:.1e} rad), i.e. {evals} friction evaluations for 10 s; 1 s wall would need "
               f"{1e6 / evals:.0f} µs each. Controllers (paper-4.3) are still sampled from Python once per control "
               "cycle.", ""]
     (ROOT / "docs" / "performance.md").write_text("\n".join(lines) + "\n")

@@ -281,7 +281,8 @@ def expand_tree(spec, bodies: dict[str, PhysicalBody], source: str) -> list[Tree
                                 f"{ax.name}.deflection", ax.stiffness, ax.damping, joint=ax.name, role="link"))
         p_marker = child_body.marker([0.0, 0.0, 0.0], where)
         if not (p_marker.phi.any() or p_marker.psi.any()):  # merge the rotor into the link
-            merged = replace(child_body, inv=inv.with_rigid_point_body(child_body.inv, rb.inv.mass, rb.inv.I0))
+            merged = replace(child_body, inv=inv.with_rigid_point_body(child_body.inv, rb.inv.mass, rb.inv.I0),
+                             kind="rotor" if child_body.kind == "massless" else child_body.kind)
             return add(TreeBody(child_body.name, merged, parent, REVOLUTE, n, q_marker, p_marker, ax.name,
                                 joint=ax.name, role="rigid", friction=ax.friction,
                                 rotor_axial_inertia=float(rb.inv.I0 @ n @ n)))
