@@ -324,23 +324,26 @@ def main():
     lines += ["", "## Targets (issue #6)", "", "| target | met | measured |", "|---|---|---|"]
     lines += [f"| {a} | {'yes' if b else 'no'} | {c} |" for a, b, c in verdict]
     evals = int(round(10.0 / dt42)) * 4
-    e2 = scen[("paper-4.2-friction", "adams", 1e-3)][1]
+    e2 = scen[("paper-4.2-friction", "adams", 2 * dt42)][1] if 2 * dt42 in ADAMS_DTS else float("nan")
     lines += ["", "How the kernels are written: no allocation per evaluation (3-vectors are tuples in registers, "
               "every matrix lives in the Workspace); T_ij and U_i are applied by their structure (a shift and the "
               "inboard modal columns; U's modal rows are the identity), composite inertias move by the "
               "parallel-axis theorem, columns are stored as rows so products read contiguous memory; the friction "
               "loop reuses one Cholesky factor, warm-starts from the last evaluation and computes each friction "
-              "joint's frame once; RK4 stages and the input are inside the compiled loop.", "",
-              "What limits the rest. (a): the tree is built for flexible robots, so the paper robot with rigid joints "
-              "still has 13 tree bodies for 12 coordinates (each rotor and the link welded to it are separate bodies, "
-              "Pinocchio merges them) and Z is formed by walking every coordinate to the root (O(n depth)) and "
-              "factorised densely; merging welded bodies when the model is compiled and an articulated-body pass "
-              "are the next steps. (d): the loop needs one triangular solve and one linear Newton-Euler pass per "
-              "friction joint (six here), about as much again as (c). paper-4.2: the accuracy asked for "
-              f"(halving changes joint angles by <= 1e-6 rad) needs dt = {dt42:.3g} s with the adams law "
-              f"(1e-3 s gives {e2:.1e} rad), i.e. {evals} friction evaluations for 10 s; 1 s wall would need "
-              f"{1e6 / evals:.0f} µs each. Controllers (paper-4.3) are still sampled from Python once per control "
-              "cycle.", ""]
+              "joint's frame once; RK4 stages, the input and the controllers are inside the compiled loop; helpers that "
+              "take the whole model and workspace are inlined (a call passing them costs about 0.5 µs).", "",
+              "What limits the rest. (a) and (b): Z is formed by walking every coordinate to the root "
+              "(O(n depth), the composite-rigid-body algorithm in the paper's T, U) and factorised densely, and the "
+              "kernels are written for flexible trees (every body carries the modal padding and the deformation "
+              "branches); Pinocchio's ABA is O(n) on the same bodies. An articulated-body pass in the "
+              "paper's T, U (the modal coordinates eliminated with the joint's, body by body) is the next step. (d): "
+              "the loop adds per friction joint one triangular solve, one forward acceleration pass and the six "
+              "subtree loads (the loads come from the composite inertias of Z, no Newton-Euler pass), about as much "
+              "again as (c); in a run each evaluation also iterates the fixed point about 6 times from the previous "
+              "stage's torques (measured by hand: 1.3 µs an iteration). paper-4.2: the accuracy asked for (halving changes joint angles "
+              f"by <= 1e-6 rad) needs dt = {dt42:.3g} s with the adams law ({2 * dt42:.3g} s gives {e2:.1e} rad), "
+              f"i.e. {evals} friction evaluations for 10 s; 1 s wall would need {1e6 / evals:.0f} µs each, the run "
+              f"takes {1e6 * w42 / evals:.0f}.", ""]
     (ROOT / "docs" / "performance.md").write_text("\n".join(lines) + "\n")
     print("wrote docs/performance.md")
 

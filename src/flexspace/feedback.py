@@ -26,8 +26,8 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from .friction import OFF, STUCK, friction_solve
-from .system import body_terms, joint_spring_forces, mass_matrix_and_bias
+from .friction import INFO_STATUS, NOT_SPD, OFF, STUCK, friction_solve
+from .system import body_terms, cholesky_factor, joint_spring_forces, mass_matrix_and_bias
 
 FeedbackLaw = namedtuple("FeedbackLaw", [
     "traj",  # (n_samples, 3, n_joints): desired angle (rad), rate (rad/s), acceleration (rad/s^2)
@@ -87,6 +87,8 @@ def feedback_force(m, w, wc, law, k, q, v, q_start, u_prev, fmode, ftol, fmaxit,
         zb[:] = 0.0
         info = scratch[2, :4]
         friction_solve(m, wc, q, v, u_prev, zb, fmode, ftol, fmaxit, scratch[3], info)
+        if info[INFO_STATUS] == NOT_SPD:
+            return False
         for c in range(nf):
             if wc.fstate[c] != STUCK:
                 ff[m.fr_v[c]] += wc.fT[c]
@@ -98,6 +100,8 @@ def feedback_force(m, w, wc, law, k, q, v, q_start, u_prev, fmode, ftol, fmaxit,
     if nc > 0:
         body_terms(m, wc, q, v)
         mass_matrix_and_bias(m, wc)
+        if not cholesky_factor(wc.Z, wc.L):
+            return False
         h = scratch[1]
         joint_spring_forces(m, q, v, h)
         for r in range(nv):
