@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import dataclasses
 import sys
-import time
 from pathlib import Path
 
 import mujoco
@@ -50,6 +49,7 @@ import numpy as np
 import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from pinocchio_ref import (
     Node,
@@ -58,6 +58,7 @@ from pinocchio_ref import (
     random_tree,
     rotor_inertia,
 )
+from timing import best_of
 
 
 def _v(values) -> str:
@@ -172,15 +173,6 @@ def _random_state(model, data, rng, base_velocity=True):
     data.qfrc_applied[:] = rng.normal(size=model.nv) * 10
 
 
-def _best_of(f, reps=5):
-    ts = []
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        n = f()
-        ts.append((time.perf_counter() - t0) / n)
-    return min(ts)
-
-
 def us_mujoco(flexible_joints: bool, n=20000) -> tuple[float, int]:
     """Microseconds per ``mujoco.mj_forward`` call (Python loop, best of 5) and nv."""
     model, data = mujoco_model(flexible_joints)
@@ -192,7 +184,7 @@ def us_mujoco(flexible_joints: bool, n=20000) -> tuple[float, int]:
             mujoco.mj_forward(model, data)
         return n
 
-    return _best_of(f) * 1e6, model.nv
+    return best_of(f) * 1e6, model.nv
 
 
 def _compare(nodes: list[Node], rng, n_states: int) -> float:

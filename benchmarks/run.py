@@ -21,6 +21,7 @@ from flexspace import friction as fr
 from flexspace import system
 from flexspace.model import preset_path
 from flexspace.model.compiled import workspace
+from timing import best_of
 
 ROOT = Path(__file__).resolve().parents[1]
 DT_42 = 5e-4  # step of the paper-4.2 scenario file
@@ -38,15 +39,6 @@ def _loop_fd(m, w, q, v, u, out, n):
 def _loop_friction(m, w, q, v, u, zb, out, info, n):
     for _ in range(n):
         fr.friction_solve(m, w, q, v, u, zb, fr.IMPLICIT, 1e-12, 50, out, info)
-
-
-def best_of(f, reps=5):
-    ts = []
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        n = f()
-        ts.append((time.perf_counter() - t0) / n)
-    return min(ts)
 
 
 def paper_variant(links_flexible, joints_flexible, friction):

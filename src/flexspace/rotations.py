@@ -192,19 +192,9 @@ def quat_to_matrix_into(q, k, out):
 
 @njit(cache=True)
 def axis_angle_into(n, theta, out):
-    """Rotation by ``theta`` (rad) about the unit axis ``n`` (Rodrigues) into ``out``."""
-    c, sn = np.cos(theta), np.sin(theta)
-    omc = 1.0 - c
-    for i in range(3):
-        for j in range(3):
-            out[i, j] = omc * n[i] * n[j]
-        out[i, i] += c
-    out[0, 1] -= sn * n[2]
-    out[0, 2] += sn * n[1]
-    out[1, 0] += sn * n[2]
-    out[1, 2] -= sn * n[0]
-    out[2, 0] -= sn * n[1]
-    out[2, 1] += sn * n[0]
+    """Rotation by ``theta`` (rad) about the unit axis ``n`` into ``out`` (Rodrigues:
+    ``1 + sin(theta) skew(n) + (1 - cos(theta)) skew(n)^2``)."""
+    _eye_skew_sq(n, np.sin(theta), 1.0 - np.cos(theta), out)
 
 
 @njit(cache=True)

@@ -132,18 +132,9 @@ def composite_to_parent(d, TQ, sp, Mi, Mj, col):
             Mj[3 + r, 3 + k] += Mi[3 + r, 3 + k] - (c[r] * d[k] + d[r] * c[k]) - mass * d[r] * d[k]
         Mj[3 + r, 3 + r] += 2.0 * dc + mass * dd
     # (t, r) block -skew(c + m d) and its transpose
-    Mj[0, 4] += cn[2]
-    Mj[0, 5] -= cn[1]
-    Mj[1, 3] -= cn[2]
-    Mj[1, 5] += cn[0]
-    Mj[2, 3] += cn[1]
-    Mj[2, 4] -= cn[0]
-    Mj[4, 0] += cn[2]
-    Mj[5, 0] -= cn[1]
-    Mj[3, 1] -= cn[2]
-    Mj[5, 1] += cn[0]
-    Mj[3, 2] += cn[1]
-    Mj[4, 2] -= cn[0]
+    for r, k, x in ((0, 1, cn[2]), (0, 2, -cn[1]), (1, 0, -cn[2]), (1, 2, cn[0]), (2, 0, cn[1]), (2, 1, -cn[0])):
+        Mj[r, 3 + k] += x
+        Mj[3 + k, r] += x
     for b in range(sp):
         for r in range(6):  # col = M^_i[:6, :6] TQ_b
             acc = 0.0
