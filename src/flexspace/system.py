@@ -196,8 +196,8 @@ def mass_matrix_and_bias(m, w):
         force_to_parent(w.d[i], w.TQ[i], sp, w.Bhat[i], w.Bhat[j])
     # z = -U^T B^ ; Z_lk = U_l^T (T ... T)^T M^_k U_k, walking from k to the root.
     # X[c] holds column c of M^_k U_k (then of its transport to each ancestor); at the body
-    # of a friction joint it is also kept: w.Fsub[f, c] (zero for coordinates outside its subtree).
-    w.Fsub[:, :, :] = 0.0
+    # of a friction joint it is also kept: w.Fsub[f, c]. Coordinates outside that subtree are
+    # never written (the topology is fixed), so they keep the zeros of the allocation.
     for k in range(nb):
         ny = m.nj[k] + m.ns[k]
         if ny == 0:
