@@ -62,6 +62,11 @@ def _quat_xyzw_matrix(x, y, z, w):
         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
+def _modal_range(m, i):
+    """First modal coordinate of tree body ``i`` in q and in v, and its number of modes."""
+    return int(m.qstart[i] + (7 if m.jtype[i] == FREE else m.nj[i])), int(m.vstart[i] + m.nj[i]), int(m.ns[i])
+
+
 def _ad(d):
     """Motion cross-product matrix of the twist d = [v, w] (Pinocchio order): ad_d x = d x x."""
     v0, v1, v2, w0, w1, w2 = d
@@ -161,12 +166,9 @@ class PinocchioReference:
             vp[self.rev[:, 3]] = v[self.rev[:, 1]]
         m = r.model
         for ch in self.beams:
-            i = ch.tree_index
-            s = int(m.ns[i])
+            qa, va, s = _modal_range(m, ch.tree_index)
             if s == 0:
                 continue
-            qa = int(m.qstart[i] + (7 if m.jtype[i] == FREE else m.nj[i]))
-            va = int(m.vstart[i] + m.nj[i])
             a, ad = q[qa:qa + s], v[va:va + s]
             rot, rotd = ch.psi @ a, ch.psi @ ad  # rotation vector of each piece (pieces, 3)
             for k, pairs in enumerate(ch.hinges):
@@ -201,12 +203,9 @@ class PinocchioReference:
         if any(int(m.ns[ch.tree_index]) for ch in self.beams):
             pin.forwardKinematics(self.model, self.data, qp)
             for ch in self.beams:
-                i = ch.tree_index
-                s = int(m.ns[i])
+                qa, va, s = _modal_range(m, ch.tree_index)
                 if s == 0:
                     continue
-                qa = int(m.qstart[i] + (7 if m.jtype[i] == FREE else m.nj[i]))
-                va = int(m.vstart[i] + m.nj[i])
                 q[qa:qa + s] = ch.fit @ self._deflections(ch).ravel()
                 v[va:va + s] = np.nan
         return q, v
