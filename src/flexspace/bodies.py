@@ -20,7 +20,7 @@ from numba import njit
 from .rotations import add3, cross3, dot3, matvec3, mm3_into, modal3, put3, scale3, sub3, tmatvec3, vec3
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _set_rigid_block(Mw, mass, S, AI, A):
     """Rows/columns 0-5 of ``M_i`` in the absolute frame: ``[[m 1, -skew(S)], [skew(S), AI A^T]]``."""
     for r in range(6):
@@ -34,7 +34,7 @@ def _set_rigid_block(Mw, mass, S, AI, A):
     Mw[4, 0], Mw[5, 0], Mw[3, 1], Mw[5, 1], Mw[3, 2], Mw[4, 2] = S[2], -S[1], -S[2], S[0], S[1], -S[0]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rigid_body_terms(mass, S0, I0, gravity, A, om, AI, Mw, bw, fw):
     """``M_i``, inertia bias and gravity force of a rigid body straight in the absolute frame
     (the s = 0 case of eqs. 29-31; ``om`` angular velocity tuple, ``AI`` 3x3 scratch): with ``S = A S0`` and ``I = A I0 A^T``,

@@ -45,7 +45,7 @@ INFO_ITER, INFO_RESIDUAL, INFO_STATUS, INFO_NEWTON = 0, 1, 2, 3
 OK, NOT_CONVERGED, NOT_SPD = 0, 1, 2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def adams_step(x, x0, h0, x1, h1):
     """ADAMS STEP: cubic from ``(x0, h0)`` to ``(x1, h1)``, flat outside."""
     if x <= x0:
@@ -56,26 +56,26 @@ def adams_step(x, x0, h0, x1, h1):
     return h0 + (h1 - h0) * d * d * (3.0 - 2.0 * d)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def surface_speed(par, omega):
     """Slip velocity on the pin surface ``Rp omega`` (m/s); ``omega`` itself if Rp = 0."""
     return par[FR_RP] * omega if par[FR_RP] > 0.0 else omega
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def lugre_g(par, vs):
     """LuGre steady-state coefficient g(v) = mu_d + (mu_s - mu_d) exp(-(v/v_str)^2)."""
     return par[FR_MUD] + (par[FR_MUS] - par[FR_MUD]) * np.exp(-(vs / par[FR_VSTR]) ** 2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def lugre_rate(par, omega, zb):
     """Bristle state rate ``z_dot = v - sigma0 |v| z / g(v)`` (m/s, surface units)."""
     vs = surface_speed(par, omega)
     return vs - par[FR_SIG0] * abs(vs) * zb / lugre_g(par, vs)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def slip_coefficient(law, par, omega, zb):
     """Signed friction coefficient mu(omega) of a slipping joint: ``T = -mu L - c_v omega``.
 
@@ -100,7 +100,7 @@ def slip_coefficient(law, par, omega, zb):
     return par[FR_SIG0] * zb + par[FR_SIG1] * lugre_rate(par, omega, zb)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def normal_load(par, W, grad):
     """Load term ``L = T_preload + Rn N1 + Rp N2 + Rp N3`` (N m, eqs. 62-65) of a joint
     wrench ``W`` and its gradient ``dL/dW`` into ``grad`` (6)."""

@@ -95,7 +95,7 @@ N_OUT_FRICTION = 7  # columns of friction.friction_outputs
 N_INFO = 4  # friction loop info per sample: iterations, residual, status, newton iterations
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rhs(m, w, q, v, zb, u0, amp, om, ph, t, fmode, ftol, fmaxit, qd, vd, zd, u, info):
     """State derivative at ``t``: q_dot, v_dot (with friction), LuGre z_dot. False if the
     evaluation failed (Z not positive definite)."""
@@ -149,9 +149,7 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
     nv = v.size
     nz = zb.size
     qa, va, za = np.empty(nq), np.empty(nv), np.empty(nz)
-    k1q, k2q, k3q, k4q = np.empty(nq), np.empty(nq), np.empty(nq), np.empty(nq)
-    k1v, k2v, k3v, k4v = np.empty(nv), np.empty(nv), np.empty(nv), np.empty(nv)
-    k1z, k2z, k3z, k4z = np.empty(nz), np.empty(nz), np.empty(nz), np.empty(nz)
+    kq, kv, kz = np.empty((4, nq)), np.empty((4, nv)), np.empty((4, nz))
     u = np.empty(nv)
     info = np.zeros(N_INFO)
     hit = np.empty(nz, np.int64)
@@ -159,53 +157,50 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
     rows = 0
     for step in range(nsteps):
         t = t0 + step * dt  # t0 = step0 * dt
-        if not _rhs(m, w, q, v, zb, u0, amp, om, ph, t, fmode, ftol, fmaxit, k1q, k1v, k1z, u, info):
-            return rows, step, 1, -1
-        if fmode != OFF and nz > 0:
-            n = 0
-            for k in range(nz):
-                if m.fr_par[k, FR_STICK] > 0:
-                    s = v[m.fr_v[k]]
-                    if (w.fstate[k] == STUCK and s != 0.0) or s * prev[k] < 0.0 or crossed[k]:
-                        hit[n] = k
-                        n += 1
-            if n > 0:
-                acc[0] += stick_impulse(m, w, v, hit, n)
-                if not _rhs(m, w, q, v, zb, u0, amp, om, ph, t, fmode, ftol, fmaxit, k1q, k1v, k1z, u, info):
-                    return rows, step, 1, -1
-            if fmode == LAGGED:
+        s = 0
+        impulse = False
+        # one evaluation site for the four stages (the dynamics is inlined here once)
+        while s < 4:
+            h = 0.0 if s == 0 else (dt if s == 3 else 0.5 * dt)
+            if s == 0:
+                qa[:] = q
+                va[:] = v
+                za[:] = zb
+            else:
+                _axpy(qa, q, h, kq[s - 1])
+                _axpy(va, v, h, kv[s - 1])
+                _axpy(za, zb, h, kz[s - 1])
+            if not _rhs(m, w, qa, va, za, u0, amp, om, ph, t + h, fmode, ftol, fmaxit, kq[s], kv[s], kz[s], u, info):
+                return rows, step, 1, -1
+            if s == 0 and fmode != OFF and nz > 0:
+                if not impulse:  # held joints and joints that crossed zero: slip rate zeroed, stage redone
+                    n = 0
+                    for k in range(nz):
+                        if m.fr_par[k, FR_STICK] > 0:
+                            sk = v[m.fr_v[k]]
+                            if (w.fstate[k] == STUCK and sk != 0.0) or sk * prev[k] < 0.0 or crossed[k]:
+                                hit[n] = k
+                                n += 1
+                    if n > 0:
+                        acc[0] += stick_impulse(m, w, v, hit, n)
+                        impulse = True
+                        continue
+                if fmode == LAGGED:
+                    for k in range(nz):
+                        for c in range(6):
+                            w.fWprev[k, c] = w.fW[k, c]
+            _track(info, acc)
+            if s == 0:
                 for k in range(nz):
-                    for c in range(6):
-                        w.fWprev[k, c] = w.fW[k, c]
-        _track(info, acc)
-        for k in range(nz):
-            crossed[k] = False
-        _axpy(qa, q, 0.5 * dt, k1q)
-        _axpy(va, v, 0.5 * dt, k1v)
-        _axpy(za, zb, 0.5 * dt, k1z)
-        if not _rhs(m, w, qa, va, za, u0, amp, om, ph, t + 0.5 * dt, fmode, ftol, fmaxit, k2q, k2v, k2z, u, info):
-            return rows, step, 1, -1
-        _track(info, acc)
-        _crossings(m, v, va, crossed)
-        _axpy(qa, q, 0.5 * dt, k2q)
-        _axpy(va, v, 0.5 * dt, k2v)
-        _axpy(za, zb, 0.5 * dt, k2z)
-        if not _rhs(m, w, qa, va, za, u0, amp, om, ph, t + 0.5 * dt, fmode, ftol, fmaxit, k3q, k3v, k3z, u, info):
-            return rows, step, 1, -1
-        _track(info, acc)
-        _crossings(m, v, va, crossed)
-        _axpy(qa, q, dt, k3q)
-        _axpy(va, v, dt, k3v)
-        _axpy(za, zb, dt, k3z)
-        if not _rhs(m, w, qa, va, za, u0, amp, om, ph, t + dt, fmode, ftol, fmaxit, k4q, k4v, k4z, u, info):
-            return rows, step, 1, -1
-        _track(info, acc)
-        _crossings(m, v, va, crossed)
+                    crossed[k] = False
+            else:
+                _crossings(m, v, va, crossed)
+            s += 1
         for k in range(nz):
             prev[k] = v[m.fr_v[k]]
-        _rk4_update(q, dt, k1q, k2q, k3q, k4q)
-        _rk4_update(v, dt, k1v, k2v, k3v, k4v)
-        _rk4_update(zb, dt, k1z, k2z, k3z, k4z)
+        _rk4_update(q, dt, kq)
+        _rk4_update(v, dt, kv)
+        _rk4_update(zb, dt, kz)
         _normalize_quaternions(m, q)
         for k in range(nq):
             if not np.isfinite(q[k]):
@@ -268,10 +263,10 @@ def _axpy(out, x, h, k):
 
 
 @njit(cache=True)
-def _rk4_update(x, dt, k1, k2, k3, k4):
-    """``x += dt/6 (k1 + 2 k2 + 2 k3 + k4)`` without temporaries."""
+def _rk4_update(x, dt, k):
+    """``x += dt/6 (k1 + 2 k2 + 2 k3 + k4)`` (``k``: the four stage rates as rows) without temporaries."""
     for r in range(x.size):
-        x[r] += (dt / 6.0) * (k1[r] + 2.0 * k2[r] + 2.0 * k3[r] + k4[r])
+        x[r] += (dt / 6.0) * (k[0, r] + 2.0 * k[1, r] + 2.0 * k[2, r] + k[3, r])
 
 
 @njit(cache=True)

@@ -27,7 +27,7 @@ def joint_frame(m, w, i, R):
     mm3_into(w.AF[i], m.out_rot[i], R)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def wrench_in_joint_frame(R, rhoP, F6, out):
     """The joint wrench (N, N m) in the frame ``R`` (from :func:`joint_frame`) of the
     subtree force ``F6`` (force, moment about the body origin: rows 0-5 of ``F^_i``), with

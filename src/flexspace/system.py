@@ -43,7 +43,7 @@ def body_terms(m, w, q, v):
 
 # Products with T_ij and U_i by their structure (kinematics.py): T_ij = [[1, -skew(d), TQ_t],
 # [0, 1, TQ_r], [0, 0, 0]] and U_i = [U6; 0 | 1_s]. A dense product would cost (6+s)^2 per body.
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def motion_from_parent(d, TQ, sp, xj, out):
     """``out[:6] = (T_ij xj)[:6]`` for a motion-like ``xj`` of the inboard body (6 + sp rows);
     ``d``, ``TQ``: body ``i``'s ``w.d[i]``, ``w.TQ[i]``."""
@@ -59,7 +59,7 @@ def motion_from_parent(d, TQ, sp, xj, out):
             out[r] += TQ[c, r] * x
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def force_to_parent(d, TQ, sp, f, out):
     """``out[:6 + sp] += T_ij^T f`` for a force-like ``f`` of body ``i`` (its rows 0-5 count)."""
     for r in range(3):
@@ -74,7 +74,7 @@ def force_to_parent(d, TQ, sp, f, out):
         out[6 + c] += acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def force_to_parent_inplace(d, TQ, sp, f):
     """``f[:6 + sp] = T_ij^T f``: a force-like vector of body ``i`` moved to its inboard body."""
     for c in range(sp):  # first: the modal rows read the rigid rows before they change
@@ -87,7 +87,7 @@ def force_to_parent_inplace(d, TQ, sp, f):
     f[5] += d[0] * f[1] - d[1] * f[0]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def u_apply(U, nj, ns, y, out):
     """``out[:6 + ns] += U_i y`` (``U = w.U[i]``; ``y``: the body's joint and modal rates or
     accelerations; ``nj`` joint coordinates, ``ns`` modes)."""
@@ -99,7 +99,7 @@ def u_apply(U, nj, ns, y, out):
         out[6 + c] += y[nj + c]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def u_transpose(U, nj, f, c):
     """``(U_i^T f)[c]`` for a force-like ``f`` of body ``i`` (``U = w.U[i]``, ``nj`` joint coordinates)."""
     acc = 0.0
@@ -110,7 +110,7 @@ def u_transpose(U, nj, f, c):
     return acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def composite_to_parent(d, TQ, sp, Mi, Mj, col):
     """``M^_j += T_ij^T M^_i T_ij`` (``col``: a scratch row of length >= 6).
 
@@ -238,7 +238,7 @@ def mass_matrix_and_bias(m, w):
                     w.Z[vk + c, vl + r] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def body_accelerations(parent, nj, ns, vstart, d, TQ, U, ydd, acc):
     """``acc[i]`` = the part of ``v_dot_i`` linear in ``y_ddot`` (eq. 50 without ``beta``):
     ``T_ij v_dot_j + U_i y_ddot_i``, for the model's tree (``parent``, ``nj``, ``ns``,
@@ -255,7 +255,7 @@ def body_accelerations(parent, nj, ns, vstart, d, TQ, U, ydd, acc):
         u_apply(U[i], nj[i], ns[i], ydd[vstart[i]:], acc[i])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def subtree_force(Mhat, Bhat, acc, Fsub, first, ydd, bias, out):
     """Rows 0-5 of ``F^_i`` (the inertia minus applied force of the subtree of body ``i``,
     about its origin) for accelerations ``ydd``, from ``Mhat = w.Mhat[i]``, ``Bhat = w.Bhat[i]``,
@@ -267,9 +267,11 @@ def subtree_force(Mhat, Bhat, acc, Fsub, first, ydd, bias, out):
         a = Bhat[r] if bias else 0.0
         for k in range(acc.size):
             a += Mhat[r, k] * acc[k]
-        for c in range(first, ydd.size):
-            a += Fsub[c, r] * ydd[c]
         out[r] = a
+    for c in range(first, ydd.size):  # Fsub rows are contiguous
+        y = ydd[c]
+        for r in range(6):
+            out[r] += Fsub[c, r] * y
 
 
 @njit(cache=True)
@@ -302,7 +304,7 @@ def cholesky_factor(Z, L):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cholesky_solve(L, b, x, first=0):
     """Solve ``L L^T x = b`` with the factor from :func:`cholesky_factor`. ``first``: ``b`` is
     zero before this index (a unit load), so the forward substitution starts there."""
