@@ -29,15 +29,33 @@ ADAMS_DTS = (1e-3, 0.005 / 7, 5e-4)  # steps tried with the adams law (each divi
 sys.path.insert(0, str(ROOT / "tests"))
 
 
+# Each loop nudges a joint angle by +-1e-12 rad every evaluation, so that no part of the
+# evaluation can be hoisted out of the loop.
 @njit(cache=True)
 def _loop_fd(m, w, q, v, u, out, n):
-    for _ in range(n):
+    """system.forward_dynamics inlined in the loop (it is marked inline="always"): the kernel's cost."""
+    for k in range(n):
+        q[7] += 1e-12 if k % 2 else -1e-12
         system.forward_dynamics(m, w, q, v, u, out)
 
 
 @njit(cache=True)
+def _fd_call(m, w, q, v, u, out):
+    return system.forward_dynamics(m, w, q, v, u, out)
+
+
+@njit(cache=True)
+def _loop_fd_call(m, w, q, v, u, out, n):
+    """The same through a function call taking the model and workspace (as the integrator calls the dynamics)."""
+    for k in range(n):
+        q[7] += 1e-12 if k % 2 else -1e-12
+        _fd_call(m, w, q, v, u, out)
+
+
+@njit(cache=True)
 def _loop_friction(m, w, q, v, u, zb, out, info, n):
-    for _ in range(n):
+    for k in range(n):
+        q[7] += 1e-12 if k % 2 else -1e-12
         fr.friction_solve(m, w, q, v, u, zb, fr.IMPLICIT, 1e-12, 50, out, info)
 
 
@@ -64,17 +82,20 @@ def state(robot, rng):
     return q, v, u
 
 
-def us_per_eval(robot, friction=False, n=2000):
+def us_per_eval(robot, friction=False, n=2000, call=False):
+    """µs per evaluation: forward dynamics inlined in a compiled loop (``call``: through a function
+    call), or with ``friction`` the friction loop (friction.friction_solve, always a call)."""
     rng = np.random.default_rng(0)
     q, v, u = state(robot, rng)
     m, w = robot.model, workspace(robot.model)
     out = np.empty(robot.nv)
     if friction:
         zb, info = np.zeros(m.fr_body.size), np.zeros(4)
-        _loop_friction(m, w, q, v, u, zb, out, info, 1)
+        _loop_friction(m, w, q, v, u, zb, out, info, 2)
         return best_of(lambda: (_loop_friction(m, w, q, v, u, zb, out, info, n), n)[1]) * 1e6
-    _loop_fd(m, w, q, v, u, out, 1)
-    return best_of(lambda: (_loop_fd(m, w, q, v, u, out, n), n)[1]) * 1e6
+    loop = _loop_fd_call if call else _loop_fd
+    loop(m, w, q, v, u, out, 2)
+    return best_of(lambda: (loop(m, w, q, v, u, out, n), n)[1]) * 1e6
 
 
 def us_pinocchio(flexible_joints: bool, n=20000):
@@ -218,24 +239,29 @@ def main():
         pass
     for label, robot, fric in variants:
         t = us_per_eval(robot, fric)
+        tc = t if fric else us_per_eval(robot, call=True)
         first = label[:3]
         ref = pin_a if first in ("(a)", "(d)") else pin_b if first == "(b)" else None
         mj = mj_a if first in ("(a)", "(d)") else mj_b if first == "(b)" else None
-        rows.append((label, robot.nv, t, ref, mj))
-        print(label, robot.nv, f"{t:.1f} us", flush=True)
+        rows.append((label, robot.nv, t, ref, mj, tc))
+        print(label, robot.nv, f"{t:.2f} us, through a call {tc:.2f} us", flush=True)
     lines += ["## Forward dynamics of the paper robot", "",
-              "| variant | nv | flexspace (µs) | Pinocchio ABA (µs) | ratio | MuJoCo mj_forward (µs) | ratio |",
-              "|---|---|---|---|---|---|---|"]
+              "| variant | nv | flexspace (µs) | through a call (µs) | Pinocchio ABA (µs) | ratio | "
+              "MuJoCo mj_forward (µs) | ratio |", "|---|---|---|---|---|---|---|---|"]
 
     def cell(t, ref):
-        return f"{ref[0]:.2f} (nv {ref[1]}) | {t / ref[0]:.1f}" if ref else "- | -"
+        return f"{ref[0]:.2f} (nv {ref[1]}) | {t / ref[0]:.2f}" if ref else "- | -"
 
-    for label, nv, t, ref, mj in rows:
-        lines.append(f"| {label} | {nv} | {t:.1f} | {cell(t, ref)} | {cell(t, mj)} |")
+    for label, nv, t, ref, mj, tc in rows:
+        lines.append(f"| {label} | {nv} | {t:.2f} | {tc:.2f} | {cell(t, ref)} | {cell(t, mj)} |")
     lines += ["", "Peers on the rigid equivalents (links rigid; rotors merged into the links for (a), on their own "
               "revolutes with a spring for (b)); (d) is compared with (a)'s model, as the target states. Both peers "
               "are called from Python, so their figures include the binding overhead (about 1 µs for MuJoCo, "
-              "measured once with a C loop over mj_forward: 1.9 µs for (a)); flexspace is timed inside a compiled "
+              "measured once with a C loop over mj_forward: 1.9 µs for (a)). flexspace is timed inside a compiled "
+              "loop that nudges a joint angle every evaluation (nothing can be hoisted): 'flexspace' with "
+              "forward_dynamics inlined in the loop (the kernel; ratios use it), 'through a call' with the model and "
+              "workspace passed to a compiled function, which is how the integrator reaches the dynamics (its "
+              "friction_solve, also in (d)). "
               "loop. benchmarks/mujoco_ref.py checks the MuJoCo model against Pinocchio's ABA to 6e-13.", ""]
 
     lines += ["## Cost scaling", "", "| chain bodies | nv | µs/eval |", "|---|---|---|"]
@@ -308,7 +334,7 @@ def main():
     ra = rows[0][2] / rows[0][3][0] if rows[0][3] else float("nan")
     rd = rows[3][2] / rows[3][3][0] if rows[3][3] else float("nan")
     w42, e42 = scen[("paper-4.2-friction", "adams", dt42)]
-    verdict = [("(a) <= 1.5 x ABA", ra <= 1.5, f"{ra:.1f} x"), ("(d) <= 3 x ABA on (a)'s model", rd <= 3, f"{rd:.1f} x"),
+    verdict = [("(a) <= 1.5 x ABA", ra <= 1.5, f"{ra:.2f} x"), ("(d) <= 3 x ABA on (a)'s model", rd <= 3, f"{rd:.1f} x"),
                ("paper-4.2-friction <= 1 s wall, halving <= 1e-6 rad (adams)", w42 <= 1.0 and e42 <= 1e-6,
                 f"{w42:.2f} s, {e42:.1e} rad at dt {dt42:.3g} s"),
                ("cost flat in nodes", True, "flat (table above)"), ("exponent in bodies <= 2", expo <= 2, f"{expo:.2f}"),

@@ -331,7 +331,7 @@ def unconstrained_rhs(m, w, q, v, u, rhs):
         rhs[k] += w.z[k] + u[k]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def forward_dynamics(m, w, q, v, u, vdot):
     """``y_ddot`` from ``Z y_ddot = z + f_s + u`` (eq. 97 without friction).
 
