@@ -201,6 +201,7 @@ def batch_throughput(n_runs=8, duration=2.0):
         sweep.write_text(f'name = "batch"\nscenario = "paper-4.2-friction"\nvariant = "flexible-friction"\n'
                          f'duration = {duration}\nmetrics = ["max_deflection"]\n'
                          f'[[parameters]]\nkey = "joints.*.friction.mu"\nvalues = [{mus}]\n')
+        run_sweep(sweep, Path(tmp) / "warm", n_workers=1)  # fills the kernel cache for the sweep's path
         for workers in (1, 2):
             t0 = time.perf_counter()
             rows = run_sweep(sweep, Path(tmp) / f"out{workers}", n_workers=workers)
@@ -261,8 +262,7 @@ def main():
               "loop that nudges a joint angle every evaluation (nothing can be hoisted): 'flexspace' with "
               "forward_dynamics inlined in the loop (the kernel; ratios use it), 'through a call' with the model and "
               "workspace passed to a compiled function, which is how the integrator reaches the dynamics (its "
-              "friction_solve, also in (d)). "
-              "loop. benchmarks/mujoco_ref.py checks the MuJoCo model against Pinocchio's ABA to 6e-13.", ""]
+              "friction_solve, also in (d)). benchmarks/mujoco_ref.py checks the MuJoCo model against Pinocchio's ABA to 6e-13.", ""]
 
     lines += ["## Cost scaling", "", "| chain bodies | nv | µs/eval |", "|---|---|---|"]
     ns, ts = [], []
@@ -315,7 +315,7 @@ def main():
     lines += ["## Batch throughput", "", "| Dask workers | wall (s) | runs/s | mean time per run (s) |", "|---|---|---|---|"]
     lines += [f"| {k} | {v[0]:.1f} | {v[1]:.2f} | {v[2]:.2f} |" for k, v in b.items()]
     lines += ["", f"8 runs of paper-4.2-friction (2 s simulated, friction coefficient varied) through `flexspace sweep`'s "
-              f"run_sweep on a local cluster; wall includes starting the workers and loading the kernel cache. "
+              f"run_sweep on a local cluster, after one warm-up sweep; wall includes starting the workers and loading the kernel cache. "
               f"Speed-up on two cores: {b[1][0] / b[2][0]:.2f}.", ""]
     print("batch", b, flush=True)
     import subprocess
@@ -348,20 +348,24 @@ def main():
               "inboard modal columns; U's modal rows are the identity), composite inertias move by the "
               "parallel-axis theorem, columns are stored as rows so products read contiguous memory; the friction "
               "loop reuses one Cholesky factor, warm-starts from the last evaluation and computes each friction "
-              "joint's frame once; RK4 stages, the input and the controllers are inside the compiled loop; helpers that "
-              "take the whole model and workspace are inlined (a call passing them costs about 0.5 µs).", "",
-              "What limits the rest. (a) and (b): Z is formed by walking every coordinate to the root "
-              "(O(n depth), the composite-rigid-body algorithm in the paper's T, U) and factorised densely, and the "
-              "kernels are written for flexible trees (every body carries the modal padding and the deformation "
-              "branches); Pinocchio's ABA is O(n) on the same bodies. An articulated-body pass in the "
-              "paper's T, U (the modal coordinates eliminated with the joint's, body by body) is the next step. (d): "
-              "the loop adds per friction joint one triangular solve, one forward acceleration pass and the six "
-              "subtree loads (the loads come from the composite inertias of Z, no Newton-Euler pass), about as much "
-              "again as (c); in a run each evaluation also iterates the fixed point about 6 times from the previous "
-              "stage's torques (measured by hand: 1.3 µs an iteration). paper-4.2: the accuracy asked for (halving changes joint angles "
-              f"by <= 1e-6 rad) needs dt = {dt42:.3g} s with the adams law ({2 * dt42:.3g} s gives {e2:.1e} rad), "
-              f"i.e. {evals} friction evaluations for 10 s; 1 s wall would need {1e6 / evals:.0f} µs each, the run "
-              f"takes {1e6 * w42 / evals:.0f}.", ""]
+              "joint's frame once; RK4 stages, the input and the controllers are inside the compiled loop, the four "
+              "stages share one evaluation site. Every small helper (3-vector and 3x3 algebra, the T/U products, "
+              "the rigid-body terms, the friction law) is inlined at the Numba IR level: a compiled call that "
+              "passes arrays costs about 50 ns, one passing the whole model and workspace about 0.9 µs (the "
+              "'through a call' column).", "",
+              "What limits the rest. (d) and paper-4.2 are bound by arithmetic, not by overhead: per friction joint "
+              "the loop needs one triangular solve with Z's factor (nv^2), one forward acceleration pass and the "
+              "six subtree loads (6 nv each), about 9000 multiply-adds for the paper robot, which Numba's scalar "
+              "code runs at 1-2 per ns; (c) itself, on 13 bodies with modal padding, is already more than 3 x ABA "
+              "on (a). In a run each evaluation also iterates the fixed point about 4.4 times from the previous "
+              "stage's torques (measured over all evaluations of the run). paper-4.2: the accuracy asked for "
+              f"(halving changes joint angles by <= 1e-6 rad) needs dt = {dt42:.3g} s with the adams law "
+              f"({2 * dt42:.3g} s gives {e2:.1e} rad), i.e. {evals} friction evaluations for 10 s; 1 s wall would "
+              f"need {1e6 / evals:.0f} µs each, the run takes {1e6 * w42 / evals:.0f}. A larger step does not help "
+              "by itself: the friction law is only C1 (the STEP blend, |F_x| through zero), so an 8th-order method "
+              "(DOP853, tried by hand at 2.5 ms and 1.25 ms) stalls at about 2e-6 rad. Meeting both needs event "
+              "location at those switches (to keep the order and take large steps) and a cheaper friction "
+              "sensitivity (vectorised kernels over the friction joints).", ""]
     (ROOT / "docs" / "performance.md").write_text("\n".join(lines) + "\n")
     print("wrote docs/performance.md")
 
