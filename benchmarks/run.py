@@ -353,7 +353,9 @@ def main():
               "the rigid-body terms, the friction law) is inlined at the Numba IR level: a compiled call that "
               "passes arrays costs about 50 ns, one passing the whole model and workspace about 0.9 µs (the "
               "'through a call' column).", "",
-              "What limits the rest. (d) and paper-4.2 are bound by arithmetic, not by overhead: per friction joint "
+              "What limits the rest. "
+              "(a) misses by a few per cent: measured by stage (inlined loops, by hand) the kinematics take 1.2 µs, the rigid-body terms 0.9, forming Z and z 1.5 and the 12 x 12 Cholesky factor and solve 0.45 of its 4.0-4.5 µs; Z is formed by walking every coordinate to the root (the composite-rigid-body algorithm in the paper's T, U, O(n depth)) where Pinocchio's ABA is O(n), and the kernels carry the flexible-tree branches. "
+              "(d) and paper-4.2 are bound by arithmetic, not by overhead: per friction joint "
               "the loop needs one triangular solve with Z's factor (nv^2), one forward acceleration pass and the "
               "six subtree loads (6 nv each), about 9000 multiply-adds for the paper robot, which Numba's scalar "
               "code runs at 1-2 per ns; (c) itself, on 13 bodies with modal padding, is already more than 3 x ABA "
