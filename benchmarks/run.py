@@ -262,7 +262,8 @@ def main():
               "loop that nudges a joint angle every evaluation (nothing can be hoisted): 'flexspace' with "
               "forward_dynamics inlined in the loop (the kernel; ratios use it), 'through a call' with the model and "
               "workspace passed to a compiled function, which is how the integrator reaches the dynamics (its "
-              "friction_solve, also in (d)). benchmarks/mujoco_ref.py checks the MuJoCo model against Pinocchio's ABA to 6e-13.", ""]
+              "friction_solve, also in (d)). benchmarks/mujoco_ref.py checks the MuJoCo model against "
+              "Pinocchio's ABA to 6e-13.", ""]
 
     lines += ["## Cost scaling", "", "| chain bodies | nv | µs/eval |", "|---|---|---|"]
     ns, ts = [], []
@@ -315,7 +316,8 @@ def main():
     lines += ["## Batch throughput", "", "| Dask workers | wall (s) | runs/s | mean time per run (s) |", "|---|---|---|---|"]
     lines += [f"| {k} | {v[0]:.1f} | {v[1]:.2f} | {v[2]:.2f} |" for k, v in b.items()]
     lines += ["", f"8 runs of paper-4.2-friction (2 s simulated, friction coefficient varied) through `flexspace sweep`'s "
-              f"run_sweep on a local cluster, after one warm-up sweep; wall includes starting the workers and loading the kernel cache. "
+              f"run_sweep on a local cluster, after one warm-up sweep; wall includes starting the workers and "
+              f"loading the kernel cache. "
               f"Speed-up on two cores: {b[1][0] / b[2][0]:.2f}.", ""]
     print("batch", b, flush=True)
     import subprocess
@@ -354,7 +356,11 @@ def main():
               "passes arrays costs about 50 ns, one passing the whole model and workspace about 0.9 µs (the "
               "'through a call' column).", "",
               "What limits the rest. "
-              "(a) misses by a few per cent: measured by stage (inlined loops, by hand) the kinematics take 1.2 µs, the rigid-body terms 0.9, forming Z and z 1.5 and the 12 x 12 Cholesky factor and solve 0.45 of its 4.0-4.5 µs; Z is formed by walking every coordinate to the root (the composite-rigid-body algorithm in the paper's T, U, O(n depth)) where Pinocchio's ABA is O(n), and the kernels carry the flexible-tree branches. "
+              "(a) misses by a few per cent: measured by stage (inlined loops, by hand) the kinematics take 1.2 µs, "
+              "the rigid-body terms 0.9, forming Z and z 1.5 and the 12 x 12 Cholesky factor and solve 0.45 of its "
+              "4.0-4.5 µs; Z is formed by walking every coordinate to the root (the composite-rigid-body algorithm "
+              "in the paper's T, U, O(n depth)) where Pinocchio's ABA is O(n), and the kernels carry the "
+              "flexible-tree branches. "
               "(d) and paper-4.2 are bound by arithmetic, not by overhead: per friction joint "
               "the loop needs one triangular solve with Z's factor (nv^2), one forward acceleration pass and the "
               "six subtree loads (6 nv each), about 9000 multiply-adds for the paper robot, which Numba's scalar "
