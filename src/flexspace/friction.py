@@ -30,12 +30,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .loads import joint_frame, wrench_in_joint_frame
+from .loads import joint_frame, wrench_in_joint_frame, wrench_of_force_moment
 from .model.compiled import (FR_MUD, FR_MUS, FR_PRELOAD, FR_RB, FR_RN, FR_RP, FR_SIG0, FR_SIG1, FR_STICK,
                              FR_USE_BEND, FR_USE_FORCE, FR_USE_PRE, FR_VISC, FR_VS, FR_VSTICK, FR_VSTR)
 from .model.compiled import FV_B, FV_COEF, FV_DT, FV_R, FV_SDD0, FV_SGN, FV_T, FV_TN, FV_X
-from .system import (body_accelerations, body_terms, cholesky_factor, cholesky_solve, mass_matrix_and_bias,
-                     subtree_force, unconstrained_rhs)
+from .system import (body_accelerations, body_accelerations_columns, body_terms, cholesky_factor, cholesky_solve,
+                     cholesky_solve_columns, mass_matrix_and_bias, subtree_force, subtree_force_columns,
+                     unconstrained_rhs)
 
 COULOMB, ADAMS, TANH, STRIBECK, LUGRE = 0, 1, 2, 3, 4
 IMPLICIT, LAGGED, OFF = 0, 1, 2
@@ -229,19 +230,25 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
         i = m.fr_body[k]
         subtree_force(w.Mhat[i], w.Bhat[i], w.acc[i, :6 + m.ns[i]], w.Fsub[k], m.vstart[i] + m.nj[i] + m.ns[i], ydd, True, F)
         wrench_in_joint_frame(w.fR[k], w.rhoP[i], F, w.fW0[k])
-    e = w.fe
-    e[:] = 0.0
+    # all friction joints at once, one column each: D = Z^-1 E, its accelerations, the
+    # subtree forces and the loads C_k
+    D = w.fD
+    first = nv
     for k in range(nf):
-        e[m.fr_v[k]] = 1.0
-        cholesky_solve(w.L, e, w.fdy[k], m.fr_v[k])
-        e[m.fr_v[k]] = 0.0
-        body_accelerations(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, w.fdy[k], w.acc)
-        for l in range(nf):
-            i = m.fr_body[l]
-            subtree_force(w.Mhat[i], w.Bhat[i], w.acc[i, :6 + m.ns[i]], w.Fsub[l], m.vstart[i] + m.nj[i] + m.ns[i], w.fdy[k],
-                          False, F)
-            wrench_in_joint_frame(w.fR[l], w.rhoP[i], F, w.fC[k, l])
-            w.fG[k, l] = w.fdy[k, m.fr_v[l]]
+        first = min(first, m.fr_v[k])
+        for r in range(nv):
+            D[r, k] = 0.0
+        D[m.fr_v[k], k] = 1.0
+    cholesky_solve_columns(w.L, first, D)
+    body_accelerations_columns(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, D, w.facc)
+    FK = w.fF
+    for l in range(nf):
+        i = m.fr_body[l]
+        subtree_force_columns(w.Mhat[i], w.facc[i], w.Fsub[l], m.vstart[i] + m.nj[i] + m.ns[i], m.ns[i], D, FK)
+        for k in range(nf):
+            wrench_of_force_moment(w.fR[l], w.rhoP[i], (FK[0, k], FK[1, k], FK[2, k]), (FK[3, k], FK[4, k], FK[5, k]),
+                                   w.fC[k, l])
+            w.fG[k, l] = D[m.fr_v[l], k]
     fv = w.fvec
     T, Tn, sdd0, sgn, coef, R, dT, xs = fv[FV_T], fv[FV_TN], fv[FV_SDD0], fv[FV_SGN], fv[FV_COEF], fv[FV_R], fv[FV_DT], fv[FV_X]
     state = w.fstate_k
@@ -349,7 +356,7 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
                 acc += w.fC[l, k, c] * T[l]
             w.fW[k, c] = acc
         for r in range(nv):
-            ydd[r] += w.fdy[k, r] * T[k]
+            ydd[r] += D[r, k] * T[k]
 
 
 @njit(cache=True)
@@ -392,5 +399,5 @@ def stick_impulse(m, w, v, joints, n):
         loss += 0.5 * lam[a] * b[a]  # 1/2 omega^T G^-1 omega
         ka = joints[a]
         for r in range(v.size):
-            v[r] += w.fdy[ka, r] * lam[a]
+            v[r] += w.fD[r, ka] * lam[a]
     return loss

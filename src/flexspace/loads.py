@@ -32,8 +32,14 @@ def wrench_in_joint_frame(R, rhoP, F6, out):
     """The joint wrench (N, N m) in the frame ``R`` (from :func:`joint_frame`) of the
     subtree force ``F6`` (force, moment about the body origin: rows 0-5 of ``F^_i``), with
     ``rhoP`` the joint point's offset from the body origin; linear in ``F6``."""
-    F = vec3(F6)
-    M = sub3(vec3(F6, 3), cross3(rhoP, F))  # moment about the joint point P_i
+    wrench_of_force_moment(R, rhoP, vec3(F6), vec3(F6, 3), out)
+
+
+@njit(cache=True, inline="always")
+def wrench_of_force_moment(R, rhoP, F, M0, out):
+    """:func:`wrench_in_joint_frame` of the force ``F`` and moment ``M0`` about the body
+    origin, given as 3-tuples."""
+    M = sub3(M0, cross3(rhoP, F))  # moment about the joint point P_i
     put3(out, 0, tmatvec3(R, F))
     put3(out, 3, tmatvec3(R, M))
 

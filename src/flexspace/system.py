@@ -256,6 +256,66 @@ def body_accelerations(parent, nj, ns, vstart, d, TQ, U, ydd, acc):
 
 
 @njit(cache=True, inline="always")
+def body_accelerations_columns(parent, nj, ns, vstart, d, TQ, U, Y, acc):
+    """:func:`body_accelerations` for the ``K`` columns of ``Y`` (nv x K) at once:
+    ``acc[i, :, k]`` from ``Y[:, k]``. Each coefficient of ``T_ij`` and ``U_i`` is read once
+    and applied to all columns (the innermost, contiguous loop)."""
+    K = Y.shape[1]
+    for i in range(parent.size):
+        j = parent[i]
+        a = acc[i]
+        if j >= 0:
+            aj = acc[j]
+            di = d[i]
+            for k in range(K):
+                w0, w1, w2 = aj[3, k], aj[4, k], aj[5, k]
+                a[0, k] = aj[0, k] + w1 * di[2] - w2 * di[1]  # omega_j x d
+                a[1, k] = aj[1, k] + w2 * di[0] - w0 * di[2]
+                a[2, k] = aj[2, k] + w0 * di[1] - w1 * di[0]
+                a[3, k] = w0
+                a[4, k] = w1
+                a[5, k] = w2
+            for c in range(ns[j]):
+                for r in range(6):
+                    t = TQ[i, c, r]
+                    for k in range(K):
+                        a[r, k] += t * aj[6 + c, k]
+        else:
+            for r in range(6):
+                for k in range(K):
+                    a[r, k] = 0.0
+        vs = vstart[i]
+        for c in range(nj[i] + ns[i]):
+            for r in range(6):
+                t = U[i, c, r]
+                for k in range(K):
+                    a[r, k] += t * Y[vs + c, k]
+        for c in range(ns[i]):
+            for k in range(K):
+                a[6 + c, k] = Y[vs + nj[i] + c, k]
+
+
+@njit(cache=True, inline="always")
+def subtree_force_columns(Mhat, acc, Fsub, first, s, Y, out):
+    """:func:`subtree_force` without bias for the ``K`` columns of ``Y`` at once (``out``:
+    6 x K; ``acc = w.acc`` columns of the body from :func:`body_accelerations_columns`,
+    ``s`` its modes)."""
+    K = Y.shape[1]
+    for r in range(6):
+        for k in range(K):
+            out[r, k] = 0.0
+        for c in range(6 + s):
+            t = Mhat[r, c]
+            for k in range(K):
+                out[r, k] += t * acc[c, k]
+    for c in range(first, Y.shape[0]):
+        for r in range(6):
+            t = Fsub[c, r]
+            for k in range(K):
+                out[r, k] += t * Y[c, k]
+
+
+@njit(cache=True, inline="always")
 def subtree_force(Mhat, Bhat, acc, Fsub, first, ydd, bias, out):
     """Rows 0-5 of ``F^_i`` (the inertia minus applied force of the subtree of body ``i``,
     about its origin) for accelerations ``ydd``, from ``Mhat = w.Mhat[i]``, ``Bhat = w.Bhat[i]``,
@@ -321,6 +381,31 @@ def cholesky_solve(L, b, x, first=0):
         for k in range(i + 1, n):
             t -= L[k, i] * x[k]
         x[i] = t / L[i, i]
+
+
+@njit(cache=True, inline="always")
+def cholesky_solve_columns(L, first, B):
+    """Solve ``L L^T X = B`` in place for the columns of ``B`` (n x K), with the factor from
+    :func:`cholesky_factor`; rows of ``B`` before ``first`` are zero (unit loads), so the
+    forward substitution starts there. The columns are the innermost loop."""
+    n = L.shape[0]
+    K = B.shape[1]
+    for i in range(first, n):
+        for c in range(first, i):
+            t = L[i, c]
+            for k in range(K):
+                B[i, k] -= t * B[c, k]
+        t = 1.0 / L[i, i]
+        for k in range(K):
+            B[i, k] *= t
+    for i in range(n - 1, -1, -1):
+        for c in range(i + 1, n):
+            t = L[c, i]
+            for k in range(K):
+                B[i, k] -= t * B[c, k]
+        t = 1.0 / L[i, i]
+        for k in range(K):
+            B[i, k] *= t
 
 
 @njit(cache=True, inline="always")

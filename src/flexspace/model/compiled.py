@@ -60,11 +60,12 @@ Workspace = namedtuple(
         "gacc", "Mw", "bw", "fw", "Mhat", "Bhat", "acc", "Fhat", "Z", "z", "L", "rhs", "X",
         # 3x3 and 3 x S scratch of the kernels
         "R33", "R3S",
-        # friction loop (friction.py): per friction joint k
-        "fW0", "fW", "fC", "fdy", "fG", "fT", "fWprev", "fstate",
+        # friction loop (friction.py): per friction joint k (fD: Z^-1 e_k as column k)
+        "fW0", "fW", "fC", "fD", "fG", "fT", "fWprev", "fstate",
         # its scratch: joint-frame rotations, per-joint vectors (columns FV_*), trial loads and
-        # load gradients, a small system, a held-joint index and a unit vector in v
-        "fR", "fvec", "fWt", "fgrad", "fA", "fidx", "fstate_k", "fe",
+        # load gradients, a small system, a held-joint index, body accelerations and subtree
+        # forces per unit friction torque (one column per friction joint)
+        "fR", "fvec", "fWt", "fgrad", "fA", "fidx", "fstate_k", "facc", "fF",
         # subtree force map at each friction joint's body (system.mass_matrix_and_bias)
         "Fsub",
     ],
@@ -88,10 +89,11 @@ def workspace(m: ModelArrays) -> Workspace:
         acc=np.zeros((nb, D)), Fhat=np.zeros((nb, D)), Z=np.zeros((nv, nv)),
         z=np.zeros(nv), L=np.zeros((nv, nv)), rhs=np.zeros(nv), X=np.zeros((D, D)),
         R33=np.zeros((4, 3, 3)), R3S=np.zeros((2, 3, S)),
-        fW0=np.zeros((nf, 6)), fW=np.zeros((nf, 6)), fC=np.zeros((nf, nf, 6)), fdy=np.zeros((nf, nv)),
+        fW0=np.zeros((nf, 6)), fW=np.zeros((nf, 6)), fC=np.zeros((nf, nf, 6)), fD=np.zeros((nv, nf)),
         fG=np.zeros((nf, nf)), fT=np.zeros(nf), fWprev=np.zeros((nf, 6)),
         fstate=np.zeros(nf, np.int64),
         fR=np.zeros((nf, 3, 3)), fvec=np.zeros((N_FV, nf)), fWt=np.zeros((nf, 6)), fgrad=np.zeros((nf, 6)),
-        fA=np.zeros((nf, nf + 1)), fidx=np.zeros(nf, np.int64), fstate_k=np.zeros(nf, np.int64), fe=np.zeros(nv),
+        fA=np.zeros((nf, nf + 1)), fidx=np.zeros(nf, np.int64), fstate_k=np.zeros(nf, np.int64),
+        facc=np.zeros((nb, D, nf)), fF=np.zeros((6, nf)),
         Fsub=np.zeros((nf, nv, 6)),
     )
