@@ -18,10 +18,10 @@ import numpy as np
 from numba import njit
 
 from .kinematics import coordinate_rates
-from .friction import (IMPLICIT, INFO_ITER, INFO_RESIDUAL, INFO_STATUS, LAGGED, LUGRE, NOT_CONVERGED, NOT_SPD,
-                       OFF, STUCK, friction_outputs, friction_solve, lugre_rate, stick_impulse)
+from .friction import (ADAMS, IMPLICIT, INFO_ITER, INFO_RESIDUAL, INFO_STATUS, LAGGED, LUGRE, NOT_CONVERGED, NOT_SPD,
+                       OFF, STUCK, friction_outputs, friction_solve, lugre_rate, stick_impulse, surface_speed)
 from .feedback import feedback_force
-from .model.compiled import FR_STICK, FREE, workspace
+from .model.compiled import FR_RN, FR_STICK, FR_USE_FORCE, FR_VS, FREE, workspace
 
 _METHODS_ADAPTIVE = ("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA")
 
@@ -100,7 +100,7 @@ def _rhs(m, w, q, v, zb, u0, amp, om, ph, t, fmode, ftol, fmaxit, qd, vd, zd, u,
     """State derivative at ``t``: q_dot, v_dot (with friction), LuGre z_dot. False if the
     evaluation failed (Z not positive definite)."""
     for k in range(u.size):
-        u[k] = u0[k] + amp[k] * np.sin(om[k] * t + ph[k])
+        u[k] = u0[k] + amp[k] * np.sin(om[k] * t + ph[k]) if amp[k] != 0.0 else u0[k]
     coordinate_rates(m, q, v, qd)
     friction_solve(m, w, q, v, u, zb, fmode, ftol, fmaxit, vd, info)
     for k in range(zb.size):
@@ -130,7 +130,7 @@ def _record(m, w, q, v, zb, u0, amp, om, ph, t, fmode, ftol, fmaxit, row, out_q,
 
 @njit(cache=True)
 def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om, ph, fmode, ftol, fmaxit,
-                max_speed, row0, out_q, out_v, out_u, out_f, out_info, out_z, out_loss, acc):
+                max_speed, row0, out_q, out_v, out_u, out_f, out_info, out_z, out_loss, acc, kink_substeps):
     """Classical RK4 over ``nsteps`` steps from ``t0`` (global step index ``step0``),
     advancing ``q, v, zb`` in place, writing a sample after every global step that is a
     multiple of ``every``, from output row ``row0`` on.
@@ -140,7 +140,13 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
     step, get their slip rate zeroed by an internal impulse (friction.stick_impulse);
     ``acc[0]`` accumulates its energy loss (J), ``acc[1]`` counts evaluations whose
     friction loop did not converge, ``acc[2]``/``acc[3]`` the largest iteration count
-    and residual. Returns ``(rows_written, steps_done, code, index)``: code 0 ok, 1 Z
+    and residual, ``acc[4]`` counts evaluations and ``acc[5]`` steps redone in substeps.
+
+    ``kink_substeps`` > 1: a step in which the friction torque passes a kink is redone in that
+    many substeps (RK4 loses its order across one): the slip speed of an adams-law joint
+    crossing ``v_s`` or ``1.5 v_s`` (where its STEP blends join, C1) or a joint's axial force
+    changing sign (``|F_x|`` in the load, C0); see :func:`_kinks`.
+    Returns ``(rows_written, steps_done, code, index)``: code 0 ok, 1 Z
     not positive definite, 2 non-finite coordinate ``index`` (q then v), 3 speed
     ``index`` above ``max_speed``. ``prev`` carries the friction joints' slip rates at the
     last step start (for the zero-crossing test) from one segment to the next.
@@ -154,54 +160,87 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
     info = np.zeros(N_INFO)
     hit = np.empty(nz, np.int64)
     crossed = np.zeros(nz, np.bool_)  # slip rate changed sign at a stage of the last step
+    q_s, v_s, z_s, prev_s = np.empty(nq), np.empty(nv), np.empty(nz), np.empty(nz)
+    crossed_s = np.zeros(nz, np.bool_)
+    kinked = np.zeros(1, np.bool_)
+    fx0 = np.zeros((nz, 6))  # friction joint loads at the step start
     rows = 0
     for step in range(nsteps):
         t = t0 + step * dt  # t0 = step0 * dt
-        s = 0
-        impulse = False
-        # one evaluation site for the four stages (the dynamics is inlined here once)
-        while s < 4:
-            h = 0.0 if s == 0 else (dt if s == 3 else 0.5 * dt)
-            if s == 0:
-                qa[:] = q
-                va[:] = v
-                za[:] = zb
-            else:
-                _axpy(qa, q, h, kq[s - 1])
-                _axpy(va, v, h, kv[s - 1])
-                _axpy(za, zb, h, kz[s - 1])
-            if not _rhs(m, w, qa, va, za, u0, amp, om, ph, t + h, fmode, ftol, fmaxit, kq[s], kv[s], kz[s], u, info):
-                return rows, step, 1, -1
-            if s == 0 and fmode != OFF and nz > 0:
-                if not impulse:  # held joints and joints that crossed zero: slip rate zeroed, stage redone
-                    n = 0
+        if kink_substeps > 1:  # the step start, to redo the step in substeps
+            q_s[:] = q
+            v_s[:] = v
+            z_s[:] = zb
+            prev_s[:] = prev
+            crossed_s[:] = crossed
+        nsub = 1
+        sub = 0
+        while sub < nsub:
+            hs = dt / nsub
+            ts = t + sub * hs
+            kinked[0] = False
+            s = 0
+            impulse = False
+            # one evaluation site for the four stages (the dynamics is inlined here once)
+            while s < 4:
+                h = 0.0 if s == 0 else (hs if s == 3 else 0.5 * hs)
+                if s == 0:
+                    qa[:] = q
+                    va[:] = v
+                    za[:] = zb
+                else:
+                    _axpy(qa, q, h, kq[s - 1])
+                    _axpy(va, v, h, kv[s - 1])
+                    _axpy(za, zb, h, kz[s - 1])
+                if not _rhs(m, w, qa, va, za, u0, amp, om, ph, ts + h, fmode, ftol, fmaxit, kq[s], kv[s], kz[s], u,
+                            info):
+                    return rows, step, 1, -1
+                acc[4] += 1.0
+                if s == 0 and fmode != OFF and nz > 0:
+                    if not impulse:  # held joints and joints that crossed zero: slip rate zeroed, stage redone
+                        n = 0
+                        for k in range(nz):
+                            if m.fr_par[k, FR_STICK] > 0:
+                                sk = v[m.fr_v[k]]
+                                if (w.fstate[k] == STUCK and sk != 0.0) or sk * prev[k] < 0.0 or crossed[k]:
+                                    hit[n] = k
+                                    n += 1
+                        if n > 0:
+                            acc[0] += stick_impulse(m, w, v, hit, n)
+                            impulse = True
+                            continue
+                    if fmode == LAGGED:
+                        for k in range(nz):
+                            for c in range(6):
+                                w.fWprev[k, c] = w.fW[k, c]
+                _track(info, acc)
+                if s == 0:
                     for k in range(nz):
-                        if m.fr_par[k, FR_STICK] > 0:
-                            sk = v[m.fr_v[k]]
-                            if (w.fstate[k] == STUCK and sk != 0.0) or sk * prev[k] < 0.0 or crossed[k]:
-                                hit[n] = k
-                                n += 1
-                    if n > 0:
-                        acc[0] += stick_impulse(m, w, v, hit, n)
-                        impulse = True
-                        continue
-                if fmode == LAGGED:
-                    for k in range(nz):
-                        for c in range(6):
-                            w.fWprev[k, c] = w.fW[k, c]
-            _track(info, acc)
-            if s == 0:
-                for k in range(nz):
-                    crossed[k] = False
-            else:
-                _crossings(m, v, va, crossed)
-            s += 1
-        for k in range(nz):
-            prev[k] = v[m.fr_v[k]]
-        _rk4_update(q, dt, kq)
-        _rk4_update(v, dt, kv)
-        _rk4_update(zb, dt, kz)
-        _normalize_quaternions(m, q)
+                        crossed[k] = False
+                        fx0[k] = w.fW[k]
+                else:
+                    _crossings(m, v, va, crossed)
+                    if nsub == 1 and kink_substeps > 1:
+                        _kinks(m, v, va, fx0, w.fW, kinked)
+                s += 1
+            for k in range(nz):
+                prev[k] = v[m.fr_v[k]]
+            _rk4_update(q, hs, kq)
+            _rk4_update(v, hs, kv)
+            _rk4_update(zb, hs, kz)
+            _normalize_quaternions(m, q)
+            if nsub == 1 and kink_substeps > 1:
+                _kinks(m, v_s, v, fx0, w.fW, kinked)
+                if kinked[0] and not impulse:  # a friction law kink inside the step: redo it in substeps
+                    q[:] = q_s
+                    v[:] = v_s
+                    zb[:] = z_s
+                    prev[:] = prev_s
+                    crossed[:] = crossed_s
+                    nsub = kink_substeps
+                    acc[5] += 1.0
+                    continue
+            sub += 1
         for k in range(nq):
             if not np.isfinite(q[k]):
                 return rows, step + 1, 2, k
@@ -220,7 +259,7 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
 @njit(cache=True)
 def rk4_feedback(m, w, wc, law, q, v, zb, prev, q_start, u, u_prev, scratch, c0, c1, hold, dt, nsteps, every,
                  fmode, ftol, fmaxit, max_speed, row0, out_q, out_v, out_u, out_f, out_info, out_z, out_loss, acc,
-                 u_log):
+                 u_log, kink_substeps):
     """Control cycles ``c0 .. c1-1`` of a sampled feedback law (feedback.py) held over ``hold``
     RK4 steps each, all compiled: at each cycle the law's output ``u`` at the current state
     (logged in ``u_log[c]``), then :func:`rk4_segment`. Cycle 0 also records sample 0.
@@ -247,7 +286,7 @@ def rk4_feedback(m, w, wc, law, q, v, zb, prev, q_start, u, u_prev, scratch, c0,
         n = min(hold, nsteps - k)
         r, s_done, code, idx = rk4_segment(m, w, q, v, zb, prev, k * dt, k, dt, n, every, u, zero, zero, zero,
                                            fmode, ftol, fmaxit, max_speed, row0 + rows, out_q, out_v, out_u,
-                                           out_f, out_info, out_z, out_loss, acc)
+                                           out_f, out_info, out_z, out_loss, acc, kink_substeps)
         rows += r
         done += s_done
         if code:
@@ -279,6 +318,26 @@ def _crossings(m, v, va, crossed):
 
 
 @njit(cache=True)
+def _kinks(m, v, va, fx0, W, kinked):
+    """Set ``kinked[0]`` if, between the slip rates in ``v`` and ``va``, an adams-law friction
+    joint's pin-surface slip speed crosses ``v_s`` or ``1.5 v_s`` (friction.slip_coefficient),
+    or if a joint's axial force ``W[k, 0]`` (friction loads at the last evaluation) has the
+    other sign than ``fx0`` while the load uses ``|F_x|``: the friction torque is only C1
+    (STEP) or C0 (``|F_x|``) there."""
+    for k in range(m.fr_v.size):
+        par = m.fr_par[k]
+        if m.fr_law[k] == ADAMS:
+            a = abs(surface_speed(par, v[m.fr_v[k]]))
+            b = abs(surface_speed(par, va[m.fr_v[k]]))
+            for x in (par[FR_VS], 1.5 * par[FR_VS]):
+                if (a - x) * (b - x) < 0.0:
+                    kinked[0] = True
+        for c in (0, 1, 2, 4, 5):
+            if fx0[k, c] * W[k, c] < 0.0:
+                kinked[0] = True
+
+
+@njit(cache=True)
 def _track(info, acc):
     if info[INFO_STATUS] == NOT_CONVERGED:
         acc[1] += 1.0
@@ -298,7 +357,8 @@ def _failure_message(robot, t, code, index):
 def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "rk4", dt: float = 1e-3,
              sample_dt: float | None = None, rtol: float = 1e-9, atol: float = 1e-11,
              max_speed: float = 1e4, friction: str = "auto", friction_tol: float = 1e-12,
-             friction_maxit: int = 50, strict_friction: bool = False, progress=None) -> SimulationResult:
+             friction_maxit: int = 50, strict_friction: bool = False, progress=None,
+             kink_substeps: int = 1) -> SimulationResult:
     """Integrate the robot from ``(q0, v0)`` (default: neutral, at rest) for ``t_end`` s.
 
     ``inputs``: None (no applied force), an array (constant ``f_e``, length nv), a
@@ -312,7 +372,9 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     ``friction_tol``), ``"lagged"`` (loads of the previous step) or ``"off"``. Friction
     outputs per sample are in ``result.friction`` (friction.friction_outputs); with
     ``strict_friction`` a loop that does not converge stops the run. ``progress``: a callable
-    ``progress(t_reached, t_end)`` called as the run advances (RK4).
+    ``progress(t_reached, t_end)`` called as the run advances (RK4). ``kink_substeps`` (RK4):
+    a step in which an adams-law friction joint's slip speed crosses a kink of the law is
+    redone in that many substeps (rk4_segment); 1 = off.
     """
     q0 = robot.neutral() if q0 is None else np.array(q0, float)
     v0 = np.zeros(robot.nv) if v0 is None else np.array(v0, float)
@@ -335,8 +397,10 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         sample_dt = dt if sample_dt is None else sample_dt
         every = max(1, int(round(sample_dt / dt)))
         nsteps = int(round(t_end / dt))
+        if int(kink_substeps) != kink_substeps or kink_substeps < 1:
+            raise ValueError(f"kink_substeps must be an integer >= 1, not {kink_substeps!r}")
         return _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, friction_tol,
-                             friction_maxit, strict_friction, progress)
+                             friction_maxit, strict_friction, progress, int(kink_substeps))
     if method not in _METHODS_ADAPTIVE:
         raise ValueError(f"unknown method '{method}' (rk4 or one of {', '.join(_METHODS_ADAPTIVE)})")
     if fmode != OFF:
@@ -345,7 +409,8 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     return _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt or 0.01, rtol, atol, max_speed)
 
 
-def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ftol, fmaxit, strict, progress=None):
+def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ftol, fmaxit, strict, progress=None,
+                  kink_substeps=1):
     """One compiled RK4 segment for a SineInput; for a callable, one segment per hold period
     (the control cycle of a controller, else the step) with its output held constant."""
     m = robot.model
@@ -358,7 +423,7 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
     out_info = np.zeros((nout, N_INFO))
     out_z = np.zeros((nout, nf))
     out_loss = np.zeros(nout)
-    acc = np.zeros(4)
+    acc = np.zeros(6)
     w = workspace(m)
     q, v, zb = q0.copy(), v0.copy(), np.zeros(nf)
     prev = v[m.fr_v].copy()
@@ -397,7 +462,7 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
             r, s_done, code, idx = rk4_feedback(m, w, wc, law, q, v, zb, prev, q_start, u, u_prev, scratch, c0,
                                                 min(ncyc, c0 + chunk), hold, dt, nsteps, every, fmode, ftol, fmaxit,
                                                 max_speed, rows, out_q, out_v, out_u, out_f, out_info, out_z,
-                                                out_loss, acc, u_log)
+                                                out_loss, acc, u_log, kink_substeps)
             rows += r
             step += s_done
             if progress is not None:
@@ -420,7 +485,7 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
             u_prev = args[0]
         r, s_done, code, idx = rk4_segment(m, w, q, v, zb, prev, k * dt, k, dt, n, every, *args, fmode, ftol,
                                            fmaxit, max_speed, rows, out_q, out_v, out_u, out_f, out_info, out_z,
-                                           out_loss, acc)
+                                           out_loss, acc, kink_substeps)
         rows += r
         step = k + s_done
         k += n
@@ -435,7 +500,8 @@ def _result(robot, m, nf, nout, every, dt, rows, step, code, idx, acc, strict, o
     """The SimulationResult of an RK4 run from its output arrays (``rows`` written, ``step``
     steps done, failure ``code``/``idx`` as rk4_segment's)."""
     t = np.arange(nout) * every * dt
-    stats = {"steps": int(step), "evaluations": 4 * int(step), "dt": dt, "impulse_loss": float(acc[0]),
+    stats = {"steps": int(step), "evaluations": int(acc[4]), "refined_steps": int(acc[5]), "dt": dt,
+             "impulse_loss": float(acc[0]),
              "friction_nonconverged": int(acc[1]), "friction_max_iterations": int(acc[2]),
              "friction_max_residual": float(acc[3])}
     status, message = "ok", ""

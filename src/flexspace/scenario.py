@@ -35,6 +35,8 @@ class Integrator(_Strict):
     friction: Literal["auto", "implicit", "lagged", "off"] = "auto"
     rtol: float = 1e-9
     atol: float = 1e-11
+    kink_substeps: int = Field(1, ge=1, description="RK4: substeps for a step that crosses a kink of the adams "
+                                                   "friction law (1 = off)")
 
 
 class TrajectorySpec(_Strict):
@@ -322,7 +324,9 @@ def run_variant(sc: Scenario, variant: Variant | None = None, progress=None) -> 
     it = sc.spec.integrator
     t0 = time.perf_counter()
     kw = dict(method=it.method, dt=it.dt, sample_dt=it.sample_dt, progress=progress)
-    if it.method != "rk4":
+    if it.method == "rk4":
+        kw.update(kink_substeps=it.kink_substeps)
+    else:
         kw.update(rtol=it.rtol, atol=it.atol)
         kw.pop("progress")
         if friction == "auto":
