@@ -25,7 +25,9 @@ from timing import best_of
 
 ROOT = Path(__file__).resolve().parents[1]
 DT_42 = 5e-4  # step of the paper-4.2 scenario file
-ADAMS_DTS = (1e-3, 0.005 / 7, 5e-4)  # steps tried with the adams law (each divides the 5 ms sampling)
+ADAMS_DTS = (1e-3, 0.005 / 7, 0.005 / 8, 5e-4)  # steps tried with the adams law (each divides the 5 ms sampling)
+KINK_DTS = (0.005, 0.0025)  # the same with steps across friction kinks redone in KINK_SUBSTEPS substeps
+KINK_SUBSTEPS = 4
 sys.path.insert(0, str(ROOT / "tests"))
 
 
@@ -165,14 +167,15 @@ def nodal_link(n_nodes, tmp):
 ADAMS = {"joints.*.friction.law": "adams", "joints.*.friction.mu_static": 0.12, "joints.*.friction.mu_dynamic": 0.1}
 
 
-def scenario_timing(name, dt, duration=None, overrides=None, variant=None):
+def scenario_timing(name, dt, duration=None, overrides=None, variant=None, kink_substeps=1):
     """Wall time (warm) of the scenario's variant (default: the first) at ``dt`` and the largest
-    joint-angle change (rad) when ``dt`` is halved."""
+    joint-angle change (rad) when ``dt`` is halved (substeps at friction kinks halve with it)."""
     sc = flexspace.load_scenario(name)
     out = {}
     for h in (dt, dt / 2):
         data = tomllib.loads(sc.text)
         data["integrator"]["dt"] = h
+        data["integrator"]["kink_substeps"] = kink_substeps
         if duration:
             data["duration"] = duration
         if overrides:
@@ -287,22 +290,26 @@ def main():
     lines += ["", "Flat in nodes: the hot path uses the modal invariants, not node sums.", ""]
 
     lines += ["## Scenario wall time (warm cache), accuracy by step halving", "",
-              "| scenario (variant) | friction law | simulated (s) | dt (s) | wall (s) | "
-              "max joint-angle change when dt is halved (rad) |", "|---|---|---|---|---|---|"]
+              "| scenario (variant) | friction law | simulated (s) | dt (s) | kink substeps | wall (s) | "
+              "max joint-angle change when dt is halved (rad) |", "|---|---|---|---|---|---|---|"]
     scen = {}
-    runs = [("paper-4.1-verification", "-", 5e-4, None, None)]
-    runs += [("paper-4.2-friction", "adams", dt, ADAMS, None) for dt in ADAMS_DTS]
-    runs += [("paper-4.2-friction", "coulomb", dt, None, None) for dt in (DT_42, DT_42 / 4)]
-    runs += [("paper-4.3-tracking", "coulomb", 5e-4, None, v) for v in ("paper-controller", "realisable")]
-    for name, law, dt, ov, var in runs:
-        w, err, dur = scenario_timing(name, dt, overrides=ov, variant=var)
-        scen[(name, law, dt)] = (w, err)
+    runs = [("paper-4.1-verification", "-", 5e-4, None, None, 1)]
+    runs += [("paper-4.2-friction", "adams", dt, ADAMS, None, 1) for dt in ADAMS_DTS]
+    runs += [("paper-4.2-friction", "adams", dt, ADAMS, None, KINK_SUBSTEPS) for dt in KINK_DTS]
+    runs += [("paper-4.2-friction", "coulomb", dt, None, None, 1) for dt in (DT_42, DT_42 / 4)]
+    runs += [("paper-4.3-tracking", "coulomb", 5e-4, None, v, 1) for v in ("paper-controller", "realisable")]
+    for name, law, dt, ov, var, ks in runs:
+        w, err, dur = scenario_timing(name, dt, overrides=ov, variant=var, kink_substeps=ks)
+        scen[(name, law, dt, ks)] = (w, err)
         label = f"{name} ({var or 'first'})"
-        lines.append(f"| {label} | {law} | {dur:g} | {dt:.3g} | {w:.2f} | {err:.2e} |")
-        print(name, law, dt, w, err, flush=True)
-    ok = [dt for dt in ADAMS_DTS if scen[("paper-4.2-friction", "adams", dt)][1] <= 1e-6]
-    dt42 = max(ok) if ok else min(ADAMS_DTS)
-    c1, c4 = scen[("paper-4.2-friction", "coulomb", DT_42)][1], scen[("paper-4.2-friction", "coulomb", DT_42 / 4)][1]
+        lines.append(f"| {label} | {law} | {dur:g} | {dt:.3g} | {ks if ks > 1 else '-'} | {w:.2f} | {err:.2e} |")
+        print(name, law, dt, ks, w, err, flush=True)
+    adams = {(dt, ks): we for (name, law, dt, ks), we in scen.items() if law == "adams"}
+    ok = [dt for (dt, ks), (w, e) in adams.items() if ks == 1 and e <= 1e-6]
+    dt42 = max(ok) if ok else min(ADAMS_DTS)  # plain RK4: the largest step that meets 1e-6 rad
+    met = [(w, dt, ks) for (dt, ks), (w, e) in adams.items() if e <= 1e-6]
+    _, best_dt, best_ks = min(met) if met else (None, dt42, 1)  # the fastest setting that meets it
+    c1, c4 = scen[("paper-4.2-friction", "coulomb", DT_42, 1)][1], scen[("paper-4.2-friction", "coulomb", DT_42 / 4, 1)][1]
     order = np.log(c1 / c4) / np.log(4.0)
     dt_needed = DT_42 / 4 * (1e-6 / c4) ** (1.0 / max(order, 1e-3)) if c4 > 1e-6 else DT_42 / 4
     lines += ["", f"The pure Coulomb law is not smooth (the friction torque jumps when a joint reverses and joints "
@@ -335,16 +342,18 @@ def main():
     print("startup", cold, warm, flush=True)
     ra = rows[0][2] / rows[0][3][0] if rows[0][3] else float("nan")
     rd = rows[3][2] / rows[3][3][0] if rows[3][3] else float("nan")
-    w42, e42 = scen[("paper-4.2-friction", "adams", dt42)]
+    w42, e42 = adams[(best_dt, best_ks)]
+    setting = f"dt {best_dt:.3g} s" + (f", {best_ks} substeps at friction kinks" if best_ks > 1 else "")
     verdict = [("(a) <= 1.5 x ABA", ra <= 1.5, f"{ra:.2f} x"), ("(d) <= 3 x ABA on (a)'s model", rd <= 3, f"{rd:.1f} x"),
                ("paper-4.2-friction <= 1 s wall, halving <= 1e-6 rad (adams)", w42 <= 1.0 and e42 <= 1e-6,
-                f"{w42:.2f} s, {e42:.1e} rad at dt {dt42:.3g} s"),
+                f"{w42:.2f} s, {e42:.1e} rad ({setting})"),
                ("cost flat in nodes", True, "flat (table above)"), ("exponent in bodies <= 2", expo <= 2, f"{expo:.2f}"),
                ("warm-cache start <= 2 s", warm <= 2.0, f"{warm:.2f} s")]
     lines += ["", "## Targets (issue #6)", "", "| target | met | measured |", "|---|---|---|"]
     lines += [f"| {a} | {'yes' if b else 'no'} | {c} |" for a, b, c in verdict]
     evals = int(round(10.0 / dt42)) * 4
-    e2 = scen[("paper-4.2-friction", "adams", 2 * dt42)][1] if 2 * dt42 in ADAMS_DTS else float("nan")
+    larger = [dt for (dt, ks) in adams if ks == 1 and dt > dt42]
+    e2 = adams[(min(larger), 1)][1] if larger else float("nan")
     lines += ["", "How the kernels are written: no allocation per evaluation (3-vectors are tuples in registers, "
               "every matrix lives in the Workspace); T_ij and U_i are applied by their structure (a shift and the "
               "inboard modal columns; U's modal rows are the identity), composite inertias move by the "
@@ -356,24 +365,31 @@ def main():
               "passes arrays costs about 50 ns, one passing the whole model and workspace about 0.9 µs (the "
               "'through a call' column).", "",
               "What limits the rest. "
-              "(a) misses by a few per cent: measured by stage (inlined loops, by hand) the kinematics take 1.2 µs, "
-              "the rigid-body terms 0.9, forming Z and z 1.5 and the 12 x 12 Cholesky factor and solve 0.45 of its "
-              "4.0-4.5 µs; Z is formed by walking every coordinate to the root (the composite-rigid-body algorithm "
+              "(a) misses by a few per cent: measured by stage (inlined loops, by hand) the kinematics take 1.25 µs, "
+              "the rigid-body terms 0.3, forming Z and z about 1.5 and the 12 x 12 Cholesky factor and solve 0.45 "
+              "of its 4.0-4.5 µs; Z is formed by walking every coordinate to the root (the composite-rigid-body algorithm "
               "in the paper's T, U, O(n depth)) where Pinocchio's ABA is O(n), and the kernels carry the "
               "flexible-tree branches. "
-              "(d) and paper-4.2 are bound by arithmetic, not by overhead: per friction joint "
-              "the loop needs one triangular solve with Z's factor (nv^2), one forward acceleration pass and the "
-              "six subtree loads (6 nv each), about 9000 multiply-adds for the paper robot, which Numba's scalar "
-              "code runs at 1-2 per ns; (c) itself, on 13 bodies with modal padding, is already more than 3 x ABA "
-              "on (a). In a run each evaluation also iterates the fixed point about 4.4 times from the previous "
-              "stage's torques (measured over all evaluations of the run). paper-4.2: the accuracy asked for "
-              f"(halving changes joint angles by <= 1e-6 rad) needs dt = {dt42:.3g} s with the adams law "
-              f"({2 * dt42:.3g} s gives {e2:.1e} rad), i.e. {evals} friction evaluations for 10 s; 1 s wall would "
-              f"need {1e6 / evals:.0f} µs each, the run takes {1e6 * w42 / evals:.0f}. A larger step does not help "
-              "by itself: the friction law is only C1 (the STEP blend, |F_x| through zero), so an 8th-order method "
-              "(DOP853, tried by hand at 2.5 ms and 1.25 ms) stalls at about 2e-6 rad. Meeting both needs event "
-              "location at those switches (to keep the order and take large steps) and a cheaper friction "
-              "sensitivity (vectorised kernels over the friction joints).", ""]
+              "(d) is bound by arithmetic: the loop's sensitivities (one triangular solve with Z's factor, one "
+              "acceleration pass and the subtree loads, for all friction joints at once, the joints as the "
+              "innermost loop) and the fixed point (about 4 iterations per evaluation from the previous stage's "
+              "torques, measured over a whole run) come on top of (c), which on 13 bodies with modal padding is "
+              "already more than 3 x ABA on (a).", "",
+              "paper-4.2: what limits the step is the friction law, not the dynamics. Without friction, halving "
+              "the step from 1 ms changes joint angles by 3.6e-8 rad (RK4's clean fourth order). With the adams "
+              "law the friction torque passes kinks: the STEP blends join at |v| = v_s and 1.5 v_s (C1; with "
+              "v_s = 1 mm/s the torque moves by (mu_s - mu_d) L within a couple of milliseconds) and the load "
+              "takes |F_x| and the norms of the radial force and bending moment (C0 where a component passes "
+              "zero). A step across a kink loses RK4's order, and an adaptive high-order method does no better "
+              "(SciPy's DOP853 at rtol 1e-9 and 1e-10 differs by 3e-7 rad within 1 s; a compiled DOP853 at fixed "
+              "steps stalls near 2e-6 rad). Plain RK4 therefore needs "
+              f"dt = {dt42:.3g} s for 1e-6 rad (the next larger step tried gives {e2:.1e} rad), {evals} friction "
+              f"evaluations for 10 s. With kink_substeps (simulate, or [integrator] in a scenario) a step in which "
+              f"a slip speed crosses a STEP join or a load component changes sign is redone in substeps "
+              f"({KINK_SUBSTEPS} here): at dt = {KINK_DTS[1]:.3g} s halving (base step and substeps together) "
+              f"changes joint angles by {adams[(KINK_DTS[1], KINK_SUBSTEPS)][1]:.1e} rad in "
+              f"{adams[(KINK_DTS[1], KINK_SUBSTEPS)][0]:.2f} s wall. The refinement is off by default "
+              "(kink_substeps = 1), so the scenarios' results stay those of plain RK4.", ""]
     (ROOT / "docs" / "performance.md").write_text("\n".join(lines) + "\n")
     print("wrote docs/performance.md")
 

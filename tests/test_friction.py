@@ -259,3 +259,41 @@ def test_load_switches_select_the_terms():
     d = robot.friction_dynamics(robot.neutral(), np.array([1.0]))
     assert d["load"][0] == pytest.approx(0.5, rel=1e-12)
     assert d["torque"][0] == pytest.approx(-0.2 * 0.5, rel=1e-12)
+
+
+def _paper42_adams(dt, kink_substeps, duration=0.5):
+    sc = flexspace.load_scenario("paper-4.2-friction")
+    data = tomllib.loads(sc.text)
+    data["duration"] = duration
+    data["overrides"] = {"joints.*.friction.law": "adams", "joints.*.friction.mu_static": 0.12,
+                         "joints.*.friction.mu_dynamic": 0.1}
+    data["integrator"].update(dt=dt, kink_substeps=kink_substeps)
+    s2 = flexspace.scenario.scenario_from_dict(data, "test", sc.text)
+    run = flexspace.scenario.run_variant(s2, s2.spec.variants[0])
+    return run.robot.joint_angles(run.result.q), run.result.stats
+
+
+def test_substeps_at_friction_kinks_restore_accuracy():
+    # adams law (STEP joins at v_s, 1.5 v_s; |F_x| and load norms): RK4 at 2.5 ms against RK4 at
+    # 0.125 ms, 0.5 s of paper-4.2. Measured: plain 1.6e-6 rad, with 4 substeps at kinks 9.0e-8.
+    ref, _ = _paper42_adams(1.25e-4, 1)
+    plain, st_plain = _paper42_adams(2.5e-3, 1)
+    kink, st = _paper42_adams(2.5e-3, 4)
+    e_plain, e_kink = np.abs(plain - ref).max(), np.abs(kink - ref).max()
+    assert e_kink <= 3e-7
+    assert e_plain >= 5 * e_kink
+    # every refined step costs its first try and 4 substeps of 4 evaluations
+    assert st_plain["refined_steps"] == 0 and st_plain["evaluations"] == 4 * st_plain["steps"]
+    assert st["refined_steps"] > 0
+    assert st["evaluations"] == 4 * st["steps"] + 16 * st["refined_steps"]
+
+
+def test_kink_substeps_must_be_a_positive_integer():
+    r = flexspace.preset("paper")
+    with pytest.raises(ValueError, match="kink_substeps"):
+        flexspace.simulate(r, 0.01, kink_substeps=0)
+    sc = flexspace.load_scenario("paper-4.2-friction")
+    data = tomllib.loads(sc.text)
+    data["integrator"]["kink_substeps"] = 0
+    with pytest.raises(ValueError, match="bad.toml: integrator.kink_substeps"):
+        flexspace.scenario.scenario_from_dict(data, "bad.toml", sc.text)
