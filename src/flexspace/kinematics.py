@@ -54,16 +54,20 @@ def forward_kinematics(m, w, q, v):
         if m.jtype[i] == FREE:
             put3(w.r[i], 0, vec3(q, qs))
             quat_to_matrix_into(q, qs + 3, w.A[i])
-            w.AF[i] = w.A[i]
-            w.rhoQ[i] = 0.0
-            w.rhoP[i] = 0.0
-            w.d[i] = 0.0
-            U[:, :] = 0.0
-            for k in range(6):
-                U[k, k] = 1.0
+            # element loops, not slice assignments: those cost ~50 ns each in this kernel
+            for r in range(3):
+                for c in range(3):
+                    w.AF[i, r, c] = w.A[i, r, c]
+                w.rhoQ[i, r] = 0.0
+                w.rhoP[i, r] = 0.0
+                w.d[i, r] = 0.0
+            for c in range(U.shape[0]):
+                for r in range(6):
+                    U[c, r] = 1.0 if c == r else 0.0
             for k in range(6 + ns):
                 w.vel[i, k] = v[vs + k]
-            w.beta[i] = 0.0
+            for k in range(w.beta.shape[1]):
+                w.beta[i, k] = 0.0
             continue
 
         # --- joint frame on the inboard body (marker Q_i), eqs. 36-41 ---
