@@ -311,13 +311,20 @@ def main():
     _, best_dt, best_ks = min(met) if met else (None, dt42, 1)  # the fastest setting that meets it
     c1, c4 = scen[("paper-4.2-friction", "coulomb", DT_42, 1)][1], scen[("paper-4.2-friction", "coulomb", DT_42 / 4, 1)][1]
     order = np.log(c1 / c4) / np.log(4.0)
-    dt_needed = DT_42 / 4 * (1e-6 / c4) ** (1.0 / max(order, 1e-3)) if c4 > 1e-6 else DT_42 / 4
-    lines += ["", f"The pure Coulomb law is not smooth (the friction torque jumps when a joint reverses and joints "
-              f"stick and slip), so RK4 loses its order: the halving change falls with dt^{order:.2f} here, and "
-              f"1e-6 rad would take dt ≈ {dt_needed:.1e} s (extrapolated), i.e. "
-              f"{dt42 / dt_needed:.0f} times the steps of the adams law at dt = {dt42:.3g} s. paper-4.3 runs its "
-              f"controllers inside the compiled loop (the law, friction compensation and RK4; feedback.py), the "
-              f"realisable one at its 1 ms cycle.", ""]
+    if order > 0.25:
+        dt_needed = DT_42 / 4 * (1e-6 / c4) ** (1.0 / order) if c4 > 1e-6 else DT_42 / 4
+        coulomb = (f"the halving change falls with dt^{order:.2f} here, and 1e-6 rad would take dt ≈ "
+                   f"{dt_needed:.1e} s (extrapolated), i.e. {dt42 / dt_needed:.0f} times the steps of the adams law "
+                   f"at dt = {dt42:.3g} s.")
+    else:
+        coulomb = (f"between dt = {DT_42:.3g} s and {DT_42 / 4:.3g} s the halving change does not fall "
+                   f"({c1:.1e} and {c4:.1e} rad): which joints stick, and when, flips with differences at rounding "
+                   f"level, so no step for 1e-6 rad can be extrapolated; the adams law is the one to use where a "
+                   f"converged trajectory is needed.")
+    lines += ["", "The pure Coulomb law is not smooth (the friction torque jumps when a joint reverses and joints "
+              "stick and slip), so RK4 loses its order: " + coulomb + " paper-4.3 runs its "
+              "controllers inside the compiled loop (the law, friction compensation and RK4; feedback.py), the "
+              "realisable one at its 1 ms cycle.", ""]
 
     b = batch_throughput()
     lines += ["## Batch throughput", "", "| Dask workers | wall (s) | runs/s | mean time per run (s) |", "|---|---|---|---|"]
