@@ -12,10 +12,11 @@ generalized force (eqs. 90-91: an internal action-reaction pair).
 
 The algebraic loop. Friction needs ``W``, ``W`` needs ``y_ddot``, ``y_ddot`` needs friction.
 ``y_ddot = y0 + sum_k d_k T_k`` with ``d_k = Z^-1 e_k`` and ``W`` is affine in
-``y_ddot``, hence ``W(T) = W0 + sum_k C_k T_k``: one Cholesky factor, one triangular
-solve and one forward acceleration pass per friction joint (the subtree forces then come
-from the composite inertias Z was formed with) turn the loop into a small system in the
-friction torques alone, solved by fixed-point iteration with a Newton fallback.
+``y_ddot``, hence ``W(T) = W0 + sum_k C_k T_k``: one Cholesky factor, then for all friction
+joints at once (one column each) one triangular solve and one forward acceleration pass (the
+subtree forces then come from the composite inertias Z was formed with) turn the loop into a
+small system in the friction torques alone, solved by fixed-point iteration with a Newton
+fallback.
 
 Stick-slip (Karnopp). A joint whose law has stiction and whose slip rate is below
 ``stick_velocity`` is held (``omega_dot = 0``) by the torque that takes, found from the

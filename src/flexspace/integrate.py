@@ -21,7 +21,7 @@ from .kinematics import coordinate_rates
 from .friction import (ADAMS, IMPLICIT, INFO_ITER, INFO_RESIDUAL, INFO_STATUS, LAGGED, LUGRE, NOT_CONVERGED, NOT_SPD,
                        OFF, STUCK, friction_outputs, friction_solve, lugre_rate, stick_impulse, surface_speed)
 from .feedback import feedback_force
-from .model.compiled import FR_RN, FR_STICK, FR_USE_FORCE, FR_VS, FREE, workspace
+from .model.compiled import FR_STICK, FR_VS, FREE, workspace
 
 _METHODS_ADAPTIVE = ("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA")
 
@@ -144,8 +144,9 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
 
     ``kink_substeps`` > 1: a step in which the friction torque passes a kink is redone in that
     many substeps (RK4 loses its order across one): the slip speed of an adams-law joint
-    crossing ``v_s`` or ``1.5 v_s`` (where its STEP blends join, C1) or a joint's axial force
-    changing sign (``|F_x|`` in the load, C0); see :func:`_kinks`.
+    crossing ``v_s`` or ``1.5 v_s`` (where its STEP blends join, C1) or a component of a
+    friction joint's load changing sign (``|F_x|`` and the norms in the load, C0); see
+    :func:`_kinks`.
     Returns ``(rows_written, steps_done, code, index)``: code 0 ok, 1 Z
     not positive definite, 2 non-finite coordinate ``index`` (q then v), 3 speed
     ``index`` above ``max_speed``. ``prev`` carries the friction joints' slip rates at the
@@ -163,7 +164,7 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
     q_s, v_s, z_s, prev_s = np.empty(nq), np.empty(nv), np.empty(nz), np.empty(nz)
     crossed_s = np.zeros(nz, np.bool_)
     kinked = np.zeros(1, np.bool_)
-    fx0 = np.zeros((nz, 6))  # friction joint loads at the step start
+    W_start = np.zeros((nz, 6))  # friction joint loads at the step start
     rows = 0
     for step in range(nsteps):
         t = t0 + step * dt  # t0 = step0 * dt
@@ -217,11 +218,11 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
                 if s == 0:
                     for k in range(nz):
                         crossed[k] = False
-                        fx0[k] = w.fW[k]
+                        W_start[k] = w.fW[k]
                 else:
                     _crossings(m, v, va, crossed)
                     if nsub == 1 and kink_substeps > 1:
-                        _kinks(m, v, va, fx0, w.fW, kinked)
+                        _kinks(m, v, va, W_start, w.fW, kinked)
                 s += 1
             for k in range(nz):
                 prev[k] = v[m.fr_v[k]]
@@ -230,7 +231,7 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
             _rk4_update(zb, hs, kz)
             _normalize_quaternions(m, q)
             if nsub == 1 and kink_substeps > 1:
-                _kinks(m, v_s, v, fx0, w.fW, kinked)
+                _kinks(m, v_s, v, W_start, w.fW, kinked)
                 if kinked[0] and not impulse:  # a friction law kink inside the step: redo it in substeps
                     q[:] = q_s
                     v[:] = v_s
@@ -318,12 +319,12 @@ def _crossings(m, v, va, crossed):
 
 
 @njit(cache=True)
-def _kinks(m, v, va, fx0, W, kinked):
+def _kinks(m, v, va, W_start, W, kinked):
     """Set ``kinked[0]`` if, between the slip rates in ``v`` and ``va``, an adams-law friction
     joint's pin-surface slip speed crosses ``v_s`` or ``1.5 v_s`` (friction.slip_coefficient),
-    or if a joint's axial force ``W[k, 0]`` (friction loads at the last evaluation) has the
-    other sign than ``fx0`` while the load uses ``|F_x|``: the friction torque is only C1
-    (STEP) or C0 (``|F_x|``) there."""
+    or if a load component ``F_x, F_y, F_z, T_y, T_z`` of a friction joint in ``W`` (the loads
+    of the last evaluation) has the other sign than in ``W_start``: the friction torque is
+    only C1 (STEP) or C0 (``|F_x|``, the norms of the radial force and bending moment) there."""
     for k in range(m.fr_v.size):
         par = m.fr_par[k]
         if m.fr_law[k] == ADAMS:
@@ -333,7 +334,7 @@ def _kinks(m, v, va, fx0, W, kinked):
                 if (a - x) * (b - x) < 0.0:
                     kinked[0] = True
         for c in (0, 1, 2, 4, 5):
-            if fx0[k, c] * W[k, c] < 0.0:
+            if W_start[k, c] * W[k, c] < 0.0:
                 kinked[0] = True
 
 
@@ -373,8 +374,9 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     outputs per sample are in ``result.friction`` (friction.friction_outputs); with
     ``strict_friction`` a loop that does not converge stops the run. ``progress``: a callable
     ``progress(t_reached, t_end)`` called as the run advances (RK4). ``kink_substeps`` (RK4):
-    a step in which an adams-law friction joint's slip speed crosses a kink of the law is
-    redone in that many substeps (rk4_segment); 1 = off.
+    a step in which the friction torque passes a kink (an adams joint's slip speed crossing
+    ``v_s`` or ``1.5 v_s``, a load component changing sign) is redone in that many substeps
+    (rk4_segment); 1 = off.
     """
     q0 = robot.neutral() if q0 is None else np.array(q0, float)
     v0 = np.zeros(robot.nv) if v0 is None else np.array(v0, float)
