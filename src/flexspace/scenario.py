@@ -35,8 +35,8 @@ class Integrator(_Strict):
     friction: Literal["auto", "implicit", "lagged", "off"] = "auto"
     rtol: float = 1e-9
     atol: float = 1e-11
-    kink_substeps: int = Field(1, ge=1, description="RK4: substeps for a step that crosses a kink of the adams "
-                                                   "friction law (1 = off)")
+    kink_substeps: int = Field(1, ge=1, description="RK4: substeps for a step that crosses a kink of the friction "
+                                                   "torque (adams STEP joins, load components through zero); 1 = off")
 
 
 class TrajectorySpec(_Strict):

@@ -365,15 +365,12 @@ def cholesky_factor(Z, L):
 
 
 @njit(cache=True, inline="always")
-def cholesky_solve(L, b, x, first=0):
-    """Solve ``L L^T x = b`` with the factor from :func:`cholesky_factor`. ``first``: ``b`` is
-    zero before this index (a unit load), so the forward substitution starts there."""
+def cholesky_solve(L, b, x):
+    """Solve ``L L^T x = b`` with the factor from :func:`cholesky_factor`."""
     n = L.shape[0]
-    for i in range(first):
-        x[i] = 0.0
-    for i in range(first, n):
+    for i in range(n):
         t = b[i]
-        for k in range(first, i):
+        for k in range(i):
             t -= L[i, k] * x[k]
         x[i] = t / L[i, i]
     for i in range(n - 1, -1, -1):
