@@ -33,7 +33,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 # Each loop nudges a joint angle by +-1e-12 rad every evaluation, so that no part of the
 # evaluation can be hoisted out of the loop.
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _loop_fd(m, w, q, v, u, out, n):
     """system.forward_dynamics inlined in the loop (it is marked inline="always"): the kernel's cost."""
     for k in range(n):
@@ -41,12 +41,12 @@ def _loop_fd(m, w, q, v, u, out, n):
         system.forward_dynamics(m, w, q, v, u, out)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _fd_call(m, w, q, v, u, out):
     return system.forward_dynamics(m, w, q, v, u, out)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _loop_fd_call(m, w, q, v, u, out, n):
     """The same through a function call taking the model and workspace (as the integrator calls the dynamics)."""
     for k in range(n):
@@ -54,7 +54,7 @@ def _loop_fd_call(m, w, q, v, u, out, n):
         _fd_call(m, w, q, v, u, out)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _loop_friction(m, w, q, v, u, zb, out, info, n):
     for k in range(n):
         q[7] += 1e-12 if k % 2 else -1e-12

@@ -21,39 +21,57 @@ from .rotations import add3, cross3, dot3, matvec3, mm3_into, modal3, put3, scal
 
 
 @njit(cache=True, inline="always")
-def _set_rigid_block(Mw, mass, S, AI, A):
-    """Rows/columns 0-5 of ``M_i`` in the absolute frame: ``[[m 1, -skew(S)], [skew(S), AI A^T]]``."""
-    for r in range(6):
-        for c in range(6):
-            Mw[r, c] = 0.0
+def _set_rigid_block(i, Mw, mass, S, AI, A):
+    """Rows/columns 0-5 of ``M_i = Mw[i]`` in the absolute frame: ``[[m 1, -skew(S)], [skew(S), AI A_i^T]]``
+    (``A``: all bodies' direction cosine matrices; indexed, not sliced: see below)."""
     for r in range(3):
-        Mw[r, r] = mass
         for c in range(3):
-            Mw[3 + r, 3 + c] = AI[r, 0] * A[c, 0] + AI[r, 1] * A[c, 1] + AI[r, 2] * A[c, 2]
-    Mw[0, 4], Mw[0, 5], Mw[1, 3], Mw[1, 5], Mw[2, 3], Mw[2, 4] = S[2], -S[1], -S[2], S[0], S[1], -S[0]
-    Mw[4, 0], Mw[5, 0], Mw[3, 1], Mw[5, 1], Mw[3, 2], Mw[4, 2] = S[2], -S[1], -S[2], S[0], S[1], -S[0]
+            Mw[i, 3 + r, 3 + c] = AI[r, 0] * A[i, c, 0] + AI[r, 1] * A[i, c, 1] + AI[r, 2] * A[i, c, 2]
+            Mw[i, r, c] = mass if r == c else 0.0
+            Mw[i, 3 + r, c] = 0.0
+            Mw[i, r, 3 + c] = 0.0
+    Mw[i, 0, 4], Mw[i, 0, 5], Mw[i, 1, 3], Mw[i, 1, 5], Mw[i, 2, 3], Mw[i, 2, 4] = S[2], -S[1], -S[2], S[0], S[1], -S[0]
+    Mw[i, 4, 0], Mw[i, 5, 0], Mw[i, 3, 1], Mw[i, 5, 1], Mw[i, 3, 2], Mw[i, 4, 2] = S[2], -S[1], -S[2], S[0], S[1], -S[0]
 
 
+# The rigid-body kernel indexes the model and workspace arrays element by element: an array
+# view per body (w.Mw[i] ...) costs a reference-count pair that Numba keeps in a kernel this
+# size (measured: 0.8 us against 0.27 us for the seven bodies of the paper's rigid robot).
 @njit(cache=True, inline="always")
-def rigid_body_terms(mass, S0, I0, gravity, A, om, AI, Mw, bw, fw):
-    """``M_i``, inertia bias and gravity force of a rigid body straight in the absolute frame
-    (the s = 0 case of eqs. 29-31; ``om`` angular velocity tuple, ``AI`` 3x3 scratch): with ``S = A S0`` and ``I = A I0 A^T``,
-    ``M = [[m 1, -skew(S)], [skew(S), I]]``, ``b = [w x (w x S), w x I w]``, ``f = [m g, S x g]``."""
+def rigid_body_terms(i, mass, S0, I0, gravity, A, vel, AI, Mw, bw, fw):
+    """``M_i``, inertia bias and gravity force of rigid body ``i`` straight in the absolute frame
+    (the s = 0 case of eqs. 29-31), into ``Mw[i]``, ``bw[i]``, ``fw[i]``: with ``S = A S0`` and
+    ``I = A I0 A^T``, ``M = [[m 1, -skew(S)], [skew(S), I]]``, ``b = [w x (w x S), w x I w]``,
+    ``f = [m g, S x g]`` (``mass``, ``S0``, ``I0``: the model's; ``A``, ``vel``: the kinematics';
+    ``AI`` 3x3 scratch). Units kg, kg m, kg m^2; N, N m."""
+    mi = mass[i]
     for r in range(6):
-        bw[r] = 0.0
-        fw[r] = 0.0
-    if mass == 0.0:
+        bw[i, r] = 0.0
+        fw[i, r] = 0.0
+    if mi == 0.0:
         for r in range(6):
             for c in range(6):
-                Mw[r, c] = 0.0
+                Mw[i, r, c] = 0.0
         return
-    S = matvec3(A, S0)
-    mm3_into(A, I0, AI)
-    _set_rigid_block(Mw, mass, S, AI, A)
-    put3(bw, 0, cross3(om, cross3(om, S)))
-    put3(bw, 3, cross3(om, matvec3(Mw[3:6, 3:6], om)))
-    put3(fw, 0, scale3(mass, gravity))
-    put3(fw, 3, cross3(S, gravity))
+    s0, s1, s2 = S0[i, 0], S0[i, 1], S0[i, 2]
+    S = (A[i, 0, 0] * s0 + A[i, 0, 1] * s1 + A[i, 0, 2] * s2, A[i, 1, 0] * s0 + A[i, 1, 1] * s1 + A[i, 1, 2] * s2,
+         A[i, 2, 0] * s0 + A[i, 2, 1] * s1 + A[i, 2, 2] * s2)
+    for r in range(3):
+        for c in range(3):
+            AI[r, c] = A[i, r, 0] * I0[i, 0, c] + A[i, r, 1] * I0[i, 1, c] + A[i, r, 2] * I0[i, 2, c]
+    _set_rigid_block(i, Mw, mi, S, AI, A)
+    om = (vel[i, 3], vel[i, 4], vel[i, 5])
+    t = cross3(om, cross3(om, S))
+    bw[i, 0], bw[i, 1], bw[i, 2] = t[0], t[1], t[2]
+    Iw = (Mw[i, 3, 3] * om[0] + Mw[i, 3, 4] * om[1] + Mw[i, 3, 5] * om[2],
+          Mw[i, 4, 3] * om[0] + Mw[i, 4, 4] * om[1] + Mw[i, 4, 5] * om[2],
+          Mw[i, 5, 3] * om[0] + Mw[i, 5, 4] * om[1] + Mw[i, 5, 5] * om[2])
+    t = cross3(om, Iw)
+    bw[i, 3], bw[i, 4], bw[i, 5] = t[0], t[1], t[2]
+    g = (gravity[0], gravity[1], gravity[2])
+    t = cross3(S, g)
+    fw[i, 0], fw[i, 1], fw[i, 2] = mi * g[0], mi * g[1], mi * g[2]
+    fw[i, 3], fw[i, 4], fw[i, 5] = t[0], t[1], t[2]
 
 
 @njit(cache=True, inline="always")
@@ -77,7 +95,9 @@ def flexible_body_terms(m, w, i, a, ad):
     ob = tmatvec3(A, vec3(w.vel[i], 3))  # body-frame angular velocity
     Sb = add3(vec3(m.S0[i]), modal3(m.S1[i], a, s))
     S1ad = modal3(m.S1[i], ad, s)
-    I[:, :] = m.I0[i]
+    for r in range(3):
+        for c in range(3):
+            I[r, c] = m.I0[i, r, c]
     W[:, :] = 0.0
     ww = dot3(ob, ob)
     for b in range(s):
@@ -117,7 +137,7 @@ def flexible_body_terms(m, w, i, a, ad):
             Sr[r, b] = acc
     S = matvec3(A, Sb)
     mm3_into(A, I, AI)
-    _set_rigid_block(Mw, mass, S, AI, A)
+    _set_rigid_block(i, w.Mw, mass, S, AI, w.A)
     for c in range(s):
         put3(Mw[:, 6 + c], 0, matvec3(A, m.S1[i, :, c]))
         put3(Mw[:, 6 + c], 3, matvec3(A, Sr[:, c]))

@@ -36,7 +36,7 @@ from .model.compiled import (FR_MUD, FR_MUS, FR_PRELOAD, FR_RB, FR_RN, FR_RP, FR
                              FR_USE_BEND, FR_USE_FORCE, FR_USE_PRE, FR_VISC, FR_VS, FR_VSTICK, FR_VSTR)
 from .model.compiled import FV_B, FV_COEF, FV_DT, FV_R, FV_SDD0, FV_SGN, FV_T, FV_TN, FV_X
 from .system import (body_accelerations, body_accelerations_columns, body_terms, cholesky_factor, cholesky_solve,
-                     cholesky_solve_columns, mass_matrix_and_bias, subtree_force, subtree_force_columns,
+                     cholesky_solve_columns, forward_dynamics, mass_matrix_and_bias, subtree_force, subtree_force_columns,
                      unconstrained_rhs)
 
 COULOMB, ADAMS, TANH, STRIBECK, LUGRE = 0, 1, 2, 3, 4
@@ -129,7 +129,7 @@ def normal_load(par, W, grad):
     return L
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _solve_small(M, n, x):
     """Solve the n x n system held as the augmented matrix ``M[:n, :n+1]`` (overwritten)
     by Gaussian elimination with partial pivoting. False if it is singular."""
@@ -193,7 +193,7 @@ def _residual(m, w, v, zb, nf, T, state, sgn, sdd0, implicit, Wt, grad, coef, R)
             R[k] = T[k] - (c * L - par[FR_VISC] * omega)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
     """Forward dynamics with load-dependent joint friction (eq. 97 with ``f_f``).
 
@@ -207,6 +207,13 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
     info[INFO_RESIDUAL] = 0.0
     info[INFO_STATUS] = OK
     info[INFO_NEWTON] = 0.0
+    nf = m.fr_body.size
+    if nf == 0 or mode == OFF:  # no loop: the O(n) articulated-body solve
+        for k in range(nf):
+            w.fT[k] = 0.0
+        if not forward_dynamics(m, w, q, v, u, ydd):
+            info[INFO_STATUS] = NOT_SPD
+        return
     body_terms(m, w, q, v)
     mass_matrix_and_bias(m, w)
     nv = ydd.size
@@ -215,11 +222,6 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
         info[INFO_STATUS] = NOT_SPD
         return
     cholesky_solve(w.L, w.rhs, ydd)
-    nf = m.fr_body.size
-    if nf == 0 or mode == OFF:
-        for k in range(nf):
-            w.fT[k] = 0.0
-        return
     implicit = mode == IMPLICIT
     # W(T) = W0 + sum_k C_k T_k: the loads at y0, and per unit friction torque d_k = Z^-1 e_k,
     # from the composite quantities of Z (system.subtree_force): no Newton-Euler pass
@@ -377,7 +379,7 @@ def friction_outputs(m, w, v, out):
         out[k, 6] = w.fstate[k]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def stick_impulse(m, w, v, joints, n):
     """Zero the slip rates of friction joints ``joints[:n]`` with an internal impulse
     ``dv = sum_k d_k lambda_k`` (``G_SS lambda = -omega_S``), after ``friction_solve``

@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 
 from .model.compiled import FREE, REVOLUTE
-from .rotations import (add3, axis_angle_into, cross3, expmap_into, left_jacobian_into, left_jacobian_rate3,
+from .rotations import (add3, copy3x3, axis_angle_into, cross3, expmap_into, left_jacobian_into, left_jacobian_rate3,
                         matvec3, mm3_into, mmt3_into, modal3, modal3_rows, put3, quat_rate, quat_to_matrix_into, scale3, sub3,
                         vec3)
 
@@ -104,7 +104,7 @@ def forward_kinematics(m, w, q, v):
             mm3_into(w.A[j], CQ, R[3])
             rhoQ = matvec3(w.A[j], rhoQb)
         else:
-            R[3] = CQ
+            copy3x3(CQ, R[3])
             rhoQ = rhoQb
         AF = R[3]
 
@@ -115,7 +115,7 @@ def forward_kinematics(m, w, q, v):
             axis_angle_into(m.axis[i], q[qs], R[0])
             mm3_into(AF, R[0], AM)
         else:
-            AM[:, :] = AF
+            copy3x3(AF, AM)
 
         # --- attachment on the outboard body (marker P_i) ---
         ai = q[qa:qa + ns]

@@ -159,6 +159,14 @@ def modal3_rows(Phi_t, a, n):
 
 
 @njit(cache=True, inline="always")
+def copy3x3(A, out):
+    """``out[:, :] = A`` by elements (a slice copy may allocate a temporary)."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, j]
+
+
+@njit(cache=True, inline="always")
 def mm3_into(A, B, out):
     """``out = A @ B`` for 3x3 arrays (``out`` distinct from both)."""
     for i in range(3):

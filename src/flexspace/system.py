@@ -16,13 +16,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .articulated import articulated_accelerations, articulated_inertias
 from .bodies import add_loads, flexible_body_terms, rigid_body_terms
 from .kinematics import forward_kinematics
 from .model.compiled import FREE
 from .rotations import vec3
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def modal_slice_q(m, q, i):
     qa = m.qstart[i] + (7 if m.jtype[i] == FREE else m.nj[i])
     return q[qa:qa + m.ns[i]]
@@ -32,10 +33,10 @@ def modal_slice_q(m, q, i):
 def body_terms(m, w, q, v):
     """Kinematics, then ``M_i``, inertia bias and applied force of every body (absolute frame)."""
     forward_kinematics(m, w, q, v)
+    AI = w.R33[0]
     for i in range(m.parent.size):
         if m.ns[i] == 0:  # rigid or massless
-            rigid_body_terms(m.mass[i], m.S0[i], m.I0[i], m.gravity, w.A[i], vec3(w.vel[i], 3), w.R33[0],
-                             w.Mw[i], w.bw[i], w.fw[i])
+            rigid_body_terms(i, m.mass, m.S0, m.I0, m.gravity, w.A, w.vel, AI, w.Mw, w.bw, w.fw)
         else:
             flexible_body_terms(m, w, i, modal_slice_q(m, q, i), w.vel[i, 6:6 + m.ns[i]])
     add_loads(m, w, q)
@@ -334,7 +335,7 @@ def subtree_force(Mhat, Bhat, acc, Fsub, first, ydd, bias, out):
             out[r] += Fsub[c, r] * y
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def joint_spring_forces(m, q, v, out):
     """Generalized spring/damper forces of flexible joints, ``-(k theta+ + c theta_dot+)``
     on every deflection coordinate (eq. 34, sign: acting on the system)."""
@@ -344,7 +345,7 @@ def joint_spring_forces(m, q, v, out):
             out[m.vstart[i]] = -(m.jk[i] * q[m.qstart[i]] + m.jc[i] * v[m.vstart[i]])
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def cholesky_factor(Z, L):
     """Lower Cholesky factor of the SPD matrix ``Z`` into ``L``. Returns False if ``Z``
     is not positive definite (a degenerate model or a blown-up state)."""
@@ -413,13 +414,30 @@ def unconstrained_rhs(m, w, q, v, u, rhs):
         rhs[k] += w.z[k] + u[k]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", _nrt=False)
 def forward_dynamics(m, w, q, v, u, vdot):
-    """``y_ddot`` from ``Z y_ddot = z + f_s + u`` (eq. 97 without friction).
+    """``y_ddot`` from ``Z y_ddot = z + f_s + u`` (eq. 97 without friction), in O(n) by the
+    articulated-body recursion (articulated.py), without forming ``Z``.
 
-    ``u``: applied generalized forces ``f_e`` (N, N m, per coordinate of v). Returns
-    False when ``Z`` is not positive definite.
+    ``u``: applied generalized forces ``f_e`` (N, N m, per coordinate of v). Also fills
+    ``w.acc`` (``v_dot_i``). Returns False when the system is not positive definite.
     """
+    body_terms(m, w, q, v)
+    joint_spring_forces(m, q, v, w.rhs)
+    for k in range(u.size):
+        w.rhs[k] += u[k]
+    if not articulated_inertias(m.parent, m.jtype, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, w.beta, w.Mw, w.bw, w.fw,
+                                w.rhs, w.IA, w.pA, w.LA, w.GA, w.xA, w.SA):
+        return False
+    articulated_accelerations(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, w.beta, w.LA, w.GA, w.xA, vdot, w.acc)
+    return True
+
+
+@njit(cache=True, _nrt=False)
+def forward_dynamics_composite(m, w, q, v, u, vdot):
+    """:func:`forward_dynamics` by forming ``Z`` and ``z`` (composite recursion) and a dense
+    Cholesky solve: the same equations by another algorithm (a cross-check, and the
+    factor the friction loop works with)."""
     body_terms(m, w, q, v)
     mass_matrix_and_bias(m, w)
     unconstrained_rhs(m, w, q, v, u, w.rhs)
@@ -469,7 +487,7 @@ def recursive_inverse_dynamics(m, w, vdot, tau, bias=True):
             tau[vs + c] = u_transpose(w.U[i], m.nj[i], w.Fhat[i], c)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def inverse_dynamics(m, w, q, v, vdot, u):
     """Applied generalized forces ``u`` (= f_e) that produce ``vdot``: ``u = Z vdot - z - f_s``."""
     body_terms(m, w, q, v)

@@ -68,6 +68,9 @@ Workspace = namedtuple(
         "fR", "fvec", "fWt", "fgrad", "fA", "fidx", "fstate_k", "facc", "fF",
         # subtree force map at each friction joint's body (system.mass_matrix_and_bias)
         "Fsub",
+        # articulated-body pass (articulated.py): I^A, p^A, factor of D and G = H L^-T per
+        # body (columns as rows), x = L^-1 (u - H^T beta); 6 x 6 scratch
+        "IA", "pA", "LA", "GA", "xA", "SA",
     ],
 )
 
@@ -96,4 +99,6 @@ def workspace(m: ModelArrays) -> Workspace:
         fA=np.zeros((nf, nf + 1)), fidx=np.zeros(nf, np.int64), fstate_k=np.zeros(nf, np.int64),
         facc=np.zeros((nb, D, nf)), fF=np.zeros((6, nf)),
         Fsub=np.zeros((nf, nv, 6)),
+        IA=np.zeros((nb, D, D)), pA=np.zeros((nb, D)), LA=np.zeros((nb, D, D)), GA=np.zeros((nb, D, D)),
+        xA=np.zeros((nb, D)), SA=np.zeros((3, 6, 6)),
     )

@@ -1,0 +1,256 @@
+"""Articulated-body forward dynamics on the paper's recursive relations (eqs. 43-57, 97), O(n).
+
+The system equations ``Z y_ddot = z + f_s + u`` (eq. 97) are solved without forming ``Z``:
+Featherstone's articulated-body algorithm written in the paper's ``T_ij``, ``U_i``,
+``beta_i``, for bodies whose velocity ``v_i = [r_dot, omega, a_dot]`` carries modes and
+whose inboard body may be flexible. With ``F^_i`` the inertia minus applied force of the
+subtree of body ``i`` (system.py) in the articulated form ``F^_i = I^A_i v_dot_i + p^A_i``:
+
+  backward (leaves to root), from ``I^A_i = M_i``, ``p^A_i = f^w_i - f_i``:
+      H_i = I^A_i U_i,   D_i = U_i^T H_i = L_i L_i^T      (joint and modal coordinates y_i)
+      u_i = tau_i - U_i^T p^A_i
+      I^a_i = I^A_i - H_i D_i^-1 H_i^T
+      p^a_i = p^A_i + I^a_i beta_i + H_i D_i^-1 u_i
+      I^A_j += T_ij^T I^a_i T_ij,   p^A_j += T_ij^T p^a_i     (j = L(i))
+  forward (root to leaves):
+      y_ddot_i = D_i^-1 (u_i - H_i^T (T_ij v_dot_j + beta_i))
+      v_dot_i  = T_ij v_dot_j + U_i y_ddot_i + beta_i         (eq. 50)
+
+``T_ij``'s modal rows are zero, so only the rigid 6 x 6 block of ``I^a_i`` and the top six
+rows of ``p^a_i`` reach the parent, and ``T_ij v_dot_j`` has no modal rows. What is kept per
+body: ``LA`` (``L_i``), ``GA`` (``G_i = H_i[:6] L_i^-T``, column ``c`` as row ``c``) and ``xA``
+(``x_i = L_i^-1 (u_i - H_i^T beta_i)``), so that ``p^a_i[:6] = p^A_i[:6] + (I^A_i beta_i)[:6]
++ G_i x_i`` and ``y_ddot_i = L_i^-T (x_i - G_i^T (T_ij v_dot_j)[:6])``.
+
+``tau`` holds ``f_s + u`` (joint springs and applied forces); the velocity, gravity, load
+and modal elastic terms are in ``p^A``. ``D_i`` is positive definite for a physical tree;
+a factor that fails is reported (the cases in which ``Z`` is not positive definite).
+
+The kernels take plain arrays and index them element by element: no array views in the
+body loops, whose reference counting Numba does not remove from a kernel this size.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .model.compiled import FREE
+
+
+@njit(cache=True, inline="always")
+def articulated_inertias(parent, jtype, nj_, ns_, vstart, d, TQ, U, beta, Mw, bw, fw, tau, IA, pA, LA, GA, xA,
+                         SA):
+    """Backward pass (module docstring): ``I^A`` into ``IA``, ``p^A`` into ``pA`` and the
+    factors ``LA``, ``GA``, ``xA`` of every body, after system.body_terms (``d``, ``TQ``,
+    ``U``, ``beta``: ``w.d`` ... of the kinematics; ``Mw``, ``bw``, ``fw``: the body terms).
+    ``tau``: joint spring and applied generalized forces (N, N m); ``SA``: 3 x 6 x 6 scratch.
+    Returns False if a ``D_i`` is not positive definite."""
+    nb = parent.size
+    for i in range(nb):
+        n = 6 + ns_[i]
+        for r in range(n):
+            pA[i, r] = bw[i, r] - fw[i, r]
+            for k in range(n):
+                IA[i, r, k] = Mw[i, r, k]
+    for i in range(nb - 1, -1, -1):
+        ns = ns_[i]
+        nj = nj_[i]
+        n = 6 + ns
+        ny = nj + ns
+        vs = vstart[i]
+        # H = I^A U (column c as row c), x = u - H^T beta, D = U^T H (lower triangle into LA)
+        for c in range(ny):
+            if jtype[i] == FREE:  # U = 1: H = I^A, D = I^A
+                for r in range(n):
+                    GA[i, c, r] = IA[i, r, c]
+                acc = tau[vs + c] - pA[i, c]
+            else:
+                for r in range(n):
+                    acc = 0.0
+                    for k in range(6):
+                        acc += IA[i, r, k] * U[i, c, k]
+                    if c >= nj:
+                        acc += IA[i, r, 6 + c - nj]
+                    GA[i, c, r] = acc
+                acc = tau[vs + c]
+                for k in range(6):
+                    acc -= U[i, c, k] * pA[i, k]
+                if c >= nj:
+                    acc -= pA[i, 6 + c - nj]
+            for r in range(n):
+                acc -= GA[i, c, r] * beta[i, r]
+            xA[i, c] = acc
+            for b in range(c + 1):
+                if jtype[i] == FREE:
+                    acc = GA[i, b, c]
+                else:
+                    acc = 0.0
+                    for k in range(6):
+                        acc += U[i, c, k] * GA[i, b, k]
+                    if c >= nj:
+                        acc += GA[i, b, 6 + c - nj]
+                LA[i, c, b] = acc
+        # D = L L^T in place
+        for c in range(ny):
+            s = LA[i, c, c]
+            for k in range(c):
+                s -= LA[i, c, k] * LA[i, c, k]
+            if not s > 0.0:
+                return False
+            LA[i, c, c] = np.sqrt(s)
+            for r in range(c + 1, ny):
+                t = LA[i, r, c]
+                for k in range(c):
+                    t -= LA[i, r, k] * LA[i, c, k]
+                LA[i, r, c] = t / LA[i, c, c]
+        # x <- L^-1 x and G = H[:6] L^-T (forward substitution on the rows of H^T)
+        for c in range(ny):
+            inv = 1.0 / LA[i, c, c]
+            t = xA[i, c]
+            for k in range(c):
+                t -= LA[i, c, k] * xA[i, k]
+            xA[i, c] = t * inv
+            for r in range(6):
+                t = GA[i, c, r]
+                for k in range(c):
+                    t -= LA[i, c, k] * GA[i, k, r]
+                GA[i, c, r] = t * inv
+        j = parent[i]
+        if j < 0:
+            continue
+        # rigid block of I^a = I^A - G G^T (SA[0]) and p^a[:6] = p^A + I^A beta + G x (SA[2, 0])
+        for r in range(6):
+            acc = pA[i, r]
+            for k in range(n):
+                acc += IA[i, r, k] * beta[i, k]
+            for c in range(ny):
+                acc += GA[i, c, r] * xA[i, c]
+            SA[2, 0, r] = acc
+            for k in range(r + 1):
+                t = IA[i, r, k]
+                for c in range(ny):
+                    t -= GA[i, c, r] * GA[i, c, k]
+                SA[0, r, k] = t
+                SA[0, k, r] = t
+        articulated_to_parent(i, j, d, TQ, ns_[j], SA, IA, pA)
+    return True
+
+
+@njit(cache=True, inline="always")
+def articulated_to_parent(i, j, d, TQ, sp, SA, IA, pA):
+    """``I^A_j += T_ij^T I^a T_ij`` and ``p^A_j += T_ij^T p^a`` for the rigid block
+    ``I^a = SA[0]`` (a general symmetric 6 x 6, so not the parallel-axis shift of
+    system.composite_to_parent) and ``p^a = SA[2, 0]``; ``SA[1]`` is scratch.
+    ``T_ij[:6] = [P | TQ^T]`` with ``P = [[1, -skew(d)], [0, 1]]`` and ``TQ`` the inboard
+    body's ``sp`` modal columns."""
+    d0, d1, d2 = d[i, 0], d[i, 1], d[i, 2]
+    # p^A_j += T^T p^a: the moment moves to the inboard origin; modal rows TQ . p^a
+    f0, f1, f2 = SA[2, 0, 0], SA[2, 0, 1], SA[2, 0, 2]
+    pA[j, 0] += f0
+    pA[j, 1] += f1
+    pA[j, 2] += f2
+    pA[j, 3] += SA[2, 0, 3] + d1 * f2 - d2 * f1
+    pA[j, 4] += SA[2, 0, 4] + d2 * f0 - d0 * f2
+    pA[j, 5] += SA[2, 0, 5] + d0 * f1 - d1 * f0
+    for c in range(sp):
+        acc = 0.0
+        for r in range(6):
+            acc += TQ[i, c, r] * SA[2, 0, r]
+        pA[j, 6 + c] += acc
+    # Y = I^a P (SA[1]): columns 0-2 unchanged, column 3 + k gains I^a[:, :3] (e_k x d)
+    for r in range(6):
+        a0, a1, a2 = SA[0, r, 0], SA[0, r, 1], SA[0, r, 2]
+        SA[1, r, 0] = a0
+        SA[1, r, 1] = a1
+        SA[1, r, 2] = a2
+        SA[1, r, 3] = SA[0, r, 3] - d2 * a1 + d1 * a2
+        SA[1, r, 4] = SA[0, r, 4] + d2 * a0 - d0 * a2
+        SA[1, r, 5] = SA[0, r, 5] - d1 * a0 + d0 * a1
+    # I^A_j[:6, :6] += P^T Y: rows 3-5 gain d x (rows 0-2)
+    for c in range(6):
+        y0, y1, y2 = SA[1, 0, c], SA[1, 1, c], SA[1, 2, c]
+        IA[j, 0, c] += y0
+        IA[j, 1, c] += y1
+        IA[j, 2, c] += y2
+        IA[j, 3, c] += SA[1, 3, c] + d1 * y2 - d2 * y1
+        IA[j, 4, c] += SA[1, 4, c] + d2 * y0 - d0 * y2
+        IA[j, 5, c] += SA[1, 5, c] + d0 * y1 - d1 * y0
+    # the inboard modal rows and columns: with col = I^a TQ_b (SA[1, 0], free again),
+    # I^A_j[6+a, 6+b] += TQ_a . col and I^A_j[:6, 6+b] += P^T col
+    for b in range(sp):
+        for r in range(6):
+            acc = 0.0
+            for k in range(6):
+                acc += SA[0, r, k] * TQ[i, b, k]
+            SA[1, 0, r] = acc
+        for a in range(b, sp):
+            acc = 0.0
+            for k in range(6):
+                acc += TQ[i, a, k] * SA[1, 0, k]
+            IA[j, 6 + a, 6 + b] += acc
+            if a != b:
+                IA[j, 6 + b, 6 + a] += acc
+        c0, c1, c2 = SA[1, 0, 0], SA[1, 0, 1], SA[1, 0, 2]
+        t0 = SA[1, 0, 3] + d1 * c2 - d2 * c1
+        t1 = SA[1, 0, 4] + d2 * c0 - d0 * c2
+        t2 = SA[1, 0, 5] + d0 * c1 - d1 * c0
+        IA[j, 0, 6 + b] += c0
+        IA[j, 1, 6 + b] += c1
+        IA[j, 2, 6 + b] += c2
+        IA[j, 3, 6 + b] += t0
+        IA[j, 4, 6 + b] += t1
+        IA[j, 5, 6 + b] += t2
+        IA[j, 6 + b, 0] += c0
+        IA[j, 6 + b, 1] += c1
+        IA[j, 6 + b, 2] += c2
+        IA[j, 6 + b, 3] += t0
+        IA[j, 6 + b, 4] += t1
+        IA[j, 6 + b, 5] += t2
+
+
+@njit(cache=True, inline="always")
+def articulated_accelerations(parent, nj_, ns_, vstart, d, TQ, U, beta, LA, GA, xA, ydd, acc):
+    """Forward pass after :func:`articulated_inertias`: ``y_ddot`` into ``ydd`` and the body
+    accelerations ``v_dot_i`` (eq. 50) into ``acc`` (``w.acc``)."""
+    for i in range(parent.size):
+        j = parent[i]
+        ns = ns_[i]
+        nj = nj_[i]
+        ny = nj + ns
+        vs = vstart[i]
+        # (T_ij v_dot_j)[:6] into acc[i, :6]
+        if j >= 0:
+            d0, d1, d2 = d[i, 0], d[i, 1], d[i, 2]
+            w0, w1, w2 = acc[j, 3], acc[j, 4], acc[j, 5]
+            a0 = acc[j, 0] + w1 * d2 - w2 * d1
+            a1 = acc[j, 1] + w2 * d0 - w0 * d2
+            a2 = acc[j, 2] + w0 * d1 - w1 * d0
+            acc[i, 0], acc[i, 1], acc[i, 2], acc[i, 3], acc[i, 4], acc[i, 5] = a0, a1, a2, w0, w1, w2
+            for c in range(ns_[j]):
+                x = acc[j, 6 + c]
+                for r in range(6):
+                    acc[i, r] += TQ[i, c, r] * x
+        else:
+            for r in range(6):
+                acc[i, r] = 0.0
+        # y_ddot_i = L^-T (x - G^T (T v_dot_j))
+        for c in range(ny):
+            t = xA[i, c]
+            for r in range(6):
+                t -= GA[i, c, r] * acc[i, r]
+            ydd[vs + c] = t
+        for c in range(ny - 1, -1, -1):
+            t = ydd[vs + c]
+            for k in range(c + 1, ny):
+                t -= LA[i, k, c] * ydd[vs + k]
+            ydd[vs + c] = t / LA[i, c, c]
+        # v_dot_i = T v_dot_j + U y_ddot_i + beta_i
+        for r in range(6):
+            acc[i, r] += beta[i, r]
+        for c in range(ny):
+            y = ydd[vs + c]
+            for r in range(6):
+                acc[i, r] += U[i, c, r] * y
+        for c in range(ns):
+            acc[i, 6 + c] = beta[i, 6 + c] + ydd[vs + nj + c]
