@@ -1,0 +1,78 @@
+"""The O(n) articulated-body forward dynamics (articulated.py) against the composite
+form ``Z y_ddot = z + f_s + u`` solved by a dense Cholesky factor (system.py).
+
+Two algorithms for the same equations: the composite one forms ``Z`` and ``z`` (eq. 96),
+the articulated one never does. They must agree to rounding on trees where the rigid-body
+references (Pinocchio, test_rigid_limit.py) cannot reach: flexible links carrying
+joints at their tips (a flexible inboard body), modes on a free base, welded beams,
+massless crosses and branches.
+"""
+
+import numpy as np
+import pytest
+
+import flexspace
+from flexspace import system
+from flexspace.model import preset_path
+
+REL_TOL = 1e-11  # relative to the largest acceleration of the sample
+
+
+def branched_flexible_tree():
+    """A free flexible base carrying a welded beam, a revolute beam on that beam's tip, a
+    cardan wrist (massless cross) and a second branch with a flexible joint."""
+    beam = {"type": "beam", "length": 1.5, "rhoA": 4.0, "EIy": 900.0, "EIz": 1400.0, "modes_y": 2, "modes_z": 1}
+    bodies = [
+        {"name": "base", "type": "beam", "length": 2.0, "rhoA": 200.0, "EIy": 5e4, "EIz": 6e4, "modes_y": 1,
+         "modes_z": 1},
+        {"name": "weld", **beam},
+        {"name": "arm", **beam, "modes_y": 1},
+        {"name": "hand", "type": "rigid", "mass": 2.0, "com": [0.1, 0.02, 0.0], "inertia": [0.01, 0.02, 0.03]},
+        {"name": "side", "type": "rigid", "mass": 4.0, "com": [0.3, 0.0, 0.05], "inertia": [0.05, 0.2, 0.2]},
+    ]
+    joints = [
+        {"name": "free", "type": "free", "child": "base"},
+        {"name": "w", "type": "fixed", "parent": "base", "child": "weld", "at": "tip", "rotation_deg": [0, 20, 10]},
+        {"name": "elbow", "type": "revolute", "parent": "weld", "child": "arm", "at": "tip", "axis": [0, 0.6, 0.8]},
+        {"name": "wrist", "type": "cardan", "parent": "arm", "child": "hand", "at": "tip",
+         "axes": [{"name": "w1", "axis": [0, 0, 1]}, {"name": "w2", "axis": [0, 1, 0]}]},
+        {"name": "hip", "type": "revolute", "parent": "base", "child": "side", "at": [0.7, 0.0, 0.0],
+         "axis": [1, 0, 0], "flexible": True, "stiffness": 300.0, "damping": 2.0,
+         "rotor": {"mass": 1.0, "axial_inertia": 0.1, "transverse_inertia": 0.01}},
+    ]
+    return flexspace.robot_from_dict({"name": "branched", "bodies": bodies, "joints": joints,
+                                      "gravity": [0.0, 0.0, -1.62]})
+
+
+@pytest.mark.parametrize("make", [lambda: flexspace.preset("paper"), branched_flexible_tree],
+                         ids=["paper", "branched"])
+def test_articulated_forward_dynamics_matches_composite_solve(make):
+    robot = make()
+    m, w = robot.model, robot._w
+    rng = np.random.default_rng(7)
+    worst = 0.0
+    for _ in range(20):
+        q = robot.neutral()
+        q[3:7] = rng.normal(size=4)
+        q[3:7] /= np.linalg.norm(q[3:7])
+        q[7:] = rng.normal(size=robot.nq - 7) * 0.4
+        v = rng.normal(size=robot.nv)
+        u = rng.normal(size=robot.nv) * 5.0
+        a_art = robot.forward_dynamics(q, v, u)
+        a_crb = np.empty(robot.nv)
+        assert system.forward_dynamics_composite(m, w, q, v, u, a_crb)
+        # and the equations themselves, through the public API: Z y_ddot = z + f_s + u
+        residual = robot.mass_matrix(q) @ a_art - robot.bias_forces(q, v) - u
+        scale = np.abs(a_crb).max()
+        worst = max(worst, np.abs(a_art - a_crb).max() / scale)
+        assert np.abs(residual).max() <= 1e-9 * np.abs(robot.mass_matrix(q)).max() * scale
+    assert worst <= REL_TOL, worst
+
+
+def test_articulated_failure_is_reported():
+    """A blown-up state (NaN) fails the D_i factor's positivity test instead of returning NaN."""
+    robot = flexspace.preset("paper")
+    q = robot.neutral()
+    q[9] = np.nan
+    out = np.zeros(robot.nv)
+    assert not system.forward_dynamics(robot.model, robot._w, q, np.zeros(robot.nv), np.zeros(robot.nv), out)
