@@ -277,8 +277,8 @@ def main():
         ts.append(t)
         lines.append(f"| {n} | {r.nv} | {t:.1f} |")
     expo = np.polyfit(np.log(ns[2:]), np.log(ts[2:]), 1)[0]
-    lines += ["", f"Fitted exponent in nv (8-64 bodies): {expo:.2f} (forming Z by the composite recursion and its "
-              "dense Cholesky factor: O(n d) to O(n^3) at large n).", ""]
+    lines += ["", f"Fitted exponent in nv (8-64 bodies): {expo:.2f} (forward dynamics by the articulated-body "
+              "recursion, O(n); the friction loop, not in this table, forms Z and factors it densely).", ""]
     lines += ["| modes per flexible link (8 links) | nv | µs/eval |", "|---|---|---|"]
     for s in (1, 2, 4, 6, 10):
         r = chain(9, modes=s)
@@ -362,26 +362,28 @@ def main():
     larger = [dt for (dt, ks) in adams if ks == 1 and dt > dt42]
     e2 = adams[(min(larger), 1)][1] if larger else float("nan")
     lines += ["", "How the kernels are written: no allocation per evaluation (3-vectors are tuples in registers, "
-              "every matrix lives in the Workspace); T_ij and U_i are applied by their structure (a shift and the "
-              "inboard modal columns; U's modal rows are the identity), composite inertias move by the "
-              "parallel-axis theorem, columns are stored as rows so products read contiguous memory; the friction "
+              "every matrix lives in the Workspace); the hot kernels (forward dynamics, the friction loop, the "
+              "benchmark loops) are compiled with Numba's `_nrt=False`, so array views carry no reference counts: "
+              "perf put 30 % of (a)'s time in NRT_incref/NRT_decref (atomic increments that LLVM's "
+              "reference-count pruning leaves in kernels this size), and dropping them took (a) from 4.5 to 2.6 µs "
+              "and (c) from 10.2 to 5.6 µs (by hand). Forward dynamics is the articulated-body algorithm in the "
+              "paper's T, U, beta (articulated.py: O(n), no Z; flexible bodies carry their modes in the "
+              "articulated inertia; tests/test_articulated.py checks it against the composite Z solve to 1e-11). "
+              "T_ij and U_i are applied by their structure (a shift and the inboard modal columns; U's modal rows "
+              "are the identity), columns are stored as rows so products read contiguous memory; the friction "
               "loop reuses one Cholesky factor, warm-starts from the last evaluation and computes each friction "
-              "joint's frame once; RK4 stages, the input and the controllers are inside the compiled loop, the four "
-              "stages share one evaluation site. Every small helper (3-vector and 3x3 algebra, the T/U products, "
-              "the rigid-body terms, the friction law) is inlined at the Numba IR level: a compiled call that "
-              "passes arrays costs about 50 ns, one passing the whole model and workspace about 0.9 µs (the "
-              "'through a call' column).", "",
+              "joint's frame once; RK4 stages, the input and the controllers are inside the compiled loop. Small "
+              "helpers are inlined at the Numba IR level.", "",
               "What limits the rest. "
-              "(a) misses by a few per cent: measured by stage (inlined loops, by hand) the kinematics take 1.25 µs, "
-              "the rigid-body terms 0.3, forming Z and z about 1.5 and the 12 x 12 Cholesky factor and solve 0.45 "
-              "of its 4.0-4.5 µs; Z is formed by walking every coordinate to the root (the composite-rigid-body algorithm "
-              "in the paper's T, U, O(n depth)) where Pinocchio's ABA is O(n), and the kernels carry the "
-              "flexible-tree branches. "
-              "(d) is bound by arithmetic: the loop's sensitivities (one triangular solve with Z's factor, one "
-              "acceleration pass and the subtree loads, for all friction joints at once, the joints as the "
-              "innermost loop) and the fixed point (about 4 iterations per evaluation from the previous stage's "
-              "torques, measured over a whole run) come on top of (c), which on 13 bodies with modal padding is "
-              "already more than 3 x ABA on (a).", "",
+              "(d): the friction loop still forms Z (composite recursion) and factors it, because its "
+              "sensitivities use Z's factor: by stage (by hand, (d)'s robot) the body terms take 2.2 µs, forming Z "
+              "and z 2.7, the 22 x 22 Cholesky factor and solve 1.4, and the loop's sensitivities and loads "
+              "(one triangular solve for all friction joints at once, one acceleration pass and the subtree loads, "
+              "the joints as the innermost loop) about 6; in this benchmark the warm-started fixed point converges "
+              "in one iteration, in a run about 4 (0.3 µs each). The next step is the loop on the articulated "
+              "factorization: the response to a unit friction torque changes p^A only on the path to the root, "
+              "and the subtree load at a friction joint is I^A v_dot + p^A, so neither Z nor its factor is needed.",
+              "",
               "paper-4.2: what limits the step is the friction law, not the dynamics. Without friction, halving "
               "the step from 1 ms changes joint angles by 3.6e-8 rad (RK4's clean fourth order). With the adams "
               "law the friction torque passes kinks: the STEP blends join at |v| = v_s and 1.5 v_s (C1; with "

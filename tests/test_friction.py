@@ -96,11 +96,14 @@ def test_loop_converged_and_recorded(law_run):
     assert res.friction_joints == [f"joint{k}" for k in range(1, 7)]
 
 
-def test_zero_mu_reproduces_frictionless_exactly():
+def test_zero_mu_reproduces_frictionless_to_rounding():
+    """The loop (composite Z and its Cholesky factor) with mu = 0 against friction off (the
+    articulated-body solve): two algorithms, so equal to rounding (measured 8e-16 rad and
+    1.1e-14 rad/s over 0.5 s), not bit for bit."""
     robot = paper_with(mu=0.0)
     a = run(robot, 0.5, 5e-4, friction="implicit")
     b = run(robot, 0.5, 5e-4, friction="off")
-    assert np.array_equal(a.q, b.q) and np.array_equal(a.v, b.v)
+    assert np.abs(a.q - b.q).max() <= 1e-13 and np.abs(a.v - b.v).max() <= 1e-12
     assert np.all(a.friction[:, :, 0] == 0.0)
 
 

@@ -39,6 +39,18 @@ from .model.compiled import FREE
 
 
 @njit(cache=True, inline="always")
+def _u_transpose_row(U, i, c, nj, X, b):
+    """``(U_i^T X[i, b])[c]``: row ``b`` of body ``i``'s block ``X[i]`` (force-like) through
+    column ``c`` of ``U_i`` (rigid rows ``U[i, c]``, modal rows the identity after ``nj``)."""
+    acc = 0.0
+    for k in range(6):
+        acc += U[i, c, k] * X[i, b, k]
+    if c >= nj:
+        acc += X[i, b, 6 + c - nj]
+    return acc
+
+
+@njit(cache=True, inline="always")
 def articulated_inertias(parent, jtype, nj_, ns_, vstart, d, TQ, U, beta, Mw, bw, fw, tau, IA, pA, LA, GA, xA,
                          SA):
     """Backward pass (module docstring): ``I^A`` into ``IA``, ``p^A`` into ``pA`` and the
@@ -66,13 +78,8 @@ def articulated_inertias(parent, jtype, nj_, ns_, vstart, d, TQ, U, beta, Mw, bw
                     GA[i, c, r] = IA[i, r, c]
                 acc = tau[vs + c] - pA[i, c]
             else:
-                for r in range(n):
-                    acc = 0.0
-                    for k in range(6):
-                        acc += IA[i, r, k] * U[i, c, k]
-                    if c >= nj:
-                        acc += IA[i, r, 6 + c - nj]
-                    GA[i, c, r] = acc
+                for r in range(n):  # I^A is symmetric: (I^A U)[r, c] = (U^T row r)[c]
+                    GA[i, c, r] = _u_transpose_row(U, i, c, nj, IA, r)
                 acc = tau[vs + c]
                 for k in range(6):
                     acc -= U[i, c, k] * pA[i, k]
@@ -85,11 +92,7 @@ def articulated_inertias(parent, jtype, nj_, ns_, vstart, d, TQ, U, beta, Mw, bw
                 if jtype[i] == FREE:
                     acc = GA[i, b, c]
                 else:
-                    acc = 0.0
-                    for k in range(6):
-                        acc += U[i, c, k] * GA[i, b, k]
-                    if c >= nj:
-                        acc += GA[i, b, 6 + c - nj]
+                    acc = _u_transpose_row(U, i, c, nj, GA, b)
                 LA[i, c, b] = acc
         # D = L L^T in place
         for c in range(ny):
