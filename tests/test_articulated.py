@@ -13,7 +13,6 @@ import pytest
 
 import flexspace
 from flexspace import system
-from flexspace.model import preset_path
 
 REL_TOL = 1e-11  # relative to the largest acceleration of the sample
 

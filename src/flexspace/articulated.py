@@ -27,7 +27,8 @@ and modal elastic terms are in ``p^A``. ``D_i`` is positive definite for a physi
 a factor that fails is reported (the cases in which ``Z`` is not positive definite).
 
 The kernels take plain arrays and index them element by element: no array views in the
-body loops, whose reference counting Numba does not remove from a kernel this size.
+body loops, so they cost no reference counts even inside a caller compiled with them (the
+hot callers are compiled with ``_nrt=False``: docs/performance.md).
 """
 
 from __future__ import annotations

@@ -34,9 +34,10 @@ def _set_rigid_block(i, Mw, mass, S, AI, A):
     Mw[i, 4, 0], Mw[i, 5, 0], Mw[i, 3, 1], Mw[i, 5, 1], Mw[i, 3, 2], Mw[i, 4, 2] = S[2], -S[1], -S[2], S[0], S[1], -S[0]
 
 
-# The rigid-body kernel indexes the model and workspace arrays element by element: an array
-# view per body (w.Mw[i] ...) costs a reference-count pair that Numba keeps in a kernel this
-# size (measured: 0.8 us against 0.27 us for the seven bodies of the paper's rigid robot).
+# The rigid-body kernel indexes the model and workspace arrays element by element: where it is
+# compiled with reference counting (the controller's kernel, feedback.py), an array view per body
+# (w.Mw[i] ...) costs a reference-count pair that Numba keeps in a kernel this size (measured:
+# 0.8 us against 0.27 us for the seven bodies of the paper's rigid robot).
 @njit(cache=True, inline="always")
 def rigid_body_terms(i, mass, S0, I0, gravity, A, vel, AI, Mw, bw, fw):
     """``M_i``, inertia bias and gravity force of rigid body ``i`` straight in the absolute frame

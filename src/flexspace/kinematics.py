@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 
 from .model.compiled import FREE, REVOLUTE
-from .rotations import (add3, copy3x3, axis_angle_into, cross3, expmap_into, left_jacobian_into, left_jacobian_rate3,
+from .rotations import (add3, axis_angle_into, copy3x3, cross3, expmap_into, left_jacobian_into, left_jacobian_rate3,
                         matvec3, mm3_into, mmt3_into, modal3, modal3_rows, put3, quat_rate, quat_to_matrix_into, scale3, sub3,
                         vec3)
 

@@ -20,7 +20,6 @@ from .articulated import articulated_accelerations, articulated_inertias
 from .bodies import add_loads, flexible_body_terms, rigid_body_terms
 from .kinematics import forward_kinematics
 from .model.compiled import FREE
-from .rotations import vec3
 
 
 @njit(cache=True, inline="always")
