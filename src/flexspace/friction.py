@@ -35,9 +35,9 @@ from .loads import joint_frame, wrench_in_joint_frame, wrench_of_force_moment
 from .model.compiled import (FR_MUD, FR_MUS, FR_PRELOAD, FR_RB, FR_RN, FR_RP, FR_SIG0, FR_SIG1, FR_STICK,
                              FR_USE_BEND, FR_USE_FORCE, FR_USE_PRE, FR_VISC, FR_VS, FR_VSTICK, FR_VSTR)
 from .model.compiled import FV_B, FV_COEF, FV_DT, FV_R, FV_SDD0, FV_SGN, FV_T, FV_TN, FV_X
-from .system import (body_accelerations, body_accelerations_columns, body_terms, cholesky_factor, cholesky_solve,
-                     cholesky_solve_columns, forward_dynamics, mass_matrix_and_bias, subtree_force, subtree_force_columns,
-                     unconstrained_rhs)
+from .system import (articulated_solve, body_accelerations, body_accelerations_columns, body_terms, cholesky_factor,
+                     cholesky_solve, cholesky_solve_columns, mass_matrix_and_bias, subtree_force,
+                     subtree_force_columns, unconstrained_rhs)
 
 COULOMB, ADAMS, TANH, STRIBECK, LUGRE = 0, 1, 2, 3, 4
 IMPLICIT, LAGGED, OFF = 0, 1, 2
@@ -211,7 +211,7 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
     if nf == 0 or mode == OFF:  # no loop: the O(n) articulated-body solve
         for k in range(nf):
             w.fT[k] = 0.0
-        if not forward_dynamics(m, w, q, v, u, ydd):
+        if not articulated_solve(m, w, q, v, u, ydd):
             info[INFO_STATUS] = NOT_SPD
         return
     body_terms(m, w, q, v)

@@ -146,7 +146,7 @@ class Robot:
         (``f_e``: N on translations, N m on rotations, per entry of v; default zero)."""
         q, v, u = self._q(q), self._v(v), self._u(u)
         out = np.empty(self.nv)
-        if not _sys.forward_dynamics(self.model, self._w, q, v, u, out):
+        if not _sys.articulated_solve(self.model, self._w, q, v, u, out):
             raise NumericalError("Z is not positive definite at this state (degenerate model or blown-up state)")
         return out
 

@@ -433,6 +433,14 @@ def forward_dynamics(m, w, q, v, u, vdot):
 
 
 @njit(cache=True, _nrt=False)
+def articulated_solve(m, w, q, v, u, vdot):
+    """:func:`forward_dynamics` as a compiled function of its own (not inlined): callers that
+    already inline the composite path (the friction loop) call this, so that the body terms
+    are not compiled into them twice."""
+    return forward_dynamics(m, w, q, v, u, vdot)
+
+
+@njit(cache=True, _nrt=False)
 def forward_dynamics_composite(m, w, q, v, u, vdot):
     """:func:`forward_dynamics` by forming ``Z`` and ``z`` (composite recursion) and a dense
     Cholesky solve: the same equations by another algorithm (a cross-check, and the
