@@ -35,9 +35,8 @@ from .loads import joint_frame, wrench_in_joint_frame, wrench_of_force_moment
 from .model.compiled import (FR_MUD, FR_MUS, FR_PRELOAD, FR_RB, FR_RN, FR_RP, FR_SIG0, FR_SIG1, FR_STICK,
                              FR_USE_BEND, FR_USE_FORCE, FR_USE_PRE, FR_VISC, FR_VS, FR_VSTICK, FR_VSTR)
 from .model.compiled import FV_B, FV_COEF, FV_DT, FV_R, FV_SDD0, FV_SGN, FV_T, FV_TN, FV_X
-from .system import (articulated_solve, body_accelerations, body_accelerations_columns, body_terms, cholesky_factor,
-                     cholesky_solve, cholesky_solve_columns, mass_matrix_and_bias, subtree_force,
-                     subtree_force_columns, unconstrained_rhs)
+from .system import (articulated_solve, body_accelerations, body_accelerations_columns, cholesky_solve_columns,
+                     forward_dynamics_composite, subtree_force, subtree_force_columns)
 
 COULOMB, ADAMS, TANH, STRIBECK, LUGRE = 0, 1, 2, 3, 4
 IMPLICIT, LAGGED, OFF = 0, 1, 2
@@ -214,14 +213,10 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
         if not articulated_solve(m, w, q, v, u, ydd):
             info[INFO_STATUS] = NOT_SPD
         return
-    body_terms(m, w, q, v)
-    mass_matrix_and_bias(m, w)
-    nv = ydd.size
-    unconstrained_rhs(m, w, q, v, u, w.rhs)
-    if not cholesky_factor(w.Z, w.L):
+    if not forward_dynamics_composite(m, w, q, v, u, ydd):  # the loop works with Z's factor
         info[INFO_STATUS] = NOT_SPD
         return
-    cholesky_solve(w.L, w.rhs, ydd)
+    nv = ydd.size
     implicit = mode == IMPLICIT
     # W(T) = W0 + sum_k C_k T_k: the loads at y0, and per unit friction torque d_k = Z^-1 e_k,
     # from the composite quantities of Z (system.subtree_force): no Newton-Euler pass

@@ -443,8 +443,8 @@ def articulated_solve(m, w, q, v, u, vdot):
 @njit(cache=True, _nrt=False)
 def forward_dynamics_composite(m, w, q, v, u, vdot):
     """:func:`forward_dynamics` by forming ``Z`` and ``z`` (composite recursion) and a dense
-    Cholesky solve: the same equations by another algorithm (a cross-check, and the
-    factor the friction loop works with)."""
+    Cholesky solve: the same equations by another algorithm (a cross-check, and the start
+    of the friction loop, which works with ``w.L`` and the composite quantities)."""
     body_terms(m, w, q, v)
     mass_matrix_and_bias(m, w)
     unconstrained_rhs(m, w, q, v, u, w.rhs)
