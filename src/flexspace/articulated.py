@@ -258,3 +258,117 @@ def articulated_accelerations(parent, nj_, ns_, vstart, d, TQ, U, beta, LA, GA, 
                 acc[i, r] += U[i, c, r] * y
         for c in range(ns):
             acc[i, 6 + c] = beta[i, 6 + c] + ydd[vs + nj + c]
+
+
+@njit(cache=True, _nrt=False)
+def articulated_unit_response(parent, nj_, ns_, vstart, d, TQ, U, LA, GA, b, e, y, dacc, track, dpA):
+    """Accelerations ``y = Z^-1 e_e`` for a unit generalized force on coordinate ``e`` of body
+    ``b``, on the factors of :func:`articulated_inertias`, without forming ``Z``.
+
+    A change ``dtau`` of the applied forces changes only ``u_i``, hence ``x_i`` and ``p^A``,
+    and only on the path from ``b`` to the root (each ancestor has one child on it):
+    backward ``dx_i = L_i^-1 (dtau_i - U_i^T dp^A_i)``, ``dp^A_j = T_ij^T (dp^A_i + G_i dx_i)``;
+    then the forward pass of :func:`articulated_accelerations` with ``beta = 0`` over all
+    bodies. Also gives the body accelerations ``dv_dot_i`` (``dacc[i]``) and, for the bodies
+    ``i`` with ``track[i] = t >= 0``, rows 0-5 of ``dp^A_i`` in ``dpA[t]`` (zero off the
+    path), so that the change of their subtree force is ``dF^_i = I^A_i dv_dot_i + dp^A_i``."""
+    for t in range(dpA.shape[0]):
+        for r in range(6):
+            dpA[t, r] = 0.0
+    for r in range(y.size):
+        y[r] = 0.0
+    # backward along the path; p holds dp^A of the current body (rigid rows, then modal)
+    p0 = p1 = p2 = p3 = p4 = p5 = 0.0
+    pm = dacc[0]  # scratch for the modal rows of dp^A (dacc is written in the forward pass)
+    i = b
+    y[e] = 1.0
+    while True:
+        nj = nj_[i]
+        ny = nj + ns_[i]
+        vs = vstart[i]
+        for c in range(ny):  # dx = L^-1 (dtau - U^T dp^A)
+            t = y[vs + c] - (U[i, c, 0] * p0 + U[i, c, 1] * p1 + U[i, c, 2] * p2 + U[i, c, 3] * p3
+                             + U[i, c, 4] * p4 + U[i, c, 5] * p5)
+            if c >= nj and i != b:
+                t -= pm[c - nj]
+            for k in range(c):
+                t -= LA[i, c, k] * y[vs + k]
+            y[vs + c] = t / LA[i, c, c]
+        j = parent[i]
+        if j < 0:
+            break
+        # dp^a[:6] = dp^A + G dx, moved to the inboard body
+        for c in range(ny):
+            x = y[vs + c]
+            p0 += GA[i, c, 0] * x
+            p1 += GA[i, c, 1] * x
+            p2 += GA[i, c, 2] * x
+            p3 += GA[i, c, 3] * x
+            p4 += GA[i, c, 4] * x
+            p5 += GA[i, c, 5] * x
+        for c in range(ns_[j]):
+            pm[c] = (TQ[i, c, 0] * p0 + TQ[i, c, 1] * p1 + TQ[i, c, 2] * p2 + TQ[i, c, 3] * p3
+                     + TQ[i, c, 4] * p4 + TQ[i, c, 5] * p5)
+        d0, d1, d2 = d[i, 0], d[i, 1], d[i, 2]
+        p3 += d1 * p2 - d2 * p1
+        p4 += d2 * p0 - d0 * p2
+        p5 += d0 * p1 - d1 * p0
+        i = j
+        t = track[i]
+        if t >= 0:
+            dpA[t, 0], dpA[t, 1], dpA[t, 2], dpA[t, 3], dpA[t, 4], dpA[t, 5] = p0, p1, p2, p3, p4, p5
+    # forward over all bodies
+    for i in range(parent.size):
+        j = parent[i]
+        nj = nj_[i]
+        ns = ns_[i]
+        ny = nj + ns
+        vs = vstart[i]
+        if j >= 0:  # (T_ij dv_dot_j)[:6]
+            d0, d1, d2 = d[i, 0], d[i, 1], d[i, 2]
+            w0, w1, w2 = dacc[j, 3], dacc[j, 4], dacc[j, 5]
+            a0 = dacc[j, 0] + w1 * d2 - w2 * d1
+            a1 = dacc[j, 1] + w2 * d0 - w0 * d2
+            a2 = dacc[j, 2] + w0 * d1 - w1 * d0
+            for c in range(ns_[j]):
+                x = dacc[j, 6 + c]
+                a0 += TQ[i, c, 0] * x
+                a1 += TQ[i, c, 1] * x
+                a2 += TQ[i, c, 2] * x
+                w0 += TQ[i, c, 3] * x
+                w1 += TQ[i, c, 4] * x
+                w2 += TQ[i, c, 5] * x
+        else:
+            a0 = a1 = a2 = w0 = w1 = w2 = 0.0
+        # dy_ddot_i = L^-T (dx - G^T (T dv_dot_j))
+        for c in range(ny):
+            y[vs + c] -= (GA[i, c, 0] * a0 + GA[i, c, 1] * a1 + GA[i, c, 2] * a2 + GA[i, c, 3] * w0
+                          + GA[i, c, 4] * w1 + GA[i, c, 5] * w2)
+        for c in range(ny - 1, -1, -1):
+            t = y[vs + c]
+            for k in range(c + 1, ny):
+                t -= LA[i, k, c] * y[vs + k]
+            y[vs + c] = t / LA[i, c, c]
+        # dv_dot_i = T dv_dot_j + U dy_ddot_i
+        for c in range(ny):
+            x = y[vs + c]
+            a0 += U[i, c, 0] * x
+            a1 += U[i, c, 1] * x
+            a2 += U[i, c, 2] * x
+            w0 += U[i, c, 3] * x
+            w1 += U[i, c, 4] * x
+            w2 += U[i, c, 5] * x
+        dacc[i, 0], dacc[i, 1], dacc[i, 2], dacc[i, 3], dacc[i, 4], dacc[i, 5] = a0, a1, a2, w0, w1, w2
+        for c in range(ns):
+            dacc[i, 6 + c] = y[vs + nj + c]
+
+
+@njit(cache=True, inline="always")
+def articulated_subtree_force(IA, pA, acc, i, n, out):
+    """Rows 0-5 of ``F^_i = I^A_i v_dot_i + p^A_i`` (N, N m): the inertia minus applied
+    force of the subtree of body ``i`` (``n = 6 + s`` rows), after the forward pass."""
+    for r in range(6):
+        t = pA[i, r]
+        for c in range(n):
+            t += IA[i, r, c] * acc[i, c]
+        out[r] = t

@@ -12,11 +12,12 @@ generalized force (eqs. 90-91: an internal action-reaction pair).
 
 The algebraic loop. Friction needs ``W``, ``W`` needs ``y_ddot``, ``y_ddot`` needs friction.
 ``y_ddot = y0 + sum_k d_k T_k`` with ``d_k = Z^-1 e_k`` and ``W`` is affine in
-``y_ddot``, hence ``W(T) = W0 + sum_k C_k T_k``: one Cholesky factor, then for all friction
-joints at once (one column each) one triangular solve and one forward acceleration pass (the
-subtree forces then come from the composite inertias Z was formed with) turn the loop into a
-small system in the friction torques alone, solved by fixed-point iteration with a Newton
-fallback.
+``y_ddot``, hence ``W(T) = W0 + sum_k C_k T_k``. All of it comes from the articulated-body
+solve (articulated.py), without forming ``Z``: ``y0`` and ``W0`` from its two passes (the
+subtree force of a joint is ``I^A v_dot + p^A``), and each ``d_k`` and ``C_k`` from one
+more pass that changes only the path from joint ``k`` to the root on the way back
+(articulated_unit_response). That turns the loop into a small system in the friction
+torques alone, solved by fixed-point iteration with a Newton fallback.
 
 Stick-slip (Karnopp). A joint whose law has stiction and whose slip rate is below
 ``stick_velocity`` is held (``omega_dot = 0``) by the torque that takes, found from the
@@ -35,8 +36,8 @@ from .loads import joint_frame, wrench_in_joint_frame, wrench_of_force_moment
 from .model.compiled import (FR_MUD, FR_MUS, FR_PRELOAD, FR_RB, FR_RN, FR_RP, FR_SIG0, FR_SIG1, FR_STICK,
                              FR_USE_BEND, FR_USE_FORCE, FR_USE_PRE, FR_VISC, FR_VS, FR_VSTICK, FR_VSTR)
 from .model.compiled import FV_B, FV_COEF, FV_DT, FV_R, FV_SDD0, FV_SGN, FV_T, FV_TN, FV_X
-from .system import (articulated_solve, body_accelerations, body_accelerations_columns, cholesky_solve_columns,
-                     forward_dynamics_composite, subtree_force, subtree_force_columns)
+from .articulated import articulated_subtree_force, articulated_unit_response
+from .system import articulated_solve
 
 COULOMB, ADAMS, TANH, STRIBECK, LUGRE = 0, 1, 2, 3, 4
 IMPLICIT, LAGGED, OFF = 0, 1, 2
@@ -207,46 +208,37 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
     info[INFO_STATUS] = OK
     info[INFO_NEWTON] = 0.0
     nf = m.fr_body.size
-    if nf == 0 or mode == OFF:  # no loop: the O(n) articulated-body solve
+    if not articulated_solve(m, w, q, v, u, ydd):  # y0, and the factors the loop works on
+        info[INFO_STATUS] = NOT_SPD
+        return
+    if nf == 0 or mode == OFF:
         for k in range(nf):
             w.fT[k] = 0.0
-        if not articulated_solve(m, w, q, v, u, ydd):
-            info[INFO_STATUS] = NOT_SPD
-        return
-    if not forward_dynamics_composite(m, w, q, v, u, ydd):  # the loop works with Z's factor
-        info[INFO_STATUS] = NOT_SPD
         return
     nv = ydd.size
     implicit = mode == IMPLICIT
-    # W(T) = W0 + sum_k C_k T_k: the loads at y0, and per unit friction torque d_k = Z^-1 e_k,
-    # from the composite quantities of Z (system.subtree_force): no Newton-Euler pass
+    # W(T) = W0 + sum_k C_k T_k from the articulated quantities (articulated.py): the loads at
+    # y0 are F^_i = I^A_i v_dot_i + p^A_i; per unit friction torque d_k = Z^-1 e_k and
+    # dF^_i = I^A_i dv_dot_i + dp^A_i. No Z, no Newton-Euler pass.
     F = w.X[0]  # scratch: a subtree force
     for k in range(nf):
-        joint_frame(m, w, m.fr_body[k], w.fR[k])
-    body_accelerations(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, ydd, w.acc)
-    for k in range(nf):
         i = m.fr_body[k]
-        subtree_force(w.Mhat[i], w.Bhat[i], w.acc[i, :6 + m.ns[i]], w.Fsub[k], m.vstart[i] + m.nj[i] + m.ns[i], ydd, True, F)
+        joint_frame(m, w, i, w.fR[k])
+        articulated_subtree_force(w.IA, w.pA, w.acc, i, 6 + m.ns[i], F)
         wrench_in_joint_frame(w.fR[k], w.rhoP[i], F, w.fW0[k])
-    # all friction joints at once, one column each: D = Z^-1 E, its accelerations, the
-    # subtree forces and the loads C_k
-    D = w.fD
-    first = nv
     for k in range(nf):
-        first = min(first, m.fr_v[k])
-        for r in range(nv):
-            D[r, k] = 0.0
-        D[m.fr_v[k], k] = 1.0
-    cholesky_solve_columns(w.L, first, D)
-    body_accelerations_columns(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, D, w.facc)
-    FK = w.fF
-    for l in range(nf):
-        i = m.fr_body[l]
-        subtree_force_columns(w.Mhat[i], w.facc[i], w.Fsub[l], m.vstart[i] + m.nj[i] + m.ns[i], m.ns[i], D, FK)
-        for k in range(nf):
-            wrench_of_force_moment(w.fR[l], w.rhoP[i], (FK[0, k], FK[1, k], FK[2, k]), (FK[3, k], FK[4, k], FK[5, k]),
-                                   w.fC[k, l])
-            w.fG[k, l] = D[m.fr_v[l], k]
+        b = m.fr_body[k]
+        articulated_unit_response(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, w.LA, w.GA, b, m.fr_v[k], w.fD[k],
+                                  w.facc, m.fr_of_body, w.fpA)
+        for l in range(nf):
+            i = m.fr_body[l]
+            for r in range(6):
+                t = w.fpA[l, r]
+                for c in range(6 + m.ns[i]):
+                    t += w.IA[i, r, c] * w.facc[i, c]
+                F[r] = t
+            wrench_in_joint_frame(w.fR[l], w.rhoP[i], F, w.fC[k, l])
+            w.fG[k, l] = w.fD[k, m.fr_v[l]]
     fv = w.fvec
     T, Tn, sdd0, sgn, coef, R, dT, xs = fv[FV_T], fv[FV_TN], fv[FV_SDD0], fv[FV_SGN], fv[FV_COEF], fv[FV_R], fv[FV_DT], fv[FV_X]
     state = w.fstate_k
@@ -354,7 +346,7 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
                 acc += w.fC[l, k, c] * T[l]
             w.fW[k, c] = acc
         for r in range(nv):
-            ydd[r] += D[r, k] * T[k]
+            ydd[r] += w.fD[k, r] * T[k]
 
 
 @njit(cache=True)
@@ -397,5 +389,5 @@ def stick_impulse(m, w, v, joints, n):
         loss += 0.5 * lam[a] * b[a]  # 1/2 omega^T G^-1 omega
         ka = joints[a]
         for r in range(v.size):
-            v[r] += w.fD[r, ka] * lam[a]
+            v[r] += w.fD[ka, r] * lam[a]
     return loss

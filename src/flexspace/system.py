@@ -163,7 +163,7 @@ def mass_matrix_and_bias(m, w):
 
     ``z`` holds the velocity, gravity, load and modal elastic terms; joint springs
     ``f_s`` and inputs are added by the caller. Also fills ``w.gacc`` (bias accelerations),
-    ``w.Mhat``/``w.Bhat`` (composite mass and bias force of each subtree) and ``w.Fsub``.
+    ``w.Mhat``/``w.Bhat`` (composite mass and bias force of each subtree).
     """
     nb = m.parent.size
     # bias accelerations g_i = T_ij g_j + beta_i (eq. 57)
@@ -195,9 +195,7 @@ def mass_matrix_and_bias(m, w):
         composite_to_parent(w.d[i], w.TQ[i], sp, w.Mhat[i], w.Mhat[j], X[0])
         force_to_parent(w.d[i], w.TQ[i], sp, w.Bhat[i], w.Bhat[j])
     # z = -U^T B^ ; Z_lk = U_l^T (T ... T)^T M^_k U_k, walking from k to the root.
-    # X[c] holds column c of M^_k U_k (then of its transport to each ancestor); at the body
-    # of a friction joint it is also kept: w.Fsub[f, c]. Coordinates outside that subtree are
-    # never written (the topology is fixed), so they keep the zeros of the allocation.
+    # X[c] holds column c of M^_k U_k (then of its transport to each ancestor).
     for k in range(nb):
         ny = m.nj[k] + m.ns[k]
         if ny == 0:
@@ -226,112 +224,11 @@ def mass_matrix_and_bias(m, w):
                 force_to_parent_inplace(w.d[l], w.TQ[l], sp, X[c])
             l = p
             vl = m.vstart[l]
-            f = m.fr_of_body[l]
-            if f >= 0:  # the force map of the subtree at a friction joint (friction.py)
-                for c in range(ny):
-                    for r in range(6):
-                        w.Fsub[f, vk + c, r] = X[c, r]
             for r in range(m.nj[l] + m.ns[l]):
                 for c in range(ny):
                     acc = u_transpose(w.U[l], m.nj[l], X[c], r)
                     w.Z[vl + r, vk + c] = acc
                     w.Z[vk + c, vl + r] = acc
-
-
-@njit(cache=True, inline="always")
-def body_accelerations(parent, nj, ns, vstart, d, TQ, U, ydd, acc):
-    """``acc[i]`` = the part of ``v_dot_i`` linear in ``y_ddot`` (eq. 50 without ``beta``):
-    ``T_ij v_dot_j + U_i y_ddot_i``, for the model's tree (``parent``, ``nj``, ``ns``,
-    ``vstart``) and the kinematics' ``w.d``, ``w.TQ``, ``w.U`` (plain arrays: a call that passes
-    the whole model and workspace costs more than this pass)."""
-    for i in range(parent.size):
-        j = parent[i]
-        if j >= 0:
-            motion_from_parent(d[i], TQ[i], ns[j], acc[j], acc[i])
-        else:
-            acc[i, :6] = 0.0
-        for r in range(6, 6 + ns[i]):
-            acc[i, r] = 0.0
-        u_apply(U[i], nj[i], ns[i], ydd[vstart[i]:], acc[i])
-
-
-@njit(cache=True, inline="always")
-def body_accelerations_columns(parent, nj, ns, vstart, d, TQ, U, Y, acc):
-    """:func:`body_accelerations` for the ``K`` columns of ``Y`` (nv x K) at once:
-    ``acc[i, :, k]`` from ``Y[:, k]``. Each coefficient of ``T_ij`` and ``U_i`` is read once
-    and applied to all columns (the innermost, contiguous loop)."""
-    K = Y.shape[1]
-    for i in range(parent.size):
-        j = parent[i]
-        a = acc[i]
-        if j >= 0:
-            aj = acc[j]
-            di = d[i]
-            for k in range(K):
-                w0, w1, w2 = aj[3, k], aj[4, k], aj[5, k]
-                a[0, k] = aj[0, k] + w1 * di[2] - w2 * di[1]  # omega_j x d
-                a[1, k] = aj[1, k] + w2 * di[0] - w0 * di[2]
-                a[2, k] = aj[2, k] + w0 * di[1] - w1 * di[0]
-                a[3, k] = w0
-                a[4, k] = w1
-                a[5, k] = w2
-            for c in range(ns[j]):
-                for r in range(6):
-                    t = TQ[i, c, r]
-                    for k in range(K):
-                        a[r, k] += t * aj[6 + c, k]
-        else:
-            for r in range(6):
-                for k in range(K):
-                    a[r, k] = 0.0
-        vs = vstart[i]
-        for c in range(nj[i] + ns[i]):
-            for r in range(6):
-                t = U[i, c, r]
-                for k in range(K):
-                    a[r, k] += t * Y[vs + c, k]
-        for c in range(ns[i]):
-            for k in range(K):
-                a[6 + c, k] = Y[vs + nj[i] + c, k]
-
-
-@njit(cache=True, inline="always")
-def subtree_force_columns(Mhat, acc, Fsub, first, s, Y, out):
-    """:func:`subtree_force` without bias for the ``K`` columns of ``Y`` at once (``out``:
-    6 x K; ``acc = w.acc`` columns of the body from :func:`body_accelerations_columns`,
-    ``s`` its modes)."""
-    K = Y.shape[1]
-    for r in range(6):
-        for k in range(K):
-            out[r, k] = 0.0
-        for c in range(6 + s):
-            t = Mhat[r, c]
-            for k in range(K):
-                out[r, k] += t * acc[c, k]
-    for c in range(first, Y.shape[0]):
-        for r in range(6):
-            t = Fsub[c, r]
-            for k in range(K):
-                out[r, k] += t * Y[c, k]
-
-
-@njit(cache=True, inline="always")
-def subtree_force(Mhat, Bhat, acc, Fsub, first, ydd, bias, out):
-    """Rows 0-5 of ``F^_i`` (the inertia minus applied force of the subtree of body ``i``,
-    about its origin) for accelerations ``ydd``, from ``Mhat = w.Mhat[i]``, ``Bhat = w.Bhat[i]``,
-    ``acc = w.acc[i, :6 + s]`` (after :func:`body_accelerations`) and ``Fsub = w.Fsub[f]`` of its friction
-    index ``f``: ``F^_i = M^_i v_dot_i + sum_k (T...)^T M^_k U_k y_ddot_k`` over the strict
-    subtree (whose coordinates start at ``first``; the composite-rigid-body identity), plus
-    ``B^_i`` with ``bias`` (the velocity, gravity and load terms)."""
-    for r in range(6):
-        a = Bhat[r] if bias else 0.0
-        for k in range(acc.size):
-            a += Mhat[r, k] * acc[k]
-        out[r] = a
-    for c in range(first, ydd.size):  # Fsub rows are contiguous
-        y = ydd[c]
-        for r in range(6):
-            out[r] += Fsub[c, r] * y
 
 
 @njit(cache=True, _nrt=False)
@@ -381,31 +278,6 @@ def cholesky_solve(L, b, x):
 
 
 @njit(cache=True, inline="always")
-def cholesky_solve_columns(L, first, B):
-    """Solve ``L L^T X = B`` in place for the columns of ``B`` (n x K), with the factor from
-    :func:`cholesky_factor`; rows of ``B`` before ``first`` are zero (unit loads), so the
-    forward substitution starts there. The columns are the innermost loop."""
-    n = L.shape[0]
-    K = B.shape[1]
-    for i in range(first, n):
-        for c in range(first, i):
-            t = L[i, c]
-            for k in range(K):
-                B[i, k] -= t * B[c, k]
-        t = 1.0 / L[i, i]
-        for k in range(K):
-            B[i, k] *= t
-    for i in range(n - 1, -1, -1):
-        for c in range(i + 1, n):
-            t = L[c, i]
-            for k in range(K):
-                B[i, k] -= t * B[c, k]
-        t = 1.0 / L[i, i]
-        for k in range(K):
-            B[i, k] *= t
-
-
-@njit(cache=True, inline="always")
 def unconstrained_rhs(m, w, q, v, u, rhs):
     """``z + f_s + u`` after ``mass_matrix_and_bias`` (the right side of eq. 97 without friction)."""
     joint_spring_forces(m, q, v, rhs)
@@ -434,17 +306,16 @@ def forward_dynamics(m, w, q, v, u, vdot):
 
 @njit(cache=True, _nrt=False)
 def articulated_solve(m, w, q, v, u, vdot):
-    """:func:`forward_dynamics` as a compiled function of its own (not inlined): callers that
-    already inline the composite path (the friction loop) call this, so that the body terms
-    are not compiled into them twice."""
+    """:func:`forward_dynamics` as a compiled function of its own (not inlined): the friction
+    loop and the object API call this, so that the body terms are compiled once for them."""
     return forward_dynamics(m, w, q, v, u, vdot)
 
 
 @njit(cache=True, _nrt=False)
 def forward_dynamics_composite(m, w, q, v, u, vdot):
     """:func:`forward_dynamics` by forming ``Z`` and ``z`` (composite recursion) and a dense
-    Cholesky solve: the same equations by another algorithm (a cross-check, and the start
-    of the friction loop, which works with ``w.L`` and the composite quantities)."""
+    Cholesky solve: the same equations by another algorithm (a cross-check of the
+    articulated-body solve)."""
     body_terms(m, w, q, v)
     mass_matrix_and_bias(m, w)
     unconstrained_rhs(m, w, q, v, u, w.rhs)

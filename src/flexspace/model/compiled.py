@@ -60,14 +60,13 @@ Workspace = namedtuple(
         "gacc", "Mw", "bw", "fw", "Mhat", "Bhat", "acc", "Fhat", "Z", "z", "L", "rhs", "X",
         # 3x3 and 3 x S scratch of the kernels
         "R33", "R3S",
-        # friction loop (friction.py): per friction joint k (fD: Z^-1 e_k as column k)
+        # friction loop (friction.py): per friction joint k (fD: Z^-1 e_k as row k)
         "fW0", "fW", "fC", "fD", "fG", "fT", "fWprev", "fstate",
         # its scratch: joint-frame rotations, per-joint vectors (columns FV_*), trial loads and
-        # load gradients, a small system, a held-joint index, body accelerations and subtree
-        # forces per unit friction torque (one column per friction joint)
-        "fR", "fvec", "fWt", "fgrad", "fA", "fidx", "fstate_k", "facc", "fF",
-        # subtree force map at each friction joint's body (system.mass_matrix_and_bias)
-        "Fsub",
+        # load gradients, a small system, a held-joint index; per unit friction torque the body
+        # accelerations and the articulated bias at the friction bodies
+        # (articulated.articulated_unit_response)
+        "fR", "fvec", "fWt", "fgrad", "fA", "fidx", "fstate_k", "facc", "fpA",
         # articulated-body pass (articulated.py): I^A, p^A, factor of D and G = H L^-T per
         # body (columns as rows), x = L^-1 (u - H^T beta); 6 x 6 scratch
         "IA", "pA", "LA", "GA", "xA", "SA",
@@ -92,13 +91,12 @@ def workspace(m: ModelArrays) -> Workspace:
         acc=np.zeros((nb, D)), Fhat=np.zeros((nb, D)), Z=np.zeros((nv, nv)),
         z=np.zeros(nv), L=np.zeros((nv, nv)), rhs=np.zeros(nv), X=np.zeros((D, D)),
         R33=np.zeros((4, 3, 3)), R3S=np.zeros((2, 3, S)),
-        fW0=np.zeros((nf, 6)), fW=np.zeros((nf, 6)), fC=np.zeros((nf, nf, 6)), fD=np.zeros((nv, nf)),
+        fW0=np.zeros((nf, 6)), fW=np.zeros((nf, 6)), fC=np.zeros((nf, nf, 6)), fD=np.zeros((nf, nv)),
         fG=np.zeros((nf, nf)), fT=np.zeros(nf), fWprev=np.zeros((nf, 6)),
         fstate=np.zeros(nf, np.int64),
         fR=np.zeros((nf, 3, 3)), fvec=np.zeros((N_FV, nf)), fWt=np.zeros((nf, 6)), fgrad=np.zeros((nf, 6)),
         fA=np.zeros((nf, nf + 1)), fidx=np.zeros(nf, np.int64), fstate_k=np.zeros(nf, np.int64),
-        facc=np.zeros((nb, D, nf)), fF=np.zeros((6, nf)),
-        Fsub=np.zeros((nf, nv, 6)),
+        facc=np.zeros((nb, D)), fpA=np.zeros((nf, 6)),
         IA=np.zeros((nb, D, D)), pA=np.zeros((nb, D)), LA=np.zeros((nb, D, D)), GA=np.zeros((nb, D, D)),
         xA=np.zeros((nb, D)), SA=np.zeros((3, 6, 6)),
     )
