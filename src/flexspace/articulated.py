@@ -17,10 +17,13 @@ subtree of body ``i`` (system.py) in the articulated form ``F^_i = I^A_i v_dot_i
       v_dot_i  = T_ij v_dot_j + U_i y_ddot_i + beta_i         (eq. 50)
 
 ``T_ij``'s modal rows are zero, so only the rigid 6 x 6 block of ``I^a_i`` and the top six
-rows of ``p^a_i`` reach the parent, and ``T_ij v_dot_j`` has no modal rows. What is kept per
-body: ``LA`` (``L_i``), ``GA`` (``G_i = H_i[:6] L_i^-T``, column ``c`` as row ``c``) and ``xA``
-(``x_i = L_i^-1 (u_i - H_i^T beta_i)``), so that ``p^a_i[:6] = p^A_i[:6] + (I^A_i beta_i)[:6]
-+ G_i x_i`` and ``y_ddot_i = L_i^-T (x_i - G_i^T (T_ij v_dot_j)[:6])``.
+rows of ``p^a_i`` reach the parent, and ``T_ij v_dot_j`` has no modal rows. In the backward
+pass ``G_i = H_i[:6] L_i^-T`` and ``x_i = L_i^-1 (u_i - H_i^T beta_i)`` give
+``p^a_i[:6] = p^A_i[:6] + (I^A_i beta_i)[:6] + G_i x_i`` and ``I^a_i = I^A_i - G_i G_i^T``.
+What is kept per body for the forward passes: ``LA`` (``L_i``), ``GA`` (``K_i = H_i[:6]
+D_i^-1``, column ``c`` as row ``c``) and ``xA`` (``x~_i = D_i^-1 (u_i - H_i^T beta_i)``), so
+that ``y_ddot_i = x~_i - K_i^T (T_ij v_dot_j)[:6]``: a product, no triangular solve and no
+division on the forward chain, whose operations depend on each other from body to body.
 
 ``tau`` holds ``f_s + u`` (joint springs and applied forces); the velocity, gravity, load
 and modal elastic terms are in ``p^A``. ``D_i`` is positive definite for a physical tree;
@@ -52,77 +55,63 @@ def _u_transpose_row(U, i, c, nj, X, b):
 
 
 @njit(cache=True, inline="always")
-def articulated_inertias(parent, jtype, nj_, ns_, vstart, d, TQ, U, beta, Mw, bw, fw, tau, IA, pA, LA, GA, xA,
-                         SA):
-    """Backward pass (module docstring): ``I^A`` into ``IA``, ``p^A`` into ``pA`` and the
-    factors ``LA``, ``GA``, ``xA`` of every body, after system.body_terms (``d``, ``TQ``,
-    ``U``, ``beta``: ``w.d`` ... of the kinematics; ``Mw``, ``bw``, ``fw``: the body terms).
-    ``tau``: joint spring and applied generalized forces (N, N m); ``SA``: 3 x 6 x 6 scratch.
-    Returns False if a ``D_i`` is not positive definite."""
-    nb = parent.size
-    for i in range(nb):
-        n = 6 + ns_[i]
-        for r in range(n):
-            pA[i, r] = bw[i, r] - fw[i, r]
-            for k in range(n):
-                IA[i, r, k] = Mw[i, r, k]
-    for i in range(nb - 1, -1, -1):
-        ns = ns_[i]
-        nj = nj_[i]
-        n = 6 + ns
-        ny = nj + ns
-        vs = vstart[i]
-        # H = I^A U (column c as row c), x = u - H^T beta, D = U^T H (lower triangle into LA)
-        for c in range(ny):
-            if jtype[i] == FREE:  # U = 1: H = I^A, D = I^A
-                for r in range(n):
-                    GA[i, c, r] = IA[i, r, c]
-                acc = tau[vs + c] - pA[i, c]
-            else:
-                for r in range(n):  # I^A is symmetric: (I^A U)[r, c] = (U^T row r)[c]
-                    GA[i, c, r] = _u_transpose_row(U, i, c, nj, IA, r)
-                acc = tau[vs + c]
-                for k in range(6):
-                    acc -= U[i, c, k] * pA[i, k]
-                if c >= nj:
-                    acc -= pA[i, 6 + c - nj]
+def _articulated_body(i, j, free, nj, ns, nsj, vs, d, TQ, U, beta, tau, IA, pA, LA, GA, xA, SA):
+    """Body ``i`` of the backward pass (``j`` its inboard body or -1, ``free`` its joint
+    type, ``nj``/``ns``/``nsj`` the joint coordinates, modes and inboard modes, ``vs`` its
+    first coordinate). Inlined with literal sizes for the common body (one joint coordinate,
+    no modes), so that its loops compile to straight-line code. False if ``D_i`` is not
+    positive definite."""
+    n = 6 + ns
+    ny = nj + ns
+    # H = I^A U (column c as row c), x = u - H^T beta, D = U^T H (lower triangle into LA)
+    for c in range(ny):
+        if free:  # U = 1: H = I^A, D = I^A
             for r in range(n):
-                acc -= GA[i, c, r] * beta[i, r]
-            xA[i, c] = acc
-            for b in range(c + 1):
-                if jtype[i] == FREE:
-                    acc = GA[i, b, c]
-                else:
-                    acc = _u_transpose_row(U, i, c, nj, GA, b)
-                LA[i, c, b] = acc
-        # D = L L^T in place
-        for c in range(ny):
-            s = LA[i, c, c]
+                GA[i, c, r] = IA[i, r, c]
+            acc = tau[vs + c] - pA[i, c]
+        else:
+            for r in range(n):  # I^A is symmetric: (I^A U)[r, c] = (U^T row r)[c]
+                GA[i, c, r] = _u_transpose_row(U, i, c, nj, IA, r)
+            acc = tau[vs + c]
+            for k in range(6):
+                acc -= U[i, c, k] * pA[i, k]
+            if c >= nj:
+                acc -= pA[i, 6 + c - nj]
+        for r in range(n):
+            acc -= GA[i, c, r] * beta[i, r]
+        xA[i, c] = acc
+        for b in range(c + 1):
+            if free:
+                acc = GA[i, b, c]
+            else:
+                acc = _u_transpose_row(U, i, c, nj, GA, b)
+            LA[i, c, b] = acc
+    # D = L L^T in place
+    for c in range(ny):
+        s = LA[i, c, c]
+        for k in range(c):
+            s -= LA[i, c, k] * LA[i, c, k]
+        if not s > 0.0:
+            return False
+        LA[i, c, c] = np.sqrt(s)
+        for r in range(c + 1, ny):
+            t = LA[i, r, c]
             for k in range(c):
-                s -= LA[i, c, k] * LA[i, c, k]
-            if not s > 0.0:
-                return False
-            LA[i, c, c] = np.sqrt(s)
-            for r in range(c + 1, ny):
-                t = LA[i, r, c]
-                for k in range(c):
-                    t -= LA[i, r, k] * LA[i, c, k]
-                LA[i, r, c] = t / LA[i, c, c]
-        # x <- L^-1 x and G = H[:6] L^-T (forward substitution on the rows of H^T)
-        for c in range(ny):
-            inv = 1.0 / LA[i, c, c]
-            t = xA[i, c]
+                t -= LA[i, r, k] * LA[i, c, k]
+            LA[i, r, c] = t / LA[i, c, c]
+    # x <- L^-1 x and G = H[:6] L^-T (forward substitution on the rows of H^T)
+    for c in range(ny):
+        inv = 1.0 / LA[i, c, c]
+        t = xA[i, c]
+        for k in range(c):
+            t -= LA[i, c, k] * xA[i, k]
+        xA[i, c] = t * inv
+        for r in range(6):
+            t = GA[i, c, r]
             for k in range(c):
-                t -= LA[i, c, k] * xA[i, k]
-            xA[i, c] = t * inv
-            for r in range(6):
-                t = GA[i, c, r]
-                for k in range(c):
-                    t -= LA[i, c, k] * GA[i, k, r]
-                GA[i, c, r] = t * inv
-        j = parent[i]
-        if j < 0:
-            continue
+                t -= LA[i, c, k] * GA[i, k, r]
+            GA[i, c, r] = t * inv
+    if j >= 0:
         # rigid block of I^a = I^A - G G^T (SA[0]) and p^a[:6] = p^A + I^A beta + G x (SA[2, 0])
         for r in range(6):
             acc = pA[i, r]
@@ -137,7 +126,48 @@ def articulated_inertias(parent, jtype, nj_, ns_, vstart, d, TQ, U, beta, Mw, bw
                     t -= GA[i, c, r] * GA[i, c, k]
                 SA[0, r, k] = t
                 SA[0, k, r] = t
-        articulated_to_parent(i, j, d, TQ, ns_[j], SA, IA, pA)
+        articulated_to_parent(i, j, d, TQ, nsj, SA, IA, pA)
+    # for the forward passes: K = G L^-1 = H D^-1 and x~ = L^-T x = D^-1 (u - H^T beta)
+    for c in range(ny - 1, -1, -1):
+        inv = 1.0 / LA[i, c, c]
+        t = xA[i, c]
+        for k in range(c + 1, ny):
+            t -= LA[i, k, c] * xA[i, k]
+        xA[i, c] = t * inv
+        for r in range(6):
+            t = GA[i, c, r]
+            for k in range(c + 1, ny):
+                t -= LA[i, k, c] * GA[i, k, r]
+            GA[i, c, r] = t * inv
+    return True
+
+
+@njit(cache=True, inline="always")
+def articulated_inertias(parent, jtype, nj_, ns_, vstart, d, TQ, U, beta, Mw, bw, fw, tau, IA, pA, LA, GA, xA,
+                         SA):
+    """Backward pass (module docstring): ``I^A`` into ``IA``, ``p^A`` into ``pA`` and the
+    factors ``LA``, ``GA``, ``xA`` of every body, after system.body_terms (``d``, ``TQ``,
+    ``U``, ``beta``: ``w.d`` ... of the kinematics; ``Mw``, ``bw``, ``fw``: the body terms).
+    ``tau``: joint spring and applied generalized forces (N, N m); ``SA``: 3 x 6 x 6 scratch.
+    After it ``GA`` holds ``K`` and ``xA`` holds ``x~`` (module docstring).
+    Returns False if a ``D_i`` is not positive definite."""
+    nb = parent.size
+    for i in range(nb):
+        n = 6 + ns_[i]
+        for r in range(n):
+            pA[i, r] = bw[i, r] - fw[i, r]
+            for k in range(n):
+                IA[i, r, k] = Mw[i, r, k]
+    for i in range(nb - 1, -1, -1):
+        j = parent[i]
+        nsj = ns_[j] if j >= 0 else 0
+        if jtype[i] != FREE and nj_[i] == 1 and ns_[i] == 0 and nsj == 0:
+            ok = _articulated_body(i, j, False, 1, 0, 0, vstart[i], d, TQ, U, beta, tau, IA, pA, LA, GA, xA, SA)
+        else:
+            ok = _articulated_body(i, j, jtype[i] == FREE, nj_[i], ns_[i], nsj, vstart[i], d, TQ, U, beta, tau, IA,
+                                   pA, LA, GA, xA, SA)
+        if not ok:
+            return False
     return True
 
 
@@ -214,50 +244,66 @@ def articulated_to_parent(i, j, d, TQ, sp, SA, IA, pA):
 
 
 @njit(cache=True, inline="always")
-def articulated_accelerations(parent, nj_, ns_, vstart, d, TQ, U, beta, LA, GA, xA, ydd, acc):
-    """Forward pass after :func:`articulated_inertias`: ``y_ddot`` into ``ydd`` and the body
-    accelerations ``v_dot_i`` (eq. 50) into ``acc`` (``w.acc``)."""
+def _forward_step(i, j, nj, ns, nsj, vs, d, TQ, U, K, y, acc):
+    """One body of a forward pass: ``a = (T_ij v_dot_j)[:6]``, ``y_i <- y_i - K_i^T a`` (``y_i``
+    holds ``x~_i`` on entry), ``v_dot_i = a + U_i y_i`` into ``acc[i]`` (without ``beta``).
+    The sums are split in pairs: the pass is a chain of dependent operations, body to body."""
+    if j >= 0:
+        d0, d1, d2 = d[i, 0], d[i, 1], d[i, 2]
+        w0, w1, w2 = acc[j, 3], acc[j, 4], acc[j, 5]
+        a0 = acc[j, 0] + (w1 * d2 - w2 * d1)
+        a1 = acc[j, 1] + (w2 * d0 - w0 * d2)
+        a2 = acc[j, 2] + (w0 * d1 - w1 * d0)
+        for c in range(nsj):
+            x = acc[j, 6 + c]
+            a0 += TQ[i, c, 0] * x
+            a1 += TQ[i, c, 1] * x
+            a2 += TQ[i, c, 2] * x
+            w0 += TQ[i, c, 3] * x
+            w1 += TQ[i, c, 4] * x
+            w2 += TQ[i, c, 5] * x
+    else:
+        a0 = a1 = a2 = w0 = w1 = w2 = 0.0
+    ny = nj + ns
+    for c in range(ny):
+        y[vs + c] -= ((K[i, c, 0] * a0 + K[i, c, 1] * a1) + (K[i, c, 2] * a2 + K[i, c, 3] * w0)
+                      + (K[i, c, 4] * w1 + K[i, c, 5] * w2))
+    for c in range(ny):
+        x = y[vs + c]
+        a0 += U[i, c, 0] * x
+        a1 += U[i, c, 1] * x
+        a2 += U[i, c, 2] * x
+        w0 += U[i, c, 3] * x
+        w1 += U[i, c, 4] * x
+        w2 += U[i, c, 5] * x
+    acc[i, 0], acc[i, 1], acc[i, 2], acc[i, 3], acc[i, 4], acc[i, 5] = a0, a1, a2, w0, w1, w2
+    for c in range(ns):
+        acc[i, 6 + c] = y[vs + nj + c]
+
+
+@njit(cache=True, inline="always")
+def _forward_step_sized(i, j, nj_, ns_, vs, d, TQ, U, K, y, acc):
+    """:func:`_forward_step` with literal sizes for the common body (see _articulated_body)."""
+    nsj = ns_[j] if j >= 0 else 0
+    if nj_[i] == 1 and ns_[i] == 0 and nsj == 0:
+        _forward_step(i, j, 1, 0, 0, vs, d, TQ, U, K, y, acc)
+    else:
+        _forward_step(i, j, nj_[i], ns_[i], nsj, vs, d, TQ, U, K, y, acc)
+
+
+@njit(cache=True, inline="always")
+def articulated_accelerations(parent, nj_, ns_, vstart, d, TQ, U, beta, GA, xA, ydd, acc):
+    """Forward pass after :func:`articulated_inertias`: ``y_ddot_i = x~_i - K_i^T (T_ij
+    v_dot_j)`` into ``ydd`` and the body accelerations ``v_dot_i`` (eq. 50) into ``acc``
+    (``w.acc``); ``GA`` holds ``K``, ``xA`` holds ``x~``."""
     for i in range(parent.size):
         j = parent[i]
-        ns = ns_[i]
-        nj = nj_[i]
-        ny = nj + ns
         vs = vstart[i]
-        # (T_ij v_dot_j)[:6] into acc[i, :6]
-        if j >= 0:
-            d0, d1, d2 = d[i, 0], d[i, 1], d[i, 2]
-            w0, w1, w2 = acc[j, 3], acc[j, 4], acc[j, 5]
-            a0 = acc[j, 0] + w1 * d2 - w2 * d1
-            a1 = acc[j, 1] + w2 * d0 - w0 * d2
-            a2 = acc[j, 2] + w0 * d1 - w1 * d0
-            acc[i, 0], acc[i, 1], acc[i, 2], acc[i, 3], acc[i, 4], acc[i, 5] = a0, a1, a2, w0, w1, w2
-            for c in range(ns_[j]):
-                x = acc[j, 6 + c]
-                for r in range(6):
-                    acc[i, r] += TQ[i, c, r] * x
-        else:
-            for r in range(6):
-                acc[i, r] = 0.0
-        # y_ddot_i = L^-T (x - G^T (T v_dot_j))
-        for c in range(ny):
-            t = xA[i, c]
-            for r in range(6):
-                t -= GA[i, c, r] * acc[i, r]
-            ydd[vs + c] = t
-        for c in range(ny - 1, -1, -1):
-            t = ydd[vs + c]
-            for k in range(c + 1, ny):
-                t -= LA[i, k, c] * ydd[vs + k]
-            ydd[vs + c] = t / LA[i, c, c]
-        # v_dot_i = T v_dot_j + U y_ddot_i + beta_i
-        for r in range(6):
+        for c in range(nj_[i] + ns_[i]):
+            ydd[vs + c] = xA[i, c]
+        _forward_step_sized(i, j, nj_, ns_, vs, d, TQ, U, GA, ydd, acc)
+        for r in range(6 + ns_[i]):
             acc[i, r] += beta[i, r]
-        for c in range(ny):
-            y = ydd[vs + c]
-            for r in range(6):
-                acc[i, r] += U[i, c, r] * y
-        for c in range(ns):
-            acc[i, 6 + c] = beta[i, 6 + c] + ydd[vs + nj + c]
 
 
 @njit(cache=True, _nrt=False)
@@ -265,102 +311,69 @@ def articulated_unit_response(parent, nj_, ns_, vstart, d, TQ, U, LA, GA, b, e, 
     """Accelerations ``y = Z^-1 e_e`` for a unit generalized force on coordinate ``e`` of body
     ``b``, on the factors of :func:`articulated_inertias`, without forming ``Z``.
 
-    A change ``dtau`` of the applied forces changes only ``u_i``, hence ``x_i`` and ``p^A``,
+    A change ``dtau`` of the applied forces changes only ``u_i``, hence ``x~_i`` and ``p^A``,
     and only on the path from ``b`` to the root (each ancestor has one child on it):
-    backward ``dx_i = L_i^-1 (dtau_i - U_i^T dp^A_i)``, ``dp^A_j = T_ij^T (dp^A_i + G_i dx_i)``;
-    then the forward pass of :func:`articulated_accelerations` with ``beta = 0`` over all
-    bodies. Also gives the body accelerations ``dv_dot_i`` (``dacc[i]``) and, for the bodies
-    ``i`` with ``track[i] = t >= 0``, rows 0-5 of ``dp^A_i`` in ``dpA[t]`` (zero off the
-    path), so that the change of their subtree force is ``dF^_i = I^A_i dv_dot_i + dp^A_i``."""
+    backward ``r_i = dtau_i - U_i^T dp^A_i``, ``dx~_i = D_i^-1 r_i``,
+    ``dp^A_j = T_ij^T (dp^A_i + K_i r_i)``; then the forward pass of
+    :func:`articulated_accelerations` with ``beta = 0`` over all bodies. Also gives the body
+    accelerations ``dv_dot_i`` (``dacc[i]``) and, for the bodies ``i`` with
+    ``track[i] = t >= 0``, rows 0-5 of ``dp^A_i`` in ``dpA[t]`` (zero off the path), so that
+    the change of their subtree force is ``dF^_i = I^A_i dv_dot_i + dp^A_i``."""
     for t in range(dpA.shape[0]):
         for r in range(6):
             dpA[t, r] = 0.0
     for r in range(y.size):
         y[r] = 0.0
-    # backward along the path; p holds dp^A of the current body (rigid rows, then modal)
+    # backward along the path; p holds dp^A of the current body (rigid rows; modal rows in pm)
     p0 = p1 = p2 = p3 = p4 = p5 = 0.0
-    pm = dacc[0]  # scratch for the modal rows of dp^A (dacc is written in the forward pass)
+    pm = dacc[0]  # scratch (dacc is written in the forward pass)
     i = b
     y[e] = 1.0
     while True:
         nj = nj_[i]
         ny = nj + ns_[i]
         vs = vstart[i]
-        for c in range(ny):  # dx = L^-1 (dtau - U^T dp^A)
-            t = y[vs + c] - (U[i, c, 0] * p0 + U[i, c, 1] * p1 + U[i, c, 2] * p2 + U[i, c, 3] * p3
-                             + U[i, c, 4] * p4 + U[i, c, 5] * p5)
+        for c in range(ny):  # r = dtau - U^T dp^A
+            t = y[vs + c] - ((U[i, c, 0] * p0 + U[i, c, 1] * p1) + (U[i, c, 2] * p2 + U[i, c, 3] * p3)
+                             + (U[i, c, 4] * p4 + U[i, c, 5] * p5))
             if c >= nj and i != b:
                 t -= pm[c - nj]
+            y[vs + c] = t
+        j = parent[i]
+        if j >= 0:  # dp^a[:6] = dp^A + K r, moved to the inboard body
+            for c in range(ny):
+                x = y[vs + c]
+                p0 += GA[i, c, 0] * x
+                p1 += GA[i, c, 1] * x
+                p2 += GA[i, c, 2] * x
+                p3 += GA[i, c, 3] * x
+                p4 += GA[i, c, 4] * x
+                p5 += GA[i, c, 5] * x
+            for c in range(ns_[j]):
+                pm[c] = (TQ[i, c, 0] * p0 + TQ[i, c, 1] * p1 + TQ[i, c, 2] * p2 + TQ[i, c, 3] * p3
+                         + TQ[i, c, 4] * p4 + TQ[i, c, 5] * p5)
+            d0, d1, d2 = d[i, 0], d[i, 1], d[i, 2]
+            p3 += d1 * p2 - d2 * p1
+            p4 += d2 * p0 - d0 * p2
+            p5 += d0 * p1 - d1 * p0
+        for c in range(ny):  # dx~ = D^-1 r = L^-T L^-1 r
+            t = y[vs + c]
             for k in range(c):
                 t -= LA[i, c, k] * y[vs + k]
             y[vs + c] = t / LA[i, c, c]
-        j = parent[i]
-        if j < 0:
-            break
-        # dp^a[:6] = dp^A + G dx, moved to the inboard body
-        for c in range(ny):
-            x = y[vs + c]
-            p0 += GA[i, c, 0] * x
-            p1 += GA[i, c, 1] * x
-            p2 += GA[i, c, 2] * x
-            p3 += GA[i, c, 3] * x
-            p4 += GA[i, c, 4] * x
-            p5 += GA[i, c, 5] * x
-        for c in range(ns_[j]):
-            pm[c] = (TQ[i, c, 0] * p0 + TQ[i, c, 1] * p1 + TQ[i, c, 2] * p2 + TQ[i, c, 3] * p3
-                     + TQ[i, c, 4] * p4 + TQ[i, c, 5] * p5)
-        d0, d1, d2 = d[i, 0], d[i, 1], d[i, 2]
-        p3 += d1 * p2 - d2 * p1
-        p4 += d2 * p0 - d0 * p2
-        p5 += d0 * p1 - d1 * p0
-        i = j
-        t = track[i]
-        if t >= 0:
-            dpA[t, 0], dpA[t, 1], dpA[t, 2], dpA[t, 3], dpA[t, 4], dpA[t, 5] = p0, p1, p2, p3, p4, p5
-    # forward over all bodies
-    for i in range(parent.size):
-        j = parent[i]
-        nj = nj_[i]
-        ns = ns_[i]
-        ny = nj + ns
-        vs = vstart[i]
-        if j >= 0:  # (T_ij dv_dot_j)[:6]
-            d0, d1, d2 = d[i, 0], d[i, 1], d[i, 2]
-            w0, w1, w2 = dacc[j, 3], dacc[j, 4], dacc[j, 5]
-            a0 = dacc[j, 0] + w1 * d2 - w2 * d1
-            a1 = dacc[j, 1] + w2 * d0 - w0 * d2
-            a2 = dacc[j, 2] + w0 * d1 - w1 * d0
-            for c in range(ns_[j]):
-                x = dacc[j, 6 + c]
-                a0 += TQ[i, c, 0] * x
-                a1 += TQ[i, c, 1] * x
-                a2 += TQ[i, c, 2] * x
-                w0 += TQ[i, c, 3] * x
-                w1 += TQ[i, c, 4] * x
-                w2 += TQ[i, c, 5] * x
-        else:
-            a0 = a1 = a2 = w0 = w1 = w2 = 0.0
-        # dy_ddot_i = L^-T (dx - G^T (T dv_dot_j))
-        for c in range(ny):
-            y[vs + c] -= (GA[i, c, 0] * a0 + GA[i, c, 1] * a1 + GA[i, c, 2] * a2 + GA[i, c, 3] * w0
-                          + GA[i, c, 4] * w1 + GA[i, c, 5] * w2)
         for c in range(ny - 1, -1, -1):
             t = y[vs + c]
             for k in range(c + 1, ny):
                 t -= LA[i, k, c] * y[vs + k]
             y[vs + c] = t / LA[i, c, c]
-        # dv_dot_i = T dv_dot_j + U dy_ddot_i
-        for c in range(ny):
-            x = y[vs + c]
-            a0 += U[i, c, 0] * x
-            a1 += U[i, c, 1] * x
-            a2 += U[i, c, 2] * x
-            w0 += U[i, c, 3] * x
-            w1 += U[i, c, 4] * x
-            w2 += U[i, c, 5] * x
-        dacc[i, 0], dacc[i, 1], dacc[i, 2], dacc[i, 3], dacc[i, 4], dacc[i, 5] = a0, a1, a2, w0, w1, w2
-        for c in range(ns):
-            dacc[i, 6 + c] = y[vs + nj + c]
+        if j < 0:
+            break
+        i = j
+        t = track[i]
+        if t >= 0:
+            dpA[t, 0], dpA[t, 1], dpA[t, 2], dpA[t, 3], dpA[t, 4], dpA[t, 5] = p0, p1, p2, p3, p4, p5
+    for i in range(parent.size):
+        _forward_step_sized(i, parent[i], nj_, ns_, vstart[i], d, TQ, U, GA, y, dacc)
 
 
 @njit(cache=True, inline="always")

@@ -29,8 +29,8 @@ def modal_slice_q(m, q, i):
 
 
 @njit(cache=True, inline="always")
-def body_terms(m, w, q, v):
-    """Kinematics, then ``M_i``, inertia bias and applied force of every body (absolute frame)."""
+def _body_terms(m, w, q, v):
+    """:func:`body_terms`, inlined into the articulated-body solve (the hot path)."""
     forward_kinematics(m, w, q, v)
     AI = w.R33[0]
     for i in range(m.parent.size):
@@ -39,6 +39,16 @@ def body_terms(m, w, q, v):
         else:
             flexible_body_terms(m, w, i, modal_slice_q(m, q, i), w.vel[i, 6:6 + m.ns[i]])
     add_loads(m, w, q)
+
+
+@njit(cache=True, _nrt=False)
+def body_terms(m, w, q, v):
+    """Kinematics, then ``M_i``, inertia bias and applied force of every body (absolute frame).
+
+    A compiled function of its own, called (not inlined) everywhere except in the hot path:
+    it is the largest kernel to compile; a call passes the model and workspace by value
+    (about 0.2 us on the paper robot, docs/performance.md)."""
+    _body_terms(m, w, q, v)
 
 
 # Products with T_ij and U_i by their structure (kinematics.py): T_ij = [[1, -skew(d), TQ_t],
@@ -293,14 +303,14 @@ def forward_dynamics(m, w, q, v, u, vdot):
     ``u``: applied generalized forces ``f_e`` (N, N m, per coordinate of v). Also fills
     ``w.acc`` (``v_dot_i``). Returns False when the system is not positive definite.
     """
-    body_terms(m, w, q, v)
+    _body_terms(m, w, q, v)
     joint_spring_forces(m, q, v, w.rhs)
     for k in range(u.size):
         w.rhs[k] += u[k]
     if not articulated_inertias(m.parent, m.jtype, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, w.beta, w.Mw, w.bw, w.fw,
                                 w.rhs, w.IA, w.pA, w.LA, w.GA, w.xA, w.SA):
         return False
-    articulated_accelerations(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, w.beta, w.LA, w.GA, w.xA, vdot, w.acc)
+    articulated_accelerations(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, w.beta, w.GA, w.xA, vdot, w.acc)
     return True
 
 
