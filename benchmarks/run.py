@@ -278,7 +278,7 @@ def main():
         lines.append(f"| {n} | {r.nv} | {t:.1f} |")
     expo = np.polyfit(np.log(ns[2:]), np.log(ts[2:]), 1)[0]
     lines += ["", f"Fitted exponent in nv (8-64 bodies): {expo:.2f} (forward dynamics by the articulated-body "
-              "recursion, O(n); the friction loop, not in this table, forms Z and factors it densely).", ""]
+              "recursion, O(n); the friction loop, not in this table, adds one O(n) pass per friction joint).", ""]
     lines += ["| modes per flexible link (8 links) | nv | µs/eval |", "|---|---|---|"]
     for s in (1, 2, 4, 6, 10):
         r = chain(9, modes=s)
@@ -370,19 +370,28 @@ def main():
               "paper's T, U, beta (articulated.py: O(n), no Z; flexible bodies carry their modes in the "
               "articulated inertia; tests/test_articulated.py checks it against the composite Z solve to 1e-11). "
               "T_ij and U_i are applied by their structure (a shift and the inboard modal columns; U's modal rows "
-              "are the identity), columns are stored as rows so products read contiguous memory; the friction "
-              "loop reuses one Cholesky factor, warm-starts from the last evaluation and computes each friction "
-              "joint's frame once; RK4 stages, the input and the controllers are inside the compiled loop. Small "
-              "helpers are inlined at the Numba IR level.", "",
+              "are the identity), columns are stored as rows so products read contiguous memory. The backward "
+              "pass keeps K = H D^-1 and x~ = D^-1 u, so the forward chain (each body waits for its parent) has "
+              "no triangular solve and no division; bodies with one joint coordinate and no modes, the common "
+              "case, are compiled with literal sizes (straight-line code): together 6.1 -> 5.45 µs for (c) "
+              "through a call (by hand). The friction loop works on the same factors: y0 and its loads from the "
+              "two passes (a joint's subtree force is I^A v_dot + p^A), and per friction joint one unit-response "
+              "pass that changes p^A only on the path to the root; it warm-starts from the last evaluation and "
+              "computes each friction joint's frame once. RK4 stages, the input and the controllers are inside "
+              "the compiled loop. Small helpers are inlined at the Numba IR level; the body terms are compiled "
+              "once as a function of their own and inlined only into the articulated solve (a call passes the "
+              "model and workspace by value, 0.2-0.4 µs here; inlining them everywhere cost 280 s of first "
+              "compile instead of 120).", "",
               "What limits the rest. "
-              "(d): the friction loop still forms Z (composite recursion) and factors it, because its "
-              "sensitivities use Z's factor: by stage (by hand, (d)'s robot) the body terms take 2.2 µs, forming Z "
-              "and z 2.7, the 22 x 22 Cholesky factor and solve 1.4, and the loop's sensitivities and loads "
-              "(one triangular solve for all friction joints at once, one acceleration pass and the subtree loads, "
-              "the joints as the innermost loop) about 6; in this benchmark the warm-started fixed point converges "
-              "in one iteration, in a run about 4 (0.3 µs each). The next step is the loop on the articulated "
-              "factorization: the response to a unit friction torque changes p^A only on the path to the root, "
-              "and the subtree load at a friction joint is I^A v_dot + p^A, so neither Z nor its factor is needed.",
+              "(d): by stage (by hand, (d)'s robot, 2026-12-15) the body terms take 2.0 µs and the "
+              "articulated passes 2.8 (y0; the target's whole budget is 3 x ABA), then the friction loop about "
+              "5: six unit responses 0.4 µs each (a forward pass over all 13 bodies, a chain of dependent "
+              "operations), the load responses C (36 joint pairs) 0.8, the loads W0 0.2 and the fixed point "
+              "and the final update about 1. Moving the loop from Z and its dense Cholesky factor to the "
+              "articulated factors took (d) from 12.3 to 10.3 µs (by hand, same run). What would go further: "
+              "the unit responses two or four at a time (independent chains interleaved, instead of one "
+              "latency-bound chain each), and the backward pass for the common body written out for its "
+              "structure (U's six entries; D and K scalars).",
               "",
               "paper-4.2: what limits the step is the friction law, not the dynamics. Without friction, halving "
               "the step from 1 ms changes joint angles by 3.6e-8 rad (RK4's clean fourth order). With the adams "

@@ -73,5 +73,5 @@ def test_articulated_failure_is_reported():
     robot = flexspace.preset("paper")
     q = robot.neutral()
     q[9] = np.nan
-    out = np.zeros(robot.nv)
-    assert not system.forward_dynamics(robot.model, robot._w, q, np.zeros(robot.nv), np.zeros(robot.nv), out)
+    with pytest.raises(flexspace.NumericalError, match="not positive definite"):
+        robot.forward_dynamics(q, np.zeros(robot.nv))

@@ -97,13 +97,13 @@ def test_loop_converged_and_recorded(law_run):
 
 
 def test_zero_mu_reproduces_frictionless_to_rounding():
-    """The loop (composite Z and its Cholesky factor) with mu = 0 against friction off (the
-    articulated-body solve): two algorithms, so equal to rounding (measured 8e-16 rad and
-    1.1e-14 rad/s over 0.5 s), not bit for bit."""
+    """The loop with mu = 0 against friction off: the loop starts from the same
+    articulated-body solve and adds its torques, which are exactly zero, so the runs agree bit
+    for bit (a loop that perturbed the solution by as little as one rounding would fail)."""
     robot = paper_with(mu=0.0)
     a = run(robot, 0.5, 5e-4, friction="implicit")
     b = run(robot, 0.5, 5e-4, friction="off")
-    assert np.abs(a.q - b.q).max() <= 1e-13 and np.abs(a.v - b.v).max() <= 1e-12
+    assert np.array_equal(a.q, b.q) and np.array_equal(a.v, b.v)
     assert np.all(a.friction[:, :, 0] == 0.0)
 
 
@@ -136,9 +136,10 @@ def test_solved_loop_satisfies_equations_and_matches_brute_force_root(law):
 
 @pytest.mark.parametrize("location", ["motor", "link"])
 def test_loop_loads_equal_newton_euler_wrenches(location):
-    """The loop forms its loads from the composite inertias of Z (system.subtree_force), not by
-    a Newton-Euler pass: at the solution they must equal the recursive inverse dynamics'
-    joint wrenches (robot.reaction_wrenches), component by component, flexible links included."""
+    """The loop forms its loads from the articulated quantities (I^A v_dot + p^A and the unit
+    responses, articulated.py), not by a Newton-Euler pass: at the solution they must equal
+    the recursive inverse dynamics' joint wrenches (robot.reaction_wrenches), component by
+    component, flexible links included."""
     robot = paper_with(law="adams", mu_static=0.12, mu_dynamic=0.1, location=location,
                        preload=0.3, use_bending_moment=True)
     rng = np.random.default_rng(11)

@@ -307,26 +307,39 @@ def articulated_accelerations(parent, nj_, ns_, vstart, d, TQ, U, beta, GA, xA, 
 
 
 @njit(cache=True, _nrt=False)
-def articulated_unit_response(parent, nj_, ns_, vstart, d, TQ, U, LA, GA, b, e, y, dacc, track, dpA):
-    """Accelerations ``y = Z^-1 e_e`` for a unit generalized force on coordinate ``e`` of body
-    ``b``, on the factors of :func:`articulated_inertias`, without forming ``Z``.
+def articulated_unit_responses(parent, nj_, ns_, vstart, d, TQ, U, LA, GA, bodies, coords, Y, dacc, track, dpA):
+    """Accelerations ``Y[k] = Z^-1 e_k`` for unit generalized forces on coordinates
+    ``coords[k]`` of bodies ``bodies[k]``, on the factors of :func:`articulated_inertias`,
+    without forming ``Z``.
 
     A change ``dtau`` of the applied forces changes only ``u_i``, hence ``x~_i`` and ``p^A``,
-    and only on the path from ``b`` to the root (each ancestor has one child on it):
+    and only on the path from the body to the root (each ancestor has one child on it):
     backward ``r_i = dtau_i - U_i^T dp^A_i``, ``dx~_i = D_i^-1 r_i``,
     ``dp^A_j = T_ij^T (dp^A_i + K_i r_i)``; then the forward pass of
-    :func:`articulated_accelerations` with ``beta = 0`` over all bodies. Also gives the body
-    accelerations ``dv_dot_i`` (``dacc[i]``) and, for the bodies ``i`` with
-    ``track[i] = t >= 0``, rows 0-5 of ``dp^A_i`` in ``dpA[t]`` (zero off the path), so that
-    the change of their subtree force is ``dF^_i = I^A_i dv_dot_i + dp^A_i``."""
+    :func:`articulated_accelerations` with ``beta = 0`` over all bodies, for all responses
+    body by body (independent chains side by side: each one alone waits on its own
+    latency). Also gives the body accelerations ``dv_dot_i`` (``dacc[k, i]``) and, for the
+    bodies ``i`` with ``track[i] = t >= 0``, rows 0-5 of ``dp^A_i`` in ``dpA[k, t]`` (zero off
+    the path), so that the change of their subtree force is ``dF^_i = I^A_i dv_dot_i + dp^A_i``."""
+    for k in range(bodies.size):
+        _unit_backward(parent, nj_, ns_, vstart, d, TQ, U, LA, GA, bodies[k], coords[k], Y[k], track, dpA[k],
+                       dacc[k, 0])
+    for i in range(parent.size):
+        for k in range(bodies.size):
+            _forward_step_sized(i, parent[i], nj_, ns_, vstart[i], d, TQ, U, GA, Y[k], dacc[k])
+
+
+@njit(cache=True, inline="always")
+def _unit_backward(parent, nj_, ns_, vstart, d, TQ, U, LA, GA, b, e, y, track, dpA, pm):
+    """The backward part of :func:`articulated_unit_responses` for one unit force (``pm``:
+    scratch for the modal rows of ``dp^A``)."""
     for t in range(dpA.shape[0]):
         for r in range(6):
             dpA[t, r] = 0.0
     for r in range(y.size):
         y[r] = 0.0
-    # backward along the path; p holds dp^A of the current body (rigid rows; modal rows in pm)
+    # p holds dp^A of the current body (rigid rows; modal rows in pm)
     p0 = p1 = p2 = p3 = p4 = p5 = 0.0
-    pm = dacc[0]  # scratch (dacc is written in the forward pass)
     i = b
     y[e] = 1.0
     while True:
@@ -372,8 +385,6 @@ def articulated_unit_response(parent, nj_, ns_, vstart, d, TQ, U, LA, GA, b, e, 
         t = track[i]
         if t >= 0:
             dpA[t, 0], dpA[t, 1], dpA[t, 2], dpA[t, 3], dpA[t, 4], dpA[t, 5] = p0, p1, p2, p3, p4, p5
-    for i in range(parent.size):
-        _forward_step_sized(i, parent[i], nj_, ns_, vstart[i], d, TQ, U, GA, y, dacc)
 
 
 @njit(cache=True, inline="always")

@@ -16,7 +16,7 @@ The algebraic loop. Friction needs ``W``, ``W`` needs ``y_ddot``, ``y_ddot`` nee
 solve (articulated.py), without forming ``Z``: ``y0`` and ``W0`` from its two passes (the
 subtree force of a joint is ``I^A v_dot + p^A``), and each ``d_k`` and ``C_k`` from one
 more pass that changes only the path from joint ``k`` to the root on the way back
-(articulated_unit_response). That turns the loop into a small system in the friction
+(articulated_unit_responses). That turns the loop into a small system in the friction
 torques alone, solved by fixed-point iteration with a Newton fallback.
 
 Stick-slip (Karnopp). A joint whose law has stiction and whose slip rate is below
@@ -36,8 +36,8 @@ from .loads import joint_frame, wrench_in_joint_frame
 from .model.compiled import (FR_MUD, FR_MUS, FR_PRELOAD, FR_RB, FR_RN, FR_RP, FR_SIG0, FR_SIG1, FR_STICK,
                              FR_USE_BEND, FR_USE_FORCE, FR_USE_PRE, FR_VISC, FR_VS, FR_VSTICK, FR_VSTR)
 from .model.compiled import FV_B, FV_COEF, FV_DT, FV_R, FV_SDD0, FV_SGN, FV_T, FV_TN, FV_X
-from .articulated import articulated_subtree_force, articulated_unit_response
-from .system import articulated_solve
+from .articulated import articulated_subtree_force, articulated_unit_responses
+from .system import forward_dynamics
 
 COULOMB, ADAMS, TANH, STRIBECK, LUGRE = 0, 1, 2, 3, 4
 IMPLICIT, LAGGED, OFF = 0, 1, 2
@@ -208,7 +208,7 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
     info[INFO_STATUS] = OK
     info[INFO_NEWTON] = 0.0
     nf = m.fr_body.size
-    if not articulated_solve(m, w, q, v, u, ydd):  # y0, and the factors the loop works on
+    if not forward_dynamics(m, w, q, v, u, ydd):  # y0, and the factors the loop works on (inlined)
         info[INFO_STATUS] = NOT_SPD
         return
     if nf == 0 or mode == OFF:
@@ -226,16 +226,15 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
         joint_frame(m, w, i, w.fR[k])
         articulated_subtree_force(w.IA, w.pA, w.acc, i, 6 + m.ns[i], F)
         wrench_in_joint_frame(w.fR[k], w.rhoP[i], F, w.fW0[k])
+    articulated_unit_responses(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, w.LA, w.GA, m.fr_body, m.fr_v, w.fD,
+                               w.facc, m.fr_of_body, w.fpA)
     for k in range(nf):
-        b = m.fr_body[k]
-        articulated_unit_response(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, w.LA, w.GA, b, m.fr_v[k], w.fD[k],
-                                  w.facc, m.fr_of_body, w.fpA)
         for l in range(nf):
             i = m.fr_body[l]
             for r in range(6):
-                t = w.fpA[l, r]
+                t = w.fpA[k, l, r]
                 for c in range(6 + m.ns[i]):
-                    t += w.IA[i, r, c] * w.facc[i, c]
+                    t += w.IA[i, r, c] * w.facc[k, i, c]
                 F[r] = t
             wrench_in_joint_frame(w.fR[l], w.rhoP[i], F, w.fC[k, l])
             w.fG[k, l] = w.fD[k, m.fr_v[l]]

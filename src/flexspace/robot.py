@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from . import diagnostics as _diag
+from . import friction as _fr
 from . import loads as _loads
 from . import system as _sys
 from .model import Description, ModelError, description_from_dict, load_description, preset_path
@@ -146,7 +147,9 @@ class Robot:
         (``f_e``: N on translations, N m on rotations, per entry of v; default zero)."""
         q, v, u = self._q(q), self._v(v), self._u(u)
         out = np.empty(self.nv)
-        if not _sys.articulated_solve(self.model, self._w, q, v, u, out):
+        info = np.zeros(4)  # the friction loop's kernel with friction off: the one compiled solve
+        _fr.friction_solve(self.model, self._w, q, v, u, np.zeros(self.model.fr_body.size), _fr.OFF, 0.0, 0, out, info)
+        if info[_fr.INFO_STATUS] == _fr.NOT_SPD:
             raise NumericalError("Z is not positive definite at this state (degenerate model or blown-up state)")
         return out
 
@@ -239,7 +242,6 @@ class Robot:
         ``slip_rate`` (rad/s), ``state`` (0 slip, 1 stuck, 2 breakaway), ``wrench``
         (n_friction x 6), and ``iterations``, ``residual``, ``converged``.
         """
-        from . import friction as _fr
 
         q, v, u = self._q(q), self._v(v), self._u(u)
         modes = {"implicit": _fr.IMPLICIT, "lagged": _fr.LAGGED, "off": _fr.OFF}
@@ -263,7 +265,6 @@ class Robot:
     def friction_torques(self, q, v, vdot, bristle=None) -> np.ndarray:
         """Friction torques (N m) the laws give for the reaction loads at accelerations
         ``vdot`` (slipping joints; one evaluation of the loop's right-hand side)."""
-        from . import friction as _fr
 
         W = self.reaction_wrenches(q, v, vdot)
         nf = self.model.fr_body.size

@@ -30,7 +30,7 @@ def modal_slice_q(m, q, i):
 
 @njit(cache=True, inline="always")
 def _body_terms(m, w, q, v):
-    """:func:`body_terms`, inlined into the articulated-body solve (the hot path)."""
+    """:func:`body_terms`, inlined into :func:`forward_dynamics` (the hot path)."""
     forward_kinematics(m, w, q, v)
     AI = w.R33[0]
     for i in range(m.parent.size):
@@ -45,9 +45,10 @@ def _body_terms(m, w, q, v):
 def body_terms(m, w, q, v):
     """Kinematics, then ``M_i``, inertia bias and applied force of every body (absolute frame).
 
-    A compiled function of its own, called (not inlined) everywhere except in the hot path:
-    it is the largest kernel to compile; a call passes the model and workspace by value
-    (about 0.2 us on the paper robot, docs/performance.md)."""
+    A compiled function of its own, called (not inlined) everywhere except in the hot path
+    (friction.friction_solve, through :func:`forward_dynamics`): it is the largest kernel to
+    compile, and a call passes the model and workspace by value (0.2-0.3 us on the paper
+    robot, docs/performance.md)."""
     _body_terms(m, w, q, v)
 
 
@@ -312,13 +313,6 @@ def forward_dynamics(m, w, q, v, u, vdot):
         return False
     articulated_accelerations(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, w.beta, w.GA, w.xA, vdot, w.acc)
     return True
-
-
-@njit(cache=True, _nrt=False)
-def articulated_solve(m, w, q, v, u, vdot):
-    """:func:`forward_dynamics` as a compiled function of its own (not inlined): the friction
-    loop and the object API call this, so that the body terms are compiled once for them."""
-    return forward_dynamics(m, w, q, v, u, vdot)
 
 
 @njit(cache=True, _nrt=False)

@@ -65,7 +65,7 @@ Workspace = namedtuple(
         # its scratch: joint-frame rotations, per-joint vectors (columns FV_*), trial loads and
         # load gradients, a small system, a held-joint index; per unit friction torque the body
         # accelerations and the articulated bias at the friction bodies
-        # (articulated.articulated_unit_response)
+        # (articulated.articulated_unit_responses)
         "fR", "fvec", "fWt", "fgrad", "fA", "fidx", "fstate_k", "facc", "fpA",
         # articulated-body pass (articulated.py): I^A, p^A, factor of D and G = H L^-T per
         # body (columns as rows), x = L^-1 (u - H^T beta); 6 x 6 scratch
@@ -96,7 +96,7 @@ def workspace(m: ModelArrays) -> Workspace:
         fstate=np.zeros(nf, np.int64),
         fR=np.zeros((nf, 3, 3)), fvec=np.zeros((N_FV, nf)), fWt=np.zeros((nf, 6)), fgrad=np.zeros((nf, 6)),
         fA=np.zeros((nf, nf + 1)), fidx=np.zeros(nf, np.int64), fstate_k=np.zeros(nf, np.int64),
-        facc=np.zeros((nb, D)), fpA=np.zeros((nf, 6)),
+        facc=np.zeros((nf, nb, D)), fpA=np.zeros((nf, nf, 6)),
         IA=np.zeros((nb, D, D)), pA=np.zeros((nb, D)), LA=np.zeros((nb, D, D)), GA=np.zeros((nb, D, D)),
         xA=np.zeros((nb, D)), SA=np.zeros((3, 6, 6)),
     )
