@@ -378,10 +378,11 @@ def main():
               "two passes (a joint's subtree force is I^A v_dot + p^A), and per friction joint one unit-response "
               "pass that changes p^A only on the path to the root; it warm-starts from the last evaluation and "
               "computes each friction joint's frame once. RK4 stages, the input and the controllers are inside "
-              "the compiled loop. Small helpers are inlined at the Numba IR level; the body terms are compiled "
-              "once as a function of their own and inlined only into the articulated solve (a call passes the "
-              "model and workspace by value, 0.2-0.4 µs here; inlining them everywhere cost 280 s of first "
-              "compile instead of 120).", "",
+              "the compiled loop. Small helpers are inlined at the Numba IR level. The solve is compiled once, "
+              "inside friction_solve (which with friction off is also Robot.forward_dynamics); the body terms "
+              "are inlined there and compiled once more as a function of their own for the other callers "
+              "(controllers, inverse dynamics, the object API): a call passes the model and workspace by value, "
+              "0.2-0.3 µs here, and the body terms inlined into every caller cost 280 s of first compile.", "",
               "What limits the rest. "
               "(d): by stage (by hand, (d)'s robot, 2026-12-15) the body terms take 2.0 µs and the "
               "articulated passes 2.8 (y0; the target's whole budget is 3 x ABA), then the friction loop about "
