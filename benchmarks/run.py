@@ -385,14 +385,19 @@ def main():
               "0.2-0.3 µs here, and the body terms inlined into every caller cost 280 s of first compile.", "",
               "What limits the rest. "
               "(d): by stage (by hand, (d)'s robot, 2026-12-15) the body terms take 2.0 µs and the "
-              "articulated passes 2.8 (y0; the target's whole budget is 3 x ABA), then the friction loop about "
-              "5: six unit responses 0.4 µs each (a forward pass over all 13 bodies, a chain of dependent "
-              "operations), the load responses C (36 joint pairs) 0.8, the loads W0 0.2 and the fixed point "
-              "and the final update about 1. Moving the loop from Z and its dense Cholesky factor to the "
-              "articulated factors took (d) from 12.3 to 10.3 µs (by hand, same run). What would go further: "
-              "the unit responses two or four at a time (independent chains interleaved, instead of one "
-              "latency-bound chain each), and the backward pass for the common body written out for its "
-              "structure (U's six entries; D and K scalars).",
+              "articulated passes 2.35 (y0: already 1.5 x the ABA of (a)'s 7-body model, for 13 bodies with "
+              "modes), then the friction loop: the six unit responses 2.0 µs together (a forward pass over all "
+              "13 bodies each; run side by side, body by body, they took 2.5 µs one after the other), the load "
+              "responses C (36 joint pairs, a 6 x 6 product and a frame change each) 0.8, the loads W0 0.2, the "
+              "call that passes the model and workspace 0.3 and the fixed point with the final update about "
+              "0.5. Moving the loop from Z and its dense Cholesky factor to the articulated factors took (d) "
+              "from 12.3 to 10.3 µs (by hand, same run), K = H D^-1 and literal sizes for the common body "
+              "took it to 9.4, interleaving the responses and compiling the solve inside the loop to 8.9. "
+              "Pinocchio's ABA itself moves between 2.6 and 2.9 µs from run to run on this machine, so the "
+              "ratio moves between 3.1 and 3.5. What would go further: the kinematics of a revolute joint on "
+              "constant frames as one product A_j (C0 + sin q C1 + (1 - cos q) C2) instead of three 3 x 3 "
+              "products, and the load responses as one product per friction body with the frame change "
+              "folded into I^A.",
               "",
               "paper-4.2: what limits the step is the friction law, not the dynamics. Without friction, halving "
               "the step from 1 ms changes joint angles by 3.6e-8 rad (RK4's clean fourth order). With the adams "

@@ -32,11 +32,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .articulated import articulated_subtree_force, articulated_unit_responses
 from .loads import joint_frame, wrench_in_joint_frame
 from .model.compiled import (FR_MUD, FR_MUS, FR_PRELOAD, FR_RB, FR_RN, FR_RP, FR_SIG0, FR_SIG1, FR_STICK,
                              FR_USE_BEND, FR_USE_FORCE, FR_USE_PRE, FR_VISC, FR_VS, FR_VSTICK, FR_VSTR)
 from .model.compiled import FV_B, FV_COEF, FV_DT, FV_R, FV_SDD0, FV_SGN, FV_T, FV_TN, FV_X
-from .articulated import articulated_subtree_force, articulated_unit_responses
 from .system import forward_dynamics
 
 COULOMB, ADAMS, TANH, STRIBECK, LUGRE = 0, 1, 2, 3, 4
@@ -317,6 +317,11 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
         if not converged:
             info[INFO_STATUS] = NOT_CONVERGED
         # held joints within mu_s L stay held; the others break away
+        held = False
+        for k in range(nf):
+            held = held or state[k] == STUCK
+        if not held:
+            break
         _loads_at(w, nf, T, implicit, Wt)
         changed = False
         for k in range(nf):
@@ -339,11 +344,14 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
     for k in range(nf):
         w.fT[k] = T[k]
         w.fstate[k] = state[k]
-        for c in range(6):
-            acc = w.fW0[k, c]
-            for l in range(nf):
-                acc += w.fC[l, k, c] * T[l]
-            w.fW[k, c] = acc
+        for c in range(6):  # the loads at the solution (the final residual's, if implicit)
+            if implicit:
+                w.fW[k, c] = Wt[k, c]
+            else:
+                acc = w.fW0[k, c]
+                for l in range(nf):
+                    acc += w.fC[l, k, c] * T[l]
+                w.fW[k, c] = acc
         for r in range(nv):
             ydd[r] += w.fD[k, r] * T[k]
 
