@@ -242,7 +242,6 @@ class Robot:
         ``slip_rate`` (rad/s), ``state`` (0 slip, 1 stuck, 2 breakaway), ``wrench``
         (n_friction x 6), and ``iterations``, ``residual``, ``converged``.
         """
-
         q, v, u = self._q(q), self._v(v), self._u(u)
         modes = {"implicit": _fr.IMPLICIT, "lagged": _fr.LAGGED, "off": _fr.OFF}
         nf = self.model.fr_body.size
@@ -265,7 +264,6 @@ class Robot:
     def friction_torques(self, q, v, vdot, bristle=None) -> np.ndarray:
         """Friction torques (N m) the laws give for the reaction loads at accelerations
         ``vdot`` (slipping joints; one evaluation of the loop's right-hand side)."""
-
         W = self.reaction_wrenches(q, v, vdot)
         nf = self.model.fr_body.size
         zb = np.zeros(nf) if bristle is None else bristle

@@ -67,8 +67,9 @@ Workspace = namedtuple(
         # accelerations and the articulated bias at the friction bodies
         # (articulated.articulated_unit_responses)
         "fR", "fvec", "fWt", "fgrad", "fA", "fidx", "fstate_k", "facc", "fpA",
-        # articulated-body pass (articulated.py): I^A, p^A, factor of D and G = H L^-T per
-        # body (columns as rows), x = L^-1 (u - H^T beta); 6 x 6 scratch
+        # articulated-body pass (articulated.py): I^A, p^A, the Cholesky factor L of D, and for
+        # the forward passes K = H D^-1 per body (columns as rows) and x~ = D^-1 (u - H^T beta);
+        # 6 x 6 scratch
         "IA", "pA", "LA", "GA", "xA", "SA",
     ],
 )
