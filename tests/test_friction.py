@@ -153,6 +153,32 @@ def test_loop_loads_equal_newton_euler_wrenches(location):
         assert np.abs(sol["wrench"] - W).max() <= 1e-11 * np.abs(W).max()
 
 
+def test_matrix_free_loop_agrees_with_the_loop_on_delassus_and_load_responses():
+    """With no joint held the loop iterates on change passes of the articulated solve and forms
+    neither G nor C (friction.friction_solve); started far from the solution it runs out of those
+    steps and goes on with G and C. Both paths (checked through w.fresp) must give one solution,
+    to the loop tolerance (1e-12 of the torques) and the rounding of a base 1e6 N m away (measured
+    4e-12). And the lagged loop fed the implicit solution's loads is at that solution already."""
+    robot = paper_with(law="adams", mu_static=0.12, mu_dynamic=0.1)
+    rng = np.random.default_rng(3)
+    for _ in range(4):
+        q = robot.neutral()
+        q[7:] = rng.normal(size=robot.nq - 7) * 0.3
+        v = rng.normal(size=robot.nv)
+        u = robot.joint_actuation() @ (DRIVE * rng.uniform(-1, 1, 6))
+        ref = robot.friction_dynamics(q, v, u)
+        warm = robot.friction_dynamics(q, v, u, initial_torque=ref["torque"])
+        assert robot._w.fresp[0] == 0 and warm["iterations"] == 1
+        far = robot.friction_dynamics(q, v, u, initial_torque=np.full(6, 1e6))
+        assert robot._w.fresp[0] == 1 and far["converged"]
+        lag = robot.friction_dynamics(q, v, u, mode="lagged", previous_loads=warm["wrench"])
+        for sol, tol in ((far, 2e-11), (lag, 1e-11)):
+            for key in ("vdot", "torque", "wrench"):
+                assert np.abs(sol[key] - warm[key]).max() <= tol * np.abs(warm[key]).max(), key
+    with pytest.raises(ValueError, match="initial_torque: expected 6"):
+        robot.friction_dynamics(q, v, u, initial_torque=np.zeros(5))
+
+
 def test_lagged_approaches_implicit_for_small_steps():
     robot = paper_with(law="adams", mu_static=0.12, mu_dynamic=0.1)
     imp = run(robot, 0.5, 2.5e-4, friction="implicit", sample_dt=0.01)

@@ -306,85 +306,106 @@ def articulated_accelerations(parent, nj_, ns_, vstart, d, TQ, U, beta, GA, xA, 
             acc[i, r] += beta[i, r]
 
 
-@njit(cache=True, _nrt=False)
-def articulated_unit_responses(parent, nj_, ns_, vstart, d, TQ, U, LA, GA, bodies, coords, Y, dacc, track, dpA):
-    """Accelerations ``Y[k] = Z^-1 e_k`` for unit generalized forces on coordinates
-    ``coords[k]`` of bodies ``bodies[k]``, on the factors of :func:`articulated_inertias`,
-    without forming ``Z``.
-
-    A change ``dtau`` of the applied forces changes only ``u_i``, hence ``x~_i`` and ``p^A``,
-    and only on the path from the body to the root (each ancestor has one child on it):
-    backward ``r_i = dtau_i - U_i^T dp^A_i``, ``dx~_i = D_i^-1 r_i``,
-    ``dp^A_j = T_ij^T (dp^A_i + K_i r_i)``; then the forward pass of
-    :func:`articulated_accelerations` with ``beta = 0`` over all bodies, for all responses
-    body by body (independent chains side by side: each one alone waits on its own
-    latency). Also gives the body accelerations ``dv_dot_i`` (``dacc[k, i]``) and, for the
-    bodies ``i`` with ``track[i] = t >= 0``, rows 0-5 of ``dp^A_i`` in ``dpA[k, t]`` (zero off
-    the path), so that the change of their subtree force is ``dF^_i = I^A_i dv_dot_i + dp^A_i``."""
-    for k in range(bodies.size):
-        _unit_backward(parent, nj_, ns_, vstart, d, TQ, U, LA, GA, bodies[k], coords[k], Y[k], track, dpA[k],
-                       dacc[k, 0])
-    for i in range(parent.size):
-        for k in range(bodies.size):
-            _forward_step_sized(i, parent[i], nj_, ns_, vstart[i], d, TQ, U, GA, Y[k], dacc[k])
+@njit(cache=True, inline="always")
+def _force_change_body(i, j, nj, ns, nsj, vs, d, TQ, U, LA, GA, y, dp):
+    """Body ``i`` of :func:`articulated_force_change` (sizes as in :func:`_articulated_body`)."""
+    p0, p1, p2, p3, p4, p5 = dp[i, 0], dp[i, 1], dp[i, 2], dp[i, 3], dp[i, 4], dp[i, 5]
+    ny = nj + ns
+    for c in range(ny):  # r = dtau - U^T dp^A
+        t = y[vs + c] - ((U[i, c, 0] * p0 + U[i, c, 1] * p1) + (U[i, c, 2] * p2 + U[i, c, 3] * p3)
+                         + (U[i, c, 4] * p4 + U[i, c, 5] * p5))
+        if c >= nj:
+            t -= dp[i, 6 + c - nj]
+        y[vs + c] = t
+    if j >= 0:  # dp^a[:6] = dp^A + K r, moved to the inboard body: dp^A_j += T_ij^T dp^a
+        for c in range(ny):
+            x = y[vs + c]
+            p0 += GA[i, c, 0] * x
+            p1 += GA[i, c, 1] * x
+            p2 += GA[i, c, 2] * x
+            p3 += GA[i, c, 3] * x
+            p4 += GA[i, c, 4] * x
+            p5 += GA[i, c, 5] * x
+        for c in range(nsj):  # the modal rows read the moment about body i's origin
+            dp[j, 6 + c] += ((TQ[i, c, 0] * p0 + TQ[i, c, 1] * p1) + (TQ[i, c, 2] * p2 + TQ[i, c, 3] * p3)
+                             + (TQ[i, c, 4] * p4 + TQ[i, c, 5] * p5))
+        d0, d1, d2 = d[i, 0], d[i, 1], d[i, 2]
+        dp[j, 0] += p0
+        dp[j, 1] += p1
+        dp[j, 2] += p2
+        dp[j, 3] += p3 + (d1 * p2 - d2 * p1)
+        dp[j, 4] += p4 + (d2 * p0 - d0 * p2)
+        dp[j, 5] += p5 + (d0 * p1 - d1 * p0)
+    # dx~ = D^-1 r = L^-T L^-1 r: off the chain from body to body (only the forward pass reads it)
+    for c in range(ny):
+        t = y[vs + c]
+        for k in range(c):
+            t -= LA[i, c, k] * y[vs + k]
+        y[vs + c] = t / LA[i, c, c]
+    for c in range(ny - 1, -1, -1):
+        t = y[vs + c]
+        for k in range(c + 1, ny):
+            t -= LA[i, k, c] * y[vs + k]
+        y[vs + c] = t / LA[i, c, c]
 
 
 @njit(cache=True, inline="always")
-def _unit_backward(parent, nj_, ns_, vstart, d, TQ, U, LA, GA, b, e, y, track, dpA, pm):
-    """The backward part of :func:`articulated_unit_responses` for one unit force (``pm``:
-    scratch for the modal rows of ``dp^A``)."""
-    for t in range(dpA.shape[0]):
-        for r in range(6):
-            dpA[t, r] = 0.0
-    for r in range(y.size):
-        y[r] = 0.0
-    # p holds dp^A of the current body (rigid rows; modal rows in pm)
-    p0 = p1 = p2 = p3 = p4 = p5 = 0.0
-    i = b
-    y[e] = 1.0
-    while True:
-        nj = nj_[i]
-        ny = nj + ns_[i]
-        vs = vstart[i]
-        for c in range(ny):  # r = dtau - U^T dp^A
-            t = y[vs + c] - ((U[i, c, 0] * p0 + U[i, c, 1] * p1) + (U[i, c, 2] * p2 + U[i, c, 3] * p3)
-                             + (U[i, c, 4] * p4 + U[i, c, 5] * p5))
-            if c >= nj and i != b:
-                t -= pm[c - nj]
-            y[vs + c] = t
+def articulated_force_change(parent, nj_, ns_, vstart, d, TQ, U, LA, GA, last, y, dp):
+    """Backward part of a change ``dtau`` of the applied generalized forces on the factors of
+    :func:`articulated_inertias` (which do not depend on ``tau``).
+
+    ``dtau`` changes only ``u_i``, hence ``x~_i`` and ``p^A``: ``r_i = dtau_i - U_i^T dp^A_i``,
+    ``dx~_i = D_i^-1 r_i``, ``dp^A_j += T_ij^T (dp^A_i + K_i r_i)``. ``y`` holds ``dtau`` on entry,
+    zero on the coordinates of the bodies after ``last`` (their subtrees carry none, as a
+    subtree's bodies follow its root), and ``dx~`` on exit; ``dp`` gets ``dp^A`` (rows 0-5 and
+    the modal rows) of bodies ``0 ... last``. The forward pass is then
+    :func:`articulated_acceleration_change`."""
+    for i in range(last + 1):
+        for r in range(6 + ns_[i]):
+            dp[i, r] = 0.0
+    for i in range(last, -1, -1):
         j = parent[i]
-        if j >= 0:  # dp^a[:6] = dp^A + K r, moved to the inboard body
-            for c in range(ny):
-                x = y[vs + c]
-                p0 += GA[i, c, 0] * x
-                p1 += GA[i, c, 1] * x
-                p2 += GA[i, c, 2] * x
-                p3 += GA[i, c, 3] * x
-                p4 += GA[i, c, 4] * x
-                p5 += GA[i, c, 5] * x
-            for c in range(ns_[j]):
-                pm[c] = (TQ[i, c, 0] * p0 + TQ[i, c, 1] * p1 + TQ[i, c, 2] * p2 + TQ[i, c, 3] * p3
-                         + TQ[i, c, 4] * p4 + TQ[i, c, 5] * p5)
-            d0, d1, d2 = d[i, 0], d[i, 1], d[i, 2]
-            p3 += d1 * p2 - d2 * p1
-            p4 += d2 * p0 - d0 * p2
-            p5 += d0 * p1 - d1 * p0
-        for c in range(ny):  # dx~ = D^-1 r = L^-T L^-1 r
-            t = y[vs + c]
-            for k in range(c):
-                t -= LA[i, c, k] * y[vs + k]
-            y[vs + c] = t / LA[i, c, c]
-        for c in range(ny - 1, -1, -1):
-            t = y[vs + c]
-            for k in range(c + 1, ny):
-                t -= LA[i, k, c] * y[vs + k]
-            y[vs + c] = t / LA[i, c, c]
-        if j < 0:
-            break
-        i = j
-        t = track[i]
-        if t >= 0:
-            dpA[t, 0], dpA[t, 1], dpA[t, 2], dpA[t, 3], dpA[t, 4], dpA[t, 5] = p0, p1, p2, p3, p4, p5
+        nsj = ns_[j] if j >= 0 else 0
+        if nj_[i] == 1 and ns_[i] == 0 and nsj == 0:
+            _force_change_body(i, j, 1, 0, 0, vstart[i], d, TQ, U, LA, GA, y, dp)
+        else:
+            _force_change_body(i, j, nj_[i], ns_[i], nsj, vstart[i], d, TQ, U, LA, GA, y, dp)
+
+
+@njit(cache=True, inline="always")
+def articulated_acceleration_change(parent, nj_, ns_, vstart, d, TQ, U, GA, y, dacc):
+    """Forward part of :func:`articulated_force_change`: the forward pass of
+    :func:`articulated_accelerations` with ``beta = 0``, from ``y = dx~`` to ``y = dy_ddot``
+    (in place), with the body accelerations' change ``dv_dot_i`` into ``dacc``."""
+    for i in range(parent.size):
+        _forward_step_sized(i, parent[i], nj_, ns_, vstart[i], d, TQ, U, GA, y, dacc)
+
+
+@njit(cache=True, _nrt=False)
+def articulated_unit_responses(parent, nj_, ns_, vstart, d, TQ, U, LA, GA, bodies, coords, Y, dacc, track, dpA, dp):
+    """Accelerations ``Y[k] = Z^-1 e_k`` for unit generalized forces on coordinates
+    ``coords[k]`` of bodies ``bodies[k]``, on the factors of :func:`articulated_inertias`,
+    without forming ``Z``: :func:`articulated_force_change` for each (it walks only from the
+    body to the root), then the forward passes of all of them body by body (independent
+    chains side by side: each one alone waits on its own latency). Also gives the body
+    accelerations ``dv_dot_i`` (``dacc[k, i]``) and, for the bodies ``i`` with
+    ``track[i] = t >= 0``, rows 0-5 of ``dp^A_i`` in ``dpA[k, t]`` (zero off the path), so
+    that the change of their subtree force is ``dF^_i = I^A_i dv_dot_i + dp^A_i``.
+    ``dp``: scratch (bodies x rows)."""
+    for k in range(bodies.size):
+        b = bodies[k]
+        for r in range(Y.shape[1]):
+            Y[k, r] = 0.0
+        Y[k, coords[k]] = 1.0
+        articulated_force_change(parent, nj_, ns_, vstart, d, TQ, U, LA, GA, b, Y[k], dp)
+        for i in range(parent.size):
+            t = track[i]
+            if t >= 0:
+                for r in range(6):
+                    dpA[k, t, r] = dp[i, r] if i < b else 0.0
+    for i in range(parent.size):
+        for k in range(bodies.size):
+            _forward_step_sized(i, parent[i], nj_, ns_, vstart[i], d, TQ, U, GA, Y[k], dacc[k])
 
 
 @njit(cache=True, inline="always")

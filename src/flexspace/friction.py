@@ -32,11 +32,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .articulated import articulated_subtree_force, articulated_unit_responses
+from .articulated import (articulated_acceleration_change, articulated_force_change, articulated_subtree_force,
+                          articulated_unit_responses)
 from .loads import joint_frame, wrench_in_joint_frame
 from .model.compiled import (FR_MUD, FR_MUS, FR_PRELOAD, FR_RB, FR_RN, FR_RP, FR_SIG0, FR_SIG1, FR_STICK,
                              FR_USE_BEND, FR_USE_FORCE, FR_USE_PRE, FR_VISC, FR_VS, FR_VSTICK, FR_VSTR)
-from .model.compiled import FV_B, FV_COEF, FV_DT, FV_R, FV_SDD0, FV_SGN, FV_T, FV_TN, FV_X
+from .model.compiled import FV_B, FV_COEF, FV_DT, FV_R, FV_SDD0, FV_SGN, FV_T, FV_TB, FV_TN, FV_X
 from .system import forward_dynamics
 
 COULOMB, ADAMS, TANH, STRIBECK, LUGRE = 0, 1, 2, 3, 4
@@ -45,6 +46,7 @@ SLIPPING, STUCK, BREAKAWAY = 0, 1, 2
 # info vector of one evaluation
 INFO_ITER, INFO_RESIDUAL, INFO_STATUS, INFO_NEWTON = 0, 1, 2, 3
 OK, NOT_CONVERGED, NOT_SPD = 0, 1, 2
+MATRIX_FREE_ITERATIONS = 6  # fixed-point steps on change passes before the loop forms G and C
 
 
 @njit(cache=True, inline="always")
@@ -170,14 +172,27 @@ def _loads_at(w, nf, T, implicit, out):
 
 
 @njit(cache=True, inline="always")
+def _law_torque(m, v, zb, k, breakaway, W, grad):
+    """Friction torque ``phi_k = c L(W) - c_v omega`` (N m) that the law gives joint ``k``
+    at loads ``W``, and ``c = dphi/dL``; dL/dW into ``grad``. ``breakaway``: 0 for a
+    slipping joint, else the sign of the holding torque of a joint that breaks away
+    (``c = breakaway mu_d``)."""
+    par = m.fr_par[k]
+    L = normal_load(par, W, grad)
+    omega = v[m.fr_v[k]]
+    if breakaway != 0.0:
+        c = breakaway * par[FR_MUD]
+    else:
+        c = -slip_coefficient(m.fr_law[k], par, omega, zb[k])
+    return c * L - par[FR_VISC] * omega, c
+
+
+@njit(cache=True, inline="always")
 def _residual(m, w, v, zb, nf, T, state, sgn, sdd0, implicit, Wt, grad, coef, R):
     """Loop residual R (N m for slipping joints, rad/s^2 for held ones) and, per joint,
     dphi/dL into ``coef`` and dL/dW into ``grad``."""
     _loads_at(w, nf, T, implicit, Wt)
     for k in range(nf):
-        par = m.fr_par[k]
-        L = normal_load(par, Wt[k], grad[k])
-        omega = v[m.fr_v[k]]
         if state[k] == STUCK:
             acc = sdd0[k]
             for l in range(nf):
@@ -185,49 +200,23 @@ def _residual(m, w, v, zb, nf, T, state, sgn, sdd0, implicit, Wt, grad, coef, R)
             R[k] = acc
             coef[k] = 0.0
         else:
-            if state[k] == BREAKAWAY:
-                c = sgn[k] * par[FR_MUD]
-            else:
-                c = -slip_coefficient(m.fr_law[k], par, omega, zb[k])
+            phi, c = _law_torque(m, v, zb, k, sgn[k] if state[k] == BREAKAWAY else 0.0, Wt[k], grad[k])
             coef[k] = c
-            R[k] = T[k] - (c * L - par[FR_VISC] * omega)
+            R[k] = T[k] - phi
 
 
 @njit(cache=True, _nrt=False)
-def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
-    """Forward dynamics with load-dependent joint friction (eq. 97 with ``f_f``).
-
-    ``mode``: IMPLICIT (loop solved), LAGGED (loads of ``w.fWprev``) or OFF. ``zb``:
-    LuGre bristle states (one per friction joint). Fills ``ydd``; friction torques into
-    ``w.fT``, loads into ``w.fW``, joint states into ``w.fstate``; ``info`` gets
-    iterations, the loop residual, a status (OK, NOT_CONVERGED, NOT_SPD) and the Newton
-    iteration count. ``tol`` is relative to the friction torque scale.
-    """
-    info[INFO_ITER] = 0.0
-    info[INFO_RESIDUAL] = 0.0
-    info[INFO_STATUS] = OK
-    info[INFO_NEWTON] = 0.0
+def friction_responses(m, w):
+    """The loop's linear maps on the current articulated factors (after ``friction_solve``'s
+    forward dynamics): per friction joint ``k``, ``d_k = Z^-1 e_k`` into ``w.fD[k]``, the
+    Delassus matrix ``G_kl = e_l^T d_k`` into ``w.fG`` and the load responses ``C_k`` (the
+    change of every friction joint's wrench per unit torque ``T_k``, frames ``w.fR``) into
+    ``w.fC[k]``: ``dF^_i = I^A_i dv_dot_i + dp^A_i`` (articulated.articulated_unit_responses).
+    No Z, no Newton-Euler pass. Sets ``w.fresp[0] = 1``."""
     nf = m.fr_body.size
-    if not forward_dynamics(m, w, q, v, u, ydd):  # y0, and the factors the loop works on (inlined)
-        info[INFO_STATUS] = NOT_SPD
-        return
-    if nf == 0 or mode == OFF:
-        for k in range(nf):
-            w.fT[k] = 0.0
-        return
-    nv = ydd.size
-    implicit = mode == IMPLICIT
-    # W(T) = W0 + sum_k C_k T_k from the articulated quantities (articulated.py): the loads at
-    # y0 are F^_i = I^A_i v_dot_i + p^A_i; per unit friction torque d_k = Z^-1 e_k and
-    # dF^_i = I^A_i dv_dot_i + dp^A_i. No Z, no Newton-Euler pass.
-    F = w.X[0]  # scratch: a subtree force
-    for k in range(nf):
-        i = m.fr_body[k]
-        joint_frame(m, w, i, w.fR[k])
-        articulated_subtree_force(w.IA, w.pA, w.acc, i, 6 + m.ns[i], F)
-        wrench_in_joint_frame(w.fR[k], w.rhoP[i], F, w.fW0[k])
     articulated_unit_responses(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, w.LA, w.GA, m.fr_body, m.fr_v, w.fD,
-                               w.facc, m.fr_of_body, w.fpA)
+                               w.facc, m.fr_of_body, w.fpA, w.fdp)
+    F = w.X[0]
     for k in range(nf):
         for l in range(nf):
             i = m.fr_body[l]
@@ -238,19 +227,144 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
                 F[r] = t
             wrench_in_joint_frame(w.fR[l], w.rhoP[i], F, w.fC[k, l])
             w.fG[k, l] = w.fD[k, m.fr_v[l]]
+    w.fresp[0] = 1
+
+
+@njit(cache=True, inline="always")
+def _matrix_free_loop(m, w, v, zb, implicit, tol, nit, T, Tb, ydd, info):
+    """The loop with no joint held, without G and C: the fixed point ``T <- phi(W(T))``, each
+    ``W(T)`` from one change pass on the articulated factors (articulated_force_change with
+    ``dtau = E (T - Tb)`` from the base torques ``Tb`` of the solve, then
+    articulated_acceleration_change): O(n) per step. Lagged: ``T = Tb`` already. True when
+    a ``T`` with a residual within ``tol`` is reached within ``nit`` steps (results written,
+    ``y_ddot`` into ``ydd``); otherwise False, with ``T`` the last iterate."""
+    nf = T.size
+    R = w.fvec[FV_R]
+    Wt, grad = w.fWt, w.fgrad
+    dy, dacc, dp = w.fdy, w.fdacc, w.fdp
+    F = w.X[0]
+    last = 0
+    for k in range(nf):
+        last = max(last, m.fr_body[k])
+        for c in range(6):
+            Wt[k, c] = w.fW0[k, c]
+    moved = False
+    for it in range(nit + 1):
+        info[INFO_ITER] += 1
+        res = 0.0
+        scale = 1e-300
+        for k in range(nf):
+            phi, _ = _law_torque(m, v, zb, k, 0.0, Wt[k] if implicit else w.fWprev[k], grad[k])
+            R[k] = T[k] - phi
+            res = max(res, abs(R[k]))
+            scale = max(scale, abs(T[k]))
+        if res <= tol * max(scale, 1e-12) + 1e-300 or not implicit:
+            info[INFO_RESIDUAL] = res
+            for k in range(nf):
+                w.fT[k] = T[k]
+                w.fstate[k] = SLIPPING
+                for c in range(6):
+                    w.fW[k, c] = Wt[k, c]
+            if moved:
+                for r in range(ydd.size):
+                    ydd[r] += dy[r]
+            return True
+        if it == nit:
+            break
+        for r in range(dy.size):
+            dy[r] = 0.0
+        for k in range(nf):
+            T[k] -= R[k]
+            dy[m.fr_v[k]] = T[k] - Tb[k]
+        articulated_force_change(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, w.LA, w.GA, last, dy, dp)
+        articulated_acceleration_change(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, w.GA, dy, dacc)
+        moved = True
+        for k in range(nf):  # W(T) = W(Tb) + the wrench of dF^_i = I^A_i dv_dot_i + dp^A_i
+            i = m.fr_body[k]
+            articulated_subtree_force(w.IA, dp, dacc, i, 6 + m.ns[i], F)
+            wrench_in_joint_frame(w.fR[k], w.rhoP[i], F, Wt[k])
+            for c in range(6):
+                Wt[k, c] += w.fW0[k, c]
+    return False
+
+
+@njit(cache=True, _nrt=False)
+def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
+    """Forward dynamics with load-dependent joint friction (eq. 97 with ``f_f``).
+
+    ``mode``: IMPLICIT (loop solved), LAGGED (loads of ``w.fWprev``) or OFF. ``zb``:
+    LuGre bristle states (one per friction joint). Fills ``ydd``; friction torques into
+    ``w.fT``, loads into ``w.fW``, joint states into ``w.fstate``; ``info`` gets the loop
+    residual evaluations, the residual, a status (OK, NOT_CONVERGED, NOT_SPD) and the Newton
+    iteration count. ``tol`` is relative to the friction torque scale.
+
+    One articulated solve with the base torques ``Tb`` (the last evaluation's: a warm start;
+    lagged: the law at the previous loads) gives ``y(Tb)``, ``W(Tb)`` and the factors. With
+    no joint held, the fixed point then runs on change passes (:func:`_matrix_free_loop`);
+    a held joint, or a fixed point slower than MATRIX_FREE_ITERATIONS steps, brings in
+    ``G`` and ``C`` (:func:`friction_responses`): the fixed point on ``W0 + C T``, the hold
+    torques from ``G``, and Newton.
+    """
+    info[INFO_ITER] = 0.0
+    info[INFO_RESIDUAL] = 0.0
+    info[INFO_STATUS] = OK
+    info[INFO_NEWTON] = 0.0
+    nf = m.fr_body.size
+    nv = ydd.size
+    implicit = mode == IMPLICIT
+    active = nf > 0 and mode != OFF
     fv = w.fvec
-    T, Tn, sdd0, sgn, coef, R, dT, xs = fv[FV_T], fv[FV_TN], fv[FV_SDD0], fv[FV_SGN], fv[FV_COEF], fv[FV_R], fv[FV_DT], fv[FV_X]
+    T, Tn, sdd0, sgn, coef, R, dT, xs, Tb = (fv[FV_T], fv[FV_TN], fv[FV_SDD0], fv[FV_SGN], fv[FV_COEF], fv[FV_R],
+                                             fv[FV_DT], fv[FV_X], fv[FV_TB])
     state = w.fstate_k
     Wt, grad, A, idx = w.fWt, w.fgrad, w.fA, w.fidx
-    for k in range(nf):
-        sdd0[k] = ydd[m.fr_v[k]]
-        sgn[k] = 0.0
-        state[k] = SLIPPING
+    held = False
+    for r in range(nv):
+        w.fu[r] = u[r]
+    for k in range(nf if active else 0):
         par = m.fr_par[k]
+        state[k] = SLIPPING
+        sgn[k] = 0.0
         if par[FR_STICK] > 0 and abs(v[m.fr_v[k]]) < par[FR_VSTICK]:
             state[k] = STUCK
-        T[k] = w.fT[k]  # warm start from the last evaluation
-    iters = 0
+            held = True
+        if implicit or state[k] == STUCK:
+            Tb[k] = w.fT[k]
+        else:
+            Tb[k], _ = _law_torque(m, v, zb, k, 0.0, w.fWprev[k], grad[k])
+        T[k] = Tb[k]
+        if Tb[k] != 0.0:
+            w.fu[m.fr_v[k]] += Tb[k]
+    if not forward_dynamics(m, w, q, v, w.fu, ydd):  # y(Tb), and the factors the loop works on (inlined)
+        info[INFO_STATUS] = NOT_SPD
+        return
+    if not active:
+        for k in range(nf):
+            w.fT[k] = 0.0
+        return
+    w.fresp[0] = 0
+    # the loads at the base: the subtree forces F^_i = I^A_i v_dot_i + p^A_i (articulated.py)
+    F = w.X[0]  # scratch: a subtree force
+    for k in range(nf):
+        i = m.fr_body[k]
+        joint_frame(m, w, i, w.fR[k])
+        articulated_subtree_force(w.IA, w.pA, w.acc, i, 6 + m.ns[i], F)
+        wrench_in_joint_frame(w.fR[k], w.rhoP[i], F, w.fW0[k])
+    if not held and _matrix_free_loop(m, w, v, zb, implicit, tol, min(maxit, MATRIX_FREE_ITERATIONS), T, Tb, ydd,
+                                      info):
+        return
+    friction_responses(m, w)
+    # the base moved to T = 0 (the form the loop below works in): W0 = W(Tb) - C Tb, y0 = y(Tb) - D Tb
+    for l in range(nf):
+        if Tb[l] != 0.0:
+            for k in range(nf):
+                for c in range(6):
+                    w.fW0[k, c] -= w.fC[l, k, c] * Tb[l]
+            for r in range(nv):
+                ydd[r] -= w.fD[l, r] * Tb[l]
+    for k in range(nf):
+        sdd0[k] = ydd[m.fr_v[k]]
+    iters = int(info[INFO_ITER])  # the matrix-free steps before
     newton = 0
     for _round in range(nf + 1):  # active set: held joints that exceed mu_s L break away
         converged = False
@@ -380,6 +494,8 @@ def stick_impulse(m, w, v, joints, n):
     at ``v``. Returns the kinetic energy it removes (J, >= 0)."""
     if n == 0:
         return 0.0
+    if w.fresp[0] == 0:  # the matrix-free loop left them out
+        friction_responses(m, w)
     A = w.fA
     lam = w.fvec[FV_X]
     b = w.fvec[FV_B]

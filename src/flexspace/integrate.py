@@ -140,7 +140,8 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
     step, get their slip rate zeroed by an internal impulse (friction.stick_impulse);
     ``acc[0]`` accumulates its energy loss (J), ``acc[1]`` counts evaluations whose
     friction loop did not converge, ``acc[2]``/``acc[3]`` the largest iteration count
-    and residual, ``acc[4]`` counts evaluations and ``acc[5]`` steps redone in substeps.
+    and residual, ``acc[4]`` counts evaluations, ``acc[5]`` steps redone in substeps and
+    ``acc[6]`` sums the loop's residual evaluations.
 
     ``kink_substeps`` > 1: a step in which the friction torque passes a kink is redone in that
     many substeps (RK4 loses its order across one): the slip speed of an adams-law joint
@@ -343,6 +344,7 @@ def _track(info, acc):
     if info[INFO_STATUS] == NOT_CONVERGED:
         acc[1] += 1.0
     acc[2] = max(acc[2], info[INFO_ITER])
+    acc[6] += info[INFO_ITER]
     acc[3] = max(acc[3], info[INFO_RESIDUAL])
 
 
@@ -425,7 +427,7 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
     out_info = np.zeros((nout, N_INFO))
     out_z = np.zeros((nout, nf))
     out_loss = np.zeros(nout)
-    acc = np.zeros(6)
+    acc = np.zeros(7)
     w = workspace(m)
     q, v, zb = q0.copy(), v0.copy(), np.zeros(nf)
     prev = v[m.fr_v].copy()
@@ -505,7 +507,8 @@ def _result(robot, m, nf, nout, every, dt, rows, step, code, idx, acc, strict, o
     stats = {"steps": int(step), "evaluations": int(acc[4]), "refined_steps": int(acc[5]), "dt": dt,
              "impulse_loss": float(acc[0]),
              "friction_nonconverged": int(acc[1]), "friction_max_iterations": int(acc[2]),
-             "friction_max_residual": float(acc[3])}
+             "friction_max_residual": float(acc[3]),
+             "friction_mean_iterations": float(acc[6] / acc[4]) if acc[4] else 0.0}
     status, message = "ok", ""
     if code:
         status, message = "failed", _failure_message(robot, step * dt, code, idx)

@@ -233,11 +233,13 @@ class Robot:
 
     # ------------------------------------------------------------------ friction
     def friction_dynamics(self, q, v, u=None, mode: str = "implicit", bristle=None, previous_loads=None,
-                          tol: float = 1e-12, maxit: int = 50) -> dict:
+                          tol: float = 1e-12, maxit: int = 50, initial_torque=None) -> dict:
         """Forward dynamics with load-dependent joint friction (eq. 97 with ``f_f``).
 
         ``mode``: ``"implicit"`` (loop solved) or ``"lagged"`` (friction from
-        ``previous_loads``, n_friction x 6 joint wrenches). Returns a dict: ``vdot``,
+        ``previous_loads``, n_friction x 6 joint wrenches). ``initial_torque``: friction
+        torques (N m) the loop starts from (default zero; a simulation starts each
+        evaluation from the last one's). Returns a dict: ``vdot``,
         per friction joint ``torque`` (N m), ``N1``, ``N2``, ``N3`` (N), ``load`` (N m),
         ``slip_rate`` (rad/s), ``state`` (0 slip, 1 stuck, 2 breakaway), ``wrench``
         (n_friction x 6), and ``iterations``, ``residual``, ``converged``.
@@ -249,6 +251,12 @@ class Robot:
         w = self._w
         w.fWprev[:] = 0.0 if previous_loads is None else np.asarray(previous_loads, float)
         w.fT[:] = 0.0
+        if initial_torque is not None:
+            T0 = np.asarray(initial_torque, float)
+            if T0.shape != (nf,):
+                raise ValueError(f"initial_torque: expected {nf} friction torques (one per friction joint), "
+                                 f"got shape {T0.shape}")
+            w.fT[:] = T0
         vdot = np.empty(self.nv)
         info = np.zeros(4)
         _fr.friction_solve(self.model, w, q, v, u, zb, modes[mode], tol, maxit, vdot, info)

@@ -46,8 +46,8 @@ LAW_CODES = {"coulomb": 0, "adams": 1, "tanh": 2, "stribeck": 3, "lugre": 4}
  FR_VISC, FR_VSTR, FR_SIG0, FR_SIG1, FR_STICK, FR_VSTICK) = range(16)
 N_FR_PAR = 16
 # rows of Workspace.fvec: the friction loop's per-joint vectors
-FV_T, FV_TN, FV_SDD0, FV_SGN, FV_COEF, FV_R, FV_DT, FV_B, FV_X = range(9)
-N_FV = 9
+FV_T, FV_TN, FV_SDD0, FV_SGN, FV_COEF, FV_R, FV_DT, FV_B, FV_X, FV_TB = range(10)
+N_FV = 10
 
 Workspace = namedtuple(
     "Workspace",
@@ -60,13 +60,15 @@ Workspace = namedtuple(
         "gacc", "Mw", "bw", "fw", "Mhat", "Bhat", "acc", "Fhat", "Z", "z", "L", "rhs", "X",
         # 3x3 and 3 x S scratch of the kernels
         "R33", "R3S",
-        # friction loop (friction.py): per friction joint k (fD: Z^-1 e_k as row k)
-        "fW0", "fW", "fC", "fD", "fG", "fT", "fWprev", "fstate",
+        # friction loop (friction.py): per friction joint k (fD: Z^-1 e_k as row k); fresp[0] is 1
+        # when fD, fG, fC hold the unit responses of the current articulated factors
+        "fW0", "fW", "fC", "fD", "fG", "fT", "fWprev", "fstate", "fresp",
         # its scratch: joint-frame rotations, per-joint vectors (columns FV_*), trial loads and
         # load gradients, a small system, a held-joint index; per unit friction torque the body
         # accelerations and the articulated bias at the friction bodies
-        # (articulated.articulated_unit_responses)
-        "fR", "fvec", "fWt", "fgrad", "fA", "fidx", "fstate_k", "facc", "fpA",
+        # (articulated.articulated_unit_responses); the applied forces with the base friction
+        # torques, and the change of y_ddot, v_dot_i and p^A_i from the base (matrix-free loop)
+        "fR", "fvec", "fWt", "fgrad", "fA", "fidx", "fstate_k", "facc", "fpA", "fu", "fdy", "fdacc", "fdp",
         # articulated-body pass (articulated.py): I^A, p^A, the Cholesky factor L of D, and for
         # the forward passes K = H D^-1 per body (columns as rows) and x~ = D^-1 (u - H^T beta);
         # 6 x 6 scratch
@@ -94,10 +96,11 @@ def workspace(m: ModelArrays) -> Workspace:
         R33=np.zeros((4, 3, 3)), R3S=np.zeros((2, 3, S)),
         fW0=np.zeros((nf, 6)), fW=np.zeros((nf, 6)), fC=np.zeros((nf, nf, 6)), fD=np.zeros((nf, nv)),
         fG=np.zeros((nf, nf)), fT=np.zeros(nf), fWprev=np.zeros((nf, 6)),
-        fstate=np.zeros(nf, np.int64),
+        fstate=np.zeros(nf, np.int64), fresp=np.zeros(1, np.int64),
         fR=np.zeros((nf, 3, 3)), fvec=np.zeros((N_FV, nf)), fWt=np.zeros((nf, 6)), fgrad=np.zeros((nf, 6)),
         fA=np.zeros((nf, nf + 1)), fidx=np.zeros(nf, np.int64), fstate_k=np.zeros(nf, np.int64),
-        facc=np.zeros((nf, nb, D)), fpA=np.zeros((nf, nf, 6)),
+        facc=np.zeros((nf, nb, D)), fpA=np.zeros((nf, nf, 6)), fu=np.zeros(nv), fdy=np.zeros(nv),
+        fdacc=np.zeros((nb, D)), fdp=np.zeros((nb, D)),
         IA=np.zeros((nb, D, D)), pA=np.zeros((nb, D)), LA=np.zeros((nb, D, D)), GA=np.zeros((nb, D, D)),
         xA=np.zeros((nb, D)), SA=np.zeros((3, 6, 6)),
     )
