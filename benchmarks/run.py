@@ -55,9 +55,13 @@ def _loop_fd_call(m, w, q, v, u, out, n):
 
 
 @njit(cache=True, _nrt=False)
-def _loop_friction(m, w, q, v, u, zb, out, info, n):
+def _loop_friction(m, w, q, v, u, zb, out, info, n, cold):
+    """friction_solve (a call), warm-started from the last evaluation as in a run or, ``cold``, from zero torques."""
     for k in range(n):
         q[7] += 1e-12 if k % 2 else -1e-12
+        if cold:
+            for j in range(w.fT.size):
+                w.fT[j] = 0.0
         fr.friction_solve(m, w, q, v, u, zb, fr.IMPLICIT, 1e-12, 50, out, info)
 
 
@@ -84,17 +88,24 @@ def state(robot, rng):
     return q, v, u
 
 
-def us_per_eval(robot, friction=False, n=2000, call=False):
-    """µs per evaluation: forward dynamics inlined in a compiled loop (``call``: through a function
-    call), or with ``friction`` the friction loop (friction.friction_solve, always a call)."""
+def us_friction(robot, cold=False, n=2000):
+    """µs per evaluation of the friction loop (friction.friction_solve, a call) and the loop's residual
+    evaluations in the last one: warm-started from the last evaluation or, ``cold``, from zero torques."""
+    rng = np.random.default_rng(0)
+    q, v, u = state(robot, rng)
+    m, w = robot.model, workspace(robot.model)
+    out, zb, info = np.empty(robot.nv), np.zeros(m.fr_body.size), np.zeros(4)
+    _loop_friction(m, w, q, v, u, zb, out, info, 2, cold)
+    t = best_of(lambda: (_loop_friction(m, w, q, v, u, zb, out, info, n, cold), n)[1]) * 1e6
+    return t, int(info[fr.INFO_ITER])
+
+
+def us_per_eval(robot, n=2000, call=False):
+    """µs per evaluation: forward dynamics inlined in a compiled loop (``call``: through a function call)."""
     rng = np.random.default_rng(0)
     q, v, u = state(robot, rng)
     m, w = robot.model, workspace(robot.model)
     out = np.empty(robot.nv)
-    if friction:
-        zb, info = np.zeros(m.fr_body.size), np.zeros(4)
-        _loop_friction(m, w, q, v, u, zb, out, info, 2)
-        return best_of(lambda: (_loop_friction(m, w, q, v, u, zb, out, info, n), n)[1]) * 1e6
     loop = _loop_fd_call if call else _loop_fd
     loop(m, w, q, v, u, out, 2)
     return best_of(lambda: (loop(m, w, q, v, u, out, n), n)[1]) * 1e6
@@ -168,8 +179,9 @@ ADAMS = {"joints.*.friction.law": "adams", "joints.*.friction.mu_static": 0.12, 
 
 
 def scenario_timing(name, dt, duration=None, overrides=None, variant=None, kink_substeps=1):
-    """Wall time (warm) of the scenario's variant (default: the first) at ``dt`` and the largest
-    joint-angle change (rad) when ``dt`` is halved (substeps at friction kinks halve with it)."""
+    """Wall time (warm) of the scenario's variant (default: the first) at ``dt``, the largest
+    joint-angle change (rad) when ``dt`` is halved (substeps at friction kinks halve with it), the
+    simulated time and the run statistics at ``dt``."""
     sc = flexspace.load_scenario(name)
     out = {}
     for h in (dt, dt / 2):
@@ -185,9 +197,9 @@ def scenario_timing(name, dt, duration=None, overrides=None, variant=None, kink_
         flexspace.scenario.run_variant(s2, v)  # warm
         t0 = time.perf_counter()
         run = flexspace.scenario.run_variant(s2, v)
-        out[h] = (time.perf_counter() - t0, run.robot.joint_angles(run.result.q), run.result.t)
-    (w1, th1, _), (_, th2, _) = out[dt], out[dt / 2]
-    return w1, float(np.abs(th1 - th2).max()), s2.spec.duration
+        out[h] = (time.perf_counter() - t0, run.robot.joint_angles(run.result.q), run.result.stats)
+    (w1, th1, stats), (_, th2, _) = out[dt], out[dt / 2]
+    return w1, float(np.abs(th1 - th2).max()), s2.spec.duration, stats
 
 
 def batch_throughput(n_runs=8, duration=2.0):
@@ -242,7 +254,9 @@ def main():
     except ImportError:
         pass
     for label, robot, fric in variants:
-        t = us_per_eval(robot, fric)
+        if fric:
+            (t, it_warm), (t_cold, it_cold) = us_friction(robot), us_friction(robot, cold=True)
+        t = t if fric else us_per_eval(robot)
         tc = t if fric else us_per_eval(robot, call=True)
         first = label[:3]
         ref = pin_a if first in ("(a)", "(d)") else pin_b if first == "(b)" else None
@@ -258,6 +272,8 @@ def main():
 
     for label, nv, t, ref, mj, tc in rows:
         lines.append(f"| {label} | {nv} | {t:.2f} | {tc:.2f} | {cell(t, ref)} | {cell(t, mj)} |")
+    lines.append(f"| (d) from zero torques (cold) | {rows[3][1]} | {t_cold:.2f} | {t_cold:.2f} | "
+                 f"{cell(t_cold, rows[3][3])} | {cell(t_cold, rows[3][4])} |")
     lines += ["", "Peers on the rigid equivalents (links rigid; rotors merged into the links for (a), on their own "
               "revolutes with a spring for (b)); (d) is compared with (a)'s model, as the target states. Both peers "
               "are called from Python, so their figures include the binding overhead (about 1 µs for MuJoCo, "
@@ -266,7 +282,12 @@ def main():
               "forward_dynamics inlined in the loop (the kernel; ratios use it), 'through a call' with the model and "
               "workspace passed to a compiled function, which is how the integrator reaches the dynamics (its "
               "friction_solve, also in (d)). benchmarks/mujoco_ref.py checks the MuJoCo model against "
-              "Pinocchio's ABA to 6e-13.", ""]
+              "Pinocchio's ABA to 6e-13.", "",
+              f"(d) starts the loop from the last evaluation's friction torques, as the integrator does; in this "
+              f"loop, whose states differ by 1e-12 rad, that start is already the solution ({it_warm} residual "
+              f"evaluation). The cold row starts every evaluation from zero torques: {it_cold} residual "
+              f"evaluations, each after one O(n) change pass of the articulated solve. What a run costs lies "
+              f"between: see the paper-4.2 row below the scenario table.", ""]
 
     lines += ["## Cost scaling", "", "| chain bodies | nv | µs/eval |", "|---|---|---|"]
     ns, ts = [], []
@@ -278,7 +299,8 @@ def main():
         lines.append(f"| {n} | {r.nv} | {t:.1f} |")
     expo = np.polyfit(np.log(ns[2:]), np.log(ts[2:]), 1)[0]
     lines += ["", f"Fitted exponent in nv (8-64 bodies): {expo:.2f} (forward dynamics by the articulated-body "
-              "recursion, O(n); the friction loop, not in this table, adds one O(n) pass per friction joint).", ""]
+              "recursion, O(n); the friction loop, not in this table, adds one O(n) change pass per "
+              "fixed-point step).", ""]
     lines += ["| modes per flexible link (8 links) | nv | µs/eval |", "|---|---|---|"]
     for s in (1, 2, 4, 6, 10):
         r = chain(9, modes=s)
@@ -292,15 +314,16 @@ def main():
     lines += ["## Scenario wall time (warm cache), accuracy by step halving", "",
               "| scenario (variant) | friction law | simulated (s) | dt (s) | kink substeps | wall (s) | "
               "max joint-angle change when dt is halved (rad) |", "|---|---|---|---|---|---|---|"]
-    scen = {}
+    scen, runstats = {}, {}
     runs = [("paper-4.1-verification", "-", 5e-4, None, None, 1)]
     runs += [("paper-4.2-friction", "adams", dt, ADAMS, None, 1) for dt in ADAMS_DTS]
     runs += [("paper-4.2-friction", "adams", dt, ADAMS, None, KINK_SUBSTEPS) for dt in KINK_DTS]
     runs += [("paper-4.2-friction", "coulomb", dt, None, None, 1) for dt in (DT_42, DT_42 / 4)]
     runs += [("paper-4.3-tracking", "coulomb", 5e-4, None, v, 1) for v in ("paper-controller", "realisable")]
     for name, law, dt, ov, var, ks in runs:
-        w, err, dur = scenario_timing(name, dt, overrides=ov, variant=var, kink_substeps=ks)
+        w, err, dur, stats = scenario_timing(name, dt, overrides=ov, variant=var, kink_substeps=ks)
         scen[(name, law, dt, ks)] = (w, err)
+        runstats[(name, law, dt, ks)] = stats
         label = f"{name} ({var or 'first'})"
         lines.append(f"| {label} | {law} | {dur:g} | {dt:.3g} | {ks if ks > 1 else '-'} | {w:.2f} | {err:.2e} |")
         print(name, law, dt, ks, w, err, flush=True)
@@ -321,6 +344,14 @@ def main():
                    f"({c1:.1e} and {c4:.1e} rad): which joints stick, and when, flips with differences at rounding "
                    f"level, so no step for 1e-6 rad can be extrapolated; the adams law is the one to use where a "
                    f"converged trajectory is needed.")
+    st = runstats[("paper-4.2-friction", "adams", best_dt, best_ks)]
+    w_best = adams[(best_dt, best_ks)][0]
+    lines += ["", f"The friction loop in a run: paper-4.2 with the adams law at dt {best_dt:.3g} s"
+              + (f" with {best_ks} kink substeps" if best_ks > 1 else "")
+              + f" evaluates the dynamics {st['evaluations']} times; the loop takes "
+              f"{st['friction_mean_iterations']:.2f} residual evaluations on average (at most "
+              f"{st['friction_max_iterations']}), and an evaluation costs {w_best / st['evaluations'] * 1e6:.1f} µs "
+              f"all told (RK4, the kink checks and the output included)."]
     lines += ["", "The pure Coulomb law is not smooth (the friction torque jumps when a joint reverses and joints "
               "stick and slip), so RK4 loses its order: " + coulomb + " paper-4.3 runs its "
               "controllers inside the compiled loop (the law, friction compensation and RK4; feedback.py), the "
@@ -351,7 +382,9 @@ def main():
     rd = rows[3][2] / rows[3][3][0] if rows[3][3] else float("nan")
     w42, e42 = adams[(best_dt, best_ks)]
     setting = f"dt {best_dt:.3g} s" + (f", {best_ks} substeps at friction kinks" if best_ks > 1 else "")
-    verdict = [("(a) <= 1.5 x ABA", ra <= 1.5, f"{ra:.2f} x"), ("(d) <= 3 x ABA on (a)'s model", rd <= 3, f"{rd:.1f} x"),
+    rd_cold = t_cold / rows[3][3][0] if rows[3][3] else float("nan")
+    verdict = [("(a) <= 1.5 x ABA", ra <= 1.5, f"{ra:.2f} x"),
+               ("(d) <= 3 x ABA on (a)'s model", rd <= 3, f"{rd:.2f} x (from zero torques: {rd_cold:.2f} x)"),
                ("paper-4.2-friction <= 1 s wall, halving <= 1e-6 rad (adams)", w42 <= 1.0 and e42 <= 1e-6,
                 f"{w42:.2f} s, {e42:.1e} rad ({setting})"),
                ("cost flat in nodes", True, "flat (table above)"), ("exponent in bodies <= 2", expo <= 2, f"{expo:.2f}"),
@@ -374,30 +407,32 @@ def main():
               "pass keeps K = H D^-1 and x~ = D^-1 u, so the forward chain (each body waits for its parent) has "
               "no triangular solve and no division; bodies with one joint coordinate and no modes, the common "
               "case, are compiled with literal sizes (straight-line code): together 6.1 -> 5.45 µs for (c) "
-              "through a call (by hand). The friction loop works on the same factors: y0 and its loads from the "
-              "two passes (a joint's subtree force is I^A v_dot + p^A), and per friction joint one unit-response "
-              "pass that changes p^A only on the path to the root; it warm-starts from the last evaluation and "
-              "computes each friction joint's frame once. RK4 stages, the input and the controllers are inside "
-              "the compiled loop. Small helpers are inlined at the Numba IR level. The solve is compiled once, "
-              "inside friction_solve (which with friction off is also Robot.forward_dynamics); the body terms "
-              "are inlined there and compiled once more as a function of their own for the other callers "
-              "(controllers, inverse dynamics, the object API): a call passes the model and workspace by value, "
-              "0.2-0.3 µs here, and the body terms inlined into every caller cost 280 s of first compile.", "",
+              "through a call (by hand). The friction loop works on the same factors. One solve at the last "
+              "evaluation's friction torques gives y_ddot, the joint loads (a joint's subtree force is "
+              "I^A v_dot + p^A) and the factors. With no joint held, each fixed-point step is then one change "
+              "pass: dtau = E dT changes u, hence x~ and p^A, only on the paths to the root, and the forward pass "
+              "with beta = 0 follows, so neither the Delassus matrix G nor the load responses C is formed. They "
+              "come in (one unit-response pass per friction joint, then C) only for held joints, Newton, stick "
+              "impulses, or a fixed point that has not converged in MATRIX_FREE_ITERATIONS steps. RK4 stages, "
+              "the input and the controllers are inside the compiled loop. Small helpers are inlined at the "
+              "Numba IR level. The solve is compiled once, inside friction_solve (which with friction off is "
+              "also Robot.forward_dynamics); the body terms are inlined there and compiled once more as a "
+              "function of their own for the other callers (controllers, inverse dynamics, the object API): a "
+              "call passes the model and workspace by value, 0.2-0.3 µs here, and the body terms inlined into "
+              "every caller cost 280 s of first compile.", "",
               "What limits the rest. "
-              "(d): by stage (by hand, (d)'s robot, 2026-12-15) the body terms take 2.0 µs and the "
-              "articulated passes 2.35 (y0: already 1.5 x the ABA of (a)'s 7-body model, for 13 bodies with "
-              "modes), then the friction loop: the six unit responses 2.0 µs together (a forward pass over all "
-              "13 bodies each; run side by side, body by body, they took 2.5 µs one after the other), the load "
-              "responses C (36 joint pairs, a 6 x 6 product and a frame change each) 0.8, the loads W0 0.2, the "
-              "call that passes the model and workspace 0.3 and the fixed point with the final update about "
-              "0.5. Moving the loop from Z and its dense Cholesky factor to the articulated factors took (d) "
-              "from 12.3 to 10.3 µs (by hand, same run), K = H D^-1 and literal sizes for the common body "
-              "took it to 9.4, interleaving the responses and compiling the solve inside the loop to 8.9. "
-              "Pinocchio's ABA itself moves between 2.6 and 2.9 µs from run to run on this machine, so the "
-              "ratio moves between 3.1 and 3.5. What would go further: the kinematics of a revolute joint on "
-              "constant frames as one product A_j (C0 + sin q C1 + (1 - cos q) C2) instead of three 3 x 3 "
-              "products, and the load responses as one product per friction body with the frame change "
-              "folded into I^A.",
+              f"(d) is (c) (the body terms 2.0 µs and the articulated passes 2.4, by hand) plus the call that "
+              f"passes the model and workspace (0.3), the joint frames and loads at the base and one residual "
+              f"evaluation; each further fixed-point step costs {(t_cold - rows[3][2]) / max(it_cold - it_warm, 1):.2f} "
+              f"µs (the cold row against (d)). The steps before: forming Z with a dense Cholesky factor and "
+              f"the unit responses on it, 12.3 µs (by hand); the loop on the articulated factors with G and C "
+              f"from six unit-response passes, 10.3; K = H D^-1, literal sizes for the common body, the "
+              f"responses side by side and the solve compiled inside the loop, 8.6-9.0 (G and C alone took "
+              f"2.8 µs of it). Pinocchio's ABA itself moves between 2.5 and 2.9 µs from run to run on this "
+              f"machine. What would go further: the kinematics of a revolute joint on constant frames as one "
+              f"product A_j (C0 + sin q C1 + (1 - cos q) C2) instead of three 3 x 3 products, and, in a run, "
+              f"fewer residual evaluations (a secant or Anderson step instead of the plain fixed point, whose "
+              f"contraction is about 0.005 on the paper robot).",
               "",
               "paper-4.2: what limits the step is the friction law, not the dynamics. Without friction, halving "
               "the step from 1 ms changes joint angles by 3.6e-8 rad (RK4's clean fourth order). With the adams "
