@@ -11,13 +11,14 @@ with ``omega_k`` the slip rate of the sub-joint. ``T_k`` acts on its coordinate 
 generalized force (eqs. 90-91: an internal action-reaction pair).
 
 The algebraic loop. Friction needs ``W``, ``W`` needs ``y_ddot``, ``y_ddot`` needs friction.
-``y_ddot = y0 + sum_k d_k T_k`` with ``d_k = Z^-1 e_k`` and ``W`` is affine in
-``y_ddot``, hence ``W(T) = W0 + sum_k C_k T_k``. All of it comes from the articulated-body
-solve (articulated.py), without forming ``Z``: ``y0`` and ``W0`` from its two passes (the
-subtree force of a joint is ``I^A v_dot + p^A``), and each ``d_k`` and ``C_k`` from one
-more pass that changes only the path from joint ``k`` to the root on the way back
-(articulated_unit_responses). That turns the loop into a small system in the friction
-torques alone, solved by fixed-point iteration with a Newton fallback.
+``y_ddot`` is affine in the friction torques ``T`` and ``W`` is affine in ``y_ddot``. All of
+it comes from the articulated-body solve (articulated.py), without forming ``Z``: one solve at
+the base torques ``Tb`` (the last evaluation's) gives ``y(Tb)`` and ``W(Tb)`` (the subtree
+force of a joint is ``I^A v_dot + p^A``), and a change ``dT`` takes one more O(n) pass that
+changes ``p^A`` only on the paths to the root (articulated_force_change). With no joint held
+the loop is the fixed point ``T <- phi(W(T))`` on those passes. Held joints, Newton and stick
+impulses need the linear maps: ``d_k = Z^-1 e_k``, the Delassus matrix ``G`` and the load
+responses, ``W(T) = W0 + sum_k C_k T_k`` (friction_responses, one pass per joint).
 
 Stick-slip (Karnopp). A joint whose law has stiction and whose slip rate is below
 ``stick_velocity`` is held (``omega_dot = 0``) by the torque that takes, found from the
@@ -237,7 +238,8 @@ def _matrix_free_loop(m, w, v, zb, implicit, tol, nit, T, Tb, ydd, info):
     ``dtau = E (T - Tb)`` from the base torques ``Tb`` of the solve, then
     articulated_acceleration_change): O(n) per step. Lagged: ``T = Tb`` already. True when
     a ``T`` with a residual within ``tol`` is reached within ``nit`` steps (results written,
-    ``y_ddot`` into ``ydd``); otherwise False, with ``T`` the last iterate."""
+    ``y_ddot`` into ``ydd``); otherwise False, with ``T`` the last iterate, or ``Tb`` if the
+    residual grew."""
     nf = T.size
     R = w.fvec[FV_R]
     Wt, grad = w.fWt, w.fgrad
@@ -249,6 +251,7 @@ def _matrix_free_loop(m, w, v, zb, implicit, tol, nit, T, Tb, ydd, info):
         for c in range(6):
             Wt[k, c] = w.fW0[k, c]
     moved = False
+    res0 = 0.0
     for it in range(nit + 1):
         info[INFO_ITER] += 1
         res = 0.0
@@ -269,7 +272,12 @@ def _matrix_free_loop(m, w, v, zb, implicit, tol, nit, T, Tb, ydd, info):
                 for r in range(ydd.size):
                     ydd[r] += dy[r]
             return True
+        if it == 0:
+            res0 = res
         if it == nit:
+            if not res < res0:  # moving away (or not finite): the loop with G and C starts from the base
+                for k in range(nf):
+                    T[k] = Tb[k]
             break
         for r in range(dy.size):
             dy[r] = 0.0
@@ -470,12 +478,12 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
             ydd[r] += w.fD[k, r] * T[k]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def friction_outputs(m, w, v, out):
     """Per friction joint after ``friction_solve``: rows ``[T_f, N1, N2, N3, L, omega,
     state]`` (N m, N, N, N, N m, rad/s, 0 slip / 1 stuck / 2 breakaway)."""
-    grad = np.empty(6)
     for k in range(m.fr_body.size):
+        grad = w.fgrad[k]  # the loop's scratch, free after the solve
         W = w.fW[k]
         par = m.fr_par[k]
         out[k, 0] = w.fT[k]

@@ -12,6 +12,7 @@ definiteness) stops the run; the result keeps every sample computed before it, w
 
 from __future__ import annotations
 
+from collections import namedtuple
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -81,7 +82,7 @@ class SimulationResult:
         return self.v[:, self.v_labels.index(label)]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _normalize_quaternions(m, q):
     for i in range(m.parent.size):
         if m.jtype[i] == FREE:
@@ -93,6 +94,23 @@ def _normalize_quaternions(m, q):
 
 N_OUT_FRICTION = 7  # columns of friction.friction_outputs
 N_INFO = 4  # friction loop info per sample: iterations, residual, status, newton iterations
+
+# The RK4 loop's work arrays, allocated once per run by the caller: the loop is compiled without
+# Numba's reference counting (_nrt=False), which forbids allocation inside it (docs/performance.md).
+StepBuffers = namedtuple("StepBuffers", [
+    "qa", "va", "za", "kq", "kv", "kz", "u", "info", "hit", "crossed",  # stages
+    "q_s", "v_s", "z_s", "prev_s", "crossed_s", "kinked", "W_start",  # the step start, to redo it in substeps
+    "rq", "rv", "rz", "ru", "rinfo"])  # a recorded sample's evaluation
+
+
+def step_buffers(nq: int, nv: int, nz: int) -> StepBuffers:
+    """Work arrays of :func:`rk4_segment` for ``nq``/``nv`` coordinates and ``nz`` friction joints."""
+    return StepBuffers(qa=np.empty(nq), va=np.empty(nv), za=np.empty(nz), kq=np.empty((4, nq)), kv=np.empty((4, nv)),
+                       kz=np.empty((4, nz)), u=np.empty(nv), info=np.zeros(N_INFO), hit=np.empty(nz, np.int64),
+                       crossed=np.zeros(nz, np.bool_), q_s=np.empty(nq), v_s=np.empty(nv), z_s=np.empty(nz),
+                       prev_s=np.empty(nz), crossed_s=np.zeros(nz, np.bool_), kinked=np.zeros(1, np.bool_),
+                       W_start=np.zeros((nz, 6)), rq=np.empty(nq), rv=np.empty(nv), rz=np.empty(nz),
+                       ru=np.empty(nv), rinfo=np.zeros(N_INFO))
 
 
 @njit(cache=True, inline="always")
@@ -108,29 +126,27 @@ def _rhs(m, w, q, v, zb, u0, amp, om, ph, t, fmode, ftol, fmaxit, qd, vd, zd, u,
     return info[INFO_STATUS] != NOT_SPD
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _record(m, w, q, v, zb, u0, amp, om, ph, t, fmode, ftol, fmaxit, row, out_q, out_v, out_u, out_f, out_info,
-            out_z, out_loss, loss):
-    nv = v.size
-    qd = np.empty(q.size)
-    vd = np.empty(nv)
-    zd = np.empty(zb.size)
-    u = np.empty(nv)
-    info = np.zeros(N_INFO)
-    _rhs(m, w, q, v, zb, u0, amp, om, ph, t, fmode, ftol, fmaxit, qd, vd, zd, u, info)
-    out_q[row] = q
-    out_v[row] = v
-    out_u[row] = u
-    out_z[row] = zb
-    out_info[row] = info
+            out_z, out_loss, loss, buf):
+    """Output row ``row``: the state, the input, and the friction outputs of an evaluation at it."""
+    u, info = buf.ru, buf.rinfo
+    for k in range(info.size):
+        info[k] = 0.0
+    _rhs(m, w, q, v, zb, u0, amp, om, ph, t, fmode, ftol, fmaxit, buf.rq, buf.rv, buf.rz, u, info)
+    _copy(out_q[row], q)
+    _copy(out_v[row], v)
+    _copy(out_u[row], u)
+    _copy(out_z[row], zb)
+    _copy(out_info[row], info)
     out_loss[row] = loss
     if zb.size > 0:
         friction_outputs(m, w, v, out_f[row])
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om, ph, fmode, ftol, fmaxit,
-                max_speed, row0, out_q, out_v, out_u, out_f, out_info, out_z, out_loss, acc, kink_substeps):
+                max_speed, row0, out_q, out_v, out_u, out_f, out_info, out_z, out_loss, acc, kink_substeps, buf):
     """Classical RK4 over ``nsteps`` steps from ``t0`` (global step index ``step0``),
     advancing ``q, v, zb`` in place, writing a sample after every global step that is a
     multiple of ``every``, from output row ``row0`` on.
@@ -151,30 +167,29 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
     Returns ``(rows_written, steps_done, code, index)``: code 0 ok, 1 Z
     not positive definite, 2 non-finite coordinate ``index`` (q then v), 3 speed
     ``index`` above ``max_speed``. ``prev`` carries the friction joints' slip rates at the
-    last step start (for the zero-crossing test) from one segment to the next.
+    last step start (for the zero-crossing test) from one segment to the next. ``buf``: the
+    work arrays (:func:`step_buffers`); compiled without reference counting, nothing allocated.
     """
     nq = q.size
     nv = v.size
     nz = zb.size
-    qa, va, za = np.empty(nq), np.empty(nv), np.empty(nz)
-    kq, kv, kz = np.empty((4, nq)), np.empty((4, nv)), np.empty((4, nz))
-    u = np.empty(nv)
-    info = np.zeros(N_INFO)
-    hit = np.empty(nz, np.int64)
-    crossed = np.zeros(nz, np.bool_)  # slip rate changed sign at a stage of the last step
-    q_s, v_s, z_s, prev_s = np.empty(nq), np.empty(nv), np.empty(nz), np.empty(nz)
-    crossed_s = np.zeros(nz, np.bool_)
-    kinked = np.zeros(1, np.bool_)
-    W_start = np.zeros((nz, 6))  # friction joint loads at the step start
+    qa, va, za, kq, kv, kz, u, info, hit = buf.qa, buf.va, buf.za, buf.kq, buf.kv, buf.kz, buf.u, buf.info, buf.hit
+    crossed = buf.crossed  # slip rate changed sign at a stage of the last step
+    q_s, v_s, z_s, prev_s, crossed_s, kinked = buf.q_s, buf.v_s, buf.z_s, buf.prev_s, buf.crossed_s, buf.kinked
+    W_start = buf.W_start  # friction joint loads at the step start
+    for k in range(nz):
+        crossed[k] = False
+    for k in range(info.size):
+        info[k] = 0.0
     rows = 0
     for step in range(nsteps):
         t = t0 + step * dt  # t0 = step0 * dt
         if kink_substeps > 1:  # the step start, to redo the step in substeps
-            q_s[:] = q
-            v_s[:] = v
-            z_s[:] = zb
-            prev_s[:] = prev
-            crossed_s[:] = crossed
+            _copy(q_s, q)
+            _copy(v_s, v)
+            _copy(z_s, zb)
+            _copy(prev_s, prev)
+            _copy(crossed_s, crossed)
         nsub = 1
         sub = 0
         while sub < nsub:
@@ -187,9 +202,9 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
             while s < 4:
                 h = 0.0 if s == 0 else (hs if s == 3 else 0.5 * hs)
                 if s == 0:
-                    qa[:] = q
-                    va[:] = v
-                    za[:] = zb
+                    _copy(qa, q)
+                    _copy(va, v)
+                    _copy(za, zb)
                 else:
                     _axpy(qa, q, h, kq[s - 1])
                     _axpy(va, v, h, kv[s - 1])
@@ -219,7 +234,7 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
                 if s == 0:
                     for k in range(nz):
                         crossed[k] = False
-                        W_start[k] = w.fW[k]
+                        _copy(W_start[k], w.fW[k])
                 else:
                     _crossings(m, v, va, crossed)
                     if nsub == 1 and kink_substeps > 1:
@@ -234,11 +249,11 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
             if nsub == 1 and kink_substeps > 1:
                 _kinks(m, v_s, v, W_start, w.fW, kinked)
                 if kinked[0] and not impulse:  # a friction law kink inside the step: redo it in substeps
-                    q[:] = q_s
-                    v[:] = v_s
-                    zb[:] = z_s
-                    prev[:] = prev_s
-                    crossed[:] = crossed_s
+                    _copy(q, q_s)
+                    _copy(v, v_s)
+                    _copy(zb, z_s)
+                    _copy(prev, prev_s)
+                    _copy(crossed, crossed_s)
                     nsub = kink_substeps
                     acc[5] += 1.0
                     continue
@@ -253,7 +268,7 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
                 return rows, step + 1, 3, k
         if (step0 + step + 1) % every == 0:
             _record(m, w, q, v, zb, u0, amp, om, ph, t0 + (step + 1) * dt, fmode, ftol, fmaxit, row0 + rows,
-                    out_q, out_v, out_u, out_f, out_info, out_z, out_loss, acc[0])
+                    out_q, out_v, out_u, out_f, out_info, out_z, out_loss, acc[0], buf)
             rows += 1
     return rows, nsteps, 0, -1
 
@@ -261,7 +276,7 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
 @njit(cache=True)
 def rk4_feedback(m, w, wc, law, q, v, zb, prev, q_start, u, u_prev, scratch, c0, c1, hold, dt, nsteps, every,
                  fmode, ftol, fmaxit, max_speed, row0, out_q, out_v, out_u, out_f, out_info, out_z, out_loss, acc,
-                 u_log, kink_substeps):
+                 u_log, kink_substeps, buf):
     """Control cycles ``c0 .. c1-1`` of a sampled feedback law (feedback.py) held over ``hold``
     RK4 steps each, all compiled: at each cycle the law's output ``u`` at the current state
     (logged in ``u_log[c]``), then :func:`rk4_segment`. Cycle 0 also records sample 0.
@@ -283,12 +298,12 @@ def rk4_feedback(m, w, wc, law, q, v, zb, prev, q_start, u, u_prev, scratch, c0,
             zero[r] = 0.0
         if c == 0:
             _record(m, w, q, v, zb, u, zero, zero, zero, 0.0, fmode, ftol, fmaxit, row0, out_q, out_v, out_u,
-                    out_f, out_info, out_z, out_loss, 0.0)
+                    out_f, out_info, out_z, out_loss, 0.0, buf)
             rows += 1
         n = min(hold, nsteps - k)
         r, s_done, code, idx = rk4_segment(m, w, q, v, zb, prev, k * dt, k, dt, n, every, u, zero, zero, zero,
                                            fmode, ftol, fmaxit, max_speed, row0 + rows, out_q, out_v, out_u,
-                                           out_f, out_info, out_z, out_loss, acc, kink_substeps)
+                                           out_f, out_info, out_z, out_loss, acc, kink_substeps, buf)
         rows += r
         done += s_done
         if code:
@@ -296,21 +311,28 @@ def rk4_feedback(m, w, wc, law, q, v, zb, prev, q_start, u, u_prev, scratch, c0,
     return rows, done, 0, -1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def _copy(out, x):
+    """``out[:] = x`` element by element (a slice assignment needs reference counting)."""
+    for r in range(x.size):
+        out[r] = x[r]
+
+
+@njit(cache=True, inline="always")
 def _axpy(out, x, h, k):
     """``out = x + h k`` without temporaries."""
     for r in range(out.size):
         out[r] = x[r] + h * k[r]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rk4_update(x, dt, k):
     """``x += dt/6 (k1 + 2 k2 + 2 k3 + k4)`` (``k``: the four stage rates as rows) without temporaries."""
     for r in range(x.size):
         x[r] += (dt / 6.0) * (k[0, r] + 2.0 * k[1, r] + 2.0 * k[2, r] + k[3, r])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _crossings(m, v, va, crossed):
     """Mark friction joints whose stage slip rate has the opposite sign of the step start's:
     Coulomb friction reverses inside the step, so the joint passed through zero."""
@@ -319,7 +341,7 @@ def _crossings(m, v, va, crossed):
             crossed[k] = True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _kinks(m, v, va, W_start, W, kinked):
     """Set ``kinked[0]`` if, between the slip rates in ``v`` and ``va``, an adams-law friction
     joint's pin-surface slip speed crosses ``v_s`` or ``1.5 v_s`` (friction.slip_coefficient),
@@ -339,7 +361,7 @@ def _kinks(m, v, va, W_start, W, kinked):
                 kinked[0] = True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _track(info, acc):
     if info[INFO_STATUS] == NOT_CONVERGED:
         acc[1] += 1.0
@@ -429,6 +451,7 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
     out_loss = np.zeros(nout)
     acc = np.zeros(7)
     w = workspace(m)
+    buf = step_buffers(robot.nq, robot.nv, nf)
     q, v, zb = q0.copy(), v0.copy(), np.zeros(nf)
     prev = v[m.fr_v].copy()
     zero = np.zeros(robot.nv)
@@ -466,7 +489,7 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
             r, s_done, code, idx = rk4_feedback(m, w, wc, law, q, v, zb, prev, q_start, u, u_prev, scratch, c0,
                                                 min(ncyc, c0 + chunk), hold, dt, nsteps, every, fmode, ftol, fmaxit,
                                                 max_speed, rows, out_q, out_v, out_u, out_f, out_info, out_z,
-                                                out_loss, acc, u_log, kink_substeps)
+                                                out_loss, acc, u_log, kink_substeps, buf)
             rows += r
             step += s_done
             if progress is not None:
@@ -479,7 +502,7 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
                        out_f, out_info, out_z, out_loss)
     first = inputs.arrays(robot.nv) if sine else (u_at(0.0), zero, zero, zero)
     _record(m, w, q, v, zb, *first, 0.0, fmode, ftol, fmaxit, 0, out_q, out_v, out_u, out_f, out_info, out_z,
-            out_loss, 0.0)
+            out_loss, 0.0, buf)
     rows, step, code, idx = 1, 0, 0, -1
     k = 0
     while k < nsteps and not code:
@@ -489,7 +512,7 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
             u_prev = args[0]
         r, s_done, code, idx = rk4_segment(m, w, q, v, zb, prev, k * dt, k, dt, n, every, *args, fmode, ftol,
                                            fmaxit, max_speed, rows, out_q, out_v, out_u, out_f, out_info, out_z,
-                                           out_loss, acc, kink_substeps)
+                                           out_loss, acc, kink_substeps, buf)
         rows += r
         step = k + s_done
         k += n

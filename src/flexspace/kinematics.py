@@ -21,7 +21,7 @@ from numba import njit
 
 from .model.compiled import FREE, REVOLUTE
 from .rotations import (add3, axis_angle_into, copy3x3, cross3, expmap_into, left_jacobian_into, left_jacobian_rate3,
-                        matvec3, mm3_into, mmt3_into, modal3, modal3_rows, put3, quat_rate, quat_to_matrix_into, scale3, sub3,
+                        matvec3, mm3_into, mmt3_into, modal3, modal3_rows, put3, quat_rate_into, quat_to_matrix_into, scale3, sub3,
                         vec3)
 
 
@@ -207,8 +207,9 @@ def coordinate_rates(m, q, v, qdot):
         qs = m.qstart[i]
         vs = m.vstart[i]
         if m.jtype[i] == FREE:
-            qdot[qs:qs + 3] = v[vs:vs + 3]
-            qdot[qs + 3:qs + 7] = quat_rate(q[qs + 3:qs + 7], v[vs + 3:vs + 6])
+            for k in range(3):
+                qdot[qs + k] = v[vs + k]
+            quat_rate_into(q[qs + 3:qs + 7], v[vs + 3:vs + 6], qdot[qs + 3:qs + 7])
             nq_j = 7
         else:
             nq_j = m.nj[i]

@@ -30,19 +30,17 @@ def cross(a, b):
     return out
 
 
-@njit(cache=True)
-def quat_rate(q, w):
-    """Quaternion derivative for an angular velocity ``w`` in the absolute frame.
+@njit(cache=True, inline="always")
+def quat_rate_into(q, w, out):
+    """Quaternion derivative for an angular velocity ``w`` in the absolute frame, into ``out`` (4).
 
     ``q_dot = 1/2 [0, w] (x) q`` (Hamilton product), valid for the scalar-first
     convention with ``A(q)`` mapping body to absolute coordinates.
     """
-    out = np.empty(4)
     out[0] = 0.5 * (-w[0] * q[1] - w[1] * q[2] - w[2] * q[3])
     out[1] = 0.5 * (w[0] * q[0] + w[1] * q[3] - w[2] * q[2])
     out[2] = 0.5 * (-w[0] * q[3] + w[1] * q[0] + w[2] * q[1])
     out[3] = 0.5 * (w[0] * q[2] - w[1] * q[1] + w[2] * q[0])
-    return out
 
 
 @njit(cache=True, inline="always")
