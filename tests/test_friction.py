@@ -179,6 +179,31 @@ def test_matrix_free_loop_agrees_with_the_loop_on_delassus_and_load_responses():
         robot.friction_dynamics(q, v, u, initial_torque=np.zeros(5))
 
 
+def test_a_slowly_contracting_loop_falls_back_to_g_and_c_and_newton():
+    """Large pins (Rp = Rn = 0.2 m, mu 0.5-0.6) couple friction and loads strongly: the fixed
+    point contracts by only about 0.8 per step, so the change-pass steps run out and the loop goes
+    on with G and C, finished by Newton. It must still solve the full equations, as a brute-force
+    root does (scipy hybr on Z y_ddot = rhs + B T(y_ddot))."""
+    robot = paper_with(law="adams", mu_static=0.6, mu_dynamic=0.5, pin_radius=0.2, friction_arm=0.2)
+    rng = np.random.default_rng(3)
+    q = robot.neutral()
+    q[7:] = rng.normal(size=robot.nq - 7) * 0.3
+    v = rng.normal(size=robot.nv)
+    u = robot.joint_actuation() @ (DRIVE * rng.uniform(-1, 1, 6))
+    sol = robot.friction_dynamics(q, v, u)
+    assert sol["converged"] and robot._w.fresp[0] == 1 and sol["iterations"] > 7
+    Z = robot.mass_matrix(q)
+    rhs = robot.bias_forces(q, v) + u
+    B = robot.friction_actuation()
+
+    def loop(y):
+        return Z @ y - rhs - B @ robot.friction_torques(q, v, y)
+
+    assert np.abs(loop(sol["vdot"])).max() <= 1e-12 * np.abs(rhs).max()
+    brute = root(loop, np.linalg.solve(Z, rhs), method="hybr", tol=1e-13)
+    assert np.abs(brute.x - sol["vdot"]).max() <= 1e-11 * np.abs(sol["vdot"]).max()  # measured 2e-14
+
+
 def test_lagged_approaches_implicit_for_small_steps():
     robot = paper_with(law="adams", mu_static=0.12, mu_dynamic=0.1)
     imp = run(robot, 0.5, 2.5e-4, friction="implicit", sample_dt=0.01)
