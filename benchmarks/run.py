@@ -345,13 +345,19 @@ def main():
                    f"level, so no step for 1e-6 rad can be extrapolated; the adams law is the one to use where a "
                    f"converged trajectory is needed.")
     st = runstats[("paper-4.2-friction", "adams", best_dt, best_ks)]
+    step_us = (t_cold - rows[3][2]) / max(it_cold - it_warm, 1)  # one more fixed-point step
+    d_run = rows[3][2] + (st["friction_mean_iterations"] - it_warm) * step_us
+    pin_ref = rows[3][3][0] if rows[3][3] else float("nan")
     w_best = adams[(best_dt, best_ks)][0]
     lines += ["", f"The friction loop in a run: paper-4.2 with the adams law at dt {best_dt:.3g} s"
               + (f" with {best_ks} kink substeps" if best_ks > 1 else "")
               + f" evaluates the dynamics {st['evaluations']} times; the loop takes "
               f"{st['friction_mean_iterations']:.2f} residual evaluations on average (at most "
               f"{st['friction_max_iterations']}), and an evaluation costs {w_best / st['evaluations'] * 1e6:.1f} µs "
-              f"all told (RK4, the kink checks and the output included)."]
+              f"all told (RK4, the kink checks and the output included). The dynamics alone at that count: (d) + "
+              f"{st['friction_mean_iterations'] - it_warm:.2f} steps of {step_us:.2f} µs = {d_run:.1f} µs, "
+              f"{d_run / pin_ref:.2f} x ABA" + (" (above the 3 x of the target, which (d) meets in its own loop)."
+                                                 if d_run > 3 * pin_ref else ".")]
     lines += ["", "The pure Coulomb law is not smooth (the friction torque jumps when a joint reverses and joints "
               "stick and slip), so RK4 loses its order: " + coulomb + " paper-4.3 runs its "
               "controllers inside the compiled loop (the law, friction compensation and RK4; feedback.py), the "
@@ -426,8 +432,8 @@ def main():
               "What limits the rest. "
               f"(d) is (c) (the body terms 2.0 µs and the articulated passes 2.4, by hand) plus the call that "
               f"passes the model and workspace (0.3), the joint frames and loads at the base and one residual "
-              f"evaluation; each further fixed-point step costs {(t_cold - rows[3][2]) / max(it_cold - it_warm, 1):.2f} "
-              f"µs (the cold row against (d)). The steps before: forming Z with a dense Cholesky factor and "
+              f"evaluation; each further fixed-point step costs {step_us:.2f} µs (the cold "
+              f"row against (d)). The steps before: forming Z with a dense Cholesky factor and "
               f"the unit responses on it, 12.3 µs (by hand); the loop on the articulated factors with G and C "
               f"from six unit-response passes, 10.3; K = H D^-1, literal sizes for the common body, the "
               f"responses side by side and the solve compiled inside the loop, 8.6-9.0 (G and C alone took "

@@ -33,6 +33,16 @@ def sine_drive(robot):
     return flexspace.SineInput(np.zeros(robot.nv), robot.joint_actuation() @ DRIVE, 2 * np.pi)
 
 
+def random_state(robot, rng):
+    """A random configuration, speeds that keep every joint slipping, and drive torques within the
+    §4.2 amplitudes."""
+    q = robot.neutral()
+    q[7:] = rng.normal(size=robot.nq - 7) * 0.3
+    v = rng.normal(size=robot.nv)
+    u = robot.joint_actuation() @ (DRIVE * rng.uniform(-1, 1, 6))
+    return q, v, u
+
+
 def run(robot, t_end=1.0, dt=5e-4, **kw):
     res = flexspace.simulate(robot, t_end, inputs=sine_drive(robot), dt=dt, sample_dt=kw.pop("sample_dt", dt), **kw)
     assert res.ok, res.message
@@ -112,10 +122,7 @@ def test_solved_loop_satisfies_equations_and_matches_brute_force_root(law):
     robot = paper_with(law=law, mu_static=0.12, mu_dynamic=0.1)
     rng = np.random.default_rng(7)
     for _ in range(5):
-        q = robot.neutral()
-        q[7:] = rng.normal(size=robot.nq - 7) * 0.3
-        v = rng.normal(size=robot.nv)  # all joints slipping
-        u = robot.joint_actuation() @ (DRIVE * rng.uniform(-1, 1, 6))
+        q, v, u = random_state(robot, rng)
         sol = robot.friction_dynamics(q, v, u)
         assert sol["converged"]
         T_again = robot.friction_torques(q, v, sol["vdot"])
@@ -144,10 +151,7 @@ def test_loop_loads_equal_newton_euler_wrenches(location):
                        preload=0.3, use_bending_moment=True)
     rng = np.random.default_rng(11)
     for _ in range(4):
-        q = robot.neutral()
-        q[7:] = rng.normal(size=robot.nq - 7) * 0.3
-        v = rng.normal(size=robot.nv)
-        u = robot.joint_actuation() @ (DRIVE * rng.uniform(-1, 1, 6))
+        q, v, u = random_state(robot, rng)
         sol = robot.friction_dynamics(q, v, u)
         W = robot.reaction_wrenches(q, v, sol["vdot"])[robot.model.fr_body]
         assert np.abs(sol["wrench"] - W).max() <= 1e-11 * np.abs(W).max()
@@ -162,10 +166,7 @@ def test_matrix_free_loop_agrees_with_the_loop_on_delassus_and_load_responses():
     robot = paper_with(law="adams", mu_static=0.12, mu_dynamic=0.1)
     rng = np.random.default_rng(3)
     for _ in range(4):
-        q = robot.neutral()
-        q[7:] = rng.normal(size=robot.nq - 7) * 0.3
-        v = rng.normal(size=robot.nv)
-        u = robot.joint_actuation() @ (DRIVE * rng.uniform(-1, 1, 6))
+        q, v, u = random_state(robot, rng)
         ref = robot.friction_dynamics(q, v, u)
         warm = robot.friction_dynamics(q, v, u, initial_torque=ref["torque"])
         assert robot._w.fresp[0] == 0 and warm["iterations"] == 1
@@ -186,10 +187,7 @@ def test_a_slowly_contracting_loop_falls_back_to_g_and_c_and_newton():
     root does (scipy hybr on Z y_ddot = rhs + B T(y_ddot))."""
     robot = paper_with(law="adams", mu_static=0.6, mu_dynamic=0.5, pin_radius=0.2, friction_arm=0.2)
     rng = np.random.default_rng(3)
-    q = robot.neutral()
-    q[7:] = rng.normal(size=robot.nq - 7) * 0.3
-    v = rng.normal(size=robot.nv)
-    u = robot.joint_actuation() @ (DRIVE * rng.uniform(-1, 1, 6))
+    q, v, u = random_state(robot, rng)
     sol = robot.friction_dynamics(q, v, u)
     assert sol["converged"] and robot._w.fresp[0] == 1 and sol["iterations"] > 7
     Z = robot.mass_matrix(q)
