@@ -254,10 +254,11 @@ def main():
     except ImportError:
         pass
     for label, robot, fric in variants:
-        if fric:
+        if fric:  # friction_solve is always a call
             (t, it_warm), (t_cold, it_cold) = us_friction(robot), us_friction(robot, cold=True)
-        t = t if fric else us_per_eval(robot)
-        tc = t if fric else us_per_eval(robot, call=True)
+            tc = t
+        else:
+            t, tc = us_per_eval(robot), us_per_eval(robot, call=True)
         first = label[:3]
         ref = pin_a if first in ("(a)", "(d)") else pin_b if first == "(b)" else None
         mj = mj_a if first in ("(a)", "(d)") else mj_b if first == "(b)" else None
