@@ -1,6 +1,6 @@
 """MuJoCo peer for the forward-dynamics benchmark (benchmarks/run.py).
 
-Why a peer: Pinocchio's ABA (``us_pinocchio`` in run.py) is the reference cost of rigid
+Why a peer: Pinocchio's ABA (``us_pinocchio`` in pinocchio_peer.py) is the reference cost of rigid
 multibody forward dynamics. MuJoCo is the other widely used rigid-body engine and gets there
 by another algorithm (composite-rigid-body mass matrix, sparse LDL factorisation of M, RNE
 bias forces), so it gives a second, independent yardstick. The robot is the paper robot with
@@ -236,7 +236,7 @@ def check_against_pinocchio(n_states=5, seed=1) -> float:
 
 
 if __name__ == "__main__":
-    from run import us_pinocchio
+    from pinocchio_peer import us_pinocchio
 
     print(f"MuJoCo {mujoco.__version__}, time per forward-dynamics call from Python (best of 5)")
     for flexible in (False, True):

@@ -17,10 +17,11 @@ import numpy as np
 from numba import njit
 
 import flexspace
-from flexspace import friction as fr
-from flexspace import system
+from flexspace.dynamics import friction as fr
+from flexspace.dynamics import system
 from flexspace.model import preset_path
 from flexspace.model.compiled import workspace
+from pinocchio_peer import us_pinocchio
 from timing import best_of
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -111,34 +112,6 @@ def us_per_eval(robot, n=2000, call=False):
     return best_of(lambda: (loop(m, w, q, v, u, out, n), n)[1]) * 1e6
 
 
-def us_pinocchio(flexible_joints: bool, n=20000):
-    """ABA on the paper robot with rigid links built independently in Pinocchio (tests/pinocchio_ref.py):
-    rotors on their own revolutes (flexible joints) or merged with the link (rigid joints)."""
-    import dataclasses
-
-    import pinocchio as pin
-    from pinocchio_ref import paper_rigid_nodes, pinocchio_model
-
-    nodes = paper_rigid_nodes()
-    if not flexible_joints:
-        nodes = [dataclasses.replace(nd, stiffness=0.0, damping=0.0) for nd in nodes]
-    model, _ = pinocchio_model(nodes)
-    data = model.createData()
-    rng = np.random.default_rng(0)
-    q = pin.neutral(model)
-    q[7:] = rng.uniform(-np.pi, np.pi, size=model.nq - 7)
-    v = rng.normal(size=model.nv)
-    tau = rng.normal(size=model.nv)
-    pin.aba(model, data, q, v, tau)
-
-    def f():
-        for _ in range(n):
-            pin.aba(model, data, q, v, tau)
-        return n
-
-    return best_of(f) * 1e6, model.nv
-
-
 def chain(n_bodies, modes=0, nodes=None):
     bodies = [{"name": "b0", "type": "rigid", "mass": 100.0, "inertia": [10, 10, 10]}]
     joints = [{"name": "base", "type": "free", "child": "b0"}]
@@ -192,11 +165,11 @@ def scenario_timing(name, dt, duration=None, overrides=None, variant=None, kink_
             data["duration"] = duration
         if overrides:
             data["overrides"] = {**data.get("overrides", {}), **overrides}
-        s2 = flexspace.scenario.scenario_from_dict(data, name, sc.text)
+        s2 = flexspace.io.scenario.scenario_from_dict(data, name, sc.text)
         v = next((x for x in s2.spec.variants if x.name == variant), s2.spec.variants[0]) if s2.spec.variants else None
-        flexspace.scenario.run_variant(s2, v)  # warm
+        flexspace.io.scenario.run_variant(s2, v)  # warm
         t0 = time.perf_counter()
-        run = flexspace.scenario.run_variant(s2, v)
+        run = flexspace.io.scenario.run_variant(s2, v)
         out[h] = (time.perf_counter() - t0, run.robot.joint_angles(run.result.q), run.result.stats)
     (w1, th1, stats), (_, th2, _) = out[dt], out[dt / 2]
     return w1, float(np.abs(th1 - th2).max()), s2.spec.duration, stats
@@ -207,7 +180,7 @@ def batch_throughput(n_runs=8, duration=2.0):
     (``duration`` s each) with one and with two Dask workers (sweep.run_sweep)."""
     import tempfile
 
-    from flexspace.sweep import run_sweep
+    from flexspace.app.sweep import run_sweep
 
     out = {}
     with tempfile.TemporaryDirectory() as tmp:

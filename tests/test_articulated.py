@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import flexspace
-from flexspace import system
+from flexspace.dynamics import system
 
 REL_TOL = 1e-11  # relative to the largest acceleration of the sample
 

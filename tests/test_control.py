@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import flexspace
-from flexspace import control, trajectory
+from flexspace import control
+from flexspace import trajectory
 from flexspace.model import preset_path
 
 TARGETS = np.radians([5, 5, 5, 5, 10, 10])  # paper §4.3

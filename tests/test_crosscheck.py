@@ -25,7 +25,7 @@ import flexspace
 from flexspace.model import preset_path
 
 pytest.importorskip("pinocchio")
-from flexspace import crosscheck as cc  # noqa: E402
+from flexspace.app import crosscheck as cc  # noqa: E402
 
 TORQUES_41 = np.array([100.0, 100.0, 100.0, 1.0, 1.0, 0.1])  # §4.1, N m on the motor coordinates
 

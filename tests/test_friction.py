@@ -321,8 +321,8 @@ def _paper42_adams(dt, kink_substeps, duration=0.5):
     data["overrides"] = {"joints.*.friction.law": "adams", "joints.*.friction.mu_static": 0.12,
                          "joints.*.friction.mu_dynamic": 0.1}
     data["integrator"].update(dt=dt, kink_substeps=kink_substeps)
-    s2 = flexspace.scenario.scenario_from_dict(data, "test", sc.text)
-    run = flexspace.scenario.run_variant(s2, s2.spec.variants[0])
+    s2 = flexspace.io.scenario.scenario_from_dict(data, "test", sc.text)
+    run = flexspace.io.scenario.run_variant(s2, s2.spec.variants[0])
     return run.robot.joint_angles(run.result.q), run.result.stats
 
 
@@ -349,4 +349,4 @@ def test_kink_substeps_must_be_a_positive_integer():
     data = tomllib.loads(sc.text)
     data["integrator"]["kink_substeps"] = 0
     with pytest.raises(ValueError, match="bad.toml: integrator.kink_substeps"):
-        flexspace.scenario.scenario_from_dict(data, "bad.toml", sc.text)
+        flexspace.io.scenario.scenario_from_dict(data, "bad.toml", sc.text)

@@ -8,9 +8,12 @@ import numpy as np
 import pytest
 
 import flexspace
-from flexspace import control, plots, results, scenario
-from flexspace.cli import main as cli
-from flexspace.demo import friction_lag
+from flexspace import control
+from flexspace.io import plots
+from flexspace.io import results
+from flexspace.io import scenario
+from flexspace.app.cli import main as cli
+from flexspace.app.demo import friction_lag
 
 
 def shortened(name, duration, **integrator):
@@ -108,7 +111,7 @@ def test_cli_run_plot_info_end_to_end(tmp_path):
                   "joint_torques = [10, 10, 10, 1, 1, 0.1]\n[initial.q]\n'joint2.motor_deg' = 10\n"
                   "[integrator]\nfriction = 'implicit'\n")
     out = tmp_path / "o"
-    p = subprocess.run([sys.executable, "-m", "flexspace.cli", "run", str(sc), "-o", str(out), "--csv"],
+    p = subprocess.run([sys.executable, "-m", "flexspace.app.cli", "run", str(sc), "-o", str(out), "--csv"],
                        capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     nc = out / "short-main.nc"

@@ -7,9 +7,9 @@ import signal
 import numpy as np
 import pytest
 
-from flexspace import sweep
-from flexspace.cli import main as cli
-from flexspace.scenario import load_scenario
+from flexspace.app import sweep
+from flexspace.app.cli import main as cli
+from flexspace.io.scenario import load_scenario
 
 SWEEP = """
 name = "tiny"

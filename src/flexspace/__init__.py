@@ -5,7 +5,7 @@ Public API (see README): :func:`load_robot`, :func:`preset`, :class:`Robot`,
 :class:`ModelError`, :class:`NumericalError`.
 """
 
-__version__ = "0.1.0"
+from flexspace.version import __version__
 
 
 def _numba_cache_dir():
@@ -19,8 +19,8 @@ def _numba_cache_dir():
 
     src = Path(__file__).parent
     h = hashlib.sha1()
-    for p in sorted(src.rglob("*.py")):
-        h.update(p.read_bytes())
+    for p in sorted([*src.glob("dynamics/*.py"), *src.glob("simulation/*.py"), src / "model" / "compiled.py"]):
+        h.update(p.read_bytes())  # the compiled layers only: a change elsewhere keeps the cache
     base = Path(os.environ.get("FLEXSPACE_CACHE_DIR", Path.home() / ".cache" / "flexspace"))
     path = base / f"numba-{h.hexdigest()[:12]}"
     try:
@@ -32,11 +32,65 @@ def _numba_cache_dir():
 
 _numba_cache_dir()
 
-from .integrate import SimulationResult, SineInput, simulate
-from .model import ModelError
-from .results import load_result
-from .robot import NumericalError, Robot, load_robot, preset, robot_from_dict
-from .scenario import load_scenario, run_scenario
+# Module paths before the layered layout (0.1.0): importable for one more release, with a warning.
+_MOVED = {"rotations": "dynamics", "kinematics": "dynamics", "bodies": "dynamics", "articulated": "dynamics",
+          "system": "dynamics", "loads": "dynamics", "friction": "dynamics", "diagnostics": "dynamics",
+          "integrate": "simulation", "feedback": "simulation", "trajectory": "simulation", "control": "simulation",
+          "scenario": "io", "results": "io", "plots": "io",
+          "cli": "app", "demo": "app", "sweep": "app", "crosscheck": "app"}
 
-__all__ = ["SimulationResult", "SineInput", "simulate", "ModelError", "NumericalError", "Robot", "load_robot",
+
+class _MovedModuleFinder:
+    """Resolves ``flexspace.<old>`` to the module ``flexspace.<layer>.<old>`` itself (one object)."""
+
+    @staticmethod
+    def find_spec(fullname, path=None, target=None):
+        pkg, _, name = fullname.rpartition(".")
+        if pkg != __name__ or name not in _MOVED:
+            return None
+        import importlib.util
+
+        return importlib.util.spec_from_loader(fullname, _MovedModuleFinder)
+
+    @staticmethod
+    def create_module(spec):
+        import importlib
+        import warnings
+
+        new = f"{__name__}.{_MOVED[spec.name.rpartition('.')[2]]}.{spec.name.rpartition('.')[2]}"
+        warnings.warn(f"{spec.name} moved to {new}; the old path goes in the next release", DeprecationWarning,
+                      stacklevel=2)
+        return importlib.import_module(new)
+
+    @staticmethod
+    def exec_module(module):
+        pass  # already executed under its new name
+
+
+def _install_moved_finder():
+    import sys
+
+    if not any(isinstance(f, _MovedModuleFinder) for f in sys.meta_path):
+        sys.meta_path.append(_MovedModuleFinder())
+
+
+_install_moved_finder()
+
+from flexspace.errors import ModelError, NumericalError
+from flexspace.io.results import load_result
+from flexspace.io.scenario import load_scenario, run_scenario
+from flexspace.robot import Robot, load_robot, preset, robot_from_dict
+from flexspace.simulation import control, trajectory
+from flexspace.simulation.integrate import SimulationResult, SineInput, simulate
+
+__all__ = ["control", "trajectory", "SimulationResult", "SineInput", "simulate", "ModelError", "NumericalError", "Robot", "load_robot",
            "preset", "robot_from_dict", "load_scenario", "run_scenario", "load_result", "__version__"]
+
+
+def __getattr__(name):
+    """``flexspace.<old module>`` as an attribute (e.g. ``flexspace.scenario``) for one more release."""
+    if name in _MOVED:
+        import importlib
+
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -11,16 +11,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import diagnostics as _diag
-from . import friction as _fr
-from . import loads as _loads
-from . import system as _sys
-from .model import Description, ModelError, description_from_dict, load_description, preset_path
-from .model.compiled import FR_VISC, FREE, REVOLUTE, workspace
-
-
-class NumericalError(RuntimeError):
-    """A numerical failure (non-positive-definite Z, non-finite state)."""
+from flexspace.dynamics import diagnostics as _diag
+from flexspace.dynamics import friction as _fr
+from flexspace.dynamics import loads as _loads
+from flexspace.dynamics import system as _sys
+from flexspace.errors import ModelError, NumericalError
+from flexspace.model import Description, description_from_dict, load_description, preset_path
+from flexspace.model.compiled import FR_VISC, FREE, REVOLUTE, workspace
 
 
 @dataclass(frozen=True)
@@ -214,7 +211,7 @@ class Robot:
     def point(self, body: str, at, q, v=None, vdot=None):
         """Position, velocity and acceleration (absolute frame; m, m/s, m/s^2) of a point of
         ``body`` given as in the robot file (``[x, y, z]``, ``"tip"``, a node name)."""
-        from .kinematics import point_kinematics
+        from flexspace.dynamics.kinematics import point_kinematics
 
         i = self.body_index(name=body)
         q = self._q(q)
@@ -336,7 +333,7 @@ class Robot:
 
     def qdot(self, q, v) -> np.ndarray:
         """Coordinate rates ``q_dot`` from speeds ``v`` (quaternion rate for a free body)."""
-        from .kinematics import coordinate_rates
+        from flexspace.dynamics.kinematics import coordinate_rates
 
         out = np.empty(self.nq)
         coordinate_rates(self.model, self._q(q), self._v(v), out)

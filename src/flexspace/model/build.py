@@ -19,16 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
+from flexspace.errors import ModelError
+
 from . import beam as beam_modes
 from . import invariants as inv
 from .compiled import FIXED, FREE, LAW_CODES, N_FR_PAR, REVOLUTE, ModelArrays
 from .compiled import (FR_MUD, FR_MUS, FR_PRELOAD, FR_RB, FR_RN, FR_RP, FR_SIG0, FR_SIG1, FR_STICK, FR_USE_BEND,
                        FR_USE_FORCE, FR_USE_PRE, FR_VISC, FR_VS, FR_VSTICK, FR_VSTR)
 from .schema import BeamBody, CardanJoint, FixedJoint, FreeJoint, MasslessBody, ModalBody, RigidBody
-
-
-class ModelError(ValueError):
-    """A robot description that breaks a rule; the message names file, key and rule."""
 
 
 @dataclass

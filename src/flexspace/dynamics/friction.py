@@ -33,13 +33,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .articulated import (articulated_acceleration_change, articulated_force_change, articulated_subtree_force,
+from flexspace.dynamics.articulated import (articulated_acceleration_change, articulated_force_change, articulated_subtree_force,
                           articulated_unit_responses)
-from .loads import joint_frame, wrench_in_joint_frame
-from .model.compiled import (FR_MUD, FR_MUS, FR_PRELOAD, FR_RB, FR_RN, FR_RP, FR_SIG0, FR_SIG1, FR_STICK,
+from flexspace.dynamics.loads import joint_frame, wrench_in_joint_frame
+from flexspace.model.compiled import (FR_MUD, FR_MUS, FR_PRELOAD, FR_RB, FR_RN, FR_RP, FR_SIG0, FR_SIG1, FR_STICK,
                              FR_USE_BEND, FR_USE_FORCE, FR_USE_PRE, FR_VISC, FR_VS, FR_VSTICK, FR_VSTR)
-from .model.compiled import FV_B, FV_COEF, FV_DT, FV_R, FV_SDD0, FV_SGN, FV_T, FV_TB, FV_TN, FV_X
-from .system import forward_dynamics
+from flexspace.model.compiled import FV_B, FV_COEF, FV_DT, FV_R, FV_SDD0, FV_SGN, FV_T, FV_TB, FV_TN, FV_X
+from flexspace.dynamics.system import forward_dynamics
 
 COULOMB, ADAMS, TANH, STRIBECK, LUGRE = 0, 1, 2, 3, 4
 IMPLICIT, LAGGED, OFF = 0, 1, 2

@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .rotations import cross, dot3, mv
-from .system import modal_slice_q
+from flexspace.dynamics.rotations import cross, dot3, mv
+from flexspace.dynamics.system import modal_slice_q
 
 
 @njit(cache=True)

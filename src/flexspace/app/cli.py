@@ -36,14 +36,14 @@ class Progress:
 
 
 def _robot(name: str):
-    import flexspace
+    from flexspace.robot import load_robot, preset
 
     p = Path(name)
-    return flexspace.load_robot(p) if p.suffix == ".toml" or p.exists() else flexspace.preset(name)
+    return load_robot(p) if p.suffix == ".toml" or p.exists() else preset(name)
 
 
 def cmd_run(args) -> int:
-    from flexspace import plots, results, scenario
+    from flexspace.io import plots, results, scenario
 
     sc = scenario.load_scenario(args.scenario)
     out = Path(args.output)
@@ -65,7 +65,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    from flexspace.demo import run_demo
+    from flexspace.app.demo import run_demo
 
     t0 = time.perf_counter()
     report = run_demo(args.output, progress=Progress, crosscheck=not args.no_crosscheck)
@@ -74,7 +74,7 @@ def cmd_demo(args) -> int:
 
 
 def cmd_plot(args) -> int:
-    from flexspace import plots, results
+    from flexspace.io import plots, results
 
     ds = results.load_result(args.result)
     out = Path(args.output or Path(args.result).parent)
@@ -82,7 +82,7 @@ def cmd_plot(args) -> int:
     if args.animate:
         import json
 
-        from flexspace import robot_from_dict
+        from flexspace.robot import robot_from_dict
 
         robot = robot_from_dict(json.loads(ds.attrs["robot"]), "embedded robot")
         files.append(plots.animate(robot, ds, out / f"{Path(args.result).stem}-anim", scale=args.scale))
@@ -92,7 +92,7 @@ def cmd_plot(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from flexspace import sweep
+    from flexspace.app import sweep
 
     t0 = time.perf_counter()
 
@@ -135,9 +135,9 @@ def cmd_info(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from flexspace import load_robot
+    from flexspace.robot import load_robot
     from flexspace.model import read_toml
-    from flexspace.scenario import load_scenario
+    from flexspace.io.scenario import load_scenario
 
     p = Path(args.file)
     data, _ = read_toml(p)
@@ -146,7 +146,7 @@ def cmd_check(args) -> int:
         print(f"{p}: ok (robot '{r.description.spec.name}', {len(r.bodies)} bodies, nv = {r.nv})")
     else:
         sc = load_scenario(p)
-        from flexspace.scenario import prepare
+        from flexspace.io.scenario import prepare
 
         for v in sc.spec.variants or [None]:
             prepare(sc, v)
@@ -155,7 +155,7 @@ def cmd_check(args) -> int:
 
 
 def main(argv=None) -> int:
-    from flexspace import ModelError, NumericalError
+    from flexspace.errors import ModelError, NumericalError
 
     ap = argparse.ArgumentParser(prog="flexspace", description="Flexible-link flexible-joint space robots with joint friction")
     sub = ap.add_subparsers(dest="cmd", required=True)

@@ -14,7 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import control, plots, results, scenario
+from flexspace.simulation import control
+from flexspace.io import plots
+from flexspace.io import results
+from flexspace.io import scenario
 
 
 def friction_lag(theta_friction, theta_reference):
@@ -155,8 +158,8 @@ def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: in
 def _crosschecks(r41, ds41, segments, rep, timing, log):
     """§4.1 again by independent engines: rigid links in flexspace and Pinocchio, and the
     flexible links against a segmented-beam Pinocchio model."""
-    from . import crosscheck
-    from .integrate import simulate
+    from flexspace.app import crosscheck
+    from flexspace.simulation.integrate import simulate
 
     sc = r41.scenario
     data = copy.deepcopy(r41.robot_dict)

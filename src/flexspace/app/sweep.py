@@ -25,7 +25,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from .model import ModelError, format_validation_error, read_toml
+from flexspace.model import ModelError, format_validation_error, read_toml
 
 METRICS = ("max_deflection", "friction_lag", "max_friction_torque", "tracking_rms", "final_error", "base_drift")
 
@@ -121,7 +121,7 @@ def samples(sw: SweepFile) -> list[dict]:
 
 
 def _scenario_for(sw_dict: dict, scenario_text: str, scenario_source: str, base_dir, params: dict):
-    from .scenario import scenario_from_dict
+    from flexspace.io.scenario import scenario_from_dict
 
     sw = SweepFile.model_validate(sw_dict)
     data = tomllib.loads(scenario_text)
@@ -145,7 +145,9 @@ def _scenario_for(sw_dict: dict, scenario_text: str, scenario_source: str, base_
 def run_one(sw_dict, scenario_text, scenario_source, base_dir, params, run_id, out_dir):
     """One run of the sweep (a Dask task): runs the variant (and the reference), writes
     ``runs/<id>.nc`` atomically and returns its metrics. Raises on failure."""
-    from . import control, results, scenario
+    from flexspace.simulation import control
+    from flexspace.io import results
+    from flexspace.io import scenario
 
     sw, sc = _scenario_for(sw_dict, scenario_text, scenario_source, base_dir, params)
     byname = {v.name: v for v in sc.spec.variants}
@@ -218,7 +220,7 @@ def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: 
     an existing cluster), else a LocalCluster on all local cores. Returns the index rows."""
     from distributed import Client, LocalCluster, as_completed
 
-    from .scenario import load_scenario
+    from flexspace.io.scenario import load_scenario
 
     sw, sw_path = load_sweep(path)
     sc = load_scenario(sw.scenario if not (sw_path.parent / sw.scenario).exists() else sw_path.parent / sw.scenario)
@@ -269,7 +271,7 @@ def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: 
 
 def summary_figures(out_dir) -> list[Path]:
     """Metric against the first parameter, one line per value of the second, per metric family."""
-    from .plots import joint_panels
+    from flexspace.io.plots import joint_panels
 
     out = Path(out_dir)
     rows = [r for r in read_index(out / "index.csv").values() if r["status"] == "ok"]

@@ -18,10 +18,11 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from . import control, trajectory
-from .integrate import SineInput, simulate
-from .model import ModelError, format_validation_error, preset_path, read_toml
-from .robot import Robot, robot_from_dict
+from flexspace.simulation import control
+from flexspace.simulation import trajectory
+from flexspace.simulation.integrate import SineInput, simulate
+from flexspace.model import ModelError, format_validation_error, preset_path, read_toml
+from flexspace.robot import Robot, robot_from_dict
 
 
 class _Strict(BaseModel):

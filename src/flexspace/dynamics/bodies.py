@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from .rotations import add3, cross3, dot3, matvec3, mm3_into, modal3, put3, scale3, sub3, tmatvec3, vec3
+from flexspace.dynamics.rotations import add3, cross3, dot3, matvec3, mm3_into, modal3, put3, scale3, sub3, tmatvec3, vec3
 
 
 @njit(cache=True, inline="always")

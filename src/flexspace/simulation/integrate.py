@@ -18,11 +18,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from .kinematics import coordinate_rates
-from .friction import (ADAMS, IMPLICIT, INFO_ITER, INFO_RESIDUAL, INFO_STATUS, LAGGED, LUGRE, NOT_CONVERGED, NOT_SPD,
+from flexspace.dynamics.kinematics import coordinate_rates
+from flexspace.dynamics.friction import (ADAMS, IMPLICIT, INFO_ITER, INFO_RESIDUAL, INFO_STATUS, LAGGED, LUGRE, NOT_CONVERGED, NOT_SPD,
                        OFF, STUCK, friction_outputs, friction_solve, lugre_rate, stick_impulse, surface_speed)
-from .feedback import feedback_force
-from .model.compiled import FR_STICK, FR_VS, FREE, workspace
+from flexspace.simulation.feedback import feedback_force
+from flexspace.errors import NumericalError
+from flexspace.model.compiled import FR_STICK, FR_VS, FREE, workspace
 
 _METHODS_ADAPTIVE = ("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA")
 
@@ -562,7 +563,6 @@ def _check_state(robot, q, v, max_speed):
 def _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, atol, max_speed):
     from scipy import integrate
 
-    from .robot import NumericalError
 
     nq, nv = robot.nq, robot.nv
 

@@ -39,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .model.compiled import FREE
+from flexspace.model.compiled import FREE
 
 
 @njit(cache=True, inline="always")

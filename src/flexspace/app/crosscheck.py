@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .model.compiled import FIXED, FREE, REVOLUTE
+from flexspace.model.compiled import FIXED, FREE, REVOLUTE
 
 __all__ = ["PinocchioReference", "build_reference", "max_frequency", "stable_dt", "rigid_reference",
            "segmented_reference"]

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from .rotations import cross3, mm3_into, put3, sub3, tmatvec3, vec3
+from flexspace.dynamics.rotations import cross3, mm3_into, put3, sub3, tmatvec3, vec3
 
 
 @njit(cache=True, inline="always")

@@ -16,10 +16,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .articulated import articulated_accelerations, articulated_inertias
-from .bodies import add_loads, flexible_body_terms, rigid_body_terms
-from .kinematics import forward_kinematics
-from .model.compiled import FREE
+from flexspace.dynamics.articulated import articulated_accelerations, articulated_inertias
+from flexspace.dynamics.bodies import add_loads, flexible_body_terms, rigid_body_terms
+from flexspace.dynamics.kinematics import forward_kinematics
+from flexspace.model.compiled import FREE
 
 
 @njit(cache=True, inline="always")

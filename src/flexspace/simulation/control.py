@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .model.compiled import FREE
+from flexspace.model.compiled import FREE
 
 
 def quat_multiply(a, b):
@@ -156,7 +156,7 @@ class _Base:
         law.update(self._law())
         law["ct"] = np.asarray(law["ct"], float)
         ints = lambda x: np.asarray(x, np.int64)  # noqa: E731
-        from .feedback import FeedbackLaw
+        from flexspace.simulation.feedback import FeedbackLaw
 
         return FeedbackLaw(
             traj=np.ascontiguousarray(np.stack([th, thd, thdd], axis=1)),

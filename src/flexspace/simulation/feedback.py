@@ -26,8 +26,8 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from .friction import INFO_STATUS, NOT_SPD, OFF, STUCK, friction_solve
-from .system import body_terms, cholesky_factor, joint_spring_forces, mass_matrix_and_bias
+from flexspace.dynamics.friction import INFO_STATUS, NOT_SPD, OFF, STUCK, friction_solve
+from flexspace.dynamics.system import body_terms, cholesky_factor, joint_spring_forces, mass_matrix_and_bias
 
 FeedbackLaw = namedtuple("FeedbackLaw", [
     "traj",  # (n_samples, 3, n_joints): desired angle (rad), rate (rad/s), acceleration (rad/s^2)

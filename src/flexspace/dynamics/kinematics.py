@@ -19,8 +19,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .model.compiled import FREE, REVOLUTE
-from .rotations import (add3, axis_angle_into, copy3x3, cross3, expmap_into, left_jacobian_into, left_jacobian_rate3,
+from flexspace.model.compiled import FREE, REVOLUTE
+from flexspace.dynamics.rotations import (add3, axis_angle_into, copy3x3, cross3, expmap_into, left_jacobian_into, left_jacobian_rate3,
                         matvec3, mm3_into, mmt3_into, modal3, modal3_rows, put3, quat_rate_into, quat_to_matrix_into, scale3, sub3,
                         vec3)
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .control import euler_xyz
+from flexspace.simulation.control import euler_xyz
 
 
 def _xr():
@@ -28,7 +28,7 @@ def _xr():
 def to_dataset(run):
     """The Dataset of one scenario run (scenario.Run)."""
     xr = _xr()
-    from . import __version__
+    from flexspace.version import __version__
 
     robot, res = run.robot, run.result
     joints = [j.name for j in robot.joints]

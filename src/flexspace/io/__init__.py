@@ -1,0 +1,1 @@
+"""Scenario files, result files and figures: reading and writing what a user gives and gets."""
