@@ -224,8 +224,9 @@ class Robot:
         s = int(self.model.ns[i])
         a = _sys.modal_slice_q(self.model, q, i).copy()
         va = int(self.model.vstart[i] + self.model.nj[i])
+        G = np.zeros((s, s)) if marker.G is None else np.ascontiguousarray(marker.G, float)
         return point_kinematics(self._w, i, marker.pos, np.ascontiguousarray(marker.phi),
-                                np.ascontiguousarray(marker.psi), a, v[va:va + s].copy(),
+                                np.ascontiguousarray(marker.psi), G, a, v[va:va + s].copy(),
                                 self._w.acc[i].copy())
 
     # ------------------------------------------------------------------ friction

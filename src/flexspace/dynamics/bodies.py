@@ -86,6 +86,13 @@ def flexible_body_terms(m, w, i, a, ad):
     ``U = sum a_b a_c Q_bc``), ``Sr = Sr0 + sum a_b Sr1_b`` and ``V_b = P_b + sum_c a_c Q_bc``:
     ``M = [[m 1, -skew(S), S1], [skew(S), I, Sr], [S1^T, Sr^T, Me]]``, rotated by
     ``diag(A, A, 1)``. Units kg, kg m, kg m^2; N, N m.
+
+    Geometric stiffening (``Gm``, ``Gx`` of the model, zero without; docs/theory.md §1): the axial
+    foreshortening ``e_x s(a)`` of the beam adds, with ``s = -1/2 a^T Gm a`` and ``k = -1/2 a^T Gx a``,
+    ``S += e_x s``, ``S1 += -e_x (Gm a)^T``, ``I += 2 k (1 - e_x e_x^T)`` and the velocity terms
+    ``-e_x a_dot^T Gm a_dot`` (translation), ``-2 (a^T Gx a_dot) (1 - e_x e_x^T) w`` (rotation) and
+    ``|w_perp|^2 Gx a`` (modal rows: the centrifugal stiffening); with ``S1(a)`` in the mass matrix the
+    axial acceleration of the frame adds ``-(a_O)_x Gm a``.
     """
     s = a.size
     A = w.A[i]
@@ -94,8 +101,32 @@ def flexible_body_terms(m, w, i, a, ad):
     I, W, V, AI = w.R33[0], w.R33[1], w.R33[2], w.R33[3]
     Sr = w.R3S[0]
     ob = tmatvec3(A, vec3(w.vel[i], 3))  # body-frame angular velocity
+    S1a = w.R3S[1]  # S1(a): the foreshortening moves the x row
+    sf = 0.0  # s(a) = -1/2 a^T Gm a
+    kf = 0.0  # k(a) = -1/2 a^T Gx a
+    kd = 0.0  # dk/dt
+    ggd = 0.0  # a_dot^T Gm a_dot
+    for c in range(s):
+        ga = 0.0
+        gx = 0.0
+        gd = 0.0
+        xd = 0.0
+        for e in range(s):
+            ga += m.Gm[i, c, e] * a[e]
+            gx += m.Gx[i, c, e] * a[e]
+            gd += m.Gm[i, c, e] * ad[e]
+            xd += m.Gx[i, c, e] * ad[e]
+        sf -= 0.5 * a[c] * ga
+        kf -= 0.5 * a[c] * gx
+        kd -= a[c] * xd
+        ggd += ad[c] * gd
+        S1a[0, c] = m.S1[i, 0, c] - ga
+        S1a[1, c] = m.S1[i, 1, c]
+        S1a[2, c] = m.S1[i, 2, c]
+        bw[6 + c] = (ob[1] * ob[1] + ob[2] * ob[2]) * gx  # centrifugal stiffening |w_perp|^2 Gx a
     Sb = add3(vec3(m.S0[i]), modal3(m.S1[i], a, s))
-    S1ad = modal3(m.S1[i], ad, s)
+    Sb = (Sb[0] + sf, Sb[1], Sb[2])
+    S1ad = modal3(S1a, ad, s)
     for r in range(3):
         for c in range(3):
             I[r, c] = m.I0[i, r, c]
@@ -113,7 +144,7 @@ def flexible_body_terms(m, w, i, a, ad):
         acc = dot3(ob, matvec3(V, ob)) - ww * (V[0, 0] + V[1, 1] + V[2, 2])
         for c in range(s):
             acc += 2.0 * ad[c] * (ob[0] * m.Sr1[i, c, 0, b] + ob[1] * m.Sr1[i, c, 1, b] + ob[2] * m.Sr1[i, c, 2, b])
-        bw[6 + b] = acc
+        bw[6 + b] += acc
         # I(a): the a_b P_b and a_b a_c Q_bc terms
         P = m.P[i, b]
         ab = a[b]
@@ -136,11 +167,13 @@ def flexible_body_terms(m, w, i, a, ad):
             for c in range(s):
                 acc += a[c] * m.Sr1[i, c, r, b]
             Sr[r, b] = acc
+    I[1, 1] += 2.0 * kf
+    I[2, 2] += 2.0 * kf
     S = matvec3(A, Sb)
     mm3_into(A, I, AI)
     _set_rigid_block(i, w.Mw, mass, S, AI, w.A)
     for c in range(s):
-        put3(Mw[:, 6 + c], 0, matvec3(A, m.S1[i, :, c]))
+        put3(Mw[:, 6 + c], 0, matvec3(A, S1a[:, c]))
         put3(Mw[:, 6 + c], 3, matvec3(A, Sr[:, c]))
         for r in range(6):
             Mw[6 + c, r] = Mw[r, 6 + c]
@@ -148,8 +181,10 @@ def flexible_body_terms(m, w, i, a, ad):
             Mw[6 + b, 6 + c] = m.Me[i, b, c]
     # velocity terms (body frame), then rotated
     bt = add3(scale3(2.0, cross3(ob, S1ad)), cross3(ob, cross3(ob, Sb)))
+    bt = (bt[0] - ggd, bt[1], bt[2])
     trW = W[0, 0] + W[1, 1] + W[2, 2]
     br = add3(cross3(ob, matvec3(I, ob)), scale3(2.0, sub3(scale3(trW, ob), matvec3(W, ob))))
+    br = (br[0], br[1] + 2.0 * kd * ob[1], br[2] + 2.0 * kd * ob[2])
     if s > 0:
         br = add3(br, cross3(ob, modal3(m.JPsi[i], ad, s)))
     put3(bw, 0, matvec3(A, bt))
@@ -159,7 +194,7 @@ def flexible_body_terms(m, w, i, a, ad):
     put3(fw, 0, scale3(mass, m.gravity))
     put3(fw, 3, cross3(S, m.gravity))
     for b in range(s):
-        acc = m.S1[i, 0, b] * gb[0] + m.S1[i, 1, b] * gb[1] + m.S1[i, 2, b] * gb[2]
+        acc = S1a[0, b] * gb[0] + S1a[1, b] * gb[1] + S1a[2, b] * gb[2]
         for c in range(s):
             acc -= m.Ka[i, b, c] * a[c] + m.Ca[i, b, c] * ad[c]
         fw[6 + b] = acc
@@ -186,3 +221,16 @@ def add_loads(m, w, q):
         Tb = tmatvec3(A, T)
         for c in range(s):
             w.fw[i, 6 + c] += dot3(m.load_phi[k, :, c], Fb) + dot3(m.load_psi[k, :, c], Tb)
+
+
+@njit(cache=True, inline="always")
+def first_moment(m, i, a):
+    """``S(a) = S0 + S1 a + e_x s(a)`` of body ``i`` (body frame, kg m): the mass centre times the mass,
+    with the axial foreshortening ``s = -1/2 a^T Gm a`` of geometric stiffening."""
+    s = a.size
+    S = add3(vec3(m.S0[i]), modal3(m.S1[i], a, s))
+    sf = 0.0
+    for b in range(s):
+        for c in range(s):
+            sf -= 0.5 * a[b] * m.Gm[i, b, c] * a[c]
+    return (S[0] + sf, S[1], S[2])

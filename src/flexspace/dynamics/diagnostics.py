@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from flexspace.dynamics.bodies import first_moment
 from flexspace.dynamics.rotations import cross, dot3, mv
 from flexspace.dynamics.system import modal_slice_q
 
@@ -30,9 +31,7 @@ def momentum_com(m, w, q):
         p += pi
         h0 += cross(w.r[i], pi) + hv[3:6]
         a = modal_slice_q(m, q, i)
-        S = m.S0[i].copy()
-        for c in range(a.size):
-            S += m.S1[i, :, c] * a[c]
+        S = np.array(first_moment(m, i, a))
         first += m.mass[i] * w.r[i] + mv(w.A[i], S)
         mt += m.mass[i]
     rc = first / mt
@@ -56,9 +55,7 @@ def energies(m, w, q, v):
         for b in range(s):
             for c in range(s):
                 em += 0.5 * a[b] * m.Ka[i, b, c] * a[c]
-        S = m.S0[i].copy()
-        for c in range(s):
-            S += m.S1[i, :, c] * a[c]
+        S = np.array(first_moment(m, i, a))
         eg -= dot3(m.gravity, m.mass[i] * w.r[i] + mv(w.A[i], S))
     return ke, ej, em, eg
 

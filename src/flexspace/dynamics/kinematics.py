@@ -85,8 +85,21 @@ def forward_kinematics(m, w, q, v):
             rj = (0.0, 0.0, 0.0)
         EQ = w.EQ[i]
         PhiQ = w.PhiQ[i]
+        fsdd = 0.0  # foreshortening acceleration -a_dot^T G^Q a_dot along the inboard x (geometric stiffening)
         if sp > 0:  # rigid connection points (no modes there) skip the deformation terms
             rhoQb = add3(vec3(m.q_pos[i]), modal3(m.q_phi[i], aj, sp))
+            fs = 0.0
+            for c in range(sp):
+                ga = 0.0
+                gd = 0.0
+                for e in range(sp):
+                    ga += m.q_G[i, c, e] * aj[e]
+                    gd += m.q_G[i, c, e] * adj[e]
+                fs -= 0.5 * aj[c] * ga
+                fsdd -= adj[c] * gd
+                # Phi^Q(a) = Phi^Q - e_x (G^Q a)^T: the Jacobian of the foreshortened point, A_j Phi^Q(a)
+                put3(PhiQ[c], 0, matvec3(w.A[j], (m.q_phi[i, 0, c] - ga, m.q_phi[i, 1, c], m.q_phi[i, 2, c])))
+            rhoQb = (rhoQb[0] + fs, rhoQb[1], rhoQb[2])
             psiQ = modal3(m.q_psi[i], aj, sp)
             expmap_into(psiQ, R[0])
             mm3_into(R[0], m.q_rot[i], R[1])
@@ -94,7 +107,6 @@ def forward_kinematics(m, w, q, v):
             mm3_into(w.A[j], R[0], R[2])  # A_j J_l(psi^Q)
             for c in range(sp):
                 put3(EQ[c], 0, matvec3(R[2], m.q_psi[i][:, c]))  # A_j E^Q
-                put3(PhiQ[c], 0, matvec3(w.A[j], m.q_phi[i][:, c]))  # A_j Phi^Q
             CQ = R[1]
         else:
             rhoQb = vec3(m.q_pos[i])
@@ -191,6 +203,7 @@ def forward_kinematics(m, w, q, v):
             if m.jtype[i] == REVOLUTE:
                 b2 = add3(b2, scale3(v[vs], cross3(EQad, n)))  # omega_F = omega_j + A_j E^Q a_dot_j
             b1 = add3(b1, scale3(2.0, cross3(wj, modal3_rows(PhiQ, adj, sp))))
+            b1 = add3(b1, (w.A[j, 0, 0] * fsdd, w.A[j, 1, 0] * fsdd, w.A[j, 2, 0] * fsdd))
         if ns > 0:
             b2 = sub3(b2, cross3(wi, modal3_rows(EP, adi, ns)))
             b2 = sub3(b2, matvec3(Ai, left_jacobian_rate3(psiP, modal3(m.p_psi[i], adi, ns))))
@@ -220,20 +233,33 @@ def coordinate_rates(m, q, v, qdot):
 
 
 @njit(cache=True)
-def point_kinematics(w, i, pos, phi, psi, a, ad, acc_i):
+def point_kinematics(w, i, pos, phi, psi, G, a, ad, acc_i):
     """Position, velocity and acceleration of a point of body ``i`` (eqs. 10-12).
 
     ``pos`` (m) is the undeformed position in the body frame, ``phi``/``psi`` (3 x s)
-    its mode shapes, ``a``/``ad`` the body's modal coordinates and rates and
-    ``acc_i`` the body's ``v_dot_i``. Returns (r, r_dot, r_ddot) in the absolute frame.
+    its mode shapes, ``G`` (s x s) its slope gram (axial foreshortening ``-1/2 a^T G a`` along
+    body x; zeros without geometric stiffening), ``a``/``ad`` the body's modal coordinates and
+    rates and ``acc_i`` the body's ``v_dot_i``. Returns (r, r_dot, r_ddot) in the absolute frame.
     """
     s = a.size
     A = w.A[i]
-    rho = matvec3(A, add3(vec3(pos), modal3(phi, a, s)))
+    ph = phi.copy()  # Phi(a) = Phi - e_x (G a)^T
+    fs = 0.0
+    fsdd = 0.0
+    for c in range(s):
+        ga = 0.0
+        gd = 0.0
+        for e in range(s):
+            ga += G[c, e] * a[e]
+            gd += G[c, e] * ad[e]
+        ph[0, c] -= ga
+        fs -= 0.5 * a[c] * ga
+        fsdd -= ad[c] * gd
+    rho = matvec3(A, add3(add3(vec3(pos), modal3(phi, a, s)), (fs, 0.0, 0.0)))
     wi = vec3(w.vel[i], 3)
     dw = vec3(acc_i, 3)
-    ud = matvec3(A, modal3(phi, ad, s))
-    udd = matvec3(A, modal3(phi, acc_i[6:], s))
+    ud = matvec3(A, modal3(ph, ad, s))
+    udd = matvec3(A, add3(modal3(ph, acc_i[6:], s), (fsdd, 0.0, 0.0)))
     r = add3(vec3(w.r[i]), rho)
     rd = add3(add3(vec3(w.vel[i]), cross3(wi, rho)), ud)
     rdd = add3(add3(add3(vec3(acc_i), cross3(dw, rho)), cross3(wi, cross3(wi, rho))),

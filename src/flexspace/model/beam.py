@@ -116,22 +116,29 @@ def beam_nodes(length, rho_a, ei_y, ei_z, rho_iy, rho_iz, modes_y, modes_z):
     return mass, pos, J, Phi, Psi, K, labels, np.asarray(roots)
 
 
-def beam_marker(length, modes_y, modes_z, x):
-    """Position (m), Phi (3 x s) and Psi (3 x s) of the beam's neutral axis at ``x``."""
+def axis_shapes(length, modes_y, modes_z, x):
+    """Phi and Psi (n x 3 x s) of the beam's neutral axis at the positions ``x`` (m, n of them)."""
+    x = np.atleast_1d(np.asarray(x, float))
     s = modes_y + modes_z
-    Phi = np.zeros((3, s))
-    Psi = np.zeros((3, s))
+    Phi = np.zeros((x.size, 3, s))
+    Psi = np.zeros((x.size, 3, s))
     col = 0
     for plane, count in (("y", modes_y), ("z", modes_z)):
         if count == 0:
             continue
-        _, phi, dphi, _ = mode_shapes(length, count, np.array([x]))
+        _, phi, dphi, _ = mode_shapes(length, count, x)
         cols = slice(col, col + count)
         if plane == "y":
-            Phi[1, cols] = phi[:, 0]
-            Psi[2, cols] = dphi[:, 0]
+            Phi[:, 1, cols] = phi.T
+            Psi[:, 2, cols] = dphi.T
         else:
-            Phi[2, cols] = phi[:, 0]
-            Psi[1, cols] = -dphi[:, 0]
+            Phi[:, 2, cols] = phi.T
+            Psi[:, 1, cols] = -dphi.T
         col += count
-    return np.array([x, 0.0, 0.0]), Phi, Psi
+    return Phi, Psi
+
+
+def beam_marker(length, modes_y, modes_z, x):
+    """Position (m), Phi (3 x s) and Psi (3 x s) of the beam's neutral axis at ``x``."""
+    Phi, Psi = axis_shapes(length, modes_y, modes_z, [x])
+    return np.array([x, 0.0, 0.0]), Phi[0], Psi[0]

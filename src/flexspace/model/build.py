@@ -37,6 +37,7 @@ class Marker:
     phi: np.ndarray
     psi: np.ndarray
     rot: np.ndarray = field(default_factory=lambda: np.eye(3))
+    G: np.ndarray | None = None  # slope gram G(x) (s x s, 1/m): axial foreshortening -1/2 a^T G a; None: none
 
 
 @dataclass
@@ -54,6 +55,7 @@ class PhysicalBody:
     nodes: dict | None = None  # modal: positions, Phi, Psi, names
     frequencies: np.ndarray | None = None  # rad/s, undamped, clamped at the frame
     mode_roots: np.ndarray | None = None  # beams: beta_n L
+    geo: inv.GeometricStiffening | None = None  # beams with geometric_stiffening
 
     @property
     def n_modes(self) -> int:
@@ -72,9 +74,13 @@ class PhysicalBody:
                 if abs(y) > 1e-12 or abs(z) > 1e-12 or x < -1e-12 or x > self.length * (1 + 1e-12):
                     raise ModelError(f"{where}: point {list(at)} is not on the neutral axis of beam "
                                      f"'{self.name}' (0 <= x <= {self.length}, y = z = 0)")
+            x = min(max(x, 0.0), self.length)
             b = self.beam
-            pos, phi, psi = beam_modes.beam_marker(self.length, b.modes_y, b.modes_z, min(max(x, 0.0), self.length))
-            return Marker(pos, phi, psi)
+            pos, phi, psi = beam_modes.beam_marker(self.length, b.modes_y, b.modes_z, x)
+            b = self.beam
+            G = (inv.slope_gram_at(lambda xi: beam_modes.axis_shapes(self.length, b.modes_y, b.modes_z, xi)[1], x)
+                 if self.geo is not None else None)
+            return Marker(pos, phi, psi, G=G)
         if self.kind == "modal":
             nd = self.nodes
             if isinstance(at, str):
@@ -125,8 +131,9 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None) -> Physi
         I = inv.from_nodes(m, pos, J, Phi, Psi)
         C = _modal_damping(K, I.Me, spec.damping_ratio)
         freq = np.sqrt(np.diag(K) / np.diag(I.Me)) if labels else np.zeros(0)
+        geo = inv.beam_geometric_stiffening(m, pos, Psi, spec.length) if spec.geometric_stiffening and labels else None
         return PhysicalBody(spec.name, "beam", I, K, C, labels, length=spec.length, beam=spec,
-                            frequencies=freq, mode_roots=roots)
+                            frequencies=freq, mode_roots=roots, geo=geo)
     if isinstance(spec, ModalBody):
         path = Path(spec.data)
         if not path.is_absolute() and base_dir is not None:
@@ -378,7 +385,7 @@ def compile_arrays(tree: list[TreeBody], gravity, loads) -> tuple[ModelArrays, l
     a = {k: pad(s) for k, s in dict(
         axis=(3,), q_pos=(3,), q_rot=(3, 3), q_phi=(3, S), q_psi=(3, S), p_pos=(3,), p_rot=(3, 3),
         p_phi=(3, S), p_psi=(3, S), S0=(3,), S1=(3, S), I0=(3, 3), P=(S, 3, 3), Q=(S, S, 3, 3),
-        Sr0=(3, S), Sr1=(S, 3, S), JPsi=(3, S), Me=(S, S), Ka=(S, S),
+        Sr0=(3, S), Sr1=(S, 3, S), JPsi=(3, S), Me=(S, S), Gm=(S, S), Gx=(S, S), q_G=(S, S), Ka=(S, S),
         Ca=(S, S), out_rot=(3, 3)).items()}
     mass = np.zeros(nb)
     jk = np.zeros(nb)
@@ -391,6 +398,8 @@ def compile_arrays(tree: list[TreeBody], gravity, loads) -> tuple[ModelArrays, l
         a["q_rot"][i] = t.q_marker.rot
         a["q_phi"][i, :, :sp] = t.q_marker.phi
         a["q_psi"][i, :, :sp] = t.q_marker.psi
+        if t.q_marker.G is not None:
+            a["q_G"][i, :sp, :sp] = t.q_marker.G
         a["p_pos"][i] = t.p_marker.pos
         a["p_rot"][i] = t.p_marker.rot
         a["p_phi"][i, :, :s] = t.p_marker.phi
@@ -406,6 +415,9 @@ def compile_arrays(tree: list[TreeBody], gravity, loads) -> tuple[ModelArrays, l
         a["Sr1"][i, :s, :, :s] = I.Sr1
         a["JPsi"][i, :, :s] = I.JPsi
         a["Me"][i, :s, :s] = I.Me
+        if t.body.geo is not None:
+            a["Gm"][i, :s, :s] = t.body.geo.Gm
+            a["Gx"][i, :s, :s] = t.body.geo.Gx
         a["Ka"][i, :s, :s] = t.body.K
         a["Ca"][i, :s, :s] = t.body.C
         jk[i], jc[i] = t.stiffness, t.damping

@@ -25,10 +25,14 @@ ModelArrays = namedtuple(
         "parent", "jtype", "axis", "nj", "ns", "vstart", "qstart", "nv", "nq",
         # joint frame on the parent (marker Q): position, orientation, mode shapes
         "q_pos", "q_rot", "q_phi", "q_psi",
+        # its axial foreshortening -1/2 a^T q_G a along the inboard body's x (geometric stiffening; zero without)
+        "q_G",
         # attachment on the child (marker P)
         "p_pos", "p_rot", "p_phi", "p_psi",
         # inertia invariants (see model/invariants.py)
         "mass", "S0", "S1", "I0", "P", "Q", "Sr0", "Sr1", "JPsi", "Me",
+        # foreshortening invariants (geometric stiffening, invariants.GeometricStiffening; zero without)
+        "Gm", "Gx",
         # elastic and damping terms: modal K_a, C_a; joint spring on the joint coordinate
         "Ka", "Ca", "jk", "jc",
         # environment and constant loads (absolute frame), each at a body marker

@@ -94,3 +94,53 @@ def with_rigid_point_body(I: Invariants, mass: float, inertia) -> Invariants:
     mode shapes there, i.e. zero."""
     return Invariants(mass=I.mass + float(mass), S0=I.S0.copy(), S1=I.S1, I0=I.I0 + np.asarray(inertia, float),
                       P=I.P, Q=I.Q, Sr0=I.Sr0, Sr1=I.Sr1, JPsi=I.JPsi, Me=I.Me)
+
+
+@dataclass(frozen=True)
+class GeometricStiffening:
+    """The foreshortening data of a beam along its body x axis (docs/theory.md §1, "Geometric stiffening").
+
+    A point at ``x`` of the neutral axis moves axially by ``u(x) = -1/2 a^T G(x) a``, with the slope
+    gram ``G(x) = int_0^x (Psi_y^T Psi_y + Psi_z^T Psi_z) dxi`` (the transverse slopes of the shapes).
+    Kept in the kinetic energy to second order in the modal coordinates, it gives
+
+    Gm: sum_k m_k G(x_k) = int_0^L G'(xi) n_1(xi) dxi, with n_1 the mass outboard of xi (kg, s x s)
+    Gx: sum_k m_k x_k G(x_k) = int_0^L G'(xi) n_2(xi) dxi, with n_2 its first moment (kg m, s x s)
+
+    whose products with the axial acceleration of the frame and the spin are the geometric stiffness
+    of the inertia loads (Kane, Ryan and Banerjee 1987; Banerjee and Dickens 1990).
+    """
+
+    Gm: np.ndarray
+    Gx: np.ndarray
+
+
+def slope_gram(Psi) -> np.ndarray:
+    """``Psi_y^T Psi_y + Psi_z^T Psi_z`` per point (n x s x s) from rotational shapes (n x 3 x s): for a
+    beam along x the transverse slopes are ``w_y' = Psi_z a`` and ``w_z' = -Psi_y a``."""
+    Psi = np.asarray(Psi, float)
+    return np.einsum("kib,kic->kbc", Psi[:, 1:, :], Psi[:, 1:, :])
+
+
+def beam_geometric_stiffening(mass, pos, Psi, length: float) -> GeometricStiffening:
+    """``Gm``, ``Gx`` of a uniform beam from its quadrature nodes (masses ``rho A w_k`` at ``x_k``, the
+    node rotational shapes ``Psi``): the outboard mass and moment are exact for a uniform beam,
+    ``n_1 = rho A (L - x)``, ``n_2 = rho A (L^2 - x^2) / 2``, so the node masses carry ``rho A w_k``."""
+    m = np.asarray(mass, float)
+    x = np.asarray(pos, float)[:, 0]
+    g = slope_gram(Psi)
+    return GeometricStiffening(Gm=np.einsum("k,kbc->bc", m * (length - x), g),
+                               Gx=np.einsum("k,kbc->bc", m * 0.5 * (length**2 - x**2), g))
+
+
+def slope_gram_at(psi_at, x: float, segments: int = 16, order: int = 16) -> np.ndarray:
+    """``G(x) = int_0^x slope_gram`` (1/m, s x s) by composite Gauss-Legendre quadrature, ``psi_at(xi)``
+    giving the rotational shapes (n x 3 x s) at the positions ``xi`` (n)."""
+    if x <= 0.0:
+        return np.zeros((psi_at(np.zeros(1)).shape[2],) * 2)
+    g, wq = np.polynomial.legendre.leggauss(order)
+    h = x / segments
+    pts = ((np.arange(segments)[:, None] + 0.5 * (g[None, :] + 1.0)) * h).ravel()
+    wts = np.tile(0.5 * h * wq, segments)
+    Psi = psi_at(pts)
+    return np.einsum("k,kbc->bc", wts, slope_gram(Psi))

@@ -82,6 +82,10 @@ class BeamBody(_Strict):
     modes_y: Annotated[int, Field(ge=0)] = 1
     modes_z: Annotated[int, Field(ge=0)] = 1
     damping_ratio: NonNegFloat = 0.0
+    geometric_stiffening: bool = Field(
+        True, description="keep the axial foreshortening of bending to second order: the bending stiffness "
+        "that the axial inertia and joint loads add (centrifugal stiffening); false is the linear "
+        "floating-frame model of the paper")
 
     @model_validator(mode="after")
     def _modes(self):
