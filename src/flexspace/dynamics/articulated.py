@@ -29,9 +29,13 @@ division on the forward chain, whose operations depend on each other from body t
 and modal elastic terms are in ``p^A``. ``D_i`` is positive definite for a physical tree;
 a factor that fails is reported (the cases in which ``Z`` is not positive definite).
 
-The kernels take plain arrays and index them element by element: no array views in the
-body loops, so they cost no reference counts even inside a caller compiled with them (the
-hot callers are compiled with ``_nrt=False``: docs/performance.md).
+The kernels take the model and workspace records (model.compiled: ``m.parent``, ``m.nj``,
+``m.ns``, ``m.vstart``; ``w.d``, ``w.TQ``, ``w.U``, ``w.beta`` of the kinematics and the
+articulated arrays ``w.IA``, ``w.pA``, ``w.LA``, ``w.GA``, ``w.xA``, ``w.SA``), read their
+arrays once per body and index them element by element: no array views in the body loops, so
+they cost no reference counts even inside a caller compiled with them (the hot callers are
+compiled with ``_nrt=False``: docs/performance.md). All of them are inlined into their callers
+(Numba IR), so passing the records costs no call.
 """
 
 from __future__ import annotations
@@ -55,12 +59,15 @@ def _u_transpose_row(U, i, c, nj, X, b):
 
 
 @njit(cache=True, inline="always")
-def _articulated_body(i, j, free, nj, ns, nsj, vs, d, TQ, U, beta, tau, IA, pA, LA, GA, xA, SA):
+def _articulated_body(m, w, i, j, free, nj, ns, nsj, tau):
     """Body ``i`` of the backward pass (``j`` its inboard body or -1, ``free`` its joint
-    type, ``nj``/``ns``/``nsj`` the joint coordinates, modes and inboard modes, ``vs`` its
-    first coordinate). Inlined with literal sizes for the common body (one joint coordinate,
-    no modes), so that its loops compile to straight-line code. False if ``D_i`` is not
-    positive definite."""
+    type, ``nj``/``ns``/``nsj`` the joint coordinates, modes and inboard modes; its first
+    coordinate ``m.vstart[i]``). Inlined with literal sizes for the common body (one joint
+    coordinate, no modes), so that its loops compile to straight-line code. False if ``D_i`` is
+    not positive definite."""
+    vs = m.vstart[i]
+    d, TQ, U, beta = w.d, w.TQ, w.U, w.beta
+    IA, pA, LA, GA, xA, SA = w.IA, w.pA, w.LA, w.GA, w.xA, w.SA
     n = 6 + ns
     ny = nj + ns
     # H = I^A U (column c as row c), x = u - H^T beta, D = U^T H (lower triangle into LA)
@@ -143,14 +150,15 @@ def _articulated_body(i, j, free, nj, ns, nsj, vs, d, TQ, U, beta, tau, IA, pA, 
 
 
 @njit(cache=True, inline="always")
-def articulated_inertias(parent, jtype, nj_, ns_, vstart, d, TQ, U, beta, Mw, bw, fw, tau, IA, pA, LA, GA, xA,
-                         SA):
-    """Backward pass (module docstring): ``I^A`` into ``IA``, ``p^A`` into ``pA`` and the
-    factors ``LA``, ``GA``, ``xA`` of every body, after system.body_terms (``d``, ``TQ``,
-    ``U``, ``beta``: ``w.d`` ... of the kinematics; ``Mw``, ``bw``, ``fw``: the body terms).
-    ``tau``: joint spring and applied generalized forces (N, N m); ``SA``: 3 x 6 x 6 scratch.
-    After it ``GA`` holds ``K`` and ``xA`` holds ``x~`` (module docstring).
+def articulated_inertias(m, w, tau):
+    """Backward pass (module docstring): ``I^A`` into ``w.IA``, ``p^A`` into ``w.pA`` and the
+    factors ``w.LA``, ``w.GA``, ``w.xA`` of every body, after system.body_terms (``w.d``,
+    ``w.TQ``, ``w.U``, ``w.beta`` of the kinematics; ``w.Mw``, ``w.bw``, ``w.fw``: the body
+    terms). ``tau``: joint spring and applied generalized forces (N, N m); ``w.SA``: 3 x 6 x 6
+    scratch. After it ``w.GA`` holds ``K`` and ``w.xA`` holds ``x~`` (module docstring).
     Returns False if a ``D_i`` is not positive definite."""
+    parent, jtype, nj_, ns_ = m.parent, m.jtype, m.nj, m.ns
+    Mw, bw, fw, IA, pA = w.Mw, w.bw, w.fw, w.IA, w.pA
     nb = parent.size
     for i in range(nb):
         n = 6 + ns_[i]
@@ -162,10 +170,9 @@ def articulated_inertias(parent, jtype, nj_, ns_, vstart, d, TQ, U, beta, Mw, bw
         j = parent[i]
         nsj = ns_[j] if j >= 0 else 0
         if jtype[i] != FREE and nj_[i] == 1 and ns_[i] == 0 and nsj == 0:
-            ok = _articulated_body(i, j, False, 1, 0, 0, vstart[i], d, TQ, U, beta, tau, IA, pA, LA, GA, xA, SA)
+            ok = _articulated_body(m, w, i, j, False, 1, 0, 0, tau)
         else:
-            ok = _articulated_body(i, j, jtype[i] == FREE, nj_[i], ns_[i], nsj, vstart[i], d, TQ, U, beta, tau, IA,
-                                   pA, LA, GA, xA, SA)
+            ok = _articulated_body(m, w, i, j, jtype[i] == FREE, nj_[i], ns_[i], nsj, tau)
         if not ok:
             return False
     return True
@@ -244,10 +251,13 @@ def articulated_to_parent(i, j, d, TQ, sp, SA, IA, pA):
 
 
 @njit(cache=True, inline="always")
-def _forward_step(i, j, nj, ns, nsj, vs, d, TQ, U, K, y, acc):
+def _forward_step(m, w, i, j, nj, ns, nsj, y, acc):
     """One body of a forward pass: ``a = (T_ij v_dot_j)[:6]``, ``y_i <- y_i - K_i^T a`` (``y_i``
-    holds ``x~_i`` on entry), ``v_dot_i = a + U_i y_i`` into ``acc[i]`` (without ``beta``).
-    The sums are split in pairs: the pass is a chain of dependent operations, body to body."""
+    holds ``x~_i`` on entry; ``K = w.GA``), ``v_dot_i = a + U_i y_i`` into ``acc[i]`` (without
+    ``beta``). The sums are split in pairs: the pass is a chain of dependent operations, body to
+    body."""
+    vs = m.vstart[i]
+    d, TQ, U, K = w.d, w.TQ, w.U, w.GA
     if j >= 0:
         d0, d1, d2 = d[i, 0], d[i, 1], d[i, 2]
         w0, w1, w2 = acc[j, 3], acc[j, 4], acc[j, 5]
@@ -282,33 +292,39 @@ def _forward_step(i, j, nj, ns, nsj, vs, d, TQ, U, K, y, acc):
 
 
 @njit(cache=True, inline="always")
-def _forward_step_sized(i, j, nj_, ns_, vs, d, TQ, U, K, y, acc):
-    """:func:`_forward_step` with literal sizes for the common body (see _articulated_body)."""
+def _forward_step_sized(m, w, i, y, acc):
+    """:func:`_forward_step` of body ``i`` (inboard ``m.parent[i]``) with literal sizes for the
+    common body (see _articulated_body)."""
+    j = m.parent[i]
+    nj_, ns_ = m.nj, m.ns
     nsj = ns_[j] if j >= 0 else 0
     if nj_[i] == 1 and ns_[i] == 0 and nsj == 0:
-        _forward_step(i, j, 1, 0, 0, vs, d, TQ, U, K, y, acc)
+        _forward_step(m, w, i, j, 1, 0, 0, y, acc)
     else:
-        _forward_step(i, j, nj_[i], ns_[i], nsj, vs, d, TQ, U, K, y, acc)
+        _forward_step(m, w, i, j, nj_[i], ns_[i], nsj, y, acc)
 
 
 @njit(cache=True, inline="always")
-def articulated_accelerations(parent, nj_, ns_, vstart, d, TQ, U, beta, GA, xA, ydd, acc):
+def articulated_accelerations(m, w, ydd):
     """Forward pass after :func:`articulated_inertias`: ``y_ddot_i = x~_i - K_i^T (T_ij
-    v_dot_j)`` into ``ydd`` and the body accelerations ``v_dot_i`` (eq. 50) into ``acc``
-    (``w.acc``); ``GA`` holds ``K``, ``xA`` holds ``x~``."""
+    v_dot_j)`` into ``ydd`` and the body accelerations ``v_dot_i`` (eq. 50) into ``w.acc``;
+    ``w.GA`` holds ``K``, ``w.xA`` holds ``x~``."""
+    parent, nj_, ns_, vstart = m.parent, m.nj, m.ns, m.vstart
+    beta, xA, acc = w.beta, w.xA, w.acc
     for i in range(parent.size):
-        j = parent[i]
         vs = vstart[i]
         for c in range(nj_[i] + ns_[i]):
             ydd[vs + c] = xA[i, c]
-        _forward_step_sized(i, j, nj_, ns_, vs, d, TQ, U, GA, ydd, acc)
+        _forward_step_sized(m, w, i, ydd, acc)
         for r in range(6 + ns_[i]):
             acc[i, r] += beta[i, r]
 
 
 @njit(cache=True, inline="always")
-def _force_change_body(i, j, nj, ns, nsj, vs, d, TQ, U, LA, GA, y, dp):
+def _force_change_body(m, w, i, j, nj, ns, nsj, y, dp):
     """Body ``i`` of :func:`articulated_force_change` (sizes as in :func:`_articulated_body`)."""
+    vs = m.vstart[i]
+    d, TQ, U, LA, GA = w.d, w.TQ, w.U, w.LA, w.GA
     p0, p1, p2, p3, p4, p5 = dp[i, 0], dp[i, 1], dp[i, 2], dp[i, 3], dp[i, 4], dp[i, 5]
     ny = nj + ns
     for c in range(ny):  # r = dtau - U^T dp^A
@@ -350,7 +366,7 @@ def _force_change_body(i, j, nj, ns, nsj, vs, d, TQ, U, LA, GA, y, dp):
 
 
 @njit(cache=True, inline="always")
-def articulated_force_change(parent, nj_, ns_, vstart, d, TQ, U, LA, GA, last, y, dp):
+def articulated_force_change(m, w, last, y, dp):
     """Backward part of a change ``dtau`` of the applied generalized forces on the factors of
     :func:`articulated_inertias` (which do not depend on ``tau``).
 
@@ -360,6 +376,7 @@ def articulated_force_change(parent, nj_, ns_, vstart, d, TQ, U, LA, GA, last, y
     subtree's bodies follow its root), and ``dx~`` on exit; ``dp`` gets ``dp^A`` (rows 0-5 and
     the modal rows) of bodies ``0 ... last``. The forward pass is then
     :func:`articulated_acceleration_change`."""
+    parent, nj_, ns_ = m.parent, m.nj, m.ns
     for i in range(last + 1):
         for r in range(6 + ns_[i]):
             dp[i, r] = 0.0
@@ -367,22 +384,22 @@ def articulated_force_change(parent, nj_, ns_, vstart, d, TQ, U, LA, GA, last, y
         j = parent[i]
         nsj = ns_[j] if j >= 0 else 0
         if nj_[i] == 1 and ns_[i] == 0 and nsj == 0:
-            _force_change_body(i, j, 1, 0, 0, vstart[i], d, TQ, U, LA, GA, y, dp)
+            _force_change_body(m, w, i, j, 1, 0, 0, y, dp)
         else:
-            _force_change_body(i, j, nj_[i], ns_[i], nsj, vstart[i], d, TQ, U, LA, GA, y, dp)
+            _force_change_body(m, w, i, j, nj_[i], ns_[i], nsj, y, dp)
 
 
 @njit(cache=True, inline="always")
-def articulated_acceleration_change(parent, nj_, ns_, vstart, d, TQ, U, GA, y, dacc):
+def articulated_acceleration_change(m, w, y, dacc):
     """Forward part of :func:`articulated_force_change`: the forward pass of
     :func:`articulated_accelerations` with ``beta = 0``, from ``y = dx~`` to ``y = dy_ddot``
     (in place), with the body accelerations' change ``dv_dot_i`` into ``dacc``."""
-    for i in range(parent.size):
-        _forward_step_sized(i, parent[i], nj_, ns_, vstart[i], d, TQ, U, GA, y, dacc)
+    for i in range(m.parent.size):
+        _forward_step_sized(m, w, i, y, dacc)
 
 
-@njit(cache=True, _nrt=False)
-def articulated_unit_responses(parent, nj_, ns_, vstart, d, TQ, U, LA, GA, bodies, coords, Y, dacc, track, dpA, dp):
+@njit(cache=True, inline="always")
+def articulated_unit_responses(m, w, bodies, coords, Y, dacc, track, dpA, dp):
     """Accelerations ``Y[k] = Z^-1 e_k`` for unit generalized forces on coordinates
     ``coords[k]`` of bodies ``bodies[k]``, on the factors of :func:`articulated_inertias`,
     without forming ``Z``: :func:`articulated_force_change` for each (it walks only from the
@@ -392,12 +409,13 @@ def articulated_unit_responses(parent, nj_, ns_, vstart, d, TQ, U, LA, GA, bodie
     ``track[i] = t >= 0``, rows 0-5 of ``dp^A_i`` in ``dpA[k, t]`` (zero off the path), so
     that the change of their subtree force is ``dF^_i = I^A_i dv_dot_i + dp^A_i``.
     ``dp``: scratch (bodies x rows)."""
+    parent = m.parent
     for k in range(bodies.size):
         b = bodies[k]
         for r in range(Y.shape[1]):
             Y[k, r] = 0.0
         Y[k, coords[k]] = 1.0
-        articulated_force_change(parent, nj_, ns_, vstart, d, TQ, U, LA, GA, b, Y[k], dp)
+        articulated_force_change(m, w, b, Y[k], dp)
         for i in range(parent.size):
             t = track[i]
             if t >= 0:
@@ -405,7 +423,7 @@ def articulated_unit_responses(parent, nj_, ns_, vstart, d, TQ, U, LA, GA, bodie
                     dpA[k, t, r] = dp[i, r] if i < b else 0.0
     for i in range(parent.size):
         for k in range(bodies.size):
-            _forward_step_sized(i, parent[i], nj_, ns_, vstart[i], d, TQ, U, GA, Y[k], dacc[k])
+            _forward_step_sized(m, w, i, Y[k], dacc[k])
 
 
 @njit(cache=True, inline="always")

@@ -39,12 +39,14 @@ def _set_rigid_block(i, Mw, mass, S, AI, A):
 # (w.Mw[i] ...) costs a reference-count pair that Numba keeps in a kernel this size (measured:
 # 0.8 us against 0.27 us for the seven bodies of the paper's rigid robot).
 @njit(cache=True, inline="always")
-def rigid_body_terms(i, mass, S0, I0, gravity, A, vel, AI, Mw, bw, fw):
+def rigid_body_terms(m, w, i, AI):
     """``M_i``, inertia bias and gravity force of rigid body ``i`` straight in the absolute frame
-    (the s = 0 case of eqs. 29-31), into ``Mw[i]``, ``bw[i]``, ``fw[i]``: with ``S = A S0`` and
-    ``I = A I0 A^T``, ``M = [[m 1, -skew(S)], [skew(S), I]]``, ``b = [w x (w x S), w x I w]``,
-    ``f = [m g, S x g]`` (``mass``, ``S0``, ``I0``: the model's; ``A``, ``vel``: the kinematics';
-    ``AI`` 3x3 scratch). Units kg, kg m, kg m^2; N, N m."""
+    (the s = 0 case of eqs. 29-31), into ``w.Mw[i]``, ``w.bw[i]``, ``w.fw[i]``: with ``S = A S0``
+    and ``I = A I0 A^T``, ``M = [[m 1, -skew(S)], [skew(S), I]]``, ``b = [w x (w x S), w x I w]``,
+    ``f = [m g, S x g]`` (``m.mass``, ``m.S0``, ``m.I0``, ``m.gravity``: the model's; ``w.A``,
+    ``w.vel``: the kinematics'; ``AI`` 3x3 scratch). Units kg, kg m, kg m^2; N, N m."""
+    mass, S0, I0, gravity = m.mass, m.S0, m.I0, m.gravity
+    A, vel, Mw, bw, fw = w.A, w.vel, w.Mw, w.bw, w.fw
     mi = mass[i]
     for r in range(6):
         bw[i, r] = 0.0

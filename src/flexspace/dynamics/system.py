@@ -35,7 +35,7 @@ def _body_terms(m, w, q, v):
     AI = w.R33[0]
     for i in range(m.parent.size):
         if m.ns[i] == 0:  # rigid or massless
-            rigid_body_terms(i, m.mass, m.S0, m.I0, m.gravity, w.A, w.vel, AI, w.Mw, w.bw, w.fw)
+            rigid_body_terms(m, w, i, AI)
         else:
             flexible_body_terms(m, w, i, modal_slice_q(m, q, i), w.vel[i, 6:6 + m.ns[i]])
     add_loads(m, w, q)
@@ -308,10 +308,9 @@ def forward_dynamics(m, w, q, v, u, vdot):
     joint_spring_forces(m, q, v, w.rhs)
     for k in range(u.size):
         w.rhs[k] += u[k]
-    if not articulated_inertias(m.parent, m.jtype, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, w.beta, w.Mw, w.bw, w.fw,
-                                w.rhs, w.IA, w.pA, w.LA, w.GA, w.xA, w.SA):
+    if not articulated_inertias(m, w, w.rhs):
         return False
-    articulated_accelerations(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, w.beta, w.GA, w.xA, vdot, w.acc)
+    articulated_accelerations(m, w, vdot)
     return True
 
 
