@@ -63,7 +63,7 @@ def _loop_friction(m, w, q, v, u, zb, out, info, n, cold):
         if cold:
             for j in range(w.fT.size):
                 w.fT[j] = 0.0
-        fr.friction_solve(m, w, q, v, u, zb, fr.IMPLICIT, 1e-12, 50, out, info)
+        fr.friction_solve(m, w, q, v, u, zb, fr.FrictionOptions(fr.IMPLICIT, 1e-12, 50), out, info)
 
 
 def paper_variant(links_flexible, joints_flexible, friction):
@@ -95,7 +95,7 @@ def us_friction(robot, cold=False, n=2000):
     rng = np.random.default_rng(0)
     q, v, u = state(robot, rng)
     m, w = robot.model, workspace(robot.model)
-    out, zb, info = np.empty(robot.nv), np.zeros(m.fr_body.size), np.zeros(4)
+    out, zb, info = np.empty(robot.nv), np.zeros(m.fr_body.size), np.zeros(fr.N_INFO)
     _loop_friction(m, w, q, v, u, zb, out, info, 2, cold)
     t = best_of(lambda: (_loop_friction(m, w, q, v, u, zb, out, info, n, cold), n)[1]) * 1e6
     return t, int(info[fr.INFO_ITER])
@@ -334,7 +334,7 @@ def main():
                                                  if d_run > 3 * pin_ref else ".")]
     lines += ["", "The pure Coulomb law is not smooth (the friction torque jumps when a joint reverses and joints "
               "stick and slip), so RK4 loses its order: " + coulomb + " paper-4.3 runs its "
-              "controllers inside the compiled loop (the law, friction compensation and RK4; feedback.py), the "
+              "controllers inside the compiled loop (the law, friction compensation and RK4; simulation/feedback.py), the "
               "realisable one at its 1 ms cycle.", ""]
 
     b = batch_throughput()
@@ -380,7 +380,7 @@ def main():
               "perf put 30 % of (a)'s time in NRT_incref/NRT_decref (atomic increments that LLVM's "
               "reference-count pruning leaves in kernels this size), and dropping them took (a) from 4.5 to 2.6 µs "
               "and (c) from 10.2 to 5.6 µs (by hand). Forward dynamics is the articulated-body algorithm in the "
-              "paper's T, U, beta (articulated.py: O(n), no Z; flexible bodies carry their modes in the "
+              "paper's T, U, beta (dynamics/articulated.py: O(n), no Z; flexible bodies carry their modes in the "
               "articulated inertia; tests/test_articulated.py checks it against the composite Z solve to 1e-11). "
               "T_ij and U_i are applied by their structure (a shift and the inboard modal columns; U's modal rows "
               "are the identity), columns are stored as rows so products read contiguous memory. The backward "
@@ -395,7 +395,7 @@ def main():
               "come in (one unit-response pass per friction joint, then C) only for held joints, Newton, stick "
               "impulses, or a fixed point that has not converged in MATRIX_FREE_ITERATIONS steps. RK4 stages, "
               "the input and the controllers are inside the compiled loop, and the RK4 loop is compiled without "
-              "reference counting as well (its work arrays are allocated once per run, integrate.step_buffers): "
+              "reference counting as well (its work arrays are allocated once per run, simulation/integrate.step_buffers): "
               "paper-4.2 at dt 0.625 ms went from 0.67 to 0.53 s with it, 10.4 to 8.3 µs per evaluation all told "
               "(by hand; friction off: 7.5 to 6.1 against 5.2 for (c) through a call). Small helpers are inlined at the "
               "Numba IR level. The solve is compiled once, inside friction_solve (which with friction off is "

@@ -144,8 +144,9 @@ class Robot:
         (``f_e``: N on translations, N m on rotations, per entry of v; default zero)."""
         q, v, u = self._q(q), self._v(v), self._u(u)
         out = np.empty(self.nv)
-        info = np.zeros(4)  # the friction loop's kernel with friction off: the one compiled solve
-        _fr.friction_solve(self.model, self._w, q, v, u, np.zeros(self.model.fr_body.size), _fr.OFF, 0.0, 0, out, info)
+        info = np.zeros(_fr.N_INFO)  # the friction loop's kernel with friction off: the one compiled solve
+        _fr.friction_solve(self.model, self._w, q, v, u, np.zeros(self.model.fr_body.size),
+                           _fr.friction_options(_fr.OFF, 0.0, 0), out, info)
         if info[_fr.INFO_STATUS] == _fr.NOT_SPD:
             raise NumericalError("Z is not positive definite at this state (degenerate model or blown-up state)")
         return out
@@ -255,8 +256,8 @@ class Robot:
                                  f"got shape {T0.shape}")
             w.fT[:] = T0
         vdot = np.empty(self.nv)
-        info = np.zeros(4)
-        _fr.friction_solve(self.model, w, q, v, u, zb, modes[mode], tol, maxit, vdot, info)
+        info = np.zeros(_fr.N_INFO)
+        _fr.friction_solve(self.model, w, q, v, u, zb, _fr.friction_options(modes[mode], tol, maxit), vdot, info)
         if info[_fr.INFO_STATUS] == _fr.NOT_SPD:
             raise NumericalError("Z is not positive definite at this state")
         out = np.zeros((nf, 7))

@@ -30,6 +30,8 @@ zero with an internal impulse (momentum conserving; its energy loss is recorded)
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit
 
@@ -44,10 +46,21 @@ from flexspace.dynamics.system import forward_dynamics
 COULOMB, ADAMS, TANH, STRIBECK, LUGRE = 0, 1, 2, 3, 4
 IMPLICIT, LAGGED, OFF = 0, 1, 2
 SLIPPING, STUCK, BREAKAWAY = 0, 1, 2
-# info vector of one evaluation
+# info vector of one evaluation (friction_solve): loop residual evaluations, residual, status, Newton iterations
 INFO_ITER, INFO_RESIDUAL, INFO_STATUS, INFO_NEWTON = 0, 1, 2, 3
+N_INFO = 4
 OK, NOT_CONVERGED, NOT_SPD = 0, 1, 2
 MATRIX_FREE_ITERATIONS = 6  # fixed-point steps on change passes before the loop forms G and C
+
+# How friction_solve treats the load-friction loop: ``mode`` IMPLICIT / LAGGED / OFF, ``tol`` the
+# loop's tolerance relative to the friction torque scale, ``max_iter`` its iteration limit.
+FrictionOptions = namedtuple("FrictionOptions", ["mode", "tol", "max_iter"])
+
+
+def friction_options(mode: int, tol: float = 1e-12, max_iter: int = 50) -> FrictionOptions:
+    """A :data:`FrictionOptions` with the field types fixed (int, float, int): one compiled
+    specialisation of the kernels that take it, whatever Python numbers the caller passes."""
+    return FrictionOptions(int(mode), float(tol), int(max_iter))
 
 
 @njit(cache=True, inline="always")
@@ -189,9 +202,15 @@ def _law_torque(m, v, zb, k, breakaway, W, grad):
 
 
 @njit(cache=True, inline="always")
-def _residual(m, w, v, zb, nf, T, state, sgn, sdd0, implicit, Wt, grad, coef, R):
-    """Loop residual R (N m for slipping joints, rad/s^2 for held ones) and, per joint,
-    dphi/dL into ``coef`` and dL/dW into ``grad``."""
+def _residual(m, w, v, zb, implicit):
+    """Loop residual ``R = w.fvec[FV_R]`` (N m for slipping joints, rad/s^2 for held ones) at the
+    torques ``w.fvec[FV_T]`` and joint states ``w.fstate_k`` (held rows from ``FV_SDD0`` and
+    ``w.fG``, breakaway signs ``FV_SGN``) and, per joint, dphi/dL into ``w.fvec[FV_COEF]`` and
+    dL/dW into ``w.fgrad`` (trial loads in ``w.fWt``)."""
+    nf = m.fr_body.size
+    fv = w.fvec
+    T, sgn, sdd0, coef, R = fv[FV_T], fv[FV_SGN], fv[FV_SDD0], fv[FV_COEF], fv[FV_R]
+    state, Wt, grad = w.fstate_k, w.fWt, w.fgrad
     _loads_at(w, nf, T, implicit, Wt)
     for k in range(nf):
         if state[k] == STUCK:
@@ -215,8 +234,7 @@ def friction_responses(m, w):
     ``w.fC[k]``: ``dF^_i = I^A_i dv_dot_i + dp^A_i`` (articulated.articulated_unit_responses).
     No Z, no Newton-Euler pass. Sets ``w.fresp[0] = 1``."""
     nf = m.fr_body.size
-    articulated_unit_responses(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, w.LA, w.GA, m.fr_body, m.fr_v, w.fD,
-                               w.facc, m.fr_of_body, w.fpA, w.fdp)
+    articulated_unit_responses(m, w, m.fr_body, m.fr_v, w.fD, w.facc, m.fr_of_body, w.fpA, w.fdp)
     F = w.X[0]
     for k in range(nf):
         for l in range(nf):
@@ -232,16 +250,17 @@ def friction_responses(m, w):
 
 
 @njit(cache=True, inline="always")
-def _matrix_free_loop(m, w, v, zb, implicit, tol, nit, T, Tb, ydd, info):
-    """The loop with no joint held, without G and C: the fixed point ``T <- phi(W(T))``, each
+def _matrix_free_loop(m, w, v, zb, implicit, tol, nit, ydd, info):
+    """The loop with no joint held, without G and C: the fixed point ``T <- phi(W(T))`` (``T``:
+    ``w.fvec[FV_T]``), each
     ``W(T)`` from one change pass on the articulated factors (articulated_force_change with
     ``dtau = E (T - Tb)`` from the base torques ``Tb`` of the solve, then
     articulated_acceleration_change): O(n) per step. Lagged: ``T = Tb`` already. True when
     a ``T`` with a residual within ``tol`` is reached within ``nit`` steps (results written,
     ``y_ddot`` into ``ydd``); otherwise False, with ``T`` the last iterate, or ``Tb`` if the
     residual grew."""
+    T, Tb, R = w.fvec[FV_T], w.fvec[FV_TB], w.fvec[FV_R]
     nf = T.size
-    R = w.fvec[FV_R]
     Wt, grad = w.fWt, w.fgrad
     dy, dacc, dp = w.fdy, w.fdacc, w.fdp
     F = w.X[0]
@@ -284,8 +303,8 @@ def _matrix_free_loop(m, w, v, zb, implicit, tol, nit, T, Tb, ydd, info):
         for k in range(nf):
             T[k] -= R[k]
             dy[m.fr_v[k]] = T[k] - Tb[k]
-        articulated_force_change(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, w.LA, w.GA, last, dy, dp)
-        articulated_acceleration_change(m.parent, m.nj, m.ns, m.vstart, w.d, w.TQ, w.U, w.GA, dy, dacc)
+        articulated_force_change(m, w, last, dy, dp)
+        articulated_acceleration_change(m, w, dy, dacc)
         moved = True
         for k in range(nf):  # W(T) = W(Tb) + the wrench of dF^_i = I^A_i dv_dot_i + dp^A_i
             i = m.fr_body[k]
@@ -297,14 +316,16 @@ def _matrix_free_loop(m, w, v, zb, implicit, tol, nit, T, Tb, ydd, info):
 
 
 @njit(cache=True, _nrt=False)
-def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
+def friction_solve(m, w, q, v, u, zb, opts, ydd, info):
     """Forward dynamics with load-dependent joint friction (eq. 97 with ``f_f``).
 
-    ``mode``: IMPLICIT (loop solved), LAGGED (loads of ``w.fWprev``) or OFF. ``zb``:
+    ``opts`` (:data:`FrictionOptions`): ``mode`` IMPLICIT (loop solved), LAGGED (loads of
+    ``w.fWprev``) or OFF; ``tol``, relative to the friction torque scale; ``max_iter``. ``zb``:
     LuGre bristle states (one per friction joint). Fills ``ydd``; friction torques into
-    ``w.fT``, loads into ``w.fW``, joint states into ``w.fstate``; ``info`` gets the loop
-    residual evaluations, the residual, a status (OK, NOT_CONVERGED, NOT_SPD) and the Newton
-    iteration count. ``tol`` is relative to the friction torque scale.
+    ``w.fT``, loads into ``w.fW``, joint states into ``w.fstate``; ``info`` (N_INFO) gets the loop
+    residual evaluations ``info[INFO_ITER]``, the residual ``info[INFO_RESIDUAL]``, a status
+    ``info[INFO_STATUS]`` (OK, NOT_CONVERGED, NOT_SPD) and the Newton iteration count
+    ``info[INFO_NEWTON]``.
 
     One articulated solve with the base torques ``Tb`` (the last evaluation's: a warm start;
     lagged: the law at the previous loads) gives ``y(Tb)``, ``W(Tb)`` and the factors. With
@@ -313,6 +334,7 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
     ``G`` and ``C`` (:func:`friction_responses`): the fixed point on ``W0 + C T``, the hold
     torques from ``G``, and Newton.
     """
+    mode, tol, maxit = opts.mode, opts.tol, opts.max_iter
     info[INFO_ITER] = 0.0
     info[INFO_RESIDUAL] = 0.0
     info[INFO_STATUS] = OK
@@ -358,8 +380,7 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
         joint_frame(m, w, i, w.fR[k])
         articulated_subtree_force(w.IA, w.pA, w.acc, i, 6 + m.ns[i], F)
         wrench_in_joint_frame(w.fR[k], w.rhoP[i], F, w.fW0[k])
-    if not held and _matrix_free_loop(m, w, v, zb, implicit, tol, min(maxit, MATRIX_FREE_ITERATIONS), T, Tb, ydd,
-                                      info):
+    if not held and _matrix_free_loop(m, w, v, zb, implicit, tol, min(maxit, MATRIX_FREE_ITERATIONS), ydd, info):
         return
     friction_responses(m, w)
     # the base moved to T = 0 (the form the loop below works in): W0 = W(Tb) - C Tb, y0 = y(Tb) - D Tb
@@ -379,7 +400,7 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
         # fixed point: T <- phi(W(T)) for slipping joints, hold torques from G for held ones
         for it in range(maxit):
             iters += 1
-            _residual(m, w, v, zb, nf, T, state, sgn, sdd0, implicit, Wt, grad, coef, R)
+            _residual(m, w, v, zb, implicit)
             scale = 1e-300
             for k in range(nf):
                 scale = max(scale, abs(T[k]))
@@ -413,7 +434,7 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
         if not converged:  # Newton on the same equations: J = dR/dT
             for it in range(maxit):
                 newton += 1
-                _residual(m, w, v, zb, nf, T, state, sgn, sdd0, implicit, Wt, grad, coef, R)
+                _residual(m, w, v, zb, implicit)
                 scale = 1e-12
                 for k in range(nf):
                     scale = max(scale, abs(T[k]))
@@ -456,7 +477,7 @@ def friction_solve(m, w, q, v, u, zb, mode, tol, maxit, ydd, info):
         if not changed:
             break
     # final residual (R in the loop's own units) and results
-    _residual(m, w, v, zb, nf, T, state, sgn, sdd0, implicit, Wt, grad, coef, R)
+    _residual(m, w, v, zb, implicit)
     res = 0.0
     for k in range(nf):
         res = max(res, abs(R[k]))

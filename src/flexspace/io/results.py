@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flexspace.dynamics.friction import INFO_ITER, INFO_RESIDUAL
 from flexspace.simulation.control import euler_xyz
 
 
@@ -55,8 +56,8 @@ def to_dataset(run):
                 "slip rate of the friction sub-joint", "stick-slip state"]
         for k, (n, un, de) in enumerate(zip(names, units, desc)):
             data[n] = (("time", "friction_joint"), res.friction[:, :, k], de, un)
-        data["loop_iterations"] = (("time",), res.friction_info[:, 0], "friction loop iterations", "-")
-        data["loop_residual"] = (("time",), res.friction_info[:, 1], "friction loop residual", "N m")
+        data["loop_iterations"] = (("time",), res.friction_info[:, INFO_ITER], "friction loop iterations", "-")
+        data["loop_residual"] = (("time",), res.friction_info[:, INFO_RESIDUAL], "friction loop residual", "N m")
         data["impulse_loss"] = (("time",), res.impulse_loss, "energy removed by stick impulses (cumulative)", "J")
     mom = np.array([np.concatenate(robot.momentum(q, v)) for q, v in zip(res.q, res.v)])
     data["linear_momentum"] = (("time", "axis"), mom[:, :3], "linear momentum (absolute frame)", "kg m/s")

@@ -26,7 +26,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from flexspace.dynamics.friction import INFO_STATUS, NOT_SPD, OFF, STUCK, friction_solve
+from flexspace.dynamics.friction import INFO_STATUS, N_INFO, NOT_SPD, OFF, STUCK, friction_solve
 from flexspace.dynamics.system import body_terms, cholesky_factor, joint_spring_forces, mass_matrix_and_bias
 
 FeedbackLaw = namedtuple("FeedbackLaw", [
@@ -42,6 +42,17 @@ FeedbackLaw = namedtuple("FeedbackLaw", [
     "wheel",  # (4) on/off, K_P (N m/rad), K_D (N m s/rad), torque limit (N m)
     "friction_comp",  # 1: compensate friction of the previous cycle
     "limits",  # (nv) |u| bounds
+])
+
+# A law in the compiled loop (integrate.rk4_feedback) and its arrays, allocated once per run.
+ControlLoop = namedtuple("ControlLoop", [
+    "law",  # the FeedbackLaw
+    "wc",  # the controller's own Workspace
+    "q_start",  # (nq) the state at t = 0 (the base pose to hold)
+    "u",  # (nv) the law's output at the current cycle
+    "u_prev",  # (nv) the previous cycle's output (its friction is compensated)
+    "scratch",  # (5, nv) work rows: 0-3 feedback_force's, 4 the zero rows of the held input
+    "u_log",  # (n_cycles, nv) the output of every cycle
 ])
 
 
@@ -64,14 +75,17 @@ def attitude_error(qd, qd0, q, q0):
 
 
 @njit(cache=True)
-def feedback_force(m, w, wc, law, k, q, v, q_start, u_prev, fmode, ftol, fmaxit, scratch, u):
-    """The law's generalized forces ``u`` (N, N m) at control sample ``k`` and state ``(q, v)``.
+def feedback_force(m, w, ctl, k, q, v, fopt):
+    """The law ``ctl.law``'s generalized forces (N, N m) at control sample ``k`` and state
+    ``(q, v)`` into ``ctl.u`` (``ctl``: :data:`ControlLoop`).
 
     ``w``: the plant's workspace (its previous loads serve the lagged friction mode);
-    ``wc``: the controller's own workspace; ``q_start``: the state at t = 0 (base pose to
-    hold); ``u_prev``: the previous cycle's output; ``scratch``: (4, nv) work rows.
+    ``ctl.wc``: the controller's own workspace; ``ctl.q_start``: the state at t = 0 (base pose
+    to hold); ``ctl.u_prev``: the previous cycle's output, whose friction (loop options
+    ``fopt``: friction.FrictionOptions) is compensated; ``ctl.scratch[:4]``: work rows.
     Returns False if Z was not positive definite.
     """
+    law, wc, q_start, u_prev, scratch, u = ctl.law, ctl.wc, ctl.q_start, ctl.u_prev, ctl.scratch, ctl.u
     nv = v.size
     th = law.traj[k, 0]
     thd = law.traj[k, 1]
@@ -79,14 +93,14 @@ def feedback_force(m, w, wc, law, k, q, v, q_start, u_prev, fmode, ftol, fmaxit,
     ff = scratch[0]
     ff[:] = 0.0
     nf = m.fr_body.size
-    if law.friction_comp > 0 and nf > 0 and fmode != OFF:
+    if law.friction_comp > 0 and nf > 0 and fopt.mode != OFF:
         for c in range(nf):
             wc.fWprev[c] = w.fWprev[c]
             wc.fT[c] = 0.0
         zb = scratch[1, :nf]
         zb[:] = 0.0
-        info = scratch[2, :4]
-        friction_solve(m, wc, q, v, u_prev, zb, fmode, ftol, fmaxit, scratch[3], info)
+        info = scratch[2, :N_INFO]
+        friction_solve(m, wc, q, v, u_prev, zb, fopt, scratch[3], info)
         if info[INFO_STATUS] == NOT_SPD:
             return False
         for c in range(nf):

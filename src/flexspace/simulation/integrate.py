@@ -19,9 +19,10 @@ import numpy as np
 from numba import njit
 
 from flexspace.dynamics.kinematics import coordinate_rates
-from flexspace.dynamics.friction import (ADAMS, IMPLICIT, INFO_ITER, INFO_RESIDUAL, INFO_STATUS, LAGGED, LUGRE, NOT_CONVERGED, NOT_SPD,
-                       OFF, STUCK, friction_outputs, friction_solve, lugre_rate, stick_impulse, surface_speed)
-from flexspace.simulation.feedback import feedback_force
+from flexspace.dynamics.friction import (ADAMS, IMPLICIT, INFO_ITER, INFO_RESIDUAL, INFO_STATUS, LAGGED, LUGRE, N_INFO,
+                                         NOT_CONVERGED, NOT_SPD, OFF, STUCK, FrictionOptions, friction_options,
+                                         friction_outputs, friction_solve, lugre_rate, stick_impulse, surface_speed)
+from flexspace.simulation.feedback import ControlLoop, feedback_force
 from flexspace.errors import NumericalError
 from flexspace.model.compiled import FR_STICK, FR_VS, FREE, workspace
 
@@ -44,6 +45,10 @@ class SineInput:
         om = np.broadcast_to(np.asarray(self.omega, float), (nv,)).copy()
         ph = np.broadcast_to(np.asarray(self.phase, float), (nv,)).copy()
         return u0, amp, om, ph
+
+    def table(self, nv: int) -> "SineTable":
+        """The input as the compiled loop evaluates it (:data:`SineTable`)."""
+        return sine_table(*self.arrays(nv))
 
     def __call__(self, t, q=None, v=None):
         u0, amp, om, ph = self.arrays(np.size(self.u0))
@@ -94,7 +99,68 @@ def _normalize_quaternions(m, q):
 
 
 N_OUT_FRICTION = 7  # columns of friction.friction_outputs
-N_INFO = 4  # friction loop info per sample: iterations, residual, status, newton iterations
+
+# Records of the compiled loop (namedtuples of arrays and numbers, like ModelArrays and Workspace):
+# each is built once per run, or per segment for the scalar ones, by the caller.
+
+# The compiled input u(t) = u0 + amplitude sin(omega t + phase) (N, N m; rad/s, rad), per
+# coordinate of v: a SineInput's table (sine_table); a constant input has amplitude zero.
+SineTable = namedtuple("SineTable", ["u0", "amplitude", "omega", "phase"])
+
+# The integrated state (q: nq coordinates, v: nv speeds, z: the LuGre bristle states, one per
+# friction joint, m), advanced in place; the same record holds a state's rate (q_dot, v_dot, z_dot).
+State = namedtuple("State", ["q", "v", "z"])
+
+# Options fixed for a run: the step dt (s), a sample every ``every`` steps, the blow-up speed
+# limit max_speed, kink_substeps (1 = off; rk4_segment) and the friction loop's FrictionOptions.
+StepOptions = namedtuple("StepOptions", ["dt", "every", "max_speed", "kink_substeps", "friction"])
+
+# One call of rk4_segment: ``nsteps`` steps from time t0 = step0 * dt (s; global step index
+# step0), samples written from output row row0 on.
+Segment = namedtuple("Segment", ["t0", "step0", "nsteps", "row0"])
+
+# One call of rk4_feedback: control cycles c0 .. c1-1 of ``hold`` steps each, of a run of
+# ``nsteps`` steps, samples written from output row row0 on.
+Cycles = namedtuple("Cycles", ["c0", "c1", "hold", "nsteps", "row0"])
+
+# The recorded samples, one row each: q (n x nq), v (n x nv), u (n x nv, applied forces),
+# friction (n x n_friction x N_OUT_FRICTION, friction.friction_outputs), info (n x N_INFO,
+# columns INFO_*), bristle (n x n_friction, LuGre states), impulse_loss (n, J, cumulative).
+SampleBuffers = namedtuple("SampleBuffers", ["q", "v", "u", "friction", "info", "bristle", "impulse_loss"])
+
+# Run counters: a float array of N_ACC entries (run_counters), updated in place by the loop:
+ACC_IMPULSE_LOSS = 0  # energy removed by stick impulses (J)
+ACC_NONCONVERGED = 1  # evaluations whose friction loop did not converge
+ACC_MAX_ITER = 2  # largest loop iteration count of an evaluation
+ACC_MAX_RESIDUAL = 3  # largest loop residual of an evaluation
+ACC_EVALUATIONS = 4  # dynamics evaluations
+ACC_REFINED_STEPS = 5  # steps redone in kink substeps
+ACC_ITER_SUM = 6  # the loop's residual evaluations, summed over the evaluations
+N_ACC = 7
+
+
+def run_counters() -> np.ndarray:
+    """Zeroed run counters (ACC_* entries)."""
+    return np.zeros(N_ACC)
+
+
+def sine_table(u0, amplitude, omega, phase) -> SineTable:
+    """A :data:`SineTable` of contiguous float arrays (one compiled specialisation)."""
+    return SineTable(*(np.ascontiguousarray(x, dtype=np.float64) for x in (u0, amplitude, omega, phase)))
+
+
+def step_options(dt, every, max_speed, kink_substeps, friction: FrictionOptions) -> StepOptions:
+    """A :data:`StepOptions` with the field types fixed (float, int, float, int, FrictionOptions)."""
+    return StepOptions(float(dt), int(every), float(max_speed), int(kink_substeps),
+                       friction_options(friction.mode, friction.tol, friction.max_iter))
+
+
+def sample_buffers(nout: int, nq: int, nv: int, nf: int) -> SampleBuffers:
+    """Output arrays for ``nout`` samples."""
+    return SampleBuffers(q=np.empty((nout, nq)), v=np.empty((nout, nv)), u=np.empty((nout, nv)),
+                         friction=np.zeros((nout, nf, N_OUT_FRICTION)), info=np.zeros((nout, N_INFO)),
+                         bristle=np.zeros((nout, nf)), impulse_loss=np.zeros(nout))
+
 
 # The RK4 loop's work arrays, allocated once per run by the caller: the loop is compiled without
 # Numba's reference counting (_nrt=False), which forbids allocation inside it (docs/performance.md).
@@ -115,66 +181,78 @@ def step_buffers(nq: int, nv: int, nz: int) -> StepBuffers:
 
 
 @njit(cache=True, inline="always")
-def _rhs(m, w, q, v, zb, u0, amp, om, ph, t, fmode, ftol, fmaxit, qd, vd, zd, u, info):
-    """State derivative at ``t``: q_dot, v_dot (with friction), LuGre z_dot. False if the
-    evaluation failed (Z not positive definite)."""
+def _rhs(m, w, x, sine, t, fopt, dx, u, info):
+    """State derivative at ``t`` of the state ``x`` (:data:`State`) under the input ``sine``
+    (:data:`SineTable`, its value into ``u``) into ``dx``: q_dot, v_dot (with friction, loop
+    ``fopt``: :data:`FrictionOptions`, its ``info``), LuGre z_dot. False if the evaluation
+    failed (Z not positive definite)."""
+    u0, amp, om, ph = sine.u0, sine.amplitude, sine.omega, sine.phase
     for k in range(u.size):
         u[k] = u0[k] + amp[k] * np.sin(om[k] * t + ph[k]) if amp[k] != 0.0 else u0[k]
-    coordinate_rates(m, q, v, qd)
-    friction_solve(m, w, q, v, u, zb, fmode, ftol, fmaxit, vd, info)
+    coordinate_rates(m, x.q, x.v, dx.q)
+    friction_solve(m, w, x.q, x.v, u, x.z, fopt, dx.v, info)
+    zb, zd, v = x.z, dx.z, x.v
     for k in range(zb.size):
         zd[k] = lugre_rate(m.fr_par[k], v[m.fr_v[k]], zb[k]) if m.fr_law[k] == LUGRE else 0.0
     return info[INFO_STATUS] != NOT_SPD
 
 
 @njit(cache=True, _nrt=False)
-def _record(m, w, q, v, zb, u0, amp, om, ph, t, fmode, ftol, fmaxit, row, out_q, out_v, out_u, out_f, out_info,
-            out_z, out_loss, loss, buf):
-    """Output row ``row``: the state, the input, and the friction outputs of an evaluation at it."""
+def _record(m, w, x, sine, t, fopt, row, out, loss, buf):
+    """Output row ``row`` of ``out`` (:data:`SampleBuffers`): the state ``x``, the input, the
+    friction outputs of an evaluation at it and the impulse loss ``loss`` (J) so far."""
     u, info = buf.ru, buf.rinfo
     for k in range(info.size):
         info[k] = 0.0
-    _rhs(m, w, q, v, zb, u0, amp, om, ph, t, fmode, ftol, fmaxit, buf.rq, buf.rv, buf.rz, u, info)
-    _copy(out_q[row], q)
-    _copy(out_v[row], v)
-    _copy(out_u[row], u)
-    _copy(out_z[row], zb)
-    _copy(out_info[row], info)
-    out_loss[row] = loss
-    if zb.size > 0:
-        friction_outputs(m, w, v, out_f[row])
+    _rhs(m, w, x, sine, t, fopt, State(buf.rq, buf.rv, buf.rz), u, info)
+    _copy(out.q[row], x.q)
+    _copy(out.v[row], x.v)
+    _copy(out.u[row], u)
+    _copy(out.bristle[row], x.z)
+    _copy(out.info[row], info)
+    out.impulse_loss[row] = loss
+    if x.z.size > 0:
+        friction_outputs(m, w, x.v, out.friction[row])
 
 
 @njit(cache=True, _nrt=False)
-def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om, ph, fmode, ftol, fmaxit,
-                max_speed, row0, out_q, out_v, out_u, out_f, out_info, out_z, out_loss, acc, kink_substeps, buf):
-    """Classical RK4 over ``nsteps`` steps from ``t0`` (global step index ``step0``),
-    advancing ``q, v, zb`` in place, writing a sample after every global step that is a
-    multiple of ``every``, from output row ``row0`` on.
+def rk4_segment(m, w, x, prev, seg, sine, opts, out, acc, buf):
+    """Classical RK4 over ``seg.nsteps`` steps from ``seg.t0`` (global step index ``seg.step0``;
+    :data:`Segment`), advancing the state ``x`` (:data:`State`) in place, writing a sample into
+    ``out`` (:data:`SampleBuffers`) after every global step that is a multiple of ``opts.every``,
+    from output row ``seg.row0`` on. ``sine``: the input (:data:`SineTable`); ``opts``:
+    :data:`StepOptions`.
 
-    Friction (``fmode``: friction.IMPLICIT / LAGGED / OFF) is solved at every stage. At
-    each step start, joints that are held, or whose slip rate changed sign during the last
-    step, get their slip rate zeroed by an internal impulse (friction.stick_impulse);
-    ``acc[0]`` accumulates its energy loss (J), ``acc[1]`` counts evaluations whose
-    friction loop did not converge, ``acc[2]``/``acc[3]`` the largest iteration count
-    and residual, ``acc[4]`` counts evaluations, ``acc[5]`` steps redone in substeps and
-    ``acc[6]`` sums the loop's residual evaluations.
+    Friction (``opts.friction.mode``: friction.IMPLICIT / LAGGED / OFF) is solved at every
+    stage. At each step start, joints that are held, or whose slip rate changed sign during the
+    last step, get their slip rate zeroed by an internal impulse (friction.stick_impulse). The run
+    counters ``acc`` (run_counters) gain: ``acc[ACC_IMPULSE_LOSS]`` the impulses' energy loss (J),
+    ``acc[ACC_NONCONVERGED]`` the evaluations whose friction loop did not converge,
+    ``acc[ACC_MAX_ITER]``/``acc[ACC_MAX_RESIDUAL]`` the largest iteration count and residual,
+    ``acc[ACC_EVALUATIONS]`` the evaluations, ``acc[ACC_REFINED_STEPS]`` the steps redone in
+    substeps and ``acc[ACC_ITER_SUM]`` the loop's residual evaluations.
 
-    ``kink_substeps`` > 1: a step in which the friction torque passes a kink is redone in that
-    many substeps (RK4 loses its order across one): the slip speed of an adams-law joint
+    ``opts.kink_substeps`` > 1: a step in which the friction torque passes a kink is redone in
+    that many substeps (RK4 loses its order across one): the slip speed of an adams-law joint
     crossing ``v_s`` or ``1.5 v_s`` (where its STEP blends join, C1) or a component of a
     friction joint's load changing sign (``|F_x|`` and the norms in the load, C0); see
     :func:`_kinks`.
     Returns ``(rows_written, steps_done, code, index)``: code 0 ok, 1 Z
     not positive definite, 2 non-finite coordinate ``index`` (q then v), 3 speed
-    ``index`` above ``max_speed``. ``prev`` carries the friction joints' slip rates at the
+    ``index`` above ``opts.max_speed``. ``prev`` carries the friction joints' slip rates at the
     last step start (for the zero-crossing test) from one segment to the next. ``buf``: the
     work arrays (:func:`step_buffers`); compiled without reference counting, nothing allocated.
     """
+    q, v, zb = x.q, x.v, x.z
+    t0, step0, nsteps, row0 = seg.t0, seg.step0, seg.nsteps, seg.row0
+    dt, every, max_speed, kink_substeps = opts.dt, opts.every, opts.max_speed, opts.kink_substeps
+    fopt = opts.friction
+    fmode = fopt.mode
     nq = q.size
     nv = v.size
     nz = zb.size
     qa, va, za, kq, kv, kz, u, info, hit = buf.qa, buf.va, buf.za, buf.kq, buf.kv, buf.kz, buf.u, buf.info, buf.hit
+    xa = State(qa, va, za)  # a stage's state
     crossed = buf.crossed  # slip rate changed sign at a stage of the last step
     q_s, v_s, z_s, prev_s, crossed_s, kinked = buf.q_s, buf.v_s, buf.z_s, buf.prev_s, buf.crossed_s, buf.kinked
     W_start = buf.W_start  # friction joint loads at the step start
@@ -210,10 +288,9 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
                     _axpy(qa, q, h, kq[s - 1])
                     _axpy(va, v, h, kv[s - 1])
                     _axpy(za, zb, h, kz[s - 1])
-                if not _rhs(m, w, qa, va, za, u0, amp, om, ph, ts + h, fmode, ftol, fmaxit, kq[s], kv[s], kz[s], u,
-                            info):
+                if not _rhs(m, w, xa, sine, ts + h, fopt, State(kq[s], kv[s], kz[s]), u, info):
                     return rows, step, 1, -1
-                acc[4] += 1.0
+                acc[ACC_EVALUATIONS] += 1.0
                 if s == 0 and fmode != OFF and nz > 0:
                     if not impulse:  # held joints and joints that crossed zero: slip rate zeroed, stage redone
                         n = 0
@@ -224,7 +301,7 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
                                     hit[n] = k
                                     n += 1
                         if n > 0:
-                            acc[0] += stick_impulse(m, w, v, hit, n)
+                            acc[ACC_IMPULSE_LOSS] += stick_impulse(m, w, v, hit, n)
                             impulse = True
                             continue
                     if fmode == LAGGED:
@@ -256,7 +333,7 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
                     _copy(prev, prev_s)
                     _copy(crossed, crossed_s)
                     nsub = kink_substeps
-                    acc[5] += 1.0
+                    acc[ACC_REFINED_STEPS] += 1.0
                     continue
             sub += 1
         for k in range(nq):
@@ -268,43 +345,45 @@ def rk4_segment(m, w, q, v, zb, prev, t0, step0, dt, nsteps, every, u0, amp, om,
             if abs(v[k]) > max_speed:
                 return rows, step + 1, 3, k
         if (step0 + step + 1) % every == 0:
-            _record(m, w, q, v, zb, u0, amp, om, ph, t0 + (step + 1) * dt, fmode, ftol, fmaxit, row0 + rows,
-                    out_q, out_v, out_u, out_f, out_info, out_z, out_loss, acc[0], buf)
+            _record(m, w, x, sine, t0 + (step + 1) * dt, fopt, row0 + rows, out, acc[ACC_IMPULSE_LOSS], buf)
             rows += 1
     return rows, nsteps, 0, -1
 
 
 @njit(cache=True)
-def rk4_feedback(m, w, wc, law, q, v, zb, prev, q_start, u, u_prev, scratch, c0, c1, hold, dt, nsteps, every,
-                 fmode, ftol, fmaxit, max_speed, row0, out_q, out_v, out_u, out_f, out_info, out_z, out_loss, acc,
-                 u_log, kink_substeps, buf):
-    """Control cycles ``c0 .. c1-1`` of a sampled feedback law (feedback.py) held over ``hold``
-    RK4 steps each, all compiled: at each cycle the law's output ``u`` at the current state
-    (logged in ``u_log[c]``), then :func:`rk4_segment`. Cycle 0 also records sample 0.
-    ``u_prev`` carries the last cycle's output; ``scratch``: (5, nv). Returns ``(rows_written, steps_done, code,
-    index)`` as rk4_segment, counting from cycle ``c0``."""
+def rk4_feedback(m, w, x, prev, ctl, cycles, opts, out, acc, buf):
+    """Control cycles ``cycles.c0 .. cycles.c1-1`` (:data:`Cycles`) of the sampled feedback law
+    ``ctl.law`` (feedback.py; ``ctl``: :data:`feedback.ControlLoop`) held over ``cycles.hold``
+    RK4 steps each, all compiled: at each cycle the law's output ``ctl.u`` at the current state
+    (logged in ``ctl.u_log[c]``), then :func:`rk4_segment` (``x``, ``prev``, ``opts``, ``out``,
+    ``acc``, ``buf`` as there). Cycle 0 also records sample 0. ``ctl.u_prev`` carries the last
+    cycle's output; ``ctl.scratch``: (5, nv). Returns ``(rows_written, steps_done, code, index)``
+    as rk4_segment, counting from cycle ``c0``."""
+    q, v = x.q, x.v
+    u, u_prev, u_log = ctl.u, ctl.u_prev, ctl.u_log
+    hold, nsteps, row0 = cycles.hold, cycles.nsteps, cycles.row0
+    dt = opts.dt
     nv = v.size
-    zero = scratch[4]
+    zero = ctl.scratch[4]
+    sine = SineTable(u, zero, zero, zero)  # the held output
     rows = 0
     done = 0
-    for c in range(c0, c1):
+    for c in range(cycles.c0, cycles.c1):
         k = c * hold
         if k >= nsteps:
             break
-        if not feedback_force(m, w, wc, law, c, q, v, q_start, u_prev, fmode, ftol, fmaxit, scratch[:4], u):
+        if not feedback_force(m, w, ctl, c, q, v, opts.friction):
             return rows, done, 1, -1
         for r in range(nv):
             u_log[c, r] = u[r]
             u_prev[r] = u[r]
             zero[r] = 0.0
         if c == 0:
-            _record(m, w, q, v, zb, u, zero, zero, zero, 0.0, fmode, ftol, fmaxit, row0, out_q, out_v, out_u,
-                    out_f, out_info, out_z, out_loss, 0.0, buf)
+            _record(m, w, x, sine, 0.0, opts.friction, row0, out, 0.0, buf)
             rows += 1
         n = min(hold, nsteps - k)
-        r, s_done, code, idx = rk4_segment(m, w, q, v, zb, prev, k * dt, k, dt, n, every, u, zero, zero, zero,
-                                           fmode, ftol, fmaxit, max_speed, row0 + rows, out_q, out_v, out_u,
-                                           out_f, out_info, out_z, out_loss, acc, kink_substeps, buf)
+        r, s_done, code, idx = rk4_segment(m, w, x, prev, Segment(k * dt, k, n, row0 + rows), sine, opts, out, acc,
+                                           buf)
         rows += r
         done += s_done
         if code:
@@ -364,11 +443,12 @@ def _kinks(m, v, va, W_start, W, kinked):
 
 @njit(cache=True, inline="always")
 def _track(info, acc):
+    """An evaluation's friction loop ``info`` (INFO_*) into the run counters ``acc`` (ACC_*)."""
     if info[INFO_STATUS] == NOT_CONVERGED:
-        acc[1] += 1.0
-    acc[2] = max(acc[2], info[INFO_ITER])
-    acc[6] += info[INFO_ITER]
-    acc[3] = max(acc[3], info[INFO_RESIDUAL])
+        acc[ACC_NONCONVERGED] += 1.0
+    acc[ACC_MAX_ITER] = max(acc[ACC_MAX_ITER], info[INFO_ITER])
+    acc[ACC_ITER_SUM] += info[INFO_ITER]
+    acc[ACC_MAX_RESIDUAL] = max(acc[ACC_MAX_RESIDUAL], info[INFO_RESIDUAL])
 
 
 def _failure_message(robot, t, code, index):
@@ -443,17 +523,13 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
     m = robot.model
     nf = m.fr_body.size
     nout = nsteps // every + 1
-    out_q = np.empty((nout, robot.nq))
-    out_v = np.empty((nout, robot.nv))
-    out_u = np.empty((nout, robot.nv))
-    out_f = np.zeros((nout, nf, N_OUT_FRICTION))
-    out_info = np.zeros((nout, N_INFO))
-    out_z = np.zeros((nout, nf))
-    out_loss = np.zeros(nout)
-    acc = np.zeros(7)
+    out = sample_buffers(nout, robot.nq, robot.nv, nf)
+    acc = run_counters()
+    opts = step_options(dt, every, max_speed, kink_substeps, friction_options(fmode, ftol, fmaxit))
     w = workspace(m)
     buf = step_buffers(robot.nq, robot.nv, nf)
     q, v, zb = q0.copy(), v0.copy(), np.zeros(nf)
+    x = State(q, v, zb)
     prev = v[m.fr_v].copy()
     zero = np.zeros(robot.nv)
     sine = isinstance(inputs, SineInput)
@@ -481,16 +557,14 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
         wc = workspace(m)
         ncyc = law.traj.shape[0]
         u_log = np.zeros((ncyc, robot.nv))
-        u, u_prev, scratch = np.zeros(robot.nv), np.zeros(robot.nv), np.zeros((5, robot.nv))
-        q_start = q.copy()
+        ctl = ControlLoop(law=law, wc=wc, q_start=q.copy(), u=np.zeros(robot.nv), u_prev=np.zeros(robot.nv),
+                          scratch=np.zeros((5, robot.nv)), u_log=u_log)
         chunk = max(1, ncyc // 50) if progress is not None else ncyc
         rows = step = 0
         code, idx = 0, -1
         for c0 in range(0, ncyc, chunk):
-            r, s_done, code, idx = rk4_feedback(m, w, wc, law, q, v, zb, prev, q_start, u, u_prev, scratch, c0,
-                                                min(ncyc, c0 + chunk), hold, dt, nsteps, every, fmode, ftol, fmaxit,
-                                                max_speed, rows, out_q, out_v, out_u, out_f, out_info, out_z,
-                                                out_loss, acc, u_log, kink_substeps, buf)
+            cycles = Cycles(int(c0), int(min(ncyc, c0 + chunk)), int(hold), int(nsteps), int(rows))
+            r, s_done, code, idx = rk4_feedback(m, w, x, prev, ctl, cycles, opts, out, acc, buf)
             rows += r
             step += s_done
             if progress is not None:
@@ -498,53 +572,51 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
             if code:
                 break
         ran = -(-step // hold) if step else 0
-        inputs.record_log(np.arange(ncyc)[:max(ran, 1)] * hold * dt, u_log[:max(ran, 1)], q_start)
-        return _result(robot, m, nf, nout, every, dt, rows, step, code, idx, acc, strict, out_q, out_v, out_u,
-                       out_f, out_info, out_z, out_loss)
-    first = inputs.arrays(robot.nv) if sine else (u_at(0.0), zero, zero, zero)
-    _record(m, w, q, v, zb, *first, 0.0, fmode, ftol, fmaxit, 0, out_q, out_v, out_u, out_f, out_info, out_z,
-            out_loss, 0.0, buf)
+        inputs.record_log(np.arange(ncyc)[:max(ran, 1)] * hold * dt, u_log[:max(ran, 1)], ctl.q_start)
+        return _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out)
+    first = inputs.table(robot.nv) if sine else sine_table(u_at(0.0), zero, zero, zero)
+    _record(m, w, x, first, 0.0, opts.friction, 0, out, 0.0, buf)
     rows, step, code, idx = 1, 0, 0, -1
     k = 0
     while k < nsteps and not code:
         n = min(hold, nsteps - k)
-        args = first if (k == 0 or sine) else (u_at(k * dt), zero, zero, zero)
+        table = first if (k == 0 or sine) else sine_table(u_at(k * dt), zero, zero, zero)
         if not sine:
-            u_prev = args[0]
-        r, s_done, code, idx = rk4_segment(m, w, q, v, zb, prev, k * dt, k, dt, n, every, *args, fmode, ftol,
-                                           fmaxit, max_speed, rows, out_q, out_v, out_u, out_f, out_info, out_z,
-                                           out_loss, acc, kink_substeps, buf)
+            u_prev = table.u0
+        r, s_done, code, idx = rk4_segment(m, w, x, prev, Segment(float(k * dt), int(k), int(n), int(rows)), table,
+                                           opts, out, acc, buf)
         rows += r
         step = k + s_done
         k += n
         if progress is not None:
             progress(step * dt, nsteps * dt)
-    return _result(robot, m, nf, nout, every, dt, rows, step, code, idx, acc, strict, out_q, out_v, out_u, out_f,
-                   out_info, out_z, out_loss)
+    return _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out)
 
 
-def _result(robot, m, nf, nout, every, dt, rows, step, code, idx, acc, strict, out_q, out_v, out_u, out_f, out_info,
-            out_z, out_loss):
-    """The SimulationResult of an RK4 run from its output arrays (``rows`` written, ``step``
-    steps done, failure ``code``/``idx`` as rk4_segment's)."""
+def _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out):
+    """The SimulationResult of an RK4 run from its output arrays ``out`` (:data:`SampleBuffers`;
+    ``rows`` written), ``step`` steps done, failure ``code``/``idx`` as rk4_segment's and the
+    run counters ``acc`` (ACC_*)."""
     t = np.arange(nout) * every * dt
-    stats = {"steps": int(step), "evaluations": int(acc[4]), "refined_steps": int(acc[5]), "dt": dt,
-             "impulse_loss": float(acc[0]),
-             "friction_nonconverged": int(acc[1]), "friction_max_iterations": int(acc[2]),
-             "friction_max_residual": float(acc[3]),
-             "friction_mean_iterations": float(acc[6] / acc[4]) if acc[4] else 0.0}
+    n_eval = acc[ACC_EVALUATIONS]
+    stats = {"steps": int(step), "evaluations": int(n_eval), "refined_steps": int(acc[ACC_REFINED_STEPS]), "dt": dt,
+             "impulse_loss": float(acc[ACC_IMPULSE_LOSS]),
+             "friction_nonconverged": int(acc[ACC_NONCONVERGED]), "friction_max_iterations": int(acc[ACC_MAX_ITER]),
+             "friction_max_residual": float(acc[ACC_MAX_RESIDUAL]),
+             "friction_mean_iterations": float(acc[ACC_ITER_SUM] / n_eval) if n_eval else 0.0}
     status, message = "ok", ""
     if code:
         status, message = "failed", _failure_message(robot, step * dt, code, idx)
-    elif strict and acc[1] > 0:
-        status, message = "failed", (f"friction loop did not converge in {int(acc[1])} evaluations "
-                                     f"(largest residual {acc[3]:.3g}); rerun with friction='lagged' or a smaller dt")
-    res = SimulationResult(t[:rows].copy(), out_q[:rows].copy(), out_v[:rows].copy(), out_u[:rows].copy(),
+    elif strict and acc[ACC_NONCONVERGED] > 0:
+        status, message = "failed", (f"friction loop did not converge in {int(acc[ACC_NONCONVERGED])} evaluations "
+                                     f"(largest residual {acc[ACC_MAX_RESIDUAL]:.3g}); rerun with friction='lagged' "
+                                     "or a smaller dt")
+    res = SimulationResult(t[:rows].copy(), out.q[:rows].copy(), out.v[:rows].copy(), out.u[:rows].copy(),
                            robot.q_labels, robot.v_labels, status, message, step * dt, stats)
-    res.friction = out_f[:rows].copy()
-    res.friction_info = out_info[:rows].copy()
-    res.bristle = out_z[:rows].copy()
-    res.impulse_loss = out_loss[:rows].copy()
+    res.friction = out.friction[:rows].copy()
+    res.friction_info = out.info[:rows].copy()
+    res.bristle = out.bristle[:rows].copy()
+    res.impulse_loss = out.impulse_loss[:rows].copy()
     res.friction_joints = [robot.friction_joint_names[k] for k in range(nf)]
     return res
 
