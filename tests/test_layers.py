@@ -139,3 +139,40 @@ def test_benchmarks_have_no_import_circle():
     for a, deps in graph.items():
         for b in deps:
             assert a not in graph.get(b, ()), f"benchmarks/{a}.py and benchmarks/{b}.py import each other"
+
+
+MAX_KERNEL_PARAMETERS = 10
+
+
+def njit_functions(path: Path):
+    """(name, line, parameter count) of every function in the file decorated by ``njit``
+    (``@njit``, ``@njit(...)``, ``@numba.njit(...)``)."""
+    tree = ast.parse(path.read_text(), str(path))
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.FunctionDef):
+            continue
+        for d in node.decorator_list:
+            f = d.func if isinstance(d, ast.Call) else d
+            name = f.id if isinstance(f, ast.Name) else f.attr if isinstance(f, ast.Attribute) else ""
+            if name == "njit":
+                a = node.args
+                n = len(a.posonlyargs) + len(a.args) + len(a.kwonlyargs) + (a.vararg is not None) + (a.kwarg is not None)
+                yield node.name, node.lineno, n
+                break
+
+
+def test_every_kernel_signature_is_short():
+    """Issue 21: a compiled kernel takes at most MAX_KERNEL_PARAMETERS parameters; state, inputs,
+    options and outputs travel in named records (namedtuples, as ModelArrays and Workspace)."""
+    kernels = [(p, *k) for p in sources() for k in njit_functions(p)]
+    assert len(kernels) > 50, "the checker finds the kernels"
+    long = [f"{p.relative_to(SRC)}:{line} {name} has {n} parameters" for p, name, line, n in kernels
+            if n > MAX_KERNEL_PARAMETERS]
+    assert not long, f"kernels with more than {MAX_KERNEL_PARAMETERS} parameters:\n" + "\n".join(long)
+
+
+def test_the_kernel_checker_counts_parameters(tmp_path):
+    f = tmp_path / "k.py"
+    f.write_text("from numba import njit\nimport numba\n\n@njit(cache=True)\ndef a(x, y, *z, w=1):\n    pass\n\n"
+                 "@numba.njit\ndef b(x):\n    pass\n\ndef c(x, y):\n    pass\n")
+    assert list(njit_functions(f)) == [("a", 5, 4), ("b", 9, 1)]
