@@ -35,7 +35,7 @@ def clamped_beam(L=2.0, rhoA=8.0, EIy=5000.0, EIz=8000.0, my=4, mz=3, gravity=(0
     d = {"gravity": list(gravity),
          "bodies": [{"name": "base", "type": "rigid", "mass": 10.0, "inertia": [1, 1, 1]},
                     {"name": "beam", "type": "beam", "length": L, "rhoA": rhoA, "EIy": EIy, "EIz": EIz,
-                     "modes_y": my, "modes_z": mz, "damping_ratio": 0.0}],
+                     "modes_y": my, "modes_z": mz, "damping_ratio": 0.0, "basis": "cantilever"}],
          "joints": [{"name": "ground", "type": "fixed", "child": "base"},
                     {"name": "clamp", "type": "fixed", "parent": "base", "child": "beam", "at": [0.5, 0, 0]}]}
     return flexspace.robot_from_dict(d)
@@ -248,7 +248,7 @@ def run_pinocchio(model, info, t_end, dt):
 def run_flexspace(L, rhoA, EIy, EIz, modes, base_com, base_I, joint_at, joint_axis, t_end, dt):
     d = {"bodies": [{"name": "base", "type": "rigid", "mass": MB2, "com": list(base_com), "inertia": list(base_I)},
                     {"name": "beam", "type": "beam", "length": L, "rhoA": rhoA, "EIy": EIy, "EIz": EIz,
-                     "modes_y": modes, "modes_z": modes, "damping_ratio": 0.0}],
+                     "modes_y": modes, "modes_z": modes, "damping_ratio": 0.0, "basis": "cantilever"}],
          "joints": [{"name": "fb", "type": "free", "child": "base"},
                     {"name": "j", "type": "revolute", "parent": "base", "child": "beam", "at": list(joint_at),
                      "axis": list(joint_axis)}]}

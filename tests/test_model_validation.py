@@ -15,7 +15,8 @@ def base_robot():
         "bodies": [
             {"name": "base", "type": "rigid", "mass": 100.0, "inertia": [10.0, 10.0, 10.0]},
             {"name": "arm", "type": "rigid", "mass": 2.0, "com": [0.5, 0, 0], "inertia": [0.01, 0.2, 0.2]},
-            {"name": "beam", "type": "beam", "length": 1.0, "rhoA": 2.0, "EIy": 100.0, "EIz": 100.0},
+            {"name": "beam", "type": "beam", "length": 1.0, "rhoA": 2.0, "EIy": 100.0, "EIz": 100.0,
+             "basis": "cantilever"},
         ],
         "joints": [
             {"name": "base", "type": "free", "child": "base"},

@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 from pydantic import ValidationError
 
-from .build import Marker, ModelError, PhysicalBody, TreeBody, compile_arrays, expand_tree, physical_body
+from .build import (Marker, ModelError, PhysicalBody, TreeBody, beam_attachments, compile_arrays, expand_tree,
+                    physical_body)
 from .compiled import ModelArrays
 from .schema import RobotFile
 
@@ -73,7 +74,8 @@ def description_from_dict(data: dict, source: str = "<dict>", base_dir: Path | N
     for k, b in enumerate(spec.bodies):
         if b.name in bodies:
             raise ModelError(f"{source}: bodies[{k}].name: body name '{b.name}' is used twice")
-        bodies[b.name] = physical_body(b, source, k, base_dir)
+        attach = beam_attachments(spec, b.name, b.length) if b.type == "beam" else ()
+        bodies[b.name] = physical_body(b, source, k, base_dir, attach)
     names = set()
     for k, j in enumerate(spec.joints):
         subs = [(f"joints[{k}].name", j.name)]

@@ -135,3 +135,257 @@ def beam_marker(length, modes_y, modes_z, x):
             Psi[1, cols] = -dphi[:, 0]
         col += count
     return np.array([x, 0.0, 0.0]), Phi, Psi
+
+
+# ---------------------------------------------------------------------------- interface basis
+BASES = ("interface", "cantilever")
+# A static shape is kept when its remainder, after M-orthogonalisation against the normal
+# modes and the static shapes kept before it, has an M-norm of at least DROP_TOL times its
+# own M-norm (sqrt(eps): below it the remainder would carry fewer than half the digits).
+DROP_TOL = 1.5e-8
+_SAME_POINT = 1e-9  # attachment points closer than this fraction of L are one point
+
+
+def interface_points(length: float, xs) -> np.ndarray:
+    """The interface points of a beam: its tip and every interior point ``0 < x < L`` in
+    ``xs`` (m), sorted, duplicates (within 1e-9 L) merged. The root is no interface: every
+    shape is clamped there."""
+    pts = [length]
+    for x in sorted(float(v) for v in xs):
+        if _SAME_POINT * length < x < length * (1 - _SAME_POINT) and all(abs(x - p) > _SAME_POINT * length for p in pts):
+            pts.append(x)
+    return np.array(sorted(pts))
+
+
+def static_shapes(length: float, a: float, x: np.ndarray):
+    """Static deflection of the clamped-free beam under a unit transverse force and under a
+    unit moment at ``a`` (m), each scaled to unit tip deflection (EI drops out).
+
+    Returns ``(phi, dphi, d2phi)``, each (2, len(x)): row 0 the force shape (a cubic up to
+    ``a``, linear beyond; phi'' continuous with a kink at ``a``), row 1 the moment shape (a
+    parabola up to ``a``, linear beyond; phi'' jumps at ``a``). Units -, 1/m, 1/m^2.
+    """
+    x = np.atleast_1d(np.asarray(x, dtype=float))
+    inb = x <= a
+    dF = a * a * (3 * length - a)  # 6 EI w_F(L)
+    dM = a * (2 * length - a)  # 2 EI w_M(L)
+    phi = np.empty((2, x.size))
+    dphi = np.empty_like(phi)
+    d2phi = np.empty_like(phi)
+    phi[0] = np.where(inb, x * x * (3 * a - x), a * a * (3 * x - a)) / dF
+    dphi[0] = np.where(inb, 3 * x * (2 * a - x), 3 * a * a) / dF
+    d2phi[0] = np.where(inb, 6 * (a - x), 0.0) / dF
+    phi[1] = np.where(inb, x * x, a * (2 * x - a)) / dM
+    dphi[1] = np.where(inb, 2 * x, 2 * a) / dM
+    d2phi[1] = np.where(inb, 2.0, 0.0) / dM
+    return phi, dphi, d2phi
+
+
+def quadrature_breaks(length: float, points, segments: int = 16, order: int = 16):
+    """Composite Gauss-Legendre points and weights on ``[0, length]`` whose segment ends
+    include every point of ``points`` (m), so that piecewise polynomials with kinks there
+    are integrated exactly. Starting from ``segments`` equal segments, the grid point
+    nearest to each interior point moves onto it (segments stay within h/2 .. 3h/2); a
+    point whose nearest grid point has already moved adds a breakpoint. Without interior
+    points this is :func:`quadrature` (the same nodes, bit for bit)."""
+    interior = [p for p in points if 0.0 < p < length]
+    if not interior:
+        return quadrature(length, segments, order)
+    h = length / segments
+    grid = list(np.arange(segments + 1) * h)
+    moved = set()
+    extra = []
+    for p in interior:
+        k = int(round(p / h))
+        if 0 < k < segments and k not in moved:
+            grid[k] = p
+            moved.add(k)
+        else:
+            extra.append(p)
+    br = np.unique(np.r_[grid, extra])
+    g, w = np.polynomial.legendre.leggauss(order)
+    a, b = br[:-1, None], br[1:, None]
+    x = a + 0.5 * (g[None, :] + 1.0) * (b - a)
+    return x.ravel(), (0.5 * (b - a) * w[None, :]).ravel()
+
+
+class PlaneBasis:
+    """The interface basis of one bending plane: final shapes as combinations of the
+    normal modes (tip-normalised, :func:`mode_shapes`) and the static shapes of the
+    interface points (:func:`static_shapes`): ``phi_final = coef^T [modes; statics]``."""
+
+    def __init__(self, length, n_modes, points, kept, coef, labels):
+        self.length = length
+        self.n_modes = n_modes
+        self.points = points  # interface points (m)
+        self.kept = kept  # indices of the kept static shapes: 2 k (force at points[k]) and 2 k + 1 (moment)
+        self.coef = coef  # (n_modes + len(kept), n_final)
+        self.post = np.eye(coef.shape[1])  # (n_final, n_final): refinement and scaling
+        self.labels = labels
+
+    @property
+    def size(self) -> int:
+        return self.coef.shape[1]
+
+    def raw(self, x):
+        """phi, dphi, d2phi of the underlying normal modes and kept static shapes at x."""
+        _, p, dp, d2p = mode_shapes(self.length, self.n_modes, x)
+        rows = [(p, dp, d2p)]
+        for k in range(len(self.points)):
+            rows.append(static_shapes(self.length, self.points[k], x))
+        sp = np.concatenate([r[0] for r in rows[1:]])[self.kept]
+        sdp = np.concatenate([r[1] for r in rows[1:]])[self.kept]
+        sd2p = np.concatenate([r[2] for r in rows[1:]])[self.kept]
+        return np.r_[p, sp], np.r_[dp, sdp], np.r_[d2p, sd2p]
+
+    def shapes(self, x):
+        """phi, dphi, d2phi of the final shapes at x: each (n_final, len(x))."""
+        x = np.atleast_1d(np.asarray(x, dtype=float))
+        p, dp, d2p = self.raw(x)
+        P = self.post.T
+        return P @ (self.coef.T @ p), P @ (self.coef.T @ dp), P @ (self.coef.T @ d2p)
+
+
+def interface_plane(length, n_modes, points, rho_a, rho_i, ei, x, w, plane, tol=DROP_TOL):
+    """The interface basis of one plane (see docs/theory.md, "Interface shapes").
+
+    1. Basis functions: the ``n_modes`` clamped-free normal modes, then per interface point
+       the static force and moment shapes, sampled at the quadrature nodes ``x`` (weights
+       ``w``) as vectors whose Euclidean product is the mass product
+       ``int rho_a f g + rho_i f' g' dx``.
+    2. Householder QR of those vectors (normal modes first): ``|R_jj|`` is the M-norm of
+       what column j adds to the columns before it. A static shape whose ratio
+       ``|R_jj| / ||column j||`` is below ``tol`` is dropped (numerically in the span of the
+       rest). ``T = R^-1`` gives an M-orthonormal basis of the subspace.
+    3. Reduced eigenproblem: ``K_r = T^T K T`` with ``K = ei int f'' g'' dx`` by the same
+       quadrature; its eigenvectors give shapes that are M- and K-orthogonal (quasi-modes),
+       sorted by frequency.
+    4. Each shape is scaled to ``max |phi| = 1`` over the nodes and the interface points,
+       signed so that this largest deflection is positive (for a normal mode that is the
+       tip: ``phi(L) = 1``, the cantilever convention).
+
+    The first ``n_modes`` labels are ``mode_<plane>1..``, the rest ``iface_<plane>1..``.
+    Returns a :class:`PlaneBasis`.
+    """
+    from scipy.linalg import eigh, solve_triangular
+
+    _, p, dp, d2p = mode_shapes(length, n_modes, x)
+    st = [static_shapes(length, a, x) for a in points]
+    sp = np.concatenate([s[0] for s in st])
+    sdp = np.concatenate([s[1] for s in st])
+    sd2p = np.concatenate([s[2] for s in st])
+    ma, mi = np.sqrt(rho_a * w), np.sqrt(rho_i * w)
+
+    def vec(f, df):
+        return np.concatenate([ma[:, None] * f.T, mi[:, None] * df.T])  # (2 nodes, cols)
+
+    A_modes = vec(p, dp)
+    A_stat = vec(sp, sdp)
+    kept = []
+    for j in range(A_stat.shape[1]):
+        A = np.column_stack([A_modes, A_stat[:, kept + [j]]])
+        R = np.linalg.qr(A, mode="r")
+        if abs(R[-1, -1]) >= tol * np.linalg.norm(A_stat[:, j]):
+            kept.append(j)
+    A = np.column_stack([A_modes, A_stat[:, kept]])
+    R = np.linalg.qr(A, mode="r")
+    T = solve_triangular(R, np.eye(A.shape[1]))
+    D2 = np.r_[d2p, sd2p[kept]]
+    Kb = ei * np.einsum("ak,bk,k->ab", D2, D2, w)
+    Kr = T.T @ Kb @ T
+    lam, V = eigh(0.5 * (Kr + Kr.T))
+    basis = PlaneBasis(length, n_modes, np.asarray(points, float), kept, T @ V, [])
+    # refinement: the shapes as evaluated (coefficients up to ~1e6 at 20 modes lose digits
+    # to cancellation) re-diagonalised once more, with well-conditioned coefficients
+    f, df, d2f = basis.shapes(x)
+    Ks = ei * np.einsum("ak,bk,k->ab", d2f, d2f, w)
+    Ms = rho_a * np.einsum("ak,bk,k->ab", f, f, w) + rho_i * np.einsum("ak,bk,k->ab", df, df, w)
+    basis.post = eigh(0.5 * (Ks + Ks.T), 0.5 * (Ms + Ms.T))[1]
+    phi = basis.shapes(np.r_[x, points])[0]
+    k = np.argmax(np.abs(phi), axis=1)
+    basis.post = basis.post / phi[np.arange(phi.shape[0]), k][None, :]
+    basis.labels = [f"mode_{plane}{i + 1}" for i in range(n_modes)] + \
+        [f"iface_{plane}{i + 1}" for i in range(basis.size - n_modes)]
+    return basis
+
+
+class InterfaceBasis:
+    """Both planes of a beam's interface basis: y-plane shapes first, then z-plane."""
+
+    def __init__(self, length, planes):
+        self.length = length
+        self.planes = planes  # {"y": PlaneBasis | None, "z": ...}
+
+    @property
+    def size(self) -> int:
+        return sum(b.size for b in self.planes.values() if b is not None)
+
+    def marker(self, x):
+        """Position (m), Phi (3 x s) and Psi (3 x s) of the neutral axis at ``x``."""
+        s = self.size
+        Phi = np.zeros((3, s))
+        Psi = np.zeros((3, s))
+        col = 0
+        for plane, b in self.planes.items():
+            if b is None:
+                continue
+            phi, dphi, _ = b.shapes(np.array([x]))
+            cols = slice(col, col + b.size)
+            if plane == "y":
+                Phi[1, cols] = phi[:, 0]
+                Psi[2, cols] = dphi[:, 0]
+            else:
+                Phi[2, cols] = phi[:, 0]
+                Psi[1, cols] = -dphi[:, 0]
+            col += b.size
+        return np.array([x, 0.0, 0.0]), Phi, Psi
+
+
+def beam_nodes_interface(length, rho_a, ei_y, ei_z, rho_iy, rho_iz, modes_y, modes_z, attach=()):
+    """:func:`beam_nodes` for the interface basis: the normal modes of each plane plus the
+    static force and moment shapes of the tip and of the interior points ``attach`` (m),
+    re-diagonalised (:func:`interface_plane`). A plane with no normal modes stays rigid.
+
+    Returns ``(mass, pos, J, Phi, Psi, K, labels, roots, basis)``; ``roots`` holds the
+    equivalent ``beta L = (omega^2 rhoA L^4 / EI)^(1/4)`` of each shape, ``basis`` the
+    :class:`InterfaceBasis` (for markers).
+    """
+    points = interface_points(length, attach)
+    x, w = quadrature_breaks(length, points)
+    n = x.size
+    planes = {}
+    for plane, count, ei, rho_i in (("y", modes_y, ei_z, rho_iz), ("z", modes_z, ei_y, rho_iy)):
+        planes[plane] = interface_plane(length, count, points, rho_a, rho_i, ei, x, w, plane) if count else None
+    basis = InterfaceBasis(length, planes)
+    s = basis.size
+    mass = rho_a * w
+    pos = np.zeros((n, 3))
+    pos[:, 0] = x
+    J = np.zeros((n, 3, 3))
+    J[:, 0, 0] = (rho_iy + rho_iz) * w
+    J[:, 1, 1] = rho_iy * w
+    J[:, 2, 2] = rho_iz * w
+    Phi = np.zeros((n, 3, s))
+    Psi = np.zeros((n, 3, s))
+    K = np.zeros((s, s))
+    labels, roots = [], []
+    col = 0
+    for plane, ei, rho_i in (("y", ei_z, rho_iz), ("z", ei_y, rho_iy)):
+        b = planes[plane]
+        if b is None:
+            continue
+        phi, dphi, d2phi = b.shapes(x)
+        cols = slice(col, col + b.size)
+        if plane == "y":
+            Phi[:, 1, cols] = phi.T
+            Psi[:, 2, cols] = dphi.T
+        else:
+            Phi[:, 2, cols] = phi.T
+            Psi[:, 1, cols] = -dphi.T
+        Kp = ei * np.einsum("ak,bk,k->ab", d2phi, d2phi, w)
+        Mp = rho_a * np.einsum("ak,bk,k->ab", phi, phi, w) + rho_i * np.einsum("ak,bk,k->ab", dphi, dphi, w)
+        K[cols, cols] = Kp
+        labels += b.labels
+        roots += list((np.diag(Kp) / np.diag(Mp) * rho_a * length**4 / ei) ** 0.25)
+        col += b.size
+    return mass, pos, J, Phi, Psi, K, labels, np.asarray(roots), basis

@@ -54,6 +54,7 @@ class PhysicalBody:
     nodes: dict | None = None  # modal: positions, Phi, Psi, names
     frequencies: np.ndarray | None = None  # rad/s, undamped, clamped at the frame
     mode_roots: np.ndarray | None = None  # beams: beta_n L
+    shapes: beam_modes.InterfaceBasis | None = None  # beams with basis = "interface"
 
     @property
     def n_modes(self) -> int:
@@ -73,7 +74,10 @@ class PhysicalBody:
                     raise ModelError(f"{where}: point {list(at)} is not on the neutral axis of beam "
                                      f"'{self.name}' (0 <= x <= {self.length}, y = z = 0)")
             b = self.beam
-            pos, phi, psi = beam_modes.beam_marker(self.length, b.modes_y, b.modes_z, min(max(x, 0.0), self.length))
+            x = min(max(x, 0.0), self.length)
+            if self.shapes is not None:
+                return Marker(*self.shapes.marker(x))
+            pos, phi, psi = beam_modes.beam_marker(self.length, b.modes_y, b.modes_z, x)
             return Marker(pos, phi, psi)
         if self.kind == "modal":
             nd = self.nodes
@@ -109,8 +113,25 @@ def _modal_damping(K, M, zeta):
     return np.diag(2.0 * zeta * np.sqrt(np.clip(np.diag(K) * np.diag(M), 0.0, None)))
 
 
-def physical_body(spec, source: str, index: int, base_dir: Path | None) -> PhysicalBody:
-    """Invariants, stiffness and damping of one body of the file."""
+def beam_attachments(spec, name: str, length: float) -> list[float]:
+    """x (m) of every point of beam ``name`` where a joint of the file ``spec`` attaches a
+    child. Points that are not on the beam's axis are skipped here (the tree build rejects
+    them with its own message)."""
+    xs = []
+    for j in spec.joints:
+        if j.parent != name:
+            continue
+        if isinstance(j.at, str):
+            if j.at in ("tip", "root"):
+                xs.append(length if j.at == "tip" else 0.0)
+        elif abs(j.at[1]) <= 1e-12 and abs(j.at[2]) <= 1e-12 and 0.0 <= j.at[0] <= length:
+            xs.append(float(j.at[0]))
+    return xs
+
+
+def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=()) -> PhysicalBody:
+    """Invariants, stiffness and damping of one body of the file. ``attach``: x (m) of the
+    child joints on a beam (its interface points, with the tip)."""
     where = f"{source}: bodies[{index}] ('{spec.name}')"
     if isinstance(spec, RigidBody):
         I = spec.inertia_matrix()
@@ -120,13 +141,19 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None) -> Physi
         return PhysicalBody(spec.name, "massless", inv.rigid(0.0, np.zeros(3), np.zeros((3, 3))),
                             np.zeros((0, 0)), np.zeros((0, 0)), [])
     if isinstance(spec, BeamBody):
-        m, pos, J, Phi, Psi, K, labels, roots = beam_modes.beam_nodes(
-            spec.length, spec.rhoA, spec.EIy, spec.EIz, spec.rhoIy, spec.rhoIz, spec.modes_y, spec.modes_z)
+        shapes = None
+        if spec.basis == "cantilever":
+            m, pos, J, Phi, Psi, K, labels, roots = beam_modes.beam_nodes(
+                spec.length, spec.rhoA, spec.EIy, spec.EIz, spec.rhoIy, spec.rhoIz, spec.modes_y, spec.modes_z)
+        else:
+            m, pos, J, Phi, Psi, K, labels, roots, shapes = beam_modes.beam_nodes_interface(
+                spec.length, spec.rhoA, spec.EIy, spec.EIz, spec.rhoIy, spec.rhoIz, spec.modes_y, spec.modes_z,
+                attach)
         I = inv.from_nodes(m, pos, J, Phi, Psi)
         C = _modal_damping(K, I.Me, spec.damping_ratio)
         freq = np.sqrt(np.diag(K) / np.diag(I.Me)) if labels else np.zeros(0)
         return PhysicalBody(spec.name, "beam", I, K, C, labels, length=spec.length, beam=spec,
-                            frequencies=freq, mode_roots=roots)
+                            frequencies=freq, mode_roots=roots, shapes=shapes)
     if isinstance(spec, ModalBody):
         path = Path(spec.data)
         if not path.is_absolute() and base_dir is not None:

@@ -82,6 +82,8 @@ class BeamBody(_Strict):
     modes_y: Annotated[int, Field(ge=0)] = 1
     modes_z: Annotated[int, Field(ge=0)] = 1
     damping_ratio: NonNegFloat = 0.0
+    basis: Literal["interface", "cantilever"] = Field(
+        "interface", description="cantilever modes plus tip/attachment static shapes, or cantilever modes only")
 
     @model_validator(mode="after")
     def _modes(self):
