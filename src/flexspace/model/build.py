@@ -55,6 +55,7 @@ class PhysicalBody:
     nodes: dict | None = None  # modal: positions, Phi, Psi, names
     frequencies: np.ndarray | None = None  # rad/s, undamped, clamped at the frame
     mode_roots: np.ndarray | None = None  # beams: beta_n L
+    shapes: beam_modes.InterfaceBasis | None = None  # beams with basis = "interface"
     geo: inv.GeometricStiffening | None = None  # beams with geometric_stiffening
 
     @property
@@ -76,10 +77,15 @@ class PhysicalBody:
                                      f"'{self.name}' (0 <= x <= {self.length}, y = z = 0)")
             x = min(max(x, 0.0), self.length)
             b = self.beam
-            pos, phi, psi = beam_modes.beam_marker(self.length, b.modes_y, b.modes_z, x)
-            b = self.beam
-            G = (inv.slope_gram_at(lambda xi: beam_modes.axis_shapes(self.length, b.modes_y, b.modes_z, xi)[1], x)
-                 if self.geo is not None else None)
+            if self.shapes is not None:
+                pos, phi, psi = self.shapes.marker(x)
+                axis = self.shapes.axis_shapes
+            else:
+                pos, phi, psi = beam_modes.beam_marker(self.length, b.modes_y, b.modes_z, x)
+
+                def axis(xi):
+                    return beam_modes.axis_shapes(self.length, b.modes_y, b.modes_z, xi)
+            G = inv.slope_gram_at(lambda xi: axis(xi)[1], x) if self.geo is not None else None
             return Marker(pos, phi, psi, G=G)
         if self.kind == "modal":
             nd = self.nodes
@@ -115,8 +121,25 @@ def _modal_damping(K, M, zeta):
     return np.diag(2.0 * zeta * np.sqrt(np.clip(np.diag(K) * np.diag(M), 0.0, None)))
 
 
-def physical_body(spec, source: str, index: int, base_dir: Path | None) -> PhysicalBody:
-    """Invariants, stiffness and damping of one body of the file."""
+def beam_attachments(spec, name: str, length: float) -> list[float]:
+    """x (m) of every point of beam ``name`` where a joint of the file ``spec`` attaches a
+    child. Points that are not on the beam's axis are skipped here (the tree build rejects
+    them with its own message)."""
+    xs = []
+    for j in spec.joints:
+        if j.parent != name:
+            continue
+        if isinstance(j.at, str):
+            if j.at in ("tip", "root"):
+                xs.append(length if j.at == "tip" else 0.0)
+        elif abs(j.at[1]) <= 1e-12 and abs(j.at[2]) <= 1e-12 and 0.0 <= j.at[0] <= length:
+            xs.append(float(j.at[0]))
+    return xs
+
+
+def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=()) -> PhysicalBody:
+    """Invariants, stiffness and damping of one body of the file. ``attach``: x (m) of the
+    child joints on a beam (its interface points, with the tip)."""
     where = f"{source}: bodies[{index}] ('{spec.name}')"
     if isinstance(spec, RigidBody):
         I = spec.inertia_matrix()
@@ -126,14 +149,20 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None) -> Physi
         return PhysicalBody(spec.name, "massless", inv.rigid(0.0, np.zeros(3), np.zeros((3, 3))),
                             np.zeros((0, 0)), np.zeros((0, 0)), [])
     if isinstance(spec, BeamBody):
-        m, pos, J, Phi, Psi, K, labels, roots = beam_modes.beam_nodes(
-            spec.length, spec.rhoA, spec.EIy, spec.EIz, spec.rhoIy, spec.rhoIz, spec.modes_y, spec.modes_z)
+        shapes = None
+        if spec.basis == "cantilever":
+            m, pos, J, Phi, Psi, K, labels, roots = beam_modes.beam_nodes(
+                spec.length, spec.rhoA, spec.EIy, spec.EIz, spec.rhoIy, spec.rhoIz, spec.modes_y, spec.modes_z)
+        else:
+            m, pos, J, Phi, Psi, K, labels, roots, shapes = beam_modes.beam_nodes_interface(
+                spec.length, spec.rhoA, spec.EIy, spec.EIz, spec.rhoIy, spec.rhoIz, spec.modes_y, spec.modes_z,
+                attach)
         I = inv.from_nodes(m, pos, J, Phi, Psi)
         C = _modal_damping(K, I.Me, spec.damping_ratio)
         freq = np.sqrt(np.diag(K) / np.diag(I.Me)) if labels else np.zeros(0)
         geo = inv.beam_geometric_stiffening(m, pos, Psi, spec.length) if spec.geometric_stiffening and labels else None
         return PhysicalBody(spec.name, "beam", I, K, C, labels, length=spec.length, beam=spec,
-                            frequencies=freq, mode_roots=roots, geo=geo)
+                            frequencies=freq, mode_roots=roots, shapes=shapes, geo=geo)
     if isinstance(spec, ModalBody):
         path = Path(spec.data)
         if not path.is_absolute() and base_dir is not None:
