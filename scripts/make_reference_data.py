@@ -31,19 +31,21 @@ Cases (``--only NAME`` runs one; default all):
   mode 1, chordwise at Omega = 10); compared with Southwell omega^2 = omega0^2 + K Omega^2.
   -> tests/data/rotating_beam_frequencies.npz
 - ``paper41``: the paper robot (preset "paper", §4.1): constant drive torques [100, 100,
-  100, 1, 1, 0.1] N m (``robot.joint_actuation() @ torques``), zero initial state, 2 s,
+  100, 1, 1, 0.1] N m (``robot.joint_actuation() @ torques``), zero initial state,
   friction off, beam damping_ratio = 0, at full and 1/5 torques, samples every 0.01 s.
   Model and integrator: ``flexspace.app.crosscheck.segmented_reference`` (each flexible
   link n = 48 segments, hinges about z and y; classical RK4 at omega_max dt = 2, i.e.
-  dt = 1.6e-5 s, below RK4's stability limit 2.83). Convergence over the first 0.3 s of
-  the full torques (the n = 96 chain needs dt = 4e-6 s: 2 s would take ~1 h here):
-  n = 48 vs 96 and omega_max dt = 2 vs 1. Rigid links: ``crosscheck.rigid_reference``
-  (RK4, dt 5e-4 s, checked against dt 1e-3 s). (A Radau integration with the exact ABA
-  Jacobian was tried and dropped: the step torques excite the chain's stiff hinge modes
-  and the error control then resolves them, slower than RK4.)
-  -> tests/data/paper41_segmented.npz
+  dt = 1.6e-5 s, below RK4's stability limit 2.83). DURATION REDUCED to 0.3 s (not the
+  paper's 2 s): on the shared 2-core machine one RK4 step of the n = 48 chain cost ~5 ms
+  of CPU (4 ABA of 210 dof), 2 s = 125 000 steps. Convergence over the first 0.06 s of the
+  full torques: n = 48 vs 96 (dt 4e-6 s) and omega_max dt = 2 vs 1. Rigid links:
+  ``crosscheck.rigid_reference`` (RK4, dt 5e-4 s, checked against dt 1e-3 s). (A Radau
+  integration with the exact ABA Jacobian was tried and dropped: the step torques excite
+  the chain's stiff hinge modes and the error control then resolves them: slower than
+  RK4.) -> tests/data/paper41_segmented.npz
 
-Run time on one (shared) core: spinup ~? min, frequencies ~? s, paper41 ~? min;
+Run time on the shared 2-core machine (load ~7 from other jobs): spinup 893 s, frequencies
+9 s, paper41 ~15 min (three worker processes);
 the measured convergence is printed and stored in each file (see tests/data/README.md).
 
     PYTHONPATH=src .venv/bin/python scripts/make_reference_data.py [--only NAME]
@@ -352,7 +354,7 @@ def _paper_job(job):
 
 
 PAPER_SAMPLE = 0.01
-PAPER_T, PAPER_T_CHECK = 2.0, 0.3
+PAPER_T, PAPER_T_CHECK = 0.3, 0.06  # s; the 2 s of §4.1 take ~1 h per run on the shared machine
 
 
 def case_paper41(args):
@@ -364,7 +366,7 @@ def case_paper41(args):
     t0 = time.perf_counter()
     jobs = {"full": (n, 1.0, PAPER_T, courant), "fifth": (n, 0.2, PAPER_T, courant),
             "full_n96": (n2, 1.0, PAPER_T_CHECK, courant), "full_c1": (n, 1.0, PAPER_T_CHECK, 1.0)}
-    with Pool(min(len(jobs), os.cpu_count() or 1, 3)) as pool:
+    with Pool(3) as pool:
         res = dict(zip(jobs, pool.map(_paper_job, list(jobs.values()))))
     k = len(res["full_n96"]["t"])
     full = res["full"]
@@ -383,7 +385,7 @@ def case_paper41(args):
         R1 = cc.rigid_reference(robot, None, None, u, PAPER_T, 5e-4, PAPER_SAMPLE)
         R2 = cc.rigid_reference(robot, None, None, u, PAPER_T, 1e-3, PAPER_SAMPLE)
         rig[name] = (R1, np.degrees(np.abs(R1["joint_angles"] - R2["joint_angles"]).max()))
-    out = dict(t=full["t"], n=n, n_check=n2, t_check=PAPER_T_CHECK, courant=courant, dt=full["dt"],
+    out = dict(t=full["t"], t_end=PAPER_T, n=n, n_check=n2, t_check=PAPER_T_CHECK, courant=courant, dt=full["dt"],
                torques=TORQUES_41, conv_n_deg=conv_n, conv_dt_deg=conv_dt, conv_n_bound_deg=0.05,
                conv_dt_bound_deg=0.01, theta_full_n96=res["full_n96"]["theta"])
     for name in ("full", "fifth"):

@@ -73,7 +73,7 @@ def test_paper41_segmented():
     d = load("paper41_segmented.npz")
     finite(d)
     t = d["t"]
-    assert t[0] == 0.0 and np.isclose(t[-1], 2.0)
+    assert t[0] == 0.0 and np.isclose(t[-1], d["t_end"]) and np.allclose(np.diff(t), 0.01)
     nt = len(t)
     for c in ("full", "fifth"):
         for k, shape in ((f"theta_{c}", (nt, 6)), (f"theta_rigid_{c}", (nt, 6)), (f"base_{c}", (nt, 7)),
