@@ -45,7 +45,7 @@ Cases (``--only NAME`` runs one; default all):
   RK4.) -> tests/data/paper41_segmented.npz
 
 Run time on the shared 2-core machine (load ~7 from other jobs): spinup 893 s, frequencies
-9 s, paper41 ~15 min (three worker processes);
+9 s, paper41 284 s (three worker processes; 2 s of §4.1 would be ~25 min);
 the measured convergence is printed and stored in each file (see tests/data/README.md).
 
     PYTHONPATH=src .venv/bin/python scripts/make_reference_data.py [--only NAME]
