@@ -354,7 +354,7 @@ def _paper_job(job):
 
 
 PAPER_SAMPLE = 0.01
-PAPER_T, PAPER_T_CHECK = 0.3, 0.06  # s; the 2 s of §4.1 take ~1 h per run on the shared machine
+PAPER_T, PAPER_T_CHECK = 2.0, 0.2  # s: the 2 s of §4.1 (~1 h of CPU per run on a loaded 2-core machine)
 
 
 def case_paper41(args):

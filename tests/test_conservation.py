@@ -146,6 +146,54 @@ def test_nodal_rotary_inertia_conserves_energy_and_momentum():
     assert np.abs(P[:, 3:] - P[0, 3:]).max() <= MOMENTUM_TOL * sh
 
 
+def stiffened_paper(damped: bool):
+    """The paper robot with geometric stiffening on its beams (the default of new robot files)."""
+    import copy
+    import tomllib
+
+    from flexspace.model import preset_path
+
+    data = copy.deepcopy(tomllib.loads(preset_path("paper").read_text()))
+    for b in data["bodies"]:
+        if b["type"] == "beam":
+            b["geometric_stiffening"] = True
+            if not damped:
+                b["damping_ratio"] = 0.0
+    if not damped:
+        for j in data["joints"]:
+            for ax in j.get("axes", [j]):
+                if "damping" in ax:
+                    ax["damping"] = 0.0
+    return flexspace.robot_from_dict(data, "paper, stiffened")
+
+
+def test_geometric_stiffening_keeps_momentum_and_energy_balance():
+    """Stiffening on: the driven, damped run keeps momentum and the energy balance, and the free run
+    its energy, to the tolerances of the linear model above."""
+    robot = stiffened_paper(damped=True)
+    q0, v0 = _initial_state(robot, np.random.default_rng(3))
+    q0[robot.q_index("link2.mode_z1")] = 0.05
+    amp = robot.joint_actuation() @ np.array([100.0, 100.0, 100.0, 1.0, 1.0, 0.1])
+    res = flexspace.simulate(robot, 4.0, q0, v0, inputs=flexspace.SineInput(np.zeros(robot.nv), amp, 2 * np.pi),
+                             dt=DT, sample_dt=10 * DT, friction="off")
+    assert res.ok, res.message
+    P = np.array([np.concatenate(robot.momentum(q, v)) for q, v in zip(res.q, res.v)])
+    sp, sh = _momentum_scale(robot, res)
+    assert np.abs(P[:, :3] - P[0, :3]).max() <= MOMENTUM_TOL * sp
+    assert np.abs(P[:, 3:] - P[0, 3:]).max() <= MOMENTUM_TOL * sh
+    E = np.array([robot.energy(q, v)["total"] for q, v in zip(res.q, res.v)])
+    work = simpson(np.einsum("ij,ij->i", res.u, res.v), x=res.t)
+    dissipated = simpson(np.array([robot.dissipation(q, v) for q, v in zip(res.q, res.v)]), x=res.t)
+    err = abs((E[-1] - E[0]) - (work - dissipated)) / max(np.abs(E).max(), abs(work))
+    assert err <= ENERGY_BALANCE_TOL, f"energy balance error {err:.2e}"
+
+    free = stiffened_paper(damped=False)
+    res = flexspace.simulate(free, 4.0, q0, v0, dt=DT, sample_dt=100 * DT, friction="off")
+    assert res.ok, res.message
+    E = np.array([free.energy(q, v)["total"] for q, v in zip(res.q, res.v)])
+    assert np.abs(E - E[0]).max() / abs(E[0]) <= ENERGY_DRIFT_TOL
+
+
 def test_adaptive_solvers_agree_with_rk4_and_report_blow_ups(robot):
     u = robot.joint_actuation() @ np.array([100.0, 100.0, 100.0, 1.0, 1.0, 0.1])
     rk = flexspace.simulate(robot, 0.3, inputs=u, dt=2.5e-4, sample_dt=0.05, friction="off")

@@ -145,3 +145,79 @@ def test_tip_point_moves_inward_by_the_foreshortening():
     short = 0.5 * a**2 * np.sum(wq * cantilever_shape(0, x)[1] ** 2)
     assert abs(r[1] - a) <= 1e-12
     assert abs(r[0] - (L - short)) <= 1e-9 * L
+
+
+# ---------------------------------------------------------------- spin-up against the segmented chain
+REF = np.load(__import__("pathlib").Path(__file__).parent / "data" / "spinup_beam.npz")
+T_RAMP = 15.0
+
+
+def kane_angle(omega):
+    """theta(t) of Kane, Ryan & Banerjee (1987), written here from the paper (not flexspace's RampToRate)."""
+    def f(t):
+        t = np.asarray(t, float)
+        w = 2 * np.pi / T_RAMP
+        c = np.clip(t, 0, T_RAMP)
+        th = np.where(t <= T_RAMP, omega / T_RAMP * (c**2 / 2 + (np.cos(w * c) - 1) / w**2), omega * (t - T_RAMP / 2))
+        thd = np.where(t <= T_RAMP, omega / T_RAMP * (c - np.sin(w * c) / w), omega)
+        thdd = np.where(t <= T_RAMP, omega / T_RAMP * (1 - np.cos(w * c)), 0.0)
+        return th, thd, thdd
+    return f
+
+
+def spin_up(robot, omega, t_end=30.0, dt=2.5e-3):
+    res = flexspace.simulate(robot, t_end, motion={"spin": kane_angle(omega)}, dt=dt, sample_dt=0.05)
+    theta = res.q[:, robot.q_labels.index("spin")]
+    tip = np.array([robot.point("beam", "tip", q)[0] for q in res.q])
+    c, s = np.cos(theta), np.sin(theta)
+    y_rot = -s * tip[:, 0] + c * tip[:, 1]  # tip deflection in the hub frame
+    return res, theta, y_rot
+
+
+@pytest.mark.parametrize("omega", [4.0, 6.0, 10.0])
+def test_spin_up_beam_matches_the_segmented_chain(omega):
+    """Kane's spin-up manoeuvre: with stiffening, the tip deflection stays within 2 % of the peak of
+    the converged Pinocchio chain (n = 80; n = 40 differs by <= 1e-3 m) at every sample over 30 s,
+    with 2 cantilever modes in the plane and with 1 mode plus the tip's interface shapes."""
+    k = int(np.argmin(np.abs(REF["omega"] - omega)))
+    ref, peak = REF["tip_y"][k], REF["peak"][k]
+    for basis, modes in (("cantilever", 2), ("interface", 1)):
+        d = {"bodies": [{"name": "hub", "type": "rigid", "mass": 1.0, "inertia": [1, 1, 1]},
+                        {"name": "beam", "type": "beam", "length": L, "rhoA": RHOA, "EIy": EI, "EIz": EI,
+                         "modes_y": modes, "modes_z": 0, "basis": basis}],
+             "joints": [{"name": "ground", "type": "fixed", "child": "hub"},
+                        {"name": "spin", "type": "revolute", "parent": "hub", "child": "beam", "axis": [0, 0, 1]}]}
+        robot = flexspace.robot_from_dict(d)
+        res, theta, y = spin_up(robot, omega)
+        assert res.ok, res.message
+        # the hub follows the prescribed angle exactly (the path is sampled at every step)
+        assert np.abs(theta - kane_angle(omega)(res.t)[0]).max() <= 1e-9
+        err = np.abs(y - ref).max() / peak
+        assert err <= 0.02, f"{basis} {modes} mode(s), Omega = {omega}: {err:.2%} of the peak {peak:.3f} m"
+
+
+def test_spin_up_diverges_without_stiffening():
+    """The published behaviour of the linear floating-frame model: above the first bending frequency
+    (3.80 rad/s) the spin-up at Omega = 4 rad/s grows without bound."""
+    d = {"bodies": [{"name": "hub", "type": "rigid", "mass": 1.0, "inertia": [1, 1, 1]},
+                    {"name": "beam", "type": "beam", "length": L, "rhoA": RHOA, "EIy": EI, "EIz": EI,
+                     "modes_y": 2, "modes_z": 0, "basis": "cantilever", "geometric_stiffening": False}],
+         "joints": [{"name": "ground", "type": "fixed", "child": "hub"},
+                    {"name": "spin", "type": "revolute", "parent": "hub", "child": "beam", "axis": [0, 0, 1]}]}
+    robot = flexspace.robot_from_dict(d)
+    res, theta, y = spin_up(robot, 4.0)
+    peak = REF["peak"][int(np.argmin(np.abs(REF["omega"] - 4.0)))]
+    assert (not res.ok) or np.abs(y).max() > 10 * peak
+
+
+def test_rotating_frequencies_match_the_segmented_chain_at_high_spin():
+    """Beyond Southwell's range (Omega up to 2.6 omega_0): the first two flapwise and chordwise
+    frequencies of the spinning beam against the linearised Pinocchio chain (n = 160)."""
+    data = np.load(__import__("pathlib").Path(__file__).parent / "data" / "rotating_beam_frequencies.npz")
+    robot = spinning_beam(4)
+    worst = 0.0
+    for k, omega in enumerate(data["omega"]):
+        for plane, key in (("z", "flap"), ("y", "chord")):
+            got = plane_frequencies(robot, omega, plane)[:2]
+            worst = max(worst, np.abs(got / data[key][k] - 1).max())
+    assert worst <= 2e-3, f"worst relative frequency error {worst:.2e}"

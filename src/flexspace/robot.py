@@ -268,6 +268,40 @@ class Robot:
                 "wrench": w.fW.copy(), "iterations": int(info[_fr.INFO_ITER]), "residual": info[_fr.INFO_RESIDUAL],
                 "converged": info[_fr.INFO_STATUS] == _fr.OK}
 
+    def prescribed_dynamics(self, q, v, u=None, accelerations: dict | None = None, friction: str = "off",
+                            tol: float = 1e-12) -> dict:
+        """Forward dynamics with the coordinates of ``accelerations`` (``{v label: y_ddot}``, rad/s^2
+        or m/s^2) imposed: the hybrid problem of a joint motion (dynamics/prescribed.py). Returns a
+        dict: ``vdot`` (the imposed entries hold to 1e-13 of their scale) and ``force``, ``{label:
+        generalized force (N m or N) that imposes it}``, besides ``u``. ``friction``: ``"off"`` or
+        ``"implicit"`` (the load-friction loop inside every Newton step)."""
+        from flexspace.dynamics.prescribed import prescribed, prescribed_solve
+
+        q, v, u = self._q(q), self._v(v), self._u(u).copy()
+        accelerations = accelerations or {}
+        bad = [k for k in accelerations if k not in self.v_labels]
+        if bad:
+            raise ModelError(f"prescribed_dynamics: unknown coordinate(s) {bad} (v labels: {', '.join(self.v_labels)})")
+        modes = {"implicit": _fr.IMPLICIT, "off": _fr.OFF}
+        if friction not in modes:
+            raise ModelError(f"prescribed_dynamics: friction must be 'off' or 'implicit', not {friction!r}")
+        labels = list(accelerations)
+        p = prescribed([self.v_labels.index(k) for k in labels], self.nv)
+        p.acc[:] = [float(accelerations[k]) for k in labels]
+        if not np.all(np.isfinite(p.acc)):
+            raise ModelError("prescribed_dynamics: accelerations must be finite")
+        nf = self.model.fr_body.size
+        w = self._w
+        w.fT[:] = 0.0
+        vdot = np.empty(self.nv)
+        info = np.zeros(_fr.N_INFO)
+        ok = prescribed_solve(self.model, w, q, v, u, np.zeros(nf), _fr.friction_options(modes[friction], tol, 50),
+                              p, vdot, info)
+        if not ok:
+            raise NumericalError("prescribed motion could not be imposed at this state "
+                                 "(Z not positive definite, or the Newton iteration did not converge)")
+        return {"vdot": vdot, "force": dict(zip(labels, p.force.copy()))}
+
     def friction_torques(self, q, v, vdot, bristle=None) -> np.ndarray:
         """Friction torques (N m) the laws give for the reaction loads at accelerations
         ``vdot`` (slipping joints; one evaluation of the loop's right-hand side)."""

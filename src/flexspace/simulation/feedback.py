@@ -53,6 +53,7 @@ ControlLoop = namedtuple("ControlLoop", [
     "u_prev",  # (nv) the previous cycle's output (its friction is compensated)
     "scratch",  # (5, nv) work rows: 0-3 feedback_force's, 4 the zero rows of the held input
     "u_log",  # (n_cycles, nv) the output of every cycle
+    "inputs",  # integrate.Inputs: the run's input tables and prescribed motion, under the held output
 ])
 
 

@@ -22,7 +22,9 @@ from flexspace.dynamics.kinematics import coordinate_rates
 from flexspace.dynamics.friction import (ADAMS, IMPLICIT, INFO_ITER, INFO_RESIDUAL, INFO_STATUS, LAGGED, LUGRE, N_INFO,
                                          NOT_CONVERGED, NOT_SPD, OFF, STUCK, FrictionOptions, friction_options,
                                          friction_outputs, friction_solve, lugre_rate, stick_impulse, surface_speed)
+from flexspace.dynamics.prescribed import prescribed, prescribed_solve
 from flexspace.simulation.feedback import ControlLoop, feedback_force
+from flexspace.simulation.inputs import TimeTable, empty_table, table_eval
 from flexspace.errors import NumericalError
 from flexspace.model.compiled import FR_STICK, FR_VS, FREE, workspace
 
@@ -107,6 +109,12 @@ N_OUT_FRICTION = 7  # columns of friction.friction_outputs
 # coordinate of v: a SineInput's table (sine_table); a constant input has amplitude zero.
 SineTable = namedtuple("SineTable", ["u0", "amplitude", "omega", "phase"])
 
+# Everything the loop evaluates in time: the SineTable ``sine``; a TimeTable ``table`` of nv
+# channels added to it (simulation/inputs.py; no pieces: none); the prescribed coordinates
+# ``motion`` (dynamics/prescribed.py: v indices, their accelerations, the forces), their path
+# ``path`` (a TimeTable, one channel each) and q indices ``qidx``; scratch u_table (nv), p_value.
+Inputs = namedtuple("Inputs", ["sine", "table", "motion", "path", "qidx", "u_table", "p_value"])
+
 # The integrated state (q: nq coordinates, v: nv speeds, z: the LuGre bristle states, one per
 # friction joint, m), advanced in place; the same record holds a state's rate (q_dot, v_dot, z_dot).
 State = namedtuple("State", ["q", "v", "z"])
@@ -149,6 +157,20 @@ def sine_table(u0, amplitude, omega, phase) -> SineTable:
     return SineTable(*(np.ascontiguousarray(x, dtype=np.float64) for x in (u0, amplitude, omega, phase)))
 
 
+def inputs_record(sine: SineTable, nv: int, table: TimeTable | None = None, motion=None) -> Inputs:
+    """The :data:`Inputs` of a run: ``table`` (nv channels) added to ``sine``; ``motion``: None or
+    ``(v_indices, q_indices, path)`` with ``path`` a TimeTable of one channel per coordinate."""
+    table = empty_table(nv) if table is None else TimeTable(np.ascontiguousarray(table.breaks, np.float64),
+                                                            np.ascontiguousarray(table.coef, np.float64))
+    if motion is None:
+        vidx, qidx, path = np.zeros(0, np.int64), np.zeros(0, np.int64), empty_table(0)
+    else:
+        vidx, qidx, path = motion
+    path = TimeTable(np.ascontiguousarray(path.breaks, np.float64), np.ascontiguousarray(path.coef, np.float64))
+    return Inputs(sine, table, prescribed(vidx, nv), path, np.asarray(qidx, np.int64), np.zeros(nv),
+                  np.zeros(len(qidx)))
+
+
 def step_options(dt, every, max_speed, kink_substeps, friction: FrictionOptions) -> StepOptions:
     """A :data:`StepOptions` with the field types fixed (float, int, float, int, FrictionOptions)."""
     return StepOptions(float(dt), int(every), float(max_speed), int(kink_substeps),
@@ -181,16 +203,36 @@ def step_buffers(nq: int, nv: int, nz: int) -> StepBuffers:
 
 
 @njit(cache=True, inline="always")
-def _rhs(m, w, x, sine, t, fopt, dx, u, info):
-    """State derivative at ``t`` of the state ``x`` (:data:`State`) under the input ``sine``
-    (:data:`SineTable`, its value into ``u``) into ``dx``: q_dot, v_dot (with friction, loop
-    ``fopt``: :data:`FrictionOptions`, its ``info``), LuGre z_dot. False if the evaluation
-    failed (Z not positive definite)."""
+def _rhs(m, w, x, inp, t, fopt, dx, u, info):
+    """State derivative at ``t`` of the state ``x`` (:data:`State`) under the inputs ``inp``
+    (:data:`Inputs`; the applied force into ``u``) into ``dx``: q_dot, v_dot (with friction, loop
+    ``fopt``: :data:`FrictionOptions`, its ``info``), LuGre z_dot. Prescribed coordinates are set
+    in ``x`` to their path at ``t``, their accelerations imposed, and the forces that impose them
+    added to ``u``. False if the evaluation failed (Z not positive definite, or the prescribed
+    motion not met)."""
+    sine = inp.sine
     u0, amp, om, ph = sine.u0, sine.amplitude, sine.omega, sine.phase
     for k in range(u.size):
         u[k] = u0[k] + amp[k] * np.sin(om[k] * t + ph[k]) if amp[k] != 0.0 else u0[k]
-    coordinate_rates(m, x.q, x.v, dx.q)
-    friction_solve(m, w, x.q, x.v, u, x.z, fopt, dx.v, info)
+    if inp.table.coef.shape[0] > 0:
+        table_eval(inp.table, t, 0, inp.u_table)
+        for k in range(u.size):
+            u[k] += inp.u_table[k]
+    mot = inp.motion
+    if mot.index.size > 0:
+        table_eval(inp.path, t, 0, inp.p_value)
+        for k in range(mot.index.size):
+            x.q[inp.qidx[k]] = inp.p_value[k]
+        table_eval(inp.path, t, 1, inp.p_value)
+        for k in range(mot.index.size):
+            x.v[mot.index[k]] = inp.p_value[k]
+        table_eval(inp.path, t, 2, mot.acc)
+        coordinate_rates(m, x.q, x.v, dx.q)
+        if not prescribed_solve(m, w, x.q, x.v, u, x.z, fopt, mot, dx.v, info):
+            info[INFO_STATUS] = NOT_SPD
+    else:
+        coordinate_rates(m, x.q, x.v, dx.q)
+        friction_solve(m, w, x.q, x.v, u, x.z, fopt, dx.v, info)
     zb, zd, v = x.z, dx.z, x.v
     for k in range(zb.size):
         zd[k] = lugre_rate(m.fr_par[k], v[m.fr_v[k]], zb[k]) if m.fr_law[k] == LUGRE else 0.0
@@ -198,13 +240,13 @@ def _rhs(m, w, x, sine, t, fopt, dx, u, info):
 
 
 @njit(cache=True, _nrt=False)
-def _record(m, w, x, sine, t, fopt, row, out, loss, buf):
+def _record(m, w, x, inp, t, fopt, row, out, loss, buf):
     """Output row ``row`` of ``out`` (:data:`SampleBuffers`): the state ``x``, the input, the
     friction outputs of an evaluation at it and the impulse loss ``loss`` (J) so far."""
     u, info = buf.ru, buf.rinfo
     for k in range(info.size):
         info[k] = 0.0
-    _rhs(m, w, x, sine, t, fopt, State(buf.rq, buf.rv, buf.rz), u, info)
+    _rhs(m, w, x, inp, t, fopt, State(buf.rq, buf.rv, buf.rz), u, info)
     _copy(out.q[row], x.q)
     _copy(out.v[row], x.v)
     _copy(out.u[row], u)
@@ -216,11 +258,11 @@ def _record(m, w, x, sine, t, fopt, row, out, loss, buf):
 
 
 @njit(cache=True, _nrt=False)
-def rk4_segment(m, w, x, prev, seg, sine, opts, out, acc, buf):
+def rk4_segment(m, w, x, prev, seg, inp, opts, out, acc, buf):
     """Classical RK4 over ``seg.nsteps`` steps from ``seg.t0`` (global step index ``seg.step0``;
     :data:`Segment`), advancing the state ``x`` (:data:`State`) in place, writing a sample into
     ``out`` (:data:`SampleBuffers`) after every global step that is a multiple of ``opts.every``,
-    from output row ``seg.row0`` on. ``sine``: the input (:data:`SineTable`); ``opts``:
+    from output row ``seg.row0`` on. ``inp``: the inputs (:data:`Inputs`); ``opts``:
     :data:`StepOptions`.
 
     Friction (``opts.friction.mode``: friction.IMPLICIT / LAGGED / OFF) is solved at every
@@ -288,7 +330,7 @@ def rk4_segment(m, w, x, prev, seg, sine, opts, out, acc, buf):
                     _axpy(qa, q, h, kq[s - 1])
                     _axpy(va, v, h, kv[s - 1])
                     _axpy(za, zb, h, kz[s - 1])
-                if not _rhs(m, w, xa, sine, ts + h, fopt, State(kq[s], kv[s], kz[s]), u, info):
+                if not _rhs(m, w, xa, inp, ts + h, fopt, State(kq[s], kv[s], kz[s]), u, info):
                     return rows, step, 1, -1
                 acc[ACC_EVALUATIONS] += 1.0
                 if s == 0 and fmode != OFF and nz > 0:
@@ -345,7 +387,7 @@ def rk4_segment(m, w, x, prev, seg, sine, opts, out, acc, buf):
             if abs(v[k]) > max_speed:
                 return rows, step + 1, 3, k
         if (step0 + step + 1) % every == 0:
-            _record(m, w, x, sine, t0 + (step + 1) * dt, fopt, row0 + rows, out, acc[ACC_IMPULSE_LOSS], buf)
+            _record(m, w, x, inp, t0 + (step + 1) * dt, fopt, row0 + rows, out, acc[ACC_IMPULSE_LOSS], buf)
             rows += 1
     return rows, nsteps, 0, -1
 
@@ -365,7 +407,9 @@ def rk4_feedback(m, w, x, prev, ctl, cycles, opts, out, acc, buf):
     dt = opts.dt
     nv = v.size
     zero = ctl.scratch[4]
-    sine = SineTable(u, zero, zero, zero)  # the held output
+    base = ctl.inputs
+    inp = Inputs(SineTable(u, zero, zero, zero), base.table, base.motion, base.path, base.qidx, base.u_table,
+                 base.p_value)  # the held output with the run's tables and prescribed motion
     rows = 0
     done = 0
     for c in range(cycles.c0, cycles.c1):
@@ -379,10 +423,10 @@ def rk4_feedback(m, w, x, prev, ctl, cycles, opts, out, acc, buf):
             u_prev[r] = u[r]
             zero[r] = 0.0
         if c == 0:
-            _record(m, w, x, sine, 0.0, opts.friction, row0, out, 0.0, buf)
+            _record(m, w, x, inp, 0.0, opts.friction, row0, out, 0.0, buf)
             rows += 1
         n = min(hold, nsteps - k)
-        r, s_done, code, idx = rk4_segment(m, w, x, prev, Segment(k * dt, k, n, row0 + rows), sine, opts, out, acc,
+        r, s_done, code, idx = rk4_segment(m, w, x, prev, Segment(k * dt, k, n, row0 + rows), inp, opts, out, acc,
                                            buf)
         rows += r
         done += s_done
@@ -464,12 +508,22 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
              sample_dt: float | None = None, rtol: float = 1e-9, atol: float = 1e-11,
              max_speed: float = 1e4, friction: str = "auto", friction_tol: float = 1e-12,
              friction_maxit: int = 50, strict_friction: bool = False, progress=None,
-             kink_substeps: int = 1) -> SimulationResult:
+             kink_substeps: int = 1, motion: dict | None = None) -> SimulationResult:
     """Integrate the robot from ``(q0, v0)`` (default: neutral, at rest) for ``t_end`` s.
 
     ``inputs``: None (no applied force), an array (constant ``f_e``, length nv), a
-    :class:`SineInput`, or a callable ``u(t, q, v)`` (sampled at each step start and held
-    over the step). ``method``: ``"rk4"`` (fixed step ``dt``, compiled) or a SciPy method
+    :class:`SineInput`, a ``TimeTable`` of nv channels (simulation/inputs.py: tables with hold,
+    linear or cubic interpolation, sampled functions; evaluated at every stage), or a callable
+    ``u(t, q, v)`` (sampled at each step start and held over the step).
+
+    ``motion`` (RK4): ``{v label: path}`` makes those coordinates (revolute joints, the base's
+    position, modal coordinates) follow ``path`` exactly: a ``TimeTable`` of one channel, or a
+    function ``f(t) -> (q, q_dot, q_ddot, ...)`` for an array of times (the protocol of
+    ``trajectory.*``), resampled at the step as a C2 quintic (exact at every step). Their
+    acceleration is imposed and the force that does it is solved for at every stage;
+    ``result.u`` holds every applied force, so its column of a prescribed coordinate is the
+    force (N) or torque (N m) of the motion (plus any input on it). The path sets their initial
+    values; ``q0``/``v0`` there are ignored. ``method``: ``"rk4"`` (fixed step ``dt``, compiled) or a SciPy method
     name (adaptive; ``rtol``/``atol``; no friction). Samples every ``sample_dt`` s
     (default: ``dt`` for RK4, 0.01 s adaptive).
 
@@ -491,6 +545,12 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         inputs = SineInput(np.asarray(inputs, float))
     if inputs is None:
         inputs = SineInput(np.zeros(robot.nv))
+    table = None
+    if isinstance(inputs, TimeTable):
+        if inputs.coef.shape[1] != robot.nv:
+            raise ValueError(f"inputs: a TimeTable needs {robot.nv} channels (one per coordinate of v), "
+                             f"not {inputs.coef.shape[1]}")
+        table, inputs = inputs, SineInput(np.zeros(robot.nv))
     if t_end <= 0:
         raise ValueError("t_end must be > 0")
     nf = robot.model.fr_body.size
@@ -506,8 +566,11 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         nsteps = int(round(t_end / dt))
         if int(kink_substeps) != kink_substeps or kink_substeps < 1:
             raise ValueError(f"kink_substeps must be an integer >= 1, not {kink_substeps!r}")
+        path = _prescribed_path(robot, motion, nsteps * dt, dt) if motion else None
         return _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, friction_tol,
-                             friction_maxit, strict_friction, progress, int(kink_substeps))
+                             friction_maxit, strict_friction, progress, int(kink_substeps), table, path)
+    if motion or table is not None:
+        raise ValueError("prescribed motion and input tables run with method='rk4' (the compiled loop)")
     if method not in _METHODS_ADAPTIVE:
         raise ValueError(f"unknown method '{method}' (rk4 or one of {', '.join(_METHODS_ADAPTIVE)})")
     if fmode != OFF:
@@ -516,8 +579,63 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     return _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt or 0.01, rtol, atol, max_speed)
 
 
+def _prescribed_path(robot, motion: dict, t_end: float, dt: float):
+    """``(v indices, q indices, TimeTable)`` of the prescribed coordinates of ``motion``, sampled on
+    the step grid as a C2 quintic through each path's value, rate and acceleration."""
+    from flexspace.simulation.inputs import evaluate, quintic_hermite
+
+    m = robot.model
+    q_of_v = {}
+    for i in range(m.parent.size):
+        vs, qs, nj, ns = int(m.vstart[i]), int(m.qstart[i]), int(m.nj[i]), int(m.ns[i])
+        if m.jtype[i] == FREE:
+            for k in range(3):  # the position; the attitude is a quaternion, not the integral of omega
+                q_of_v[vs + k] = qs + k
+            qa = qs + 7
+        else:
+            for k in range(nj):
+                q_of_v[vs + k] = qs + k
+            qa = qs + nj
+        for k in range(ns):
+            q_of_v[vs + nj + k] = qa + k
+    t = np.arange(int(round(t_end / dt)) + 1) * dt
+    vidx, qidx, Q, QD, QDD = [], [], [], [], []
+    for label, path in motion.items():
+        if label not in robot.v_labels:
+            raise ValueError(f"motion: '{label}' is not a coordinate of v (one of {', '.join(robot.v_labels)})")
+        j = robot.v_labels.index(label)
+        if j not in q_of_v:
+            raise ValueError(f"motion: '{label}' is a base angular velocity; the attitude cannot be prescribed "
+                             "coordinate by coordinate (fix the base with a fixed joint instead)")
+        if j in set(int(x) for x in m.fr_v):
+            raise ValueError(f"motion: '{label}' is the slip coordinate of a friction joint; its torque under a "
+                             "prescribed motion includes the friction: prescribe the drive without friction there")
+        if isinstance(path, TimeTable):
+            if path.coef.shape[1] != 1:
+                raise ValueError(f"motion['{label}']: a TimeTable of one channel, not {path.coef.shape[1]}")
+            samples = [evaluate(path, t, k)[:, 0] for k in range(3)]
+        elif callable(path):
+            out = path(t)
+            if not isinstance(out, tuple) or len(out) < 3:
+                raise ValueError(f"motion['{label}']: f(t) must return (q, q_dot, q_ddot, ...) for an array of times")
+            samples = [np.asarray(x, float).reshape(t.size, -1)[:, 0] for x in out[:3]]
+        else:
+            raise ValueError(f"motion['{label}']: a TimeTable or a function f(t) -> (q, q_dot, q_ddot), "
+                             f"not {type(path).__name__}")
+        for k, s in enumerate(samples):
+            if not np.all(np.isfinite(s)):
+                raise ValueError(f"motion['{label}']: the path's {('value', 'rate', 'acceleration')[k]} is not finite")
+        vidx.append(j)
+        qidx.append(q_of_v[j])
+        Q.append(samples[0])
+        QD.append(samples[1])
+        QDD.append(samples[2])
+    return (np.array(vidx, np.int64), np.array(qidx, np.int64),
+            quintic_hermite(t, np.column_stack(Q), np.column_stack(QD), np.column_stack(QDD)))
+
+
 def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ftol, fmaxit, strict, progress=None,
-                  kink_substeps=1):
+                  kink_substeps=1, table=None, path=None):
     """One compiled RK4 segment for a SineInput; for a callable, one segment per hold period
     (the control cycle of a controller, else the step) with its output held constant."""
     m = robot.model
@@ -552,12 +670,15 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
             ff = robot.friction_actuation() @ np.where(d["state"] == STUCK, 0.0, d["torque"])
         return np.asarray(inputs(t, q, v, ff), float)
 
+    # the tables and the prescribed motion, built once (the motion's forces warm-start every evaluation)
+    base = inputs_record(sine_table(zero, zero, zero, zero), robot.nv, table, path)
     law = inputs.feedback_law(hold * dt, -(-nsteps // hold)) if hasattr(inputs, "feedback_law") else None
     if law is not None:  # the whole loop compiled: the law at every cycle, then its RK4 steps
         wc = workspace(m)
         ncyc = law.traj.shape[0]
         u_log = np.zeros((ncyc, robot.nv))
         ctl = ControlLoop(law=law, wc=wc, q_start=q.copy(), u=np.zeros(robot.nv), u_prev=np.zeros(robot.nv),
+                          inputs=base,
                           scratch=np.zeros((5, robot.nv)), u_log=u_log)
         chunk = max(1, ncyc // 50) if progress is not None else ncyc
         rows = step = 0
@@ -574,16 +695,20 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
         ran = -(-step // hold) if step else 0
         inputs.record_log(np.arange(ncyc)[:max(ran, 1)] * hold * dt, u_log[:max(ran, 1)], ctl.q_start)
         return _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out)
-    first = inputs.table(robot.nv) if sine else sine_table(u_at(0.0), zero, zero, zero)
+
+    def record(sine_tab):
+        return base._replace(sine=sine_tab)
+
+    first = record(inputs.table(robot.nv) if sine else sine_table(u_at(0.0), zero, zero, zero))
     _record(m, w, x, first, 0.0, opts.friction, 0, out, 0.0, buf)
     rows, step, code, idx = 1, 0, 0, -1
     k = 0
     while k < nsteps and not code:
         n = min(hold, nsteps - k)
-        table = first if (k == 0 or sine) else sine_table(u_at(k * dt), zero, zero, zero)
+        inp = first if (k == 0 or sine) else record(sine_table(u_at(k * dt), zero, zero, zero))
         if not sine:
-            u_prev = table.u0
-        r, s_done, code, idx = rk4_segment(m, w, x, prev, Segment(float(k * dt), int(k), int(n), int(rows)), table,
+            u_prev = inp.sine.u0
+        r, s_done, code, idx = rk4_segment(m, w, x, prev, Segment(float(k * dt), int(k), int(n), int(rows)), inp,
                                            opts, out, acc, buf)
         rows += r
         step = k + s_done

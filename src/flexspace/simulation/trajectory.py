@@ -120,6 +120,43 @@ class Trapezoidal(Trajectory):
         return s, sd, sdd, np.zeros_like(tau)
 
 
+@dataclass
+class RampToRate:
+    """Spin-up to a constant rate: from rest at ``q0`` the rate rises to ``rate`` over ``t_ramp`` s
+    with the acceleration ``(rate / t_ramp)(1 - cos(2 pi t / t_ramp))`` (zero at both ends: the
+    profile of Kane, Ryan and Banerjee 1987), then stays. ``q(t) = q0 + (rate / t_ramp)(t^2 / 2 +
+    (t_ramp / 2 pi)^2 (cos(2 pi t / t_ramp) - 1))`` for ``t <= t_ramp``, ``q0 + rate (t - t_ramp / 2)``
+    after; rest at ``q0`` before 0. ``rate`` (per s) and ``q0`` may be vectors (one per coordinate)."""
+
+    rate: np.ndarray
+    t_ramp: float
+    q0: np.ndarray = 0.0
+
+    def __post_init__(self):
+        self.rate = np.atleast_1d(np.asarray(self.rate, float))
+        self.q0 = np.broadcast_to(np.asarray(self.q0, float), self.rate.shape).copy()
+        if not (np.isfinite(self.t_ramp) and self.t_ramp > 0):
+            raise ValueError("t_ramp must be a finite time > 0 s")
+        if not np.all(np.isfinite(self.rate)):
+            raise ValueError("rate must be finite")
+
+    def __call__(self, t):
+        """``(q, qd, qdd, qddd)`` at ``t`` (s): arrays (..., n)."""
+        t, scalar = _as_times(t)
+        T = self.t_ramp
+        w = 2 * np.pi / T
+        tc = np.clip(t, 0.0, T)
+        s = (tc**2 / 2 + (cos := np.cos(w * tc)) / w**2 - 1 / w**2) / T
+        s = np.where(t > T, t - T / 2, s)
+        sd = np.where(t > T, 1.0, (tc - np.sin(w * tc) / w) / T)
+        sdd = np.where(t > T, 0.0, (1 - cos) / T)
+        sddd = np.where(t > T, 0.0, w * np.sin(w * tc) / T)
+        before = t < 0
+        s, sd, sdd, sddd = (np.where(before, 0.0, x) for x in (s, sd, sdd, sddd))
+        out = tuple(np.multiply.outer(x, self.rate) for x in (s, sd, sdd, sddd))
+        return (out[0] + self.q0, out[1], out[2], out[3])
+
+
 PROFILES = {"quintic": Quintic, "septic": Septic, "cubic": Cubic, "trapezoidal": Trapezoidal}
 
 
