@@ -20,7 +20,9 @@ def _numba_cache_dir():
     src = Path(__file__).parent
     h = hashlib.sha1()
     for p in sorted([*src.glob("dynamics/*.py"), *src.glob("simulation/*.py"), src / "model" / "compiled.py"]):
-        h.update(p.read_bytes())  # the compiled layers only: a change elsewhere keeps the cache
+        text = p.read_bytes()
+        if b"njit" in text or p.name == "compiled.py":  # the kernels' sources only: a change elsewhere keeps the cache
+            h.update(p.name.encode() + text)
     base = Path(os.environ.get("FLEXSPACE_CACHE_DIR", Path.home() / ".cache" / "flexspace"))
     path = base / f"numba-{h.hexdigest()[:12]}"
     try:

@@ -23,6 +23,7 @@ from flexspace.dynamics.friction import (ADAMS, IMPLICIT, INFO_ITER, INFO_RESIDU
                                          NOT_CONVERGED, NOT_SPD, OFF, STUCK, FrictionOptions, friction_options,
                                          friction_outputs, friction_solve, lugre_rate, stick_impulse, surface_speed)
 from flexspace.dynamics.prescribed import prescribed, prescribed_solve
+from flexspace.simulation.assumptions import control_warnings, deflection_warnings, step_warning
 from flexspace.simulation.feedback import ControlLoop, feedback_force
 from flexspace.simulation.inputs import TimeTable, empty_table, table_eval
 from flexspace.errors import NumericalError
@@ -61,7 +62,8 @@ class SineInput:
 class SimulationResult:
     """Samples of a run: ``t`` (s), ``q`` (n x nq), ``v`` (n x nv), ``u`` (n x nv, the applied
     generalized forces), labels, and ``status`` ("ok" | "failed") with ``message`` and the
-    time reached ``t_reached`` (s). ``stats`` holds step and evaluation counts."""
+    time reached ``t_reached`` (s). ``stats`` holds step and evaluation counts; ``warnings`` says where the model left its
+    assumptions (step above the stability limit, large deflections, a coarse control period)."""
 
     t: np.ndarray
     q: np.ndarray
@@ -78,6 +80,7 @@ class SimulationResult:
     bristle: np.ndarray | None = None  # n x n_friction: LuGre states (m)
     impulse_loss: np.ndarray | None = None  # n: cumulative energy removed by stick impulses (J)
     friction_joints: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)  # the model outside its assumptions (simulation/assumptions.py)
 
     @property
     def ok(self) -> bool:
@@ -567,8 +570,11 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         if int(kink_substeps) != kink_substeps or kink_substeps < 1:
             raise ValueError(f"kink_substeps must be an integer >= 1, not {kink_substeps!r}")
         path = _prescribed_path(robot, motion, nsteps * dt, dt) if motion else None
-        return _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, friction_tol,
-                             friction_maxit, strict_friction, progress, int(kink_substeps), table, path)
+        before = [w for w in [step_warning(robot, dt, q0, v0)] if w] + control_warnings(inputs)
+        res = _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, friction_tol,
+                            friction_maxit, strict_friction, progress, int(kink_substeps), table, path)
+        res.warnings = before + deflection_warnings(robot, res.q, res.t)
+        return res
     if motion or table is not None:
         raise ValueError("prescribed motion and input tables run with method='rk4' (the compiled loop)")
     if method not in _METHODS_ADAPTIVE:
@@ -576,7 +582,9 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     if fmode != OFF:
         raise ValueError("adaptive methods run without friction here (stick-slip needs the fixed-step "
                          "integrator's event handling); use method='rk4' or friction='off'")
-    return _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt or 0.01, rtol, atol, max_speed)
+    res = _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt or 0.01, rtol, atol, max_speed)
+    res.warnings = control_warnings(inputs) + deflection_warnings(robot, res.q, res.t)
+    return res
 
 
 def _prescribed_path(robot, motion: dict, t_end: float, dt: float):

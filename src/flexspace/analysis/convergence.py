@@ -1,0 +1,116 @@
+"""Is a flexible model converged in its shapes? The same run at increasing mode counts.
+
+Every beam of the robot gets ``modes_y = modes_z = n`` (planes that are rigid stay rigid) for each
+``n`` of ``counts``; the run is repeated and its joint angles and beam tip deflections are compared
+with those of the largest count. A model is converged when one more step of ``n`` changes the
+results by less than what the user needs; the table says how much it changes.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flexspace.robot import Robot, robot_from_dict
+from flexspace.simulation.integrate import simulate
+
+
+@dataclass
+class ConvergenceStudy:
+    """Results of :func:`mode_convergence`: per mode count, the largest change (against the largest
+    count) of each joint angle (rad) and of each beam's tip deflection (m) over the run."""
+
+    counts: list[int]
+    joints: list[str]
+    beams: list[str]
+    angle_change: np.ndarray  # (len(counts), n_joints), rad
+    tip_change: np.ndarray  # (len(counts), n_beams), m
+    tip_peak: np.ndarray  # (n_beams,), m: the largest tip deflection of the finest model
+    angle_peak: np.ndarray  # (n_joints,), rad: the largest joint motion of the finest model
+    t: np.ndarray = field(repr=False, default=None)
+    angles: list = field(repr=False, default_factory=list)  # per count, (n, n_joints) rad
+    tips: list = field(repr=False, default_factory=list)  # per count, (n, n_beams) m
+    messages: list = field(default_factory=list)
+
+    def table(self) -> str:
+        """A Markdown table: per count the worst joint-angle change (deg) and tip change (% of peak)."""
+        head = "| modes per plane | max joint-angle change (deg) | worst joint | max tip change (% of its peak) |"
+        rows = [head, "|---|---|---|---|"]
+        for k, n in enumerate(self.counts):
+            j = int(np.argmax(self.angle_change[k])) if self.joints else 0
+            tip = (self.tip_change[k] / np.maximum(self.tip_peak, 1e-300)).max() if self.beams else 0.0
+            ref = " (reference)" if k == len(self.counts) - 1 else ""
+            rows.append(f"| {n}{ref} | {np.degrees(self.angle_change[k].max()) if self.joints else 0:.4g} | "
+                        f"{self.joints[j] if self.joints else '-'} | {100 * tip:.3g} |")
+        return "\n".join(rows)
+
+
+def with_modes(data: dict, n: int) -> dict:
+    """A copy of the robot dict with ``n`` normal modes per flexible plane of every beam."""
+    d = copy.deepcopy(data)
+    for b in d["bodies"]:
+        if b.get("type") == "beam":
+            for key in ("modes_y", "modes_z"):
+                if b.get(key, 1) > 0:
+                    b[key] = n
+    return d
+
+
+def _tip_deflections(robot: Robot, q: np.ndarray):
+    m = robot.model
+    names, out = [], []
+    for i, tb in enumerate(robot.description.tree):
+        body = tb.body
+        if body.kind != "beam" or body.n_modes == 0:
+            continue
+        tip = body.marker("tip", "convergence")
+        qa = int(m.qstart[i]) + (7 if m.jtype[i] == 0 else int(m.nj[i]))
+        names.append(body.name)
+        out.append(np.linalg.norm(q[:, qa:qa + body.n_modes] @ tip.phi.T, axis=1))
+    return names, (np.column_stack(out) if out else np.zeros((q.shape[0], 0)))
+
+
+def mode_convergence(data: dict, counts=(1, 2, 3, 4, 6), t_end: float = 2.0, source: str = "<dict>",
+                     **simulate_kw) -> ConvergenceStudy:
+    """Simulate the robot ``data`` (a robot dict, as read from its TOML) for ``t_end`` s at each mode
+    count of ``counts`` (increasing; the last is the reference) with ``simulate_kw`` (inputs, dt,
+    sample_dt, friction, ...; ``inputs`` may be a function of the robot), and compare."""
+    counts = sorted(int(c) for c in counts)
+    if len(counts) < 2 or counts[0] < 1:
+        raise ValueError("counts: at least two mode counts, each >= 1")
+    runs = []
+    for n in counts:
+        robot = robot_from_dict(with_modes(data, n), f"{source} ({n} modes per plane)")
+        kw = dict(simulate_kw)
+        if callable(kw.get("inputs")) and getattr(kw["inputs"], "__robot_factory__", False):
+            kw["inputs"] = kw["inputs"](robot)
+        res = simulate(robot, t_end, **kw)
+        runs.append((robot, res))
+    t = runs[-1][1].t
+    joints = [j.name for j in runs[-1][0].joints]
+    angles, tips, msgs = [], [], []
+    beams = []
+    for (robot, res), n in zip(runs, counts):
+        k = min(res.t.size, t.size)
+        if not res.ok:
+            msgs.append(f"{n} modes per plane: {res.message}")
+        angles.append(robot.joint_angles(res.q[:k]))
+        beams, tip = _tip_deflections(robot, res.q[:k])
+        tips.append(tip)
+        msgs += [f"{n} modes per plane: {w}" for w in res.warnings]
+    k = min(a.shape[0] for a in angles)
+    ref_a, ref_t = angles[-1][:k], tips[-1][:k]
+    dA = np.array([np.abs(a[:k] - ref_a).max(axis=0) for a in angles])
+    dT = np.array([np.abs(x[:k] - ref_t).max(axis=0) if x.size else np.zeros(0) for x in tips])
+    return ConvergenceStudy(counts, joints, beams, dA, dT.reshape(len(counts), -1),
+                            np.abs(ref_t).max(axis=0) if ref_t.size else np.zeros(0),
+                            np.abs(ref_a - ref_a[0]).max(axis=0), t[:k], angles, tips, msgs)
+
+
+def robot_inputs(factory):
+    """Mark ``factory(robot) -> inputs`` so that :func:`mode_convergence` builds the inputs for each
+    model (their size nv changes with the mode count)."""
+    factory.__robot_factory__ = True
+    return factory

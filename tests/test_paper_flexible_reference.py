@@ -1,0 +1,66 @@
+"""The paper robot (§4.1 inputs) against a converged segmented-beam chain built in Pinocchio
+(tests/data/paper41_segmented.npz: n = 48 segments per flexible link; n = 96 differs by
+1.2e-4 deg). Beam damping off, friction off, as in the reference.
+
+- With geometric stiffening and the interface basis at 1 normal mode per plane (3 shapes per
+  plane), every joint angle is within 0.05 deg of the chain at every sample, at full torques.
+- At 1/5 of the torques, within 3 % of the flexible effect (|flexible - rigid| of the chain).
+- The paper's own model (1 cantilever mode, no stiffening) is far off: it is kept as the
+  preset to reproduce the paper, not because it is right.
+"""
+
+import copy
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import flexspace
+from flexspace.model import preset_path
+
+REF = np.load(Path(__file__).parent / "data" / "paper41_segmented.npz")
+TORQUES = np.array([100.0, 100.0, 100.0, 1.0, 1.0, 0.1])
+
+
+def paper_variant(basis="interface", stiffening=True, modes=1):
+    data = copy.deepcopy(tomllib.loads(preset_path("paper").read_text()))
+    for b in data["bodies"]:
+        if b["type"] == "beam":
+            b.update(damping_ratio=0.0, basis=basis, geometric_stiffening=stiffening, modes_y=modes, modes_z=modes)
+    return flexspace.robot_from_dict(data, f"paper ({basis}, stiffening {stiffening}, {modes} modes)")
+
+
+def run(robot, scale, dt=1e-4):
+    t_end = float(REF["t_end"])
+    u = robot.joint_actuation() @ (scale * TORQUES)
+    res = flexspace.simulate(robot, t_end, inputs=u, dt=dt, sample_dt=0.01, friction="off")
+    assert res.ok, res.message
+    assert not res.warnings, res.warnings
+    return robot.joint_angles(res.q)
+
+
+@pytest.fixture(scope="module")
+def converged():
+    return paper_variant()
+
+
+def test_full_torques_within_005_deg_of_the_chain(converged):
+    th = run(converged, 1.0)
+    err = np.degrees(np.abs(th - REF["theta_full"]).max(axis=0))
+    assert err.max() <= 0.05, f"per joint {np.round(err, 4)} deg (flexible effect {REF['effect_deg_full']})"
+
+
+def test_fifth_torques_within_3_percent_of_the_flexible_effect(converged):
+    th = run(converged, 0.2)
+    err = np.degrees(np.abs(th - REF["theta_fifth"]).max(axis=0))
+    rel = err / REF["effect_deg_fifth"]
+    assert rel.max() <= 0.03, f"per joint {np.round(100 * rel, 2)} % of the flexible effect"
+
+
+def test_the_papers_model_is_not_converged():
+    """The paper preset's formulation (1 cantilever mode, linear modal body) misses by much more:
+    the reason new robot files default to the interface basis with stiffening."""
+    th = run(paper_variant("cantilever", False), 1.0)
+    err = np.degrees(np.abs(th - REF["theta_full"]).max(axis=0))
+    assert err.max() > 0.2
