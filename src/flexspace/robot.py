@@ -20,6 +20,28 @@ from flexspace.model import Description, description_from_dict, load_description
 from flexspace.model.compiled import FR_VISC, FREE, REVOLUTE, workspace
 
 
+def check_vector(x, n: int, name: str, labels=None, quaternions=(), unit: bool = False) -> np.ndarray:
+    """``x`` as a contiguous float array of shape ``(n,)``, or ModelError naming the argument ``name``
+    (and the coordinate) for a wrong shape, a non-number, NaN or inf, or a zero quaternion (with
+    ``unit``: one that is not of unit length to 1e-6). The one check of every array argument."""
+    try:
+        a = np.ascontiguousarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise ModelError(f"{name}: expected {n} numbers, got {type(x).__name__} {str(x)[:60]!r}") from None
+    if a.shape != (n,):
+        raise ModelError(f"{name}: must have shape ({n},), got {a.shape}")
+    bad = np.flatnonzero(~np.isfinite(a))
+    if bad.size:
+        lab = f" ('{labels[bad[0]]}')" if labels is not None else ""
+        raise ModelError(f"{name}[{bad[0]}]{lab}: must be a finite number, got {a[bad[0]]}")
+    for s, body in quaternions:
+        norm = float(np.linalg.norm(a[s:s + 4]))
+        if norm < 1e-9 or (unit and abs(norm - 1.0) > 1e-6):
+            raise ModelError(f"{name}[{s}:{s + 4}] ('{body}.qw'..'{body}.qz'): the attitude quaternion of '{body}' "
+                             f"has norm {norm:.6g}; give a unit quaternion (qw = 1 for no rotation)")
+    return a
+
+
 @dataclass(frozen=True)
 class JointInfo:
     """One revolute (sub-)joint of the file as it appears in the tree.
@@ -76,23 +98,19 @@ class Robot:
                     if t.role == "weld" and t.joint == info.name:
                         object.__setattr__(info, "link", i)
         self.has_free_base = bool(np.any(self.model.jtype == FREE))
+        self._quaternions = [(int(self.model.qstart[i]) + 3, self.bodies[i]) for i in range(len(self.bodies))
+                             if self.model.jtype[i] == FREE]
         self.friction_joint_names = [description.tree[b].joint for b in self.model.fr_body]
 
     # ------------------------------------------------------------------ helpers
     def __repr__(self) -> str:
         return f"Robot('{self.description.spec.name}', nq={self.nq}, nv={self.nv}, bodies={len(self.bodies)})"
 
-    def _q(self, q):
-        q = np.ascontiguousarray(q, dtype=float)
-        if q.shape != (self.nq,):
-            raise ValueError(f"q must have shape ({self.nq},), got {q.shape}")
-        return q
+    def _q(self, q, name="q"):
+        return check_vector(q, self.nq, name, self.q_labels, self._quaternions)
 
     def _v(self, v, name="v"):
-        v = np.ascontiguousarray(v, dtype=float)
-        if v.shape != (self.nv,):
-            raise ValueError(f"{name} must have shape ({self.nv},), got {v.shape}")
-        return v
+        return check_vector(v, self.nv, name, self.v_labels)
 
     def _u(self, u):
         return np.zeros(self.nv) if u is None else self._v(u, "u")
@@ -107,10 +125,14 @@ class Robot:
 
     def q_index(self, label: str) -> int:
         """Index of ``label`` in q."""
+        if label not in self.q_labels:
+            raise ModelError(f"q_index: unknown coordinate {label!r} (q labels: {', '.join(self.q_labels)})")
         return self.q_labels.index(label)
 
     def v_index(self, label: str) -> int:
         """Index of ``label`` in v."""
+        if label not in self.v_labels:
+            raise ModelError(f"v_index: unknown coordinate {label!r} (v labels: {', '.join(self.v_labels)})")
         return self.v_labels.index(label)
 
     def body_index(self, name: str) -> int:
@@ -243,17 +265,24 @@ class Robot:
         """
         q, v, u = self._q(q), self._v(v), self._u(u)
         modes = {"implicit": _fr.IMPLICIT, "lagged": _fr.LAGGED, "off": _fr.OFF}
+        if mode not in modes:
+            raise ModelError(f"mode: must be one of {', '.join(modes)}, not {mode!r}")
         nf = self.model.fr_body.size
-        zb = np.zeros(nf) if bristle is None else np.asarray(bristle, float)
+        fl = self.friction_joint_names
+        zb = np.zeros(nf) if bristle is None else check_vector(bristle, nf, "bristle", fl)
         w = self._w
-        w.fWprev[:] = 0.0 if previous_loads is None else np.asarray(previous_loads, float)
+        if previous_loads is None:
+            w.fWprev[:] = 0.0
+        else:
+            w.fWprev[:] = check_vector(np.asarray(previous_loads, float).ravel() if np.shape(previous_loads) == (nf, 6)
+                                       else previous_loads, 6 * nf, "previous_loads (n_friction x 6)").reshape(nf, 6)
         w.fT[:] = 0.0
         if initial_torque is not None:
             T0 = np.asarray(initial_torque, float)
             if T0.shape != (nf,):
-                raise ValueError(f"initial_torque: expected {nf} friction torques (one per friction joint), "
+                raise ModelError(f"initial_torque: expected {nf} friction torques (one per friction joint), "
                                  f"got shape {T0.shape}")
-            w.fT[:] = T0
+            w.fT[:] = check_vector(T0, nf, "initial_torque", fl)
         vdot = np.empty(self.nv)
         info = np.zeros(4)
         _fr.friction_solve(self.model, w, q, v, u, zb, modes[mode], tol, maxit, vdot, info)
@@ -270,8 +299,9 @@ class Robot:
         """Friction torques (N m) the laws give for the reaction loads at accelerations
         ``vdot`` (slipping joints; one evaluation of the loop's right-hand side)."""
         W = self.reaction_wrenches(q, v, vdot)
+        v = self._v(v)
         nf = self.model.fr_body.size
-        zb = np.zeros(nf) if bristle is None else bristle
+        zb = np.zeros(nf) if bristle is None else check_vector(bristle, nf, "bristle", self.friction_joint_names)
         out = np.empty(nf)
         g = np.empty(6)
         for k in range(nf):

@@ -6,6 +6,7 @@ tree and flat arrays; ``preset_path(name)`` finds a packaged preset.
 
 from __future__ import annotations
 
+import re
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
@@ -18,6 +19,8 @@ from .build import Marker, ModelError, PhysicalBody, TreeBody, compile_arrays, e
 from .compiled import ModelArrays
 from .schema import RobotFile
 
+_UNION_MEMBER = re.compile(r"^(list|dict|tuple|set|literal|function-\w+|nullable|union|tagged-union)\[.*\]$|"
+                           r"^(str|float|int|bool|none|list|dict)$")
 _TAGS = {"rigid", "massless", "beam", "modal", "free", "fixed", "revolute", "cardan"}
 
 
@@ -36,7 +39,7 @@ class Description:
 
 def format_validation_error(source: str, err: ValidationError) -> str:
     """One line per problem: ``file: key.path: rule``."""
-    lines = []
+    found = {}
     for e in err.errors():
         parts = []
         loc = list(e["loc"])
@@ -45,16 +48,29 @@ def format_validation_error(source: str, err: ValidationError) -> str:
                 parts[-1] = f"{parts[-1]}[{item}]" if parts else f"[{item}]"
             elif item in _TAGS and k > 0 and isinstance(loc[k - 1], int):
                 continue
+            elif isinstance(item, str) and _UNION_MEMBER.match(item):
+                continue  # the alternative of a union that was tried, not a key of the file
             else:
                 parts.append(str(item))
         msg = e["msg"].removeprefix("Value error, ")
         key = ".".join(parts) or "(top level)"
-        lines.append(f"{source}: {key}: {msg}")
+        # a value that matched no alternative of a union: keep the alternatives' messages, the most
+        # specific first (a rule broken beats "should be a valid <type>")
+        found.setdefault(key, []).append((e["type"].endswith("_type") or e["type"] == "literal_error", msg))
+    lines = []
+    for key, msgs in found.items():
+        seen = []
+        for _, msg in sorted(msgs, key=lambda m: m[0]):
+            if msg not in seen:
+                seen.append(msg)
+                lines.append(f"{source}: {key}: {msg}")
     return "\n".join(lines)
 
 
 def preset_path(name: str) -> Path:
     """Path of the packaged preset ``name`` (e.g. ``"paper"``)."""
+    if name.endswith(".toml") or "/" in name or "\\" in name:
+        raise ModelError(f"{name}: robot file not found")
     ref = resources.files(__package__) / "presets" / f"{name}.toml"
     if not ref.is_file():
         avail = sorted(p.name.removesuffix(".toml") for p in (resources.files(__package__) / "presets").iterdir()
@@ -100,11 +116,21 @@ def read_toml(path) -> tuple[dict, str]:
     path = Path(path)
     if not path.exists():
         raise ModelError(f"{path}: file not found")
-    text = path.read_text()
+    if path.is_dir():
+        raise ModelError(f"{path}: is a directory, not a TOML file")
     try:
-        return tomllib.loads(text), text
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as err:
+        raise ModelError(f"{path}: not a text file (UTF-8 expected: {err.reason} at byte {err.start})") from None
+    except OSError as err:
+        raise ModelError(f"{path}: cannot be read ({err.strerror or err})") from None
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ModelError(f"{path}: TOML syntax error: {err}") from None
+    if not data:
+        raise ModelError(f"{path}: the file is empty (no TOML keys)")
+    return data, text
 
 
 def load_description(path) -> Description:

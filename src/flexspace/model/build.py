@@ -133,17 +133,33 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None) -> Physi
             path = base_dir / path
         if not path.exists():
             raise ModelError(f"{where}.data: file '{path}' not found")
-        with np.load(path, allow_pickle=False) as d:
-            data = {k: d[k] for k in d.files}
+        try:
+            with np.load(path, allow_pickle=False) as d:
+                data = {k: d[k] for k in d.files}
+        except Exception as err:  # not an .npz, truncated, pickled objects
+            raise ModelError(f"{where}.data: '{path}' is not a readable .npz file ({type(err).__name__}: "
+                             f"{str(err).splitlines()[0] if str(err) else ''})") from None
         for key in ("positions", "masses", "Phi", "Psi", "K"):
             if key not in data:
                 raise ModelError(f"{where}.data: '{path}' has no array '{key}'")
-        pos = np.asarray(data["positions"], float)
+        for key in ("positions", "masses", "Phi", "Psi", "K", "inertias", "C"):
+            if key in data:
+                try:
+                    data[key] = np.asarray(data[key], float)
+                except (TypeError, ValueError):
+                    raise ModelError(f"{where}.data: array '{key}' is not numeric (dtype {data[key].dtype})") from None
+                if not np.all(np.isfinite(data[key])):
+                    raise ModelError(f"{where}.data: array '{key}' has non-finite values (NaN or inf)")
+        pos = data["positions"]
+        if pos.ndim != 2:
+            raise ModelError(f"{where}.data: array 'positions' has shape {pos.shape}, expected (n, 3)")
         n = pos.shape[0]
-        masses = np.asarray(data["masses"], float)
-        Phi, Psi, K = (np.asarray(data[k], float) for k in ("Phi", "Psi", "K"))
+        masses = data["masses"]
+        Phi, Psi, K = (data[k] for k in ("Phi", "Psi", "K"))
+        if K.ndim != 2:
+            raise ModelError(f"{where}.data: array 'K' has shape {K.shape}, expected (s, s)")
         s = K.shape[0]
-        J = np.asarray(data.get("inertias", np.zeros((n, 3, 3))), float)
+        J = data.get("inertias", np.zeros((n, 3, 3)))
         shapes = {"positions": (n, 3), "masses": (n,), "inertias": (n, 3, 3), "Phi": (n, 3, s),
                   "Psi": (n, 3, s), "K": (s, s)}
         for key, arr in (("positions", pos), ("masses", masses), ("inertias", J), ("Phi", Phi),
@@ -152,15 +168,26 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None) -> Physi
                 raise ModelError(f"{where}.data: array '{key}' has shape {arr.shape}, expected {shapes[key]}")
         if np.any(masses < 0) or masses.sum() <= 0:
             raise ModelError(f"{where}.data: node masses must be >= 0 with a positive total")
-        if not np.allclose(K, K.T) or np.linalg.eigvalsh(K).min() < 0:
+        if not np.allclose(K, K.T) or (s and np.linalg.eigvalsh(K).min() < -1e-12 * max(1.0, np.abs(K).max())):
             raise ModelError(f"{where}.data: K must be symmetric positive semi-definite")
+        for k in range(n):
+            Jk = J[k]
+            if not np.allclose(Jk, Jk.T, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(Jk).max())) or \
+                    np.linalg.eigvalsh(Jk).min() < -1e-12 * max(1.0, np.abs(Jk).max()):
+                raise ModelError(f"{where}.data: array 'inertias': node {k} has an inertia that is not symmetric "
+                                 f"positive semi-definite (principal moments {np.linalg.eigvalsh((Jk + Jk.T) / 2).tolist()})")
         I = inv.from_nodes(masses, pos, J, Phi, Psi)
+        if s and np.linalg.eigvalsh(I.Me).min() <= 0.0:
+            raise ModelError(f"{where}.data: the modal mass matrix (from masses, inertias, Phi, Psi) is not positive "
+                             "definite: a mode moves no mass")
         if spec.damping_ratio is not None:
             C = _modal_damping(K, I.Me, spec.damping_ratio)
         else:
             C = np.asarray(data.get("C", np.zeros((s, s))), float)
             if C.shape != (s, s):
                 raise ModelError(f"{where}.data: array 'C' has shape {C.shape}, expected {(s, s)}")
+            if s and (not np.allclose(C, C.T) or np.linalg.eigvalsh(C).min() < -1e-12 * max(1.0, np.abs(C).max())):
+                raise ModelError(f"{where}.data: C must be symmetric positive semi-definite (damping dissipates)")
         names = [str(x) for x in data.get("node_names", np.arange(n))]
         if len(names) != n or len(set(names)) != n:
             raise ModelError(f"{where}.data: 'node_names' must give {n} distinct names, one per node")

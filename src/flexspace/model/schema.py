@@ -13,12 +13,23 @@ PositiveFloat = Annotated[float, Field(gt=0.0)]
 NonNegFloat = Annotated[float, Field(ge=0.0)]
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+class Strict(BaseModel):
+    """The one configuration of every input file's schema (robot, scenario, sweep): unknown keys
+    are errors, and no float anywhere (also inside lists and dicts) may be NaN or infinite."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+_Strict = Strict
 
 
 def _inertia_matrix(value) -> np.ndarray:
-    a = np.asarray(value, dtype=float)
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        a = np.zeros(0)
+    if not np.all(np.isfinite(a)):
+        raise ValueError("inertia values must be finite numbers")
     if a.shape == (3,):
         return np.diag(a)
     if a.shape == (6,):  # Ixx, Iyy, Izz, Ixy, Ixz, Iyz
@@ -109,7 +120,7 @@ class ModalBody(_Strict):
     name: str
     type: Literal["modal"]
     data: str
-    damping_ratio: NonNegFloat | None = None
+    damping_ratio: Annotated[float, Field(ge=0.0, lt=1.0)] | None = None
 
 
 Body = Annotated[Union[RigidBody, MasslessBody, BeamBody, ModalBody], Field(discriminator="type")]
@@ -121,6 +132,11 @@ class Rotor(_Strict):
     mass: PositiveFloat
     axial_inertia: PositiveFloat
     transverse_inertia: PositiveFloat
+
+
+# keys only some friction laws read (friction.slip_coefficient): key -> laws that use it
+_LAW_KEYS = {"stiction_velocity": ("tanh", "adams"), "stribeck_velocity": ("stribeck", "lugre"),
+             "lugre_sigma0": ("lugre",), "lugre_sigma1": ("lugre",), "mu_static": ("coulomb", "adams", "stribeck", "lugre")}
 
 
 class Friction(_Strict):
@@ -158,7 +174,28 @@ class Friction(_Strict):
         ms, md = self.static_dynamic()
         if md > ms:
             raise ValueError(f"mu_dynamic ({md}) must not exceed mu_static ({ms})")
+        given = self.model_fields_set
+        if not given & {"mu", "mu_static", "mu_dynamic", "viscous"}:
+            raise ValueError("a friction table needs a coefficient: give 'mu' (or 'mu_static'/'mu_dynamic') or "
+                             "'viscous'; without one it gives no friction torque")
+        unused = sorted(k for k in given & set(_LAW_KEYS) if self.law not in _LAW_KEYS[k])
+        if self.stick_velocity_set_without_stiction():
+            unused.append("stick_velocity")
+        if unused:
+            k = unused[0]
+            users = _LAW_KEYS.get(k, ("coulomb and stribeck with stiction",))
+            raise ValueError(f"'{k}' is not used by law '{self.law}'" + (" without stiction" if k == "stick_velocity"
+                             else f" (it is used by: {', '.join(users)})") + "; remove it or change 'law'")
+        loaded = ((self.use_preload and self.preload > 0.0)
+                  or (self.use_reaction_force and (self.friction_arm > 0.0 or self.pin_radius > 0.0))
+                  or (self.use_bending_moment and self.pin_radius > 0.0))
+        if max(ms, md) > 0.0 and not loaded:
+            raise ValueError(f"mu = {max(ms, md)} but the friction load is always 0 (no 'friction_arm', "
+                             "'pin_radius' or 'preload' in use): give the arms, or mu = 0 for no friction")
         return self
+
+    def stick_velocity_set_without_stiction(self) -> bool:
+        return "stick_velocity" in self.model_fields_set and not self.uses_stiction()
 
     def static_dynamic(self) -> tuple[float, float]:
         """(mu_static, mu_dynamic) with ``mu`` filling what is not given."""
@@ -201,6 +238,9 @@ class Axis(_Strict):
                 raise ValueError(f"flexible joint '{self.name}' needs a rotor (Spong model)")
         elif self.stiffness is not None or self.damping != 0.0:
             raise ValueError(f"joint '{self.name}' has a stiffness or damping but flexible = false")
+        if self.friction is not None and self.friction.location == "link" and not self.flexible:
+            raise ValueError(f"joint '{self.name}': friction.location = 'link' needs a flexible joint (a rigid "
+                             "joint has one coordinate: use 'motor')")
         return self
 
 
@@ -220,11 +260,12 @@ class FreeJoint(_Connection):
     type: Literal["free"]
     name: str
 
-    @model_validator(mode="after")
-    def _no_point(self):
-        if list(self.at) != [0.0, 0.0, 0.0]:
-            raise ValueError("a free joint has no 'at': its coordinates are the body's absolute position")
-        return self
+    @field_validator("at")
+    @classmethod
+    def _no_point(cls, at):
+        if isinstance(at, str) or list(at) != [0.0, 0.0, 0.0]:
+            raise ValueError("a free joint takes no 'at': its coordinates are the body's absolute position")
+        return at
 
 
 class FixedJoint(_Connection):
