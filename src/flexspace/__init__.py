@@ -76,14 +76,14 @@ def _install_moved_finder():
 
 _install_moved_finder()
 
-from flexspace.errors import ModelError, NumericalError
+from flexspace.errors import ModelError, NumericalError, OutputError
 from flexspace.io.results import load_result
 from flexspace.io.scenario import load_scenario, run_scenario
 from flexspace.robot import Robot, load_robot, preset, robot_from_dict
 from flexspace.simulation import control, trajectory
 from flexspace.simulation.integrate import SimulationResult, SineInput, simulate
 
-__all__ = ["control", "trajectory", "SimulationResult", "SineInput", "simulate", "ModelError", "NumericalError", "Robot", "load_robot",
+__all__ = ["control", "trajectory", "SimulationResult", "SineInput", "simulate", "ModelError", "NumericalError", "OutputError", "Robot", "load_robot",
            "preset", "robot_from_dict", "load_scenario", "run_scenario", "load_result", "__version__"]
 
 

@@ -22,7 +22,7 @@ from flexspace.dynamics.kinematics import coordinate_rates
 from flexspace.dynamics.friction import (ADAMS, IMPLICIT, INFO_ITER, INFO_RESIDUAL, INFO_STATUS, LAGGED, LUGRE, NOT_CONVERGED, NOT_SPD,
                        OFF, STUCK, friction_outputs, friction_solve, lugre_rate, stick_impulse, surface_speed)
 from flexspace.simulation.feedback import feedback_force
-from flexspace.errors import NumericalError
+from flexspace.errors import ModelError, NumericalError
 from flexspace.model.compiled import FR_STICK, FR_VS, FREE, workspace
 
 _METHODS_ADAPTIVE = ("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA")
@@ -372,6 +372,9 @@ def _track(info, acc):
 
 
 def _failure_message(robot, t, code, index):
+    if code == 1 and t == 0.0:
+        return ("Z is not positive definite at the initial state (t = 0): check q0 / the initial coordinates "
+                "and the robot's masses and inertias")
     if code == 1:
         return f"Z lost positive definiteness at t = {t:.6g} s (state degenerate or blown up)"
     if code == 2:
@@ -403,37 +406,184 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     ``v_s`` or ``1.5 v_s``, a load component changing sign) is redone in that many substeps
     (rk4_segment); 1 = off.
     """
-    q0 = robot.neutral() if q0 is None else np.array(q0, float)
-    v0 = np.zeros(robot.nv) if v0 is None else np.array(v0, float)
-    robot._q(q0)
-    robot._v(v0, "v0")
-    if isinstance(inputs, np.ndarray) or isinstance(inputs, (list, tuple)):
-        inputs = SineInput(np.asarray(inputs, float))
-    if inputs is None:
-        inputs = SineInput(np.zeros(robot.nv))
-    if t_end <= 0:
-        raise ValueError("t_end must be > 0")
+    q0, v0, inputs = check_arguments(robot, q0, v0, inputs)
+    _number("max_speed", max_speed, positive=True)
+    _number("friction_tol", friction_tol, positive=True)
     nf = robot.model.fr_body.size
     modes = {"implicit": IMPLICIT, "lagged": LAGGED, "off": OFF, "auto": IMPLICIT if nf else OFF}
-    if friction not in modes:
-        raise ValueError(f"friction must be one of {', '.join(modes)}, not '{friction}'")
+    if not isinstance(friction, str) or friction not in modes:
+        raise ModelError(f"friction: must be one of {', '.join(modes)}, not {friction!r}")
     fmode = modes[friction]
     if method == "rk4":
-        if dt <= 0:
-            raise ValueError("dt must be > 0")
         sample_dt = dt if sample_dt is None else sample_dt
-        every = max(1, int(round(sample_dt / dt)))
-        nsteps = int(round(t_end / dt))
-        if int(kink_substeps) != kink_substeps or kink_substeps < 1:
-            raise ValueError(f"kink_substeps must be an integer >= 1, not {kink_substeps!r}")
+        nsteps, every = check_timing(t_end, dt, sample_dt)
+        check_memory(robot, nsteps // every + 1)
+        if getattr(inputs, "control_dt", None) is not None:
+            check_multiple("control_dt", inputs.control_dt, "dt", dt)
+        if isinstance(kink_substeps, bool) or int(kink_substeps) != kink_substeps or kink_substeps < 1:
+            raise ModelError(f"kink_substeps: must be an integer >= 1, not {kink_substeps!r}")
+        if isinstance(friction_maxit, bool) or int(friction_maxit) != friction_maxit or friction_maxit < 1:
+            raise ModelError(f"friction_maxit: must be an integer >= 1, not {friction_maxit!r}")
         return _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, friction_tol,
-                             friction_maxit, strict_friction, progress, int(kink_substeps))
-    if method not in _METHODS_ADAPTIVE:
-        raise ValueError(f"unknown method '{method}' (rk4 or one of {', '.join(_METHODS_ADAPTIVE)})")
+                             int(friction_maxit), strict_friction, progress, int(kink_substeps))
+    if not isinstance(method, str) or method not in _METHODS_ADAPTIVE:
+        raise ModelError(f"method: unknown method {method!r} (rk4 or one of {', '.join(_METHODS_ADAPTIVE)})")
     if fmode != OFF:
-        raise ValueError("adaptive methods run without friction here (stick-slip needs the fixed-step "
+        raise ModelError("friction: adaptive methods run without friction here (stick-slip needs the fixed-step "
                          "integrator's event handling); use method='rk4' or friction='off'")
-    return _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt or 0.01, rtol, atol, max_speed)
+    _number("t_end", t_end, positive=True)
+    sample_dt = min(0.01, t_end) if sample_dt is None else sample_dt
+    _number("sample_dt", sample_dt, positive=True)
+    if sample_dt > t_end * (1 + 1e-9):
+        raise ModelError(f"sample_dt: {sample_dt:g} s is longer than the run (t_end = {t_end:g} s)")
+    _number("rtol", rtol, positive=True)
+    _number("atol", atol, positive=True)
+    check_memory(robot, int(t_end / sample_dt) + 2)
+    return _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, atol, max_speed)
+
+
+# ------------------------------------------------------------------------------------------------
+# Argument checks of simulate() (Python side, before any compiled code runs). Errors are ModelError
+# naming the argument; scenarios call check_timing / check_memory with their own key names.
+
+def _number(name, x, positive=False, nonneg=False):
+    """``x`` as a finite float (> 0 with ``positive``, >= 0 with ``nonneg``), or ModelError naming it."""
+    if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
+        raise ModelError(f"{name}: must be a number, got {type(x).__name__} {x!r}")
+    x = float(x)
+    if not np.isfinite(x):
+        raise ModelError(f"{name}: must be a finite number, got {x}")
+    if positive and x <= 0.0:
+        raise ModelError(f"{name}: must be > 0, got {x:g}")
+    if nonneg and x < 0.0:
+        raise ModelError(f"{name}: must be >= 0, got {x:g}")
+    return x
+
+
+def check_multiple(name, x, of_name, of, rel=1e-9) -> int:
+    """``x / of`` as an integer >= 1 when ``x`` is a whole multiple of ``of`` (to ``rel`` of ``x``),
+    else ModelError naming both."""
+    x, of = _number(name, x, positive=True), _number(of_name, of, positive=True)
+    n = int(round(x / of))
+    if n < 1:
+        raise ModelError(f"{name}: {x:g} s is shorter than {of_name} = {of:g} s")
+    if abs(n * of - x) > rel * x:
+        raise ModelError(f"{name}: {x:g} s is not a whole multiple of {of_name} = {of:g} s ({x / of:.6g} steps); "
+                         f"use e.g. {n * of:g} or {(n + 1) * of:g}")
+    return n
+
+
+def check_timing(t_end, dt, sample_dt, names=("t_end", "dt", "sample_dt")) -> tuple[int, int]:
+    """The fixed-step timing rules: ``dt <= t_end``, ``t_end`` a multiple of ``dt`` and
+    ``dt <= sample_dt <= t_end`` a multiple of ``dt`` (each to 1e-9 relative). Returns (steps,
+    steps per sample); ModelError naming the argument (``names``: how the caller calls them)."""
+    n_t, n_dt, n_s = names
+    t_end = _number(n_t, t_end, positive=True)
+    dt = _number(n_dt, dt, positive=True)
+    if dt > t_end * (1 + 1e-9):
+        raise ModelError(f"{n_dt}: {dt:g} s is longer than the run ({n_t} = {t_end:g} s): no step would be taken")
+    nsteps = check_multiple(n_t, t_end, n_dt, dt)
+    sample_dt = _number(n_s, sample_dt, positive=True)
+    if sample_dt > t_end * (1 + 1e-9):
+        raise ModelError(f"{n_s}: {sample_dt:g} s is longer than the run ({n_t} = {t_end:g} s)")
+    every = check_multiple(n_s, sample_dt, n_dt, dt)
+    return nsteps, every
+
+
+def _available_memory() -> int:
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        import os
+
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 1 << 62
+
+
+def check_memory(robot, n_samples: int, what: str = "sample_dt") -> int:
+    """Bytes the recorded samples take (the output arrays and the result's copy); ModelError when
+    that exceeds the memory available now."""
+    nf = robot.model.fr_body.size
+    per_sample = robot.nq + 2 * robot.nv + nf * (N_OUT_FRICTION + 1) + N_INFO + 2
+    need = 2 * 8 * per_sample * int(n_samples)
+    avail = _available_memory()
+    if need > avail:
+        raise ModelError(f"{what}: the run would record {n_samples:,} samples ({need / 1e9:.3g} GB with the result's "
+                         f"copy), more than the {avail / 1e9:.3g} GB of memory available; raise {what} or shorten the run")
+    return need
+
+
+class CheckedInput:
+    """A callable input whose every output is checked (shape (nv,), finite) before it reaches
+    the compiled loop; other attributes are the wrapped object's (control_dt, feedback_law...)."""
+
+    def __init__(self, fn, robot):
+        self._fn, self._nv, self._labels = fn, robot.nv, robot.v_labels
+
+    def __getattr__(self, name):
+        return getattr(self._fn, name)
+
+    def __call__(self, t, *args):
+        try:
+            out = self._fn(t, *args)
+        except (ModelError, NumericalError, KeyboardInterrupt):
+            raise
+        except Exception as err:
+            raise ModelError(f"inputs: the input callable raised at t = {t:.6g} s: {type(err).__name__}: "
+                             f"{str(err).splitlines()[0] if str(err) else ''}") from err
+        try:
+            u = np.asarray(out, dtype=float)
+        except (TypeError, ValueError):
+            raise ModelError(f"inputs: the input callable returned {type(out).__name__} at t = {t:.6g} s, "
+                             f"not {self._nv} numbers") from None
+        if u.shape != (self._nv,):
+            raise ModelError(f"inputs: the input callable returned shape {u.shape} at t = {t:.6g} s; "
+                             f"expected ({self._nv},), one generalized force per entry of v")
+        bad = np.flatnonzero(~np.isfinite(u))
+        if bad.size:
+            raise ModelError(f"inputs: the input callable returned {u[bad[0]]} for '{self._labels[bad[0]]}' at "
+                             f"t = {t:.6g} s (inputs must be finite)")
+        return u
+
+
+def check_arguments(robot, q0, v0, inputs):
+    """``q0``, ``v0`` (default neutral, at rest; finite, unit quaternions) and ``inputs`` as a
+    checked SineInput or CheckedInput; ModelError naming the argument."""
+    from flexspace.robot import check_vector
+
+    q0 = robot.neutral() if q0 is None else check_vector(q0, robot.nq, "q0", robot.q_labels, robot._quaternions,
+                                                          unit=True).copy()
+    v0 = np.zeros(robot.nv) if v0 is None else check_vector(v0, robot.nv, "v0", robot.v_labels).copy()
+    if inputs is None:
+        return q0, v0, SineInput(np.zeros(robot.nv))
+    if isinstance(inputs, (np.ndarray, list, tuple)) or np.isscalar(inputs):
+        if np.isscalar(inputs) or np.ndim(inputs) == 0:
+            raise ModelError(f"inputs: a constant input is an array of {robot.nv} generalized forces (one per v "
+                             f"label), not the number {inputs!r}")
+        return q0, v0, SineInput(check_vector(inputs, robot.nv, "inputs", robot.v_labels))
+    if isinstance(inputs, SineInput):
+        parts = {}
+        for key in ("u0", "amplitude", "omega", "phase"):
+            x = getattr(inputs, key)
+            if x is None:
+                parts[key] = None
+                continue
+            if np.ndim(x) == 0:
+                x = np.full(robot.nv, _number(f"inputs.{key}", x) if not isinstance(x, np.ndarray) else float(x))
+            parts[key] = check_vector(x, robot.nv, f"inputs.{key}", robot.v_labels)
+        return q0, v0, SineInput(**parts)
+    if not callable(inputs):
+        raise ModelError(f"inputs: expected None, an array of {robot.nv} forces, a SineInput or a callable "
+                         f"u(t, q, v); got {type(inputs).__name__}")
+    if hasattr(inputs, "feedback_law"):  # the compiled controllers: their gains were checked when built
+        return q0, v0, inputs
+    return q0, v0, CheckedInput(inputs, robot)
 
 
 def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ftol, fmaxit, strict, progress=None,
@@ -568,6 +718,9 @@ def _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, at
 
     def fun(t, x):
         q, v = x[:nq], x[nq:]
+        bad = np.flatnonzero(~np.isfinite(x))
+        if bad.size:  # a blown-up trial state: a numerical failure, not a bad argument
+            raise NumericalError(_failure_message(robot, t, 2, int(bad[0])))
         u = np.asarray(inputs(t, q, v), float)
         return np.concatenate([robot.qdot(q, v), robot.forward_dynamics(q, v, u)])
 
@@ -581,8 +734,9 @@ def _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, at
     while solver.status == "running":
         try:
             msg = solver.step()
-        except NumericalError:
-            status, message = "failed", _failure_message(robot, solver.t, 1, -1)
+        except NumericalError as err:
+            status, message = "failed", (str(err) if "non-finite" in str(err)
+                                         else _failure_message(robot, solver.t, 1, -1))
             break
         if solver.status == "failed":
             status, message = "failed", f"{method} failed at t = {solver.t:.6g} s: {msg}"
