@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from flexspace.simulation import control
+from flexspace.io import atomic
 from flexspace.io import plots
 from flexspace.io import results
 from flexspace.io import scenario
@@ -52,7 +53,7 @@ class _Report:
         self.lines.append("")
 
     def write(self, path):
-        Path(path).write_text("\n".join(self.lines) + "\n")
+        atomic.write_text(path, "\n".join(self.lines) + "\n")
 
 
 def _fmt(x, nd=3):

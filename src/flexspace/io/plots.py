@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from flexspace.io.atomic import atomic_path, safe_name
+
 
 def _plt():
     import matplotlib
@@ -28,11 +30,14 @@ def _save(fig, path) -> list[Path]:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     out = []
-    for ext in (".png", ".pdf"):
-        p = path.with_suffix(ext)
-        fig.savefig(p, dpi=110)
-        out.append(p)
-    plt.close(fig)
+    try:
+        for ext in (".png", ".pdf"):
+            p = path.with_suffix(ext)
+            with atomic_path(p) as tmp:
+                fig.savefig(tmp, dpi=110, format=ext[1:])
+            out.append(p)
+    finally:
+        plt.close(fig)
     return out
 
 
@@ -129,6 +134,7 @@ def plot_result(ds, out_dir) -> list[Path]:
     """The figures that make sense for one result file."""
     out_dir = Path(out_dir)
     stem = f"{ds.attrs.get('scenario_name', 'run')}-{ds.attrs.get('variant', 'main')}"
+    safe_name(stem, "the result's scenario_name/variant")  # a file from elsewhere must not write outside out_dir
     files = joint_panels([("joint angle", _t(ds), _deg(ds.joint_angle), "-")], "joint angle (deg)",
                          f"{stem}: joint angles", out_dir / f"{stem}-joint-angles")
     files += fig10(ds, out_dir / f"{stem}-deflections", title=f"{stem}: elastic deflections")
@@ -193,7 +199,9 @@ def animate(robot, ds, path, scale: float = 20.0, frames: int = 60, fps: int = 1
     anim = FuncAnimation(fig, draw, frames=idx, blit=False)
     path = Path(path)
     path = path if path.suffix == ".gif" else path.parent / f"{path.name}.gif"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    anim.save(path, writer=PillowWriter(fps=fps))
-    plt.close(fig)
+    try:
+        with atomic_path(path) as tmp:
+            anim.save(tmp, writer=PillowWriter(fps=fps))
+    finally:
+        plt.close(fig)
     return path

@@ -2,8 +2,9 @@
 
 Named coordinates (``time``, ``q_coord``, ``v_coord``, ``joint``, ``friction_joint``), units
 and descriptions as attributes, and the scenario, the robot and the flexspace version embedded
-as attributes. Written atomically (a temporary file renamed into place): an interrupted run
-leaves no file; a failed run leaves a complete one with ``status = "failed"``, the message and
+as attributes. Written atomically (io/atomic.py: a temporary file fsynced and renamed into place): a failed
+write leaves the earlier file and no partial one; an interrupted run is saved with ``status =
+"interrupted"`` and every sample it computed; a failed run leaves a complete one with ``status = "failed"``, the message and
 the time it reached. NetCDF-3 through SciPy's writer, so no HDF5 library is needed.
 """
 
@@ -11,11 +12,13 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 
+from flexspace.errors import ModelError, OutputError
+from flexspace.io.atomic import atomic_path, atomic_write, rescue_dir
 from flexspace.simulation.control import euler_xyz
 
 
@@ -81,27 +84,46 @@ def to_dataset(run):
 
 
 def save(ds, path) -> Path:
-    """Write ``ds`` to ``path`` (NetCDF) atomically."""
+    """Write ``ds`` to ``path`` (NetCDF) atomically (atomic.atomic_path): a failure leaves the
+    earlier file and no partial one."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         ds.to_netcdf(tmp, engine="scipy")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return path
 
 
+def save_or_rescue(ds, path) -> tuple[Path, str]:
+    """Save ``ds`` to ``path``; if that fails, keep it in the rescue directory instead. Returns
+    (where it is, "" or the one-line reason it is not at ``path``)."""
+    try:
+        return save(ds, path), ""
+    except (OutputError, OSError) as err:
+        spare = rescue_dir() / f"{Path(path).stem}-{os.getpid()}-{int(time.time())}.nc"
+        save(ds, spare)
+        return spare, str(err).splitlines()[0]
+
+
+REQUIRED = ("q", "v", "u", "joint_angle", "deflection", "drive_torque")
+
+
 def load_result(path):
-    """Read a result file back as an xarray Dataset (all values loaded)."""
+    """Read a result file back as an xarray Dataset (all values loaded); ModelError naming the
+    file if it is missing, not NetCDF, or not a flexspace result."""
     xr = _xr()
     path = Path(path)
     if not path.exists():
-        raise FileNotFoundError(f"{path}: file not found")
-    return xr.load_dataset(path, engine="scipy")
+        raise ModelError(f"{path}: file not found")
+    if path.is_dir():
+        raise ModelError(f"{path}: is a directory, not a result file")
+    try:
+        ds = xr.load_dataset(path, engine="scipy")
+    except Exception as err:  # xarray / SciPy raise many kinds for a file that is not NetCDF-3
+        raise ModelError(f"{path}: not a readable NetCDF-3 result file ({type(err).__name__}: "
+                         f"{(str(err).splitlines() or [''])[0][:120]})") from None
+    missing = [k for k in REQUIRED if k not in ds.variables] + [c for c in ("time",) if c not in ds.coords]
+    if missing or "flexspace_version" not in ds.attrs:
+        raise ModelError(f"{path}: not a flexspace result file (missing {', '.join(missing) or 'flexspace_version'})")
+    return ds
 
 
 def to_csv(ds, path) -> Path:
@@ -118,7 +140,7 @@ def to_csv(ds, path) -> Path:
     path = Path(path)
     import csv
 
-    with open(path, "w", newline="") as f:
+    with atomic_write(path, "w", newline="") as f:
         wr = csv.writer(f)
         wr.writerow(cols)
         wr.writerows(np.column_stack(list(cols.values())))

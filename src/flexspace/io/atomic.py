@@ -1,0 +1,141 @@
+"""Every file flexspace writes goes through here: written to a temporary file in the target's
+directory, flushed to disk (fsync), given the mode a new file gets (0666 less the umask, so 0644
+usually) and renamed over the target (``os.replace``). A failure at any point (a full disk, an
+exception in the writer, Ctrl-C) leaves the earlier file as it was and no partial file.
+
+Output paths are also checked here: ``inside(out, name)`` refuses a name that would leave the
+output directory, ``writable_dir(out)`` that the directory can be created and written before a
+run starts.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import tempfile
+import threading
+from pathlib import Path
+
+from flexspace.errors import OutputError
+
+_umask_lock = threading.Lock()
+
+
+def _file_mode() -> int:
+    with _umask_lock:  # the only way to read the umask is to set it
+        mask = os.umask(0o022)
+        os.umask(mask)
+    return 0o666 & ~mask
+
+
+def _fsync_dir(d: Path):
+    try:
+        fd = os.open(d, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def atomic_path(path, mkdir: bool = True):
+    """Context manager: yields a temporary path next to ``path`` (same suffix, so writers that
+    infer the format from it work); when the block ends without an exception the file is fsynced,
+    given the normal mode and renamed onto ``path``. On any exception the temporary file is removed
+    and ``path`` is untouched. OSError becomes OutputError naming ``path``."""
+    path = Path(path)
+    try:
+        if mkdir:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        if path.is_dir():
+            raise OutputError(f"{path}: cannot write a file there: it is a directory")
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".part{path.suffix}", dir=path.parent)
+        os.close(fd)
+    except OSError as err:
+        raise OutputError(f"{path}: cannot write: {err.strerror or err}") from None
+    tmp = Path(tmp)
+    try:
+        yield tmp
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.chmod(tmp, _file_mode())
+        os.replace(tmp, path)
+    except OSError as err:
+        tmp.unlink(missing_ok=True)
+        raise OutputError(f"{path}: cannot write: {err.strerror or err} (the earlier file, if any, is unchanged)") from None
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    _fsync_dir(path.parent)
+
+
+@contextlib.contextmanager
+def atomic_write(path, mode: str = "w", **open_kw):
+    """Context manager: yields an open file (``mode`` "w" or "wb") whose content replaces ``path``
+    atomically when the block ends without an exception (see :func:`atomic_path`)."""
+    if mode not in ("w", "wb"):
+        raise ValueError("atomic_write: mode must be 'w' or 'wb'")
+    with atomic_path(path) as tmp:
+        with open(tmp, mode, **open_kw) as f:
+            yield f
+            f.flush()
+
+
+def write_text(path, text: str) -> Path:
+    """``path`` replaced atomically by ``text`` (UTF-8)."""
+    with atomic_write(path, "w", encoding="utf-8") as f:
+        f.write(text)
+    return Path(path)
+
+
+_SAFE = re.compile(r"^[^/\\\x00-\x1f]+$")
+
+
+def safe_name(name: str, what: str) -> str:
+    """``name`` if it can be one file name component (no separators, not '.'/'..', no leading dot,
+    no control characters), else OutputError naming ``what``."""
+    if not isinstance(name, str) or not name or not _SAFE.match(name) or name.startswith(".") or len(name) > 200:
+        raise OutputError(f"{what}: {name!r} cannot be part of a file name (no '/', '\\\\', leading '.', "
+                          "control characters; at most 200 characters)")
+    return name
+
+
+def inside(out, name: str, what: str) -> Path:
+    """``out / name``, refused (OutputError naming ``what``) if it would leave ``out``."""
+    out = Path(out)
+    p = out / name
+    base = out.resolve()
+    if base != p.resolve().parent and base not in p.resolve().parents:
+        raise OutputError(f"{what}: {name!r} would be written outside the output directory {out}")
+    return p
+
+
+def writable_dir(out) -> Path:
+    """Create ``out`` if needed and check a file can be written in it, before any work starts;
+    OutputError with one line otherwise (a regular file in the way, no permission, read-only)."""
+    out = Path(out)
+    for p in [out, *out.parents]:
+        if p.exists() and not p.is_dir():
+            raise OutputError(f"{out}: cannot be the output directory: '{p}' is a file")
+        if p.exists():
+            break
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".flexspace-write-test.", dir=out)
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as err:
+        raise OutputError(f"{out}: the output directory cannot be written: {err.strerror or err}") from None
+    return out
+
+
+def rescue_dir() -> Path:
+    """Where a result that could not be saved where asked is kept instead."""
+    d = Path(tempfile.gettempdir()) / "flexspace-rescue"
+    d.mkdir(parents=True, exist_ok=True)
+    return d
