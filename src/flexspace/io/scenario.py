@@ -13,29 +13,32 @@ import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, model_validator
 
+from flexspace.io.atomic import safe_name
 from flexspace.simulation import control
 from flexspace.simulation import trajectory
-from flexspace.simulation.integrate import SineInput, simulate
+from flexspace.simulation.integrate import _METHODS_ADAPTIVE, SineInput, check_multiple, check_timing, simulate
 from flexspace.model import ModelError, format_validation_error, preset_path, read_toml
+from flexspace.model.schema import Strict
 from flexspace.robot import Robot, robot_from_dict
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+_Strict = Strict  # the one schema configuration (model/schema.py): no unknown keys, no NaN or inf anywhere
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+_CONTROL_DT = {"paper": 0.05, "realisable": 0.001, "pd": 0.05}  # the controllers' defaults (control.py)
 
 
 class Integrator(_Strict):
-    method: str = "rk4"
+    method: Literal[("rk4",) + _METHODS_ADAPTIVE] = "rk4"
     dt: float = Field(5e-4, gt=0, description="s")
     sample_dt: float = Field(0.01, gt=0, description="s")
     friction: Literal["auto", "implicit", "lagged", "off"] = "auto"
-    rtol: float = 1e-9
-    atol: float = 1e-11
+    rtol: float = Field(1e-9, gt=0)
+    atol: float = Field(1e-11, gt=0)
     kink_substeps: int = Field(1, ge=1, description="RK4: substeps for a step that crosses a kink of the friction "
                                                    "torque (adams STEP joins, load components through zero); 1 = off")
 
@@ -59,20 +62,20 @@ class TrajectorySpec(_Strict):
 class ControllerSpec(_Strict):
     type: Literal["paper", "realisable", "pd"]
     control_dt: float | None = Field(None, gt=0, description="s; default per controller")
-    controlled: list[str] = ["base", "joints"]
-    gains: dict[str, list[float]] = {}
+    controlled: list[Literal["base", "joints", "modes"]] = ["base", "joints"]
+    gains: dict[str, Annotated[list[Annotated[float, Field(ge=0)]], Field(min_length=2, max_length=2)]] = {}
     friction_compensation: bool = True
-    kp: float | list[float] | None = None
-    kd: float | list[float] | None = None
+    kp: Annotated[float, Field(ge=0)] | list[Annotated[float, Field(ge=0)]] | None = None
+    kd: Annotated[float, Field(ge=0)] | list[Annotated[float, Field(ge=0)]] | None = None
     reaction_wheel: bool = False
 
 
 class Inputs(_Strict):
     type: Literal["none", "constant", "sine", "table", "controller"] = "none"
     joint_torques: list[float] | None = Field(None, description="N m per joint (drive torques)")
-    base_force: list[float] = [0.0, 0.0, 0.0]
-    base_torque: list[float] = [0.0, 0.0, 0.0]
-    frequency_hz: float = 1.0
+    base_force: Vec3 = [0.0, 0.0, 0.0]
+    base_torque: Vec3 = [0.0, 0.0, 0.0]
+    frequency_hz: float = Field(1.0, ge=0)
     phase_deg: float = 0.0
     table: str | None = Field(None, description="CSV file: t, then one column per joint (N m)")
     controller: ControllerSpec | None = None
@@ -165,7 +168,33 @@ def scenario_from_dict(data: dict, source: str = "<dict>", text: str = "", base_
     names = [v.name for v in spec.variants]
     if len(set(names)) != len(names):
         raise ModelError(f"{source}: variants: names must be distinct")
+    check_scenario(spec, source)
     return Scenario(spec, source, text, base_dir)
+
+
+def check_scenario(spec: ScenarioFile, source: str) -> None:
+    """The rules across keys: names usable as file names, the timing rules of the integrator
+    (integrate.check_timing) and control cycles that are whole multiples of dt."""
+    safe_name(spec.name, f"{source}: name")
+    for k, v in enumerate(spec.variants):
+        safe_name(v.name, f"{source}: variants[{k}].name")
+    it = spec.integrator
+    try:
+        if it.method == "rk4":
+            check_timing(spec.duration, it.dt, it.sample_dt, ("duration", "integrator.dt", "integrator.sample_dt"))
+            ctrls = [("inputs.controller", spec.inputs.controller)]
+            ctrls += [(f"variants[{k}].controller", v.controller) for k, v in enumerate(spec.variants)]
+            if spec.inputs.type == "controller":
+                for key, c in ctrls:
+                    if c is not None:
+                        cdt = c.control_dt if c.control_dt is not None else _CONTROL_DT[c.type]
+                        what = f"{key}.control_dt" + ("" if c.control_dt is not None else f" (default {cdt} s)")
+                        check_multiple(what, cdt, "integrator.dt", it.dt)
+        elif it.sample_dt > spec.duration * (1 + 1e-9):
+            raise ModelError(f"integrator.sample_dt: {it.sample_dt:g} s is longer than the run (duration = "
+                             f"{spec.duration:g} s)")
+    except ModelError as err:
+        raise ModelError(f"{source}: {err}") from None
 
 
 def load_scenario(path) -> Scenario:
@@ -185,8 +214,14 @@ def robot_dict(sc: Scenario) -> dict:
     if not path.is_absolute() and sc.base_dir is not None and (sc.base_dir / path).exists():
         path = sc.base_dir / path
     if not path.exists():
-        path = preset_path(name)
-    return tomllib.loads(path.read_text()), path
+        if name.endswith(".toml") or "/" in name or "\\" in name:
+            where = f" (relative to {sc.base_dir})" if sc.base_dir is not None and not path.is_absolute() else ""
+            raise ModelError(f"{sc.source}: robot: robot file '{name}' not found{where}")
+        try:
+            path = preset_path(name)
+        except ModelError as err:
+            raise ModelError(f"{sc.source}: robot: {err} (or give a robot file ending in .toml)") from None
+    return read_toml(path)[0], path
 
 
 def apply_overrides(data: dict, overrides: dict, source: str) -> dict:
@@ -205,8 +240,8 @@ def apply_overrides(data: dict, overrides: dict, source: str) -> dict:
         else:
             items = []
             for j in data.get("joints", []):
-                items += j["axes"] if j.get("type") == "cardan" else [j]
-        hits = [it for it in items if parts[1] in ("*", it.get("name"))]
+                items += [j] + list(j.get("axes", [])) if j.get("type") == "cardan" else [j]
+        hits = [it for it in items if isinstance(it, dict) and parts[1] in ("*", it.get("name"))]
         if parts[1] == "*" and parts[0] == "joints":
             hits = [it for it in hits if it.get("type", "revolute") == "revolute" or "axis" in it]
         if not hits:
@@ -215,6 +250,8 @@ def apply_overrides(data: dict, overrides: dict, source: str) -> dict:
             target = it
             for p in parts[2:-1]:
                 target = target.setdefault(p, {})
+                if not isinstance(target, dict):
+                    raise ModelError(f"{source}: overrides.'{key}': '{p}' is a value, not a table")
             target[parts[-1]] = value
     return data
 
@@ -264,11 +301,7 @@ def _inputs(robot: Robot, inp: Inputs, ctrl: ControllerSpec | None, q0, source: 
         path = Path(inp.table)
         if not path.is_absolute() and base_dir is not None:
             path = base_dir / path
-        if not path.exists():
-            raise ModelError(f"{source}: inputs.table: file '{path}' not found")
-        tab = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
-        if tab.shape[1] != nj + 1:
-            raise ModelError(f"{source}: inputs.table: '{path}' needs columns t, then {nj} joint torques")
+        tab = read_table(path, nj, f"{source}: inputs.table")
 
         def u(t, q=None, v=None):
             return B @ np.array([np.interp(t, tab[:, 0], tab[:, k + 1]) for k in range(nj)]) + base_part()
@@ -301,9 +334,32 @@ def _inputs(robot: Robot, inp: Inputs, ctrl: ControllerSpec | None, q0, source: 
     return None, None, None
 
 
+def read_table(path: Path, nj: int, where: str) -> np.ndarray:
+    """A torque table: rows ``t, tau_1 .. tau_nj``; finite numbers, at least two rows, times strictly
+    increasing; ModelError naming the file and the row otherwise."""
+    if not path.is_file():
+        raise ModelError(f"{where}: file '{path}' not found")
+    try:
+        tab = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
+    except (ValueError, UnicodeDecodeError) as err:
+        raise ModelError(f"{where}: '{path}' is not a CSV of numbers ({str(err).splitlines()[0][:100]})") from None
+    if tab.ndim != 2 or tab.shape[1] != nj + 1:
+        raise ModelError(f"{where}: '{path}' needs columns t, then {nj} joint torques (got {tab.shape[-1]} columns)")
+    if tab.shape[0] < 2:
+        raise ModelError(f"{where}: '{path}' needs at least two rows (times) to interpolate")
+    bad = np.argwhere(~np.isfinite(tab))
+    if bad.size:
+        raise ModelError(f"{where}: '{path}' row {bad[0][0] + 1}, column {bad[0][1] + 1}: not a finite number")
+    dec = np.flatnonzero(np.diff(tab[:, 0]) <= 0)
+    if dec.size:
+        raise ModelError(f"{where}: '{path}' row {dec[0] + 2}: times must increase strictly "
+                         f"({tab[dec[0] + 1, 0]:g} after {tab[dec[0], 0]:g})")
+    return tab
+
+
 def prepare(sc: Scenario, variant: Variant | None = None):
     """Robot, initial state, inputs and integrator settings of one variant."""
-    data, _ = robot_dict(sc)
+    data, robot_path = robot_dict(sc)
     data = apply_overrides(data, sc.spec.overrides, sc.source)
     ctrl = None
     friction = sc.spec.integrator.friction
@@ -313,7 +369,9 @@ def prepare(sc: Scenario, variant: Variant | None = None):
             data = rigid_joints(data)
         friction = variant.friction or friction
         ctrl = variant.controller
-    robot = robot_from_dict(data, f"{sc.source} (robot '{sc.spec.robot}')")
+    changed = bool(sc.spec.overrides or (variant is not None and (variant.overrides or variant.joints != "as_is")))
+    robot = robot_from_dict(data, f"{sc.source} (robot '{sc.spec.robot}'{' after overrides' if changed else ''})",
+                           base_dir=robot_path.parent)
     q0, v0 = initial_state(robot, sc.spec.initial, sc.source)
     inputs, ctl, tr = _inputs(robot, sc.spec.inputs, ctrl, q0, sc.source, sc.base_dir)
     return robot, data, q0, v0, inputs, ctl, tr, friction
