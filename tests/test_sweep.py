@@ -101,12 +101,20 @@ def test_lost_worker_loses_nothing(client, tmp_path):
     client.wait_for_workers(2, timeout=60)
 
 
-def test_failing_run_is_recorded_and_the_sweep_goes_on(client, tmp_path):
+def test_bad_run_is_refused_before_any_task(client, tmp_path):
     f = tmp_path / "sweep.toml"
     f.write_text(SWEEP.format(duration=0.1, mu="[0.1]").replace("values = [600.0, 1200.0]", "values = [-5.0, 1200.0]"))
+    with pytest.raises(sweep.ModelError, match=r"run0000 .*stiffness k > 0"):
+        sweep.run_sweep(f, tmp_path / "out", client=client)
+    assert not (tmp_path / "out" / "index.csv").exists()
+
+
+def test_failing_run_is_recorded_and_the_sweep_goes_on(client, tmp_path):
+    f = tmp_path / "sweep.toml"  # a valid run that blows up: RK4 at 5e-4 s is unstable for k = 1e9
+    f.write_text(SWEEP.format(duration=0.1, mu="[0.1]").replace("values = [600.0, 1200.0]", "values = [1e9, 1200.0]"))
     rows = sweep.run_sweep(f, tmp_path / "out", client=client)
     assert rows["run0000"]["status"] == "failed"
-    assert "stiffness k > 0" in rows["run0000"]["error"]
+    assert "t = " in rows["run0000"]["error"]
     assert rows["run0001"]["status"] == "ok"
 
 

@@ -1,6 +1,7 @@
 """Command line: ``flexspace run | demo | plot | info | check``.
 
-User errors print one line and exit with status 2; a run that fails numerically exits 3.
+User errors print one line and exit with status 2; a run that fails numerically exits 3; Ctrl-C
+exits 130 after saving what was computed; ``--debug`` shows the traceback. docs/errors.md.
 """
 
 from __future__ import annotations
@@ -39,21 +40,37 @@ def _robot(name: str):
     from flexspace.robot import load_robot, preset
 
     p = Path(name)
-    return load_robot(p) if p.suffix == ".toml" or p.exists() else preset(name)
+    return load_robot(p) if p.suffix == ".toml" or p.exists() or "/" in name else preset(name)
 
 
 def cmd_run(args) -> int:
-    from flexspace.io import plots, results, scenario
+    from flexspace.io import atomic, plots, results, scenario
 
     sc = scenario.load_scenario(args.scenario)
     out = Path(args.output)
+    variants = sc.spec.variants or [None]
+    targets = {}
+    for v in variants:  # every output path checked before any run starts
+        stem = f"{sc.spec.name}-{v.name if v else 'main'}"
+        atomic.safe_name(stem, f"{sc.source}: name/variants")
+        targets[v.name if v else "main"] = atomic.inside(out, f"{stem}.nc", f"{sc.source}: name/variants")
+    atomic.writable_dir(out)
+    for p in targets.values():
+        if p.is_dir():
+            raise atomic.OutputError(f"{p}: cannot write the result there: it is a directory")
     code = 0
-    for v in sc.spec.variants or [None]:
+    for v in variants:
         name = f"{sc.spec.name} / {v.name if v else 'main'}"
         run = scenario.run_variant(sc, v, Progress(name))
         ds = results.to_dataset(run)
-        path = results.save(ds, out / f"{sc.spec.name}-{run.variant}.nc")
+        path, why = results.save_or_rescue(ds, targets[run.variant])
+        if why:
+            print(f"flexspace: error: {why}; the result is kept in {path}", file=sys.stderr)
+            return 2
         print(f"{name}: {run.result.status} in {run.wall_time:.2f} s wall -> {path}")
+        if run.result.status == "interrupted":
+            raise Interrupted(f"{name} interrupted at t = {run.result.t_reached:.6g} s; the samples computed so "
+                              f"far are in {path}")
         if args.csv:
             print(f"  csv: {results.to_csv(ds, path.with_suffix('.csv'))}")
         if not args.no_plots:
@@ -62,6 +79,10 @@ def cmd_run(args) -> int:
             print(f"  {run.result.message}", file=sys.stderr)
             code = 3
     return code
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C after a partial result was saved: the message says where."""
 
 
 def cmd_demo(args) -> int:
@@ -76,8 +97,10 @@ def cmd_demo(args) -> int:
 def cmd_plot(args) -> int:
     from flexspace.io import plots, results
 
+    from flexspace.io import atomic
+
     ds = results.load_result(args.result)
-    out = Path(args.output or Path(args.result).parent)
+    out = atomic.writable_dir(Path(args.output or Path(args.result).parent))
     files = plots.plot_result(ds, out)
     if args.animate:
         import json
@@ -106,7 +129,7 @@ def cmd_sweep(args) -> int:
         sys.stderr.flush()
 
     rows = sweep.run_sweep(args.sweep, args.output, scheduler=args.scheduler, resume=args.resume,
-                           progress=progress, n_workers=args.workers)
+                           progress=progress, n_workers=args.workers, overwrite=args.overwrite)
     figs = sweep.summary_figures(args.output)
     ok = sum(r["status"] == "ok" for r in rows.values())
     print(f"sweep: {ok} ok, {len(rows) - ok} failed -> {Path(args.output) / 'index.csv'}; "
@@ -141,6 +164,13 @@ def cmd_check(args) -> int:
 
     p = Path(args.file)
     data, _ = read_toml(p)
+    if "parameters" in data and "scenario" in data:  # a sweep file
+        from flexspace.app import sweep
+
+        sw, _ = sweep.load_sweep(p)
+        n = sweep.validate_sweep(sw, p)
+        print(f"{p}: ok (sweep '{sw.name}', {n} run(s))")
+        return 0
     if "bodies" in data or "joints" in data:
         r = load_robot(p)
         print(f"{p}: ok (robot '{r.description.spec.name}', {len(r.bodies)} bodies, nv = {r.nv})")
@@ -154,11 +184,19 @@ def cmd_check(args) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors in one line, exit 2."""
+
+    def error(self, message):
+        print(f"{self.prog}: error: {message} (see '{self.prog} --help')", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def main(argv=None) -> int:
     from flexspace.errors import ModelError, NumericalError
 
-    ap = argparse.ArgumentParser(prog="flexspace", description="Flexible-link flexible-joint space robots with joint friction")
-    sub = ap.add_subparsers(dest="cmd", required=True)
+    ap = _Parser(prog="flexspace", description="Flexible-link flexible-joint space robots with joint friction")
+    sub = ap.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
     p = sub.add_parser("run", help="run a scenario (packaged name or TOML file)")
     p.add_argument("scenario")
     p.add_argument("-o", "--output", default="out")
@@ -180,6 +218,8 @@ def main(argv=None) -> int:
     p.add_argument("-o", "--output", default="out/sweep")
     p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
     p.add_argument("--resume", action="store_true", help="skip runs already done")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the results of another sweep (or another definition) in the output directory")
     p.add_argument("--workers", type=int, default=None, help="local workers (default: all cores)")
     p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("info", help="describe a robot (preset name or TOML file)")
@@ -188,18 +228,45 @@ def main(argv=None) -> int:
     p = sub.add_parser("check", help="validate a robot or scenario file")
     p.add_argument("file")
     p.set_defaults(func=cmd_check)
-    args = ap.parse_args(argv)
+    ap.add_argument("--debug", action="store_true", help="show the Python traceback of an error")
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv  # accepted anywhere on the line
+    args = ap.parse_args([a for a in argv if a != "--debug"])
+    args.debug = debug
     try:
         return args.func(args)
-    except (ModelError, FileNotFoundError, ValueError, KeyError) as err:
-        msg = str(err).strip().splitlines()
-        more = f" (and {len(msg) - 1} more problems)" if len(msg) > 1 else ""
-        print(f"flexspace: error: {msg[0] if msg else type(err).__name__}{more}", file=sys.stderr)
-        return 2
+    except KeyboardInterrupt as err:
+        msg = str(err) if isinstance(err, Interrupted) else "interrupted"
+        print(f"flexspace: {msg}", file=sys.stderr)
+        if args.debug:
+            raise
+        return 130
     except NumericalError as err:
-        print(f"flexspace: numerical failure: {err}", file=sys.stderr)
+        if args.debug:
+            raise
+        print(f"flexspace: numerical failure: {_one_line(err)}", file=sys.stderr)
         return 3
+    except (ModelError, ValueError, KeyError, OSError) as err:
+        # ModelError / OutputError are the checked user errors; ValueError, KeyError and OSError from
+        # elsewhere are still user errors (a bad value, a file that cannot be read), in one line
+        if args.debug:
+            raise
+        print(f"flexspace: error: {_one_line(err)}", file=sys.stderr)
+        return 2
+    except Exception as err:  # a bug: one line, exit 1; --debug shows where
+        if args.debug:
+            raise
+        print(f"flexspace: internal error: {type(err).__name__}: {_one_line(err)} (rerun with --debug for "
+              "the traceback and please report it)", file=sys.stderr)
+        return 1
 
+
+def _one_line(err) -> str:
+    if isinstance(err, OSError) and not isinstance(err, ModelError) and err.filename:
+        return f"{err.filename}: {err.strerror or err}"
+    msg = str(err).strip().splitlines()
+    more = f" (and {len(msg) - 1} more problems)" if len(msg) > 1 else ""
+    return f"{msg[0] if msg else type(err).__name__}{more}"
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -13,9 +13,10 @@ or duplicated. See docs/sweeps.md.
 from __future__ import annotations
 
 import csv
+import hashlib
 import itertools
+import json
 import os
-import tempfile
 import time
 import tomllib
 import uuid
@@ -23,26 +24,40 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from typing import Annotated
 
+from pydantic import Field, ValidationError, model_validator
+
+from flexspace.errors import OutputError
+from flexspace.io import atomic
 from flexspace.model import ModelError, format_validation_error, read_toml
+from flexspace.model.schema import Strict
 
 METRICS = ("max_deflection", "friction_lag", "max_friction_torque", "tracking_rms", "final_error", "base_drift")
 
 
-class Parameter(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+MAX_RUNS = 100_000
+
+
+class Parameter(Strict):
     name: str | None = None
-    key: str | list[str]
-    values: list[Any] | None = None
+    key: Annotated[str, Field(min_length=1)] | Annotated[list[Annotated[str, Field(min_length=1)]], Field(min_length=1)]
+    values: Annotated[list[Any], Field(min_length=1)] | None = None
     min: float | None = None
     max: float | None = None
-    n: int | None = Field(None, ge=1)
+    n: int | None = Field(None, ge=1, le=MAX_RUNS)
 
     @model_validator(mode="after")
     def _values(self):
         if self.values is None and (self.min is None or self.max is None):
             raise ValueError(f"parameter '{self.label}' needs 'values', or 'min' and 'max'")
+        if self.values is not None and (self.min is not None or self.max is not None or self.n is not None):
+            raise ValueError(f"parameter '{self.label}': give 'values' or 'min'/'max' (and 'n'), not both")
+        if self.min is not None and self.max is not None and self.min > self.max:
+            raise ValueError(f"parameter '{self.label}': min ({self.min}) must not exceed max ({self.max})")
+        for v in self.values or []:
+            if isinstance(v, float) and not np.isfinite(v):
+                raise ValueError(f"parameter '{self.label}': values must be finite numbers (got {v})")
         return self
 
     @property
@@ -54,16 +69,15 @@ class Parameter(BaseModel):
         return [self.key] if isinstance(self.key, str) else list(self.key)
 
 
-class SweepFile(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-    name: str
+class SweepFile(Strict):
+    name: Annotated[str, Field(min_length=1)]
     scenario: str
     variant: str | None = None
     reference_variant: str | None = None
     duration: float | None = Field(None, gt=0)
     mode: Literal["grid", "list", "random", "lhs"] = "grid"
-    samples: int = Field(10, ge=1)
-    seed: int = 0
+    samples: int = Field(10, ge=1, le=MAX_RUNS)
+    seed: int = Field(0, ge=0)
     parameters: list[Parameter] = Field(min_length=1)
     metrics: list[Literal[METRICS]] = ["max_deflection"]
 
@@ -75,6 +89,13 @@ class SweepFile(BaseModel):
             lens = {len(p.values or []) for p in self.parameters}
             if len(lens) != 1 or 0 in lens:
                 raise ValueError("mode 'list' needs the same number of 'values' for every parameter")
+        if self.mode == "grid":
+            n = int(np.prod([len(p.values) if p.values is not None else (p.n or 5) for p in self.parameters],
+                            dtype=float))
+            if n > MAX_RUNS:
+                raise ValueError(f"the grid has {n:,} runs, more than {MAX_RUNS:,}")
+        if len({p.label for p in self.parameters}) != len(self.parameters):
+            raise ValueError("parameters: names (or first keys) must be distinct")
         return self
 
 
@@ -205,26 +226,107 @@ def write_index(path, rows: dict[str, dict]):
     cols = ["id", "status", "error"]
     for r in rows.values():
         cols += [c for c in r if c not in cols]
-    fd, tmp = tempfile.mkstemp(prefix=".index.", suffix=".part", dir=path.parent)
-    with os.fdopen(fd, "w", newline="") as f:
+    with atomic.atomic_write(path, "w", newline="") as f:
         wr = csv.DictWriter(f, fieldnames=cols, restval="")
         wr.writeheader()
         for k in sorted(rows):
             wr.writerow(rows[k])
-    os.replace(tmp, path)
+
+
+def sweep_scenario(sw: SweepFile, sw_path: Path):
+    """The base scenario of the sweep (a packaged name or a file relative to the sweep file)."""
+    from flexspace.io.scenario import load_scenario
+
+    local = sw_path.parent / sw.scenario
+    try:
+        return load_scenario(local if local.exists() else sw.scenario)
+    except ModelError as err:
+        raise ModelError(f"{sw_path}: scenario: {err}") from None
+
+
+def validate_sweep(sw: SweepFile, sw_path: Path, sc=None) -> int:
+    """Check the whole sweep before any task starts: the scenario, the variants it names, and every
+    run's overrides and scenario keys (its robot built, its initial state and inputs prepared).
+    Returns the number of runs; ModelError naming the sweep file, the run and its parameters."""
+    from flexspace.io import scenario
+
+    sc = sc or sweep_scenario(sw, sw_path)
+    names = [v.name for v in sc.spec.variants]
+    for key in ("variant", "reference_variant"):
+        name = getattr(sw, key)
+        if name is not None and name not in names:
+            raise ModelError(f"{sw_path}: {key}: scenario '{sc.spec.name}' has no variant '{name}' "
+                             f"(variants: {', '.join(names) or 'none'})")
+    runs = samples(sw)
+    for k, params in enumerate(runs):
+        try:
+            _, run_sc = _scenario_for(sw.model_dump(), sc.text, sc.source, str(sc.base_dir or ""), params)
+            byname = {v.name: v for v in run_sc.spec.variants}
+            for name in {sw.variant, sw.reference_variant} - {None}:
+                scenario.prepare(run_sc, byname[name])
+            if sw.variant is None:
+                scenario.prepare(run_sc, run_sc.spec.variants[0] if run_sc.spec.variants else None)
+        except ModelError as err:
+            raise ModelError(f"{sw_path}: run{k:04d} {params}: {str(err).splitlines()[0]}") from None
+    return len(runs)
+
+
+def _definition(sw: SweepFile, sc) -> dict:
+    text = json.dumps({"sweep": sw.model_dump(mode="json"), "scenario": sc.text}, sort_keys=True)
+    return {"sweep": sw.name, "definition": hashlib.sha256(text.encode()).hexdigest()}
+
+
+def claim_directory(out: Path, manifest: dict, resume: bool, overwrite: bool) -> None:
+    """Make ``out`` this sweep's directory (``sweep.json`` names the sweep and a hash of its
+    definition). Refused (OutputError) if it holds another sweep, a different definition of this
+    one, or sweep files of unknown origin, unless ``overwrite`` (which removes them); refused for
+    this sweep's own results unless ``resume`` or ``overwrite``."""
+    out = Path(out)
+    atomic.writable_dir(out)
+    mpath = out / "sweep.json"
+    old = None
+    if mpath.exists():
+        try:
+            old = json.loads(mpath.read_text())
+        except (OSError, ValueError):
+            old = {"sweep": "?", "definition": "unreadable"}
+    has_files = (out / "index.csv").exists() or any((out / "runs").glob("*.nc"))
+    if old is None and has_files:
+        problem = "holds sweep files (index.csv, runs/) of unknown origin (no sweep.json)"
+    elif old is not None and old != manifest:
+        problem = (f"holds sweep '{old.get('sweep')}'" if old.get("sweep") != manifest["sweep"]
+                   else f"holds sweep '{manifest['sweep']}' with a different definition (parameters, scenario)")
+    elif old is not None and has_files and not resume:
+        problem = f"already holds the results of sweep '{manifest['sweep']}' (--resume continues it)"
+    else:
+        problem = ""
+    if problem and not overwrite:
+        raise OutputError(f"{out}: {problem}; use another output directory, or --overwrite to replace it")
+    if problem:  # overwrite: the old sweep's files go, so the directory stays consistent
+        (out / "index.csv").unlink(missing_ok=True)
+        for f in (out / "runs").glob("*.nc"):
+            f.unlink()
+        for f in out.glob("summary-*.p[nd][gf]"):
+            f.unlink()
+    atomic.write_text(mpath, json.dumps(manifest, indent=1) + "\n")
 
 
 def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: bool = False,
-              progress=None, n_workers: int | None = None) -> dict[str, dict]:
+              progress=None, n_workers: int | None = None, overwrite: bool = False) -> dict[str, dict]:
     """Run a sweep on Dask: ``client`` (a distributed.Client), else ``scheduler`` (address of
-    an existing cluster), else a LocalCluster on all local cores. Returns the index rows."""
+    an existing cluster), else a LocalCluster on all local cores. Returns the index rows.
+
+    Everything is checked before a task starts (validate_sweep, claim_directory): a bad run or a
+    directory of another sweep is a ModelError / OutputError, no run is made."""
     from distributed import Client, LocalCluster, as_completed
 
-    from flexspace.io.scenario import load_scenario
-
+    if n_workers is not None and (isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1):
+        raise ModelError(f"--workers: must be an integer >= 1, not {n_workers!r}")
     sw, sw_path = load_sweep(path)
-    sc = load_scenario(sw.scenario if not (sw_path.parent / sw.scenario).exists() else sw_path.parent / sw.scenario)
+    sc = sweep_scenario(sw, sw_path)
+    validate_sweep(sw, sw_path, sc)
     out = Path(out_dir)
+    claim_directory(out, _definition(sw, sc), resume, overwrite)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     index_path = out / "index.csv"
     rows = read_index(index_path) if resume else {}
@@ -237,7 +339,11 @@ def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: 
     own = None
     if client is None:
         if scheduler:
-            client = Client(scheduler)
+            try:
+                client = Client(scheduler, timeout="10s")
+            except (OSError, TimeoutError, ValueError, TypeError) as err:
+                raise ModelError(f"--scheduler {scheduler}: cannot connect to a Dask scheduler there "
+                                 f"({type(err).__name__}: {(str(err).splitlines() or [''])[0][:120]})") from None
         else:
             own = LocalCluster(n_workers=n_workers or os.cpu_count(), threads_per_worker=1, processes=True)
             client = Client(own)
