@@ -79,7 +79,7 @@ class SweepFile(Strict):
     samples: int = Field(10, ge=1, le=MAX_RUNS)
     seed: int = Field(0, ge=0)
     parameters: list[Parameter] = Field(min_length=1)
-    metrics: list[Literal[METRICS]] = ["max_deflection"]
+    metrics: Annotated[list[Literal[METRICS]], Field(min_length=1)] = ["max_deflection"]
 
     @model_validator(mode="after")
     def _needs(self):

@@ -24,7 +24,7 @@ from flexspace.simulation import trajectory
 from flexspace.simulation.integrate import _METHODS_ADAPTIVE, SineInput, check_multiple, check_timing, simulate
 from flexspace.model import ModelError, format_validation_error, preset_path, read_toml
 from flexspace.model.schema import Strict
-from flexspace.robot import Robot, robot_from_dict
+from flexspace.robot import Robot, check_vector, robot_from_dict
 
 
 _Strict = Strict  # the one schema configuration (model/schema.py): no unknown keys, no NaN or inf anywhere
@@ -109,7 +109,7 @@ class Variant(_Strict):
 class ScenarioFile(_Strict):
     name: str
     description: str = ""
-    robot: str = "paper"
+    robot: Annotated[str, Field(min_length=1)] = "paper"
     overrides: dict[str, Any] = {}
     duration: float = Field(gt=0, description="s")
     initial: Initial = Initial()
@@ -276,6 +276,10 @@ def initial_state(robot: Robot, init: Initial, source: str):
                 raise ModelError(f"{source}: initial.{what}.'{key}': unknown coordinate '{lab}' "
                                  f"(labels: {', '.join(labels)})")
             store[labels.index(lab)] = val * scale
+    try:
+        check_vector(q, robot.nq, "q", robot.q_labels, robot._quaternions, unit=True)
+    except ModelError as err:
+        raise ModelError(f"{source}: initial.q: {str(err).split(': ', 1)[1]}") from None
     return q, v
 
 

@@ -53,6 +53,10 @@ def format_validation_error(source: str, err: ValidationError) -> str:
             else:
                 parts.append(str(item))
         msg = e["msg"].removeprefix("Value error, ")
+        sub = re.match(r"^\[(\w+)\] (.*)$", msg, re.S)  # a rule of schema.Strict about one key of this table
+        if sub:
+            parts.append(sub.group(1))
+            msg = sub.group(2)
         key = ".".join(parts) or "(top level)"
         # a value that matched no alternative of a union: keep the alternatives' messages, the most
         # specific first (a rule broken beats "should be a valid <type>")

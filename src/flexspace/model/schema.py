@@ -13,11 +13,53 @@ PositiveFloat = Annotated[float, Field(gt=0.0)]
 NonNegFloat = Annotated[float, Field(ge=0.0)]
 
 
+MAX_MAGNITUDE = 1e15  # SI: beyond it products and squares of the dynamics leave double precision's safe range
+
+
+def _plain_numbers(value, where_bool_ok: bool):
+    """ValueError for a bool where a number is meant (TOML ``true`` is not 1.0) or a number beyond
+    MAX_MAGNITUDE, also inside lists and dicts."""
+    if isinstance(value, bool):
+        if not where_bool_ok:
+            raise ValueError("expected a number, got a boolean")
+    elif isinstance(value, (int, float)):
+        if abs(value) > MAX_MAGNITUDE and abs(value) != float("inf"):  # inf/nan: allow_inf_nan's message
+            raise ValueError(f"{value:g} is beyond the magnitude flexspace computes reliably ({MAX_MAGNITUDE:g}, SI units)")
+    elif isinstance(value, (list, tuple)):  # numbers and lists of numbers (tables are their own models)
+        for x in value:
+            if not isinstance(x, dict):
+                _plain_numbers(x, False)
+
+
 class Strict(BaseModel):
     """The one configuration of every input file's schema (robot, scenario, sweep): unknown keys
-    are errors, and no float anywhere (also inside lists and dicts) may be NaN or infinite."""
+    are errors, no float anywhere (also inside lists and dicts) may be NaN or infinite, no number
+    may exceed MAX_MAGNITUDE, and a boolean is never taken for a number."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _numbers(cls, data):
+        if not isinstance(data, dict):
+            return data
+        for key, value in data.items():
+            field = cls.model_fields.get(key)
+            if field is None or isinstance(value, (BaseModel, str)):
+                continue
+            ann = repr(field.annotation)
+            try:
+                if isinstance(value, dict):
+                    if ann.startswith("dict[str, float"):  # e.g. initial.q: numbers by label
+                        for x in value.values():
+                            _plain_numbers(x, False)
+                elif "float" in ann or "list" in ann:  # a number or numbers: checked as such
+                    _plain_numbers(value, "bool" in ann and not isinstance(value, list))
+                elif isinstance(value, bool) and "bool" not in ann and "Any" not in ann:
+                    raise ValueError("expected a number or text, got a boolean")
+            except ValueError as err:
+                raise ValueError(f"[{key}] {err}") from None  # format_validation_error puts the key in the path
+        return data
 
 
 _Strict = Strict
