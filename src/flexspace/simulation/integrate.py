@@ -12,6 +12,7 @@ definiteness) stops the run; the result keeps every sample computed before it, w
 
 from __future__ import annotations
 
+import time
 from collections import namedtuple
 from dataclasses import dataclass, field
 
@@ -53,7 +54,7 @@ class SineInput:
 @dataclass
 class SimulationResult:
     """Samples of a run: ``t`` (s), ``q`` (n x nq), ``v`` (n x nv), ``u`` (n x nv, the applied
-    generalized forces), labels, and ``status`` ("ok" | "failed") with ``message`` and the
+    generalized forces), labels, and ``status`` ("ok" | "failed" | "interrupted": Ctrl-C, RK4) with ``message`` and the
     time reached ``t_reached`` (s). ``stats`` holds step and evaluation counts."""
 
     t: np.ndarray
@@ -608,10 +609,9 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
     zero = np.zeros(robot.nv)
     sine = isinstance(inputs, SineInput)
     # a controller (``control_dt``) is sampled every control cycle and held (ZOH); a plain
-    # callable every step
+    # callable every step; a SineInput in wall-time-bounded chunks (_Chunks)
     hold = max(1, int(round(getattr(inputs, "control_dt", dt) / dt))) if not sine else nsteps
-    if sine and progress is not None:  # report progress: cut the compiled run into pieces
-        hold = max(1, nsteps // 50)
+    chunks = _Chunks()
     needs_friction = getattr(inputs, "needs_friction", False)
     u_prev = np.zeros(robot.nv)
 
@@ -633,48 +633,97 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
         u_log = np.zeros((ncyc, robot.nv))
         u, u_prev, scratch = np.zeros(robot.nv), np.zeros(robot.nv), np.zeros((5, robot.nv))
         q_start = q.copy()
-        chunk = max(1, ncyc // 50) if progress is not None else ncyc
         rows = step = 0
         code, idx = 0, -1
-        for c0 in range(0, ncyc, chunk):
-            r, s_done, code, idx = rk4_feedback(m, w, wc, law, q, v, zb, prev, q_start, u, u_prev, scratch, c0,
-                                                min(ncyc, c0 + chunk), hold, dt, nsteps, every, fmode, ftol, fmaxit,
-                                                max_speed, rows, out_q, out_v, out_u, out_f, out_info, out_z,
-                                                out_loss, acc, u_log, kink_substeps, buf)
-            rows += r
-            step += s_done
-            if progress is not None:
-                progress(step * dt, nsteps * dt)
-            if code:
-                break
+        c0 = 0
+        with chunks:
+            while c0 < ncyc and not code and not chunks.stop:
+                c1 = min(ncyc, c0 + chunks.size())
+                chunks.start()
+                r, s_done, code, idx = rk4_feedback(m, w, wc, law, q, v, zb, prev, q_start, u, u_prev, scratch, c0,
+                                                    c1, hold, dt, nsteps, every, fmode, ftol, fmaxit,
+                                                    max_speed, rows, out_q, out_v, out_u, out_f, out_info, out_z,
+                                                    out_loss, acc, u_log, kink_substeps, buf)
+                chunks.done(c1 - c0)
+                rows += r
+                step += s_done
+                c0 = c1
+                if progress is not None:
+                    progress(step * dt, nsteps * dt)
         ran = -(-step // hold) if step else 0
         inputs.record_log(np.arange(ncyc)[:max(ran, 1)] * hold * dt, u_log[:max(ran, 1)], q_start)
         return _result(robot, m, nf, nout, every, dt, rows, step, code, idx, acc, strict, out_q, out_v, out_u,
-                       out_f, out_info, out_z, out_loss)
+                       out_f, out_info, out_z, out_loss, interrupted=chunks.stop and step < nsteps)
     first = inputs.arrays(robot.nv) if sine else (u_at(0.0), zero, zero, zero)
     _record(m, w, q, v, zb, *first, 0.0, fmode, ftol, fmaxit, 0, out_q, out_v, out_u, out_f, out_info, out_z,
             out_loss, 0.0, buf)
     rows, step, code, idx = 1, 0, 0, -1
     k = 0
-    while k < nsteps and not code:
-        n = min(hold, nsteps - k)
-        args = first if (k == 0 or sine) else (u_at(k * dt), zero, zero, zero)
-        if not sine:
-            u_prev = args[0]
-        r, s_done, code, idx = rk4_segment(m, w, q, v, zb, prev, k * dt, k, dt, n, every, *args, fmode, ftol,
-                                           fmaxit, max_speed, rows, out_q, out_v, out_u, out_f, out_info, out_z,
-                                           out_loss, acc, kink_substeps, buf)
-        rows += r
-        step = k + s_done
-        k += n
-        if progress is not None:
-            progress(step * dt, nsteps * dt)
+    with chunks:
+        while k < nsteps and not code and not chunks.stop:
+            n = min(chunks.size() if sine else hold, nsteps - k)
+            args = first if (k == 0 or sine) else (u_at(k * dt), zero, zero, zero)
+            if not sine:
+                u_prev = args[0]
+            chunks.start()
+            r, s_done, code, idx = rk4_segment(m, w, q, v, zb, prev, k * dt, k, dt, n, every, *args, fmode, ftol,
+                                               fmaxit, max_speed, rows, out_q, out_v, out_u, out_f, out_info, out_z,
+                                               out_loss, acc, kink_substeps, buf)
+            chunks.done(n)
+            rows += r
+            step = k + s_done
+            k += n
+            if progress is not None:
+                progress(step * dt, nsteps * dt)
     return _result(robot, m, nf, nout, every, dt, rows, step, code, idx, acc, strict, out_q, out_v, out_u, out_f,
-                   out_info, out_z, out_loss)
+                   out_info, out_z, out_loss, interrupted=chunks.stop and step < nsteps)
+
+
+class _Chunks:
+    """How many steps (or control cycles) the next compiled call may run so that it returns within
+    about ``target`` s of wall time, from the measured cost of the last call (growing at most 4x a
+    call, so a first call that compiled or a change of pace cannot overshoot much); and Ctrl-C as a
+    flag read between calls. Used as a context manager around the loop: inside, SIGINT (when Python's
+    default handler is installed, in the main thread) only sets ``stop``, so the samples written so far
+    stay consistent; a second Ctrl-C raises KeyboardInterrupt at once."""
+
+    def __init__(self, target: float = 0.2, first: int = 8):
+        self.target, self.n, self.stop, self._t0, self._old = target, first, False, 0.0, None
+
+    def size(self) -> int:
+        return self.n
+
+    def start(self):
+        self._t0 = time.perf_counter()
+
+    def done(self, n_run: int):
+        per = max(time.perf_counter() - self._t0, 1e-7) / max(n_run, 1)
+        self.n = int(max(1, min(4 * max(n_run, 1), self.target / per)))
+
+    def _on_sigint(self, signum, frame):
+        if self.stop:
+            raise KeyboardInterrupt
+        self.stop = True
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread() and \
+                signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self._old = signal.signal(signal.SIGINT, self._on_sigint)
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+        return False
 
 
 def _result(robot, m, nf, nout, every, dt, rows, step, code, idx, acc, strict, out_q, out_v, out_u, out_f, out_info,
-            out_z, out_loss):
+            out_z, out_loss, interrupted=False):
     """The SimulationResult of an RK4 run from its output arrays (``rows`` written, ``step``
     steps done, failure ``code``/``idx`` as rk4_segment's)."""
     t = np.arange(nout) * every * dt
@@ -686,6 +735,8 @@ def _result(robot, m, nf, nout, every, dt, rows, step, code, idx, acc, strict, o
     status, message = "ok", ""
     if code:
         status, message = "failed", _failure_message(robot, step * dt, code, idx)
+    elif interrupted:
+        status, message = "interrupted", f"interrupted (Ctrl-C) at t = {step * dt:.6g} s; every sample computed is kept"
     elif strict and acc[1] > 0:
         status, message = "failed", (f"friction loop did not converge in {int(acc[1])} evaluations "
                                      f"(largest residual {acc[3]:.3g}); rerun with friction='lagged' or a smaller dt")
@@ -734,6 +785,9 @@ def _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, at
     while solver.status == "running":
         try:
             msg = solver.step()
+        except KeyboardInterrupt:
+            status, message = "interrupted", f"interrupted (Ctrl-C) at t = {solver.t:.6g} s; every sample computed is kept"
+            break
         except NumericalError as err:
             status, message = "failed", (str(err) if "non-finite" in str(err)
                                          else _failure_message(robot, solver.t, 1, -1))
