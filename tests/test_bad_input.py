@@ -1,0 +1,678 @@
+"""Bad input never gets through (issue 17): property-based tests (Hypothesis) that generate malformed
+robot, scenario and sweep files and API arguments, and a corpus of hand-written hostile cases.
+
+Every case must end in a clear error (ModelError naming the file or argument, the key and the rule;
+on the command line one line and exit 2) or a correct result (finite, status ok, the timing asked
+for) — never a traceback, NaN with status ok, or a changed earlier file. The profile is fixed and
+database-free (derandomized, few examples, no deadline) so CI is reproducible and the file stays
+within its time budget once the kernels are compiled.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import os
+import stat
+import tomllib
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import flexspace
+from flexspace.app import sweep
+from flexspace.app.cli import main as cli
+from flexspace.errors import ModelError, NumericalError, OutputError
+from flexspace.io import atomic, results, scenario
+
+PROFILE = dict(derandomize=True, database=None, deadline=None, max_examples=25,
+               suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+
+NAN, INF = float("nan"), float("inf")
+HOSTILE = [NAN, INF, -INF, float("1e309"), -1.0, 0.0, -1e-300, 1e300, "x", "", [], [1.0], [NAN, 0.0, 0.0],
+           [INF, 1.0, 1.0], {}, {"a": 1}, True, 10 ** 30, -(10 ** 30)]
+
+
+def small_robot() -> dict:
+    """A fixed-base flexible arm with a Spong joint with friction, a payload and a load (nv = 5)."""
+    return {
+        "name": "arm", "gravity": [0.0, 0.0, -9.81],
+        "bodies": [
+            {"name": "arm", "type": "beam", "length": 1.2, "rhoA": 2.7, "EIy": 150.0, "EIz": 150.0,
+             "modes_y": 2, "modes_z": 1, "damping_ratio": 0.01},
+            {"name": "payload", "type": "rigid", "mass": 0.5, "com": [0.05, 0.0, 0.0], "inertia": [2e-4, 3e-4, 3e-4]},
+        ],
+        "joints": [
+            {"name": "hub", "type": "revolute", "child": "arm", "at": [0.0, 0.0, 0.5], "axis": [0.0, 0.0, 1.0],
+             "flexible": True, "stiffness": 400.0, "damping": 0.8,
+             "rotor": {"mass": 0.8, "axial_inertia": 0.05, "transverse_inertia": 0.001},
+             "friction": {"law": "coulomb", "mu": 0.1, "friction_arm": 0.01, "pin_radius": 0.01}},
+            {"name": "gripper", "type": "fixed", "parent": "arm", "child": "payload", "at": "tip",
+             "rotation_deg": [0.0, 0.0, 0.0]},
+        ],
+        "loads": [{"body": "payload", "at": [0.1, 0.0, 0.0], "force": [0.0, 0.0, -2.0], "torque": [0.0, 0.0, 0.0]}],
+    }
+
+
+def free_robot() -> dict:
+    """A free-floating base with one rigid arm (a quaternion in q)."""
+    return {
+        "name": "free",
+        "bodies": [{"name": "base", "type": "rigid", "mass": 100.0, "inertia": [10.0, 10.0, 10.0]},
+                   {"name": "arm", "type": "rigid", "mass": 2.0, "com": [0.5, 0, 0], "inertia": [0.01, 0.2, 0.2]}],
+        "joints": [{"name": "base", "type": "free", "child": "base"},
+                   {"name": "j1", "type": "revolute", "parent": "base", "child": "arm", "at": [1.0, 0, 0],
+                    "axis": [0, 0, 1]}],
+    }
+
+
+def toml(d: dict, prefix: str = "") -> str:
+    """A minimal TOML writer for the dicts of these tests (tables, arrays of tables, scalars, lists)."""
+    def val(x):
+        if isinstance(x, bool):
+            return "true" if x else "false"
+        if isinstance(x, float):
+            return "nan" if math.isnan(x) else ("inf" if x == INF else "-inf" if x == -INF else repr(x))
+        if isinstance(x, (int, str)):
+            return json.dumps(x) if isinstance(x, str) else str(x)
+        if isinstance(x, list):
+            return "[" + ", ".join(val(y) for y in x) + "]"
+        if isinstance(x, dict):
+            return "{" + ", ".join(f"{json.dumps(k)} = {val(v)}" for k, v in x.items()) + "}"
+        raise TypeError(type(x))
+
+    lines = [f"{json.dumps(k)} = {val(v)}" for k, v in d.items()
+             if not (isinstance(v, list) and v and all(isinstance(y, dict) for y in v))]
+    for k, v in d.items():
+        if isinstance(v, list) and v and all(isinstance(y, dict) for y in v):
+            for item in v:
+                lines += ["", f"[[{prefix}{k}]]", toml(item, f"{prefix}{k}.")]
+    return "\n".join(lines)
+
+
+def leaves(d, path=()):
+    """Paths of every value in a nested dict/list (scalars and lists of scalars)."""
+    out = []
+    items = d.items() if isinstance(d, dict) else enumerate(d)
+    for k, v in items:
+        if isinstance(v, dict) or (isinstance(v, list) and v and all(isinstance(y, dict) for y in v)):
+            out.append(path + (k,))
+            out += leaves(v, path + (k,))
+        else:
+            out.append(path + (k,))
+    return out
+
+
+def mutate(d, path, value):
+    d = copy.deepcopy(d)
+    target = d
+    for k in path[:-1]:
+        target = target[k]
+    if value is DELETE:
+        if isinstance(target, dict):
+            target.pop(path[-1])
+        else:
+            target.pop(path[-1])
+    else:
+        target[path[-1]] = value
+    return d
+
+
+DELETE = object()
+
+
+def clear(err: Exception, where: str):
+    """A clear error: a ModelError whose first line names ``where`` (file or argument) and a rule."""
+    assert isinstance(err, ModelError), f"{type(err).__name__}: {err}"
+    line = str(err).splitlines()[0]
+    assert line.startswith(where), line
+    assert len(line) > len(where) + 8 and "Traceback" not in str(err)
+    return line
+
+
+def model_is_finite(robot):
+    for name, a in robot.model._asdict().items():
+        if isinstance(a, np.ndarray) and a.dtype.kind == "f":
+            assert np.all(np.isfinite(a)), f"model array {name} has non-finite values"
+
+
+# ---------------------------------------------------------------------------------- robot files
+ROBOTS = {"small": small_robot(), "free": free_robot()}
+
+
+@settings(**PROFILE)
+@given(which=st.sampled_from(sorted(ROBOTS)), data=st.data())
+def test_malformed_robot_is_rejected_clearly_or_builds_a_finite_model(which, data):
+    base = ROBOTS[which]
+    path = data.draw(st.sampled_from(leaves(base)), label="key")
+    value = data.draw(st.sampled_from(HOSTILE + [DELETE]), label="value")
+    bad = mutate(base, path, value)
+    try:
+        robot = flexspace.robot_from_dict(bad, "bad.toml")
+    except ModelError as err:
+        clear(err, "bad.toml: ")
+        return
+    model_is_finite(robot)
+    q, v = robot.neutral(), np.zeros(robot.nv)
+    try:
+        vdot = robot.forward_dynamics(q, v)
+    except NumericalError:
+        return  # degenerate but valid input: a clear numerical error
+    assert np.all(np.isfinite(vdot))
+
+
+@settings(**PROFILE)
+@given(data=st.data())
+def test_malformed_modal_data_is_rejected_clearly(data, tmp_path_factory):
+    d = tmp_path_factory.mktemp("modal")
+    n, s = 3, 2
+    rng = np.random.default_rng(0)
+    arrays = {"positions": np.array([[0.0, 0, 0], [0.5, 0, 0], [1.0, 0, 0]]), "masses": np.ones(n),
+              "inertias": np.tile(np.eye(3) * 1e-3, (n, 1, 1)), "Phi": rng.normal(size=(n, 3, s)) * 0.1,
+              "Psi": rng.normal(size=(n, 3, s)) * 0.1, "K": np.diag([100.0, 400.0]), "C": np.diag([0.1, 0.2])}
+    arrays["Phi"][0] = 0.0
+    arrays["Psi"][0] = 0.0
+    key = data.draw(st.sampled_from(sorted(arrays)), label="array")
+    how = data.draw(st.sampled_from(["nan", "inf", "negative", "shape", "text", "drop"]), label="how")
+    a = arrays[key].copy()
+    if how == "nan":
+        a.flat[-1] = NAN
+    elif how == "inf":
+        a.flat[0] = INF
+    elif how == "negative":
+        a = -np.abs(a) - 1.0
+    elif how == "shape":
+        a = a.ravel()[:-1]
+    elif how == "text":
+        a = np.array(["a"] * a.size)
+    arrays[key] = a
+    if how == "drop":
+        arrays.pop(key)
+    np.savez(d / "panel.npz", **arrays)
+    robot = {"name": "m", "bodies": [{"name": "hub", "type": "rigid", "mass": 10.0, "inertia": [1, 1, 1]},
+                                     {"name": "panel", "type": "modal", "data": "panel.npz"}],
+             "joints": [{"name": "fix", "type": "fixed", "child": "hub"},
+                        {"name": "j", "type": "revolute", "parent": "hub", "child": "panel", "axis": [0, 0, 1]}]}
+    try:
+        r = flexspace.robot_from_dict(robot, "m.toml", base_dir=d)
+    except ModelError as err:
+        clear(err, "m.toml: ")
+        return
+    # accepted only if the change leaves a physical body (e.g. negative K is not PSD -> rejected)
+    model_is_finite(r)
+    assert np.all(np.isfinite(r.forward_dynamics(r.neutral(), np.zeros(r.nv))))
+
+
+# ---------------------------------------------------------------------------------- scenarios
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("files")
+    (d / "arm.toml").write_text(toml(small_robot()))
+    (d / "table.csv").write_text("t,hub\n0,0.0\n0.05,0.5\n0.1,0.0\n")
+    return d
+
+
+def small_scenario() -> dict:
+    return {"name": "s", "robot": "arm.toml", "duration": 0.02,
+            "overrides": {"joints.hub.damping": 0.5},
+            "initial": {"q": {"hub.motor_deg": 2.0}, "v": {"hub.motor": 0.1}},
+            "inputs": {"type": "constant", "joint_torques": [0.5], "frequency_hz": 1.0, "phase_deg": 0.0},
+            "integrator": {"method": "rk4", "dt": 1e-3, "sample_dt": 2e-3, "friction": "auto",
+                           "kink_substeps": 1},
+            "variants": [{"name": "a"}, {"name": "b", "joints": "rigid", "overrides": {"joints.hub.friction.mu": 0.2}}]}
+
+
+TIMES = [0.0, -1e-3, 1e-3, 3e-4, 7e-4, 2e-3, 0.021, 0.02, 1.0, 1e300, NAN, INF, "1"]
+
+
+def check_scenario_outcome(data, d, run=True):
+    try:
+        sc = scenario.scenario_from_dict(data, "s.toml", toml(data) if False else "", d)
+        preps = [scenario.prepare(sc, v) for v in sc.spec.variants or [None]]
+    except ModelError as err:
+        clear(err, "s.toml")
+        return None
+    it = sc.spec.integrator
+    if it.method == "rk4":  # the timing asked for is the timing run: nothing silently changed
+        n = sc.spec.duration / it.dt
+        assert abs(round(n) * it.dt - sc.spec.duration) <= 1e-9 * sc.spec.duration
+        m = it.sample_dt / it.dt
+        assert round(m) >= 1 and abs(round(m) * it.dt - it.sample_dt) <= 1e-9 * it.sample_dt
+        assert it.sample_dt <= sc.spec.duration * (1 + 1e-9)
+    for robot, _, q0, v0, inputs, *_ in preps:
+        assert np.all(np.isfinite(q0)) and np.all(np.isfinite(v0))
+    if run and it.method == "rk4" and sc.spec.duration / it.dt <= 200:
+        for v in sc.spec.variants or [None]:
+            r = scenario.run_variant(sc, v).result
+            if r.ok:
+                assert np.all(np.isfinite(r.q)) and np.all(np.isfinite(r.v)) and np.all(np.isfinite(r.u))
+                assert r.t[-1] == pytest.approx(sc.spec.duration, rel=1e-9)
+            else:
+                assert r.status == "failed" and " t = " in r.message
+    return sc
+
+
+@settings(**PROFILE)
+@given(data=st.data())
+def test_malformed_scenario_is_rejected_clearly_or_runs_as_written(data, files):
+    base = small_scenario()
+    path = data.draw(st.sampled_from(leaves(base)), label="key")
+    if path[-1] in ("duration", "dt", "sample_dt"):
+        value = data.draw(st.sampled_from(TIMES), label="time")
+    else:
+        value = data.draw(st.sampled_from(HOSTILE + [DELETE, "../../x", "link"]), label="value")
+    check_scenario_outcome(mutate(base, path, value), files)
+
+
+@settings(**PROFILE)
+@given(duration=st.sampled_from(TIMES[:10]), dt=st.sampled_from(TIMES[:10]), sample_dt=st.sampled_from(TIMES[:10]))
+def test_timing_is_run_as_asked_or_refused_naming_the_key(duration, dt, sample_dt, files):
+    base = small_scenario()
+    base.update(duration=duration)
+    base["integrator"].update(dt=dt, sample_dt=sample_dt)
+    base["variants"] = []
+    check_scenario_outcome(base, files)
+
+
+@pytest.mark.parametrize("table,rule", [
+    ("t,hub\n0,0\n0.1,1\n0.05,2\n", "times must increase strictly"),
+    ("t,hub\n0,nan\n0.1,1\n", "not a finite number"),
+    ("t,hub\n0,0\n", "at least two rows"),
+    ("t,hub,x\n0,0,0\n1,1,1\n", "needs columns t, then 1 joint torques"),
+    ("t,hub\n0,abc\n1,1\n", "not a CSV of numbers"),
+])
+def test_bad_torque_tables_are_rejected_naming_the_row(table, rule, files, tmp_path):
+    (tmp_path / "arm.toml").write_text((files / "arm.toml").read_text())
+    (tmp_path / "t.csv").write_text(table)
+    data = small_scenario()
+    data["inputs"] = {"type": "table", "table": "t.csv"}
+    with pytest.raises(ModelError, match=rule) as e:
+        sc = scenario.scenario_from_dict(data, "s.toml", "", tmp_path)
+        scenario.prepare(sc, sc.spec.variants[0])
+    clear(e.value, "s.toml: inputs.table")
+
+
+# ---------------------------------------------------------------------------------- sweeps
+def small_sweep() -> dict:
+    return {"name": "sw", "scenario": "s.toml", "variant": "a", "mode": "grid", "metrics": ["max_deflection"],
+            "parameters": [{"name": "mu", "key": "joints.hub.friction.mu", "values": [0.0, 0.1]},
+                           {"name": "k", "key": ["joints.hub.stiffness"], "values": [300.0, 400.0]}]}
+
+
+@settings(**PROFILE)
+@given(data=st.data())
+def test_malformed_sweep_is_rejected_before_any_task(data, files):
+    (files / "s.toml").write_text(toml(small_scenario()))
+    base = small_sweep()
+    path = data.draw(st.sampled_from(leaves(base)), label="key")
+    value = data.draw(st.sampled_from(HOSTILE + [DELETE, -5.0, "joints.nope.stiffness", "diagonal"]), label="value")
+    bad = mutate(base, path, value)
+    f = files / "bad-sweep.toml"
+    f.write_text(toml(bad))
+    try:
+        sw, p = sweep.load_sweep(f)
+        n = sweep.validate_sweep(sw, p)
+    except ModelError as err:
+        clear(err, str(f))
+        return
+    assert n == len(sweep.samples(sw)) >= 1
+
+
+def test_sweep_refuses_another_sweeps_directory(tmp_path):
+    out = tmp_path / "o"
+    a, b = {"sweep": "a", "definition": "1"}, {"sweep": "b", "definition": "2"}
+    sweep.claim_directory(out, a, resume=False, overwrite=False)
+    (out / "index.csv").write_text("id,status,error\nrun0000,ok,\n")
+    before = (out / "index.csv").read_bytes()
+    for m, resume in ((b, False), (b, True), ({"sweep": "a", "definition": "changed"}, True), (a, False)):
+        with pytest.raises(OutputError, match="another output directory, or --overwrite"):
+            sweep.claim_directory(out, m, resume=resume, overwrite=False)
+        assert (out / "index.csv").read_bytes() == before
+    sweep.claim_directory(out, a, resume=True, overwrite=False)  # the same sweep resumes
+    sweep.claim_directory(out, b, resume=False, overwrite=True)  # asked: replaced, old index gone
+    assert not (out / "index.csv").exists() and json.loads((out / "sweep.json").read_text()) == b
+    (tmp_path / "foreign").mkdir()
+    (tmp_path / "foreign" / "index.csv").write_text("x\n")
+    with pytest.raises(OutputError, match="unknown origin"):
+        sweep.claim_directory(tmp_path / "foreign", a, resume=True, overwrite=False)
+
+
+def test_cli_sweep_errors_are_one_line_exit_2(files, tmp_path, capsys):
+    (files / "s.toml").write_text(toml(small_scenario()))
+    bad = small_sweep()
+    bad["parameters"][1]["values"] = [300.0, -5.0]  # run0001 has a negative stiffness
+    f = files / "neg.toml"
+    f.write_text(toml(bad))
+    assert cli(["sweep", str(f), "-o", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "run0001" in err and "stiffness" in err
+    assert not (tmp_path / "o" / "index.csv").exists()
+    good = files / "good.toml"
+    good.write_text(toml(small_sweep()))
+    assert cli(["sweep", str(good), "-o", str(tmp_path / "o2"), "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "cannot connect" in err
+
+
+# ---------------------------------------------------------------------------------- API arguments
+@pytest.fixture(scope="module")
+def arm():
+    return flexspace.robot_from_dict(small_robot(), "arm")
+
+
+@pytest.fixture(scope="module")
+def free():
+    return flexspace.robot_from_dict(free_robot(), "free")
+
+
+def vectors(n):
+    good = st.just(None)
+    bad = st.sampled_from([[NAN] * n, [INF] + [0.0] * (n - 1), [0.0] * (n + 1), [0.0] * max(n - 1, 0), "abc",
+                           [[0.0] * n], 3.0, [None] * n])
+    return st.one_of(good, bad, st.lists(st.floats(-1.0, 1.0), min_size=n, max_size=n))
+
+
+@settings(**PROFILE)
+@given(data=st.data())
+def test_simulate_arguments_are_checked_or_the_run_is_correct(data, arm):
+    nq, nv = arm.nq, arm.nv
+    kw = dict(q0=data.draw(vectors(nq), label="q0"), v0=data.draw(vectors(nv), label="v0"),
+              inputs=data.draw(st.one_of(st.just(None), vectors(nv)), label="inputs"),
+              dt=data.draw(st.sampled_from([1e-3, 5e-4, 3e-4, 0.0, -1e-3, NAN, INF, 0.05, "x"]), label="dt"),
+              sample_dt=data.draw(st.sampled_from([None, 1e-3, 2e-3, 1.5e-3, 1e-4, 1.0, NAN]), label="sample_dt"),
+              friction=data.draw(st.sampled_from(["auto", "off", "implicit", "sometimes", 3]), label="friction"))
+    t_end = data.draw(st.sampled_from([0.01, 0.0, -1.0, NAN, INF, 0.0105, 1e300]), label="t_end")
+    try:
+        res = flexspace.simulate(arm, t_end, **kw)
+    except ModelError as err:
+        line = str(err).splitlines()[0]
+        assert line.split(":")[0].split("[")[0].split(".")[0] in ("q0", "v0", "inputs", "dt", "sample_dt", "t_end",
+                                                                  "friction"), line
+        return
+    if res.ok:
+        assert np.all(np.isfinite(res.q)) and np.all(np.isfinite(res.u))
+        assert res.t[-1] == pytest.approx(t_end, rel=1e-9)
+    else:
+        assert res.status == "failed" and "t = " in res.message
+
+
+@settings(**PROFILE)
+@given(shape=st.sampled_from([(3,), (40,), (5,), (5, 1), (), (0,)]), poison=st.sampled_from([None, NAN, INF]),
+       when=st.sampled_from([0.0, 0.005]))
+def test_callable_inputs_are_checked_before_the_compiled_loop(shape, poison, when, arm):
+    def u(t, q, v):
+        out = np.full(shape, 0.1)
+        if poison is not None and t >= when and out.size:
+            out.flat[0] = poison
+        return out
+
+    try:
+        res = flexspace.simulate(arm, 0.01, inputs=u, dt=1e-3)
+    except ModelError as err:
+        assert str(err).startswith("inputs: the input callable returned")
+        assert shape != (arm.nv,) or poison is not None
+        return
+    assert shape == (arm.nv,) and poison is None and res.ok
+    assert np.all(res.u == 0.1)
+
+
+@pytest.mark.parametrize("call,where", [
+    (lambda r: r.forward_dynamics(np.r_[0, 0, 0, 0, 0, 0, 0, 0.0], np.zeros(7)), "q[3:7]"),  # zero quaternion
+    (lambda r: r.forward_dynamics(r.neutral(), np.r_[np.zeros(6), NAN]), "v[6]"),
+    (lambda r: r.forward_dynamics(r.neutral(), np.zeros(7), np.full(7, INF)), "u[0]"),
+    (lambda r: r.mass_matrix(np.zeros(3)), "q: must have shape (8,)"),
+    (lambda r: r.q_index("nope"), "q_index: unknown coordinate 'nope'"),
+    (lambda r: r.v_index("nope"), "v_index: unknown coordinate 'nope'"),
+    (lambda r: r.friction_dynamics(r.neutral(), np.zeros(7), mode="fast"), "mode: must be one of"),
+    (lambda r: r.point("arm", [NAN, 0, 0], r.neutral()), "point('arm'"),
+    (lambda r: flexspace.simulate(r, 0.01, q0=np.r_[0, 0, 0, 0.5, 0, 0, 0, 0.0], dt=1e-3), "q0[3:7]"),
+    (lambda r: flexspace.simulate(r, 0.01, inputs=flexspace.SineInput(np.zeros(3)), dt=1e-3), "inputs.u0"),
+    (lambda r: flexspace.simulate(r, 0.01, inputs=flexspace.SineInput(np.zeros(7), omega=NAN), dt=1e-3), "inputs.omega"),
+    (lambda r: flexspace.simulate(r, 0.01, method="DOP854"), "method: unknown"),
+    (lambda r: flexspace.simulate(r, 0.01, dt=1e-3, kink_substeps=0), "kink_substeps"),
+    (lambda r: flexspace.simulate(r, 0.01, dt=1e-3, max_speed=NAN), "max_speed"),
+    (lambda r: flexspace.simulate(r, 1e5, dt=1e-3, sample_dt=1e-3), "sample_dt: the run would record"),
+])
+def test_api_errors_name_the_argument(call, where, free):
+    with pytest.raises(ModelError) as e:
+        call(free)
+    assert str(e.value).startswith(where) or where in str(e.value), str(e.value)
+
+
+# ---------------------------------------------------------------------------------- writes
+def _fail_midway(monkeypatch, target, attr):
+    real = getattr(target, attr)
+
+    def broken(self_or_path, *a, **k):
+        path = next((x for x in (self_or_path,) + a if isinstance(x, (str, os.PathLike))), None) or k.get("path")
+        if path is not None:
+            with open(path, "wb") as f:
+                f.write(b"partial")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(target, attr, broken)
+    return real
+
+
+def _ds(arm):
+    res = flexspace.simulate(arm, 0.01, dt=1e-3)
+    sc = scenario.scenario_from_dict({"name": "w", "duration": 0.01}, "w.toml")
+    return results.to_dataset(scenario.Run(sc, "main", arm, small_robot(), res, 0.0))
+
+
+@pytest.mark.parametrize("writer", ["netcdf", "csv", "figure", "index", "report"])
+def test_a_failed_write_keeps_the_earlier_file_and_leaves_no_partial_one(writer, arm, tmp_path, monkeypatch):
+    import matplotlib.figure
+    import xarray as xr
+
+    from flexspace.io import plots
+
+    ds = _ds(arm)
+    out = tmp_path / "o"
+    make = {"netcdf": lambda: results.save(ds, out / "r.nc"),
+            "csv": lambda: results.to_csv(ds, out / "r.csv"),
+            "figure": lambda: plots.fig10(ds, out / "f"),
+            "index": lambda: (out.mkdir(exist_ok=True), sweep.write_index(out / "index.csv", {"run0000": {"id": "run0000", "status": "ok", "error": ""}})),
+            "report": lambda: atomic.write_text(out / "report.md", "# report\n")}[writer]
+    old_umask = os.umask(0o022)
+    try:
+        make()
+    finally:
+        os.umask(old_umask)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    for p in out.iterdir():
+        assert stat.S_IMODE(p.stat().st_mode) == 0o644, p
+    if writer == "netcdf":
+        _fail_midway(monkeypatch, xr.Dataset, "to_netcdf")
+    elif writer == "figure":
+        _fail_midway(monkeypatch, matplotlib.figure.Figure, "savefig")
+    else:
+        import csv as csvmod
+
+        class Broken:
+            def __init__(self, f, *a, **k):
+                self.f = f
+
+            def __getattr__(self, name):
+                def w(*a, **k):
+                    self.f.write("partial")
+                    raise OSError(28, "No space left on device")
+                return w
+
+        monkeypatch.setattr(csvmod, "writer", Broken)
+        monkeypatch.setattr(csvmod, "DictWriter", Broken)
+        if writer == "report":
+            monkeypatch.setattr(atomic.os, "fsync", lambda fd: (_ for _ in ()).throw(OSError(28, "No space left")))
+    with pytest.raises((OutputError, OSError)):
+        make()
+    after = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert after == before  # the earlier files, unchanged, and nothing else
+
+
+def test_outputs_cannot_escape_or_land_on_a_file(files, tmp_path, capsys):
+    data = small_scenario()
+    data["variants"] = [{"name": "../../x"}]
+    f = files / "escape.toml"
+    f.write_text(toml(data))
+    assert cli(["run", str(f), "-o", str(tmp_path / "o")]) == 2
+    assert "cannot be part of a file name" in capsys.readouterr().err
+    ok = files / "ok.toml"
+    ok.write_text(toml(small_scenario()))
+    (tmp_path / "file").write_text("x")
+    for o in (tmp_path / "file", tmp_path / "file" / "sub"):
+        assert cli(["run", str(ok), "-o", str(o), "--no-plots"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and "is a file" in err
+    assert (tmp_path / "file").read_text() == "x"
+
+
+# ---------------------------------------------------------------------------------- command line
+@settings(**PROFILE)
+@given(data=st.data())
+def test_cli_check_of_malformed_files_is_one_line_exit_2(data, files, capsys):
+    kind = data.draw(st.sampled_from(["robot", "scenario", "sweep", "empty", "binary"]), label="kind")
+    if kind in ("robot", "scenario", "sweep"):
+        base = {"robot": small_robot(), "scenario": small_scenario(), "sweep": small_sweep()}[kind]
+        path = data.draw(st.sampled_from(leaves(base)), label="key")
+        value = data.draw(st.sampled_from([NAN, INF, -1.0, "x", [], DELETE]), label="value")
+        text = toml(mutate(base, path, value))
+    else:
+        text = "" if kind == "empty" else "\udcff"
+    f = files / f"cli-{kind}.toml"
+    f.write_bytes(text.encode("utf-8", "surrogateescape"))
+    (files / "s.toml").write_text(toml(small_scenario()))
+    code = cli(["check", str(f)])
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err
+    if code == 0:
+        assert ": ok (" in out
+    else:
+        assert code == 2 and err.count("\n") == 1 and err.startswith("flexspace: error: "), err
+
+
+# ---------------------------------------------------------------------------------- the corpus
+def robot_case(path, value):
+    return lambda: flexspace.robot_from_dict(mutate(small_robot(), path, value), "r.toml")
+
+
+def friction_case(**f):
+    def make():
+        d = small_robot()
+        d["joints"][0]["friction"] = f
+        return flexspace.robot_from_dict(d, "r.toml")
+    return make
+
+
+def rigid_link_friction():
+    d = small_robot()
+    j = d["joints"][0]
+    j.update(flexible=False)
+    j.pop("stiffness")
+    j.pop("damping")
+    j["friction"]["location"] = "link"
+    return flexspace.robot_from_dict(d, "r.toml")
+
+
+CORPUS = [
+    (robot_case(("bodies", 1, "mass"), INF), "r.toml: bodies[1].mass: Input should be a finite number"),
+    (robot_case(("bodies", 0, "length"), INF), "bodies[0].length: Input should be a finite number"),
+    (robot_case(("bodies", 0, "EIz"), INF), "bodies[0].EIz"),
+    (robot_case(("bodies", 0, "rhoA"), float("1e309")), "bodies[0].rhoA"),
+    (robot_case(("joints", 0, "stiffness"), NAN), "joints[0].stiffness"),
+    (robot_case(("bodies", 1, "com"), [NAN, 0.0, 0.0]), "bodies[1].com[0]"),
+    (robot_case(("joints", 0, "axis"), [0.0, NAN, 1.0]), "joints[0].axis[1]"),
+    (robot_case(("joints", 0, "at"), [0.0, 0.0, INF]), "joints[0].at"),
+    (robot_case(("gravity",), [0.0, 0.0, NAN]), "gravity[2]"),
+    (robot_case(("loads", 0, "force"), [NAN, 0.0, 0.0]), "loads[0].force[0]"),
+    (robot_case(("joints", 1, "rotation_deg"), [NAN, 0.0, 0.0]), "joints[1].rotation_deg[0]"),
+    (robot_case(("bodies", 1, "inertia"), [NAN, 1.0, 1.0]), "bodies[1].inertia: inertia values must be finite"),
+    (robot_case(("joints", 0, "friction", "mu"), INF), "joints[0].friction.mu"),
+    (robot_case(("joints", 0, "rotor", "mass"), NAN), "joints[0].rotor.mass"),
+    (robot_case(("bodies", 0, "damping_ratio"), NAN), "bodies[0].damping_ratio"),
+    (friction_case(), "a friction table needs a coefficient"),
+    (friction_case(friction_arm=0.01), "a friction table needs a coefficient"),
+    (friction_case(mu=0.1), "the friction load is always 0"),
+    (friction_case(mu=0.1, friction_arm=0.01, stribeck_velocity=0.1), "'stribeck_velocity' is not used by law 'coulomb'"),
+    (friction_case(law="tanh", mu=0.1, friction_arm=0.01, lugre_sigma0=5.0), "'lugre_sigma0' is not used"),
+    (friction_case(law="tanh", mu=0.1, friction_arm=0.01, stick_velocity=1e-5), "'stick_velocity' is not used"),
+    (rigid_link_friction, "friction.location = 'link' needs a flexible joint"),
+    (lambda: flexspace.robot_from_dict({**free_robot(), "joints": [{**free_robot()["joints"][0], "at": [1, 0, 0]},
+                                                                     free_robot()["joints"][1]]}, "r.toml"),
+     "r.toml: joints[0].at: a free joint takes no 'at'"),
+    (lambda: flexspace.load_robot("missing/robot.toml"), "missing/robot.toml: file not found"),
+    (lambda: flexspace.preset("nope.toml"), "nope.toml: robot file not found"),
+]
+
+
+@pytest.mark.parametrize("k", range(len(CORPUS)))
+def test_corpus_of_hostile_inputs_is_rejected_clearly(k):
+    make, expect = CORPUS[k]
+    with pytest.raises(ModelError) as e:
+        make()
+    assert expect in str(e.value).splitlines()[0], str(e.value)
+
+
+# ---------------------------------------------------------------------------------- long runs
+def test_long_run_reports_progress_often_and_stops_on_ctrl_c_keeping_samples(arm):
+    """The compiled loop runs in wall-time-bounded chunks: progress at least every ~0.2 s, and a
+    SIGINT between chunks ends the run with status 'interrupted' and every sample so far."""
+    import signal
+    import threading
+    import time
+
+    calls = []
+
+    def progress(t, t_end):
+        calls.append(time.perf_counter())
+        if len(calls) == 6:  # Ctrl-C from another thread, as a terminal would send it
+            threading.Timer(0.0, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+
+    t0 = time.perf_counter()
+    res = flexspace.simulate(arm, 1e4, dt=1e-3, sample_dt=1.0, progress=progress)
+    wall = time.perf_counter() - t0
+    assert res.status == "interrupted" and "interrupted" in res.message
+    assert 0 < res.t_reached < 1e4 and res.t[-1] <= res.t_reached and res.t.size >= 1
+    assert np.all(np.isfinite(res.q))
+    gaps = np.diff(calls)
+    assert gaps.max() < 1.5, gaps  # ~0.2 s chunks; generous for a loaded machine
+    assert wall < 30
+
+
+def test_cli_ctrl_c_saves_an_interrupted_result_and_exits_130(files, tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    data = small_scenario()
+    data.update(duration=1e4, variants=[])
+    data["integrator"].update(dt=1e-3, sample_dt=1.0)
+    f = files / "long.toml"
+    f.write_text(toml(data))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (str(flexspace.__path__[0].rsplit("/", 1)[0]),
+                                                                    os.environ.get("PYTHONPATH", "")) if p))
+    p = subprocess.Popen([sys.executable, "-m", "flexspace.app.cli", "run", str(f), "-o", str(tmp_path / "o"),
+                          "--no-plots"], stderr=subprocess.PIPE, text=True, env=env)
+    import threading
+
+    got = []
+    reader = threading.Thread(target=lambda: got.extend(iter(lambda: p.stderr.read(1), "")), daemon=True)
+    reader.start()
+    deadline = time.time() + 180
+    while time.time() < deadline and p.poll() is None and "%" not in "".join(got):
+        time.sleep(0.2)  # wait for the progress bar: the run is under way
+    assert "%" in "".join(got), "".join(got)
+    t_sig = time.time()
+    p.send_signal(signal.SIGINT)
+    p.wait(timeout=60)
+    reader.join(timeout=10)
+    err = "".join(got)
+    assert p.returncode == 130, err
+    assert time.time() - t_sig < 10
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("flexspace: ") and "interrupted at t = " in last and "Traceback" not in err
+    ds = flexspace.load_result(tmp_path / "o" / "s-main.nc")
+    assert ds.attrs["status"] == "interrupted" and ds.time.size >= 1
