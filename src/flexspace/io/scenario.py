@@ -344,7 +344,10 @@ def read_table(path: Path, nj: int, where: str) -> np.ndarray:
     if not path.is_file():
         raise ModelError(f"{where}: file '{path}' not found")
     try:
-        tab = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
+        try:
+            tab = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
+        except ValueError:  # a header line (t, joint names) before the numbers
+            tab = np.loadtxt(path, delimiter=",", comments="#", ndmin=2, skiprows=1)
     except (ValueError, UnicodeDecodeError) as err:
         raise ModelError(f"{where}: '{path}' is not a CSV of numbers ({str(err).splitlines()[0][:100]})") from None
     if tab.ndim != 2 or tab.shape[1] != nj + 1:
