@@ -601,7 +601,7 @@ CORPUS = [
     (rigid_link_friction, "friction.location = 'link' needs a flexible joint"),
     (lambda: flexspace.robot_from_dict({**free_robot(), "joints": [{**free_robot()["joints"][0], "at": [1, 0, 0]},
                                                                      free_robot()["joints"][1]]}, "r.toml"),
-     "r.toml: joints[0].at: a free joint takes no 'at'"),
+     "r.toml: joints[0].at: a free joint has no 'at'"),
     (lambda: flexspace.load_robot("missing/robot.toml"), "missing/robot.toml: file not found"),
     (lambda: flexspace.preset("nope.toml"), "nope.toml: robot file not found"),
 ]

@@ -306,7 +306,7 @@ class FreeJoint(_Connection):
     @classmethod
     def _no_point(cls, at):
         if isinstance(at, str) or list(at) != [0.0, 0.0, 0.0]:
-            raise ValueError("a free joint takes no 'at': its coordinates are the body's absolute position")
+            raise ValueError("a free joint has no 'at': its coordinates are the body's absolute position")
         return at
 
 
