@@ -62,8 +62,7 @@ def _fmt(x, nd=3):
 
 def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: int = 10, log=print) -> Path:
     """Run every packaged paper scenario; write results, figures and ``report.md``."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = atomic.writable_dir(Path(out_dir))  # before hours of runs, not at the first save
     rep = _Report()
     rep.p("Robot: the `paper` preset (issue #2's reconstruction of the paper's Tables 1-2). Angles in degrees.")
     timing = []
