@@ -239,6 +239,8 @@ class Robot:
         q = self._q(q)
         v = np.zeros(self.nv) if v is None else self._v(v)
         vdot = np.zeros(self.nv) if vdot is None else self._v(vdot, "vdot")
+        if not isinstance(at, str):
+            at = check_vector(at, 3, f"point({body!r}, at)").tolist()
         marker = self.description.tree[i].body.marker(at, f"point({body!r}, {at!r})")
         tau = np.empty(self.nv)
         _sys.body_terms(self.model, self._w, q, v)
