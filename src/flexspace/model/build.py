@@ -37,6 +37,7 @@ class Marker:
     phi: np.ndarray
     psi: np.ndarray
     rot: np.ndarray = field(default_factory=lambda: np.eye(3))
+    G: np.ndarray | None = None  # slope gram G(x) (s x s, 1/m): axial foreshortening -1/2 a^T G a; None: none
 
 
 @dataclass
@@ -54,6 +55,8 @@ class PhysicalBody:
     nodes: dict | None = None  # modal: positions, Phi, Psi, names
     frequencies: np.ndarray | None = None  # rad/s, undamped, clamped at the frame
     mode_roots: np.ndarray | None = None  # beams: beta_n L
+    shapes: beam_modes.InterfaceBasis | None = None  # beams with basis = "interface"
+    geo: inv.GeometricStiffening | None = None  # beams with geometric_stiffening
 
     @property
     def n_modes(self) -> int:
@@ -72,9 +75,18 @@ class PhysicalBody:
                 if abs(y) > 1e-12 or abs(z) > 1e-12 or x < -1e-12 or x > self.length * (1 + 1e-12):
                     raise ModelError(f"{where}: point {list(at)} is not on the neutral axis of beam "
                                      f"'{self.name}' (0 <= x <= {self.length}, y = z = 0)")
+            x = min(max(x, 0.0), self.length)
             b = self.beam
-            pos, phi, psi = beam_modes.beam_marker(self.length, b.modes_y, b.modes_z, min(max(x, 0.0), self.length))
-            return Marker(pos, phi, psi)
+            if self.shapes is not None:
+                pos, phi, psi = self.shapes.marker(x)
+                axis = self.shapes.axis_shapes
+            else:
+                pos, phi, psi = beam_modes.beam_marker(self.length, b.modes_y, b.modes_z, x)
+
+                def axis(xi):
+                    return beam_modes.axis_shapes(self.length, b.modes_y, b.modes_z, xi)
+            G = inv.slope_gram_at(lambda xi: axis(xi)[1], x) if self.geo is not None else None
+            return Marker(pos, phi, psi, G=G)
         if self.kind == "modal":
             nd = self.nodes
             if isinstance(at, str):
@@ -109,8 +121,25 @@ def _modal_damping(K, M, zeta):
     return np.diag(2.0 * zeta * np.sqrt(np.clip(np.diag(K) * np.diag(M), 0.0, None)))
 
 
-def physical_body(spec, source: str, index: int, base_dir: Path | None) -> PhysicalBody:
-    """Invariants, stiffness and damping of one body of the file."""
+def beam_attachments(spec, name: str, length: float) -> list[float]:
+    """x (m) of every point of beam ``name`` where a joint of the file ``spec`` attaches a
+    child. Points that are not on the beam's axis are skipped here (the tree build rejects
+    them with its own message)."""
+    xs = []
+    for j in spec.joints:
+        if j.parent != name:
+            continue
+        if isinstance(j.at, str):
+            if j.at in ("tip", "root"):
+                xs.append(length if j.at == "tip" else 0.0)
+        elif abs(j.at[1]) <= 1e-12 and abs(j.at[2]) <= 1e-12 and 0.0 <= j.at[0] <= length:
+            xs.append(float(j.at[0]))
+    return xs
+
+
+def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=()) -> PhysicalBody:
+    """Invariants, stiffness and damping of one body of the file. ``attach``: x (m) of the
+    child joints on a beam (its interface points, with the tip)."""
     where = f"{source}: bodies[{index}] ('{spec.name}')"
     if isinstance(spec, RigidBody):
         I = spec.inertia_matrix()
@@ -120,13 +149,20 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None) -> Physi
         return PhysicalBody(spec.name, "massless", inv.rigid(0.0, np.zeros(3), np.zeros((3, 3))),
                             np.zeros((0, 0)), np.zeros((0, 0)), [])
     if isinstance(spec, BeamBody):
-        m, pos, J, Phi, Psi, K, labels, roots = beam_modes.beam_nodes(
-            spec.length, spec.rhoA, spec.EIy, spec.EIz, spec.rhoIy, spec.rhoIz, spec.modes_y, spec.modes_z)
+        shapes = None
+        if spec.basis == "cantilever":
+            m, pos, J, Phi, Psi, K, labels, roots = beam_modes.beam_nodes(
+                spec.length, spec.rhoA, spec.EIy, spec.EIz, spec.rhoIy, spec.rhoIz, spec.modes_y, spec.modes_z)
+        else:
+            m, pos, J, Phi, Psi, K, labels, roots, shapes = beam_modes.beam_nodes_interface(
+                spec.length, spec.rhoA, spec.EIy, spec.EIz, spec.rhoIy, spec.rhoIz, spec.modes_y, spec.modes_z,
+                attach)
         I = inv.from_nodes(m, pos, J, Phi, Psi)
         C = _modal_damping(K, I.Me, spec.damping_ratio)
         freq = np.sqrt(np.diag(K) / np.diag(I.Me)) if labels else np.zeros(0)
+        geo = inv.beam_geometric_stiffening(m, pos, Psi, spec.length) if spec.geometric_stiffening and labels else None
         return PhysicalBody(spec.name, "beam", I, K, C, labels, length=spec.length, beam=spec,
-                            frequencies=freq, mode_roots=roots)
+                            frequencies=freq, mode_roots=roots, shapes=shapes, geo=geo)
     if isinstance(spec, ModalBody):
         path = Path(spec.data)
         if not path.is_absolute() and base_dir is not None:
@@ -405,7 +441,7 @@ def compile_arrays(tree: list[TreeBody], gravity, loads) -> tuple[ModelArrays, l
     a = {k: pad(s) for k, s in dict(
         axis=(3,), q_pos=(3,), q_rot=(3, 3), q_phi=(3, S), q_psi=(3, S), p_pos=(3,), p_rot=(3, 3),
         p_phi=(3, S), p_psi=(3, S), S0=(3,), S1=(3, S), I0=(3, 3), P=(S, 3, 3), Q=(S, S, 3, 3),
-        Sr0=(3, S), Sr1=(S, 3, S), JPsi=(3, S), Me=(S, S), Ka=(S, S),
+        Sr0=(3, S), Sr1=(S, 3, S), JPsi=(3, S), Me=(S, S), Gm=(S, S), Gx=(S, S), q_G=(S, S), Ka=(S, S),
         Ca=(S, S), out_rot=(3, 3)).items()}
     mass = np.zeros(nb)
     jk = np.zeros(nb)
@@ -418,6 +454,8 @@ def compile_arrays(tree: list[TreeBody], gravity, loads) -> tuple[ModelArrays, l
         a["q_rot"][i] = t.q_marker.rot
         a["q_phi"][i, :, :sp] = t.q_marker.phi
         a["q_psi"][i, :, :sp] = t.q_marker.psi
+        if t.q_marker.G is not None:
+            a["q_G"][i, :sp, :sp] = t.q_marker.G
         a["p_pos"][i] = t.p_marker.pos
         a["p_rot"][i] = t.p_marker.rot
         a["p_phi"][i, :, :s] = t.p_marker.phi
@@ -433,6 +471,9 @@ def compile_arrays(tree: list[TreeBody], gravity, loads) -> tuple[ModelArrays, l
         a["Sr1"][i, :s, :, :s] = I.Sr1
         a["JPsi"][i, :, :s] = I.JPsi
         a["Me"][i, :s, :s] = I.Me
+        if t.body.geo is not None:
+            a["Gm"][i, :s, :s] = t.body.geo.Gm
+            a["Gx"][i, :s, :s] = t.body.geo.Gx
         a["Ka"][i, :s, :s] = t.body.K
         a["Ca"][i, :s, :s] = t.body.C
         jk[i], jc[i] = t.stiffness, t.damping
