@@ -474,7 +474,8 @@ def test_a_failed_write_keeps_the_earlier_file_and_leaves_no_partial_one(writer,
     out = tmp_path / "o"
     make = {"netcdf": lambda: results.save(ds, out / "r.nc"),
             "csv": lambda: results.to_csv(ds, out / "r.csv"),
-            "figure": lambda: plots.fig10(ds, out / "f"),
+            "figure": lambda: plots.joint_panels([("q", ds.time.values, ds.q.values, "-")], "q", "q", out / "f",
+                                                 n_panels=1),
             "index": lambda: (out.mkdir(exist_ok=True), sweep.write_index(out / "index.csv", {"run0000": {"id": "run0000", "status": "ok", "error": ""}})),
             "report": lambda: atomic.write_text(out / "report.md", "# report\n")}[writer]
     old_umask = os.umask(0o022)

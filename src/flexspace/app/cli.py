@@ -35,6 +35,13 @@ class Progress:
             self.shown = False
         self.stream.flush()
 
+    def finish(self):
+        """End the bar's line when the run stopped before the end (failed, interrupted)."""
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+            self.shown = False
+
 
 def _robot(name: str):
     from flexspace.robot import load_robot, preset
@@ -61,7 +68,11 @@ def cmd_run(args) -> int:
     code = 0
     for v in variants:
         name = f"{sc.spec.name} / {v.name if v else 'main'}"
-        run = scenario.run_variant(sc, v, Progress(name))
+        bar = Progress(name)
+        try:
+            run = scenario.run_variant(sc, v, bar)
+        finally:
+            bar.finish()
         ds = results.to_dataset(run)
         path, why = results.save_or_rescue(ds, targets[run.variant])
         if why:
