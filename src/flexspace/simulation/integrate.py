@@ -12,6 +12,7 @@ definiteness) stops the run; the result keeps every sample computed before it, w
 
 from __future__ import annotations
 
+import time
 from collections import namedtuple
 from dataclasses import dataclass, field
 
@@ -26,7 +27,7 @@ from flexspace.dynamics.prescribed import prescribed, prescribed_solve
 from flexspace.simulation.assumptions import control_warnings, deflection_warnings, step_warning
 from flexspace.simulation.feedback import ControlLoop, feedback_force
 from flexspace.simulation.inputs import TimeTable, empty_table, table_eval
-from flexspace.errors import NumericalError
+from flexspace.errors import ModelError, NumericalError
 from flexspace.model.compiled import FR_STICK, FR_VS, FREE, workspace
 
 _METHODS_ADAPTIVE = ("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA")
@@ -61,9 +62,9 @@ class SineInput:
 @dataclass
 class SimulationResult:
     """Samples of a run: ``t`` (s), ``q`` (n x nq), ``v`` (n x nv), ``u`` (n x nv, the applied
-    generalized forces), labels, and ``status`` ("ok" | "failed") with ``message`` and the
-    time reached ``t_reached`` (s). ``stats`` holds step and evaluation counts; ``warnings`` says where the model left its
-    assumptions (step above the stability limit, large deflections, a coarse control period)."""
+    generalized forces), labels, and ``status`` ("ok" | "failed" | "interrupted": Ctrl-C, RK4) with ``message`` and
+    the time reached ``t_reached`` (s). ``stats`` holds step and evaluation counts; ``warnings`` says where the
+    model left its assumptions (step above the stability limit, large deflections, a coarse control period)."""
 
     t: np.ndarray
     q: np.ndarray
@@ -499,6 +500,9 @@ def _track(info, acc):
 
 
 def _failure_message(robot, t, code, index):
+    if code == 1 and t == 0.0:
+        return ("Z is not positive definite at the initial state (t = 0): check q0 / the initial coordinates "
+                "and the robot's masses and inertias")
     if code == 1:
         return f"Z lost positive definiteness at t = {t:.6g} s (state degenerate or blown up)"
     if code == 2:
@@ -540,49 +544,52 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     ``v_s`` or ``1.5 v_s``, a load component changing sign) is redone in that many substeps
     (rk4_segment); 1 = off.
     """
-    q0 = robot.neutral() if q0 is None else np.array(q0, float)
-    v0 = np.zeros(robot.nv) if v0 is None else np.array(v0, float)
-    robot._q(q0)
-    robot._v(v0, "v0")
-    if isinstance(inputs, np.ndarray) or isinstance(inputs, (list, tuple)):
-        inputs = SineInput(np.asarray(inputs, float))
-    if inputs is None:
-        inputs = SineInput(np.zeros(robot.nv))
     table = None
-    if isinstance(inputs, TimeTable):
-        if inputs.coef.shape[1] != robot.nv:
-            raise ValueError(f"inputs: a TimeTable needs {robot.nv} channels (one per coordinate of v), "
-                             f"not {inputs.coef.shape[1]}")
-        table, inputs = inputs, SineInput(np.zeros(robot.nv))
-    if t_end <= 0:
-        raise ValueError("t_end must be > 0")
+    if isinstance(inputs, TimeTable):  # evaluated at every stage, added to a zero SineInput
+        if inputs.coef.ndim != 3 or inputs.coef.shape[1] != robot.nv:
+            raise ModelError(f"inputs: a TimeTable needs {robot.nv} channels (one per coordinate of v), "
+                             f"not {inputs.coef.shape[1] if inputs.coef.ndim == 3 else inputs.coef.shape}")
+        table, inputs = inputs, None
+    q0, v0, inputs = check_arguments(robot, q0, v0, inputs)
+    _number("max_speed", max_speed, positive=True)
+    _number("friction_tol", friction_tol, positive=True)
     nf = robot.model.fr_body.size
     modes = {"implicit": IMPLICIT, "lagged": LAGGED, "off": OFF, "auto": IMPLICIT if nf else OFF}
-    if friction not in modes:
-        raise ValueError(f"friction must be one of {', '.join(modes)}, not '{friction}'")
+    if not isinstance(friction, str) or friction not in modes:
+        raise ModelError(f"friction: must be one of {', '.join(modes)}, not {friction!r}")
     fmode = modes[friction]
     if method == "rk4":
-        if dt <= 0:
-            raise ValueError("dt must be > 0")
         sample_dt = dt if sample_dt is None else sample_dt
-        every = max(1, int(round(sample_dt / dt)))
-        nsteps = int(round(t_end / dt))
-        if int(kink_substeps) != kink_substeps or kink_substeps < 1:
-            raise ValueError(f"kink_substeps must be an integer >= 1, not {kink_substeps!r}")
+        nsteps, every = check_timing(t_end, dt, sample_dt)
+        check_memory(robot, nsteps // every + 1)
+        if getattr(inputs, "control_dt", None) is not None:
+            check_multiple("control_dt", inputs.control_dt, "dt", dt)
+        if isinstance(kink_substeps, bool) or int(kink_substeps) != kink_substeps or kink_substeps < 1:
+            raise ModelError(f"kink_substeps: must be an integer >= 1, not {kink_substeps!r}")
+        if isinstance(friction_maxit, bool) or int(friction_maxit) != friction_maxit or friction_maxit < 1:
+            raise ModelError(f"friction_maxit: must be an integer >= 1, not {friction_maxit!r}")
         path = _prescribed_path(robot, motion, nsteps * dt, dt) if motion else None
         before = [w for w in [step_warning(robot, dt, q0, v0)] if w] + control_warnings(inputs)
         res = _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, friction_tol,
-                            friction_maxit, strict_friction, progress, int(kink_substeps), table, path)
+                            int(friction_maxit), strict_friction, progress, int(kink_substeps), table, path)
         res.warnings = before + deflection_warnings(robot, res.q, res.t)
         return res
     if motion or table is not None:
-        raise ValueError("prescribed motion and input tables run with method='rk4' (the compiled loop)")
-    if method not in _METHODS_ADAPTIVE:
-        raise ValueError(f"unknown method '{method}' (rk4 or one of {', '.join(_METHODS_ADAPTIVE)})")
+        raise ModelError("motion, inputs: prescribed motion and input tables run with method='rk4' (the compiled loop)")
+    if not isinstance(method, str) or method not in _METHODS_ADAPTIVE:
+        raise ModelError(f"method: unknown method {method!r} (rk4 or one of {', '.join(_METHODS_ADAPTIVE)})")
     if fmode != OFF:
-        raise ValueError("adaptive methods run without friction here (stick-slip needs the fixed-step "
+        raise ModelError("friction: adaptive methods run without friction here (stick-slip needs the fixed-step "
                          "integrator's event handling); use method='rk4' or friction='off'")
-    res = _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt or 0.01, rtol, atol, max_speed)
+    _number("t_end", t_end, positive=True)
+    sample_dt = min(0.01, t_end) if sample_dt is None else sample_dt
+    _number("sample_dt", sample_dt, positive=True)
+    if sample_dt > t_end * (1 + 1e-9):
+        raise ModelError(f"sample_dt: {sample_dt:g} s is longer than the run (t_end = {t_end:g} s)")
+    _number("rtol", rtol, positive=True)
+    _number("atol", atol, positive=True)
+    check_memory(robot, int(t_end / sample_dt) + 2)
+    res = _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, atol, max_speed)
     res.warnings = control_warnings(inputs) + deflection_warnings(robot, res.q, res.t)
     return res
 
@@ -610,29 +617,29 @@ def _prescribed_path(robot, motion: dict, t_end: float, dt: float):
     vidx, qidx, Q, QD, QDD = [], [], [], [], []
     for label, path in motion.items():
         if label not in robot.v_labels:
-            raise ValueError(f"motion: '{label}' is not a coordinate of v (one of {', '.join(robot.v_labels)})")
+            raise ModelError(f"motion: '{label}' is not a coordinate of v (one of {', '.join(robot.v_labels)})")
         j = robot.v_labels.index(label)
         if j not in q_of_v:
-            raise ValueError(f"motion: '{label}' is a base angular velocity; the attitude cannot be prescribed "
+            raise ModelError(f"motion: '{label}' is a base angular velocity; the attitude cannot be prescribed "
                              "coordinate by coordinate (fix the base with a fixed joint instead)")
         if j in set(int(x) for x in m.fr_v):
-            raise ValueError(f"motion: '{label}' is the slip coordinate of a friction joint; its torque under a "
+            raise ModelError(f"motion: '{label}' is the slip coordinate of a friction joint; its torque under a "
                              "prescribed motion includes the friction: prescribe the drive without friction there")
         if isinstance(path, TimeTable):
             if path.coef.shape[1] != 1:
-                raise ValueError(f"motion['{label}']: a TimeTable of one channel, not {path.coef.shape[1]}")
+                raise ModelError(f"motion['{label}']: a TimeTable of one channel, not {path.coef.shape[1]}")
             samples = [evaluate(path, t, k)[:, 0] for k in range(3)]
         elif callable(path):
             out = path(t)
             if not isinstance(out, tuple) or len(out) < 3:
-                raise ValueError(f"motion['{label}']: f(t) must return (q, q_dot, q_ddot, ...) for an array of times")
+                raise ModelError(f"motion['{label}']: f(t) must return (q, q_dot, q_ddot, ...) for an array of times")
             samples = [np.asarray(x, float).reshape(t.size, -1)[:, 0] for x in out[:3]]
         else:
-            raise ValueError(f"motion['{label}']: a TimeTable or a function f(t) -> (q, q_dot, q_ddot), "
+            raise ModelError(f"motion['{label}']: a TimeTable or a function f(t) -> (q, q_dot, q_ddot), "
                              f"not {type(path).__name__}")
         for k, s in enumerate(samples):
             if not np.all(np.isfinite(s)):
-                raise ValueError(f"motion['{label}']: the path's {('value', 'rate', 'acceleration')[k]} is not finite")
+                raise ModelError(f"motion['{label}']: the path's {('value', 'rate', 'acceleration')[k]} is not finite")
         vidx.append(j)
         qidx.append(q_of_v[j])
         Q.append(samples[0])
@@ -640,6 +647,150 @@ def _prescribed_path(robot, motion: dict, t_end: float, dt: float):
         QDD.append(samples[2])
     return (np.array(vidx, np.int64), np.array(qidx, np.int64),
             quintic_hermite(t, np.column_stack(Q), np.column_stack(QD), np.column_stack(QDD)))
+
+
+# ------------------------------------------------------------------------------------------------
+# Argument checks of simulate() (Python side, before any compiled code runs). Errors are ModelError
+# naming the argument; scenarios call check_timing / check_memory with their own key names.
+
+def _number(name, x, positive=False, nonneg=False):
+    """``x`` as a finite float (> 0 with ``positive``, >= 0 with ``nonneg``), or ModelError naming it."""
+    if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
+        raise ModelError(f"{name}: must be a number, got {type(x).__name__} {x!r}")
+    x = float(x)
+    if not np.isfinite(x):
+        raise ModelError(f"{name}: must be a finite number, got {x}")
+    if positive and x <= 0.0:
+        raise ModelError(f"{name}: must be > 0, got {x:g}")
+    if nonneg and x < 0.0:
+        raise ModelError(f"{name}: must be >= 0, got {x:g}")
+    return x
+
+
+def check_multiple(name, x, of_name, of, rel=1e-9) -> int:
+    """``x / of`` as an integer >= 1 when ``x`` is a whole multiple of ``of`` (to ``rel`` of ``x``),
+    else ModelError naming both."""
+    x, of = _number(name, x, positive=True), _number(of_name, of, positive=True)
+    n = int(round(x / of))
+    if n < 1:
+        raise ModelError(f"{name}: {x:g} s is shorter than {of_name} = {of:g} s")
+    if abs(n * of - x) > rel * x:
+        raise ModelError(f"{name}: {x:g} s is not a whole multiple of {of_name} = {of:g} s ({x / of:.6g} steps); "
+                         f"use e.g. {n * of:g} or {(n + 1) * of:g}")
+    return n
+
+
+def check_timing(t_end, dt, sample_dt, names=("t_end", "dt", "sample_dt")) -> tuple[int, int]:
+    """The fixed-step timing rules: ``dt <= t_end``, ``t_end`` a multiple of ``dt`` and
+    ``dt <= sample_dt <= t_end`` a multiple of ``dt`` (each to 1e-9 relative). Returns (steps,
+    steps per sample); ModelError naming the argument (``names``: how the caller calls them)."""
+    n_t, n_dt, n_s = names
+    t_end = _number(n_t, t_end, positive=True)
+    dt = _number(n_dt, dt, positive=True)
+    if dt > t_end * (1 + 1e-9):
+        raise ModelError(f"{n_dt}: {dt:g} s is longer than the run ({n_t} = {t_end:g} s): no step would be taken")
+    nsteps = check_multiple(n_t, t_end, n_dt, dt)
+    sample_dt = _number(n_s, sample_dt, positive=True)
+    if sample_dt > t_end * (1 + 1e-9):
+        raise ModelError(f"{n_s}: {sample_dt:g} s is longer than the run ({n_t} = {t_end:g} s)")
+    every = check_multiple(n_s, sample_dt, n_dt, dt)
+    return nsteps, every
+
+
+def _available_memory() -> int:
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        import os
+
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 1 << 62
+
+
+def check_memory(robot, n_samples: int, what: str = "sample_dt") -> int:
+    """Bytes the recorded samples take (the output arrays and the result's copy); ModelError when
+    that exceeds the memory available now."""
+    nf = robot.model.fr_body.size
+    per_sample = robot.nq + 2 * robot.nv + nf * (N_OUT_FRICTION + 1) + N_INFO + 2
+    need = 2 * 8 * per_sample * int(n_samples)
+    avail = _available_memory()
+    if need > avail:
+        raise ModelError(f"{what}: the run would record {n_samples:,} samples ({need / 1e9:.3g} GB with the result's "
+                         f"copy), more than the {avail / 1e9:.3g} GB of memory available; raise {what} or shorten the run")
+    return need
+
+
+class CheckedInput:
+    """A callable input whose every output is checked (shape (nv,), finite) before it reaches
+    the compiled loop; other attributes are the wrapped object's (control_dt, feedback_law...)."""
+
+    def __init__(self, fn, robot):
+        self._fn, self._nv, self._labels = fn, robot.nv, robot.v_labels
+
+    def __getattr__(self, name):
+        return getattr(self._fn, name)
+
+    def __call__(self, t, *args):
+        try:
+            out = self._fn(t, *args)
+        except (ModelError, NumericalError, KeyboardInterrupt):
+            raise
+        except Exception as err:
+            raise ModelError(f"inputs: the input callable raised at t = {t:.6g} s: {type(err).__name__}: "
+                             f"{str(err).splitlines()[0] if str(err) else ''}") from err
+        try:
+            u = np.asarray(out, dtype=float)
+        except (TypeError, ValueError):
+            raise ModelError(f"inputs: the input callable returned {type(out).__name__} at t = {t:.6g} s, "
+                             f"not {self._nv} numbers") from None
+        if u.shape != (self._nv,):
+            raise ModelError(f"inputs: the input callable returned shape {u.shape} at t = {t:.6g} s; "
+                             f"expected ({self._nv},), one generalized force per entry of v")
+        bad = np.flatnonzero(~np.isfinite(u))
+        if bad.size:
+            raise ModelError(f"inputs: the input callable returned {u[bad[0]]} for '{self._labels[bad[0]]}' at "
+                             f"t = {t:.6g} s (inputs must be finite)")
+        return u
+
+
+def check_arguments(robot, q0, v0, inputs):
+    """``q0``, ``v0`` (default neutral, at rest; finite, unit quaternions) and ``inputs`` as a
+    checked SineInput or CheckedInput; ModelError naming the argument."""
+    from flexspace.robot import check_vector
+
+    q0 = robot.neutral() if q0 is None else check_vector(q0, robot.nq, "q0", robot.q_labels, robot._quaternions,
+                                                          unit=True).copy()
+    v0 = np.zeros(robot.nv) if v0 is None else check_vector(v0, robot.nv, "v0", robot.v_labels).copy()
+    if inputs is None:
+        return q0, v0, SineInput(np.zeros(robot.nv))
+    if isinstance(inputs, (np.ndarray, list, tuple)) or np.isscalar(inputs):
+        if np.isscalar(inputs) or np.ndim(inputs) == 0:
+            raise ModelError(f"inputs: a constant input is an array of {robot.nv} generalized forces (one per v "
+                             f"label), not the number {inputs!r}")
+        return q0, v0, SineInput(check_vector(inputs, robot.nv, "inputs", robot.v_labels))
+    if isinstance(inputs, SineInput):
+        parts = {}
+        for key in ("u0", "amplitude", "omega", "phase"):
+            x = getattr(inputs, key)
+            if x is None:
+                parts[key] = None
+                continue
+            if np.ndim(x) == 0:
+                x = np.full(robot.nv, _number(f"inputs.{key}", x) if not isinstance(x, np.ndarray) else float(x))
+            parts[key] = check_vector(x, robot.nv, f"inputs.{key}", robot.v_labels)
+        return q0, v0, SineInput(**parts)
+    if not callable(inputs):
+        raise ModelError(f"inputs: expected None, an array of {robot.nv} forces, a SineInput or a callable "
+                         f"u(t, q, v); got {type(inputs).__name__}")
+    if hasattr(inputs, "feedback_law"):  # the compiled controllers: their gains were checked when built
+        return q0, v0, inputs
+    return q0, v0, CheckedInput(inputs, robot)
 
 
 def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ftol, fmaxit, strict, progress=None,
@@ -660,10 +811,9 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
     zero = np.zeros(robot.nv)
     sine = isinstance(inputs, SineInput)
     # a controller (``control_dt``) is sampled every control cycle and held (ZOH); a plain
-    # callable every step
+    # callable every step; a SineInput in wall-time-bounded chunks (_Chunks)
     hold = max(1, int(round(getattr(inputs, "control_dt", dt) / dt))) if not sine else nsteps
-    if sine and progress is not None:  # report progress: cut the compiled run into pieces
-        hold = max(1, nsteps // 50)
+    chunks = _Chunks()
     needs_friction = getattr(inputs, "needs_friction", False)
     u_prev = np.zeros(robot.nv)
 
@@ -688,21 +838,25 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
         ctl = ControlLoop(law=law, wc=wc, q_start=q.copy(), u=np.zeros(robot.nv), u_prev=np.zeros(robot.nv),
                           inputs=base,
                           scratch=np.zeros((5, robot.nv)), u_log=u_log)
-        chunk = max(1, ncyc // 50) if progress is not None else ncyc
         rows = step = 0
         code, idx = 0, -1
-        for c0 in range(0, ncyc, chunk):
-            cycles = Cycles(int(c0), int(min(ncyc, c0 + chunk)), int(hold), int(nsteps), int(rows))
-            r, s_done, code, idx = rk4_feedback(m, w, x, prev, ctl, cycles, opts, out, acc, buf)
-            rows += r
-            step += s_done
-            if progress is not None:
-                progress(step * dt, nsteps * dt)
-            if code:
-                break
+        c0 = 0
+        with chunks:
+            while c0 < ncyc and not code and not chunks.stop:
+                c1 = min(ncyc, c0 + chunks.size())
+                cycles = Cycles(int(c0), int(c1), int(hold), int(nsteps), int(rows))
+                chunks.start()
+                r, s_done, code, idx = rk4_feedback(m, w, x, prev, ctl, cycles, opts, out, acc, buf)
+                chunks.done(c1 - c0)
+                rows += r
+                step += s_done
+                c0 = c1
+                if progress is not None:
+                    progress(step * dt, nsteps * dt)
         ran = -(-step // hold) if step else 0
         inputs.record_log(np.arange(ncyc)[:max(ran, 1)] * hold * dt, u_log[:max(ran, 1)], ctl.q_start)
-        return _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out)
+        return _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out,
+                       interrupted=chunks.stop and step < nsteps)
 
     def record(sine_tab):
         return base._replace(sine=sine_tab)
@@ -711,25 +865,72 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
     _record(m, w, x, first, 0.0, opts.friction, 0, out, 0.0, buf)
     rows, step, code, idx = 1, 0, 0, -1
     k = 0
-    while k < nsteps and not code:
-        n = min(hold, nsteps - k)
-        inp = first if (k == 0 or sine) else record(sine_table(u_at(k * dt), zero, zero, zero))
-        if not sine:
-            u_prev = inp.sine.u0
-        r, s_done, code, idx = rk4_segment(m, w, x, prev, Segment(float(k * dt), int(k), int(n), int(rows)), inp,
-                                           opts, out, acc, buf)
-        rows += r
-        step = k + s_done
-        k += n
-        if progress is not None:
-            progress(step * dt, nsteps * dt)
-    return _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out)
+    with chunks:
+        while k < nsteps and not code and not chunks.stop:
+            n = min(chunks.size() if sine else hold, nsteps - k)
+            inp = first if (k == 0 or sine) else record(sine_table(u_at(k * dt), zero, zero, zero))
+            if not sine:
+                u_prev = inp.sine.u0
+            chunks.start()
+            r, s_done, code, idx = rk4_segment(m, w, x, prev, Segment(float(k * dt), int(k), int(n), int(rows)), inp,
+                                               opts, out, acc, buf)
+            chunks.done(n)
+            rows += r
+            step = k + s_done
+            k += n
+            if progress is not None:
+                progress(step * dt, nsteps * dt)
+    return _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out,
+                   interrupted=chunks.stop and step < nsteps)
 
 
-def _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out):
+class _Chunks:
+    """How many steps (or control cycles) the next compiled call may run so that it returns within
+    about ``target`` s of wall time, from the measured cost of the last call (growing at most 4x a
+    call, so a first call that compiled or a change of pace cannot overshoot much); and Ctrl-C as a
+    flag read between calls. Used as a context manager around the loop: inside, SIGINT (when Python's
+    default handler is installed, in the main thread) only sets ``stop``, so the samples written so far
+    stay consistent; a second Ctrl-C raises KeyboardInterrupt at once."""
+
+    def __init__(self, target: float = 0.2, first: int = 8):
+        self.target, self.n, self.stop, self._t0, self._old = target, first, False, 0.0, None
+
+    def size(self) -> int:
+        return self.n
+
+    def start(self):
+        self._t0 = time.perf_counter()
+
+    def done(self, n_run: int):
+        per = max(time.perf_counter() - self._t0, 1e-7) / max(n_run, 1)
+        self.n = int(max(1, min(4 * max(n_run, 1), self.target / per)))
+
+    def _on_sigint(self, signum, frame):
+        if self.stop:
+            raise KeyboardInterrupt
+        self.stop = True
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread() and \
+                signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self._old = signal.signal(signal.SIGINT, self._on_sigint)
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+        return False
+
+
+def _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out, interrupted=False):
     """The SimulationResult of an RK4 run from its output arrays ``out`` (:data:`SampleBuffers`;
     ``rows`` written), ``step`` steps done, failure ``code``/``idx`` as rk4_segment's and the
-    run counters ``acc`` (ACC_*)."""
+    run counters ``acc`` (ACC_*); ``interrupted``: stopped by Ctrl-C."""
     t = np.arange(nout) * every * dt
     n_eval = acc[ACC_EVALUATIONS]
     stats = {"steps": int(step), "evaluations": int(n_eval), "refined_steps": int(acc[ACC_REFINED_STEPS]), "dt": dt,
@@ -740,6 +941,8 @@ def _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out)
     status, message = "ok", ""
     if code:
         status, message = "failed", _failure_message(robot, step * dt, code, idx)
+    elif interrupted:
+        status, message = "interrupted", f"interrupted (Ctrl-C) at t = {step * dt:.6g} s; every sample computed is kept"
     elif strict and acc[ACC_NONCONVERGED] > 0:
         status, message = "failed", (f"friction loop did not converge in {int(acc[ACC_NONCONVERGED])} evaluations "
                                      f"(largest residual {acc[ACC_MAX_RESIDUAL]:.3g}); rerun with friction='lagged' "
@@ -773,6 +976,9 @@ def _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, at
 
     def fun(t, x):
         q, v = x[:nq], x[nq:]
+        bad = np.flatnonzero(~np.isfinite(x))
+        if bad.size:  # a blown-up trial state: a numerical failure, not a bad argument
+            raise NumericalError(_failure_message(robot, t, 2, int(bad[0])))
         u = np.asarray(inputs(t, q, v), float)
         return np.concatenate([robot.qdot(q, v), robot.forward_dynamics(q, v, u)])
 
@@ -786,8 +992,12 @@ def _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, at
     while solver.status == "running":
         try:
             msg = solver.step()
-        except NumericalError:
-            status, message = "failed", _failure_message(robot, solver.t, 1, -1)
+        except KeyboardInterrupt:
+            status, message = "interrupted", f"interrupted (Ctrl-C) at t = {solver.t:.6g} s; every sample computed is kept"
+            break
+        except NumericalError as err:
+            status, message = "failed", (str(err) if "non-finite" in str(err)
+                                         else _failure_message(robot, solver.t, 1, -1))
             break
         if solver.status == "failed":
             status, message = "failed", f"{method} failed at t = {solver.t:.6g} s: {msg}"
