@@ -79,6 +79,8 @@ def cmd_run(args) -> int:
             print(f"flexspace: error: {why}; the result is kept in {path}", file=sys.stderr)
             return 2
         print(f"{name}: {run.result.status} in {run.wall_time:.2f} s wall -> {path}")
+        for w in run.result.warnings:  # the model outside its assumptions: said, never a silent ok
+            print(f"  warning: {w}", file=sys.stderr)
         if run.result.status == "interrupted":
             raise Interrupted(f"{name} interrupted at t = {run.result.t_reached:.6g} s; the samples computed so "
                               f"far are in {path}")
@@ -185,6 +187,8 @@ def cmd_check(args) -> int:
     if "bodies" in data or "joints" in data:
         r = load_robot(p)
         print(f"{p}: ok (robot '{r.description.spec.name}', {len(r.bodies)} bodies, nv = {r.nv})")
+        if args.convergence:
+            return _convergence(p, data, args)
     else:
         sc = load_scenario(p)
         from flexspace.io.scenario import prepare
@@ -192,6 +196,33 @@ def cmd_check(args) -> int:
         for v in sc.spec.variants or [None]:
             prepare(sc, v)
         print(f"{p}: ok (scenario '{sc.spec.name}', {len(sc.spec.variants) or 1} run(s))")
+    return 0
+
+
+def _convergence(path: Path, data: dict, args) -> int:
+    """``check ROBOT --convergence``: the robot's run at increasing mode counts (analysis/convergence.py)."""
+    import numpy as np
+
+    from flexspace.analysis.convergence import mode_convergence, robot_inputs
+    from flexspace.errors import ModelError
+
+    torques = np.array([float(x) for x in args.torques.split(",")]) if args.torques else None
+
+    @robot_inputs
+    def inputs(robot):
+        tau = np.ones(len(robot.joints)) if torques is None else torques
+        if tau.size != len(robot.joints):
+            raise ModelError(f"--torques: {tau.size} values for {len(robot.joints)} joints")
+        return robot.joint_actuation() @ tau
+
+    counts = [int(c) for c in args.modes.split(",")]
+    study = mode_convergence(data, counts, t_end=args.duration, source=str(path), inputs=inputs, dt=args.dt,
+                             sample_dt=max(args.dt, args.duration / 200), friction="off")
+    print(f"mode convergence of {path}: constant joint torques {list(torques) if torques is not None else 'of 1 N m'} "
+          f"for {args.duration:g} s, friction off; changes against {counts[-1]} modes per plane")
+    print(study.table())
+    for m in study.messages:
+        print(f"  warning: {m}", file=sys.stderr)
     return 0
 
 
@@ -238,6 +269,12 @@ def main(argv=None) -> int:
     p.set_defaults(func=cmd_info)
     p = sub.add_parser("check", help="validate a robot or scenario file")
     p.add_argument("file")
+    p.add_argument("--convergence", action="store_true",
+                   help="robot files: run it at increasing mode counts and report how the results change")
+    p.add_argument("--modes", default="1,2,3,4,6", help="mode counts per plane for --convergence")
+    p.add_argument("--duration", type=float, default=1.0, help="run length for --convergence (s)")
+    p.add_argument("--dt", type=float, default=1e-4, help="RK4 step for --convergence (s)")
+    p.add_argument("--torques", default=None, help="constant joint torques for --convergence, comma separated (N m)")
     p.set_defaults(func=cmd_check)
     ap.add_argument("--debug", action="store_true", help="show the Python traceback of an error")
     argv = list(sys.argv[1:] if argv is None else argv)

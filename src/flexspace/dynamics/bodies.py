@@ -94,7 +94,9 @@ def flexible_body_terms(m, w, i, a, ad):
     ``S += e_x s``, ``S1 += -e_x (Gm a)^T``, ``I += 2 k (1 - e_x e_x^T)`` and the velocity terms
     ``-e_x a_dot^T Gm a_dot`` (translation), ``-2 (a^T Gx a_dot) (1 - e_x e_x^T) w`` (rotation) and
     ``|w_perp|^2 Gx a`` (modal rows: the centrifugal stiffening); with ``S1(a)`` in the mass matrix the
-    axial acceleration of the frame adds ``-(a_O)_x Gm a``.
+    axial acceleration of the frame adds ``-(a_O)_x Gm a``. The axial motion's own modal mass
+    ``sum_q (Gn_q a)(Gn_q a)^T`` and its velocity term keep the mass matrix positive definite at large
+    deflections.
     """
     s = a.size
     A = w.A[i]
@@ -181,6 +183,27 @@ def flexible_body_terms(m, w, i, a, ad):
             Mw[6 + c, r] = Mw[r, 6 + c]
         for b in range(s):
             Mw[6 + b, 6 + c] = m.Me[i, b, c]
+    if m.geo[i]:
+        # the axial motion -e_x (G a)^T a_dot of the foreshortening: modal mass sum_q (Gn_q a)(Gn_q a)^T
+        # (the translational-modal block is then the exact node sum, positive semi-definite) and its
+        # velocity term sum_q (a_dot^T Gn_q a_dot) Gn_q a
+        ga, gd = w.RS[0], w.RS[1]
+        for qp in range(m.Gn.shape[1]):
+            Gq = m.Gn[i, qp]
+            add = 0.0
+            for b in range(s):
+                x = 0.0
+                y = 0.0
+                for c in range(s):
+                    x += Gq[b, c] * a[c]
+                    y += Gq[b, c] * ad[c]
+                ga[b] = x
+                gd[b] = y
+                add += ad[b] * y
+            for b in range(s):
+                bw[6 + b] += add * ga[b]
+                for c in range(s):
+                    Mw[6 + b, 6 + c] += ga[b] * ga[c]
     # velocity terms (body frame), then rotated
     bt = add3(scale3(2.0, cross3(ob, S1ad)), cross3(ob, cross3(ob, Sb)))
     bt = (bt[0] - ggd, bt[1], bt[2])

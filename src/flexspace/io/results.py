@@ -80,6 +80,7 @@ def to_dataset(run):
         "scenario": run.scenario.text or json.dumps(run.scenario.spec.model_dump()),
         "robot": json.dumps(run.robot_dict), "wall_time_s": float(run.wall_time),
         "stats": json.dumps(res.stats),
+        "warnings": json.dumps(list(getattr(res, "warnings", []))),  # the model outside its assumptions
     })
     return ds
 

@@ -23,7 +23,7 @@ from flexspace.errors import ModelError
 
 from . import beam as beam_modes
 from . import invariants as inv
-from .compiled import FIXED, FREE, LAW_CODES, N_FR_PAR, REVOLUTE, ModelArrays
+from .compiled import FIXED, FREE, GN_POINTS, LAW_CODES, N_FR_PAR, REVOLUTE, ModelArrays
 from .compiled import (FR_MUD, FR_MUS, FR_PRELOAD, FR_RB, FR_RN, FR_RP, FR_SIG0, FR_SIG1, FR_STICK, FR_USE_BEND,
                        FR_USE_FORCE, FR_USE_PRE, FR_VISC, FR_VS, FR_VSTICK, FR_VSTR)
 from .schema import BeamBody, CardanJoint, FixedJoint, FreeJoint, MasslessBody, ModalBody, RigidBody
@@ -160,7 +160,14 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=(
         I = inv.from_nodes(m, pos, J, Phi, Psi)
         C = _modal_damping(K, I.Me, spec.damping_ratio)
         freq = np.sqrt(np.diag(K) / np.diag(I.Me)) if labels else np.zeros(0)
-        geo = inv.beam_geometric_stiffening(m, pos, Psi, spec.length) if spec.geometric_stiffening and labels else None
+        geo = None
+        if spec.geometric_stiffening and labels:
+            if shapes is not None:
+                axis = shapes.axis_shapes
+            else:
+                def axis(xi):
+                    return beam_modes.axis_shapes(spec.length, spec.modes_y, spec.modes_z, xi)
+            geo = inv.beam_geometric_stiffening(m, pos, Psi, spec.length, lambda xi: axis(xi)[1], GN_POINTS)
         return PhysicalBody(spec.name, "beam", I, K, C, labels, length=spec.length, beam=spec,
                             frequencies=freq, mode_roots=roots, shapes=shapes, geo=geo)
     if isinstance(spec, ModalBody):
@@ -441,9 +448,11 @@ def compile_arrays(tree: list[TreeBody], gravity, loads) -> tuple[ModelArrays, l
     a = {k: pad(s) for k, s in dict(
         axis=(3,), q_pos=(3,), q_rot=(3, 3), q_phi=(3, S), q_psi=(3, S), p_pos=(3,), p_rot=(3, 3),
         p_phi=(3, S), p_psi=(3, S), S0=(3,), S1=(3, S), I0=(3, 3), P=(S, 3, 3), Q=(S, S, 3, 3),
-        Sr0=(3, S), Sr1=(S, 3, S), JPsi=(3, S), Me=(S, S), Gm=(S, S), Gx=(S, S), q_G=(S, S), Ka=(S, S),
+        Sr0=(3, S), Sr1=(S, 3, S), JPsi=(3, S), Me=(S, S), Gm=(S, S), Gx=(S, S), Gn=(GN_POINTS, S, S), q_G=(S, S),
+        Ka=(S, S),
         Ca=(S, S), out_rot=(3, 3)).items()}
     mass = np.zeros(nb)
+    geo = np.zeros(nb, np.int64)
     jk = np.zeros(nb)
     jc = np.zeros(nb)
     for i, t in enumerate(tree):
@@ -474,6 +483,8 @@ def compile_arrays(tree: list[TreeBody], gravity, loads) -> tuple[ModelArrays, l
         if t.body.geo is not None:
             a["Gm"][i, :s, :s] = t.body.geo.Gm
             a["Gx"][i, :s, :s] = t.body.geo.Gx
+            a["Gn"][i, :, :s, :s] = t.body.geo.Gn
+            geo[i] = 1
         a["Ka"][i, :s, :s] = t.body.K
         a["Ca"][i, :s, :s] = t.body.C
         jk[i], jc[i] = t.stiffness, t.damping
@@ -518,6 +529,6 @@ def compile_arrays(tree: list[TreeBody], gravity, loads) -> tuple[ModelArrays, l
     arrays = ModelArrays(
         fr_body=fr_body, fr_v=fr_v, fr_law=fr_law, fr_par=fr_par, fr_of_body=fr_of_body,
         parent=parent, jtype=jtype, nj=nj, ns=ns, vstart=vstart, qstart=qstart, nv=nv, nq=nq,
-        mass=mass, jk=jk, jc=jc, gravity=np.asarray(gravity, float), load_body=lb, load_pos=lpos,
+        mass=mass, geo=geo, jk=jk, jc=jc, gravity=np.asarray(gravity, float), load_body=lb, load_pos=lpos,
         load_phi=lphi, load_psi=lpsi, load_force=lf, load_torque=lt, **a)
     return arrays, qlab, vlab

@@ -108,11 +108,18 @@ class GeometricStiffening:
     Gx: sum_k m_k x_k G(x_k) = int_0^L G'(xi) n_2(xi) dxi, with n_2 its first moment (kg m, s x s)
 
     whose products with the axial acceleration of the frame and the spin are the geometric stiffness
-    of the inertia loads (Kane, Ryan and Banerjee 1987; Banerjee and Dickens 1990).
+    of the inertia loads (Kane, Ryan and Banerjee 1987; Banerjee and Dickens 1990), and
+
+    Gn: sqrt(rho A w_q) G(x_q) at GN_POINTS Gauss points x_q (sqrt(kg)/m, GN_POINTS x s x s)
+
+    whose sum ``sum_q (Gn_q a)(Gn_q a)^T`` is the modal mass of the axial motion ``-e_x (G a)^T a_dot``:
+    with it the translational-modal block of the mass matrix is the exact node sum, positive
+    semi-definite at any deflection.
     """
 
     Gm: np.ndarray
     Gx: np.ndarray
+    Gn: np.ndarray
 
 
 def slope_gram(Psi) -> np.ndarray:
@@ -122,15 +129,21 @@ def slope_gram(Psi) -> np.ndarray:
     return np.einsum("kib,kic->kbc", Psi[:, 1:, :], Psi[:, 1:, :])
 
 
-def beam_geometric_stiffening(mass, pos, Psi, length: float) -> GeometricStiffening:
-    """``Gm``, ``Gx`` of a uniform beam from its quadrature nodes (masses ``rho A w_k`` at ``x_k``, the
-    node rotational shapes ``Psi``): the outboard mass and moment are exact for a uniform beam,
-    ``n_1 = rho A (L - x)``, ``n_2 = rho A (L^2 - x^2) / 2``, so the node masses carry ``rho A w_k``."""
+def beam_geometric_stiffening(mass, pos, Psi, length: float, psi_at, points: int = 16) -> GeometricStiffening:
+    """``Gm``, ``Gx`` and ``Gn`` of a uniform beam from its quadrature nodes (masses ``rho A w_k`` at
+    ``x_k``, the node rotational shapes ``Psi``; ``psi_at(x)``: the rotational shapes at positions x):
+    the outboard mass and moment are exact for a uniform beam, ``n_1 = rho A (L - x)``,
+    ``n_2 = rho A (L^2 - x^2) / 2``, so the node masses carry ``rho A w_k``; ``Gn`` on ``points``
+    Gauss-Legendre points of ``[0, L]``."""
     m = np.asarray(mass, float)
     x = np.asarray(pos, float)[:, 0]
     g = slope_gram(Psi)
+    rho_a = m.sum() / length
+    xg, wg = np.polynomial.legendre.leggauss(points)
+    xg, wg = 0.5 * length * (xg + 1.0), 0.5 * length * wg
+    Gn = np.stack([np.sqrt(rho_a * wq) * slope_gram_at(psi_at, xq) for xq, wq in zip(xg, wg)])
     return GeometricStiffening(Gm=np.einsum("k,kbc->bc", m * (length - x), g),
-                               Gx=np.einsum("k,kbc->bc", m * 0.5 * (length**2 - x**2), g))
+                               Gx=np.einsum("k,kbc->bc", m * 0.5 * (length**2 - x**2), g), Gn=Gn)
 
 
 def slope_gram_at(psi_at, x: float, segments: int = 16, order: int = 16) -> np.ndarray:

@@ -1,0 +1,72 @@
+"""The mode-convergence study (analysis/convergence.py, `flexspace check ROBOT --convergence`)."""
+
+import numpy as np
+
+from flexspace.analysis.convergence import mode_convergence, robot_inputs, with_modes
+from flexspace.app.cli import main as cli
+
+ARM = {"name": "arm",
+       "bodies": [{"name": "base", "type": "rigid", "mass": 50.0, "inertia": [5, 5, 5]},
+                  {"name": "link", "type": "beam", "length": 2.0, "rhoA": 8.0, "EIy": 8000.0, "EIz": 8000.0,
+                   "modes_y": 1, "modes_z": 1, "basis": "cantilever"},
+                  {"name": "tip", "type": "rigid", "mass": 5.0, "com": [0.1, 0, 0], "inertia": [0.02, 0.05, 0.05]}],
+       "joints": [{"name": "base", "type": "free", "child": "base"},
+                  {"name": "shoulder", "type": "revolute", "parent": "base", "child": "link", "at": [0.5, 0, 0],
+                   "axis": [0, 0, 1]},
+                  {"name": "elbow", "type": "revolute", "parent": "link", "child": "tip", "at": "tip",
+                   "axis": [0, 0, 1]}]}
+
+
+@robot_inputs
+def torques(robot):
+    return robot.joint_actuation() @ np.array([20.0, 2.0])
+
+
+def test_changes_shrink_towards_the_reference_and_the_reference_row_is_zero():
+    study = mode_convergence(ARM, (1, 2, 4), t_end=0.5, inputs=torques, dt=1e-4, sample_dt=0.01, friction="off")
+    assert study.counts == [1, 2, 4] and study.joints == ["shoulder", "elbow"] and study.beams == ["link"]
+    assert np.all(study.angle_change[-1] == 0) and np.all(study.tip_change[-1] == 0)
+    # cantilever modes under a tip body: 1 mode is clearly off, 2 modes closer
+    assert study.angle_change[0].max() > study.angle_change[1].max() > 0
+    assert "| 4 (reference) |" in study.table()
+
+
+def test_with_modes_keeps_rigid_planes_rigid():
+    d = with_modes({**ARM, "bodies": [dict(b) for b in ARM["bodies"]]}, 3)
+    d["bodies"][1]["modes_z"] = 0
+    d2 = with_modes(d, 5)
+    assert d2["bodies"][1]["modes_y"] == 5 and d2["bodies"][1]["modes_z"] == 0
+
+
+def test_cli_check_convergence(tmp_path, capsys):
+    import tomllib  # noqa: F401  (the robot file is written as TOML by hand below)
+
+    f = tmp_path / "arm.toml"
+    f.write_text('''name = "arm"
+[[bodies]]
+name = "base"
+type = "rigid"
+mass = 50.0
+inertia = [5.0, 5.0, 5.0]
+[[bodies]]
+name = "link"
+type = "beam"
+length = 2.0
+rhoA = 8.0
+EIy = 8000.0
+EIz = 8000.0
+[[joints]]
+name = "base"
+type = "free"
+child = "base"
+[[joints]]
+name = "shoulder"
+type = "revolute"
+parent = "base"
+child = "link"
+axis = [0.0, 0.0, 1.0]
+''')
+    code = cli(["check", str(f), "--convergence", "--modes", "1,2", "--duration", "0.05", "--torques", "5"])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert "mode convergence" in out and "| 2 (reference) |" in out
