@@ -17,13 +17,16 @@ from flexspace.dynamics import system
 REL_TOL = 1e-11  # relative to the largest acceleration of the sample
 
 
-def branched_flexible_tree():
+def branched_flexible_tree(basis="cantilever", geometric_stiffening=False):
     """A free flexible base carrying a welded beam, a revolute beam on that beam's tip, a
-    cardan wrist (massless cross) and a second branch with a flexible joint."""
-    beam = {"type": "beam", "length": 1.5, "rhoA": 4.0, "EIy": 900.0, "EIz": 1400.0, "modes_y": 2, "modes_z": 1}
+    cardan wrist (massless cross) and a second branch with a flexible joint. The beams are
+    linear cantilever-mode bodies unless told (the random states below bend them far beyond
+    small deformation: 0.4 m on 1.5-2 m beams)."""
+    beam = {"type": "beam", "length": 1.5, "rhoA": 4.0, "EIy": 900.0, "EIz": 1400.0, "modes_y": 2, "modes_z": 1,
+            "basis": basis, "geometric_stiffening": geometric_stiffening}
     bodies = [
         {"name": "base", "type": "beam", "length": 2.0, "rhoA": 200.0, "EIy": 5e4, "EIz": 6e4, "modes_y": 1,
-         "modes_z": 1},
+         "modes_z": 1, "basis": basis, "geometric_stiffening": geometric_stiffening},
         {"name": "weld", **beam},
         {"name": "arm", **beam, "modes_y": 1},
         {"name": "hand", "type": "rigid", "mass": 2.0, "com": [0.1, 0.02, 0.0], "inertia": [0.01, 0.02, 0.03]},
@@ -43,18 +46,23 @@ def branched_flexible_tree():
                                       "gravity": [0.0, 0.0, -1.62]})
 
 
-@pytest.mark.parametrize("make", [lambda: flexspace.preset("paper"), branched_flexible_tree],
-                         ids=["paper", "branched"])
-def test_articulated_forward_dynamics_matches_composite_solve(make):
+@pytest.mark.parametrize("make, modal_scale", [
+    (lambda: flexspace.preset("paper"), 0.4), (branched_flexible_tree, 0.4),
+    # geometric stiffening: its kinetic energy is kept to second order in the deflection, so the
+    # states are within small-deformation theory (tip deflections of a few % of the length)
+    (lambda: branched_flexible_tree("cantilever", True), 0.05)], ids=["paper", "branched", "branched-stiffened"])
+def test_articulated_forward_dynamics_matches_composite_solve(make, modal_scale):
     robot = make()
     m, w = robot.model, robot._w
     rng = np.random.default_rng(7)
     worst = 0.0
+    modal = [k for k, lab in enumerate(robot.q_labels) if ".mode_" in lab or ".iface_" in lab]
     for _ in range(20):
         q = robot.neutral()
         q[3:7] = rng.normal(size=4)
         q[3:7] /= np.linalg.norm(q[3:7])
         q[7:] = rng.normal(size=robot.nq - 7) * 0.4
+        q[modal] *= modal_scale / 0.4
         v = rng.normal(size=robot.nv)
         u = rng.normal(size=robot.nv) * 5.0
         a_art = robot.forward_dynamics(q, v, u)

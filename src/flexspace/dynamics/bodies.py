@@ -173,6 +173,49 @@ def flexible_body_terms(m, w, i, a, ad):
             Sr[r, b] = acc
     I[1, 1] += 2.0 * kf
     I[2, 2] += 2.0 * kf
+    dMe = w.RSS
+    brx = (0.0, 0.0, 0.0)  # rotational velocity terms of the Gauss-point sums below
+    dsr = (0.0, 0.0, 0.0)  # their Sr increment times a_dot
+    for b in range(s):
+        for c in range(s):
+            dMe[b, c] = 0.0
+    if m.geo[i]:
+        # the foreshortening's terms of second order in the mass matrix, summed on Gauss points q with
+        # Gn_q = sqrt(m_q) G(x_q), Pn_q = sqrt(m_q) Phi(x_q): the axial motion's modal mass
+        # sum (Gn a)(Gn a)^T, and in Sr the moments of the shortening and of the axial motion,
+        # -1/2 (a^T Gn a)(e_x x Pn) - ((Pn a) x e_x)(Gn a)^T; with them the mass matrix is the node sum
+        # to second order in a (positive definite at small deflections), and their velocity terms
+        ga, gd = w.RS[0], w.RS[1]
+        for qp in range(m.Gn.shape[1]):
+            Gq = m.Gn[i, qp]
+            Pq = m.Pn[i, qp]
+            add = 0.0  # a_dot^T Gn a_dot
+            sa = 0.0  # a^T Gn a
+            sad = 0.0  # a_dot^T Gn a
+            for b in range(s):
+                x = 0.0
+                y = 0.0
+                for c in range(s):
+                    x += Gq[b, c] * a[c]
+                    y += Gq[b, c] * ad[c]
+                ga[b] = x
+                gd[b] = y
+                add += ad[b] * y
+                sa += a[b] * x
+                sad += ad[b] * x
+            pa = modal3(Pq, a, s)
+            pd = modal3(Pq, ad, s)
+            pax = (0.0, pa[2], -pa[1])  # (Pn a) x e_x
+            exd = (0.0, -pd[2], pd[1])  # e_x x (Pn a_dot)
+            for b in range(s):
+                exb = (0.0, -Pq[2, b], Pq[1, b])  # e_x x Pn[:, b]
+                for r in range(3):
+                    Sr[r, b] += -0.5 * sa * exb[r] - pax[r] * ga[b]
+                bw[6 + b] += add * ga[b] + 2.0 * (ga[b] * dot3(ob, exd) - sad * dot3(ob, exb))
+                for c in range(s):
+                    dMe[b, c] += ga[b] * ga[c]
+            brx = add3(brx, scale3(-add, pax))
+            dsr = add3(dsr, add3(scale3(-0.5 * sa, exd), scale3(-sad, pax)))
     S = matvec3(A, Sb)
     mm3_into(A, I, AI)
     _set_rigid_block(i, w.Mw, mass, S, AI, w.A)
@@ -183,33 +226,16 @@ def flexible_body_terms(m, w, i, a, ad):
             Mw[6 + c, r] = Mw[r, 6 + c]
         for b in range(s):
             Mw[6 + b, 6 + c] = m.Me[i, b, c]
-    if m.geo[i]:
-        # the axial motion -e_x (G a)^T a_dot of the foreshortening: modal mass sum_q (Gn_q a)(Gn_q a)^T
-        # (the translational-modal block is then the exact node sum, positive semi-definite) and its
-        # velocity term sum_q (a_dot^T Gn_q a_dot) Gn_q a
-        ga, gd = w.RS[0], w.RS[1]
-        for qp in range(m.Gn.shape[1]):
-            Gq = m.Gn[i, qp]
-            add = 0.0
-            for b in range(s):
-                x = 0.0
-                y = 0.0
-                for c in range(s):
-                    x += Gq[b, c] * a[c]
-                    y += Gq[b, c] * ad[c]
-                ga[b] = x
-                gd[b] = y
-                add += ad[b] * y
-            for b in range(s):
-                bw[6 + b] += add * ga[b]
-                for c in range(s):
-                    Mw[6 + b, 6 + c] += ga[b] * ga[c]
+    for b in range(s):  # the axial motion's modal mass (zero without stiffening)
+        for c in range(s):
+            Mw[6 + b, 6 + c] += dMe[b, c]
     # velocity terms (body frame), then rotated
     bt = add3(scale3(2.0, cross3(ob, S1ad)), cross3(ob, cross3(ob, Sb)))
     bt = (bt[0] - ggd, bt[1], bt[2])
     trW = W[0, 0] + W[1, 1] + W[2, 2]
     br = add3(cross3(ob, matvec3(I, ob)), scale3(2.0, sub3(scale3(trW, ob), matvec3(W, ob))))
     br = (br[0], br[1] + 2.0 * kd * ob[1], br[2] + 2.0 * kd * ob[2])
+    br = add3(br, add3(brx, cross3(ob, dsr)))
     if s > 0:
         br = add3(br, cross3(ob, modal3(m.JPsi[i], ad, s)))
     put3(bw, 0, matvec3(A, bt))

@@ -167,7 +167,7 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=(
             else:
                 def axis(xi):
                     return beam_modes.axis_shapes(spec.length, spec.modes_y, spec.modes_z, xi)
-            geo = inv.beam_geometric_stiffening(m, pos, Psi, spec.length, lambda xi: axis(xi)[1], GN_POINTS)
+            geo = inv.beam_geometric_stiffening(m, pos, Psi, spec.length, axis, GN_POINTS)
         return PhysicalBody(spec.name, "beam", I, K, C, labels, length=spec.length, beam=spec,
                             frequencies=freq, mode_roots=roots, shapes=shapes, geo=geo)
     if isinstance(spec, ModalBody):
@@ -448,7 +448,7 @@ def compile_arrays(tree: list[TreeBody], gravity, loads) -> tuple[ModelArrays, l
     a = {k: pad(s) for k, s in dict(
         axis=(3,), q_pos=(3,), q_rot=(3, 3), q_phi=(3, S), q_psi=(3, S), p_pos=(3,), p_rot=(3, 3),
         p_phi=(3, S), p_psi=(3, S), S0=(3,), S1=(3, S), I0=(3, 3), P=(S, 3, 3), Q=(S, S, 3, 3),
-        Sr0=(3, S), Sr1=(S, 3, S), JPsi=(3, S), Me=(S, S), Gm=(S, S), Gx=(S, S), Gn=(GN_POINTS, S, S), q_G=(S, S),
+        Sr0=(3, S), Sr1=(S, 3, S), JPsi=(3, S), Me=(S, S), Gm=(S, S), Gx=(S, S), Gn=(GN_POINTS, S, S), Pn=(GN_POINTS, 3, S), q_G=(S, S),
         Ka=(S, S),
         Ca=(S, S), out_rot=(3, 3)).items()}
     mass = np.zeros(nb)
@@ -484,6 +484,7 @@ def compile_arrays(tree: list[TreeBody], gravity, loads) -> tuple[ModelArrays, l
             a["Gm"][i, :s, :s] = t.body.geo.Gm
             a["Gx"][i, :s, :s] = t.body.geo.Gx
             a["Gn"][i, :, :s, :s] = t.body.geo.Gn
+            a["Pn"][i, :, :, :s] = t.body.geo.Pn
             geo[i] = 1
         a["Ka"][i, :s, :s] = t.body.K
         a["Ca"][i, :s, :s] = t.body.C

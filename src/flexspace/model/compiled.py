@@ -33,8 +33,9 @@ ModelArrays = namedtuple(
         # inertia invariants (see model/invariants.py)
         "mass", "S0", "S1", "I0", "P", "Q", "Sr0", "Sr1", "JPsi", "Me",
         # foreshortening invariants (geometric stiffening, invariants.GeometricStiffening; zero without):
-        # Gm, Gx (s x s), the scaled slope grams Gn (GN_POINTS x s x s) and a per-body flag geo (1: on)
-        "Gm", "Gx", "Gn", "geo",
+        # Gm, Gx (s x s), the scaled slope grams Gn (GN_POINTS x s x s) and shapes Pn (GN_POINTS x 3 x s)
+        # at Gauss points, a per-body flag geo (1: on)
+        "Gm", "Gx", "Gn", "Pn", "geo",
         # elastic and damping terms: modal K_a, C_a; joint spring on the joint coordinate
         "Ka", "Ca", "jk", "jc",
         # environment and constant loads (absolute frame), each at a body marker
@@ -65,7 +66,7 @@ Workspace = namedtuple(
         # body terms, composite recursion and system matrices (bodies.py, system.py)
         "gacc", "Mw", "bw", "fw", "Mhat", "Bhat", "acc", "Fhat", "Z", "z", "L", "rhs", "X",
         # 3x3 and 3 x S scratch of the kernels
-        "R33", "R3S", "RS",
+        "R33", "R3S", "RS", "RSS",
         # friction loop (friction.py): per friction joint k (fD: Z^-1 e_k as row k); fresp[0] is 1
         # when fD, fG, fC hold the unit responses of the current articulated factors
         "fW0", "fW", "fC", "fD", "fG", "fT", "fWprev", "fstate", "fresp",
@@ -99,7 +100,7 @@ def workspace(m: ModelArrays) -> Workspace:
         fw=np.zeros((nb, D)), Mhat=np.zeros((nb, D, D)), Bhat=np.zeros((nb, D)),
         acc=np.zeros((nb, D)), Fhat=np.zeros((nb, D)), Z=np.zeros((nv, nv)),
         z=np.zeros(nv), L=np.zeros((nv, nv)), rhs=np.zeros(nv), X=np.zeros((D, D)),
-        R33=np.zeros((4, 3, 3)), R3S=np.zeros((2, 3, S)), RS=np.zeros((2, S)),
+        R33=np.zeros((4, 3, 3)), R3S=np.zeros((2, 3, S)), RS=np.zeros((2, S)), RSS=np.zeros((S, S)),
         fW0=np.zeros((nf, 6)), fW=np.zeros((nf, 6)), fC=np.zeros((nf, nf, 6)), fD=np.zeros((nf, nv)),
         fG=np.zeros((nf, nf)), fT=np.zeros(nf), fWprev=np.zeros((nf, 6)),
         fstate=np.zeros(nf, np.int64), fresp=np.zeros(1, np.int64),

@@ -111,6 +111,7 @@ class GeometricStiffening:
     of the inertia loads (Kane, Ryan and Banerjee 1987; Banerjee and Dickens 1990), and
 
     Gn: sqrt(rho A w_q) G(x_q) at GN_POINTS Gauss points x_q (sqrt(kg)/m, GN_POINTS x s x s)
+    Pn: sqrt(rho A w_q) Phi(x_q) there (sqrt(kg), GN_POINTS x 3 x s)
 
     whose sum ``sum_q (Gn_q a)(Gn_q a)^T`` is the modal mass of the axial motion ``-e_x (G a)^T a_dot``:
     with it the translational-modal block of the mass matrix is the exact node sum, positive
@@ -120,6 +121,7 @@ class GeometricStiffening:
     Gm: np.ndarray
     Gx: np.ndarray
     Gn: np.ndarray
+    Pn: np.ndarray
 
 
 def slope_gram(Psi) -> np.ndarray:
@@ -129,7 +131,7 @@ def slope_gram(Psi) -> np.ndarray:
     return np.einsum("kib,kic->kbc", Psi[:, 1:, :], Psi[:, 1:, :])
 
 
-def beam_geometric_stiffening(mass, pos, Psi, length: float, psi_at, points: int = 16) -> GeometricStiffening:
+def beam_geometric_stiffening(mass, pos, Psi, length: float, shapes_at, points: int = 16) -> GeometricStiffening:
     """``Gm``, ``Gx`` and ``Gn`` of a uniform beam from its quadrature nodes (masses ``rho A w_k`` at
     ``x_k``, the node rotational shapes ``Psi``; ``psi_at(x)``: the rotational shapes at positions x):
     the outboard mass and moment are exact for a uniform beam, ``n_1 = rho A (L - x)``,
@@ -141,9 +143,10 @@ def beam_geometric_stiffening(mass, pos, Psi, length: float, psi_at, points: int
     rho_a = m.sum() / length
     xg, wg = np.polynomial.legendre.leggauss(points)
     xg, wg = 0.5 * length * (xg + 1.0), 0.5 * length * wg
-    Gn = np.stack([np.sqrt(rho_a * wq) * slope_gram_at(psi_at, xq) for xq, wq in zip(xg, wg)])
+    Gn = np.stack([np.sqrt(rho_a * wq) * slope_gram_at(lambda xi: shapes_at(xi)[1], xq) for xq, wq in zip(xg, wg)])
+    Pn = np.sqrt(rho_a * wg)[:, None, None] * shapes_at(xg)[0]
     return GeometricStiffening(Gm=np.einsum("k,kbc->bc", m * (length - x), g),
-                               Gx=np.einsum("k,kbc->bc", m * 0.5 * (length**2 - x**2), g), Gn=Gn)
+                               Gx=np.einsum("k,kbc->bc", m * 0.5 * (length**2 - x**2), g), Gn=Gn, Pn=Pn)
 
 
 def slope_gram_at(psi_at, x: float, segments: int = 16, order: int = 16) -> np.ndarray:
