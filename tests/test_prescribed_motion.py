@@ -148,3 +148,57 @@ def test_motion_errors_name_the_coordinate(robot):
                            friction="off")
     with pytest.raises(ValueError, match="times must increase"):
         fin.table([0.0, 1.0, 0.5], np.zeros((3, robot.nv)))
+
+
+def test_scenario_motion_table_spins_a_hub(tmp_path):
+    """[[motion]] in a scenario file: the hub follows Kane's ramp, the result records its torque."""
+    robot = tmp_path / "hub.toml"
+    robot.write_text('''name = "hub"
+[[bodies]]
+name = "hub"
+type = "rigid"
+mass = 1.0
+inertia = [1.0, 1.0, 1.0]
+[[bodies]]
+name = "beam"
+type = "beam"
+length = 2.0
+rhoA = 8.0
+EIy = 8000.0
+EIz = 8000.0
+modes_z = 0
+[[joints]]
+name = "ground"
+type = "fixed"
+child = "hub"
+[[joints]]
+name = "spin"
+type = "revolute"
+parent = "hub"
+child = "beam"
+axis = [0.0, 0.0, 1.0]
+''')
+    sc = tmp_path / "spin.toml"
+    sc.write_text('''name = "spin"
+robot = "hub.toml"
+duration = 1.0
+[[motion]]
+coordinate = "spin"
+type = "ramp"
+rate = 2.0
+t_ramp = 0.5
+[integrator]
+dt = 1e-3
+sample_dt = 0.01
+''')
+    run = flexspace.run_scenario(flexspace.load_scenario(sc))[0]
+    res = run.result
+    assert res.ok, res.message
+    j = run.robot.q_labels.index("spin")
+    ref = RampToRate(2.0, 0.5)(res.t)[0][:, 0]
+    assert np.abs(res.q[:, j] - ref).max() <= 1e-9
+    assert np.abs(res.u[:, run.robot.v_labels.index("spin")]).max() > 0.1
+    bad = tmp_path / "bad.toml"
+    bad.write_text(sc.read_text().replace('coordinate = "spin"', 'coordinate = "spun"'))
+    with pytest.raises(flexspace.ModelError, match=r"motion\[0\]\.coordinate: 'spun'"):
+        flexspace.run_scenario(flexspace.load_scenario(bad))

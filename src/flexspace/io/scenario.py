@@ -78,6 +78,8 @@ class Inputs(_Strict):
     frequency_hz: float = Field(1.0, ge=0)
     phase_deg: float = 0.0
     table: str | None = Field(None, description="CSV file: t, then one column per joint (N m)")
+    interpolation: Literal["linear", "cubic", "hold"] = Field(
+        "linear", description="of the table between its times; evaluated at every integrator stage")
     controller: ControllerSpec | None = None
     trajectory: TrajectorySpec | None = None
 
@@ -89,6 +91,27 @@ class Inputs(_Strict):
             raise ValueError("inputs of type 'table' need 'table' (a CSV file)")
         if self.type == "controller" and (self.controller is None or self.trajectory is None):
             raise ValueError("inputs of type 'controller' need [inputs.controller] and [inputs.trajectory]")
+        return self
+
+
+class MotionSpec(_Strict):
+    """A coordinate that follows a path exactly (prescribed motion; docs/motion-and-inputs.md)."""
+
+    coordinate: str = Field(min_length=1, description="a v label: a revolute joint, base.vx/vy/vz, a modal coordinate")
+    type: Literal["ramp", "quintic", "table"]
+    rate: float | None = Field(None, description="ramp: the final rate (rad/s or m/s)")
+    t_ramp: float | None = Field(None, gt=0, description="ramp: the spin-up time (s)")
+    start: float = Field(0.0, description="the value at t = 0 (rad or m)")
+    goal: float | None = Field(None, description="quintic: the value at the end (rad or m)")
+    duration: float | None = Field(None, gt=0, description="quintic: its length (s)")
+    table: str | None = Field(None, description="table: CSV file of t (s), value (rad or m); C2 cubic spline")
+
+    @model_validator(mode="after")
+    def _complete(self):
+        need = {"ramp": ("rate", "t_ramp"), "quintic": ("goal", "duration"), "table": ("table",)}[self.type]
+        missing = [k for k in need if getattr(self, k) is None]
+        if missing:
+            raise ValueError(f"a motion of type '{self.type}' needs {', '.join(missing)}")
         return self
 
 
@@ -114,6 +137,7 @@ class ScenarioFile(_Strict):
     duration: float = Field(gt=0, description="s")
     initial: Initial = Initial()
     inputs: Inputs = Inputs()
+    motion: list[MotionSpec] = Field([], description="prescribed coordinates, [[motion]] tables")
     integrator: Integrator = Integrator()
     variants: list[Variant] = []
     figures: list[str] = []
@@ -306,11 +330,10 @@ def _inputs(robot: Robot, inp: Inputs, ctrl: ControllerSpec | None, q0, source: 
         if not path.is_absolute() and base_dir is not None:
             path = base_dir / path
         tab = read_table(path, nj, f"{source}: inputs.table")
+        from flexspace.simulation import inputs as time_tables
 
-        def u(t, q=None, v=None):
-            return B @ np.array([np.interp(t, tab[:, 0], tab[:, k + 1]) for k in range(nj)]) + base_part()
-
-        return u, None, None
+        # evaluated at every stage (a held callable would be first order); ends held as before
+        return time_tables.table(tab[:, 0], tab[:, 1:] @ B.T + base_part()[None, :], inp.interpolation), None, None
     if inp.type == "controller":
         c = ctrl or inp.controller
         goal = inp.trajectory.goal()
@@ -397,9 +420,43 @@ def run_variant(sc: Scenario, variant: Variant | None = None, progress=None) -> 
         kw.pop("progress")
         if friction == "auto":
             friction = "off"
+    if sc.spec.motion:
+        kw["motion"] = motion_paths(robot, sc.spec.motion, sc.source, sc.base_dir)
     res = simulate(robot, sc.spec.duration, q0, v0, inputs=inputs, friction=friction, **kw)
     wall = time.perf_counter() - t0
     return Run(sc, variant.name if variant else "main", robot, data, res, wall, ctl, tr)
+
+
+def motion_paths(robot: Robot, specs: list[MotionSpec], source: str, base_dir) -> dict:
+    """``{v label: path}`` for simulate(motion=...) from the scenario's [[motion]] tables."""
+    out = {}
+    for k, m in enumerate(specs):
+        where = f"{source}: motion[{k}]"
+        if m.coordinate not in robot.v_labels:
+            raise ModelError(f"{where}.coordinate: '{m.coordinate}' is not a coordinate of the robot "
+                             f"(v labels: {', '.join(robot.v_labels)})")
+        if m.coordinate in out:
+            raise ModelError(f"{where}.coordinate: '{m.coordinate}' is prescribed twice")
+        if m.type == "ramp":
+            out[m.coordinate] = trajectory.RampToRate(m.rate, m.t_ramp, m.start)
+        elif m.type == "quintic":
+            out[m.coordinate] = trajectory.Quintic([m.start], [m.goal], m.duration)
+        else:
+            from scipy.interpolate import CubicSpline
+
+            path = Path(m.table)
+            if not path.is_absolute() and base_dir is not None:
+                path = base_dir / path
+            tab = read_table(path, 1, f"{where}.table")
+            sp = CubicSpline(tab[:, 0], tab[:, 1], bc_type="natural")
+
+            def f(t, sp=sp, t0=tab[0, 0], t1=tab[-1, 0]):
+                tc = np.clip(t, t0, t1)  # held outside the table
+                inside = (t >= t0) & (t <= t1)
+                return sp(tc), np.where(inside, sp(tc, 1), 0.0), np.where(inside, sp(tc, 2), 0.0)
+
+            out[m.coordinate] = f
+    return out
 
 
 def run_scenario(sc: Scenario, progress=None) -> list[Run]:
