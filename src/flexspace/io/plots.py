@@ -130,6 +130,15 @@ def fig15(datasets, path) -> list[Path]:
     return joint_panels(series, "torque (N m)", "Fig. 15: control and frictional torque", path)
 
 
+def compare(series, var, path, title, ylabel=None) -> list[Path]:
+    """One variable of several runs overlaid (e.g. the paper's model against the converged one):
+    ``series`` is a list of ``(label, ds, style)``; angles (rad) are drawn in degrees."""
+    rad = series[0][1][var].attrs.get("units") == "rad"
+    rows = [(label, _t(ds), _deg(ds[var]) if rad else ds[var].values, style) for label, ds, style in series]
+    unit = "deg" if rad else series[0][1][var].attrs.get("units", "")
+    return joint_panels(rows, ylabel or f"{var.replace('_', ' ')} ({unit})", title, path)
+
+
 def plot_result(ds, out_dir) -> list[Path]:
     """The figures that make sense for one result file."""
     out_dir = Path(out_dir)
