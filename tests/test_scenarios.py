@@ -62,22 +62,56 @@ def test_failed_run_is_saved_complete_with_status(tmp_path):
     assert back.time.values[-1] <= back.attrs["t_reached"] + 1e-12 and back.time.size > 1
 
 
-def test_every_figure_is_produced(tmp_path):
+@pytest.fixture(scope="module")
+def short_runs():
     runs = {}
     for name in scenario.packaged_scenarios():
         for r in scenario.run_scenario(shortened(name, 0.2, sample_dt=0.01)):
             runs[(name, r.variant)] = (r, results.to_dataset(r))
-    ds41 = runs[("paper-4.1-verification", "main")][1]
+    return runs
+
+
+def test_every_figure_is_produced(short_runs, tmp_path):
+    runs = short_runs
+    ds41 = runs[("paper-4.1-verification", "paper-model")][1]
     dsf = runs[("paper-4.2-friction", "flexible-friction")][1]
     dsi = runs[("paper-4.2-friction", "ideal")][1]
     d43 = [(v, runs[("paper-4.3-tracking", v)][1]) for v in ("paper-controller", "realisable")]
     files = plots.fig08(ds41, tmp_path / "f8") + plots.fig09(dsf, dsi, tmp_path / "f9") + plots.fig10(dsf, tmp_path / "f10")
     files += plots.fig11(dsf, tmp_path / "f11") + plots.fig12(d43, tmp_path / "f12") + plots.fig13(d43, tmp_path / "f13")
     files += plots.fig14(d43, tmp_path / "f14") + plots.fig15(d43, tmp_path / "f15")
-    files.append(plots.animate(runs[("paper-4.1-verification", "main")][0].robot, ds41, tmp_path / "anim", frames=5))
-    assert len(files) == 17
+    files.append(plots.animate(runs[("paper-4.1-verification", "paper-model")][0].robot, ds41, tmp_path / "anim", frames=5))
+    dsc = runs[("paper-4.2-friction", "flexible-friction-converged")][1]
+    files += plots.compare([("paper", dsf, "-"), ("converged", dsc, "--")], "deflection", tmp_path / "cmp", "cmp")
+    assert len(files) == 19
     for f in files:
         assert f.exists() and f.stat().st_size > 1000
+
+
+def test_report_section_on_the_claims_is_written(short_runs, tmp_path):
+    """The demo's table of the §4 claims, from short runs of both models: every claim, both verdicts."""
+    from flexspace.app import claims, demo
+
+    def ds(name, v):
+        return short_runs[(name, v)][1]
+
+    rep = demo._Report()
+    rep.h("Qualitative claims of §4")
+    m42 = {m: tuple(ds("paper-4.2-friction", v + s) for v in ("flexible-friction", "flexible-frictionless", "ideal"))
+           for m, s in (("paper", ""), ("converged", "-converged"))}
+    d41 = ds("paper-4.1-verification", "paper-model")
+    ref = ("reference", d41.time.values, d41.joint_angle.values)
+    res = demo.claims_section(rep, {"paper": d41, "converged": ds("paper-4.1-verification", "converged")}, ref, m42,
+                              {"paper": ds("paper-4.3-tracking", "paper-controller"),
+                               "converged": ds("paper-4.3-tracking", "paper-controller-converged")},
+                              np.array([100, 100, 100, 1, 1, 0.1]), 1.0, 0.05)
+    rep.write(tmp_path / "report.md")
+    text = (tmp_path / "report.md").read_text()
+    assert "## Qualitative claims of §4" in text and "hysteresis phenomenon obviously appears" in text
+    rows = [line for line in text.splitlines() if line.startswith('| §4.')]
+    assert len(rows) == len(claims.CLAIMS)
+    assert all(row.count("**") >= 4 for row in rows)  # a verdict for each model
+    assert res["paper"][0]["agree"].verdict == claims.YES  # the paper's model against itself
 
 
 @pytest.mark.parametrize("content,expect", [

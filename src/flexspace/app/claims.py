@@ -77,7 +77,7 @@ def delay(t, x, x_ref, max_delay: float = 0.5) -> np.ndarray:
     vx = np.gradient(np.asarray(x, float).reshape(len(t), -1), dt, axis=0)
     vr = np.gradient(np.asarray(x_ref, float).reshape(len(t), -1), dt, axis=0)
     vx, vr = vx - vx.mean(0), vr - vr.mean(0)
-    m = int(round(max_delay / dt))
+    m = min(int(round(max_delay / dt)), len(t) - 2)  # a short run: shifts within it
     shifts = np.arange(-m, m + 1)
     out = np.zeros(vx.shape[1])
     for k in range(vx.shape[1]):
@@ -193,7 +193,7 @@ def deflection_size(deflection, paper_deg: float = PAPER_MAX_DEFLECTION_DEG) -> 
                  f"largest deflection {m:.2f} deg (paper {paper_deg} deg)", {"max_deg": m})
 
 
-BURR_CUT_HZ = 5.0
+BURR_CUT_HZ = 2.0
 
 
 def stands_out(index, joint: int = 5, factor: float = 2.0, floor: float = 0.05):
@@ -207,7 +207,7 @@ def stands_out(index, joint: int = 5, factor: float = 2.0, floor: float = 0.05):
 
 def joint6_burr(t, deflection, f_cut: float = BURR_CUT_HZ) -> Check:
     """§4.2 "compared to Joint 1-5, the result of Joint 6 presents a non-smooth high-frequency 'burr'
-    response": the high-frequency fraction of the deflection (components above 5 Hz, five times the
+    response": the high-frequency fraction of the deflection (components above 2 Hz, twice the
     drive frequency) of joint 6 is at least twice every other joint's and at least 0.05."""
     h = high_frequency_fraction(t, deflection, f_cut)
     return Check(stands_out(h), f"high-frequency fraction (> {f_cut:g} Hz) of the deflection {_list(h, 3)}",
@@ -284,10 +284,115 @@ def vibration_suppressed_in_the_end(t, deflection, window: float = 1.0, f_cut: f
     to speak of)."""
     t = np.asarray(t, float)
     hf = highpass(t, deflection, f_cut)[0]
-    n = max(1, int(round(window / np.mean(np.diff(t)))))
+    n = min(len(t), max(1, int(round(window / np.mean(np.diff(t))))))
     rms = np.sqrt(np.array([np.mean(hf[i:i + n] ** 2, axis=0) for i in range(0, len(t) - n + 1, max(1, n // 4))]))
     last = np.sqrt(np.mean(hf[-n:] ** 2, axis=0))
     rel = last / np.maximum(rms.max(0), 1e-300)
     scale = np.abs(np.asarray(deflection, float).reshape(len(t), -1)).max(0)
     ok = int(((rel <= 0.1) | (last <= 1e-3 * scale)).sum())
     return Check(_graded(ok, rel.size), f"last-second vibration / largest, per joint {_list(rel, 3)}", {"rel": rel})
+
+
+# ------------------------------------------------------------------ the claims of §4
+# (id, section, the paper's words, the check's criterion in short)
+CLAIMS = [
+    ("agree", "§4.1", "The performance obtained by the two methods is in agreement",
+     "every joint angle within 5 % of its motion of an independent reference (the segmented-beam chain "
+     "in Pinocchio; the paper used ADAMS)"),
+    ("lag", "§4.2", "the motion of the robot with flexible joints considering friction lags behind the robot "
+     "with ideal joints", "delay (cross-correlation of the rates) behind the ideal joints > 0 in every joint"),
+    ("hysteresis", "§4.2", "the hysteresis phenomenon obviously appears in the Joint 4–6",
+     "loop area of friction torque against joint angle / (ptp drive x ptp angle) per cycle >= 0.1 in joints "
+     "4-6 and above joints 1-3"),
+    ("more-drive", "§4.2", "the greater the driving torque is applied, the less the variation of joint angle is "
+     "affected by friction", "friction lag / motion range ordered by the drive amplitude (100, 1, 0.1 N m)"),
+    ("ratio", "§4.2", "the driving torque is much larger than the frictional torque in the Joint 1–3 … the "
+     "difference … of Joint 4–6 is small", "max friction / max drive <= 0.1 in joints 1-3, >= 0.3 in 4-6"),
+    ("deflection", "§4.2", "the flexible joint deflections are as large as 5.581°",
+     "largest deflection within a factor 2 of 5.581 deg (partly: 3)"),
+    ("burr", "§4.2", "compared to Joint 1–5, the result of Joint 6 presents a non-smooth high-frequency 'burr' "
+     "response", "fraction of the deflection above 2 Hz: joint 6 >= 2 x every other and >= 0.05"),
+    ("overshoot", "§4.3", "The Base and Joints 1–5 are well controlled by our method without overshoot",
+     "overshoot of joints 1-5 <= 1 % of travel, base attitude within 1 % of the smallest travel"),
+    ("deviates", "§4.3", "Only the response of Joint 6 exists obvious deviation to the trajectory",
+     "joint 6's max tracking error >= 1 % of its travel and >= 3 x every other joint's"),
+    ("arrives", "§4.3", "Joint 6 could arrive at the desire position finally", "final error <= 1 % of travel"),
+    ("friction-6", "§4.3", "the frictional torque is approach to the control torque (Joint 6)",
+     "max friction / max control torque of joint 6 >= 0.5 (partly: 0.2)"),
+    ("intense", "§4.3", "the vibration of flexible joints is effectively suppressed synchronously except Joint 6, "
+     "of which the vibration is intense", "fraction of the deflection above 1 Hz: joint 6 >= 2 x every other "
+     "and >= 0.05"),
+    ("suppressed", "§4.3", "the suppression of vibration can be achieved in the end",
+     "vibration (> 1 Hz) RMS over the last second <= 10 % of its largest 1 s RMS, every joint"),
+]
+
+
+def evaluate(ds41, ref41, ds42, ds43, amplitude, period: float, control_dt: float) -> tuple[dict, dict]:
+    """Every claim's Check for one model, and the numbers the explanations use.
+
+    ``ds41``: the §4.1 result; ``ref41``: ``(label, t, joint angles)`` of the independent reference or
+    None; ``ds42``: the §4.2 results (with friction, without friction, ideal joints); ``ds43``: the §4.3
+    result of the paper's controller; ``amplitude``: the §4.2 drive amplitudes per joint;
+    ``period``: of the §4.2 drive (s); ``control_dt``: the §4.3 control cycle (s)."""
+    from flexspace.app.demo import friction_lag
+
+    out = {}
+    def bad(*dss):
+        for d in dss:
+            if d.attrs.get("status", "ok") != "ok":
+                return Check("not checked", f"the run `{d.attrs.get('variant')}` {d.attrs.get('status')}: "
+                             f"{d.attrs.get('message', '')}")
+        return None
+
+    if ref41 is not None:
+        _, t_ref, th_ref = ref41
+        t = ds41.time.values
+        out["agree"] = agreement(ds41.joint_angle.values,
+                                 np.array([np.interp(t, t_ref, th_ref[:, k]) for k in range(th_ref.shape[1])]).T)
+        if bad(ds41) is not None:  # compared up to the failure; the whole run is not shown to agree
+            c = out["agree"]
+            out["agree"] = Check(PARTLY if c.verdict == YES else c.verdict,
+                                 f"up to t = {t[-1]:.2f} s only ({bad(ds41).measured}); {c.measured}", c.values)
+    else:
+        out["agree"] = Check("not checked", "the cross-check was not run (--no-crosscheck)")
+    f, n, i = ds42
+    t = f.time.values
+    out["lag"] = lags_behind(t, f.joint_angle.values, i.joint_angle.values)
+    out["hysteresis"] = hysteresis(t, f.drive_torque.values, f.friction_torque.values, f.joint_angle.values, period)
+    _, rel = friction_lag(f.joint_angle.values, n.joint_angle.values)
+    out["more-drive"] = less_affected_with_more_drive(amplitude, rel)
+    out["ratio"] = drive_dominates(f.drive_torque.values, f.friction_torque.values)
+    out["deflection"] = deflection_size(f.deflection.values)
+    out["burr"] = joint6_burr(t, f.deflection.values)
+    if bad(f, n, i) is not None:
+        out.update({k: bad(f, n, i) for k in ("lag", "hysteresis", "more-drive", "ratio", "deflection", "burr")})
+    d = ds43
+    t3 = d.time.values
+    th, des = d.joint_angle.values, d.joint_angle_desired.values
+    goal, start = des[-1], des[0]
+    out["overshoot"] = no_overshoot(th, goal, start, d.base_attitude.values)
+    out["deviates"] = joint6_deviates(th, des, goal, start)
+    out["arrives"] = joint6_arrives(th, goal, start)
+    out["friction-6"] = joint6_friction_near_control(d.drive_torque.values, d.friction_torque.values)
+    out["intense"] = joint6_vibration_intense(t3, d.deflection.values)
+    out["suppressed"] = vibration_suppressed_in_the_end(t3, d.deflection.values)
+    if bad(d) is not None:
+        out.update({k: bad(d) for k in ("overshoot", "deviates", "arrives", "friction-6", "intense", "suppressed")})
+    # numbers behind the explanations
+    tf6 = d.friction_torque.values[:, 5]
+    lag_n = max(1, int(round(control_dt / float(np.mean(np.diff(t3))))))
+    extra = {
+        "hf_friction_42": high_frequency_fraction(t, f.friction_torque.values, BURR_CUT_HZ),
+        "hf_friction_43": high_frequency_fraction(t3, d.friction_torque.values, VIBRATION_CUT_HZ),
+        # eq. 106: the error is driven only by F_f(t) - F_f(t - dt_control); its size relative to the torque
+        "eq106_residual_6": float(np.abs(tf6[lag_n:] - tf6[:-lag_n]).max() / max(np.abs(d.drive_torque.values[:, 5]).max(),
+                                                                                  1e-300)),
+        "max_err_43_deg": float(np.degrees(tracking_errors(th, des).max())),
+        "max_defl_43_deg": np.degrees(np.abs(d.deflection.values).max(0)),
+        "max_defl_42_deg": np.degrees(np.abs(f.deflection.values).max(0)),
+        "stuck_6_42": float(np.mean(f.stick_state.values[:, 5] > 0)),
+        "excursion_42": np.ptp(f.joint_angle.values, axis=0) / np.maximum(np.ptp(i.joint_angle.values, axis=0), 1e-300),
+        "lag_rel_42": rel,
+        "ratio_42": friction_drive_ratio(f.drive_torque.values, f.friction_torque.values),
+    }
+    return out, extra

@@ -3,7 +3,9 @@
 ``run_demo(out_dir)`` writes into ``out_dir``: one result file per run (NetCDF), Figs. 8-15
 (PNG and PDF), an animation of §4.1, and ``report.md`` with the figures the paper discusses
 (maximum deflections, the lag friction causes, tracking errors), momentum drift, the
-cross-check differences and the run times.
+cross-check differences, the run times, and the table "Qualitative claims of §4": each claim of
+the paper's §4 checked (app/claims.py) on the paper's model and on the converged model of the
+same robot (interface basis, geometric stiffening; the scenarios' ``*converged`` variants).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flexspace.app import claims as cl
 from flexspace.simulation import control
 from flexspace.io import atomic
 from flexspace.io import plots
@@ -63,8 +66,13 @@ def _fmt(x, nd=3):
 def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: int = 10, log=print) -> Path:
     """Run every packaged paper scenario; write results, figures and ``report.md``."""
     out = atomic.writable_dir(Path(out_dir))  # before hours of runs, not at the first save
+    t_start = time.perf_counter()
     rep = _Report()
-    rep.p("Robot: the `paper` preset (issue #2's reconstruction of the paper's Tables 1-2). Angles in degrees.")
+    rep.p("Robot: the `paper` preset (issue #2's reconstruction of the paper's Tables 1-2). Angles in degrees. "
+          "Two models of it: **the paper's model** (the preset as is: one cantilever mode per plane, linear modal "
+          "body, as the paper's §2.1 and §4) and **the converged model** (interface basis: the cantilever mode "
+          "plus static tip force and moment shapes, with geometric stiffening; docs/flexible-links.md), the "
+          "scenarios' `*converged` variants.")
     timing = []
     datasets = {}
 
@@ -83,7 +91,8 @@ def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: in
 
     # ---------------------------------------------------------------- §4.1
     run("paper-4.1-verification")
-    r41, ds41 = datasets[("paper-4.1-verification", "main")]
+    r41, ds41 = datasets[("paper-4.1-verification", "paper-model")]
+    rc41, dsc41 = datasets[("paper-4.1-verification", "converged")]
     rep.h("§4.1 model verification (Fig. 8)")
     refs = []
     if crosscheck:
@@ -91,42 +100,71 @@ def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: in
             refs = _crosschecks(r41, ds41, segments, rep, timing, log)
         except ImportError as err:
             rep.p(f"Cross-check skipped: {err}")
-    files = plots.fig08(ds41, out / "fig08-joint-angles", reference=refs)
+    seg = next((r for r in refs if "segment" in r[0]), None)
+    files = plots.fig08(ds41, out / "fig08-joint-angles",
+                        reference=refs + [("converged model (interface basis, stiffening)", dsc41.time.values,
+                                           dsc41.joint_angle.values)])
     files.append(plots.animate(r41.robot, ds41, out / "anim-paper-4.1", scale=20.0))
     pd, hd = momentum_drift(ds41)
     rep.p(f"Momentum drift over the run: linear {pd:.2e} kg m/s, angular {hd:.2e} kg m^2/s "
           "(a free-floating robot under internal torques keeps both).")
     rep.p("Maximum elastic deflection per joint (deg): "
           + ", ".join(_fmt(x) for x in np.degrees(np.abs(ds41.deflection.values).max(0))))
+    if dsc41.attrs["status"] != "ok":
+        rep.p(f"**The converged model's §4.1 run {dsc41.attrs['status']}**: {dsc41.attrs['message']} (the same time "
+              "at dt = 1e-4 s, so not a step-size instability; by then joint 3 is near 150 deg, the arm folded back "
+              "over link 1; the cause is not investigated here). Its figures and checks use the samples before.")
+    if seg is not None:
+        def vs_seg(ds):
+            th = np.array([np.interp(ds.time.values, seg[1], seg[2][:, k]) for k in range(6)]).T
+            return np.degrees(np.abs(ds.joint_angle.values - th).max(0))
+        rep.p("Against the segmented-beam chain, max joint-angle difference per joint (deg): the paper's model "
+              + ", ".join(_fmt(x) for x in vs_seg(ds41)) + "; the converged model "
+              + ", ".join(_fmt(x) for x in vs_seg(dsc41)) + ".")
 
     # ---------------------------------------------------------------- §4.2
     run("paper-4.2-friction")
-    rf, dsf = datasets[("paper-4.2-friction", "flexible-friction")]
-    rn, dsn = datasets[("paper-4.2-friction", "flexible-frictionless")]
-    ri, dsi = datasets[("paper-4.2-friction", "ideal")]
+    m42 = {}
+    for model, sfx in (("paper", ""), ("converged", "-converged")):
+        m42[model] = tuple(datasets[("paper-4.2-friction", v + sfx)][1]
+                           for v in ("flexible-friction", "flexible-frictionless", "ideal"))
+    dsf, dsn, dsi = m42["paper"]
     files += plots.fig09(dsf, dsi, out / "fig09-friction-vs-ideal")
     files += plots.fig10(dsf, out / "fig10-deflections")
     files += plots.fig11(dsf, out / "fig11-drive-vs-friction")
-    lag, rel = friction_lag(dsf.joint_angle.values, dsn.joint_angle.values)
-    vs_ideal, _ = friction_lag(dsf.joint_angle.values, dsi.joint_angle.values)
-    defl = np.degrees(np.abs(dsf.deflection.values).max(0))
-    ratio = np.abs(dsf.friction_torque.values).max(0) / np.abs(dsf.drive_torque.values).max(0)
+    cf, cn, ci = m42["converged"]
+    files += plots.compare([("with friction, paper's model", dsf, "-"), ("ideal joints, paper's model", dsi, "-"),
+                            ("with friction, converged model", cf, "--"), ("ideal joints, converged model", ci, "--")],
+                           "joint_angle", out / "fig09-models", "Fig. 9, the paper's model (solid) and the converged "
+                           "one (dashed)")
+    files += plots.compare([("paper's model", dsf, "-"), ("converged model", cf, "--")], "deflection",
+                           out / "fig10-models", "Fig. 10, the paper's model and the converged one")
+    files += plots.compare([("paper's model", dsf, "-"), ("converged model", cf, "--")], "friction_torque",
+                           out / "fig11-models", "Fig. 11 friction torque, the paper's model and the converged one")
     rep.h("§4.2 joint friction and flexibility (Figs. 9-11)")
     rep.p("Friction lag: the largest angle by which the joint with friction falls behind the same flexible joint "
           "without friction (the effect of friction alone); the last column compares with ideal (rigid, "
           "frictionless) joints as the paper's Fig. 9 does (friction and flexibility together).")
-    rep.p()
-    rep.table(["joint", "max deflection (deg)", "friction lag (deg)", "lag / motion range",
-               "max friction / max drive torque", "max abs(theta - theta_ideal) (deg)"],
-              [[k + 1, _fmt(defl[k]), _fmt(np.degrees(lag[k]), 2), _fmt(rel[k]), _fmt(ratio[k]),
-                _fmt(np.degrees(vs_ideal[k]), 2)] for k in range(6)])
-    pd, hd = momentum_drift(dsf)
-    rep.p(f"Momentum drift with friction: linear {pd:.2e}, angular {hd:.2e}. Friction loop: at most "
-          f"{int(dsf.loop_iterations.max())} iterations, residual <= {float(dsf.loop_residual.max()):.1e} N m.")
+    for model, (dsf_, dsn_, dsi_) in m42.items():
+        lag, rel = friction_lag(dsf_.joint_angle.values, dsn_.joint_angle.values)
+        vs_ideal, _ = friction_lag(dsf_.joint_angle.values, dsi_.joint_angle.values)
+        defl = np.degrees(np.abs(dsf_.deflection.values).max(0))
+        ratio = np.abs(dsf_.friction_torque.values).max(0) / np.abs(dsf_.drive_torque.values).max(0)
+        rep.p()
+        rep.p(f"**{model} model**")
+        rep.p()
+        rep.table(["joint", "max deflection (deg)", "friction lag (deg)", "lag / motion range",
+                   "max friction / max drive torque", "max abs(theta - theta_ideal) (deg)"],
+                  [[k + 1, _fmt(defl[k]), _fmt(np.degrees(lag[k]), 2), _fmt(rel[k]), _fmt(ratio[k]),
+                    _fmt(np.degrees(vs_ideal[k]), 2)] for k in range(6)])
+        pd, hd = momentum_drift(dsf_)
+        rep.p(f"Momentum drift with friction: linear {pd:.2e}, angular {hd:.2e}. Friction loop: at most "
+              f"{int(dsf_.loop_iterations.max())} iterations, residual <= {float(dsf_.loop_residual.max()):.1e} N m.")
 
     # ---------------------------------------------------------------- §4.3
     run("paper-4.3-tracking")
-    sets = [(v, datasets[("paper-4.3-tracking", v)]) for v in ("paper-controller", "realisable")]
+    sets = [(v, datasets[("paper-4.3-tracking", v)]) for v in ("paper-controller", "realisable",
+                                                               "paper-controller-converged")]
     dlist = [(v, ds) for v, (_, ds) in sets]
     files += plots.fig12(dlist, out / "fig12-base-attitude")
     files += plots.fig13(dlist, out / "fig13-tracking")
@@ -146,13 +184,153 @@ def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: in
         rep.p(f"Base attitude drift {np.degrees(m.base_attitude_drift):.4f} deg; residual modal amplitude "
               f"{m.residual_modal * 1e3:.3f} mm.")
         rep.p()
+    sc42 = scenario.load_scenario("paper-4.2-friction").spec
+    rep.h("Qualitative claims of §4")
+    claims_section(rep, {"paper": ds41, "converged": dsc41}, seg, m42,
+                   {"paper": datasets[("paper-4.3-tracking", "paper-controller")][1],
+                    "converged": datasets[("paper-4.3-tracking", "paper-controller-converged")][1]},
+                   np.asarray(sc42.inputs.joint_torques, float), 1.0 / sc42.inputs.frequency_hz,
+                   scenario.load_scenario("paper-4.3-tracking").spec.inputs.controller.control_dt)
     rep.h("Run times")
     rep.table(["run", "simulated (s)", "wall (s)", "RK4 steps"],
               [[n, _fmt(s, 1), _fmt(w, 2), st if st is not None else "-"] for n, s, w, st in timing])
+    rep.p(f"The whole demo: {time.perf_counter() - t_start:.0f} s wall (runs, cross-checks, figures, the animation; "
+          "up to this line).")
     rep.h("Files")
     rep.p(", ".join(f"`{f.name}`" for f in files))
     rep.write(out / "report.md")
     return out / "report.md"
+
+
+def claims_section(rep, ds41, ref41, ds42, ds43, amplitude, period, control_dt):
+    """The table "Qualitative claims of §4": each claim checked (app/claims.py) on both models."""
+    res = {m: cl.evaluate(ds41[m], ref41, ds42[m], ds43[m], amplitude, period, control_dt) for m in ("paper", "converged")}
+    rep.p("Each claim of the paper's §4 as a check with a stated criterion (app/claims.py), computed from the runs "
+          "above: the paper's model (the `paper` preset as is) and the converged model (interface basis, "
+          "geometric stiffening, 1 normal mode per plane). **yes / partly / no**: whether the run shows what the "
+          "paper says, by the criterion; the numbers after it are the measured ones. §4.3 uses the paper's "
+          "controller (`paper-controller`, `paper-controller-converged`).")
+    rep.p()
+    rows = []
+    for cid, sec, quote, crit in cl.CLAIMS:
+        cp, cc = res["paper"][0][cid], res["converged"][0][cid]
+        rows.append([f"{sec} \"{quote}\"", crit, cp.cell(), cc.cell(),
+                     why(cid, cp, cc, res["paper"][1], res["converged"][1])])
+    rep.table(["claim (paper)", "criterion", "paper's model", "converged model", "why"], rows)
+    return res
+
+
+def why(cid, cp, cc, ep, ec) -> str:
+    """The reason for the verdicts, with the numbers that support it. The text is chosen by the
+    verdicts (and says which model it concerns); the numbers are those of the runs."""
+    both = cp.verdict == cc.verdict
+    if cp.verdict == cl.YES and cc.verdict == cl.YES:
+        head = "Reproduced by both models."
+    elif both:
+        head = f"Same verdict ({cp.verdict}) for both models: the link model does not decide it."
+    else:
+        head = f"The link model decides it (paper's model: {cp.verdict}, converged: {cc.verdict})."
+    r = _WHY.get(cid)  # the reasons below explain a claim that is not (fully) reproduced
+    text = head if r is None or (cp.verdict == cl.YES and cc.verdict == cl.YES and cid != "agree") else \
+        head + " " + r(cp, cc, ep, ec)
+    if cid in _TRACKING and ec["max_err_43_deg"] > 1.0:
+        text += (f" **The converged model's verdict says little here:** the paper's controller does not track it "
+                 f"(largest joint error {ec['max_err_43_deg']:.3g} deg, against {ep['max_err_43_deg']:.3g} deg with "
+                 "the paper's model). Not the 0.05 s control cycle: shorter cycles, tried outside the demo, do no "
+                 "better, and the realisable controller's run on this model fails within 0.02 s (Z loses positive "
+                 "definiteness). The cause is open.")
+    return text
+
+
+_TRACKING = ("overshoot", "deviates", "arrives", "friction-6", "intense", "suppressed")
+
+
+def _why_agree(cp, cc, ep, ec):
+    note = (" The converged run stops early (Z loses positive definiteness, §4.1 above), so it is compared only "
+            "up to there." if "only" in cc.measured else "")
+    if cp.verdict == cl.YES:
+        return "The reference is a segmented-beam chain, not ADAMS." + note
+    return note + ("The paper's model is not converged: one clamped-free mode per plane represents the outboard arm's "
+            "inertia at the link tip poorly (its lowest flexible frequency is 19 % high, tests/test_crosscheck.py) "
+            "and the linear modal body has no geometric stiffening; the interface shapes with stiffening agree. "
+            "The paper's agreement with ADAMS cannot be checked on our data (its Tables 1-2 are reconstructed, "
+            "docs/theory.md §8 (h)).")
+
+
+def _why_lag(cp, cc, ep, ec):
+    return (f"With friction the joints move differently from the ideal ones (largest difference "
+            f"{cl._list(ep['lag_rel_42'], 2)} of the motion, paper's model) and their excursion is "
+            f"{cl._list(ep['excursion_42'], 2)} of the ideal one, but the motion is not delayed in time: Coulomb "
+            f"friction here changes how far the joints go, not when. Whether the paper's 'lags behind' means a delay "
+            f"or a smaller motion its text does not say.")
+
+
+def _ratio_why(e):
+    r = e["ratio_42"]
+    low = [k + 1 for k in (3, 4, 5) if r[k] < 0.3]
+    return (f"max friction / max drive is {cl._list(r, 3)}: " +
+            (f"joint(s) {', '.join(map(str, low))} carry little friction for their drive — the friction load follows "
+             "the reaction loads on each axis and the friction arms, pin radii and bending arms of the reconstructed "
+             "Table 2 (docs/theory.md §8 (h))." if low else "as the paper says."))
+
+
+def _why_hyst(cp, cc, ep, ec):
+    return ("The index is about max friction / drive amplitude (the loop's width): " + _ratio_why(ep)
+            + f" Joint 6's friction exceeds its drive, yet it is stuck only {100 * ep['stuck_6_42']:.0f} % of the "
+            f"samples (converged {100 * ec['stuck_6_42']:.0f} %): the wrist's motion drags it.")
+
+
+def _why_ratio(cp, cc, ep, ec):
+    return _ratio_why(ep)
+
+
+def _why_more(cp, cc, ep, ec):
+    r = ep["lag_rel_42"]
+    return (f"Friction lag / motion (paper's model) {cl._list(r, 2)}: the 100 N m joints are less affected than the "
+            f"1 N m ones on average, but joint 1 ({r[0]:.2f}) overlaps them, and joint 6 (0.1 N m, {r[5]:.2f}) is less "
+            f"affected than joints 4-5: its friction is {ep['ratio_42'][5]:.2g} x its own drive, so it moves with the "
+            f"wrist's reaction loads rather than with its drive, and 'especially in Joint 6' does not follow.")
+
+
+def _why_burr(cp, cc, ep, ec):
+    return (f"Above 2 Hz, the deflections of joints 4-6 all ring alike (fractions {cl._list(cp.values['index'][3:], 2)}, "
+            f"joints 1-3 {cl._list(cp.values['index'][:3], 2)}): the burr is there, but in the whole wrist, not in "
+            f"joint 6 alone; joints 4-5 (200 N m/rad) are as soft for their light rotors as joint 6. " + f"The paper blames the friction torque's high-frequency fluctuation: its fraction above 2 Hz at joint 6 "
+            f"is {ep['hf_friction_42'][5]:.3g} (paper's model) and {ec['hf_friction_42'][5]:.3g} (converged). "
+            f"Joint 6 (stiffness 50 N m/rad, rotor 0.2 kg m^2 of the reconstructed Table 2) carries only link 4 "
+            f"(about 0.33 kg m^2 about the joint): it rings at 2-3 Hz, and how much depends on those "
+            f"reconstructed values (docs/theory.md §8 (h)).")
+
+
+def _why_deviates(cp, cc, ep, ec):
+    return (f"The error equation (106) is driven only by F_f(t) - F_f(t - dt) (dt = the 0.05 s control cycle): "
+            f"at joint 6 this is at most {ep['eq106_residual_6']:.3g} of its largest control torque (paper's model; "
+            f"converged {ec['eq106_residual_6']:.3g}), since Coulomb friction keeps its sign along the monotonic "
+            f"quintic and its load changes slowly, and the controller's model is the plant's own (exact). So the "
+            f"compensation removes the friction and joint 6 tracks as well as the others. The paper's deviation needs "
+            f"a friction torque fluctuating at high frequency (its Fig. 15) from an intensely vibrating joint 6 (its "
+            f"Fig. 14): here the fraction of joint 6's friction torque above 1 Hz is {ep['hf_friction_43'][5]:.3g} "
+            f"(converged {ec['hf_friction_43'][5]:.3g}) and its largest deflection "
+            f"{ep['max_defl_43_deg'][5]:.3g} deg. Whether joint 6 vibrates that much depends on its stiffness, "
+            f"damping and friction arms, which are reconstructed (docs/theory.md §8 (h)); the link model "
+            f"(converged or not) does not change joint 6.")
+
+
+def _why_f6(cp, cc, ep, ec):
+    return ("The ratio is set by joint 6's friction parameters (mu, friction arm, pin radius of the reconstructed "
+            "Table 2) against the torque the slow quintic needs (link 4 is light); docs/theory.md §8 (h).")
+
+
+def _why_intense(cp, cc, ep, ec):
+    return (f"The paper's controller also feeds back the joint deflections and link modes (Kp = 10, Kd = 1 on "
+            f"them), which damps them all; joint 6's largest deflection is {ep['max_defl_43_deg'][5]:.3g} deg "
+            f"(paper's model) against {ep['max_defl_43_deg'][:5].max():.3g} deg at most in joints 1-5. Its "
+            f"vibration needs a fluctuating friction torque (above 1 Hz fraction {ep['hf_friction_43'][5]:.3g}), "
+            f"which the reconstructed joint data do not produce.")
+
+
+_WHY = {"agree": _why_agree, "lag": _why_lag, "ratio": _why_ratio, "more-drive": _why_more, "hysteresis": _why_hyst, "burr": _why_burr, "deviates": _why_deviates,
+        "friction-6": _why_f6, "intense": _why_intense}
 
 
 def _crosschecks(r41, ds41, segments, rep, timing, log):
