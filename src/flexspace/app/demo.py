@@ -224,7 +224,9 @@ def why(cid, cp, cc, ep, ec) -> str:
     """The reason for the verdicts, with the numbers that support it. The text is chosen by the
     verdicts (and says which model it concerns); the numbers are those of the runs."""
     both = cp.verdict == cc.verdict
-    if cp.verdict == cl.YES and cc.verdict == cl.YES:
+    if cid == "agree":
+        head = ""
+    elif cp.verdict == cl.YES and cc.verdict == cl.YES:
         head = "Reproduced by both models."
     elif both:
         head = f"Same verdict ({cp.verdict}) for both models: the link model does not decide it."
@@ -246,8 +248,8 @@ _TRACKING = ("overshoot", "deviates", "arrives", "friction-6", "intense", "suppr
 
 
 def _why_agree(cp, cc, ep, ec):
-    note = (" The converged run stops early (Z loses positive definiteness, §4.1 above), so it is compared only "
-            "up to there." if "only" in cc.measured else "")
+    note = ("The converged run stops early (Z loses positive definiteness, §4.1 above), so it is compared only "
+            "up to there. " if "only" in cc.measured else "")
     if cp.verdict == cl.YES:
         return "The reference is a segmented-beam chain, not ADAMS." + note
     return note + ("The paper's model is not converged: one clamped-free mode per plane represents the outboard arm's "
@@ -276,7 +278,7 @@ def _ratio_why(e):
 
 def _why_hyst(cp, cc, ep, ec):
     return ("The index is about max friction / drive amplitude (the loop's width): " + _ratio_why(ep)
-            + f" Joint 6's friction exceeds its drive, yet it is stuck only {100 * ep['stuck_6_42']:.0f} % of the "
+            + f" Joint 6's friction exceeds its drive, yet it is stuck in {100 * ep['stuck_6_42']:.0f} % of the "
             f"samples (converged {100 * ec['stuck_6_42']:.0f} %): the wrist's motion drags it.")
 
 
