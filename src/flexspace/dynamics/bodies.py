@@ -77,7 +77,9 @@ def rigid_body_terms(m, w, i, AI):
     fw[i, 3], fw[i, 4], fw[i, 5] = t[0], t[1], t[2]
 
 
-@njit(cache=True, inline="always")
+# Compiled once and called (not inlined): its geometric-stiffening terms made it the largest body of
+# IR that every kernel inlining the body terms copied, which dominated the first compile.
+@njit(cache=True, _nrt=False)
 def flexible_body_terms(m, w, i, a, ad):
     """``M_i`` (eq. 29), inertia bias ``f_i^w`` (eq. 30) and applied force (eq. 32: gravity,
     modal elastic and damping forces ``-(K_a a + C_a a_dot)``) of a flexible body, from the
