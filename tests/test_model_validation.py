@@ -130,7 +130,9 @@ def test_modal_body_from_nodal_data(tmp_path):
     d["bodies"][2] = {"name": "beam", "type": "modal", "data": "beam.npz", "damping_ratio": 0.0}
     (tmp_path / "r.toml").write_text("")  # base_dir for the relative path
     r_modal = flexspace.robot_from_dict(d, "robot.toml", base_dir=tmp_path)
-    r_beam = flexspace.robot_from_dict(base_robot(), "robot.toml")
+    linear = base_robot()
+    linear["bodies"][2]["geometric_stiffening"] = False  # a modal body from nodal data has no stiffening
+    r_beam = flexspace.robot_from_dict(linear, "robot.toml")
     rng = np.random.default_rng(0)
     q = r_beam.neutral()
     q[7:] = rng.normal(size=r_beam.nq - 7) * 0.1
