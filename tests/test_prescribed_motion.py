@@ -202,3 +202,12 @@ sample_dt = 0.01
     bad.write_text(sc.read_text().replace('coordinate = "spin"', 'coordinate = "spun"'))
     with pytest.raises(flexspace.ModelError, match=r"motion\[0\]\.coordinate: 'spun'"):
         flexspace.run_scenario(flexspace.load_scenario(bad))
+
+
+def test_table_rates_hold_at_its_ends():
+    """At the first and last break the table's own rates hold (a run's first and last stages sit there)."""
+    t = np.linspace(0.0, 2.0, 5)
+    tab = fin.quintic_hermite(t, 3.0 * t, np.full(5, 3.0), np.zeros(5))
+    assert fin.evaluate(tab, [0.0, 2.0], 1)[:, 0] == pytest.approx([3.0, 3.0], abs=1e-12)
+    assert fin.evaluate(tab, [-0.1, 2.1], 1)[:, 0] == pytest.approx([0.0, 0.0], abs=0)
+    assert fin.evaluate(tab, [2.1], 0)[0, 0] == pytest.approx(6.0, abs=1e-12)

@@ -4,7 +4,7 @@ prescribed motions.
 A :class:`TimeTable` is a piecewise quintic polynomial in each of its channels on breaks
 ``b_0 < ... < b_m``: on ``[b_i, b_i+1]`` with ``tau = (t - b_i) / h_i`` the value is
 ``sum_k coef[i, c, k] tau^k``. Before ``b_0`` and after ``b_m`` it holds the end value with zero
-rates. Every shape of input fits this one record:
+rates (at ``b_0`` and ``b_m`` themselves the table's own rates hold). Every shape of input fits this one record:
 
 - a table of times and values with ``"hold"``, ``"linear"`` or ``"cubic"`` (C2 spline) interpolation,
 - a trajectory or any function ``f(t) -> (q, q_dot, q_ddot[, ...])`` (the protocol of
@@ -117,15 +117,15 @@ def table_eval(tab, t, k, out):
             out[c] = 0.0
         return
     b = tab.breaks
-    if t <= b[0] or t >= b[m]:
-        i = 0 if t <= b[0] else m - 1
-        tau = 0.0 if t <= b[0] else 1.0
+    if t < b[0] or t > b[m]:
+        i = 0 if t < b[0] else m - 1
+        tau = 0.0 if t < b[0] else 1.0
         if k > 0:  # held outside the table
             for c in range(nc):
                 out[c] = 0.0
             return
-    else:
-        i = np.searchsorted(b, t, side="right") - 1
+    else:  # the ends belong to the table: its rates hold there
+        i = min(np.searchsorted(b, t, side="right") - 1, m - 1)
         tau = (t - b[i]) / (b[i + 1] - b[i])
     h = b[i + 1] - b[i]
     for c in range(nc):
