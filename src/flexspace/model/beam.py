@@ -75,6 +75,30 @@ def quadrature(length: float, segments: int = 16, order: int = 16):
     return x.ravel(), np.tile(0.5 * h * w, segments)
 
 
+def _axis_nodes(x, w, rho_a, rho_iy, rho_iz):
+    """Node masses (kg), positions on the x axis (m) and section rotary inertias (kg m^2) of a beam
+    sampled at the quadrature points ``x`` with weights ``w``."""
+    n = x.size
+    pos = np.zeros((n, 3))
+    pos[:, 0] = x
+    J = np.zeros((n, 3, 3))
+    J[:, 0, 0] = (rho_iy + rho_iz) * w
+    J[:, 1, 1] = rho_iy * w
+    J[:, 2, 2] = rho_iz * w
+    return rho_a * w, pos, J
+
+
+def _place(Phi, Psi, plane, cols, phi, dphi):
+    """Shapes of one bending plane into the nodal arrays (n x 3 x s): in x-y the deflection is along y
+    and the slope turns about z; in x-z along z, turning about -y."""
+    if plane == "y":
+        Phi[:, 1, cols] = phi.T
+        Psi[:, 2, cols] = dphi.T
+    else:
+        Phi[:, 2, cols] = phi.T
+        Psi[:, 1, cols] = -dphi.T
+
+
 def beam_nodes(length, rho_a, ei_y, ei_z, rho_iy, rho_iz, modes_y, modes_z):
     """Quadrature nodes of a beam as nodal modal data (the same data an FE program gives).
 
@@ -86,13 +110,7 @@ def beam_nodes(length, rho_a, ei_y, ei_z, rho_iy, rho_iz, modes_y, modes_z):
     x, w = quadrature(length)
     n = x.size
     s = modes_y + modes_z
-    mass = rho_a * w
-    pos = np.zeros((n, 3))
-    pos[:, 0] = x
-    J = np.zeros((n, 3, 3))
-    J[:, 0, 0] = (rho_iy + rho_iz) * w
-    J[:, 1, 1] = rho_iy * w
-    J[:, 2, 2] = rho_iz * w
+    mass, pos, J = _axis_nodes(x, w, rho_a, rho_iy, rho_iz)
     Phi = np.zeros((n, 3, s))
     Psi = np.zeros((n, 3, s))
     K = np.zeros((s, s))
@@ -103,12 +121,7 @@ def beam_nodes(length, rho_a, ei_y, ei_z, rho_iy, rho_iz, modes_y, modes_z):
             continue
         bl, phi, dphi, d2phi = mode_shapes(length, count, x)
         cols = slice(col, col + count)
-        if plane == "y":
-            Phi[:, 1, cols] = phi.T
-            Psi[:, 2, cols] = dphi.T
-        else:
-            Phi[:, 2, cols] = phi.T
-            Psi[:, 1, cols] = -dphi.T
+        _place(Phi, Psi, plane, cols, phi, dphi)
         K[cols, cols] = ei * np.einsum("ak,bk,k->ab", d2phi, d2phi, w)
         labels += [f"mode_{plane}{k + 1}" for k in range(count)]
         roots += list(bl)
@@ -128,12 +141,7 @@ def axis_shapes(length, modes_y, modes_z, x):
             continue
         _, phi, dphi, _ = mode_shapes(length, count, x)
         cols = slice(col, col + count)
-        if plane == "y":
-            Phi[:, 1, cols] = phi.T
-            Psi[:, 2, cols] = dphi.T
-        else:
-            Phi[:, 2, cols] = phi.T
-            Psi[:, 1, cols] = -dphi.T
+        _place(Phi, Psi, plane, cols, phi, dphi)
         col += count
     return Phi, Psi
 
@@ -339,12 +347,7 @@ class InterfaceBasis:
                 continue
             phi, dphi, _ = b.shapes(x)
             cols = slice(col, col + b.size)
-            if plane == "y":
-                Phi[:, 1, cols] = phi.T
-                Psi[:, 2, cols] = dphi.T
-            else:
-                Phi[:, 2, cols] = phi.T
-                Psi[:, 1, cols] = -dphi.T
+            _place(Phi, Psi, plane, cols, phi, dphi)
             col += b.size
         return Phi, Psi
 
@@ -371,13 +374,7 @@ def beam_nodes_interface(length, rho_a, ei_y, ei_z, rho_iy, rho_iz, modes_y, mod
         planes[plane] = interface_plane(length, count, points, rho_a, rho_i, ei, x, w, plane) if count else None
     basis = InterfaceBasis(length, planes)
     s = basis.size
-    mass = rho_a * w
-    pos = np.zeros((n, 3))
-    pos[:, 0] = x
-    J = np.zeros((n, 3, 3))
-    J[:, 0, 0] = (rho_iy + rho_iz) * w
-    J[:, 1, 1] = rho_iy * w
-    J[:, 2, 2] = rho_iz * w
+    mass, pos, J = _axis_nodes(x, w, rho_a, rho_iy, rho_iz)
     Phi = np.zeros((n, 3, s))
     Psi = np.zeros((n, 3, s))
     K = np.zeros((s, s))
@@ -389,12 +386,7 @@ def beam_nodes_interface(length, rho_a, ei_y, ei_z, rho_iy, rho_iz, modes_y, mod
             continue
         phi, dphi, d2phi = b.shapes(x)
         cols = slice(col, col + b.size)
-        if plane == "y":
-            Phi[:, 1, cols] = phi.T
-            Psi[:, 2, cols] = dphi.T
-        else:
-            Phi[:, 2, cols] = phi.T
-            Psi[:, 1, cols] = -dphi.T
+        _place(Phi, Psi, plane, cols, phi, dphi)
         Kp = ei * np.einsum("ak,bk,k->ab", d2phi, d2phi, w)
         Mp = rho_a * np.einsum("ak,bk,k->ab", phi, phi, w) + rho_i * np.einsum("ak,bk,k->ab", dphi, dphi, w)
         K[cols, cols] = Kp
