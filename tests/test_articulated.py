@@ -77,9 +77,16 @@ def test_articulated_forward_dynamics_matches_composite_solve(make, modal_scale)
 
 
 def test_articulated_failure_is_reported():
-    """A blown-up state (NaN) fails the D_i factor's positivity test instead of returning NaN."""
+    """A blown-up state (NaN, as a diverging run reaches the kernel) fails the D_i factor's positivity
+    test instead of returning NaN; through the API a NaN coordinate is refused before the kernel."""
+    from flexspace.dynamics import friction as fr
+
     robot = flexspace.preset("paper")
     q = robot.neutral()
     q[9] = np.nan
-    with pytest.raises(flexspace.NumericalError, match="not positive definite"):
+    out, info = np.empty(robot.nv), np.zeros(fr.N_INFO)
+    fr.friction_solve(robot.model, robot._w, q, np.zeros(robot.nv), np.zeros(robot.nv),
+                      np.zeros(robot.model.fr_body.size), fr.friction_options(fr.OFF, 0.0, 0), out, info)
+    assert info[fr.INFO_STATUS] == fr.NOT_SPD
+    with pytest.raises(flexspace.ModelError, match=r"q\[9\].*must be a finite number"):
         robot.forward_dynamics(q, np.zeros(robot.nv))

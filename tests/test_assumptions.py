@@ -33,7 +33,7 @@ def test_a_step_above_the_rk4_limit_is_named_with_a_stable_step():
     assert any("stability limit" in m for m in res.warnings), res.warnings
     good = assumptions.STEP_MARGIN * assumptions.RK4_STABILITY / w
     assert f"dt <= {good:.3g} s" in " ".join(res.warnings)
-    ok = flexspace.simulate(robot, 200 * dt, q0, dt=good)
+    ok = flexspace.simulate(robot, 280 * good, q0, dt=good)
     assert ok.ok and not any("stability limit" in m for m in ok.warnings)
     assert not res.ok or np.abs(res.q).max() > 1e3 * np.abs(ok.q).max()  # the warned run did blow up
 

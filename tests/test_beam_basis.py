@@ -41,7 +41,7 @@ def clamped(basis="interface", my=1, mz=1, tip=None, interior=None, loads=(), rh
     bodies = [{"name": "base", "type": "rigid", "mass": 10.0, "inertia": [1, 1, 1]},
               {"name": "beam", "type": "beam", "length": L, "rhoA": RHOA, "EIy": EIY, "EIz": EIZ,
                "rhoIy": rhoI, "rhoIz": rhoI, "modes_y": my, "modes_z": mz, "damping_ratio": zeta,
-               "basis": basis}]
+               "basis": basis, "geometric_stiffening": False}]  # the bases compared in linear theory
     joints = [{"name": "ground", "type": "fixed", "child": "base"},
               {"name": "clamp", "type": "fixed", "parent": "base", "child": "beam"}]
     if tip is not None:

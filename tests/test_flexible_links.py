@@ -9,6 +9,9 @@
    integrated with an RK4 written here.
 3. Static deflection under gravity against the cantilever formula q L^4 / (8 EI).
 
+These check the linear modal link of the paper (`geometric_stiffening = false`, cantilever basis);
+the default stiffened link is checked in test_geometric_stiffening.py and test_stiffened_node_sum.py.
+
 Every tolerance below is a ceiling; the measured value is stated next to it.
 """
 
@@ -35,7 +38,8 @@ def clamped_beam(L=2.0, rhoA=8.0, EIy=5000.0, EIz=8000.0, my=4, mz=3, gravity=(0
     d = {"gravity": list(gravity),
          "bodies": [{"name": "base", "type": "rigid", "mass": 10.0, "inertia": [1, 1, 1]},
                     {"name": "beam", "type": "beam", "length": L, "rhoA": rhoA, "EIy": EIy, "EIz": EIz,
-                     "modes_y": my, "modes_z": mz, "damping_ratio": 0.0, "basis": "cantilever"}],
+                     "modes_y": my, "modes_z": mz, "damping_ratio": 0.0, "basis": "cantilever",
+                     "geometric_stiffening": False}],
          "joints": [{"name": "ground", "type": "fixed", "child": "base"},
                     {"name": "clamp", "type": "fixed", "parent": "base", "child": "beam", "at": [0.5, 0, 0]}]}
     return flexspace.robot_from_dict(d)
@@ -248,7 +252,8 @@ def run_pinocchio(model, info, t_end, dt):
 def run_flexspace(L, rhoA, EIy, EIz, modes, base_com, base_I, joint_at, joint_axis, t_end, dt):
     d = {"bodies": [{"name": "base", "type": "rigid", "mass": MB2, "com": list(base_com), "inertia": list(base_I)},
                     {"name": "beam", "type": "beam", "length": L, "rhoA": rhoA, "EIy": EIy, "EIz": EIz,
-                     "modes_y": modes, "modes_z": modes, "damping_ratio": 0.0, "basis": "cantilever"}],
+                     "modes_y": modes, "modes_z": modes, "damping_ratio": 0.0, "basis": "cantilever",
+                     "geometric_stiffening": False}],  # the linear modal link (no foreshortening)
          "joints": [{"name": "fb", "type": "free", "child": "base"},
                     {"name": "j", "type": "revolute", "parent": "base", "child": "beam", "at": list(joint_at),
                      "axis": list(joint_axis)}]}

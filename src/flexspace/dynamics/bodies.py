@@ -96,10 +96,11 @@ def flexible_body_terms(m, w, i, a, ad):
     ``S += e_x s``, ``S1 += -e_x (Gm a)^T``, ``I += 2 k (1 - e_x e_x^T)`` and the velocity terms
     ``-e_x a_dot^T Gm a_dot`` (translation), ``-2 (a^T Gx a_dot) (1 - e_x e_x^T) w`` (rotation) and
     ``|w_perp|^2 Gx a`` (modal rows: the centrifugal stiffening); with ``S1(a)`` in the mass matrix the
-    axial acceleration of the frame adds ``-(a_O)_x Gm a``. The axial motion's own modal mass
-    ``sum_q (Gn_q a)(Gn_q a)^T`` and its velocity term keep the mass matrix positive definite at large
-    deflections.
-    """
+    axial acceleration of the frame adds ``-(a_O)_x Gm a``. The terms of higher order, on 16 Gauss
+    points (the axial motion's modal mass ``sum_q (Gn_q a)(Gn_q a)^T``, the shortening's moments in
+    ``Sr`` and its third- and fourth-order terms in ``I``) with their velocity terms make ``M_i`` the
+    node sum of the exact kinematics: a sum of squares, positive definite at any deflection
+    (tests/test_stiffened_node_sum.py)."""
     s = a.size
     A = w.A[i]
     Mw, bw, fw = w.Mw[i], w.bw[i], w.fw[i]
@@ -185,8 +186,7 @@ def flexible_body_terms(m, w, i, a, ad):
         # the foreshortening's terms of second order in the mass matrix, summed on Gauss points q with
         # Gn_q = sqrt(m_q) G(x_q), Pn_q = sqrt(m_q) Phi(x_q): the axial motion's modal mass
         # sum (Gn a)(Gn a)^T, and in Sr the moments of the shortening and of the axial motion,
-        # -1/2 (a^T Gn a)(e_x x Pn) - ((Pn a) x e_x)(Gn a)^T; with them the mass matrix is the node sum
-        # to second order in a (positive definite at small deflections), and their velocity terms
+        # -1/2 (a^T Gn a)(e_x x Pn) - ((Pn a) x e_x)(Gn a)^T, and their velocity terms
         ga, gd = w.RS[0], w.RS[1]
         for qp in range(m.Gn.shape[1]):
             Gq = m.Gn[i, qp]
@@ -209,11 +209,33 @@ def flexible_body_terms(m, w, i, a, ad):
             pd = modal3(Pq, ad, s)
             pax = (0.0, pa[2], -pa[1])  # (Pn a) x e_x
             exd = (0.0, -pd[2], pd[1])  # e_x x (Pn a_dot)
+            # the inertia's terms of third and fourth order, dI = U (2 p_x 1 - e_x p^T - p e_x^T)
+            # + U^2 (1 - e_x e_x^T) with U = sqrt(m) u = -sa/2, p = Pn a: with them I(a) is the point sum
+            # of m (|r|^2 1 - r r^T) at r = x e_x + Phi a + u e_x, and the mass matrix is a sum of squares
+            U = -0.5 * sa
+            Ud = -sad
+            po = dot3(pa, ob)
+            pdo = dot3(pd, ob)
+            for r in range(3):
+                I[r, r] += 2.0 * U * pa[0] + (U * U if r > 0 else 0.0)
+                I[0, r] -= U * pa[r]
+                I[r, 0] -= U * pa[r]
+            # dI/dt w (rotation rows)
+            dIw = add3(scale3(Ud, (2.0 * pa[0] * ob[0] - po - pa[0] * ob[0], 2.0 * pa[0] * ob[1] - pa[1] * ob[0],
+                                   2.0 * pa[0] * ob[2] - pa[2] * ob[0])),
+                       scale3(U, (2.0 * pd[0] * ob[0] - pdo - pd[0] * ob[0], 2.0 * pd[0] * ob[1] - pd[1] * ob[0],
+                                  2.0 * pd[0] * ob[2] - pd[2] * ob[0])))
+            brx = add3(brx, add3(dIw, (0.0, 2.0 * U * Ud * ob[1], 2.0 * U * Ud * ob[2])))
+            wperp = ob[1] * ob[1] + ob[2] * ob[2]
             for b in range(s):
                 exb = (0.0, -Pq[2, b], Pq[1, b])  # e_x x Pn[:, b]
                 for r in range(3):
                     Sr[r, b] += -0.5 * sa * exb[r] - pax[r] * ga[b]
                 bw[6 + b] += add * ga[b] + 2.0 * (ga[b] * dot3(ob, exd) - sad * dot3(ob, exb))
+                # -1/2 w^T (d dI / d a_b) w (modal rows)
+                pbo = Pq[0, b] * ob[0] + Pq[1, b] * ob[1] + Pq[2, b] * ob[2]
+                bw[6 + b] -= 0.5 * (-ga[b] * (2.0 * pa[0] * ww - 2.0 * ob[0] * po)
+                                    + U * (2.0 * Pq[0, b] * ww - 2.0 * ob[0] * pbo) - 2.0 * U * ga[b] * wperp)
                 for c in range(s):
                     dMe[b, c] += ga[b] * ga[c]
             brx = add3(brx, scale3(-add, pax))

@@ -46,7 +46,8 @@ def _tangent_q(robot, q, k: int, h: float) -> np.ndarray:
 
 
 def highest_frequency(robot, q0=None, v0=None) -> float:
-    """Highest undamped natural frequency (rad/s) of the model linearised at ``(q0, v0)``."""
+    """Highest undamped natural frequency (rad/s) of the model linearised at ``(q0, v0)``; NaN when
+    its mass matrix is not positive definite there."""
     import scipy.linalg as sla
 
     q0 = robot.neutral() if q0 is None else np.asarray(q0, float)
@@ -59,14 +60,17 @@ def highest_frequency(robot, q0=None, v0=None) -> float:
         if np.array_equal(qp, q0):
             continue
         K[:, k] = -(robot.bias_forces(qp, v0) - robot.bias_forces(qm, v0)) / (2 * h)
-    lam = sla.eigh(0.5 * (K + K.T), M, eigvals_only=True)
+    try:
+        lam = sla.eigh(0.5 * (K + K.T), M, eigvals_only=True)
+    except np.linalg.LinAlgError:  # M not positive definite here: no frequencies (the run reports it)
+        return float("nan")
     return float(np.sqrt(max(lam.max(), 0.0)))
 
 
 def step_warning(robot, dt: float, q0=None, v0=None) -> str | None:
     """A warning if the RK4 step ``dt`` (s) is above the stability limit of the highest mode."""
     w = highest_frequency(robot, q0, v0)
-    if w <= 0 or dt * w <= RK4_STABILITY:
+    if not w > 0 or dt * w <= RK4_STABILITY:
         return None
     good = STEP_MARGIN * RK4_STABILITY / w
     return (f"dt = {dt:.3g} s is above RK4's stability limit {RK4_STABILITY / w:.3g} s for the highest mode "
@@ -97,15 +101,10 @@ def deflection_warnings(robot, q: np.ndarray, t: np.ndarray) -> list[str]:
 def control_warnings(controller) -> list[str]:
     """A warning if a sampled PD-type law's period is coarse for its gains (per unit inertia)."""
     T = getattr(controller, "control_dt", None)
-    if T is None:
+    gains = getattr(controller, "gains_per_unit_inertia", None)
+    if T is None or gains is None:
         return []
-    gains = []
-    kp, kd = getattr(controller, "kp", None), getattr(controller, "kd", None)
-    if kp is not None and kd is not None:  # computed torque: gains on the acceleration (1/s^2, 1/s)
-        gains.append((float(np.max(kp)), float(np.max(kd))))
-    kpi, kdi = getattr(controller, "kp_per_inertia", None), getattr(controller, "kd_per_inertia", None)
-    if kpi is not None and kdi is not None:
-        gains.append((float(kpi), float(kdi)))
+    gains = gains()
     out = []
     for kp_, kd_ in gains:
         wt, dt_ = T * np.sqrt(max(kp_, 0.0)), T * kd_

@@ -101,6 +101,19 @@ class _Base:
                              f"{len(robot.joints)} joints")
         self.log = []  # (t, u) at every control sample
 
+    def gains_per_unit_inertia(self) -> list[tuple[float, float]]:
+        """The feedback law's largest ``(kp, kd)`` per unit inertia (1/s^2, 1/s): what sets how
+        coarse its sampling period may be (assumptions.control_warnings). None here."""
+        return []
+
+    def _joint_pd_per_unit_inertia(self) -> list[tuple[float, float]]:
+        """A motor-side PD ``kp_j, kd_j`` (N m/rad, N m s/rad) over the rotor's axial inertia: the
+        inertia the collocated loop sees at high frequency, where the joint spring decouples the link."""
+        J = np.array([self.robot.description.tree[j.motor].motor_inertia for j in self.robot.joints])
+        if J.size == 0 or np.any(J <= 0):
+            return []
+        return [(float(np.max(self.kp_j / J)), float(np.max(self.kd_j / J)))]
+
     def _gain_vectors(self, gains):
         kp = np.zeros(self.robot.nv)
         kd = np.zeros(self.robot.nv)
@@ -199,6 +212,12 @@ class PaperComputedTorque(_Base):
         self.C = sorted(set(i for n in names for i in getattr(self.groups, n)))
         self._base0 = None
 
+    def gains_per_unit_inertia(self) -> list[tuple[float, float]]:
+        """Computed torque's gains act on the accelerations: already per unit inertia."""
+        if not self.C:
+            return []
+        return [(float(np.max(self.kp[self.C])), float(np.max(self.kd[self.C])))]
+
     def __call__(self, t, q, v, friction_force=None):
         r = self.robot
         if self._base0 is None:
@@ -280,6 +299,9 @@ class RealisableComputedTorque(_Base):
             u[br] = tw
         return self._finish(t, u)
 
+    def gains_per_unit_inertia(self) -> list[tuple[float, float]]:
+        return self._joint_pd_per_unit_inertia()
+
     def _law(self):
         ct = np.zeros(self.robot.nv)
         ct[self.groups.motor] = 1.0
@@ -306,6 +328,9 @@ class JointPD(_Base):
         for k, j in enumerate(r.joints):
             u[j.motor_v] = self.kp_j[k] * (th[k] - q[r.model.qstart[j.motor]]) + self.kd_j[k] * (thd[k] - v[j.motor_v])
         return self._finish(t, u)
+
+    def gains_per_unit_inertia(self) -> list[tuple[float, float]]:
+        return self._joint_pd_per_unit_inertia()
 
     def _law(self):
         return dict(pd_kp=self.kp_j, pd_kd=self.kd_j)
