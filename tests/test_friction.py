@@ -239,7 +239,7 @@ def test_rotor_spins_down_linearly_then_stays_stopped(case):
         decel = mu * 0.05 * 2.0 * 9.81 / J_AXIS
     t_stop = omega0 / decel
     v0 = np.array([omega0])
-    res = flexspace.simulate(robot, 1.5 * t_stop, v0=v0, dt=dt)
+    res = flexspace.simulate(robot, round(1.5 * t_stop / dt) * dt, v0=v0, dt=dt)  # a whole number of steps
     assert res.ok
     w = res.v[:, 0]
     moving = res.t < t_stop - 2 * dt

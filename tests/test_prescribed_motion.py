@@ -45,8 +45,9 @@ def test_prescribed_accelerations_against_the_partitioned_mass_matrix(robot):
         y_f = np.linalg.solve(Z[np.ix_(f, f)], rhs[f] - Z[np.ix_(f, p)] @ a_p)
         lam = Z[np.ix_(p, f)] @ y_f + Z[np.ix_(p, p)] @ a_p - rhs[p]
         scale = np.abs(Z @ sol["vdot"]).max()
-        # measured ~1e-13 relative; ceiling 1e-10
-        assert np.abs(sol["vdot"][p] - a_p).max() <= 1e-12 * max(1.0, np.abs(a_p).max())
+        # measured ~1e-13 relative; ceiling 1e-10. The imposed accelerations hold to the round-off of
+        # the solve, relative to its largest acceleration (modal ones of ~2e3 here: 4e-13 absolute)
+        assert np.abs(sol["vdot"][p] - a_p).max() <= 1e-12 * max(1.0, np.abs(sol["vdot"]).max())
         assert np.abs(sol["vdot"][f] - y_f).max() <= 1e-10 * max(1.0, np.abs(y_f).max())
         assert np.abs(np.array([sol["force"][k] for k in labels]) - lam).max() <= 1e-10 * scale
 

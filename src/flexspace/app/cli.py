@@ -216,9 +216,11 @@ def _convergence(path: Path, data: dict, args) -> int:
         return robot.joint_actuation() @ tau
 
     counts = [int(c) for c in args.modes.split(",")]
+    n = max(1, round(args.duration / args.dt))  # about 200 samples, every a whole number of steps dividing the run
+    every = max(d for d in range(1, max(1, n // 200) + 1) if n % d == 0)
     study = mode_convergence(data, counts, t_end=args.duration, source=str(path), inputs=inputs, dt=args.dt,
-                             sample_dt=max(args.dt, args.duration / 200), friction="off")
-    print(f"mode convergence of {path}: constant joint torques {list(torques) if torques is not None else 'of 1 N m'} "
+                             sample_dt=every * args.dt, friction="off")
+    print(f"mode convergence of {path}: constant joint torques {[float(x) for x in torques] if torques is not None else 'of 1 N m'} "
           f"for {args.duration:g} s, friction off; changes against {counts[-1]} modes per plane")
     print(study.table())
     for m in study.messages:

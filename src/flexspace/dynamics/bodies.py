@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from numba import njit
 
+from flexspace.dynamics.jit import internal
 from flexspace.dynamics.rotations import add3, cross3, dot3, matvec3, mm3_into, modal3, put3, scale3, sub3, tmatvec3, vec3
 
 
@@ -79,7 +80,7 @@ def rigid_body_terms(m, w, i, AI):
 
 # Compiled once and called (not inlined): its geometric-stiffening terms made it the largest body of
 # IR that every kernel inlining the body terms copied, which dominated the first compile.
-@njit(cache=True, _nrt=False)
+@internal(nrt=False)
 def flexible_body_terms(m, w, i, a, ad):
     """``M_i`` (eq. 29), inertia bias ``f_i^w`` (eq. 30) and applied force (eq. 32: gravity,
     modal elastic and damping forces ``-(K_a a + C_a a_dot)``) of a flexible body, from the
@@ -275,7 +276,7 @@ def flexible_body_terms(m, w, i, a, ad):
         fw[6 + b] = acc
 
 
-@njit(cache=True, inline="always")
+@internal
 def add_loads(m, w, q):
     """Add the constant external loads (absolute-frame force and torque at a body
     marker) to ``w.fw`` as generalized forces (eq. 31)."""

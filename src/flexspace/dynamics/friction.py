@@ -37,6 +37,7 @@ from numba import njit
 
 from flexspace.dynamics.articulated import (articulated_acceleration_change, articulated_force_change, articulated_subtree_force,
                           articulated_unit_responses)
+from flexspace.dynamics.jit import internal
 from flexspace.dynamics.loads import joint_frame, wrench_in_joint_frame
 from flexspace.model.compiled import (FR_MUD, FR_MUS, FR_PRELOAD, FR_RB, FR_RN, FR_RP, FR_SIG0, FR_SIG1, FR_STICK,
                              FR_USE_BEND, FR_USE_FORCE, FR_USE_PRE, FR_VISC, FR_VS, FR_VSTICK, FR_VSTR)
@@ -145,7 +146,7 @@ def normal_load(par, W, grad):
     return L
 
 
-@njit(cache=True, _nrt=False)
+@internal(nrt=False)
 def _solve_small(M, n, x):
     """Solve the n x n system held as the augmented matrix ``M[:n, :n+1]`` (overwritten)
     by Gaussian elimination with partial pivoting. False if it is singular."""
@@ -201,7 +202,7 @@ def _law_torque(m, v, zb, k, breakaway, W, grad):
     return c * L - par[FR_VISC] * omega, c
 
 
-@njit(cache=True, inline="always")
+@internal
 def _residual(m, w, v, zb, implicit):
     """Loop residual ``R = w.fvec[FV_R]`` (N m for slipping joints, rad/s^2 for held ones) at the
     torques ``w.fvec[FV_T]`` and joint states ``w.fstate_k`` (held rows from ``FV_SDD0`` and
@@ -225,7 +226,7 @@ def _residual(m, w, v, zb, implicit):
             R[k] = T[k] - phi
 
 
-@njit(cache=True, _nrt=False)
+@internal(nrt=False)
 def friction_responses(m, w):
     """The loop's linear maps on the current articulated factors (after ``friction_solve``'s
     forward dynamics): per friction joint ``k``, ``d_k = Z^-1 e_k`` into ``w.fD[k]``, the
@@ -249,7 +250,7 @@ def friction_responses(m, w):
     w.fresp[0] = 1
 
 
-@njit(cache=True, inline="always")
+@internal
 def _matrix_free_loop(m, w, v, zb, implicit, tol, nit, ydd, info):
     """The loop with no joint held, without G and C: the fixed point ``T <- phi(W(T))`` (``T``:
     ``w.fvec[FV_T]``), each
@@ -406,7 +407,7 @@ def friction_solve(m, w, q, v, u, zb, opts, ydd, info):
                 scale = max(scale, abs(T[k]))
                 if state[k] != STUCK:
                     Tn[k] = T[k] - R[k]
-            nst = 0
+            nst = np.int64(0)  # typed from the start: a literal 0 would compile _solve_small twice
             for k in range(nf):
                 if state[k] == STUCK:
                     idx[nst] = k
@@ -516,7 +517,7 @@ def friction_outputs(m, w, v, out):
         out[k, 6] = w.fstate[k]
 
 
-@njit(cache=True, _nrt=False)
+@internal(nrt=False)
 def stick_impulse(m, w, v, joints, n):
     """Zero the slip rates of friction joints ``joints[:n]`` with an internal impulse
     ``dv = sum_k d_k lambda_k`` (``G_SS lambda = -omega_S``), after ``friction_solve``

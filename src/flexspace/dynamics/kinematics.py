@@ -19,13 +19,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from flexspace.dynamics.jit import internal
 from flexspace.model.compiled import FREE, REVOLUTE
 from flexspace.dynamics.rotations import (add3, axis_angle_into, copy3x3, cross3, expmap_into, left_jacobian_into, left_jacobian_rate3,
                         matvec3, mm3_into, mmt3_into, modal3, modal3_rows, put3, quat_rate_into, quat_to_matrix_into, scale3, sub3,
                         vec3)
 
 
-@njit(cache=True, inline="always")
+@internal
 def forward_kinematics(m, w, q, v):
     """Positions, orientations, velocities and the recursive matrices of every body.
 
@@ -213,7 +214,7 @@ def forward_kinematics(m, w, q, v):
         put3(w.beta[i], 3, b2)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def coordinate_rates(m, q, v, qdot):
     """``q_dot`` from ``v``: quaternion rate for a free body, identity elsewhere."""
     for i in range(m.parent.size):

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from numba import njit
 
+from flexspace.dynamics.jit import internal
 from flexspace.dynamics.rotations import cross3, mm3_into, put3, sub3, tmatvec3, vec3
 
 
@@ -44,7 +45,7 @@ def wrench_of_force_moment(R, rhoP, F, M0, out):
     put3(out, 3, tmatvec3(R, M))
 
 
-@njit(cache=True)
+@internal
 def joint_wrench(m, w, i, out):
     """Wrench (N, N m) the inboard joint of tree body ``i`` transmits, in its output frame."""
     joint_frame(m, w, i, w.R33[0])

@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit
 
 from flexspace.dynamics.friction import INFO_ITER, INFO_STATUS, NOT_CONVERGED, NOT_SPD, _solve_small, friction_solve
+from flexspace.dynamics.jit import internal
 from flexspace.dynamics.system import forward_dynamics
 
 # index: v indices of the prescribed coordinates; acc: their accelerations (set by the caller);
@@ -42,7 +43,7 @@ def prescribed(index, nv: int) -> Prescribed:
                       du=np.zeros(nv))
 
 
-@njit(cache=True)
+@internal
 def _sensitivity(m, w, q, v, p):
     """``G = E_p^T Z^-1 E_p`` into ``p.sens`` by the difference of frictionless solves."""
     n = p.index.size
@@ -64,7 +65,8 @@ def _sensitivity(m, w, q, v, p):
 @njit(cache=True)
 def prescribed_solve(m, w, q, v, u, zb, opts, p, ydd, info):
     """Forward dynamics with the coordinates ``p.index`` at the accelerations ``p.acc``: fills
-    ``ydd`` (``ydd[p.index] = p.acc`` to 1e-13 of their scale), the forces into ``p.force`` and adds
+    ``ydd`` (``ydd[p.index] = p.acc`` to 1e-13 of the largest of them and of ``|ydd|``: the
+    round-off floor of the solve: 4e-13 m/s^2 where the largest acceleration is 2e3), the forces into ``p.force`` and adds
     them to ``u`` (so ``u`` holds every applied force); friction (``opts``: friction.FrictionOptions)
     as :func:`friction.friction_solve`, whose ``info`` it returns (the iteration count summed over
     the Newton steps). Returns False if a solve failed (Z not positive definite: status NOT_SPD) or
@@ -84,9 +86,12 @@ def prescribed_solve(m, w, q, v, u, zb, opts, p, ydd, info):
         if info[INFO_STATUS] == NOT_SPD:
             return False
         worst = 0.0
+        big = scale  # the round-off of a solve is relative to its largest acceleration, not the imposed ones
+        for k in range(ydd.size):
+            big = max(big, abs(ydd[k]))
         for k in range(n):
             worst = max(worst, abs(p.acc[k] - ydd[p.index[k]]))
-        if worst <= 1e-13 * scale:
+        if worst <= 1e-13 * big:
             info[INFO_ITER] = iters
             return True
         if not have_sens:  # overwrites the workspace: the next friction solve refills it

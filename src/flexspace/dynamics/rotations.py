@@ -17,6 +17,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from flexspace.dynamics.jit import internal
+
 _SERIES = 0.3  # below this angle the Jacobian coefficients use their Taylor series
 
 
@@ -62,7 +64,7 @@ def _coefficients(t2):
     return c1, c2, d1, d2
 
 
-@njit(cache=True)
+@internal
 def mv(A, x):
     """``A @ x`` for a small matrix."""
     n, k = A.shape

@@ -18,6 +18,7 @@ from numba import njit
 
 from flexspace.dynamics.articulated import articulated_accelerations, articulated_inertias
 from flexspace.dynamics.bodies import add_loads, flexible_body_terms, rigid_body_terms
+from flexspace.dynamics.jit import internal
 from flexspace.dynamics.kinematics import forward_kinematics
 from flexspace.model.compiled import FREE
 
@@ -28,7 +29,7 @@ def modal_slice_q(m, q, i):
     return q[qa:qa + m.ns[i]]
 
 
-@njit(cache=True, inline="always")
+@internal
 def _body_terms(m, w, q, v):
     """:func:`body_terms`, inlined into :func:`forward_dynamics` (the hot path)."""
     forward_kinematics(m, w, q, v)
@@ -168,7 +169,7 @@ def composite_to_parent(d, TQ, sp, Mi, Mj, col):
             Mj[6 + b, 3 + r] += t[r]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def mass_matrix_and_bias(m, w):
     """``Z`` (eq. 96) into ``w.Z`` and ``z`` into ``w.z`` after ``body_terms``.
 
@@ -252,7 +253,7 @@ def joint_spring_forces(m, q, v, out):
             out[m.vstart[i]] = -(m.jk[i] * q[m.qstart[i]] + m.jc[i] * v[m.vstart[i]])
 
 
-@njit(cache=True, _nrt=False)
+@internal(nrt=False)
 def cholesky_factor(Z, L):
     """Lower Cholesky factor of the SPD matrix ``Z`` into ``L``. Returns False if ``Z``
     is not positive definite (a degenerate model or a blown-up state)."""
@@ -288,7 +289,7 @@ def cholesky_solve(L, b, x):
         x[i] = t / L[i, i]
 
 
-@njit(cache=True, inline="always")
+@internal
 def unconstrained_rhs(m, w, q, v, u, rhs):
     """``z + f_s + u`` after ``mass_matrix_and_bias`` (the right side of eq. 97 without friction)."""
     joint_spring_forces(m, q, v, rhs)
@@ -296,7 +297,7 @@ def unconstrained_rhs(m, w, q, v, u, rhs):
         rhs[k] += w.z[k] + u[k]
 
 
-@njit(cache=True, inline="always", _nrt=False)
+@njit(cache=True, _nrt=False)
 def forward_dynamics(m, w, q, v, u, vdot):
     """``y_ddot`` from ``Z y_ddot = z + f_s + u`` (eq. 97 without friction), in O(n) by the
     articulated-body recursion (articulated.py), without forming ``Z``.
@@ -328,7 +329,7 @@ def forward_dynamics_composite(m, w, q, v, u, vdot):
     return True
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def recursive_inverse_dynamics(m, w, vdot, tau, bias=True):
     """After ``body_terms``: body accelerations ``v_dot_i`` (eq. 50), subtree wrenches
     ``w.Fhat`` and generalized forces ``tau = Z y_ddot - z`` (Newton-Euler backward pass).

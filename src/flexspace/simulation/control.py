@@ -171,6 +171,8 @@ class _Base:
         ints = lambda x: np.asarray(x, np.int64)  # noqa: E731
         from flexspace.simulation.feedback import FeedbackLaw
 
+        FLAGS = ("exclude_springs", "friction_comp")
+
         return FeedbackLaw(
             traj=np.ascontiguousarray(np.stack([th, thd, thdd], axis=1)),
             motor_v=ints([j.motor_v for j in r.joints]), motor_q=ints([qs[j.motor] for j in r.joints]),
@@ -178,8 +180,10 @@ class _Base:
             defl_q=ints([qs[j.link] for j in r.joints if j.flexible]),
             mode_v=ints(g.modes), mode_q=ints([r.q_index(r.v_labels[iv]) for iv in g.modes]),
             base_v=g.base_translation[0] if g.base_translation else -1,
-            limits=self.limits.astype(float), **{k: (np.asarray(x, float) if np.ndim(x) else x)
-                                                 for k, x in law.items()})
+            limits=np.ascontiguousarray(self.limits, float),
+            # contiguous, writable float arrays and int flags: one compiled signature for every controller
+            **{k: (np.array(x, float, order="C") if np.ndim(x) else int(x) if k in FLAGS else x)
+               for k, x in law.items()})
 
     def record_log(self, times, u, q_start):
         """After a compiled run: the (t, u) of every control sample, as calling it would log."""

@@ -27,6 +27,7 @@ import numpy as np
 from numba import njit
 
 from flexspace.dynamics.friction import INFO_STATUS, N_INFO, NOT_SPD, OFF, STUCK, friction_solve
+from flexspace.dynamics.jit import internal
 from flexspace.dynamics.system import body_terms, cholesky_factor, joint_spring_forces, mass_matrix_and_bias
 
 FeedbackLaw = namedtuple("FeedbackLaw", [
@@ -75,7 +76,7 @@ def attitude_error(qd, qd0, q, q0):
     return (f * dx, f * dy, f * dz)
 
 
-@njit(cache=True)
+@internal
 def feedback_force(m, w, ctl, k, q, v, fopt):
     """The law ``ctl.law``'s generalized forces (N, N m) at control sample ``k`` and state
     ``(q, v)`` into ``ctl.u`` (``ctl``: :data:`ControlLoop`).

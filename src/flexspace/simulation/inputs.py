@@ -107,7 +107,7 @@ def sampled(f, t_end: float, dt: float, channels: int | None = None) -> TimeTabl
     return quintic_hermite(t, q, qd, qdd)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def table_eval(tab, t, k, out):
     """Derivative ``k`` (0, 1, 2) of every channel at ``t`` (s) into ``out`` (channels)."""
     m = tab.coef.shape[0]

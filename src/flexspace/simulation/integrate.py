@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from flexspace.dynamics.jit import internal
 from flexspace.dynamics.kinematics import coordinate_rates
 from flexspace.dynamics.friction import (ADAMS, IMPLICIT, INFO_ITER, INFO_RESIDUAL, INFO_STATUS, LAGGED, LUGRE, N_INFO,
                                          NOT_CONVERGED, NOT_SPD, OFF, STUCK, FrictionOptions, friction_options,
@@ -206,7 +207,7 @@ def step_buffers(nq: int, nv: int, nz: int) -> StepBuffers:
                        ru=np.empty(nv), rinfo=np.zeros(N_INFO))
 
 
-@njit(cache=True, inline="always")
+@internal
 def _rhs(m, w, x, inp, t, fopt, dx, u, info):
     """State derivative at ``t`` of the state ``x`` (:data:`State`) under the inputs ``inp``
     (:data:`Inputs`; the applied force into ``u``) into ``dx``: q_dot, v_dot (with friction, loop
@@ -339,7 +340,7 @@ def rk4_segment(m, w, x, prev, seg, inp, opts, out, acc, buf):
                 acc[ACC_EVALUATIONS] += 1.0
                 if s == 0 and fmode != OFF and nz > 0:
                     if not impulse:  # held joints and joints that crossed zero: slip rate zeroed, stage redone
-                        n = 0
+                        n = np.int64(0)  # typed from the start: a literal 0 would compile stick_impulse twice
                         for k in range(nz):
                             if m.fr_par[k, FR_STICK] > 0:
                                 sk = v[m.fr_v[k]]
@@ -469,7 +470,7 @@ def _crossings(m, v, va, crossed):
             crossed[k] = True
 
 
-@njit(cache=True, inline="always")
+@internal
 def _kinks(m, v, va, W_start, W, kinked):
     """Set ``kinked[0]`` if, between the slip rates in ``v`` and ``va``, an adams-law friction
     joint's pin-surface slip speed crosses ``v_s`` or ``1.5 v_s`` (friction.slip_coefficient),
