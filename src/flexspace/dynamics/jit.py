@@ -6,9 +6,14 @@
   entry points: for functions taking the model records (~50 and ~60 arrays) each entry costs about
   5 s of first compile (measured: 5.6 s against 0.45 s for a function that reads one field), and
   a dozen such functions made most of the first compile.
-- ``@njit(cache=True, inline="always")``: small helpers (3-vectors, one joint), inlined in Numba IR.
-  A large body inlined at several call sites multiplies the IR that Numba's passes walk, which grow
-  faster than linearly with it: the big passes are called, not inlined.
+- ``@njit(cache=True, inline="always")``: thin wrappers around large call trees (the integrator's
+  stage evaluation, the body terms' loop, the frictionless forward dynamics). Every function compiled
+  on its own is a library into which Numba links, re-optimises and generates machine code for its
+  whole call tree once more, so a thin layer costs as much as the tree beneath it (measured: 25-30 s
+  each for the stage evaluation and the sample record); inlined in Numba IR it costs its few lines.
+- Large bodies (the kinematics, a flexible body's terms, the articulated passes, the friction loop)
+  are compiled once each and called; so are the 3-vector helpers, which LLVM inlines anyway (inlined
+  in Numba IR at every call site they made the kinematics' first compile 42 s, called 14 s).
 """
 
 from __future__ import annotations

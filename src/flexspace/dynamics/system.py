@@ -29,7 +29,7 @@ def modal_slice_q(m, q, i):
     return q[qa:qa + m.ns[i]]
 
 
-@internal
+@njit(cache=True, inline="always")
 def _body_terms(m, w, q, v):
     """:func:`body_terms`, inlined into :func:`forward_dynamics` (the hot path)."""
     forward_kinematics(m, w, q, v)
@@ -297,7 +297,7 @@ def unconstrained_rhs(m, w, q, v, u, rhs):
         rhs[k] += w.z[k] + u[k]
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, inline="always", _nrt=False)
 def forward_dynamics(m, w, q, v, u, vdot):
     """``y_ddot`` from ``Z y_ddot = z + f_s + u`` (eq. 97 without friction), in O(n) by the
     articulated-body recursion (articulated.py), without forming ``Z``.

@@ -207,7 +207,7 @@ def step_buffers(nq: int, nv: int, nz: int) -> StepBuffers:
                        ru=np.empty(nv), rinfo=np.zeros(N_INFO))
 
 
-@internal
+@njit(cache=True, inline="always")
 def _rhs(m, w, x, inp, t, fopt, dx, u, info):
     """State derivative at ``t`` of the state ``x`` (:data:`State`) under the inputs ``inp``
     (:data:`Inputs`; the applied force into ``u``) into ``dx``: q_dot, v_dot (with friction, loop
@@ -244,7 +244,7 @@ def _rhs(m, w, x, inp, t, fopt, dx, u, info):
     return info[INFO_STATUS] != NOT_SPD
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, inline="always")
 def _record(m, w, x, inp, t, fopt, row, out, loss, buf):
     """Output row ``row`` of ``out`` (:data:`SampleBuffers`): the state ``x``, the input, the
     friction outputs of an evaluation at it and the impulse loss ``loss`` (J) so far."""
@@ -267,7 +267,8 @@ def rk4_segment(m, w, x, prev, seg, inp, opts, out, acc, buf):
     """Classical RK4 over ``seg.nsteps`` steps from ``seg.t0`` (global step index ``seg.step0``;
     :data:`Segment`), advancing the state ``x`` (:data:`State`) in place, writing a sample into
     ``out`` (:data:`SampleBuffers`) after every global step that is a multiple of ``opts.every``,
-    from output row ``seg.row0`` on. ``inp``: the inputs (:data:`Inputs`); ``opts``:
+    from output row ``seg.row0`` on; the run's first segment (``seg.step0 == 0``) first records the
+    initial state. ``inp``: the inputs (:data:`Inputs`); ``opts``:
     :data:`StepOptions`.
 
     Friction (``opts.friction.mode``: friction.IMPLICIT / LAGGED / OFF) is solved at every
@@ -308,6 +309,9 @@ def rk4_segment(m, w, x, prev, seg, inp, opts, out, acc, buf):
     for k in range(info.size):
         info[k] = 0.0
     rows = 0
+    if step0 == 0:  # the run's first segment records its initial state as sample 0
+        _record(m, w, x, inp, t0, fopt, row0, out, 0.0, buf)
+        rows = 1
     for step in range(nsteps):
         t = t0 + step * dt  # t0 = step0 * dt
         if kink_substeps > 1:  # the step start, to redo the step in substeps
@@ -403,7 +407,7 @@ def rk4_feedback(m, w, x, prev, ctl, cycles, opts, out, acc, buf):
     ``ctl.law`` (feedback.py; ``ctl``: :data:`feedback.ControlLoop`) held over ``cycles.hold``
     RK4 steps each, all compiled: at each cycle the law's output ``ctl.u`` at the current state
     (logged in ``ctl.u_log[c]``), then :func:`rk4_segment` (``x``, ``prev``, ``opts``, ``out``,
-    ``acc``, ``buf`` as there). Cycle 0 also records sample 0. ``ctl.u_prev`` carries the last
+    ``acc``, ``buf`` as there; cycle 0's records sample 0). ``ctl.u_prev`` carries the last
     cycle's output; ``ctl.scratch``: (5, nv). Returns ``(rows_written, steps_done, code, index)``
     as rk4_segment, counting from cycle ``c0``."""
     q, v = x.q, x.v
@@ -427,9 +431,6 @@ def rk4_feedback(m, w, x, prev, ctl, cycles, opts, out, acc, buf):
             u_log[c, r] = u[r]
             u_prev[r] = u[r]
             zero[r] = 0.0
-        if c == 0:
-            _record(m, w, x, inp, 0.0, opts.friction, row0, out, 0.0, buf)
-            rows += 1
         n = min(hold, nsteps - k)
         r, s_done, code, idx = rk4_segment(m, w, x, prev, Segment(k * dt, k, n, row0 + rows), inp, opts, out, acc,
                                            buf)
@@ -863,8 +864,7 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
         return base._replace(sine=sine_tab)
 
     first = record(inputs.table(robot.nv) if sine else sine_table(u_at(0.0), zero, zero, zero))
-    _record(m, w, x, first, 0.0, opts.friction, 0, out, 0.0, buf)
-    rows, step, code, idx = 1, 0, 0, -1
+    rows, step, code, idx = 0, 0, 0, -1  # the first segment records sample 0
     k = 0
     with chunks:
         while k < nsteps and not code and not chunks.stop:
