@@ -6,6 +6,7 @@ Every method takes NumPy arrays in the order of ``robot.q_labels`` / ``robot.v_l
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,12 +31,12 @@ def check_vector(x, n: int, name: str, labels=None, quaternions=(), unit: bool =
         raise ModelError(f"{name}: expected {n} numbers, got {type(x).__name__} {str(x)[:60]!r}") from None
     if a.shape != (n,):
         raise ModelError(f"{name}: must have shape ({n},), got {a.shape}")
-    bad = np.flatnonzero(~np.isfinite(a))
-    if bad.size:
+    if not np.isfinite(a).all():
+        bad = np.flatnonzero(~np.isfinite(a))
         lab = f" ('{labels[bad[0]]}')" if labels is not None else ""
         raise ModelError(f"{name}[{bad[0]}]{lab}: must be a finite number, got {a[bad[0]]}")
     for s, body in quaternions:
-        norm = float(np.linalg.norm(a[s:s + 4]))
+        norm = math.sqrt(a[s] * a[s] + a[s + 1] * a[s + 1] + a[s + 2] * a[s + 2] + a[s + 3] * a[s + 3])
         if norm < 1e-9 or (unit and abs(norm - 1.0) > 1e-6):
             raise ModelError(f"{name}[{s}:{s + 4}] ('{body}.qw'..'{body}.qz'): the attitude quaternion of '{body}' "
                              f"has norm {norm:.6g}; give a unit quaternion (qw = 1 for no rotation)")

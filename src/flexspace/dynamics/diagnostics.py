@@ -60,7 +60,7 @@ def energies(m, w, q, v):
     return ke, ej, em, eg
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def dissipation_rate(m, q, v):
     """Power dissipated by joint dampers and modal damping (W, >= 0)."""
     pw = 0.0
@@ -75,7 +75,7 @@ def dissipation_rate(m, q, v):
     return pw
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def body_momenta(m, w, rc, p_out, h_out):
     """Per body: linear momentum (kg m/s) and angular momentum about the point ``rc``
     (kg m^2/s), absolute frame, after ``body_terms``."""

@@ -146,7 +146,7 @@ def normal_load(par, W, grad):
     return L
 
 
-@internal(nrt=False)
+@internal
 def _solve_small(M, n, x):
     """Solve the n x n system held as the augmented matrix ``M[:n, :n+1]`` (overwritten)
     by Gaussian elimination with partial pivoting. False if it is singular."""
@@ -226,7 +226,7 @@ def _residual(m, w, v, zb, implicit):
             R[k] = T[k] - phi
 
 
-@internal(nrt=False)
+@internal
 def friction_responses(m, w):
     """The loop's linear maps on the current articulated factors (after ``friction_solve``'s
     forward dynamics): per friction joint ``k``, ``d_k = Z^-1 e_k`` into ``w.fD[k]``, the
@@ -517,7 +517,7 @@ def friction_outputs(m, w, v, out):
         out[k, 6] = w.fstate[k]
 
 
-@internal(nrt=False)
+@internal
 def stick_impulse(m, w, v, joints, n):
     """Zero the slip rates of friction joints ``joints[:n]`` with an internal impulse
     ``dv = sum_k d_k lambda_k`` (``G_SS lambda = -omega_S``), after ``friction_solve``

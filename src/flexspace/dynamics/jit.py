@@ -5,7 +5,10 @@
 - ``@internal``: a kernel called only from compiled code. It is compiled without the CPython and C
   entry points: for functions taking the model records (~50 and ~60 arrays) each entry costs about
   5 s of first compile (measured: 5.6 s against 0.45 s for a function that reads one field), and
-  a dozen such functions made most of the first compile.
+  a dozen such functions made most of the first compile. It is also compiled without reference
+  counting (the kernels allocate nothing; the two that do say so): with it every read of a record's
+  array paid an atomic count pair, and the kinematics of the paper robot took 15.7 us instead of 6.7,
+  the frictionless forward dynamics 76 us instead of 46 (compiled loops, this machine).
 - ``@njit(cache=True, inline="always")``: thin wrappers around large call trees (the integrator's
   stage evaluation, the body terms' loop, the frictionless forward dynamics). Every function compiled
   on its own is a library into which Numba links, re-optimises and generates machine code for its
@@ -23,8 +26,8 @@ from numba import njit
 _NO_ENTRY = dict(no_cpython_wrapper=True, no_cfunc_wrapper=True)
 
 
-def internal(fn=None, *, nrt: bool = True):
-    """``njit(cache=True)`` without the CPython and C entry points (module docstring); ``nrt=False``
-    compiles it without reference counting (it must then allocate nothing)."""
+def internal(fn=None, *, nrt: bool = False):
+    """``njit(cache=True)`` without the CPython and C entry points (module docstring), and without
+    reference counting unless ``nrt`` (a kernel that allocates needs it)."""
     deco = njit(cache=True, _nrt=nrt, **_NO_ENTRY)
     return deco(fn) if fn is not None else deco

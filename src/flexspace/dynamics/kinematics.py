@@ -214,7 +214,7 @@ def forward_kinematics(m, w, q, v):
         put3(w.beta[i], 3, b2)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def coordinate_rates(m, q, v, qdot):
     """``q_dot`` from ``v``: quaternion rate for a free body, identity elsewhere."""
     for i in range(m.parent.size):

@@ -52,7 +52,7 @@ def joint_wrench(m, w, i, out):
     wrench_in_joint_frame(w.R33[0], w.rhoP[i], w.Fhat[i], out)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def joint_wrenches(m, w, out):
     """Fill ``out`` (n_bodies x 6) with every inboard joint's wrench in its joint frame."""
     for i in range(m.parent.size):

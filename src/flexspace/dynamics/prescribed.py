@@ -62,7 +62,7 @@ def _sensitivity(m, w, q, v, p):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def prescribed_solve(m, w, q, v, u, zb, opts, p, ydd, info):
     """Forward dynamics with the coordinates ``p.index`` at the accelerations ``p.acc``: fills
     ``ydd`` (``ydd[p.index] = p.acc`` to 1e-13 of the largest of them and of ``|ydd|``: the

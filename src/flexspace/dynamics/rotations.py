@@ -64,7 +64,7 @@ def _coefficients(t2):
     return c1, c2, d1, d2
 
 
-@internal
+@internal(nrt=True)  # allocates
 def mv(A, x):
     """``A @ x`` for a small matrix."""
     n, k = A.shape

@@ -169,7 +169,7 @@ def composite_to_parent(d, TQ, sp, Mi, Mj, col):
             Mj[6 + b, 3 + r] += t[r]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def mass_matrix_and_bias(m, w):
     """``Z`` (eq. 96) into ``w.Z`` and ``z`` into ``w.z`` after ``body_terms``.
 
@@ -253,7 +253,7 @@ def joint_spring_forces(m, q, v, out):
             out[m.vstart[i]] = -(m.jk[i] * q[m.qstart[i]] + m.jc[i] * v[m.vstart[i]])
 
 
-@internal(nrt=False)
+@internal
 def cholesky_factor(Z, L):
     """Lower Cholesky factor of the SPD matrix ``Z`` into ``L``. Returns False if ``Z``
     is not positive definite (a degenerate model or a blown-up state)."""
@@ -329,7 +329,7 @@ def forward_dynamics_composite(m, w, q, v, u, vdot):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def recursive_inverse_dynamics(m, w, vdot, tau, bias=True):
     """After ``body_terms``: body accelerations ``v_dot_i`` (eq. 50), subtree wrenches
     ``w.Fhat`` and generalized forces ``tau = Z y_ddot - z`` (Newton-Euler backward pass).

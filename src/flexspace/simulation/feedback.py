@@ -76,7 +76,7 @@ def attitude_error(qd, qd0, q, q0):
     return (f * dx, f * dy, f * dz)
 
 
-@internal
+@internal(nrt=True)  # allocates
 def feedback_force(m, w, ctl, k, q, v, fopt):
     """The law ``ctl.law``'s generalized forces (N, N m) at control sample ``k`` and state
     ``(q, v)`` into ``ctl.u`` (``ctl``: :data:`ControlLoop`).
