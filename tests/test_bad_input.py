@@ -513,6 +513,30 @@ def test_a_failed_write_keeps_the_earlier_file_and_leaves_no_partial_one(writer,
     assert after == before  # the earlier files, unchanged, and nothing else
 
 
+def test_a_writer_killed_mid_write_leaves_the_old_file_and_a_partial_that_is_cleaned(tmp_path):
+    """SIGKILL inside atomic_path (no exception handler runs): the target keeps its old bytes, the
+    half-written temporary file is not a result (a hidden .part file) and remove_partial clears it."""
+    import subprocess
+    import sys
+    import textwrap
+
+    target = tmp_path / "run0000.nc"
+    target.write_bytes(b"old")
+    code = textwrap.dedent(f"""
+        import os, signal
+        from flexspace.io import atomic
+        with atomic.atomic_path({str(target)!r}) as tmp:
+            open(tmp, "wb").write(b"half")
+            os.kill(os.getpid(), signal.SIGKILL)
+    """)
+    assert subprocess.run([sys.executable, "-c", code]).returncode == -9
+    assert target.read_bytes() == b"old"
+    partial = [p for p in tmp_path.iterdir() if p != target]
+    assert len(partial) == 1 and partial[0].name.startswith(".run0000.nc.") and ".part" in partial[0].name
+    assert atomic.remove_partial(tmp_path) == 1
+    assert sorted(tmp_path.iterdir()) == [target]
+
+
 def test_outputs_cannot_escape_or_land_on_a_file(files, tmp_path, capsys):
     data = small_scenario()
     data["variants"] = [{"name": "../../x"}]

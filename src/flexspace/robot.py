@@ -330,8 +330,9 @@ class Robot:
         ok = prescribed_solve(self.model, w, q, v, u, np.zeros(nf), _fr.friction_options(modes[friction], tol, 50),
                               p, vdot, info)
         if not ok:
-            raise NumericalError("prescribed motion could not be imposed at this state "
-                                 "(Z not positive definite, or the Newton iteration did not converge)")
+            why = ("Z is not positive definite" if info[_fr.INFO_STATUS] == _fr.NOT_SPD else
+                   "Newton on the imposing forces stalled above the tolerance")
+            raise NumericalError(f"prescribed motion could not be imposed at this state ({why})")
         return {"vdot": vdot, "force": dict(zip(labels, p.force.copy()))}
 
     def friction_torques(self, q, v, vdot, bristle=None) -> np.ndarray:

@@ -290,6 +290,7 @@ def claim_directory(out: Path, manifest: dict, resume: bool, overwrite: bool) ->
             old = json.loads(mpath.read_text())
         except (OSError, ValueError):
             old = {"sweep": "?", "definition": "unreadable"}
+    atomic.remove_partial(out / "runs")  # what writers of an earlier, killed sweep left half-written
     has_files = (out / "index.csv").exists() or any((out / "runs").glob("*.nc"))
     if old is None and has_files:
         problem = "holds sweep files (index.csv, runs/) of unknown origin (no sweep.json)"
@@ -372,6 +373,7 @@ def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: 
         if own is not None:
             client.close()
             own.close()
+        atomic.remove_partial(out / "runs")  # what lost workers were writing when they died
     return rows
 
 

@@ -75,7 +75,7 @@ def dissipation_rate(m, q, v):
     return pw
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True)  # allocates (the sliced assignments)
 def body_momenta(m, w, rc, p_out, h_out):
     """Per body: linear momentum (kg m/s) and angular momentum about the point ``rc``
     (kg m^2/s), absolute frame, after ``body_terms``."""

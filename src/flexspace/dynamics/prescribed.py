@@ -22,7 +22,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from flexspace.dynamics.friction import INFO_ITER, INFO_STATUS, NOT_CONVERGED, NOT_SPD, _solve_small, friction_solve
+from flexspace.dynamics.friction import INFO_ITER, INFO_STATUS, NOT_SPD, _solve_small, friction_solve
 from flexspace.dynamics.jit import internal
 from flexspace.dynamics.system import forward_dynamics
 
@@ -32,6 +32,8 @@ from flexspace.dynamics.system import forward_dynamics
 Prescribed = namedtuple("Prescribed", ["index", "acc", "force", "sens", "aug", "step", "resp", "base", "du"])
 
 MAX_NEWTON = 30
+MOTION_NOT_MET = 3  # info status (after friction's OK, NOT_CONVERGED, NOT_SPD): Newton stalled above tolerance
+STALL_TOL = 1e-9  # a stalled iteration is accepted when the imposed accelerations hold to this, relative
 
 
 def prescribed(index, nv: int) -> Prescribed:
@@ -65,12 +67,12 @@ def _sensitivity(m, w, q, v, p):
 @njit(cache=True, _nrt=False)
 def prescribed_solve(m, w, q, v, u, zb, opts, p, ydd, info):
     """Forward dynamics with the coordinates ``p.index`` at the accelerations ``p.acc``: fills
-    ``ydd`` (``ydd[p.index] = p.acc`` to 1e-13 of the largest of them and of ``|ydd|``: the
-    round-off floor of the solve: 4e-13 m/s^2 where the largest acceleration is 2e3), the forces into ``p.force`` and adds
+    ``ydd`` (``ydd[p.index] = p.acc`` to 1e-13 of the largest of them and of ``|ydd|``, or to
+    STALL_TOL of it where Newton stalls at the round-off of an ill-conditioned Z), the forces into ``p.force`` and adds
     them to ``u`` (so ``u`` holds every applied force); friction (``opts``: friction.FrictionOptions)
     as :func:`friction.friction_solve`, whose ``info`` it returns (the iteration count summed over
     the Newton steps). Returns False if a solve failed (Z not positive definite: status NOT_SPD) or
-    Newton did not converge (status NOT_CONVERGED)."""
+    Newton did not converge (status MOTION_NOT_MET)."""
     n = p.index.size
     lam = p.force
     for k in range(n):
@@ -80,6 +82,7 @@ def prescribed_solve(m, w, q, v, u, zb, opts, p, ydd, info):
     for k in range(n):
         scale = max(scale, abs(p.acc[k]))
     have_sens = False
+    last = np.inf
     for it in range(MAX_NEWTON):
         friction_solve(m, w, q, v, u, zb, opts, ydd, info)
         iters += info[INFO_ITER]
@@ -91,9 +94,12 @@ def prescribed_solve(m, w, q, v, u, zb, opts, p, ydd, info):
             big = max(big, abs(ydd[k]))
         for k in range(n):
             worst = max(worst, abs(p.acc[k] - ydd[p.index[k]]))
-        if worst <= 1e-13 * big:
+        # converged, or stalled at the round-off of an ill-conditioned Z (the floor is about
+        # cond(Z) eps |ydd|: 1e-11 relative for a light hub carrying a long beam)
+        if worst <= 1e-13 * big or (worst > 0.5 * last and worst <= STALL_TOL * big):
             info[INFO_ITER] = iters
             return True
+        last = worst
         if not have_sens:  # overwrites the workspace: the next friction solve refills it
             if not _sensitivity(m, w, q, v, p):
                 info[INFO_STATUS] = NOT_SPD
@@ -104,11 +110,11 @@ def prescribed_solve(m, w, q, v, u, zb, opts, p, ydd, info):
                 p.aug[r, c] = p.sens[r, c]
             p.aug[r, n] = p.acc[r] - ydd[p.index[r]]
         if not _solve_small(p.aug, n, p.step):
-            info[INFO_STATUS] = NOT_CONVERGED
+            info[INFO_STATUS] = MOTION_NOT_MET
             return False
         for k in range(n):
             lam[k] += p.step[k]
             u[p.index[k]] += p.step[k]
     info[INFO_ITER] = iters
-    info[INFO_STATUS] = NOT_CONVERGED
+    info[INFO_STATUS] = MOTION_NOT_MET
     return False

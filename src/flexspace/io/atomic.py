@@ -42,6 +42,19 @@ def _fsync_dir(d: Path):
         os.close(fd)
 
 
+PARTIAL_GLOB = ".*.part*"  # the temporary files of atomic_path (".<name>.<random>.part<suffix>")
+
+
+def remove_partial(directory) -> int:
+    """Remove the temporary files that writers killed mid-write (SIGKILL, a lost worker) left in
+    ``directory``; their targets were never replaced. Returns how many."""
+    n = 0
+    for p in Path(directory).glob(PARTIAL_GLOB):
+        p.unlink(missing_ok=True)
+        n += 1
+    return n
+
+
 @contextlib.contextmanager
 def atomic_path(path, mkdir: bool = True):
     """Context manager: yields a temporary path next to ``path`` (same suffix, so writers that

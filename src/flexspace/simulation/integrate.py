@@ -24,7 +24,7 @@ from flexspace.dynamics.kinematics import coordinate_rates
 from flexspace.dynamics.friction import (ADAMS, IMPLICIT, INFO_ITER, INFO_RESIDUAL, INFO_STATUS, LAGGED, LUGRE, N_INFO,
                                          NOT_CONVERGED, NOT_SPD, OFF, STUCK, FrictionOptions, friction_options,
                                          friction_outputs, friction_solve, lugre_rate, stick_impulse, surface_speed)
-from flexspace.dynamics.prescribed import prescribed, prescribed_solve
+from flexspace.dynamics.prescribed import MOTION_NOT_MET, STALL_TOL, prescribed, prescribed_solve
 from flexspace.simulation.assumptions import control_warnings, deflection_warnings, step_warning
 from flexspace.simulation.feedback import ControlLoop, feedback_force
 from flexspace.simulation.inputs import TimeTable, empty_table, table_eval
@@ -233,15 +233,14 @@ def _rhs(m, w, x, inp, t, fopt, dx, u, info):
             x.v[mot.index[k]] = inp.p_value[k]
         table_eval(inp.path, t, 2, mot.acc)
         coordinate_rates(m, x.q, x.v, dx.q)
-        if not prescribed_solve(m, w, x.q, x.v, u, x.z, fopt, mot, dx.v, info):
-            info[INFO_STATUS] = NOT_SPD
+        prescribed_solve(m, w, x.q, x.v, u, x.z, fopt, mot, dx.v, info)  # status NOT_SPD or MOTION_NOT_MET if not
     else:
         coordinate_rates(m, x.q, x.v, dx.q)
         friction_solve(m, w, x.q, x.v, u, x.z, fopt, dx.v, info)
     zb, zd, v = x.z, dx.z, x.v
     for k in range(zb.size):
         zd[k] = lugre_rate(m.fr_par[k], v[m.fr_v[k]], zb[k]) if m.fr_law[k] == LUGRE else 0.0
-    return info[INFO_STATUS] != NOT_SPD
+    return info[INFO_STATUS] != NOT_SPD and info[INFO_STATUS] != MOTION_NOT_MET
 
 
 @njit(cache=True, inline="always")
@@ -287,7 +286,7 @@ def rk4_segment(m, w, x, prev, seg, inp, opts, out, acc, buf):
     :func:`_kinks`.
     Returns ``(rows_written, steps_done, code, index)``: code 0 ok, 1 Z
     not positive definite, 2 non-finite coordinate ``index`` (q then v), 3 speed
-    ``index`` above ``opts.max_speed``. ``prev`` carries the friction joints' slip rates at the
+    ``index`` above ``opts.max_speed``, 4 the prescribed motion not met (prescribed.MOTION_NOT_MET). ``prev`` carries the friction joints' slip rates at the
     last step start (for the zero-crossing test) from one segment to the next. ``buf``: the
     work arrays (:func:`step_buffers`); compiled without reference counting, nothing allocated.
     """
@@ -340,7 +339,7 @@ def rk4_segment(m, w, x, prev, seg, inp, opts, out, acc, buf):
                     _axpy(va, v, h, kv[s - 1])
                     _axpy(za, zb, h, kz[s - 1])
                 if not _rhs(m, w, xa, inp, ts + h, fopt, State(kq[s], kv[s], kz[s]), u, info):
-                    return rows, step, 1, -1
+                    return rows, step, 1 if info[INFO_STATUS] == NOT_SPD else 4, -1
                 acc[ACC_EVALUATIONS] += 1.0
                 if s == 0 and fmode != OFF and nz > 0:
                     if not impulse:  # held joints and joints that crossed zero: slip rate zeroed, stage redone
@@ -407,7 +406,7 @@ def rk4_feedback(m, w, x, prev, ctl, cycles, opts, out, acc, buf):
     ``ctl.law`` (feedback.py; ``ctl``: :data:`feedback.ControlLoop`) held over ``cycles.hold``
     RK4 steps each, all compiled: at each cycle the law's output ``ctl.u`` at the current state
     (logged in ``ctl.u_log[c]``), then :func:`rk4_segment` (``x``, ``prev``, ``opts``, ``out``,
-    ``acc``, ``buf`` as there; cycle 0's records sample 0). ``ctl.u_prev`` carries the last
+    ``acc``, ``buf`` as there; the segment of cycle 0 also records sample 0). ``ctl.u_prev`` carries the last
     cycle's output; ``ctl.scratch``: (5, nv). Returns ``(rows_written, steps_done, code, index)``
     as rk4_segment, counting from cycle ``c0``."""
     q, v = x.q, x.v
@@ -510,6 +509,9 @@ def _failure_message(robot, t, code, index):
     if code == 2:
         lab = robot.q_labels[index] if index < robot.nq else robot.v_labels[index - robot.nq]
         return f"non-finite value of '{lab}' at t = {t:.6g} s"
+    if code == 4:
+        return (f"the prescribed motion could not be imposed at t = {t:.6g} s (Newton on the forces that "
+                f"impose it stalled above {STALL_TOL:g} of the accelerations)")
     return f"speed '{robot.v_labels[index]}' exceeded the blow-up limit at t = {t:.6g} s"
 
 
