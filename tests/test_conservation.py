@@ -174,8 +174,10 @@ def test_geometric_stiffening_keeps_momentum_and_energy_balance():
     q0, v0 = _initial_state(robot, np.random.default_rng(3))
     q0[robot.q_index("link2.mode_z1")] = 0.05
     amp = robot.joint_actuation() @ np.array([100.0, 100.0, 100.0, 1.0, 1.0, 0.1])
+    # sampled at every step: the Simpson rule on the input power at 10 steps was the error here
+    # (1.04e-8 of the balance; every step 3.3e-11, at dt / 2 3.0e-12: RK4's convergence)
     res = flexspace.simulate(robot, 4.0, q0, v0, inputs=flexspace.SineInput(np.zeros(robot.nv), amp, 2 * np.pi),
-                             dt=DT, sample_dt=10 * DT, friction="off")
+                             dt=DT, sample_dt=DT, friction="off")
     assert res.ok, res.message
     P = np.array([np.concatenate(robot.momentum(q, v)) for q, v in zip(res.q, res.v)])
     sp, sh = _momentum_scale(robot, res)
