@@ -174,7 +174,10 @@ def spin_up(robot, omega, t_end=30.0, dt=2.5e-3):
     return res, theta, y_rot
 
 
-SPIN_CASES = [(basis, modes, omega) for basis, modes in (("cantilever", 2), ("interface", 1)) for omega in (4.0, 6.0, 10.0)]
+# (cantilever, 3, 10): 1.10 % measured; a light hub on this beam makes Z ill-conditioned (cond 1e5), where
+# the prescribed motion's Newton once stalled above its tolerance and the run stopped at 6.4 s
+SPIN_CASES = [(basis, modes, omega) for basis, modes in (("cantilever", 2), ("interface", 1))
+              for omega in (4.0, 6.0, 10.0)] + [("cantilever", 3, 10.0)]
 
 
 @pytest.mark.parametrize("basis,modes,omega", [
