@@ -24,11 +24,13 @@ from flexspace.model import preset_path
 
 REF = np.load(Path(__file__).parent / "data" / "paper41_segmented.npz")
 TORQUES = np.array([100.0, 100.0, 100.0, 1.0, 1.0, 0.1])
-# The comparison window: the first 1.5 s of the reference's 2 s.
-T_COMPARE = 1.5
-# Issue 16's targets, not met (measured over the first 1.5 s): 0.15 deg at full torques (joints 2-4;
-# 1.1 % of the flexible effect), and 12.6 % of the flexible effect at 1/5 of the torques (0.08 deg).
-# The errors barely change with the foreshortening's higher-order terms; their cause is not found yet.
+# The comparison window: the reference's 2 s (the converged model used to lose the positive
+# definiteness of its mass matrix at 1.77 s, before the foreshortening's inertia was kept exactly).
+T_COMPARE = 2.0
+# Issue 16's targets, not met with 1 normal mode per plane (3 shapes): 0.15 deg at full torques
+# (joints 2-4; 1.1 % of the flexible effect), and 12.6 % of the flexible effect at 1/5 of the torques.
+# It is modal truncation: over the first 1.5 s at full torques the worst joint is off by 0.150 / 0.123 /
+# 0.074 deg with 1 / 2 / 3 normal modes per plane (test_the_error_falls_with_the_modes).
 NOT_MET = pytest.mark.xfail(strict=True, reason="issue 16: the converged paper model misses the chain by "
                                                 "0.15 deg (full) and 12.6 % of the flexible effect (1/5)")
 K = int(round(T_COMPARE / 0.01)) + 1
@@ -42,13 +44,17 @@ def paper_variant(basis="interface", stiffening=True, modes=1):
     return flexspace.robot_from_dict(data, f"paper ({basis}, stiffening {stiffening}, {modes} modes)")
 
 
-def run(robot, scale, dt=1e-4):
-    t_end = min(float(REF["t_end"]), T_COMPARE)
+def run(robot, scale, dt=1e-4, t_end=None):
+    t_end = min(float(REF["t_end"]), T_COMPARE) if t_end is None else t_end
     u = robot.joint_actuation() @ (scale * TORQUES)
     res = flexspace.simulate(robot, t_end, inputs=u, dt=dt, sample_dt=0.01, friction="off")
     assert res.ok, res.message
     assert not res.warnings, res.warnings
     return robot.joint_angles(res.q)
+
+
+def worst_error_deg(th, key="theta_full"):
+    return float(np.degrees(np.abs(th - REF[key][:len(th)]).max()))
 
 
 @pytest.fixture(scope="module")
@@ -78,3 +84,12 @@ def test_the_papers_model_is_not_converged():
     th = run(paper_variant("cantilever", False), 1.0)
     err = np.degrees(np.abs(th - REF["theta_full"][:K]).max(axis=0))
     assert err.max() > 0.2
+
+
+def test_the_error_falls_with_the_modes(converged):
+    """The miss of the 1-mode model is truncation, not a modelling difference: with 3 normal modes per
+    plane (5 shapes) the worst joint is off by 0.074 deg over the first 1.5 s, against 0.150 deg."""
+    one = worst_error_deg(run(converged, 1.0, t_end=1.5))
+    three = worst_error_deg(run(paper_variant(modes=3), 1.0, t_end=1.5))
+    assert three <= 0.6 * one, (one, three)
+    assert three <= 0.08, three
