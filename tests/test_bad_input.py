@@ -411,9 +411,14 @@ def test_callable_inputs_are_checked_before_the_compiled_loop(shape, poison, whe
 
     try:
         res = flexspace.simulate(arm, 0.01, inputs=u, dt=1e-3)
-    except ModelError as err:
+    except ModelError as err:  # at the first call: nothing computed yet
         assert str(err).startswith("inputs: the input callable returned")
-        assert shape != (arm.nv,) or poison is not None
+        assert shape != (arm.nv,) or (poison is not None and when == 0.0)
+        return
+    if shape == (arm.nv,) and poison is not None:  # bad from t = 5 ms on: the run stops, its samples stay
+        assert res.status == "failed" and res.message.startswith("inputs: the input callable returned")
+        assert "t = 0.005 s" in res.message and "every sample before is kept" in res.message
+        assert res.t[-1] == pytest.approx(0.005) and np.all(np.isfinite(res.q)) and np.all(res.u == 0.1)
         return
     assert shape == (arm.nv,) and poison is None and res.ok
     assert np.all(res.u == 0.1)

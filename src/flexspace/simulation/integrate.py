@@ -867,11 +867,16 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
 
     first = record(inputs.table(robot.nv) if sine else sine_table(u_at(0.0), zero, zero, zero))
     rows, step, code, idx = 0, 0, 0, -1  # the first segment records sample 0
+    input_error = ""
     k = 0
     with chunks:
         while k < nsteps and not code and not chunks.stop:
             n = min(chunks.size() if sine else hold, nsteps - k)
-            inp = first if (k == 0 or sine) else record(sine_table(u_at(k * dt), zero, zero, zero))
+            try:
+                inp = first if (k == 0 or sine) else record(sine_table(u_at(k * dt), zero, zero, zero))
+            except ModelError as err:  # the input failed mid-run: the run stops, its samples are kept
+                input_error = str(err)
+                break
             if not sine:
                 u_prev = inp.sine.u0
             chunks.start()
@@ -884,7 +889,7 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
             if progress is not None:
                 progress(step * dt, nsteps * dt)
     return _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out,
-                   interrupted=chunks.stop and step < nsteps)
+                   interrupted=chunks.stop and step < nsteps, input_error=input_error)
 
 
 class _Chunks:
@@ -930,10 +935,12 @@ class _Chunks:
         return False
 
 
-def _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out, interrupted=False):
+def _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out, interrupted=False,
+            input_error=""):
     """The SimulationResult of an RK4 run from its output arrays ``out`` (:data:`SampleBuffers`;
     ``rows`` written), ``step`` steps done, failure ``code``/``idx`` as rk4_segment's and the
-    run counters ``acc`` (ACC_*); ``interrupted``: stopped by Ctrl-C."""
+    run counters ``acc`` (ACC_*); ``interrupted``: stopped by Ctrl-C; ``input_error``: the message of
+    a callable input that failed after the start (the run stopped there)."""
     t = np.arange(nout) * every * dt
     n_eval = acc[ACC_EVALUATIONS]
     stats = {"steps": int(step), "evaluations": int(n_eval), "refined_steps": int(acc[ACC_REFINED_STEPS]), "dt": dt,
@@ -944,6 +951,8 @@ def _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out,
     status, message = "ok", ""
     if code:
         status, message = "failed", _failure_message(robot, step * dt, code, idx)
+    elif input_error:
+        status, message = "failed", f"{input_error}; the run stopped at t = {step * dt:.6g} s, every sample before is kept"
     elif interrupted:
         status, message = "interrupted", f"interrupted (Ctrl-C) at t = {step * dt:.6g} s; every sample computed is kept"
     elif strict and acc[ACC_NONCONVERGED] > 0:
