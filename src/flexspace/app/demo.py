@@ -248,7 +248,7 @@ _TRACKING = ("overshoot", "deviates", "arrives", "friction-6", "intense", "suppr
 
 
 def _why_agree(cp, cc, ep, ec):
-    note = ("The converged run stops early (Z loses positive definiteness, §4.1 above), so it is compared only "
+    note = ("The converged run stops early (its failure is in §4.1 above), so it is compared only "
             "up to there. " if "only" in cc.measured else "")
     if cp.verdict == cl.YES:
         return "The reference is a segmented-beam chain, not ADAMS." + note

@@ -109,10 +109,14 @@ class _Base:
     def _joint_pd_per_unit_inertia(self) -> list[tuple[float, float]]:
         """A motor-side PD ``kp_j, kd_j`` (N m/rad, N m s/rad) over the rotor's axial inertia: the
         inertia the collocated loop sees at high frequency, where the joint spring decouples the link."""
-        J = np.array([self.robot.description.tree[j.motor].motor_inertia for j in self.robot.joints])
+        J = self._rotor_inertias()
         if J.size == 0 or np.any(J <= 0):
             return []
         return [(float(np.max(self.kp_j / J)), float(np.max(self.kd_j / J)))]
+
+    def _rotor_inertias(self) -> np.ndarray:
+        """Each joint's rotor axial inertia (kg m^2), in joint order."""
+        return np.array([self.robot.description.tree[j.motor].motor_inertia for j in self.robot.joints])
 
     def _gain_vectors(self, gains):
         kp = np.zeros(self.robot.nv)
@@ -276,7 +280,7 @@ class RealisableComputedTorque(_Base):
                  kp=None, kd=None, limits=None, friction_compensation=True, reaction_wheel=False,
                  wheel_gains=(400.0, 800.0), wheel_limit=20.0):
         super().__init__(robot, trajectory, control_dt, limits, friction_compensation)
-        J = np.array([robot.description.tree[j.motor].motor_inertia for j in robot.joints])
+        J = self._rotor_inertias()
         self.kp_j = np.asarray(kp, float) * np.ones(len(J)) if kp is not None else kp_per_inertia * J
         self.kd_j = np.asarray(kd, float) * np.ones(len(J)) if kd is not None else kd_per_inertia * J
         self.reaction_wheel = reaction_wheel
