@@ -39,7 +39,7 @@ def skew(r):
 def node_sums(modes, a, w, ad):
     """M and f^w of the free beam (body frame = world frame) from its nodes, as the docstring."""
     m, pos, J, Phi, Psi, _, _, _, basis = beam_modes.beam_nodes_interface(
-        L, RHOA, 1.5 * EI, EI, RHOI, RHOI, modes, modes, ())
+        L, RHOA, EI, 1.5 * EI, RHOI, RHOI, modes, modes, ())  # EIy, EIz as free_beam
     s = a.size
     M = np.zeros((6 + s, 6 + s))
     f = np.zeros(6 + s)
