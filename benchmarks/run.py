@@ -112,6 +112,38 @@ def us_per_eval(robot, n=2000, call=False):
     return best_of(lambda: (loop(m, w, q, v, u, out, n), n)[1]) * 1e6
 
 
+def us_python_calls(robot, friction, n=5000):
+    """µs per call from Python: Robot.forward_dynamics (into a given out array) or friction_dynamics."""
+    q, v, u = state(robot, np.random.default_rng(0))
+    out = np.empty(robot.nv)
+    f = (lambda: robot.friction_dynamics(q, v, u)) if friction else (lambda: robot.forward_dynamics(q, v, u, out=out))
+    f()
+
+    def loop():
+        for _ in range(n):
+            f()
+        return n
+
+    return best_of(loop) * 1e6
+
+
+def batch_speedup(robot, n_states=10000):
+    """Throughput of forward_dynamics_batch on all Numba threads against one thread (states/s ratio),
+    and µs per state on all threads."""
+    import numba
+
+    rng = np.random.default_rng(1)
+    Q, V, U = map(np.array, zip(*[state(robot, rng) for _ in range(n_states)]))
+    robot.forward_dynamics_batch(Q[:4], V[:4], U[:4])
+    nt = numba.get_num_threads()
+    times = {}
+    for threads in (1, nt):
+        numba.set_num_threads(threads)
+        times[threads] = best_of(lambda: (robot.forward_dynamics_batch(Q, V, U), 1)[1]) / n_states * 1e6
+    numba.set_num_threads(nt)
+    return nt, times[1], times[nt]
+
+
 def chain(n_bodies, modes=0, nodes=None):
     bodies = [{"name": "b0", "type": "rigid", "mass": 100.0, "inertia": [10, 10, 10]}]
     joints = [{"name": "base", "type": "free", "child": "b0"}]
@@ -262,6 +294,21 @@ def main():
               f"evaluation). The cold row starts every evaluation from zero torques: {it_cold} residual "
               f"evaluations, each after one O(n) change pass of the articulated solve. What a run costs lies "
               f"between: see the paper-4.2 row below the scenario table.", ""]
+
+    lines += ["## From Python", "", "| call | variant | flexspace (µs) | Pinocchio `aba` from Python (µs) | ratio |",
+              "|---|---|---|---|---|"]
+    for label, robot, fric in (variants[0], variants[3]):
+        t = us_python_calls(robot, fric)
+        name = "robot.friction_dynamics(q, v, u)" if fric else "robot.forward_dynamics(q, v, u, out=out)"
+        ref = pin_a[0] if pin_a else float("nan")
+        lines.append(f"| `{name}` | {label} | {t:.2f} | {ref:.2f} | {t / ref:.2f} |")
+        print(name, label, f"{t:.2f} us", flush=True)
+    nt, t1, tn = batch_speedup(variants[2][1])
+    lines += ["", f"A call validates its arguments in Python (type, shape, layout) and in the kernel (finite numbers, "
+              f"non-zero quaternions) and passes the robot as one flat arena (model/compiled.py `pack`; "
+              f"dynamics/arena.py), three arrays instead of ~110; friction_dynamics also builds its dict of outputs. "
+              f"`forward_dynamics_batch` on (c), 10000 states: {t1:.2f} µs per state on 1 thread, {tn:.2f} on "
+              f"{nt} threads, a throughput ratio of {t1 / tn:.2f}.", ""]
 
     lines += ["## Cost scaling", "", "| chain bodies | nv | µs/eval |", "|---|---|---|"]
     ns, ts = [], []

@@ -1,7 +1,7 @@
 """flexspace: dynamics and control of flexible-link flexible-joint space robots.
 
 Public API (see README): :func:`load_robot`, :func:`preset`, :class:`Robot`,
-:func:`simulate`, :func:`load_scenario`, :func:`run_scenario`, :func:`load_result`,
+:func:`simulate`, :class:`Stepper`, :func:`load_scenario`, :func:`run_scenario`, :func:`load_result`,
 :class:`ModelError`, :class:`NumericalError`.
 """
 
@@ -84,8 +84,9 @@ from flexspace.io.scenario import load_scenario, run_scenario
 from flexspace.robot import Robot, load_robot, preset, robot_from_dict
 from flexspace.simulation import control, trajectory
 from flexspace.simulation.integrate import SimulationResult, SineInput, simulate
+from flexspace.simulation.stepper import Stepper
 
-__all__ = ["control", "trajectory", "SimulationResult", "SineInput", "simulate", "ModelError", "NumericalError", "OutputError", "Robot", "load_robot",
+__all__ = ["control", "trajectory", "SimulationResult", "SineInput", "simulate", "Stepper", "ModelError", "NumericalError", "OutputError", "Robot", "load_robot",
            "preset", "robot_from_dict", "load_scenario", "run_scenario", "load_result", "__version__"]
 
 

@@ -12,13 +12,34 @@ from pathlib import Path
 
 import numpy as np
 
+from flexspace.dynamics import arena as _arena
 from flexspace.dynamics import diagnostics as _diag
 from flexspace.dynamics import friction as _fr
 from flexspace.dynamics import loads as _loads
 from flexspace.dynamics import system as _sys
 from flexspace.errors import ModelError, NumericalError
 from flexspace.model import Description, description_from_dict, load_description, preset_path
-from flexspace.model.compiled import FR_VISC, FREE, REVOLUTE, workspace
+from flexspace.model.compiled import FR_VISC, FREE, REVOLUTE, pack, workspace
+
+
+_F8 = np.dtype(np.float64)
+_S8 = (8,)  # the strides of a contiguous 1-d float64 array
+_FRICTION_MODES = {"implicit": _fr.IMPLICIT, "lagged": _fr.LAGGED, "off": _fr.OFF}
+N_FRICTION_OUTPUTS = 7  # rows of friction.friction_outputs
+
+
+def _number_arg(name, x) -> float:
+    """``x`` as a positive finite float, or ModelError naming ``name``."""
+    if isinstance(x, bool) or not isinstance(x, (int, float, np.number)) or not math.isfinite(x) or x <= 0:
+        raise ModelError(f"{name}: must be a positive finite number, not {x!r}")
+    return float(x)
+
+
+def _count_arg(name, x) -> int:
+    """``x`` as an integer >= 1, or ModelError naming ``name``."""
+    if isinstance(x, bool) or not isinstance(x, (int, np.integer)) or x < 1:
+        raise ModelError(f"{name}: must be an integer >= 1, not {x!r}")
+    return int(x)
 
 
 def check_vector(x, n: int, name: str, labels=None, quaternions=(), unit: bool = False) -> np.ndarray:
@@ -72,8 +93,9 @@ class Robot:
 
     def __init__(self, description: Description):
         self.description = description
-        self.model = description.arrays
-        self._w = workspace(self.model)
+        # the records as views into one flat arena, which the per-call entries take (dynamics/arena.py)
+        self.model, self._w, self._arena = pack(description.arrays, workspace(description.arrays))
+        self._row = (self._arena.F[0], self._arena.I[0], self._arena.L)
         self.nq = int(self.model.nq)
         self.nv = int(self.model.nv)
         self.q_labels = list(description.q_labels)
@@ -102,6 +124,13 @@ class Robot:
         self._quaternions = [(int(self.model.qstart[i]) + 3, self.bodies[i]) for i in range(len(self.bodies))
                              if self.model.jtype[i] == FREE]
         self.friction_joint_names = [description.tree[b].joint for b in self.model.fr_body]
+        nf = self.model.fr_body.size
+        self._u0 = np.zeros(self.nv)  # u=None (the kernel only reads it; writeable: one compiled type)
+        self._info = np.zeros(_fr.N_INFO)
+        self._no_outputs = np.zeros((0, N_FRICTION_OUTPUTS))
+        self._opts = {mode: np.array([code, 1e-12, 50.0]) for mode, code in _FRICTION_MODES.items()}
+        self._opts_off = self._opts["off"]
+        self._nf = nf
 
     # ------------------------------------------------------------------ helpers
     def __repr__(self) -> str:
@@ -115,6 +144,39 @@ class Robot:
 
     def _u(self, u):
         return np.zeros(self.nv) if u is None else self._v(u, "u")
+
+    def _fast(self, x, n, check):
+        """``x`` itself when it is already a contiguous float64 array of length ``n`` (the compiled
+        entry then checks its numbers), else ``check(x)`` (check_vector: converts or says why not)."""
+        if x.__class__ is np.ndarray and x.dtype is _F8 and x.strides == _S8 and x.size == n:
+            return x
+        return check(x)
+
+    def _solve(self, q, v, u, opts, ydd, fout):
+        """One call of the arena entry; a bad number or quaternion found there is reported by the
+        full checks."""
+        q = self._fast(q, self.nq, self._q)
+        v = self._fast(v, self.nv, self._v)
+        u = self._u0 if u is None else self._fast(u, self.nv, self._v_u)
+        info = self._info
+        F, I, L = self._row
+        if _arena.solve(F, I, L, q, v, u, opts, ydd, info, fout) != _arena.SOLVED:
+            self._q(q), self._v(v), self._v(u, "u")
+            raise ModelError("q, v, u: not finite, or a zero base quaternion")  # the checks above name it
+        if info[_fr.INFO_STATUS] == _fr.NOT_SPD:
+            raise NumericalError("Z is not positive definite at this state (degenerate model or blown-up state)")
+        return info
+
+    def _v_u(self, u):
+        return self._v(u, "u")
+
+    def _out(self, out, n, name="out"):
+        if out is None:
+            return np.empty(n)
+        if not (type(out) is np.ndarray and out.dtype is _F8 and out.shape == (n,) and out.flags.c_contiguous
+                and out.flags.writeable):
+            raise ModelError(f"{name}: must be a writeable contiguous float64 array of shape ({n},)")
+        return out
 
     def neutral(self) -> np.ndarray:
         """The zero configuration ``q`` (unit quaternion, all angles and modes zero)."""
@@ -162,17 +224,61 @@ class Robot:
         return B
 
     # ------------------------------------------------------------------ dynamics
-    def forward_dynamics(self, q, v, u=None) -> np.ndarray:
+    def forward_dynamics(self, q, v, u=None, out=None) -> np.ndarray:
         """Generalized accelerations ``y_ddot`` (eq. 97) for applied generalized forces ``u``
-        (``f_e``: N on translations, N m on rotations, per entry of v; default zero)."""
-        q, v, u = self._q(q), self._v(v), self._u(u)
-        out = np.empty(self.nv)
-        info = np.zeros(_fr.N_INFO)  # the friction loop's kernel with friction off: the one compiled solve
-        _fr.friction_solve(self.model, self._w, q, v, u, np.zeros(self.model.fr_body.size),
-                           _fr.friction_options(_fr.OFF, 0.0, 0), out, info)
-        if info[_fr.INFO_STATUS] == _fr.NOT_SPD:
-            raise NumericalError("Z is not positive definite at this state (degenerate model or blown-up state)")
+        (``f_e``: N on translations, N m on rotations, per entry of v; default zero), without
+        friction. ``out``: an array of nv floats to write into (else a new one)."""
+        out = self._out(out, self.nv)
+        self._solve(q, v, u, self._opts_off, out, self._no_outputs)
         return out
+
+    def forward_dynamics_batch(self, q, v, u=None, friction: str = "off", tol: float = 1e-12,
+                               maxit: int = 50) -> np.ndarray:
+        """:meth:`forward_dynamics` (``friction="off"``) or the accelerations of
+        :meth:`friction_dynamics` (``"implicit"``, each loop from zero torques and zero bristle
+        states) for every row of ``q`` (N x nq), ``v`` and ``u`` (N x nv; u default zero),
+        compiled, the rows split between Numba's threads (``numba.set_num_threads``). Returns
+        N x nv accelerations; a row whose loop did not converge or whose Z is not positive definite
+        raises NumericalError naming the first such row."""
+        Q = self._batch(q, self.nq, "q")
+        V = self._batch(v, self.nv, "v", Q.shape[0])
+        U = np.zeros_like(V) if u is None else self._batch(u, self.nv, "u", Q.shape[0])
+        if friction not in ("off", "implicit"):
+            raise ModelError(f"friction: must be 'off' or 'implicit', not {friction!r}")
+        opts = np.array([_FRICTION_MODES[friction], _number_arg("tol", tol), _count_arg("maxit", maxit)])
+        import numba
+
+        nt = max(1, min(numba.get_num_threads(), Q.shape[0]))
+        F = np.empty((nt, self._arena.F.shape[1]))
+        I = np.empty((nt, self._arena.I.shape[1]), np.int64)
+        F[:] = self._arena.F[0]
+        I[:] = self._arena.I[0]
+        out = np.empty_like(V)
+        info = np.zeros((Q.shape[0], _fr.N_INFO))
+        _arena.solve_batch(F, I, self._arena.L, Q, V, U, opts, out, info)
+        status = info[:, _fr.INFO_STATUS]
+        for code, what in ((-1.0, "not finite, or a zero base quaternion"),
+                           (_fr.NOT_SPD, "Z is not positive definite"),
+                           (_fr.NOT_CONVERGED, f"the friction loop did not converge to tol = {tol:g}")):
+            bad = np.flatnonzero(status == code)
+            if bad.size:
+                if code == -1.0:
+                    r = bad[0]
+                    self._q(Q[r], f"q[{r}]"), self._v(V[r], f"v[{r}]"), self._v(U[r], f"u[{r}]")
+                    raise ModelError(f"q[{r}], v[{r}], u[{r}]: {what}")
+                raise NumericalError(f"row {bad[0]} ({bad.size} rows in all): {what}")
+        return out
+
+    def _batch(self, x, n, name, rows=None):
+        """``x`` as a C-contiguous float64 array of shape (rows, n), or ModelError naming ``name``."""
+        try:
+            a = np.ascontiguousarray(x, dtype=float)
+        except (TypeError, ValueError):
+            raise ModelError(f"{name}: expected an array of shape (N, {n}), got {type(x).__name__}") from None
+        if a.ndim != 2 or a.shape[1] != n or a.shape[0] < 1 or (rows is not None and a.shape[0] != rows):
+            want = f"({rows if rows is not None else 'N'}, {n})"
+            raise ModelError(f"{name}: must have shape {want}, got {a.shape}")
+        return a
 
     def inverse_dynamics(self, q, v, vdot) -> np.ndarray:
         """Applied generalized forces ``u`` (= f_e) that give accelerations ``vdot``."""
@@ -268,14 +374,15 @@ class Robot:
         ``slip_rate`` (rad/s), ``state`` (0 slip, 1 stuck, 2 breakaway), ``wrench``
         (n_friction x 6), and ``iterations``, ``residual``, ``converged``.
         """
-        q, v, u = self._q(q), self._v(v), self._u(u)
-        modes = {"implicit": _fr.IMPLICIT, "lagged": _fr.LAGGED, "off": _fr.OFF}
-        if mode not in modes:
-            raise ModelError(f"mode: must be one of {', '.join(modes)}, not {mode!r}")
-        nf = self.model.fr_body.size
+        if mode not in _FRICTION_MODES:
+            raise ModelError(f"mode: must be one of {', '.join(_FRICTION_MODES)}, not {mode!r}")
+        nf = self._nf
         fl = self.friction_joint_names
-        zb = np.zeros(nf) if bristle is None else check_vector(bristle, nf, "bristle", fl)
         w = self._w
+        if bristle is None:
+            w.fzb[:] = 0.0
+        else:
+            w.fzb[:] = check_vector(bristle, nf, "bristle", fl)
         if previous_loads is None:
             w.fWprev[:] = 0.0
         else:
@@ -288,13 +395,12 @@ class Robot:
                 raise ModelError(f"initial_torque: expected {nf} friction torques (one per friction joint), "
                                  f"got shape {T0.shape}")
             w.fT[:] = check_vector(T0, nf, "initial_torque", fl)
+        opts = self._opts[mode]
+        if opts[1] != tol or opts[2] != maxit:
+            opts = np.array([_FRICTION_MODES[mode], _number_arg("tol", tol), _count_arg("maxit", maxit)])
         vdot = np.empty(self.nv)
-        info = np.zeros(_fr.N_INFO)
-        _fr.friction_solve(self.model, w, q, v, u, zb, _fr.friction_options(modes[mode], tol, maxit), vdot, info)
-        if info[_fr.INFO_STATUS] == _fr.NOT_SPD:
-            raise NumericalError("Z is not positive definite at this state")
-        out = np.zeros((nf, 7))
-        _fr.friction_outputs(self.model, w, v, out)
+        out = np.zeros((nf, N_FRICTION_OUTPUTS))
+        info = self._solve(q, v, u, opts, vdot, out)
         return {"vdot": vdot, "torque": out[:, 0], "N1": out[:, 1], "N2": out[:, 2], "N3": out[:, 3],
                 "load": out[:, 4], "slip_rate": out[:, 5], "state": out[:, 6].astype(int),
                 "wrench": w.fW.copy(), "iterations": int(info[_fr.INFO_ITER]), "residual": info[_fr.INFO_RESIDUAL],

@@ -21,7 +21,10 @@
 
 from __future__ import annotations
 
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+from numba.np.arrayobj import make_array, populate_array
 
 _NO_ENTRY = dict(no_cpython_wrapper=True, no_cfunc_wrapper=True)
 
@@ -31,3 +34,29 @@ def internal(fn=None, *, nrt: bool = False):
     reference counting unless ``nrt`` (a kernel that allocates needs it)."""
     deco = njit(cache=True, _nrt=nrt, **_NO_ENTRY)
     return deco(fn) if fn is not None else deco
+
+
+@intrinsic
+def c_view(typingctx, buf, offset, shape):
+    """``buf[offset:offset + prod(shape)].reshape(shape)`` as a C-contiguous array, built in place:
+    Numba's reshape calls a C helper per array (~40 ns; the arena's ~110 views cost 5 us a call),
+    this is a few stores that LLVM drops for the views a kernel never reads. No reference count
+    (the arena owns the memory; the kernels taking it are compiled without NRT)."""
+    nd = len(shape)
+    ret = types.Array(buf.dtype, nd, "C")
+    sig = ret(buf, offset, shape)
+
+    def codegen(context, builder, sig, args):
+        src = make_array(sig.args[0])(context, builder, value=args[0])
+        dims = cgutils.unpack_tuple(builder, args[2], nd)
+        itemsize = context.get_constant(types.intp, context.get_abi_sizeof(context.get_data_type(buf.dtype)))
+        strides, step = [None] * nd, itemsize
+        for d in range(nd - 1, -1, -1):  # C order: the last index is contiguous
+            strides[d] = step
+            step = builder.mul(step, dims[d])
+        out = make_array(ret)(context, builder)
+        populate_array(out, data=builder.gep(src.data, [args[1]]), shape=dims, strides=strides,
+                       itemsize=itemsize, meminfo=None)
+        return out._getvalue()
+
+    return sig, codegen

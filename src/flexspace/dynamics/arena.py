@@ -1,0 +1,89 @@
+"""Kernels called from Python with the robot as one flat arena (model/compiled.py ``Arena``).
+
+Numba unboxes a namedtuple argument field by field at every call from Python (~0.8 us an array
+here): the model and workspace records, ~110 arrays, cost 60-80 us a call, ten times the
+forward dynamics they carry. These entries take the arena's three buffers instead and rebuild
+the records inside (:func:`flexspace.dynamics._unpack.unpack`, generated from the field specs by
+:func:`flexspace.model.compiled.unpack_source`: slices and reshapes, no copies, no reference counts), so a call from
+Python costs the dispatch of a few arrays.
+
+- :func:`solve`: forward dynamics with or without the friction loop (friction.friction_solve),
+  the input checks (finite numbers, non-zero base quaternions) and the per-joint friction
+  outputs, in one call.
+- :func:`solve_batch`: the same over a leading axis of states, the states split between the
+  threads (``prange``), each thread on its own copy of the arena (rows of ``F`` and ``I``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from flexspace.dynamics._unpack import unpack
+from flexspace.dynamics.friction import INFO_STATUS, NOT_SPD, FrictionOptions, friction_outputs, friction_solve
+from flexspace.model.compiled import FREE
+
+# solve's return codes
+SOLVED, BAD_INPUT = 0, 1
+# rows of the options array: friction mode, loop tolerance, loop iteration cap
+OPT_MODE, OPT_TOL, OPT_MAXIT = 0, 1, 2
+N_OPT = 3
+
+
+@njit(cache=True, inline="always")
+def _finite(x):
+    for r in range(x.size):
+        if not np.isfinite(x[r]):
+            return False
+    return True
+
+
+@njit(cache=True, inline="always")
+def _inputs_finite(m, q, v, u):
+    """False when q, v or u holds a NaN or inf, or a base quaternion is (nearly) zero."""
+    if not (_finite(q) and _finite(v) and _finite(u)):
+        return False
+    for i in range(m.parent.size):
+        if m.jtype[i] == FREE:
+            s = m.qstart[i] + 3
+            if q[s] * q[s] + q[s + 1] * q[s + 1] + q[s + 2] * q[s + 2] + q[s + 3] * q[s + 3] < 1e-18:
+                return False
+    return True
+
+
+@njit(cache=True, _nrt=False)
+def solve(F, I, L, q, v, u, opts, ydd, info, fout):
+    """Forward dynamics ``y_ddot`` (eq. 97, with the friction loop unless ``opts[OPT_MODE]`` is
+    OFF) at ``(q, v)`` for applied forces ``u``, on the arena row ``(F, I)``; the bristle states
+    are the workspace's ``fzb``. Fills ``ydd``, ``info`` (friction.N_INFO) and, when it has rows,
+    ``fout`` (friction_outputs). Returns SOLVED, or BAD_INPUT (nothing computed) for a
+    non-finite input or a zero base quaternion."""
+    m, w = unpack(F, I, L)
+    if not _inputs_finite(m, q, v, u):
+        return BAD_INPUT
+    fopt = FrictionOptions(int(opts[OPT_MODE]), opts[OPT_TOL], int(opts[OPT_MAXIT]))
+    friction_solve(m, w, q, v, u, w.fzb, fopt, ydd, info)
+    if fout.shape[0] > 0 and info[INFO_STATUS] != NOT_SPD:
+        friction_outputs(m, w, v, fout)
+    return SOLVED
+
+
+@njit(cache=True, parallel=True)
+def solve_batch(F, I, L, Q, V, U, opts, Ydd, info):
+    """:func:`solve` for every row of ``Q``, ``V``, ``U`` into the rows of ``Ydd`` and ``info``;
+    thread ``t`` of ``F.shape[0]`` works on arena row ``t``. Each friction loop starts from zero
+    torques and zero bristle states (the rows are independent states). ``info[r, INFO_STATUS]``
+    is -1 for a row with non-finite input."""
+    n = Q.shape[0]
+    nt = F.shape[0]
+    fopt = FrictionOptions(int(opts[OPT_MODE]), opts[OPT_TOL], int(opts[OPT_MAXIT]))
+    for t in prange(nt):
+        m, w = unpack(F[t], I[t], L)
+        for r in range(t * n // nt, (t + 1) * n // nt):
+            if not _inputs_finite(m, Q[r], V[r], U[r]):
+                info[r, INFO_STATUS] = -1.0
+                continue
+            for k in range(w.fT.size):
+                w.fT[k] = 0.0
+                w.fzb[k] = 0.0
+            friction_solve(m, w, Q[r], V[r], U[r], w.fzb, fopt, Ydd[r], info[r])

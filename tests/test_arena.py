@@ -1,0 +1,120 @@
+"""The flat arena the per-call entries take (model/compiled.py pack, dynamics/arena.py).
+
+The physics behind the entries is checked elsewhere against Pinocchio (test_rigid_limit,
+test_articulated, test_friction all call Robot.forward_dynamics / friction_dynamics, which go
+through the arena); here: the generated views are the records, the arena path gives the same
+numbers as the record path bit for bit, the batch equals the single calls, and bad numbers
+are still named."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import flexspace
+from flexspace import ModelError
+from flexspace.dynamics import friction as fr
+from flexspace.model.compiled import pack, unpack_source, workspace
+
+
+def fixed_arm():
+    """A fixed-base flexible arm without friction (the friction arrays are empty)."""
+    return flexspace.robot_from_dict({
+        "name": "arm", "gravity": [0.0, 0.0, -9.81],
+        "bodies": [{"name": "arm", "type": "beam", "length": 1.2, "rhoA": 2.7, "EIy": 150.0, "EIz": 150.0,
+                    "modes_y": 2, "modes_z": 1}],
+        "joints": [{"name": "hub", "type": "revolute", "child": "arm", "at": [0.0, 0.0, 0.5],
+                    "axis": [0.0, 0.0, 1.0]}]})
+
+
+ROBOTS = {"paper": lambda: flexspace.preset("paper"), "arm": fixed_arm}
+
+
+def test_generated_unpack_is_up_to_date():
+    path = Path(flexspace.__file__).parent / "dynamics" / "_unpack.py"
+    assert path.read_text() == unpack_source(), "run scripts/make_unpack.py"
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_views_are_the_records(name):
+    robot = ROBOTS[name]()
+    src = robot.description.arrays
+    m, w, arena = pack(src, workspace(src), copies=2)
+    for f, a, b in zip(src._fields, src, m):
+        assert np.array_equal(np.asarray(a), np.asarray(b)), f
+        if isinstance(b, np.ndarray) and b.size:
+            assert np.shares_memory(b, arena.F if b.dtype == float else arena.I), f
+    assert np.array_equal(arena.F[0], arena.F[1]) and np.array_equal(arena.I[0], arena.I[1])
+    w.Z[0, 0] = 7.0  # a write through a view lands in the arena's row 0
+    assert 7.0 in arena.F[0] and 7.0 not in arena.F[1]
+
+
+def _state(robot, rng):
+    q = robot.neutral()
+    q[7:] = rng.normal(size=robot.nq - 7) * 0.3
+    return q, rng.normal(size=robot.nv) * 0.5, rng.normal(size=robot.nv) * 10
+
+
+def test_arena_path_equals_record_path():
+    """Robot.forward_dynamics / friction_dynamics (arena) against friction_solve called with the
+    records: the same kernel on the same numbers, so equal to the last bit."""
+    robot = flexspace.preset("paper")
+    rng = np.random.default_rng(3)
+    m, w = robot.description.arrays, workspace(robot.description.arrays)
+    for _ in range(3):
+        q, v, u = _state(robot, rng)
+        for mode, code in (("off", fr.OFF), ("implicit", fr.IMPLICIT)):
+            ref, info = np.empty(robot.nv), np.zeros(fr.N_INFO)
+            w.fT[:] = 0.0
+            fr.friction_solve(m, w, q, v, u, np.zeros(m.fr_body.size), fr.friction_options(code, 1e-12, 50), ref, info)
+            got = robot.forward_dynamics(q, v, u) if mode == "off" else robot.friction_dynamics(q, v, u)["vdot"]
+            assert np.array_equal(got, ref), mode
+
+
+def test_batch_equals_single_calls():
+    robot = flexspace.preset("paper")
+    rng = np.random.default_rng(4)
+    Q, V, U = map(np.array, zip(*[_state(robot, rng) for _ in range(7)]))
+    for friction in ("off", "implicit"):
+        B = robot.forward_dynamics_batch(Q, V, U, friction=friction)
+        for r in range(len(Q)):
+            one = robot.forward_dynamics(Q[r], V[r], U[r]) if friction == "off" else \
+                robot.friction_dynamics(Q[r], V[r], U[r])["vdot"]
+            if friction == "off":  # the same kernel on the same numbers
+                assert np.array_equal(B[r], one), r
+            else:  # the loop's path depends on the workspace's last evaluation: equal to its tolerance
+                assert np.max(np.abs(B[r] - one)) <= 1e-9 * max(1.0, np.max(np.abs(one))), r
+
+
+def test_out_argument_and_conversions():
+    robot = fixed_arm()
+    q, v = robot.neutral(), np.arange(robot.nv, dtype=float)
+    ref = robot.forward_dynamics(q, v)
+    out = np.empty(robot.nv)
+    assert robot.forward_dynamics(q, v, out=out) is out and np.array_equal(out, ref)
+    assert np.array_equal(robot.forward_dynamics(list(q), [int(x) for x in v]), ref)  # converted, not refused
+    assert np.array_equal(robot.forward_dynamics(np.repeat(q, 2)[::2], v), ref)  # a strided view
+    with pytest.raises(ModelError, match=r"out: must be a writeable contiguous float64 array of shape"):
+        robot.forward_dynamics(q, v, out=np.empty(robot.nv + 1))
+
+
+def test_bad_numbers_named_on_the_fast_path():
+    robot = flexspace.preset("paper")
+    q, v = robot.neutral(), np.zeros(robot.nv)
+    bad_q = q.copy()
+    bad_q[9] = np.nan
+    with pytest.raises(ModelError, match=rf"q\[9\] \('{robot.q_labels[9]}'\): must be a finite number"):
+        robot.forward_dynamics(bad_q, v)
+    zero_quat = q.copy()
+    zero_quat[3:7] = 0.0
+    with pytest.raises(ModelError, match=r"q\[3:7\].*quaternion"):
+        robot.friction_dynamics(zero_quat, v)
+    Q = np.tile(q, (3, 1))
+    V = np.zeros((3, robot.nv))
+    V[2, 4] = np.inf
+    with pytest.raises(ModelError, match=r"v\[2\]\[4\].*must be a finite number"):
+        robot.forward_dynamics_batch(Q, V)
+    with pytest.raises(ModelError, match=r"v: must have shape \(3, "):
+        robot.forward_dynamics_batch(Q, V[:2])
+    with pytest.raises(ModelError, match=r"friction: must be 'off' or 'implicit'"):
+        robot.forward_dynamics_batch(Q, np.zeros_like(V), friction="lagged")
