@@ -34,6 +34,10 @@ def _numba_cache_dir():
 
 _numba_cache_dir()
 
+from flexspace.dynamics import compile_notice as _compile_notice  # noqa: E402
+
+_compile_notice.install()
+
 # Module paths before the layered layout (0.1.0): importable for one more release, with a warning.
 _MOVED = {"rotations": "dynamics", "kinematics": "dynamics", "bodies": "dynamics", "articulated": "dynamics",
           "system": "dynamics", "loads": "dynamics", "friction": "dynamics", "diagnostics": "dynamics",
