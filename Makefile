@@ -12,6 +12,7 @@ $(VENV)/.installed: pyproject.toml
 	touch $@
 
 demo: $(VENV)/.installed
+	$(VENV)/bin/flexspace warmup
 	$(VENV)/bin/flexspace demo -o out
 
 test: $(VENV)/.installed

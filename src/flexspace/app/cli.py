@@ -228,6 +228,13 @@ def _convergence(path: Path, data: dict, args) -> int:
     return 0
 
 
+def cmd_warmup(args) -> int:
+    from flexspace.app.warmup import warmup
+
+    warmup(args.jobs.split(",") if args.jobs else None, args.workers)
+    return 0
+
+
 class _Parser(argparse.ArgumentParser):
     """Usage errors in one line, exit 2."""
 
@@ -278,6 +285,11 @@ def main(argv=None) -> int:
     p.add_argument("--dt", type=float, default=1e-4, help="RK4 step for --convergence (s)")
     p.add_argument("--torques", default=None, help="constant joint torques for --convergence, comma separated (N m)")
     p.set_defaults(func=cmd_check)
+    p = sub.add_parser("warmup", help="compile the kernels ahead of time, on all cores (first run only)")
+    p.add_argument("--jobs", default=None, help="comma-separated jobs (default all: simulate, paper-controller, "
+                                                "realisable, pd, robot)")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    p.set_defaults(func=cmd_warmup)
     ap.add_argument("--debug", action="store_true", help="show the Python traceback of an error")
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv  # accepted anywhere on the line

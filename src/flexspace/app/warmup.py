@@ -1,0 +1,98 @@
+"""``flexspace warmup``: compile the kernels a run needs ahead of time, on all cores.
+
+Numba compiles a kernel the first time it is called, one after the other, on one core: the first
+``make demo`` on a fresh machine spends minutes there. The kernels fall into groups that share no
+compiled code (each Numba library is compiled whole, callees included), so the groups compile in
+separate processes side by side into the one kernel cache, which every later run loads in about a
+second. Each job is a tiny run of the paper preset that calls the kernels of its group.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+
+
+def _simulate_friction():
+    import numpy as np
+
+    import flexspace
+
+    r = flexspace.preset("paper")
+    flexspace.simulate(r, 0.002, inputs=r.joint_actuation() @ np.ones(6), dt=1e-3, friction="implicit")
+
+
+def _controller(kind):
+    def job():
+        import numpy as np
+
+        import flexspace
+        from flexspace import control, trajectory
+
+        r = flexspace.preset("paper")
+        tr = trajectory.Quintic(np.zeros(6), np.full(6, 0.01), 0.01)
+        law = {"paper": control.PaperComputedTorque, "realisable": control.RealisableComputedTorque,
+               "pd": control.JointPD}[kind]
+        flexspace.simulate(r, 0.002, inputs=law(r, tr, control_dt=1e-3), dt=1e-3)
+
+    return job
+
+
+def _robot_calls():
+    import numpy as np
+
+    import flexspace
+
+    r = flexspace.preset("paper")
+    q, v = r.neutral(), np.zeros(r.nv)
+    r.forward_dynamics(q, v)
+    r.friction_dynamics(q, v)
+    r.inverse_dynamics(q, v, np.zeros(r.nv))
+    r.mass_matrix(q)
+    r.momentum(q, v)
+    r.energy(q, v)
+
+
+# name -> (what it compiles, the job)
+JOBS = {
+    "simulate": ("the RK4 loop with the friction loop (simulate)", _simulate_friction),
+    "paper-controller": ("the RK4 loop with the paper's computed torque inside (paper 4.3)", _controller("paper")),
+    "realisable": ("the RK4 loop with the realisable computed torque inside (paper 4.3)", _controller("realisable")),
+    "pd": ("the RK4 loop with the joint PD inside", _controller("pd")),
+    "robot": ("the Robot calls (forward, friction, inverse dynamics, Z, diagnostics)", _robot_calls),
+}
+
+
+def _run(name: str) -> tuple[str, float]:
+    os.environ.setdefault("FLEXSPACE_QUIET", "1")  # the parent prints the progress
+    t0 = time.perf_counter()
+    JOBS[name][1]()
+    return name, time.perf_counter() - t0
+
+
+def warmup(jobs=None, workers: int | None = None, echo=print) -> dict[str, float]:
+    """Run ``jobs`` (names of :data:`JOBS`, default all) in ``workers`` processes (default: one per
+    core, at most one per job). Returns the wall time of each (s)."""
+    from flexspace.errors import ModelError
+
+    names = list(JOBS) if not jobs else list(jobs)
+    unknown = [n for n in names if n not in JOBS]
+    if unknown:
+        raise ModelError(f"warmup: unknown job {unknown[0]!r} (jobs: {', '.join(JOBS)})")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ModelError(f"--workers: must be an integer >= 1, not {workers!r}")
+    n = min(len(names), workers or os.cpu_count() or 1)
+    echo(f"flexspace: compiling the kernels of {len(names)} jobs in {n} processes (first run only) ...")
+    t0 = time.perf_counter()
+    times = {}
+    import multiprocessing
+
+    with ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = [pool.submit(_run, name) for name in names]
+        for fut in as_completed(futures):
+            name, dt = fut.result()
+            times[name] = dt
+            echo(f"  {name}: {JOBS[name][0]}: {dt:.0f} s")
+    echo(f"flexspace: kernels ready in {time.perf_counter() - t0:.0f} s")
+    return times

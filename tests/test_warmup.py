@@ -1,0 +1,19 @@
+"""flexspace warmup (app/warmup.py): the jobs run in worker processes and leave their kernels in
+the cache; bad job names and worker counts are refused in one line."""
+
+import pytest
+
+from flexspace.app.cli import main as cli
+
+
+def test_warmup_robot_job(capsys):
+    assert cli(["warmup", "--jobs", "robot", "--workers", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "robot: the Robot calls" in out and "kernels ready in" in out
+
+
+@pytest.mark.parametrize("argv, msg", [(["warmup", "--jobs", "simulate,fly"], "warmup: unknown job 'fly'"),
+                                       (["warmup", "--workers", "0"], "--workers: must be an integer >= 1")])
+def test_warmup_refuses(argv, msg, capsys):
+    assert cli(argv) == 2
+    assert msg in capsys.readouterr().err
