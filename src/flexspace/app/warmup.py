@@ -17,24 +17,26 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 def _simulate_friction():
     import numpy as np
 
-    import flexspace
+    from flexspace.robot import preset
+    from flexspace.simulation.integrate import simulate
 
-    r = flexspace.preset("paper")
-    flexspace.simulate(r, 0.002, inputs=r.joint_actuation() @ np.ones(6), dt=1e-3, friction="implicit")
+    r = preset("paper")
+    simulate(r, 0.002, inputs=r.joint_actuation() @ np.ones(6), dt=1e-3, friction="implicit")
 
 
 def _controller(kind):
     def job():
         import numpy as np
 
-        import flexspace
-        from flexspace import control, trajectory
+        from flexspace.robot import preset
+        from flexspace.simulation import control, trajectory
+        from flexspace.simulation.integrate import simulate
 
-        r = flexspace.preset("paper")
+        r = preset("paper")
         tr = trajectory.Quintic(np.zeros(6), np.full(6, 0.01), 0.01)
         law = {"paper": control.PaperComputedTorque, "realisable": control.RealisableComputedTorque,
                "pd": control.JointPD}[kind]
-        flexspace.simulate(r, 0.002, inputs=law(r, tr, control_dt=1e-3), dt=1e-3)
+        simulate(r, 0.002, inputs=law(r, tr, control_dt=1e-3), dt=1e-3)
 
     return job
 
@@ -42,9 +44,9 @@ def _controller(kind):
 def _robot_calls():
     import numpy as np
 
-    import flexspace
+    from flexspace.robot import preset
 
-    r = flexspace.preset("paper")
+    r = preset("paper")
     q, v = r.neutral(), np.zeros(r.nv)
     r.forward_dynamics(q, v)
     r.friction_dynamics(q, v)
