@@ -24,6 +24,10 @@ from flexspace.model.compiled import FR_VISC, FREE, REVOLUTE, pack, workspace
 
 _F8 = np.dtype(np.float64)
 _S8 = (8,)  # the strides of a contiguous 1-d float64 array
+_ND = np.ndarray
+_arena_solve = _arena.solve
+_INFO_STATUS, _NOT_SPD = _fr.INFO_STATUS, _fr.NOT_SPD
+assert _arena.SOLVED == 0  # _solve tests the return code for truth
 _FRICTION_MODES = {"implicit": _fr.IMPLICIT, "lagged": _fr.LAGGED, "off": _fr.OFF}
 N_FRICTION_OUTPUTS = 7  # rows of friction.friction_outputs
 
@@ -145,30 +149,29 @@ class Robot:
     def _u(self, u):
         return np.zeros(self.nv) if u is None else self._v(u, "u")
 
-    def _fast(self, x, n, check):
-        """``x`` itself when it is already a contiguous float64 array of length ``n`` (the compiled
-        entry then checks its numbers), else ``check(x)`` (check_vector: converts or says why not)."""
-        if x.__class__ is np.ndarray and x.dtype is _F8 and x.strides == _S8 and x.size == n:
-            return x
-        return check(x)
-
     def _solve(self, q, v, u, opts, ydd, fout):
-        """One call of the arena entry; a bad number or quaternion found there is reported by the
-        full checks."""
-        q = self._fast(q, self.nq, self._q)
-        v = self._fast(v, self.nv, self._v)
-        u = self._u0 if u is None else self._fast(u, self.nv, self._v_u)
+        """One call of the arena entry (dynamics/arena.py solve). An argument that is already a
+        contiguous float64 array of the right length goes in as it is (the kernel checks its
+        numbers); anything else goes through check_vector first; a bad number or quaternion the
+        kernel finds is then named by check_vector. (Written out, not in helpers: this is the
+        per-call path from Python, a few microseconds.)"""
+        nq, nv = self.nq, self.nv
+        if not (q.__class__ is _ND and q.dtype is _F8 and q.strides == _S8 and q.size == nq):
+            q = self._q(q)
+        if not (v.__class__ is _ND and v.dtype is _F8 and v.strides == _S8 and v.size == nv):
+            v = self._v(v)
+        if u is None:
+            u = self._u0
+        elif not (u.__class__ is _ND and u.dtype is _F8 and u.strides == _S8 and u.size == nv):
+            u = self._v(u, "u")
         info = self._info
         F, I, L = self._row
-        if _arena.solve(F, I, L, q, v, u, opts, ydd, info, fout) != _arena.SOLVED:
+        if _arena_solve(F, I, L, q, v, u, opts, ydd, info, fout):
             self._q(q), self._v(v), self._v(u, "u")
             raise ModelError("q, v, u: not finite, or a zero base quaternion")  # the checks above name it
-        if info[_fr.INFO_STATUS] == _fr.NOT_SPD:
+        if info[_INFO_STATUS] == _NOT_SPD:
             raise NumericalError("Z is not positive definite at this state (degenerate model or blown-up state)")
         return info
-
-    def _v_u(self, u):
-        return self._v(u, "u")
 
     def _out(self, out, n, name="out"):
         if out is None:
@@ -228,7 +231,7 @@ class Robot:
         """Generalized accelerations ``y_ddot`` (eq. 97) for applied generalized forces ``u``
         (``f_e``: N on translations, N m on rotations, per entry of v; default zero), without
         friction. ``out``: an array of nv floats to write into (else a new one)."""
-        out = self._out(out, self.nv)
+        out = np.empty(self.nv) if out is None else self._out(out, self.nv)
         self._solve(q, v, u, self._opts_off, out, self._no_outputs)
         return out
 
