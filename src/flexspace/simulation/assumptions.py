@@ -1,7 +1,8 @@
 """Is the model inside its assumptions? Checks that turn into warnings of a run, with the numbers.
 
 - **Step against the highest mode** (before an RK4 run): classical RK4 is stable for
-  ``dt omega_max <= 2.78`` on an undamped mode; ``omega_max`` is the highest frequency of the
+  ``dt omega_max <= 2.78`` on an undamped mode (the warning names that dt and the implicit
+  method, which is stable at any dt); ``omega_max`` is the highest frequency of the
   model linearised at the initial state (mass matrix and the stiffness ``-d(z + f_s)/dq`` by central
   differences; spin stiffening and softening at the initial speeds included).
 - **Small deformation** (after a run): a beam's tip deflection beyond ``DEFLECTION_LIMIT`` of its
@@ -75,7 +76,8 @@ def step_warning(robot, dt: float, q0=None, v0=None) -> str | None:
     good = STEP_MARGIN * RK4_STABILITY / w
     return (f"dt = {dt:.3g} s is above RK4's stability limit {RK4_STABILITY / w:.3g} s for the highest mode "
             f"({w / (2 * np.pi):.4g} Hz, omega = {w:.4g} rad/s, at the initial state): the run will blow up; "
-            f"use dt <= {good:.3g} s")
+            f"RK4 is stable for dt <= {RK4_STABILITY / w:.3g} s, use dt <= {good:.3g} s, or method='implicit' "
+            f"(generalized-alpha, stable at any dt; it damps the modes the step cannot resolve, rho_inf)")
 
 
 def deflection_warnings(robot, q: np.ndarray, t: np.ndarray) -> list[str]:

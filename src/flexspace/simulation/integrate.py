@@ -519,7 +519,8 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
              sample_dt: float | None = None, rtol: float = 1e-9, atol: float = 1e-11,
              max_speed: float = 1e4, friction: str = "auto", friction_tol: float = 1e-12,
              friction_maxit: int = 50, strict_friction: bool = False, progress=None,
-             kink_substeps: int = 1, motion: dict | None = None) -> SimulationResult:
+             kink_substeps: int = 1, motion: dict | None = None, rho_inf: float = 0.8,
+             newton_tol: float = 1e-8, newton_maxit: int = 25) -> SimulationResult:
     """Integrate the robot from ``(q0, v0)`` (default: neutral, at rest) for ``t_end`` s.
 
     ``inputs``: None (no applied force), an array (constant ``f_e``, length nv), a
@@ -534,9 +535,16 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     acceleration is imposed and the force that does it is solved for at every stage;
     ``result.u`` holds every applied force, so its column of a prescribed coordinate is the
     force (N) or torque (N m) of the motion (plus any input on it). The path sets their initial
-    values; ``q0``/``v0`` there are ignored. ``method``: ``"rk4"`` (fixed step ``dt``, compiled) or a SciPy method
-    name (adaptive; ``rtol``/``atol``; no friction). Samples every ``sample_dt`` s
-    (default: ``dt`` for RK4, 0.01 s adaptive).
+    values; ``q0``/``v0`` there are ignored. ``method``: ``"rk4"`` (fixed step ``dt``, compiled),
+    ``"implicit"`` (alias ``"generalized-alpha"``: fixed step ``dt``, compiled; for stiff models,
+    whose highest mode makes RK4 need a tiny step; simulation/implicit.py, docs/integrators.md) or a
+    SciPy method name (adaptive; ``rtol``/``atol``; no friction). Samples every ``sample_dt`` s
+    (default: ``dt`` for the fixed-step methods, 0.01 s adaptive). The implicit method's
+    ``rho_inf`` in [0, 1] is its spectral radius at infinity (1: no numerical damping, the
+    trapezoidal rule; lower damps the modes above the step's resolution more), ``newton_tol`` the
+    tolerance of its Newton correction relative to the accelerations, ``newton_maxit`` the
+    iterations allowed per attempt; it runs inputs, tables, callables and controllers (sampled
+    and held as with RK4) and friction, not prescribed ``motion`` nor ``kink_substeps``.
 
     ``friction``: ``"auto"`` (``"implicit"`` when the robot has friction joints),
     ``"implicit"`` (the load-friction loop solved at every evaluation to
@@ -562,6 +570,18 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     if not isinstance(friction, str) or friction not in modes:
         raise ModelError(f"friction: must be one of {', '.join(modes)}, not {friction!r}")
     fmode = modes[friction]
+    if isinstance(method, str) and method in ("implicit", "generalized-alpha"):
+        from flexspace.simulation.implicit_driver import simulate_implicit
+
+        if motion:
+            raise ModelError("motion: prescribed motion runs with method='rk4' (the implicit method does not "
+                             "impose it)")
+        if kink_substeps != 1:
+            raise ModelError(f"kink_substeps: an RK4 option; the implicit method takes none (got {kink_substeps!r})")
+        res = simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fmode, friction_tol,
+                                friction_maxit, strict_friction, progress, table, rho_inf, newton_tol, newton_maxit)
+        res.warnings = control_warnings(inputs) + deflection_warnings(robot, res.q, res.t)
+        return res
     if method == "rk4":
         sample_dt = dt if sample_dt is None else sample_dt
         nsteps, every = check_timing(t_end, dt, sample_dt)
@@ -579,9 +599,11 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         res.warnings = before + deflection_warnings(robot, res.q, res.t)
         return res
     if motion or table is not None:
-        raise ModelError("motion, inputs: prescribed motion and input tables run with method='rk4' (the compiled loop)")
+        raise ModelError("motion, inputs: prescribed motion and input tables run with method='rk4' (the compiled loop; "
+                         "tables also with method='implicit')")
     if not isinstance(method, str) or method not in _METHODS_ADAPTIVE:
-        raise ModelError(f"method: unknown method {method!r} (rk4 or one of {', '.join(_METHODS_ADAPTIVE)})")
+        raise ModelError(f"method: unknown method {method!r} (rk4, implicit (alias generalized-alpha) or one of "
+                         f"{', '.join(_METHODS_ADAPTIVE)})")
     if fmode != OFF:
         raise ModelError("friction: adaptive methods run without friction here (stick-slip needs the fixed-step "
                          "integrator's event handling); use method='rk4' or friction='off'")

@@ -1,0 +1,481 @@
+"""Compiled generalized-alpha integrator for stiff flexible models (issue 18 item 2).
+
+The method of Chung & Hulbert (1993) in the form of Arnold & Bruls (2007) for the second-order
+ODE ``y_ddot = F(t, q, v)`` of the forward dynamics (``Z y_ddot = z + f_s + f_e`` with the
+load-friction loop inside, friction.friction_solve), on the Lie group of the free base's attitude
+(Bruls, Cardona & Arnold 2012). Per step ``h`` from ``(q_n, v_n, xdd_n, a_n)``:
+
+    (1 - alpha_m) a_{n+1} + alpha_m a_n = (1 - alpha_f) xdd_{n+1} + alpha_f xdd_n
+    Delta   = h v_n + h^2 (1/2 - beta) a_n + h^2 beta a_{n+1}       (in v coordinates)
+    q_{n+1} = q_n (+) Delta                                       (exp map on the attitude)
+    v_{n+1} = v_n + h (1 - gamma) a_n + h gamma a_{n+1}
+    xdd_{n+1} = F(t_{n+1}, q_{n+1}, v_{n+1})
+
+with ``a`` the algorithmic acceleration and ``xdd`` the true one. From the spectral radius at
+infinity ``rho_inf`` in [0, 1] (Chung & Hulbert 1993, eq. 25):
+
+    alpha_m = (2 rho_inf - 1) / (rho_inf + 1),  alpha_f = rho_inf / (rho_inf + 1),
+    gamma = 1/2 + alpha_f - alpha_m,  beta = 1/4 (gamma + 1/2)^2
+
+(second order for every rho_inf; rho_inf = 1: alpha_m = alpha_f = 1/2, a_n = xdd_n and the
+scheme is the trapezoidal rule, no numerical damping).
+
+Unknown: ``y = xdd_{n+1}``. Newton on ``r(y) = y - F(q_{n+1}(y), v_{n+1}(y))`` with the
+iteration matrix ``S = dr/dy = I - beta' dF/dq - gamma' dF/dv``, ``beta' = h^2 beta (1 -
+alpha_f)/(1 - alpha_m)``, ``gamma' = h gamma (1 - alpha_f)/(1 - alpha_m)``, formed by forward
+differences of ``r`` itself: column ``j`` perturbs ``y_j`` by ``eps_j``, which moves ``q`` along
+the tangent direction ``j`` through the same group map as the step and ``v_j`` by ``gamma'
+eps_j`` (one evaluation per column). ``S`` is LU-factored (partial pivoting) and kept across
+steps (modified Newton); it is formed again when the iteration contracts slower than
+``REFRESH_RATE`` or does not converge, at the current iterate. Converged when
+``max|dy| <= tol max(max|y|, max|xdd_n|)``.
+
+The first-order LuGre bristle states go with backward Euler in the same step: ``z_dot = v_s -
+sigma0 |v_s| z / g(v_s)`` is affine in ``z``, so ``z_{n+1} = (z_n + h v_s) / (1 + h sigma0 |v_s| /
+g(v_s))`` at ``v_s`` of ``v_{n+1}`` (L-stable; first order in ``z``).
+
+Stick-slip as in rk4_segment: at each step start, friction joints that are held with a nonzero
+slip rate, or whose slip rate changed sign over the last step, get it zeroed by an internal
+impulse (friction.stick_impulse); after an impulse that changed a slip rate beyond the joint's
+``stick_velocity`` the history restarts consistently (``a_n = xdd_n = F(q_n, v_n)``). A step
+whose Newton iteration fails while a slipping joint's slip rate changes sign inside it (Coulomb
+friction has no root there) is redone with those joints stopped at the step start (impulse, restart).
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+from numba import njit
+
+from flexspace.dynamics.friction import (INFO_STATUS, LAGGED, LUGRE, NOT_SPD, OFF, STUCK, lugre_g, stick_impulse,
+                                         surface_speed)
+from flexspace.dynamics.jit import internal
+from flexspace.model.compiled import FR_SIG0, FR_STICK, FR_VSTICK, FREE
+from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, N_ACC, State, _copy, _normalize_quaternions,
+                                            _rhs, _track)
+from flexspace.dynamics.friction import friction_outputs
+
+NEWTON_FAILED = 5  # the failure code of a step whose Newton iteration did not converge (after rk4's 1-4)
+REFRESH_RATE = 0.5  # contraction max|dy_k| / max|dy_{k-1}| above which a kept iteration matrix is formed again
+FRICTION_RETRIES = 3  # redos of one step with joints stopped at its start (a slip rate through zero inside it)
+
+# Run counters after integrate's ACC_* (run_counters): the implicit method's
+ACC_JACOBIANS = N_ACC + 0  # iteration matrices formed
+ACC_NEWTON_ITER = N_ACC + 1  # Newton iterations, summed over the steps
+ACC_NEWTON_MAX = N_ACC + 2  # largest Newton iteration count of a step
+ACC_FRICTION_REDOS = N_ACC + 3  # steps redone with joints stopped at their start
+ACC_RESTARTS = N_ACC + 4  # consistent restarts of the history (a_n = xdd_n) after stick impulses
+ACC_FAIL_CORRECTION = N_ACC + 5  # at a Newton failure: the last correction max|dy| / scale
+ACC_FAIL_ITER = N_ACC + 6  # at a Newton failure: the iterations of the last attempt
+ACC_FAIL_CROSSING = N_ACC + 7  # at a Newton failure: 1 if a friction joint's slip rate changed sign in the step
+N_ACC_GA = N_ACC + 8
+
+# Options fixed for a run: the step dt (s), a sample every ``every`` steps, the blow-up speed limit
+# max_speed, the friction loop's FrictionOptions, the method's alpha_m, alpha_f, beta, gamma, the
+# Newton tolerance (relative to the accelerations) and its iteration limit per attempt.
+GAOptions = namedtuple("GAOptions", ["dt", "every", "max_speed", "friction", "alpha_m", "alpha_f", "beta", "gamma",
+                                     "tol", "max_iter"])
+
+# Work arrays of ga_segment, allocated once per run (compiled without reference counting):
+# the step start qn, vn, zn; the history xdd (true accelerations at t_n) and a (algorithmic ones);
+# the iterate y, residual r, correction dy, the tangent increment delta; the trial state qt, vt, zt
+# and its rate dq, dv, dz; the iteration matrix S (LU factors) with pivots piv; u, info, hit as in
+# rk4; flags[FLAG_HISTORY] (xdd, a valid), flags[FLAG_MATRIX] (S valid); the recorded sample's
+# evaluation rq, rv, rz, ru, rinfo.
+GABuffers = namedtuple("GABuffers", [
+    "qn", "vn", "zn", "xdd", "a", "y", "r", "dy", "delta", "qt", "vt", "zt", "dq", "dv", "dz",
+    "S", "piv", "u", "info", "hit", "flags", "rq", "rv", "rz", "ru", "rinfo"])
+FLAG_HISTORY, FLAG_MATRIX = 0, 1
+
+
+def ga_parameters(rho_inf: float) -> tuple[float, float, float, float]:
+    """``(alpha_m, alpha_f, beta, gamma)`` of Chung & Hulbert (1993) for the spectral radius at
+    infinity ``rho_inf`` in [0, 1]."""
+    r = float(rho_inf)
+    am = (2.0 * r - 1.0) / (r + 1.0)
+    af = r / (r + 1.0)
+    gamma = 0.5 + af - am
+    beta = 0.25 * (gamma + 0.5) ** 2
+    return am, af, beta, gamma
+
+
+def ga_buffers(nq: int, nv: int, nz: int) -> GABuffers:
+    """Work arrays of :func:`ga_segment`."""
+    e = np.empty
+    return GABuffers(qn=e(nq), vn=e(nv), zn=e(nz), xdd=np.zeros(nv), a=np.zeros(nv), y=np.zeros(nv), r=np.zeros(nv),
+                     dy=np.zeros(nv), delta=np.zeros(nv), qt=e(nq), vt=e(nv), zt=e(nz), dq=e(nq), dv=e(nv),
+                     dz=e(nz), S=np.zeros((nv, nv)), piv=np.zeros(nv, np.int64), u=e(nv), info=np.zeros(4),
+                     hit=np.zeros(nz, np.int64), flags=np.zeros(2, np.int64), rq=e(nq), rv=e(nv), rz=e(nz),
+                     ru=e(nv), rinfo=np.zeros(4))
+
+
+@internal
+def _dynamics(m, w, x, inp, t, fopt, dx, u, info):
+    """integrate._rhs compiled once (the one site where the dynamics is inlined): the state
+    rate at ``x`` into ``dx``; False if Z is not positive definite (or a prescribed motion
+    failed)."""
+    return _rhs(m, w, x, inp, t, fopt, dx, u, info)
+
+
+@internal
+def group_add(m, q, delta, out):
+    """``out = q (+) delta``: ``q`` moved by the tangent increment ``delta`` (v coordinates). The
+    identity map on every coordinate but a free body's attitude, which turns by the rotation
+    vector ``delta`` (absolute frame, as the angular velocity in v): ``out = exp(delta) (x) q``
+    (Hamilton product, scalar first; kinematics.coordinate_rates: ``q_dot = 1/2 [0, w] (x) q``)."""
+    for i in range(m.parent.size):
+        qs = m.qstart[i]
+        vs = m.vstart[i]
+        if m.jtype[i] == FREE:
+            for k in range(3):
+                out[qs + k] = q[qs + k] + delta[vs + k]
+            wx, wy, wz = delta[vs + 3], delta[vs + 4], delta[vs + 5]
+            th = np.sqrt(wx * wx + wy * wy + wz * wz)
+            c = np.cos(0.5 * th)
+            s = np.sin(0.5 * th) / th if th > 1e-12 else 0.5 - th * th / 48.0
+            px, py, pz = s * wx, s * wy, s * wz
+            q0, q1, q2, q3 = q[qs + 3], q[qs + 4], q[qs + 5], q[qs + 6]
+            out[qs + 3] = c * q0 - px * q1 - py * q2 - pz * q3
+            out[qs + 4] = c * q1 + px * q0 + py * q3 - pz * q2
+            out[qs + 5] = c * q2 + py * q0 + pz * q1 - px * q3
+            out[qs + 6] = c * q3 + pz * q0 + px * q2 - py * q1
+            nq_j = 7
+        else:
+            nq_j = m.nj[i]
+            for k in range(nq_j):
+                out[qs + k] = q[qs + k] + delta[vs + k]
+        for c_ in range(m.ns[i]):
+            out[qs + nq_j + c_] = q[qs + nq_j + c_] + delta[vs + m.nj[i] + c_]
+
+
+@internal
+def _trial(m, opts, buf, y):
+    """The state at ``t_{n+1}`` for the trial accelerations ``y`` (= xdd_{n+1}) from the step start
+    ``buf.qn, vn, zn`` and the history ``buf.xdd, buf.a``: ``buf.qt, vt`` by the generalized-alpha
+    formulas (module docstring), ``buf.zt`` by backward Euler on the LuGre states."""
+    h, am, af, beta, gamma = opts.dt, opts.alpha_m, opts.alpha_f, opts.beta, opts.gamma
+    delta, a, xdd, vn, vt = buf.delta, buf.a, buf.xdd, buf.vn, buf.vt
+    for r in range(vn.size):
+        a1 = ((1.0 - af) * y[r] + af * xdd[r] - am * a[r]) / (1.0 - am)
+        delta[r] = h * vn[r] + h * h * ((0.5 - beta) * a[r] + beta * a1)
+        vt[r] = vn[r] + h * ((1.0 - gamma) * a[r] + gamma * a1)
+    group_add(m, buf.qn, delta, buf.qt)
+    for k in range(buf.zt.size):
+        if m.fr_law[k] == LUGRE:
+            par = m.fr_par[k]
+            vs = surface_speed(par, vt[m.fr_v[k]])
+            buf.zt[k] = (buf.zn[k] + h * vs) / (1.0 + h * par[FR_SIG0] * abs(vs) / lugre_g(par, vs))
+        else:
+            buf.zt[k] = buf.zn[k]
+
+
+@internal
+def _residual(m, w, inp, t, opts, buf, y, r):
+    """``r = y - F(t, q_{n+1}(y), v_{n+1}(y))``; False if the evaluation failed (Z not positive
+    definite; ``buf.info``)."""
+    _trial(m, opts, buf, y)
+    ok = _dynamics(m, w, State(buf.qt, buf.vt, buf.zt), inp, t, opts.friction, State(buf.dq, buf.dv, buf.dz),
+                   buf.u, buf.info)
+    for k in range(r.size):
+        r[k] = y[k] - buf.dv[k]
+    return ok
+
+
+@internal
+def lu_factor(A, piv):
+    """LU factors of the square ``A`` in place, partial pivoting (row swaps in ``piv``); False if
+    a pivot is exactly zero."""
+    n = A.shape[0]
+    for k in range(n):
+        p = k
+        big = abs(A[k, k])
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > big:
+                big = abs(A[i, k])
+                p = i
+        piv[k] = p
+        if big == 0.0:
+            return False
+        if p != k:
+            for j in range(n):
+                A[k, j], A[p, j] = A[p, j], A[k, j]
+        inv = 1.0 / A[k, k]
+        for i in range(k + 1, n):
+            A[i, k] *= inv
+            f = A[i, k]
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    A[i, j] -= f * A[k, j]
+    return True
+
+
+@internal
+def lu_solve(A, piv, b):
+    """Solve ``A x = b`` in place in ``b`` with :func:`lu_factor`'s factors."""
+    n = b.size
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            b[k], b[p] = b[p], b[k]
+    for i in range(n):
+        s = b[i]
+        for j in range(i):
+            s -= A[i, j] * b[j]
+        b[i] = s
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= A[i, j] * b[j]
+        b[i] = s / A[i, i]
+
+
+@internal
+def _iteration_matrix(m, w, inp, t, opts, buf, acc):
+    """``S = dr/dy`` at ``buf.y`` by forward differences of the residual (column ``j``: ``y_j +
+    eps_j``, i.e. ``q`` moved by ``beta' eps_j`` along tangent direction ``j`` through the group
+    map, ``v_j`` by ``gamma' eps_j``), LU-factored into ``buf.S``. ``buf.r`` must hold ``r(y)``
+    on entry; it is restored. ``eps_j = sqrt(eps) max(|y_j|, max(1, |v_j|) / gamma')``. False if an
+    evaluation failed or S is singular."""
+    y, S, dy, r = buf.y, buf.S, buf.dy, buf.r
+    h, am, af, gamma = opts.dt, opts.alpha_m, opts.alpha_f, opts.gamma
+    cv = h * gamma * (1.0 - af) / (1.0 - am)
+    nv = y.size
+    for j in range(nv):
+        eps = 1.4901161193847656e-08 * max(abs(y[j]), max(1.0, abs(buf.vn[j])) / cv)
+        yj = y[j]
+        y[j] = yj + eps
+        eps = y[j] - yj  # the step as represented
+        ok = _residual(m, w, inp, t, opts, buf, y, dy)
+        acc[ACC_EVALUATIONS] += 1.0
+        y[j] = yj
+        if not ok:
+            return False
+        for i in range(nv):
+            S[i, j] = (dy[i] - r[i]) / eps
+    acc[ACC_JACOBIANS] += 1.0
+    return lu_factor(S, buf.piv)
+
+
+@internal
+def _stop_joints(m, w, x, inp, t, fopt, buf, acc, crossing):
+    """Stick impulses at the step start ``x`` (friction.stick_impulse, after an evaluation there):
+    with ``crossing`` the joints whose slip rate at the last trial state ``buf.vt`` has the other
+    sign than at the start, else the joints held with a nonzero slip rate or whose slip rate
+    changed sign since the last step start (``buf.vn`` holds it). Returns 0: none, 1: impulses
+    that stayed inside the stick band (history kept), 2: a slip rate beyond it was zeroed (the
+    history must restart), -1: the evaluation failed."""
+    v = x.v
+    hit = buf.hit
+    n = np.int64(0)
+    big = False
+    for k in range(hit.size):
+        par = m.fr_par[k]
+        if par[FR_STICK] > 0:
+            sk = v[m.fr_v[k]]
+            if crossing:
+                sel = sk * buf.vt[m.fr_v[k]] < 0.0
+            else:
+                sel = (w.fstate[k] == STUCK and sk != 0.0) or sk * buf.vn[m.fr_v[k]] < 0.0
+            if sel:
+                hit[n] = k
+                n += 1
+                if abs(sk) >= par[FR_VSTICK]:
+                    big = True
+    if n == 0:
+        return 0
+    for k in range(buf.info.size):
+        buf.info[k] = 0.0
+    if not _dynamics(m, w, x, inp, t, fopt, State(buf.dq, buf.dv, buf.dz), buf.u, buf.info):
+        return -1
+    acc[ACC_EVALUATIONS] += 1.0
+    acc[ACC_IMPULSE_LOSS] += stick_impulse(m, w, v, hit, n)
+    return 2 if big else 1
+
+
+@internal
+def _sample(m, w, x, inp, t, fopt, row, out, loss, buf):
+    """Output row ``row`` of ``out`` (integrate.SampleBuffers) as integrate._record, through
+    :func:`_dynamics`."""
+    u, info = buf.ru, buf.rinfo
+    for k in range(info.size):
+        info[k] = 0.0
+    _dynamics(m, w, x, inp, t, fopt, State(buf.rq, buf.rv, buf.rz), u, info)
+    _copy(out.q[row], x.q)
+    _copy(out.v[row], x.v)
+    _copy(out.u[row], u)
+    _copy(out.bristle[row], x.z)
+    _copy(out.info[row], info)
+    out.impulse_loss[row] = loss
+    if x.z.size > 0:
+        friction_outputs(m, w, x.v, out.friction[row])
+
+
+@internal
+def _newton(m, w, inp, t, opts, buf, acc):
+    """Newton iterations for ``buf.y`` (start: the predictor in it) at ``t = t_{n+1}``, forming
+    the iteration matrix when it is not valid (``buf.flags[FLAG_MATRIX]``) or the contraction is
+    slower than REFRESH_RATE. Returns (status, iterations): status 0 converged, 1 the evaluation
+    failed (NOT_SPD / MOTION_NOT_MET in buf.info), 2 not converged in ``opts.max_iter`` with a
+    matrix formed in this attempt, 3 not converged with an old matrix (the caller retries)."""
+    y, r, dy = buf.y, buf.r, buf.dy
+    flags = buf.flags
+    nv = y.size
+    tol, maxit = opts.tol, opts.max_iter
+    scale0 = 0.0
+    for k in range(nv):
+        scale0 = max(scale0, abs(buf.xdd[k]))
+    fresh = False
+    last = np.inf
+    for it in range(maxit):
+        for k in range(buf.info.size):
+            buf.info[k] = 0.0
+        ok = _residual(m, w, inp, t, opts, buf, y, r)
+        acc[ACC_EVALUATIONS] += 1.0
+        _track(buf.info, acc)
+        if not ok:
+            return 1, it + 1
+        if flags[FLAG_MATRIX] == 0:
+            if not _iteration_matrix(m, w, inp, t, opts, buf, acc):
+                return 1, it + 1
+            flags[FLAG_MATRIX] = 1
+            fresh = True
+            last = np.inf
+        for k in range(nv):
+            dy[k] = r[k]
+        lu_solve(buf.S, buf.piv, dy)
+        nrm = 0.0
+        scale = scale0
+        for k in range(nv):
+            y[k] -= dy[k]
+            nrm = max(nrm, abs(dy[k]))
+            scale = max(scale, abs(y[k]))
+        if not np.isfinite(nrm):
+            acc[ACC_FAIL_CORRECTION] = nrm
+            return 2 if fresh else 3, it + 1
+        if nrm <= tol * scale:
+            return 0, it + 1
+        acc[ACC_FAIL_CORRECTION] = nrm / scale if scale > 0.0 else nrm
+        if nrm > REFRESH_RATE * last:
+            if fresh and nrm > last:  # diverging with a matrix formed in this attempt
+                return 2, it + 1
+            if not fresh:
+                flags[FLAG_MATRIX] = 0  # formed again at this iterate
+        last = nrm
+    return 2 if fresh else 3, maxit
+
+
+@njit(cache=True, _nrt=False)
+def ga_segment(m, w, x, seg, inp, opts, out, acc, buf):
+    """Generalized-alpha steps (module docstring) over ``seg.nsteps`` steps from ``seg.t0``
+    (:data:`integrate.Segment`), advancing ``x`` (:data:`integrate.State`) in place and writing a
+    sample into ``out`` after every global step that is a multiple of ``opts.every`` (the run's
+    first segment first records the initial state), as integrate.rk4_segment. ``opts``:
+    :data:`GAOptions`; ``buf``: :data:`GABuffers`, which carries the history (xdd, a) and the
+    iteration matrix from one segment to the next (and in ``buf.vn`` the slip rates at the last
+    step start, for the zero-crossing test). ``acc``: N_ACC_GA run counters.
+
+    Returns ``(rows_written, steps_done, code, index)``: code 0 ok, 1 Z not positive definite,
+    2 non-finite coordinate ``index`` (q then v), 3 speed ``index`` above ``opts.max_speed``,
+    NEWTON_FAILED: Newton did not converge at the step ending at ``(step0 + steps_done + 1) dt``
+    (``index``: the coordinate of v with the largest last correction; acc[ACC_FAIL_*] say how).
+    """
+    q, v, zb = x.q, x.v, x.z
+    t0, step0, nsteps, row0 = seg.t0, seg.step0, seg.nsteps, seg.row0
+    dt, every, max_speed = opts.dt, opts.every, opts.max_speed
+    fopt = opts.friction
+    fmode = fopt.mode
+    nq, nv, nz = q.size, v.size, zb.size
+    flags = buf.flags
+    xs = State(buf.qt, buf.vt, buf.zt)
+    rows = 0
+    if step0 == 0:
+        _sample(m, w, x, inp, t0, fopt, row0, out, 0.0, buf)
+        rows = 1
+        flags[FLAG_HISTORY] = 0
+        flags[FLAG_MATRIX] = 0
+        _copy(buf.vn, v)
+    for step in range(nsteps):
+        t = t0 + step * dt
+        if fmode != OFF and nz > 0:  # held joints, joints whose slip rate changed sign: stopped (as rk4)
+            s = _stop_joints(m, w, x, inp, t, fopt, buf, acc, False)
+            if s < 0:
+                return rows, step, 1, -1
+            if s == 2:
+                flags[FLAG_HISTORY] = 0
+            if fmode == LAGGED:
+                for k in range(nz):
+                    for c in range(6):
+                        w.fWprev[k, c] = w.fW[k, c]
+        redo = 0
+        while True:
+            if flags[FLAG_HISTORY] == 0:  # consistent start: a_n = xdd_n = F(q_n, v_n)
+                for k in range(buf.info.size):
+                    buf.info[k] = 0.0
+                if not _dynamics(m, w, x, inp, t, fopt, State(buf.dq, buf.dv, buf.dz), buf.u, buf.info):
+                    return rows, step, 1 if buf.info[INFO_STATUS] == NOT_SPD else 4, -1
+                acc[ACC_EVALUATIONS] += 1.0
+                _copy(buf.xdd, buf.dv)
+                _copy(buf.a, buf.dv)
+                flags[FLAG_HISTORY] = 1
+                acc[ACC_RESTARTS] += 1.0
+            _copy(buf.qn, q)
+            _copy(buf.vn, v)
+            _copy(buf.zn, zb)
+            _copy(buf.y, buf.xdd)  # predictor: the last accelerations
+            status, its = _newton(m, w, inp, t + dt, opts, buf, acc)
+            if status == 3:  # an old matrix: once more from the predictor with a new one
+                flags[FLAG_MATRIX] = 0
+                _copy(buf.y, buf.xdd)
+                status, its2 = _newton(m, w, inp, t + dt, opts, buf, acc)
+                its += its2
+            acc[ACC_NEWTON_ITER] += its
+            acc[ACC_NEWTON_MAX] = max(acc[ACC_NEWTON_MAX], float(its))
+            if status == 0:
+                break
+            if status == 1 and buf.info[INFO_STATUS] == NOT_SPD and fmode == OFF:
+                return rows, step, 1, -1
+            crossing = False
+            if fmode != OFF and nz > 0 and redo < FRICTION_RETRIES:
+                s = _stop_joints(m, w, x, inp, t, fopt, buf, acc, True)
+                if s < 0:
+                    return rows, step, 1, -1
+                crossing = s > 0
+            if crossing:  # a slip rate through zero inside the step: stopped at its start, the step redone
+                redo += 1
+                acc[ACC_FRICTION_REDOS] += 1.0
+                flags[FLAG_HISTORY] = 0
+                flags[FLAG_MATRIX] = 0
+                continue
+            acc[ACC_FAIL_ITER] = its
+            acc[ACC_FAIL_CROSSING] = 1.0 if redo > 0 else 0.0
+            if status == 1:
+                return rows, step, 1 if buf.info[INFO_STATUS] == NOT_SPD else 4, -1
+            big = 0
+            for k in range(nv):
+                if abs(buf.dy[k]) > abs(buf.dy[big]):
+                    big = k
+            return rows, step, NEWTON_FAILED, big
+        # accept: the state at y; the history moves on
+        _trial(m, opts, buf, buf.y)
+        am, af = opts.alpha_m, opts.alpha_f
+        for r in range(nv):
+            buf.a[r] = ((1.0 - af) * buf.y[r] + af * buf.xdd[r] - am * buf.a[r]) / (1.0 - am)
+            buf.xdd[r] = buf.y[r]
+        _copy(q, xs.q)
+        _copy(v, xs.v)
+        _copy(zb, xs.z)
+        _normalize_quaternions(m, q)
+        for k in range(nq):
+            if not np.isfinite(q[k]):
+                return rows, step + 1, 2, k
+        for k in range(nv):
+            if not np.isfinite(v[k]):
+                return rows, step + 1, 2, nq + k
+            if abs(v[k]) > max_speed:
+                return rows, step + 1, 3, k
+        if (step0 + step + 1) % every == 0:
+            _sample(m, w, x, inp, t0 + (step + 1) * dt, fopt, row0 + rows, out, acc[ACC_IMPULSE_LOSS], buf)
+            rows += 1
+    return rows, nsteps, 0, -1

@@ -1,0 +1,133 @@
+"""The Python side of ``simulate(method="implicit")``: argument checks, the run in wall-time-bounded
+chunks of the compiled generalized-alpha kernel (simulation/implicit.py), and its result.
+
+Kept out of the kernels' file on purpose: the compiled-kernel cache is keyed by a hash of every
+source file that holds kernels (flexspace/__init__.py), so a change here recompiles nothing.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from flexspace.dynamics.friction import IMPLICIT, OFF, STUCK, friction_options
+from flexspace.errors import ModelError
+from flexspace.model.compiled import workspace
+from flexspace.simulation.integrate import (Segment, SineInput, State, _Chunks, _number, _result, check_memory,
+                                            check_multiple, check_timing, inputs_record, sample_buffers, sine_table)
+from flexspace import _ga_dev as K  # DEV
+
+IMPLICIT_NAMES = ("implicit", "generalized-alpha")
+RHO_INF_DEFAULT = 0.8
+
+
+def check_implicit_arguments(rho_inf, newton_tol, newton_maxit) -> tuple[float, float, int]:
+    """``rho_inf`` in [0, 1], ``newton_tol`` > 0 (below 1), ``newton_maxit`` an integer >= 2;
+    ModelError naming the argument."""
+    r = _number("rho_inf", rho_inf)
+    if not 0.0 <= r <= 1.0:
+        raise ModelError(f"rho_inf: the spectral radius at infinity must be in [0, 1] (1: no numerical damping, "
+                         f"0: the most), got {r:g}")
+    tol = _number("newton_tol", newton_tol, positive=True)
+    if tol >= 1.0:
+        raise ModelError(f"newton_tol: the Newton tolerance is relative to the accelerations and must be < 1, got {tol:g}")
+    if isinstance(newton_maxit, bool) or not isinstance(newton_maxit, (int, np.integer)) or newton_maxit < 2:
+        raise ModelError(f"newton_maxit: must be an integer >= 2, not {newton_maxit!r}")
+    return r, tol, int(newton_maxit)
+
+
+def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fmode, ftol, fmaxit, strict, progress,
+                      table=None, rho_inf=RHO_INF_DEFAULT, newton_tol=1e-8, newton_maxit=25):
+    """Run the generalized-alpha kernel (arguments checked by integrate.simulate but for the
+    method's own). Returns the SimulationResult, as the RK4 run gives it, with stats of the
+    method (iteration matrices formed, Newton iterations, friction redos)."""
+    rho_inf, newton_tol, newton_maxit = check_implicit_arguments(rho_inf, newton_tol, newton_maxit)
+    sample_dt = dt if sample_dt is None else sample_dt
+    nsteps, every = check_timing(t_end, dt, sample_dt)
+    check_memory(robot, nsteps // every + 1)
+    if isinstance(fmaxit, bool) or int(fmaxit) != fmaxit or fmaxit < 1:
+        raise ModelError(f"friction_maxit: must be an integer >= 1, not {fmaxit!r}")
+    if getattr(inputs, "control_dt", None) is not None:
+        check_multiple("control_dt", inputs.control_dt, "dt", dt)
+    m = robot.model
+    nf = m.fr_body.size
+    nout = nsteps // every + 1
+    out = sample_buffers(nout, robot.nq, robot.nv, nf)
+    acc = np.zeros(K.N_ACC_GA)
+    am, af, beta, gamma = K.ga_parameters(rho_inf)
+    opts = K.GAOptions(float(dt), int(every), float(max_speed), friction_options(fmode, ftol, int(fmaxit)),
+                       am, af, beta, gamma, float(newton_tol), int(newton_maxit))
+    w = workspace(m)
+    buf = K.ga_buffers(robot.nq, robot.nv, nf)
+    q, v = q0.copy(), v0.copy()
+    x = State(q, v, np.zeros(nf))
+    zero = np.zeros(robot.nv)
+    sine = isinstance(inputs, SineInput)
+    hold = max(1, int(round(getattr(inputs, "control_dt", dt) / dt))) if not sine else nsteps
+    needs_friction = getattr(inputs, "needs_friction", False)
+    u_prev = np.zeros(robot.nv)
+
+    def u_at(t):
+        if not needs_friction:
+            return np.asarray(inputs(t, q, v), float)
+        ff = None
+        if nf and fmode != OFF:  # as the RK4 run: the friction at this state under the held input
+            d = robot.friction_dynamics(q, v, u_prev, mode="implicit" if fmode == IMPLICIT else "lagged",
+                                        previous_loads=w.fWprev.copy())
+            ff = robot.friction_actuation() @ np.where(d["state"] == STUCK, 0.0, d["torque"])
+        return np.asarray(inputs(t, q, v, ff), float)
+
+    base = inputs_record(sine_table(zero, zero, zero, zero), robot.nv, table, None)
+    first = base._replace(sine=inputs.table(robot.nv) if sine else sine_table(u_at(0.0), zero, zero, zero))
+    chunks = _Chunks()
+    rows, step, code, idx = 0, 0, 0, -1
+    input_error = ""
+    k = 0
+    with chunks:
+        while k < nsteps and not code and not chunks.stop:
+            n = min(chunks.size() if sine else hold, nsteps - k)
+            try:
+                inp = first if (k == 0 or sine) else base._replace(sine=sine_table(u_at(k * dt), zero, zero, zero))
+            except ModelError as err:
+                input_error = str(err)
+                break
+            if not sine:
+                u_prev = inp.sine.u0
+            chunks.start()
+            seg = Segment(float(k * dt), int(k), int(n), int(rows))
+            r, s_done, code, idx = K.ga_segment(m, w, x, seg, inp, opts, out, acc, buf)
+            chunks.done(n)
+            rows += r
+            step = k + s_done
+            k += n
+            if progress is not None:
+                progress(step * dt, nsteps * dt)
+    newton = code == K.NEWTON_FAILED
+    res = _result(robot, nf, nout, every, dt, rows, step, 0 if newton else code, idx, acc, strict, out,
+                  interrupted=chunks.stop and step < nsteps, input_error=input_error)
+    if newton:
+        res.status, res.message = "failed", newton_message(robot, (step + 1) * dt, dt, idx, acc, opts)
+    n_steps = max(int(step), 1)
+    res.stats.update(method="implicit", rho_inf=rho_inf, alpha_m=am, alpha_f=af, beta=beta, gamma=gamma,
+                     newton_tol=newton_tol, iteration_matrices=int(acc[K.ACC_JACOBIANS]),
+                     newton_iterations=int(acc[K.ACC_NEWTON_ITER]),
+                     newton_mean_iterations=float(acc[K.ACC_NEWTON_ITER] / n_steps),
+                     newton_max_iterations=int(acc[K.ACC_NEWTON_MAX]),
+                     friction_redos=int(acc[K.ACC_FRICTION_REDOS]), history_restarts=int(acc[K.ACC_RESTARTS]))
+    return res
+
+
+def newton_message(robot, t, dt, idx, acc, opts) -> str:
+    """The message of a step whose Newton iteration did not converge (ga_segment's NEWTON_FAILED)."""
+    label = robot.v_labels[idx] if 0 <= idx < robot.nv else "?"
+    corr = acc[K.ACC_FAIL_CORRECTION]
+    its = int(acc[K.ACC_FAIL_ITER])
+    head = (f"Newton did not converge in the implicit step to t = {t:.6g} s: after {its} iterations with a new "
+            f"iteration matrix the correction was still {corr:.3g} of the accelerations (largest on '{label}'; "
+            f"newton_tol = {opts.tol:g})")
+    if acc[K.ACC_FAIL_CROSSING]:
+        cause = ("; a friction joint's slip rate kept changing sign inside the step after it was stopped at the "
+                 "step start: use a smaller dt")
+    else:
+        cause = (f"; the step dt = {dt:g} s is too large for the model's nonlinearity there: use a smaller dt "
+                 "(or raise newton_maxit)")
+    return head + cause + "; every sample before is kept"

@@ -1,0 +1,207 @@
+"""The compiled generalized-alpha integrator (simulate(method="implicit"); simulation/implicit.py)
+against references from outside this code.
+
+1. A single-mode oscillator: a clamped beam with one cantilever mode on a fixed base, linear modal
+   body, no damping: ``x_ddot = -omega^2 x`` exactly. (a) Its samples equal the recurrence of
+   Chung & Hulbert (1993) in their own form (the alpha-weighted equation of motion on Newmark's
+   formulas, eqs. 2-4, with ``a_0`` from the equation of motion), written out here, to 1e-9 of the
+   amplitude, at omega h = 0.1, 2 and 1e4 and rho_inf = 0, 0.5, 0.8, 1; (b) at omega h = 1e4 the
+   amplitude factor per step is rho_inf (their design law: the spectral radius at infinity), to
+   2e-3, and rho_inf = 0 annihilates the mode within 3 steps; (c) at rho_inf = 1 (the trapezoidal
+   rule) ``1/2 v^2 + 1/2 omega^2 x^2`` is conserved to 1e-12 and the phase advances by exactly
+   ``2 arctan(omega h / 2)`` per step (the trapezoidal rule's phase; Hughes, The Finite Element
+   Method, 2000, §9.3), to 1e-12.
+2. Second order in dt on the paper robot (frictionless, §4.1 torques, 0.4 s) against RK4 at 1e-4 s.
+3. The stiff case: the paper robot with 12 cantilever modes per plane (highest mode ~1.6 kHz):
+   RK4 blows up at dt = 2.5e-4 s; the implicit method at dt = 1 ms over the 2 s of §4.1 stays within
+   0.01 deg of RK4 at dt = 5e-5 s (tests/data/implicit_refs.npz, scripts/implicit_references.py).
+4. Friction on: the paper §4.2 run (sine torques, load-dependent Coulomb friction, 2 s) against RK4
+   at dt = 5e-5 s (the same file).
+5. Bad input: one-line ModelError naming the argument.
+
+Every tolerance is a ceiling; the measured value is stated next to it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import flexspace
+from flexspace.errors import ModelError
+
+DATA = Path(__file__).parent / "data" / "implicit_refs.npz"
+TORQUES = np.array([100.0, 100.0, 100.0, 1.0, 1.0, 0.1])
+
+
+def oscillator():
+    d = {"gravity": [0.0, 0.0, 0.0],
+         "bodies": [{"name": "base", "type": "rigid", "mass": 10.0, "inertia": [1, 1, 1]},
+                    {"name": "beam", "type": "beam", "length": 2.0, "rhoA": 8.0, "EIy": 5000.0, "EIz": 8000.0,
+                     "modes_y": 1, "modes_z": 0, "damping_ratio": 0.0, "basis": "cantilever",
+                     "geometric_stiffening": False}],
+         "joints": [{"name": "ground", "type": "fixed", "child": "base"},
+                    {"name": "clamp", "type": "fixed", "parent": "base", "child": "beam", "at": [0.5, 0, 0]}]}
+    r = flexspace.robot_from_dict(d)
+    M = r.mass_matrix(np.zeros(1))[0, 0]
+    k = -(r.bias_forces(np.array([1e-3]), np.zeros(1)) - r.bias_forces(np.array([-1e-3]), np.zeros(1)))[0] / 2e-3
+    return r, float(np.sqrt(k / M))
+
+
+@pytest.fixture(scope="module")
+def osc():
+    return oscillator()
+
+
+def chung_hulbert(omega, h, rho, x0, n):
+    """x_n, v_n of Chung & Hulbert (1993) for x_ddot = -omega^2 x: (1 - a_m) a_{n+1} + a_m a_n =
+    -omega^2 ((1 - a_f) x_{n+1} + a_f x_n) with Newmark's x_{n+1} = x_n + h v_n + h^2 ((1/2 - beta)
+    a_n + beta a_{n+1}), v_{n+1} = v_n + h ((1 - gamma) a_n + gamma a_{n+1}); eq. 25 for the
+    parameters; a_0 = -omega^2 x_0."""
+    am, af = (2 * rho - 1) / (rho + 1), rho / (rho + 1)
+    g = 0.5 - am + af
+    b = 0.25 * (1 - am + af) ** 2
+    w2 = omega ** 2
+    x, v, a = x0, 0.0, -w2 * x0
+    X, V = [x], [v]
+    for _ in range(n):
+        pred = x + h * v + h * h * (0.5 - b) * a
+        a1 = -(am * a + w2 * ((1 - af) * pred + af * x)) / ((1 - am) + (1 - af) * w2 * h * h * b)
+        x, v, a = pred + h * h * b * a1, v + h * ((1 - g) * a + g * a1), a1
+        X.append(x)
+        V.append(v)
+    return np.array(X), np.array(V)
+
+
+def run_osc(r, omega, Omega, rho, n, x0=0.01):
+    h = Omega / omega
+    res = flexspace.simulate(r, n * h, q0=np.array([x0]), dt=h, friction="off", method="implicit", rho_inf=rho,
+                             newton_tol=1e-14, max_speed=1e30)
+    assert res.ok, res.message
+    return res.q[:, 0], res.v[:, 0]
+
+
+@pytest.mark.parametrize("rho", [0.0, 0.5, 0.8, 1.0])
+@pytest.mark.parametrize("Omega", [0.1, 2.0, 1e4])
+def test_oscillator_is_chung_hulbert(osc, rho, Omega):
+    r, omega = osc
+    x, v = run_osc(r, omega, Omega, rho, 40)
+    X, V = chung_hulbert(omega, Omega / omega, rho, 0.01, 40)
+    assert np.abs(x - X).max() <= 1e-9 * 0.01, np.abs(x - X).max()  # measured: <= 2e-17 m
+    assert np.abs(v - V).max() <= 1e-9 * 0.01 * omega, np.abs(v - V).max()
+
+
+@pytest.mark.parametrize("rho", [0.5, 0.8])
+def test_high_frequency_amplitude_factor_is_rho_inf(osc, rho):
+    """At omega h = 1e4 the sequence obeys a 3-term recurrence whose largest root has |.| = rho_inf."""
+    r, omega = osc
+    x, v = run_osc(r, omega, 1e4, rho, 24)
+    A = np.column_stack([x[2:-1], x[1:-2], x[:-3]])
+    c = np.linalg.lstsq(A, x[3:], rcond=None)[0]
+    roots = np.roots([1.0, -c[0], -c[1], -c[2]])
+    assert abs(np.abs(roots).max() - rho) <= 2e-3, roots  # measured: 
+
+
+def test_rho_zero_annihilates_the_mode(osc):
+    r, omega = osc
+    x, v = run_osc(r, omega, 1e4, 0.0, 6)
+    assert np.abs(x[3:]).max() <= 1e-3 * 0.01, x  # measured:
+
+
+@pytest.mark.parametrize("Omega", [0.05, 0.5, 3.0, 100.0])
+def test_trapezoidal_conserves_energy_and_has_its_phase(osc, Omega):
+    r, omega = osc
+    n = 1000
+    x, v = run_osc(r, omega, Omega, 1.0, n)
+    E = 0.5 * v ** 2 + 0.5 * (omega * x) ** 2
+    assert np.abs(E / E[0] - 1).max() <= 1e-12, np.abs(E / E[0] - 1).max()  # measured:
+    z = omega * x - 1j * v  # turns by -phase per step: x = A cos(n phase)
+    step = np.angle(z[1:] / z[:-1])
+    assert np.abs(step - 2 * np.arctan(Omega / 2)).max() <= 1e-12, np.abs(step - 2 * np.arctan(Omega / 2)).max()
+
+
+# ------------------------------------------------------------------------------------------------
+# The paper robot
+
+def paper(modes=1):
+    import copy
+    import tomllib
+
+    from flexspace.model import preset_path
+
+    data = copy.deepcopy(tomllib.loads(preset_path("paper").read_text()))
+    for b in data["bodies"]:
+        if b["type"] == "beam":
+            b.update(modes_y=modes, modes_z=modes)
+    return flexspace.robot_from_dict(data, f"paper, {modes} cantilever modes per plane")
+
+
+@pytest.fixture(scope="module")
+def paper1():
+    return paper(1)
+
+
+def test_second_order_on_the_paper_robot(paper1):
+    r = paper1
+    u = r.joint_actuation() @ TORQUES
+    T, sdt = 0.4, 0.02
+    ref = flexspace.simulate(r, T, inputs=u, dt=1e-4, sample_dt=sdt, friction="off")
+    assert ref.ok, ref.message
+    err = []
+    for dt in (4e-3, 2e-3, 1e-3):
+        res = flexspace.simulate(r, T, inputs=u, dt=dt, sample_dt=sdt, friction="off", method="implicit")
+        assert res.ok, res.message
+        err.append(np.abs(res.q - ref.q).max())  # every coordinate, the base quaternion included
+    order = np.log2(np.array(err[:-1]) / np.array(err[1:]))
+    assert np.all((order > 1.8) & (order < 2.3)), (err, order)  # measured:
+
+
+def test_stiff_model_at_1_ms():
+    ref = np.load(DATA)
+    r = paper(12)
+    u = r.joint_actuation() @ TORQUES
+    bad = flexspace.simulate(r, 0.2, inputs=u, dt=2.5e-4, sample_dt=0.01, friction="off")
+    assert not bad.ok and any("method='implicit'" in w for w in bad.warnings), (bad.status, bad.warnings)
+    res = flexspace.simulate(r, 2.0, inputs=u, dt=1e-3, sample_dt=0.01, friction="off", method="implicit")
+    assert res.ok, res.message
+    th = r.joint_angles(res.q)
+    err = np.degrees(np.abs(th - ref["stiff_theta"]).max())
+    assert err <= 0.01, err  # measured:
+
+
+def test_friction_against_rk4(paper1):
+    ref = np.load(DATA)
+    r = paper1
+    amp = r.joint_actuation() @ TORQUES
+    u = flexspace.SineInput(np.zeros(r.nv), amp, 2 * np.pi)
+    res = flexspace.simulate(r, 2.0, inputs=u, dt=5e-4, sample_dt=0.01, friction="implicit", method="implicit")
+    assert res.ok, res.message
+    th = r.joint_angles(res.q)
+    err = np.degrees(np.abs(th - ref["friction_theta"]).max())
+    assert err <= float(ref["friction_tol_deg"]), err  # measured:
+
+
+# ------------------------------------------------------------------------------------------------
+# Bad input
+
+@pytest.mark.parametrize("kw, name", [
+    (dict(rho_inf=1.5), "rho_inf"), (dict(rho_inf=-0.1), "rho_inf"), (dict(rho_inf=float("nan")), "rho_inf"),
+    (dict(rho_inf=float("inf")), "rho_inf"), (dict(rho_inf="0.8"), "rho_inf"), (dict(newton_tol=0.0), "newton_tol"),
+    (dict(newton_tol=float("nan")), "newton_tol"), (dict(newton_maxit=1), "newton_maxit"),
+    (dict(method="implicitt"), "method"), (dict(method="Implicit"), "method"),
+    (dict(kink_substeps=4), "kink_substeps")])
+def test_bad_arguments(osc, kw, name):
+    r, _ = osc
+    args = dict(dt=1e-3, friction="off", method="implicit") | kw
+    with pytest.raises(ModelError) as err:
+        flexspace.simulate(r, 0.01, **args)
+    msg = str(err.value)
+    assert msg.startswith(f"{name}:") and "\n" not in msg, msg
+
+
+def test_prescribed_motion_is_refused(paper1):
+    with pytest.raises(ModelError, match="^motion:"):
+        flexspace.simulate(paper1, 0.01, dt=1e-3, method="implicit",
+                           motion={"joint1.motor": lambda t: (0 * t, 0 * t, 0 * t)})
