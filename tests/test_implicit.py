@@ -5,9 +5,10 @@ against references from outside this code.
    body, no damping: ``x_ddot = -omega^2 x`` exactly. (a) Its samples equal the recurrence of
    Chung & Hulbert (1993) in their own form (the alpha-weighted equation of motion on Newmark's
    formulas, eqs. 2-4, with ``a_0`` from the equation of motion), written out here, to 1e-9 of the
-   amplitude, at omega h = 0.1, 2 and 1e4 and rho_inf = 0, 0.5, 0.8, 1; (b) at omega h = 1e4 the
-   amplitude factor per step is rho_inf (their design law: the spectral radius at infinity), to
-   2e-3, and rho_inf = 0 annihilates the mode within 3 steps; (c) at rho_inf = 1 (the trapezoidal
+   amplitude (1e-14 (1 + (omega h)^2): round-off grows with the h^2 a terms), at omega h = 0.1, 2 and
+   1e4 and rho_inf = 0, 0.5, 0.8, 1; (b) at omega h = 1e4 the amplitude factor per step (the largest
+   root of the 3-term recurrence the samples obey) is rho_inf (their design law: the spectral
+   radius at infinity), to 2.5e-3, and rho_inf = 0 annihilates the mode within 3 steps; (c) at rho_inf = 1 (the trapezoidal
    rule) ``1/2 v^2 + 1/2 omega^2 x^2`` is conserved to 1e-12 and the phase advances by exactly
    ``2 arctan(omega h / 2)`` per step (the trapezoidal rule's phase; Hughes, The Finite Element
    Method, 2000, §9.3), to 1e-12.
@@ -55,24 +56,33 @@ def osc():
     return oscillator()
 
 
-def chung_hulbert(omega, h, rho, x0, n):
-    """x_n, v_n of Chung & Hulbert (1993) for x_ddot = -omega^2 x: (1 - a_m) a_{n+1} + a_m a_n =
-    -omega^2 ((1 - a_f) x_{n+1} + a_f x_n) with Newmark's x_{n+1} = x_n + h v_n + h^2 ((1/2 - beta)
-    a_n + beta a_{n+1}), v_{n+1} = v_n + h ((1 - gamma) a_n + gamma a_{n+1}); eq. 25 for the
-    parameters; a_0 = -omega^2 x_0."""
+def chung_hulbert_matrix(rho, Omega):
+    """The one-step map of Chung & Hulbert (1993) on ``(x, h v, h^2 a)`` for x_ddot = -omega^2 x,
+    ``Omega = omega h``: (1 - a_m) a_{n+1} + a_m a_n = -omega^2 ((1 - a_f) x_{n+1} + a_f x_n) with
+    Newmark's x_{n+1} = x_n + h v_n + h^2 ((1/2 - beta) a_n + beta a_{n+1}), v_{n+1} = v_n + h ((1 -
+    gamma) a_n + gamma a_{n+1}); eq. 25 for a_m, a_f and their gamma, beta."""
     am, af = (2 * rho - 1) / (rho + 1), rho / (rho + 1)
     g = 0.5 - am + af
     b = 0.25 * (1 - am + af) ** 2
-    w2 = omega ** 2
-    x, v, a = x0, 0.0, -w2 * x0
-    X, V = [x], [v]
+    A = np.zeros((3, 3))
+    for j in range(3):
+        x, hv, h2a = np.eye(3)[j]
+        pred = x + hv + (0.5 - b) * h2a
+        a1 = -(am * h2a + Omega ** 2 * ((1 - af) * pred + af * x)) / ((1 - am) + (1 - af) * Omega ** 2 * b)
+        A[:, j] = [pred + b * a1, hv + (1 - g) * h2a + g * a1, a1]
+    return A
+
+
+def chung_hulbert(omega, h, rho, x0, n):
+    """x_n, v_n of the map above from rest at x0, a_0 = -omega^2 x_0 (from the equation of motion)."""
+    A = chung_hulbert_matrix(rho, omega * h)
+    s = np.array([x0, 0.0, -(omega * h) ** 2 * x0])
+    out = [s]
     for _ in range(n):
-        pred = x + h * v + h * h * (0.5 - b) * a
-        a1 = -(am * a + w2 * ((1 - af) * pred + af * x)) / ((1 - am) + (1 - af) * w2 * h * h * b)
-        x, v, a = pred + h * h * b * a1, v + h * ((1 - g) * a + g * a1), a1
-        X.append(x)
-        V.append(v)
-    return np.array(X), np.array(V)
+        s = A @ s
+        out.append(s)
+    out = np.array(out)
+    return out[:, 0], out[:, 1] / h
 
 
 def run_osc(r, omega, Omega, rho, n, x0=0.01):
@@ -89,8 +99,10 @@ def test_oscillator_is_chung_hulbert(osc, rho, Omega):
     r, omega = osc
     x, v = run_osc(r, omega, Omega, rho, 40)
     X, V = chung_hulbert(omega, Omega / omega, rho, 0.01, 40)
-    assert np.abs(x - X).max() <= 1e-9 * 0.01, np.abs(x - X).max()  # measured: <= 2e-17 m
-    assert np.abs(v - V).max() <= 1e-9 * 0.01 * omega, np.abs(v - V).max()
+    # round-off: the h^2 a terms carry Omega^2 x, so the bound grows with Omega^2
+    tol = 1e-14 * (1 + Omega ** 2) * 0.01
+    assert np.abs(x - X).max() <= tol, np.abs(x - X).max()  # measured: <= 3e-17 m (Omega <= 2), 4e-10 m (1e4)
+    assert np.abs(v - V).max() <= tol * omega, np.abs(v - V).max()
 
 
 @pytest.mark.parametrize("rho", [0.5, 0.8])
@@ -100,14 +112,18 @@ def test_high_frequency_amplitude_factor_is_rho_inf(osc, rho):
     x, v = run_osc(r, omega, 1e4, rho, 24)
     A = np.column_stack([x[2:-1], x[1:-2], x[:-3]])
     c = np.linalg.lstsq(A, x[3:], rcond=None)[0]
-    roots = np.roots([1.0, -c[0], -c[1], -c[2]])
-    assert abs(np.abs(roots).max() - rho) <= 2e-3, roots  # measured: 
+    radius = np.abs(np.roots([1.0, -c[0], -c[1], -c[2]])).max()
+    # the law rho(Omega -> inf) = rho_inf, less the finite-Omega bias (CH's own radius at 1e4 is
+    # 0.50168 / 0.80167, falling as Omega^(-2/3))
+    assert abs(radius - rho) <= 2.5e-3, radius  # measured: 1.7e-3
+    ch = np.abs(np.linalg.eigvals(chung_hulbert_matrix(rho, 1e4))).max()
+    assert abs(radius - ch) <= 2e-4, (radius, ch)  # measured: 6e-5
 
 
 def test_rho_zero_annihilates_the_mode(osc):
     r, omega = osc
     x, v = run_osc(r, omega, 1e4, 0.0, 6)
-    assert np.abs(x[3:]).max() <= 1e-3 * 0.01, x  # measured:
+    assert np.abs(x[3:]).max() <= 1e-6 * 0.01, x  # measured: 2e-8 of x0 (x_2 = -x0/2)
 
 
 @pytest.mark.parametrize("Omega", [0.05, 0.5, 3.0, 100.0])
@@ -116,9 +132,10 @@ def test_trapezoidal_conserves_energy_and_has_its_phase(osc, Omega):
     n = 1000
     x, v = run_osc(r, omega, Omega, 1.0, n)
     E = 0.5 * v ** 2 + 0.5 * (omega * x) ** 2
-    assert np.abs(E / E[0] - 1).max() <= 1e-12, np.abs(E / E[0] - 1).max()  # measured:
+    assert np.abs(E / E[0] - 1).max() <= 1e-12, np.abs(E / E[0] - 1).max()  # measured: <= 3.6e-13 (Omega 100)
     z = omega * x - 1j * v  # turns by -phase per step: x = A cos(n phase)
     step = np.angle(z[1:] / z[:-1])
+    # measured: <= 2e-13 rad (Omega 100), 1e-15 below
     assert np.abs(step - 2 * np.arctan(Omega / 2)).max() <= 1e-12, np.abs(step - 2 * np.arctan(Omega / 2)).max()
 
 

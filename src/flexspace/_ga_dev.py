@@ -60,6 +60,7 @@ from flexspace.dynamics.friction import friction_outputs
 NEWTON_FAILED = 5  # the failure code of a step whose Newton iteration did not converge (after rk4's 1-4)
 REFRESH_RATE = 0.5  # contraction max|dy_k| / max|dy_{k-1}| above which a kept iteration matrix is formed again
 FRICTION_RETRIES = 3  # redos of one step with joints stopped at its start (a slip rate through zero inside it)
+MAX_SUBSTEPS = 256  # a step whose Newton iteration fails is redone in up to this many substeps
 
 # Run counters after integrate's ACC_* (run_counters): the implicit method's
 ACC_JACOBIANS = N_ACC + 0  # iteration matrices formed
@@ -70,7 +71,9 @@ ACC_RESTARTS = N_ACC + 4  # consistent restarts of the history (a_n = xdd_n) aft
 ACC_FAIL_CORRECTION = N_ACC + 5  # at a Newton failure: the last correction max|dy| / scale
 ACC_FAIL_ITER = N_ACC + 6  # at a Newton failure: the iterations of the last attempt
 ACC_FAIL_CROSSING = N_ACC + 7  # at a Newton failure: 1 if a friction joint's slip rate changed sign in the step
-N_ACC_GA = N_ACC + 8
+ACC_SUBDIVIDED = N_ACC + 8  # steps redone in substeps (each doubling counts)
+ACC_MAX_SUBSTEPS = N_ACC + 9  # the most substeps a step took
+N_ACC_GA = N_ACC + 10
 
 # Options fixed for a run: the step dt (s), a sample every ``every`` steps, the blow-up speed limit
 # max_speed, the friction loop's FrictionOptions, the method's alpha_m, alpha_f, beta, gamma, the
@@ -83,10 +86,12 @@ GAOptions = namedtuple("GAOptions", ["dt", "every", "max_speed", "friction", "al
 # the iterate y, residual r, correction dy, the tangent increment delta; the trial state qt, vt, zt
 # and its rate dq, dv, dz; the iteration matrix S (LU factors) with pivots piv; u, info, hit as in
 # rk4; flags[FLAG_HISTORY] (xdd, a valid), flags[FLAG_MATRIX] (S valid); the recorded sample's
-# evaluation rq, rv, rz, ru, rinfo.
+# evaluation rq, rv, rz, ru, rinfo; the step in use h[0] (s) and the substeps of the next step nsub[0];
+# the step start q_s, v_s, z_s, xdd_s, a_s, vn_s, to redo it in substeps.
 GABuffers = namedtuple("GABuffers", [
     "qn", "vn", "zn", "xdd", "a", "y", "r", "dy", "delta", "qt", "vt", "zt", "dq", "dv", "dz",
-    "S", "piv", "u", "info", "hit", "flags", "rq", "rv", "rz", "ru", "rinfo"])
+    "S", "piv", "u", "info", "hit", "flags", "rq", "rv", "rz", "ru", "rinfo",
+    "h", "nsub", "q_s", "v_s", "z_s", "xdd_s", "a_s", "vn_s"])
 FLAG_HISTORY, FLAG_MATRIX = 0, 1
 
 
@@ -108,7 +113,8 @@ def ga_buffers(nq: int, nv: int, nz: int) -> GABuffers:
                      dy=np.zeros(nv), delta=np.zeros(nv), qt=e(nq), vt=e(nv), zt=e(nz), dq=e(nq), dv=e(nv),
                      dz=e(nz), S=np.zeros((nv, nv)), piv=np.zeros(nv, np.int64), u=e(nv), info=np.zeros(4),
                      hit=np.zeros(nz, np.int64), flags=np.zeros(2, np.int64), rq=e(nq), rv=e(nv), rz=e(nz),
-                     ru=e(nv), rinfo=np.zeros(4))
+                     ru=e(nv), rinfo=np.zeros(4), h=np.zeros(1), nsub=np.ones(1, np.int64), q_s=e(nq),
+                     v_s=e(nv), z_s=e(nz), xdd_s=np.zeros(nv), a_s=np.zeros(nv), vn_s=np.zeros(nv))
 
 
 @internal
@@ -155,7 +161,7 @@ def _trial(m, opts, buf, y):
     """The state at ``t_{n+1}`` for the trial accelerations ``y`` (= xdd_{n+1}) from the step start
     ``buf.qn, vn, zn`` and the history ``buf.xdd, buf.a``: ``buf.qt, vt`` by the generalized-alpha
     formulas (module docstring), ``buf.zt`` by backward Euler on the LuGre states."""
-    h, am, af, beta, gamma = opts.dt, opts.alpha_m, opts.alpha_f, opts.beta, opts.gamma
+    h, am, af, beta, gamma = buf.h[0], opts.alpha_m, opts.alpha_f, opts.beta, opts.gamma
     delta, a, xdd, vn, vt = buf.delta, buf.a, buf.xdd, buf.vn, buf.vt
     for r in range(vn.size):
         a1 = ((1.0 - af) * y[r] + af * xdd[r] - am * a[r]) / (1.0 - am)
@@ -239,7 +245,7 @@ def _iteration_matrix(m, w, inp, t, opts, buf, acc):
     on entry; it is restored. ``eps_j = sqrt(eps) max(|y_j|, max(1, |v_j|) / gamma')``. False if an
     evaluation failed or S is singular."""
     y, S, dy, r = buf.y, buf.S, buf.dy, buf.r
-    h, am, af, gamma = opts.dt, opts.alpha_m, opts.alpha_f, opts.gamma
+    h, am, af, gamma = buf.h[0], opts.alpha_m, opts.alpha_f, opts.gamma
     cv = h * gamma * (1.0 - af) / (1.0 - am)
     nv = y.size
     for j in range(nv):
@@ -261,8 +267,8 @@ def _iteration_matrix(m, w, inp, t, opts, buf, acc):
 @internal
 def _stop_joints(m, w, x, inp, t, fopt, buf, acc, crossing):
     """Stick impulses at the step start ``x`` (friction.stick_impulse, after an evaluation there):
-    with ``crossing`` the joints whose slip rate at the last trial state ``buf.vt`` has the other
-    sign than at the start, else the joints held with a nonzero slip rate or whose slip rate
+    with ``crossing`` the joints slipping at the start whose slip rate at the last trial state
+    ``buf.vt`` is in the stick band or has the other sign, else the joints held with a nonzero slip rate or whose slip rate
     changed sign since the last step start (``buf.vn`` holds it). Returns 0: none, 1: impulses
     that stayed inside the stick band (history kept), 2: a slip rate beyond it was zeroed (the
     history must restart), -1: the evaluation failed."""
@@ -274,8 +280,9 @@ def _stop_joints(m, w, x, inp, t, fopt, buf, acc, crossing):
         par = m.fr_par[k]
         if par[FR_STICK] > 0:
             sk = v[m.fr_v[k]]
-            if crossing:
-                sel = sk * buf.vt[m.fr_v[k]] < 0.0
+            if crossing:  # slipping at the start, at or through zero at the trial state
+                vk = buf.vt[m.fr_v[k]]
+                sel = sk != 0.0 and (sk * vk < 0.0 or abs(vk) < par[FR_VSTICK])
             else:
                 sel = (w.fstate[k] == STUCK and sk != 0.0) or sk * buf.vn[m.fr_v[k]] < 0.0
             if sel:
@@ -366,6 +373,104 @@ def _newton(m, w, inp, t, opts, buf, acc):
     return 2 if fresh else 3, maxit
 
 
+@internal
+def _advance(m, w, x, inp, t, opts, buf, acc):
+    """One step of ``buf.h[0]`` from ``x`` at ``t`` (advanced in place, with the history): stick
+    impulses at its start (as rk4), a consistent restart of the history when it is not valid,
+    Newton (once more with a new iteration matrix if an old one did not do), and a redo with the
+    joints whose slip rate reaches zero inside the step stopped at its start. Returns ``(code,
+    index)``: 0 done; 1 / 4 an evaluation failed (Z not positive definite / prescribed motion);
+    NEWTON_FAILED with the coordinate of v of the largest last correction."""
+    q, v, zb = x.q, x.v, x.z
+    h = buf.h[0]
+    fopt = opts.friction
+    fmode = fopt.mode
+    nz = zb.size
+    nv = v.size
+    flags = buf.flags
+    if fmode != OFF and nz > 0:  # held joints, joints whose slip rate changed sign: stopped (as rk4)
+        s = _stop_joints(m, w, x, inp, t, fopt, buf, acc, False)
+        if s < 0:
+            return 1, -1
+        if s == 2:
+            flags[FLAG_HISTORY] = 0
+        if fmode == LAGGED:
+            for k in range(nz):
+                for c in range(6):
+                    w.fWprev[k, c] = w.fW[k, c]
+    redo = 0
+    while True:
+        if flags[FLAG_HISTORY] == 0:  # consistent start: a_n = xdd_n = F(q_n, v_n)
+            for k in range(buf.info.size):
+                buf.info[k] = 0.0
+            if not _dynamics(m, w, x, inp, t, fopt, State(buf.dq, buf.dv, buf.dz), buf.u, buf.info):
+                return (1 if buf.info[INFO_STATUS] == NOT_SPD else 4), -1
+            acc[ACC_EVALUATIONS] += 1.0
+            _copy(buf.xdd, buf.dv)
+            _copy(buf.a, buf.dv)
+            flags[FLAG_HISTORY] = 1
+            acc[ACC_RESTARTS] += 1.0
+        _copy(buf.qn, q)
+        _copy(buf.vn, v)
+        _copy(buf.zn, zb)
+        _copy(buf.y, buf.xdd)  # predictor: the last accelerations
+        status, its = _newton(m, w, inp, t + h, opts, buf, acc)
+        if status == 3:  # an old matrix: once more from the predictor with a new one
+            flags[FLAG_MATRIX] = 0
+            _copy(buf.y, buf.xdd)
+            status, its2 = _newton(m, w, inp, t + h, opts, buf, acc)
+            its += its2
+        acc[ACC_NEWTON_ITER] += its
+        acc[ACC_NEWTON_MAX] = max(acc[ACC_NEWTON_MAX], float(its))
+        if status == 0:
+            break
+        if status == 1 and buf.info[INFO_STATUS] == NOT_SPD and fmode == OFF:
+            return 1, -1
+        crossing = False
+        if fmode != OFF and nz > 0 and redo < FRICTION_RETRIES:
+            s = _stop_joints(m, w, x, inp, t, fopt, buf, acc, True)
+            if s < 0:
+                return 1, -1
+            crossing = s > 0
+        if crossing:  # a slip rate reaching zero inside the step: stopped at its start, the step redone
+            redo += 1
+            acc[ACC_FRICTION_REDOS] += 1.0
+            flags[FLAG_HISTORY] = 0
+            flags[FLAG_MATRIX] = 0
+            continue
+        acc[ACC_FAIL_ITER] = its
+        acc[ACC_FAIL_CROSSING] = 1.0 if redo > 0 else 0.0
+        if status == 1:
+            return (1 if buf.info[INFO_STATUS] == NOT_SPD else 4), -1
+        big = 0
+        for k in range(nv):
+            if abs(buf.dy[k]) > abs(buf.dy[big]):
+                big = k
+        return NEWTON_FAILED, big
+    # accept: the state at y; the history moves on
+    _trial(m, opts, buf, buf.y)
+    am, af = opts.alpha_m, opts.alpha_f
+    for r in range(nv):
+        buf.a[r] = ((1.0 - af) * buf.y[r] + af * buf.xdd[r] - am * buf.a[r]) / (1.0 - am)
+        buf.xdd[r] = buf.y[r]
+    _copy(q, buf.qt)
+    _copy(v, buf.vt)
+    _copy(zb, buf.zt)
+    _normalize_quaternions(m, q)
+    return 0, -1
+
+
+@internal
+def _set_step(h, buf):
+    """Make ``h`` (s) the step in use: a change forms the iteration matrix again and restarts the
+    history as ``a_n = xdd_n`` (the algorithmic accelerations lag by a fraction of the step, so
+    they do not carry over to another step; no evaluation needed)."""
+    if buf.h[0] != h:
+        buf.h[0] = h
+        buf.flags[FLAG_MATRIX] = 0
+        _copy(buf.a, buf.xdd)
+
+
 @njit(cache=True, _nrt=False)
 def ga_segment(m, w, x, seg, inp, opts, out, acc, buf):
     """Generalized-alpha steps (module docstring) over ``seg.nsteps`` steps from ``seg.t0``
@@ -376,97 +481,65 @@ def ga_segment(m, w, x, seg, inp, opts, out, acc, buf):
     iteration matrix from one segment to the next (and in ``buf.vn`` the slip rates at the last
     step start, for the zero-crossing test). ``acc``: N_ACC_GA run counters.
 
+    A step whose Newton iteration fails is redone from its start in 2, 4, ... MAX_SUBSTEPS
+    substeps (the iteration's region of convergence shrinks with the step: an impulsive start of a
+    stiff model, a stick-slip transition); the next step takes half as many, and so on back to one.
+
     Returns ``(rows_written, steps_done, code, index)``: code 0 ok, 1 Z not positive definite,
     2 non-finite coordinate ``index`` (q then v), 3 speed ``index`` above ``opts.max_speed``,
     NEWTON_FAILED: Newton did not converge at the step ending at ``(step0 + steps_done + 1) dt``
-    (``index``: the coordinate of v with the largest last correction; acc[ACC_FAIL_*] say how).
+    in MAX_SUBSTEPS substeps (``index``: the coordinate of v with the largest last correction;
+    acc[ACC_FAIL_*] say how).
     """
     q, v, zb = x.q, x.v, x.z
     t0, step0, nsteps, row0 = seg.t0, seg.step0, seg.nsteps, seg.row0
     dt, every, max_speed = opts.dt, opts.every, opts.max_speed
     fopt = opts.friction
-    fmode = fopt.mode
-    nq, nv, nz = q.size, v.size, zb.size
+    nq, nv = q.size, v.size
     flags = buf.flags
-    xs = State(buf.qt, buf.vt, buf.zt)
     rows = 0
     if step0 == 0:
         _sample(m, w, x, inp, t0, fopt, row0, out, 0.0, buf)
         rows = 1
         flags[FLAG_HISTORY] = 0
         flags[FLAG_MATRIX] = 0
+        buf.nsub[0] = 1
+        buf.h[0] = dt
         _copy(buf.vn, v)
     for step in range(nsteps):
         t = t0 + step * dt
-        if fmode != OFF and nz > 0:  # held joints, joints whose slip rate changed sign: stopped (as rk4)
-            s = _stop_joints(m, w, x, inp, t, fopt, buf, acc, False)
-            if s < 0:
-                return rows, step, 1, -1
-            if s == 2:
-                flags[FLAG_HISTORY] = 0
-            if fmode == LAGGED:
-                for k in range(nz):
-                    for c in range(6):
-                        w.fWprev[k, c] = w.fW[k, c]
-        redo = 0
+        nsub = buf.nsub[0]
+        _copy(buf.q_s, q)
+        _copy(buf.v_s, v)
+        _copy(buf.z_s, zb)
+        _copy(buf.xdd_s, buf.xdd)
+        _copy(buf.a_s, buf.a)
+        _copy(buf.vn_s, buf.vn)
+        hist = flags[FLAG_HISTORY]
+        loss = acc[ACC_IMPULSE_LOSS]
         while True:
-            if flags[FLAG_HISTORY] == 0:  # consistent start: a_n = xdd_n = F(q_n, v_n)
-                for k in range(buf.info.size):
-                    buf.info[k] = 0.0
-                if not _dynamics(m, w, x, inp, t, fopt, State(buf.dq, buf.dv, buf.dz), buf.u, buf.info):
-                    return rows, step, 1 if buf.info[INFO_STATUS] == NOT_SPD else 4, -1
-                acc[ACC_EVALUATIONS] += 1.0
-                _copy(buf.xdd, buf.dv)
-                _copy(buf.a, buf.dv)
-                flags[FLAG_HISTORY] = 1
-                acc[ACC_RESTARTS] += 1.0
-            _copy(buf.qn, q)
-            _copy(buf.vn, v)
-            _copy(buf.zn, zb)
-            _copy(buf.y, buf.xdd)  # predictor: the last accelerations
-            status, its = _newton(m, w, inp, t + dt, opts, buf, acc)
-            if status == 3:  # an old matrix: once more from the predictor with a new one
-                flags[FLAG_MATRIX] = 0
-                _copy(buf.y, buf.xdd)
-                status, its2 = _newton(m, w, inp, t + dt, opts, buf, acc)
-                its += its2
-            acc[ACC_NEWTON_ITER] += its
-            acc[ACC_NEWTON_MAX] = max(acc[ACC_NEWTON_MAX], float(its))
-            if status == 0:
+            _set_step(dt / nsub, buf)
+            code, idx = 0, -1
+            for sub in range(nsub):
+                code, idx = _advance(m, w, x, inp, t + sub * (dt / nsub), opts, buf, acc)
+                if code != 0:
+                    break
+            if code == 0:
                 break
-            if status == 1 and buf.info[INFO_STATUS] == NOT_SPD and fmode == OFF:
-                return rows, step, 1, -1
-            crossing = False
-            if fmode != OFF and nz > 0 and redo < FRICTION_RETRIES:
-                s = _stop_joints(m, w, x, inp, t, fopt, buf, acc, True)
-                if s < 0:
-                    return rows, step, 1, -1
-                crossing = s > 0
-            if crossing:  # a slip rate through zero inside the step: stopped at its start, the step redone
-                redo += 1
-                acc[ACC_FRICTION_REDOS] += 1.0
-                flags[FLAG_HISTORY] = 0
-                flags[FLAG_MATRIX] = 0
-                continue
-            acc[ACC_FAIL_ITER] = its
-            acc[ACC_FAIL_CROSSING] = 1.0 if redo > 0 else 0.0
-            if status == 1:
-                return rows, step, 1 if buf.info[INFO_STATUS] == NOT_SPD else 4, -1
-            big = 0
-            for k in range(nv):
-                if abs(buf.dy[k]) > abs(buf.dy[big]):
-                    big = k
-            return rows, step, NEWTON_FAILED, big
-        # accept: the state at y; the history moves on
-        _trial(m, opts, buf, buf.y)
-        am, af = opts.alpha_m, opts.alpha_f
-        for r in range(nv):
-            buf.a[r] = ((1.0 - af) * buf.y[r] + af * buf.xdd[r] - am * buf.a[r]) / (1.0 - am)
-            buf.xdd[r] = buf.y[r]
-        _copy(q, xs.q)
-        _copy(v, xs.v)
-        _copy(zb, xs.z)
-        _normalize_quaternions(m, q)
+            if code != NEWTON_FAILED or nsub >= MAX_SUBSTEPS:
+                return rows, step, code, idx
+            _copy(q, buf.q_s)  # the step again from its start, in twice as many substeps
+            _copy(v, buf.v_s)
+            _copy(zb, buf.z_s)
+            _copy(buf.xdd, buf.xdd_s)
+            _copy(buf.a, buf.a_s)
+            _copy(buf.vn, buf.vn_s)
+            flags[FLAG_HISTORY] = hist
+            acc[ACC_IMPULSE_LOSS] = loss
+            nsub *= 2
+            acc[ACC_SUBDIVIDED] += 1.0
+            acc[ACC_MAX_SUBSTEPS] = max(acc[ACC_MAX_SUBSTEPS], float(nsub))
+        buf.nsub[0] = max(1, nsub // 2)
         for k in range(nq):
             if not np.isfinite(q[k]):
                 return rows, step + 1, 2, k

@@ -32,8 +32,11 @@ Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 _CONTROL_DT = {"paper": 0.05, "realisable": 0.001, "pd": 0.05}  # the controllers' defaults (control.py)
 
 
+FIXED_STEP = ("rk4", "implicit", "generalized-alpha")  # the compiled fixed-step methods (integrate.simulate)
+
+
 class Integrator(_Strict):
-    method: Literal[("rk4",) + _METHODS_ADAPTIVE] = "rk4"
+    method: Literal[("rk4", "implicit", "generalized-alpha") + _METHODS_ADAPTIVE] = "rk4"
     dt: float = Field(5e-4, gt=0, description="s")
     sample_dt: float = Field(0.01, gt=0, description="s")
     friction: Literal["auto", "implicit", "lagged", "off"] = "auto"
@@ -41,6 +44,9 @@ class Integrator(_Strict):
     atol: float = Field(1e-11, gt=0)
     kink_substeps: int = Field(1, ge=1, description="RK4: substeps for a step that crosses a kink of the friction "
                                                    "torque (adams STEP joins, load components through zero); 1 = off")
+    rho_inf: float = Field(0.8, ge=0.0, le=1.0, description="implicit: spectral radius at infinity (1: no numerical "
+                                                          "damping, the trapezoidal rule; 0: the most)")
+    newton_tol: float = Field(1e-8, gt=0, lt=1, description="implicit: Newton tolerance relative to the accelerations")
 
 
 class TrajectorySpec(_Strict):
@@ -204,7 +210,7 @@ def check_scenario(spec: ScenarioFile, source: str) -> None:
         safe_name(v.name, f"{source}: variants[{k}].name")
     it = spec.integrator
     try:
-        if it.method == "rk4":
+        if it.method in FIXED_STEP:
             check_timing(spec.duration, it.dt, it.sample_dt, ("duration", "integrator.dt", "integrator.sample_dt"))
             ctrls = [("inputs.controller", spec.inputs.controller)]
             ctrls += [(f"variants[{k}].controller", v.controller) for k, v in enumerate(spec.variants)]
@@ -415,6 +421,8 @@ def run_variant(sc: Scenario, variant: Variant | None = None, progress=None) -> 
     kw = dict(method=it.method, dt=it.dt, sample_dt=it.sample_dt, progress=progress)
     if it.method == "rk4":
         kw.update(kink_substeps=it.kink_substeps)
+    elif it.method in FIXED_STEP:
+        kw.update(rho_inf=it.rho_inf, newton_tol=it.newton_tol)
     else:
         kw.update(rtol=it.rtol, atol=it.atol)
         kw.pop("progress")

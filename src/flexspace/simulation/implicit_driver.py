@@ -112,7 +112,8 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
                      newton_iterations=int(acc[K.ACC_NEWTON_ITER]),
                      newton_mean_iterations=float(acc[K.ACC_NEWTON_ITER] / n_steps),
                      newton_max_iterations=int(acc[K.ACC_NEWTON_MAX]),
-                     friction_redos=int(acc[K.ACC_FRICTION_REDOS]), history_restarts=int(acc[K.ACC_RESTARTS]))
+                     friction_redos=int(acc[K.ACC_FRICTION_REDOS]), history_restarts=int(acc[K.ACC_RESTARTS]),
+                     subdivided_steps=int(acc[K.ACC_SUBDIVIDED]), max_substeps=max(1, int(acc[K.ACC_MAX_SUBSTEPS])))
     return res
 
 
@@ -121,13 +122,13 @@ def newton_message(robot, t, dt, idx, acc, opts) -> str:
     label = robot.v_labels[idx] if 0 <= idx < robot.nv else "?"
     corr = acc[K.ACC_FAIL_CORRECTION]
     its = int(acc[K.ACC_FAIL_ITER])
-    head = (f"Newton did not converge in the implicit step to t = {t:.6g} s: after {its} iterations with a new "
-            f"iteration matrix the correction was still {corr:.3g} of the accelerations (largest on '{label}'; "
-            f"newton_tol = {opts.tol:g})")
+    head = (f"Newton did not converge in the implicit step to t = {t:.6g} s, even in {K.MAX_SUBSTEPS} substeps: "
+            f"after {its} iterations with a new iteration matrix the correction was still {corr:.3g} of the "
+            f"accelerations (largest on '{label}'; newton_tol = {opts.tol:g})")
     if acc[K.ACC_FAIL_CROSSING]:
         cause = ("; a friction joint's slip rate kept changing sign inside the step after it was stopped at the "
                  "step start: use a smaller dt")
     else:
-        cause = (f"; the step dt = {dt:g} s is too large for the model's nonlinearity there: use a smaller dt "
+        cause = ("; the state is degenerate or the model too nonlinear there for the step: use a smaller dt "
                  "(or raise newton_maxit)")
     return head + cause + "; every sample before is kept"
