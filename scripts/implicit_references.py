@@ -7,7 +7,7 @@
 - ``friction_*``: the paper preset (1 mode per plane, load-dependent Coulomb friction with
   stiction), the §4.2 inputs (torques x sin(2 pi t)), 2 s, RK4 at dt = 5e-5 s and at 1e-4 s
   (``friction_ref_spread_deg``) and at the scenario's 5e-4 s (``friction_rk4_5e-4_deg``: how far
-  RK4 itself is at the step the implicit run takes); ``friction_tol_deg`` the test's ceiling.
+  RK4 itself is at the step the implicit run takes).
 
 Run: PYTHONPATH=src python scripts/implicit_references.py  (about 20 min on a slow machine).
 """
@@ -64,7 +64,6 @@ def main():
     out["friction_theta"] = th[5e-5]
     out["friction_ref_spread_deg"] = np.degrees(np.abs(th[5e-5] - th[1e-4]).max())
     out["friction_rk4_5e-4_deg"] = np.degrees(np.abs(th[5e-5] - th[5e-4]).max())
-    out["friction_tol_deg"] = 0.01
     out["t"] = np.arange(201) * 0.01
     np.savez_compressed(OUT, **out)
     for k, v in out.items():

@@ -27,7 +27,7 @@ differences of ``r`` itself: column ``j`` perturbs ``y_j`` by ``eps_j``, which m
 the tangent direction ``j`` through the same group map as the step and ``v_j`` by ``gamma'
 eps_j`` (one evaluation per column). ``S`` is LU-factored (partial pivoting) and kept across
 steps (modified Newton); it is formed again when the iteration contracts slower than
-``REFRESH_RATE`` or does not converge, at the current iterate. Converged when
+``opts.refresh`` or does not converge, at the current iterate. Converged when
 ``max|dy| <= tol max(max|y|, max|xdd_n|)``.
 
 The first-order LuGre bristle states go with backward Euler in the same step: ``z_dot = v_s -
@@ -58,7 +58,6 @@ from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, N
 from flexspace.dynamics.friction import friction_outputs
 
 NEWTON_FAILED = 5  # the failure code of a step whose Newton iteration did not converge (after rk4's 1-4)
-REFRESH_RATE = 0.5  # contraction max|dy_k| / max|dy_{k-1}| above which a kept iteration matrix is formed again
 FRICTION_RETRIES = 3  # redos of one step with joints stopped at its start (a slip rate through zero inside it)
 MAX_SUBSTEPS = 256  # a step whose Newton iteration fails is redone in up to this many substeps
 
@@ -73,26 +72,32 @@ ACC_FAIL_ITER = N_ACC + 6  # at a Newton failure: the iterations of the last att
 ACC_FAIL_CROSSING = N_ACC + 7  # at a Newton failure: 1 if a friction joint's slip rate changed sign in the step
 ACC_SUBDIVIDED = N_ACC + 8  # steps redone in substeps (each doubling counts)
 ACC_MAX_SUBSTEPS = N_ACC + 9  # the most substeps a step took
-N_ACC_GA = N_ACC + 10
+ACC_ERROR_REDOS = N_ACC + 10  # steps redone in substeps because of their local error estimate
+N_ACC_GA = N_ACC + 11
+ERROR_TOO_LARGE = 6  # _advance: the local error estimate above opts.error_tol (the step is not taken)
 
 # Options fixed for a run: the step dt (s), a sample every ``every`` steps, the blow-up speed limit
 # max_speed, the friction loop's FrictionOptions, the method's alpha_m, alpha_f, beta, gamma, the
-# Newton tolerance (relative to the accelerations) and its iteration limit per attempt.
+# Newton tolerance (relative to the accelerations), its iteration limit per attempt and ``refresh``:
+# the contraction max|dy_k| / max|dy_{k-1}| above which a kept iteration matrix is formed again;
+# ``error_tol`` (rad or m; 0: off) the local error a step may make (see _local_error), beyond which it
+# is redone in substeps.
 GAOptions = namedtuple("GAOptions", ["dt", "every", "max_speed", "friction", "alpha_m", "alpha_f", "beta", "gamma",
-                                     "tol", "max_iter"])
+                                     "tol", "max_iter", "refresh", "error_tol"])
 
 # Work arrays of ga_segment, allocated once per run (compiled without reference counting):
 # the step start qn, vn, zn; the history xdd (true accelerations at t_n) and a (algorithmic ones);
 # the iterate y, residual r, correction dy, the tangent increment delta; the trial state qt, vt, zt
 # and its rate dq, dv, dz; the iteration matrix S (LU factors) with pivots piv; u, info, hit as in
-# rk4; flags[FLAG_HISTORY] (xdd, a valid), flags[FLAG_MATRIX] (S valid); the recorded sample's
+# rk4; flags[FLAG_HISTORY] (xdd, a valid), flags[FLAG_MATRIX] (S valid), flags[FLAG_CHECK_ERROR] (the
+# step's local error is checked); the recorded sample's
 # evaluation rq, rv, rz, ru, rinfo; the step in use h[0] (s) and the substeps of the next step nsub[0];
 # the step start q_s, v_s, z_s, xdd_s, a_s, vn_s, to redo it in substeps.
 GABuffers = namedtuple("GABuffers", [
     "qn", "vn", "zn", "xdd", "a", "y", "r", "dy", "delta", "qt", "vt", "zt", "dq", "dv", "dz",
     "S", "piv", "u", "info", "hit", "flags", "rq", "rv", "rz", "ru", "rinfo",
     "h", "nsub", "q_s", "v_s", "z_s", "xdd_s", "a_s", "vn_s"])
-FLAG_HISTORY, FLAG_MATRIX = 0, 1
+FLAG_HISTORY, FLAG_MATRIX, FLAG_CHECK_ERROR = 0, 1, 2
 
 
 def ga_parameters(rho_inf: float) -> tuple[float, float, float, float]:
@@ -112,7 +117,7 @@ def ga_buffers(nq: int, nv: int, nz: int) -> GABuffers:
     return GABuffers(qn=e(nq), vn=e(nv), zn=e(nz), xdd=np.zeros(nv), a=np.zeros(nv), y=np.zeros(nv), r=np.zeros(nv),
                      dy=np.zeros(nv), delta=np.zeros(nv), qt=e(nq), vt=e(nv), zt=e(nz), dq=e(nq), dv=e(nv),
                      dz=e(nz), S=np.zeros((nv, nv)), piv=np.zeros(nv, np.int64), u=e(nv), info=np.zeros(4),
-                     hit=np.zeros(nz, np.int64), flags=np.zeros(2, np.int64), rq=e(nq), rv=e(nv), rz=e(nz),
+                     hit=np.zeros(nz, np.int64), flags=np.zeros(3, np.int64), rq=e(nq), rv=e(nv), rz=e(nz),
                      ru=e(nv), rinfo=np.zeros(4), h=np.zeros(1), nsub=np.ones(1, np.int64), q_s=e(nq),
                      v_s=e(nv), z_s=e(nz), xdd_s=np.zeros(nv), a_s=np.zeros(nv), vn_s=np.zeros(nv))
 
@@ -323,7 +328,7 @@ def _sample(m, w, x, inp, t, fopt, row, out, loss, buf):
 def _newton(m, w, inp, t, opts, buf, acc):
     """Newton iterations for ``buf.y`` (start: the predictor in it) at ``t = t_{n+1}``, forming
     the iteration matrix when it is not valid (``buf.flags[FLAG_MATRIX]``) or the contraction is
-    slower than REFRESH_RATE. Returns (status, iterations): status 0 converged, 1 the evaluation
+    slower than ``opts.refresh``. Returns (status, iterations): status 0 converged, 1 the evaluation
     failed (NOT_SPD / MOTION_NOT_MET in buf.info), 2 not converged in ``opts.max_iter`` with a
     matrix formed in this attempt, 3 not converged with an old matrix (the caller retries)."""
     y, r, dy = buf.y, buf.r, buf.dy
@@ -364,7 +369,7 @@ def _newton(m, w, inp, t, opts, buf, acc):
         if nrm <= tol * scale:
             return 0, it + 1
         acc[ACC_FAIL_CORRECTION] = nrm / scale if scale > 0.0 else nrm
-        if nrm > REFRESH_RATE * last:
+        if nrm > opts.refresh * last:
             if fresh and nrm > last:  # diverging with a matrix formed in this attempt
                 return 2, it + 1
             if not fresh:
@@ -374,13 +379,35 @@ def _newton(m, w, inp, t, opts, buf, acc):
 
 
 @internal
+def _local_error(opts, buf):
+    """Estimate of the step's local error in q (tangent coordinates, rad or m) relative to
+    ``opts.error_tol``: ``S^-1 h^2 |beta - 1/6| (y - xdd_n)``, the third-order term of the
+    Newmark family (``h^3 |beta - 1/6| q_dddot``, exact for the trapezoidal rule) with the third
+    derivative from the accelerations, filtered by the iteration matrix as Radau5 filters its
+    estimate (Hairer & Wanner, Solving ODEs II, §IV.8): components the step damps as stiff
+    (``beta' omega^2 >> 1``) do not count. Uses ``buf.dy`` as scratch; returns max |e| / error_tol."""
+    h = buf.h[0]
+    c = h * h * abs(opts.beta - 1.0 / 6.0)
+    e = buf.dy
+    for k in range(e.size):
+        e[k] = c * (buf.y[k] - buf.xdd[k])
+    lu_solve(buf.S, buf.piv, e)
+    err = 0.0
+    for k in range(e.size):
+        err = max(err, abs(e[k]))
+    return err / opts.error_tol
+
+
+@internal
 def _advance(m, w, x, inp, t, opts, buf, acc):
     """One step of ``buf.h[0]`` from ``x`` at ``t`` (advanced in place, with the history): stick
     impulses at its start (as rk4), a consistent restart of the history when it is not valid,
     Newton (once more with a new iteration matrix if an old one did not do), and a redo with the
     joints whose slip rate reaches zero inside the step stopped at its start. Returns ``(code,
     index)``: 0 done; 1 / 4 an evaluation failed (Z not positive definite / prescribed motion);
-    NEWTON_FAILED with the coordinate of v of the largest last correction."""
+    NEWTON_FAILED with the coordinate of v of the largest last correction; ERROR_TOO_LARGE (the
+    state not advanced) when ``buf.flags[FLAG_CHECK_ERROR]`` and the local error estimate is above
+    ``opts.error_tol``."""
     q, v, zb = x.q, x.v, x.z
     h = buf.h[0]
     fopt = opts.friction
@@ -447,6 +474,8 @@ def _advance(m, w, x, inp, t, opts, buf, acc):
             if abs(buf.dy[k]) > abs(buf.dy[big]):
                 big = k
         return NEWTON_FAILED, big
+    if flags[FLAG_CHECK_ERROR] == 1 and _local_error(opts, buf) > 1.0:
+        return ERROR_TOO_LARGE, -1
     # accept: the state at y; the history moves on
     _trial(m, opts, buf, buf.y)
     am, af = opts.alpha_m, opts.alpha_f
@@ -481,9 +510,11 @@ def ga_segment(m, w, x, seg, inp, opts, out, acc, buf):
     iteration matrix from one segment to the next (and in ``buf.vn`` the slip rates at the last
     step start, for the zero-crossing test). ``acc``: N_ACC_GA run counters.
 
-    A step whose Newton iteration fails is redone from its start in 2, 4, ... MAX_SUBSTEPS
-    substeps (the iteration's region of convergence shrinks with the step: an impulsive start of a
-    stiff model, a stick-slip transition); the next step takes half as many, and so on back to one.
+    A step whose Newton iteration fails, or (``opts.error_tol > 0``) whose local error estimate
+    (:func:`_local_error`) is above ``opts.error_tol``, is redone from its start in 2, 4, ...
+    MAX_SUBSTEPS substeps (the iteration's region of convergence shrinks with the step: an
+    impulsive start of a stiff model, a stick-slip transition); the next step takes half as many,
+    and so on back to one. At MAX_SUBSTEPS the error is not checked.
 
     Returns ``(rows_written, steps_done, code, index)``: code 0 ok, 1 Z not positive definite,
     2 non-finite coordinate ``index`` (q then v), 3 speed ``index`` above ``opts.max_speed``,
@@ -519,6 +550,7 @@ def ga_segment(m, w, x, seg, inp, opts, out, acc, buf):
         loss = acc[ACC_IMPULSE_LOSS]
         while True:
             _set_step(dt / nsub, buf)
+            flags[FLAG_CHECK_ERROR] = 1 if (opts.error_tol > 0.0 and nsub < MAX_SUBSTEPS) else 0
             code, idx = 0, -1
             for sub in range(nsub):
                 code, idx = _advance(m, w, x, inp, t + sub * (dt / nsub), opts, buf, acc)
@@ -526,8 +558,10 @@ def ga_segment(m, w, x, seg, inp, opts, out, acc, buf):
                     break
             if code == 0:
                 break
-            if code != NEWTON_FAILED or nsub >= MAX_SUBSTEPS:
+            if (code != NEWTON_FAILED and code != ERROR_TOO_LARGE) or nsub >= MAX_SUBSTEPS:
                 return rows, step, code, idx
+            if code == ERROR_TOO_LARGE:
+                acc[ACC_ERROR_REDOS] += 1.0
             _copy(q, buf.q_s)  # the step again from its start, in twice as many substeps
             _copy(v, buf.v_s)
             _copy(zb, buf.z_s)

@@ -18,6 +18,7 @@ from flexspace import _ga_dev as K  # DEV
 
 IMPLICIT_NAMES = ("implicit", "generalized-alpha")
 RHO_INF_DEFAULT = 0.8
+REFRESH_RATE = 0.25  # Newton contraction per iteration above which a kept iteration matrix is formed again
 
 
 def check_implicit_arguments(rho_inf, newton_tol, newton_maxit) -> tuple[float, float, int]:
@@ -36,11 +37,12 @@ def check_implicit_arguments(rho_inf, newton_tol, newton_maxit) -> tuple[float, 
 
 
 def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fmode, ftol, fmaxit, strict, progress,
-                      table=None, rho_inf=RHO_INF_DEFAULT, newton_tol=1e-8, newton_maxit=25):
+                      table=None, rho_inf=RHO_INF_DEFAULT, newton_tol=1e-8, newton_maxit=25, error_tol=0.0):
     """Run the generalized-alpha kernel (arguments checked by integrate.simulate but for the
     method's own). Returns the SimulationResult, as the RK4 run gives it, with stats of the
     method (iteration matrices formed, Newton iterations, friction redos)."""
     rho_inf, newton_tol, newton_maxit = check_implicit_arguments(rho_inf, newton_tol, newton_maxit)
+    error_tol = _number("error_tol", error_tol, nonneg=True)
     sample_dt = dt if sample_dt is None else sample_dt
     nsteps, every = check_timing(t_end, dt, sample_dt)
     check_memory(robot, nsteps // every + 1)
@@ -55,7 +57,8 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
     acc = np.zeros(K.N_ACC_GA)
     am, af, beta, gamma = K.ga_parameters(rho_inf)
     opts = K.GAOptions(float(dt), int(every), float(max_speed), friction_options(fmode, ftol, int(fmaxit)),
-                       am, af, beta, gamma, float(newton_tol), int(newton_maxit))
+                       am, af, beta, gamma, float(newton_tol), int(newton_maxit), float(REFRESH_RATE),
+                       float(error_tol))
     w = workspace(m)
     buf = K.ga_buffers(robot.nq, robot.nv, nf)
     q, v = q0.copy(), v0.copy()
@@ -113,7 +116,8 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
                      newton_mean_iterations=float(acc[K.ACC_NEWTON_ITER] / n_steps),
                      newton_max_iterations=int(acc[K.ACC_NEWTON_MAX]),
                      friction_redos=int(acc[K.ACC_FRICTION_REDOS]), history_restarts=int(acc[K.ACC_RESTARTS]),
-                     subdivided_steps=int(acc[K.ACC_SUBDIVIDED]), max_substeps=max(1, int(acc[K.ACC_MAX_SUBSTEPS])))
+                     subdivided_steps=int(acc[K.ACC_SUBDIVIDED]), max_substeps=max(1, int(acc[K.ACC_MAX_SUBSTEPS])),
+                     error_redos=int(acc[K.ACC_ERROR_REDOS]), error_tol=error_tol)
     return res
 
 
