@@ -13,11 +13,14 @@ against references from outside this code.
    ``2 arctan(omega h / 2)`` per step (the trapezoidal rule's phase; Hughes, The Finite Element
    Method, 2000, §9.3), to 1e-12.
 2. Second order in dt on the paper robot (frictionless, §4.1 torques, 0.4 s) against RK4 at 1e-4 s.
-3. The stiff case: the paper robot with 12 cantilever modes per plane (highest mode ~1.6 kHz):
-   RK4 blows up at dt = 2.5e-4 s; the implicit method at dt = 1 ms over the 2 s of §4.1 stays within
-   0.01 deg of RK4 at dt = 5e-5 s (tests/data/implicit_refs.npz, scripts/implicit_references.py).
+3. The stiff case: the paper robot with 12 cantilever modes per plane (highest mode 3.2 kHz, a
+   joint deflection against the links' roots): RK4 blows up at dt = 2.5e-4 s; the implicit method at
+   dt = 1 ms over the 2 s of §4.1, with error control (error_tol = 1e-6), stays within 0.01 deg of
+   RK4 at dt = 5e-5 s (tests/data/implicit_refs.npz, scripts/implicit_references.py; RK4 at 1e-4 s
+   differs from it by 2.7e-4 deg); without, within 0.05 deg (the start's transient).
 4. Friction on: the paper §4.2 run (sine torques, load-dependent Coulomb friction, 2 s) against RK4
-   at dt = 5e-5 s (the same file).
+   at dt = 5e-5 s (the same file), to 0.15 deg at dt = 5e-4 s (RK4 itself at 5e-4 s: 0.086 deg).
+6. The scenario file's [integrator] method = "implicit" with rho_inf, against the RK4 scenario run.
 5. Bad input: one-line ModelError naming the argument.
 
 Every tolerance is a ceiling; the measured value is stated next to it.
@@ -181,11 +184,19 @@ def test_stiff_model_at_1_ms():
     u = r.joint_actuation() @ TORQUES
     bad = flexspace.simulate(r, 0.2, inputs=u, dt=2.5e-4, sample_dt=0.01, friction="off")
     assert not bad.ok and any("method='implicit'" in w for w in bad.warnings), (bad.status, bad.warnings)
-    res = flexspace.simulate(r, 2.0, inputs=u, dt=1e-3, sample_dt=0.01, friction="off", method="implicit")
+    # the output step of 1 ms throughout; with error control, steps in the first 0.05 s (the torque
+    # step from rest drives the joint deflections through their fast transient) are taken in substeps
+    res = flexspace.simulate(r, 2.0, inputs=u, dt=1e-3, sample_dt=0.01, friction="off", method="implicit",
+                             error_tol=1e-6)
     assert res.ok, res.message
-    th = r.joint_angles(res.q)
-    err = np.degrees(np.abs(th - ref["stiff_theta"]).max())
-    assert err <= 0.01, err  # measured:
+    err = np.degrees(np.abs(r.joint_angles(res.q) - ref["stiff_theta"]).max())
+    assert err <= 0.01, err  # measured: 0.0037 deg (error_tol 1e-5: 0.0089 deg)
+    # without error control every step is 1 ms but the few that Newton needs in substeps at the start
+    plain = flexspace.simulate(r, 2.0, inputs=u, dt=1e-3, sample_dt=0.01, friction="off", method="implicit")
+    assert plain.ok, plain.message
+    err = np.degrees(np.abs(r.joint_angles(plain.q) - ref["stiff_theta"]))
+    assert err.max() <= 0.05, err.max()  # measured: 0.039 deg, at t = 0.05 s (joint 3)
+    assert err[20:].max() <= 0.025, err[20:].max()  # after 0.2 s; measured: 0.018 deg
 
 
 def test_friction_against_rk4(paper1):
@@ -197,7 +208,10 @@ def test_friction_against_rk4(paper1):
     assert res.ok, res.message
     th = r.joint_angles(res.q)
     err = np.degrees(np.abs(th - ref["friction_theta"]).max())
-    assert err <= float(ref["friction_tol_deg"]), err  # measured:
+    # stick-slip makes both methods first order: RK4 at the same 5e-4 s is itself 0.086 deg off
+    # (ref["friction_rk4_5e-4_deg"]), RK4 at 1e-4 s 0.024 deg
+    assert err <= 0.15, err  # measured: 0.094 deg (joint 5; joints 1-4 <= 0.0055 deg)
+    assert res.stats["impulse_loss"] > 0.0  # joints did stick
 
 
 # ------------------------------------------------------------------------------------------------
@@ -222,3 +236,24 @@ def test_prescribed_motion_is_refused(paper1):
     with pytest.raises(ModelError, match="^motion:"):
         flexspace.simulate(paper1, 0.01, dt=1e-3, method="implicit",
                            motion={"joint1.motor": lambda t: (0 * t, 0 * t, 0 * t)})
+
+
+def test_scenario_runs_the_implicit_method():
+    import tomllib
+
+    from flexspace.io import results, scenario
+
+    sc = scenario.load_scenario("paper-4.1-verification")
+    data = tomllib.loads(sc.text)
+    data.update(duration=0.2, variants=data["variants"][:1])
+    data["integrator"].update(sample_dt=0.01)
+    rk4 = scenario.run_scenario(scenario.scenario_from_dict(data, "4.1 (rk4)", sc.text))[0]
+    data["integrator"].update(method="implicit", rho_inf=0.9)
+    run = scenario.run_scenario(scenario.scenario_from_dict(data, "4.1 (implicit)", sc.text))[0]
+    assert run.result.ok and run.result.stats["method"] == "implicit" and run.result.stats["rho_inf"] == 0.9
+    err = np.degrees(np.abs(run.robot.joint_angles(run.result.q) - rk4.robot.joint_angles(rk4.result.q)).max())
+    assert err <= 0.01, err  # measured:
+    assert results.to_dataset(run).attrs["status"] == "ok"
+    data["integrator"].update(rho_inf=1.5)
+    with pytest.raises(ModelError, match="rho_inf"):
+        scenario.scenario_from_dict(data, "4.1 (bad)", sc.text)

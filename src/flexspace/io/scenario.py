@@ -47,6 +47,8 @@ class Integrator(_Strict):
     rho_inf: float = Field(0.8, ge=0.0, le=1.0, description="implicit: spectral radius at infinity (1: no numerical "
                                                           "damping, the trapezoidal rule; 0: the most)")
     newton_tol: float = Field(1e-8, gt=0, lt=1, description="implicit: Newton tolerance relative to the accelerations")
+    error_tol: float = Field(0.0, ge=0, description="implicit: local error (rad or m) above which a step is redone in "
+                                                    "substeps; 0 = off")
 
 
 class TrajectorySpec(_Strict):
@@ -422,7 +424,7 @@ def run_variant(sc: Scenario, variant: Variant | None = None, progress=None) -> 
     if it.method == "rk4":
         kw.update(kink_substeps=it.kink_substeps)
     elif it.method in FIXED_STEP:
-        kw.update(rho_inf=it.rho_inf, newton_tol=it.newton_tol)
+        kw.update(rho_inf=it.rho_inf, newton_tol=it.newton_tol, error_tol=it.error_tol)
     else:
         kw.update(rtol=it.rtol, atol=it.atol)
         kw.pop("progress")

@@ -14,7 +14,7 @@ from flexspace.errors import ModelError
 from flexspace.model.compiled import workspace
 from flexspace.simulation.integrate import (Segment, SineInput, State, _Chunks, _number, _result, check_memory,
                                             check_multiple, check_timing, inputs_record, sample_buffers, sine_table)
-from flexspace import _ga_dev as K  # DEV
+from flexspace.simulation import implicit as K
 
 IMPLICIT_NAMES = ("implicit", "generalized-alpha")
 RHO_INF_DEFAULT = 0.8

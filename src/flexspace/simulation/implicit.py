@@ -38,8 +38,14 @@ Stick-slip as in rk4_segment: at each step start, friction joints that are held 
 slip rate, or whose slip rate changed sign over the last step, get it zeroed by an internal
 impulse (friction.stick_impulse); after an impulse that changed a slip rate beyond the joint's
 ``stick_velocity`` the history restarts consistently (``a_n = xdd_n = F(q_n, v_n)``). A step
-whose Newton iteration fails while a slipping joint's slip rate changes sign inside it (Coulomb
-friction has no root there) is redone with those joints stopped at the step start (impulse, restart).
+whose Newton iteration fails while a slipping joint's slip rate reaches the stick band or changes
+sign inside it (Coulomb friction has no root there) is redone with those joints stopped at the step
+start (impulse, restart).
+
+Substeps and error control (ga_segment): a step whose Newton iteration fails, or whose filtered
+local error estimate (_local_error) is above ``opts.error_tol`` when that is > 0, is redone in 2, 4,
+... MAX_SUBSTEPS substeps; a change of the step restarts the history as ``a_n = xdd_n``. The
+Python side is simulation/implicit_driver.py; docs/integrators.md has the equations.
 """
 
 from __future__ import annotations
