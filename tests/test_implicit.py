@@ -120,7 +120,7 @@ def test_high_frequency_amplitude_factor_is_rho_inf(osc, rho):
     # 0.50168 / 0.80167, falling as Omega^(-2/3))
     assert abs(radius - rho) <= 2.5e-3, radius  # measured: 1.7e-3
     ch = np.abs(np.linalg.eigvals(chung_hulbert_matrix(rho, 1e4))).max()
-    assert abs(radius - ch) <= 2e-4, (radius, ch)  # measured: 6e-5
+    assert abs(radius - ch) <= 2e-4, (radius, ch)  # measured: 8e-6 (0.5), 6e-5 (0.8)
 
 
 def test_rho_zero_annihilates_the_mode(osc):
@@ -175,7 +175,8 @@ def test_second_order_on_the_paper_robot(paper1):
         assert res.ok, res.message
         err.append(np.abs(res.q - ref.q).max())  # every coordinate, the base quaternion included
     order = np.log2(np.array(err[:-1]) / np.array(err[1:]))
-    assert np.all((order > 1.8) & (order < 2.3)), (err, order)  # measured:
+    # measured: errors 9.1e-4, 2.4e-4, 6.3e-5 (rad or m), orders 1.90, 1.95
+    assert np.all((order > 1.8) & (order < 2.3)), (err, order)
 
 
 def test_stiff_model_at_1_ms():
@@ -252,7 +253,7 @@ def test_scenario_runs_the_implicit_method():
     run = scenario.run_scenario(scenario.scenario_from_dict(data, "4.1 (implicit)", sc.text))[0]
     assert run.result.ok and run.result.stats["method"] == "implicit" and run.result.stats["rho_inf"] == 0.9
     err = np.degrees(np.abs(run.robot.joint_angles(run.result.q) - rk4.robot.joint_angles(rk4.result.q)).max())
-    assert err <= 0.01, err  # measured:
+    assert err <= 0.01, err  # measured: 4.4e-4 deg
     assert results.to_dataset(run).attrs["status"] == "ok"
     data["integrator"].update(rho_inf=1.5)
     with pytest.raises(ModelError, match="rho_inf"):
