@@ -19,7 +19,8 @@ against references from outside this code.
    RK4 at dt = 5e-5 s (tests/data/implicit_refs.npz, scripts/implicit_references.py; RK4 at 1e-4 s
    differs from it by 2.7e-4 deg); without, within 0.05 deg (the start's transient).
 4. Friction on: the paper §4.2 run (sine torques, load-dependent Coulomb friction, 2 s) against RK4
-   at dt = 5e-5 s (the same file), to 0.15 deg at dt = 5e-4 s (RK4 itself at 5e-4 s: 0.086 deg).
+   at dt = 5e-5 s (the same file), to 0.15 deg at dt = 5e-4 s (RK4 itself at 5e-4 s: 0.086 deg);
+   a smooth law (tanh) keeps the second order, LuGre (bristles by backward Euler) is first order.
 6. The scenario file's [integrator] method = "implicit" with rho_inf, against the RK4 scenario run.
 5. Bad input: one-line ModelError naming the argument.
 
@@ -213,6 +214,63 @@ def test_friction_against_rk4(paper1):
     # (ref["friction_rk4_5e-4_deg"]), RK4 at 1e-4 s 0.024 deg
     assert err <= 0.15, err  # measured: 0.094 deg (joint 5; joints 1-4 <= 0.0055 deg)
     assert res.stats["impulse_loss"] > 0.0  # joints did stick
+
+
+@pytest.mark.parametrize("law, lo, hi", [("tanh", 1.8, 2.3), ("lugre", 0.8, 1.3)])
+def test_smooth_friction_laws_converge_at_their_order(law, lo, hi):
+    """Friction through zero without a kink (tanh) keeps the second order; LuGre's bristle states go
+    with backward Euler, first order. Paper preset with the law at every joint, §4.2 sine drive, 1 s,
+    against RK4 at 1e-4 s."""
+    import copy
+    import tomllib
+
+    from flexspace.model import preset_path
+
+    d = copy.deepcopy(tomllib.loads(preset_path("paper").read_text()))
+    extra = {"mu_static": 0.12, "mu_dynamic": 0.1} if law == "lugre" else {}
+    for j in d["joints"]:
+        for ax in j.get("axes", [j]):
+            if "friction" in ax:
+                ax["friction"].update(law=law, **extra)
+    r = flexspace.robot_from_dict(d, f"paper, {law} friction")
+    u = flexspace.SineInput(np.zeros(r.nv), r.joint_actuation() @ TORQUES, 2 * np.pi)
+    ref = flexspace.simulate(r, 1.0, inputs=u, dt=1e-4, sample_dt=0.01)
+    assert ref.ok, ref.message
+    err = []
+    for dt in (1e-3, 5e-4, 2.5e-4):
+        res = flexspace.simulate(r, 1.0, inputs=u, dt=dt, sample_dt=0.01, method="implicit")
+        assert res.ok, res.message
+        err.append(np.abs(r.joint_angles(res.q) - r.joint_angles(ref.q)).max())
+    order = np.log2(np.array(err[:-1]) / np.array(err[1:]))
+    # measured: tanh 1.2e-3, 3.0e-4, 7.5e-5 deg (order 2.0); lugre 0.0136, 0.0067, 0.0033 deg (1.0)
+    assert np.all((order > lo) & (order < hi)), (np.degrees(err), order)
+
+
+def test_at_rest_with_friction_nothing_moves(paper1):
+    """Held joints leave accelerations of round-off size: Newton's scale has a floor (it failed here)."""
+    res = flexspace.simulate(paper1, 0.05, dt=5e-4, friction="implicit", method="implicit")
+    assert res.ok, res.message
+    assert np.abs(res.q - res.q[0]).max() <= 1e-12 and np.abs(res.v).max() <= 1e-10  # measured: 0 / 0
+
+
+def test_tracking_controller_with_friction_against_rk4():
+    """Paper §4.3: the computed-torque controller (called from Python every 0.05 s, held) with
+    friction, 0.5 s, against the RK4 run of the same scenario (its compiled controller loop)."""
+    import tomllib
+
+    from flexspace.io import scenario
+
+    sc = scenario.load_scenario("paper-4.3-tracking")
+    data = tomllib.loads(sc.text)
+    data.update(duration=0.5, variants=[])
+    data["inputs"]["trajectory"]["duration"] = 0.5
+    data["integrator"].update(sample_dt=0.01)
+    rk4 = scenario.run_scenario(scenario.scenario_from_dict(data, "4.3 (rk4)", sc.text))[0]
+    data["integrator"].update(method="implicit")
+    run = scenario.run_scenario(scenario.scenario_from_dict(data, "4.3 (implicit)", sc.text))[0]
+    assert rk4.result.ok and run.result.ok, run.result.message
+    err = np.degrees(np.abs(run.robot.joint_angles(run.result.q) - rk4.robot.joint_angles(rk4.result.q)).max())
+    assert err <= 0.01, err  # measured:
 
 
 # ------------------------------------------------------------------------------------------------

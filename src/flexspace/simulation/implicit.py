@@ -28,7 +28,8 @@ the tangent direction ``j`` through the same group map as the step and ``v_j`` b
 eps_j`` (one evaluation per column). ``S`` is LU-factored (partial pivoting) and kept across
 steps (modified Newton); it is formed again when the iteration contracts slower than
 ``opts.refresh`` or does not converge, at the current iterate. Converged when
-``max|dy| <= tol max(max|y|, max|xdd_n|)``.
+``max|dy| <= tol max(max|y|, max|xdd_n|, ACCELERATION_FLOOR / h^2)`` (the floor: at rest, with
+friction, the accelerations are round-off).
 
 The first-order LuGre bristle states go with backward Euler in the same step: ``z_dot = v_s -
 sigma0 |v_s| z / g(v_s)`` is affine in ``z``, so ``z_{n+1} = (z_n + h v_s) / (1 + h sigma0 |v_s| /
@@ -66,6 +67,7 @@ from flexspace.dynamics.friction import friction_outputs
 NEWTON_FAILED = 5  # the failure code of a step whose Newton iteration did not converge (after rk4's 1-4)
 FRICTION_RETRIES = 3  # redos of one step with joints stopped at its start (a slip rate through zero inside it)
 MAX_SUBSTEPS = 256  # a step whose Newton iteration fails is redone in up to this many substeps
+ACCELERATION_FLOOR = 1e-4  # rad or m: the Newton scale is at least the acceleration moving q by this in a step
 
 # Run counters after integrate's ACC_* (run_counters): the implicit method's
 ACC_JACOBIANS = N_ACC + 0  # iteration matrices formed
@@ -341,7 +343,8 @@ def _newton(m, w, inp, t, opts, buf, acc):
     flags = buf.flags
     nv = y.size
     tol, maxit = opts.tol, opts.max_iter
-    scale0 = 0.0
+    h = buf.h[0]
+    scale0 = ACCELERATION_FLOOR / (h * h)  # at rest the accelerations are round-off: a floor
     for k in range(nv):
         scale0 = max(scale0, abs(buf.xdd[k]))
     fresh = False
