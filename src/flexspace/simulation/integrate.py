@@ -544,8 +544,9 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     trapezoidal rule; lower damps the modes above the step's resolution more), ``newton_tol`` the
     tolerance of its Newton correction relative to the accelerations, ``newton_maxit`` the
     iterations allowed per attempt, ``error_tol`` (rad or m; 0 = off) the local error a step may
-    make before it is redone in substeps (error control inside the fixed output step); it runs inputs, tables, callables and controllers (sampled
-    and held as with RK4) and friction, not prescribed ``motion`` nor ``kink_substeps``.
+    make before it is redone in substeps (error control inside the fixed output step); it runs
+    inputs, tables, callables and controllers (sampled and held as with RK4) and friction, not
+    prescribed ``motion`` nor ``kink_substeps``.
 
     ``friction``: ``"auto"`` (``"implicit"`` when the robot has friction joints),
     ``"implicit"`` (the load-friction loop solved at every evaluation to
