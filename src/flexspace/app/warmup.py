@@ -24,6 +24,16 @@ def _simulate_friction():
     simulate(r, 0.002, inputs=r.joint_actuation() @ np.ones(6), dt=1e-3, friction="implicit")
 
 
+def _implicit():
+    import numpy as np
+
+    from flexspace.robot import preset
+    from flexspace.simulation.integrate import simulate
+
+    r = preset("paper")
+    simulate(r, 0.002, inputs=r.joint_actuation() @ np.ones(6), dt=1e-3, method="implicit", friction="implicit")
+
+
 def _controller(kind):
     def job():
         import numpy as np
@@ -59,6 +69,7 @@ def _robot_calls():
 # name -> (what it compiles, the job)
 JOBS = {
     "simulate": ("the RK4 loop with the friction loop (simulate)", _simulate_friction),
+    "implicit": ("the generalized-alpha loop with the friction loop (simulate method='implicit')", _implicit),
     "paper-controller": ("the RK4 loop with the paper's computed torque inside (paper 4.3)", _controller("paper")),
     "realisable": ("the RK4 loop with the realisable computed torque inside (paper 4.3)", _controller("realisable")),
     "pd": ("the RK4 loop with the joint PD inside", _controller("pd")),
