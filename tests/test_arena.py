@@ -49,6 +49,17 @@ def test_views_are_the_records(name):
     assert 7.0 in arena.F[0] and 7.0 not in arena.F[1]
 
 
+def test_a_copied_robot_keeps_its_views_in_its_arena():
+    import copy
+    import pickle
+
+    robot = fixed_arm()
+    for twin in (copy.deepcopy(robot), pickle.loads(pickle.dumps(robot))):
+        assert np.shares_memory(twin._w.Z, twin._arena.F) and np.shares_memory(twin.model.mass, twin._arena.F)
+        q, v = twin.neutral(), np.ones(twin.nv)
+        assert np.array_equal(twin.forward_dynamics(q, v), robot.forward_dynamics(q, v))
+
+
 def _state(robot, rng):
     q = robot.neutral()
     q[7:] = rng.normal(size=robot.nq - 7) * 0.3

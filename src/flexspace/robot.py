@@ -136,6 +136,11 @@ class Robot:
         self._opts_off = self._opts["off"]
         self._nf = nf
 
+    def __reduce__(self):
+        """Pickle and deepcopy rebuild the Robot from its description: its records are views into
+        one arena, which a field-by-field copy would split into separate arrays."""
+        return (Robot, (self.description,))
+
     # ------------------------------------------------------------------ helpers
     def __repr__(self) -> str:
         return f"Robot('{self.description.spec.name}', nq={self.nq}, nv={self.nv}, bodies={len(self.bodies)})"
