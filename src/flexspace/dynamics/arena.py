@@ -4,8 +4,9 @@ Numba unboxes a namedtuple argument field by field at every call from Python (~0
 here): the model and workspace records, ~110 arrays, cost 60-80 us a call, ten times the
 forward dynamics they carry. These entries take the arena's three buffers instead and rebuild
 the records inside (:func:`flexspace.dynamics._unpack.unpack`, generated from the field specs by
-:func:`flexspace.model.compiled.unpack_source`: slices and reshapes, no copies, no reference counts), so a call from
-Python costs the dispatch of a few arrays.
+:func:`flexspace.model.compiled.unpack_source`: views built in place by
+:func:`flexspace.dynamics.jit.c_view`, no copies, no reference counts, and none at all for the
+fields a kernel does not read), so a call from Python costs the dispatch of ten arrays.
 
 - :func:`solve`: forward dynamics with or without the friction loop (friction.friction_solve),
   the input checks (finite numbers, non-zero base quaternions) and the per-joint friction
