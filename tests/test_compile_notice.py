@@ -28,4 +28,4 @@ def test_notice_on_a_real_compile_of_our_kernel_only():
         assert foreign(1.0) == 2.0
     text = out.getvalue()
     assert text.count("compiling kernels (first run only") == 1
-    assert "1 kernels compiled in" in text
+    assert "1 kernel compiled in" in text

@@ -78,7 +78,6 @@ JOBS = {
 
 
 def _run(name: str) -> tuple[str, float]:
-    os.environ.setdefault("FLEXSPACE_QUIET", "1")  # the parent prints the progress
     t0 = time.perf_counter()
     JOBS[name][1]()
     return name, time.perf_counter() - t0
@@ -101,11 +100,19 @@ def warmup(jobs=None, workers: int | None = None, echo=print) -> dict[str, float
     times = {}
     import multiprocessing
 
-    with ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = [pool.submit(_run, name) for name in names]
-        for fut in as_completed(futures):
-            name, dt = fut.result()
-            times[name] = dt
-            echo(f"  {name}: {JOBS[name][0]}: {dt:.0f} s")
+    quiet = os.environ.get("FLEXSPACE_QUIET")
+    os.environ["FLEXSPACE_QUIET"] = "1"  # inherited by the workers (they import flexspace first): the parent reports
+    try:
+        with ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = [pool.submit(_run, name) for name in names]
+            for fut in as_completed(futures):
+                name, dt = fut.result()
+                times[name] = dt
+                echo(f"  {name}: {JOBS[name][0]}: {dt:.0f} s")
+    finally:
+        if quiet is None:
+            del os.environ["FLEXSPACE_QUIET"]
+        else:
+            os.environ["FLEXSPACE_QUIET"] = quiet
     echo(f"flexspace: kernels ready in {time.perf_counter() - t0:.0f} s")
     return times

@@ -57,7 +57,7 @@ class CompileNotice(event.Listener):
             if self.depth == 0:
                 out.write("\n")
         elif self.depth == 0:
-            out.write(f"flexspace: {self.done} kernels compiled in {dt:.0f} s\n")
+            out.write(f"flexspace: {self.done} kernel{'s' if self.done != 1 else ''} compiled in {dt:.0f} s\n")
         out.flush()
 
 
