@@ -19,7 +19,8 @@ from flexspace.dynamics.friction import IMPLICIT, LAGGED, OFF, friction_options
 from flexspace.errors import ModelError, NumericalError
 from flexspace.model.compiled import workspace
 from flexspace.simulation.assumptions import step_warning
-from flexspace.simulation.integrate import (Segment, State, _failure_message, _number, check_arguments,
+from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, Segment, State, _failure_message,
+                                            _number, check_arguments,
                                             inputs_record, rk4_segment, run_counters, sample_buffers, sine_table,
                                             step_buffers, step_options)
 
@@ -83,8 +84,6 @@ class Stepper:
 
     @property
     def stats(self) -> dict:
-        from flexspace.simulation.integrate import ACC_EVALUATIONS, ACC_IMPULSE_LOSS
-
         return {"steps": self._step, "evaluations": int(self._acc[ACC_EVALUATIONS]),
                 "impulse_loss": float(self._acc[ACC_IMPULSE_LOSS])}
 
