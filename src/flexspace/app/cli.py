@@ -1,4 +1,4 @@
-"""Command line: ``flexspace run | demo | plot | info | check``.
+"""Command line: ``flexspace run | demo | plot | sweep | info | check | modes | warmup``.
 
 User errors print one line and exit with status 2; a run that fails numerically exits 3; Ctrl-C
 exits 130 after saving what was computed; ``--debug`` shows the traceback. docs/errors.md.
@@ -228,6 +228,77 @@ def _convergence(path: Path, data: dict, args) -> int:
     return 0
 
 
+def _degrees_list(text: str, what: str) -> dict:
+    """``name=deg,name=deg`` -> {name: rad}; one-line ModelError naming ``what``."""
+    from flexspace.errors import ModelError
+
+    out = {}
+    for item in filter(None, (t.strip() for t in (text or "").split(","))):
+        name, eq, value = item.partition("=")
+        try:
+            x = float(value)
+        except ValueError:
+            x = float("nan")
+        if not eq or not name or not np.isfinite(x):
+            raise ModelError(f"{what}: {item!r} is not JOINT=DEGREES with a finite number")
+        out[name.strip()] = np.radians(x)
+    return out
+
+
+def _sweep_range(text: str):
+    """``joint=start:stop:step`` (degrees, stop included) -> (joint, angles in rad)."""
+    from flexspace.errors import ModelError
+
+    name, eq, rng = text.partition("=")
+    parts = rng.split(":")
+    try:
+        a, b, h = (float(x) for x in parts)
+    except ValueError:
+        a = b = h = float("nan")
+    if not eq or not name or len(parts) != 3 or not np.all(np.isfinite([a, b, h])) or h <= 0 or b < a:
+        raise ModelError(f"--sweep: {text!r} is not JOINT=START:STOP:STEP in degrees (finite, STEP > 0, STOP >= START)")
+    n = int(np.floor((b - a) / h + 1e-9)) + 1
+    if n > 2000:
+        raise ModelError(f"--sweep: {n} poses; at most 2000")
+    return name.strip(), np.radians(a + h * np.arange(n))
+
+
+def cmd_modes(args) -> int:
+    from flexspace.analysis.modes import mode_sweep, pose, system_modes
+    from flexspace.io import atomic, plots
+
+    robot = _robot(args.robot)
+    if args.count < 1:
+        raise ValueError(f"--count: must be at least 1, got {args.count}")
+    at = _degrees_list(args.at, "--at")
+    sweep = _sweep_range(args.sweep) if args.sweep else None
+    out = atomic.writable_dir(args.output)  # checked before anything is computed
+    q = pose(robot, at)
+    sm = system_modes(robot, q, joints=args.joints)
+    where = ", ".join(f"{k} = {np.degrees(v):g} deg" for k, v in at.items()) or "zero configuration"
+    text = f"# System modes of {robot.description.spec.name} at {where} (drives {args.joints})\n\n{sm.table(args.count)}\n"
+    print(text)
+    atomic.write_text(out / "modes.md", text)
+    rows = ["mode,frequency_hz,damped_frequency_hz,damping_ratio,largest_strain_energy"]
+    for n, k in enumerate(sm.flexible[:args.count], 1):
+        rows.append(f"{n},{sm.frequency_hz[k]:.10g},{sm.damped_omega[k] / 2 / np.pi:.10g},"
+                    f"{sm.damping_ratio[k]:.6g},{sm.dominant(k)}")
+    atomic.write_text(out / "modes.csv", "\n".join(rows) + "\n")
+    written = [out / "modes.md", out / "modes.csv"]
+    if sweep:
+        joint, angles = sweep
+        ms = mode_sweep(robot, joint, angles, count=args.count, q=q, joints=args.joints)
+        name = atomic.safe_name(f"modes-{joint}", "--sweep")
+        atomic.write_text(out / f"{name}.md", f"# Modes as {joint} moves\n\n{ms.table()}\n")
+        head = f"{joint}_deg," + ",".join(f"f{k + 1}_hz" for k in range(args.count))
+        lines = [head] + [f"{np.degrees(a):.6g}," + ",".join(f"{x:.10g}" for x in f)
+                          for a, f in zip(ms.angles, ms.frequency_hz)]
+        atomic.write_text(out / f"{name}.csv", "\n".join(lines) + "\n")
+        written += [out / f"{name}.md", out / f"{name}.csv", *plots.mode_sweep_figure(ms, out / name)]
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
 def cmd_warmup(args) -> int:
     from flexspace.app.warmup import warmup
 
@@ -285,6 +356,15 @@ def main(argv=None) -> int:
     p.add_argument("--dt", type=float, default=1e-4, help="RK4 step for --convergence (s)")
     p.add_argument("--torques", default=None, help="constant joint torques for --convergence, comma separated (N m)")
     p.set_defaults(func=cmd_check)
+    p = sub.add_parser("modes", help="system modes of a robot at a pose, and how they move with a joint")
+    p.add_argument("robot", help="preset name or robot TOML file")
+    p.add_argument("--at", default="", help="pose: motor-side joint angles, e.g. joint2=30,joint3=-45 (degrees)")
+    p.add_argument("--sweep", default=None, help="JOINT=START:STOP:STEP in degrees, e.g. joint2=-90:90:5")
+    p.add_argument("--count", type=int, default=10, help="flexible modes reported (default 10)")
+    p.add_argument("--joints", choices=("locked", "free"), default="locked",
+                   help="drives hold the motor-side coordinates (locked) or nothing (free)")
+    p.add_argument("-o", "--output", default="out/modes")
+    p.set_defaults(func=cmd_modes)
     p = sub.add_parser("warmup", help="compile the kernels ahead of time, on all cores (first run only)")
     p.add_argument("--jobs", default=None, help="comma-separated jobs (default all: simulate, implicit, "
                                                 "paper-controller, realisable, pd, robot)")

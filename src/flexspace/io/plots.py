@@ -214,3 +214,20 @@ def animate(robot, ds, path, scale: float = 20.0, frames: int = 60, fps: int = 1
     finally:
         plt.close(fig)
     return path
+
+
+def mode_sweep_figure(sweep, path) -> list[Path]:
+    """Flexible-mode frequencies (Hz) against one joint's angle (deg): analysis.modes.ModeSweep."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    deg = np.degrees(sweep.angles)
+    for k in range(sweep.frequency_hz.shape[1]):
+        ax.plot(deg, sweep.frequency_hz[:, k], ".-", lw=1.2, ms=3, label=f"mode {k + 1}")
+    ax.set_xlabel(f"{sweep.joint} angle (deg)")
+    ax.set_ylabel("natural frequency (Hz)")
+    ax.set_yscale("log")
+    ax.set_title(f"System modes as {sweep.joint} moves (drives {sweep.joints})")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    return _save(fig, path)
