@@ -1,0 +1,342 @@
+"""Linearisation of the robot's equations of motion about any state and input.
+
+The state is ``x = [dy, dv]``: ``dy`` on the tangent space of the configuration (one entry per speed
+coordinate: a free body's attitude by a rotation vector about the absolute axes, its position and all
+joint and modal coordinates as they are; analysis/modes.py ``tangent_map``), ``dv`` the speeds. About
+``(q0, v0, u0)``
+
+    dy_dot = dv + [omega0 x] dy_rot                                   (exact: kinematics)
+    dv_dot = dydd/dq dy + dydd/dv dv + dydd/du du                     (eq. 97 differentiated)
+
+so ``A = [[W, I], [F_q, F_v]]``, ``B = [[0], [F_u]]``, where ``W`` holds ``[omega0 x]`` on each free
+body's rotation entries (with left perturbations ``R = exp([dtheta]) R0`` and absolute angular speeds,
+``dtheta_dot = domega + omega0 x dtheta``).
+
+How each block is computed, without friction:
+
+- ``F_u = Z^-1 B_u``: exact (the mass matrix, eq. 96, and a Cholesky solve);
+- ``F_v``: the right side of eq. 97 is *quadratic* in v (velocities are linear in v, inertia forces
+  quadratic, damping linear), so the central difference ``(f(v + s e) - f(v - s e)) / 2s`` is exact
+  for any step s: taken with s = 1, it is exact to round-off;
+- ``F_q``: nonlinear in q (rotations, mode-dependent inertia). Central differences with Richardson
+  extrapolation, ``(4 D(h/2) - D(h)) / 3``, truncation O(h^4): with h = 1e-3 (rad, m, modal units)
+  about 1e-10 relative; :attr:`LinearModel.error_estimate` bounds it from the two steps. About an
+  equilibrium at rest (``v0 = 0``, no net force, no gravity or loads) ``F_q = -Z^-1 K`` exactly
+  (the ``dZ/dq ydd`` term vanishes with ``ydd = 0``) and ``K`` comes from analysis/modes.py by exact
+  differences; that path is used there.
+
+With friction (``friction = "on"``): the load-dependent friction of every *slipping* joint is
+linearised with the rest (its torque ``-mu L(W) sign(omega) - c_v omega``: the dependence of the load
+``L`` on the reaction wrench ``W``, which depends on the accelerations, is kept), by central
+differences with Richardson on all blocks (the quadratic structure no longer holds); a joint that is
+*stuck* at the state (the law's stick state, or a slip rate below STUCK_RATE = 1e-6 rad/s, where the
+friction torque is not differentiable) is treated as **locked**: its slip
+coordinate leaves the state and is held by the constraint force, computed as a prescribed zero
+acceleration (robot.prescribed_dynamics). :attr:`LinearModel.locked` names them. The LuGre law's
+bristle states are not linearised (refused).
+
+Outputs ``y = C x + D u`` (``outputs=``): ``"joint_angles"`` (theta = theta- + theta+, eq. 33; exact),
+``"base_attitude"`` (the base rotation vector, absolute axes; exact), ``"point:BODY:AT"`` (the
+absolute position of a point, m: its Jacobian from the point's velocity, exact), or any v label
+(that coordinate). Inputs (``inputs=``): ``"drives"`` (one drive torque per joint, N m, on its
+motor-side coordinate) or a list of v labels (a generalized force on each).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flexspace.analysis.modes import retract, tangent_map
+from flexspace.errors import ModelError
+from flexspace.model.compiled import FREE, LAW_CODES
+from flexspace.robot import Robot
+
+RICHARDSON_STEP = 1e-3  # h of the q differences (rad, m, modal units); error ~ h^4
+STUCK_RATE = 1e-6  # rad/s: a friction joint slipping slower than this is stuck (its law is not smooth there)
+
+
+@dataclass
+class LinearModel:
+    """``x_dot = A x + B du``, ``y = C x + D du`` about ``(q0, v0, u0)`` (module docstring).
+
+    ``state_labels`` (2 n: the tangent coordinates, then the speeds), ``input_labels``,
+    ``output_labels``; ``exact``: True where every block is exact to round-off (no friction);
+    ``error_estimate``: a bound on the relative truncation error of the differenced blocks;
+    ``locked``: joints stuck at the state, held fixed (their coordinates left out)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    state_labels: list
+    input_labels: list
+    output_labels: list
+    q0: np.ndarray
+    v0: np.ndarray
+    u0: np.ndarray
+    friction: str = "off"
+    exact: bool = True
+    error_estimate: float = 0.0
+    locked: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
+    evaluations: int = 0
+
+    def frequency_response(self, omega) -> np.ndarray:
+        """``G(j omega) = C (j omega I - A)^-1 B + D`` for every ``omega`` (rad/s): an array
+        (len(omega), n_outputs, n_inputs) of complex gains in output units per input unit."""
+        omega = np.asarray(omega, float).ravel()
+        if omega.size == 0 or not np.all(np.isfinite(omega)):
+            raise ModelError("frequency_response: omega must be a non-empty array of finite numbers (rad/s)")
+        n = self.A.shape[0]
+        eye = np.eye(n)
+        return np.array([self.C @ np.linalg.solve(1j * w * eye - self.A, self.B) + self.D for w in omega])
+
+    def to_control(self):
+        """The python-control ``StateSpace`` (optional dependency: ``pip install control``), with the
+        state, input and output names ('.' written '_', which python-control requires)."""
+        try:
+            import control
+        except ImportError:
+            raise ModelError("to_control: python-control is not installed (pip install 'control>=0.10,<0.11'); "
+                             "the plain arrays are A, B, C, D") from None
+        def names(labels):  # python-control reserves '.' for subsystem paths
+            return [lab.replace(".", "_") for lab in labels]
+
+        return control.ss(self.A, self.B, self.C, self.D, states=names(self.state_labels),
+                          inputs=names(self.input_labels), outputs=names(self.output_labels))
+
+
+def _tangent_labels(robot: Robot) -> list:
+    m = robot.model
+    labels = list(robot.v_labels)
+    for i, name in enumerate(robot.bodies):
+        if m.jtype[i] == FREE:
+            vs = int(m.vstart[i])
+            labels[vs:vs + 6] = [f"{name}.{c}" for c in ("x", "y", "z", "rx", "ry", "rz")]
+    return labels
+
+
+def _input_matrix(robot: Robot, inputs):
+    if isinstance(inputs, str):
+        if inputs != "drives":
+            raise ModelError(f"linearize: inputs must be 'drives' or a list of v labels, got {inputs!r}")
+        return robot.joint_actuation(), [f"{j.name}.drive" for j in robot.joints]
+    inputs = list(inputs)
+    bad = [k for k in inputs if k not in robot.v_labels]
+    if bad or not inputs:
+        raise ModelError(f"linearize: inputs: unknown v labels {bad} (v labels: {', '.join(robot.v_labels)})")
+    Bu = np.zeros((robot.nv, len(inputs)))
+    for c, k in enumerate(inputs):
+        Bu[robot.v_labels.index(k), c] = 1.0
+    return Bu, inputs
+
+
+def _output_matrix(robot: Robot, outputs, q0):
+    """C over the configuration tangent (n x nv) and labels; exact (positions' Jacobians)."""
+    rows, labels = [], []
+    m = robot.model
+    for spec in ([outputs] if isinstance(outputs, str) else list(outputs)):
+        if spec == "joint_angles":
+            for j in robot.joints:
+                r = np.zeros(robot.nv)
+                r[j.motor_v] = 1.0
+                if j.flexible:
+                    r[j.deflection_v] = 1.0
+                rows.append(r)
+                labels.append(f"{j.name}.angle")
+        elif spec == "base_attitude":
+            free = [i for i in range(len(robot.bodies)) if m.jtype[i] == FREE]
+            if not free:
+                raise ModelError("linearize: outputs 'base_attitude': the robot has no free base")
+            vs = int(m.vstart[free[0]])
+            for a, c in enumerate("xyz"):
+                r = np.zeros(robot.nv)
+                r[vs + 3 + a] = 1.0
+                rows.append(r)
+                labels.append(f"{robot.bodies[free[0]]}.r{c}")
+        elif isinstance(spec, str) and spec.startswith("point:"):
+            parts = spec.split(":")
+            if len(parts) != 3:
+                raise ModelError(f"linearize: outputs {spec!r}: write 'point:BODY:AT' (AT: tip, a node name, or x,y,z)")
+            _, body, at = parts
+            if "," in at:
+                try:
+                    at = [float(x) for x in at.split(",")]
+                except ValueError:
+                    raise ModelError(f"linearize: outputs {spec!r}: AT must be x,y,z numbers") from None
+            J = np.empty((3, robot.nv))
+            for k in range(robot.nv):  # velocity is linear in v: column k of the point's Jacobian
+                e = np.zeros(robot.nv)
+                e[k] = 1.0
+                J[:, k] = robot.point(body, at, q0, e)[1]
+            rows += list(J)
+            labels += [f"{body}.{parts[2]}.{c}" for c in "xyz"]
+        elif isinstance(spec, str) and spec in robot.v_labels:
+            r = np.zeros(robot.nv)
+            r[robot.v_labels.index(spec)] = 1.0
+            rows.append(r)
+            labels.append(spec)
+        else:
+            raise ModelError(f"linearize: outputs: {spec!r} is not 'joint_angles', 'base_attitude', "
+                             "'point:BODY:AT' or a v label")
+    return np.array(rows).reshape(len(rows), robot.nv), labels
+
+
+def linearize(robot: Robot, q=None, v=None, u=None, friction: str = "off", inputs="drives",
+              outputs=("joint_angles",), step: float = RICHARDSON_STEP) -> LinearModel:
+    """The linear model about ``(q, v, u)`` (defaults: zero pose, at rest, no input); ``u``
+    (nv, generalized forces) is the operating input the perturbations ``du`` add to. ``friction``:
+    ``"off"`` or ``"on"`` (the robot's joint friction: slipping joints linearised, stuck ones locked).
+    Module docstring for what is exact and what is differenced."""
+    if friction not in ("off", "on"):
+        raise ModelError(f"linearize: friction must be 'off' or 'on', got {friction!r}")
+    if not (isinstance(step, (int, float)) and np.isfinite(step) and 0 < step <= 0.1):
+        raise ModelError(f"linearize: step must be a number in (0, 0.1], got {step!r}")
+    nv = robot.nv
+    q0 = robot.neutral() if q is None else robot._q(q).copy()
+    v0 = np.zeros(nv) if v is None else robot._v(v).copy()
+    u0 = np.zeros(nv) if u is None else robot._v(u, "u").copy()
+    Bu, in_labels = _input_matrix(robot, inputs)
+    Cq, out_labels = _output_matrix(robot, outputs, q0)
+    tmap = tangent_map(robot)
+    notes: list = []
+    locked: list = []
+    has_friction = friction == "on" and robot.model.fr_body.size > 0
+    if friction == "on" and not has_friction:
+        notes.append("friction = 'on', but the robot has no friction joints")
+    if has_friction and np.any(robot.model.fr_law == LAW_CODES["lugre"]):
+        raise ModelError("linearize: the LuGre law's bristle states are not linearised; use friction='off' "
+                         "or another law")
+
+    keep = np.arange(nv)
+    m = robot.model
+    at_rest_equilibrium = (not has_friction and not np.any(v0) and not (np.any(m.gravity) or m.load_body.size)
+                           and np.abs(robot.forward_dynamics(q0, v0, u0)).max() == 0.0)
+    if at_rest_equilibrium:  # F_q = -Z^-1 K, F_v = -Z^-1 C, both exact (analysis/modes.py)
+        from flexspace.analysis.modes import stiffness_damping
+
+        K, Cd, _ = stiffness_damping(robot, q0)
+        Z = robot.mass_matrix(q0)
+        Fq, Fv, Fu = -np.linalg.solve(Z, K), -np.linalg.solve(Z, Cd), np.linalg.solve(Z, Bu)
+        return _assemble(robot, keep, Fq, Fv, Fu, Cq, v0, q0, u0, in_labels, out_labels, friction, True, 0.0,
+                         [], notes, 4 * nv)
+    if has_friction:
+        sol = robot.friction_dynamics(q0, v0, u0)
+        if not sol["converged"]:
+            raise ModelError("linearize: the friction loop does not converge at this state")
+        stuck = [k for k, (s, w) in enumerate(zip(sol["state"], sol["slip_rate"])) if s == 1 or abs(w) < STUCK_RATE]
+        locked = [robot.friction_joint_names[k] for k in stuck]
+        held = [int(robot.model.fr_v[k]) for k in stuck]
+        keep = np.array([k for k in range(nv) if k not in held], dtype=int)
+        slips = np.abs(sol["slip_rate"][[k for k in range(len(sol["state"])) if k not in stuck]])
+        step_v = min(1.0, 0.25 * slips.min()) if slips.size else 1.0
+        held_labels = {robot.v_labels[k]: 0.0 for k in held}
+
+        def f(Q, V, U):
+            if not held:
+                return robot.forward_dynamics_batch(Q, V, U, friction="implicit")
+            return np.array([robot.prescribed_dynamics(a, b, c, held_labels, friction="implicit")["vdot"]
+                             for a, b, c in zip(Q, V, U)])
+    else:
+        step_v = 1.0
+
+        def f(Q, V, U):
+            return robot.forward_dynamics_batch(Q, V, U, friction="off")
+
+    # the perturbed states, all in one batch: q columns at +-h and +-h/2, v columns at +-s (and
+    # +-s/2 with friction), u columns likewise with friction (else F_u = Z^-1 B_u)
+    hs = (step, step / 2)
+    Qs, Vs, Us, tags = [], [], [], []
+    for k in keep:
+        for h in hs:
+            for sgn in (1, -1):
+                Qs.append(retract(q0, tmap[k], sgn * h))
+                Vs.append(v0)
+                Us.append(u0)
+                tags.append(("q", k, h, sgn))
+    v_steps = (step_v, step_v / 2) if has_friction else (step_v,)
+    for k in keep:
+        for s in v_steps:
+            for sgn in (1, -1):
+                e = v0.copy()
+                e[k] += sgn * s
+                Qs.append(q0)
+                Vs.append(e)
+                Us.append(u0)
+                tags.append(("v", k, s, sgn))
+    if has_friction:
+        u_scale = max(1.0, np.abs(u0).max())
+        for c in range(Bu.shape[1]):
+            for s in (1e-3 * u_scale, 0.5e-3 * u_scale):
+                for sgn in (1, -1):
+                    Qs.append(q0)
+                    Vs.append(v0)
+                    Us.append(u0 + sgn * s * Bu[:, c])
+                    tags.append(("u", c, s, sgn))
+    Y = f(np.array(Qs), np.array(Vs), np.array(Us))
+    diffs: dict = {}
+    for (kind, k, h, sgn), y in zip(tags, Y):
+        diffs.setdefault((kind, k, h), {})[sgn] = y
+
+    def derivative(kind, k, steps):
+        d = [(diffs[(kind, k, h)][1] - diffs[(kind, k, h)][-1]) / (2 * h) for h in steps]
+        if len(d) == 1:
+            return d[0], 0.0
+        rich = (4 * d[1] - d[0]) / 3
+        return rich, np.abs(rich - d[1]).max()
+
+    n = keep.size
+    Fq, Fv = np.empty((n, n)), np.empty((n, n))
+    err = 0.0
+    for c, k in enumerate(keep):
+        col, e = derivative("q", k, hs)
+        Fq[:, c] = col[keep]
+        err = max(err, e)
+        col, e = derivative("v", k, v_steps)
+        Fv[:, c] = col[keep]
+        err = max(err, e)
+    if has_friction:
+        Fu = np.empty((n, Bu.shape[1]))
+        for c in range(Bu.shape[1]):
+            s0 = 1e-3 * max(1.0, np.abs(u0).max())
+            col, e = derivative("u", c, (s0, s0 / 2))
+            Fu[:, c] = col[keep]
+            err = max(err, e)
+    else:
+        Z = robot.mass_matrix(q0)
+        Fu = np.linalg.solve(Z, Bu)[keep]
+    scale = max(np.abs(Fq).max(), np.abs(Fv).max(), 1e-300)
+
+    return _assemble(robot, keep, Fq, Fv, Fu, Cq, v0, q0, u0, in_labels, out_labels, friction, False,
+                     err / scale, locked, notes, len(Qs))
+
+
+def _assemble(robot, keep, Fq, Fv, Fu, Cq, v0, q0, u0, in_labels, out_labels, friction, exact, err, locked,
+              notes, evaluations) -> LinearModel:
+    """A, B, C, D from the blocks (module docstring) on the kept coordinates."""
+    n, nv = keep.size, robot.nv
+    W = np.zeros((n, n))  # d(dtheta)/dt = domega + omega0 x dtheta on each free body's rotation
+    m = robot.model
+    pos = {int(k): c for c, k in enumerate(keep)}
+    for i in range(len(robot.bodies)):
+        if m.jtype[i] == FREE:
+            r0 = int(m.vstart[i]) + 3
+            w = v0[r0:r0 + 3]
+            cross = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+            idx = [pos[r0 + a] for a in range(3)]
+            W[np.ix_(idx, idx)] = cross
+    A = np.block([[W, np.eye(n)], [Fq, Fv]])
+    B = np.vstack([np.zeros((n, Fu.shape[1])), Fu])
+    C = np.hstack([Cq[:, keep], np.zeros((Cq.shape[0], n))])
+    D = np.zeros((Cq.shape[0], Fu.shape[1]))
+    tl = _tangent_labels(robot)
+    state_labels = [tl[k] for k in keep] + [f"d({robot.v_labels[k]})" for k in keep]
+    if locked:
+        notes.append(f"stuck at this state, treated as locked: {', '.join(locked)}")
+        dropped = [k for k in range(nv) if k not in set(keep.tolist())]
+        if np.any(np.abs(Cq[:, dropped]) > 0):
+            notes.append("outputs that read a locked coordinate see it held at its value")
+    return LinearModel(A, B, C, D, state_labels, in_labels, out_labels, q0, v0, u0, friction=friction,
+                       exact=exact, error_estimate=err, locked=locked, notes=notes, evaluations=evaluations)

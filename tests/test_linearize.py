@@ -1,0 +1,179 @@
+"""Linearisation (analysis/linearize.py) against central differences of the nonlinear model, the
+system modes, the nonlinear simulation of a small perturbation, and python-control."""
+
+import numpy as np
+import pytest
+
+import flexspace
+from flexspace.analysis.linearize import linearize
+from flexspace.analysis.modes import retract, system_modes, tangent_map
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return flexspace.preset("paper")
+
+
+def moving_state(robot, seed=1):
+    """A generic state: bent joints and links, a tilted spinning base, arbitrary speeds and drives."""
+    rng = np.random.default_rng(seed)
+    q = robot.neutral()
+    q[7:] = rng.normal(0.0, 0.3, robot.nq - 7)
+    q[3:7] = np.array([0.9, 0.1, -0.2, 0.3]) / np.linalg.norm([0.9, 0.1, -0.2, 0.3])
+    v = rng.normal(0.0, 0.5, robot.nv)
+    u = robot.joint_actuation() @ rng.normal(0.0, 20.0, len(robot.joints))
+    return q, v, u
+
+
+def central_difference_blocks(robot, q, v, u, h=1e-5):
+    """F_q, F_v, F_u by plain central differences of forward_dynamics (the reference)."""
+    n = robot.nv
+    tm = tangent_map(robot)
+    fd = robot.forward_dynamics
+    Fq = np.column_stack([(fd(retract(q, tm[k], h), v, u) - fd(retract(q, tm[k], -h), v, u)) / (2 * h)
+                          for k in range(n)])
+    E = np.eye(n) * h
+    Fv = np.column_stack([(fd(q, v + E[k], u) - fd(q, v - E[k], u)) / (2 * h) for k in range(n)])
+    Bu = robot.joint_actuation()
+    Fu = np.column_stack([(fd(q, v, u + 100 * h * b) - fd(q, v, u - 100 * h * b)) / (200 * h) for b in Bu.T])
+    return Fq, Fv, Fu
+
+
+def rel(a, b):
+    return np.abs(a - b).max() / np.abs(b).max()
+
+
+def test_against_central_differences_at_a_moving_state(paper):
+    q, v, u = moving_state(paper)
+    lm = linearize(paper, q, v, u)
+    n = paper.nv
+    Fq, Fv, Fu = central_difference_blocks(paper, q, v, u)
+    # the issue's target is 1e-6; measured 2e-9, which is the reference's own error (h = 1e-5)
+    assert rel(lm.A[n:, :n], Fq) < 1e-7
+    assert rel(lm.A[n:, n:], Fv) < 1e-7
+    assert rel(lm.B[n:], Fu) < 1e-7
+    np.testing.assert_array_equal(lm.A[:n, n:], np.eye(n))
+    assert not lm.exact and 0 < lm.error_estimate < 1e-4 and lm.evaluations == 6 * n
+
+
+def test_speeds_enter_quadratically(paper):
+    """The premise of the exact F_v: the right side of eq. 97 is a quadratic in v, so central
+    differences with steps 1 and 1e-3 agree to round-off."""
+    q, v, u = moving_state(paper, seed=3)
+    fd = paper.forward_dynamics
+    for k in (0, 4, 7, 11, 21):
+        e = np.zeros(paper.nv)
+        e[k] = 1.0
+        big = (fd(q, v + e, u) - fd(q, v - e, u)) / 2
+        small = (fd(q, v + 1e-3 * e, u) - fd(q, v - 1e-3 * e, u)) / 2e-3
+        assert np.abs(big - small).max() <= 1e-8 * max(np.abs(big).max(), 1.0)
+
+
+def test_at_rest_it_is_exact_and_its_eigenvalues_are_the_system_modes(paper):
+    lm = linearize(paper)
+    assert lm.exact and lm.error_estimate == 0.0
+    n = paper.nv
+    Fq, Fv, Fu = central_difference_blocks(paper, paper.neutral(), np.zeros(n), np.zeros(n))
+    assert rel(lm.A[n:, :n], Fq) < 1e-8 and rel(lm.A[n:, n:], Fv) < 1e-8 and rel(lm.B[n:], Fu) < 1e-8
+    lam = np.linalg.eigvals(lm.A)
+    sm = system_modes(paper, joints="free")  # the linear model leaves the drives free
+    flex = np.sort(np.abs(lam[lam.imag > 1e-6]))
+    np.testing.assert_allclose(flex, np.sort(sm.damped_omega[sm.flexible]), rtol=1e-8)
+
+
+def test_a_spinning_body_perturbed_evolves_as_the_linear_model_says():
+    """A free rigid body with isotropic inertia spinning at omega0 is a steady state with a constant
+    A (zero-g, Z the same in every attitude), so a small perturbation must follow expm(A t) dx:
+    checks the kinematic block d(dtheta)/dt = domega + omega0 x dtheta against the nonlinear run."""
+    from scipy.linalg import expm
+    from scipy.spatial.transform import Rotation
+
+    from flexspace.robot import robot_from_dict
+
+    body = dict(name="sat", type="rigid", mass=10.0, com=[0.0, 0.0, 0.0], inertia=[2.0, 2.0, 2.0])
+    robot = robot_from_dict(dict(name="sat", bodies=[body], joints=[dict(name="free", type="free", child="sat")]))
+    q = robot.neutral()
+    q[3:7] = np.array([0.8, 0.2, -0.3, 0.4]) / np.linalg.norm([0.8, 0.2, -0.3, 0.4])
+    v = np.array([0.1, -0.2, 0.05, 0.7, -0.4, 1.1])
+    lm = linearize(robot, q, v, outputs=("base_attitude",), inputs=["sat.wx"])
+    tm = tangent_map(robot)
+    dx = np.array([1e-5, -2e-5, 1e-5, 3e-6, -1e-6, 2e-6, 2e-6, 1e-6, -3e-6, 1e-6, 2e-6, -2e-6])
+    q1 = q.copy()
+    for k in range(6):
+        q1 = retract(q1, tm[k], dx[k])
+    T = 2.0
+    kw = dict(dt=1e-3, sample_dt=T, friction="off")
+    a = flexspace.simulate(robot, T, q0=q, v0=v, **kw)
+    b = flexspace.simulate(robot, T, q0=q1, v0=v + dx[6:], **kw)
+    qa, qb = a.q[-1], b.q[-1]
+    Ra = Rotation.from_quat(np.r_[qa[4:7], qa[3]])
+    Rb = Rotation.from_quat(np.r_[qb[4:7], qb[3]])
+    d = np.r_[qb[:3] - qa[:3], (Rb * Ra.inv()).as_rotvec(), b.v[-1] - a.v[-1]]
+    pred = expm(lm.A * T) @ dx
+    assert np.abs(pred[3:6] - dx[3:6] - dx[9:12] * T).max() > 1e-6  # omega0 x dtheta matters here
+    np.testing.assert_allclose(d, pred, rtol=0, atol=1e-4 * np.abs(pred).max())  # O(dx^2): measured 3e-6
+
+
+def test_outputs(paper):
+    q, v, u = moving_state(paper, seed=7)
+    lm = linearize(paper, q, v, u, outputs=("joint_angles", "base_attitude", "point:link2:tip", "joint4.deflection"))
+    n = paper.nv
+    assert lm.C.shape == (6 + 3 + 3 + 1, 2 * n) and not lm.D.any()
+    assert lm.output_labels[:2] == ["joint1.angle", "joint2.angle"] and lm.output_labels[-1] == "joint4.deflection"
+    # the tip's position Jacobian against central differences of its position
+    tm = tangent_map(paper)
+    h = 1e-6
+    J = np.column_stack([(paper.point("link2", "tip", retract(q, tm[k], h))[0]
+                          - paper.point("link2", "tip", retract(q, tm[k], -h))[0]) / (2 * h) for k in range(n)])
+    assert rel(lm.C[9:12, :n], J) < 1e-8
+    # joint angle = motor + deflection coordinate
+    j = paper.joints[2]
+    assert lm.C[2, j.motor_v] == 1.0 and lm.C[2, j.deflection_v] == 1.0 and lm.C[2].sum() == 2.0
+
+
+def test_friction_slipping_and_stuck(paper):
+    q, v, u = moving_state(paper, seed=9)
+    lm = linearize(paper, q, v, u, friction="on")
+    assert not lm.locked
+    n = paper.nv
+    h = 1e-5
+    tm = tangent_map(paper)
+
+    def fd(qq, vv, uu):
+        return paper.friction_dynamics(qq, vv, uu)["vdot"]
+
+    Fq = np.column_stack([(fd(retract(q, tm[k], h), v, u) - fd(retract(q, tm[k], -h), v, u)) / (2 * h)
+                          for k in range(n)])
+    assert rel(lm.A[n:, :n], Fq) < 1e-6
+    # the friction changes the model: the linearisation differs from the frictionless one
+    assert rel(lm.A[n:, n:], linearize(paper, q, v, u).A[n:, n:]) > 1e-3
+    # at rest under a small torque every joint sticks: all are locked, their slip coordinates leave
+    at_rest = linearize(paper, paper.neutral(), np.zeros(n), paper.joint_actuation() @ np.full(6, 0.01),
+                        friction="on")
+    assert sorted(at_rest.locked) == sorted(paper.friction_joint_names)
+    assert at_rest.A.shape == (2 * (n - len(paper.friction_joint_names)),) * 2
+    assert any("locked" in s for s in at_rest.notes)
+
+
+def test_python_control_and_frequency_response(paper):
+    control = pytest.importorskip("control")
+    lm = linearize(paper, outputs=("joint_angles",))
+    sys = lm.to_control()
+    assert sys.nstates == 2 * paper.nv and sys.ninputs == 6 and sys.noutputs == 6
+    w = np.array([0.5, 3.0, 20.0])
+    G = lm.frequency_response(w)
+    for k, wk in enumerate(w):
+        np.testing.assert_allclose(G[k], sys(1j * wk), rtol=1e-9)
+
+
+def test_bad_arguments(paper):
+    with pytest.raises(flexspace.ModelError, match="friction must be"):
+        linearize(paper, friction="yes")
+    with pytest.raises(flexspace.ModelError, match="unknown v labels"):
+        linearize(paper, inputs=["nope"])
+    with pytest.raises(flexspace.ModelError, match="is not 'joint_angles'"):
+        linearize(paper, outputs=("tip",))
+    with pytest.raises(flexspace.ModelError, match="step"):
+        linearize(paper, step=float("nan"))
+    with pytest.raises(flexspace.ModelError, match="v"):
+        linearize(paper, v=np.full(paper.nv, np.inf))
