@@ -2,6 +2,7 @@
 
 Public API (see README): :func:`load_robot`, :func:`preset`, :class:`Robot`,
 :func:`simulate`, :class:`Stepper`, :func:`load_scenario`, :func:`run_scenario`, :func:`load_result`,
+:func:`export` (URDF / MJCF),
 :class:`ModelError`, :class:`NumericalError`.
 """
 
@@ -83,6 +84,7 @@ def _install_moved_finder():
 _install_moved_finder()
 
 from flexspace.errors import ModelError, NumericalError, OutputError
+from flexspace.io.export import export
 from flexspace.io.results import load_result
 from flexspace.io.scenario import load_scenario, run_scenario
 from flexspace.robot import Robot, load_robot, preset, robot_from_dict
@@ -91,7 +93,7 @@ from flexspace.simulation.integrate import SimulationResult, SineInput, simulate
 from flexspace.simulation.stepper import Stepper
 
 __all__ = ["control", "trajectory", "SimulationResult", "SineInput", "simulate", "Stepper", "ModelError", "NumericalError", "OutputError", "Robot", "load_robot",
-           "preset", "robot_from_dict", "load_scenario", "run_scenario", "load_result", "__version__"]
+           "preset", "robot_from_dict", "load_scenario", "run_scenario", "load_result", "export", "__version__"]
 
 
 def __getattr__(name):

@@ -1,4 +1,4 @@
-"""Command line: ``flexspace run | demo | plot | info | check``.
+"""Command line: ``flexspace run | demo | plot | info | check | export``.
 
 User errors print one line and exit with status 2; a run that fails numerically exits 3; Ctrl-C
 exits 130 after saving what was computed; ``--debug`` shows the traceback. docs/errors.md.
@@ -228,6 +228,25 @@ def _convergence(path: Path, data: dict, args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    """``flexspace export ROBOT -f urdf|mjcf -o FILE [--rotors merged|separate]`` (docs/export.md)."""
+    import warnings
+
+    from flexspace.io.export import ExportWarning, export
+
+    robot = _robot(args.robot)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ExportWarning)
+        path = export(robot, args.output, args.format, args.rotors)
+    for w in caught:
+        if issubclass(w.category, ExportWarning):
+            print(f"flexspace: note: {w.message}", file=sys.stderr)
+        else:  # pragma: no cover - nothing else warns here
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    print(f"wrote {path}")
+    return 0
+
+
 def cmd_warmup(args) -> int:
     from flexspace.app.warmup import warmup
 
@@ -285,6 +304,15 @@ def main(argv=None) -> int:
     p.add_argument("--dt", type=float, default=1e-4, help="RK4 step for --convergence (s)")
     p.add_argument("--torques", default=None, help="constant joint torques for --convergence, comma separated (N m)")
     p.set_defaults(func=cmd_check)
+    p = sub.add_parser("export", help="write a robot's rigid equivalent as URDF or MJCF (docs/export.md)")
+    p.add_argument("robot", help="preset name or robot TOML file")
+    p.add_argument("-f", "--format", choices=["urdf", "mjcf"], default=None,
+                   help="default: from the suffix of -o (.urdf; .xml, .mjcf)")
+    p.add_argument("-o", "--output", required=True, help="file to write")
+    p.add_argument("--rotors", choices=["separate", "merged"], default="separate",
+                   help="flexible joints: rotor on its own revolute with the spring (default), or rigid with the "
+                        "rotor merged into the link")
+    p.set_defaults(func=cmd_export)
     p = sub.add_parser("warmup", help="compile the kernels ahead of time, on all cores (first run only)")
     p.add_argument("--jobs", default=None, help="comma-separated jobs (default all: simulate, implicit, "
                                                 "paper-controller, realisable, pd, robot)")
