@@ -4,16 +4,19 @@ Why a peer: Pinocchio's ABA (``us_pinocchio`` in pinocchio_peer.py) is the refer
 multibody forward dynamics. MuJoCo is the other widely used rigid-body engine and gets there
 by another algorithm (composite-rigid-body mass matrix, sparse LDL factorisation of M, RNE
 bias forces), so it gives a second, independent yardstick. The robot is the paper robot with
-rigid links (``paper_rigid_nodes()`` in tests/pinocchio_ref.py), written here as MJCF from the
-same ``Node`` list by its own route, mirroring ``pinocchio_model``:
+rigid links, written as MJCF by flexspace's own exporter (``flexspace.io.export.mjcf_string``,
+docs/export.md) from the ``paper`` preset with its link modes off:
 
 * free joint on the base, one hinge per revolute;
-* rigid joint with a rotor: the rotor is a jointless (welded) child body of the link;
-* flexible (Spong) joint: the rotor body sits on its own hinge ``j{k}.motor`` and carries the
-  link on the deflection hinge ``j{k}.deflection``, whose ``stiffness``/``damping`` is the
-  torsional spring/damper;
-* zero gravity, no geoms, no armature, no friction loss; the contact and constraint stages
-  are switched off, which changes nothing since the model has neither.
+* rigid joints (``rotors="merged"``): each rotor merged into its link;
+* flexible (Spong) joints (``rotors="separate"``): the rotor body sits on its own hinge
+  ``joint{k}.motor`` and carries the link on the deflection hinge ``joint{k}.deflection``, whose
+  ``stiffness``/``damping`` is the torsional spring/damper;
+* zero gravity, no geoms, no armature, no friction loss.
+
+``check_against_pinocchio`` compares that model with the one ``pinocchio_model`` builds by its own
+route from the issue's table (``paper_rigid_nodes()`` in tests/pinocchio_ref.py, not the preset),
+and random branched trees exported through ``flexspace_dict`` against their ``pinocchio_model``.
 
 What is timed: ``us_mujoco`` runs n calls of ``mujoco.mj_forward(model, data)`` from Python
 at a fixed random state, best of 5 repetitions, like ``us_pinocchio`` does for ``pin.aba``.
@@ -24,140 +27,65 @@ and its internal timers need a Python ``mjcb_time`` callback inside the timed re
 there is no cleaner measurement from Python; this is the same footing as the pin.aba loop.
 
 What MJCF cannot hold: MuJoCo's compiler only accepts physically realisable rigid bodies,
-and a moving body needs positive mass and principal moments. The paper data are idealised:
-slender beams have zero axial inertia, the Spong intermediate links lv1/lv2 are massless,
-and the rotor inertias (e.g. 2.0 axial against 0.005 transverse, a reflected gear-motor
-inertia) violate the triangle inequality. The XML therefore writes every inertia exactly, in
-principal form (``quat`` + ``diaginertia``; ``fullinertia`` rejects zero moments), with
-compiler options (``boundmass``, ``boundinertia``, ``balanceinertia``) that regularise only the
-offending values, and ``model_from_nodes`` writes the exact masses and principal moments back
-into the compiled model (the runtime has no such checks; the compiler's frame flags depend on
-CoM and axes only, which it keeps as written). The XML alone is thus a regularised model; the
-compiled one is Pinocchio's, which ``check_against_pinocchio`` verifies to round-off.
+and a moving body needs positive mass and principal moments. The paper data are idealised
+(massless Cardan crosses, slender beams with zero axial inertia, rotor inertias that violate
+the triangle inequality), so the exported file asks the compiler to regularise only those
+bodies and keeps their exact values in ``<custom>`` entries, which
+``flexspace.io.export.exact_inertia`` writes back into the compiled model (the runtime has no
+such checks; docs/export.md).
 
 Run: ``python benchmarks/mujoco_ref.py`` prints both timings next to pin.aba's, and the check.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import sys
+import tomllib
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import pinocchio as pin
 
+import flexspace
+from flexspace.io.export import exact_inertia, mjcf_string
+from flexspace.model import preset_path
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from pinocchio_ref import (
-    Node,
+    flexspace_dict,
     paper_rigid_nodes,
     pinocchio_model,
     random_tree,
-    rotor_inertia,
 )
 from timing import best_of
 
 
-def _v(values) -> str:
-    return " ".join(repr(float(x)) for x in values)
-
-
-def _principal(inertia) -> tuple[np.ndarray, np.ndarray]:
-    """Principal moments and the (w, x, y, z) quaternion of the principal axes."""
-    moments, axes = np.linalg.eigh(np.asarray(inertia, float))
-    if np.linalg.det(axes) < 0:
-        axes[:, 0] *= -1
-    quat = np.empty(4)
-    mujoco.mju_mat2Quat(quat, axes.flatten())
-    return moments, quat
-
-
-def _inertials(nodes: list[Node]) -> list[tuple[str, float, np.ndarray, np.ndarray]]:
-    """(MJCF body name, mass, CoM in the body frame, inertia about the CoM) of every body."""
-    out = []
-    for nd in nodes:
-        out.append((nd.name, nd.mass, np.asarray(nd.com, float), np.asarray(nd.inertia, float)))
-        if nd.parent >= 0 and nd.rotor is not None:
-            axis = np.asarray(nd.axis, float) / np.linalg.norm(nd.axis)
-            out.append((f"{nd.name}.rotor", nd.rotor[0], np.zeros(3), rotor_inertia(axis, nd.rotor[1], nd.rotor[2])))
-    return out
-
-
-def mjcf_from_nodes(nodes: list[Node]) -> str:
-    """MJCF of the multibody system ``pinocchio_model(nodes)`` builds (see the module docstring
-    for the inertias MJCF cannot hold). Joint names are Pinocchio's: ``base``, ``j{k}``, and
-    ``j{k}.motor``/``j{k}.deflection`` for flexible joints; rotor bodies are ``{name}.rotor``."""
-    children = {k: [] for k in range(len(nodes))}
-    for k, nd in enumerate(nodes):
-        if nd.parent >= 0:
-            children[nd.parent].append(k)
-    inertial = {}
-    for name, mass, com, inertia in _inertials(nodes):
-        moments, quat = _principal(inertia)
-        inertial[name] = (f'<inertial pos="{_v(com)}" quat="{_v(quat)}" mass="{float(mass)!r}" '
-                          f'diaginertia="{_v(moments)}"/>')
-
-    def body(k: int) -> list[str]:
-        nd = nodes[k]
-        inner = [inertial[nd.name]] + [line for c in children[k] for line in body(c)]
-        if nd.parent < 0:
-            return [f'<body name="{nd.name}">', '<freejoint name="base"/>', *inner, "</body>"]
-        axis = np.asarray(nd.axis, float) / np.linalg.norm(nd.axis)
-        at = f'pos="{_v(nd.at)}"'
-
-        def hinge(name: str, extra: str = "") -> str:
-            return f'<joint name="{name}" type="hinge" axis="{_v(axis)}"{extra}/>'
-
-        if nd.rotor is None:
-            return [f'<body name="{nd.name}" {at}>', hinge(f"j{k}"), *inner, "</body>"]
-        rotor = inertial[f"{nd.name}.rotor"]
-        if nd.stiffness > 0:
-            spring = f' stiffness="{float(nd.stiffness)!r}" damping="{float(nd.damping)!r}"'
-            return [f'<body name="{nd.name}.rotor" {at}>', hinge(f"j{k}.motor"), rotor,
-                    f'<body name="{nd.name}">', hinge(f"j{k}.deflection", spring), *inner, "</body>", "</body>"]
-        return [f'<body name="{nd.name}" {at}>', hinge(f"j{k}"), *inner,
-                f'<body name="{nd.name}.rotor">', rotor, "</body>", "</body>"]
-
-    lines = [
-        '<mujoco model="flexspace">',
-        '<compiler angle="radian" inertiafromgeom="false" boundmass="1e-9" boundinertia="1e-9" balanceinertia="true"/>',
-        '<option gravity="0 0 0" integrator="Euler">',
-        '<flag contact="disable" constraint="disable"/>',
-        "</option>",
-        "<worldbody>",
-        *body(0),
-        "</worldbody>",
-        "</mujoco>",
-    ]
-    return "\n".join(lines)
-
-
-def model_from_nodes(nodes: list[Node]) -> tuple[mujoco.MjModel, mujoco.MjData]:
-    """Compile ``mjcf_from_nodes(nodes)`` and write the exact masses and principal moments."""
-    model = mujoco.MjModel.from_xml_string(mjcf_from_nodes(nodes))
-    for name, mass, _, inertia in _inertials(nodes):
-        b = model.body(name).id
-        model.body_mass[b] = mass
-        model.body_inertia[b] = _principal(inertia)[0]
+def model_from_robot(robot, rotors: str = "separate") -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """Compile the exporter's MJCF of ``robot`` and write the exact masses and principal moments."""
+    model = mujoco.MjModel.from_xml_string(mjcf_string(robot, rotors, warn=False))
     data = mujoco.MjData(model)
-    mujoco.mj_setConst(model, data)  # subtree masses and the other derived constants
+    exact_inertia(model, data)
     return model, data
 
 
-def _paper_nodes(flexible_joints: bool) -> list[Node]:
-    nodes = paper_rigid_nodes()
-    if not flexible_joints:
-        nodes = [dataclasses.replace(nd, stiffness=0.0, damping=0.0) for nd in nodes]
-    return nodes
+def paper_rigid_links():
+    """The ``paper`` preset with its link modes off (rigid links)."""
+    d = copy.deepcopy(tomllib.loads(preset_path("paper").read_text()))
+    for b in d["bodies"]:
+        if b["type"] == "beam":
+            b["modes_y"] = b["modes_z"] = 0
+    return flexspace.robot_from_dict(d, "paper (rigid links)")
 
 
 def mujoco_model(flexible_joints: bool) -> tuple[mujoco.MjModel, mujoco.MjData]:
     """The paper robot with rigid links, built as ``us_pinocchio`` builds it: rigid joints
-    (rotor welded to the link) or flexible Spong joints (rotor on its own hinge)."""
-    return model_from_nodes(_paper_nodes(flexible_joints))
+    (rotor merged into the link) or flexible Spong joints (rotor on its own hinge)."""
+    return model_from_robot(paper_rigid_links(), "separate" if flexible_joints else "merged")
 
 
 def _random_state(model, data, rng, base_velocity=True):
@@ -187,9 +115,12 @@ def us_mujoco(flexible_joints: bool, n=20000) -> tuple[float, int]:
     return best_of(f) * 1e6, model.nv
 
 
-def _compare(nodes: list[Node], rng, n_states: int) -> float:
-    """Max over random states of |qacc_mujoco - aba| / |aba| (infinity norms, MuJoCo coordinates)."""
-    model, data = model_from_nodes(nodes)
+def _compare(mj, nodes, rng, n_states: int, names=None) -> float:
+    """Max over random states of |qacc_mujoco - aba| / |aba| (infinity norms, MuJoCo coordinates):
+    ``mj`` = (MjModel, MjData), ``pinocchio_model(nodes)`` the reference; ``names`` maps its joint
+    names to the MJCF's (default: the same)."""
+    model, data = mj
+    names = names or {}
     pmodel, joint_ids = pinocchio_model(nodes)
     pdata = pmodel.createData()
     springs = {f"j{k}.deflection": (nd.stiffness, nd.damping)
@@ -198,7 +129,7 @@ def _compare(nodes: list[Node], rng, n_states: int) -> float:
     for lst in joint_ids.values():
         for name, jid in lst:
             if name != "base":
-                j = model.joint(name)
+                j = model.joint(names.get(name, name))
                 hinges.append((j.qposadr[0], j.dofadr[0], pmodel.joints[jid].idx_q, pmodel.joints[jid].idx_v,
                                *springs.get(name, (0.0, 0.0))))
     worst = 0.0
@@ -231,8 +162,15 @@ def check_against_pinocchio(n_states=5, seed=1) -> float:
     flexible joints and for random branched trees (``random_tree``: rigid and flexible joints,
     with and without rotors)."""
     rng = np.random.default_rng(seed)
-    systems = [_paper_nodes(False), _paper_nodes(True)] + [random_tree(rng, 8) for _ in range(3)]
-    return max(_compare(nodes, rng, n_states) for nodes in systems)
+    paper = {f"j{k}{s}": f"joint{k}{s}" for k in range(1, 7) for s in ("", ".motor", ".deflection")}
+    rigid_nodes = [dataclasses.replace(nd, stiffness=0.0, damping=0.0) for nd in paper_rigid_nodes()]
+    worst = max(_compare(mujoco_model(False), rigid_nodes, rng, n_states, paper),
+                _compare(mujoco_model(True), paper_rigid_nodes(), rng, n_states, paper))
+    for _ in range(3):
+        nodes = random_tree(rng, 8)
+        robot = flexspace.robot_from_dict(flexspace_dict(nodes), "random tree")
+        worst = max(worst, _compare(model_from_robot(robot), nodes, rng, n_states))
+    return worst
 
 
 if __name__ == "__main__":

@@ -287,8 +287,8 @@ def main():
               "loop that nudges a joint angle every evaluation (nothing can be hoisted): 'flexspace' with "
               "forward_dynamics inlined in the loop (the kernel; ratios use it), 'through a call' with the model and "
               "workspace passed to a compiled function, which is how the integrator reaches the dynamics (its "
-              "friction_solve, also in (d)). benchmarks/mujoco_ref.py checks the MuJoCo model against "
-              "Pinocchio's ABA to 6e-13.", "",
+              "friction_solve, also in (d)). benchmarks/mujoco_ref.py checks the MuJoCo model (written by "
+              "flexspace's MJCF exporter, docs/export.md) against Pinocchio's ABA to 4e-13.", "",
               f"(d) starts the loop from the last evaluation's friction torques, as the integrator does; in this "
               f"loop, whose states differ by 1e-12 rad, that start is already the solution ({it_warm} residual "
               f"evaluation). The cold row starts every evaluation from zero torques: {it_cold} residual "

@@ -38,6 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flexspace.io.rigid import body_in_joint as body_in_joint_of
+from flexspace.io.rigid import joint_frame, rigid_inertia
 from flexspace.model.compiled import FIXED, FREE, REVOLUTE
 
 __all__ = ["PinocchioReference", "build_reference", "max_frequency", "stable_dt", "rigid_reference",
@@ -80,12 +82,12 @@ def _ad(d):
 
 
 def _inertia(pin, inv):
-    """pin.Inertia of flexspace Invariants (body frame): com = S0/m, I_c = I0 - m(|c|^2 1 - c c^T)."""
+    """pin.Inertia of flexspace Invariants (body frame): io.rigid.rigid_inertia (com = S0/m,
+    I_c = I0 - m(|c|^2 1 - c c^T)), the inertia the URDF/MJCF export writes too."""
     if inv.mass <= 0.0:
         return pin.Inertia.Zero()
-    c = np.asarray(inv.S0, float) / inv.mass
-    Ic = np.asarray(inv.I0, float) - inv.mass * (c @ c * np.eye(3) - np.outer(c, c))
-    return pin.Inertia(float(inv.mass), c, 0.5 * (Ic + Ic.T))
+    m, c, Ic = rigid_inertia(inv)
+    return pin.Inertia(m, c, Ic)
 
 
 def _rod(pin, beam, x0, length):
@@ -281,10 +283,11 @@ def build_reference(robot, n_segments: int = 0) -> PinocchioReference:
                                  "(set modes_y = modes_z = 0) or use segmented_reference")
             raise NotImplementedError(f"body '{t.name}' is a {t.body.kind} body with modes: no Pinocchio "
                                       "counterpart here (only beams are segmented)")
-        # body frame relative to the joint's moving frame: R = p_rot^T, t = -p_rot^T p_pos
+        # body frame relative to the joint's moving frame, and the joint frame's rotation on the
+        # parent (io.rigid: the same frames the URDF/MJCF export writes)
         Pr = np.asarray(t.p_marker.rot, float)
-        body_in_joint = pin.SE3(Pr.T, -Pr.T @ np.asarray(t.p_marker.pos, float))
-        Q = pin.SE3(np.asarray(t.q_marker.rot, float), np.zeros(3))
+        body_in_joint = pin.SE3(*body_in_joint_of(t))
+        Q = pin.SE3(joint_frame(t)[0], np.zeros(3))
         if t.jtype == FREE:
             jid = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), t.name)
             j = model.joints[jid]
