@@ -308,6 +308,31 @@ def test_rotated_fixed_joints_on_a_free_base(tmp_path):
     assert rel(plain.forward_dynamics(q, v, u), robot.forward_dynamics(q, v, u)) > 1e-3
 
 
+def test_rotated_revolute_frames(tmp_path):
+    """Revolute joint frames rotated on the parent (the marker rotation, q_marker.rot, that
+    ``rotation_deg`` gives a revolute): set here on the built tree, as the file key will, and the
+    arrays recompiled from it; the exporter writes the marker rotation for every joint type."""
+    from dataclasses import replace
+
+    from flexspace.model import Description, description_from_dict
+    from flexspace.model.build import _rpy, compile_arrays
+
+    d = description_from_dict(rotated_dict(), "rotated revolutes")
+    tree = list(d.tree)
+    turned = {"arm1": [10.0, -60.0, 35.0], "j2.rotor": [80.0, 15.0, -120.0]}  # rigid j1; Spong j2 (motor side)
+    for i, t in enumerate(tree):
+        if t.name in turned:
+            tree[i] = replace(t, q_marker=replace(t.q_marker, rot=_rpy(turned[t.name])))
+    arrays, ql, vl = compile_arrays(tree, d.spec.gravity, [])
+    robot = flexspace.Robot(Description(d.spec, d.source, d.bodies, tree, arrays, ql, vl))
+    e_pin, e_mj = roundtrip(tmp_path, robot, robot, exact=False)
+    assert e_pin <= TOL and e_mj <= TOL, (e_pin, e_mj)
+    plain = flexspace.robot_from_dict(rotated_dict())
+    q, v, u = random_state(robot, np.random.default_rng(2))
+    base_j1 = slice(0, 7)  # the base and j1 (the Spong j2's spring dominates its own accelerations)
+    assert rel(plain.forward_dynamics(q, v, u)[base_j1], robot.forward_dynamics(q, v, u)[base_j1]) > 1e-2
+
+
 @pytest.mark.parametrize("seed", [11, 12])
 def test_random_branched_trees(tmp_path, seed):
     """Random trees (tests/pinocchio_ref.random_tree): random axes and offsets, branching, rigid
