@@ -87,6 +87,27 @@ def fixed_base_dict() -> dict:
     }
 
 
+def pedestal_dict() -> dict:
+    """A pedestal welded to the absolute frame at a rotation, carrying two revolutes, under gravity."""
+    return {
+        "name": "pedestal", "gravity": [0.0, 0.0, -9.81],
+        "bodies": [
+            {"name": "pedestal", "type": "rigid", "mass": 10.0, "com": [0.0, 0.0, 0.3], "inertia": [1.0, 1.0, 0.5]},
+            {"name": "upper", "type": "rigid", "mass": 2.0, "com": [0.3, 0.0, 0.0], "inertia": [0.01, 0.06, 0.06]},
+            {"name": "fore", "type": "rigid", "mass": 1.0, "com": [0.25, 0.02, 0.0], "inertia": [0.005, 0.02, 0.02]},
+        ],
+        "joints": [
+            {"name": "mount", "type": "fixed", "child": "pedestal", "at": [1.0, 2.0, 0.5],
+             "rotation_deg": [15.0, 30.0, -45.0]},
+            {"name": "shoulder", "type": "revolute", "parent": "pedestal", "child": "upper", "at": [0.0, 0.0, 0.6],
+             "axis": [0.0, 1.0, 0.0]},
+            {"name": "elbow", "type": "revolute", "parent": "upper", "child": "fore", "at": [0.6, 0.0, 0.0],
+             "axis": [0.0, 0.0, 1.0], "flexible": True, "stiffness": 80.0, "damping": 0.2,
+             "rotor": {"mass": 0.4, "axial_inertia": 0.004, "transverse_inertia": 0.003}},
+        ],
+    }
+
+
 def rotated_dict() -> dict:
     """Free base; a boom welded at rotation_deg [0, 90, 0] (URDF rpy at gimbal lock) and another at a
     general rotation, each carrying a revolute whose axis is given in the rotated frame."""
@@ -293,6 +314,22 @@ def test_fixed_base_under_gravity_with_a_rotated_weld(tmp_path):
     assert rel(mujoco_accel(robot, model, q, z, z), ref) <= TOL
     # and the MJCF carries it
     assert ET.parse(tmp_path / "r.xml").getroot().find("option").get("gravity") == "0.3 -1.2 -9.81"
+
+
+def test_base_welded_to_the_absolute_frame(tmp_path):
+    """A fixed joint to the absolute frame with rotation_deg (URDF: a fixed joint from world;
+    MJCF: a jointless body under worldbody), gravity."""
+    robot = flexspace.robot_from_dict(pedestal_dict())
+    e_pin, e_mj = roundtrip(tmp_path, robot, robot, exact=False)
+    assert e_pin <= TOL and e_mj <= TOL, (e_pin, e_mj)
+    root = ET.parse(tmp_path / "r.urdf").getroot()
+    assert [(j.get("name"), j.get("type")) for j in root.iter("joint")][0] == ("mount", "fixed")
+    q, z = robot.neutral(), np.zeros(robot.nv)
+    ref = robot.forward_dynamics(q, z, z)
+    assert np.abs(ref).max() > 1.0  # gravity on a tilted arm
+    model = mujoco_model((tmp_path / "r.xml").read_text(), exact=False)
+    assert rel(pinocchio_accel(robot, tmp_path / "r.urdf", q, z, z), ref) <= TOL
+    assert rel(mujoco_accel(robot, model, q, z, z), ref) <= TOL
 
 
 def test_rotated_fixed_joints_on_a_free_base(tmp_path):

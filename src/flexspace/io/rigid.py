@@ -73,7 +73,7 @@ class RigidLink:
     ``parent``: index of the parent link, -1 for the absolute frame (world). ``joint``: "free",
     "revolute" or "fixed" (a link welded to the world). ``joint_name``: the flexspace coordinate
     label of a revolute (``joint3``, ``joint3.motor``, ``joint3.deflection``), the body name for a
-    free joint, ``<name>.fixed`` for a fixed one. ``origin``: (R, p) of the joint frame in the
+    free joint, the file's joint name for a fixed one. ``origin``: (R, p) of the joint frame in the
     parent link frame (m). ``axis``: unit joint axis in that frame. ``stiffness`` (N m/rad),
     ``damping`` (N m s/rad): the Spong spring and damper on a deflection revolute.
     ``mass`` (kg), ``com`` (m), ``inertia`` (about the com, kg m^2): the merged rigid inertia in
@@ -171,7 +171,7 @@ def rigid_equivalent(robot, rotors: str = "separate") -> RigidModel:
                                    friction=t.joint if t.friction is not None else ""))
             where[i] = (len(links) - 1, Mb)
         elif pl < 0:  # welded to the absolute frame
-            links.append(RigidLink(t.name, -1, "fixed", f"{t.name}.fixed", origin, np.zeros(3)))
+            links.append(RigidLink(t.name, -1, "fixed", t.joint, origin, np.zeros(3)))
             where[i] = (len(links) - 1, Mb)
         else:
             if t.jtype == REVOLUTE and (t.stiffness or t.damping):
