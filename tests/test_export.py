@@ -495,7 +495,7 @@ def test_earlier_file_kept_on_failure(tmp_path, monkeypatch):
     def boom(*a, **k):
         raise RuntimeError("writer failed")
 
-    monkeypatch.setattr(ex, "urdf_string", boom)
+    monkeypatch.setattr(ex, "_urdf", boom)
     with pytest.raises(RuntimeError):
         flexspace.export(robot, target)
     assert target.read_text() == "earlier"

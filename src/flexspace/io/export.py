@@ -140,8 +140,16 @@ def _warn(rm, fmt, stacklevel=3):
 # ---------------------------------------------------------------------------- URDF
 def urdf_string(robot, rotors: str = "separate", warn: bool = True) -> str:
     """The URDF (text) of ``robot``'s rigid equivalent (module docstring). A free-floating robot
-    must have exactly one free root, the URDF root link; a fixed-base robot hangs from ``world``."""
+    must have exactly one free root, the URDF root link; a fixed-base robot hangs from ``world``.
+    ``warn``: an :class:`ExportWarning` per thing the file cannot carry."""
     rm = _model(robot, rotors, "urdf")
+    text = _urdf(rm)
+    if warn:
+        _warn(rm, "urdf")
+    return text
+
+
+def _urdf(rm) -> str:
     links = rm.links
     roots = [lk for lk in links if lk.parent < 0]
     free = [lk for lk in roots if lk.joint == "free"]
@@ -188,8 +196,6 @@ def urdf_string(robot, rotors: str = "separate", warn: bool = True) -> str:
             if lk.friction:
                 jt.append(_comment(f"joint friction of '{lk.friction}' not exported"))
     ET.indent(root)
-    if warn:
-        _warn(rm, "urdf")
     return '<?xml version="1.0"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
 
@@ -202,8 +208,16 @@ def _needs_bound(m, moments) -> bool:
 
 
 def mjcf_string(robot, rotors: str = "separate", warn: bool = True) -> str:
-    """The MJCF (text) of ``robot``'s rigid equivalent (module docstring)."""
+    """The MJCF (text) of ``robot``'s rigid equivalent (module docstring). ``warn``: an
+    :class:`ExportWarning` per thing the file cannot carry."""
     rm = _model(robot, rotors, "mjcf")
+    text = _mjcf(rm)
+    if warn:
+        _warn(rm, "mjcf")
+    return text
+
+
+def _mjcf(rm) -> str:
     links = rm.links
     root = ET.Element("mujoco", model=rm.name)
     for line in _header(rm, "mjcf"):
@@ -251,8 +265,6 @@ def mjcf_string(robot, rotors: str = "separate", warn: bool = True) -> str:
         moments, quat = principal[k]
         ET.SubElement(body, "inertial", pos=_v(lk.com), quat=_v(quat), mass=_f(lk.mass), diaginertia=_v(moments))
     ET.indent(root)
-    if warn:
-        _warn(rm, "mjcf")
     return ET.tostring(root, encoding="unicode") + "\n"
 
 
@@ -292,7 +304,7 @@ def export(robot, path, format: str | None = None, rotors: str = "separate") -> 
                              "(.urdf for URDF, .xml or .mjcf for MJCF); give format='urdf' or 'mjcf'")
     if format not in FORMATS:
         raise ModelError(f"format: must be 'urdf' or 'mjcf', got {format!r}")
-    text = (urdf_string if format == "urdf" else mjcf_string)(robot, rotors, warn=False)
-    write_text(path, text)
-    _warn(rigid_equivalent(robot, rotors), format)
+    rm = _model(robot, rotors, format)
+    write_text(path, (_urdf if format == "urdf" else _mjcf)(rm))
+    _warn(rm, format)
     return path
