@@ -160,7 +160,7 @@ def _urdf(rm) -> str:
     for line in _header(rm, "urdf"):
         root.append(_comment(line))
     g = rm.gravity
-    root.append(_comment(f"gravity [{_v(g)}] m/s^2 in the root frame: URDF has no gravity, set it in the engine "
+    root.append(_comment(f"gravity [{_v(g)}] m/s^2, absolute frame: URDF has no gravity, set it in the engine "
                          "(Pinocchio: model.gravity; its default is -9.81 z)"))
     if free:
         root.append(_comment(f"free-floating base '{free[0].name}': URDF has no floating joint; add one at the root "
@@ -192,7 +192,7 @@ def _urdf(rm) -> str:
             if lk.stiffness or lk.damping:
                 jt.append(_comment(f"flexible (Spong) joint: spring stiffness k = {_f(lk.stiffness)} N m/rad "
                                    "(URDF has no joint spring: apply -k q in the engine); damping c below, N m s/rad"))
-                ET.SubElement(jt, "dynamics", damping=_f(lk.damping), friction="0.0")
+                ET.SubElement(jt, "dynamics", damping=_f(lk.damping))
             if lk.friction:
                 jt.append(_comment(f"joint friction of '{lk.friction}' not exported"))
     ET.indent(root)
