@@ -1,4 +1,4 @@
-"""Command line: ``flexspace run | demo | plot | sweep | info | check | modes | warmup``.
+"""Command line: ``flexspace run | demo | plot | sweep | info | check | modes | export | warmup``.
 
 User errors print one line and exit with status 2; a run that fails numerically exits 3; Ctrl-C
 exits 130 after saving what was computed; ``--debug`` shows the traceback. docs/errors.md.
@@ -296,6 +296,22 @@ def cmd_modes(args) -> int:
         atomic.write_text(out / f"{name}.csv", "\n".join(lines) + "\n")
         written += [out / f"{name}.md", out / f"{name}.csv", *plots.mode_sweep_figure(ms, out / name)]
     print("wrote " + ", ".join(str(p) for p in written))
+def cmd_export(args) -> int:
+    """``flexspace export ROBOT -f urdf|mjcf -o FILE [--rotors merged|separate]`` (docs/export.md)."""
+    import warnings
+
+    from flexspace.io.export import ExportWarning, export
+
+    robot = _robot(args.robot)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ExportWarning)
+        path = export(robot, args.output, args.format, args.rotors)
+    for w in caught:
+        if issubclass(w.category, ExportWarning):
+            print(f"flexspace: note: {w.message}", file=sys.stderr)
+        else:  # pragma: no cover - nothing else warns here
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    print(f"wrote {path}")
     return 0
 
 
@@ -365,6 +381,15 @@ def main(argv=None) -> int:
                    help="drives hold the motor-side coordinates (locked) or nothing (free)")
     p.add_argument("-o", "--output", default="out/modes")
     p.set_defaults(func=cmd_modes)
+    p = sub.add_parser("export", help="write a robot's rigid equivalent as URDF or MJCF (docs/export.md)")
+    p.add_argument("robot", help="preset name or robot TOML file")
+    p.add_argument("-f", "--format", choices=["urdf", "mjcf"], default=None,
+                   help="default: from the suffix of -o (.urdf; .xml, .mjcf)")
+    p.add_argument("-o", "--output", required=True, help="file to write")
+    p.add_argument("--rotors", choices=["separate", "merged"], default="separate",
+                   help="flexible joints: rotor on its own revolute with the spring (default), or rigid with the "
+                        "rotor merged into the link")
+    p.set_defaults(func=cmd_export)
     p = sub.add_parser("warmup", help="compile the kernels ahead of time, on all cores (first run only)")
     p.add_argument("--jobs", default=None, help="comma-separated jobs (default all: simulate, implicit, "
                                                 "paper-controller, realisable, pd, robot)")
