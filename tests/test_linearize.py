@@ -177,3 +177,48 @@ def test_bad_arguments(paper):
         linearize(paper, step=float("nan"))
     with pytest.raises(flexspace.ModelError, match="v"):
         linearize(paper, v=np.full(paper.nv, np.inf))
+
+
+def test_swept_sine_through_the_nonlinear_model_is_the_linear_response(paper):
+    """A small Hann-windowed chirp (0.1 -> 8 Hz over 8 s, 1e-3 N m on the drives of joints 2 and 4)
+    through the nonlinear simulation against the linear model's response (scipy.signal.lsim, the
+    same piecewise-linear input): the joint angles and deflections agree to 1e-4 of their peaks
+    (measured 4e-8 to 1e-5, the nonlinear terms at this amplitude)."""
+    from scipy import signal
+
+    from flexspace.simulation.inputs import table
+
+    lm = linearize(paper, outputs=("joint_angles", "joint4.deflection", "joint2.deflection"))
+    T, h = 8.0, 1e-3
+    t = np.arange(0.0, T + h / 2, h)
+    phase = 2 * np.pi * (0.1 * t + (8.0 - 0.1) * t**2 / (2 * T))
+    window = np.sin(np.pi * t / T) ** 2
+    drives = np.zeros((t.size, 6))
+    drives[:, 3] = 1e-3 * window * np.sin(phase)
+    drives[:, 1] = 1e-3 * window * np.cos(phase)
+    res = flexspace.simulate(paper, T, inputs=table(t, drives @ paper.joint_actuation().T, "linear"), dt=5e-4,
+                             sample_dt=h, friction="off")
+    assert res.ok and res.t.size == t.size
+    y = np.column_stack([paper.joint_angles(res.q), res.q[:, paper.q_index("joint4.deflection")],
+                         res.q[:, paper.q_index("joint2.deflection")]])
+    _, y_lin, _ = signal.lsim(signal.StateSpace(lm.A, lm.B, lm.C, lm.D), drives, t)
+    for c, name in enumerate(lm.output_labels):
+        peak = np.abs(y_lin[:, c]).max()
+        if peak > 1e-7:  # joints 1 and 5 are not excited by these drives at this pose
+            assert np.abs(y[:, c] - y_lin[:, c]).max() <= 1e-4 * peak, name
+
+
+def test_cli_linearize(tmp_path):
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-m", "flexspace.app.cli", "linearize", "paper", "--at", "joint3=-45",
+                        "--bode", "joint4.drive:joint4.angle", "--fmax", "30", "-o", str(tmp_path)],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    z = np.load(tmp_path / "linear_model.npz")
+    assert z["A"].shape == (44, 44) and list(z["input_labels"])[3] == "joint4.drive"
+    assert (tmp_path / "bode.png").stat().st_size > 0 and "pole pair" in (tmp_path / "linear_model.md").read_text()
+    bad = subprocess.run([sys.executable, "-m", "flexspace.app.cli", "linearize", "paper", "--bode", "x:y",
+                          "-o", str(tmp_path / "b")], capture_output=True, text=True)
+    assert bad.returncode == 2 and "--bode" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1

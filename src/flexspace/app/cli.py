@@ -1,4 +1,4 @@
-"""Command line: ``flexspace run | demo | plot | sweep | info | check | modes | export | warmup``.
+"""Command line: ``flexspace run | demo | plot | sweep | info | check | modes | linearize | export | warmup``.
 
 User errors print one line and exit with status 2; a run that fails numerically exits 3; Ctrl-C
 exits 130 after saving what was computed; ``--debug`` shows the traceback. docs/errors.md.
@@ -296,6 +296,61 @@ def cmd_modes(args) -> int:
         atomic.write_text(out / f"{name}.csv", "\n".join(lines) + "\n")
         written += [out / f"{name}.md", out / f"{name}.csv", *plots.mode_sweep_figure(ms, out / name)]
     print("wrote " + ", ".join(str(p) for p in written))
+def cmd_linearize(args) -> int:
+    """``flexspace linearize ROBOT``: A, B, C, D about a pose at rest (or a given state), the
+    poles, and Bode figures (docs/linearization.md)."""
+    from flexspace.analysis.linearize import linearize
+    from flexspace.analysis.modes import pose
+    from flexspace.io import atomic, plots
+
+    robot = _robot(args.robot)
+    at = _degrees_list(args.at, "--at")
+    inputs = "drives" if args.inputs == ["drives"] else args.inputs
+    for name, x in (("--fmin", args.fmin), ("--fmax", args.fmax)):
+        if not (np.isfinite(x) and x > 0):
+            raise ValueError(f"{name}: must be a positive frequency (Hz), got {x}")
+    if args.fmax <= args.fmin:
+        raise ValueError(f"--fmax ({args.fmax} Hz) must be above --fmin ({args.fmin} Hz)")
+    out = atomic.writable_dir(args.output)
+    lm = linearize(robot, pose(robot, at), friction=args.friction, inputs=inputs, outputs=args.outputs)
+    pairs = []
+    for item in args.bode or []:
+        a, colon, b = item.partition(":")
+        if not colon or a not in lm.input_labels or b not in lm.output_labels:
+            raise ValueError(f"--bode: {item!r} is not INPUT:OUTPUT with an input of {lm.input_labels} and an "
+                             f"output of {lm.output_labels}")
+        pairs.append((f"{a} -> {b}", lm.output_labels.index(b), lm.input_labels.index(a)))
+    if not pairs and args.bode is None and inputs == "drives" and "joint_angles" in args.outputs:
+        pairs = [(f"{j.name} drive -> angle", lm.output_labels.index(f"{j.name}.angle"), k)
+                 for k, j in enumerate(robot.joints)]
+    with atomic.atomic_write(out / "linear_model.npz", "wb") as f:
+        np.savez(f, A=lm.A, B=lm.B, C=lm.C, D=lm.D, state_labels=np.array(lm.state_labels),
+                 input_labels=np.array(lm.input_labels), output_labels=np.array(lm.output_labels),
+                 q0=lm.q0, v0=lm.v0, u0=lm.u0)
+    lam = np.linalg.eigvals(lm.A)
+    osc = sorted((abs(x), -x.real / abs(x)) for x in lam if x.imag > 1e-9 * max(1.0, abs(x)))
+    where = ", ".join(f"{k} = {np.degrees(v):g} deg" for k, v in at.items()) or "zero configuration"
+    rows = [f"# Linear model of {robot.description.spec.name} at {where} (friction {args.friction})", "",
+            f"{lm.A.shape[0]} states, {lm.B.shape[1]} inputs, {lm.C.shape[0]} outputs; "
+            f"{'exact to round-off' if lm.exact else f'differenced blocks, error bound {lm.error_estimate:.1e}'}; "
+            f"{lm.evaluations} evaluations of the dynamics.", "",
+            "| pole pair | f (Hz) | damping ratio |", "|---|---|---|"]
+    rows += [f"| {k} | {w / 2 / np.pi:.6g} | {z:.4g} |" for k, (w, z) in enumerate(osc, 1)]
+    n_zero = int(np.sum(np.abs(lam) <= 1e-9 * np.abs(lam).max()))
+    rows += ["", f"{n_zero} eigenvalues at zero: {n_zero // 2} rigid-body motions (the free base, and the drives, "
+             "which the linear model leaves free), each a double zero."] + lm.notes
+    text = "\n".join(rows) + "\n"
+    print(text)
+    atomic.write_text(out / "linear_model.md", text)
+    written = [out / "linear_model.npz", out / "linear_model.md"]
+    if pairs:
+        omega = 2 * np.pi * np.logspace(np.log10(args.fmin), np.log10(args.fmax), 600)
+        written += plots.bode_figure(omega, lm.frequency_response(omega), pairs, out / "bode",
+                                     title=f"Frequency response of {robot.description.spec.name} at {where}")
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
 def cmd_export(args) -> int:
     """``flexspace export ROBOT -f urdf|mjcf -o FILE [--rotors merged|separate]`` (docs/export.md)."""
     import warnings
@@ -381,6 +436,18 @@ def main(argv=None) -> int:
                    help="drives hold the motor-side coordinates (locked) or nothing (free)")
     p.add_argument("-o", "--output", default="out/modes")
     p.set_defaults(func=cmd_modes)
+    p = sub.add_parser("linearize", help="linear model (A, B, C, D), its poles and Bode figures about a pose")
+    p.add_argument("robot", help="preset name or robot TOML file")
+    p.add_argument("--at", default="", help="pose: motor-side joint angles, e.g. joint2=30,joint3=-45 (degrees)")
+    p.add_argument("--friction", choices=("off", "on"), default="off")
+    p.add_argument("--inputs", nargs="+", default=["drives"], help="'drives' (default) or v labels")
+    p.add_argument("--outputs", nargs="+", default=["joint_angles"],
+                   help="joint_angles, base_attitude, point:BODY:AT, or v labels")
+    p.add_argument("--bode", nargs="*", default=None, help="INPUT:OUTPUT pairs (default: each drive to its angle)")
+    p.add_argument("--fmin", type=float, default=0.01, help="Bode range start (Hz)")
+    p.add_argument("--fmax", type=float, default=100.0, help="Bode range end (Hz)")
+    p.add_argument("-o", "--output", default="out/linearize")
+    p.set_defaults(func=cmd_linearize)
     p = sub.add_parser("export", help="write a robot's rigid equivalent as URDF or MJCF (docs/export.md)")
     p.add_argument("robot", help="preset name or robot TOML file")
     p.add_argument("-f", "--format", choices=["urdf", "mjcf"], default=None,

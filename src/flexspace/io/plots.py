@@ -231,3 +231,25 @@ def mode_sweep_figure(sweep, path) -> list[Path]:
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
     return _save(fig, path)
+
+
+def bode_figure(omega, G, pairs, path, title="Frequency response") -> list[Path]:
+    """Magnitude (dB) and phase (deg) against frequency (Hz) of the gains ``G`` (len(omega) x
+    n_outputs x n_inputs, analysis.linearize.LinearModel.frequency_response) for each
+    ``(label, output index, input index)`` of ``pairs``."""
+    plt = _plt()
+    fig, (ax_m, ax_p) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    f = np.asarray(omega) / (2 * np.pi)
+    for label, i, j in pairs:
+        g = G[:, i, j]
+        ax_m.semilogx(f, 20 * np.log10(np.maximum(np.abs(g), 1e-300)), lw=1.2, label=label)
+        ax_p.semilogx(f, np.degrees(np.unwrap(np.angle(g))), lw=1.2)
+    ax_m.set_ylabel("magnitude (dB)")
+    ax_p.set_ylabel("phase (deg)")
+    ax_p.set_xlabel("frequency (Hz)")
+    ax_m.set_title(title)
+    for ax in (ax_m, ax_p):
+        ax.grid(alpha=0.3, which="both")
+    ax_m.legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path)
