@@ -1,4 +1,4 @@
-"""Command line: ``flexspace run | demo | plot | info | check``.
+"""Command line: ``flexspace run | demo | plot | view | info | check``.
 
 User errors print one line and exit with status 2; a run that fails numerically exits 3; Ctrl-C
 exits 130 after saving what was computed; ``--debug`` shows the traceback. docs/errors.md.
@@ -124,6 +124,14 @@ def cmd_plot(args) -> int:
         files.append(plots.animate(robot, ds, out / f"{Path(args.result).stem}-anim", scale=args.scale))
     for f in files:
         print(f"wrote {f}")
+    return 0
+
+
+def cmd_view(args) -> int:
+    from flexspace.io import viewer
+
+    path = viewer.view(args.result, args.output, scale=args.scale, max_fps=args.fps)
+    print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB; open it in a browser, it works offline)")
     return 0
 
 
@@ -264,6 +272,12 @@ def main(argv=None) -> int:
     p.add_argument("--animate", action="store_true")
     p.add_argument("--scale", type=float, default=20.0, help="deflection scale of the animation")
     p.set_defaults(func=cmd_plot)
+    p = sub.add_parser("view", help="a self-contained 3-D viewer page (HTML) of a result file")
+    p.add_argument("result")
+    p.add_argument("-o", "--output", default=None, help="the page (default: the result's name with .html)")
+    p.add_argument("--scale", type=float, default=1.0, help="initial deformation scale of the links (the page can change it)")
+    p.add_argument("--fps", type=float, default=100.0, help="frames per second of simulated time, at most")
+    p.set_defaults(func=cmd_view)
     p = sub.add_parser("sweep", help="parameter study on Dask (local cluster or --scheduler)")
     p.add_argument("sweep", help="sweep TOML file or packaged name (friction-stiffness)")
     p.add_argument("-o", "--output", default="out/sweep")

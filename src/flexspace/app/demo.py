@@ -22,6 +22,7 @@ from flexspace.io import atomic
 from flexspace.io import plots
 from flexspace.io import results
 from flexspace.io import scenario
+from flexspace.io import viewer
 
 
 def friction_lag(theta_friction, theta_reference):
@@ -105,6 +106,8 @@ def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: in
                         reference=refs + [("converged model (interface basis, stiffening)", dsc41.time.values,
                                            dsc41.joint_angle.values)])
     files.append(plots.animate(r41.robot, ds41, out / "anim-paper-4.1", scale=20.0))
+    pages = [viewer.write_page(r41.robot, ds41, out / "view-paper-4.1.html", "paper-4.1-verification / paper-model",
+                               scale=20.0)]
     pd, hd = momentum_drift(ds41)
     rep.p(f"Momentum drift over the run: linear {pd:.2e} kg m/s, angular {hd:.2e} kg m^2/s "
           "(a free-floating robot under internal torques keeps both).")
@@ -170,6 +173,10 @@ def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: in
     files += plots.fig13(dlist, out / "fig13-tracking")
     files += plots.fig14(dlist, out / "fig14-deflections")
     files += plots.fig15(dlist, out / "fig15-control-vs-friction")
+    r43, ds43 = datasets[("paper-4.3-tracking", "paper-controller")]
+    pages.append(viewer.write_page(r43.robot, ds43, out / "view-paper-4.3.html",
+                                   "paper-4.3-tracking / paper-controller", scale=20.0))
+    files += pages
     rep.h("§4.3 trajectory tracking (Figs. 12-15)")
     for v, (r, ds) in sets:
         m = control.tracking_metrics(r.robot, r.result, r.trajectory)
@@ -185,6 +192,10 @@ def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: in
               f"{m.residual_modal * 1e3:.3f} mm.")
         rep.p()
     sc42 = scenario.load_scenario("paper-4.2-friction").spec
+    rep.h("3-D viewer pages")
+    rep.p("One self-contained HTML file per run, open in any browser, offline (docs/viewer.md): "
+          f"[§4.1, the paper's model]({pages[0].name}), [§4.3, the paper's controller]({pages[1].name}) "
+          "(link deflection drawn x 20; the page changes it).")
     rep.h("Qualitative claims of §4")
     claims_section(rep, {"paper": ds41, "converged": dsc41}, seg, m42,
                    {"paper": datasets[("paper-4.3-tracking", "paper-controller")][1],
