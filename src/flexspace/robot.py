@@ -346,6 +346,28 @@ class Robot:
         _sys.body_terms(self.model, self._w, q, np.zeros(self.nv))
         return self._w.r.copy(), self._w.A.copy()
 
+    def body_poses_batch(self, q):
+        """``body_poses`` of N configurations (an N x nq array) at once: origins (N x n_bodies x 3,
+        m) and direction cosine matrices (N x n_bodies x 3 x 3). The arguments are checked once for
+        the whole array (finite numbers, non-zero quaternions), not per row."""
+        q = np.ascontiguousarray(q, dtype=float)
+        if q.ndim != 2 or q.shape[1] != self.nq:
+            raise ModelError(f"q: must have shape (N, {self.nq}), got {q.shape}")
+        if q.shape[0]:
+            self._q(q.reshape(-1)[: self.nq])  # the first row, for the message of a bad one
+        bad = ~np.isfinite(q).all(axis=1)
+        for s, _ in self._quaternions:
+            bad |= np.linalg.norm(q[:, s:s + 4], axis=1) < 1e-9
+        if bad.any():
+            self._q(q[np.argmax(bad)], f"q[{int(np.argmax(bad))}]")  # raises, naming the row and coordinate
+        n = len(self.bodies)
+        r, A = np.empty((len(q), n, 3)), np.empty((len(q), n, 3, 3))
+        zero = np.zeros(self.nv)
+        for k in range(len(q)):
+            _sys.body_terms(self.model, self._w, q[k], zero)
+            r[k], A[k] = self._w.r, self._w.A
+        return r, A
+
     def point(self, body: str, at, q, v=None, vdot=None):
         """Position, velocity and acceleration (absolute frame; m, m/s, m/s^2) of a point of
         ``body`` given as in the robot file (``[x, y, z]``, ``"tip"``, a node name)."""

@@ -143,13 +143,8 @@ def scene(robot, ds, source: str = "result", max_fps: float = MAX_FPS, stations:
     modal = [k for k, lab in enumerate(robot.q_labels) if ".mode" in lab]
     q0 = q.copy()
     q0[:, modal] = 0.0
-    pos = np.empty((F, nb, 3))
-    A = np.empty((F, nb, 3, 3))
-    pos0 = np.empty((F, nb, 3))
-    A0 = np.empty((F, nb, 3, 3))
-    for k in range(F):
-        pos[k], A[k] = robot.body_poses(q[k])
-        pos0[k], A0[k] = robot.body_poses(q0[k])
+    pos, A = robot.body_poses_batch(q)
+    pos0, A0 = robot.body_poses_batch(q0)
 
     bodies, flex, pts, local = [], [], [], []
     extent = []

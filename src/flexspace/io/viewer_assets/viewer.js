@@ -339,6 +339,11 @@
     show(S.frame);
   }
   window.addEventListener("resize", resize);
+  S.project = (p) => {  // a point (m, absolute frame) -> CSS pixels from the 3-D view's top left
+    const w = new THREE.Vector3(p[0], p[1], p[2]).project(camera);
+    return [(w.x + 1) / 2 * view.clientWidth, (1 - w.y) / 2 * view.clientHeight];
+  };
   resize();
   S.ready = true;
+  S.readyMs = performance.now();  // ms from the start of the navigation
 })();

@@ -1,0 +1,256 @@
+"""The 3-D viewer page (``flexspace view``), tested in a real browser: Debian's Chromium driven
+headless by Playwright, WebGL by SwiftShader (software). The page must load offline with no console
+error, render with WebGL, move the robot when the slider moves -- to the poses flexspace computes
+(``Robot.point``, ``Robot.body_poses``) at that frame -- and draw it where it moved.
+
+Positions travel to the page as float32: 6e-8 relative, under 1e-6 m on this 5 m robot; the
+tolerance below is 5e-6 m (x the deformation scale where the page exaggerates the deflection).
+"""
+
+import json
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import flexspace
+from flexspace.app.cli import main as cli
+from flexspace.io import results, scenario, viewer
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic",
+        # WebGL without a GPU: ANGLE on SwiftShader (software Vulkan)
+        "--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+TOL = 5e-6  # m, float32 positions on a robot of a few metres
+
+
+def _scenario(name, duration, **integrator):
+    sc = scenario.load_scenario(name)
+    data = tomllib.loads(sc.text)
+    data["duration"] = duration
+    data.setdefault("integrator", {}).update(integrator)
+    if "trajectory" in data.get("inputs", {}):
+        data["inputs"]["trajectory"]["duration"] = duration
+    return sc, data
+
+
+@pytest.fixture(scope="module")
+def short(tmp_path_factory):
+    """§4.1 (paper's model) for 0.6 s, sampled at 200 Hz: the page keeps every second sample."""
+    sc, data = _scenario("paper-4.1-verification", 0.6)
+    sc = scenario.scenario_from_dict(data, "4.1 shortened", sc.text)
+    run = scenario.run_variant(sc, sc.spec.variants[0])
+    assert run.result.ok
+    d = tmp_path_factory.mktemp("view")
+    path = results.save(results.to_dataset(run), d / "short.nc")
+    return path, run.robot
+
+
+@pytest.fixture(scope="module")
+def browser():
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        pytest.fail("Playwright for Python is missing: pip install -e '.[test]' (or pip install playwright)")
+    if not Path(CHROMIUM).exists():
+        pytest.fail(f"{CHROMIUM} is missing: the viewer test needs Debian's Chromium: apt-get install -y chromium "
+                    "(.ci/run installs it; do not run 'playwright install')")
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        yield b
+        b.close()
+
+
+def open_page(browser, path, width=1100, height=650):
+    """The page at ``path`` with its console errors, page errors and network requests recorded
+    (every request other than the file itself is refused: the page must need none)."""
+    pg = browser.new_page(viewport={"width": width, "height": height})
+    log = {"errors": [], "requests": []}
+    pg.on("console", lambda m: m.type == "error" and log["errors"].append(m.text))
+    pg.on("pageerror", lambda e: log["errors"].append(str(e)))
+
+    def route(r):
+        if r.request.url == Path(path).resolve().as_uri():
+            r.continue_()
+        else:
+            log["requests"].append(r.request.url)
+            r.abort()
+
+    pg.route("**/*", route)
+    pg.goto(Path(path).resolve().as_uri())
+    pg.wait_for_function("window.flexspaceViewer && window.flexspaceViewer.ready", timeout=20000)
+    return pg, log
+
+
+def state(pg):
+    return pg.evaluate("(() => { const s = window.flexspaceViewer; return {frame: s.frame, time: s.time, "
+                       "scale: s.scale, tip: s.tip, bodies: s.bodies, webgl: s.webgl, error: s.error, "
+                       "renders: s.renders, nFrames: s.nFrames, cursorX: s.cursorX, readyMs: s.readyMs}; })()")
+
+
+def shot(pg):
+    from io import BytesIO
+
+    from PIL import Image
+
+    return np.asarray(Image.open(BytesIO(pg.locator("#view canvas").screenshot())).convert("RGB"), float)
+
+
+def test_page_plays_the_run_in_webgl_at_the_poses_of_flexspace(short, browser, tmp_path):
+    path, robot = short
+    page = viewer.view(path, tmp_path / "short.html")
+    ds = flexspace.load_result(path)
+    t_all, q_all = ds.time.values, ds.q.values
+    idx = viewer.frame_indices(t_all)
+    assert np.all(np.diff(t_all[idx]) >= 0.01 - 1e-9) and idx[1] == 2  # 200 Hz samples -> 100 frames/s
+
+    pg, log = open_page(browser, page)
+    s = state(pg)
+    assert s["webgl"] and s["error"] is None and s["renders"] > 0
+    assert pg.evaluate("(() => { const c = document.querySelector('#view canvas'); "
+                       "return !!(c.getContext('webgl2') || c.getContext('webgl')); })()")
+    assert s["nFrames"] == len(idx) and s["frame"] == 0
+
+    def check(k, scale):
+        """The page's tip (last point of link2) and body origins against flexspace at frame k."""
+        s = state(pg)
+        q = q_all[idx[k]]
+        assert s["frame"] == k and s["time"] == pytest.approx(t_all[idx[k]], abs=1e-6)
+        tip = robot.point("link2", "tip", q)[0]
+        q0 = q.copy()
+        q0[[i for i, lab in enumerate(robot.q_labels) if ".mode" in lab]] = 0.0
+        tip0 = robot.point("link2", "tip", q0)[0]
+        np.testing.assert_allclose(s["tip"], tip0 + scale * (tip - tip0), rtol=0, atol=TOL * max(1.0, scale))
+        if scale == 1.0:
+            r, _ = robot.body_poses(q)
+            for i, name in enumerate(robot.bodies):
+                np.testing.assert_allclose(s["bodies"][name], r[i], rtol=0, atol=TOL)
+        return s
+
+    check(0, 1.0)
+    img0 = shot(pg)
+    k = len(idx) - 1
+    pg.locator("#slider").fill(str(k))  # the user moves the slider to the end
+    s1 = check(k, 1.0)
+    assert s1["cursorX"] > s["cursorX"] + 100  # the cursor on the joint-angle curves moved with it
+    img1 = shot(pg)
+    moved = np.abs(img1 - img0).max(axis=2) > 30
+    print(f"\nchanged pixels {moved.sum()} of {moved.size}")
+    assert 200 < moved.sum() < 0.5 * moved.size  # the robot moved, the picture did not go blank
+    # ... and it is drawn where flexspace says the tip was and is: pixels changed around both places
+    for kk in (0, k):
+        tip = robot.point("link2", "tip", q_all[idx[kk]])[0].tolist()
+        x, y = np.round(pg.evaluate("p => window.flexspaceViewer.project(p)", tip)).astype(int)
+        assert moved[max(0, y - 6):y + 7, max(0, x - 6):x + 7].any(), (kk, x, y)
+    far = moved.copy()  # and nothing changed far from the robot (the top corners are empty space)
+    assert not far[:40, :40].any() and not far[:40, -40:].any()
+
+    mid = len(idx) // 2
+    pg.locator("#slider").fill(str(mid))
+    pg.locator("#scale").fill("25")
+    pg.locator("#scale").dispatch_event("change")
+    assert state(pg)["scale"] == 25
+    check(mid, 25.0)  # undeformed + 25 x (deformed - undeformed)
+    pg.locator("#scale").fill("0")
+    pg.locator("#scale").dispatch_event("change")
+    check(mid, 0.0)  # the undeformed links
+
+    pg.locator("#slider").fill("0")
+    pg.locator("#play").click()  # plays: the frame advances by itself
+    pg.wait_for_function("window.flexspaceViewer.frame > 3", timeout=10000)
+    pg.locator("#play").click()
+    assert not pg.evaluate("window.flexspaceViewer.playing")
+    assert log["errors"] == [] and log["requests"] == []
+    pg.close()
+
+
+def test_ten_seconds_at_100_hz_fit_the_budget_and_open_fast(browser, tmp_path):
+    """A 10 s run sampled at 100 Hz (1001 frames): page <= 5 MB, built well under a second,
+    ready in the browser in under 2 s."""
+    sc, data = _scenario("paper-4.2-friction", 10.0, sample_dt=0.01)
+    data["variants"] = [v for v in data["variants"] if v["name"] == "ideal"]
+    sc = scenario.scenario_from_dict(data, "4.2 ideal joints", sc.text)
+    run = scenario.run_variant(sc, sc.spec.variants[0])
+    assert run.result.ok and len(run.result.t) == 1001
+    ds = results.to_dataset(run)
+    viewer.write_page(run.robot, ds, tmp_path / "warm.html")
+    t0 = time.perf_counter()
+    page = viewer.write_page(run.robot, ds, tmp_path / "ten.html")
+    build = time.perf_counter() - t0
+    assert page.stat().st_size <= 5e6, page.stat().st_size
+    assert build < 1.0, build
+    pg, log = open_page(browser, page)
+    s = state(pg)
+    print(f"\nten: {page.stat().st_size / 1e6:.2f} MB, built in {build:.3f} s, ready in {s['readyMs']:.0f} ms")
+    assert s["nFrames"] == 1001 and s["webgl"] and s["readyMs"] < 2000, s["readyMs"]
+    assert log["errors"] == [] and log["requests"] == []
+    pg.close()
+
+
+def test_failed_run_plays_what_there_is_and_says_so(browser, tmp_path):
+    sc, data = _scenario("paper-4.1-verification", 1.0)
+    data["inputs"]["joint_torques"] = [1e4] * 6  # RK4 at 5e-4 s goes unstable at t ~ 0.16 s
+    data["variants"] = data["variants"][:1]
+    sc = scenario.scenario_from_dict(data, "blow-up", sc.text)
+    run = scenario.run_variant(sc, sc.spec.variants[0])
+    assert run.result.status == "failed"
+    path = results.save(results.to_dataset(run), tmp_path / "failed.nc")
+    assert cli(["view", str(path)]) == 0
+    pg, log = open_page(browser, path.with_suffix(".html"))
+    s = state(pg)
+    ds = flexspace.load_result(path)
+    assert s["nFrames"] == len(viewer.frame_indices(ds.time.values)) and s["webgl"]
+    note = pg.locator("#notes li").first.inner_text()
+    assert "failed at t = " in note and "computed before it" in note
+    pg.locator("#slider").fill(str(s["nFrames"] - 1))
+    assert state(pg)["time"] == pytest.approx(ds.time.values[-1], abs=1e-6)
+    assert log["errors"] == []
+    pg.close()
+
+
+def test_bad_input_one_line_exit_2(short, tmp_path, capsys):
+    import xarray as xr
+
+    path, _ = short
+    other = tmp_path / "other.nc"
+    xr.Dataset({"x": ("t", np.arange(3.0))}).to_netcdf(other, engine="scipy")
+    ds = flexspace.load_result(path)
+    norobot = tmp_path / "norobot.nc"
+    ds2 = ds.copy()
+    del ds2.attrs["robot"]
+    ds2.to_netcdf(norobot, engine="scipy")
+    text = tmp_path / "text.nc"
+    text.write_text("not netcdf")
+    cases = [([str(tmp_path / "missing.nc")], "missing.nc: file not found"),
+             ([str(other)], "other.nc: not a flexspace result file"),
+             ([str(text)], "text.nc: not a readable NetCDF-3 result file"),
+             ([str(norobot)], "norobot.nc: the result has no embedded robot description"),
+             ([str(path), "-o", str(tmp_path)], "cannot write a file there: it is a directory"),
+             ([str(path), "--scale", "nan"], "deformation scale must be a finite number"),
+             ([str(path), "--fps", "0"], "frame rate must be a finite number > 0")]
+    for argv, msg in cases:
+        assert cli(["view", *argv]) == 2, argv
+        err = capsys.readouterr().err
+        assert msg in err and err.count("\n") == 1, (argv, err)
+    assert not list(tmp_path.glob(".*part*"))  # nothing half-written
+
+
+def test_page_is_self_contained(short, tmp_path):
+    """One file: three.js, the script and the data inlined, nothing fetched; the vendored three.js
+    is shipped with its license as package data."""
+    path, _ = short
+    out = viewer.view(path, tmp_path / "p.html")
+    text = out.read_text()
+    assert "<script src" not in text and "<link" not in text
+    own = text.split("</style>")[0] + text.split('id="flexspace-data"')[1]  # all but the three.js bundle
+    assert "http://" not in own and "https://" not in own
+    data = json.loads(text.split('type="application/json">')[1].split("</script>")[0])
+    assert data["status"] == "ok" and data["notes"] == []
+    from importlib import resources
+
+    assets = resources.files("flexspace.io").joinpath("viewer_assets")
+    assert "MIT License" in assets.joinpath("three-LICENSE").read_text()
+    assert 'revision:"187"' in assets.joinpath("three.viewer.min.js").read_text()  # three.js r187
