@@ -138,13 +138,18 @@ def test_page_plays_the_run_in_webgl_at_the_poses_of_flexspace(short, browser, t
     assert s1["cursorX"] > s["cursorX"] + 100  # the cursor on the joint-angle curves moved with it
     img1 = shot(pg)
     moved = np.abs(img1 - img0).max(axis=2) > 30
-    print(f"\nchanged pixels {moved.sum()} of {moved.size}")
     assert 200 < moved.sum() < 0.5 * moved.size  # the robot moved, the picture did not go blank
-    # ... and it is drawn where flexspace says the tip was and is: pixels changed around both places
-    for kk in (0, k):
-        tip = robot.point("link2", "tip", q_all[idx[kk]])[0].tolist()
-        x, y = np.round(pg.evaluate("p => window.flexspaceViewer.project(p)", tip)).astype(int)
-        assert moved[max(0, y - 6):y + 7, max(0, x - 6):x + 7].any(), (kk, x, y)
+    # ... and it is drawn where flexspace says it was and is: pixels changed around the middle and the tip
+    # of the flexible link2 (the tube alone is there), at both frames; link3's box (blue, 0x5b7fa6: the only
+    # blue solid; background and grid are grey) covers its mass centre in both pictures
+    project = "p => window.flexspaceViewer.project(p)"
+    for kk, img in ((0, img0), (k, img1)):
+        for at in ([1.0, 0.0, 0.0], "tip"):
+            x, y = np.round(pg.evaluate(project, robot.point("link2", at, q_all[idx[kk]])[0].tolist())).astype(int)
+            assert moved[max(0, y - 3):y + 4, max(0, x - 3):x + 4].any(), (kk, at, x, y)
+        x, y = np.round(pg.evaluate(project, robot.point("link3", [0.25, 0, 0], q_all[idx[kk]])[0].tolist())).astype(int)
+        r, _, b = img[y, x]
+        assert b - r > 30, (kk, img[y, x])
     far = moved.copy()  # and nothing changed far from the robot (the top corners are empty space)
     assert not far[:40, :40].any() and not far[:40, -40:].any()
 
@@ -184,7 +189,6 @@ def test_ten_seconds_at_100_hz_fit_the_budget_and_open_fast(browser, tmp_path):
     assert build < 1.0, build
     pg, log = open_page(browser, page)
     s = state(pg)
-    print(f"\nten: {page.stat().st_size / 1e6:.2f} MB, built in {build:.3f} s, ready in {s['readyMs']:.0f} ms")
     assert s["nFrames"] == 1001 and s["webgl"] and s["readyMs"] < 2000, s["readyMs"]
     assert log["errors"] == [] and log["requests"] == []
     pg.close()
@@ -254,3 +258,40 @@ def test_page_is_self_contained(short, tmp_path):
     assets = resources.files("flexspace.io").joinpath("viewer_assets")
     assert "MIT License" in assets.joinpath("three-LICENSE").read_text()
     assert 'revision:"187"' in assets.joinpath("three.viewer.min.js").read_text()  # three.js r187
+
+
+def _f32(s, *shape):
+    import base64
+
+    return np.frombuffer(base64.b64decode(s), "<f4").astype(float).reshape(*shape)
+
+
+@pytest.mark.parametrize("variant", ["paper-model", "converged"])
+def test_centre_lines_and_solids_follow_the_description(variant):
+    """Every station of every beam equals Robot.point there (the converged variant's beams have the
+    foreshortening of geometric stiffening); the boxes have the body's mass and inertia."""
+    sc, data = _scenario("paper-4.1-verification", 0.3, sample_dt=0.01)
+    sc = scenario.scenario_from_dict(data, "4.1 shortened", sc.text)
+    run = scenario.run_variant(sc, next(v for v in sc.spec.variants if v.name == variant))
+    robot, ds = run.robot, results.to_dataset(run)
+    d = viewer.scene(robot, ds)
+    F, n = d["nFrames"], d["nPoints"]
+    pts = _f32(d["points"], F, n, 3)
+    pos = _f32(d["pos"], F, d["nBodies"], 3)
+    assert n == 2 * viewer.STATIONS and F == 31
+    worst = 0.0
+    for b in d["bodies"]:
+        sh = b["shape"]
+        if sh and sh["type"] == "tube":
+            xs = np.linspace(0, sh["length"], sh["count"])
+            for f in (0, F // 2, F - 1):
+                ref = np.array([robot.point(b["name"], [x, 0.0, 0.0], ds.q.values[f])[0] for x in xs])
+                worst = max(worst, np.abs(pts[f, sh["first"]:sh["first"] + sh["count"]] - ref).max())
+    assert worst < TOL, worst
+    for f in (0, F - 1):
+        np.testing.assert_allclose(pos[f], robot.body_poses(ds.q.values[f])[0], rtol=0, atol=TOL)
+    link3 = next(b for b in d["bodies"] if b["name"] == "link3")["shape"]
+    a, bb, c = link3["size"]  # uniform box: I = m/12 (b^2 + c^2), ... = the file's [0.02, 0.11, 0.11] kg m^2
+    np.testing.assert_allclose(sorted([(bb**2 + c**2) * 5 / 12, (a**2 + c**2) * 5 / 12, (a**2 + bb**2) * 5 / 12]),
+                               [0.02, 0.11, 0.11], rtol=1e-12)
+    np.testing.assert_allclose(link3["center"], [0.25, 0, 0], atol=1e-12)
