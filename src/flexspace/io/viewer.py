@@ -178,8 +178,10 @@ def scene(robot, ds, source: str = "result", max_fps: float = MAX_FPS, stations:
     for e in bodies:  # the solids' size counts too (the base box is often the largest thing)
         s = e["shape"]
         if s and s["type"] == "box":
-            extent.append(max(s["size"]))
-    size = float(max(np.linalg.norm(hi - lo), max(extent, default=0.0), 1e-3))
+            extent.append(float(np.linalg.norm(s["size"])) + 2 * float(np.linalg.norm(s["center"])))
+    pad = 0.5 * max(extent, default=0.0)  # a box reaches this far from its body origin, at most
+    lo, hi = lo - pad, hi + pad
+    size = float(max(np.linalg.norm(hi - lo), 1e-3))
 
     joints = [{"name": j.name, "body": int(j.link), "axis": np.asarray(tree[j.motor].axis, float).tolist()}
               for j in robot.joints]

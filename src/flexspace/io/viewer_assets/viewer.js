@@ -2,11 +2,17 @@
 // Every pose comes from Python; this script only draws undeformed + scale x (deformed - undeformed).
 (function () {
   "use strict";
+  const t_start = performance.now();
   const D = JSON.parse(document.getElementById("flexspace-data").textContent);
-  function f32(s) {
-    const b = atob(s), u = new Uint8Array(b.length);
-    for (let i = 0; i < b.length; i++) u[i] = b.charCodeAt(i);
-    return new Float32Array(u.buffer);
+  function f32(s) {  // base64 little-endian float32 (Python's viewer._b64)
+    let u;
+    if (Uint8Array.fromBase64) u = Uint8Array.fromBase64(s);
+    else {
+      const b = atob(s);
+      u = new Uint8Array(b.length);
+      for (let i = 0; i < b.length; i++) u[i] = b.charCodeAt(i);
+    }
+    return new Float32Array(u.buffer, u.byteOffset, u.byteLength / 4);
   }
   const T = f32(D.time), P = f32(D.pos), Q = f32(D.quat), P0 = f32(D.pos0), Q0 = f32(D.quat0);
   const PTS = f32(D.points), LOC = f32(D.local), ANG = f32(D.curves.angle);
@@ -77,8 +83,7 @@
     groups.push(g);
     const sh = b.shape;
     if (!sh) continue;
-    const mat = new THREE.MeshStandardMaterial({ color: i === 0 ? 0x7a8a6a : palette[b.kind] || 0x888888,
-      roughness: 0.6, metalness: 0.1 });
+    const mat = new THREE.MeshLambertMaterial({ color: i === 0 ? 0x7a8a6a : palette[b.kind] || 0x888888 });
     if (sh.type === "box") {
       const m = new THREE.Mesh(new THREE.BoxGeometry(...sh.size.map((x) => Math.max(x, 1e-3 * size))), mat);
       m.position.set(...sh.center);
@@ -343,7 +348,10 @@
     const w = new THREE.Vector3(p[0], p[1], p[2]).project(camera);
     return [(w.x + 1) / 2 * view.clientWidth, (1 - w.y) / 2 * view.clientHeight];
   };
+  const t_built = performance.now();
   resize();
+  if (renderer) renderer.getContext().finish();  // the first picture drawn, not only queued
   S.ready = true;
-  S.readyMs = performance.now();  // ms from the start of the navigation
+  S.readyMs = performance.now();  // ms from the start of the navigation to the first picture drawn
+  S.timing = { script: t_start, built: t_built, drawn: S.readyMs };
 })();
