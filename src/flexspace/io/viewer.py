@@ -179,9 +179,9 @@ def scene(robot, ds, source: str = "result", max_fps: float = MAX_FPS, stations:
         s = e["shape"]
         if s and s["type"] == "box":
             extent.append(float(np.linalg.norm(s["size"])) + 2 * float(np.linalg.norm(s["center"])))
-    pad = 0.5 * max(extent, default=0.0)  # a box reaches this far from its body origin, at most
-    lo, hi = lo - pad, hi + pad
-    size = float(max(np.linalg.norm(hi - lo), 1e-3))
+    reach = 0.5 * max(extent, default=0.0)  # a box reaches this far from its body origin, at most
+    floor = float(lo[2] - reach)  # the grid goes below everything drawn
+    size = float(max(np.linalg.norm(hi - lo), 2 * reach, 1e-3))
 
     joints = [{"name": j.name, "body": int(j.link), "axis": np.asarray(tree[j.motor].axis, float).tolist()}
               for j in robot.joints]
@@ -206,7 +206,7 @@ def scene(robot, ds, source: str = "result", max_fps: float = MAX_FPS, stations:
         "time": _b64(t), "pos": _b64(pos), "quat": _b64(_quat(A)), "pos0": _b64(pos0), "quat0": _b64(_quat(A0)),
         "points": _b64(pts), "local": _b64(np.array(local).reshape(-1, 3)),
         "bodies": bodies, "joints": joints, "curves": curves,
-        "tipBody": tip, "bbox": [lo.tolist(), hi.tolist()], "size": size,
+        "tipBody": tip, "bbox": [lo.tolist(), hi.tolist()], "size": size, "floor": floor,
         "sampleStride": int(idx[1] - idx[0]) if F > 1 else 1,
     }
 

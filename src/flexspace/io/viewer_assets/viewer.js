@@ -53,7 +53,8 @@
   scene.background = new THREE.Color(0xf4f4f2);
   const camera = new THREE.PerspectiveCamera(40, 1, size / 1000, size * 100);
   camera.up.set(0, 0, 1);
-  camera.position.copy(center).add(new THREE.Vector3(0.9 * size, -1.5 * size, 0.8 * size));
+  const fit = (0.55 * size) / Math.sin((20 * Math.PI) / 180);  // the scene's sphere inside the 40 deg view
+  camera.position.copy(center).add(new THREE.Vector3(0.9, -1.5, 0.8).normalize().multiplyScalar(fit));
   let controls = null;
   if (renderer) {
     renderer.setPixelRatio(window.devicePixelRatio || 1);
@@ -69,7 +70,7 @@
   scene.add(sun);
   const grid = new THREE.GridHelper(2 * size, 20, 0xb0b0b0, 0xd8d8d8);
   grid.rotation.x = Math.PI / 2;  // the x-y plane, below everything
-  grid.position.set(center.x, center.y, lo[2] - 0.05 * size);
+  grid.position.set(center.x, center.y, D.floor - 0.02 * size);
   scene.add(grid);
   scene.add(new THREE.AxesHelper(0.15 * size));  // the absolute frame at the origin (x red, y green, z blue)
 
