@@ -295,3 +295,20 @@ def test_centre_lines_and_solids_follow_the_description(variant):
     np.testing.assert_allclose(sorted([(bb**2 + c**2) * 5 / 12, (a**2 + c**2) * 5 / 12, (a**2 + bb**2) * 5 / 12]),
                                [0.02, 0.11, 0.11], rtol=1e-12)
     np.testing.assert_allclose(link3["center"], [0.25, 0, 0], atol=1e-12)
+
+
+def test_non_finite_samples_end_the_page_and_it_says_so(short):
+    path, robot = short
+    ds = flexspace.load_result(path).copy(deep=True)
+    q = ds.q.values
+    q[40:, 5] = np.nan  # from sample 40 (t = 0.2 s) on
+    d = viewer.scene(robot, ds)
+    t = _f32(d["time"], d["nFrames"])
+    assert d["nFrames"] == 20 and t[-1] == pytest.approx(0.19, abs=1e-6)
+    assert "from t = 0.2 s on are not shown" in d["notes"][0]
+    with pytest.raises(flexspace.ModelError, match=r"q\[3\]\[5\] \('base.qy'\): must be a finite number"):
+        robot.body_poses_batch(q[[0, 1, 2, 45]])
+    r, A = robot.body_poses_batch(q[:7])
+    for k in range(7):
+        r1, A1 = robot.body_poses(q[k])
+        assert np.array_equal(r[k], r1) and np.array_equal(A[k], A1)

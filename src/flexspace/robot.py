@@ -353,8 +353,6 @@ class Robot:
         q = np.ascontiguousarray(q, dtype=float)
         if q.ndim != 2 or q.shape[1] != self.nq:
             raise ModelError(f"q: must have shape (N, {self.nq}), got {q.shape}")
-        if q.shape[0]:
-            self._q(q.reshape(-1)[: self.nq])  # the first row, for the message of a bad one
         bad = ~np.isfinite(q).all(axis=1)
         for s, _ in self._quaternions:
             bad |= np.linalg.norm(q[:, s:s + 4], axis=1) < 1e-9
