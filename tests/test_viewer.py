@@ -8,7 +8,6 @@ tolerance below is 5e-6 m (x the deformation scale where the page exaggerates th
 """
 
 import json
-import time
 import tomllib
 from pathlib import Path
 
@@ -172,24 +171,21 @@ def test_page_plays_the_run_in_webgl_at_the_poses_of_flexspace(short, browser, t
     pg.close()
 
 
-def test_ten_seconds_at_100_hz_fit_the_budget_and_open_fast(browser, tmp_path):
-    """A 10 s run sampled at 100 Hz (1001 frames): page <= 5 MB, built well under a second,
-    ready in the browser in under 2 s."""
+def test_ten_seconds_at_100_hz_fit_the_size_budget(browser, tmp_path):
+    """A 10 s run sampled at 100 Hz (1001 frames): the page is at most 5 MB and plays. (How fast it
+    is built and opens is measured by benchmarks/viewer.py, not here: docs/performance.md.)"""
     sc, data = _scenario("paper-4.2-friction", 10.0, sample_dt=0.01)
     data["variants"] = [v for v in data["variants"] if v["name"] == "ideal"]
     sc = scenario.scenario_from_dict(data, "4.2 ideal joints", sc.text)
     run = scenario.run_variant(sc, sc.spec.variants[0])
     assert run.result.ok and len(run.result.t) == 1001
-    ds = results.to_dataset(run)
-    viewer.write_page(run.robot, ds, tmp_path / "warm.html")
-    t0 = time.perf_counter()
-    page = viewer.write_page(run.robot, ds, tmp_path / "ten.html")
-    build = time.perf_counter() - t0
+    page = viewer.write_page(run.robot, results.to_dataset(run), tmp_path / "ten.html")
     assert page.stat().st_size <= 5e6, page.stat().st_size
-    assert build < 1.0, build
     pg, log = open_page(browser, page)
     s = state(pg)
-    assert s["nFrames"] == 1001 and s["webgl"] and s["readyMs"] < 2000, s["readyMs"]
+    assert s["nFrames"] == 1001 and s["webgl"]
+    pg.locator("#slider").fill("1000")
+    assert state(pg)["time"] == pytest.approx(10.0, abs=1e-6)
     assert log["errors"] == [] and log["requests"] == []
     pg.close()
 
