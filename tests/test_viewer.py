@@ -308,3 +308,49 @@ def test_non_finite_samples_end_the_page_and_it_says_so(short):
     for k in range(7):
         r1, A1 = robot.body_poses(q[k])
         assert np.array_equal(r[k], r1) and np.array_equal(A[k], A1)
+
+
+def test_modal_body_nodes(browser, tmp_path):
+    """A modal body (a Craig-Bampton beam from scripts/craig_bampton_beam.py) is drawn at its nodes,
+    which equal Robot.point at each node; the page draws it without an error."""
+    import importlib.util
+
+    import xarray as xr
+
+    spec = importlib.util.spec_from_file_location("cb", Path(__file__).resolve().parents[1] / "scripts"
+                                                  / "craig_bampton_beam.py")
+    cb = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cb)
+    cb.write_npz(tmp_path / "cb_beam.npz", 2.0, 8.0, 8000.0, 8000.0, elements=20, fixed_modes=2)
+    d = {"bodies": [{"name": "base", "type": "rigid", "mass": 10.0, "inertia": [1, 1, 1]},
+                    {"name": "beam", "type": "modal", "data": "cb_beam.npz"},
+                    {"name": "payload", "type": "rigid", "mass": 2.0, "inertia": [0.1] * 3}],
+         "joints": [{"name": "ground", "type": "free", "child": "base"},
+                    {"name": "clamp", "type": "revolute", "parent": "base", "child": "beam", "axis": [0, 0, 1],
+                     "at": [0.5, 0, 0]},
+                    {"name": "grip", "type": "fixed", "parent": "beam", "child": "payload", "at": "tip"}]}
+    robot = flexspace.robot_from_dict(d, "cb.toml", base_dir=tmp_path)
+    rng = np.random.default_rng(0)
+    n = 11
+    q = np.tile(robot.neutral(), (n, 1))
+    q[:, :3] = rng.normal(size=(n, 3))
+    q[:, 7:] = rng.normal(scale=0.05, size=(n, robot.nq - 7))  # the hinge angle and 8 modal coordinates
+    ds = xr.Dataset({"q": (("time", "q_coord"), q)}, coords={"time": np.arange(n) * 0.01, "q_coord": robot.q_labels},
+                    attrs={"status": "ok", "title": "modal body"})
+    data = viewer.scene(robot, ds)
+    beam = next(b for b in data["bodies"] if b["name"] == "beam")["shape"]
+    assert beam["type"] == "nodes" and beam["count"] == viewer.MAX_NODES
+    pts = _f32(data["points"], n, data["nPoints"], 3)
+    names = robot.description.tree[robot.bodies.index("beam")].body.nodes["names"]
+    shown = np.unique(np.linspace(0, len(names) - 1, viewer.MAX_NODES).astype(int))
+    for f in (0, n - 1):
+        ref = np.array([robot.point("beam", f"node:{names[k]}", q[f])[0] for k in shown])
+        np.testing.assert_allclose(pts[f, beam["first"]:beam["first"] + beam["count"]], ref, rtol=0, atol=TOL)
+    page = viewer.write_page(robot, ds, tmp_path / "modal.html")
+    pg, log = open_page(browser, page)
+    pg.locator("#slider").fill(str(n - 1))
+    s = state(pg)
+    assert s["webgl"] and s["frame"] == n - 1
+    np.testing.assert_allclose(s["tip"], robot.point("beam", f"node:{names[shown[-1]]}", q[-1])[0], rtol=0, atol=TOL)
+    assert log["errors"] == [] and log["requests"] == []
+    pg.close()

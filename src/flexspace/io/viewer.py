@@ -140,8 +140,8 @@ def scene(robot, ds, source: str = "result", max_fps: float = MAX_FPS, stations:
     F, tree = len(t), robot.description.tree
     nb = len(tree)
 
-    modal = [k for k, lab in enumerate(robot.q_labels) if ".mode" in lab]
-    q0 = q.copy()
+    modal = [k for i, tb in enumerate(tree) if tb.body.kind in ("beam", "modal") for k in _modal_q_index(robot, i)]
+    q0 = q.copy()  # undeformed: the links' modal coordinates zero, the joints as they are
     q0[:, modal] = 0.0
     pos, A = robot.body_poses_batch(q)
     pos0, A0 = robot.body_poses_batch(q0)
@@ -152,7 +152,7 @@ def scene(robot, ds, source: str = "result", max_fps: float = MAX_FPS, stations:
         b = tb.body
         entry = {"name": tb.name, "kind": b.kind, "parent": int(tb.parent), "shape": None}
         if b.kind in ("beam", "modal"):
-            xs, P, Phi, G = _points_of(robot, i, stations)
+            _, P, Phi, G = _points_of(robot, i, stations)
             a = q[:, _modal_q_index(robot, i)]  # F x s
             loc = P[None] + np.einsum("kcs,fs->fkc", Phi, a)  # body frame, F x k x 3
             if G is not None:  # foreshortening -1/2 a^T G a along body x (geometric stiffening)
