@@ -173,7 +173,7 @@ def test_page_plays_the_run_in_webgl_at_the_poses_of_flexspace(short, browser, t
 
 def test_ten_seconds_at_100_hz_fit_the_size_budget(browser, tmp_path):
     """A 10 s run sampled at 100 Hz (1001 frames): the page is at most 5 MB and plays. (How fast it
-    is built and opens is measured by benchmarks/viewer.py, not here: docs/performance.md.)"""
+    is built and opens is measured by benchmarks/viewer.py, not here: docs/viewer.md.)"""
     sc, data = _scenario("paper-4.2-friction", 10.0, sample_dt=0.01)
     data["variants"] = [v for v in data["variants"] if v["name"] == "ideal"]
     sc = scenario.scenario_from_dict(data, "4.2 ideal joints", sc.text)
