@@ -7,7 +7,6 @@ variant and returns their results.
 
 from __future__ import annotations
 
-import copy
 import time
 import tomllib
 from dataclasses import dataclass, field
@@ -23,6 +22,7 @@ from flexspace.simulation import control
 from flexspace.simulation import trajectory
 from flexspace.simulation.integrate import _METHODS_ADAPTIVE, SineInput, check_multiple, check_timing, simulate
 from flexspace.model import ModelError, format_validation_error, preset_path, read_toml
+from flexspace.model.overrides import apply_overrides, rigid_joints  # noqa: F401 (their home before 0.2)
 from flexspace.model.schema import Strict
 from flexspace.robot import Robot, check_vector, robot_from_dict
 
@@ -254,49 +254,6 @@ def robot_dict(sc: Scenario) -> dict:
         except ModelError as err:
             raise ModelError(f"{sc.source}: robot: {err} (or give a robot file ending in .toml)") from None
     return read_toml(path)[0], path
-
-
-def apply_overrides(data: dict, overrides: dict, source: str) -> dict:
-    """Set dotted keys in a robot dict: ``gravity``, ``bodies.<body>.<key>``,
-    ``joints.<joint or axis>.<key>[.<subkey>]``; ``*`` for every body or joint axis."""
-    data = copy.deepcopy(data)
-    for key, value in overrides.items():
-        parts = key.split(".")
-        if len(parts) == 1:
-            data[parts[0]] = value
-            continue
-        if parts[0] not in ("bodies", "joints") or len(parts) < 3:
-            raise ModelError(f"{source}: overrides.'{key}': use 'bodies.<name>.<key>' or 'joints.<name>.<key>'")
-        if parts[0] == "bodies":
-            items = data.get("bodies", [])
-        else:
-            items = []
-            for j in data.get("joints", []):
-                items += [j] + list(j.get("axes", [])) if j.get("type") == "cardan" else [j]
-        hits = [it for it in items if isinstance(it, dict) and parts[1] in ("*", it.get("name"))]
-        if parts[1] == "*" and parts[0] == "joints":
-            hits = [it for it in hits if it.get("type", "revolute") == "revolute" or "axis" in it]
-        if not hits:
-            raise ModelError(f"{source}: overrides.'{key}': no {parts[0][:-1]} named '{parts[1]}'")
-        for it in hits:
-            target = it
-            for p in parts[2:-1]:
-                target = target.setdefault(p, {})
-                if not isinstance(target, dict):
-                    raise ModelError(f"{source}: overrides.'{key}': '{p}' is a value, not a table")
-            target[parts[-1]] = value
-    return data
-
-
-def rigid_joints(data: dict) -> dict:
-    """Every revolute axis rigid (rotors kept, welded to the link: the k -> infinity limit)."""
-    data = copy.deepcopy(data)
-    for j in data.get("joints", []):
-        for ax in j["axes"] if j.get("type") == "cardan" else ([j] if j.get("type") == "revolute" else []):
-            ax["flexible"] = False
-            ax.pop("stiffness", None)
-            ax["damping"] = 0.0
-    return data
 
 
 def initial_state(robot: Robot, init: Initial, source: str):

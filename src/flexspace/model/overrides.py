@@ -1,0 +1,84 @@
+"""Changes to a robot description given as data: dotted keys set (scenario ``overrides``, sweeps) or
+scaled (identification) in a robot dict, and the rigid-joint variant of a robot."""
+
+from __future__ import annotations
+
+import copy
+import math
+
+from flexspace.errors import ModelError
+
+
+def _targets(data: dict, key: str, source: str, create: bool = True):
+    """(table, last key) pairs that the dotted ``key`` names in ``data`` (modified in place):
+    ``gravity``, ``bodies.<body>.<key>``, ``joints.<joint or axis>.<key>[.<subkey>]``; ``*`` for every
+    body or joint axis. ``create``: make missing sub-tables (to set a key), else skip such items."""
+    parts = key.split(".")
+    if len(parts) == 1:
+        return [(data, parts[0])]
+    if parts[0] not in ("bodies", "joints") or len(parts) < 3:
+        raise ModelError(f"{source}: overrides.'{key}': use 'bodies.<name>.<key>' or 'joints.<name>.<key>'")
+    if parts[0] == "bodies":
+        items = data.get("bodies", [])
+    else:
+        items = []
+        for j in data.get("joints", []):
+            items += [j] + list(j.get("axes", [])) if j.get("type") == "cardan" else [j]
+    hits = [it for it in items if isinstance(it, dict) and parts[1] in ("*", it.get("name"))]
+    if parts[1] == "*" and parts[0] == "joints":
+        hits = [it for it in hits if it.get("type", "revolute") == "revolute" or "axis" in it]
+    if not hits:
+        raise ModelError(f"{source}: overrides.'{key}': no {parts[0][:-1]} named '{parts[1]}'")
+    out = []
+    for it in hits:
+        target = it
+        for p in parts[2:-1]:
+            if not create and p not in target:
+                target = None
+                break
+            target = target.setdefault(p, {})
+            if not isinstance(target, dict):
+                raise ModelError(f"{source}: overrides.'{key}': '{p}' is a value, not a table")
+        if target is not None:
+            out.append((target, parts[-1]))
+    return out
+
+
+def apply_overrides(data: dict, overrides: dict, source: str) -> dict:
+    """A copy of the robot dict with each dotted key of ``overrides`` set to its value."""
+    data = copy.deepcopy(data)
+    for key, value in overrides.items():
+        for table, name in _targets(data, key, source):
+            table[name] = value
+    return data
+
+
+def scale_values(data: dict, factors: dict, source: str) -> dict:
+    """A copy of the robot dict with the number at each dotted key of ``factors`` multiplied by its
+    factor (every match of a ``*``: values that differ per joint keep their ratios). A key that
+    names no number in the file is an error (its default would be scaled silently otherwise)."""
+    data = copy.deepcopy(data)
+    for key, factor in factors.items():
+        targets = _targets(data, key, source, create=False)
+        if "*" in key.split("."):  # every body or axis that has the key; those without it are not meant
+            targets = [(t, n) for t, n in targets if n in t] or targets[:1]
+        if not targets:
+            raise ModelError(f"{source}: '{key}': no number at this key in the robot file")
+        for table, name in targets:
+            value = table.get(name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ModelError(f"{source}: '{key}': {name!r} is not a number given in the robot file "
+                                 f"(found {value!r}); a scaled parameter must be written in the file")
+            table[name] = value * factor
+    return data
+
+
+def rigid_joints(data: dict) -> dict:
+    """Every revolute axis rigid (rotors kept, welded to the link: the k -> infinity limit)."""
+    data = copy.deepcopy(data)
+    for j in data.get("joints", []):
+        for ax in j["axes"] if j.get("type") == "cardan" else ([j] if j.get("type") == "revolute" else []):
+            ax["flexible"] = False
+            ax.pop("stiffness", None)
+            ax["damping"] = 0.0
+    return data
