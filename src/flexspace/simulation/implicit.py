@@ -547,7 +547,7 @@ def ga_segment(m, w, x, seg, inp, opts, out, acc, buf):
         buf.h[0] = dt
         _copy(buf.vn, v)
     for step in range(nsteps):
-        t = t0 + step * dt
+        t = (step0 + step) * dt  # from the global step index: a run's arithmetic does not depend on its chunks
         nsub = buf.nsub[0]
         _copy(buf.q_s, q)
         _copy(buf.v_s, v)
@@ -592,6 +592,6 @@ def ga_segment(m, w, x, seg, inp, opts, out, acc, buf):
             if abs(v[k]) > max_speed:
                 return rows, step + 1, 3, k
         if (step0 + step + 1) % every == 0:
-            _sample(m, w, x, inp, t0 + (step + 1) * dt, fopt, row0 + rows, out, acc[ACC_IMPULSE_LOSS], buf)
+            _sample(m, w, x, inp, (step0 + step + 1) * dt, fopt, row0 + rows, out, acc[ACC_IMPULSE_LOSS], buf)
             rows += 1
     return rows, nsteps, 0, -1

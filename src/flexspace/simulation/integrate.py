@@ -312,7 +312,7 @@ def rk4_segment(m, w, x, prev, seg, inp, opts, out, acc, buf):
         _record(m, w, x, inp, t0, fopt, row0, out, 0.0, buf)
         rows = 1
     for step in range(nsteps):
-        t = t0 + step * dt  # t0 = step0 * dt
+        t = (step0 + step) * dt  # from the global step index: a run's arithmetic does not depend on its chunks
         if kink_substeps > 1:  # the step start, to redo the step in substeps
             _copy(q_s, q)
             _copy(v_s, v)
@@ -395,7 +395,7 @@ def rk4_segment(m, w, x, prev, seg, inp, opts, out, acc, buf):
             if abs(v[k]) > max_speed:
                 return rows, step + 1, 3, k
         if (step0 + step + 1) % every == 0:
-            _record(m, w, x, inp, t0 + (step + 1) * dt, fopt, row0 + rows, out, acc[ACC_IMPULSE_LOSS], buf)
+            _record(m, w, x, inp, (step0 + step + 1) * dt, fopt, row0 + rows, out, acc[ACC_IMPULSE_LOSS], buf)
             rows += 1
     return rows, nsteps, 0, -1
 
