@@ -1,4 +1,4 @@
-"""Command line: ``flexspace run | demo | plot | view | sweep | info | check | modes | linearize | export | warmup``.
+"""Command line: ``flexspace run | demo | plot | view | sweep | info | check | modes | linearize | fit | export | warmup``.
 
 User errors print one line and exit with status 2; a run that fails numerically exits 3; Ctrl-C
 exits 130 after saving what was computed; ``--debug`` shows the traceback. docs/errors.md.
@@ -359,6 +359,39 @@ def cmd_linearize(args) -> int:
     return 0
 
 
+def cmd_fit(args) -> int:
+    """``flexspace fit ROBOT RECORD --param KEY ...``: identification by least squares over
+    simulations (docs/identification.md)."""
+    from flexspace.analysis.identify import fit
+    from flexspace.io import atomic, plots
+    from flexspace.io.records import load_record
+    from flexspace.model import preset_path, read_toml
+
+    p = Path(args.robot)
+    path = p if (p.suffix == ".toml" or p.exists() or "/" in args.robot) else preset_path(args.robot)
+    data = read_toml(path)[0]
+    robot = _robot(args.robot)
+    record = load_record(args.record, [j.name for j in robot.joints])
+    if not args.param:
+        raise ValueError("fit: give at least one --param KEY (e.g. --param joints.*.friction.mu)")
+    out = atomic.writable_dir(args.output)
+    res = fit(data, record, args.param, friction=args.friction, dt=args.dt, source=str(path),
+              bounds=(args.bounds[0], args.bounds[1]), max_simulations=args.max_simulations, base_dir=path.parent)
+    text = f"# Fit of {robot.description.spec.name} to {args.record}\n\n{res.table()}\n"
+    print(text)
+    atomic.write_text(out / "fit.md", text)
+    rows = ["parameter,factor,relative_standard_error"] + [f"{p},{f:.10g},{s:.6g}" for p, f, s in
+                                                           zip(res.parameters, res.factors, res.std)]
+    atomic.write_text(out / "fit.csv", "\n".join(rows) + "\n")
+    t = record.t
+    series = [("measured", t, np.degrees(record.joint_angles), "k."), ("file's values", t, np.degrees(res.nominal), "C1--"),
+              ("fitted", t, np.degrees(res.fitted), "C0-")]
+    figs = plots.joint_panels(series, "joint angle (deg)", f"Fit of {robot.description.spec.name}", out / "fit",
+                              n_panels=len(robot.joints), panel_names=list(record.joints))
+    print("wrote " + ", ".join(str(x) for x in [out / "fit.md", out / "fit.csv", *figs]))
+    return 0
+
+
 def cmd_export(args) -> int:
     """``flexspace export ROBOT -f urdf|mjcf -o FILE [--rotors merged|separate]`` (docs/export.md)."""
     import warnings
@@ -462,6 +495,18 @@ def main(argv=None) -> int:
     p.add_argument("--fmax", type=float, default=100.0, help="Bode range end (Hz)")
     p.add_argument("-o", "--output", default="out/linearize")
     p.set_defaults(func=cmd_linearize)
+    p = sub.add_parser("fit", help="identify robot parameters from a measured record (least squares over simulations)")
+    p.add_argument("robot", help="preset name or robot TOML file (the model whose parameters are fitted)")
+    p.add_argument("record", help="a flexspace result .nc, or a CSV of t, <joint>.angle (rad), <joint>.torque (N m)")
+    p.add_argument("--param", action="append", default=[],
+                   help="a dotted robot-file key fitted as a factor on its value (repeatable; '+' joins keys "
+                        "that share one factor), e.g. joints.*.friction.mu")
+    p.add_argument("--friction", choices=("implicit", "lagged", "off"), default=None)
+    p.add_argument("--dt", type=float, default=5e-4, help="RK4 step (s); the record's sampling must be a multiple")
+    p.add_argument("--bounds", type=float, nargs=2, default=(0.1, 10.0), help="range of every factor")
+    p.add_argument("--max-simulations", type=int, default=50)
+    p.add_argument("-o", "--output", default="out/fit")
+    p.set_defaults(func=cmd_fit)
     p = sub.add_parser("export", help="write a robot's rigid equivalent as URDF or MJCF (docs/export.md)")
     p.add_argument("robot", help="preset name or robot TOML file")
     p.add_argument("-f", "--format", choices=["urdf", "mjcf"], default=None,

@@ -1,0 +1,213 @@
+"""Identification: fit robot parameters to measured time histories by least squares over simulations.
+
+A record holds the times ``t``, the measured joint angles theta (rad) and the drive torques (N m) that
+produced them. Each chosen parameter is a dotted key of the robot file (as in scenario overrides:
+``joints.*.friction.mu``, ``joints.joint3.stiffness``, ``bodies.link1.EIy``), fitted as a **factor**
+on the value the file gives (a ``*`` scales every joint or body that has the key by the same factor,
+so values that differ per joint keep their ratios; several keys joined by ``+`` share one factor, e.g.
+``bodies.*.EIy+bodies.*.EIz``). For a factor vector ``f`` the robot is rebuilt, simulated from the
+record's first angles at rest under the recorded torques (a piecewise-linear table, evaluated at every
+integrator stage), and compared at the record's samples:
+
+    r(f) = [(theta_sim(t_k; f) - theta_meas(t_k)) / s_j]_(k, j),     min_f  |r(f)|^2 / 2
+
+``s_j``: joint j's RMS motion about its start, so every joint counts alike. SciPy's trust-region
+least squares works on ``log f`` (factors stay positive; steps are relative), with the Jacobian by
+forward differences of the simulations (relative step ``diff_step`` = 1e-3: larger than round-off
+needs, because a run with stick-slip friction is not a smooth function of the parameters at small
+scales: a joint that barely sticks may slip after a change of 1e-9). Uncertainty: the Gauss-Newton covariance ``s^2 (J^T J)^-1`` with
+``s^2 = |r|^2 / (m - n)`` the residual variance (valid when the model is right and the noise white):
+the standard errors are relative (of log f) and the correlations say which parameters the record
+cannot tell apart.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flexspace.errors import ModelError, NumericalError
+from flexspace.model.overrides import scale_values
+from flexspace.robot import robot_from_dict
+from flexspace.simulation.inputs import table
+from flexspace.simulation.integrate import simulate
+
+
+@dataclass
+class Record:
+    """Measured time histories: ``t`` (n,) s, uniformly sampled; ``joint_angles`` and
+    ``drive_torques`` (n x n_joints), rad and N m, columns in the order of ``joints``."""
+
+    t: np.ndarray
+    joint_angles: np.ndarray
+    drive_torques: np.ndarray
+    joints: list
+    source: str = "<record>"
+
+    def __post_init__(self):
+        self.t = np.asarray(self.t, float)
+        self.joint_angles = np.asarray(self.joint_angles, float)
+        self.drive_torques = np.asarray(self.drive_torques, float)
+        n = self.t.size
+        if n < 3 or self.t.ndim != 1:
+            raise ModelError(f"{self.source}: a record needs at least 3 samples in time")
+        for name, a in (("joint angles", self.joint_angles), ("drive torques", self.drive_torques)):
+            if a.shape != (n, len(self.joints)):
+                raise ModelError(f"{self.source}: {name}: expected shape ({n}, {len(self.joints)}), got {a.shape}")
+            if not np.all(np.isfinite(a)):
+                raise ModelError(f"{self.source}: {name}: not finite (NaN or inf) at sample "
+                                 f"{int(np.argwhere(~np.isfinite(a))[0, 0])}")
+        if not np.all(np.isfinite(self.t)):
+            raise ModelError(f"{self.source}: t: not finite")
+        h = np.diff(self.t)
+        if np.any(h <= 0) or np.abs(h - h.mean()).max() > 1e-6 * h.mean():
+            raise ModelError(f"{self.source}: t: the samples must be uniformly spaced and increasing")
+
+    @property
+    def sample_dt(self) -> float:
+        return float((self.t[-1] - self.t[0]) / (self.t.size - 1))
+
+
+@dataclass
+class FitResult:
+    """``factors`` (n_p) on the file's values of ``parameters``, their relative standard errors
+    ``std`` (of log f) and ``correlation``; ``rms`` (rad): residual RMS of the joint angles at the fit
+    and at the nominal model (``rms_nominal``); ``fitted`` and ``nominal`` (n x n_joints) the
+    simulated angles; ``evaluations``: simulations run."""
+
+    parameters: list
+    factors: np.ndarray
+    std: np.ndarray
+    correlation: np.ndarray
+    rms: float
+    rms_nominal: float
+    record: Record
+    fitted: np.ndarray
+    nominal: np.ndarray
+    evaluations: int
+    message: str = ""
+    notes: list = field(default_factory=list)
+
+    def table(self) -> str:
+        rows = ["| parameter | factor on the file's value | standard error (%) |", "|---|---|---|"]
+        for p, f, s in zip(self.parameters, self.factors, self.std):
+            rows.append(f"| `{p}` | {f:.5g} | {100 * s:.3g} |")
+        rows += ["", f"Joint-angle residual RMS: {np.degrees(self.rms):.4g} deg at the fit, "
+                 f"{np.degrees(self.rms_nominal):.4g} deg with the file's values; {self.evaluations} simulations."]
+        if len(self.parameters) > 1:
+            rows += ["", "Correlations: " + "; ".join(
+                f"{self.parameters[i]} / {self.parameters[j]} {self.correlation[i, j]:+.2f}"
+                for i in range(len(self.parameters)) for j in range(i + 1, len(self.parameters)))]
+        return "\n".join(rows + self.notes)
+
+
+def _keys(parameter: str) -> list:
+    keys = [k.strip() for k in parameter.split("+")]
+    if not parameter or any(not k for k in keys):
+        raise ModelError(f"fit: parameter {parameter!r}: dotted robot-file keys joined by '+'")
+    return keys
+
+
+def simulate_record(data: dict, record: Record, factors: dict | None = None, friction: str | None = None,
+                    dt: float = 5e-4, source: str = "<robot>", base_dir=None):
+    """The robot ``data`` (factors applied: {parameter: factor}) run under the record's torques from its
+    first angles at rest; returns (robot, result)."""
+    scaled = {k: f for p, f in (factors or {}).items() for k in _keys(p)}
+    robot = robot_from_dict(scale_values(data, scaled, source), source, base_dir)
+    names = [j.name for j in robot.joints]
+    if names != list(record.joints):
+        raise ModelError(f"{record.source}: the record's joints {list(record.joints)} are not the robot's {names}")
+    q0 = robot.neutral()
+    for j, th in zip(robot.joints, record.joint_angles[0]):
+        q0[int(robot.model.qstart[j.motor])] = th
+    U = record.drive_torques @ robot.joint_actuation().T
+    kw = {} if friction is None else {"friction": friction}
+    res = simulate(robot, float(record.t[-1] - record.t[0]), q0=q0, inputs=table(record.t - record.t[0], U, "linear"),
+                   dt=dt, sample_dt=record.sample_dt, **kw)
+    return robot, res
+
+
+def fit(data: dict, record: Record, parameters, friction: str | None = None, dt: float = 5e-4,
+        source: str = "<robot>", bounds=(0.1, 10.0), max_simulations: int = 50, diff_step: float = 1e-3,
+        base_dir=None) -> FitResult:
+    """Least-squares factors on ``parameters`` of the robot dict ``data`` that reproduce ``record``
+    (module docstring). ``bounds``: the range of every factor; ``friction`` as in simulate."""
+    from scipy.optimize import least_squares
+
+    parameters = [str(p) for p in parameters]
+    if not parameters:
+        raise ModelError("fit: give at least one parameter")
+    for p in parameters:
+        _keys(p)
+    lo, hi = (float(b) for b in bounds)
+    if not (0 < lo < 1 < hi and np.isfinite(hi)):
+        raise ModelError(f"fit: bounds must be (lo, hi) with 0 < lo < 1 < hi, got {bounds!r}")
+    k = int(round(record.sample_dt / dt))
+    if k < 1 or abs(k * dt - record.sample_dt) > 1e-9 * record.sample_dt:
+        raise ModelError(f"fit: the record's sampling {record.sample_dt:g} s must be a multiple of dt = {dt:g} s")
+    theta0 = record.joint_angles[0]
+    scale = np.sqrt(np.mean((record.joint_angles - theta0) ** 2, axis=0))
+    if np.any(scale == 0):
+        raise ModelError(f"{record.source}: joint(s) {[j for j, s in zip(record.joints, scale) if s == 0]} do not move: "
+                         "nothing to fit them to")
+    count = [0]
+
+    def angles(logf):
+        count[0] += 1
+        robot, res = simulate_record(data, record, dict(zip(parameters, np.exp(logf))), friction, dt, source, base_dir)
+        if not res.ok:
+            raise NumericalError(f"fit: the simulation with factors {np.round(np.exp(logf), 4).tolist()} failed: "
+                                 f"{res.message}")
+        return robot.joint_angles(res.q)
+
+    def residual(logf):
+        th = angles(logf)
+        if th.shape != record.joint_angles.shape:
+            raise NumericalError("fit: the simulation did not reach the end of the record")
+        return ((th - record.joint_angles) / scale).ravel()
+
+    memo = {}
+
+    def fun(logf):
+        key = tuple(np.round(logf, 15))
+        if key not in memo:
+            memo.clear()
+            memo[key] = residual(logf)
+        return memo[key]
+
+    def jac(logf):
+        r0 = fun(logf)
+        J = np.empty((r0.size, logf.size))
+        for c in range(logf.size):  # forward differences of the simulations, a relative step of diff_step
+            x = logf.copy()
+            x[c] += diff_step if x[c] + diff_step <= np.log(hi) else -diff_step
+            J[:, c] = (residual(x) - r0) / (x[c] - logf[c])
+        return J
+
+    nominal = angles(np.zeros(len(parameters)))
+    sol = least_squares(fun, np.zeros(len(parameters)), jac=jac, method="trf", bounds=(np.log(lo), np.log(hi)),
+                        x_scale=1.0, max_nfev=max_simulations, ftol=1e-12, xtol=1e-6, gtol=1e-12)
+    m, n = sol.fun.size, len(parameters)
+    J = sol.jac
+    s2 = 2 * sol.cost / max(m - n, 1)
+    notes = []
+    try:
+        cov = s2 * np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        cov = np.full((n, n), np.inf)
+        notes.append("Note: the record does not determine the parameters (singular J^T J): no uncertainty")
+    std = np.sqrt(np.abs(np.diag(cov)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(std, std)
+    f = np.exp(sol.x)
+    at_bound = [p for p, x in zip(parameters, f) if x <= lo * 1.0001 or x >= hi * 0.9999]
+    if at_bound:
+        notes.append(f"Note: at a bound of {bounds}: {', '.join(at_bound)}")
+    fitted = angles(sol.x)
+
+    def rms(th):
+        return float(np.sqrt(np.mean((th - record.joint_angles) ** 2)))
+
+    return FitResult(parameters, f, std, corr, rms(fitted), rms(nominal), record, fitted, nominal, count[0],
+                     sol.message, notes)

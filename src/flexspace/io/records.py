@@ -1,0 +1,96 @@
+"""Measured records for identification (analysis/identify.py): a flexspace result file, or a CSV of
+times, joint angles and drive torques.
+
+CSV: a header row, then one row per sample, comma separated. Columns (any order, extra ones ignored):
+``t`` or ``time`` (s); per joint ``<joint>.angle`` or ``joint_angle.<joint>`` (rad) and
+``<joint>.torque`` or ``drive_torque.<joint>`` (N m). A unit in brackets may follow a name
+(``time [s]``, ``joint_angle.joint1 [rad]``: the CSV that ``flexspace run --csv`` writes is a
+record); a unit other than s, rad or N m is refused, so degrees cannot pass as radians.
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+from pathlib import Path
+
+import numpy as np
+
+from flexspace.analysis.identify import Record
+from flexspace.errors import ModelError
+
+_UNITS = {"time": ("s",), "angle": ("rad",), "torque": ("N m", "Nm", "N*m")}
+_HEAD = re.compile(r"^\s*(?P<name>[^\[\]]+?)\s*(\[(?P<unit>[^\]]*)\])?\s*$")
+
+
+def _column(head: str, path: Path):
+    """(kind, joint, unit) of a header entry: kind 'time', 'angle', 'torque' or None."""
+    m = _HEAD.match(head)
+    if not m:
+        return None, None, None
+    name, unit = m.group("name"), (m.group("unit") or "").strip()
+    if name in ("t", "time"):
+        return "time", None, unit
+    for kind, pre in (("angle", "joint_angle."), ("torque", "drive_torque.")):
+        if name.startswith(pre):
+            return kind, name[len(pre):], unit
+        if name.endswith("." + kind):
+            return kind, name[: -len(kind) - 1], unit
+    return None, None, None
+
+
+def load_record(path, joints: list) -> Record:
+    """The record in ``path`` (a flexspace result ``.nc`` or a CSV, module docstring) for the robot
+    joints ``joints`` (names, in the robot's order)."""
+    path = Path(path)
+    if not path.exists():
+        raise ModelError(f"{path}: file not found")
+    if path.suffix == ".nc":
+        from flexspace.io.results import load_result
+
+        ds = load_result(path)
+        names = [str(j) for j in ds["joint"].values]
+        missing = [j for j in joints if j not in names]
+        if missing:
+            raise ModelError(f"{path}: the result has no joint(s) {missing} (it has {names})")
+        idx = [names.index(j) for j in joints]
+        return Record(ds["time"].values, ds["joint_angle"].values[:, idx], ds["drive_torque"].values[:, idx],
+                      list(joints), str(path))
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except (OSError, UnicodeDecodeError) as err:
+        raise ModelError(f"{path}: cannot be read as a CSV record ({err})") from None
+    if len(rows) < 2:
+        raise ModelError(f"{path}: a CSV record needs a header row and samples")
+    cols: dict = {}
+    for c, head in enumerate(rows[0]):
+        kind, joint, unit = _column(head, path)
+        if kind is None:
+            continue
+        if unit and unit not in _UNITS[kind]:
+            raise ModelError(f"{path}: column '{head}': unit [{unit}] is not {' or '.join(_UNITS[kind])} "
+                             "(records are in SI units, angles in radians)")
+        cols[(kind, joint)] = c
+    if ("time", None) not in cols:
+        raise ModelError(f"{path}: no time column ('t' or 'time [s]')")
+    need = [(k, j) for j in joints for k in ("angle", "torque") if (k, j) not in cols]
+    if need:
+        raise ModelError(f"{path}: missing column(s) " + ", ".join(f"{j}.{k}" for k, j in need))
+    try:
+        data = np.array([[float(r[c]) for c in range(len(rows[0]))] for r in rows[1:] if r], float)
+    except (ValueError, IndexError):
+        bad = next(k for k, r in enumerate(rows[1:], 2) if r and (len(r) != len(rows[0]) or not _numbers(r)))
+        raise ModelError(f"{path}: line {bad}: not {len(rows[0])} numbers") from None
+    t = data[:, cols[("time", None)]]
+    th = data[:, [cols[("angle", j)] for j in joints]]
+    tau = data[:, [cols[("torque", j)] for j in joints]]
+    return Record(t, th, tau, list(joints), str(path))
+
+
+def _numbers(row) -> bool:
+    try:
+        [float(x) for x in row]
+    except ValueError:
+        return False
+    return True
