@@ -119,6 +119,101 @@ def test_rigid_reference_fixed_base_welds_gravity():
     assert np.abs(ref["joint_angles"] - robot.joint_angles(res.q)).max() <= 1e-9
 
 
+def rotated_joints_robot(base: str = "free") -> dict:
+    """Revolute, Spong and Cardan joints whose joint frames are turned by rotation_deg (URDF's origin
+    rpy; the axes are given in the turned frames), one of them at pitch 90 deg (gimbal lock of rpy)."""
+    root = {"name": "root", "type": base, "child": "base"}
+    if base == "fixed":
+        root.update(at=[0.1, -0.2, 0.3], rotation_deg=[5, 10, -15])
+    return {"gravity": [0.0, 1.0, -9.81] if base == "fixed" else [0.0, 0.0, 0.0],
+            "bodies": [{"name": "base", "type": "rigid", "mass": 10.0, "inertia": [1, 1.2, 1.5]},
+                       {"name": "a", "type": "rigid", "mass": 3.0, "com": [0.3, 0.05, 0.0], "inertia": [0.05, 0.2, 0.22]},
+                       {"name": "b", "type": "rigid", "mass": 2.0, "com": [0.0, 0.1, 0.2], "inertia": [0.03, 0.02, 0.04]},
+                       {"name": "c", "type": "rigid", "mass": 1.0, "com": [0.1, 0.0, 0.0], "inertia": [0.01, 0.02, 0.015]},
+                       {"name": "d", "type": "rigid", "mass": 0.7, "com": [0.0, 0.0, 0.1], "inertia": [0.01, 0.01, 0.015]}],
+            "joints": [root,
+                       {"name": "j1", "type": "revolute", "parent": "base", "child": "a", "at": [0.2, 0, 0.1],
+                        "rotation_deg": [30, -40, 75], "axis": [0, 0, 1]},
+                       {"name": "j2", "type": "revolute", "parent": "a", "child": "b", "at": [0.6, 0.1, 0],
+                        "rotation_deg": [-90, 0, 0], "axis": [0, 0.6, 0.8], "flexible": True, "stiffness": 300.0,
+                        "damping": 1.0, "rotor": {"mass": 1.0, "axial_inertia": 0.3, "transverse_inertia": 0.01}},
+                       {"name": "j3", "type": "revolute", "parent": "b", "child": "c", "at": [0.0, 0.2, 0.3],
+                        "rotation_deg": [10, 20, 30], "axis": [1, 0, 0],
+                        "rotor": {"mass": 0.5, "axial_inertia": 0.1, "transverse_inertia": 0.01}},
+                       {"name": "u", "type": "cardan", "parent": "c", "child": "d", "at": [0.3, 0, 0],
+                        "rotation_deg": [0, 90, 45], "axes": [{"name": "u1", "axis": [0, 1, 0]},
+                                                              {"name": "u2", "axis": [0, 0, 1]}]}]}
+
+
+def pinocchio_accelerations(ref, q, v, u):
+    """flexspace accelerations from pin.aba on the reference model (joint springs as torques, base
+    wrench and velocities mapped to the free-flyer's local frame)."""
+    import pinocchio as pin
+
+    robot, model = ref.robot, ref.model
+    qp, vp = ref.to_pin(q, v)
+    tau = np.zeros(model.nv)
+    tau[ref.rev[:, 3]] = u[ref.rev[:, 1]]
+    for _, fv, pq, pv in ref.free:
+        R = cc._quat_xyzw_matrix(*qp[pq + 3:pq + 7])
+        tau[pv:pv + 3] += R.T @ u[fv:fv + 3]
+        tau[pv + 3:pv + 6] += R.T @ u[fv + 3:fv + 6]
+    tau[ref.spring_v] -= ref.spring_k * qp[ref.spring_q] + ref.spring_c * vp[ref.spring_v]
+    ap = pin.aba(model, ref.data, qp, vp, tau)
+    a = np.zeros(robot.nv)
+    a[ref.rev[:, 1]] = ap[ref.rev[:, 3]]
+    for _, fv, pq, pv in ref.free:
+        R = cc._quat_xyzw_matrix(*qp[pq + 3:pq + 7])
+        a[fv:fv + 3] = R @ (ap[pv:pv + 3] + np.cross(vp[pv + 3:pv + 6], vp[pv:pv + 3]))
+        a[fv + 3:fv + 6] = R @ ap[pv + 3:pv + 6]
+    return a
+
+
+@pytest.mark.parametrize("base", ["free", "fixed"])
+def test_rotated_joint_frames_match_the_reference(base):
+    """rotation_deg on revolute, Spong and Cardan joints (issue 20): the joint frame on the parent is
+    turned and the axis is given in it, as URDF's origin rpy and axis. The reference's joint placements
+    take the rotation from the description; that the rotation is URDF's rpy is checked against
+    Pinocchio's own rpyToMatrix, and the accelerations against pin.aba at random states."""
+    import pinocchio as pin
+
+    robot = flexspace.robot_from_dict(rotated_joints_robot(base))
+    rpy = {(j.axes[0].name if j.type == "cardan" else j.name): j.rotation_deg
+           for j in robot.description.spec.joints if j.type != "free"}
+    turned = [t for t in robot.description.tree if t.joint in rpy and t.role in ("rigid", "motor", "fixed")]
+    assert len(turned) == len(rpy)  # the joint frame on the parent of every joint (a Spong joint's: its rotor's)
+    for t in turned:
+        assert np.abs(t.q_marker.rot - pin.rpy.rpyToMatrix(*np.radians(rpy[t.joint]))).max() <= 1e-15
+    ref = cc.build_reference(robot)
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    for _ in range(30):
+        q = rng.normal(size=robot.nq)
+        if base == "free":
+            q[3:7] /= np.linalg.norm(q[3:7])
+        v, u = rng.normal(size=robot.nv), rng.normal(size=robot.nv) * 10.0
+        a, b = robot.forward_dynamics(q, v, u), pinocchio_accelerations(ref, q, v, u)
+        worst = max(worst, np.abs(a - b).max() / np.abs(b).max())
+    assert worst <= 1e-12  # measured 2.2e-15 (free), 1.3e-15 (fixed)
+    # the rotations matter: without them the accelerations differ at O(1)
+    d = rotated_joints_robot(base)
+    for j in d["joints"][1:]:
+        j.pop("rotation_deg")
+    plain = flexspace.robot_from_dict(d)
+    assert np.abs(plain.forward_dynamics(q, v, u) - a).max() > 0.1 * np.abs(a).max()
+
+
+def test_rotated_joint_frames_rigid_reference_run():
+    """The same robot with a fixed base and gravity, 0.5 s integrated by both (RK4, same step)."""
+    robot = flexspace.robot_from_dict(rotated_joints_robot("fixed"))
+    rng = np.random.default_rng(4)
+    q0, v0, u = rng.normal(size=robot.nq) * 0.5, rng.normal(size=robot.nv), rng.normal(size=robot.nv)
+    ref = cc.rigid_reference(robot, q0, v0, u, 0.5, 1e-3, 0.01)
+    res = flexspace.simulate(robot, 0.5, q0=q0, v0=v0, inputs=u, dt=1e-3, sample_dt=0.01, friction="off")
+    assert res.ok and np.abs(res.q - q0).max() > 0.5
+    assert np.abs(ref["q"] - res.q).max() <= 1e-9
+
+
 def test_rigid_reference_rejects_flexible_links():
     with pytest.raises(ValueError, match="modes"):
         cc.rigid_reference(paper(modes=1), t_end=0.01, dt=1e-3)

@@ -524,8 +524,40 @@ class Robot:
         return out
 
 
-def load_robot(path) -> Robot:
-    """Load and validate a robot TOML file."""
+def is_urdf(path) -> bool:
+    """Whether ``path`` names a URDF file: a ``.urdf`` suffix, or an XML file (``.xml``, or one that starts
+    with ``<``) rather than TOML."""
+    p = Path(path)
+    if p.suffix.lower() in (".urdf", ".xml"):
+        return True
+    if p.suffix.lower() == ".toml" or not p.is_file():
+        return False
+    try:
+        with open(p, "rb") as f:
+            head = f.read(256).lstrip(b"\xef\xbb\xbf \t\r\n")
+    except OSError:
+        return False
+    return head.startswith(b"<")
+
+
+def load_robot(path, overlay=None) -> Robot:
+    """Load and validate a robot file: a flexspace TOML file, or a URDF file (``.urdf``) with an optional
+    ``overlay`` (a TOML file or a dict: flexible links and joints, the base; docs/urdf.md). The notes of a
+    URDF import (dropped frames, what is not modelled) are in ``robot.description.notes``; dropped links
+    are also reported as a ``UserWarning``."""
+    if is_urdf(path):
+        from flexspace.model.urdf import load_urdf_description
+
+        desc = load_urdf_description(path, overlay)
+        dropped = [n for n in desc.notes if " dropped: " in n]
+        if dropped:
+            import warnings
+
+            warnings.warn(f"{path}: " + "; ".join(dropped), UserWarning, stacklevel=2)
+        return Robot(desc)
+    if overlay is not None:
+        raise ModelError(f"{path}: an overlay is for URDF files (flexible links and joints on a URDF robot); "
+                         "a flexspace TOML file says it all itself")
     return Robot(load_description(path))
 
 

@@ -1,4 +1,4 @@
-"""Command line: ``flexspace run | demo | plot | info | check``.
+"""Command line: ``flexspace run | demo | plot | info | check | import-urdf``.
 
 User errors print one line and exit with status 2; a run that fails numerically exits 3; Ctrl-C
 exits 130 after saving what was computed; ``--debug`` shows the traceback. docs/errors.md.
@@ -43,11 +43,27 @@ class Progress:
             self.shown = False
 
 
-def _robot(name: str):
+def _robot(name: str, overlay=None):
     from flexspace.robot import load_robot, preset
 
     p = Path(name)
-    return load_robot(p) if p.suffix == ".toml" or p.exists() or "/" in name else preset(name)
+    if overlay is not None or p.suffix in (".toml", ".urdf") or p.exists() or "/" in name:
+        return _quiet_load(p, overlay)
+    return preset(name)
+
+
+def _quiet_load(p, overlay=None):
+    """load_robot with a URDF import's notes on stderr (one line each) instead of its UserWarning."""
+    import warnings
+
+    from flexspace.robot import load_robot
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        robot = load_robot(p, overlay)
+    for n in robot.description.notes:
+        print(f"note: {n}", file=sys.stderr)
+    return robot
 
 
 def cmd_run(args) -> int:
@@ -151,7 +167,7 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_info(args) -> int:
-    robot = _robot(args.robot)
+    robot = _robot(args.robot, args.overlay)
     d = robot.description
     print(f"{d.spec.name}: {len(robot.bodies)} bodies, nq = {robot.nq}, nv = {robot.nv}, mass {robot.total_mass:.4g} kg")
     for t in d.tree:
@@ -175,7 +191,13 @@ def cmd_check(args) -> int:
     from flexspace.model import read_toml
     from flexspace.io.scenario import load_scenario
 
+    from flexspace.robot import is_urdf
+
     p = Path(args.file)
+    if is_urdf(p) or args.overlay is not None:
+        r = _quiet_load(p, args.overlay)
+        print(f"{p}: ok (URDF robot '{r.description.spec.name}', {len(r.bodies)} bodies, nv = {r.nv})")
+        return 0
     data, _ = read_toml(p)
     if "parameters" in data and "scenario" in data:  # a sweep file
         from flexspace.app import sweep
@@ -228,6 +250,33 @@ def _convergence(path: Path, data: dict, args) -> int:
     return 0
 
 
+def cmd_import_urdf(args) -> int:
+    """``import-urdf ARM.urdf [--overlay flex.toml] -o robot.toml``: the equivalent flexspace robot file."""
+    import os
+    import tomllib
+
+    from flexspace.io.atomic import write_text
+    from flexspace.model import description_from_dict
+    from flexspace.model.urdf import to_toml, urdf_robot_dict
+
+    out = Path(args.output)
+    d, notes = urdf_robot_dict(args.urdf, args.overlay)
+    for b in d["bodies"]:  # modal data: relative to the written file
+        if b["type"] == "modal":
+            b["data"] = os.path.relpath(b["data"], out.resolve().parent)
+    header = [f"flexspace robot file, written by 'flexspace import-urdf' from {args.urdf}"
+              + (f" with the overlay {args.overlay}" if args.overlay else "") + ".",
+              "Edit it freely: it is an ordinary robot file (docs/model-format.md); docs/urdf.md has the mapping."]
+    header += ["", "Import notes:"] + [f"- {n}" for n in notes] if notes else []
+    text = to_toml(d, header)
+    desc = description_from_dict(tomllib.loads(text), str(out), out.resolve().parent)  # it loads as written
+    write_text(out, text)
+    for n in notes:
+        print(f"note: {n}", file=sys.stderr)
+    print(f"{out}: robot '{d['name']}', {len(desc.tree)} tree bodies, nq = {desc.arrays.nq}, nv = {desc.arrays.nv}")
+    return 0
+
+
 def cmd_warmup(args) -> int:
     from flexspace.app.warmup import warmup
 
@@ -273,11 +322,13 @@ def main(argv=None) -> int:
                    help="replace the results of another sweep (or another definition) in the output directory")
     p.add_argument("--workers", type=int, default=None, help="local workers (default: all cores)")
     p.set_defaults(func=cmd_sweep)
-    p = sub.add_parser("info", help="describe a robot (preset name or TOML file)")
+    p = sub.add_parser("info", help="describe a robot (preset name, TOML or URDF file)")
     p.add_argument("robot")
+    p.add_argument("--overlay", default=None, help="URDF robots: the overlay file (docs/urdf.md)")
     p.set_defaults(func=cmd_info)
-    p = sub.add_parser("check", help="validate a robot or scenario file")
+    p = sub.add_parser("check", help="validate a robot (TOML or URDF) or scenario file")
     p.add_argument("file")
+    p.add_argument("--overlay", default=None, help="URDF robots: the overlay file (docs/urdf.md)")
     p.add_argument("--convergence", action="store_true",
                    help="robot files: run it at increasing mode counts and report how the results change")
     p.add_argument("--modes", default="1,2,3,4,6", help="mode counts per plane for --convergence")
@@ -285,6 +336,11 @@ def main(argv=None) -> int:
     p.add_argument("--dt", type=float, default=1e-4, help="RK4 step for --convergence (s)")
     p.add_argument("--torques", default=None, help="constant joint torques for --convergence, comma separated (N m)")
     p.set_defaults(func=cmd_check)
+    p = sub.add_parser("import-urdf", help="write the flexspace robot file of a URDF robot (with an overlay)")
+    p.add_argument("urdf", help="the URDF file")
+    p.add_argument("--overlay", default=None, help="TOML overlay: flexible links and joints, the base (docs/urdf.md)")
+    p.add_argument("-o", "--output", required=True, help="the robot TOML file to write")
+    p.set_defaults(func=cmd_import_urdf)
     p = sub.add_parser("warmup", help="compile the kernels ahead of time, on all cores (first run only)")
     p.add_argument("--jobs", default=None, help="comma-separated jobs (default all: simulate, implicit, "
                                                 "paper-controller, realisable, pd, robot)")

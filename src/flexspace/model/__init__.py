@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import re
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
@@ -36,6 +36,7 @@ class Description:
     arrays: ModelArrays
     q_labels: list[str]
     v_labels: list[str]
+    notes: list[str] = field(default_factory=list)  # what an import (URDF) changed or left out
 
 
 def format_validation_error(source: str, err: ValidationError) -> str:

@@ -374,12 +374,13 @@ def expand_tree(spec, bodies: dict[str, PhysicalBody], source: str) -> list[Tree
         else:
             parent = index[j.parent]
             qm = tree[parent].body.marker(j.at, f"{where}.at")
+        if not isinstance(j, FreeJoint):  # fixed, revolute, cardan: the joint frame on the parent, turned
+            qm.rot = _rpy(j.rotation_deg)  # by rotation_deg (URDF's origin rpy); a revolute axis is given in it
         if isinstance(j, FreeJoint):  # the free body's modes are relative to its floating frame
             add(TreeBody(name, body, -1, FREE, np.zeros(3), qm,
                          Marker(np.zeros(3), np.zeros((3, body.n_modes)), np.zeros((3, body.n_modes))),
                          None, joint=j.name, role="free"))
         elif isinstance(j, FixedJoint):
-            qm.rot = _rpy(j.rotation_deg)
             add(TreeBody(name, body, parent, FIXED, np.zeros(3), qm, body.marker([0.0, 0.0, 0.0], where),
                          None, joint=j.name, role="fixed"))
         elif isinstance(j, CardanJoint):

@@ -316,26 +316,34 @@ class FreeJoint(_Connection):
         return at
 
 
+ROTATION_DEG = Field([0.0, 0.0, 0.0], description="[roll, pitch, yaw] of the joint frame on the parent, degrees: "
+                     "R = Rz(yaw) Ry(pitch) Rx(roll) (URDF's rpy)")
+
+
 class FixedJoint(_Connection):
     """Weld: the child frame is the joint frame on the parent (optionally rotated)."""
 
     type: Literal["fixed"]
     name: str
-    rotation_deg: Vec3 = [0.0, 0.0, 0.0]
+    rotation_deg: Vec3 = ROTATION_DEG
 
 
 class RevoluteJoint(_Connection, Axis):
-    """A revolute joint (rigid, or flexible with a rotor)."""
+    """A revolute joint (rigid, or flexible with a rotor). ``rotation_deg`` turns the joint frame on
+    the parent; ``axis`` is given in that turned frame (URDF's ``origin rpy`` and ``axis``)."""
 
     type: Literal["revolute"]
+    rotation_deg: Vec3 = ROTATION_DEG
 
 
 class CardanJoint(_Connection):
-    """Cardan (universal) joint: two revolutes with a massless cross between them."""
+    """Cardan (universal) joint: two revolutes with a massless cross between them. ``rotation_deg``
+    turns the joint frame on the parent; both axes are given in that turned frame."""
 
     type: Literal["cardan"]
     name: str
     cross: str | None = None
+    rotation_deg: Vec3 = ROTATION_DEG
     axes: Annotated[list[Axis], Field(min_length=2, max_length=2)]
 
 
