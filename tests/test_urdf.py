@@ -436,3 +436,28 @@ def test_cli_import_urdf_errors_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("flexspace: error: ") and "joint 'panda_finger_joint1' (prismatic)" in err[-1]
     assert not (tmp_path / "x.toml").exists()
+
+
+def test_modal_link_from_fe_data(arm, tmp_path, capsys):
+    """[links.NAME] type = "modal": FE data in the link frame, nodes at the child joints' origins, the path
+    relative to the overlay; import-urdf writes it relative to the robot file."""
+    x = np.linspace(0.0, 0.4, 9)
+    n = x.size
+    pos = np.column_stack([x, np.zeros(n), np.zeros(n)])
+    shape = (x / 0.4) ** 2  # one bending shape along y, rotation about z
+    Phi, Psi = np.zeros((n, 3, 1)), np.zeros((n, 3, 1))
+    Phi[:, 1, 0], Psi[:, 2, 0] = shape, 2 * x / 0.4**2
+    (tmp_path / "fe").mkdir()
+    np.savez(tmp_path / "fe" / "l2.npz", positions=pos, masses=np.full(n, 1.5 / n), Phi=Phi, Psi=Psi,
+             K=np.array([[800.0]]))
+    ov = tmp_path / "flex.toml"
+    ov.write_text('base = "fixed"\n[links.l2]\ntype = "modal"\ndata = "fe/l2.npz"\ndamping_ratio = 0.01\n')
+    robot = load(arm, ov)
+    kinds = {t.name: (t.body.kind, t.body.n_modes) for t in robot.description.tree}
+    assert kinds["l2"] == ("modal", 1) and "l2.mode1" in robot.v_labels
+    assert any("the modal body from 'fe/l2.npz' replaces the URDF inertial (1.5 kg)" in m for m in robot.description.notes)
+    out = tmp_path / "out" / "robot.toml"
+    assert cli(["import-urdf", str(arm), "--overlay", str(ov), "-o", str(out)]) == 0
+    capsys.readouterr()
+    assert 'data = "../fe/l2.npz"' in out.read_text()
+    _same_robot(flexspace.load_robot(out), robot)

@@ -269,6 +269,7 @@ def cmd_import_urdf(args) -> int:
               "Edit it freely: it is an ordinary robot file (docs/model-format.md); docs/urdf.md has the mapping."]
     header += ["", "Import notes:"] + [f"- {n}" for n in notes] if notes else []
     text = to_toml(d, header)
+    out.resolve().parent.mkdir(parents=True, exist_ok=True)  # (a modal data path may go through it: ../data.npz)
     desc = description_from_dict(tomllib.loads(text), str(out), out.resolve().parent)  # it loads as written
     write_text(out, text)
     for n in notes:

@@ -379,9 +379,8 @@ def urdf_robot_dict(urdf, overlay=None) -> tuple[dict, list[str]]:
         if j.name in ov.joints and (locked or j.type == "fixed"):
             raise ModelError(f"{osrc}: joints.{j.name}: joint '{j.name}' is {'locked' if locked else 'fixed'}: "
                              "only revolute joints take a stiffness, rotor or friction")
-    locked = [n for n in ov.lock]
-    if locked:
-        notes.append(f"joints welded at zero (lock): {', '.join(locked)}")
+    if ov.lock:
+        notes.append(f"joints welded at zero (lock): {', '.join(ov.lock)}")
 
     roots = [n for n in links if n not in parent_joint]
     if len(roots) != 1:
@@ -394,8 +393,9 @@ def urdf_robot_dict(urdf, overlay=None) -> tuple[dict, list[str]]:
     seen, stack = set(), [root]
     while stack:
         n = stack.pop()
-        seen.add(n)
-        stack += [j.child for j in children[n]]
+        if n not in seen:
+            seen.add(n)
+            stack += [j.child for j in children[n]]
     if len(seen) != len(links):
         loose = [n for n in links if n not in seen]
         raise ModelError(f"{src}: links {', '.join(loose)} are not connected to the root '{root}' (a closed loop)")
