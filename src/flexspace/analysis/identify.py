@@ -130,11 +130,13 @@ def simulate_record(data: dict, record: Record, factors: dict | None = None, fri
 
 def fit(data: dict, record: Record, parameters, friction: str | None = None, dt: float = 5e-4,
         source: str = "<robot>", bounds=(0.1, 10.0), max_simulations: int = 50, diff_step: float = 1e-3,
-        base_dir=None) -> FitResult:
+        base_dir=None, method: str = "least-squares") -> FitResult:
     """Least-squares factors on ``parameters`` of the robot dict ``data`` that reproduce ``record``
     (module docstring). ``bounds``: the range of every factor; ``friction`` as in simulate."""
     from scipy.optimize import least_squares
 
+    if method not in ("least-squares", "nelder-mead"):
+        raise ModelError(f"fit: method must be 'least-squares' or 'nelder-mead', got {method!r}")
     parameters = [str(p) for p in parameters]
     if not parameters:
         raise ModelError("fit: give at least one parameter")
@@ -186,12 +188,29 @@ def fit(data: dict, record: Record, parameters, friction: str | None = None, dt:
         return J
 
     nominal = angles(np.zeros(len(parameters)))
-    sol = least_squares(fun, np.zeros(len(parameters)), jac=jac, method="trf", bounds=(np.log(lo), np.log(hi)),
-                        x_scale=1.0, max_nfev=max_simulations, ftol=1e-12, xtol=1e-6, gtol=1e-12)
-    m, n = sol.fun.size, len(parameters)
-    J = sol.jac
-    s2 = 2 * sol.cost / max(m - n, 1)
+    n = len(parameters)
+    if method == "least-squares":
+        sol = least_squares(fun, np.zeros(n), jac=jac, method="trf", bounds=(np.log(lo), np.log(hi)),
+                            x_scale=1.0, max_nfev=max_simulations, ftol=1e-12, xtol=1e-6, gtol=1e-12)
+        x, message = sol.x, sol.message
+    else:  # derivative-free, for costs that jump (stick-slip): the simplex on |r|^2 / 2
+        from scipy.optimize import minimize
+
+        nm = minimize(lambda z: 0.5 * float(np.sum(fun(z) ** 2)), np.zeros(n), method="Nelder-Mead",
+                      bounds=[(np.log(lo), np.log(hi))] * n,
+                      options=dict(maxfev=max_simulations, xatol=1e-4, fatol=1e-10, initial_simplex=np.vstack(
+                          [np.zeros(n), 0.1 * np.eye(n)])))
+        x, message = nm.x, nm.message
+    r = fun(x)
+    m = r.size
+    J = jac(x)  # the covariance's Jacobian (a jump inside its step makes it a poor local model: notes)
+    s2 = float(np.sum(r ** 2)) / max(m - n, 1)
     notes = []
+    if _has_stiction(data):
+        notes.append("Note: the robot's friction sticks and slips (Karnopp stiction): a run is then a discontinuous "
+                     "function of the friction parameters (a joint that just sticks slips after a change of 1e-5), "
+                     "so gradients and these standard errors are unreliable; fit with law = 'tanh' (regularised) "
+                     "or method = 'nelder-mead'")
     try:
         cov = s2 * np.linalg.inv(J.T @ J)
     except np.linalg.LinAlgError:
@@ -200,14 +219,24 @@ def fit(data: dict, record: Record, parameters, friction: str | None = None, dt:
     std = np.sqrt(np.abs(np.diag(cov)))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(std, std)
-    f = np.exp(sol.x)
+    f = np.exp(x)
     at_bound = [p for p, x in zip(parameters, f) if x <= lo * 1.0001 or x >= hi * 0.9999]
     if at_bound:
         notes.append(f"Note: at a bound of {bounds}: {', '.join(at_bound)}")
-    fitted = angles(sol.x)
+    fitted = angles(x)
 
     def rms(th):
         return float(np.sqrt(np.mean((th - record.joint_angles) ** 2)))
 
     return FitResult(parameters, f, std, corr, rms(fitted), rms(nominal), record, fitted, nominal, count[0],
-                     sol.message, notes)
+                     str(message), notes)
+
+
+def _has_stiction(data: dict) -> bool:
+    """Whether any friction table of the robot dict sticks (coulomb and stribeck stick by default)."""
+    for j in data.get("joints", []):
+        for ax in j.get("axes", [j]) if j.get("type") == "cardan" else [j]:
+            fr = ax.get("friction")
+            if isinstance(fr, dict) and fr.get("stiction", fr.get("law", "coulomb") in ("coulomb", "stribeck")):
+                return True
+    return False

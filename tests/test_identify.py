@@ -1,0 +1,130 @@
+"""Identification (analysis/identify.py, io/records.py): known parameters recovered from a noisy
+simulated record of paper §4.2, records read from CSV and result files, and the errors."""
+
+import subprocess
+import sys
+import tomllib
+
+import numpy as np
+import pytest
+
+import flexspace
+from flexspace.analysis.identify import Record, fit, simulate_record
+from flexspace.io.records import load_record
+from flexspace.model import preset_path
+from flexspace.model.overrides import apply_overrides
+
+JOINTS = ["joint1", "joint2", "joint3", "joint4", "joint5", "joint6"]
+PARAMS = ["joints.*.friction.mu", "joints.*.stiffness", "bodies.*.EIy+bodies.*.EIz"]
+
+
+def paper_tanh():
+    """The paper robot with its friction regularised (tanh, v_s = 0.01 m/s): a run is then a smooth
+    function of mu, which least squares needs (with Karnopp stiction it jumps: docs/identification.md)."""
+    data = tomllib.loads(preset_path("paper").read_text())
+    return apply_overrides(data, {"joints.*.friction.law": "tanh", "joints.*.friction.stiction_velocity": 0.01},
+                           "paper (tanh friction)")
+
+
+def section_42_record(data, factors, T=2.0, noise=0.01, seed=0):
+    """Paper §4.2's drive torques [100, 100, 100, 1, 1, 0.1] N m x sin(2 pi t), sampled at 5 ms, run with
+    ``factors`` on the file's values; Gaussian noise of ``noise`` x each joint's RMS motion on the angles
+    (the first sample is the rest pose, known before the manoeuvre)."""
+    t = np.arange(0.0, T + 0.0025, 0.005)
+    tau = np.outer(np.sin(2 * np.pi * t), [100.0, 100.0, 100.0, 1.0, 1.0, 0.1])
+    robot, res = simulate_record(data, Record(t, np.zeros((t.size, 6)), tau, JOINTS), factors)
+    assert res.ok
+    th = robot.joint_angles(res.q)
+    rng = np.random.default_rng(seed)
+    noisy = th + noise * np.sqrt(np.mean((th - th[0]) ** 2, axis=0)) * rng.normal(size=th.shape)
+    noisy[0] = th[0]
+    return Record(t, noisy, tau, JOINTS, "synthetic §4.2 record"), th
+
+
+def test_recovers_mu_k_and_EI_from_a_noisy_section_42_record():
+    """The issue's target: mu, k and EI to 2 % from 1 % noise (measured 0.23 %, 0.02 %, 0.04 %), and
+    the estimate within 4 of its own standard errors of the truth (measured 2.2, 0.5, 0.5)."""
+    data = paper_tanh()
+    truth = np.array([1.2, 0.85, 1.15])
+    record, clean = section_42_record(data, dict(zip(PARAMS, truth)))
+    res = fit(data, record, PARAMS, max_simulations=60)
+    np.testing.assert_allclose(res.factors, truth, rtol=0.02)
+    assert np.all(np.abs(np.log(res.factors / truth)) <= 4 * res.std)
+    assert res.rms < 0.5 * res.rms_nominal
+    noise_rms = np.sqrt(np.mean((record.joint_angles - clean) ** 2))
+    assert res.rms == pytest.approx(noise_rms, rel=0.05)  # what is left is the noise
+    assert not res.notes and res.evaluations <= 60
+
+
+def test_stick_slip_friction_is_noted():
+    data = tomllib.loads(preset_path("paper").read_text())
+    record, _ = section_42_record(data, {}, T=0.2, noise=0.0)
+    res = fit(data, record, ["joints.*.stiffness"], max_simulations=3)
+    assert any("stiction" in n for n in res.notes)
+
+
+def test_records_from_csv_and_result_files(tmp_path):
+    data = paper_tanh()
+    record, _ = section_42_record(data, {}, T=0.1, noise=0.0)
+    cols = ["t"] + [f"{j}.angle" for j in JOINTS] + [f"{j}.torque" for j in JOINTS]
+    rows = np.column_stack([record.t, record.joint_angles, record.drive_torques])
+    p = tmp_path / "rec.csv"
+    p.write_text(",".join(cols) + "\n" + "\n".join(",".join(repr(float(x)) for x in r) for r in rows) + "\n")
+    back = load_record(p, JOINTS)
+    np.testing.assert_array_equal(back.joint_angles, record.joint_angles)
+    np.testing.assert_array_equal(back.drive_torques, record.drive_torques)
+    # the CSV `flexspace run --csv` writes, columns in another order and extra ones
+    cols2 = ["time [s]"] + [f"drive_torque.{j} [N m]" for j in JOINTS] + ["other [x]"] + \
+        [f"joint_angle.{j} [rad]" for j in JOINTS]
+    rows2 = np.column_stack([record.t, record.drive_torques, np.zeros(record.t.size), record.joint_angles])
+    p2 = tmp_path / "run.csv"
+    p2.write_text(",".join(cols2) + "\n" + "\n".join(",".join(repr(float(x)) for x in r) for r in rows2) + "\n")
+    np.testing.assert_array_equal(load_record(p2, JOINTS).joint_angles, record.joint_angles)
+    bad = {
+        "deg.csv": (p2.read_text().replace("joint_angle.joint1 [rad]", "joint_angle.joint1 [deg]"), "unit \\[deg\\]"),
+        "missing.csv": (p.read_text().replace("joint3.torque", "joint3.force"), "missing column.*joint3.torque"),
+        "nan.csv": (p.read_text().replace(repr(float(rows[3, 2])), "nan", 1), "not finite"),
+        "text.csv": (p.read_text().replace(repr(float(rows[2, 0])), "abc", 1), "line 4"),
+        "time.csv": (p.read_text().replace(repr(float(rows[2, 0])), repr(float(rows[1, 0])), 1), "uniformly spaced"),
+    }
+    for name, (text, msg) in bad.items():
+        (tmp_path / name).write_text(text)
+        with pytest.raises(flexspace.ModelError, match=msg):
+            load_record(tmp_path / name, JOINTS)
+    with pytest.raises(flexspace.ModelError, match="not found"):
+        load_record(tmp_path / "none.csv", JOINTS)
+
+
+def test_fit_arguments():
+    data = paper_tanh()
+    record, _ = section_42_record(data, {}, T=0.1, noise=0.0)
+    with pytest.raises(flexspace.ModelError, match="method"):
+        fit(data, record, PARAMS[:1], method="newton")
+    with pytest.raises(flexspace.ModelError, match="not a number"):
+        fit(data, record, ["joints.*.friction.law"])
+    with pytest.raises(flexspace.ModelError, match="multiple of dt"):
+        fit(data, record, PARAMS[:1], dt=3e-3)
+    with pytest.raises(flexspace.ModelError, match="bounds"):
+        fit(data, record, PARAMS[:1], bounds=(2.0, 3.0))
+    other = Record(record.t, record.joint_angles, record.drive_torques, ["a", "b", "c", "d", "e", "f"])
+    with pytest.raises(flexspace.ModelError, match="not the robot's"):
+        fit(data, other, PARAMS[:1])
+
+
+def test_cli_fit(tmp_path):
+    data = tomllib.loads(preset_path("paper").read_text())
+    record, _ = section_42_record(data, {"joints.*.stiffness": 0.9}, T=0.3, noise=0.0)
+    cols = ["t"] + [f"{j}.angle" for j in JOINTS] + [f"{j}.torque" for j in JOINTS]
+    rows = np.column_stack([record.t, record.joint_angles, record.drive_torques])
+    p = tmp_path / "rec.csv"
+    p.write_text(",".join(cols) + "\n" + "\n".join(",".join(repr(float(x)) for x in r) for r in rows) + "\n")
+    run = subprocess.run([sys.executable, "-m", "flexspace.app.cli", "fit", "paper", str(p), "--param",
+                          "joints.*.stiffness", "--max-simulations", "8", "-o", str(tmp_path / "out")],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    rows = (tmp_path / "out" / "fit.csv").read_text().splitlines()
+    assert rows[1].startswith("joints.*.stiffness,")
+    assert (tmp_path / "out" / "fit.png").stat().st_size > 0
+    bad = subprocess.run([sys.executable, "-m", "flexspace.app.cli", "fit", "paper", str(p), "-o",
+                          str(tmp_path / "b")], capture_output=True, text=True)
+    assert bad.returncode == 2 and "--param" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
