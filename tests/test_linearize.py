@@ -222,3 +222,34 @@ def test_cli_linearize(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "flexspace.app.cli", "linearize", "paper", "--bode", "x:y",
                           "-o", str(tmp_path / "b")], capture_output=True, text=True)
     assert bad.returncode == 2 and "--bode" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_rotating_cantilever_from_the_linear_model_follows_southwell():
+    """About a *moving* state: a cantilever (Kane-Ryan-Banerjee's beam, 1 shape per plane, geometric
+    stiffening on) spinning at Omega about z on a hub of 1e9 kg m^2 (so the spin rate is held). The
+    eigenvalues of A give the rotating-frame frequencies; Southwell's omega^2 = omega_0^2 + K Omega^2
+    with the first mode's Rayleigh coefficient K = 1.19334 flapwise and K - 1 chordwise (what
+    tests/test_geometric_stiffening.py measures with the spin held exactly), at Omega <= omega_0 / 2."""
+    from flexspace.robot import robot_from_dict
+
+    L, rhoA, EI = 10.0, 1.2, 14000.0
+    robot = robot_from_dict({
+        "bodies": [{"name": "ground", "type": "rigid", "mass": 1.0, "inertia": [1.0, 1.0, 1.0]},
+                   {"name": "hub", "type": "rigid", "mass": 1.0, "inertia": [5e8, 5e8, 1e9]},
+                   {"name": "beam", "type": "beam", "length": L, "rhoA": rhoA, "EIy": EI, "EIz": EI,
+                    "modes_y": 1, "modes_z": 1, "basis": "cantilever", "geometric_stiffening": True}],
+        "joints": [{"name": "fix", "type": "fixed", "child": "ground"},
+                   {"name": "spin", "type": "revolute", "parent": "ground", "child": "hub", "axis": [0, 0, 1]},
+                   {"name": "weld", "type": "fixed", "parent": "hub", "child": "beam"}]})
+    w0 = 1.8751040687 ** 2 * np.sqrt(EI / (rhoA * L**4))
+    for Omega in (0.25 * w0, 0.5 * w0):
+        v = np.zeros(robot.nv)
+        v[robot.v_labels.index("spin")] = Omega
+        lm = linearize(robot, v=v)
+        assert not lm.exact
+        lam = np.linalg.eigvals(lm.A)
+        w = np.sort(lam.imag[lam.imag > 1e-6])
+        # the chordwise (in the spin plane) mode is the lower one: K - 1 < K
+        k_chord, k_flap = (w**2 - w0**2) / Omega**2
+        assert k_flap == pytest.approx(1.19334, abs=2e-4), k_flap
+        assert k_chord == pytest.approx(0.19334, abs=2e-4), k_chord

@@ -14,16 +14,7 @@ from flexspace.io import results
 from flexspace.io import scenario
 from flexspace.app.cli import main as cli
 from flexspace.app.demo import friction_lag
-
-
-def shortened(name, duration, **integrator):
-    sc = scenario.load_scenario(name)
-    data = tomllib.loads(sc.text)
-    data["duration"] = duration
-    data.setdefault("integrator", {}).update(integrator)
-    if "trajectory" in data.get("inputs", {}):
-        data["inputs"]["trajectory"]["duration"] = duration
-    return scenario.scenario_from_dict(data, f"{name} (shortened)", sc.text)
+from scenario_helpers import shortened
 
 
 @pytest.mark.parametrize("name", scenario.packaged_scenarios())

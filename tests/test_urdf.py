@@ -240,6 +240,34 @@ def test_flexible_panda_simulates():
     assert np.abs(robot.joint_angles(res.q)[-1]).max() > 0.05  # it falls under gravity
 
 
+def test_imported_panda_runs_a_scenario_and_is_viewed(tmp_path, capsys):
+    """The chain of examples/README.md: import-urdf with the example overlay, the example scenario
+    (shortened to 0.2 s; implicit integration), the result's 3-D page: the page carries every body of
+    the imported tree and its joint-angle curves, and the run is the one in the result file."""
+    import json
+    import re
+
+    robot_file = tmp_path / "panda-flexible-robot.toml"
+    assert cli(["import-urdf", str(PANDA), "--overlay", str(EXAMPLE), "-o", str(robot_file)]) == 0
+    sc = tomllib.loads((EXAMPLE.parent / "panda-wave.toml").read_text())
+    sc["duration"] = 0.2
+    scenario_file = tmp_path / "panda-wave.toml"
+    scenario_file.write_text("\n".join(
+        [f'{k} = {json.dumps(v)}' for k, v in sc.items() if not isinstance(v, dict)] +
+        [f"[{k}]\n" + "\n".join(f"{a} = {json.dumps(b)}" for a, b in v.items()) for k, v in sc.items()
+         if isinstance(v, dict)]) + "\n")
+    assert cli(["run", str(scenario_file), "-o", str(tmp_path / "out"), "--no-plots"]) == 0
+    nc = tmp_path / "out" / "panda-wave-main.nc"
+    ds = flexspace.load_result(nc)
+    assert ds.attrs["status"] == "ok" and ds["time"].values[-1] == pytest.approx(0.2)
+    page = tmp_path / "out" / "panda.html"
+    assert cli(["view", str(nc), "-o", str(page)]) == 0
+    html = page.read_text()
+    robot = flexspace.load_robot(robot_file)
+    assert all(name in html for name in robot.bodies) and "panda_joint7" in html
+    assert page.stat().st_size < 2e6 and re.search(r"three", html, re.I)
+
+
 def test_split_beam_keeps_the_urdf_inertia_exactly():
     """inertia = "split": the beam carries rhoA L, the rest stays rigid at the link frame, so with the beam
     rigid (no modes) the robot is the URDF's (to round-off), whatever the beam's axis and start."""

@@ -8,7 +8,6 @@ tolerance below is 5e-6 m (x the deformation scale where the page exaggerates th
 """
 
 import json
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +16,7 @@ import pytest
 import flexspace
 from flexspace.app.cli import main as cli
 from flexspace.io import results, scenario, viewer
+from scenario_helpers import shortened_data
 
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
@@ -26,20 +26,10 @@ ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-net
 TOL = 5e-6  # m, float32 positions on a robot of a few metres
 
 
-def _scenario(name, duration, **integrator):
-    sc = scenario.load_scenario(name)
-    data = tomllib.loads(sc.text)
-    data["duration"] = duration
-    data.setdefault("integrator", {}).update(integrator)
-    if "trajectory" in data.get("inputs", {}):
-        data["inputs"]["trajectory"]["duration"] = duration
-    return sc, data
-
-
 @pytest.fixture(scope="module")
 def short(tmp_path_factory):
     """§4.1 (paper's model) for 0.6 s, sampled at 200 Hz: the page keeps every second sample."""
-    sc, data = _scenario("paper-4.1-verification", 0.6)
+    sc, data = shortened_data("paper-4.1-verification", 0.6)
     sc = scenario.scenario_from_dict(data, "4.1 shortened", sc.text)
     run = scenario.run_variant(sc, sc.spec.variants[0])
     assert run.result.ok
@@ -174,7 +164,7 @@ def test_page_plays_the_run_in_webgl_at_the_poses_of_flexspace(short, browser, t
 def test_ten_seconds_at_100_hz_fit_the_size_budget(browser, tmp_path):
     """A 10 s run sampled at 100 Hz (1001 frames): the page is at most 5 MB and plays. (How fast it
     is built and opens is measured by benchmarks/viewer.py, not here: docs/viewer.md.)"""
-    sc, data = _scenario("paper-4.2-friction", 10.0, sample_dt=0.01)
+    sc, data = shortened_data("paper-4.2-friction", 10.0, sample_dt=0.01)
     data["variants"] = [v for v in data["variants"] if v["name"] == "ideal"]
     sc = scenario.scenario_from_dict(data, "4.2 ideal joints", sc.text)
     run = scenario.run_variant(sc, sc.spec.variants[0])
@@ -191,7 +181,7 @@ def test_ten_seconds_at_100_hz_fit_the_size_budget(browser, tmp_path):
 
 
 def test_failed_run_plays_what_there_is_and_says_so(browser, tmp_path):
-    sc, data = _scenario("paper-4.1-verification", 1.0)
+    sc, data = shortened_data("paper-4.1-verification", 1.0)
     data["inputs"]["joint_torques"] = [1e4] * 6  # RK4 at 5e-4 s goes unstable at t ~ 0.16 s
     data["variants"] = data["variants"][:1]
     sc = scenario.scenario_from_dict(data, "blow-up", sc.text)
@@ -266,7 +256,7 @@ def _f32(s, *shape):
 def test_centre_lines_and_solids_follow_the_description(variant):
     """Every station of every beam equals Robot.point there (the converged variant's beams have the
     foreshortening of geometric stiffening); the boxes have the body's mass and inertia."""
-    sc, data = _scenario("paper-4.1-verification", 0.3, sample_dt=0.01)
+    sc, data = shortened_data("paper-4.1-verification", 0.3, sample_dt=0.01)
     sc = scenario.scenario_from_dict(data, "4.1 shortened", sc.text)
     run = scenario.run_variant(sc, next(v for v in sc.spec.variants if v.name == variant))
     robot, ds = run.robot, results.to_dataset(run)
