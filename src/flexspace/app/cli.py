@@ -326,6 +326,9 @@ def cmd_modes(args) -> int:
         atomic.write_text(out / f"{name}.csv", "\n".join(lines) + "\n")
         written += [out / f"{name}.md", out / f"{name}.csv", *plots.mode_sweep_figure(ms, out / name)]
     print("wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
 def cmd_linearize(args) -> int:
     """``flexspace linearize ROBOT``: A, B, C, D about a pose at rest (or a given state), the
     poles, and Bode figures (docs/linearization.md)."""
@@ -432,6 +435,9 @@ def cmd_export(args) -> int:
         else:  # pragma: no cover - nothing else warns here
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     print(f"wrote {path}")
+    return 0
+
+
 def cmd_import_urdf(args) -> int:
     """``import-urdf ARM.urdf [--overlay flex.toml] -o robot.toml``: the equivalent flexspace robot file."""
     import os
