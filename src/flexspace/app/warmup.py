@@ -66,6 +66,17 @@ def _robot_calls():
     r.energy(q, v)
 
 
+def _batch_calls():
+    import numpy as np
+
+    from flexspace.robot import preset
+
+    r = preset("paper")
+    Q, V = np.tile(r.neutral(), (2, 1)), np.zeros((2, r.nv))
+    r.forward_dynamics_batch(Q, V)
+    r.forward_dynamics_batch(Q, V, friction="implicit")
+
+
 # name -> (what it compiles, the job)
 JOBS = {
     "simulate": ("the RK4 loop with the friction loop (simulate)", _simulate_friction),
@@ -74,6 +85,8 @@ JOBS = {
     "realisable": ("the RK4 loop with the realisable computed torque inside (paper 4.3)", _controller("realisable")),
     "pd": ("the RK4 loop with the joint PD inside", _controller("pd")),
     "robot": ("the Robot calls (forward, friction, inverse dynamics, Z, diagnostics)", _robot_calls),
+    "batch": ("the batched forward dynamics on Numba's threads (forward_dynamics_batch; the analyses use it)",
+              _batch_calls),
 }
 
 
