@@ -106,6 +106,10 @@ def test_fit_arguments():
         fit(data, record, PARAMS[:1], dt=3e-3)
     with pytest.raises(flexspace.ModelError, match="bounds"):
         fit(data, record, PARAMS[:1], bounds=(2.0, 3.0))
+    for kw, msg in ((dict(dt=float("nan")), "dt must be"), (dict(diff_step=-1.0), "diff_step must be"),
+                    (dict(max_simulations=0), "max_simulations"), (dict(bounds="x"), "bounds")):
+        with pytest.raises(flexspace.ModelError, match=msg):
+            fit(data, record, PARAMS[:1], **kw)
     other = Record(record.t, record.joint_angles, record.drive_torques, ["a", "b", "c", "d", "e", "f"])
     with pytest.raises(flexspace.ModelError, match="not the robot's"):
         fit(data, other, PARAMS[:1])

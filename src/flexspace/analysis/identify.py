@@ -142,9 +142,17 @@ def fit(data: dict, record: Record, parameters, friction: str | None = None, dt:
         raise ModelError("fit: give at least one parameter")
     for p in parameters:
         _keys(p)
-    lo, hi = (float(b) for b in bounds)
+    try:
+        lo, hi = (float(b) for b in bounds)
+    except (TypeError, ValueError):
+        raise ModelError(f"fit: bounds must be two numbers (lo, hi), got {bounds!r}") from None
     if not (0 < lo < 1 < hi and np.isfinite(hi)):
         raise ModelError(f"fit: bounds must be (lo, hi) with 0 < lo < 1 < hi, got {bounds!r}")
+    for name, x in (("dt", dt), ("diff_step", diff_step)):
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not (np.isfinite(x) and x > 0):
+            raise ModelError(f"fit: {name} must be a positive number, got {x!r}")
+    if isinstance(max_simulations, bool) or not isinstance(max_simulations, (int, np.integer)) or max_simulations < 2:
+        raise ModelError(f"fit: max_simulations must be an integer >= 2, got {max_simulations!r}")
     k = int(round(record.sample_dt / dt))
     if k < 1 or abs(k * dt - record.sample_dt) > 1e-9 * record.sample_dt:
         raise ModelError(f"fit: the record's sampling {record.sample_dt:g} s must be a multiple of dt = {dt:g} s")

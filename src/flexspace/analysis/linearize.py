@@ -170,7 +170,10 @@ def _output_matrix(robot: Robot, outputs, q0):
             for k in range(robot.nv):  # velocity is linear in v: column k of the point's Jacobian
                 e = np.zeros(robot.nv)
                 e[k] = 1.0
-                J[:, k] = robot.point(body, at, q0, e)[1]
+                try:
+                    J[:, k] = robot.point(body, at, q0, e)[1]
+                except ModelError as err:
+                    raise ModelError(f"linearize: outputs {spec!r}: {err}") from None
             rows += list(J)
             labels += [f"{body}.{parts[2]}.{c}" for c in "xyz"]
         elif isinstance(spec, str) and spec in robot.v_labels:
