@@ -250,70 +250,67 @@ def linearize(robot: Robot, q=None, v=None, u=None, friction: str = "off", input
 
     # the perturbed states, all in one batch: q columns at +-h and +-h/2, v columns at +-s (and
     # +-s/2 with friction), u columns likewise with friction (else F_u = Z^-1 B_u)
+    # every perturbed state in one batch, blocks of rows [+h, -h] per step: q columns at +-h and
+    # +-h/2, v columns at +-s (and +-s/2 with friction), u columns likewise with friction (else
+    # F_u = Z^-1 B_u)
+    n = keep.size
     hs = (step, step / 2)
-    Qs, Vs, Us, tags = [], [], [], []
-    for k in keep:
-        for h in hs:
-            for sgn in (1, -1):
-                Qs.append(retract(q0, tmap[k], sgn * h))
-                Vs.append(v0)
-                Us.append(u0)
-                tags.append(("q", k, h, sgn))
     v_steps = (step_v, step_v / 2) if has_friction else (step_v,)
-    for k in keep:
-        for s in v_steps:
-            for sgn in (1, -1):
-                e = v0.copy()
-                e[k] += sgn * s
-                Qs.append(q0)
-                Vs.append(e)
-                Us.append(u0)
-                tags.append(("v", k, s, sgn))
+    s_u0 = 1e-3 * max(1.0, np.abs(u0).max())  # N m: a thousandth of the operating input
+    u_steps = (s_u0, s_u0 / 2)
+    rows = n * (2 * len(hs) + 2 * len(v_steps)) + (Bu.shape[1] * 4 if has_friction else 0)
+    Q, V, U = np.tile(q0, (rows, 1)), np.tile(v0, (rows, 1)), np.tile(u0, (rows, 1))
+    blocks = []  # (kind, step, first row): n (or n_inputs) rows at +step, then as many at -step
+    r = 0
+    plain = np.array([tmap[k][0] == "q" for k in keep])
+    qcol = np.array([tmap[k][1] if tmap[k][0] == "q" else 0 for k in keep])
+    for h in hs:
+        for sgn in (1, -1):
+            Q[r + np.flatnonzero(plain), qcol[plain]] += sgn * h
+            for c in np.flatnonzero(~plain):  # a free body's attitude: turned about an absolute axis
+                Q[r + c] = retract(q0, tmap[keep[c]], sgn * h)
+            r += n
+        blocks.append(("q", h, r - 2 * n))
+    for s_v in v_steps:
+        for sgn in (1, -1):
+            V[r + np.arange(n), keep] += sgn * s_v
+            r += n
+        blocks.append(("v", s_v, r - 2 * n))
     if has_friction:
-        u_scale = max(1.0, np.abs(u0).max())
-        for c in range(Bu.shape[1]):
-            for s in (1e-3 * u_scale, 0.5e-3 * u_scale):
-                for sgn in (1, -1):
-                    Qs.append(q0)
-                    Vs.append(v0)
-                    Us.append(u0 + sgn * s * Bu[:, c])
-                    tags.append(("u", c, s, sgn))
-    Y = f(np.array(Qs), np.array(Vs), np.array(Us))
-    diffs: dict = {}
-    for (kind, k, h, sgn), y in zip(tags, Y):
-        diffs.setdefault((kind, k, h), {})[sgn] = y
+        nu = Bu.shape[1]
+        for s_u in u_steps:
+            for sgn in (1, -1):
+                U[r:r + nu] += sgn * s_u * Bu.T
+                r += nu
+            blocks.append(("u", s_u, r - 2 * nu))
+    Y = f(Q, V, U)
 
-    def derivative(kind, k, steps):
-        d = [(diffs[(kind, k, h)][1] - diffs[(kind, k, h)][-1]) / (2 * h) for h in steps]
+    def derivative(kind):
+        """The block's columns (rows: the kept coordinates); Richardson's extrapolation of two steps,
+        with |extrapolated - finer| as the error bound, or the one central difference."""
+        d = []
+        for k, h, r0 in blocks:
+            if k == kind:
+                m = Bu.shape[1] if kind == "u" else n
+                d.append(((Y[r0:r0 + m] - Y[r0 + m:r0 + 2 * m]) / (2 * h))[:, keep].T)
         if len(d) == 1:
             return d[0], 0.0
         rich = (4 * d[1] - d[0]) / 3
-        return rich, np.abs(rich - d[1]).max()
+        return rich, float(np.abs(rich - d[1]).max())
 
-    n = keep.size
-    Fq, Fv = np.empty((n, n)), np.empty((n, n))
-    err = 0.0
-    for c, k in enumerate(keep):
-        col, e = derivative("q", k, hs)
-        Fq[:, c] = col[keep]
-        err = max(err, e)
-        col, e = derivative("v", k, v_steps)
-        Fv[:, c] = col[keep]
-        err = max(err, e)
+    Fq, err_q = derivative("q")
+    Fv, err_v = derivative("v")
+    err = max(err_q, err_v)
     if has_friction:
-        Fu = np.empty((n, Bu.shape[1]))
-        for c in range(Bu.shape[1]):
-            s0 = 1e-3 * max(1.0, np.abs(u0).max())
-            col, e = derivative("u", c, (s0, s0 / 2))
-            Fu[:, c] = col[keep]
-            err = max(err, e)
+        Fu, err_u = derivative("u")
+        err = max(err, err_u)
     else:
         Z = robot.mass_matrix(q0)
         Fu = np.linalg.solve(Z, Bu)[keep]
     scale = max(np.abs(Fq).max(), np.abs(Fv).max(), 1e-300)
 
     return _assemble(robot, keep, Fq, Fv, Fu, Cq, v0, q0, u0, in_labels, out_labels, friction, False,
-                     err / scale, locked, notes, len(Qs))
+                     err / scale, locked, notes, rows)
 
 
 def _assemble(robot, keep, Fq, Fv, Fu, Cq, v0, q0, u0, in_labels, out_labels, friction, exact, err, locked,
