@@ -3,7 +3,8 @@
 ``run_demo(out_dir)`` writes into ``out_dir``: one result file per run (NetCDF), Figs. 8-15
 (PNG and PDF), an animation of §4.1, and ``report.md`` with the figures the paper discusses
 (maximum deflections, the lag friction causes, tracking errors), momentum drift, the
-cross-check differences, the run times, and the table "Qualitative claims of §4": each claim of
+cross-check differences, the system modes of both models, the run times, and the table
+"Qualitative claims of §4": each claim of
 the paper's §4 checked (app/claims.py) on the paper's model and on the converged model of the
 same robot (interface basis, geometric stiffening; the scenarios' ``*converged`` variants).
 """
@@ -196,6 +197,7 @@ def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: in
     rep.p("One self-contained HTML file per run, open in any browser, offline (docs/viewer.md): "
           f"[§4.1, the paper's model]({pages[0].name}), [§4.3, the paper's controller]({pages[1].name}) "
           "(link deflection drawn x 20; the page changes it).")
+    files += _modes_section(rep, out, log)
     rep.h("Qualitative claims of §4")
     claims_section(rep, {"paper": ds41, "converged": dsc41}, seg, m42,
                    {"paper": datasets[("paper-4.3-tracking", "paper-controller")][1],
@@ -211,6 +213,42 @@ def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: in
     rep.p(", ".join(f"`{f.name}`" for f in files))
     rep.write(out / "report.md")
     return out / "report.md"
+
+
+def _modes_section(rep, out, log) -> list:
+    """System modes of both models at the zero pose and, for the converged one, as joint 2 moves
+    (analysis/modes.py; docs/modes.md): a table in the report, a figure and a CSV."""
+    from flexspace.analysis.modes import mode_sweep, system_modes
+    from flexspace.model import preset_path, read_toml
+    from flexspace.model.overrides import apply_overrides
+    from flexspace.robot import preset, robot_from_dict
+
+    paper = preset("paper")
+    converged = robot_from_dict(apply_overrides(read_toml(preset_path("paper"))[0], {
+        "bodies.link1.basis": "interface", "bodies.link1.geometric_stiffening": True,
+        "bodies.link2.basis": "interface", "bodies.link2.geometric_stiffening": True}, "paper (converged)"),
+        "paper (converged)")
+    mp, mc = system_modes(paper), system_modes(converged)
+    n = 8
+    rep.h("System modes (drives locked, zero pose)")
+    rep.p("The whole free-floating robot linearised at rest (docs/modes.md): six rigid-body modes, then these. "
+          "The converged model (1 mode + the interface shapes per plane) is within 0.2 % of a converged segmented "
+          "Pinocchio chain in these modes, and within 1e-4 with 3 modes per plane (tests/test_modes.py, docs/modes.md); "
+          "the paper's single cantilever mode per plane puts the link-bending modes 21-74 % too high.")
+    rep.p()
+    rep.table(["mode", "paper's model f (Hz)", "converged model f (Hz)", "damping ratio (converged)",
+               "largest strain energy (converged)"],
+              [[k + 1, _fmt(mp.frequency_hz[a], 5), _fmt(mc.frequency_hz[b], 5), _fmt(mc.damping_ratio[b], 3),
+                mc.dominant(b)] for k, (a, b) in enumerate(zip(mp.flexible[:n], mc.flexible[:n]))])
+    sweep = mode_sweep(converged, "joint2", np.radians(np.arange(-90.0, 91.0, 15.0)), count=n)
+    figs = plots.mode_sweep_figure(sweep, out / "modes-joint2")
+    csv = atomic.write_text(out / "modes-joint2.csv", "\n".join(
+        ["joint2_deg," + ",".join(f"f{k + 1}_hz" for k in range(n))] +
+        [f"{np.degrees(a):.6g}," + ",".join(f"{x:.10g}" for x in f) for a, f in zip(sweep.angles, sweep.frequency_hz)])
+        + "\n")
+    rep.p(f"How they move as joint 2 turns from -90 to 90 deg (converged model): `{figs[0].name}`, `{csv.name}`.")
+    log("system modes: done")
+    return [*figs, csv]
 
 
 def claims_section(rep, ds41, ref41, ds42, ds43, amplitude, period, control_dt):
