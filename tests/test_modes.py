@@ -169,3 +169,17 @@ def test_cli_modes(tmp_path):
                      (["--at", "nope=3"], "unknown joint 'nope'")):
         p = _cli("modes", "paper", *bad, "-o", str(tmp_path / "x"))
         assert p.returncode == 2 and msg in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
+
+
+def test_demo_report_section(tmp_path):
+    """The demo's "System modes" section (app/demo.py): both models' first eight flexible modes, and
+    the sweep's figure and CSV written."""
+    from flexspace.app.demo import _Report, _modes_section
+
+    rep = _Report()
+    files = _modes_section(rep, tmp_path, lambda *a: None)
+    assert {f.name for f in files} == {"modes-joint2.png", "modes-joint2.pdf", "modes-joint2.csv"}
+    rows = [line for line in rep.lines if line.startswith("| ") and line[2].isdigit()]
+    assert len(rows) == 8
+    csv = (tmp_path / "modes-joint2.csv").read_text().splitlines()
+    assert len(csv) == 1 + 13 and csv[0].startswith("joint2_deg,f1_hz")
