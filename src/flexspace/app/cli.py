@@ -403,7 +403,8 @@ def cmd_fit(args) -> int:
         raise ValueError("fit: give at least one --param KEY (e.g. --param joints.*.friction.mu)")
     out = atomic.writable_dir(args.output)
     res = fit(data, record, args.param, friction=args.friction, dt=args.dt, source=str(path),
-              bounds=(args.bounds[0], args.bounds[1]), max_simulations=args.max_simulations, base_dir=path.parent)
+              bounds=(args.bounds[0], args.bounds[1]), max_simulations=args.max_simulations, base_dir=path.parent,
+              method=args.method)
     text = f"# Fit of {robot.description.spec.name} to {args.record}\n\n{res.table()}\n"
     print(text)
     atomic.write_text(out / "fit.md", text)
@@ -562,6 +563,8 @@ def main(argv=None) -> int:
     p.add_argument("--dt", type=float, default=5e-4, help="RK4 step (s); the record's sampling must be a multiple")
     p.add_argument("--bounds", type=float, nargs=2, default=(0.1, 10.0), help="range of every factor")
     p.add_argument("--max-simulations", type=int, default=50)
+    p.add_argument("--method", choices=("least-squares", "nelder-mead"), default="least-squares",
+                   help="nelder-mead (derivative-free) for stick-slip friction, whose runs jump with the parameters")
     p.add_argument("-o", "--output", default="out/fit")
     p.set_defaults(func=cmd_fit)
     p = sub.add_parser("export", help="write a robot's rigid equivalent as URDF or MJCF (docs/export.md)")
