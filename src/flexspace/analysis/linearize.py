@@ -248,8 +248,6 @@ def linearize(robot: Robot, q=None, v=None, u=None, friction: str = "off", input
         def f(Q, V, U):
             return robot.forward_dynamics_batch(Q, V, U, friction="off")
 
-    # the perturbed states, all in one batch: q columns at +-h and +-h/2, v columns at +-s (and
-    # +-s/2 with friction), u columns likewise with friction (else F_u = Z^-1 B_u)
     # every perturbed state in one batch, blocks of rows [+h, -h] per step: q columns at +-h and
     # +-h/2, v columns at +-s (and +-s/2 with friction), u columns likewise with friction (else
     # F_u = Z^-1 B_u)
