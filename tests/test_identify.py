@@ -132,3 +132,34 @@ def test_cli_fit(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "flexspace.app.cli", "fit", "paper", str(p), "-o",
                           str(tmp_path / "b")], capture_output=True, text=True)
     assert bad.returncode == 2 and "--param" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_malformed_csv_records_are_rejected_clearly(tmp_path):
+    """Issue 17's property on records (Hypothesis): one cell or header of a good CSV record replaced
+    by a hostile text gives a one-line ModelError naming the file, or a record of finite numbers."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+    from test_bad_input import PROFILE
+
+    t = np.arange(0.0, 0.05, 0.005)
+    cols = ["t"] + [f"{j}.angle" for j in JOINTS] + [f"{j}.torque" for j in JOINTS]
+    rows = [[repr(float(x)) for x in r] for r in np.column_stack([t, np.zeros((t.size, 6)), np.ones((t.size, 6))])]
+    hostile = ["nan", "inf", "-inf", "1e309", "", "x", "0x10", "1,2", " ", "\x00", "[rad]", "joint1.angle [deg]",
+               "t", "time [min]", "1e-400"]
+
+    @settings(**PROFILE)
+    @given(r=st.integers(0, len(rows)), c=st.integers(0, len(cols) - 1), text=st.sampled_from(hostile))
+    def check(r, c, text):
+        table = [list(cols)] + [list(x) for x in rows]
+        table[r][c] = text
+        p = tmp_path / "rec.csv"
+        p.write_text("\n".join(",".join(x) for x in table) + "\n")
+        try:
+            rec = load_record(p, JOINTS)
+        except flexspace.ModelError as err:
+            line = str(err).splitlines()[0]
+            assert line.startswith(str(p)) and len(line) > len(str(p)) + 8, line
+            return
+        assert np.all(np.isfinite(rec.joint_angles)) and np.all(np.isfinite(rec.drive_torques))
+
+    check()

@@ -489,3 +489,40 @@ def test_modal_link_from_fe_data(arm, tmp_path, capsys):
     capsys.readouterr()
     assert 'data = "../fe/l2.npz"' in out.read_text()
     _same_robot(flexspace.load_robot(out), robot)
+
+
+# ---------------------------------------------------------------------------- property-based
+def test_malformed_overlays_are_rejected_clearly_or_build_a_finite_model():
+    """Issue 17's property on the overlay (Hypothesis, the profile of tests/test_bad_input.py): every
+    value or table of the shipped Panda overlay replaced by a hostile one (NaN, inf, 1e309, negatives,
+    wrong types, empty tables) or deleted gives a one-line ModelError naming the overlay or the URDF and
+    the rule, or a robot with a finite model whose forward dynamics are finite."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+    from test_bad_input import DELETE, HOSTILE, PROFILE, leaves, model_is_finite, mutate
+
+    from flexspace.errors import ModelError, NumericalError
+
+    base = tomllib.loads(EXAMPLE.read_text())
+
+    @settings(**{**PROFILE, "max_examples": 40})
+    @given(data=st.data())
+    def check(data):
+        path = data.draw(st.sampled_from(leaves(base)), label="key")
+        value = data.draw(st.sampled_from(HOSTILE + [DELETE]), label="value")
+        bad = mutate(base, path, value)
+        try:
+            robot = load(PANDA, bad)
+        except ModelError as err:
+            line = str(err).splitlines()[0]
+            assert line.startswith(("<overlay>", str(PANDA))), line
+            assert len(line) > 20 and "Traceback" not in str(err)
+            return
+        model_is_finite(robot)
+        try:
+            vdot = robot.forward_dynamics(robot.neutral(), np.zeros(robot.nv))
+        except NumericalError:
+            return
+        assert np.all(np.isfinite(vdot))
+
+    check()
