@@ -224,7 +224,7 @@ def linearize(robot: Robot, q=None, v=None, u=None, friction: str = "off", input
         Z = robot.mass_matrix(q0)
         Fq, Fv, Fu = -np.linalg.solve(Z, K), -np.linalg.solve(Z, Cd), np.linalg.solve(Z, Bu)
         return _assemble(robot, keep, Fq, Fv, Fu, Cq, v0, q0, u0, in_labels, out_labels, friction, True, 0.0,
-                         [], notes, 4 * nv)
+                         [], notes, 3 * nv + 1)
     if has_friction:
         sol = robot.friction_dynamics(q0, v0, u0)
         if not sol["converged"]:
