@@ -149,15 +149,19 @@ def stiffness_damping(robot: Robot, q) -> tuple[np.ndarray, np.ndarray, bool]:
     K = np.empty((nv, nv))
     C = np.empty((nv, nv))
     h_q = 0.1 if exact else 1e-5  # linear: any step; else balance truncation and round-off
-    b0 = robot.bias_forces(q, v0) if exact else None
+
+    def bias(qq, vv):  # z + f_s: minus the inverse dynamics at zero acceleration (O(n), no Z formed)
+        return -robot.inverse_dynamics(qq, vv, v0)
+
+    b0 = bias(q, v0) if exact else None
     for k, kind in enumerate(tangent_map(robot)):
         if exact:  # linear in q: the one-sided difference is exact too
-            K[:, k] = (b0 - robot.bias_forces(retract(q, kind, h_q), v0)) / h_q
+            K[:, k] = (b0 - bias(retract(q, kind, h_q), v0)) / h_q
         else:
-            K[:, k] = (robot.bias_forces(retract(q, kind, -h_q), v0) - robot.bias_forces(retract(q, kind, h_q), v0)) / (2 * h_q)
+            K[:, k] = (bias(retract(q, kind, -h_q), v0) - bias(retract(q, kind, h_q), v0)) / (2 * h_q)
         e = np.zeros(nv)
         e[k] = 1.0  # quadratic in v: the central difference is exact for any step
-        C[:, k] = (robot.bias_forces(q, -e) - robot.bias_forces(q, e)) / 2.0
+        C[:, k] = (bias(q, -e) - bias(q, e)) / 2.0
     return K, C, exact
 
 
