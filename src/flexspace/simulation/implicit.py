@@ -61,8 +61,7 @@ from flexspace.dynamics.friction import (INFO_STATUS, LAGGED, LUGRE, NOT_SPD, OF
 from flexspace.dynamics.jit import internal
 from flexspace.model.compiled import FR_SIG0, FR_STICK, FR_VSTICK, FREE
 from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, N_ACC, State, _copy, _normalize_quaternions,
-                                            _rhs, _track)
-from flexspace.dynamics.friction import friction_outputs
+                                            _rhs, _track, store_sample)
 
 NEWTON_FAILED = 5  # the failure code of a step whose Newton iteration did not converge (after rk4's 1-4)
 FRICTION_RETRIES = 3  # redos of one step with joints stopped at its start (a slip rate through zero inside it)
@@ -322,14 +321,7 @@ def _sample(m, w, x, inp, t, fopt, row, out, loss, buf):
     for k in range(info.size):
         info[k] = 0.0
     _dynamics(m, w, x, inp, t, fopt, State(buf.rq, buf.rv, buf.rz), u, info)
-    _copy(out.q[row], x.q)
-    _copy(out.v[row], x.v)
-    _copy(out.u[row], u)
-    _copy(out.bristle[row], x.z)
-    _copy(out.info[row], info)
-    out.impulse_loss[row] = loss
-    if x.z.size > 0:
-        friction_outputs(m, w, x.v, out.friction[row])
+    store_sample(m, w, x, u, info, loss, row, out)
 
 
 @internal

@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from flexspace.dynamics.friction import IMPLICIT, OFF, STUCK, friction_options
+from flexspace.dynamics.friction import friction_options
 from flexspace.errors import ModelError
 from flexspace.model.compiled import workspace
 from flexspace.simulation.integrate import (Segment, SineInput, State, _Chunks, _number, _result, check_memory,
-                                            check_multiple, check_timing, inputs_record, sample_buffers, sine_table)
+                                            check_multiple, check_timing, held_input, inputs_record, sample_buffers,
+                                            sine_table)
 from flexspace.simulation import implicit as K
 
 IMPLICIT_NAMES = ("implicit", "generalized-alpha")
@@ -66,18 +67,10 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
     zero = np.zeros(robot.nv)
     sine = isinstance(inputs, SineInput)
     hold = max(1, int(round(getattr(inputs, "control_dt", dt) / dt))) if not sine else nsteps
-    needs_friction = getattr(inputs, "needs_friction", False)
     u_prev = np.zeros(robot.nv)
 
     def u_at(t):
-        if not needs_friction:
-            return np.asarray(inputs(t, q, v), float)
-        ff = None
-        if nf and fmode != OFF:  # as the RK4 run: the friction at this state under the held input
-            d = robot.friction_dynamics(q, v, u_prev, mode="implicit" if fmode == IMPLICIT else "lagged",
-                                        previous_loads=w.fWprev.copy())
-            ff = robot.friction_actuation() @ np.where(d["state"] == STUCK, 0.0, d["torque"])
-        return np.asarray(inputs(t, q, v, ff), float)
+        return held_input(robot, inputs, t, q, v, u_prev, w, fmode)
 
     base = inputs_record(sine_table(zero, zero, zero, zero), robot.nv, table, None)
     first = base._replace(sine=inputs.table(robot.nv) if sine else sine_table(u_at(0.0), zero, zero, zero))

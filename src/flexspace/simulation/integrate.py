@@ -251,6 +251,14 @@ def _record(m, w, x, inp, t, fopt, row, out, loss, buf):
     for k in range(info.size):
         info[k] = 0.0
     _rhs(m, w, x, inp, t, fopt, State(buf.rq, buf.rv, buf.rz), u, info)
+    store_sample(m, w, x, u, info, loss, row, out)
+
+
+@njit(cache=True, inline="always")
+def store_sample(m, w, x, u, info, loss, row, out):
+    """Write output row ``row`` of ``out``: the state ``x``, the input ``u`` and loop ``info`` of the
+    evaluation just made at it, the friction outputs and the impulse loss ``loss`` (J) so far
+    (shared by the RK4 and the generalized-alpha loops)."""
     _copy(out.q[row], x.q)
     _copy(out.v[row], x.v)
     _copy(out.u[row], u)
@@ -843,19 +851,10 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
     # callable every step; a SineInput in wall-time-bounded chunks (_Chunks)
     hold = max(1, int(round(getattr(inputs, "control_dt", dt) / dt))) if not sine else nsteps
     chunks = _Chunks()
-    needs_friction = getattr(inputs, "needs_friction", False)
     u_prev = np.zeros(robot.nv)
 
     def u_at(t):
-        if not needs_friction:
-            return np.asarray(inputs(t, q, v), float)
-        ff = None
-        if nf and fmode != OFF:  # friction of the last cycle: at this state under the held input
-            d = robot.friction_dynamics(q, v, u_prev, mode="implicit" if fmode == IMPLICIT else "lagged",
-                                        previous_loads=w.fWprev.copy())
-            # a stuck joint's torque is a reaction to the drive, not a disturbance: not compensated
-            ff = robot.friction_actuation() @ np.where(d["state"] == STUCK, 0.0, d["torque"])
-        return np.asarray(inputs(t, q, v, ff), float)
+        return held_input(robot, inputs, t, q, v, u_prev, w, fmode)
 
     # the tables and the prescribed motion, built once (the motion's forces warm-start every evaluation)
     base = inputs_record(sine_table(zero, zero, zero, zero), robot.nv, table, path)
@@ -915,6 +914,22 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
                 progress(step * dt, nsteps * dt)
     return _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out,
                    interrupted=chunks.stop and step < nsteps, input_error=input_error)
+
+
+def held_input(robot, inputs, t, q, v, u_prev, w, fmode):
+    """What a Python input (a callable or controller) gives at ``t`` (s) and state ``(q, v)``, held
+    over its cycle. One that asks for it (``needs_friction``) also gets the friction of the last
+    cycle: the torques at this state under the held input ``u_prev``, with the workspace ``w``'s last
+    loads for the lagged mode; a stuck joint's torque is a reaction to the drive, not a disturbance,
+    so it is not passed on."""
+    if not getattr(inputs, "needs_friction", False):
+        return np.asarray(inputs(t, q, v), float)
+    ff = None
+    if robot.model.fr_body.size and fmode != OFF:
+        d = robot.friction_dynamics(q, v, u_prev, mode="implicit" if fmode == IMPLICIT else "lagged",
+                                    previous_loads=w.fWprev.copy())
+        ff = robot.friction_actuation() @ np.where(d["state"] == STUCK, 0.0, d["torque"])
+    return np.asarray(inputs(t, q, v, ff), float)
 
 
 class _Chunks:
