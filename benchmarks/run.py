@@ -113,10 +113,12 @@ def us_per_eval(robot, n=2000, call=False):
 
 
 def us_python_calls(robot, friction, n=5000):
-    """µs per call from Python: Robot.forward_dynamics (into a given out array) or friction_dynamics."""
+    """µs per call from Python: Robot.forward_dynamics or friction_dynamics, each into a given output (``out=``)."""
     q, v, u = state(robot, np.random.default_rng(0))
     out = np.empty(robot.nv)
-    f = (lambda: robot.friction_dynamics(q, v, u)) if friction else (lambda: robot.forward_dynamics(q, v, u, out=out))
+    sol = robot.friction_solution()
+    f = (lambda: robot.friction_dynamics(q, v, u, out=sol)) if friction else \
+        (lambda: robot.forward_dynamics(q, v, u, out=out))
     f()
 
     def loop():
@@ -299,14 +301,15 @@ def main():
               "|---|---|---|---|---|"]
     for label, robot, fric in (variants[0], variants[3]):
         t = us_python_calls(robot, fric)
-        name = "robot.friction_dynamics(q, v, u)" if fric else "robot.forward_dynamics(q, v, u, out=out)"
+        name = "robot.friction_dynamics(q, v, u, out=sol)" if fric else "robot.forward_dynamics(q, v, u, out=out)"
         ref = pin_a[0] if pin_a else float("nan")
         lines.append(f"| `{name}` | {label} | {t:.2f} | {ref:.2f} | {t / ref:.2f} |")
         print(name, label, f"{t:.2f} us", flush=True)
     nt, t1, tn = batch_speedup(variants[2][1])
     lines += ["", f"A call validates its arguments in Python (type, shape, layout) and in the kernel (finite numbers, "
               f"non-zero quaternions) and passes the robot as one flat arena (model/compiled.py `pack`; "
-              f"dynamics/arena.py), three arrays instead of ~110; friction_dynamics also builds its dict of outputs. "
+              f"dynamics/arena.py), three arrays instead of ~110; friction_dynamics fills a FrictionSolution given as `out` (one "
+              f"from `robot.friction_solution()`; without it each call allocates a new one). "
               f"`forward_dynamics_batch` on (c), 10000 states: {t1:.2f} µs per state on 1 thread, {tn:.2f} on "
               f"{nt} threads, a throughput ratio of {t1 / tn:.2f}.", ""]
 
@@ -401,10 +404,24 @@ def main():
         env = dict(os.environ, FLEXSPACE_CACHE_DIR=cache)
         cold = float(subprocess.run([sys.executable, "-c", snippet], env=env, capture_output=True, text=True).stdout)
         warm = float(subprocess.run([sys.executable, "-c", snippet], env=env, capture_output=True, text=True).stdout)
+    # the issue's measure: a new user's first `flexspace run paper-4.1-verification` (frictionless), empty cache
+    run41 = ("from flexspace.app.cli import main; import sys; "
+             "sys.exit(main(['run', 'paper-4.1-verification', '--no-plots', '-o', sys.argv[1]]))")
+    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as outdir:
+        env = dict(os.environ, FLEXSPACE_CACHE_DIR=cache, FLEXSPACE_QUIET="1")
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", run41, outdir], env=env, capture_output=True, text=True, check=True)
+        cold41 = time.perf_counter() - t0
     lines += ["", "## Start-up", "", "| | s |", "|---|---|",
               f"| first call, empty kernel cache (import, compile, 0.01 s run with friction) | {cold:.1f} |",
-              f"| same with a warm cache | {warm:.2f} |"]
-    print("startup", cold, warm, flush=True)
+              f"| same with a warm cache | {warm:.2f} |",
+              f"| first `flexspace run paper-4.1-verification --no-plots`, empty kernel cache (frictionless) | "
+              f"{cold41:.1f} |", "",
+              "A run compiles only what it uses: the RK4 loop is specialised on its friction options and its "
+              "prescribed coordinates, each None when the run has none (integrate.loop_options; Numba prunes the "
+              "branches on a None argument), so a frictionless run compiles neither the friction loop nor the "
+              "hybrid solve. `flexspace warmup` compiles the demo's kernels ahead of time in parallel processes."]
+    print("startup", cold, warm, cold41, flush=True)
     ra = rows[0][2] / rows[0][3][0] if rows[0][3] else float("nan")
     rd = rows[3][2] / rows[3][3][0] if rows[3][3] else float("nan")
     w42, e42 = adams[(best_dt, best_ks)]

@@ -129,3 +129,59 @@ def test_bad_numbers_named_on_the_fast_path():
         robot.forward_dynamics_batch(Q, V[:2])
     with pytest.raises(ModelError, match=r"friction: must be 'off' or 'implicit'"):
         robot.forward_dynamics_batch(Q, np.zeros_like(V), friction="lagged")
+
+
+def test_friction_solution_filled_in_place():
+    """friction_dynamics(out=sol) refills the same arrays with the numbers a fresh call gives (bit for
+    bit: the same kernel from the same fresh start), and reads as the dict it replaces."""
+    robot = flexspace.preset("paper")
+    rng = np.random.default_rng(5)
+    sol = robot.friction_solution()
+    arrays = (sol.vdot, sol.outputs, sol.info)
+    for _ in range(3):
+        q, v, u = _state(robot, rng)
+        fresh = robot.friction_dynamics(q, v, u)
+        assert robot.friction_dynamics(q, v, u, out=sol) is sol
+        assert all(a is b for a, b in zip(arrays, (sol.vdot, sol.outputs, sol.info)))
+        for key in sol.keys():
+            assert np.array_equal(np.asarray(sol[key]), np.asarray(fresh[key])), key
+        assert sol["wrench"].shape == (robot.model.fr_body.size, 6) and np.any(sol.wrench != 0.0)
+        assert sol.state.dtype.kind == "i" and isinstance(sol.converged, bool) and sol.converged
+    # a fresh start by default: the lagged and warm-started forms do not leak into the next call
+    warm = robot.friction_dynamics(q, v, u, initial_torque=np.full(robot.model.fr_body.size, 50.0))
+    again = robot.friction_dynamics(q, v, u)
+    assert np.max(np.abs(warm.vdot - again.vdot)) <= 1e-9 * np.max(np.abs(again.vdot))
+    assert np.array_equal(again.vdot, fresh.vdot)
+    with pytest.raises(KeyError, match="a friction solution holds vdot"):
+        sol["nope"]
+    with pytest.raises(ModelError, match=r"out: must be a FrictionSolution of this robot"):
+        robot.friction_dynamics(q, v, u, out=fixed_arm().friction_solution())
+    with pytest.raises(ModelError, match=r"out: must be a FrictionSolution"):
+        robot.friction_dynamics(q, v, u, out={})
+
+
+def test_numba_inliner_copies_each_callee_scope_once():
+    """The compile-time fix of dynamics/jit.py is active on the pinned Numba (a Numba whose inliner
+    changed is left alone: this test then says so), and a function inlined at two sites still
+    gives its own answer at each."""
+    from numba import njit
+
+    from flexspace.dynamics import jit
+
+    assert jit.INLINER_PATCHED, "numba.core.inline_closurecall changed: the one-copy patch is not applied"
+
+    @njit(inline="always")
+    def piecewise(x):
+        if x > 1.0:
+            y = x * x
+        elif x < -1.0:
+            y = -x
+        else:
+            y = 0.5 * x
+        return y
+
+    @njit
+    def twice(a, b):
+        return piecewise(a) + 10.0 * piecewise(b)
+
+    assert twice(2.0, -3.0) == 4.0 + 30.0 and twice(0.5, 3.0) == 0.25 + 90.0

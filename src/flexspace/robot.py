@@ -29,7 +29,51 @@ _arena_solve = _arena.solve
 _INFO_STATUS, _NOT_SPD = _fr.INFO_STATUS, _fr.NOT_SPD
 assert _arena.SOLVED == 0  # _solve tests the return code for truth
 _FRICTION_MODES = {"implicit": _fr.IMPLICIT, "lagged": _fr.LAGGED, "off": _fr.OFF}
-N_FRICTION_OUTPUTS = 7  # rows of friction.friction_outputs
+
+
+class FrictionSolution:
+    """What :meth:`Robot.friction_dynamics` returns, held in arrays it allocates once:
+    ``vdot`` (y_ddot, eq. 97 with ``f_f``), per friction joint ``torque`` (N m), ``N1``, ``N2``,
+    ``N3`` (N), ``load`` (N m), ``slip_rate`` (rad/s), ``state`` (0 slip, 1 stuck, 2 breakaway),
+    ``wrench`` (n_friction x 6: the joint's reaction wrench), and the loop's ``iterations``,
+    ``residual`` and ``converged``. The per-joint entries are views of one outputs array (its
+    columns, friction.friction_outputs), read on access, so passing the solution back as ``out=``
+    makes a call allocate nothing. Also read by name (``sol["vdot"]``, ``sol.keys()``), as the
+    dict it replaces."""
+
+    __slots__ = ("vdot", "outputs", "info")
+    KEYS = ("vdot", "torque", "N1", "N2", "N3", "load", "slip_rate", "state", "wrench", "iterations", "residual",
+            "converged")
+
+    def __init__(self, nv: int, nf: int):
+        self.vdot = np.zeros(nv)
+        self.outputs = np.zeros((nf, _arena.N_SOLVE_OUTPUTS))  # friction_outputs' columns, then the wrench
+        self.info = np.zeros(_fr.N_INFO)
+
+    torque = property(lambda self: self.outputs[:, 0], doc="friction torque per friction joint (N m)")
+    N1 = property(lambda self: self.outputs[:, 1], doc="axial force |F_x| on the bearing (N)")
+    N2 = property(lambda self: self.outputs[:, 2], doc="radial force on the bearing (N)")
+    N3 = property(lambda self: self.outputs[:, 3], doc="bending moment over the bearing radius (N)")
+    load = property(lambda self: self.outputs[:, 4], doc="the law's load measure (N m)")
+    slip_rate = property(lambda self: self.outputs[:, 5], doc="slip rate (rad/s)")
+    state = property(lambda self: self.outputs[:, 6].astype(int), doc="0 slip, 1 stuck, 2 breakaway")
+    wrench = property(lambda self: self.outputs[:, _arena.WRENCH_COLUMN:],
+                      doc="the joint's reaction wrench [F_axial, F_y, F_z, T_axis, T_y, T_z] (N, N m)")
+    iterations = property(lambda self: int(self.info[_fr.INFO_ITER]), doc="residual evaluations of the loop")
+    residual = property(lambda self: float(self.info[_fr.INFO_RESIDUAL]), doc="the loop's last residual (N m)")
+    converged = property(lambda self: bool(self.info[_fr.INFO_STATUS] == _fr.OK), doc="the loop met its tolerance")
+
+    def __getitem__(self, key: str):
+        if key not in self.KEYS:
+            raise KeyError(f"{key!r} (a friction solution holds {', '.join(self.KEYS)})")
+        return getattr(self, key)
+
+    def keys(self):
+        return self.KEYS
+
+    def __repr__(self):
+        return (f"FrictionSolution(n_friction={self.outputs.shape[0]}, iterations={self.iterations}, "
+                f"converged={self.converged})")
 
 
 def _number_arg(name, x) -> float:
@@ -131,9 +175,11 @@ class Robot:
         nf = self.model.fr_body.size
         self._u0 = np.zeros(self.nv)  # u=None (the kernel only reads it; writeable: one compiled type)
         self._info = np.zeros(_fr.N_INFO)
-        self._no_outputs = np.zeros((0, N_FRICTION_OUTPUTS))
-        self._opts = {mode: np.array([code, 1e-12, 50.0]) for mode, code in _FRICTION_MODES.items()}
-        self._opts_off = self._opts["off"]
+        self._no_outputs = np.zeros((0, _arena.N_SOLVE_OUTPUTS))
+        # [mode, tol, maxit, fresh]: fresh = 1 starts the loop from zero torques, bristles and lagged loads
+        self._opts = {mode: np.array([code, 1e-12, 50.0, 1.0]) for mode, code in _FRICTION_MODES.items()}
+        self._opts_off = self._opts["off"].copy()
+        self._opts_off[_arena.OPT_FRESH] = 0.0  # no loop: the workspace's friction state is left as it is
         self._nf = nf
 
     def __reduce__(self):
@@ -154,7 +200,7 @@ class Robot:
     def _u(self, u):
         return np.zeros(self.nv) if u is None else self._v(u, "u")
 
-    def _solve(self, q, v, u, opts, ydd, fout):
+    def _solve(self, q, v, u, opts, ydd, fout, info=None):
         """One call of the arena entry (dynamics/arena.py solve). An argument that is already a
         contiguous float64 array of the right length goes in as it is (the kernel checks its
         numbers); anything else goes through check_vector first; a bad number or quaternion the
@@ -169,7 +215,8 @@ class Robot:
             u = self._u0
         elif not (u.__class__ is _ND and u.dtype is _F8 and u.strides == _S8 and u.size == nv):
             u = self._v(u, "u")
-        info = self._info
+        if info is None:
+            info = self._info
         F, I, L = self._row
         if _arena_solve(F, I, L, q, v, u, opts, ydd, info, fout):
             self._q(q), self._v(v), self._v(u, "u")
@@ -253,7 +300,7 @@ class Robot:
         U = np.zeros_like(V) if u is None else self._batch(u, self.nv, "u", Q.shape[0])
         if friction not in ("off", "implicit"):
             raise ModelError(f"friction: must be 'off' or 'implicit', not {friction!r}")
-        opts = np.array([_FRICTION_MODES[friction], _number_arg("tol", tol), _count_arg("maxit", maxit)])
+        opts = np.array([_FRICTION_MODES[friction], _number_arg("tol", tol), _count_arg("maxit", maxit), 1.0])
         import numba
 
         nt = max(1, min(numba.get_num_threads(), Q.shape[0]))
@@ -391,26 +438,45 @@ class Robot:
 
     # ------------------------------------------------------------------ friction
     def friction_dynamics(self, q, v, u=None, mode: str = "implicit", bristle=None, previous_loads=None,
-                          tol: float = 1e-12, maxit: int = 50, initial_torque=None) -> dict:
+                          tol: float = 1e-12, maxit: int = 50, initial_torque=None,
+                          out: FrictionSolution | None = None) -> FrictionSolution:
         """Forward dynamics with load-dependent joint friction (eq. 97 with ``f_f``).
 
         ``mode``: ``"implicit"`` (loop solved) or ``"lagged"`` (friction from
         ``previous_loads``, n_friction x 6 joint wrenches). ``initial_torque``: friction
         torques (N m) the loop starts from (default zero; a simulation starts each
-        evaluation from the last one's). Returns a dict: ``vdot``,
-        per friction joint ``torque`` (N m), ``N1``, ``N2``, ``N3`` (N), ``load`` (N m),
-        ``slip_rate`` (rad/s), ``state`` (0 slip, 1 stuck, 2 breakaway), ``wrench``
-        (n_friction x 6), and ``iterations``, ``residual``, ``converged``.
+        evaluation from the last one's); ``bristle``: LuGre states (default zero).
+        Returns a :class:`FrictionSolution` (``vdot``, per friction joint ``torque``, ``N1``,
+        ``N2``, ``N3``, ``load``, ``slip_rate``, ``state``, ``wrench``, and ``iterations``,
+        ``residual``, ``converged``; also read by name, ``sol["vdot"]``). ``out``: a solution
+        from :meth:`friction_solution` (or an earlier call) to fill instead of a new one, so a loop
+        of calls allocates nothing.
         """
-        if mode not in _FRICTION_MODES:
-            raise ModelError(f"mode: must be one of {', '.join(_FRICTION_MODES)}, not {mode!r}")
-        nf = self._nf
-        fl = self.friction_joint_names
-        w = self._w
-        if bristle is None:
-            w.fzb[:] = 0.0
-        else:
-            w.fzb[:] = check_vector(bristle, nf, "bristle", fl)
+        try:
+            opts = self._opts[mode]
+        except (KeyError, TypeError):
+            raise ModelError(f"mode: must be one of {', '.join(_FRICTION_MODES)}, not {mode!r}") from None
+        if out is None:
+            out = FrictionSolution(self.nv, self._nf)
+        elif not (type(out) is FrictionSolution and out.vdot.size == self.nv and out.outputs.shape[0] == self._nf):
+            raise ModelError(f"out: must be a FrictionSolution of this robot (Robot.friction_solution()), not {out!r}")
+        if opts[1] != tol or opts[2] != maxit:
+            opts = np.array([_FRICTION_MODES[mode], _number_arg("tol", tol), _count_arg("maxit", maxit), 1.0])
+        if bristle is not None or previous_loads is not None or initial_torque is not None:
+            opts = self._start(opts, bristle, previous_loads, initial_torque)
+        self._solve(q, v, u, opts, out.vdot, out.outputs, out.info)
+        return out
+
+    def friction_solution(self) -> FrictionSolution:
+        """An empty :class:`FrictionSolution` of this robot, to pass as ``out=`` to
+        :meth:`friction_dynamics` in a loop."""
+        return FrictionSolution(self.nv, self._nf)
+
+    def _start(self, opts, bristle, previous_loads, initial_torque):
+        """Set the loop's start in the workspace (bristle states, the lagged loads, the torques;
+        zero where not given) and return ``opts`` with the fresh-start flag cleared."""
+        nf, fl, w = self._nf, self.friction_joint_names, self._w
+        w.fzb[:] = 0.0 if bristle is None else check_vector(bristle, nf, "bristle", fl)
         if previous_loads is None:
             w.fWprev[:] = 0.0
         else:
@@ -423,16 +489,9 @@ class Robot:
                 raise ModelError(f"initial_torque: expected {nf} friction torques (one per friction joint), "
                                  f"got shape {T0.shape}")
             w.fT[:] = check_vector(T0, nf, "initial_torque", fl)
-        opts = self._opts[mode]
-        if opts[1] != tol or opts[2] != maxit:
-            opts = np.array([_FRICTION_MODES[mode], _number_arg("tol", tol), _count_arg("maxit", maxit)])
-        vdot = np.empty(self.nv)
-        out = np.zeros((nf, N_FRICTION_OUTPUTS))
-        info = self._solve(q, v, u, opts, vdot, out)
-        return {"vdot": vdot, "torque": out[:, 0], "N1": out[:, 1], "N2": out[:, 2], "N3": out[:, 3],
-                "load": out[:, 4], "slip_rate": out[:, 5], "state": out[:, 6].astype(int),
-                "wrench": w.fW.copy(), "iterations": int(info[_fr.INFO_ITER]), "residual": info[_fr.INFO_RESIDUAL],
-                "converged": info[_fr.INFO_STATUS] == _fr.OK}
+        opts = opts.copy()
+        opts[_arena.OPT_FRESH] = 0.0
+        return opts
 
     def prescribed_dynamics(self, q, v, u=None, accelerations: dict | None = None, friction: str = "off",
                             tol: float = 1e-12) -> dict:

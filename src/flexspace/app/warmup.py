@@ -21,7 +21,9 @@ def _simulate_friction():
     from flexspace.simulation.integrate import simulate
 
     r = preset("paper")
-    simulate(r, 0.002, inputs=r.joint_actuation() @ np.ones(6), dt=1e-3, friction="implicit")
+    u = r.joint_actuation() @ np.ones(6)
+    simulate(r, 0.002, inputs=u, dt=1e-3, friction="off")  # the frictionless loop: no friction code (paper 4.1)
+    simulate(r, 0.002, inputs=u, dt=1e-3, friction="implicit")
 
 
 def _implicit():
@@ -46,9 +48,20 @@ def _controller(kind):
         tr = trajectory.Quintic(np.zeros(6), np.full(6, 0.01), 0.01)
         law = {"paper": control.PaperComputedTorque, "realisable": control.RealisableComputedTorque,
                "pd": control.JointPD}[kind]
-        simulate(r, 0.002, inputs=law(r, tr, control_dt=1e-3), dt=1e-3)
+        # the laws share one compiled loop; the PD job compiles its frictionless form (no friction compensation)
+        simulate(r, 0.002, inputs=law(r, tr, control_dt=1e-3), dt=1e-3, friction="off" if kind == "pd" else "auto")
 
     return job
+
+
+def _prescribed():
+    from flexspace.robot import preset
+    from flexspace.simulation.integrate import simulate
+    from flexspace.simulation.trajectory import RampToRate
+
+    r = preset("paper")
+    for friction in ("off", "implicit"):  # the hybrid solve, without and with the friction loop
+        simulate(r, 0.002, motion={"joint1": RampToRate(1.0, 0.01)}, dt=1e-3, friction=friction)
 
 
 def _robot_calls():
@@ -79,11 +92,13 @@ def _batch_calls():
 
 # name -> (what it compiles, the job)
 JOBS = {
-    "simulate": ("the RK4 loop with the friction loop (simulate)", _simulate_friction),
+    "simulate": ("the RK4 loop without and with the friction loop (simulate)", _simulate_friction),
     "implicit": ("the generalized-alpha loop with the friction loop (simulate method='implicit')", _implicit),
     "paper-controller": ("the RK4 loop with the paper's computed torque inside (paper 4.3)", _controller("paper")),
     "realisable": ("the RK4 loop with the realisable computed torque inside (paper 4.3)", _controller("realisable")),
-    "pd": ("the RK4 loop with the joint PD inside", _controller("pd")),
+    "pd": ("the RK4 loop with the joint PD inside, without friction", _controller("pd")),
+    "prescribed": ("the RK4 loop with a prescribed joint motion (the hybrid solve), without and with friction",
+                   _prescribed),
     "robot": ("the Robot calls (forward, friction, inverse dynamics, Z, diagnostics)", _robot_calls),
     "batch": ("the batched forward dynamics on Numba's threads (forward_dynamics_batch; the analyses use it)",
               _batch_calls),

@@ -26,9 +26,13 @@ from flexspace.model.compiled import FREE
 
 # solve's return codes
 SOLVED, BAD_INPUT = 0, 1
-# rows of the options array: friction mode, loop tolerance, loop iteration cap
-OPT_MODE, OPT_TOL, OPT_MAXIT = 0, 1, 2
-N_OPT = 3
+# rows of the options array: friction mode, loop tolerance, loop iteration cap, fresh start (1: the
+# loop starts from zero torques, zero bristle states and zero lagged loads; 0: from the workspace's)
+OPT_MODE, OPT_TOL, OPT_MAXIT, OPT_FRESH = 0, 1, 2, 3
+N_OPT = 4
+# columns of solve's outputs per friction joint: friction.friction_outputs' 7, then the joint's wrench (6)
+WRENCH_COLUMN = 7
+N_SOLVE_OUTPUTS = WRENCH_COLUMN + 6
 
 
 @njit(cache=True, inline="always")
@@ -56,16 +60,26 @@ def _inputs_finite(m, q, v, u):
 def solve(F, I, L, q, v, u, opts, ydd, info, fout):
     """Forward dynamics ``y_ddot`` (eq. 97, with the friction loop unless ``opts[OPT_MODE]`` is
     OFF) at ``(q, v)`` for applied forces ``u``, on the arena row ``(F, I)``; the bristle states
-    are the workspace's ``fzb``. Fills ``ydd``, ``info`` (friction.N_INFO) and, when it has rows,
-    ``fout`` (friction_outputs). Returns SOLVED, or BAD_INPUT (nothing computed) for a
-    non-finite input or a zero base quaternion."""
+    are the workspace's ``fzb`` (zeroed first, with the loop's start, when ``opts[OPT_FRESH]``).
+    Fills ``ydd``, ``info`` (friction.N_INFO) and, when it has rows, ``fout`` (n_friction x
+    N_SOLVE_OUTPUTS: friction_outputs, then from WRENCH_COLUMN the joint's wrench). Returns
+    SOLVED, or BAD_INPUT (nothing computed) for a non-finite input or a zero base quaternion."""
     m, w = unpack(F, I, L)
     if not _inputs_finite(m, q, v, u):
         return BAD_INPUT
+    if opts[OPT_FRESH] != 0.0:
+        for k in range(w.fT.size):
+            w.fT[k] = 0.0
+            w.fzb[k] = 0.0
+            for c in range(6):
+                w.fWprev[k, c] = 0.0
     fopt = FrictionOptions(int(opts[OPT_MODE]), opts[OPT_TOL], int(opts[OPT_MAXIT]))
     friction_solve(m, w, q, v, u, w.fzb, fopt, ydd, info)
     if fout.shape[0] > 0 and info[INFO_STATUS] != NOT_SPD:
         friction_outputs(m, w, v, fout)
+        for k in range(fout.shape[0]):
+            for c in range(6):
+                fout[k, WRENCH_COLUMN + c] = w.fW[k, c]
     return SOLVED
 
 

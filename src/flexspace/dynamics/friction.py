@@ -500,7 +500,7 @@ def friction_solve(m, w, q, v, u, zb, opts, ydd, info):
             ydd[r] += w.fD[k, r] * T[k]
 
 
-@njit(cache=True, _nrt=False)
+@internal  # no CPython entry: called from compiled code only
 def friction_outputs(m, w, v, out):
     """Per friction joint after ``friction_solve``: rows ``[T_f, N1, N2, N3, L, omega,
     state]`` (N m, N, N, N, N m, rad/s, 0 slip / 1 stuck / 2 breakaway)."""

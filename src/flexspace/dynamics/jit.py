@@ -17,16 +17,64 @@
 - Large bodies (the kinematics, a flexible body's terms, the articulated passes, the friction loop)
   are compiled once each and called; so are the 3-vector helpers, which LLVM inlines anyway (inlined
   in Numba IR at every call site they made the kinematics' first compile 42 s, called 14 s).
+- Numba's IR inliner copies a callee block by block, each block with a deep copy of the function's
+  whole variable scope: quadratic in the callee's size, and a third of the first compile of the
+  friction loop went there. :func:`_copy_blocks_once` makes it copy the scope once per callee.
 """
 
 from __future__ import annotations
 
+import copy
+import inspect
+
 from numba import njit, types
-from numba.core import cgutils
+from numba.core import cgutils, ir
 from numba.extending import intrinsic
 from numba.np.arrayobj import make_array, populate_array
 
 _NO_ENTRY = dict(no_cpython_wrapper=True, no_cfunc_wrapper=True)
+
+
+class _BlockCopier:
+    """Stands for the ``copy`` module inside ``numba.core.inline_closurecall``, whose one use is
+    ``copy.deepcopy(block)`` for each block of a callee's IR in turn (InlineWorker.inline_ir's
+    copy_ir). A deep copy of a block copies its Scope, and with it every variable of the
+    function, so a callee of B blocks and V variables cost B x V copies. Here the blocks of one
+    IR share one memo, so the scope is copied once and the copy has the original's structure
+    (one scope for all blocks). A new IR (another scope), or a block seen before (the same IR
+    copied again), starts a new memo."""
+
+    def __init__(self):
+        self._scope, self._seen, self._memo = None, set(), {}
+
+    def deepcopy(self, x, memo=None):
+        if memo is not None or not isinstance(x, ir.Block):
+            return copy.deepcopy(x, memo)
+        if x.scope is not self._scope or id(x) in self._seen:
+            self._scope, self._seen, self._memo = x.scope, set(), {}
+        self._seen.add(id(x))
+        return copy.deepcopy(x, self._memo)
+
+    def __getattr__(self, name):  # anything else: the copy module's
+        return getattr(copy, name)
+
+
+def _copy_blocks_once() -> bool:
+    """Install :class:`_BlockCopier` in Numba's inliner when its copy step is the one described
+    there (checked on the source; another Numba version is left as it is). Returns whether it did."""
+    from numba.core import inline_closurecall as icc
+
+    try:
+        src = inspect.getsource(icc.InlineWorker.inline_ir)
+    except (OSError, TypeError, AttributeError):
+        return False
+    if "copy.deepcopy(the_ir.blocks[block_label])" not in src or getattr(icc, "copy", None) is not copy:
+        return isinstance(getattr(icc, "copy", None), _BlockCopier)
+    icc.copy = _BlockCopier()
+    return True
+
+
+INLINER_PATCHED = _copy_blocks_once()
 
 
 def internal(fn=None, *, nrt: bool = False):

@@ -24,7 +24,7 @@ from numba import njit
 
 from flexspace.dynamics.friction import INFO_ITER, INFO_STATUS, NOT_SPD, _solve_small, friction_solve
 from flexspace.dynamics.jit import internal
-from flexspace.dynamics.system import forward_dynamics
+from flexspace.dynamics.system import forward_solve
 
 # index: v indices of the prescribed coordinates; acc: their accelerations (set by the caller);
 # force: the forces lambda (warm start in, solution out); sens (n x n): G; scratch: aug (n x n+1),
@@ -51,11 +51,11 @@ def _sensitivity(m, w, q, v, p):
     n = p.index.size
     for r in range(p.du.size):
         p.du[r] = 0.0
-    if not forward_dynamics(m, w, q, v, p.du, p.base):
+    if not forward_solve(m, w, q, v, p.du, p.base):
         return False
     for c in range(n):
         p.du[p.index[c]] = 1.0
-        ok = forward_dynamics(m, w, q, v, p.du, p.resp)
+        ok = forward_solve(m, w, q, v, p.du, p.resp)
         p.du[p.index[c]] = 0.0
         if not ok:
             return False

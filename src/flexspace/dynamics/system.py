@@ -315,6 +315,14 @@ def forward_dynamics(m, w, q, v, u, vdot):
     return True
 
 
+@internal
+def forward_solve(m, w, q, v, u, vdot):
+    """:func:`forward_dynamics` compiled once as a function of its own, for callers that solve
+    at several sites (the frictionless RK4 stage and its samples, the prescribed-motion
+    sensitivities): inlining it at each would compile the body terms once per site."""
+    return forward_dynamics(m, w, q, v, u, vdot)
+
+
 @njit(cache=True, _nrt=False)
 def forward_dynamics_composite(m, w, q, v, u, vdot):
     """:func:`forward_dynamics` by forming ``Z`` and ``z`` (composite recursion) and a dense

@@ -26,7 +26,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from flexspace.dynamics.friction import INFO_STATUS, N_INFO, NOT_SPD, OFF, STUCK, friction_solve
+from flexspace.dynamics.friction import INFO_STATUS, N_INFO, NOT_SPD, STUCK, friction_solve
 from flexspace.dynamics.jit import internal
 from flexspace.dynamics.system import body_terms, cholesky_factor, joint_spring_forces, mass_matrix_and_bias
 
@@ -84,7 +84,7 @@ def feedback_force(m, w, ctl, k, q, v, fopt):
     ``w``: the plant's workspace (its previous loads serve the lagged friction mode);
     ``ctl.wc``: the controller's own workspace; ``ctl.q_start``: the state at t = 0 (base pose
     to hold); ``ctl.u_prev``: the previous cycle's output, whose friction (loop options
-    ``fopt``: friction.FrictionOptions) is compensated; ``ctl.scratch[:4]``: work rows.
+    ``fopt``: friction.FrictionOptions, or None for none) is compensated; ``ctl.scratch[:4]``: work rows.
     Returns False if Z was not positive definite.
     """
     law, wc, q_start, u_prev, scratch, u = ctl.law, ctl.wc, ctl.q_start, ctl.u_prev, ctl.scratch, ctl.u
@@ -95,7 +95,8 @@ def feedback_force(m, w, ctl, k, q, v, fopt):
     ff = scratch[0]
     ff[:] = 0.0
     nf = m.fr_body.size
-    if law.friction_comp > 0 and nf > 0 and fopt.mode != OFF:
+    # fopt None: the run has no friction loop (off, or no friction joint); the compensation is not compiled
+    if fopt is not None and law.friction_comp > 0:
         for c in range(nf):
             wc.fWprev[c] = w.fWprev[c]
             wc.fT[c] = 0.0

@@ -56,7 +56,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from flexspace.dynamics.friction import (INFO_STATUS, LAGGED, LUGRE, NOT_SPD, OFF, STUCK, lugre_g, stick_impulse,
+from flexspace.dynamics.friction import (INFO_STATUS, LAGGED, LUGRE, NOT_SPD, STUCK, lugre_g, stick_impulse,
                                          surface_speed)
 from flexspace.dynamics.jit import internal
 from flexspace.model.compiled import FR_SIG0, FR_STICK, FR_VSTICK, FREE
@@ -130,11 +130,12 @@ def ga_buffers(nq: int, nv: int, nz: int) -> GABuffers:
 
 
 @internal
-def _dynamics(m, w, x, inp, t, fopt, dx, u, info):
+def _dynamics(m, w, x, inp, t, fric, motion, dx, u, info):
     """integrate._rhs compiled once (the one site where the dynamics is inlined): the state
     rate at ``x`` into ``dx``; False if Z is not positive definite (or a prescribed motion
-    failed)."""
-    return _rhs(m, w, x, inp, t, fopt, dx, u, info)
+    failed). ``fric``, ``motion``: as integrate.rk4_segment's (None: not compiled; the implicit
+    method has no prescribed motion, so its callers pass None)."""
+    return _rhs(m, w, x, inp, t, fric, motion, dx, u, info)
 
 
 @internal
@@ -190,11 +191,11 @@ def _trial(m, opts, buf, y):
 
 
 @internal
-def _residual(m, w, inp, t, opts, buf, y, r):
+def _residual(m, w, inp, t, opts, buf, y, r, fric):
     """``r = y - F(t, q_{n+1}(y), v_{n+1}(y))``; False if the evaluation failed (Z not positive
     definite; ``buf.info``)."""
     _trial(m, opts, buf, y)
-    ok = _dynamics(m, w, State(buf.qt, buf.vt, buf.zt), inp, t, opts.friction, State(buf.dq, buf.dv, buf.dz),
+    ok = _dynamics(m, w, State(buf.qt, buf.vt, buf.zt), inp, t, fric, None, State(buf.dq, buf.dv, buf.dz),
                    buf.u, buf.info)
     for k in range(r.size):
         r[k] = y[k] - buf.dv[k]
@@ -250,7 +251,7 @@ def lu_solve(A, piv, b):
 
 
 @internal
-def _iteration_matrix(m, w, inp, t, opts, buf, acc):
+def _iteration_matrix(m, w, inp, t, opts, buf, acc, fric):
     """``S = dr/dy`` at ``buf.y`` by forward differences of the residual (column ``j``: ``y_j +
     eps_j``, i.e. ``q`` moved by ``beta' eps_j`` along tangent direction ``j`` through the group
     map, ``v_j`` by ``gamma' eps_j``), LU-factored into ``buf.S``. ``buf.r`` must hold ``r(y)``
@@ -265,7 +266,7 @@ def _iteration_matrix(m, w, inp, t, opts, buf, acc):
         yj = y[j]
         y[j] = yj + eps
         eps = y[j] - yj  # the step as represented
-        ok = _residual(m, w, inp, t, opts, buf, y, dy)
+        ok = _residual(m, w, inp, t, opts, buf, y, dy, fric)
         acc[ACC_EVALUATIONS] += 1.0
         y[j] = yj
         if not ok:
@@ -277,7 +278,7 @@ def _iteration_matrix(m, w, inp, t, opts, buf, acc):
 
 
 @internal
-def _stop_joints(m, w, x, inp, t, fopt, buf, acc, crossing):
+def _stop_joints(m, w, x, inp, t, fric, buf, acc, crossing):
     """Stick impulses at the step start ``x`` (friction.stick_impulse, after an evaluation there):
     with ``crossing`` the joints slipping at the start whose slip rate at the last trial state
     ``buf.vt`` is in the stick band or has the other sign, else the joints held with a nonzero slip rate or whose slip rate
@@ -306,7 +307,7 @@ def _stop_joints(m, w, x, inp, t, fopt, buf, acc, crossing):
         return 0
     for k in range(buf.info.size):
         buf.info[k] = 0.0
-    if not _dynamics(m, w, x, inp, t, fopt, State(buf.dq, buf.dv, buf.dz), buf.u, buf.info):
+    if not _dynamics(m, w, x, inp, t, fric, None, State(buf.dq, buf.dv, buf.dz), buf.u, buf.info):
         return -1
     acc[ACC_EVALUATIONS] += 1.0
     acc[ACC_IMPULSE_LOSS] += stick_impulse(m, w, v, hit, n)
@@ -314,18 +315,18 @@ def _stop_joints(m, w, x, inp, t, fopt, buf, acc, crossing):
 
 
 @internal
-def _sample(m, w, x, inp, t, fopt, row, out, loss, buf):
+def _sample(m, w, x, inp, t, fric, row, out, loss, buf):
     """Output row ``row`` of ``out`` (integrate.SampleBuffers) as integrate._record, through
     :func:`_dynamics`."""
     u, info = buf.ru, buf.rinfo
     for k in range(info.size):
         info[k] = 0.0
-    _dynamics(m, w, x, inp, t, fopt, State(buf.rq, buf.rv, buf.rz), u, info)
+    _dynamics(m, w, x, inp, t, fric, None, State(buf.rq, buf.rv, buf.rz), u, info)
     store_sample(m, w, x, u, info, loss, row, out)
 
 
 @internal
-def _newton(m, w, inp, t, opts, buf, acc):
+def _newton(m, w, inp, t, opts, buf, acc, fric):
     """Newton iterations for ``buf.y`` (start: the predictor in it) at ``t = t_{n+1}``, forming
     the iteration matrix when it is not valid (``buf.flags[FLAG_MATRIX]``) or the contraction is
     slower than ``opts.refresh``. Returns (status, iterations): status 0 converged, 1 the evaluation
@@ -344,13 +345,13 @@ def _newton(m, w, inp, t, opts, buf, acc):
     for it in range(maxit):
         for k in range(buf.info.size):
             buf.info[k] = 0.0
-        ok = _residual(m, w, inp, t, opts, buf, y, r)
+        ok = _residual(m, w, inp, t, opts, buf, y, r, fric)
         acc[ACC_EVALUATIONS] += 1.0
         _track(buf.info, acc)
         if not ok:
             return 1, it + 1
         if flags[FLAG_MATRIX] == 0:
-            if not _iteration_matrix(m, w, inp, t, opts, buf, acc):
+            if not _iteration_matrix(m, w, inp, t, opts, buf, acc, fric):
                 return 1, it + 1
             flags[FLAG_MATRIX] = 1
             fresh = True
@@ -400,7 +401,7 @@ def _local_error(opts, buf):
 
 
 @internal
-def _advance(m, w, x, inp, t, opts, buf, acc):
+def _advance(m, w, x, inp, t, opts, buf, acc, fric):
     """One step of ``buf.h[0]`` from ``x`` at ``t`` (advanced in place, with the history): stick
     impulses at its start (as rk4), a consistent restart of the history when it is not valid,
     Newton (once more with a new iteration matrix if an old one did not do), and a redo with the
@@ -408,21 +409,20 @@ def _advance(m, w, x, inp, t, opts, buf, acc):
     index)``: 0 done; 1 / 4 an evaluation failed (Z not positive definite / prescribed motion);
     NEWTON_FAILED with the coordinate of v of the largest last correction; ERROR_TOO_LARGE (the
     state not advanced) when ``buf.flags[FLAG_CHECK_ERROR]`` and the local error estimate is above
-    ``opts.error_tol``."""
+    ``opts.error_tol``. ``fric`` None: no friction loop (off, or no friction joint), and no
+    friction code compiled."""
     q, v, zb = x.q, x.v, x.z
     h = buf.h[0]
-    fopt = opts.friction
-    fmode = fopt.mode
     nz = zb.size
     nv = v.size
     flags = buf.flags
-    if fmode != OFF and nz > 0:  # held joints, joints whose slip rate changed sign: stopped (as rk4)
-        s = _stop_joints(m, w, x, inp, t, fopt, buf, acc, False)
+    if fric is not None:  # held joints, joints whose slip rate changed sign: stopped (as rk4)
+        s = _stop_joints(m, w, x, inp, t, fric, buf, acc, False)
         if s < 0:
             return 1, -1
         if s == 2:
             flags[FLAG_HISTORY] = 0
-        if fmode == LAGGED:
+        if fric.mode == LAGGED:
             for k in range(nz):
                 for c in range(6):
                     w.fWprev[k, c] = w.fW[k, c]
@@ -431,7 +431,7 @@ def _advance(m, w, x, inp, t, opts, buf, acc):
         if flags[FLAG_HISTORY] == 0:  # consistent start: a_n = xdd_n = F(q_n, v_n)
             for k in range(buf.info.size):
                 buf.info[k] = 0.0
-            if not _dynamics(m, w, x, inp, t, fopt, State(buf.dq, buf.dv, buf.dz), buf.u, buf.info):
+            if not _dynamics(m, w, x, inp, t, fric, None, State(buf.dq, buf.dv, buf.dz), buf.u, buf.info):
                 return (1 if buf.info[INFO_STATUS] == NOT_SPD else 4), -1
             acc[ACC_EVALUATIONS] += 1.0
             _copy(buf.xdd, buf.dv)
@@ -442,21 +442,22 @@ def _advance(m, w, x, inp, t, opts, buf, acc):
         _copy(buf.vn, v)
         _copy(buf.zn, zb)
         _copy(buf.y, buf.xdd)  # predictor: the last accelerations
-        status, its = _newton(m, w, inp, t + h, opts, buf, acc)
+        status, its = _newton(m, w, inp, t + h, opts, buf, acc, fric)
         if status == 3:  # an old matrix: once more from the predictor with a new one
             flags[FLAG_MATRIX] = 0
             _copy(buf.y, buf.xdd)
-            status, its2 = _newton(m, w, inp, t + h, opts, buf, acc)
+            status, its2 = _newton(m, w, inp, t + h, opts, buf, acc, fric)
             its += its2
         acc[ACC_NEWTON_ITER] += its
         acc[ACC_NEWTON_MAX] = max(acc[ACC_NEWTON_MAX], float(its))
         if status == 0:
             break
-        if status == 1 and buf.info[INFO_STATUS] == NOT_SPD and fmode == OFF:
-            return 1, -1
+        if fric is None:
+            if status == 1 and buf.info[INFO_STATUS] == NOT_SPD:
+                return 1, -1
         crossing = False
-        if fmode != OFF and nz > 0 and redo < FRICTION_RETRIES:
-            s = _stop_joints(m, w, x, inp, t, fopt, buf, acc, True)
+        if fric is not None and redo < FRICTION_RETRIES:
+            s = _stop_joints(m, w, x, inp, t, fric, buf, acc, True)
             if s < 0:
                 return 1, -1
             crossing = s > 0
@@ -502,14 +503,15 @@ def _set_step(h, buf):
 
 
 @njit(cache=True, _nrt=False)
-def ga_segment(m, w, x, seg, inp, opts, out, acc, buf):
+def ga_segment(m, w, x, seg, inp, opts, out, acc, buf, fric):
     """Generalized-alpha steps (module docstring) over ``seg.nsteps`` steps from ``seg.t0``
     (:data:`integrate.Segment`), advancing ``x`` (:data:`integrate.State`) in place and writing a
     sample into ``out`` after every global step that is a multiple of ``opts.every`` (the run's
     first segment first records the initial state), as integrate.rk4_segment. ``opts``:
     :data:`GAOptions`; ``buf``: :data:`GABuffers`, which carries the history (xdd, a) and the
     iteration matrix from one segment to the next (and in ``buf.vn`` the slip rates at the last
-    step start, for the zero-crossing test). ``acc``: N_ACC_GA run counters.
+    step start, for the zero-crossing test). ``acc``: N_ACC_GA run counters. ``fric``: as
+    integrate.rk4_segment's (integrate.loop_options; None: no friction code compiled).
 
     A step whose Newton iteration fails, or (``opts.error_tol > 0``) whose local error estimate
     (:func:`_local_error`) is above ``opts.error_tol``, is redone from its start in 2, 4, ...
@@ -526,12 +528,11 @@ def ga_segment(m, w, x, seg, inp, opts, out, acc, buf):
     q, v, zb = x.q, x.v, x.z
     t0, step0, nsteps, row0 = seg.t0, seg.step0, seg.nsteps, seg.row0
     dt, every, max_speed = opts.dt, opts.every, opts.max_speed
-    fopt = opts.friction
     nq, nv = q.size, v.size
     flags = buf.flags
     rows = 0
     if step0 == 0:
-        _sample(m, w, x, inp, t0, fopt, row0, out, 0.0, buf)
+        _sample(m, w, x, inp, t0, fric, row0, out, 0.0, buf)
         rows = 1
         flags[FLAG_HISTORY] = 0
         flags[FLAG_MATRIX] = 0
@@ -554,7 +555,7 @@ def ga_segment(m, w, x, seg, inp, opts, out, acc, buf):
             flags[FLAG_CHECK_ERROR] = 1 if (opts.error_tol > 0.0 and nsub < MAX_SUBSTEPS) else 0
             code, idx = 0, -1
             for sub in range(nsub):
-                code, idx = _advance(m, w, x, inp, t + sub * (dt / nsub), opts, buf, acc)
+                code, idx = _advance(m, w, x, inp, t + sub * (dt / nsub), opts, buf, acc, fric)
                 if code != 0:
                     break
             if code == 0:
@@ -584,6 +585,7 @@ def ga_segment(m, w, x, seg, inp, opts, out, acc, buf):
             if abs(v[k]) > max_speed:
                 return rows, step + 1, 3, k
         if (step0 + step + 1) % every == 0:
-            _sample(m, w, x, inp, (step0 + step + 1) * dt, fopt, row0 + rows, out, acc[ACC_IMPULSE_LOSS], buf)
+            _sample(m, w, x, inp, (step0 + step + 1) * dt, fric, row0 + rows, out, acc[ACC_IMPULSE_LOSS],
+                    buf)
             rows += 1
     return rows, nsteps, 0, -1

@@ -13,8 +13,8 @@ from flexspace.dynamics.friction import friction_options
 from flexspace.errors import ModelError
 from flexspace.model.compiled import workspace
 from flexspace.simulation.integrate import (Segment, SineInput, State, _Chunks, _number, _result, check_memory,
-                                            check_multiple, check_timing, held_input, inputs_record, sample_buffers,
-                                            sine_table)
+                                            check_multiple, check_timing, held_input, inputs_record, loop_options,
+                                            sample_buffers, sine_table)
 from flexspace.simulation import implicit as K
 
 IMPLICIT_NAMES = ("implicit", "generalized-alpha")
@@ -73,6 +73,7 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
         return held_input(robot, inputs, t, q, v, u_prev, w, fmode)
 
     base = inputs_record(sine_table(zero, zero, zero, zero), robot.nv, table, None)
+    fric, _ = loop_options(opts, base, m.fr_body.size)  # no prescribed motion here (simulate refuses it)
     first = base._replace(sine=inputs.table(robot.nv) if sine else sine_table(u_at(0.0), zero, zero, zero))
     chunks = _Chunks()
     rows, step, code, idx = 0, 0, 0, -1
@@ -90,7 +91,7 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
                 u_prev = inp.sine.u0
             chunks.start()
             seg = Segment(float(k * dt), int(k), int(n), int(rows))
-            r, s_done, code, idx = K.ga_segment(m, w, x, seg, inp, opts, out, acc, buf)
+            r, s_done, code, idx = K.ga_segment(m, w, x, seg, inp, opts, out, acc, buf, fric)
             chunks.done(n)
             rows += r
             step = k + s_done

@@ -25,6 +25,7 @@ from flexspace.dynamics.friction import (ADAMS, IMPLICIT, INFO_ITER, INFO_RESIDU
                                          NOT_CONVERGED, NOT_SPD, OFF, STUCK, FrictionOptions, friction_options,
                                          friction_outputs, friction_solve, lugre_rate, stick_impulse, surface_speed)
 from flexspace.dynamics.prescribed import MOTION_NOT_MET, STALL_TOL, prescribed, prescribed_solve
+from flexspace.dynamics.system import forward_solve
 from flexspace.simulation.assumptions import control_warnings, deflection_warnings, step_warning
 from flexspace.simulation.feedback import ControlLoop, feedback_force
 from flexspace.simulation.inputs import TimeTable, empty_table, table_eval
@@ -182,6 +183,14 @@ def step_options(dt, every, max_speed, kink_substeps, friction: FrictionOptions)
                        friction_options(friction.mode, friction.tol, friction.max_iter))
 
 
+def loop_options(opts: StepOptions, inp: Inputs, n_friction: int):
+    """The friction loop and the prescribed coordinates as :func:`rk4_segment` takes them: None
+    where there is none (friction off or no friction joint; no prescribed coordinate), so that
+    its code is not compiled into the run's loop."""
+    fric = opts.friction if opts.friction.mode != OFF and n_friction > 0 else None
+    return fric, (inp.motion if inp.motion.index.size > 0 else None)
+
+
 def sample_buffers(nout: int, nq: int, nv: int, nf: int) -> SampleBuffers:
     """Output arrays for ``nout`` samples."""
     return SampleBuffers(q=np.empty((nout, nq)), v=np.empty((nout, nv)), u=np.empty((nout, nv)),
@@ -192,6 +201,7 @@ def sample_buffers(nout: int, nq: int, nv: int, nf: int) -> SampleBuffers:
 # The RK4 loop's work arrays, allocated once per run by the caller: the loop is compiled without
 # Numba's reference counting (_nrt=False), which forbids allocation inside it (docs/performance.md).
 StepBuffers = namedtuple("StepBuffers", [
+    "prev", "acc",  # carried from one segment to the next: slip rates at the last step start; the run counters (ACC_*)
     "qa", "va", "za", "kq", "kv", "kz", "u", "info", "hit", "crossed",  # stages
     "q_s", "v_s", "z_s", "prev_s", "crossed_s", "kinked", "W_start",  # the step start, to redo it in substeps
     "rq", "rv", "rz", "ru", "rinfo"])  # a recorded sample's evaluation
@@ -199,7 +209,7 @@ StepBuffers = namedtuple("StepBuffers", [
 
 def step_buffers(nq: int, nv: int, nz: int) -> StepBuffers:
     """Work arrays of :func:`rk4_segment` for ``nq``/``nv`` coordinates and ``nz`` friction joints."""
-    return StepBuffers(qa=np.empty(nq), va=np.empty(nv), za=np.empty(nz), kq=np.empty((4, nq)), kv=np.empty((4, nv)),
+    return StepBuffers(prev=np.zeros(nz), acc=run_counters(), qa=np.empty(nq), va=np.empty(nv), za=np.empty(nz), kq=np.empty((4, nq)), kv=np.empty((4, nv)),
                        kz=np.empty((4, nz)), u=np.empty(nv), info=np.zeros(N_INFO), hit=np.empty(nz, np.int64),
                        crossed=np.zeros(nz, np.bool_), q_s=np.empty(nq), v_s=np.empty(nv), z_s=np.empty(nz),
                        prev_s=np.empty(nz), crossed_s=np.zeros(nz, np.bool_), kinked=np.zeros(1, np.bool_),
@@ -208,13 +218,15 @@ def step_buffers(nq: int, nv: int, nz: int) -> StepBuffers:
 
 
 @njit(cache=True, inline="always")
-def _rhs(m, w, x, inp, t, fopt, dx, u, info):
+def _rhs(m, w, x, inp, t, fric, motion, dx, u, info):
     """State derivative at ``t`` of the state ``x`` (:data:`State`) under the inputs ``inp``
-    (:data:`Inputs`; the applied force into ``u``) into ``dx``: q_dot, v_dot (with friction, loop
-    ``fopt``: :data:`FrictionOptions`, its ``info``), LuGre z_dot. Prescribed coordinates are set
-    in ``x`` to their path at ``t``, their accelerations imposed, and the forces that impose them
-    added to ``u``. False if the evaluation failed (Z not positive definite, or the prescribed
-    motion not met)."""
+    (:data:`Inputs`; the applied force into ``u``) into ``dx``: q_dot, v_dot (with the friction
+    loop ``fric``: :data:`FrictionOptions`, its ``info``), LuGre z_dot. ``motion``: the prescribed
+    coordinates (``inp.motion``), set in ``x`` to their path at ``t``, their accelerations
+    imposed, and the forces that impose them added to ``u``. ``fric`` or ``motion`` None: that
+    part is not compiled at all (Numba prunes the branch on a None argument), so a run without
+    friction or prescribed motion compiles only the articulated solve. False if the evaluation
+    failed (Z not positive definite, or the prescribed motion not met)."""
     sine = inp.sine
     u0, amp, om, ph = sine.u0, sine.amplitude, sine.omega, sine.phase
     for k in range(u.size):
@@ -223,20 +235,25 @@ def _rhs(m, w, x, inp, t, fopt, dx, u, info):
         table_eval(inp.table, t, 0, inp.u_table)
         for k in range(u.size):
             u[k] += inp.u_table[k]
-    mot = inp.motion
-    if mot.index.size > 0:
+    if motion is not None and motion.index.size > 0:
         table_eval(inp.path, t, 0, inp.p_value)
-        for k in range(mot.index.size):
+        for k in range(motion.index.size):
             x.q[inp.qidx[k]] = inp.p_value[k]
         table_eval(inp.path, t, 1, inp.p_value)
-        for k in range(mot.index.size):
-            x.v[mot.index[k]] = inp.p_value[k]
-        table_eval(inp.path, t, 2, mot.acc)
+        for k in range(motion.index.size):
+            x.v[motion.index[k]] = inp.p_value[k]
+        table_eval(inp.path, t, 2, motion.acc)
         coordinate_rates(m, x.q, x.v, dx.q)
-        prescribed_solve(m, w, x.q, x.v, u, x.z, fopt, mot, dx.v, info)  # status NOT_SPD or MOTION_NOT_MET if not
+        if fric is not None:  # status NOT_SPD or MOTION_NOT_MET if not
+            prescribed_solve(m, w, x.q, x.v, u, x.z, fric, motion, dx.v, info)
+        else:
+            prescribed_solve(m, w, x.q, x.v, u, x.z, FrictionOptions(OFF, 1e-12, 1), motion, dx.v, info)
     else:
         coordinate_rates(m, x.q, x.v, dx.q)
-        friction_solve(m, w, x.q, x.v, u, x.z, fopt, dx.v, info)
+        if fric is not None:
+            friction_solve(m, w, x.q, x.v, u, x.z, fric, dx.v, info)
+        elif not forward_solve(m, w, x.q, x.v, u, dx.v):
+            info[INFO_STATUS] = NOT_SPD
     zb, zd, v = x.z, dx.z, x.v
     for k in range(zb.size):
         zd[k] = lugre_rate(m.fr_par[k], v[m.fr_v[k]], zb[k]) if m.fr_law[k] == LUGRE else 0.0
@@ -244,14 +261,14 @@ def _rhs(m, w, x, inp, t, fopt, dx, u, info):
 
 
 @njit(cache=True, inline="always")
-def _record(m, w, x, inp, t, fopt, row, out, loss, buf):
+def _record(m, w, x, inp, t, fric, motion, row, out, buf):
     """Output row ``row`` of ``out`` (:data:`SampleBuffers`): the state ``x``, the input, the
-    friction outputs of an evaluation at it and the impulse loss ``loss`` (J) so far."""
+    friction outputs of an evaluation at it and the impulse loss (J) so far (``buf.acc``)."""
     u, info = buf.ru, buf.rinfo
     for k in range(info.size):
         info[k] = 0.0
-    _rhs(m, w, x, inp, t, fopt, State(buf.rq, buf.rv, buf.rz), u, info)
-    store_sample(m, w, x, u, info, loss, row, out)
+    _rhs(m, w, x, inp, t, fric, motion, State(buf.rq, buf.rv, buf.rz), u, info)
+    store_sample(m, w, x, u, info, buf.acc[ACC_IMPULSE_LOSS], row, out)
 
 
 @njit(cache=True, inline="always")
@@ -270,7 +287,7 @@ def store_sample(m, w, x, u, info, loss, row, out):
 
 
 @njit(cache=True, _nrt=False)
-def rk4_segment(m, w, x, prev, seg, inp, opts, out, acc, buf):
+def rk4_segment(m, w, x, seg, inp, opts, out, buf, fric, motion):
     """Classical RK4 over ``seg.nsteps`` steps from ``seg.t0`` (global step index ``seg.step0``;
     :data:`Segment`), advancing the state ``x`` (:data:`State`) in place, writing a sample into
     ``out`` (:data:`SampleBuffers`) after every global step that is a multiple of ``opts.every``,
@@ -278,10 +295,12 @@ def rk4_segment(m, w, x, prev, seg, inp, opts, out, acc, buf):
     initial state. ``inp``: the inputs (:data:`Inputs`); ``opts``:
     :data:`StepOptions`.
 
-    Friction (``opts.friction.mode``: friction.IMPLICIT / LAGGED / OFF) is solved at every
-    stage. At each step start, joints that are held, or whose slip rate changed sign during the
+    Friction (``fric``: :data:`FrictionOptions`, mode friction.IMPLICIT or LAGGED) is solved at
+    every stage; ``motion``: the prescribed coordinates (``inp.motion``). Either None (no friction
+    joints or friction off; no prescribed coordinates): that part is not compiled (:func:`_rhs`;
+    :func:`loop_options` gives both). At each step start, joints that are held, or whose slip rate changed sign during the
     last step, get their slip rate zeroed by an internal impulse (friction.stick_impulse). The run
-    counters ``acc`` (run_counters) gain: ``acc[ACC_IMPULSE_LOSS]`` the impulses' energy loss (J),
+    counters ``acc = buf.acc`` (run_counters) gain: ``acc[ACC_IMPULSE_LOSS]`` the impulses' energy loss (J),
     ``acc[ACC_NONCONVERGED]`` the evaluations whose friction loop did not converge,
     ``acc[ACC_MAX_ITER]``/``acc[ACC_MAX_RESIDUAL]`` the largest iteration count and residual,
     ``acc[ACC_EVALUATIONS]`` the evaluations, ``acc[ACC_REFINED_STEPS]`` the steps redone in
@@ -294,15 +313,14 @@ def rk4_segment(m, w, x, prev, seg, inp, opts, out, acc, buf):
     :func:`_kinks`.
     Returns ``(rows_written, steps_done, code, index)``: code 0 ok, 1 Z
     not positive definite, 2 non-finite coordinate ``index`` (q then v), 3 speed
-    ``index`` above ``opts.max_speed``, 4 the prescribed motion not met (prescribed.MOTION_NOT_MET). ``prev`` carries the friction joints' slip rates at the
+    ``index`` above ``opts.max_speed``, 4 the prescribed motion not met (prescribed.MOTION_NOT_MET). ``buf.prev`` carries the friction joints' slip rates at the
     last step start (for the zero-crossing test) from one segment to the next. ``buf``: the
     work arrays (:func:`step_buffers`); compiled without reference counting, nothing allocated.
     """
     q, v, zb = x.q, x.v, x.z
+    prev, acc = buf.prev, buf.acc
     t0, step0, nsteps, row0 = seg.t0, seg.step0, seg.nsteps, seg.row0
     dt, every, max_speed, kink_substeps = opts.dt, opts.every, opts.max_speed, opts.kink_substeps
-    fopt = opts.friction
-    fmode = fopt.mode
     nq = q.size
     nv = v.size
     nz = zb.size
@@ -317,7 +335,7 @@ def rk4_segment(m, w, x, prev, seg, inp, opts, out, acc, buf):
         info[k] = 0.0
     rows = 0
     if step0 == 0:  # the run's first segment records its initial state as sample 0
-        _record(m, w, x, inp, t0, fopt, row0, out, 0.0, buf)
+        _record(m, w, x, inp, t0, fric, motion, row0, out, buf)
         rows = 1
     for step in range(nsteps):
         t = (step0 + step) * dt  # from the global step index: a run's arithmetic does not depend on its chunks
@@ -346,10 +364,10 @@ def rk4_segment(m, w, x, prev, seg, inp, opts, out, acc, buf):
                     _axpy(qa, q, h, kq[s - 1])
                     _axpy(va, v, h, kv[s - 1])
                     _axpy(za, zb, h, kz[s - 1])
-                if not _rhs(m, w, xa, inp, ts + h, fopt, State(kq[s], kv[s], kz[s]), u, info):
+                if not _rhs(m, w, xa, inp, ts + h, fric, motion, State(kq[s], kv[s], kz[s]), u, info):
                     return rows, step, 1 if info[INFO_STATUS] == NOT_SPD else 4, -1
                 acc[ACC_EVALUATIONS] += 1.0
-                if s == 0 and fmode != OFF and nz > 0:
+                if fric is not None and s == 0:
                     if not impulse:  # held joints and joints that crossed zero: slip rate zeroed, stage redone
                         n = np.int64(0)  # typed from the start: a literal 0 would compile stick_impulse twice
                         for k in range(nz):
@@ -362,7 +380,7 @@ def rk4_segment(m, w, x, prev, seg, inp, opts, out, acc, buf):
                             acc[ACC_IMPULSE_LOSS] += stick_impulse(m, w, v, hit, n)
                             impulse = True
                             continue
-                    if fmode == LAGGED:
+                    if fric.mode == LAGGED:
                         for k in range(nz):
                             for c in range(6):
                                 w.fWprev[k, c] = w.fW[k, c]
@@ -403,18 +421,18 @@ def rk4_segment(m, w, x, prev, seg, inp, opts, out, acc, buf):
             if abs(v[k]) > max_speed:
                 return rows, step + 1, 3, k
         if (step0 + step + 1) % every == 0:
-            _record(m, w, x, inp, (step0 + step + 1) * dt, fopt, row0 + rows, out, acc[ACC_IMPULSE_LOSS], buf)
+            _record(m, w, x, inp, (step0 + step + 1) * dt, fric, motion, row0 + rows, out, buf)
             rows += 1
     return rows, nsteps, 0, -1
 
 
 @njit(cache=True)
-def rk4_feedback(m, w, x, prev, ctl, cycles, opts, out, acc, buf):
+def rk4_feedback(m, w, x, ctl, cycles, opts, out, buf, fric, motion):
     """Control cycles ``cycles.c0 .. cycles.c1-1`` (:data:`Cycles`) of the sampled feedback law
     ``ctl.law`` (feedback.py; ``ctl``: :data:`feedback.ControlLoop`) held over ``cycles.hold``
     RK4 steps each, all compiled: at each cycle the law's output ``ctl.u`` at the current state
-    (logged in ``ctl.u_log[c]``), then :func:`rk4_segment` (``x``, ``prev``, ``opts``, ``out``,
-    ``acc``, ``buf`` as there; the segment of cycle 0 also records sample 0). ``ctl.u_prev`` carries the last
+    (logged in ``ctl.u_log[c]``), then :func:`rk4_segment` (``x``, ``opts``, ``out``,
+    ``buf``, ``fric``, ``motion`` as there; the segment of cycle 0 also records sample 0). ``ctl.u_prev`` carries the last
     cycle's output; ``ctl.scratch``: (5, nv). Returns ``(rows_written, steps_done, code, index)``
     as rk4_segment, counting from cycle ``c0``."""
     q, v = x.q, x.v
@@ -432,15 +450,15 @@ def rk4_feedback(m, w, x, prev, ctl, cycles, opts, out, acc, buf):
         k = c * hold
         if k >= nsteps:
             break
-        if not feedback_force(m, w, ctl, c, q, v, opts.friction):
+        if not feedback_force(m, w, ctl, c, q, v, fric):
             return rows, done, 1, -1
         for r in range(nv):
             u_log[c, r] = u[r]
             u_prev[r] = u[r]
             zero[r] = 0.0
         n = min(hold, nsteps - k)
-        r, s_done, code, idx = rk4_segment(m, w, x, prev, Segment(k * dt, k, n, row0 + rows), inp, opts, out, acc,
-                                           buf)
+        r, s_done, code, idx = rk4_segment(m, w, x, Segment(k * dt, k, n, row0 + rows), inp, opts, out, buf, fric,
+                                           motion)
         rows += r
         done += s_done
         if code:
@@ -838,13 +856,13 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
     nf = m.fr_body.size
     nout = nsteps // every + 1
     out = sample_buffers(nout, robot.nq, robot.nv, nf)
-    acc = run_counters()
     opts = step_options(dt, every, max_speed, kink_substeps, friction_options(fmode, ftol, fmaxit))
     w = workspace(m)
     buf = step_buffers(robot.nq, robot.nv, nf)
+    acc = buf.acc
     q, v, zb = q0.copy(), v0.copy(), np.zeros(nf)
     x = State(q, v, zb)
-    prev = v[m.fr_v].copy()
+    buf.prev[:] = v[m.fr_v]
     zero = np.zeros(robot.nv)
     sine = isinstance(inputs, SineInput)
     # a controller (``control_dt``) is sampled every control cycle and held (ZOH); a plain
@@ -858,6 +876,7 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
 
     # the tables and the prescribed motion, built once (the motion's forces warm-start every evaluation)
     base = inputs_record(sine_table(zero, zero, zero, zero), robot.nv, table, path)
+    fric, motion = loop_options(opts, base, nf)
     law = inputs.feedback_law(hold * dt, -(-nsteps // hold)) if hasattr(inputs, "feedback_law") else None
     if law is not None:  # the whole loop compiled: the law at every cycle, then its RK4 steps
         wc = workspace(m)
@@ -874,7 +893,7 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
                 c1 = min(ncyc, c0 + chunks.size())
                 cycles = Cycles(int(c0), int(c1), int(hold), int(nsteps), int(rows))
                 chunks.start()
-                r, s_done, code, idx = rk4_feedback(m, w, x, prev, ctl, cycles, opts, out, acc, buf)
+                r, s_done, code, idx = rk4_feedback(m, w, x, ctl, cycles, opts, out, buf, fric, motion)
                 chunks.done(c1 - c0)
                 rows += r
                 step += s_done
@@ -904,8 +923,8 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
             if not sine:
                 u_prev = inp.sine.u0
             chunks.start()
-            r, s_done, code, idx = rk4_segment(m, w, x, prev, Segment(float(k * dt), int(k), int(n), int(rows)), inp,
-                                               opts, out, acc, buf)
+            r, s_done, code, idx = rk4_segment(m, w, x, Segment(float(k * dt), int(k), int(n), int(rows)), inp,
+                                               opts, out, buf, fric, motion)
             chunks.done(n)
             rows += r
             step = k + s_done

@@ -21,7 +21,7 @@ from flexspace.model.compiled import workspace
 from flexspace.simulation.assumptions import step_warning
 from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, Segment, State, _failure_message,
                                             _number, check_arguments,
-                                            inputs_record, rk4_segment, run_counters, sample_buffers, sine_table,
+                                            inputs_record, loop_options, rk4_segment, sample_buffers, sine_table,
                                             step_buffers, step_options)
 
 class Stepper:
@@ -49,14 +49,15 @@ class Stepper:
             raise ModelError(f"friction: must be one of {', '.join(modes)}, not {friction!r}")
         self.robot, self.dt = robot, float(dt)
         self._fopt = friction_options(modes[friction], friction_tol, int(friction_maxit))
+        self._nf = nf
         self._max_speed = float(max_speed)
         self._opts = {}  # per cycle length in steps: a sample at every cycle's end
         self._m, self._w = m, workspace(m)
         self._buf = step_buffers(robot.nq, robot.nv, nf)
         self._out = sample_buffers(2, robot.nq, robot.nv, nf)  # the first call also records the start
-        self._acc = run_counters()
+        self._acc = self._buf.acc
         self._x = State(q0.copy(), v0.copy(), np.zeros(nf))
-        self._prev = self._x.v[m.fr_v].copy()
+        self._buf.prev[:] = self._x.v[m.fr_v]
         zero = np.zeros(robot.nv)
         self._zero = zero
         self._base = inputs_record(sine_table(zero, zero, zero, zero), robot.nv)
@@ -110,8 +111,8 @@ class Stepper:
             opts = self._opts[n] = step_options(self.dt, n, self._max_speed, 1, self._fopt)
         # step0: 0 on the first call (the start is recorded too), else any multiple of n (a sample at the end)
         seg = Segment(float(self._step * self.dt), 0 if self._step == 0 else int(n), int(n), 0)
-        rows, done, code, idx = rk4_segment(self._m, self._w, self._x, self._prev, seg, inp, opts, self._out,
-                                            self._acc, self._buf)
+        rows, done, code, idx = rk4_segment(self._m, self._w, self._x, seg, inp, opts, self._out, self._buf,
+                                            *loop_options(opts, inp, self._nf))
         self._last = max(rows - 1, 0)
         self._step += done
         if code:
