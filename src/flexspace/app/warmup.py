@@ -55,13 +55,20 @@ def _controller(kind):
 
 
 def _prescribed():
-    from flexspace.robot import preset
+    from flexspace.robot import robot_from_dict
     from flexspace.simulation.integrate import simulate
     from flexspace.simulation.trajectory import RampToRate
 
-    r = preset("paper")
-    for friction in ("off", "implicit"):  # the hybrid solve, without and with the friction loop
-        simulate(r, 0.002, motion={"joint1": RampToRate(1.0, 0.01)}, dt=1e-3, friction=friction)
+    # a hub driven at a prescribed rate, carrying a beam (the spin-up benchmark's kind of run)
+    r = robot_from_dict({
+        "name": "hub-beam",
+        "bodies": [{"name": "hub", "type": "rigid", "mass": 1.0, "inertia": [1.0, 1.0, 1.0]},
+                   {"name": "arm", "type": "beam", "length": 2.0, "rhoA": 8.0, "EIy": 8000.0, "EIz": 8000.0,
+                    "modes_y": 1, "modes_z": 1}],
+        "joints": [{"name": "ground", "type": "fixed", "child": "hub"},
+                   {"name": "spin", "type": "revolute", "parent": "hub", "child": "arm", "axis": [0, 0, 1]}]})
+    simulate(r, 0.002, motion={"spin": RampToRate(1.0, 0.01)}, dt=1e-3)
+
 
 
 def _robot_calls():
@@ -97,7 +104,7 @@ JOBS = {
     "paper-controller": ("the RK4 loop with the paper's computed torque inside (paper 4.3)", _controller("paper")),
     "realisable": ("the RK4 loop with the realisable computed torque inside (paper 4.3)", _controller("realisable")),
     "pd": ("the RK4 loop with the joint PD inside, without friction", _controller("pd")),
-    "prescribed": ("the RK4 loop with a prescribed joint motion (the hybrid solve), without and with friction",
+    "prescribed": ("the RK4 loop with a prescribed joint motion (the hybrid solve), without friction",
                    _prescribed),
     "robot": ("the Robot calls (forward, friction, inverse dynamics, Z, diagnostics)", _robot_calls),
     "batch": ("the batched forward dynamics on Numba's threads (forward_dynamics_batch; the analyses use it)",
