@@ -240,7 +240,11 @@ def main():
     lines = ["# Performance", "", f"Measured {date.today()} on {platform.machine()} ({platform.processor() or 'cpu'}), "
              f"Python {platform.python_version()}, NumPy {np.__version__}, flexspace {flexspace.__version__}; "
              "`make bench` (benchmarks/run.py) rewrites this page. Times are the best of 5 repetitions; "
-             "flexspace is timed in a compiled loop (no Python per call), Pinocchio's `aba` from Python.", ""]
+             "flexspace is timed in a compiled loop (no Python per call), Pinocchio's `aba` from Python.", "",
+             "> **This host's noise.** The VM shares its two cores with other guests: Pinocchio's ABA from Python "
+             "has taken from 2.6 to 13.5 µs in runs of this page. Absolute times are not comparable between runs; "
+             "the ratios to a peer measured in the same run are, but they move too ((a) against ABA between 0.45 "
+             "and 0.97 in five runs, (d) between 2.1 and 3.0).", ""]
     print("compiling ...", flush=True)
     variants = [("(a) rigid links, rigid joints", paper_variant(False, False, False), False),
                 ("(b) + flexible joints", paper_variant(False, True, False), False),
