@@ -298,9 +298,10 @@ def rk4_segment(m, w, x, seg, inp, opts, out, buf, fric, motion):
     Friction (``fric``: :data:`FrictionOptions`, mode friction.IMPLICIT or LAGGED) is solved at
     every stage; ``motion``: the prescribed coordinates (``inp.motion``). Either None (no friction
     joints or friction off; no prescribed coordinates): that part is not compiled (:func:`_rhs`;
-    :func:`loop_options` gives both). At each step start, joints that are held, or whose slip rate changed sign during the
-    last step, get their slip rate zeroed by an internal impulse (friction.stick_impulse). The run
-    counters ``acc = buf.acc`` (run_counters) gain: ``acc[ACC_IMPULSE_LOSS]`` the impulses' energy loss (J),
+    :func:`loop_options` gives both). At each step start, joints that are held, or whose slip rate
+    changed sign during the last step, get their slip rate zeroed by an internal impulse
+    (friction.stick_impulse). The run counters ``acc = buf.acc`` (run_counters) gain:
+    ``acc[ACC_IMPULSE_LOSS]`` the impulses' energy loss (J),
     ``acc[ACC_NONCONVERGED]`` the evaluations whose friction loop did not converge,
     ``acc[ACC_MAX_ITER]``/``acc[ACC_MAX_RESIDUAL]`` the largest iteration count and residual,
     ``acc[ACC_EVALUATIONS]`` the evaluations, ``acc[ACC_REFINED_STEPS]`` the steps redone in
@@ -431,9 +432,9 @@ def rk4_feedback(m, w, x, ctl, cycles, opts, out, buf, fric, motion):
     """Control cycles ``cycles.c0 .. cycles.c1-1`` (:data:`Cycles`) of the sampled feedback law
     ``ctl.law`` (feedback.py; ``ctl``: :data:`feedback.ControlLoop`) held over ``cycles.hold``
     RK4 steps each, all compiled: at each cycle the law's output ``ctl.u`` at the current state
-    (logged in ``ctl.u_log[c]``), then :func:`rk4_segment` (``x``, ``opts``, ``out``,
-    ``buf``, ``fric``, ``motion`` as there; the segment of cycle 0 also records sample 0). ``ctl.u_prev`` carries the last
-    cycle's output; ``ctl.scratch``: (5, nv). Returns ``(rows_written, steps_done, code, index)``
+    (logged in ``ctl.u_log[c]``), then :func:`rk4_segment` (``x``, ``opts``, ``out``, ``buf``,
+    ``fric``, ``motion`` as there; the segment of cycle 0 also records sample 0). ``ctl.u_prev``
+    carries the last cycle's output; ``ctl.scratch``: (5, nv). Returns ``(rows_written, steps_done, code, index)``
     as rk4_segment, counting from cycle ``c0``."""
     q, v = x.q, x.v
     u, u_prev, u_log = ctl.u, ctl.u_prev, ctl.u_log
