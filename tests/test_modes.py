@@ -175,9 +175,12 @@ def test_demo_report_section(tmp_path):
     """The demo's "System modes" section (app/demo.py): both models' first eight flexible modes, and
     the sweep's figure and CSV written."""
     from flexspace.app.demo import _Report, _modes_section
+    from flexspace.io import scenario
 
+    sc = scenario.load_scenario("paper-4.1-verification")
+    paper, converged = (scenario.prepare(sc, v)[0] for v in sc.spec.variants)
     rep = _Report()
-    files = _modes_section(rep, tmp_path, lambda *a: None)
+    files = _modes_section(rep, tmp_path, lambda *a: None, paper, converged)
     assert {f.name for f in files} == {"modes-joint2.png", "modes-joint2.pdf", "modes-joint2.csv"}
     rows = [line for line in rep.lines if line.startswith("| ") and line[2].isdigit()]
     assert len(rows) == 8

@@ -197,7 +197,7 @@ def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: in
     rep.p("One self-contained HTML file per run, open in any browser, offline (docs/viewer.md): "
           f"[§4.1, the paper's model]({pages[0].name}), [§4.3, the paper's controller]({pages[1].name}) "
           "(link deflection drawn x 20; the page changes it).")
-    files += _modes_section(rep, out, log)
+    files += _modes_section(rep, out, log, r41.robot, rc41.robot)
     rep.h("Qualitative claims of §4")
     claims_section(rep, {"paper": ds41, "converged": dsc41}, seg, m42,
                    {"paper": datasets[("paper-4.3-tracking", "paper-controller")][1],
@@ -215,19 +215,12 @@ def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: in
     return out / "report.md"
 
 
-def _modes_section(rep, out, log) -> list:
-    """System modes of both models at the zero pose and, for the converged one, as joint 2 moves
-    (analysis/modes.py; docs/modes.md): a table in the report, a figure and a CSV."""
+def _modes_section(rep, out, log, paper, converged) -> list:
+    """System modes of the paper's and the converged model (the robots of paper-4.1's two variants)
+    at the zero pose and, for the converged one, as joint 2 moves (analysis/modes.py;
+    docs/modes.md): a table in the report, a figure and a CSV."""
     from flexspace.analysis.modes import mode_sweep, system_modes
-    from flexspace.model import preset_path, read_toml
-    from flexspace.model.overrides import apply_overrides
-    from flexspace.robot import preset, robot_from_dict
 
-    paper = preset("paper")
-    converged = robot_from_dict(apply_overrides(read_toml(preset_path("paper"))[0], {
-        "bodies.link1.basis": "interface", "bodies.link1.geometric_stiffening": True,
-        "bodies.link2.basis": "interface", "bodies.link2.geometric_stiffening": True}, "paper (converged)"),
-        "paper (converged)")
     mp, mc = system_modes(paper), system_modes(converged)
     n = 8
     rep.h("System modes (drives locked, zero pose)")

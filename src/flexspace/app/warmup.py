@@ -14,7 +14,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 
-def _simulate_friction():
+def _simulate():
     import numpy as np
 
     from flexspace.robot import preset
@@ -99,7 +99,7 @@ def _batch_calls():
 
 # name -> (what it compiles, the job)
 JOBS = {
-    "simulate": ("the RK4 loop without and with the friction loop (simulate)", _simulate_friction),
+    "simulate": ("the RK4 loop without and with the friction loop (simulate)", _simulate),
     "implicit": ("the generalized-alpha loop with the friction loop (simulate method='implicit')", _implicit),
     "paper-controller": ("the RK4 loop with the paper's computed torque inside (paper 4.3)", _controller("paper")),
     "realisable": ("the RK4 loop with the realisable computed torque inside (paper 4.3)", _controller("realisable")),
