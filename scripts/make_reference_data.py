@@ -35,17 +35,16 @@ Cases (``--only NAME`` runs one; default all):
   friction off, beam damping_ratio = 0, at full and 1/5 torques, samples every 0.01 s.
   Model and integrator: ``flexspace.app.crosscheck.segmented_reference`` (each flexible
   link n = 48 segments, hinges about z and y; classical RK4 at omega_max dt = 2, i.e.
-  dt = 1.6e-5 s, below RK4's stability limit 2.83). DURATION REDUCED to 0.3 s (not the
-  paper's 2 s): on the shared 2-core machine one RK4 step of the n = 48 chain cost ~5 ms
-  of CPU (4 ABA of 210 dof), 2 s = 125 000 steps. Convergence over the first 0.06 s of the
-  full torques: n = 48 vs 96 (dt 4e-6 s) and omega_max dt = 2 vs 1. Rigid links:
+  dt = 1.6e-5 s, below RK4's stability limit 2.83), the paper's 2 s. Convergence: n = 48
+  vs 64 over the 2 s (max 0.0012 deg) and n = 48 vs 96 and omega_max dt = 2 vs 1 over the first
+  0.2 s, full torques. Rigid links:
   ``crosscheck.rigid_reference`` (RK4, dt 5e-4 s, checked against dt 1e-3 s). (A Radau
   integration with the exact ABA Jacobian was tried and dropped: the step torques excite
   the chain's stiff hinge modes and the error control then resolves them: slower than
   RK4.) -> tests/data/paper41_segmented.npz
 
 Run time on the shared 2-core machine (load ~7 from other jobs): spinup 893 s, frequencies
-9 s, paper41 284 s (three worker processes; 2 s of §4.1 would be ~25 min);
+9 s, paper41 about 15 min (three worker processes; the n = 64 run over 2 s is the longest, 6 min alone);
 the measured convergence is printed and stored in each file (see tests/data/README.md).
 
     PYTHONPATH=src .venv/bin/python scripts/make_reference_data.py [--only NAME]
@@ -362,16 +361,19 @@ def case_paper41(args):
 
     from flexspace.app import crosscheck as cc
 
-    n, n2, courant = 48, 96, 2.0
+    n, n2, n3, courant = 48, 96, 64, 2.0
     t0 = time.perf_counter()
     jobs = {"full": (n, 1.0, PAPER_T, courant), "fifth": (n, 0.2, PAPER_T, courant),
-            "full_n96": (n2, 1.0, PAPER_T_CHECK, courant), "full_c1": (n, 1.0, PAPER_T_CHECK, 1.0)}
+            "full_n96": (n2, 1.0, PAPER_T_CHECK, courant), "full_c1": (n, 1.0, PAPER_T_CHECK, 1.0),
+            "full_n64": (n3, 1.0, PAPER_T, courant)}
     with Pool(3) as pool:
         res = dict(zip(jobs, pool.map(_paper_job, list(jobs.values()))))
     k = len(res["full_n96"]["t"])
     full = res["full"]
     conv_n = np.degrees(np.abs(full["theta"][:k] - res["full_n96"]["theta"]).max())
     conv_dt = np.degrees(np.abs(full["theta"][:k] - res["full_c1"]["theta"]).max())
+    conv_n64 = np.degrees(np.abs(full["theta"] - res["full_n64"]["theta"]).max(axis=0))
+    print(f"paper41: n = {n} vs {n3} over {PAPER_T} s, per joint (deg): {conv_n64.round(5)}")
     print(f"paper41: n = {n} vs {n2} over {PAPER_T_CHECK} s: max joint-angle difference {conv_n:.2e} deg; "
           f"omega_max dt = {courant} vs 1.0: {conv_dt:.2e} deg; per joint n: "
           f"{np.degrees(np.abs(full['theta'][:k] - res['full_n96']['theta']).max(axis=0)).round(5)}")
@@ -387,7 +389,8 @@ def case_paper41(args):
         rig[name] = (R1, np.degrees(np.abs(R1["joint_angles"] - R2["joint_angles"]).max()))
     out = dict(t=full["t"], t_end=PAPER_T, n=n, n_check=n2, t_check=PAPER_T_CHECK, courant=courant, dt=full["dt"],
                torques=TORQUES_41, conv_n_deg=conv_n, conv_dt_deg=conv_dt, conv_n_bound_deg=0.05,
-               conv_dt_bound_deg=0.01, theta_full_n96=res["full_n96"]["theta"])
+               conv_dt_bound_deg=0.01, theta_full_n96=res["full_n96"]["theta"],
+               n_check_2s=n3, theta_full_n64=res["full_n64"]["theta"], conv_n64_deg=conv_n64)
     for name in ("full", "fifth"):
         r, (R1, drig) = res[name], rig[name]
         assert np.allclose(R1["t"], r["t"])

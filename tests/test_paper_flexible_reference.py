@@ -29,8 +29,9 @@ TORQUES = np.array([100.0, 100.0, 100.0, 1.0, 1.0, 0.1])
 T_COMPARE = 2.0
 # Issue 16's targets, not met with 1 normal mode per plane (3 shapes): 0.15 deg at full torques
 # (joints 2-4; 1.1 % of the flexible effect), and 12.6 % of the flexible effect at 1/5 of the torques.
-# It is modal truncation: over the first 1.5 s at full torques the worst joint is off by 0.150 / 0.123 /
-# 0.074 deg with 1 / 2 / 3 normal modes per plane (test_the_error_falls_with_the_modes).
+# It is modal truncation: over the 2 s at full torques the worst joint is off by 0.151 / 0.123 / 0.073 /
+# 0.039 / 0.0086 deg with 1 / 2 / 3 / 5 / 8 normal modes per plane (docs/flexible-links.md); both
+# floors are met from 5 (test_the_model_converges_to_the_chain).
 NOT_MET = pytest.mark.xfail(strict=True, reason="issue 16: the converged paper model misses the chain by "
                                                 "0.15 deg (full) and 12.6 % of the flexible effect (1/5)")
 K = int(round(T_COMPARE / 0.01)) + 1
@@ -93,3 +94,12 @@ def test_the_error_falls_with_the_modes(converged):
     three = worst_error_deg(run(paper_variant(modes=3), 1.0, t_end=1.5))
     assert three <= 0.6 * one, (one, three)
     assert three <= 0.08, three
+
+
+def test_the_model_converges_to_the_chain():
+    """With 8 normal modes per plane every joint is within 0.0086 deg of the chain over the 2 s
+    (12 modes: 0.0047, the chain's own size: n = 64 differs from n = 48 by 0.0012 deg). Before the
+    section rotation and the curvature of the inextensible axis were kept (docs/theory.md §1) the
+    error stopped at 0.062 deg (joint 2) from 5 modes on."""
+    err = np.degrees(np.abs(run(paper_variant(modes=8), 1.0, dt=5e-5) - REF["theta_full"][:K]).max(axis=0))
+    assert err.max() <= 0.01, f"per joint {np.round(err, 4)} deg"

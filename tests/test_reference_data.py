@@ -92,3 +92,8 @@ def test_paper41_segmented():
     assert np.isclose(d["conv_n_deg"], np.degrees(np.abs(d["theta_full"][:k] - d["theta_full_n96"]).max()))
     assert d["conv_n_deg"] <= d["conv_n_bound_deg"]
     assert d["conv_dt_deg"] <= d["conv_dt_bound_deg"]
+    # over the whole 2 s: n = 64 against the stored n = 48 (test_paper_flexible_reference's 0.01 deg
+    # bound needs the chain within a few thousandths of a degree of its limit)
+    assert d["theta_full_n64"].shape == d["theta_full"].shape and d["n_check_2s"] == 64
+    assert np.allclose(d["conv_n64_deg"], np.degrees(np.abs(d["theta_full"] - d["theta_full_n64"]).max(axis=0)))
+    assert d["conv_n64_deg"].max() <= 0.002

@@ -9,9 +9,10 @@ on the tangent space of q (the speeds' coordinates: a free base's orientation en
 vector, not its quaternion). ``Z`` is the system mass matrix (the robot's own, eq. 96). K holds the
 links' modal stiffness and the Spong joints' springs (plus the load stiffness of gravity and constant
 loads when the robot has them); C holds modal and joint damping. Both are taken from the robot's own
-bias forces: at ``v = 0`` without gravity and loads those are linear in q (``K_a a`` and ``k theta+``),
-and quadratic in v everywhere, so the central differences used here are exact to round-off (the step
-is large; the rest is cancelled). With gravity or loads K is a central difference with a small step
+bias forces: at ``v = 0`` without gravity and loads those are linear in q (``K_a a`` and ``k theta+``)
+or, on stiffened beams, cubic in their modal coordinates (the curvature's quartic energy), and
+quadratic in v everywhere, so the differences used here are exact to round-off (the step is large;
+the rest is cancelled; a cubic coordinate takes a Richardson pair of central differences). With gravity or loads K is a central difference with a small step
 (about 1e-8 relative), and the pose is in general not an equilibrium: the modes are then those of the
 frozen linearisation, and :attr:`SystemModes.notes` says so.
 
@@ -154,11 +155,22 @@ def stiffness_damping(robot: Robot, q) -> tuple[np.ndarray, np.ndarray, bool]:
         return -robot.inverse_dynamics(qq, vv, v0)
 
     b0 = bias(q, v0) if exact else None
+    cubic = np.zeros(nv, bool)  # modal speeds of beams with the curvature's quartic energy
+    for i in range(len(robot.bodies)):
+        if m.nEc[i]:
+            a0 = int(m.vstart[i] + m.nj[i])
+            cubic[a0:a0 + int(m.ns[i])] = True
+
+    def central(kind, h):
+        return (bias(retract(q, kind, -h), v0) - bias(retract(q, kind, h), v0)) / (2 * h)
+
     for k, kind in enumerate(tangent_map(robot)):
-        if exact:  # linear in q: the one-sided difference is exact too
+        if exact and cubic[k]:  # a cubic polynomial along the line: D(h) = K + c h^2, Richardson is exact
+            K[:, k] = (4.0 * central(kind, h_q) - central(kind, 2 * h_q)) / 3.0
+        elif exact:  # linear in q: the one-sided difference is exact too
             K[:, k] = (b0 - bias(retract(q, kind, h_q), v0)) / h_q
         else:
-            K[:, k] = (bias(retract(q, kind, -h_q), v0) - bias(retract(q, kind, h_q), v0)) / (2 * h_q)
+            K[:, k] = central(kind, h_q)
         e = np.zeros(nv)
         e[k] = 1.0  # quadratic in v: the central difference is exact for any step
         C[:, k] = (bias(q, -e) - bias(q, e)) / 2.0

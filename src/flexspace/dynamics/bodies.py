@@ -83,7 +83,8 @@ def rigid_body_terms(m, w, i, AI):
 @internal
 def flexible_body_terms(m, w, i, a, ad):
     """``M_i`` (eq. 29), inertia bias ``f_i^w`` (eq. 30) and applied force (eq. 32: gravity,
-    modal elastic and damping forces ``-(K_a a + C_a a_dot)``) of a flexible body, from the
+    modal elastic and damping forces ``-(K_a a + C_a a_dot)``, with stiffening the curvature's quartic
+    term ``-dV_4/da``) of a flexible body, from the
     modal invariants, into ``w.Mw[i]``, ``w.bw[i]``, ``w.fw[i]`` (absolute frame).
 
     ``a``/``ad``: modal coordinates and rates (m, m/s). In the body frame, with
@@ -274,6 +275,19 @@ def flexible_body_terms(m, w, i, a, ad):
         for c in range(s):
             acc -= m.Ka[i, b, c] * a[c] + m.Ca[i, b, c] * ad[c]
         fw[6 + b] = acc
+    # the curvature's quartic energy V_4 = 1/2 sum_r (a^T Ec_r a)^2: force -2 sum_r (a^T Ec_r a) Ec_r a
+    Ea = w.RS[0]
+    for r in range(m.nEc[i]):
+        E = m.Ec[i, r]
+        ce = 0.0
+        for b in range(s):
+            x = 0.0
+            for c in range(s):
+                x += E[b, c] * a[c]
+            Ea[b] = x
+            ce += a[b] * x
+        for b in range(s):
+            fw[6 + b] -= 2.0 * ce * Ea[b]
 
 
 @internal

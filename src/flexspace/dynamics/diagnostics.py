@@ -55,6 +55,12 @@ def energies(m, w, q, v):
         for b in range(s):
             for c in range(s):
                 em += 0.5 * a[b] * m.Ka[i, b, c] * a[c]
+        for r in range(m.nEc[i]):  # the curvature's quartic energy (geometric stiffening)
+            ce = 0.0
+            for b in range(s):
+                for c in range(s):
+                    ce += a[b] * m.Ec[i, r, b, c] * a[c]
+            em += 0.5 * ce * ce
         S = np.array(first_moment(m, i, a))
         eg -= dot3(m.gravity, m.mass[i] * w.r[i] + mv(w.A[i], S))
     return ke, ej, em, eg

@@ -21,7 +21,7 @@ from numba import njit
 
 from flexspace.dynamics.jit import internal
 from flexspace.model.compiled import FREE, REVOLUTE
-from flexspace.dynamics.rotations import (add3, axis_angle_into, copy3x3, cross3, expmap_into, left_jacobian_into, left_jacobian_rate3,
+from flexspace.dynamics.rotations import (add3, axis_angle_into, copy3x3, cross3, dot3, expmap_into, left_jacobian_into, left_jacobian_rate3,
                         matvec3, mm3_into, mmt3_into, modal3, modal3_rows, put3, quat_rate_into, quat_to_matrix_into, scale3, sub3,
                         vec3)
 
@@ -102,16 +102,60 @@ def forward_kinematics(m, w, q, v):
                 put3(PhiQ[c], 0, matvec3(w.A[j], (m.q_phi[i, 0, c] - ga, m.q_phi[i, 1, c], m.q_phi[i, 2, c])))
             rhoQb = (rhoQb[0] + fs, rhoQb[1], rhoQb[2])
             psiQ = modal3(m.q_psi[i], aj, sp)
-            expmap_into(psiQ, R[0])
-            mm3_into(R[0], m.q_rot[i], R[1])
-            left_jacobian_into(psiQ, R[0])
-            mm3_into(w.A[j], R[0], R[2])  # A_j J_l(psi^Q)
-            for c in range(sp):
-                put3(EQ[c], 0, matvec3(R[2], m.q_psi[i][:, c]))  # A_j E^Q
+            if m.geo[j]:
+                # the section of an inextensible, torsionally rigid axis (geometric stiffening):
+                # C^Q = exp(psi_p) Rx(tau) with psi_p = psi_l (1 + |psi_l|^2 / 6) (it turns by asin of the
+                # slope psi_l = Psi^Q a) and the twist tau = 1/2 a^T H a (zero twist strain): the parallel-
+                # transported frame to fourth order. Relative angular velocity (frame j)
+                # J_l(psi_p) psi_p_dot + tau_dot c_x, c_x = exp(psi_p) e_x.
+                pl = psiQ
+                pld = modal3(m.q_psi[i], adj, sp)
+                f3 = 1.0 + dot3(pl, pl) / 6.0
+                pp = dot3(pl, pld)
+                psiQ = scale3(f3, pl)
+                psid = add3(scale3(f3, pld), scale3(pp / 3.0, pl))
+                # psi_p_dd less its a_dd part
+                psinl = add3(scale3(2.0 * pp / 3.0, pld), scale3(dot3(pld, pld) / 3.0, pl))
+                expmap_into(psiQ, R[0])
+                cx = (R[0, 0, 0], R[0, 1, 0], R[0, 2, 0])
+                left_jacobian_into(psiQ, R[2])
+                tw, twd, twdd = 0.0, 0.0, 0.0
+                for c in range(sp):
+                    ha = 0.0
+                    hd = 0.0
+                    for e in range(sp):
+                        ha += m.q_H[i, c, e] * aj[e]
+                        hd += m.q_H[i, c, e] * adj[e]
+                    tw += 0.5 * aj[c] * ha
+                    twd += adj[c] * ha
+                    twdd += adj[c] * hd
+                    col = vec3(m.q_psi[i][:, c])
+                    dcol = add3(scale3(f3, col), scale3(dot3(pl, col) / 3.0, pl))  # d psi_p / d a_c
+                    put3(EQ[c], 0, add3(matvec3(R[2], dcol), scale3(ha, cx)))  # E^Q, frame j
+                wp = matvec3(R[2], psid)
+                qbias = add3(add3(left_jacobian_rate3(psiQ, psid), matvec3(R[2], psinl)),
+                             add3(scale3(twd, cross3(wp, cx)), scale3(twdd, cx)))
+                ct, st = np.cos(tw), np.sin(tw)
+                for r in range(3):  # R[3] = exp(psi_p) Rx(tau)
+                    R[3, r, 0] = R[0, r, 0]
+                    R[3, r, 1] = ct * R[0, r, 1] + st * R[0, r, 2]
+                    R[3, r, 2] = -st * R[0, r, 1] + ct * R[0, r, 2]
+                mm3_into(R[3], m.q_rot[i], R[1])
+                for c in range(sp):
+                    put3(EQ[c], 0, matvec3(w.A[j], vec3(EQ[c])))  # A_j E^Q
+            else:
+                expmap_into(psiQ, R[0])
+                mm3_into(R[0], m.q_rot[i], R[1])
+                left_jacobian_into(psiQ, R[0])
+                qbias = left_jacobian_rate3(psiQ, modal3(m.q_psi[i], adj, sp))  # (d/dt J_l) psi_dot, frame j
+                mm3_into(w.A[j], R[0], R[2])  # A_j J_l(psi^Q)
+                for c in range(sp):
+                    put3(EQ[c], 0, matvec3(R[2], m.q_psi[i][:, c]))  # A_j E^Q
             CQ = R[1]
         else:
             rhoQb = vec3(m.q_pos[i])
             psiQ = (0.0, 0.0, 0.0)
+            qbias = (0.0, 0.0, 0.0)
             CQ = m.q_rot[i]
         if j >= 0:
             mm3_into(w.A[j], CQ, R[3])
@@ -200,7 +244,7 @@ def forward_kinematics(m, w, q, v):
         b1 = sub3(cross3(wj, cross3(wj, rhoQ)), cross3(wi, cross3(wi, rhoP)))
         if sp > 0:
             EQad = modal3_rows(EQ, adj, sp)
-            b2 = add3(b2, add3(cross3(wj, EQad), matvec3(w.A[j], left_jacobian_rate3(psiQ, modal3(m.q_psi[i], adj, sp)))))
+            b2 = add3(b2, add3(cross3(wj, EQad), matvec3(w.A[j], qbias)))
             if m.jtype[i] == REVOLUTE:
                 b2 = add3(b2, scale3(v[vs], cross3(EQad, n)))  # omega_F = omega_j + A_j E^Q a_dot_j
             b1 = add3(b1, scale3(2.0, cross3(wj, modal3_rows(PhiQ, adj, sp))))

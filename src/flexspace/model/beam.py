@@ -146,6 +146,38 @@ def axis_shapes(length, modes_y, modes_z, x):
     return Phi, Psi
 
 
+def plane_shapes(length, modes_y, modes_z, x, basis=None):
+    """Per bending plane that has shapes, ``(plane, columns, phi, dphi, d2phi)`` at the positions ``x``
+    (m; each array (count, len(x))), in the column order of :func:`axis_shapes`: the clamped-free
+    modes, or the final shapes of ``basis`` (an :class:`InterfaceBasis`)."""
+    x = np.atleast_1d(np.asarray(x, float))
+    out, col = [], 0
+    for plane, count in (("y", modes_y), ("z", modes_z)):
+        if basis is not None:
+            b = basis.planes.get(plane)
+            if b is None:
+                continue
+            p, dp, d2p = b.shapes(x)
+        else:
+            if count == 0:
+                continue
+            _, p, dp, d2p = mode_shapes(length, count, x)
+        out.append((plane, slice(col, col + p.shape[0]), p, dp, d2p))
+        col += p.shape[0]
+    return out
+
+
+def slope_shapes(planes, s: int, n: int):
+    """The rotational shapes ``Psi`` and their derivatives ``Psi'`` along x (n x 3 x s) from
+    :func:`plane_shapes` (x-y plane: ``psi_z = w_y'``; x-z plane: ``psi_y = -w_z'``)."""
+    Psi, dPsi = np.zeros((n, 3, s)), np.zeros((n, 3, s))
+    for plane, cols, _, dp, d2p in planes:
+        row, sign = (2, 1.0) if plane == "y" else (1, -1.0)
+        Psi[:, row, cols] = sign * dp.T
+        dPsi[:, row, cols] = sign * d2p.T
+    return Psi, dPsi
+
+
 def beam_marker(length, modes_y, modes_z, x):
     """Position (m), Phi (3 x s) and Psi (3 x s) of the beam's neutral axis at ``x``."""
     Phi, Psi = axis_shapes(length, modes_y, modes_z, [x])

@@ -38,6 +38,7 @@ class Marker:
     psi: np.ndarray
     rot: np.ndarray = field(default_factory=lambda: np.eye(3))
     G: np.ndarray | None = None  # slope gram G(x) (s x s, 1/m): axial foreshortening -1/2 a^T G a; None: none
+    H: np.ndarray | None = None  # twist form (s x s, 1/m^2): the section's twist 1/2 a^T H a; None: none
 
 
 @dataclass
@@ -85,8 +86,11 @@ class PhysicalBody:
 
                 def axis(xi):
                     return beam_modes.axis_shapes(self.length, b.modes_y, b.modes_z, xi)
-            G = inv.slope_gram_at(lambda xi: axis(xi)[1], x) if self.geo is not None else None
-            return Marker(pos, phi, psi, G=G)
+            if self.geo is None:
+                return Marker(pos, phi, psi)
+            G = inv.slope_gram_at(lambda xi: axis(xi)[1], x)
+            H = inv.twist_form(lambda xi: beam_slopes(self, xi), x, s)
+            return Marker(pos, phi, psi, G=G, H=H)
         if self.kind == "modal":
             nd = self.nodes
             if isinstance(at, str):
@@ -105,6 +109,14 @@ class PhysicalBody:
         if isinstance(at, str):
             raise ModelError(f"{where}: '{at}' names no point of {self.kind} body '{self.name}'; give [x, y, z]")
         return Marker(np.asarray(at, float), zero, zero.copy())
+
+
+def beam_slopes(body: PhysicalBody, x):
+    """``Psi`` and ``Psi'`` (n x 3 x s) of a beam body's axis at the positions ``x`` (m)."""
+    b = body.beam
+    x = np.atleast_1d(np.asarray(x, float))
+    planes = beam_modes.plane_shapes(body.length, b.modes_y, b.modes_z, x, body.shapes)
+    return beam_modes.slope_shapes(planes, body.n_modes, x.size)
 
 
 def _rpy(deg) -> np.ndarray:
@@ -167,7 +179,11 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=(
             else:
                 def axis(xi):
                     return beam_modes.axis_shapes(spec.length, spec.modes_y, spec.modes_z, xi)
-            geo = inv.beam_geometric_stiffening(m, pos, Psi, spec.length, axis, GN_POINTS)
+            # the curvature's quartic energy on the beam's own quadrature (node masses rhoA w at x)
+            xq, wq = pos[:, 0], m / spec.rhoA
+            planes = beam_modes.plane_shapes(spec.length, spec.modes_y, spec.modes_z, xq, shapes)
+            Ec = inv.curvature_quartic(planes, {"y": spec.EIz, "z": spec.EIy}, wq, len(labels))
+            geo = inv.beam_geometric_stiffening(m, pos, Psi, spec.length, axis, GN_POINTS, Ec=Ec)
         return PhysicalBody(spec.name, "beam", I, K, C, labels, length=spec.length, beam=spec,
                             frequencies=freq, mode_roots=roots, shapes=shapes, geo=geo)
     if isinstance(spec, ModalBody):
@@ -449,9 +465,12 @@ def compile_arrays(tree: list[TreeBody], gravity, loads) -> tuple[ModelArrays, l
     a = {k: pad(s) for k, s in dict(
         axis=(3,), q_pos=(3,), q_rot=(3, 3), q_phi=(3, S), q_psi=(3, S), p_pos=(3,), p_rot=(3, 3),
         p_phi=(3, S), p_psi=(3, S), S0=(3,), S1=(3, S), I0=(3, 3), P=(S, 3, 3), Q=(S, S, 3, 3),
-        Sr0=(3, S), Sr1=(S, 3, S), JPsi=(3, S), Me=(S, S), Gm=(S, S), Gx=(S, S), Gn=(GN_POINTS, S, S), Pn=(GN_POINTS, 3, S), q_G=(S, S),
+        Sr0=(3, S), Sr1=(S, 3, S), JPsi=(3, S), Me=(S, S), Gm=(S, S), Gx=(S, S), Gn=(GN_POINTS, S, S), Pn=(GN_POINTS, 3, S), q_G=(S, S), q_H=(S, S),
         Ka=(S, S),
         Ca=(S, S), out_rot=(3, 3)).items()}
+    # the curvature's quartic factors, padded to the largest count R of any body
+    n_ec = np.array([t.body.geo.Ec.shape[0] if t.body.geo is not None else 0 for t in tree], np.int64)
+    Ec = np.zeros((nb, int(n_ec.max(initial=0)), S, S))
     mass = np.zeros(nb)
     geo = np.zeros(nb, np.int64)
     jk = np.zeros(nb)
@@ -466,6 +485,8 @@ def compile_arrays(tree: list[TreeBody], gravity, loads) -> tuple[ModelArrays, l
         a["q_psi"][i, :, :sp] = t.q_marker.psi
         if t.q_marker.G is not None:
             a["q_G"][i, :sp, :sp] = t.q_marker.G
+        if t.q_marker.H is not None:
+            a["q_H"][i, :sp, :sp] = t.q_marker.H
         a["p_pos"][i] = t.p_marker.pos
         a["p_rot"][i] = t.p_marker.rot
         a["p_phi"][i, :, :s] = t.p_marker.phi
@@ -486,6 +507,7 @@ def compile_arrays(tree: list[TreeBody], gravity, loads) -> tuple[ModelArrays, l
             a["Gx"][i, :s, :s] = t.body.geo.Gx
             a["Gn"][i, :, :s, :s] = t.body.geo.Gn
             a["Pn"][i, :, :, :s] = t.body.geo.Pn
+            Ec[i, :n_ec[i], :s, :s] = t.body.geo.Ec
             geo[i] = 1
         a["Ka"][i, :s, :s] = t.body.K
         a["Ca"][i, :s, :s] = t.body.C
@@ -531,6 +553,6 @@ def compile_arrays(tree: list[TreeBody], gravity, loads) -> tuple[ModelArrays, l
     arrays = ModelArrays(
         fr_body=fr_body, fr_v=fr_v, fr_law=fr_law, fr_par=fr_par, fr_of_body=fr_of_body,
         parent=parent, jtype=jtype, nj=nj, ns=ns, vstart=vstart, qstart=qstart, nv=nv, nq=nq,
-        mass=mass, geo=geo, jk=jk, jc=jc, gravity=np.asarray(gravity, float), load_body=lb, load_pos=lpos,
+        mass=mass, geo=geo, Ec=Ec, nEc=n_ec, jk=jk, jc=jc, gravity=np.asarray(gravity, float), load_body=lb, load_pos=lpos,
         load_phi=lphi, load_psi=lpsi, load_force=lf, load_torque=lt, **a)
     return arrays, qlab, vlab

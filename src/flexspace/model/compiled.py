@@ -26,16 +26,18 @@ ModelArrays = namedtuple(
         "parent", "jtype", "axis", "nj", "ns", "vstart", "qstart", "nv", "nq",
         # joint frame on the parent (marker Q): position, orientation, mode shapes
         "q_pos", "q_rot", "q_phi", "q_psi",
-        # its axial foreshortening -1/2 a^T q_G a along the inboard body's x (geometric stiffening; zero without)
-        "q_G",
+        # its axial foreshortening -1/2 a^T q_G a along the inboard body's x and the section's twist
+        # 1/2 a^T q_H a about it (geometric stiffening; zero without)
+        "q_G", "q_H",
         # attachment on the child (marker P)
         "p_pos", "p_rot", "p_phi", "p_psi",
         # inertia invariants (see model/invariants.py)
         "mass", "S0", "S1", "I0", "P", "Q", "Sr0", "Sr1", "JPsi", "Me",
         # foreshortening invariants (geometric stiffening, invariants.GeometricStiffening; zero without):
         # Gm, Gx (s x s), the scaled slope grams Gn (GN_POINTS x s x s) and shapes Pn (GN_POINTS x 3 x s)
-        # at Gauss points, a per-body flag geo (1: on)
-        "Gm", "Gx", "Gn", "Pn", "geo",
+        # at Gauss points, a per-body flag geo (1: on); the curvature's quartic strain energy
+        # 1/2 sum_r (a^T Ec_r a)^2 over the body's nEc factors
+        "Gm", "Gx", "Gn", "Pn", "geo", "Ec", "nEc",
         # elastic and damping terms: modal K_a, C_a; joint spring on the joint coordinate
         "Ka", "Ca", "jk", "jc",
         # environment and constant loads (absolute frame), each at a body marker
@@ -119,9 +121,9 @@ def workspace(m: ModelArrays) -> Workspace:
 # flat arena below. pack() checks each array against it.
 MODEL_SPEC = dict(
     parent="i1", jtype="i1", axis="f2", nj="i1", ns="i1", vstart="i1", qstart="i1", nv="i0", nq="i0",
-    q_pos="f2", q_rot="f3", q_phi="f3", q_psi="f3", q_G="f3", p_pos="f2", p_rot="f3", p_phi="f3", p_psi="f3",
+    q_pos="f2", q_rot="f3", q_phi="f3", q_psi="f3", q_G="f3", q_H="f3", p_pos="f2", p_rot="f3", p_phi="f3", p_psi="f3",
     mass="f1", S0="f2", S1="f3", I0="f3", P="f4", Q="f5", Sr0="f3", Sr1="f4", JPsi="f3", Me="f3",
-    Gm="f3", Gx="f3", Gn="f4", Pn="f4", geo="i1", Ka="f3", Ca="f3", jk="f1", jc="f1",
+    Gm="f3", Gx="f3", Gn="f4", Pn="f4", geo="i1", Ec="f4", nEc="i1", Ka="f3", Ca="f3", jk="f1", jc="f1",
     gravity="f1", load_body="i1", load_pos="f2", load_phi="f3", load_psi="f3", load_force="f2", load_torque="f2",
     out_rot="f3", fr_body="i1", fr_v="i1", fr_law="i1", fr_par="f2", fr_of_body="i1",
 )

@@ -115,13 +115,17 @@ class GeometricStiffening:
 
     whose sum ``sum_q (Gn_q a)(Gn_q a)^T`` is the modal mass of the axial motion ``-e_x (G a)^T a_dot``:
     with it the translational-modal block of the mass matrix is the exact node sum, positive
-    semi-definite at any deflection.
+    semi-definite at any deflection, and
+
+    Ec: the factors of the curvature's quartic strain energy (:func:`curvature_quartic`, sqrt(J) / m^2,
+        R x s x s): ``V_4 = 1/2 sum_r (a^T Ec_r a)^2``.
     """
 
     Gm: np.ndarray
     Gx: np.ndarray
     Gn: np.ndarray
     Pn: np.ndarray
+    Ec: np.ndarray
 
 
 def slope_gram(Psi) -> np.ndarray:
@@ -131,7 +135,58 @@ def slope_gram(Psi) -> np.ndarray:
     return np.einsum("kib,kic->kbc", Psi[:, 1:, :], Psi[:, 1:, :])
 
 
-def beam_geometric_stiffening(mass, pos, Psi, length: float, shapes_at, points: int = 16) -> GeometricStiffening:
+def curvature_quartic(planes, ei: dict, w, s: int, rtol: float = 1e-9) -> np.ndarray:
+    """The quartic strain energy of the inextensible axis' curvature, as factors ``E_r`` (R x s x s).
+
+    An axis point at arc length ``x`` turns by ``theta = asin(w')``, so the curvature is
+    ``theta' = w'' / sqrt(1 - w'^2) = w'' (1 + w'^2 / 2 + ...)`` and the strain energy
+    ``1/2 int EI theta'^2 = 1/2 int EI w''^2 + V_4`` with, in both planes,
+    ``V_4 = 1/2 int (sqrt(EI_z) w_y' w_y'' + sqrt(EI_y) w_z' w_z'')^2 dx`` (exact to fourth order in a
+    for bending in one plane and for EI_y = EI_z; otherwise the coupling of the planes is approximate, to
+    the order of the section's twist, which a torsionally rigid axis does not resolve; docs/theory.md §1).
+    ``planes``: :func:`beam.plane_shapes` at the quadrature points (weights ``w``, m); ``ei``: the bending
+    stiffness of each plane, ``{"y": EI_z, "z": EI_y}`` (N m^2). With ``D_q = sum_p sqrt(EI_p)
+    sym(phi_p' phi_p''^T)`` at point q, ``V_4 = 1/2 sum_q w_q (a^T D_q a)^2``, whose Gram matrix over the
+    points is factored by an SVD: ``V_4 = 1/2 sum_r (a^T E_r a)^2``, singular values below ``rtol`` times
+    the largest dropped."""
+    w = np.asarray(w, float)
+    n = w.size
+    D = np.zeros((n, s, s))
+    for plane, cols, _, dp, d2p in planes:
+        blk = np.sqrt(ei[plane]) * np.einsum("aq,bq->qab", dp, d2p)
+        D[:, cols, cols] += 0.5 * (blk + blk.transpose(0, 2, 1))
+    V = np.sqrt(w)[:, None] * D.reshape(n, s * s)
+    if s == 0 or not np.any(V):
+        return np.zeros((0, s, s))
+    _, sv, Wt = np.linalg.svd(V, full_matrices=False)
+    keep = sv > rtol * sv[0]
+    E = (sv[keep, None] * Wt[keep]).reshape(-1, s, s)
+    return 0.5 * (E + E.transpose(0, 2, 1))
+
+
+def twist_form(slopes_at, x: float, s: int, segments: int = 16, order: int = 16) -> np.ndarray:
+    """``H`` (s x s, 1/m^2): the twist of the section at ``x`` of a torsionally rigid axis,
+    ``psi_x = 1/2 a^T H a`` (rad).
+
+    A section frame ``exp(skew(psi))`` whose rotation vector follows the slopes (``psi_y = -w_z'``,
+    ``psi_z = w_y'``) has the twist rate ``kappa_x = psi_x' - 1/2 (psi_y psi_z' - psi_z psi_y') + O(a^3)``;
+    zero twist strain needs ``psi_x = 1/2 int_0^x (psi_y psi_z' - psi_z psi_y') dxi``: the holonomy of
+    bending in two planes (zero when both planes bend in one shape). ``slopes_at(xi)``: ``Psi`` and
+    ``Psi'`` (n x 3 x s) at the positions xi (:func:`beam.slope_shapes`); composite Gauss-Legendre
+    quadrature."""
+    if x <= 0.0:
+        return np.zeros((s, s))
+    g, wq = np.polynomial.legendre.leggauss(order)
+    h = x / segments
+    pts = ((np.arange(segments)[:, None] + 0.5 * (g[None, :] + 1.0)) * h).ravel()
+    wts = np.tile(0.5 * h * wq, segments)
+    Psi, dPsi = slopes_at(pts)
+    N = np.einsum("k,kb,kc->bc", wts, Psi[:, 1], dPsi[:, 2]) - np.einsum("k,kb,kc->bc", wts, Psi[:, 2], dPsi[:, 1])
+    return 0.5 * (N + N.T)
+
+
+def beam_geometric_stiffening(mass, pos, Psi, length: float, shapes_at, points: int = 16,
+                              Ec=None) -> GeometricStiffening:
     """``Gm``, ``Gx`` and ``Gn`` of a uniform beam from its quadrature nodes (masses ``rho A w_k`` at
     ``x_k``, the node rotational shapes ``Psi``; ``psi_at(x)``: the rotational shapes at positions x):
     the outboard mass and moment are exact for a uniform beam, ``n_1 = rho A (L - x)``,
@@ -145,8 +200,10 @@ def beam_geometric_stiffening(mass, pos, Psi, length: float, shapes_at, points: 
     xg, wg = 0.5 * length * (xg + 1.0), 0.5 * length * wg
     Gn = np.stack([np.sqrt(rho_a * wq) * slope_gram_at(lambda xi: shapes_at(xi)[1], xq) for xq, wq in zip(xg, wg)])
     Pn = np.sqrt(rho_a * wg)[:, None, None] * shapes_at(xg)[0]
+    s = g.shape[1]
     return GeometricStiffening(Gm=np.einsum("k,kbc->bc", m * (length - x), g),
-                               Gx=np.einsum("k,kbc->bc", m * 0.5 * (length**2 - x**2), g), Gn=Gn, Pn=Pn)
+                               Gx=np.einsum("k,kbc->bc", m * 0.5 * (length**2 - x**2), g), Gn=Gn, Pn=Pn,
+                               Ec=np.zeros((0, s, s)) if Ec is None else np.asarray(Ec, float))
 
 
 def slope_gram_at(psi_at, x: float, segments: int = 16, order: int = 16) -> np.ndarray:
