@@ -66,11 +66,15 @@ def _loop_friction(m, w, q, v, u, zb, out, info, n, cold):
         fr.friction_solve(m, w, q, v, u, zb, fr.FrictionOptions(fr.IMPLICIT, 1e-12, 50), out, info)
 
 
-def paper_variant(links_flexible, joints_flexible, friction):
+def paper_variant(links_flexible, joints_flexible, friction, new_file_beams=False):
+    """The paper preset with links, joints and friction on or off; ``new_file_beams``: its beams as a new
+    robot file has them (interface basis, geometric stiffening) instead of the paper's formulation."""
     d = copy.deepcopy(tomllib.loads(preset_path("paper").read_text()))
     for b in d["bodies"]:
         if b["type"] == "beam" and not links_flexible:
             b["modes_y"] = b["modes_z"] = 0
+        if b["type"] == "beam" and new_file_beams:
+            b.update(basis="interface", geometric_stiffening=True)
     for j in d["joints"]:
         for ax in j.get("axes", [j] if j["type"] == "revolute" else []):
             if not joints_flexible:
@@ -275,6 +279,9 @@ def main():
         mj = mj_a if first in ("(a)", "(d)") else mj_b if first == "(b)" else None
         rows.append((label, robot.nv, t, ref, mj, tc))
         print(label, robot.nv, f"{t:.2f} us, through a call {tc:.2f} us", flush=True)
+    beams = paper_variant(True, True, False, new_file_beams=True)  # issue 16's cost bound: 1.5 x (c)
+    t_beams = us_per_eval(beams)
+    print(f"(c) with interface shapes and stiffening {beams.nv} {t_beams:.2f} us", flush=True)
     lines += ["## Forward dynamics of the paper robot", "",
               "| variant | nv | flexspace (µs) | through a call (µs) | Pinocchio ABA (µs) | ratio | "
               "MuJoCo mj_forward (µs) | ratio |", "|---|---|---|---|---|---|---|---|"]
@@ -286,6 +293,10 @@ def main():
         lines.append(f"| {label} | {nv} | {t:.2f} | {tc:.2f} | {cell(t, ref)} | {cell(t, mj)} |")
     lines.append(f"| (d) from zero torques (cold) | {rows[3][1]} | {t_cold:.2f} | {t_cold:.2f} | "
                  f"{cell(t_cold, rows[3][3])} | {cell(t_cold, rows[3][4])} |")
+    lines += ["", f"(c) with its beams as a new robot file has them (the interface basis: 1 normal mode and the tip's "
+              f"force and moment shapes per plane; geometric stiffening with the section rotation and the curvature "
+              f"term, theory.md §1), nv = {beams.nv}: {t_beams:.2f} µs, {t_beams / rows[2][2]:.2f} × (c) in this run "
+              f"(issue 16's bound: 1.5 ×)."]
     lines += ["", "Peers on the rigid equivalents (links rigid; rotors merged into the links for (a), on their own "
               "revolutes with a spring for (b)); (d) is compared with (a)'s model, as the target states. Both peers "
               "are called from Python, so their figures include the binding overhead (about 1 µs for MuJoCo, "

@@ -174,7 +174,7 @@ def spin_up(robot, omega, t_end=30.0, dt=2.5e-3):
     return res, theta, y_rot
 
 
-# (cantilever, 3, 10): 1.10 % measured; a light hub on this beam makes Z ill-conditioned (cond 1e5), where
+# (cantilever, 3, 10): 0.62 % measured; a light hub on this beam makes Z ill-conditioned (cond 1e5), where
 # the prescribed motion's Newton once stalled above its tolerance and the run stopped at 6.4 s
 SPIN_CASES = [(basis, modes, omega) for basis, modes in (("cantilever", 2), ("interface", 1))
               for omega in (4.0, 6.0, 10.0)] + [("cantilever", 3, 10.0)]
@@ -182,9 +182,9 @@ SPIN_CASES = [(basis, modes, omega) for basis, modes in (("cantilever", 2), ("in
 
 @pytest.mark.parametrize("basis,modes,omega", [
     pytest.param(*c, marks=pytest.mark.xfail(strict=True, reason=(
-        "issue 16: 2.28 % of the peak (measured); with a free tip the interface basis is the first mode "
+        "issue 16: 2.24 % of the peak (measured); with a free tip the interface basis is the first mode "
         "plus the static tip-force and tip-moment shapes, which span the second bending shape less well "
-        "than a second mode (2 cantilever modes: 1.63 %)"))) if c == ("interface", 1, 10.0) else c
+        "than a second mode (2 cantilever modes: 1.58 %)"))) if c == ("interface", 1, 10.0) else c
     for c in SPIN_CASES])
 def test_spin_up_beam_matches_the_segmented_chain(basis, modes, omega):
     """Kane's spin-up manoeuvre: with stiffening, the tip deflection stays within 2 % of the peak of

@@ -1,13 +1,16 @@
 """The paper robot (§4.1 inputs) against a converged segmented-beam chain built in Pinocchio
-(tests/data/paper41_segmented.npz: n = 48 segments per flexible link; n = 96 differs by
-1.2e-4 deg). Beam damping off, friction off, as in the reference.
+(tests/data/paper41_segmented.npz: n = 48 segments per flexible link; n = 64 differs by at most
+0.0012 deg over the 2 s, n = 96 by 1.5e-4 deg over the first 0.2 s). Beam damping off, friction
+off, as in the reference.
 
 Issue 16's targets, which the converged model does not meet yet (the two tests are strict xfails
 with the measured misses, NOT_MET below):
 - with geometric stiffening and the interface basis at 1 normal mode per plane (3 shapes per
-  plane), every joint angle within 0.05 deg of the chain at every sample of the first 1.5 s
-  (T_COMPARE below), at full torques;
+  plane), every joint angle within 0.05 deg of the chain at every sample of the 2 s (T_COMPARE
+  below), at full torques;
 - at 1/5 of the torques, within 3 % of the flexible effect (|flexible - rigid| of the chain).
+Both are met from 5 normal modes per plane, and with more the model converges to the chain
+(test_the_model_converges_to_the_chain).
 - The paper's own model (1 cantilever mode, no stiffening) is far off: it is kept as the
   preset to reproduce the paper, not because it is right.
 """
