@@ -11,7 +11,9 @@ with ``y_i = [q_i, a_i]``. The joint sits at marker ``Q_i`` of ``B_j`` and marke
 flexible too (its tip modes move the joint: the third block column of ``T_ij``), and the
 body-frame origin need not be the mass centre. The rotation of a connection frame due
 to deformation is ``exp(skew(Psi a))`` with angular velocity ``J_l(Psi a) Psi a_dot``
-(rotations.py), so eq. (41)'s ``Psi^P`` becomes ``E^P = J_l Psi^P`` here.
+(rotations.py), so eq. (41)'s ``Psi^P`` becomes ``E^P = J_l Psi^P`` here. On a beam with geometric
+stiffening a child's frame is the bent section instead, ``exp(skew(psi_p)) Rx(tau)`` (asin of the slope,
+no twist; docs/theory.md §1, "Section rotation at a joint").
 """
 
 from __future__ import annotations
