@@ -24,15 +24,15 @@ from flexspace.model.build import beam_slopes
 L, RHOA, EIY, EIZ = 2.0, 6.0, 5000.0, 3000.0
 
 
-def arm(stiffening=True, modes=2):
-    """A fixed hub, a beam bending in both planes (unequal EI), a rigid body on a joint at its tip."""
+def arm(stiffening=True, modes=2, at="tip"):
+    """A fixed hub, a beam bending in both planes (unequal EI), a rigid body on a joint at ``at``."""
     d = {"bodies": [{"name": "hub", "type": "rigid", "mass": 1.0, "inertia": [1, 1, 1]},
                     {"name": "beam", "type": "beam", "length": L, "rhoA": RHOA, "EIy": EIY, "EIz": EIZ,
                      "modes_y": modes, "modes_z": modes, "geometric_stiffening": stiffening},
                     {"name": "tip", "type": "rigid", "mass": 2.0, "inertia": [0.1, 0.1, 0.1]}],
          "joints": [{"name": "ground", "type": "fixed", "child": "hub"},
                     {"name": "root", "type": "fixed", "parent": "hub", "child": "beam"},
-                    {"name": "wrist", "type": "revolute", "parent": "beam", "child": "tip", "at": "tip",
+                    {"name": "wrist", "type": "revolute", "parent": "beam", "child": "tip", "at": at,
                      "axis": [0, 1, 0]}]}
     return flexspace.robot_from_dict(d)
 
@@ -46,10 +46,10 @@ def beam_state(robot, a):
     return q, tree[i].body
 
 
-def transported_section(body, a, n=8000):
-    """The section frame at the tip: the root frame carried along the deformed axis by the minimal
+def transported_section(body, a, x_end=L, n=8000):
+    """The section frame at ``x_end``: the root frame carried along the deformed axis by the minimal
     rotation between successive tangents (trapezoid-free: exact for the sampled tangents)."""
-    x = np.linspace(0.0, L, n + 1)
+    x = np.linspace(0.0, x_end, n + 1)
     Psi, _ = beam_slopes(body, x)
     wy, wz = Psi[:, 2] @ a, -(Psi[:, 1] @ a)
     T = np.stack([np.sqrt(1.0 - wy**2 - wz**2), wy, wz], axis=1)
@@ -70,9 +70,12 @@ def direction(robot, rng):
     return a / np.linalg.norm(psi)  # unit tip slope
 
 
-@pytest.mark.parametrize("stiffening,order", [(True, 4), (False, 2)])
-def test_child_frame_is_the_parallel_transported_section(stiffening, order):
-    robot = arm(stiffening)
+@pytest.mark.parametrize("stiffening,order,at", [(True, 4, "tip"), (False, 2, "tip"), (True, 4, [1.3, 0.0, 0.0])])
+def test_child_frame_is_the_parallel_transported_section(stiffening, order, at):
+    """At the tip and at an interior attachment (an interface point inside the span, where the
+    interface shapes' curvature jumps)."""
+    robot = arm(stiffening, at=at)
+    x_end = L if at == "tip" else at[0]
     a1 = direction(robot, np.random.default_rng(3))
     errs = []
     for slope in (0.025, 0.05, 0.1):
@@ -80,7 +83,7 @@ def test_child_frame_is_the_parallel_transported_section(stiffening, order):
         poses = robot.body_poses(q)
         names = [t.name for t in robot.description.tree]
         A_tip = poses["A"][names.index("tip")] if isinstance(poses, dict) else poses[1][names.index("tip")]
-        R = transported_section(body, slope * a1)
+        R = transported_section(body, slope * a1, x_end)
         errs.append(np.linalg.norm(Rotation.from_matrix(R.T @ A_tip).as_rotvec()))
     rates = np.log2(np.array(errs[1:]) / np.array(errs[:-1]))
     # the error falls as the slope to the power ``order`` (twist omitted: 2; twist and asin kept: 4)

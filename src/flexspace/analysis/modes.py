@@ -12,7 +12,8 @@ loads when the robot has them); C holds modal and joint damping. Both are taken 
 bias forces: at ``v = 0`` without gravity and loads those are linear in q (``K_a a`` and ``k theta+``)
 or, on stiffened beams, cubic in their modal coordinates (the curvature's quartic energy), and
 quadratic in v everywhere, so the differences used here are exact to round-off (the step is large;
-the rest is cancelled; a cubic coordinate takes a Richardson pair of central differences). With gravity or loads K is a central difference with a small step
+the rest is cancelled; a cubic coordinate takes a Richardson pair of central differences). With
+gravity or loads K is a central difference with a small step
 (about 1e-8 relative), and the pose is in general not an equilibrium: the modes are then those of the
 frozen linearisation, and :attr:`SystemModes.notes` says so.
 

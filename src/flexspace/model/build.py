@@ -89,7 +89,9 @@ class PhysicalBody:
             if self.geo is None:
                 return Marker(pos, phi, psi)
             G = inv.slope_gram_at(lambda xi: axis(xi)[1], x)
-            H = inv.twist_form(lambda xi: beam_slopes(self, xi), x, s)
+            kinks = [] if self.shapes is None else [pt for pb in self.shapes.planes.values() if pb is not None
+                                                    for pt in pb.points]
+            H = inv.twist_form(lambda xi: beam_slopes(self, xi), x, s, breaks=kinks)
             return Marker(pos, phi, psi, G=G, H=H)
         if self.kind == "modal":
             nd = self.nodes

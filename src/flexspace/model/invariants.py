@@ -164,7 +164,7 @@ def curvature_quartic(planes, ei: dict, w, s: int, rtol: float = 1e-9) -> np.nda
     return 0.5 * (E + E.transpose(0, 2, 1))
 
 
-def twist_form(slopes_at, x: float, s: int, segments: int = 16, order: int = 16) -> np.ndarray:
+def twist_form(slopes_at, x: float, s: int, breaks=(), segments: int = 16, order: int = 16) -> np.ndarray:
     """``H`` (s x s, 1/m^2): the twist of the section at ``x`` of a torsionally rigid axis,
     ``psi_x = 1/2 a^T H a`` (rad).
 
@@ -173,13 +173,15 @@ def twist_form(slopes_at, x: float, s: int, segments: int = 16, order: int = 16)
     zero twist strain needs ``psi_x = 1/2 int_0^x (psi_y psi_z' - psi_z psi_y') dxi``: the holonomy of
     bending in two planes (zero when both planes bend in one shape). ``slopes_at(xi)``: ``Psi`` and
     ``Psi'`` (n x 3 x s) at the positions xi (:func:`beam.slope_shapes`); composite Gauss-Legendre
-    quadrature."""
+    quadrature whose segment ends include ``breaks`` (m: where the shapes' curvature jumps, the interior
+    interface points), so piecewise polynomial shapes are integrated exactly."""
     if x <= 0.0:
         return np.zeros((s, s))
     g, wq = np.polynomial.legendre.leggauss(order)
-    h = x / segments
-    pts = ((np.arange(segments)[:, None] + 0.5 * (g[None, :] + 1.0)) * h).ravel()
-    wts = np.tile(0.5 * h * wq, segments)
+    ends = np.unique(np.r_[np.linspace(0.0, x, segments + 1), [b for b in breaks if 0.0 < b < x]])
+    a, b = ends[:-1, None], ends[1:, None]
+    pts = (a + 0.5 * (g[None, :] + 1.0) * (b - a)).ravel()
+    wts = (0.5 * (b - a) * wq[None, :]).ravel()
     Psi, dPsi = slopes_at(pts)
     N = np.einsum("k,kb,kc->bc", wts, Psi[:, 1], dPsi[:, 2]) - np.einsum("k,kb,kc->bc", wts, Psi[:, 2], dPsi[:, 1])
     return 0.5 * (N + N.T)
