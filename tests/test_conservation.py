@@ -210,3 +210,27 @@ def test_adaptive_solvers_agree_with_rk4_and_report_blow_ups(robot):
                              friction="off")
     assert bad.status == "failed" and "exceeded the blow-up limit at t = " in bad.message
     assert 0 < bad.t_reached < 1.0 and bad.t.size >= 1
+
+
+def test_bent_sections_keep_energy_and_momentum():
+    """The interface basis with two normal modes per plane, stiffened: the child joints' frames twist
+    and turn by asin of the slope, and the strain energy has the curvature's quartic term (theory.md §1),
+    all exercised by a free run from a bent, moving state (tip deflections of several per cent). The
+    section-frame terms in beta must be the exact derivatives of the frame for the energy to stay."""
+    robot = undamped_paper(basis="interface", modes_y=2, modes_z=2, geometric_stiffening=True)
+    rng = np.random.default_rng(11)
+    q0, v0 = _initial_state(robot, rng)
+    for lab in robot.q_labels:
+        if lab.startswith(("link1.", "link2.")):
+            q0[robot.q_index(lab)] = rng.normal() * (0.05 if "mode_" in lab else 0.005)
+    # the interface quasi-modes are stiff: over 0.5 s RK4's own energy drift is 4.2e-7 at dt = 2.5e-5 and
+    # 1.3e-8 at 1.25e-5, its momentum drift 2.9e-8 / 1.8e-9 / 1.1e-10 at 2.5e-5 / 1.25e-5 / 6.25e-6 (4th
+    # and 5th order: the integrator's, not the model's)
+    res = flexspace.simulate(robot, 0.3, q0, v0, dt=6.25e-6, sample_dt=0.01, friction="off")
+    assert res.ok, res.message
+    E = np.array([robot.energy(q, v)["total"] for q, v in zip(res.q, res.v)])
+    assert np.abs(E - E[0]).max() / abs(E[0]) <= ENERGY_DRIFT_TOL, np.abs(E - E[0]).max() / abs(E[0])
+    P = np.array([np.concatenate(robot.momentum(q, v)) for q, v in zip(res.q, res.v)])
+    sp, sh = _momentum_scale(robot, res)
+    assert np.abs(P[:, :3] - P[0, :3]).max() <= MOMENTUM_TOL * sp
+    assert np.abs(P[:, 3:] - P[0, 3:]).max() <= MOMENTUM_TOL * sh
