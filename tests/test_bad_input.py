@@ -219,7 +219,7 @@ def small_scenario() -> dict:
     return {"name": "s", "robot": "arm.toml", "duration": 0.02,
             "overrides": {"joints.hub.damping": 0.5},
             "initial": {"q": {"hub.motor_deg": 2.0}, "v": {"hub.motor": 0.1}},
-            "inputs": {"type": "constant", "joint_torques": [0.5], "frequency_hz": 1.0, "phase_deg": 0.0},
+            "inputs": {"type": "sine", "joint_torques": [0.5], "frequency_hz": 1.0, "phase_deg": 0.0},
             "integrator": {"method": "rk4", "dt": 1e-3, "sample_dt": 2e-3, "friction": "auto",
                            "kink_substeps": 1},
             "variants": [{"name": "a"}, {"name": "b", "joints": "rigid", "overrides": {"joints.hub.friction.mu": 0.2}}]}
@@ -283,6 +283,9 @@ def test_timing_is_run_as_asked_or_refused_naming_the_key(duration, dt, sample_d
     ("t,hub\n0,0\n", "at least two rows"),
     ("t,hub,x\n0,0,0\n1,1,1\n", "needs columns t, then 1 joint torques"),
     ("t,hub\n0,abc\n1,1\n", "not a CSV of numbers"),
+    ("", "has no rows of numbers"),  # was numpy's "input contained no data" warning and a misleading column count
+    ("t,hub\n", "has no rows of numbers"),
+    ("t,hub\n0,1e20\n1,1\n", "beyond the magnitude"),
 ])
 def test_bad_torque_tables_are_rejected_naming_the_row(table, rule, files, tmp_path):
     (tmp_path / "arm.toml").write_text((files / "arm.toml").read_text())
@@ -633,6 +636,25 @@ CORPUS = [
                                                                      free_robot()["joints"][1]]}, "r.toml"),
      "r.toml: joints[0].at: a free joint has no 'at'"),
     (lambda: flexspace.load_robot("missing/robot.toml"), "missing/robot.toml: file not found"),
+    # text or numbers where numbers or booleans go: once coerced silently ("0.5" -> 0.5, 1 -> true, "yes" -> true)
+    (robot_case(("bodies", 1, "mass"), "0.5"), "r.toml: bodies[1].mass: Input should be a valid number, not the text '0.5'"),
+    (robot_case(("bodies", 1, "com"), ["0", "0", "0"]), "r.toml: bodies[1].com: Input should be a valid number"),
+    (robot_case(("bodies", 0, "modes_y"), "2"), "r.toml: bodies[0].modes_y: Input should be a valid number"),
+    (robot_case(("joints", 0, "flexible"), 1), "r.toml: joints[0].flexible: Input should be true or false, not the number 1"),
+    (robot_case(("bodies", 0, "geometric_stiffening"), "yes"), "bodies[0].geometric_stiffening: Input should be true or false"),
+    (robot_case(("joints", 0, "friction", "use_preload"), "false"), "joints[0].friction.use_preload: Input should be true or false"),
+    # empty names (coordinate labels '.mode_y1', a cross named '')
+    (robot_case(("joints", 0, "name"), ""), "r.toml: joints[0].name: String should have at least 1 character"),
+    (lambda: flexspace.robot_from_dict(mutate(mutate(mutate(small_robot(), ("bodies", 1, "name"), ""),
+                                                     ("joints", 1, "child"), ""), ("loads", 0, "body"), ""), "r.toml"),
+     "r.toml: bodies[1].name: String should have at least 1 character"),
+    # two coordinates with one label: a rigid joint named like the flexible joint's motor coordinate
+    (lambda: flexspace.robot_from_dict(mutate(mutate(mutate(small_robot(), ("joints", 1, "type"), "revolute"),
+                                                     ("joints", 1, "axis"), [0.0, 0.0, 1.0]),
+                                              ("joints", 1, "name"), "hub.motor"), "r.toml"),
+     "r.toml: coordinate label 'hub.motor' of joint 'hub.motor' is also a coordinate of joint 'hub'"),
+    (lambda: flexspace.robot_from_dict(mutate(free_robot(), ("joints", 1, "name"), "base.x"), "r.toml"),
+     "r.toml: coordinate label 'base.x'"),
     (lambda: flexspace.preset("nope.toml"), "nope.toml: robot file not found"),
 ]
 
@@ -706,3 +728,235 @@ def test_cli_ctrl_c_saves_an_interrupted_result_and_exits_130(files, tmp_path):
     assert last.startswith("flexspace: ") and "interrupted at t = " in last and "Traceback" not in err
     ds = flexspace.load_result(tmp_path / "o" / "s-main.nc")
     assert ds.attrs["status"] == "interrupted" and ds.time.size >= 1
+
+
+# ---------------------------------------------------------------------------------- issue 17: the next round
+def _modal_arrays():
+    n, s = 3, 2
+    rng = np.random.default_rng(0)
+    a = {"positions": np.array([[0.0, 0, 0], [0.5, 0, 0], [1.0, 0, 0]]), "masses": np.ones(n),
+         "Phi": rng.normal(size=(n, 3, s)) * 0.1, "Psi": rng.normal(size=(n, 3, s)) * 0.1, "K": np.diag([100.0, 400.0])}
+    a["Phi"][0] = 0.0
+    a["Psi"][0] = 0.0
+    return a
+
+
+@pytest.mark.parametrize("change,body,rule", [
+    (dict(inertia=np.tile(np.eye(3) * 1e-3, (3, 1, 1))), {}, "unknown array(s) 'inertia'"),  # typo of 'inertias'
+    (dict(K=np.diag([100.0, 400.0]) + 1j), {}, "array 'K' is not real numbers (dtype complex128)"),
+    (dict(K=np.eye(2, dtype=bool)), {}, "array 'K' is not real numbers (dtype bool)"),
+    (dict(K=np.diag([1e20, 400.0])), {}, "array 'K' has 1e+20, beyond the magnitude"),
+    (dict(node_names=np.array([["a"], ["b"], ["c"]])), {}, "'node_names' has shape (3, 1), expected (3,)"),
+    (dict(node_names=np.array(["", "b", "c"])), {}, "'node_names' has an empty name"),
+    (dict(C=np.eye(2) * 0.1), {"damping_ratio": 0.02}, "damping_ratio: the data file gives 'C' as well"),
+])
+def test_modal_data_that_would_be_misread_is_rejected(change, body, rule, tmp_path):
+    np.savez(tmp_path / "panel.npz", **{**_modal_arrays(), **change})
+    robot = {"name": "m", "bodies": [{"name": "hub", "type": "rigid", "mass": 10.0, "inertia": [1, 1, 1]},
+                                     {"name": "panel", "type": "modal", "data": "panel.npz", **body}],
+             "joints": [{"name": "fix", "type": "fixed", "child": "hub"},
+                        {"name": "j", "type": "revolute", "parent": "hub", "child": "panel", "axis": [0, 0, 1]}]}
+    with pytest.raises(ModelError) as e:
+        flexspace.robot_from_dict(robot, "m.toml", base_dir=tmp_path)
+    line = clear(e.value, "m.toml: bodies[1] ('panel')")
+    assert rule in line, line
+
+
+@pytest.mark.parametrize("content,rule", [
+    (None, "is not an .npz file (a single NumPy array (.npy))"),  # np.save'd: was "does not support the context manager"
+    (b"name = 'x'\n", "is not an .npz file (not a zip archive)"),  # text: was "This file contains pickled (object) data"
+    ("dir", "is a directory, not an .npz file"),
+])
+def test_modal_data_file_that_is_not_an_npz_is_named_so(content, rule, tmp_path):
+    f = tmp_path / "panel.npz"
+    if content is None:
+        with open(f, "wb") as fh:
+            np.save(fh, np.ones(3))
+    elif content == "dir":
+        f.mkdir()
+    else:
+        f.write_bytes(content)
+    robot = {"name": "m", "bodies": [{"name": "p", "type": "modal", "data": "panel.npz"}],
+             "joints": [{"name": "f", "type": "fixed", "child": "p"}]}
+    with pytest.raises(ModelError) as e:
+        flexspace.robot_from_dict(robot, "m.toml", base_dir=tmp_path)
+    assert rule in clear(e.value, "m.toml: bodies[0] ('p').data: ")
+
+
+def _scenario_error(data, d):
+    with pytest.raises(ModelError) as e:
+        sc = scenario.scenario_from_dict(data, "s.toml", "", d)
+        for v in sc.spec.variants or [None]:
+            scenario.prepare(sc, v)
+    return clear(e.value, "s.toml")
+
+
+def _sc(**top):
+    d = small_scenario()
+    d["variants"] = [{"name": "a"}]
+    d.update(top)
+    return d
+
+
+RAMP = {"coordinate": "hub.motor", "type": "ramp", "rate": 1.0, "t_ramp": 0.01}
+
+
+@pytest.mark.parametrize("make,rule", [
+    # keys that were silently not read
+    (lambda: _sc(inputs={"type": "none", "joint_torques": [1.0]}), "inputs: 'joint_torques' is not used by inputs of type 'none'"),
+    (lambda: _sc(inputs={"type": "constant", "joint_torques": [1.0], "frequency_hz": 2.0}),
+     "inputs: 'frequency_hz' is not used by inputs of type 'constant'"),
+    (lambda: _sc(inputs={"type": "constant", "joint_torques": [1.0], "base_force": [1.0, 0.0, 0.0]}),
+     "inputs.base_force: the robot has no free base"),
+    (lambda: _sc(integrator={"method": "rk4", "dt": 1e-3, "sample_dt": 2e-3, "rho_inf": 0.5}),
+     "integrator.rho_inf: not used by method 'rk4'"),
+    (lambda: _sc(integrator={"method": "implicit", "dt": 1e-3, "sample_dt": 2e-3, "kink_substeps": 2}),
+     "integrator.kink_substeps: not used by method 'implicit'"),
+    (lambda: _sc(integrator={"method": "DOP853", "sample_dt": 2e-3, "kink_substeps": 2}),
+     "integrator.kink_substeps: not used by method 'DOP853'"),
+    (lambda: _sc(variants=[{"name": "a", "controller": {"type": "pd"}}]), "variants[0].controller: the scenario's inputs"),
+    (lambda: _sc(motion=[{**RAMP, "goal": 3.0}]), "motion[0]: 'goal' is not used by a motion of type 'ramp'"),
+    (lambda: _sc(inputs={"type": "controller", "controller": {"type": "paper", "kp": 1.0},
+                         "trajectory": {"duration": 0.01, "targets": [0.1]}}),
+     "inputs.controller: 'kp' is not used by the 'paper' controller"),
+    (lambda: _sc(overrides="x"), "s.toml: overrides: Input should be a table, not the text 'x'"),
+    # found by `check` and before any run, no longer only when the run starts
+    (lambda: _sc(motion=[{**RAMP, "coordinate": "nope"}]), "motion[0].coordinate: 'nope' is not a coordinate"),
+    (lambda: _sc(motion=[RAMP, RAMP]), "motion[1].coordinate: 'hub.motor' is prescribed twice"),
+    (lambda: _sc(motion=[RAMP], integrator={"method": "implicit", "dt": 1e-3, "sample_dt": 2e-3}),
+     "motion: prescribed motion runs with integrator.method = 'rk4'"),
+    # one coordinate given twice (the last silently won)
+    (lambda: _sc(initial={"q": {"hub.motor_deg": 2.0, "hub.motor": 0.1}}), "coordinate 'hub.motor' is also given as"),
+    # text for a number
+    (lambda: _sc(duration="0.02"), "s.toml: duration: Input should be a valid number, not the text '0.02'"),
+    (lambda: _sc(initial={"q": {"hub.motor": "1"}}), "s.toml: initial.q: Input should be a valid number"),
+    # the variant that made the robot what it is is named
+    (lambda: _sc(variants=[{"name": "b", "joints": "rigid"}]), "s.toml (variant 'b'): initial.q.'hub.motor_deg'"),
+    (lambda: _sc(variants=[{"name": "b", "overrides": {"joints.hub.stiffness": -1.0}}]),
+     "after the overrides of variant 'b'"),
+    (lambda: _sc(robot="."), "s.toml: robot: '.' is a directory, not a robot file"),
+    (lambda: _sc(overrides={"bodies.nope.mass": 1.0}), "overrides.'bodies.nope.mass': no body named 'nope'"),
+    (lambda: _sc(overrides={"": 1.0}), "overrides.'': an empty part in the dotted key"),
+    (lambda: _sc(overrides={"bodies..mass": 1.0}), "an empty part in the dotted key"),
+])
+def test_scenario_keys_that_would_be_ignored_or_misnamed_are_rejected(make, rule, files):
+    line = _scenario_error(make(), files)
+    assert rule in line, line
+
+
+@pytest.mark.parametrize("change,rule", [
+    (lambda d: d["parameters"].append({"name": "mu2", "key": "joints.hub.friction.mu", "values": [0.3]}),
+     "key 'joints.hub.friction.mu' is also set by parameter 'mu'"),
+    (lambda d: d.update(samples=5), "'samples' is for modes 'random' and 'lhs', not 'grid'"),
+    (lambda d: d.update(reference_variant="a"), "'reference_variant' is only used by the metric 'friction_lag'"),
+    (lambda d: (d.update(duration=0.01), d["parameters"].append({"name": "T", "key": "scenario.duration", "values": [0.02]})),
+     "'duration' and parameter 'T' (scenario.duration) both set"),
+    (lambda d: d["parameters"].append({"name": "x", "key": "scenario.", "values": [1.0]}), "has an empty part"),
+    (lambda d: d["parameters"].append({"name": "x", "key": "scenario.duration.x", "values": [1.0]}),
+     "'duration' is a value in the scenario, not a table"),  # was an internal error (TypeError), exit 1
+    (lambda d: d.update(metrics=["base_drift"]), "metrics: 'base_drift' cannot be computed: the robot has no free base"),
+    (lambda d: d.update(metrics=["tracking_rms"]), "metrics: 'tracking_rms' cannot be computed"),
+    (lambda d: d["parameters"][0].update(values=["0.1", "0.2"]), "friction.mu: Input should be a valid number, not the text '0.1'"),
+])
+def test_sweep_definitions_that_would_lose_a_value_are_rejected(change, rule, files):
+    (files / "s.toml").write_text(toml(small_scenario()))
+    d = small_sweep()
+    change(d)
+    f = files / "bad-sweep2.toml"
+    f.write_text(toml(d))
+    with pytest.raises(ModelError) as e:
+        sw, p = sweep.load_sweep(f)
+        sweep.validate_sweep(sw, p)
+    line = clear(e.value, str(f))
+    assert rule in line, line
+
+
+def test_cli_run_checks_every_variant_before_the_first_runs(files, tmp_path, capsys):
+    data = small_scenario()
+    data["variants"] = [{"name": "a"}, {"name": "b", "overrides": {"joints.hub.stiffness": -1.0}}]
+    f = files / "second-bad.toml"
+    f.write_text(toml(data))
+    assert cli(["run", str(f), "-o", str(tmp_path / "o"), "--no-plots"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "variant 'b'" in err and "stiffness" in err, err
+    assert not list((tmp_path / "o").glob("*.nc"))  # variant a was not run: nothing written
+
+
+@pytest.mark.parametrize("argv,rule", [
+    (["--convergence", "--modes", "a,b"], "--modes: 'a,b' is not a comma-separated list of at least two mode counts"),
+    (["--convergence", "--modes", "0,1"], "--modes: '0,1' is not a comma-separated list of at least two mode counts"),
+    (["--convergence", "--torques", "nan"], "--torques: 'nan' is not a comma-separated list of finite numbers"),
+    (["--convergence", "--dt", "nan"], "--dt: must be a finite time > 0 s, got nan"),
+    (["--convergence", "--torques", "x"], "--torques: 'x' is not a comma-separated list of finite numbers"),
+])
+def test_cli_check_convergence_options_are_one_line_exit_2(argv, rule, files, capsys):
+    assert cli(["check", str(files / "arm.toml"), *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and rule in err, err
+
+
+def test_cli_convergence_on_a_scenario_and_debug_keep_exit_2(files, capsys):
+    (files / "s2.toml").write_text(toml(small_scenario()))
+    assert cli(["check", str(files / "s2.toml"), "--convergence"]) == 2
+    assert "--convergence is for robot files" in capsys.readouterr().err
+    assert cli(["--debug", "check", str(files / "nope.toml")]) == 2  # the traceback, and the same exit code
+    err = capsys.readouterr().err
+    assert "Traceback" in err and err.strip().splitlines()[-1] == f"flexspace: error: {files / 'nope.toml'}: file not found"
+
+
+@pytest.mark.parametrize("call,where", [
+    (lambda r: r.forward_dynamics([str(x) for x in r.neutral()], np.zeros(7)), "q: expected 8 real numbers, got text"),
+    (lambda r: r.forward_dynamics(r.neutral() + 0j, np.zeros(7)), "q: expected 8 real numbers, got complex numbers"),
+    (lambda r: r.forward_dynamics(r.neutral(), np.zeros(7, bool)), "v: expected 7 real numbers, got booleans"),
+    (lambda r: flexspace.simulate(r, 0.01, dt=1e-3, q0=["0"] * 8), "q0: expected 8 real numbers"),
+    (lambda r: r.joint_angles(np.zeros((3, 2))), "joint_angles: q must have shape (8,) or (N, 8)"),
+    (lambda r: flexspace.trajectory.Quintic([0.0], [NAN], 1.0), "trajectory.qe: must be finite"),
+    (lambda r: flexspace.trajectory.Quintic([0.0], [1.0], NAN), "trajectory.t_e: must be a finite time > 0 s"),
+    (lambda r: flexspace.control.JointPD(r, flexspace.trajectory.Quintic([0.0], [1.0], 1.0), kp=NAN), "kp: must be finite"),
+    (lambda r: flexspace.control.JointPD(r, flexspace.trajectory.Quintic([0.0], [1.0], 1.0), kp=-1.0), "kp: must be finite"),
+    (lambda r: flexspace.control.JointPD(r, flexspace.trajectory.Quintic([0.0], [1.0], 1.0), control_dt=0.0),
+     "control_dt: must be finite and > 0"),
+    (lambda r: flexspace.control.JointPD(r, 3.0), "trajectory: expected a trajectory"),
+    (lambda r: flexspace.control.PaperComputedTorque(r, flexspace.trajectory.Quintic([0.0], [1.0], 1.0),
+                                                     gains={"nope": (1.0, 1.0)}), "gains: unknown group 'nope'"),
+    (lambda r: flexspace.control.PaperComputedTorque(r, flexspace.trajectory.Quintic([0.0], [1.0], 1.0),
+                                                     controlled=("legs",)), "controlled: unknown group 'legs'"),
+    (lambda r: flexspace.load_robot(None), "load_robot: path must be a file path"),
+    (lambda r: flexspace.preset(None), "preset: name must be a preset name"),
+])
+def test_api_arguments_of_the_wrong_kind_are_named(call, where, free):
+    with pytest.raises(ModelError) as e:
+        call(free)
+    assert str(e.value).startswith(where), str(e.value)
+
+
+def test_urdf_overlay_modal_data_is_named_by_the_overlay_key(tmp_path):
+    from pathlib import Path
+
+    urdf = Path(__file__).parent / "data" / "panda" / "panda.urdf"
+    ov = tmp_path / "flex.toml"
+    ov.write_text('base = "fixed"\nlock = ["panda_finger_joint1", "panda_finger_joint2"]\n'
+                  '[links.panda_link5]\ntype = "modal"\ndata = "nope.npz"\n')
+    with pytest.raises(ModelError) as e:
+        flexspace.load_robot(urdf, overlay=ov)
+    assert f"links.panda_link5.data: file '{tmp_path / 'nope.npz'}' not found" in clear(e.value, f"{ov}: ")
+
+
+def test_cli_check_takes_packaged_names_as_run_and_info_do(capsys):
+    assert cli(["check", "paper-4.1-verification"]) == 0  # was "paper-4.1-verification: file not found", exit 2
+    assert ": ok (scenario 'paper-4.1-verification'" in capsys.readouterr().out
+    assert cli(["check", "paper"]) == 0
+    assert ": ok (robot 'paper'" in capsys.readouterr().out
+
+
+def test_cli_plot_of_a_one_joint_robot_and_a_bad_scale(arm, tmp_path, capsys):
+    """The figures assumed six joints (an IndexError, exit 1, for any other robot); --scale nan was
+    reported as a NaN modal coordinate."""
+    f = tmp_path / "r.nc"
+    results.save(_ds(arm), f)
+    assert cli(["plot", str(f), "-o", str(tmp_path / "p")]) == 0
+    assert (tmp_path / "p" / "w-main-torques.png").exists()
+    capsys.readouterr()
+    assert cli(["plot", str(f), "--animate", "--scale", "nan", "-o", str(tmp_path / "p")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--scale: the deflection scale must be a finite number >= 0" in err, err

@@ -94,6 +94,18 @@ def check_vector(x, n: int, name: str, labels=None, quaternions=(), unit: bool =
     """``x`` as a contiguous float array of shape ``(n,)``, or ModelError naming the argument ``name``
     (and the coordinate) for a wrong shape, a non-number, NaN or inf, or a zero quaternion (with
     ``unit``: one that is not of unit length to 1e-6). The one check of every array argument."""
+    if isinstance(x, (str, bytes)):
+        raise ModelError(f"{name}: expected {n} numbers, got the text {str(x)[:60]!r}")
+    if not isinstance(x, np.ndarray) or x.dtype.kind not in "fiu":
+        try:
+            raw = np.asarray(x)
+        except (TypeError, ValueError):
+            raw = None
+        kind = raw.dtype.kind if raw is not None else "O"
+        if kind in "USb" or kind == "c" or (kind == "O" and any(isinstance(e, (str, bytes, bool, complex))
+                                                              for e in np.ravel(raw))):
+            what = {"U": "text", "S": "text", "b": "booleans", "c": "complex numbers"}.get(kind, "text or booleans")
+            raise ModelError(f"{name}: expected {n} real numbers, got {what} ({str(x)[:60]})")
     try:
         a = np.ascontiguousarray(x, dtype=float)
     except (TypeError, ValueError):
@@ -261,7 +273,12 @@ class Robot:
 
     def joint_angles(self, q) -> np.ndarray:
         """Joint angles ``theta_i = theta_i^- + theta_i^+`` (eq. 33), rad, one per joint."""
-        q = np.asarray(q)
+        try:
+            q = np.asarray(q, dtype=float)
+        except (TypeError, ValueError):
+            raise ModelError(f"joint_angles: q must be numbers, got {type(q).__name__}") from None
+        if q.ndim == 0 or q.shape[-1] != self.nq:
+            raise ModelError(f"joint_angles: q must have shape ({self.nq},) or (N, {self.nq}), got {q.shape}")
         out = []
         for j in self.joints:
             th = q[..., self.model.qstart[j.motor]]
@@ -624,6 +641,8 @@ def load_robot(path, overlay=None) -> Robot:
     ``overlay`` (a TOML file or a dict: flexible links and joints, the base; docs/urdf.md). The notes of a
     URDF import (dropped frames, what is not modelled) are in ``robot.description.notes``; dropped links
     are also reported as a ``UserWarning``."""
+    if not isinstance(path, (str, Path)) and not hasattr(path, "__fspath__"):
+        raise ModelError(f"load_robot: path must be a file path (str or Path), got {type(path).__name__}")
     if is_urdf(path):
         from flexspace.model.urdf import load_urdf_description
 
@@ -642,6 +661,8 @@ def load_robot(path, overlay=None) -> Robot:
 
 def preset(name: str = "paper") -> Robot:
     """A packaged robot: ``"paper"`` is the paper's FLFJ space robot (issue #2 values)."""
+    if not isinstance(name, str):
+        raise ModelError(f"preset: name must be a preset name (str), got {type(name).__name__}")
     return Robot(load_description(preset_path(name)))
 
 

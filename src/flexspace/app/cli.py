@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+import traceback
 from pathlib import Path
 
 import numpy as np
@@ -81,6 +82,8 @@ def cmd_run(args) -> int:
     for p in targets.values():
         if p.is_dir():
             raise atomic.OutputError(f"{p}: cannot write the result there: it is a directory")
+    for v in variants:  # every variant's robot, initial state and inputs checked before any run starts
+        scenario.prepare(sc, v)
     code = 0
     for v in variants:
         name = f"{sc.spec.name} / {v.name if v else 'main'}"
@@ -128,6 +131,8 @@ def cmd_plot(args) -> int:
 
     from flexspace.io import atomic
 
+    if not (np.isfinite(args.scale) and args.scale >= 0):
+        raise ValueError(f"--scale: the deflection scale must be a finite number >= 0, not {args.scale}")
     ds = results.load_result(args.result)
     out = atomic.writable_dir(Path(args.output or Path(args.result).parent))
     files = plots.plot_result(ds, out)
@@ -200,13 +205,25 @@ def cmd_check(args) -> int:
     from flexspace.io.scenario import load_scenario
 
     from flexspace.robot import is_urdf
+    from flexspace.errors import ModelError
 
     p = Path(args.file)
+    if not p.exists() and "/" not in args.file and not args.file.endswith((".toml", ".urdf")):
+        from flexspace.io.scenario import packaged_scenarios, scenario_path  # a packaged name, as run/info take
+        from flexspace.model import preset_path
+
+        try:
+            p = scenario_path(args.file) if args.file in packaged_scenarios() else preset_path(args.file)
+        except ModelError:
+            raise ModelError(f"{args.file}: file not found (nor a packaged scenario: "
+                             f"{', '.join(packaged_scenarios())}; or a preset robot: paper)") from None
     if is_urdf(p) or args.overlay is not None:
         r = _quiet_load(p, args.overlay)
         print(f"{p}: ok (URDF robot '{r.description.spec.name}', {len(r.bodies)} bodies, nv = {r.nv})")
         return 0
     data, _ = read_toml(p)
+    if args.convergence and not ("bodies" in data or "joints" in data):
+        raise ModelError(f"{p}: --convergence is for robot files (it runs the robot at increasing mode counts)")
     if "parameters" in data and "scenario" in data:  # a sweep file
         from flexspace.app import sweep
 
@@ -236,7 +253,20 @@ def _convergence(path: Path, data: dict, args) -> int:
     from flexspace.analysis.convergence import mode_convergence, robot_inputs
     from flexspace.errors import ModelError
 
-    torques = np.array([float(x) for x in args.torques.split(",")]) if args.torques else None
+    def numbers(text, what, kind=float):
+        try:
+            out = [kind(x) for x in text.split(",")]
+        except ValueError:
+            out = [float("nan")]
+        if not all(np.isfinite(out)) or (kind is int and (len(out) < 2 or min(out) < 1)):
+            raise ModelError(f"{what}: {text!r} is not a comma-separated list of " + (
+                "at least two mode counts, each an integer >= 1" if kind is int else "finite numbers")) from None
+        return out
+
+    for name, x in (("--duration", args.duration), ("--dt", args.dt)):
+        if not (np.isfinite(x) and x > 0):
+            raise ModelError(f"{name}: must be a finite time > 0 s, got {x}")
+    torques = np.array(numbers(args.torques, "--torques")) if args.torques else None
 
     @robot_inputs
     def inputs(robot):
@@ -245,7 +275,7 @@ def _convergence(path: Path, data: dict, args) -> int:
             raise ModelError(f"--torques: {tau.size} values for {len(robot.joints)} joints")
         return robot.joint_actuation() @ tau
 
-    counts = [int(c) for c in args.modes.split(",")]
+    counts = numbers(args.modes, "--modes", int)
     n = max(1, round(args.duration / args.dt))  # about 200 samples, every a whole number of steps dividing the run
     every = max(d for d in range(1, max(1, n // 200) + 1) if n % d == 0)
     study = mode_convergence(data, counts, t_end=args.duration, source=str(path), inputs=inputs, dt=args.dt,
@@ -595,25 +625,25 @@ def main(argv=None) -> int:
         return args.func(args)
     except KeyboardInterrupt as err:
         msg = str(err) if isinstance(err, Interrupted) else "interrupted"
-        print(f"flexspace: {msg}", file=sys.stderr)
         if args.debug:
-            raise
+            traceback.print_exc()
+        print(f"flexspace: {msg}", file=sys.stderr)
         return 130
     except NumericalError as err:
-        if args.debug:
-            raise
+        if args.debug:  # the traceback, then the same line and exit code as without --debug
+            traceback.print_exc()
         print(f"flexspace: numerical failure: {_one_line(err)}", file=sys.stderr)
         return 3
     except (ModelError, ValueError, KeyError, OSError) as err:
         # ModelError / OutputError are the checked user errors; ValueError, KeyError and OSError from
         # elsewhere are still user errors (a bad value, a file that cannot be read), in one line
         if args.debug:
-            raise
+            traceback.print_exc()
         print(f"flexspace: error: {_one_line(err)}", file=sys.stderr)
         return 2
     except Exception as err:  # a bug: one line, exit 1; --debug shows where
         if args.debug:
-            raise
+            traceback.print_exc()
         print(f"flexspace: internal error: {type(err).__name__}: {_one_line(err)} (rerun with --debug for "
               "the traceback and please report it)", file=sys.stderr)
         return 1

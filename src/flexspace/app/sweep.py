@@ -96,6 +96,26 @@ class SweepFile(Strict):
                 raise ValueError(f"the grid has {n:,} runs, more than {MAX_RUNS:,}")
         if len({p.label for p in self.parameters}) != len(self.parameters):
             raise ValueError("parameters: names (or first keys) must be distinct")
+        seen = {}
+        for p in self.parameters:
+            for key in p.keys:
+                parts = key.split(".")
+                if not all(x.strip() for x in parts) or key == "scenario":
+                    raise ValueError(f"parameter '{p.label}': key '{key}' has an empty part (e.g. "
+                                     "'joints.<name>.<key>' or 'scenario.integrator.dt')")
+                if key in seen:
+                    raise ValueError(f"parameter '{p.label}': key '{key}' is also set by parameter '{seen[key]}'; "
+                                     "each key once (the later value would silently win)")
+                seen[key] = p.label
+        if self.duration is not None and "scenario.duration" in seen:
+            raise ValueError(f"'duration' and parameter '{seen['scenario.duration']}' (scenario.duration) both set the "
+                             "run's duration; give one")
+        if self.mode in ("grid", "list"):
+            for key in ("samples", "seed"):  # (by value: a model_dump() of the sweep carries the defaults)
+                if getattr(self, key) != type(self).model_fields[key].default:
+                    raise ValueError(f"'{key}' is for modes 'random' and 'lhs', not '{self.mode}'; remove it")
+        if self.reference_variant is not None and "friction_lag" not in self.metrics:
+            raise ValueError("'reference_variant' is only used by the metric 'friction_lag'; remove it or add the metric")
         return self
 
 
@@ -152,8 +172,11 @@ def _scenario_for(sw_dict: dict, scenario_text: str, scenario_source: str, base_
             if key.startswith("scenario."):
                 target = data
                 parts = key.split(".")[1:]
-                for part in parts[:-1]:
+                for k, part in enumerate(parts[:-1]):
                     target = target.setdefault(part, {})
+                    if not isinstance(target, dict):
+                        raise ModelError(f"{scenario_source}: parameter '{p.label}': '{key}': "
+                                         f"'{'.'.join(parts[:k + 1])}' is a value in the scenario, not a table")
                 target[parts[-1]] = params[p.label]
             else:
                 overrides[key] = params[p.label]
@@ -262,13 +285,32 @@ def validate_sweep(sw: SweepFile, sw_path: Path, sc=None) -> int:
         try:
             _, run_sc = _scenario_for(sw.model_dump(), sc.text, sc.source, str(sc.base_dir or ""), params)
             byname = {v.name: v for v in run_sc.spec.variants}
-            for name in {sw.variant, sw.reference_variant} - {None}:
-                scenario.prepare(run_sc, byname[name])
+            prep = None
+            for name in [n for n in (sw.variant, sw.reference_variant) if n is not None]:
+                got = scenario.prepare(run_sc, byname[name])
+                prep = prep or got
             if sw.variant is None:
-                scenario.prepare(run_sc, run_sc.spec.variants[0] if run_sc.spec.variants else None)
+                prep = scenario.prepare(run_sc, run_sc.spec.variants[0] if run_sc.spec.variants else None)
+            first = prep if k == 0 else first
         except ModelError as err:
             raise ModelError(f"{sw_path}: run{k:04d} {params}: {str(err).splitlines()[0]}") from None
+    _check_metrics(sw, sw_path, first)
     return len(runs)
+
+
+def _check_metrics(sw: SweepFile, sw_path: Path, prep) -> None:
+    """Every metric asked for can be computed for the variant run (else its column would be missing)."""
+    robot, _, _, _, _, ctl, tr, friction = prep
+    for m in sw.metrics:
+        why = None
+        if m in ("tracking_rms", "final_error") and tr is None:
+            why = "the run has no trajectory (the scenario's inputs are not of type 'controller')"
+        elif m == "base_drift" and not robot.has_free_base:
+            why = "the robot has no free base"
+        elif m == "max_friction_torque" and (not robot.friction_joint_names or friction == "off"):
+            why = "the run has no joint friction"
+        if why:
+            raise ModelError(f"{sw_path}: metrics: '{m}' cannot be computed: {why}")
 
 
 def _definition(sw: SweepFile, sc) -> dict:

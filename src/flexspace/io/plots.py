@@ -41,10 +41,12 @@ def _save(fig, path) -> list[Path]:
     return out
 
 
-def joint_panels(series, ylabel, title, path, n_panels=6, panel_names=None) -> list[Path]:
+def joint_panels(series, ylabel, title, path, n_panels=None, panel_names=None) -> list[Path]:
     """Generic 2 x 3 panel figure: ``series`` is a list of ``(label, t, values (n x panels),
-    style)``."""
+    style)``; ``n_panels`` defaults to the columns of the first series (one per joint)."""
     plt = _plt()
+    if n_panels is None:
+        n_panels = max(1, np.shape(series[0][2])[1] if np.ndim(series[0][2]) == 2 else 1)
     rows = int(np.ceil(n_panels / 3))
     fig, axes = plt.subplots(rows, 3, figsize=(12, 3.1 * rows), sharex=True, squeeze=False)
     axes = axes.ravel()
@@ -52,7 +54,8 @@ def joint_panels(series, ylabel, title, path, n_panels=6, panel_names=None) -> l
     for k in range(n_panels):
         ax = axes[k]
         for label, t, y, style in series:
-            ax.plot(t, y[:, k], style, lw=1.2, label=label)
+            if k < np.shape(y)[1]:  # a robot with fewer joints than panels, a series on fewer columns
+                ax.plot(t, y[:, k], style, lw=1.2, label=label)
         ax.set_title(panel_names[k] if panel_names else f"Joint {k + 1}")
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
@@ -96,8 +99,20 @@ def fig10(ds, path, number=10, title="Fig. 10: elastic deflection of the flexibl
 def fig11(ds, path, number=11, title="Fig. 11: driving and frictional torque") -> list[Path]:
     series = [("drive torque", _t(ds), ds.drive_torque.values, "-")]
     if "friction_torque" in ds:
-        series.append(("friction torque", _t(ds), ds.friction_torque.values, "-"))
+        series.append(("friction torque", _t(ds), _per_joint(ds, ds.friction_torque.values), "-"))
     return joint_panels(series, "torque (N m)", title, path)
+
+
+def _per_joint(ds, values):
+    """Friction-joint columns placed in the columns of their joints (NaN where a joint has no friction)."""
+    if "friction_joint" not in ds.coords or "joint" not in ds.coords:
+        return values
+    joints = [str(j) for j in ds.joint.values]
+    out = np.full((values.shape[0], len(joints)), np.nan)
+    for c, name in enumerate(str(f) for f in ds.friction_joint.values):
+        if name in joints:
+            out[:, joints.index(name)] = values[:, c]
+    return out
 
 
 def fig12(datasets, path) -> list[Path]:

@@ -23,7 +23,7 @@ from flexspace.simulation import trajectory
 from flexspace.simulation.integrate import _METHODS_ADAPTIVE, SineInput, check_multiple, check_timing, simulate
 from flexspace.model import ModelError, format_validation_error, preset_path, read_toml
 from flexspace.model.overrides import apply_overrides, rigid_joints  # noqa: F401 (their home before 0.2)
-from flexspace.model.schema import Strict
+from flexspace.model.schema import MAX_MAGNITUDE, Strict
 from flexspace.robot import Robot, check_vector, robot_from_dict
 
 
@@ -77,6 +77,16 @@ class ControllerSpec(_Strict):
     kd: Annotated[float, Field(ge=0)] | list[Annotated[float, Field(ge=0)]] | None = None
     reaction_wheel: bool = False
 
+    @model_validator(mode="after")
+    def _used(self):
+        reads = {"paper": {"gains", "controlled", "friction_compensation"},
+                 "realisable": {"kp", "kd", "friction_compensation", "reaction_wheel"}, "pd": {"kp", "kd"}}[self.type]
+        unused = sorted(self.model_fields_set - reads - {"type", "control_dt"})
+        if unused:
+            raise ValueError(f"'{unused[0]}' is not used by the '{self.type}' controller (it reads: "
+                             f"{', '.join(sorted(reads | {'control_dt'}))}); remove it or change 'type'")
+        return self
+
 
 class Inputs(_Strict):
     type: Literal["none", "constant", "sine", "table", "controller"] = "none"
@@ -93,6 +103,13 @@ class Inputs(_Strict):
 
     @model_validator(mode="after")
     def _complete(self):
+        uses = {"none": set(), "constant": {"joint_torques", "base_force", "base_torque"},
+                "sine": {"joint_torques", "base_force", "base_torque", "frequency_hz", "phase_deg"},
+                "table": {"table", "interpolation"}, "controller": {"controller", "trajectory"}}[self.type]
+        unused = sorted(self.model_fields_set - uses - {"type"})
+        if unused:
+            raise ValueError(f"'{unused[0]}' is not used by inputs of type '{self.type}' (it reads: "
+                             f"{', '.join(sorted(uses)) or 'nothing'}); remove it or change 'type'")
         if self.type in ("constant", "sine") and self.joint_torques is None:
             raise ValueError(f"inputs of type '{self.type}' need 'joint_torques'")
         if self.type == "table" and not self.table:
@@ -117,6 +134,10 @@ class MotionSpec(_Strict):
     @model_validator(mode="after")
     def _complete(self):
         need = {"ramp": ("rate", "t_ramp"), "quintic": ("goal", "duration"), "table": ("table",)}[self.type]
+        unused = sorted(self.model_fields_set - set(need) - {"coordinate", "type", "start"})
+        if unused:
+            raise ValueError(f"'{unused[0]}' is not used by a motion of type '{self.type}' (it reads: "
+                             f"{', '.join(need)}, start); remove it or change 'type'")
         missing = [k for k in need if getattr(self, k) is None]
         if missing:
             raise ValueError(f"a motion of type '{self.type}' needs {', '.join(missing)}")
@@ -211,6 +232,24 @@ def check_scenario(spec: ScenarioFile, source: str) -> None:
     for k, v in enumerate(spec.variants):
         safe_name(v.name, f"{source}: variants[{k}].name")
     it = spec.integrator
+    reads = {"rk4": {"kink_substeps"}, "implicit": {"rho_inf", "newton_tol", "error_tol"}}
+    reads["generalized-alpha"] = reads["implicit"]
+    own = reads.get(it.method, {"rtol", "atol"})
+    for key in sorted(it.model_fields_set & ({"kink_substeps", "rho_inf", "newton_tol", "error_tol", "rtol", "atol"}
+                                             - own)):
+        raise ModelError(f"{source}: integrator.{key}: not used by method '{it.method}' (it reads "
+                         f"{', '.join(sorted(own))}); remove it or change integrator.method")
+    if spec.motion and it.method != "rk4":
+        raise ModelError(f"{source}: motion: prescribed motion runs with integrator.method = 'rk4', not "
+                         f"'{it.method}'")
+    if spec.inputs.type == "table" and it.method not in FIXED_STEP:
+        raise ModelError(f"{source}: inputs.table: input tables run with integrator.method = 'rk4' or 'implicit', "
+                         f"not '{it.method}'")
+    for k, v in enumerate(spec.variants):
+        if v.controller is not None and spec.inputs.type != "controller":
+            raise ModelError(f"{source}: variants[{k}].controller: the scenario's inputs are of type "
+                             f"'{spec.inputs.type}'; a variant's controller replaces [inputs.controller] and needs "
+                             "inputs of type 'controller' (with [inputs.trajectory])")
     try:
         if it.method in FIXED_STEP:
             check_timing(spec.duration, it.dt, it.sample_dt, ("duration", "integrator.dt", "integrator.sample_dt"))
@@ -245,6 +284,8 @@ def robot_dict(sc: Scenario) -> dict:
     path = Path(name)
     if not path.is_absolute() and sc.base_dir is not None and (sc.base_dir / path).exists():
         path = sc.base_dir / path
+    if path.is_dir():
+        raise ModelError(f"{sc.source}: robot: '{name}' is a directory, not a robot file")
     if not path.exists():
         if name.endswith(".toml") or "/" in name or "\\" in name:
             where = f" (relative to {sc.base_dir})" if sc.base_dir is not None and not path.is_absolute() else ""
@@ -259,11 +300,16 @@ def robot_dict(sc: Scenario) -> dict:
 def initial_state(robot: Robot, init: Initial, source: str):
     q, v = robot.neutral(), np.zeros(robot.nv)
     for store, labels, values, what in ((q, robot.q_labels, init.q, "q"), (v, robot.v_labels, init.v, "v")):
+        given = {}
         for key, val in values.items():
             lab, scale = (key[:-4], np.pi / 180) if key.endswith("_deg") else (key, 1.0)
             if lab not in labels:
                 raise ModelError(f"{source}: initial.{what}.'{key}': unknown coordinate '{lab}' "
                                  f"(labels: {', '.join(labels)})")
+            if lab in given:
+                raise ModelError(f"{source}: initial.{what}.'{key}': coordinate '{lab}' is also given as "
+                                 f"'{given[lab]}'; give it once")
+            given[lab] = key
             store[labels.index(lab)] = val * scale
     try:
         check_vector(q, robot.nq, "q", robot.q_labels, robot._quaternions, unit=True)
@@ -281,6 +327,11 @@ def _inputs(robot: Robot, inp: Inputs, ctrl: ControllerSpec | None, q0, source: 
         u = np.zeros(robot.nv)
         if robot.has_free_base:
             u[0:3], u[3:6] = inp.base_force, inp.base_torque
+        else:
+            for key in ("base_force", "base_torque"):
+                if any(getattr(inp, key)):
+                    raise ModelError(f"{source}: inputs.{key}: the robot has no free base (its root joint is not "
+                                     "'free'); a base thrust would act on nothing")
         return u
 
     if inp.type in ("constant", "sine"):
@@ -329,15 +380,25 @@ def _inputs(robot: Robot, inp: Inputs, ctrl: ControllerSpec | None, q0, source: 
 def read_table(path: Path, nj: int, where: str) -> np.ndarray:
     """A torque table: rows ``t, tau_1 .. tau_nj``; finite numbers, at least two rows, times strictly
     increasing; ModelError naming the file and the row otherwise."""
+    if path.is_dir():
+        raise ModelError(f"{where}: '{path}' is a directory, not a CSV file")
     if not path.is_file():
         raise ModelError(f"{where}: file '{path}' not found")
+    import warnings
+
     try:
-        try:
-            tab = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
-        except ValueError:  # a header line (t, joint names) before the numbers
-            tab = np.loadtxt(path, delimiter=",", comments="#", ndmin=2, skiprows=1)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "input contained no data": reported below
+            try:
+                tab = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
+            except ValueError:  # a header line (t, joint names) before the numbers
+                tab = np.loadtxt(path, delimiter=",", comments="#", ndmin=2, skiprows=1)
     except (ValueError, UnicodeDecodeError) as err:
         raise ModelError(f"{where}: '{path}' is not a CSV of numbers ({str(err).splitlines()[0][:100]})") from None
+    except OSError as err:
+        raise ModelError(f"{where}: '{path}' cannot be read ({err.strerror or err})") from None
+    if tab.size == 0:
+        raise ModelError(f"{where}: '{path}' has no rows of numbers (t, then {nj} joint torques per row)")
     if tab.ndim != 2 or tab.shape[1] != nj + 1:
         raise ModelError(f"{where}: '{path}' needs columns t, then {nj} joint torques (got {tab.shape[-1]} columns)")
     if tab.shape[0] < 2:
@@ -345,6 +406,11 @@ def read_table(path: Path, nj: int, where: str) -> np.ndarray:
     bad = np.argwhere(~np.isfinite(tab))
     if bad.size:
         raise ModelError(f"{where}: '{path}' row {bad[0][0] + 1}, column {bad[0][1] + 1}: not a finite number")
+    big = np.argwhere(np.abs(tab) > MAX_MAGNITUDE)
+    if big.size:
+        r, c = big[0]
+        raise ModelError(f"{where}: '{path}' row {r + 1}, column {c + 1}: {tab[r, c]:g} is beyond the magnitude "
+                         f"flexspace computes reliably ({MAX_MAGNITUDE:g}, SI units)")
     dec = np.flatnonzero(np.diff(tab[:, 0]) <= 0)
     if dec.size:
         raise ModelError(f"{where}: '{path}' row {dec[0] + 2}: times must increase strictly "
@@ -365,10 +431,21 @@ def prepare(sc: Scenario, variant: Variant | None = None):
         friction = variant.friction or friction
         ctrl = variant.controller
     changed = bool(sc.spec.overrides or (variant is not None and (variant.overrides or variant.joints != "as_is")))
-    robot = robot_from_dict(data, f"{sc.source} (robot '{sc.spec.robot}'{' after overrides' if changed else ''})",
+    by_variant = variant is not None and (variant.overrides or variant.joints != "as_is")
+    how = (f" after the overrides of variant '{variant.name}'" if variant.overrides else
+           f" with the rigid joints of variant '{variant.name}'") if by_variant else " after overrides"
+    robot = robot_from_dict(data, f"{sc.source} (robot '{sc.spec.robot}'{how if changed else ''})",
                            base_dir=robot_path.parent)
-    q0, v0 = initial_state(robot, sc.spec.initial, sc.source)
-    inputs, ctl, tr = _inputs(robot, sc.spec.inputs, ctrl, q0, sc.source, sc.base_dir)
+    try:
+        q0, v0 = initial_state(robot, sc.spec.initial, sc.source)
+        inputs, ctl, tr = _inputs(robot, sc.spec.inputs, ctrl, q0, sc.source, sc.base_dir)
+        if sc.spec.motion:
+            motion_paths(robot, sc.spec.motion, sc.source, sc.base_dir)  # checked before any run starts
+    except ModelError as err:
+        if variant is None or not (variant.overrides or variant.joints != "as_is" or variant.controller):
+            raise
+        head, _, rest = str(err).partition(": ")  # the variant changed the robot: say so
+        raise ModelError(f"{head} (variant '{variant.name}'): {rest}") from None
     return robot, data, q0, v0, inputs, ctl, tr, friction
 
 

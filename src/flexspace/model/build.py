@@ -26,7 +26,7 @@ from . import invariants as inv
 from .compiled import FIXED, FREE, GN_POINTS, LAW_CODES, N_FR_PAR, REVOLUTE, ModelArrays
 from .compiled import (FR_MUD, FR_MUS, FR_PRELOAD, FR_RB, FR_RN, FR_RP, FR_SIG0, FR_SIG1, FR_STICK, FR_USE_BEND,
                        FR_USE_FORCE, FR_USE_PRE, FR_VISC, FR_VS, FR_VSTICK, FR_VSTR)
-from .schema import BeamBody, CardanJoint, FixedJoint, FreeJoint, MasslessBody, ModalBody, RigidBody
+from .schema import MAX_MAGNITUDE, BeamBody, CardanJoint, FixedJoint, FreeJoint, MasslessBody, ModalBody, RigidBody
 
 
 @dataclass
@@ -192,25 +192,49 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=(
         path = Path(spec.data)
         if not path.is_absolute() and base_dir is not None:
             path = base_dir / path
+        if not spec.data.strip():
+            raise ModelError(f"{where}.data: the path is empty; give the .npz file of the modal data")
         if not path.exists():
             raise ModelError(f"{where}.data: file '{path}' not found")
+        if path.is_dir():
+            raise ModelError(f"{where}.data: '{path}' is a directory, not an .npz file")
+        try:
+            with open(path, "rb") as f:
+                magic = f.read(6)
+        except OSError as err:
+            raise ModelError(f"{where}.data: '{path}' cannot be read ({err.strerror or err})") from None
+        if magic[:2] != b"PK":  # an .npz is a zip archive; np.load would take a .npy or call text "pickled"
+            what = "a single NumPy array (.npy)" if magic == b"\x93NUMPY" else "not a zip archive"
+            raise ModelError(f"{where}.data: '{path}' is not an .npz file ({what}); write it with "
+                             "numpy.savez(path, positions=..., masses=..., Phi=..., Psi=..., K=...)")
         try:
             with np.load(path, allow_pickle=False) as d:
                 data = {k: d[k] for k in d.files}
-        except Exception as err:  # not an .npz, truncated, pickled objects
+        except Exception as err:  # truncated, pickled objects
             raise ModelError(f"{where}.data: '{path}' is not a readable .npz file ({type(err).__name__}: "
                              f"{str(err).splitlines()[0] if str(err) else ''})") from None
         for key in ("positions", "masses", "Phi", "Psi", "K"):
             if key not in data:
                 raise ModelError(f"{where}.data: '{path}' has no array '{key}'")
+        known = ("positions", "masses", "inertias", "Phi", "Psi", "K", "C", "node_names")
+        unknown = sorted(set(data) - set(known))
+        if unknown:  # a typo ('inertia', 'k') would otherwise be ignored and its default used
+            raise ModelError(f"{where}.data: '{path}' has unknown array(s) {', '.join(repr(k) for k in unknown)} "
+                             f"(known: {', '.join(known)})")
+        if spec.damping_ratio is not None and "C" in data:
+            raise ModelError(f"{where}.damping_ratio: the data file gives 'C' as well; give one of the two "
+                             "(damping_ratio replaces C)")
         for key in ("positions", "masses", "Phi", "Psi", "K", "inertias", "C"):
             if key in data:
-                try:
-                    data[key] = np.asarray(data[key], float)
-                except (TypeError, ValueError):
-                    raise ModelError(f"{where}.data: array '{key}' is not numeric (dtype {data[key].dtype})") from None
+                if data[key].dtype.kind not in "fiu":  # complex would lose its imaginary part, bool is no number
+                    raise ModelError(f"{where}.data: array '{key}' is not real numbers (dtype {data[key].dtype})")
+                data[key] = np.asarray(data[key], float)
                 if not np.all(np.isfinite(data[key])):
                     raise ModelError(f"{where}.data: array '{key}' has non-finite values (NaN or inf)")
+                big = np.abs(data[key]).max(initial=0.0)
+                if big > MAX_MAGNITUDE:
+                    raise ModelError(f"{where}.data: array '{key}' has {big:g}, beyond the magnitude flexspace "
+                                     f"computes reliably ({MAX_MAGNITUDE:g}, SI units)")
         pos = data["positions"]
         if pos.ndim != 2:
             raise ModelError(f"{where}.data: array 'positions' has shape {pos.shape}, expected (n, 3)")
@@ -249,7 +273,12 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=(
                 raise ModelError(f"{where}.data: array 'C' has shape {C.shape}, expected {(s, s)}")
             if s and (not np.allclose(C, C.T) or np.linalg.eigvalsh(C).min() < -1e-12 * max(1.0, np.abs(C).max())):
                 raise ModelError(f"{where}.data: C must be symmetric positive semi-definite (damping dissipates)")
-        names = [str(x) for x in data.get("node_names", np.arange(n))]
+        nn = data.get("node_names", np.arange(n))
+        if nn.ndim != 1:
+            raise ModelError(f"{where}.data: 'node_names' has shape {nn.shape}, expected ({n},)")
+        names = [str(x) for x in nn]
+        if any(not x.strip() for x in names):
+            raise ModelError(f"{where}.data: 'node_names' has an empty name")
         if len(names) != n or len(set(names)) != n:
             raise ModelError(f"{where}.data: 'node_names' must give {n} distinct names, one per node")
         freq = np.sqrt(np.abs(np.linalg.eigvals(np.linalg.solve(I.Me, K)).real))
@@ -428,7 +457,27 @@ def expand_tree(spec, bodies: dict[str, PhysicalBody], source: str) -> list[Tree
     roots = [n for n in bodies if spec.joints[child_of[n]].parent is None]
     for name in roots:
         visit(name)
+    _unique_labels(tree, source)
     return tree
+
+
+def _unique_labels(tree: list[TreeBody], source: str) -> None:
+    """Every coordinate label (q and v) once: a joint named like another coordinate ('base.x' next to a
+    free joint 'base', 'hub.motor' next to a flexible joint 'hub') would make the labels ambiguous."""
+    seen: dict[str, str] = {}
+    for t in tree:
+        labels = []
+        if t.jtype == FREE:
+            labels = [f"{t.name}.{c}" for c in ("x", "y", "z", "qw", "qx", "qy", "qz", "vx", "vy", "vz", "wx", "wy", "wz")]
+        elif t.jtype == REVOLUTE:
+            labels = [t.coord]
+        labels += [f"{t.name}.{lab}" for lab in t.body.mode_labels]
+        owner = f"joint '{t.joint}'" if t.jtype in (FREE, REVOLUTE) else f"body '{t.name}'"
+        for lab in labels:
+            if lab in seen:
+                raise ModelError(f"{source}: coordinate label '{lab}' of {owner} is also a coordinate of "
+                                 f"{seen[lab]}; rename one (labels must be unique)")
+            seen[lab] = owner
 
 
 def compile_arrays(tree: list[TreeBody], gravity, loads) -> tuple[ModelArrays, list[str], list[str]]:

@@ -14,6 +14,9 @@ def _targets(data: dict, key: str, source: str, create: bool = True):
     ``gravity``, ``bodies.<body>.<key>``, ``joints.<joint or axis>.<key>[.<subkey>]``; ``*`` for every
     body or joint axis. ``create``: make missing sub-tables (to set a key), else skip such items."""
     parts = key.split(".")
+    if not all(p.strip() for p in parts):
+        raise ModelError(f"{source}: overrides.'{key}': an empty part in the dotted key (use 'gravity', "
+                         "'bodies.<name>.<key>' or 'joints.<name>.<key>')")
     if len(parts) == 1:
         return [(data, parts[0])]
     if parts[0] not in ("bodies", "joints") or len(parts) < 3:
@@ -28,7 +31,7 @@ def _targets(data: dict, key: str, source: str, create: bool = True):
     if parts[1] == "*" and parts[0] == "joints":
         hits = [it for it in hits if it.get("type", "revolute") == "revolute" or "axis" in it]
     if not hits:
-        raise ModelError(f"{source}: overrides.'{key}': no {parts[0][:-1]} named '{parts[1]}'")
+        raise ModelError(f"{source}: overrides.'{key}': no {'body' if parts[0] == 'bodies' else 'joint'} named '{parts[1]}'")
     out = []
     for it in hits:
         target = it

@@ -3,7 +3,8 @@ docs/model-format.md. Units are SI; angles in radians unless a key ends in ``_de
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, Union
+import types
+from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
@@ -11,6 +12,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 PositiveFloat = Annotated[float, Field(gt=0.0)]
 NonNegFloat = Annotated[float, Field(ge=0.0)]
+Name = Annotated[str, Field(min_length=1)]  # body, joint, axis and cross names: they become coordinate labels
 
 
 MAX_MAGNITUDE = 1e15  # SI: beyond it products and squares of the dynamics leave double precision's safe range
@@ -31,6 +33,54 @@ def _plain_numbers(value, where_bool_ok: bool):
                 _plain_numbers(x, False)
 
 
+def _kinds(ann) -> set[str]:
+    """What a field annotation admits, as kinds: 'number', 'bool', 'text', 'none', 'table', 'any', and
+    for lists 'list' with their elements' kinds prefixed by '[' (e.g. '[number')."""
+    origin, args = get_origin(ann), get_args(ann)
+    if ann is Any or ann is list or ann is dict:
+        return {"any", "list"} if ann is list else {"any"}
+    if origin is Annotated:
+        return _kinds(args[0])
+    if origin is Union or origin is types.UnionType:
+        return set().union(*(_kinds(a) for a in args))
+    if origin is Literal:
+        return {"text"} if any(isinstance(a, str) for a in args) else {"any"}
+    if origin is list:
+        return {"list"} | {"[" + k for k in (_kinds(args[0]) if args else {"any"})}
+    if origin is dict:
+        return {"table"}
+    if ann is bool:
+        return {"bool"}
+    if ann in (float, int):
+        return {"number"}
+    if ann is str:
+        return {"text"}
+    if ann is type(None):
+        return {"none"}
+    return {"any"}  # models and anything else: their own validation
+
+
+def _plain_types(value, kinds: set[str]):
+    """ValueError for text where only numbers or booleans are meant (TOML ``"5"`` is not 5) and for a
+    number or text where only true/false is meant (``1`` or ``"yes"`` is not ``true``)."""
+    if kinds & {"any"}:
+        return
+    if isinstance(value, str):
+        if "text" not in kinds:
+            want = ("a valid number" if "number" in kinds else "true or false" if "bool" in kinds
+                    else "a table" if "table" in kinds else "a list")
+            raise ValueError(f"Input should be {want}, not the text {value[:40]!r}")
+    elif isinstance(value, (int, float)) and not isinstance(value, (bool, np.bool_)):
+        if "bool" in kinds and "number" not in kinds:
+            raise ValueError(f"Input should be true or false, not the number {value!r}")
+    elif isinstance(value, (list, tuple)):
+        inner = {k[1:] for k in kinds if k.startswith("[")}
+        if inner:
+            for x in value:
+                if not isinstance(x, dict):
+                    _plain_types(x, inner)
+
+
 class Strict(BaseModel):
     """The one configuration of every input file's schema (robot, scenario, sweep): unknown keys
     are errors, no float anywhere (also inside lists and dicts) may be NaN or infinite, no number
@@ -45,10 +95,19 @@ class Strict(BaseModel):
             return data
         for key, value in data.items():
             field = cls.model_fields.get(key)
-            if field is None or isinstance(value, (BaseModel, str)):
+            if field is None or isinstance(value, BaseModel):
                 continue
             ann = repr(field.annotation)
             try:
+                kinds = _kinds(field.annotation)
+                if isinstance(value, dict):
+                    if kinds == {"table"} and ann.startswith("dict[str, float"):
+                        for x in value.values():
+                            _plain_types(x, {"number"})
+                else:
+                    _plain_types(value, kinds)
+                if isinstance(value, str):
+                    continue
                 if isinstance(value, dict):
                     if ann.startswith("dict[str, float"):  # e.g. initial.q: numbers by label
                         for x in value.values():
@@ -98,7 +157,7 @@ def check_inertia(I: np.ndarray, triangle: bool = True) -> None:
 class RigidBody(_Strict):
     """A rigid body: mass (kg), CoM (m, body frame), inertia about the CoM (kg m^2)."""
 
-    name: str
+    name: Name
     type: Literal["rigid"]
     mass: PositiveFloat
     com: Vec3 = [0.0, 0.0, 0.0]
@@ -117,14 +176,14 @@ class RigidBody(_Strict):
 class MasslessBody(_Strict):
     """A massless connector (e.g. the cross of a Cardan joint)."""
 
-    name: str
+    name: Name
     type: Literal["massless"]
 
 
 class BeamBody(_Strict):
     """A flexible Euler-Bernoulli beam along body x, root clamped at the body origin."""
 
-    name: str
+    name: Name
     type: Literal["beam"]
     length: PositiveFloat
     rhoA: PositiveFloat = Field(description="mass per length, kg/m")
@@ -165,7 +224,7 @@ class ModalBody(_Strict):
     and optional ``C`` (s x s, damping) and ``node_names`` (n strings).
     """
 
-    name: str
+    name: Name
     type: Literal["modal"]
     data: str
     damping_ratio: Annotated[float, Field(ge=0.0, lt=1.0)] | None = None
@@ -262,7 +321,7 @@ class Friction(_Strict):
 class Axis(_Strict):
     """One revolute axis: direction in the parent frame at zero pose, flexibility, rotor."""
 
-    name: str
+    name: Name
     axis: Vec3
     flexible: bool = False
     stiffness: float | None = Field(None, description="k, N m/rad")
@@ -306,7 +365,7 @@ class FreeJoint(_Connection):
     body frame's absolute position and attitude, so it takes no ``at``)."""
 
     type: Literal["free"]
-    name: str
+    name: Name
 
     @field_validator("at")
     @classmethod
@@ -324,7 +383,7 @@ class FixedJoint(_Connection):
     """Weld: the child frame is the joint frame on the parent (optionally rotated)."""
 
     type: Literal["fixed"]
-    name: str
+    name: Name
     rotation_deg: Vec3 = ROTATION_DEG
 
 
@@ -341,8 +400,8 @@ class CardanJoint(_Connection):
     turns the joint frame on the parent; both axes are given in that turned frame."""
 
     type: Literal["cardan"]
-    name: str
-    cross: str | None = None
+    name: Name
+    cross: Name | None = None
     rotation_deg: Vec3 = ROTATION_DEG
     axes: Annotated[list[Axis], Field(min_length=2, max_length=2)]
 

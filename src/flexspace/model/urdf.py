@@ -453,6 +453,8 @@ def urdf_robot_dict(urdf, overlay=None) -> tuple[dict, list[str]]:
             path = Path(link_ov.data)
             if not path.is_absolute() and odir is not None:
                 path = odir / path
+            if not path.is_file():  # named here, by the overlay's key, not by the generated robot's bodies[k]
+                raise ModelError(f"{where}.data: file '{path}' not found" + (" (it is a directory)" if path.is_dir() else ""))
             b = {"name": name, "type": "modal", "data": str(path.resolve())}
             if link_ov.damping_ratio is not None:
                 b["damping_ratio"] = link_ov.damping_ratio

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from flexspace.errors import ModelError
 from flexspace.model.compiled import FREE
 
 
@@ -83,6 +84,19 @@ PAPER_GAINS = {"base_translation": (0.1, 0.01), "base_rotation": (0.1, 1.0), "mo
                "deflection": (10.0, 1.0), "modes": (10.0, 1.0)}
 
 
+def _finite(name, x, positive=False):
+    """``x`` as a float array of finite numbers >= 0 (> 0 with ``positive``), or ModelError naming ``name``."""
+    if isinstance(x, (str, bytes, bool)):
+        raise ModelError(f"{name}: must be a number, got {x!r}")
+    try:
+        a = np.asarray(x, float)
+    except (TypeError, ValueError):
+        raise ModelError(f"{name}: must be a number, got {type(x).__name__}") from None
+    if not np.all(np.isfinite(a)) or np.any(a <= 0 if positive else a < 0):
+        raise ModelError(f"{name}: must be finite and {'> 0' if positive else '>= 0'}, got {x!r}")
+    return a
+
+
 class _Base:
     """Shared parts: desired state, gains, saturation, the collocated computed torque."""
 
@@ -91,6 +105,10 @@ class _Base:
     def __init__(self, robot, trajectory, control_dt=0.05, limits=None, friction_compensation=True):
         self.robot = robot
         self.trajectory = trajectory
+        if not callable(trajectory) or not hasattr(trajectory, "q0"):
+            raise ModelError(f"trajectory: expected a trajectory (flexspace.trajectory.Quintic, make(...), ...), "
+                             f"got {type(trajectory).__name__}")
+        _finite("control_dt", control_dt, positive=True)
         self.control_dt = float(control_dt)
         self.groups = Groups.of(robot)
         self.limits = np.full(robot.nv, np.inf) if limits is None else np.broadcast_to(np.asarray(limits, float),
@@ -212,10 +230,22 @@ class PaperComputedTorque(_Base):
                  limits=None, friction_compensation=True):
         super().__init__(robot, trajectory, control_dt, limits, friction_compensation)
         g = dict(PAPER_GAINS)
+        for name, kv in (gains or {}).items():
+            if name not in PAPER_GAINS:
+                raise ModelError(f"gains: unknown group {name!r} (groups: {', '.join(PAPER_GAINS)})")
+            kv = _finite(f"gains.{name}", kv)
+            if kv.shape != (2,):
+                raise ModelError(f"gains.{name}: must be (kp, kd), got {kv.tolist()}")
         g.update(gains or {})
         self.kp, self.kd = self._gain_vectors(g)
         expand = {"base": ["base_translation", "base_rotation"], "joints": ["motor", "deflection"],
                   "modes": ["modes"]}
+        if isinstance(controlled, str):
+            controlled = (controlled,)
+        for c in controlled:
+            if c not in expand and c not in PAPER_GAINS:
+                raise ModelError(f"controlled: unknown group {c!r} (base, joints, modes or one of "
+                                 f"{', '.join(PAPER_GAINS)})")
         names = [x for c in controlled for x in expand.get(c, [c])]
         self.C = sorted(set(i for n in names for i in getattr(self.groups, n)))
         self._base0 = None
@@ -281,6 +311,9 @@ class RealisableComputedTorque(_Base):
                  wheel_gains=(400.0, 800.0), wheel_limit=20.0):
         super().__init__(robot, trajectory, control_dt, limits, friction_compensation)
         J = self._rotor_inertias()
+        for name, x in (("kp", kp), ("kd", kd), ("kp_per_inertia", kp_per_inertia), ("kd_per_inertia", kd_per_inertia)):
+            if x is not None and _finite(name, x).size not in (1, len(J)):
+                raise ModelError(f"{name}: one value or {len(J)} (one per joint), got {np.size(x)}")
         self.kp_j = np.asarray(kp, float) * np.ones(len(J)) if kp is not None else kp_per_inertia * J
         self.kd_j = np.asarray(kd, float) * np.ones(len(J)) if kd is not None else kd_per_inertia * J
         self.reaction_wheel = reaction_wheel
@@ -326,6 +359,9 @@ class JointPD(_Base):
 
     def __init__(self, robot, trajectory, control_dt=0.05, kp=200.0, kd=100.0, limits=None):
         super().__init__(robot, trajectory, control_dt, limits, False)
+        for name, x in (("kp", kp), ("kd", kd)):
+            if _finite(name, x).size not in (1, len(robot.joints)):
+                raise ModelError(f"{name}: one value or {len(robot.joints)} (one per joint), got {np.size(x)}")
         self.kp_j = np.broadcast_to(np.asarray(kp, float), (len(robot.joints),))
         self.kd_j = np.broadcast_to(np.asarray(kd, float), (len(robot.joints),))
 

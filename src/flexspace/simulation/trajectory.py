@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from flexspace.errors import ModelError
+
 
 def _as_times(t):
     t = np.asarray(t, float)
@@ -35,9 +37,12 @@ class Trajectory:
         self.q0 = np.atleast_1d(np.asarray(self.q0, float))
         self.qe = np.atleast_1d(np.asarray(self.qe, float))
         if self.q0.shape != self.qe.shape:
-            raise ValueError("start and goal must have the same shape")
-        if not self.t_e > 0:
-            raise ValueError("t_e must be > 0 s")
+            raise ModelError(f"trajectory: start and goal must have the same shape ({self.q0.shape} and {self.qe.shape})")
+        for name, a in (("q0", self.q0), ("qe", self.qe)):
+            if not np.all(np.isfinite(a)):
+                raise ModelError(f"trajectory.{name}: must be finite numbers, got {a.tolist()}")
+        if not (np.isfinite(self.t_e) and self.t_e > 0):
+            raise ModelError(f"trajectory.t_e: must be a finite time > 0 s, got {self.t_e}")
 
     def profile(self, tau):  # pragma: no cover - abstract
         raise NotImplementedError
