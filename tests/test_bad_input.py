@@ -949,6 +949,14 @@ def test_cli_check_takes_packaged_names_as_run_and_info_do(capsys):
     assert ": ok (robot 'paper'" in capsys.readouterr().out
 
 
+def test_cli_check_of_an_overlay_says_what_it_is(capsys):
+    """An overlay checked as if it were a robot file was "bodies: Field required (and 4 more problems)"."""
+    overlay = os.path.join(os.path.dirname(__file__), "..", "examples", "panda-flexible.toml")
+    assert cli(["check", overlay]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "a URDF overlay" in err and "--overlay" in err and len(err.splitlines()) == 1, err
+
+
 def test_cli_plot_of_a_one_joint_robot_and_a_bad_scale(arm, tmp_path, capsys):
     """The figures assumed six joints (an IndexError, exit 1, for any other robot); --scale nan was
     reported as a NaN modal coordinate."""

@@ -80,9 +80,8 @@ def test_child_frame_is_the_parallel_transported_section(stiffening, order, at):
     errs = []
     for slope in (0.025, 0.05, 0.1):
         q, body = beam_state(robot, slope * a1)
-        poses = robot.body_poses(q)
         names = [t.name for t in robot.description.tree]
-        A_tip = poses["A"][names.index("tip")] if isinstance(poses, dict) else poses[1][names.index("tip")]
+        A_tip = robot.body_poses(q)[1][names.index("tip")]  # (origins, direction cosine matrices)
         R = transported_section(body, slope * a1, x_end)
         errs.append(np.linalg.norm(Rotation.from_matrix(R.T @ A_tip).as_rotvec()))
     rates = np.log2(np.array(errs[1:]) / np.array(errs[:-1]))

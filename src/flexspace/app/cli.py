@@ -231,6 +231,9 @@ def cmd_check(args) -> int:
         n = sweep.validate_sweep(sw, p)
         print(f"{p}: ok (sweep '{sw.name}', {n} run(s))")
         return 0
+    if "links" in data or "lock" in data or isinstance(data.get("joints"), dict) or isinstance(data.get("base"), str):
+        raise ModelError(f"{p}: a URDF overlay (its links and joints are tables by name), not a robot file; check it "
+                         f"with its URDF: flexspace check ROBOT.urdf --overlay {p}")
     if "bodies" in data or "joints" in data:
         r = load_robot(p)
         print(f"{p}: ok (robot '{r.description.spec.name}', {len(r.bodies)} bodies, nv = {r.nv})")
