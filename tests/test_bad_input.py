@@ -957,6 +957,18 @@ def test_cli_check_of_an_overlay_says_what_it_is(capsys):
     assert "a URDF overlay" in err and "--overlay" in err and len(err.splitlines()) == 1, err
 
 
+@pytest.mark.parametrize("fmt,name,expected", [("mjcf", "x.urdf", "the suffix '.urdf' names URDF, but the format is MJCF"),
+                                               ("urdf", "x.xml", "the suffix '.xml' names MJCF, but the format is URDF"),
+                                               ("urdf", "", "is a directory; give the file to write")])
+def test_cli_export_refuses_a_misleading_name(tmp_path, capsys, fmt, name, expected):
+    """`export -f mjcf -o x.urdf` wrote MJCF under a .urdf name; `-o DIR` complained about the suffix."""
+    out = tmp_path / name if name else tmp_path
+    assert cli(["export", "paper", "-f", fmt, "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert expected in err and len(err.splitlines()) == 1, err
+    assert not (tmp_path / "x.urdf").exists() and not (tmp_path / "x.xml").exists()
+
+
 def test_cli_plot_of_a_one_joint_robot_and_a_bad_scale(arm, tmp_path, capsys):
     """The figures assumed six joints (an IndexError, exit 1, for any other robot); --scale nan was
     reported as a NaN modal coordinate."""

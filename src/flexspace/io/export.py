@@ -304,6 +304,13 @@ def export(robot, path, format: str | None = None, rotors: str = "separate") -> 
                              "(.urdf for URDF, .xml or .mjcf for MJCF); give format='urdf' or 'mjcf'")
     if format not in FORMATS:
         raise ModelError(f"format: must be 'urdf' or 'mjcf', got {format!r}")
+    if path.is_dir():
+        example = path / ("robot.urdf" if format == "urdf" else "robot.xml")
+        raise ModelError(f"{path}: is a directory; give the file to write (e.g. {example})")
+    named = _SUFFIX.get(path.suffix.lower())
+    if named is not None and named != format:  # an MJCF file called .urdf (or the reverse) misleads every reader
+        raise ModelError(f"{path}: the suffix '{path.suffix}' names {named.upper()}, but the format is "
+                         f"{format.upper()}; use {'.urdf' if format == 'urdf' else '.xml or .mjcf'}")
     rm = _model(robot, rotors, format)
     write_text(path, (_urdf if format == "urdf" else _mjcf)(rm))
     _warn(rm, format)
