@@ -132,17 +132,15 @@ def beam_nodes(length, rho_a, ei_y, ei_z, rho_iy, rho_iz, modes_y, modes_z):
 def axis_shapes(length, modes_y, modes_z, x):
     """Phi and Psi (n x 3 x s) of the beam's neutral axis at the positions ``x`` (m, n of them)."""
     x = np.atleast_1d(np.asarray(x, float))
-    s = modes_y + modes_z
-    Phi = np.zeros((x.size, 3, s))
-    Psi = np.zeros((x.size, 3, s))
-    col = 0
-    for plane, count in (("y", modes_y), ("z", modes_z)):
-        if count == 0:
-            continue
-        _, phi, dphi, _ = mode_shapes(length, count, x)
-        cols = slice(col, col + count)
+    return _axis_arrays(plane_shapes(length, modes_y, modes_z, x), modes_y + modes_z, x.size)
+
+
+def _axis_arrays(planes, s: int, n: int):
+    """Phi and Psi (n x 3 x s) from :func:`plane_shapes`."""
+    Phi = np.zeros((n, 3, s))
+    Psi = np.zeros((n, 3, s))
+    for plane, cols, phi, dphi, _ in planes:
         _place(Phi, Psi, plane, cols, phi, dphi)
-        col += count
     return Phi, Psi
 
 
@@ -170,11 +168,10 @@ def plane_shapes(length, modes_y, modes_z, x, basis=None):
 def slope_shapes(planes, s: int, n: int):
     """The rotational shapes ``Psi`` and their derivatives ``Psi'`` along x (n x 3 x s) from
     :func:`plane_shapes` (x-y plane: ``psi_z = w_y'``; x-z plane: ``psi_y = -w_z'``)."""
-    Psi, dPsi = np.zeros((n, 3, s)), np.zeros((n, 3, s))
-    for plane, cols, _, dp, d2p in planes:
-        row, sign = (2, 1.0) if plane == "y" else (1, -1.0)
-        Psi[:, row, cols] = sign * dp.T
-        dPsi[:, row, cols] = sign * d2p.T
+    Psi, dPsi, unused = np.zeros((n, 3, s)), np.zeros((n, 3, s)), np.zeros((n, 3, s))
+    for plane, cols, _, dp, d2p in planes:  # _place's rotational rows: Psi from phi', Psi' from phi''
+        _place(unused, Psi, plane, cols, dp, dp)
+        _place(unused, dPsi, plane, cols, dp, d2p)
     return Psi, dPsi
 
 
@@ -370,18 +367,7 @@ class InterfaceBasis:
     def axis_shapes(self, x):
         """Phi and Psi (n x 3 x s) of the neutral axis at the positions ``x`` (m, n of them)."""
         x = np.atleast_1d(np.asarray(x, dtype=float))
-        s = self.size
-        Phi = np.zeros((x.size, 3, s))
-        Psi = np.zeros((x.size, 3, s))
-        col = 0
-        for plane, b in self.planes.items():
-            if b is None:
-                continue
-            phi, dphi, _ = b.shapes(x)
-            cols = slice(col, col + b.size)
-            _place(Phi, Psi, plane, cols, phi, dphi)
-            col += b.size
-        return Phi, Psi
+        return _axis_arrays(plane_shapes(self.length, 0, 0, x, self), self.size, x.size)
 
     def marker(self, x):
         """Position (m), Phi (3 x s) and Psi (3 x s) of the neutral axis at ``x``."""

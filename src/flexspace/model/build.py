@@ -461,19 +461,27 @@ def expand_tree(spec, bodies: dict[str, PhysicalBody], source: str) -> list[Tree
     return tree
 
 
+def coordinate_labels(t: TreeBody) -> tuple[list[str], list[str]]:
+    """The q and v labels of one tree body: its inboard joint's coordinates, then its modes."""
+    if t.jtype == FREE:
+        ql = [f"{t.name}.{c}" for c in ("x", "y", "z", "qw", "qx", "qy", "qz")]
+        vl = [f"{t.name}.{c}" for c in ("vx", "vy", "vz", "wx", "wy", "wz")]
+    elif t.jtype == REVOLUTE:
+        ql, vl = [t.coord], [t.coord]
+    else:
+        ql, vl = [], []
+    modes = [f"{t.name}.{lab}" for lab in t.body.mode_labels]
+    return ql + modes, vl + modes
+
+
 def _unique_labels(tree: list[TreeBody], source: str) -> None:
     """Every coordinate label (q and v) once: a joint named like another coordinate ('base.x' next to a
     free joint 'base', 'hub.motor' next to a flexible joint 'hub') would make the labels ambiguous."""
     seen: dict[str, str] = {}
     for t in tree:
-        labels = []
-        if t.jtype == FREE:
-            labels = [f"{t.name}.{c}" for c in ("x", "y", "z", "qw", "qx", "qy", "qz", "vx", "vy", "vz", "wx", "wy", "wz")]
-        elif t.jtype == REVOLUTE:
-            labels = [t.coord]
-        labels += [f"{t.name}.{lab}" for lab in t.body.mode_labels]
+        ql, vl = coordinate_labels(t)
         owner = f"joint '{t.joint}'" if t.jtype in (FREE, REVOLUTE) else f"body '{t.name}'"
-        for lab in labels:
+        for lab in dict.fromkeys(ql + vl):
             if lab in seen:
                 raise ModelError(f"{source}: coordinate label '{lab}' of {owner} is also a coordinate of "
                                  f"{seen[lab]}; rename one (labels must be unique)")
@@ -494,21 +502,11 @@ def compile_arrays(tree: list[TreeBody], gravity, loads) -> tuple[ModelArrays, l
     nv = nq = 0
     for i, t in enumerate(tree):
         vstart[i], qstart[i] = nv, nq
-        if t.jtype == FREE:
-            qlab += [f"{t.name}.{c}" for c in ("x", "y", "z", "qw", "qx", "qy", "qz")]
-            vlab += [f"{t.name}.{c}" for c in ("vx", "vy", "vz", "wx", "wy", "wz")]
-            nq += 7
-            nv += 6
-        elif t.jtype == REVOLUTE:
-            qlab.append(t.coord)
-            vlab.append(t.coord)
-            nq += 1
-            nv += 1
-        for lab in t.body.mode_labels:
-            qlab.append(f"{t.name}.{lab}")
-            vlab.append(f"{t.name}.{lab}")
-        nq += t.body.n_modes
-        nv += t.body.n_modes
+        ql, vl = coordinate_labels(t)
+        qlab += ql
+        vlab += vl
+        nq += len(ql)
+        nv += len(vl)
 
     def pad(shape):
         return np.zeros((nb,) + shape)
