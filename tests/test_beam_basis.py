@@ -1,4 +1,4 @@
-"""Beam bases (``basis = "interface" | "cantilever"``, docs/flexible-links.md) against
+"""Beam bases (``basis = "interface" | "craig-bampton" | "cantilever"``, docs/flexible-links.md) against
 references independent of flexspace:
 
 1. statics: cantilever formulas for a tip force and moment, and for a point load at an
@@ -10,7 +10,9 @@ references independent of flexspace:
 4. modal damping on the re-diagonalised shapes: every damped eigenvalue has ratio zeta;
 5. ``basis = "cantilever"`` is the previous behaviour, bit for bit;
 6. a Craig-Bampton reduction of an FE beam (scripts/craig_bampton_beam.py) loaded as a
-   modal body, with a tip mass, against the same frequency equation.
+   modal body, with a tip mass, against the same frequency equation;
+7. ``basis = "craig-bampton"``: its fixed-interface modes against the textbook clamped-clamped
+   roots of cos cosh = 1, its statics, Ritz bounds and the tip-mass equation.
 
 Every tolerance is a ceiling; the measured value is stated next to it.
 """
@@ -111,7 +113,7 @@ def test_interface_basis_reproduces_tip_force_and_moment_statics():
     wz = Fz * L**3 / (3 * EIY) - My * L**2 / (2 * EIY)
     sz = Fz * L**2 / (2 * EIY) - My * L / EIY
     errs = {}
-    for basis, n in (("interface", 1), ("cantilever", 1), ("cantilever", 8)):
+    for basis, n in (("interface", 1), ("craig-bampton", 1), ("cantilever", 1), ("cantilever", 8)):
         robot = clamped(basis, n, n, loads=loads)
         a = static_solution(robot)
         mk = robot.description.bodies["beam"].marker("tip", "test")
@@ -123,6 +125,7 @@ def test_interface_basis_reproduces_tip_force_and_moment_statics():
         assert np.allclose(tip - [L, 0, 0], d, rtol=0, atol=1e-14)
     print("tip statics rel. errors:", {k: v.max() for k, v in errs.items()})
     assert errs["interface", 1].max() <= 1e-10  # measured ~1e-15
+    assert errs["craig-bampton", 1].max() <= 1e-10  # the same static shapes: measured ~1e-15
     assert errs["cantilever", 1].max() > 1e-2  # the cantilever basis is visibly off (26 % here)
 
 
@@ -132,19 +135,20 @@ def test_interface_basis_reproduces_interior_point_load():
     Measured max 1.8e-15 relative to w(L); the basis has 1 mode + 4 interface shapes per plane."""
     a_pt, F = 0.7, 40.0
     loads = [{"body": "beam", "at": [a_pt, 0, 0], "force": [0.0, F, -F]}]
-    robot = clamped("interface", 1, 1, interior=a_pt, loads=loads)
-    assert len(plane(robot, "y")) == 1 + 4 and len(plane(robot, "z")) == 1 + 4
-    a = static_solution(robot)
 
     def w(x, EI):
         return F * (x * x * (3 * a_pt - x) if x <= a_pt else a_pt**2 * (3 * x - a_pt)) / (6 * EI)
 
-    worst = 0.0
-    for x in (0.2, 0.5, a_pt, 1.1, 1.6, L):
-        d = robot.point("beam", [x, 0, 0], a)[0] - [x, 0, 0]
-        worst = max(worst, abs(d[1] - w(x, EIZ)) / w(L, EIZ), abs(d[2] + w(x, EIY)) / w(L, EIY))
-    print("interior load: max error / w(L) =", worst)
-    assert worst <= 1e-10
+    for basis in ("interface", "craig-bampton"):
+        robot = clamped(basis, 1, 1, interior=a_pt, loads=loads)
+        assert len(plane(robot, "y")) == 1 + 4 and len(plane(robot, "z")) == 1 + 4
+        a = static_solution(robot)
+        worst = 0.0
+        for x in (0.2, 0.5, a_pt, 1.1, 1.6, L):
+            d = robot.point("beam", [x, 0, 0], a)[0] - [x, 0, 0]
+            worst = max(worst, abs(d[1] - w(x, EIZ)) / w(L, EIZ), abs(d[2] + w(x, EIY)) / w(L, EIY))
+        print(basis, "interior load: max error / w(L) =", worst)
+        assert worst <= 1e-10
     # without the attachment the load point is no interface. The tip deflection is still exact
     # (Maxwell-Betti: it is the work of the load on the tip-force shape, which is in the basis),
     # but the deflection under the load is not (measured 9.4 % low with 1 mode)
@@ -242,7 +246,9 @@ def test_modal_damping_holds_on_interface_shapes():
     Euler-Bernoulli modes) and an interior attachment."""
     zeta = 0.02
     for robot in (clamped("interface", 3, 2, zeta=zeta), clamped("interface", 2, 2, zeta=zeta, rhoI=0.05),
-                  clamped("interface", 2, 2, zeta=zeta, rhoI=0.05, interior=1.3)):
+                  clamped("interface", 2, 2, zeta=zeta, rhoI=0.05, interior=1.3),
+                  clamped("craig-bampton", 3, 2, zeta=zeta, rhoI=0.05),
+                  clamped("craig-bampton", 2, 2, zeta=zeta, interior=1.3)):
         body = robot.description.bodies["beam"]
         K, Me, C = body.K, body.inv.Me, body.C
         for A in (K, Me, C):
@@ -351,3 +357,66 @@ def test_craig_bampton_modal_body_with_tip_mass(tmp_path):
             errs.append(np.abs(w / ref - 1).min())
         print(f"Craig-Bampton, tip {m_t} kg {J_t} kg m^2: rel. errors", errs)
         assert max(errs) <= 1e-4
+
+
+# ---------------------------------------------------------------------------- 7. craig-bampton
+# Textbook roots of cos(bL) cosh(bL) = 1 (clamped-clamped), independent of flexspace.
+BETA_CC = np.array([4.7300407449, 7.8532046241, 10.9956078380, 14.1371654913, 17.2787596574])
+
+
+def test_fixed_interface_modes_are_the_clamped_clamped_modes():
+    """Craig-Bampton's fixed-interface modes: the beam clamped at its root and at every
+    interface point. With the tip only, the clamped-clamped modes: roots against the textbook
+    values (measured 4e-11), phi = phi' = 0 at both ends, and the Rayleigh quotient
+    EI int phi''^2 / rhoA int phi^2 (Gauss, 64 x 16 points) against (beta L)^4 EI / (rhoA L^4)
+    (measured 3e-14 up to mode 5). With an interior point at 0.7 m the spans 0.7 m and 1.3 m
+    are separate clamped-clamped beams: each mode lives on one span, and the modes come in the
+    order of their frequencies (beta_cc / span)^2."""
+    assert np.abs(beam_modes.clamped_clamped_roots(5) / BETA_CC - 1).max() <= 1e-9
+    x, w = beam_modes.quadrature(L, 64, 16)
+    roots, phi, dphi, d2phi = beam_modes.fixed_interface_modes(L, 5, [L], x)
+    assert np.allclose(roots, BETA_CC, rtol=1e-9)
+    ends = beam_modes.fixed_interface_modes(L, 5, [L], np.array([0.0, L]))
+    assert np.abs(ends[1]).max() <= 1e-12 and np.abs(ends[2]).max() * L <= 1e-11
+    rq = d2phi**2 @ w / (phi**2 @ w)
+    assert np.abs(rq / (BETA_CC**4 / L**4) - 1).max() <= 1e-10
+    top = beam_modes.fixed_interface_modes(L, 5, [L], np.linspace(0.0, L, 4097))[1]
+    assert np.allclose(np.abs(top).max(axis=1), 1.0, rtol=0, atol=1e-12)  # scaled to max |phi| = 1
+    a_pt = 0.7
+    xs = np.linspace(0, L, 4001)
+    roots, phi, _, _ = beam_modes.fixed_interface_modes(L, 4, [a_pt, L], xs)
+    spans = [(0.0, a_pt), (a_pt, L)]
+    expect = sorted((BETA_CC[k] / (b - a)) ** 2 for a, b in spans for k in range(4))[:4]
+    assert np.allclose((roots / L) ** 2, expect, rtol=1e-9)
+    for row in phi:
+        on = np.flatnonzero(np.abs(row) > 1e-12)
+        assert xs[on].min() >= 0.0 and (xs[on].max() <= a_pt or xs[on].min() >= a_pt)
+
+
+@pytest.mark.parametrize("n", [1, 2, 4])
+def test_craig_bampton_frequencies_bound_euler_bernoulli_from_above(n):
+    """Craig-Bampton on the free cantilever: n + 2 Ritz frequencies per plane, each an upper bound
+    of the exact one of its rank; unlike the interface basis the clamped-free modes are not in
+    the subspace, so the first is not exact: measured +3.5e-4 / +5.8e-5 / +5.4e-6 for n = 1 / 2 / 4
+    (ceilings 5e-4 / 1e-4 / 1e-5: the fixed-interface modes converge to the free one)."""
+    robot = clamped("craig-bampton", n, n)
+    for p, EI in (("y", EIZ), ("z", EIY)):
+        idx = plane(robot, p)
+        assert len(idx) == n + 2
+        rel = omegas(robot, idx) / (BETA_L[: n + 2] ** 2 * np.sqrt(EI / (RHOA * L**4))) - 1
+        print(f"n={n} plane {p}: rel. excess", rel)
+        assert np.all(rel >= -1e-9)
+        assert rel[0] <= {1: 5e-4, 2: 1e-4, 4: 1e-5}[n]
+
+
+@pytest.mark.parametrize("m_t, J_t", [(16.0, 1e-6), (16.0, 3.2), (4.0, 0.5)])
+def test_craig_bampton_tip_mass_first_frequency(m_t, J_t):
+    """A tip body on the Craig-Bampton beam, 1 fixed-interface mode per plane, against the
+    frequency equation: measured +1.3e-5, +1.1e-5, +8.0e-5 (ceiling 2e-4), about 1000 x the
+    interface basis's error (its clamped-free mode lies close to this first mode) and 70-1500 x
+    smaller than the cantilever basis's."""
+    robot = clamped("craig-bampton", 1, 1, tip=(m_t, J_t))
+    lam = first_root(m_t / (RHOA * L), J_t / (RHOA * L**3))
+    for p, EI in (("y", EIZ), ("z", EIY)):
+        rel = omegas(robot, plane(robot, p))[0] / (lam**2 * np.sqrt(EI / (RHOA * L**4))) - 1
+        assert -1e-9 <= rel <= 2e-4, (p, rel)

@@ -176,7 +176,8 @@ def spin_up(robot, omega, t_end=30.0, dt=2.5e-3):
 
 # (cantilever, 3, 10): 0.62 % measured; a light hub on this beam makes Z ill-conditioned (cond 1e5), where
 # the prescribed motion's Newton once stalled above its tolerance and the run stopped at 6.4 s
-SPIN_CASES = [(basis, modes, omega) for basis, modes in (("cantilever", 2), ("interface", 1))
+# (craig-bampton, 1, *): 0.053 / 0.25 / 1.20 % measured at Omega = 4 / 6 / 10
+SPIN_CASES = [(basis, modes, omega) for basis, modes in (("cantilever", 2), ("interface", 1), ("craig-bampton", 1))
               for omega in (4.0, 6.0, 10.0)] + [("cantilever", 3, 10.0)]
 
 
@@ -184,13 +185,14 @@ SPIN_CASES = [(basis, modes, omega) for basis, modes in (("cantilever", 2), ("in
     pytest.param(*c, marks=pytest.mark.xfail(strict=True, reason=(
         "issue 16: 2.24 % of the peak (measured); with a free tip the interface basis is the first mode "
         "plus the static tip-force and tip-moment shapes, which span the second bending shape less well "
-        "than a second mode (2 cantilever modes: 1.58 %)"))) if c == ("interface", 1, 10.0) else c
+        "than a second mode (2 cantilever modes: 1.58 %; 1 fixed-interface mode, basis = 'craig-bampton': "
+        "1.20 %)"))) if c == ("interface", 1, 10.0) else c
     for c in SPIN_CASES])
 def test_spin_up_beam_matches_the_segmented_chain(basis, modes, omega):
     """Kane's spin-up manoeuvre: with stiffening, the tip deflection stays within 2 % of the peak of
     the converged Pinocchio chain (n = 80; n = 40 differs by <= 1e-3 m) at every sample over 30 s,
     with 2 cantilever modes in the plane (the target: 2 shapes) and with 1 mode plus the tip's
-    interface shapes."""
+    interface shapes (a clamped-free mode for "interface", a clamped-clamped one for "craig-bampton")."""
     k = int(np.argmin(np.abs(REF["omega"] - omega)))
     ref, peak = REF["tip_y"][k], REF["peak"][k]
     d = {"bodies": [{"name": "hub", "type": "rigid", "mass": 1.0, "inertia": [1, 1, 1]},

@@ -10,7 +10,9 @@ with the measured misses, NOT_MET below):
   below), at full torques;
 - at 1/5 of the torques, within 3 % of the flexible effect (|flexible - rigid| of the chain).
 Both are met from 5 normal modes per plane, and with more the model converges to the chain
-(test_the_model_converges_to_the_chain).
+(test_the_model_converges_to_the_chain). With the Craig-Bampton basis (fixed-interface modes
+plus the same static shapes) both are met from 3 normal modes per plane (5 shapes):
+test_craig_bampton_meets_both_floors_at_3_modes.
 - The paper's own model (1 cantilever mode, no stiffening) is far off: it is kept as the
   preset to reproduce the paper, not because it is right.
 """
@@ -80,6 +82,20 @@ def test_fifth_torques_within_3_percent_of_the_flexible_effect(converged):
     effect = np.degrees(np.abs(REF["theta_fifth"][:K] - REF["theta_rigid_fifth"][:K]).max(axis=0))
     rel = err / effect
     assert rel.max() <= 0.03, f"per joint {np.round(100 * rel, 2)} % of the flexible effect"
+
+
+def test_craig_bampton_meets_both_floors_at_3_modes():
+    """basis = "craig-bampton", 3 fixed-interface modes + the tip's 2 static shapes per plane: worst
+    joint 0.0168 deg at full torques (the interface basis: 0.073 deg) and 1.49 % of the flexible
+    effect at 1/5 (interface: 3.4 %), measured. With 1 / 2 / 5 / 8 modes it is 0.231 / 0.087 / 0.012 /
+    0.0050 deg: from 2 modes on it converges faster than the interface basis, whose clamped-free modes
+    nearly repeat the static tip-force shape (docs/flexible-links.md)."""
+    robot = paper_variant("craig-bampton", modes=3)
+    err = np.degrees(np.abs(run(robot, 1.0) - REF["theta_full"][:K]).max(axis=0))
+    assert err.max() <= 0.025, f"full torques: per joint {np.round(err, 4)} deg"
+    err = np.degrees(np.abs(run(robot, 0.2) - REF["theta_fifth"][:K]).max(axis=0))
+    effect = np.degrees(np.abs(REF["theta_fifth"][:K] - REF["theta_rigid_fifth"][:K]).max(axis=0))
+    assert (err / effect).max() <= 0.02, f"1/5 torques: per joint {np.round(100 * err / effect, 2)} %"
 
 
 def test_the_papers_model_is_not_converged():

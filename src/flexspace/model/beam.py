@@ -31,12 +31,18 @@ def clamped_free_roots(n: int) -> np.ndarray:
     return np.asarray(roots)
 
 
-def _raw_shape(bl: float, s: np.ndarray):
-    """phi, dphi/ds, d2phi/ds2 (per unit of s = x/L), unnormalised, for root bl = beta L."""
-    # phi = cosh(b s) - cos(b s) - sigma (sinh(b s) - sin(b s)), written with exponentials
+def _raw_shape(bl: float, s: np.ndarray, clamped_tip: bool = False):
+    """phi, dphi/ds, d2phi/ds2 (per unit of s = x/L), unnormalised, for root bl = beta L
+    of the clamped-free beam (or, with ``clamped_tip``, of the clamped-clamped beam)."""
+    # phi = cosh(b s) - cos(b s) - sigma (sinh(b s) - sin(b s)), written with exponentials;
+    # sigma = (cosh + cos) / (sinh + sin) clamped-free, (cosh - cos) / (sinh - sin) clamped-clamped
     e = np.exp(-bl)
-    denom = 0.5 * (1.0 - e * e) + np.sin(bl) * e  # (sinh bl + sin bl) e^{-bl}
-    one_m_sigma_scaled = (np.sin(bl) - np.cos(bl) - e) / denom  # (1 - sigma) e^{bl}
+    if clamped_tip:
+        denom = 0.5 * (1.0 - e * e) - np.sin(bl) * e  # (sinh bl - sin bl) e^{-bl}
+        one_m_sigma_scaled = (np.cos(bl) - np.sin(bl) - e) / denom  # (1 - sigma) e^{bl}
+    else:
+        denom = 0.5 * (1.0 - e * e) + np.sin(bl) * e  # (sinh bl + sin bl) e^{-bl}
+        one_m_sigma_scaled = (np.sin(bl) - np.cos(bl) - e) / denom  # (1 - sigma) e^{bl}
     sigma = 1.0 - one_m_sigma_scaled * e
     grow = 0.5 * one_m_sigma_scaled * np.exp(bl * (s - 1.0))  # (1-sigma)/2 e^{b s}
     decay = 0.5 * (1.0 + sigma) * np.exp(-bl * s)
@@ -45,6 +51,38 @@ def _raw_shape(bl: float, s: np.ndarray):
     dphi = bl * (grow - decay + sn + sigma * c)
     d2phi = bl * bl * (grow + decay + c - sigma * sn)
     return phi, dphi, d2phi
+
+
+def clamped_clamped_roots(n: int) -> np.ndarray:
+    """The first ``n`` roots ``beta_n L`` of ``cos(x) cosh(x) = 1``, ``x > 0`` (dimensionless)."""
+    f = lambda x: np.cos(x) - 1.0 / np.cosh(x)  # same roots, no overflow
+    return np.asarray([brentq(f, k * np.pi, (k + 1) * np.pi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
+                       for k in range(1, n + 1)])
+
+
+def fixed_interface_modes(length: float, n: int, points, x: np.ndarray):
+    """The ``n`` lowest normal modes of the beam clamped at its root and at every interface
+    point (deflection and slope held; Craig-Bampton's fixed-interface modes). The points
+    cut the beam into clamped-clamped spans; each mode lives on one span, zero elsewhere,
+    and is scaled to ``max |phi| = 1``. Returns ``(beta_L, phi, dphi, d2phi)`` as
+    :func:`mode_shapes` (``beta_L`` on the whole length: the same frequency formula)."""
+    x = np.atleast_1d(np.asarray(x, dtype=float))
+    ends = np.r_[0.0, np.asarray(points, dtype=float)]
+    roots = clamped_clamped_roots(n)
+    cand = sorted((roots[k] * length / (b - a), k, a, b) for a, b in zip(ends[:-1], ends[1:]) for k in range(n))[:n]
+    phi = np.zeros((n, x.size))
+    dphi = np.zeros_like(phi)
+    d2phi = np.zeros_like(phi)
+    smax = np.linspace(0.0, 1.0, 4097)
+    for i, (_, k, a, b) in enumerate(cand):
+        l = b - a
+        inside = (x >= a) & (x <= b)
+        p, dp, d2p = _raw_shape(roots[k], (x[inside] - a) / l, clamped_tip=True)
+        top = np.abs(_raw_shape(roots[k], smax, clamped_tip=True)[0]).max()
+        phi[i, inside] = p / top
+        dphi[i, inside] = dp / top / l
+        d2phi[i, inside] = d2p / top / l**2
+    return np.array([c[0] for c in cand]), phi, dphi, d2phi
 
 
 def mode_shapes(length: float, n: int, x: np.ndarray):
@@ -182,7 +220,11 @@ def beam_marker(length, modes_y, modes_z, x):
 
 
 # ---------------------------------------------------------------------------- interface basis
-BASES = ("interface", "cantilever")
+BASES = ("interface", "craig-bampton", "cantilever")
+# The normal modes an augmented basis starts from: the free-interface (clamped-free) modes
+# for "interface", the fixed-interface modes (clamped at every interface point) for
+# "craig-bampton". Both add the same static interface shapes.
+NORMAL_MODES = {"interface": "free-interface", "craig-bampton": "fixed-interface"}
 # A static shape is kept when its remainder, after M-orthogonalisation against the normal
 # modes and the static shapes kept before it, has an M-norm of at least DROP_TOL times its
 # own M-norm (sqrt(eps): below it the remainder would carry fewer than half the digits).
@@ -253,14 +295,26 @@ def quadrature_breaks(length: float, points, segments: int = 16, order: int = 16
     return x.ravel(), (0.5 * (b - a) * w[None, :]).ravel()
 
 
+def normal_modes(kind: str, length: float, n: int, points, x):
+    """``(beta_L, phi, dphi, d2phi)`` of the ``n`` normal modes an augmented basis starts
+    from: ``kind = "free-interface"`` the clamped-free modes (:func:`mode_shapes`),
+    ``"fixed-interface"`` the modes clamped at the interface points (:func:`fixed_interface_modes`)."""
+    if kind == "free-interface":
+        return mode_shapes(length, n, x)
+    if kind == "fixed-interface":
+        return fixed_interface_modes(length, n, points, x)
+    raise ValueError(f"normal modes: kind must be 'free-interface' or 'fixed-interface', got {kind!r}")
+
+
 class PlaneBasis:
-    """The interface basis of one bending plane: final shapes as combinations of the
-    normal modes (tip-normalised, :func:`mode_shapes`) and the static shapes of the
+    """The augmented basis of one bending plane: final shapes as combinations of the
+    normal modes (:func:`normal_modes` of ``kind``) and the static shapes of the
     interface points (:func:`static_shapes`): ``phi_final = coef^T [modes; statics]``."""
 
-    def __init__(self, length, n_modes, points, kept, coef, labels):
+    def __init__(self, length, n_modes, points, kept, coef, labels, kind="free-interface"):
         self.length = length
         self.n_modes = n_modes
+        self.kind = kind  # which normal modes: "free-interface" | "fixed-interface"
         self.points = points  # interface points (m)
         self.kept = kept  # indices of the kept static shapes: 2 k (force at points[k]) and 2 k + 1 (moment)
         self.coef = coef  # (n_modes + len(kept), n_final)
@@ -273,7 +327,7 @@ class PlaneBasis:
 
     def raw(self, x):
         """phi, dphi, d2phi of the underlying normal modes and kept static shapes at x."""
-        _, p, dp, d2p = mode_shapes(self.length, self.n_modes, x)
+        _, p, dp, d2p = normal_modes(self.kind, self.length, self.n_modes, self.points, x)
         rows = [(p, dp, d2p)]
         for k in range(len(self.points)):
             rows.append(static_shapes(self.length, self.points[k], x))
@@ -290,10 +344,13 @@ class PlaneBasis:
         return P @ (self.coef.T @ p), P @ (self.coef.T @ dp), P @ (self.coef.T @ d2p)
 
 
-def interface_plane(length, n_modes, points, rho_a, rho_i, ei, x, w, plane, tol=DROP_TOL):
-    """The interface basis of one plane (see docs/theory.md, "Interface shapes").
+def interface_plane(length, n_modes, points, rho_a, rho_i, ei, x, w, plane, tol=DROP_TOL, kind="free-interface"):
+    """The augmented basis of one plane (see docs/theory.md, "Interface shapes").
 
-    1. Basis functions: the ``n_modes`` clamped-free normal modes, then per interface point
+    1. Basis functions: the ``n_modes`` normal modes of ``kind`` (clamped-free for
+       ``"free-interface"``, clamped at the interface points too for ``"fixed-interface"``:
+       Craig-Bampton's fixed-interface modes, with the static shapes its constraint modes),
+       then per interface point
        the static force and moment shapes, sampled at the quadrature nodes ``x`` (weights
        ``w``) as vectors whose Euclidean product is the mass product
        ``int rho_a f g + rho_i f' g' dx``.
@@ -305,15 +362,15 @@ def interface_plane(length, n_modes, points, rho_a, rho_i, ei, x, w, plane, tol=
        quadrature; its eigenvectors give shapes that are M- and K-orthogonal (quasi-modes),
        sorted by frequency.
     4. Each shape is scaled to ``max |phi| = 1`` over the nodes and the interface points,
-       signed so that this largest deflection is positive (for a normal mode that is the
-       tip: ``phi(L) = 1``, the cantilever convention).
+       signed so that this largest deflection is positive (for a clamped-free normal mode
+       that is the tip: ``phi(L) = 1``, the cantilever convention).
 
     The first ``n_modes`` labels are ``mode_<plane>1..``, the rest ``iface_<plane>1..``.
     Returns a :class:`PlaneBasis`.
     """
     from scipy.linalg import eigh, solve_triangular
 
-    _, p, dp, d2p = mode_shapes(length, n_modes, x)
+    _, p, dp, d2p = normal_modes(kind, length, n_modes, points, x)
     st = [static_shapes(length, a, x) for a in points]
     sp = np.concatenate([s[0] for s in st])
     sdp = np.concatenate([s[1] for s in st])
@@ -338,7 +395,7 @@ def interface_plane(length, n_modes, points, rho_a, rho_i, ei, x, w, plane, tol=
     Kb = ei * np.einsum("ak,bk,k->ab", D2, D2, w)
     Kr = T.T @ Kb @ T
     lam, V = eigh(0.5 * (Kr + Kr.T))
-    basis = PlaneBasis(length, n_modes, np.asarray(points, float), kept, T @ V, [])
+    basis = PlaneBasis(length, n_modes, np.asarray(points, float), kept, T @ V, [], kind)
     # refinement: the shapes as evaluated (coefficients up to ~1e6 at 20 modes lose digits
     # to cancellation) re-diagonalised once more, with well-conditioned coefficients
     f, df, d2f = basis.shapes(x)
@@ -375,8 +432,10 @@ class InterfaceBasis:
         return np.array([x, 0.0, 0.0]), Phi[0], Psi[0]
 
 
-def beam_nodes_interface(length, rho_a, ei_y, ei_z, rho_iy, rho_iz, modes_y, modes_z, attach=()):
-    """:func:`beam_nodes` for the interface basis: the normal modes of each plane plus the
+def beam_nodes_interface(length, rho_a, ei_y, ei_z, rho_iy, rho_iz, modes_y, modes_z, attach=(),
+                         basis="interface"):
+    """:func:`beam_nodes` for an augmented basis (``basis = "interface"``: clamped-free modes;
+    ``"craig-bampton"``: fixed-interface modes): the normal modes of each plane plus the
     static force and moment shapes of the tip and of the interior points ``attach`` (m),
     re-diagonalised (:func:`interface_plane`). A plane with no normal modes stays rigid.
 
@@ -389,7 +448,8 @@ def beam_nodes_interface(length, rho_a, ei_y, ei_z, rho_iy, rho_iz, modes_y, mod
     n = x.size
     planes = {}
     for plane, count, ei, rho_i in (("y", modes_y, ei_z, rho_iz), ("z", modes_z, ei_y, rho_iy)):
-        planes[plane] = interface_plane(length, count, points, rho_a, rho_i, ei, x, w, plane) if count else None
+        planes[plane] = interface_plane(length, count, points, rho_a, rho_i, ei, x, w, plane,
+                                        kind=NORMAL_MODES[basis]) if count else None
     basis = InterfaceBasis(length, planes)
     s = basis.size
     mass, pos, J = _axis_nodes(x, w, rho_a, rho_iy, rho_iz)

@@ -56,7 +56,7 @@ class PhysicalBody:
     nodes: dict | None = None  # modal: positions, Phi, Psi, names
     frequencies: np.ndarray | None = None  # rad/s, undamped, clamped at the frame
     mode_roots: np.ndarray | None = None  # beams: beta_n L
-    shapes: beam_modes.InterfaceBasis | None = None  # beams with basis = "interface"
+    shapes: beam_modes.InterfaceBasis | None = None  # beams with an augmented basis ("interface", "craig-bampton")
     geo: inv.GeometricStiffening | None = None  # beams with geometric_stiffening
 
     @property
@@ -170,7 +170,7 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=(
         else:
             m, pos, J, Phi, Psi, K, labels, roots, shapes = beam_modes.beam_nodes_interface(
                 spec.length, spec.rhoA, spec.EIy, spec.EIz, spec.rhoIy, spec.rhoIz, spec.modes_y, spec.modes_z,
-                attach)
+                attach, spec.basis)
         I = inv.from_nodes(m, pos, J, Phi, Psi)
         C = _modal_damping(K, I.Me, spec.damping_ratio)
         freq = np.sqrt(np.diag(K) / np.diag(I.Me)) if labels else np.zeros(0)

@@ -194,8 +194,10 @@ class BeamBody(_Strict):
     modes_y: Annotated[int, Field(ge=0)] = 1
     modes_z: Annotated[int, Field(ge=0)] = 1
     damping_ratio: NonNegFloat = 0.0
-    basis: Literal["interface", "cantilever"] = Field(
-        "interface", description="cantilever modes plus tip/attachment static shapes, or cantilever modes only")
+    basis: Literal["interface", "craig-bampton", "cantilever"] = Field(
+        "interface", description="cantilever modes plus tip/attachment static shapes; fixed-interface modes "
+        "(clamped at the tip and attachment points) plus the same static shapes (Craig-Bampton); or "
+        "cantilever modes only")
     geometric_stiffening: bool = Field(
         True, description="keep the axial foreshortening of bending to second order: the bending stiffness "
         "that the axial inertia and joint loads add (centrifugal stiffening); false is the linear "

@@ -70,7 +70,7 @@ class BeamLink(Strict):
     modes_y: Annotated[int, Field(ge=0)] | None = None
     modes_z: Annotated[int, Field(ge=0)] | None = None
     damping_ratio: NonNegFloat = 0.0
-    basis: Literal["interface", "cantilever"] = "interface"
+    basis: Literal["interface", "craig-bampton", "cantilever"] = "interface"
     geometric_stiffening: bool = True
     inertia: Literal["split", "replace"] = "split"
 
