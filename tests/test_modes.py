@@ -87,19 +87,19 @@ def _chain_frequencies(robot, q, n_segments):
 
 def test_paper_robot_against_segmented_chain():
     """At a bent pose, drives locked: the first ten flexible frequencies of the paper robot with 3
-    interface shapes per plane against the converged segmented chain: within 1e-4 (measured 8e-6 at
-    the zero pose). The paper's own basis (1 cantilever mode) is off by up to 20 % in link 2's mode."""
+    normal modes per plane (interface and Craig-Bampton bases) against the converged segmented chain:
+    within 1e-4 (measured 6.9e-6 and 2.8e-5). The paper's own basis (1 cantilever mode) is off by up to
+    20 % in link 2's mode."""
     pytest.importorskip("pinocchio")
     angles = {"joint2": np.radians(40.0), "joint3": np.radians(-60.0), "joint5": np.radians(30.0)}
-    r3 = _paper(3, "interface")
-    q = pose(r3, angles)
-    sm = system_modes(r3, q)
-    assert sm.rigid.sum() == 6
-    f = sm.frequency_hz[sm.flexible][:10]
     f24, f48 = (_chain_frequencies(_paper(1, "cantilever"), pose(_paper(1, "cantilever"), angles), n)[:10]
                 for n in (24, 48))
     converged = (4 * f48 - f24) / 3
-    np.testing.assert_allclose(f, converged, rtol=1e-4)
+    for basis in ("interface", "craig-bampton"):
+        r3 = _paper(3, basis)
+        sm = system_modes(r3, pose(r3, angles))
+        assert sm.rigid.sum() == 6
+        np.testing.assert_allclose(sm.frequency_hz[sm.flexible][:10], converged, rtol=1e-4, err_msg=basis)
     paper = system_modes(_paper(1, "cantilever"), pose(_paper(1, "cantilever"), angles))
     err = np.abs(paper.frequency_hz[paper.flexible][:10] / converged - 1)
     assert err.max() > 0.05  # the paper's one cantilever mode per plane: the 1/N convergence of issue 16

@@ -6,7 +6,8 @@
 cross-check differences, the system modes of both models, the run times, and the table
 "Qualitative claims of §4": each claim of
 the paper's §4 checked (app/claims.py) on the paper's model and on the converged model of the
-same robot (interface basis, geometric stiffening; the scenarios' ``*converged`` variants).
+same robot (Craig-Bampton basis with 3 modes per plane, geometric stiffening; the scenarios'
+``*converged`` variants).
 """
 
 from __future__ import annotations
@@ -72,9 +73,9 @@ def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: in
     rep = _Report()
     rep.p("Robot: the `paper` preset (issue #2's reconstruction of the paper's Tables 1-2). Angles in degrees. "
           "Two models of it: **the paper's model** (the preset as is: one cantilever mode per plane, linear modal "
-          "body, as the paper's §2.1 and §4) and **the converged model** (interface basis: the cantilever mode "
-          "plus static tip force and moment shapes, with geometric stiffening; docs/flexible-links.md), the "
-          "scenarios' `*converged` variants.")
+          "body, as the paper's §2.1 and §4) and **the converged model** (Craig-Bampton basis: 3 fixed-interface "
+          "modes plus the static tip force and moment shapes per plane, with geometric stiffening; within 0.02 deg "
+          "of a 48-segment Pinocchio chain on §4.1; docs/flexible-links.md), the scenarios' `*converged` variants.")
     timing = []
     datasets = {}
 
@@ -104,7 +105,7 @@ def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: in
             rep.p(f"Cross-check skipped: {err}")
     seg = next((r for r in refs if "segment" in r[0]), None)
     files = plots.fig08(ds41, out / "fig08-joint-angles",
-                        reference=refs + [("converged model (interface basis, stiffening)", dsc41.time.values,
+                        reference=refs + [("converged model (Craig-Bampton, stiffening)", dsc41.time.values,
                                            dsc41.joint_angle.values)])
     files.append(plots.animate(r41.robot, ds41, out / "anim-paper-4.1", scale=20.0))
     pages = [viewer.write_page(r41.robot, ds41, out / "view-paper-4.1.html", "paper-4.1-verification / paper-model",
@@ -225,8 +226,9 @@ def _modes_section(rep, out, log, paper, converged) -> list:
     n = 8
     rep.h("System modes (drives locked, zero pose)")
     rep.p("The whole free-floating robot linearised at rest (docs/modes.md): six rigid-body modes, then these. "
-          "The converged model (1 mode + the interface shapes per plane) is within 0.2 % of a converged segmented "
-          "Pinocchio chain in these modes, and within 1e-4 with 3 modes per plane (tests/test_modes.py, docs/modes.md); "
+          "The converged model (3 fixed-interface modes + the interface shapes per plane) is within 1e-4 of a "
+          "converged segmented Pinocchio chain in the first ten (measured 2.8e-5 at a bent pose, tests/test_modes.py; "
+          "1 mode + the interface shapes: 0.2 %, docs/modes.md); "
           "the paper's single cantilever mode per plane puts the link-bending modes 21-74 % too high.")
     rep.p()
     rep.table(["mode", "paper's model f (Hz)", "converged model f (Hz)", "damping ratio (converged)",
@@ -248,8 +250,8 @@ def claims_section(rep, ds41, ref41, ds42, ds43, amplitude, period, control_dt):
     """The table "Qualitative claims of §4": each claim checked (app/claims.py) on both models."""
     res = {m: cl.evaluate(ds41[m], ref41, ds42[m], ds43[m], amplitude, period, control_dt) for m in ("paper", "converged")}
     rep.p("Each claim of the paper's §4 as a check with a stated criterion (app/claims.py), computed from the runs "
-          "above: the paper's model (the `paper` preset as is) and the converged model (interface basis, "
-          "geometric stiffening, 1 normal mode per plane). **yes / partly / no**: whether the run shows what the "
+          "above: the paper's model (the `paper` preset as is) and the converged model (Craig-Bampton basis, "
+          "geometric stiffening, 3 fixed-interface modes per plane). **yes / partly / no**: whether the run shows what the "
           "paper says, by the criterion; the numbers after it are the measured ones. §4.3 uses the paper's "
           "controller (`paper-controller`, `paper-controller-converged`).")
     rep.p()
@@ -296,7 +298,7 @@ def _why_agree(cp, cc, ep, ec):
         return "The reference is a segmented-beam chain, not ADAMS." + note
     return note + ("The paper's model is not converged: one clamped-free mode per plane represents the outboard arm's "
             "inertia at the link tip poorly (its lowest flexible frequency is 19 % high, tests/test_crosscheck.py) "
-            "and the linear modal body has no geometric stiffening; the interface shapes with stiffening agree. "
+            "and the linear modal body has no geometric stiffening; the converged basis with stiffening agrees. "
             "The paper's agreement with ADAMS cannot be checked on our data (its Tables 1-2 are reconstructed, "
             "docs/theory.md §8 (h)).")
 
