@@ -838,6 +838,8 @@ RAMP = {"coordinate": "hub.motor", "type": "ramp", "rate": 1.0, "t_ramp": 0.01}
     (lambda: _sc(overrides={"bodies.nope.mass": 1.0}), "overrides.'bodies.nope.mass': no body named 'nope'"),
     (lambda: _sc(overrides={"": 1.0}), "overrides.'': an empty part in the dotted key"),
     (lambda: _sc(overrides={"bodies..mass": 1.0}), "an empty part in the dotted key"),
+    (lambda: _sc(duration=2.0, integrator={"method": "rk4", "dt": 1e-12, "sample_dt": 1e-3}),
+     "s.toml: integrator.dt: 1e-12 s over duration = 2 s is 2e+12 steps, more than the 1e+09"),  # was a hang
 ])
 def test_scenario_keys_that_would_be_ignored_or_misnamed_are_rejected(make, rule, files):
     line = _scenario_error(make(), files)
@@ -923,6 +925,13 @@ def test_cli_convergence_on_a_scenario_and_debug_keep_exit_2(files, capsys):
                                                      controlled=("legs",)), "controlled: unknown group 'legs'"),
     (lambda r: flexspace.load_robot(None), "load_robot: path must be a file path"),
     (lambda r: flexspace.preset(None), "preset: name must be a preset name"),
+    (lambda r: flexspace.simulate(None, 1.0), "robot: expected a flexspace Robot"),
+    (lambda r: flexspace.simulate("paper", 1.0), "robot: expected a flexspace Robot"),
+    (lambda r: flexspace.Stepper(None, 1e-3), "robot: expected a flexspace Robot"),
+    (lambda r: flexspace.simulate(r, 1.0, motion=["hub"]), "motion: a dict {v label: path}"),
+    # a mistyped step would run for years: refused with the step count, by either fixed-step method
+    (lambda r: flexspace.simulate(r, 2.0, dt=1e-12), "dt: 1e-12 s over t_end = 2 s is 2e+12 steps"),
+    (lambda r: flexspace.simulate(r, 2.0, dt=1e-12, method="implicit"), "dt: 1e-12 s over t_end = 2 s is 2e+12 steps"),
 ])
 def test_api_arguments_of_the_wrong_kind_are_named(call, where, free):
     with pytest.raises(ModelError) as e:

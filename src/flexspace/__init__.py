@@ -89,7 +89,8 @@ from flexspace.io.results import load_result
 from flexspace.io.scenario import load_scenario, run_scenario
 from flexspace.robot import Robot, load_robot, preset, robot_from_dict
 from flexspace.simulation import control, trajectory
-from flexspace.simulation.integrate import SimulationResult, SineInput, simulate
+from flexspace.simulation.driver import simulate
+from flexspace.simulation.integrate import SimulationResult, SineInput
 from flexspace.simulation.stepper import Stepper
 
 __all__ = ["control", "trajectory", "SimulationResult", "SineInput", "simulate", "Stepper", "ModelError", "NumericalError", "OutputError", "Robot", "load_robot",

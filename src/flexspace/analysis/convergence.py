@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flexspace.robot import Robot, robot_from_dict
-from flexspace.simulation.integrate import simulate
+from flexspace.simulation.driver import simulate
 
 
 @dataclass

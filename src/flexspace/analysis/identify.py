@@ -31,7 +31,7 @@ from flexspace.errors import ModelError, NumericalError
 from flexspace.model.overrides import scale_values
 from flexspace.robot import robot_from_dict
 from flexspace.simulation.inputs import table
-from flexspace.simulation.integrate import simulate
+from flexspace.simulation.driver import simulate
 
 
 @dataclass

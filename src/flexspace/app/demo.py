@@ -383,7 +383,7 @@ def _crosschecks(r41, ds41, segments, rep, timing, log):
     """§4.1 again by independent engines: rigid links in flexspace and Pinocchio, and the
     flexible links against a segmented-beam Pinocchio model."""
     from flexspace.app import crosscheck
-    from flexspace.simulation.integrate import simulate
+    from flexspace.simulation.driver import simulate
 
     sc = r41.scenario
     data = copy.deepcopy(r41.robot_dict)

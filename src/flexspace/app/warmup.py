@@ -18,7 +18,7 @@ def _simulate():
     import numpy as np
 
     from flexspace.robot import preset
-    from flexspace.simulation.integrate import simulate
+    from flexspace.simulation.driver import simulate
 
     r = preset("paper")
     u = r.joint_actuation() @ np.ones(6)
@@ -30,7 +30,7 @@ def _implicit():
     import numpy as np
 
     from flexspace.robot import preset
-    from flexspace.simulation.integrate import simulate
+    from flexspace.simulation.driver import simulate
 
     r = preset("paper")
     simulate(r, 0.002, inputs=r.joint_actuation() @ np.ones(6), dt=1e-3, method="implicit", friction="implicit")
@@ -42,7 +42,7 @@ def _controller(kind):
 
         from flexspace.robot import preset
         from flexspace.simulation import control, trajectory
-        from flexspace.simulation.integrate import simulate
+        from flexspace.simulation.driver import simulate
 
         r = preset("paper")
         tr = trajectory.Quintic(np.zeros(6), np.full(6, 0.01), 0.01)
@@ -56,7 +56,7 @@ def _controller(kind):
 
 def _prescribed():
     from flexspace.robot import robot_from_dict
-    from flexspace.simulation.integrate import simulate
+    from flexspace.simulation.driver import simulate
     from flexspace.simulation.trajectory import RampToRate
 
     # a hub driven at a prescribed rate, carrying a beam (the spin-up benchmark's kind of run)

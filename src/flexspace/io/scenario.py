@@ -20,7 +20,8 @@ from pydantic import Field, ValidationError, model_validator
 from flexspace.io.atomic import safe_name
 from flexspace.simulation import control
 from flexspace.simulation import trajectory
-from flexspace.simulation.integrate import _METHODS_ADAPTIVE, SineInput, check_multiple, check_timing, simulate
+from flexspace.simulation.driver import check_multiple, check_timing, simulate
+from flexspace.simulation.integrate import _METHODS_ADAPTIVE, SineInput
 from flexspace.model import ModelError, format_validation_error, preset_path, read_toml
 from flexspace.model.overrides import apply_overrides, rigid_joints  # noqa: F401 (their home before 0.2)
 from flexspace.model.schema import MAX_MAGNITUDE, Strict
@@ -32,7 +33,7 @@ Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 _CONTROL_DT = {"paper": 0.05, "realisable": 0.001, "pd": 0.05}  # the controllers' defaults (control.py)
 
 
-FIXED_STEP = ("rk4", "implicit", "generalized-alpha")  # the compiled fixed-step methods (integrate.simulate)
+FIXED_STEP = ("rk4", "implicit", "generalized-alpha")  # the compiled fixed-step methods (driver.simulate)
 
 
 class Integrator(_Strict):
@@ -227,7 +228,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>", text: str = "", base_
 
 def check_scenario(spec: ScenarioFile, source: str) -> None:
     """The rules across keys: names usable as file names, the timing rules of the integrator
-    (integrate.check_timing) and control cycles that are whole multiples of dt."""
+    (driver.check_timing) and control cycles that are whole multiples of dt."""
     safe_name(spec.name, f"{source}: name")
     for k, v in enumerate(spec.variants):
         safe_name(v.name, f"{source}: variants[{k}].name")

@@ -2,7 +2,7 @@
 
 Controllers are sampled every control cycle ``control_dt`` (default 0.05 s, the paper's) and
 their output is held between samples (zero-order hold) while the plant integrates with its
-own step (integrate.simulate). Each returns generalized forces ``u`` (length nv), saturated
+own step (driver.simulate). Each returns generalized forces ``u`` (length nv), saturated
 per entry by ``limits``.
 
 All computed-torque laws here are one formula: choose the accelerations ``a_C`` of a set of

@@ -12,9 +12,9 @@ import numpy as np
 from flexspace.dynamics.friction import friction_options
 from flexspace.errors import ModelError
 from flexspace.model.compiled import workspace
-from flexspace.simulation.integrate import (Segment, SineInput, State, _Chunks, _number, _result, check_memory,
-                                            check_multiple, check_timing, held_input, inputs_record, loop_options,
-                                            sample_buffers, sine_table)
+from flexspace.simulation.driver import (_Chunks, _number, _result, check_memory, check_multiple, check_timing,
+                                         held_input)
+from flexspace.simulation.integrate import Segment, SineInput, State, inputs_record, loop_options, sample_buffers, sine_table
 from flexspace.simulation import implicit as K
 
 IMPLICIT_NAMES = ("implicit", "generalized-alpha")
@@ -39,7 +39,7 @@ def check_implicit_arguments(rho_inf, newton_tol, newton_maxit) -> tuple[float, 
 
 def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fmode, ftol, fmaxit, strict, progress,
                       table=None, rho_inf=RHO_INF_DEFAULT, newton_tol=1e-8, newton_maxit=25, error_tol=0.0):
-    """Run the generalized-alpha kernel (arguments checked by integrate.simulate but for the
+    """Run the generalized-alpha kernel (arguments checked by driver.simulate but for the
     method's own). Returns the SimulationResult, as the RK4 run gives it, with stats of the
     method (iteration matrices formed, Newton iterations, friction redos)."""
     rho_inf, newton_tol, newton_maxit = check_implicit_arguments(rho_inf, newton_tol, newton_maxit)

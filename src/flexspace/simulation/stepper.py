@@ -19,10 +19,10 @@ from flexspace.dynamics.friction import IMPLICIT, LAGGED, OFF, friction_options
 from flexspace.errors import ModelError, NumericalError
 from flexspace.model.compiled import workspace
 from flexspace.simulation.assumptions import step_warning
-from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, Segment, State, _failure_message,
-                                            _number, check_arguments,
-                                            inputs_record, loop_options, rk4_segment, sample_buffers, sine_table,
-                                            step_buffers, step_options)
+from flexspace.simulation.driver import _failure_message, _number, check_arguments, check_robot
+from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, Segment, State, inputs_record,
+                                            loop_options, rk4_segment, sample_buffers, sine_table, step_buffers,
+                                            step_options)
 
 class Stepper:
     """An RK4 simulation advanced from Python: ``s = Stepper(robot, dt, q0, v0)``, then
@@ -36,6 +36,7 @@ class Stepper:
 
     def __init__(self, robot, dt: float, q0=None, v0=None, friction: str = "auto", max_speed: float = 1e4,
                  friction_tol: float = 1e-12, friction_maxit: int = 50):
+        check_robot(robot)
         _number("dt", dt, positive=True)
         _number("max_speed", max_speed, positive=True)
         _number("friction_tol", friction_tol, positive=True)

@@ -1,0 +1,610 @@
+"""The Python side of :func:`simulate`: the argument checks (before any compiled code runs), the
+RK4 driver around the compiled loop of simulation/integrate.py (chunks, Ctrl-C, progress, the
+result), and the adaptive SciPy methods. The implicit method's driver is implicit_driver.py.
+
+This module holds no compiled kernels, so changing a check here keeps the kernel cache
+(flexspace/__init__.py keys it by the kernels' sources only).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from flexspace.dynamics.friction import IMPLICIT, LAGGED, N_INFO, OFF, STUCK, friction_options
+from flexspace.dynamics.prescribed import STALL_TOL
+from flexspace.errors import ModelError, NumericalError
+from flexspace.model.compiled import FREE, workspace
+from flexspace.simulation.assumptions import control_warnings, deflection_warnings, step_warning
+from flexspace.simulation.feedback import ControlLoop
+from flexspace.simulation.inputs import TimeTable
+from flexspace.robot import Robot
+from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, ACC_ITER_SUM, ACC_MAX_ITER,
+                                            ACC_MAX_RESIDUAL, ACC_NONCONVERGED, ACC_REFINED_STEPS, N_OUT_FRICTION,
+                                            Cycles, Segment, SimulationResult, SineInput, State,
+                                            _METHODS_ADAPTIVE, _normalize_quaternions, inputs_record, loop_options,
+                                            rk4_feedback, rk4_segment, sample_buffers, sine_table, step_buffers,
+                                            step_options)
+
+
+def _failure_message(robot, t, code, index):
+    if code == 1 and t == 0.0:
+        return ("Z is not positive definite at the initial state (t = 0): check q0 / the initial coordinates "
+                "and the robot's masses and inertias")
+    if code == 1:
+        return f"Z lost positive definiteness at t = {t:.6g} s (state degenerate or blown up)"
+    if code == 2:
+        lab = robot.q_labels[index] if index < robot.nq else robot.v_labels[index - robot.nq]
+        return f"non-finite value of '{lab}' at t = {t:.6g} s"
+    if code == 4:
+        return (f"the prescribed motion could not be imposed at t = {t:.6g} s (Newton on the forces that "
+                f"impose it stalled above {STALL_TOL:g} of the accelerations)")
+    return f"speed '{robot.v_labels[index]}' exceeded the blow-up limit at t = {t:.6g} s"
+
+
+def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "rk4", dt: float = 1e-3,
+             sample_dt: float | None = None, rtol: float = 1e-9, atol: float = 1e-11,
+             max_speed: float = 1e4, friction: str = "auto", friction_tol: float = 1e-12,
+             friction_maxit: int = 50, strict_friction: bool = False, progress=None,
+             kink_substeps: int = 1, motion: dict | None = None, rho_inf: float = 0.8,
+             newton_tol: float = 1e-8, newton_maxit: int = 25, error_tol: float = 0.0) -> SimulationResult:
+    """Integrate the robot from ``(q0, v0)`` (default: neutral, at rest) for ``t_end`` s.
+
+    ``inputs``: None (no applied force), an array (constant ``f_e``, length nv), a
+    :class:`SineInput`, a ``TimeTable`` of nv channels (simulation/inputs.py: tables with hold,
+    linear or cubic interpolation, sampled functions; evaluated at every stage), or a callable
+    ``u(t, q, v)`` (sampled at each step start and held over the step).
+
+    ``motion`` (RK4): ``{v label: path}`` makes those coordinates (revolute joints, the base's
+    position, modal coordinates) follow ``path`` exactly: a ``TimeTable`` of one channel, or a
+    function ``f(t) -> (q, q_dot, q_ddot, ...)`` for an array of times (the protocol of
+    ``trajectory.*``), resampled at the step as a C2 quintic (exact at every step). Their
+    acceleration is imposed and the force that does it is solved for at every stage;
+    ``result.u`` holds every applied force, so its column of a prescribed coordinate is the
+    force (N) or torque (N m) of the motion (plus any input on it). The path sets their initial
+    values; ``q0``/``v0`` there are ignored. ``method``: ``"rk4"`` (fixed step ``dt``, compiled),
+    ``"implicit"`` (alias ``"generalized-alpha"``: fixed step ``dt``, compiled; for stiff models,
+    whose highest mode makes RK4 need a tiny step; simulation/implicit.py, docs/integrators.md) or a
+    SciPy method name (adaptive; ``rtol``/``atol``; no friction). Samples every ``sample_dt`` s
+    (default: ``dt`` for the fixed-step methods, 0.01 s adaptive). The implicit method's
+    ``rho_inf`` in [0, 1] is its spectral radius at infinity (1: no numerical damping, the
+    trapezoidal rule; lower damps the modes above the step's resolution more), ``newton_tol`` the
+    tolerance of its Newton correction relative to the accelerations, ``newton_maxit`` the
+    iterations allowed per attempt, ``error_tol`` (rad or m; 0 = off) the local error a step may
+    make before it is redone in substeps (error control inside the fixed output step); it runs
+    inputs, tables, callables and controllers (sampled and held as with RK4) and friction, not
+    prescribed ``motion`` nor ``kink_substeps``.
+
+    ``friction``: ``"auto"`` (``"implicit"`` when the robot has friction joints),
+    ``"implicit"`` (the load-friction loop solved at every evaluation to
+    ``friction_tol``), ``"lagged"`` (loads of the previous step) or ``"off"``. Friction
+    outputs per sample are in ``result.friction`` (friction.friction_outputs); with
+    ``strict_friction`` a loop that does not converge stops the run. ``progress``: a callable
+    ``progress(t_reached, t_end)`` called as the run advances (RK4). ``kink_substeps`` (RK4):
+    a step in which the friction torque passes a kink (an adams joint's slip speed crossing
+    ``v_s`` or ``1.5 v_s``, a load component changing sign) is redone in that many substeps
+    (rk4_segment); 1 = off.
+    """
+    check_robot(robot)
+    if motion is not None and not isinstance(motion, dict):
+        raise ModelError(f"motion: a dict {{v label: path}} (a TimeTable of one channel or f(t) -> (q, q_dot, "
+                         f"q_ddot)), not {type(motion).__name__}")
+    table = None
+    if isinstance(inputs, TimeTable):  # evaluated at every stage, added to a zero SineInput
+        if inputs.coef.ndim != 3 or inputs.coef.shape[1] != robot.nv:
+            raise ModelError(f"inputs: a TimeTable needs {robot.nv} channels (one per coordinate of v), "
+                             f"not {inputs.coef.shape[1] if inputs.coef.ndim == 3 else inputs.coef.shape}")
+        table, inputs = inputs, None
+    q0, v0, inputs = check_arguments(robot, q0, v0, inputs)
+    _number("max_speed", max_speed, positive=True)
+    _number("friction_tol", friction_tol, positive=True)
+    nf = robot.model.fr_body.size
+    modes = {"implicit": IMPLICIT, "lagged": LAGGED, "off": OFF, "auto": IMPLICIT if nf else OFF}
+    if not isinstance(friction, str) or friction not in modes:
+        raise ModelError(f"friction: must be one of {', '.join(modes)}, not {friction!r}")
+    fmode = modes[friction]
+    if isinstance(method, str) and method in ("implicit", "generalized-alpha"):
+        from flexspace.simulation.implicit_driver import simulate_implicit
+
+        if motion:
+            raise ModelError("motion: prescribed motion runs with method='rk4' (the implicit method does not "
+                             "impose it)")
+        if kink_substeps != 1:
+            raise ModelError(f"kink_substeps: an RK4 option; the implicit method takes none (got {kink_substeps!r})")
+        res = simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fmode, friction_tol,
+                                friction_maxit, strict_friction, progress, table, rho_inf, newton_tol, newton_maxit,
+                                error_tol)
+        res.warnings = control_warnings(inputs) + deflection_warnings(robot, res.q, res.t)
+        return res
+    if method == "rk4":
+        sample_dt = dt if sample_dt is None else sample_dt
+        nsteps, every = check_timing(t_end, dt, sample_dt)
+        check_memory(robot, nsteps // every + 1)
+        if getattr(inputs, "control_dt", None) is not None:
+            check_multiple("control_dt", inputs.control_dt, "dt", dt)
+        if isinstance(kink_substeps, bool) or int(kink_substeps) != kink_substeps or kink_substeps < 1:
+            raise ModelError(f"kink_substeps: must be an integer >= 1, not {kink_substeps!r}")
+        if isinstance(friction_maxit, bool) or int(friction_maxit) != friction_maxit or friction_maxit < 1:
+            raise ModelError(f"friction_maxit: must be an integer >= 1, not {friction_maxit!r}")
+        path = _prescribed_path(robot, motion, nsteps * dt, dt) if motion else None
+        before = [w for w in [step_warning(robot, dt, q0, v0)] if w] + control_warnings(inputs)
+        res = _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, friction_tol,
+                            int(friction_maxit), strict_friction, progress, int(kink_substeps), table, path)
+        res.warnings = before + deflection_warnings(robot, res.q, res.t)
+        return res
+    if motion or table is not None:
+        raise ModelError("motion, inputs: prescribed motion and input tables run with method='rk4' (the compiled loop; "
+                         "tables also with method='implicit')")
+    if not isinstance(method, str) or method not in _METHODS_ADAPTIVE:
+        raise ModelError(f"method: unknown method {method!r} (rk4, implicit (alias generalized-alpha) or one of "
+                         f"{', '.join(_METHODS_ADAPTIVE)})")
+    if fmode != OFF:
+        raise ModelError("friction: adaptive methods run without friction here (stick-slip needs the fixed-step "
+                         "integrator's event handling); use method='rk4' or friction='off'")
+    _number("t_end", t_end, positive=True)
+    sample_dt = min(0.01, t_end) if sample_dt is None else sample_dt
+    _number("sample_dt", sample_dt, positive=True)
+    if sample_dt > t_end * (1 + 1e-9):
+        raise ModelError(f"sample_dt: {sample_dt:g} s is longer than the run (t_end = {t_end:g} s)")
+    _number("rtol", rtol, positive=True)
+    _number("atol", atol, positive=True)
+    check_memory(robot, int(t_end / sample_dt) + 2)
+    res = _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, atol, max_speed)
+    res.warnings = control_warnings(inputs) + deflection_warnings(robot, res.q, res.t)
+    return res
+
+
+def _prescribed_path(robot, motion: dict, t_end: float, dt: float):
+    """``(v indices, q indices, TimeTable)`` of the prescribed coordinates of ``motion``, sampled on
+    the step grid as a C2 quintic through each path's value, rate and acceleration."""
+    from flexspace.simulation.inputs import evaluate, quintic_hermite
+
+    m = robot.model
+    q_of_v = {}
+    for i in range(m.parent.size):
+        vs, qs, nj, ns = int(m.vstart[i]), int(m.qstart[i]), int(m.nj[i]), int(m.ns[i])
+        if m.jtype[i] == FREE:
+            for k in range(3):  # the position; the attitude is a quaternion, not the integral of omega
+                q_of_v[vs + k] = qs + k
+            qa = qs + 7
+        else:
+            for k in range(nj):
+                q_of_v[vs + k] = qs + k
+            qa = qs + nj
+        for k in range(ns):
+            q_of_v[vs + nj + k] = qa + k
+    t = np.arange(int(round(t_end / dt)) + 1) * dt
+    vidx, qidx, Q, QD, QDD = [], [], [], [], []
+    for label, path in motion.items():
+        if label not in robot.v_labels:
+            raise ModelError(f"motion: '{label}' is not a coordinate of v (one of {', '.join(robot.v_labels)})")
+        j = robot.v_labels.index(label)
+        if j not in q_of_v:
+            raise ModelError(f"motion: '{label}' is a base angular velocity; the attitude cannot be prescribed "
+                             "coordinate by coordinate (fix the base with a fixed joint instead)")
+        if j in set(int(x) for x in m.fr_v):
+            raise ModelError(f"motion: '{label}' is the slip coordinate of a friction joint; its torque under a "
+                             "prescribed motion includes the friction: prescribe the drive without friction there")
+        if isinstance(path, TimeTable):
+            if path.coef.shape[1] != 1:
+                raise ModelError(f"motion['{label}']: a TimeTable of one channel, not {path.coef.shape[1]}")
+            samples = [evaluate(path, t, k)[:, 0] for k in range(3)]
+        elif callable(path):
+            out = path(t)
+            if not isinstance(out, tuple) or len(out) < 3:
+                raise ModelError(f"motion['{label}']: f(t) must return (q, q_dot, q_ddot, ...) for an array of times")
+            samples = [np.asarray(x, float).reshape(t.size, -1)[:, 0] for x in out[:3]]
+        else:
+            raise ModelError(f"motion['{label}']: a TimeTable or a function f(t) -> (q, q_dot, q_ddot), "
+                             f"not {type(path).__name__}")
+        for k, s in enumerate(samples):
+            if not np.all(np.isfinite(s)):
+                raise ModelError(f"motion['{label}']: the path's {('value', 'rate', 'acceleration')[k]} is not finite")
+        vidx.append(j)
+        qidx.append(q_of_v[j])
+        Q.append(samples[0])
+        QD.append(samples[1])
+        QDD.append(samples[2])
+    return (np.array(vidx, np.int64), np.array(qidx, np.int64),
+            quintic_hermite(t, np.column_stack(Q), np.column_stack(QD), np.column_stack(QDD)))
+
+
+# ------------------------------------------------------------------------------------------------
+# Argument checks of simulate() (Python side, before any compiled code runs). Errors are ModelError
+# naming the argument; scenarios call check_timing / check_memory with their own key names.
+
+def _number(name, x, positive=False, nonneg=False):
+    """``x`` as a finite float (> 0 with ``positive``, >= 0 with ``nonneg``), or ModelError naming it."""
+    if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
+        raise ModelError(f"{name}: must be a number, got {type(x).__name__} {x!r}")
+    x = float(x)
+    if not np.isfinite(x):
+        raise ModelError(f"{name}: must be a finite number, got {x}")
+    if positive and x <= 0.0:
+        raise ModelError(f"{name}: must be > 0, got {x:g}")
+    if nonneg and x < 0.0:
+        raise ModelError(f"{name}: must be >= 0, got {x:g}")
+    return x
+
+
+# A fixed-step run of more steps than this is refused: at a few microseconds a step it would run for
+# hours to years (dt = 1e-12 s over 2 s is 2e12 steps), which is a mistyped dt, not a simulation.
+MAX_STEPS = 10**9
+
+
+def check_robot(robot, name="robot"):
+    """ModelError unless ``robot`` is a :class:`flexspace.Robot`."""
+    if not isinstance(robot, Robot):
+        raise ModelError(f"{name}: expected a flexspace Robot (flexspace.load_robot, preset or robot_from_dict), "
+                         f"got {type(robot).__name__}")
+
+
+def check_multiple(name, x, of_name, of, rel=1e-9) -> int:
+    """``x / of`` as an integer >= 1 when ``x`` is a whole multiple of ``of`` (to ``rel`` of ``x``),
+    else ModelError naming both."""
+    x, of = _number(name, x, positive=True), _number(of_name, of, positive=True)
+    n = int(round(x / of))
+    if n < 1:
+        raise ModelError(f"{name}: {x:g} s is shorter than {of_name} = {of:g} s")
+    if abs(n * of - x) > rel * x:
+        raise ModelError(f"{name}: {x:g} s is not a whole multiple of {of_name} = {of:g} s ({x / of:.6g} steps); "
+                         f"use e.g. {n * of:g} or {(n + 1) * of:g}")
+    return n
+
+
+def check_timing(t_end, dt, sample_dt, names=("t_end", "dt", "sample_dt")) -> tuple[int, int]:
+    """The fixed-step timing rules: ``dt <= t_end``, ``t_end`` a multiple of ``dt`` and
+    ``dt <= sample_dt <= t_end`` a multiple of ``dt`` (each to 1e-9 relative). Returns (steps,
+    steps per sample); ModelError naming the argument (``names``: how the caller calls them)."""
+    n_t, n_dt, n_s = names
+    t_end = _number(n_t, t_end, positive=True)
+    dt = _number(n_dt, dt, positive=True)
+    if dt > t_end * (1 + 1e-9):
+        raise ModelError(f"{n_dt}: {dt:g} s is longer than the run ({n_t} = {t_end:g} s): no step would be taken")
+    if t_end / dt > MAX_STEPS:
+        raise ModelError(f"{n_dt}: {dt:g} s over {n_t} = {t_end:g} s is {t_end / dt:.3g} steps, more than the "
+                         f"{MAX_STEPS:.0e} a fixed-step run may take (hours at the least); raise {n_dt}")
+    nsteps = check_multiple(n_t, t_end, n_dt, dt)
+    sample_dt = _number(n_s, sample_dt, positive=True)
+    if sample_dt > t_end * (1 + 1e-9):
+        raise ModelError(f"{n_s}: {sample_dt:g} s is longer than the run ({n_t} = {t_end:g} s)")
+    every = check_multiple(n_s, sample_dt, n_dt, dt)
+    return nsteps, every
+
+
+def _available_memory() -> int:
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        import os
+
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 1 << 62
+
+
+def check_memory(robot, n_samples: int, what: str = "sample_dt") -> int:
+    """Bytes the recorded samples take (the output arrays and the result's copy); ModelError when
+    that exceeds the memory available now."""
+    nf = robot.model.fr_body.size
+    per_sample = robot.nq + 2 * robot.nv + nf * (N_OUT_FRICTION + 1) + N_INFO + 2
+    need = 2 * 8 * per_sample * int(n_samples)
+    avail = _available_memory()
+    if need > avail:
+        raise ModelError(f"{what}: the run would record {n_samples:,} samples ({need / 1e9:.3g} GB with the result's "
+                         f"copy), more than the {avail / 1e9:.3g} GB of memory available; raise {what} or shorten the run")
+    return need
+
+
+class CheckedInput:
+    """A callable input whose every output is checked (shape (nv,), finite) before it reaches
+    the compiled loop; other attributes are the wrapped object's (control_dt, feedback_law...)."""
+
+    def __init__(self, fn, robot):
+        self._fn, self._nv, self._labels = fn, robot.nv, robot.v_labels
+
+    def __getattr__(self, name):
+        return getattr(self._fn, name)
+
+    def __call__(self, t, *args):
+        try:
+            out = self._fn(t, *args)
+        except (ModelError, NumericalError, KeyboardInterrupt):
+            raise
+        except Exception as err:
+            raise ModelError(f"inputs: the input callable raised at t = {t:.6g} s: {type(err).__name__}: "
+                             f"{str(err).splitlines()[0] if str(err) else ''}") from err
+        try:
+            u = np.asarray(out, dtype=float)
+        except (TypeError, ValueError):
+            raise ModelError(f"inputs: the input callable returned {type(out).__name__} at t = {t:.6g} s, "
+                             f"not {self._nv} numbers") from None
+        if u.shape != (self._nv,):
+            raise ModelError(f"inputs: the input callable returned shape {u.shape} at t = {t:.6g} s; "
+                             f"expected ({self._nv},), one generalized force per entry of v")
+        bad = np.flatnonzero(~np.isfinite(u))
+        if bad.size:
+            raise ModelError(f"inputs: the input callable returned {u[bad[0]]} for '{self._labels[bad[0]]}' at "
+                             f"t = {t:.6g} s (inputs must be finite)")
+        return u
+
+
+def check_arguments(robot, q0, v0, inputs):
+    """``q0``, ``v0`` (default neutral, at rest; finite, unit quaternions) and ``inputs`` as a
+    checked SineInput or CheckedInput; ModelError naming the argument."""
+    from flexspace.robot import check_vector
+
+    q0 = robot.neutral() if q0 is None else check_vector(q0, robot.nq, "q0", robot.q_labels, robot._quaternions,
+                                                          unit=True).copy()
+    v0 = np.zeros(robot.nv) if v0 is None else check_vector(v0, robot.nv, "v0", robot.v_labels).copy()
+    if inputs is None:
+        return q0, v0, SineInput(np.zeros(robot.nv))
+    if isinstance(inputs, (np.ndarray, list, tuple)) or np.isscalar(inputs):
+        if np.isscalar(inputs) or np.ndim(inputs) == 0:
+            raise ModelError(f"inputs: a constant input is an array of {robot.nv} generalized forces (one per v "
+                             f"label), not the number {inputs!r}")
+        return q0, v0, SineInput(check_vector(inputs, robot.nv, "inputs", robot.v_labels))
+    if isinstance(inputs, SineInput):
+        parts = {}
+        for key in ("u0", "amplitude", "omega", "phase"):
+            x = getattr(inputs, key)
+            if x is None:
+                parts[key] = None
+                continue
+            if np.ndim(x) == 0:
+                x = np.full(robot.nv, _number(f"inputs.{key}", x) if not isinstance(x, np.ndarray) else float(x))
+            parts[key] = check_vector(x, robot.nv, f"inputs.{key}", robot.v_labels)
+        return q0, v0, SineInput(**parts)
+    if not callable(inputs):
+        raise ModelError(f"inputs: expected None, an array of {robot.nv} forces, a SineInput or a callable "
+                         f"u(t, q, v); got {type(inputs).__name__}")
+    if hasattr(inputs, "feedback_law"):  # the compiled controllers: their gains were checked when built
+        return q0, v0, inputs
+    return q0, v0, CheckedInput(inputs, robot)
+
+
+def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ftol, fmaxit, strict, progress=None,
+                  kink_substeps=1, table=None, path=None):
+    """One compiled RK4 segment for a SineInput; for a callable, one segment per hold period
+    (the control cycle of a controller, else the step) with its output held constant."""
+    m = robot.model
+    nf = m.fr_body.size
+    nout = nsteps // every + 1
+    out = sample_buffers(nout, robot.nq, robot.nv, nf)
+    opts = step_options(dt, every, max_speed, kink_substeps, friction_options(fmode, ftol, fmaxit))
+    w = workspace(m)
+    buf = step_buffers(robot.nq, robot.nv, nf)
+    acc = buf.acc
+    q, v, zb = q0.copy(), v0.copy(), np.zeros(nf)
+    x = State(q, v, zb)
+    buf.prev[:] = v[m.fr_v]
+    zero = np.zeros(robot.nv)
+    sine = isinstance(inputs, SineInput)
+    # a controller (``control_dt``) is sampled every control cycle and held (ZOH); a plain
+    # callable every step; a SineInput in wall-time-bounded chunks (_Chunks)
+    hold = max(1, int(round(getattr(inputs, "control_dt", dt) / dt))) if not sine else nsteps
+    chunks = _Chunks()
+    u_prev = np.zeros(robot.nv)
+
+    def u_at(t):
+        return held_input(robot, inputs, t, q, v, u_prev, w, fmode)
+
+    # the tables and the prescribed motion, built once (the motion's forces warm-start every evaluation)
+    base = inputs_record(sine_table(zero, zero, zero, zero), robot.nv, table, path)
+    fric, motion = loop_options(opts, base, nf)
+    law = inputs.feedback_law(hold * dt, -(-nsteps // hold)) if hasattr(inputs, "feedback_law") else None
+    if law is not None:  # the whole loop compiled: the law at every cycle, then its RK4 steps
+        wc = workspace(m)
+        ncyc = law.traj.shape[0]
+        u_log = np.zeros((ncyc, robot.nv))
+        ctl = ControlLoop(law=law, wc=wc, q_start=q.copy(), u=np.zeros(robot.nv), u_prev=np.zeros(robot.nv),
+                          inputs=base,
+                          scratch=np.zeros((5, robot.nv)), u_log=u_log)
+        rows = step = 0
+        code, idx = 0, -1
+        c0 = 0
+        with chunks:
+            while c0 < ncyc and not code and not chunks.stop:
+                c1 = min(ncyc, c0 + chunks.size())
+                cycles = Cycles(int(c0), int(c1), int(hold), int(nsteps), int(rows))
+                chunks.start()
+                r, s_done, code, idx = rk4_feedback(m, w, x, ctl, cycles, opts, out, buf, fric, motion)
+                chunks.done(c1 - c0)
+                rows += r
+                step += s_done
+                c0 = c1
+                if progress is not None:
+                    progress(step * dt, nsteps * dt)
+        ran = -(-step // hold) if step else 0
+        inputs.record_log(np.arange(ncyc)[:max(ran, 1)] * hold * dt, u_log[:max(ran, 1)], ctl.q_start)
+        return _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out,
+                       interrupted=chunks.stop and step < nsteps)
+
+    def record(sine_tab):
+        return base._replace(sine=sine_tab)
+
+    first = record(inputs.table(robot.nv) if sine else sine_table(u_at(0.0), zero, zero, zero))
+    rows, step, code, idx = 0, 0, 0, -1  # the first segment records sample 0
+    input_error = ""
+    k = 0
+    with chunks:
+        while k < nsteps and not code and not chunks.stop:
+            n = min(chunks.size() if sine else hold, nsteps - k)
+            try:
+                inp = first if (k == 0 or sine) else record(sine_table(u_at(k * dt), zero, zero, zero))
+            except ModelError as err:  # the input failed mid-run: the run stops, its samples are kept
+                input_error = str(err)
+                break
+            if not sine:
+                u_prev = inp.sine.u0
+            chunks.start()
+            r, s_done, code, idx = rk4_segment(m, w, x, Segment(float(k * dt), int(k), int(n), int(rows)), inp,
+                                               opts, out, buf, fric, motion)
+            chunks.done(n)
+            rows += r
+            step = k + s_done
+            k += n
+            if progress is not None:
+                progress(step * dt, nsteps * dt)
+    return _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out,
+                   interrupted=chunks.stop and step < nsteps, input_error=input_error)
+
+
+def held_input(robot, inputs, t, q, v, u_prev, w, fmode):
+    """What a Python input (a callable or controller) gives at ``t`` (s) and state ``(q, v)``, held
+    over its cycle. One that asks for it (``needs_friction``) also gets the friction of the last
+    cycle: the torques at this state under the held input ``u_prev``, with the workspace ``w``'s last
+    loads for the lagged mode; a stuck joint's torque is a reaction to the drive, not a disturbance,
+    so it is not passed on."""
+    if not getattr(inputs, "needs_friction", False):
+        return np.asarray(inputs(t, q, v), float)
+    ff = None
+    if robot.model.fr_body.size and fmode != OFF:
+        d = robot.friction_dynamics(q, v, u_prev, mode="implicit" if fmode == IMPLICIT else "lagged",
+                                    previous_loads=w.fWprev.copy())
+        ff = robot.friction_actuation() @ np.where(d["state"] == STUCK, 0.0, d["torque"])
+    return np.asarray(inputs(t, q, v, ff), float)
+
+
+class _Chunks:
+    """How many steps (or control cycles) the next compiled call may run so that it returns within
+    about ``target`` s of wall time, from the measured cost of the last call (growing at most 4x a
+    call, so a first call that compiled or a change of pace cannot overshoot much); and Ctrl-C as a
+    flag read between calls. Used as a context manager around the loop: inside, SIGINT (when Python's
+    default handler is installed, in the main thread) only sets ``stop``, so the samples written so far
+    stay consistent; a second Ctrl-C raises KeyboardInterrupt at once."""
+
+    def __init__(self, target: float = 0.2, first: int = 8):
+        self.target, self.n, self.stop, self._t0, self._old = target, first, False, 0.0, None
+
+    def size(self) -> int:
+        return self.n
+
+    def start(self):
+        self._t0 = time.perf_counter()
+
+    def done(self, n_run: int):
+        per = max(time.perf_counter() - self._t0, 1e-7) / max(n_run, 1)
+        self.n = int(max(1, min(4 * max(n_run, 1), self.target / per)))
+
+    def _on_sigint(self, signum, frame):
+        if self.stop:
+            raise KeyboardInterrupt
+        self.stop = True
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread() and \
+                signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self._old = signal.signal(signal.SIGINT, self._on_sigint)
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+        return False
+
+
+def _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out, interrupted=False,
+            input_error=""):
+    """The SimulationResult of an RK4 run from its output arrays ``out`` (:data:`SampleBuffers`;
+    ``rows`` written), ``step`` steps done, failure ``code``/``idx`` as rk4_segment's and the
+    run counters ``acc`` (ACC_*); ``interrupted``: stopped by Ctrl-C; ``input_error``: the message of
+    a callable input that failed after the start (the run stopped there)."""
+    t = np.arange(nout) * every * dt
+    n_eval = acc[ACC_EVALUATIONS]
+    stats = {"steps": int(step), "evaluations": int(n_eval), "refined_steps": int(acc[ACC_REFINED_STEPS]), "dt": dt,
+             "impulse_loss": float(acc[ACC_IMPULSE_LOSS]),
+             "friction_nonconverged": int(acc[ACC_NONCONVERGED]), "friction_max_iterations": int(acc[ACC_MAX_ITER]),
+             "friction_max_residual": float(acc[ACC_MAX_RESIDUAL]),
+             "friction_mean_iterations": float(acc[ACC_ITER_SUM] / n_eval) if n_eval else 0.0}
+    status, message = "ok", ""
+    if code:
+        status, message = "failed", _failure_message(robot, step * dt, code, idx)
+    elif input_error:
+        status, message = "failed", f"{input_error}; the run stopped at t = {step * dt:.6g} s, every sample before is kept"
+    elif interrupted:
+        status, message = "interrupted", f"interrupted (Ctrl-C) at t = {step * dt:.6g} s; every sample computed is kept"
+    elif strict and acc[ACC_NONCONVERGED] > 0:
+        status, message = "failed", (f"friction loop did not converge in {int(acc[ACC_NONCONVERGED])} evaluations "
+                                     f"(largest residual {acc[ACC_MAX_RESIDUAL]:.3g}); rerun with friction='lagged' "
+                                     "or a smaller dt")
+    res = SimulationResult(t[:rows].copy(), out.q[:rows].copy(), out.v[:rows].copy(), out.u[:rows].copy(),
+                           robot.q_labels, robot.v_labels, status, message, step * dt, stats)
+    res.friction = out.friction[:rows].copy()
+    res.friction_info = out.info[:rows].copy()
+    res.bristle = out.bristle[:rows].copy()
+    res.impulse_loss = out.impulse_loss[:rows].copy()
+    res.friction_joints = [robot.friction_joint_names[k] for k in range(nf)]
+    return res
+
+
+def _check_state(robot, q, v, max_speed):
+    x = np.concatenate([q, v])
+    bad = np.flatnonzero(~np.isfinite(x))
+    if bad.size:
+        return 2, int(bad[0])
+    fast = np.flatnonzero(np.abs(v) > max_speed)
+    if fast.size:
+        return 3, int(fast[0])
+    return None
+
+
+def _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, atol, max_speed):
+    from scipy import integrate
+
+
+    nq, nv = robot.nq, robot.nv
+
+    def fun(t, x):
+        q, v = x[:nq], x[nq:]
+        bad = np.flatnonzero(~np.isfinite(x))
+        if bad.size:  # a blown-up trial state: a numerical failure, not a bad argument
+            raise NumericalError(_failure_message(robot, t, 2, int(bad[0])))
+        u = np.asarray(inputs(t, q, v), float)
+        return np.concatenate([robot.qdot(q, v), robot.forward_dynamics(q, v, u)])
+
+    solver = getattr(integrate, method)(fun, 0.0, np.concatenate([q0, v0]), t_end, rtol=rtol, atol=atol)
+    t_s = np.arange(0.0, t_end + 0.5 * sample_dt, sample_dt)
+    t_s[-1] = min(t_s[-1], t_end)
+    X = np.empty((t_s.size, nq + nv))
+    X[0] = np.concatenate([q0, v0])
+    k = 1
+    status, message = "ok", ""
+    while solver.status == "running":
+        try:
+            msg = solver.step()
+        except KeyboardInterrupt:
+            status, message = "interrupted", f"interrupted (Ctrl-C) at t = {solver.t:.6g} s; every sample computed is kept"
+            break
+        except NumericalError as err:
+            status, message = "failed", (str(err) if "non-finite" in str(err)
+                                         else _failure_message(robot, solver.t, 1, -1))
+            break
+        if solver.status == "failed":
+            status, message = "failed", f"{method} failed at t = {solver.t:.6g} s: {msg}"
+            break
+        if k < t_s.size and t_s[k] <= solver.t:
+            dense = solver.dense_output()
+            while k < t_s.size and t_s[k] <= solver.t:
+                X[k] = dense(t_s[k])
+                _normalize_quaternions(robot.model, X[k, :nq])
+                k += 1
+        bad = _check_state(robot, solver.y[:nq], solver.y[nq:], max_speed)
+        if bad is not None:
+            status, message = "failed", _failure_message(robot, solver.t, *bad)
+            break
+    U = np.array([np.asarray(inputs(t, X[i, :nq], X[i, nq:]), float) for i, t in enumerate(t_s[:k])]).reshape(k, nv)
+    stats = {"steps": None, "evaluations": int(solver.nfev), "method": method}
+    return SimulationResult(t_s[:k].copy(), X[:k, :nq].copy(), X[:k, nq:].copy(), U, robot.q_labels, robot.v_labels,
+                            status, message, float(solver.t), stats)
