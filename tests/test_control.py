@@ -182,3 +182,25 @@ def test_compiled_control_loop_equals_python_sampled_controller(smooth_friction_
     assert len(log_a) == len(log_b) and np.allclose([t for t, _ in log_a], [t for t, _ in log_b], rtol=0, atol=1e-12)
     assert np.abs(a.u - b.u).max() <= 1e-9 * max(1.0, np.abs(b.u).max())
     assert np.abs(a.q - b.q).max() <= 1e-10 and np.abs(a.v - b.v).max() <= 1e-8
+
+
+def test_the_paper_controller_controls_every_modal_coordinate_of_an_augmented_basis():
+    """controlled = [..., "modes"] takes every shape of a beam's basis, the interface shapes (iface_*)
+    too. It once took only the labels with '.mode' and left the Craig-Bampton and interface shapes
+    uncontrolled: on the paper robot with 3 fixed-interface modes per plane joint 3 was 2.2 deg off
+    after 3 s of the §4.3 manoeuvre (tens of degrees by 12 s). Now 0.012 deg (measured), as on the
+    paper's own model."""
+    from flexspace.io import results, scenario
+
+    data = tomllib.loads(scenario.load_scenario("paper-4.3-tracking").text)
+    data["duration"] = 3.0
+    data["variants"] = [v for v in data["variants"] if v["name"] == "paper-controller-converged"]
+    sc = scenario.scenario_from_dict(data, "paper-4.3 (3 s)", "")
+    run = scenario.run_variant(sc, sc.spec.variants[0])
+    robot = run.robot
+    iface = [k for k, lab in enumerate(robot.v_labels) if ".iface_" in lab]
+    assert len(iface) == 8 and set(iface) <= set(control.Groups.of(robot).modes)
+    assert len(control.Groups.of(robot).modes) == 20  # 2 links x 2 planes x (3 modes + 2 interface shapes)
+    ds = results.to_dataset(run)
+    err = np.degrees(np.abs(ds.joint_angle.values - ds.joint_angle_desired.values)).max()
+    assert run.result.ok and err <= 0.03, err

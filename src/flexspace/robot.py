@@ -265,6 +265,17 @@ class Robot:
             raise ModelError(f"v_index: unknown coordinate {label!r} (v labels: {', '.join(self.v_labels)})")
         return self.v_labels.index(label)
 
+    @property
+    def modal_q(self) -> list[int]:
+        """Indices in q of every flexible body's modal coordinates: all shapes of its basis (normal
+        modes and, for an augmented beam basis, the interface shapes ``iface_*``), body by body."""
+        return [self.q_labels.index(f"{tb.name}.{lab}") for tb in self.description.tree for lab in tb.body.mode_labels]
+
+    @property
+    def modal_v(self) -> list[int]:
+        """Indices in v of the modal coordinates (:attr:`modal_q`'s, in the same order)."""
+        return [self.v_labels.index(f"{tb.name}.{lab}") for tb in self.description.tree for lab in tb.body.mode_labels]
+
     def body_index(self, name: str) -> int:
         try:
             return self.bodies.index(name)

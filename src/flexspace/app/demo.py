@@ -282,9 +282,7 @@ def why(cid, cp, cc, ep, ec) -> str:
     if cid in _TRACKING and ec["max_err_43_deg"] > 1.0:
         text += (f" **The converged model's verdict says little here:** the paper's controller does not track it "
                  f"(largest joint error {ec['max_err_43_deg']:.3g} deg, against {ep['max_err_43_deg']:.3g} deg with "
-                 "the paper's model). Not the 0.05 s control cycle: shorter cycles, tried outside the demo, do no "
-                 "better, and the realisable controller's run on this model fails within 0.02 s (Z loses positive "
-                 "definiteness). The cause is open.")
+                 "the paper's model).")
     return text
 
 

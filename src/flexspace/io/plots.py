@@ -179,7 +179,7 @@ def animate(robot, ds, path, scale: float = 20.0, frames: int = 60, fps: int = 1
     q_all = ds.q.values
     t = _t(ds)
     idx = np.linspace(0, len(t) - 1, min(frames, len(t))).astype(int)
-    modal = [k for k, lab in enumerate(robot.q_labels) if ".mode" in lab]
+    modal = robot.modal_q
     beams = [(i, tb.body.length) for i, tb in enumerate(robot.description.tree) if tb.body.kind == "beam"]
 
     def shape(q):

@@ -61,7 +61,7 @@ class Groups:
     base_rotation: list
     motor: list  # motor-side coordinate of every joint (theta-, or theta of a rigid joint)
     deflection: list  # theta+ of flexible joints
-    modes: list
+    modes: list  # every modal coordinate (Robot.modal_v)
 
     @classmethod
     def of(cls, robot):
@@ -74,8 +74,7 @@ class Groups:
                 br += [s + 3, s + 4, s + 5]
         motor = [j.motor_v for j in robot.joints]
         defl = [j.deflection_v for j in robot.joints if j.flexible]
-        modes = [k for k, lab in enumerate(robot.v_labels) if ".mode" in lab]
-        return cls(bt, br, motor, defl, modes)
+        return cls(bt, br, motor, defl, robot.modal_v)  # every shape of a basis, interface shapes too
 
 
 # gains per group as (K_P in 1/s^2, K_D in 1/s); the paper's lists have 19-20 entries for 22
@@ -426,7 +425,7 @@ def tracking_metrics(robot, result, trajectory, settle_band: float = np.radians(
     for k, j in enumerate(robot.joints):
         if j.flexible and after.any():
             defl[k] = np.abs(result.q[after, robot.model.qstart[j.link]]).max()
-    modes = [robot.q_labels.index(lab) for lab in robot.q_labels if ".mode" in lab]
+    modes = robot.modal_q
     modal = float(np.abs(result.q[np.ix_(after, modes)]).max()) if modes and after.any() else 0.0
     effort = np.sqrt(np.mean(result.u[:, [j.motor_v for j in robot.joints]] ** 2, axis=0))
     drift = 0.0
