@@ -890,6 +890,9 @@ def test_cli_run_checks_every_variant_before_the_first_runs(files, tmp_path, cap
     (["--convergence", "--torques", "nan"], "--torques: 'nan' is not a comma-separated list of finite numbers"),
     (["--convergence", "--dt", "nan"], "--dt: must be a finite time > 0 s, got nan"),
     (["--convergence", "--torques", "x"], "--torques: 'x' is not a comma-separated list of finite numbers"),
+    (["--convergence", "--basis", "cb"], "--basis: one of interface, craig-bampton, cantilever, not 'cb'"),
+    (["--modes", "1,3"], "--modes: an option of --convergence; add --convergence or leave it out"),  # was ignored
+    (["--dt", "1e-3"], "--dt: an option of --convergence"),
 ])
 def test_cli_check_convergence_options_are_one_line_exit_2(argv, rule, files, capsys):
     assert cli(["check", str(files / "arm.toml"), *argv]) == 2

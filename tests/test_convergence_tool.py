@@ -70,3 +70,18 @@ axis = [0.0, 0.0, 1.0]
     out = capsys.readouterr().out
     assert code == 0
     assert "mode convergence" in out and "| 2 (reference) |" in out
+
+
+def test_the_basis_can_be_chosen_for_the_study():
+    """basis = "craig-bampton" for every beam: the study's robots take it (the reference is then the
+    Craig-Bampton model at the largest count), and the 1 -> 4 mode change is smaller than with the
+    cantilever modes of the file, whose tip body makes them converge slowly (measured 0.082 against
+    0.373 deg, each against its own 4-mode model)."""
+    assert with_modes(ARM, 2, "craig-bampton")["bodies"][1]["basis"] == "craig-bampton"
+    assert with_modes(ARM, 2)["bodies"][1]["basis"] == "cantilever"  # the file's own
+    kw = dict(t_end=0.5, inputs=torques, dt=1e-4, sample_dt=0.01, friction="off")
+    cb = mode_convergence(ARM, (1, 4), basis="craig-bampton", **kw)
+    cant = mode_convergence(ARM, (1, 4), **kw)
+    print("1 vs 4 modes, deg: craig-bampton", np.degrees(cb.angle_change[0].max()), "cantilever",
+          np.degrees(cant.angle_change[0].max()))
+    assert cb.angle_change[0].max() < 0.5 * cant.angle_change[0].max()

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from flexspace.errors import ModelError
+from flexspace.model.beam import BASES
 from flexspace.robot import Robot, robot_from_dict
 from flexspace.simulation.driver import simulate
 
@@ -47,14 +49,17 @@ class ConvergenceStudy:
         return "\n".join(rows)
 
 
-def with_modes(data: dict, n: int) -> dict:
-    """A copy of the robot dict with ``n`` normal modes per flexible plane of every beam."""
+def with_modes(data: dict, n: int, basis: str | None = None) -> dict:
+    """A copy of the robot dict with ``n`` normal modes per flexible plane of every beam (and, when
+    given, every beam's ``basis``: "interface", "craig-bampton" or "cantilever")."""
     d = copy.deepcopy(data)
     for b in d["bodies"]:
         if b.get("type") == "beam":
             for key in ("modes_y", "modes_z"):
                 if b.get(key, 1) > 0:
                     b[key] = n
+            if basis is not None:
+                b["basis"] = basis
     return d
 
 
@@ -73,16 +78,19 @@ def _tip_deflections(robot: Robot, q: np.ndarray):
 
 
 def mode_convergence(data: dict, counts=(1, 2, 3, 4, 6), t_end: float = 2.0, source: str = "<dict>",
-                     **simulate_kw) -> ConvergenceStudy:
+                     basis: str | None = None, **simulate_kw) -> ConvergenceStudy:
     """Simulate the robot ``data`` (a robot dict, as read from its TOML) for ``t_end`` s at each mode
     count of ``counts`` (increasing; the last is the reference) with ``simulate_kw`` (inputs, dt,
-    sample_dt, friction, ...; ``inputs`` may be a function of the robot), and compare."""
+    sample_dt, friction, ...; ``inputs`` may be a function of the robot), and compare. ``basis``: every
+    beam's basis for the study (default: each beam's own)."""
     counts = sorted(int(c) for c in counts)
     if len(counts) < 2 or counts[0] < 1:
         raise ValueError("counts: at least two mode counts, each >= 1")
+    if basis is not None and basis not in BASES:
+        raise ModelError(f"basis: one of {', '.join(BASES)}, not {basis!r}")
     runs = []
     for n in counts:
-        robot = robot_from_dict(with_modes(data, n), f"{source} ({n} modes per plane)")
+        robot = robot_from_dict(with_modes(data, n, basis), f"{source} ({n} modes per plane)")
         kw = dict(simulate_kw)
         if callable(kw.get("inputs")) and getattr(kw["inputs"], "__robot_factory__", False):
             kw["inputs"] = kw["inputs"](robot)

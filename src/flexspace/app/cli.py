@@ -199,6 +199,9 @@ def cmd_info(args) -> int:
     return 0
 
 
+CONVERGENCE_OPTIONS = {"modes": "1,2,3,4,6", "duration": 1.0, "dt": 1e-4, "torques": None, "basis": None}
+
+
 def cmd_check(args) -> int:
     from flexspace.robot import load_robot
     from flexspace.model import read_toml
@@ -206,6 +209,7 @@ def cmd_check(args) -> int:
 
     from flexspace.robot import is_urdf
     from flexspace.errors import ModelError
+    from flexspace.model.beam import BASES
 
     p = Path(args.file)
     if not p.exists() and "/" not in args.file and not args.file.endswith((".toml", ".urdf")):
@@ -221,6 +225,11 @@ def cmd_check(args) -> int:
         r = _quiet_load(p, args.overlay)
         print(f"{p}: ok (URDF robot '{r.description.spec.name}', {len(r.bodies)} bodies, nv = {r.nv})")
         return 0
+    given = [f"--{k}" for k in CONVERGENCE_OPTIONS if getattr(args, k) is not None]
+    if given and not args.convergence:
+        raise ModelError(f"{given[0]}: an option of --convergence; add --convergence or leave it out")
+    if args.basis is not None and args.basis not in BASES:
+        raise ModelError(f"--basis: one of {', '.join(BASES)}, not {args.basis!r}")
     data, _ = read_toml(p)
     if args.convergence and not ("bodies" in data or "joints" in data):
         raise ModelError(f"{p}: --convergence is for robot files (it runs the robot at increasing mode counts)")
@@ -266,6 +275,9 @@ def _convergence(path: Path, data: dict, args) -> int:
                 "at least two mode counts, each an integer >= 1" if kind is int else "finite numbers")) from None
         return out
 
+    for k, default in CONVERGENCE_OPTIONS.items():
+        if getattr(args, k) is None:
+            setattr(args, k, default)
     for name, x in (("--duration", args.duration), ("--dt", args.dt)):
         if not (np.isfinite(x) and x > 0):
             raise ModelError(f"{name}: must be a finite time > 0 s, got {x}")
@@ -282,9 +294,10 @@ def _convergence(path: Path, data: dict, args) -> int:
     n = max(1, round(args.duration / args.dt))  # about 200 samples, every a whole number of steps dividing the run
     every = max(d for d in range(1, max(1, n // 200) + 1) if n % d == 0)
     study = mode_convergence(data, counts, t_end=args.duration, source=str(path), inputs=inputs, dt=args.dt,
-                             sample_dt=every * args.dt, friction="off")
+                             sample_dt=every * args.dt, friction="off", basis=args.basis)
     print(f"mode convergence of {path}: constant joint torques {[float(x) for x in torques] if torques is not None else 'of 1 N m'} "
-          f"for {args.duration:g} s, friction off; changes against {counts[-1]} modes per plane")
+          f"for {args.duration:g} s, friction off; changes against {counts[-1]} modes per plane"
+          + (f"; every beam's basis {args.basis}" if args.basis else ""))
     print(study.table())
     for m in study.messages:
         print(f"  warning: {m}", file=sys.stderr)
@@ -560,10 +573,12 @@ def main(argv=None) -> int:
     p.add_argument("--overlay", default=None, help="URDF robots: the overlay file (docs/urdf.md)")
     p.add_argument("--convergence", action="store_true",
                    help="robot files: run it at increasing mode counts and report how the results change")
-    p.add_argument("--modes", default="1,2,3,4,6", help="mode counts per plane for --convergence")
-    p.add_argument("--duration", type=float, default=1.0, help="run length for --convergence (s)")
-    p.add_argument("--dt", type=float, default=1e-4, help="RK4 step for --convergence (s)")
+    p.add_argument("--modes", default=None, help="mode counts per plane for --convergence (default 1,2,3,4,6)")
+    p.add_argument("--duration", type=float, default=None, help="run length for --convergence (s, default 1)")
+    p.add_argument("--dt", type=float, default=None, help="RK4 step for --convergence (s, default 1e-4)")
     p.add_argument("--torques", default=None, help="constant joint torques for --convergence, comma separated (N m)")
+    p.add_argument("--basis", default=None, help="every beam's basis for --convergence: interface, craig-bampton or "
+                   "cantilever (default: each beam's own)")
     p.set_defaults(func=cmd_check)
     p = sub.add_parser("modes", help="system modes of a robot at a pose, and how they move with a joint")
     p.add_argument("robot", help="preset name or robot TOML file")
