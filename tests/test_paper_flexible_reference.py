@@ -3,7 +3,7 @@
 0.0012 deg over the 2 s, n = 96 by 1.5e-4 deg over the first 0.2 s). Beam damping off, friction
 off, as in the reference.
 
-Issue 16's targets, which the converged model does not meet yet (the two tests are strict xfails
+Issue 16's targets at 3 shapes per plane, which no basis meets yet (the two tests are strict xfails
 with the measured misses, NOT_MET below):
 - with geometric stiffening and the interface basis at 1 normal mode per plane (3 shapes per
   plane), every joint angle within 0.05 deg of the chain at every sample of the 2 s (T_COMPARE
@@ -36,9 +36,11 @@ T_COMPARE = 2.0
 # (joints 2-4; 1.1 % of the flexible effect), and 12.6 % of the flexible effect at 1/5 of the torques.
 # It is modal truncation: over the 2 s at full torques the worst joint is off by 0.151 / 0.123 / 0.073 /
 # 0.039 / 0.0086 deg with 1 / 2 / 3 / 5 / 8 normal modes per plane (docs/flexible-links.md); both
-# floors are met from 5 (test_the_model_converges_to_the_chain).
-NOT_MET = pytest.mark.xfail(strict=True, reason="issue 16: the converged paper model misses the chain by "
-                                                "0.15 deg (full) and 12.6 % of the flexible effect (1/5)")
+# floors are met from 5 (test_the_model_converges_to_the_chain), and with Craig-Bampton from 3
+# (test_craig_bampton_meets_both_floors_at_3_modes).
+NOT_MET = pytest.mark.xfail(strict=True, reason="issue 16: with 3 shapes per plane (interface basis, 1 mode) the model "
+                                                "misses the chain by 0.15 deg (full) and 12.6 % of the flexible "
+                                                "effect (1/5); Craig-Bampton with 1 mode: 0.23 deg, 13.7 %")
 K = int(round(T_COMPARE / 0.01)) + 1
 
 
@@ -64,20 +66,21 @@ def worst_error_deg(th, key="theta_full"):
 
 
 @pytest.fixture(scope="module")
-def converged():
+def one_mode():
+    """The interface basis with 1 normal mode per plane: 3 shapes per plane, the count of the floors."""
     return paper_variant()
 
 
 @NOT_MET
-def test_full_torques_within_005_deg_of_the_chain(converged):
-    th = run(converged, 1.0)
+def test_full_torques_within_005_deg_of_the_chain(one_mode):
+    th = run(one_mode, 1.0)
     err = np.degrees(np.abs(th - REF["theta_full"][:K]).max(axis=0))
     assert err.max() <= 0.05, f"per joint {np.round(err, 4)} deg (flexible effect {REF['effect_deg_full']})"
 
 
 @NOT_MET
-def test_fifth_torques_within_3_percent_of_the_flexible_effect(converged):
-    th = run(converged, 0.2)
+def test_fifth_torques_within_3_percent_of_the_flexible_effect(one_mode):
+    th = run(one_mode, 0.2)
     err = np.degrees(np.abs(th - REF["theta_fifth"][:K]).max(axis=0))
     effect = np.degrees(np.abs(REF["theta_fifth"][:K] - REF["theta_rigid_fifth"][:K]).max(axis=0))
     rel = err / effect
@@ -106,10 +109,10 @@ def test_the_papers_model_is_not_converged():
     assert err.max() > 0.2
 
 
-def test_the_error_falls_with_the_modes(converged):
+def test_the_error_falls_with_the_modes(one_mode):
     """The miss of the 1-mode model is truncation, not a modelling difference: with 3 normal modes per
     plane (5 shapes) the worst joint is off by 0.074 deg over the first 1.5 s, against 0.150 deg."""
-    one = worst_error_deg(run(converged, 1.0, t_end=1.5))
+    one = worst_error_deg(run(one_mode, 1.0, t_end=1.5))
     three = worst_error_deg(run(paper_variant(modes=3), 1.0, t_end=1.5))
     assert three <= 0.6 * one, (one, three)
     assert three <= 0.08, three
