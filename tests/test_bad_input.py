@@ -212,6 +212,7 @@ def files(tmp_path_factory):
     d = tmp_path_factory.mktemp("files")
     (d / "arm.toml").write_text(toml(small_robot()))
     (d / "table.csv").write_text("t,hub\n0,0.0\n0.05,0.5\n0.1,0.0\n")
+    (d / "free.toml").write_text(toml(free_robot()))
     return d
 
 
@@ -822,7 +823,12 @@ RAMP = {"coordinate": "hub.motor", "type": "ramp", "rate": 1.0, "t_ramp": 0.01}
     (lambda: _sc(overrides="x"), "s.toml: overrides: Input should be a table, not the text 'x'"),
     # found by `check` and before any run, no longer only when the run starts
     (lambda: _sc(motion=[{**RAMP, "coordinate": "nope"}]), "motion[0].coordinate: 'nope' is not a coordinate"),
-    (lambda: _sc(motion=[RAMP, RAMP]), "motion[1].coordinate: 'hub.motor' is prescribed twice"),
+    (lambda: _sc(motion=[{**RAMP, "coordinate": "hub.deflection"}] * 2),
+     "motion[1].coordinate: 'hub.deflection' is prescribed twice"),
+    (lambda: _sc(motion=[RAMP]), "motion[0].coordinate: 'hub.motor' is the slip coordinate of a friction joint"),
+    # what run refused after check said ok: the coordinate rules are checked when the scenario loads
+    (lambda: {**_sc(robot="free.toml", motion=[{**RAMP, "coordinate": "base.wx"}], overrides={}, initial={}),
+              "inputs": {"type": "none"}}, "motion[0].coordinate: 'base.wx' is a base angular velocity"),
     (lambda: _sc(motion=[RAMP], integrator={"method": "implicit", "dt": 1e-3, "sample_dt": 2e-3}),
      "motion: prescribed motion runs with integrator.method = 'rk4'"),
     # one coordinate given twice (the last silently won)
@@ -839,7 +845,7 @@ RAMP = {"coordinate": "hub.motor", "type": "ramp", "rate": 1.0, "t_ramp": 0.01}
     (lambda: _sc(overrides={"": 1.0}), "overrides.'': an empty part in the dotted key"),
     (lambda: _sc(overrides={"bodies..mass": 1.0}), "an empty part in the dotted key"),
     (lambda: _sc(duration=2.0, integrator={"method": "rk4", "dt": 1e-12, "sample_dt": 1e-3}),
-     "s.toml: integrator.dt: 1e-12 s over duration = 2 s is 2e+12 steps, more than the 1e+09"),  # was a hang
+     "s.toml: integrator.dt: 1e-12 s over duration = 2 s is 2e+12 steps, more than the 1e+08"),  # was a hang
 ])
 def test_scenario_keys_that_would_be_ignored_or_misnamed_are_rejected(make, rule, files):
     line = _scenario_error(make(), files)
@@ -992,3 +998,72 @@ def test_cli_plot_of_a_one_joint_robot_and_a_bad_scale(arm, tmp_path, capsys):
     assert cli(["plot", str(f), "--animate", "--scale", "nan", "-o", str(tmp_path / "p")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--scale: the deflection scale must be a finite number >= 0" in err, err
+
+
+# ------------------------------------------------------------------ outputs that would destroy an input
+def _unchanged(path, before):
+    assert path.read_bytes() == before, f"{path} was overwritten"
+
+
+def test_no_command_writes_over_its_own_input(files, tmp_path, capsys):
+    """view, export, import-urdf, fit and run --csv wrote over the file they read (found by probing):
+    each is refused in one line, exit 2, and the input is left as it was."""
+    arm = files / "arm.toml"
+    before = arm.read_bytes()
+    cases = [
+        (["export", str(arm), "-f", "urdf", "-o", str(arm)], "is the input file"),
+        (["export", str(arm), "-f", "urdf", "-o", str(files / "other.toml")], "the suffix '.toml' is not a URDF file's"),
+        (["view", str(arm), "-o", str(arm)], "the viewer writes an HTML page"),
+        (["import-urdf", "x.urdf", "--overlay", str(arm), "-o", str(arm)], "the input file"),
+    ]
+    for argv, rule in cases:
+        assert cli(argv) == 2, argv
+        err = capsys.readouterr().err.strip()
+        assert rule in err and len(err.splitlines()) == 1, (argv, err)
+        _unchanged(arm, before)
+    # an exported URDF exported again onto itself
+    urdf = tmp_path / "arm.urdf"
+    assert cli(["export", str(arm), "-o", str(urdf)]) == 0
+    capsys.readouterr()
+    u_before = urdf.read_bytes()
+    assert cli(["export", str(urdf), "-o", str(urdf)]) == 2
+    assert "is the input file" in capsys.readouterr().err
+    _unchanged(urdf, u_before)
+    # a measured record that sits in fit's output directory under the name fit.csv
+    out = tmp_path / "fit"
+    out.mkdir()
+    rec = out / "fit.csv"
+    rec.write_text("t,hub.angle,hub.torque\n0,0,0.1\n0.01,0.001,0.1\n0.02,0.002,0.1\n")
+    r_before = rec.read_bytes()
+    assert cli(["fit", str(arm), str(rec), "--param", "joints.hub.stiffness", "--friction", "off", "-o", str(out)]) == 2
+    assert "is the input file" in capsys.readouterr().err
+    _unchanged(rec, r_before)
+    # run --csv: the scenario's input table has the name of the CSV the run writes
+    sc = small_scenario()
+    sc.update(name="tq", variants=[])
+    sc["inputs"] = {"type": "table", "table": "tq-main.csv"}
+    d = tmp_path / "run"
+    d.mkdir()
+    (d / "arm.toml").write_bytes(before)
+    (d / "tq-main.csv").write_text("t,hub\n0,0.0\n0.05,0.5\n0.1,0.0\n")
+    t_before = (d / "tq-main.csv").read_bytes()
+    (d / "tq.toml").write_text(toml(sc))
+    assert cli(["run", str(d / "tq.toml"), "-o", str(d), "--csv", "--no-plots"]) == 2
+    assert "is the input file" in capsys.readouterr().err
+    _unchanged(d / "tq-main.csv", t_before)
+
+
+def test_runs_and_studies_that_would_take_hours_are_refused(free, arm):
+    """A mistyped time or count ran for hours (probing: a 20 000 s run at 5e-4 s, Stepper.step over
+    1e5 s, a 1e5-pose mode sweep): refused at once, naming the argument."""
+    from flexspace.analysis.modes import mode_sweep
+
+    with pytest.raises(ModelError, match=r"^dt: 0.0005 s over t_end = 1e\+06 s is 2e\+09 steps"):
+        flexspace.simulate(free, 1e6, dt=5e-4, sample_dt=1.0)
+    s = flexspace.Stepper(free, 5e-4)
+    with pytest.raises(ModelError, match=r"^duration: 1e\+06 s at dt = 0.0005 s is 2e\+09 steps"):
+        s.step(None, 1e6)
+    with pytest.raises(ModelError, match="mode_sweep: 100000 poses, at most 2000"):
+        mode_sweep(arm, arm.joints[0].name, np.linspace(0, 1, 100_000))
+    with pytest.raises(ModelError, match="mode_sweep: count = 1000, but the robot has"):
+        mode_sweep(arm, arm.joints[0].name, [0.0, 0.1], count=1000)

@@ -85,3 +85,14 @@ def test_the_basis_can_be_chosen_for_the_study():
     print("1 vs 4 modes, deg: craig-bampton", np.degrees(cb.angle_change[0].max()), "cantilever",
           np.degrees(cant.angle_change[0].max()))
     assert cb.angle_change[0].max() < 0.5 * cant.angle_change[0].max()
+
+
+def test_cli_convergence_with_failed_runs_exits_3(tmp_path, capsys):
+    """Runs that fail (here: 1e9 N m on a 2 m arm) were reported as converged, with zero changes and exit 0."""
+    from flexspace.model.urdf import to_toml  # flexspace's robot-file writer
+
+    f = tmp_path / "arm.toml"
+    f.write_text(to_toml(ARM, []))
+    code = cli(["check", str(f), "--convergence", "--modes", "1,2", "--duration", "0.05", "--torques", "1e9,1e9"])
+    out, err = capsys.readouterr()
+    assert code == 3 and "(run failed)" in out and "modes per plane failed" in err, (out, err)

@@ -531,7 +531,14 @@ class Robot:
         from flexspace.dynamics.prescribed import prescribed, prescribed_solve
 
         q, v, u = self._q(q), self._v(v), self._u(u).copy()
-        accelerations = accelerations or {}
+        tol = _number_arg("prescribed_dynamics: tol", tol)
+        accelerations = {} if accelerations is None else accelerations
+        if not isinstance(accelerations, dict):
+            raise ModelError(f"prescribed_dynamics: accelerations must be a dict {{v label: rad/s^2 or m/s^2}}, "
+                             f"not {type(accelerations).__name__}")
+        for k, a in accelerations.items():
+            if isinstance(a, (bool, str)) or not isinstance(a, (int, float, np.integer, np.floating)):
+                raise ModelError(f"prescribed_dynamics: accelerations['{k}'] must be a real number, not {a!r}")
         bad = [k for k in accelerations if k not in self.v_labels]
         if bad:
             raise ModelError(f"prescribed_dynamics: unknown coordinate(s) {bad} (v labels: {', '.join(self.v_labels)})")

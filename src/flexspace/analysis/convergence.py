@@ -35,6 +35,7 @@ class ConvergenceStudy:
     angles: list = field(repr=False, default_factory=list)  # per count, (n, n_joints) rad
     tips: list = field(repr=False, default_factory=list)  # per count, (n, n_beams) m
     messages: list = field(default_factory=list)
+    failed: list = field(default_factory=list)  # the counts whose run did not finish (compared up to where it stopped)
 
     def table(self) -> str:
         """A Markdown table: per count the worst joint-angle change (deg) and tip change (% of peak)."""
@@ -44,6 +45,7 @@ class ConvergenceStudy:
             j = int(np.argmax(self.angle_change[k])) if self.joints else 0
             tip = (self.tip_change[k] / np.maximum(self.tip_peak, 1e-300)).max() if self.beams else 0.0
             ref = " (reference)" if k == len(self.counts) - 1 else ""
+            ref += " (run failed)" if n in self.failed else ""
             rows.append(f"| {n}{ref} | {np.degrees(self.angle_change[k].max()) if self.joints else 0:.4g} | "
                         f"{self.joints[j] if self.joints else '-'} | {100 * tip:.3g} |")
         return "\n".join(rows)
@@ -98,12 +100,13 @@ def mode_convergence(data: dict, counts=(1, 2, 3, 4, 6), t_end: float = 2.0, sou
         runs.append((robot, res))
     t = runs[-1][1].t
     joints = [j.name for j in runs[-1][0].joints]
-    angles, tips, msgs = [], [], []
+    angles, tips, msgs, failed = [], [], [], []
     beams = []
     for (robot, res), n in zip(runs, counts):
         k = min(res.t.size, t.size)
         if not res.ok:
             msgs.append(f"{n} modes per plane: {res.message}")
+            failed.append(n)
         angles.append(robot.joint_angles(res.q[:k]))
         beams, tip = _tip_deflections(robot, res.q[:k])
         tips.append(tip)
@@ -114,7 +117,7 @@ def mode_convergence(data: dict, counts=(1, 2, 3, 4, 6), t_end: float = 2.0, sou
     dT = np.array([np.abs(x[:k] - ref_t).max(axis=0) if x.size else np.zeros(0) for x in tips])
     return ConvergenceStudy(counts, joints, beams, dA, dT.reshape(len(counts), -1),
                             np.abs(ref_t).max(axis=0) if ref_t.size else np.zeros(0),
-                            np.abs(ref_a - ref_a[0]).max(axis=0), t[:k], angles, tips, msgs)
+                            np.abs(ref_a - ref_a[0]).max(axis=0), t[:k], angles, tips, msgs, failed)
 
 
 def robot_inputs(factory):

@@ -126,6 +126,9 @@ def reaction_null_space(robot: Robot, q, tol: float = 1e-10):
     flexible rates zero) that leave the base's angular velocity zero at zero momentum; ``G_j``
     (3 x n_joints) and ``G_f`` (3 x n_flexible): the base angular velocity per unit joint rate and
     per unit flexible rate. Singular values below ``tol`` times the largest count as zero."""
+    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.floating)) or not 0.0 < tol < 1.0:
+        raise ModelError(f"reaction_null_space: tol must be a number in (0, 1) (relative to the largest singular "
+                         f"value), not {tol!r}")
     gj = generalized_jacobian(robot, robot.bodies[_free_base(robot)], [0.0, 0.0, 0.0], q)
     G = gj.base_map[3:6]
     Gj, Gf = G[:, gj.joint_columns], G[:, gj.flexible_columns]

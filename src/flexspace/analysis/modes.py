@@ -312,6 +312,9 @@ class ModeSweep:
         return "\n".join(rows)
 
 
+MAX_SWEEP_POSES = 2000  # as the CLI's --sweep
+
+
 def mode_sweep(robot: Robot, joint: str, angles, count: int = 8, q=None, joints: str = "locked") -> ModeSweep:
     """The first ``count`` flexible modes at every angle (rad) of ``joint``'s motor-side coordinate,
     the other coordinates as in ``q`` (default zero)."""
@@ -320,6 +323,12 @@ def mode_sweep(robot: Robot, joint: str, angles, count: int = 8, q=None, joints:
         raise ModelError("mode_sweep: angles must be a non-empty list of finite numbers (rad)")
     if not (isinstance(count, (int, np.integer)) and count >= 1):
         raise ModelError(f"mode_sweep: count must be a positive integer, got {count!r}")
+    if angles.size > MAX_SWEEP_POSES:
+        raise ModelError(f"mode_sweep: {angles.size} poses, at most {MAX_SWEEP_POSES} (each is an eigenproblem)")
+    n_flex = int((~system_modes(robot, pose(robot, {joint: angles[0]}, q), joints=joints).rigid).sum())
+    if count > n_flex:
+        raise ModelError(f"mode_sweep: count = {count}, but the robot has {n_flex} flexible modes "
+                         f"(drives {joints}); ask for at most {n_flex}")
     F = np.full((angles.size, count), np.nan)
     D = np.full((angles.size, count), np.nan)
     dom = []

@@ -79,9 +79,12 @@ def cmd_run(args) -> int:
         atomic.safe_name(stem, f"{sc.source}: name/variants")
         targets[v.name if v else "main"] = atomic.inside(out, f"{stem}.nc", f"{sc.source}: name/variants")
     atomic.writable_dir(out)
+    inputs = scenario.input_files(sc)
     for p in targets.values():
         if p.is_dir():
             raise atomic.OutputError(f"{p}: cannot write the result there: it is a directory")
+        for q in [p] + ([p.with_suffix(".csv")] if args.csv else []):  # never over what the scenario reads
+            atomic.not_an_input(q, inputs, f"{sc.source}: the output")
     for v in variants:  # every variant's robot, initial state and inputs checked before any run starts
         scenario.prepare(sc, v)
     code = 0
@@ -301,6 +304,10 @@ def _convergence(path: Path, data: dict, args) -> int:
     print(study.table())
     for m in study.messages:
         print(f"  warning: {m}", file=sys.stderr)
+    if study.failed:  # a failed run's changes say nothing about convergence
+        print(f"flexspace: error: the runs with {', '.join(map(str, study.failed))} modes per plane failed; the "
+              "table compares only the samples before", file=sys.stderr)
+        return 3
     return 0
 
 
@@ -344,6 +351,8 @@ def cmd_modes(args) -> int:
     from flexspace.io import atomic, plots
 
     robot = _robot(args.robot)
+    args.count_given = args.count is not None
+    args.count = 10 if args.count is None else args.count
     if args.count < 1:
         raise ValueError(f"--count: must be at least 1, got {args.count}")
     at = _degrees_list(args.at, "--at")
@@ -351,6 +360,13 @@ def cmd_modes(args) -> int:
     out = atomic.writable_dir(args.output)  # checked before anything is computed
     q = pose(robot, at)
     sm = system_modes(robot, q, joints=args.joints)
+    if args.count > sm.flexible.size:
+        if args.count_given:
+            raise ValueError(f"--count: {args.count} modes asked, the robot has {sm.flexible.size} flexible modes "
+                             f"(drives {args.joints})")
+        args.count = int(sm.flexible.size)  # the default: as many as there are, up to 10
+    if sweep:  # the sweep's joint checked before any file is written
+        pose(robot, {sweep[0]: sweep[1][0]}, q)
     where = ", ".join(f"{k} = {np.degrees(v):g} deg" for k, v in at.items()) or "zero configuration"
     text = f"# System modes of {robot.description.spec.name} at {where} (drives {args.joints})\n\n{sm.table(args.count)}\n"
     print(text)
@@ -442,6 +458,8 @@ def cmd_fit(args) -> int:
     if p.suffix == ".urdf":
         raise ValueError(f"fit: {args.robot}: give a TOML robot file (`flexspace import-urdf` writes one from a URDF)")
     path = p if (p.suffix == ".toml" or p.exists() or "/" in args.robot) else preset_path(args.robot)
+    for name in ("fit.md", "fit.csv", "fit.png", "fit.pdf"):  # the record may sit in the output directory
+        atomic.not_an_input(Path(args.output) / name, [args.record, path], "fit -o")
     data = read_toml(path)[0]
     robot = _robot(args.robot)
     record = load_record(args.record, [j.name for j in robot.joints])
@@ -472,6 +490,9 @@ def cmd_export(args) -> int:
 
     from flexspace.io.export import ExportWarning, export
 
+    from flexspace.io.atomic import not_an_input
+
+    not_an_input(args.output, [args.robot], "export -o")  # before anything is read
     robot = _robot(args.robot)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ExportWarning)
@@ -494,7 +515,12 @@ def cmd_import_urdf(args) -> int:
     from flexspace.model import description_from_dict
     from flexspace.model.urdf import to_toml, urdf_robot_dict
 
+    from flexspace.io.atomic import not_an_input
+
     out = Path(args.output)
+    if out.suffix.lower() != ".toml":
+        raise ValueError(f"import-urdf -o: {out}: a robot file is TOML; give a file ending in .toml")
+    not_an_input(out, [args.urdf, args.overlay], "import-urdf -o")
     d, notes = urdf_robot_dict(args.urdf, args.overlay)
     for b in d["bodies"]:  # modal data: relative to the written file
         if b["type"] == "modal":
@@ -584,7 +610,7 @@ def main(argv=None) -> int:
     p.add_argument("robot", help="preset name or robot TOML file")
     p.add_argument("--at", default="", help="pose: motor-side joint angles, e.g. joint2=30,joint3=-45 (degrees)")
     p.add_argument("--sweep", default=None, help="JOINT=START:STOP:STEP in degrees, e.g. joint2=-90:90:5")
-    p.add_argument("--count", type=int, default=10, help="flexible modes reported (default 10)")
+    p.add_argument("--count", type=int, default=None, help="flexible modes reported (default 10, or all if fewer)")
     p.add_argument("--joints", choices=("locked", "free"), default="locked",
                    help="drives hold the motor-side coordinates (locked) or nothing (free)")
     p.add_argument("-o", "--output", default="out/modes")

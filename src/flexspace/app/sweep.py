@@ -36,7 +36,7 @@ from flexspace.model.schema import Strict
 METRICS = ("max_deflection", "friction_lag", "max_friction_torque", "tracking_rms", "final_error", "base_drift")
 
 
-MAX_RUNS = 100_000
+MAX_RUNS = 10_000  # checking a run's inputs takes ~40 ms: 10 000 runs are 7 min before the first starts
 
 
 class Parameter(Strict):

@@ -128,6 +128,23 @@ def inside(out, name: str, what: str) -> Path:
     return p
 
 
+def not_an_input(out, inputs, what: str) -> None:
+    """OutputError when the output file ``out`` is one of the command's input files ``inputs``
+    (paths; None skipped): writing it would destroy what the user gave."""
+    o = Path(out)
+    if not o.exists():
+        return
+    for p in inputs:
+        if p is None or not Path(p).exists():
+            continue
+        try:
+            same = os.path.samefile(o, p)
+        except OSError:
+            same = False
+        if same:
+            raise OutputError(f"{what}: {o} is the input file {p}; writing there would destroy it, give another path")
+
+
 def writable_dir(out) -> Path:
     """Create ``out`` if needed and check a file can be written in it, before any work starts;
     OutputError with one line otherwise (a regular file in the way, no permission, read-only)."""

@@ -308,7 +308,10 @@ def export(robot, path, format: str | None = None, rotors: str = "separate") -> 
         example = path / ("robot.urdf" if format == "urdf" else "robot.xml")
         raise ModelError(f"{path}: is a directory; give the file to write (e.g. {example})")
     named = _SUFFIX.get(path.suffix.lower())
-    if named is not None and named != format:  # an MJCF file called .urdf (or the reverse) misleads every reader
+    if named is None:  # robot.toml, a result .nc: a file of another kind, maybe the user's own
+        raise ModelError(f"{path}: the suffix '{path.suffix}' is not a {format.upper()} file's; use "
+                         f"{'.urdf' if format == 'urdf' else '.xml or .mjcf'}")
+    if named != format:  # an MJCF file called .urdf (or the reverse) misleads every reader
         raise ModelError(f"{path}: the suffix '{path.suffix}' names {named.upper()}, but the format is "
                          f"{format.upper()}; use {'.urdf' if format == 'urdf' else '.xml or .mjcf'}")
     rm = _model(robot, rotors, format)

@@ -20,7 +20,7 @@ from pydantic import Field, ValidationError, model_validator
 from flexspace.io.atomic import safe_name
 from flexspace.simulation import control
 from flexspace.simulation import trajectory
-from flexspace.simulation.driver import check_multiple, check_timing, simulate
+from flexspace.simulation.driver import check_motion_coordinate, check_multiple, check_timing, simulate
 from flexspace.simulation.integrate import _METHODS_ADAPTIVE, SineInput
 from flexspace.model import ModelError, format_validation_error, preset_path, read_toml
 from flexspace.model.overrides import apply_overrides, rigid_joints  # noqa: F401 (their home before 0.2)
@@ -212,6 +212,21 @@ def scenario_path(name: str) -> Path:
 def packaged_scenarios() -> list[str]:
     return sorted(p.name.removesuffix(".toml") for p in (resources.files("flexspace") / "scenarios").iterdir()
                   if p.name.endswith(".toml"))
+
+
+def input_files(sc: Scenario) -> list[Path]:
+    """The files a scenario reads: the scenario itself, its input table and motion tables (the
+    robot file too when it is a path), for the check that no output lands on one of them."""
+    out = [Path(sc.source)]
+    names = [sc.spec.inputs.table] + [m.table for m in sc.spec.motion] + [sc.spec.robot]
+    for name in names:
+        if not name:
+            continue
+        p = Path(name)
+        if not p.is_absolute() and sc.base_dir is not None:
+            p = sc.base_dir / p
+        out.append(p)
+    return out
 
 
 def scenario_from_dict(data: dict, source: str = "<dict>", text: str = "", base_dir: Path | None = None) -> Scenario:
@@ -477,11 +492,9 @@ def motion_paths(robot: Robot, specs: list[MotionSpec], source: str, base_dir) -
     out = {}
     for k, m in enumerate(specs):
         where = f"{source}: motion[{k}]"
-        if m.coordinate not in robot.v_labels:
-            raise ModelError(f"{where}.coordinate: '{m.coordinate}' is not a coordinate of the robot "
-                             f"(v labels: {', '.join(robot.v_labels)})")
         if m.coordinate in out:
             raise ModelError(f"{where}.coordinate: '{m.coordinate}' is prescribed twice")
+        check_motion_coordinate(robot, m.coordinate, where=f"{where}.coordinate")
         if m.type == "ramp":
             out[m.coordinate] = trajectory.RampToRate(m.rate, m.t_ramp, m.start)
         elif m.type == "quintic":

@@ -244,8 +244,13 @@ def view(result, out=None, scale: float = 1.0, max_fps: float = MAX_FPS) -> Path
     or one without a usable robot description."""
     from flexspace.io.results import load_result
 
+    from flexspace.io.atomic import not_an_input
+
     result = Path(result)
+    out = result.with_suffix(".html") if out is None else Path(out)
+    if out.suffix.lower() not in (".html", ".htm") and not out.is_dir():  # a directory: write_page says so
+        raise ModelError(f"{out}: the viewer writes an HTML page; give a file ending in .html")
+    not_an_input(out, [result], "view -o")
     ds = load_result(result)
     robot = robot_of(ds, str(result))
-    out = result.with_suffix(".html") if out is None else Path(out)
     return write_page(robot, ds, out, str(result), scale, max_fps)

@@ -155,11 +155,8 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     return res
 
 
-def _prescribed_path(robot, motion: dict, t_end: float, dt: float):
-    """``(v indices, q indices, TimeTable)`` of the prescribed coordinates of ``motion``, sampled on
-    the step grid as a C2 quintic through each path's value, rate and acceleration."""
-    from flexspace.simulation.inputs import evaluate, quintic_hermite
-
+def _q_of_v(robot) -> dict:
+    """{v index: q index} of the coordinates whose q is the integral of v (all but a free base's attitude)."""
     m = robot.model
     q_of_v = {}
     for i in range(m.parent.size):
@@ -174,18 +171,34 @@ def _prescribed_path(robot, motion: dict, t_end: float, dt: float):
             qa = qs + nj
         for k in range(ns):
             q_of_v[vs + nj + k] = qa + k
+    return q_of_v
+
+
+def check_motion_coordinate(robot, label, q_of_v=None, where: str = "motion") -> None:
+    """ModelError unless ``label`` is a coordinate a prescribed motion can drive: a v label whose q is
+    its integral (not a base angular velocity), and not the slip coordinate of a friction joint."""
+    if label not in robot.v_labels:
+        raise ModelError(f"{where}: '{label}' is not a coordinate of v (one of {', '.join(robot.v_labels)})")
+    j = robot.v_labels.index(label)
+    if j not in (_q_of_v(robot) if q_of_v is None else q_of_v):
+        raise ModelError(f"{where}: '{label}' is a base angular velocity; the attitude cannot be prescribed "
+                         "coordinate by coordinate (fix the base with a fixed joint instead)")
+    if j in set(int(x) for x in robot.model.fr_v):
+        raise ModelError(f"{where}: '{label}' is the slip coordinate of a friction joint; its torque under a "
+                         "prescribed motion includes the friction: prescribe the drive without friction there")
+
+
+def _prescribed_path(robot, motion: dict, t_end: float, dt: float):
+    """``(v indices, q indices, TimeTable)`` of the prescribed coordinates of ``motion``, sampled on
+    the step grid as a C2 quintic through each path's value, rate and acceleration."""
+    from flexspace.simulation.inputs import evaluate, quintic_hermite
+
+    q_of_v = _q_of_v(robot)
     t = np.arange(int(round(t_end / dt)) + 1) * dt
     vidx, qidx, Q, QD, QDD = [], [], [], [], []
     for label, path in motion.items():
-        if label not in robot.v_labels:
-            raise ModelError(f"motion: '{label}' is not a coordinate of v (one of {', '.join(robot.v_labels)})")
+        check_motion_coordinate(robot, label, q_of_v)
         j = robot.v_labels.index(label)
-        if j not in q_of_v:
-            raise ModelError(f"motion: '{label}' is a base angular velocity; the attitude cannot be prescribed "
-                             "coordinate by coordinate (fix the base with a fixed joint instead)")
-        if j in set(int(x) for x in m.fr_v):
-            raise ModelError(f"motion: '{label}' is the slip coordinate of a friction joint; its torque under a "
-                             "prescribed motion includes the friction: prescribe the drive without friction there")
         if isinstance(path, TimeTable):
             if path.coef.shape[1] != 1:
                 raise ModelError(f"motion['{label}']: a TimeTable of one channel, not {path.coef.shape[1]}")
@@ -228,9 +241,17 @@ def _number(name, x, positive=False, nonneg=False):
     return x
 
 
-# A fixed-step run of more steps than this is refused: at a few microseconds a step it would run for
-# hours to years (dt = 1e-12 s over 2 s is 2e12 steps), which is a mistyped dt, not a simulation.
-MAX_STEPS = 10**9
+# A fixed-step run of more steps than this is refused: at 1e4 steps a second (the paper robot, RK4,
+# this machine) 1e8 steps are about 3 h; more is a mistyped dt or t_end (dt = 1e-12 s over 2 s is
+# 2e12 steps), not a simulation. A longer study runs as several shorter runs.
+MAX_STEPS = 10**8
+
+
+def check_step_count(steps: float, what: str, fix: str) -> None:
+    """ModelError when a fixed-step run would take more than MAX_STEPS steps."""
+    if steps > MAX_STEPS:
+        raise ModelError(f"{what} is {steps:.3g} steps, more than the {MAX_STEPS:.0e} a fixed-step run may take "
+                         f"(hours: about 1e4 steps a second); raise {fix} or split the run")
 
 
 def check_robot(robot, name="robot"):
@@ -262,9 +283,7 @@ def check_timing(t_end, dt, sample_dt, names=("t_end", "dt", "sample_dt")) -> tu
     dt = _number(n_dt, dt, positive=True)
     if dt > t_end * (1 + 1e-9):
         raise ModelError(f"{n_dt}: {dt:g} s is longer than the run ({n_t} = {t_end:g} s): no step would be taken")
-    if t_end / dt > MAX_STEPS:
-        raise ModelError(f"{n_dt}: {dt:g} s over {n_t} = {t_end:g} s is {t_end / dt:.3g} steps, more than the "
-                         f"{MAX_STEPS:.0e} a fixed-step run may take (hours at the least); raise {n_dt}")
+    check_step_count(t_end / dt, f"{n_dt}: {dt:g} s over {n_t} = {t_end:g} s", n_dt)
     nsteps = check_multiple(n_t, t_end, n_dt, dt)
     sample_dt = _number(n_s, sample_dt, positive=True)
     if sample_dt > t_end * (1 + 1e-9):

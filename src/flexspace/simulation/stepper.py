@@ -19,7 +19,7 @@ from flexspace.dynamics.friction import IMPLICIT, LAGGED, OFF, friction_options
 from flexspace.errors import ModelError, NumericalError
 from flexspace.model.compiled import workspace
 from flexspace.simulation.assumptions import step_warning
-from flexspace.simulation.driver import _failure_message, _number, check_arguments, check_robot
+from flexspace.simulation.driver import _failure_message, _number, check_arguments, check_robot, check_step_count
 from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, Segment, State, inputs_record,
                                             loop_options, rk4_segment, sample_buffers, sine_table, step_buffers,
                                             step_options)
@@ -99,6 +99,7 @@ class Stepper:
         n = 1
         if duration is not None:
             _number("duration", duration, positive=True)
+            check_step_count(duration / self.dt, f"duration: {duration:g} s at dt = {self.dt:g} s", "dt")
             n = int(round(duration / self.dt))
             if n < 1 or not math.isclose(n * self.dt, duration, rel_tol=1e-9, abs_tol=1e-15):
                 raise ModelError(f"duration: {duration:g} s must be a whole multiple of dt = {self.dt:g} s")
