@@ -891,8 +891,9 @@ def test_cli_run_checks_every_variant_before_the_first_runs(files, tmp_path, cap
 
 
 @pytest.mark.parametrize("argv,rule", [
-    (["--convergence", "--modes", "a,b"], "--modes: 'a,b' is not a comma-separated list of at least two mode counts"),
-    (["--convergence", "--modes", "0,1"], "--modes: '0,1' is not a comma-separated list of at least two mode counts"),
+    (["--convergence", "--modes", "a,b"], "--modes: 'a,b' is not a comma-separated list of at least two different mode counts"),
+    (["--convergence", "--modes", "0,1"], "--modes: '0,1' is not a comma-separated list of at least two different mode counts"),
+    (["--convergence", "--modes", "2,2"], "--modes: '2,2' is not a comma-separated list of at least two different"),
     (["--convergence", "--torques", "nan"], "--torques: 'nan' is not a comma-separated list of finite numbers"),
     (["--convergence", "--dt", "nan"], "--dt: must be a finite time > 0 s, got nan"),
     (["--convergence", "--torques", "x"], "--torques: 'x' is not a comma-separated list of finite numbers"),
@@ -935,6 +936,12 @@ def test_cli_convergence_on_a_scenario_and_debug_keep_exit_2(files, capsys):
     (lambda r: flexspace.load_robot(None), "load_robot: path must be a file path"),
     (lambda r: flexspace.preset(None), "preset: name must be a preset name"),
     (lambda r: flexspace.simulate(None, 1.0), "robot: expected a flexspace Robot"),
+    (lambda r: __import__("flexspace.analysis.convergence", fromlist=["x"]).mode_convergence({"bodies": []}, [1.7, 2.2]),
+     "counts: a list of integer mode counts"),
+    (lambda r: __import__("flexspace.analysis.convergence", fromlist=["x"]).mode_convergence({"bodies": []}, [2, 2]),
+     "counts: at least two different mode counts"),
+    (lambda r: __import__("flexspace.analysis.convergence", fromlist=["x"]).mode_convergence({}, [1, 2]),
+     "<dict>: a robot dict with 'bodies'"),
     (lambda r: flexspace.simulate("paper", 1.0), "robot: expected a flexspace Robot"),
     (lambda r: flexspace.Stepper(None, 1e-3), "robot: expected a flexspace Robot"),
     (lambda r: flexspace.simulate(r, 1.0, motion=["hub"]), "motion: a dict {v label: path}"),
@@ -1067,3 +1074,15 @@ def test_runs_and_studies_that_would_take_hours_are_refused(free, arm):
         mode_sweep(arm, arm.joints[0].name, np.linspace(0, 1, 100_000))
     with pytest.raises(ModelError, match="mode_sweep: count = 1000, but the robot has"):
         mode_sweep(arm, arm.joints[0].name, [0.0, 0.1], count=1000)
+
+
+@pytest.mark.parametrize("make", [lambda Q: Q + 1j, lambda Q: Q.astype(str), lambda Q: Q > 0.5])
+def test_batch_calls_refuse_what_a_float_conversion_would_change(make, free):
+    """forward_dynamics_batch and body_poses_batch converted complex (imaginary part dropped), text and
+    boolean arrays to numbers (found by probing); the single-state calls already refused them."""
+    Q = np.tile(free.neutral(), (3, 1))
+    for call in (lambda: free.forward_dynamics_batch(make(Q), np.zeros((3, free.nv))),
+                 lambda: free.body_poses_batch(make(Q))):
+        with pytest.raises(ModelError, match=r"^q: expected an array of shape \(N, 8\) of real numbers, got") as e:
+            call()
+        assert "\n" not in str(e.value)

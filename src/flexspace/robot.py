@@ -90,12 +90,9 @@ def _count_arg(name, x) -> int:
     return int(x)
 
 
-def check_vector(x, n: int, name: str, labels=None, quaternions=(), unit: bool = False) -> np.ndarray:
-    """``x`` as a contiguous float array of shape ``(n,)``, or ModelError naming the argument ``name``
-    (and the coordinate) for a wrong shape, a non-number, NaN or inf, or a zero quaternion (with
-    ``unit``: one that is not of unit length to 1e-6). The one check of every array argument."""
-    if isinstance(x, (str, bytes)):
-        raise ModelError(f"{name}: expected {n} numbers, got the text {str(x)[:60]!r}")
+def _refuse_non_real(x, expected: str, name: str) -> None:
+    """ModelError when ``x`` holds text, booleans or complex numbers (which a float conversion would
+    turn into numbers, or drop the imaginary part of)."""
     if not isinstance(x, np.ndarray) or x.dtype.kind not in "fiu":
         try:
             raw = np.asarray(x)
@@ -105,7 +102,16 @@ def check_vector(x, n: int, name: str, labels=None, quaternions=(), unit: bool =
         if kind in "USb" or kind == "c" or (kind == "O" and any(isinstance(e, (str, bytes, bool, complex))
                                                               for e in np.ravel(raw))):
             what = {"U": "text", "S": "text", "b": "booleans", "c": "complex numbers"}.get(kind, "text or booleans")
-            raise ModelError(f"{name}: expected {n} real numbers, got {what} ({str(x)[:60]})")
+            raise ModelError(f"{name}: expected {expected}, got {what} ({' '.join(str(x)[:60].split())})")
+
+
+def check_vector(x, n: int, name: str, labels=None, quaternions=(), unit: bool = False) -> np.ndarray:
+    """``x`` as a contiguous float array of shape ``(n,)``, or ModelError naming the argument ``name``
+    (and the coordinate) for a wrong shape, a non-number, NaN or inf, or a zero quaternion (with
+    ``unit``: one that is not of unit length to 1e-6). The one check of every array argument."""
+    if isinstance(x, (str, bytes)):
+        raise ModelError(f"{name}: expected {n} numbers, got the text {str(x)[:60]!r}")
+    _refuse_non_real(x, f"{n} real numbers", name)
     try:
         a = np.ascontiguousarray(x, dtype=float)
     except (TypeError, ValueError):
@@ -354,6 +360,7 @@ class Robot:
 
     def _batch(self, x, n, name, rows=None):
         """``x`` as a C-contiguous float64 array of shape (rows, n), or ModelError naming ``name``."""
+        _refuse_non_real(x, f"an array of shape (N, {n}) of real numbers", name)
         try:
             a = np.ascontiguousarray(x, dtype=float)
         except (TypeError, ValueError):
@@ -425,7 +432,7 @@ class Robot:
         """``body_poses`` of N configurations (an N x nq array) at once: origins (N x n_bodies x 3,
         m) and direction cosine matrices (N x n_bodies x 3 x 3). The arguments are checked once for
         the whole array (finite numbers, non-zero quaternions), not per row."""
-        q = np.ascontiguousarray(q, dtype=float)
+        q = self._batch(q, self.nq, "q")
         if q.ndim != 2 or q.shape[1] != self.nq:
             raise ModelError(f"q: must have shape (N, {self.nq}), got {q.shape}")
         bad = ~np.isfinite(q).all(axis=1)

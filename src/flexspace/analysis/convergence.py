@@ -85,9 +85,14 @@ def mode_convergence(data: dict, counts=(1, 2, 3, 4, 6), t_end: float = 2.0, sou
     count of ``counts`` (increasing; the last is the reference) with ``simulate_kw`` (inputs, dt,
     sample_dt, friction, ...; ``inputs`` may be a function of the robot), and compare. ``basis``: every
     beam's basis for the study (default: each beam's own)."""
-    counts = sorted(int(c) for c in counts)
-    if len(counts) < 2 or counts[0] < 1:
-        raise ValueError("counts: at least two mode counts, each >= 1")
+    raw = list(counts) if isinstance(counts, (list, tuple, np.ndarray)) else None
+    if raw is None or not all(isinstance(c, (int, np.integer)) and not isinstance(c, bool) for c in raw):
+        raise ModelError(f"counts: a list of integer mode counts, not {counts!r}")
+    counts = sorted(int(c) for c in raw)
+    if len(counts) < 2 or counts[0] < 1 or len(set(counts)) != len(counts):
+        raise ModelError(f"counts: at least two different mode counts, each >= 1, not {raw}")
+    if not isinstance(data, dict) or not isinstance(data.get("bodies"), list):
+        raise ModelError(f"{source}: a robot dict with 'bodies' (as read from its TOML file)")
     if basis is not None and basis not in BASES:
         raise ModelError(f"basis: one of {', '.join(BASES)}, not {basis!r}")
     runs = []

@@ -273,9 +273,9 @@ def _convergence(path: Path, data: dict, args) -> int:
             out = [kind(x) for x in text.split(",")]
         except ValueError:
             out = [float("nan")]
-        if not all(np.isfinite(out)) or (kind is int and (len(out) < 2 or min(out) < 1)):
+        if not all(np.isfinite(out)) or (kind is int and (len(out) < 2 or min(out) < 1 or len(set(out)) < len(out))):
             raise ModelError(f"{what}: {text!r} is not a comma-separated list of " + (
-                "at least two mode counts, each an integer >= 1" if kind is int else "finite numbers")) from None
+                "at least two different mode counts, each an integer >= 1" if kind is int else "finite numbers")) from None
         return out
 
     for k, default in CONVERGENCE_OPTIONS.items():
