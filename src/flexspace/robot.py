@@ -433,8 +433,6 @@ class Robot:
         m) and direction cosine matrices (N x n_bodies x 3 x 3). The arguments are checked once for
         the whole array (finite numbers, non-zero quaternions), not per row."""
         q = self._batch(q, self.nq, "q")
-        if q.ndim != 2 or q.shape[1] != self.nq:
-            raise ModelError(f"q: must have shape (N, {self.nq}), got {q.shape}")
         bad = ~np.isfinite(q).all(axis=1)
         for s, _ in self._quaternions:
             bad |= np.linalg.norm(q[:, s:s + 4], axis=1) < 1e-9

@@ -86,8 +86,12 @@ class LinearModel:
     def frequency_response(self, omega) -> np.ndarray:
         """``G(j omega) = C (j omega I - A)^-1 B + D`` for every ``omega`` (rad/s): an array
         (len(omega), n_outputs, n_inputs) of complex gains in output units per input unit."""
-        omega = np.asarray(omega, float).ravel()
-        if omega.size == 0 or not np.all(np.isfinite(omega)):
+        try:
+            raw = np.asarray(omega)
+            omega = raw.astype(float).ravel() if raw.dtype.kind in "fiu" else None
+        except (TypeError, ValueError):
+            omega = None
+        if omega is None or omega.size == 0 or not np.all(np.isfinite(omega)):
             raise ModelError("frequency_response: omega must be a non-empty array of finite numbers (rad/s)")
         n = self.A.shape[0]
         eye = np.eye(n)
@@ -119,6 +123,8 @@ def _tangent_labels(robot: Robot) -> list:
 
 
 def _input_matrix(robot: Robot, inputs):
+    if not isinstance(inputs, (str, list, tuple)):
+        raise ModelError(f"linearize: inputs must be 'drives' or a list of v labels, got {inputs!r}")
     if isinstance(inputs, str):
         if inputs != "drives":
             raise ModelError(f"linearize: inputs must be 'drives' or a list of v labels, got {inputs!r}")
@@ -137,6 +143,9 @@ def _output_matrix(robot: Robot, outputs, q0):
     """C over the configuration tangent (n x nv) and labels; exact (positions' Jacobians)."""
     rows, labels = [], []
     m = robot.model
+    if not isinstance(outputs, (str, list, tuple)) or not outputs:
+        raise ModelError(f"linearize: outputs must be a name or a non-empty list of names (joint_angles, "
+                         f"base_attitude, point:BODY:AT or v labels), got {outputs!r}")
     for spec in ([outputs] if isinstance(outputs, str) else list(outputs)):
         if spec == "joint_angles":
             for j in robot.joints:

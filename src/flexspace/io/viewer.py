@@ -242,9 +242,8 @@ def view(result, out=None, scale: float = 1.0, max_fps: float = MAX_FPS) -> Path
     """``flexspace view``: the page of result file ``result`` at ``out`` (default: beside it,
     ``.html``). ModelError (one line) for a missing file, a file that is not a flexspace result,
     or one without a usable robot description."""
-    from flexspace.io.results import load_result
-
     from flexspace.io.atomic import not_an_input
+    from flexspace.io.results import load_result
 
     result = Path(result)
     out = result.with_suffix(".html") if out is None else Path(out)
