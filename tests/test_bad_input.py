@@ -936,6 +936,11 @@ def test_cli_convergence_on_a_scenario_and_debug_keep_exit_2(files, capsys):
     (lambda r: flexspace.load_robot(None), "load_robot: path must be a file path"),
     (lambda r: flexspace.preset(None), "preset: name must be a preset name"),
     (lambda r: flexspace.simulate(None, 1.0), "robot: expected a flexspace Robot"),
+    (lambda r: flexspace.export(r, None), "export: path must be the file to write"),
+    (lambda r: __import__("flexspace.analysis.modes", fromlist=["x"]).system_modes(r).table("x"),
+     "table: count must be an integer >= 1"),
+    (lambda r: __import__("flexspace.analysis.modes", fromlist=["x"]).system_modes(r).table(-5),
+     "table: count must be an integer >= 1"),  # silently dropped the last 5 modes
     (lambda r: __import__("flexspace.analysis.linearize", fromlist=["x"]).linearize(r, outputs=None),
      "linearize: outputs must be a name or a non-empty list"),
     (lambda r: __import__("flexspace.analysis.linearize", fromlist=["x"]).linearize(r, inputs=None),

@@ -87,6 +87,8 @@ class SystemModes:
 
     def table(self, count: int | None = None) -> str:
         """Markdown table of the flexible modes (at most ``count``)."""
+        if count is not None and (isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1):
+            raise ModelError(f"table: count must be an integer >= 1 (or None for all), got {count!r}")
         rows = ["| mode | f (Hz) | damped f (Hz) | damping ratio | largest strain energy |", "|---|---|---|---|---|"]
         idx = self.flexible[:count] if count else self.flexible
         for n, k in enumerate(idx, 1):

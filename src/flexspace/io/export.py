@@ -296,6 +296,8 @@ def export(robot, path, format: str | None = None, rotors: str = "separate") -> 
     revolute with the joint spring; flexspace's dynamics with rigid links) or "merged" (rigid
     joints, rotors merged into the links). What the file cannot carry (friction, loads, modes)
     is a comment in it and an :class:`ExportWarning`. Returns the path."""
+    if not isinstance(path, (str, Path)) or not str(path).strip():
+        raise ModelError(f"export: path must be the file to write (.urdf, .xml or .mjcf), got {path!r}")
     path = Path(path)
     if format is None:
         format = _SUFFIX.get(path.suffix.lower())
