@@ -1097,3 +1097,11 @@ def test_batch_calls_refuse_what_a_float_conversion_would_change(make, free):
         with pytest.raises(ModelError, match=r"^q: expected an array of shape \(N, 8\) of real numbers, got") as e:
             call()
         assert "\n" not in str(e.value)
+
+
+def test_cli_angles_given_twice_are_refused(capsys):
+    """`--at joint2=10,joint2=20` took the last value silently (found by probing)."""
+    for cmd in (["modes", "paper", "--at", "joint2=10,joint2=20"], ["linearize", "paper", "--at", "joint2=10,joint2=20"]):
+        assert cli(cmd + ["-o", "/tmp/never-written"]) == 2, cmd
+        err = capsys.readouterr().err.strip()
+        assert "--at: joint 'joint2' is given twice" in err and len(err.splitlines()) == 1, err

@@ -132,6 +132,13 @@ def test_cli_fit(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "flexspace.app.cli", "fit", "paper", str(p), "-o",
                           str(tmp_path / "b")], capture_output=True, text=True)
     assert bad.returncode == 2 and "--param" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+    # a parameter the record cannot determine (friction off: mu acts nowhere) was written as inf, exit 0
+    loose = subprocess.run([sys.executable, "-m", "flexspace.app.cli", "fit", "paper", str(p), "--param",
+                            "joints.*.friction.mu", "--friction", "off", "--max-simulations", "8", "-o",
+                            str(tmp_path / "l")], capture_output=True, text=True)
+    assert loose.returncode == 3, loose.stderr
+    assert "the record does not determine joints.*.friction.mu" in loose.stderr
+    assert (tmp_path / "l" / "fit.csv").exists()  # written all the same: nothing computed is lost
 
 
 def test_malformed_csv_records_are_rejected_clearly(tmp_path):

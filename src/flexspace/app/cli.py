@@ -324,6 +324,8 @@ def _degrees_list(text: str, what: str) -> dict:
             x = float("nan")
         if not eq or not name or not np.isfinite(x):
             raise ModelError(f"{what}: {item!r} is not JOINT=DEGREES with a finite number")
+        if name.strip() in out:  # the last would win silently
+            raise ModelError(f"{what}: joint '{name.strip()}' is given twice")
         out[name.strip()] = np.radians(x)
     return out
 
@@ -481,6 +483,11 @@ def cmd_fit(args) -> int:
     figs = plots.joint_panels(series, "joint angle (deg)", f"Fit of {robot.description.spec.name}", out / "fit",
                               n_panels=len(robot.joints), panel_names=list(record.joints))
     print("wrote " + ", ".join(str(x) for x in [out / "fit.md", out / "fit.csv", *figs]))
+    loose = [p for p, sd in zip(res.parameters, res.std) if not np.isfinite(sd)]
+    if loose:  # written (nothing lost), but not an identification: say so and exit 3
+        print(f"flexspace: error: the record does not determine {', '.join(loose)} (no finite standard error); "
+              "give a record that excites it, or fit fewer parameters", file=sys.stderr)
+        return 3
     return 0
 
 
