@@ -327,7 +327,8 @@ def mode_sweep(robot: Robot, joint: str, angles, count: int = 8, q=None, joints:
         raise ModelError(f"mode_sweep: count must be a positive integer, got {count!r}")
     if angles.size > MAX_SWEEP_POSES:
         raise ModelError(f"mode_sweep: {angles.size} poses, at most {MAX_SWEEP_POSES} (each is an eigenproblem)")
-    n_flex = int((~system_modes(robot, pose(robot, {joint: angles[0]}, q), joints=joints).rigid).sum())
+    first = system_modes(robot, pose(robot, {joint: angles[0]}, q), joints=joints)
+    n_flex = int((~first.rigid).sum())
     if count > n_flex:
         raise ModelError(f"mode_sweep: count = {count}, but the robot has {n_flex} flexible modes "
                          f"(drives {joints}); ask for at most {n_flex}")
@@ -335,7 +336,7 @@ def mode_sweep(robot: Robot, joint: str, angles, count: int = 8, q=None, joints:
     D = np.full((angles.size, count), np.nan)
     dom = []
     for a, ang in enumerate(angles):
-        sm = system_modes(robot, pose(robot, {joint: ang}, q), joints=joints)
+        sm = first if a == 0 else system_modes(robot, pose(robot, {joint: ang}, q), joints=joints)
         idx = sm.flexible[:count]
         F[a, :idx.size] = sm.frequency_hz[idx]
         D[a, :idx.size] = sm.damping_ratio[idx]
