@@ -1105,3 +1105,99 @@ def test_cli_angles_given_twice_are_refused(capsys):
         assert cli(cmd + ["-o", "/tmp/never-written"]) == 2, cmd
         err = capsys.readouterr().err.strip()
         assert "--at: joint 'joint2' is given twice" in err and len(err.splitlines()) == 1, err
+
+
+def test_joint_angles_refuse_non_finite_and_non_real(free):
+    """joint_angles returned NaN for a NaN configuration (found by probing)."""
+    q = free.neutral()
+    q[-1] = NAN
+    for bad, rule in ((q, "is nan, not a finite number"), (np.stack([free.neutral(), q]), "is nan, not a finite"),
+                      (free.neutral() + 0j, "got complex numbers"), ("abc", "got text")):
+        with pytest.raises(ModelError, match=rule) as e:
+            free.joint_angles(bad)
+        assert str(e.value).startswith("joint_angles: q") and "\n" not in str(e.value)
+
+
+def test_sweep_summary_with_a_text_parameter_and_a_damaged_index(tmp_path):
+    """A text parameter (a friction law) broke the summary figures (float('adams')); a damaged
+    index.csv gave a KeyError on --resume. Text values are categories on the abscissa now; a damaged
+    index is one line naming the file and the row."""
+    d = tmp_path / "sw"
+    d.mkdir()
+    head = "id,status,error,param.law,param.mu,max_deflection.joint1 [deg]\n"
+    rows = "".join(f"run{k:04d},ok,,{law},{mu},{0.1 * k}\n" for k, (law, mu) in
+                   enumerate([("adams", 0.1), ("coulomb", 0.1), ("adams", 0.2), ("coulomb", 0.2)]))
+    (d / "index.csv").write_text(head + rows)
+    files = sweep.summary_figures(d)
+    assert {f.suffix for f in files} == {".png", ".pdf"} and all(f.stat().st_size > 0 for f in files)
+    (d / "index.csv").write_text(head + rows + "run0004,ok\n")
+    with pytest.raises(OutputError, match=r"index.csv: row 6 is not a sweep index row .* --overwrite"):
+        sweep.read_index(d / "index.csv")
+    (d / "index.csv").write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(OutputError, match=r"index.csv: cannot read the sweep index \(UnicodeDecodeError"):
+        sweep.read_index(d / "index.csv")
+
+
+def test_controller_errors_name_the_scenario_file_and_key(tmp_path, capsys):
+    """A controller's bad gain was reported as 'kp: one value or 6 ...' without the file or key."""
+    sc = {"name": "c", "robot": "paper", "duration": 0.1,
+          "inputs": {"type": "controller", "trajectory": {"kind": "quintic", "duration": 0.1,
+                                                          "targets_deg": [5.0] * 6},
+                     "controller": {"type": "paper", "control_dt": 0.05, "gains": {"nope": [1.0, 2.0]}}},
+          "integrator": {"dt": 5e-4}}
+    p = tmp_path / "c.toml"
+    p.write_text(toml(sc))
+    assert cli(["check", str(p)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"{p}: inputs.controller.gains: unknown group 'nope'" in err and len(err.splitlines()) == 1, err
+    sc["inputs"]["controller"] = {"type": "paper", "control_dt": 0.05}
+    sc["variants"] = [{"name": "v", "controller": {"type": "pd", "kp": [1.0, 2.0]}}]
+    p.write_text(toml(sc))
+    assert cli(["check", str(p)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"{p} (variant 'v'): controller.kp: one value or 6" in err and len(err.splitlines()) == 1, err
+
+
+URDF_ARM = """<robot name="arm">
+  <link name="base"><inertial><mass value="10"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="l1"><inertial><origin xyz="0.5 0 0"/><mass value="1"/>
+    <inertia ixx="0.1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><origin xyz="0 0 0.1"/>
+    <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="10" velocity="1"/></joint>
+</robot>"""
+
+
+@pytest.mark.parametrize("old,new,message", [
+    ('<mass value="1"/>', '<mass value="abc"/>', "link 'l1' <inertial> <mass value='abc'>: not a number"),
+    ('<axis xyz="0 0 1"/>', '<axis xyz="0 0 x"/>', "joint 'j1' <axis xyz='0 0 x'>: not a number"),
+    ('<origin xyz="0.5 0 0"/>', '<origin xyz="0.5 0"/>', "link 'l1' <inertial> <origin xyz='0.5 0'>: needs 3 numbers, got 2"),
+])
+def test_urdf_text_where_numbers_belong_is_named_by_element(tmp_path, old, new, message):
+    """yourdfpy's 'could not convert string to float' named no element (found by probing)."""
+    p = tmp_path / "arm.urdf"
+    p.write_text(URDF_ARM.replace(old, new))
+    with pytest.raises(ModelError) as e:
+        flexspace.load_robot(p)
+    assert str(e.value) == f"{p}: {message}"
+
+
+def test_a_scenario_runs_a_urdf_robot_with_its_overlay(tmp_path):
+    """`robot = "arm.urdf"` was read as TOML ("TOML syntax error at line 1"). It now loads the URDF with
+    the scenario's `overlay`, and runs the same robot as load_robot does."""
+    (tmp_path / "arm.urdf").write_text(URDF_ARM)
+    (tmp_path / "ov.toml").write_text('[joints.j1]\nstiffness = 400.0\ndamping = 0.5\n'
+                                      'rotor = { mass = 0.5, axial_inertia = 0.05, transverse_inertia = 0.03 }\n')
+    sc = {"name": "u", "robot": "arm.urdf", "overlay": "ov.toml", "duration": 0.05,
+          "inputs": {"type": "constant", "joint_torques": [1.0]}, "integrator": {"dt": 5e-4, "sample_dt": 0.05}}
+    (tmp_path / "u.toml").write_text(toml(sc))
+    run = scenario.run_variant(flexspace.load_scenario(tmp_path / "u.toml"))
+    direct = flexspace.load_robot(tmp_path / "arm.urdf", overlay=tmp_path / "ov.toml")
+    assert run.robot.v_labels == direct.v_labels and "j1.deflection" in direct.v_labels
+    ref = flexspace.simulate(direct, 0.05, inputs=direct.joint_actuation() @ [1.0], dt=5e-4, sample_dt=0.05)
+    assert run.result.status == "ok" and np.array_equal(run.result.q, ref.q)
+    for change, message in ((dict(overlay="nope.toml"), "overlay: overlay file 'nope.toml' not found"),
+                            (dict(robot="paper"), "overlay: an overlay is for a URDF robot"),
+                            (dict(robot="gone.urdf"), "robot: URDF file 'gone.urdf' not found")):
+        (tmp_path / "u.toml").write_text(toml({**sc, **change}))
+        with pytest.raises(ModelError, match=message):
+            scenario.prepare(flexspace.load_scenario(tmp_path / "u.toml"))

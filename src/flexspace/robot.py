@@ -290,12 +290,17 @@ class Robot:
 
     def joint_angles(self, q) -> np.ndarray:
         """Joint angles ``theta_i = theta_i^- + theta_i^+`` (eq. 33), rad, one per joint."""
+        _refuse_non_real(q, f"{self.nq} real numbers per configuration", "joint_angles: q")
         try:
             q = np.asarray(q, dtype=float)
         except (TypeError, ValueError):
             raise ModelError(f"joint_angles: q must be numbers, got {type(q).__name__}") from None
         if q.ndim == 0 or q.shape[-1] != self.nq:
             raise ModelError(f"joint_angles: q must have shape ({self.nq},) or (N, {self.nq}), got {q.shape}")
+        if not np.isfinite(q).all():
+            bad = np.argwhere(~np.isfinite(q))[0]
+            raise ModelError(f"joint_angles: q[{', '.join(map(str, bad))}] ({self.q_labels[bad[-1]]}) is "
+                             f"{q[tuple(bad)]}, not a finite number")
         out = []
         for j in self.joints:
             th = q[..., self.model.qstart[j.motor]]

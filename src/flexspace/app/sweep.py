@@ -240,8 +240,19 @@ def read_index(path) -> dict[str, dict]:
     path = Path(path)
     if not path.exists():
         return {}
-    with open(path, newline="") as f:
-        return {r["id"]: r for r in csv.DictReader(f)}
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+    except (OSError, UnicodeDecodeError, csv.Error) as err:
+        raise OutputError(f"{path}: cannot read the sweep index ({type(err).__name__}: {err}); "
+                          "rerun with --overwrite to start the sweep afresh") from None
+    bad = next((k for k, r in enumerate(rows) if not r.get("id") or r.get("status") not in ("ok", "failed")
+                or None in r or None in r.values()), None)
+    if bad is not None:
+        raise OutputError(f"{path}: row {bad + 2} is not a sweep index row (columns id, status, error, the "
+                          "parameters and metrics, as flexspace writes them); the file is damaged: rerun with "
+                          "--overwrite to start the sweep afresh")
+    return {r["id"]: r for r in rows}
 
 
 def write_index(path, rows: dict[str, dict]):
@@ -434,17 +445,29 @@ def summary_figures(out_dir) -> list[Path]:
     for c in rows[0]:
         if "." in c and not c.startswith("param.") and c.split(".")[0] in METRICS:
             families.setdefault(c.split(".")[0], []).append(c)
+    def axis(col):
+        """Numbers as they are; text values (a law's name, say) as categories in order of appearance."""
+        vals = [r[col] for r in rows]
+        try:
+            return {v: float(v) for v in vals}, None
+        except ValueError:
+            cats = list(dict.fromkeys(vals))
+            return {v: float(k) for k, v in enumerate(cats)}, (list(range(len(cats))), cats)
+
+    x_of, ticks = axis(p1)
+    g_of = axis(p2)[0] if p2 else None
     files = []
     for fam, cols in families.items():
-        groups = sorted({r[p2] for r in rows}, key=float) if p2 else [None]
+        groups = sorted({r[p2] for r in rows}, key=g_of.get) if p2 else [None]
         series = []
         for g in groups:
-            sel = sorted([r for r in rows if p2 is None or r[p2] == g], key=lambda r: float(r[p1]))
-            x = np.array([float(r[p1]) for r in sel])
+            sel = sorted([r for r in rows if p2 is None or r[p2] == g], key=lambda r: x_of[r[p1]])
+            x = np.array([x_of[r[p1]] for r in sel])
             y = np.array([[float(r[c]) for c in cols] for r in sel])
             series.append((f"{p2.removeprefix('param.')} = {g}" if p2 else fam, x, y, "o-"))
         unit = cols[0].split("[")[-1].rstrip("]") if "[" in cols[0] else ""
         names = [c.split(".", 1)[1].split(" [")[0] for c in cols]
         files += joint_panels(series, f"{fam} ({unit})", f"{fam} against {p1.removeprefix('param.')}",
-                              out / f"summary-{fam}", n_panels=len(cols), panel_names=names)
+                              out / f"summary-{fam}", n_panels=len(cols), panel_names=names,
+                              xlabel=p1.removeprefix("param."), xticks=ticks)
     return files

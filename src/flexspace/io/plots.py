@@ -41,9 +41,11 @@ def _save(fig, path) -> list[Path]:
     return out
 
 
-def joint_panels(series, ylabel, title, path, n_panels=None, panel_names=None) -> list[Path]:
+def joint_panels(series, ylabel, title, path, n_panels=None, panel_names=None, xlabel="time (s)",
+                 xticks=None) -> list[Path]:
     """Generic 2 x 3 panel figure: ``series`` is a list of ``(label, t, values (n x panels),
-    style)``; ``n_panels`` defaults to the columns of the first series (one per joint)."""
+    style)``; ``n_panels`` defaults to the columns of the first series (one per joint);
+    ``xticks``: ``(positions, labels)`` for a categorical abscissa."""
     plt = _plt()
     if n_panels is None:
         n_panels = max(1, np.shape(series[0][2])[1] if np.ndim(series[0][2]) == 2 else 1)
@@ -62,7 +64,9 @@ def joint_panels(series, ylabel, title, path, n_panels=None, panel_names=None) -
     for ax in axes[n_panels:]:
         ax.set_visible(False)
     for ax in axes[max(0, n_panels - 3):n_panels]:
-        ax.set_xlabel("time (s)")
+        ax.set_xlabel(xlabel)
+        if xticks is not None:
+            ax.set_xticks(*xticks)
     if len(series) > 1:
         axes[0].legend(fontsize=8)
     fig.tight_layout()

@@ -25,7 +25,7 @@ from flexspace.simulation.integrate import _METHODS_ADAPTIVE, SineInput
 from flexspace.model import ModelError, format_validation_error, preset_path, read_toml
 from flexspace.model.overrides import apply_overrides, rigid_joints  # noqa: F401 (their home before 0.2)
 from flexspace.model.schema import MAX_MAGNITUDE, Strict
-from flexspace.robot import Robot, check_vector, robot_from_dict
+from flexspace.robot import Robot, check_vector, is_urdf, robot_from_dict
 
 
 _Strict = Strict  # the one schema configuration (model/schema.py): no unknown keys, no NaN or inf anywhere
@@ -163,6 +163,7 @@ class ScenarioFile(_Strict):
     name: str
     description: str = ""
     robot: Annotated[str, Field(min_length=1)] = "paper"
+    overlay: Annotated[str, Field(min_length=1)] | None = Field(None, description="the URDF robot's overlay file")
     overrides: dict[str, Any] = {}
     duration: float = Field(gt=0, description="s")
     initial: Initial = Initial()
@@ -218,7 +219,7 @@ def input_files(sc: Scenario) -> list[Path]:
     """The files a scenario reads: the scenario itself, its input table and motion tables (the
     robot file too when it is a path), for the check that no output lands on one of them."""
     out = [Path(sc.source)]
-    names = [sc.spec.inputs.table] + [m.table for m in sc.spec.motion] + [sc.spec.robot]
+    names = [sc.spec.inputs.table] + [m.table for m in sc.spec.motion] + [sc.spec.robot, sc.spec.overlay]
     for name in names:
         if not name:
             continue
@@ -302,6 +303,25 @@ def robot_dict(sc: Scenario) -> dict:
         path = sc.base_dir / path
     if path.is_dir():
         raise ModelError(f"{sc.source}: robot: '{name}' is a directory, not a robot file")
+    if is_urdf(path):  # a URDF robot, made flexible by its overlay (docs/urdf.md)
+        from flexspace.model.urdf import urdf_robot_dict
+
+        if not path.exists():
+            raise ModelError(f"{sc.source}: robot: URDF file '{name}' not found")
+        overlay = None
+        if sc.spec.overlay is not None:
+            overlay = Path(sc.spec.overlay)
+            if not overlay.is_absolute() and sc.base_dir is not None:
+                overlay = sc.base_dir / overlay
+            if not overlay.is_file():
+                raise ModelError(f"{sc.source}: overlay: overlay file '{sc.spec.overlay}' not found")
+        try:
+            return urdf_robot_dict(path, overlay)[0], path
+        except ModelError as err:
+            raise ModelError(f"{sc.source}: robot: {err}") from None
+    if sc.spec.overlay is not None:
+        raise ModelError(f"{sc.source}: overlay: an overlay is for a URDF robot (robot = 'arm.urdf'); robot "
+                         f"'{name}' is a flexspace robot file, which says it all itself")
     if not path.exists():
         if name.endswith(".toml") or "/" in name or "\\" in name:
             where = f" (relative to {sc.base_dir})" if sc.base_dir is not None and not path.is_absolute() else ""
@@ -372,23 +392,27 @@ def _inputs(robot: Robot, inp: Inputs, ctrl: ControllerSpec | None, q0, source: 
         if goal.size != nj:
             raise ModelError(f"{source}: inputs.trajectory: {goal.size} targets for {nj} joints")
         tr = trajectory.make(inp.trajectory.kind, robot.joint_angles(q0), goal, inp.trajectory.duration)
-        kw = {}
-        if c.control_dt is not None:
-            kw["control_dt"] = c.control_dt
-        if c.type == "paper":
-            ctl = control.PaperComputedTorque(robot, tr, gains={k: tuple(v) for k, v in c.gains.items()},
-                                              controlled=tuple(c.controlled),
-                                              friction_compensation=c.friction_compensation, **kw)
-        elif c.type == "realisable":
-            if c.kp is not None:
-                kw["kp"] = c.kp
-            if c.kd is not None:
-                kw["kd"] = c.kd
-            ctl = control.RealisableComputedTorque(robot, tr, friction_compensation=c.friction_compensation,
-                                                   reaction_wheel=c.reaction_wheel, **kw)
-        else:
-            ctl = control.JointPD(robot, tr, kp=c.kp if c.kp is not None else 200.0,
-                                  kd=c.kd if c.kd is not None else 100.0, **kw)
+        key = "inputs.controller" if ctrl is None else "controller"  # prepare() names the variant
+        try:
+            kw = {}
+            if c.control_dt is not None:
+                kw["control_dt"] = c.control_dt
+            if c.type == "paper":
+                ctl = control.PaperComputedTorque(robot, tr, gains={k: tuple(v) for k, v in c.gains.items()},
+                                                  controlled=tuple(c.controlled),
+                                                  friction_compensation=c.friction_compensation, **kw)
+            elif c.type == "realisable":
+                if c.kp is not None:
+                    kw["kp"] = c.kp
+                if c.kd is not None:
+                    kw["kd"] = c.kd
+                ctl = control.RealisableComputedTorque(robot, tr, friction_compensation=c.friction_compensation,
+                                                       reaction_wheel=c.reaction_wheel, **kw)
+            else:
+                ctl = control.JointPD(robot, tr, kp=c.kp if c.kp is not None else 200.0,
+                                      kd=c.kd if c.kd is not None else 100.0, **kw)
+        except ModelError as err:  # the controller names its argument; the file and key are ours
+            raise ModelError(f"{source}: {key}.{err}") from None
         return ctl, ctl, tr
     return None, None, None
 

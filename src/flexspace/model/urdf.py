@@ -186,6 +186,9 @@ def read_urdf(path):
     except Exception as err:  # a missing attribute (KeyError), a bad number (ValueError), a missing tag
         if catch.messages:
             raise ModelError(f"{path}: not valid XML: {catch.messages[0]}") from None
+        located = _bad_number(path)
+        if located:
+            raise ModelError(f"{path}: {located}") from None
         what = f"missing attribute {err}" if isinstance(err, KeyError) else str(err).splitlines()[0] if str(err) else ""
         raise ModelError(f"{path}: not a readable URDF file ({type(err).__name__}: {what})") from None
     finally:
@@ -196,6 +199,52 @@ def read_urdf(path):
     if model.robot is None or not model.robot.links:
         raise ModelError(f"{path}: the URDF has no <link>")
     return model
+
+
+# URDF's numeric attributes and how many numbers each holds (the URDF XML specification)
+_NUMBERS = {("origin", "xyz"): 3, ("origin", "rpy"): 3, ("axis", "xyz"): 3, ("mass", "value"): 1,
+            **{("inertia", k): 1 for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")},
+            **{("limit", k): 1 for k in ("lower", "upper", "effort", "velocity")},
+            ("dynamics", "damping"): 1, ("dynamics", "friction"): 1, ("box", "size"): 3,
+            ("cylinder", "radius"): 1, ("cylinder", "length"): 1, ("sphere", "radius"): 1, ("mesh", "scale"): 3,
+            ("mimic", "multiplier"): 1, ("mimic", "offset"): 1, ("calibration", "rising"): 1,
+            ("calibration", "falling"): 1, ("color", "rgba"): 4,
+            **{("safety_controller", k): 1 for k in ("soft_lower_limit", "soft_upper_limit", "k_position",
+                                                     "k_velocity")}}
+
+
+def _bad_number(path) -> str:
+    """Where the URDF holds an attribute that is not the numbers it must be ("link 'l1' <inertial>
+    <mass value='abc'>: ..."), or '' (yourdfpy's own message names no element)."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError):
+        return ""
+
+    def walk(el, where):
+        if el.tag in ("link", "joint") and el.get("name") is not None:
+            where = [f"{el.tag} '{el.get('name')}'"]
+        for (tag, attr), count in _NUMBERS.items():
+            if el.tag != tag or el.get(attr) is None:
+                continue
+            text = el.get(attr)
+            parts = text.split()
+            try:
+                [float(x) for x in parts]
+            except ValueError:
+                return f"{' '.join(where + [f'<{tag} {attr}={text!r}>'])}: not a number"
+            if len(parts) != count and not (tag == "mesh" and len(parts) == 1):
+                return f"{' '.join(where + [f'<{tag} {attr}={text!r}>'])}: needs {count} numbers, got {len(parts)}"
+        for child in el:
+            found = walk(child, where + ([f"<{child.tag}>"] if child.tag not in ("link", "joint") and
+                                         len(child) else []))
+            if found:
+                return found
+        return ""
+
+    return walk(root, [])
 
 
 def _finite(values, where: str):
