@@ -170,3 +170,19 @@ def test_malformed_csv_records_are_rejected_clearly(tmp_path):
         assert np.all(np.isfinite(rec.joint_angles)) and np.all(np.isfinite(rec.drive_torques))
 
     check()
+
+
+@pytest.mark.parametrize("method", ["least-squares", "nelder-mead"])
+def test_max_simulations_is_a_hard_cap(method):
+    """--max-simulations capped the optimiser's function calls, not the simulations (its Jacobians,
+    the nominal and the final runs came on top). Now no more simulations run than asked, and a fit
+    stopped by the budget says so in a note."""
+    data = paper_tanh()
+    record, _ = section_42_record(data, {PARAMS[1]: 0.85}, T=0.1, noise=0.0)
+    for budget in (3, 6):  # 3: the nominal run, one step (its Jacobian), the covariance's: stopped for sure
+        res = fit(data, record, PARAMS[:1], max_simulations=budget, method=method)
+        assert res.evaluations <= budget and np.all(np.isfinite(res.factors))
+        stopped = "budget of" in res.message
+        assert stopped == any("budget of" in n for n in res.notes) and (stopped or budget > 3)
+    with pytest.raises(flexspace.ModelError, match=r"max_simulations = 3 is too few for 2 parameter\(s\): at least 4"):
+        fit(data, record, PARAMS[:2], max_simulations=3, method=method)

@@ -161,9 +161,19 @@ def fit(data: dict, record: Record, parameters, friction: str | None = None, dt:
     if np.any(scale == 0):
         raise ModelError(f"{record.source}: joint(s) {[j for j, s in zip(record.joints, scale) if s == 0]} do not move: "
                          "nothing to fit them to")
+    n = len(parameters)
+    if max_simulations < n + 2:
+        raise ModelError(f"fit: max_simulations = {max_simulations} is too few for {n} parameter(s): at least "
+                         f"{n + 2} (the nominal run, one step and the {n} runs of the covariance's Jacobian)")
     count = [0]
+    limit = [max_simulations - n]  # the search's share; the covariance's Jacobian takes the last n
+
+    class _Budget(Exception):
+        pass
 
     def angles(logf):
+        if count[0] >= limit[0]:
+            raise _Budget
         count[0] += 1
         robot, res = simulate_record(data, record, dict(zip(parameters, np.exp(logf))), friction, dt, source, base_dir)
         if not res.ok:
@@ -177,13 +187,16 @@ def fit(data: dict, record: Record, parameters, friction: str | None = None, dt:
             raise NumericalError("fit: the simulation did not reach the end of the record")
         return ((th - record.joint_angles) / scale).ravel()
 
-    memo = {}
+    memo = {}  # every point the search evaluated (a few thousand residuals each): none is simulated twice
+    best = [None, np.inf]
 
     def fun(logf):
         key = tuple(np.round(logf, 15))
         if key not in memo:
-            memo.clear()
             memo[key] = residual(logf)
+            cost = float(np.sum(memo[key] ** 2))
+            if cost < best[1]:
+                best[:] = [np.array(logf, float), cost]
         return memo[key]
 
     def jac(logf):
@@ -195,20 +208,30 @@ def fit(data: dict, record: Record, parameters, friction: str | None = None, dt:
             J[:, c] = (residual(x) - r0) / (x[c] - logf[c])
         return J
 
-    nominal = angles(np.zeros(len(parameters)))
-    n = len(parameters)
-    if method == "least-squares":
-        sol = least_squares(fun, np.zeros(n), jac=jac, method="trf", bounds=(np.log(lo), np.log(hi)),
-                            x_scale=1.0, max_nfev=max_simulations, ftol=1e-12, xtol=1e-6, gtol=1e-12)
-        x, message = sol.x, sol.message
-    else:  # derivative-free, for costs that jump (stick-slip): the simplex on |r|^2 / 2
-        from scipy.optimize import minimize
+    def angles_of(r):
+        return r.reshape(record.joint_angles.shape) * scale + record.joint_angles
 
-        nm = minimize(lambda z: 0.5 * float(np.sum(fun(z) ** 2)), np.zeros(n), method="Nelder-Mead",
-                      bounds=[(np.log(lo), np.log(hi))] * n,
-                      options=dict(maxfev=max_simulations, xatol=1e-4, fatol=1e-10, initial_simplex=np.vstack(
-                          [np.zeros(n), 0.1 * np.eye(n)])))
-        x, message = nm.x, nm.message
+    nominal = angles_of(fun(np.zeros(n)))
+    stopped = False
+    try:
+        if method == "least-squares":
+            sol = least_squares(fun, np.zeros(n), jac=jac, method="trf", bounds=(np.log(lo), np.log(hi)),
+                                x_scale=1.0, max_nfev=max_simulations, ftol=1e-12, xtol=1e-6, gtol=1e-12)
+            x, message = sol.x, sol.message
+        else:  # derivative-free, for costs that jump (stick-slip): the simplex on |r|^2 / 2
+            from scipy.optimize import minimize
+
+            nm = minimize(lambda z: 0.5 * float(np.sum(fun(z) ** 2)), np.zeros(n), method="Nelder-Mead",
+                          bounds=[(np.log(lo), np.log(hi))] * n,
+                          options=dict(maxfev=max_simulations, xatol=1e-4, fatol=1e-10, initial_simplex=np.vstack(
+                              [np.zeros(n), 0.1 * np.eye(n)])))
+            x, message = nm.x, nm.message
+    except _Budget:  # a hard cap: the best point simulated so far is the answer
+        x, stopped = best[0], True
+        message = f"stopped at the budget of {max_simulations} simulations (max_simulations)"
+    limit[0] = max_simulations
+    if tuple(np.round(x, 15)) not in memo:  # (a search's answer is one of its points; else the best one)
+        x = best[0]
     r = fun(x)
     m = r.size
     J = jac(x)  # the covariance's Jacobian (a jump inside its step makes it a poor local model: notes)
@@ -229,9 +252,11 @@ def fit(data: dict, record: Record, parameters, friction: str | None = None, dt:
         corr = cov / np.outer(std, std)
     f = np.exp(x)
     at_bound = [p for p, x in zip(parameters, f) if x <= lo * 1.0001 or x >= hi * 0.9999]
+    if stopped:
+        notes.append(f"Note: the fit {message}, before it converged: raise --max-simulations")
     if at_bound:
         notes.append(f"Note: at a bound of {bounds}: {', '.join(at_bound)}")
-    fitted = angles(x)
+    fitted = angles_of(r)
 
     def rms(th):
         return float(np.sqrt(np.mean((th - record.joint_angles) ** 2)))

@@ -311,6 +311,9 @@ def _convergence(path: Path, data: dict, args) -> int:
     return 0
 
 
+MAX_POSE_DEG = 3600.0  # ten turns: a larger pose angle is a typo (and loses sin/cos precision), not a pose
+
+
 def _degrees_list(text: str, what: str) -> dict:
     """``name=deg,name=deg`` -> {name: rad}; one-line ModelError naming ``what``."""
     from flexspace.errors import ModelError
@@ -326,6 +329,9 @@ def _degrees_list(text: str, what: str) -> dict:
             raise ModelError(f"{what}: {item!r} is not JOINT=DEGREES with a finite number")
         if name.strip() in out:  # the last would win silently
             raise ModelError(f"{what}: joint '{name.strip()}' is given twice")
+        if abs(x) > MAX_POSE_DEG:
+            raise ModelError(f"{what}: {item!r}: {x:g} degrees is more than {MAX_POSE_DEG:g} (ten turns); "
+                             "give the pose angle within +-3600")
         out[name.strip()] = np.radians(x)
     return out
 
@@ -342,6 +348,8 @@ def _sweep_range(text: str):
         a = b = h = float("nan")
     if not eq or not name or len(parts) != 3 or not np.all(np.isfinite([a, b, h])) or h <= 0 or b < a:
         raise ModelError(f"--sweep: {text!r} is not JOINT=START:STOP:STEP in degrees (finite, STEP > 0, STOP >= START)")
+    if max(abs(a), abs(b)) > MAX_POSE_DEG:
+        raise ModelError(f"--sweep: {text!r}: the range goes beyond {MAX_POSE_DEG:g} degrees (ten turns)")
     n = int(np.floor((b - a) / h + 1e-9)) + 1
     if n > 2000:
         raise ModelError(f"--sweep: {n} poses; at most 2000")
@@ -643,7 +651,8 @@ def main(argv=None) -> int:
     p.add_argument("--friction", choices=("implicit", "lagged", "off"), default=None)
     p.add_argument("--dt", type=float, default=5e-4, help="RK4 step (s); the record's sampling must be a multiple")
     p.add_argument("--bounds", type=float, nargs=2, default=(0.1, 10.0), help="range of every factor")
-    p.add_argument("--max-simulations", type=int, default=50)
+    p.add_argument("--max-simulations", type=int, default=50,
+                   help="at most this many simulations in all (the search stops at its best point)")
     p.add_argument("--method", choices=("least-squares", "nelder-mead"), default="least-squares",
                    help="nelder-mead (derivative-free) for stick-slip friction, whose runs jump with the parameters")
     p.add_argument("-o", "--output", default="out/fit")

@@ -400,6 +400,9 @@ def urdf_robot_dict(urdf, overlay=None) -> tuple[dict, list[str]]:
                              "flexspace models trees")
         parent_joint[j.child] = j.name
 
+    twice = sorted({n for n in ov.lock if ov.lock.count(n) > 1})
+    if twice:
+        raise ModelError(f"{osrc}: lock: joint '{twice[0]}' is listed twice; list each joint once")
     for key, names, table in (("lock", ov.lock, joints), ("joints", ov.joints, joints), ("links", ov.links, links)):
         for n in names:
             if n not in table:
