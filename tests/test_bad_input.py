@@ -1201,3 +1201,18 @@ def test_a_scenario_runs_a_urdf_robot_with_its_overlay(tmp_path):
         (tmp_path / "u.toml").write_text(toml({**sc, **change}))
         with pytest.raises(ModelError, match=message):
             scenario.prepare(flexspace.load_scenario(tmp_path / "u.toml"))
+
+
+def test_pose_angles_beyond_ten_turns_and_duplicate_locks_are_refused(tmp_path, capsys):
+    """`--at joint2=1e300` ran at a meaningless angle (sin and cos of 1.7e298 rad); an overlay's
+    `lock = ["j1", "j1"]` was accepted (found by probing)."""
+    for cmd in (["modes", "paper", "--at", "joint2=1e300"], ["linearize", "paper", "--at", "joint2=-4000"],
+                ["modes", "paper", "--sweep", "joint2=-1e300:1e300:1e300"]):
+        assert cli(cmd + ["-o", str(tmp_path / "never")]) == 2, cmd
+        err = capsys.readouterr().err.strip()
+        assert "(ten turns)" in err and len(err.splitlines()) == 1, err
+    assert not (tmp_path / "never").exists()
+    (tmp_path / "arm.urdf").write_text(URDF_ARM)
+    (tmp_path / "ov.toml").write_text('lock = ["j1", "j1"]\n')
+    with pytest.raises(ModelError, match=r"ov.toml: lock: joint 'j1' is listed twice"):
+        flexspace.load_robot(tmp_path / "arm.urdf", overlay=tmp_path / "ov.toml")

@@ -400,7 +400,11 @@ def test_files_state_what_they_drop_and_warn(tmp_path):
         with pytest.warns(ex.ExportWarning) as rec:
             path = flexspace.export(robot, tmp_path / f"p.{fmt}", format=fmt)
         msgs = [str(w.message) for w in rec]
-        assert len(msgs) == 3
+        assert len(msgs) == (4 if fmt == "urdf" else 3)
+        if fmt == "urdf":  # the paper's reduced rotors and slender beams: flexspace's URDF import refuses them
+            assert any("joint1.rotor, joint2.rotor, link1" in m and "idealised or equivalent inertias" in m
+                       for m in msgs)
+            assert "idealised or equivalent inertia, exact" in path.read_text()
         assert any("joint friction: joint1, joint2, joint3, joint4, joint5, joint6" in m for m in msgs)
         assert any("constant loads: 1 load(s) on link4" in m for m in msgs)
         assert any("link1 (beam, 2 modes), link2 (beam, 2 modes)" in m for m in msgs)
@@ -413,7 +417,7 @@ def test_files_state_what_they_drop_and_warn(tmp_path):
                                     zip(range(1, 7), [1200.0, 1200.0, 1200.0, 200.0, 200.0, 50.0])}
     with pytest.warns(ex.ExportWarning) as rec:
         flexspace.export(robot, tmp_path / "m.urdf", rotors="merged")
-    assert len(rec) == 4 and re.search(r"drops joint springs .*joint6 \(k = 50 N m/rad", str(rec[3].message))
+    assert len(rec) == 5 and re.search(r"drops joint springs .*joint6 \(k = 50 N m/rad", str(rec[3].message))
     assert "spring stiffness" not in (tmp_path / "m.urdf").read_text()
 
 

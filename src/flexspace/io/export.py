@@ -135,6 +135,12 @@ def _header(rm, fmt) -> list[str]:
 def _warn(rm, fmt, stacklevel=3):
     for x in rm.lost:
         warnings.warn(f"{fmt} export of '{rm.name}' drops {x}", ExportWarning, stacklevel=stacklevel)
+    odd = [lk.name for lk in rm.links if _idealised(lk)] if fmt == "urdf" else []  # (MJCF: its own bound note)
+    if odd:
+        warnings.warn(f"urdf export of '{rm.name}': link(s) {', '.join(odd)} have idealised or equivalent inertias "
+                      "(a zero principal moment, or moments that break the triangle inequality: slender beams, "
+                      "reduced rotors); Pinocchio reads them, readers that check for a physical body (flexspace's "
+                      "URDF import among them) refuse them", ExportWarning, stacklevel=stacklevel)
 
 
 # ---------------------------------------------------------------------------- URDF
@@ -147,6 +153,15 @@ def urdf_string(robot, rotors: str = "separate", warn: bool = True) -> str:
     if warn:
         _warn(rm, "urdf")
     return text
+
+
+def _idealised(lk) -> bool:
+    """Whether a link's inertia is not a physical rigid body's (mass > 0 and a zero principal moment,
+    or a moment above the sum of the other two): exact in flexspace, refused by physical checks."""
+    if lk.mass <= 0:
+        return False
+    a, b, c = np.sort(np.linalg.eigvalsh(0.5 * (lk.inertia + lk.inertia.T)))
+    return a <= 1e-12 * max(c, 1e-300) or c > (a + b) * (1 + 1e-12)
 
 
 def _urdf(rm) -> str:
@@ -173,6 +188,9 @@ def _urdf(rm) -> str:
             el.append(_comment("flexible, exported rigid (undeformed inertia, modes dropped): " + ", ".join(lk.flexible)))
         if len(lk.bodies) > 1:
             el.append(_comment("merged bodies: " + ", ".join(lk.bodies)))
+        if _idealised(lk):
+            el.append(_comment("idealised or equivalent inertia, exact: not a physical rigid body (a zero principal "
+                               "moment, or the triangle inequality broken)"))
         inertial = ET.SubElement(el, "inertial")
         ET.SubElement(inertial, "origin", xyz=_v(lk.com), rpy="0 0 0")
         ET.SubElement(inertial, "mass", value=_f(lk.mass))
