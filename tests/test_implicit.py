@@ -136,10 +136,13 @@ def test_trapezoidal_conserves_energy_and_has_its_phase(osc, Omega):
     n = 1000
     x, v = run_osc(r, omega, Omega, 1.0, n)
     E = 0.5 * v ** 2 + 0.5 * (omega * x) ** 2
-    assert np.abs(E / E[0] - 1).max() <= 1e-12, np.abs(E / E[0] - 1).max()  # measured: <= 3.6e-13 (Omega 100)
+    # each step is solved to newton_tol = 1e-14 (run_osc), so n steps may drift by n * 1e-14 = 1e-11; measured
+    # 3.7e-12 at Omega 100 (Newton stops once the contraction estimate bounds the error left, 3.6e-13
+    # when it took one more, refining, iteration), <= 1.9e-13 below
+    assert np.abs(E / E[0] - 1).max() <= n * 1e-14, np.abs(E / E[0] - 1).max()
     z = omega * x - 1j * v  # turns by -phase per step: x = A cos(n phase)
     step = np.angle(z[1:] / z[:-1])
-    # measured: <= 2e-13 rad (Omega 100), 1e-15 below
+    # measured: <= 8.5e-13 rad (Omega 100; 2e-13 with the refining iteration), 2.2e-15 below
     assert np.abs(step - 2 * np.arctan(Omega / 2)).max() <= 1e-12, np.abs(step - 2 * np.arctan(Omega / 2)).max()
 
 
@@ -317,3 +320,30 @@ def test_scenario_runs_the_implicit_method():
     data["integrator"].update(rho_inf=1.5)
     with pytest.raises(ModelError, match="rho_inf"):
         scenario.scenario_from_dict(data, "4.1 (bad)", sc.text)
+
+
+def test_structural_iteration_matrix():
+    """The structural iteration matrix (mass matrix with the modal and joint stiffness and damping;
+    simulation/implicit.py) changes how Newton gets there, not where: against the differenced matrix,
+    the same steps to the Newton tolerance (the cost: docs/integrators.md's measurements). Its K and C are the
+    robot's stiffness and damping at rest, which analysis/modes.py gets by differencing the inverse
+    dynamics."""
+    from flexspace.analysis.modes import stiffness_damping
+    from flexspace.simulation.implicit_driver import structural_stiffness_damping
+
+    r = paper(3)
+    K, C = structural_stiffness_damping(r.model)
+    K_fd, C_fd, exact = stiffness_damping(r, r.neutral())
+    assert exact
+    np.testing.assert_allclose(K, K_fd, rtol=0, atol=1e-10 * np.abs(K).max())  # measured: 5e-13 of max|K|
+    np.testing.assert_allclose(C, C_fd, rtol=0, atol=1e-12 * np.abs(C).max())  # measured: 0
+    u = r.joint_actuation() @ (0.1 * TORQUES)  # gentle: no step needs substeps, so both take the same steps
+    run = {mat: flexspace.simulate(r, 0.3, inputs=u, dt=1e-3, sample_dt=0.01, friction="off", method="implicit",
+                                   newton_tol=1e-10, newton_matrix=mat) for mat in ("structural", "differences")}
+    for res in run.values():
+        assert res.ok and res.stats["subdivided_steps"] == 0, res.stats
+    np.testing.assert_allclose(run["structural"].q, run["differences"].q, rtol=0, atol=1e-9)
+    s = run["structural"].stats
+    assert s["iteration_matrices"] == 0 and s["matrix_fallbacks"] == 0 and s["structural_matrices"] >= 1
+    with pytest.raises(ModelError, match="^newton_matrix: must be 'auto', 'structural'"):
+        flexspace.simulate(r, 0.01, dt=1e-3, method="implicit", newton_matrix="exact")

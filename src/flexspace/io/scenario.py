@@ -47,9 +47,11 @@ class Integrator(_Strict):
                                                    "torque (adams STEP joins, load components through zero); 1 = off")
     rho_inf: float = Field(0.8, ge=0.0, le=1.0, description="implicit: spectral radius at infinity (1: no numerical "
                                                           "damping, the trapezoidal rule; 0: the most)")
-    newton_tol: float = Field(1e-8, gt=0, lt=1, description="implicit: Newton tolerance relative to the accelerations")
+    newton_tol: float = Field(1e-6, gt=0, lt=1, description="implicit: Newton tolerance relative to the accelerations")
     error_tol: float = Field(0.0, ge=0, description="implicit: local error (rad or m) above which a step is redone in "
                                                     "substeps; 0 = off")
+    newton_matrix: Literal["auto", "structural", "differences"] = Field(
+        "auto", description="implicit: the iteration matrix (docs/integrators.md)")
 
 
 class TrajectorySpec(_Strict):
@@ -249,11 +251,11 @@ def check_scenario(spec: ScenarioFile, source: str) -> None:
     for k, v in enumerate(spec.variants):
         safe_name(v.name, f"{source}: variants[{k}].name")
     it = spec.integrator
-    reads = {"rk4": {"kink_substeps"}, "implicit": {"rho_inf", "newton_tol", "error_tol"}}
+    reads = {"rk4": {"kink_substeps"}, "implicit": {"rho_inf", "newton_tol", "error_tol", "newton_matrix"}}
     reads["generalized-alpha"] = reads["implicit"]
     own = reads.get(it.method, {"rtol", "atol"})
-    for key in sorted(it.model_fields_set & ({"kink_substeps", "rho_inf", "newton_tol", "error_tol", "rtol", "atol"}
-                                             - own)):
+    method_keys = {"kink_substeps", "rho_inf", "newton_tol", "error_tol", "newton_matrix", "rtol", "atol"}
+    for key in sorted(it.model_fields_set & (method_keys - own)):
         raise ModelError(f"{source}: integrator.{key}: not used by method '{it.method}' (it reads "
                          f"{', '.join(sorted(own))}); remove it or change integrator.method")
     if spec.motion and it.method != "rk4":
@@ -498,7 +500,7 @@ def run_variant(sc: Scenario, variant: Variant | None = None, progress=None) -> 
     if it.method == "rk4":
         kw.update(kink_substeps=it.kink_substeps)
     elif it.method in FIXED_STEP:
-        kw.update(rho_inf=it.rho_inf, newton_tol=it.newton_tol, error_tol=it.error_tol)
+        kw.update(rho_inf=it.rho_inf, newton_tol=it.newton_tol, error_tol=it.error_tol, newton_matrix=it.newton_matrix)
     else:
         kw.update(rtol=it.rtol, atol=it.atol)
         kw.pop("progress")

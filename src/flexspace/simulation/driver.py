@@ -48,7 +48,8 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
              max_speed: float = 1e4, friction: str = "auto", friction_tol: float = 1e-12,
              friction_maxit: int = 50, strict_friction: bool = False, progress=None,
              kink_substeps: int = 1, motion: dict | None = None, rho_inf: float = 0.8,
-             newton_tol: float = 1e-8, newton_maxit: int = 25, error_tol: float = 0.0) -> SimulationResult:
+             newton_tol: float = 1e-6, newton_maxit: int = 25, error_tol: float = 0.0,
+             newton_matrix: str = "auto") -> SimulationResult:
     """Integrate the robot from ``(q0, v0)`` (default: neutral, at rest) for ``t_end`` s.
 
     ``inputs``: None (no applied force), an array (constant ``f_e``, length nv), a
@@ -72,7 +73,11 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     trapezoidal rule; lower damps the modes above the step's resolution more), ``newton_tol`` the
     tolerance of its Newton correction relative to the accelerations, ``newton_maxit`` the
     iterations allowed per attempt, ``error_tol`` (rad or m; 0 = off) the local error a step may
-    make before it is redone in substeps (error control inside the fixed output step); it runs
+    make before it is redone in substeps (error control inside the fixed output step),
+    ``newton_matrix`` its iteration matrix: ``"structural"`` (the mass matrix with the modal and joint
+    stiffness and damping, one evaluation to form), ``"differences"`` (differenced, nv evaluations,
+    the friction loop inside) or ``"auto"`` (default: structural without friction, differenced with
+    it); the converged steps agree to ``newton_tol``; it runs
     inputs, tables, callables and controllers (sampled and held as with RK4) and friction, not
     prescribed ``motion`` nor ``kink_substeps``.
 
@@ -114,7 +119,7 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
             raise ModelError(f"kink_substeps: an RK4 option; the implicit method takes none (got {kink_substeps!r})")
         res = simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fmode, friction_tol,
                                 friction_maxit, strict_friction, progress, table, rho_inf, newton_tol, newton_maxit,
-                                error_tol)
+                                error_tol, newton_matrix)
         res.warnings = control_warnings(inputs) + deflection_warnings(robot, res.q, res.t)
         return res
     if method == "rk4":

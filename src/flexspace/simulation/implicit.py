@@ -27,7 +27,20 @@ differences of ``r`` itself: column ``j`` perturbs ``y_j`` by ``eps_j``, which m
 the tangent direction ``j`` through the same group map as the step and ``v_j`` by ``gamma'
 eps_j`` (one evaluation per column). ``S`` is LU-factored (partial pivoting) and kept across
 steps (modified Newton); it is formed again when the iteration contracts slower than
-``opts.refresh`` or does not converge, at the current iterate. Converged when
+``opts.refresh`` or does not converge, at the current iterate.
+
+That differenced ``S`` costs nv evaluations. By default (``opts.matrix = MATRIX_STRUCTURAL``) the
+matrix is instead the structural one of flexible multibody codes: with ``F = Z^-1 (Q - K q - C
+v)``, the terms that make the model stiff are the mass matrix ``Z`` (eq. 96), the modal stiffness and
+damping of the flexible bodies and the Spong joints' springs and dampers (``K``, ``C``: constant,
+``buf.Ks``, ``buf.Cs``), so ``S ~ Z^-1 (Z + beta' K + gamma' C)`` and the correction is ``dy = (Z +
+beta' K + gamma' C)^-1 Z r``. What it leaves out (the dependence of ``Z`` and of the inertia forces on
+``q``, the gyroscopic terms, geometric stiffening, friction) is of order ``beta' omega^2`` for the
+robot's slow motions, so the iteration still converges, only not quadratically. Forming it costs one
+evaluation (the composite-body ``Z`` at the iterate) and an LU factorisation. Newton's residual is
+the same, so the converged step is the same as with the differenced matrix (to ``newton_tol``). When
+a step does not converge with a new structural matrix, it is tried once more with the differenced
+one, which is then kept while it contracts. Converged when
 ``max|dy| <= tol max(max|y|, max|xdd_n|, ACCELERATION_FLOOR / h^2)`` (the floor: at rest, with
 friction, the accelerations are round-off).
 
@@ -59,6 +72,7 @@ from numba import njit
 from flexspace.dynamics.friction import (INFO_STATUS, LAGGED, LUGRE, NOT_SPD, STUCK, lugre_g, stick_impulse,
                                          surface_speed)
 from flexspace.dynamics.jit import internal
+from flexspace.dynamics.system import body_terms, mass_matrix_and_bias
 from flexspace.model.compiled import FR_SIG0, FR_STICK, FR_VSTICK, FREE
 from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, N_ACC, State, _copy, _normalize_quaternions,
                                             _rhs, _track, store_sample)
@@ -80,7 +94,9 @@ ACC_FAIL_CROSSING = N_ACC + 7  # at a Newton failure: 1 if a friction joint's sl
 ACC_SUBDIVIDED = N_ACC + 8  # steps redone in substeps (each doubling counts)
 ACC_MAX_SUBSTEPS = N_ACC + 9  # the most substeps a step took
 ACC_ERROR_REDOS = N_ACC + 10  # steps redone in substeps because of their local error estimate
-N_ACC_GA = N_ACC + 11
+ACC_STRUCTURAL = N_ACC + 11  # structural iteration matrices formed (ACC_JACOBIANS counts the differenced ones)
+ACC_FALLBACKS = N_ACC + 12  # steps tried again with the differenced matrix after the structural one did not do
+N_ACC_GA = N_ACC + 13
 ERROR_TOO_LARGE = 6  # _advance: the local error estimate above opts.error_tol (the step is not taken)
 
 # Options fixed for a run: the step dt (s), a sample every ``every`` steps, the blow-up speed limit
@@ -88,23 +104,27 @@ ERROR_TOO_LARGE = 6  # _advance: the local error estimate above opts.error_tol (
 # Newton tolerance (relative to the accelerations), its iteration limit per attempt and ``refresh``:
 # the contraction max|dy_k| / max|dy_{k-1}| above which a kept iteration matrix is formed again;
 # ``error_tol`` (rad or m; 0: off) the local error a step may make (see _local_error), beyond which it
-# is redone in substeps.
+# is redone in substeps; ``matrix`` the iteration matrix, MATRIX_STRUCTURAL or MATRIX_DIFFERENCES.
 GAOptions = namedtuple("GAOptions", ["dt", "every", "max_speed", "friction", "alpha_m", "alpha_f", "beta", "gamma",
-                                     "tol", "max_iter", "refresh", "error_tol"])
+                                     "tol", "max_iter", "refresh", "error_tol", "matrix"])
+MATRIX_STRUCTURAL, MATRIX_DIFFERENCES = 0, 1
 
 # Work arrays of ga_segment, allocated once per run (compiled without reference counting):
 # the step start qn, vn, zn; the history xdd (true accelerations at t_n) and a (algorithmic ones);
 # the iterate y, residual r, correction dy, the tangent increment delta; the trial state qt, vt, zt
 # and its rate dq, dv, dz; the iteration matrix S (LU factors) with pivots piv; u, info, hit as in
 # rk4; flags[FLAG_HISTORY] (xdd, a valid), flags[FLAG_MATRIX] (S valid), flags[FLAG_CHECK_ERROR] (the
-# step's local error is checked); the recorded sample's
+# step's local error is checked), flags[FLAG_KIND] (S is MATRIX_STRUCTURAL or MATRIX_DIFFERENCES),
+# flags[FLAG_FALLBACK] (the next S is differenced, whatever opts.matrix); the recorded sample's
 # evaluation rq, rv, rz, ru, rinfo; the step in use h[0] (s) and the substeps of the next step nsub[0];
-# the step start q_s, v_s, z_s, xdd_s, a_s, vn_s, to redo it in substeps.
+# the step start q_s, v_s, z_s, xdd_s, a_s, vn_s, to redo it in substeps; for the structural matrix
+# Zm (Z where it was formed), Ks and Cs (the constant stiffness and damping, nv x nv) and Zr (scratch
+# of _local_error); theta[0] the Newton contraction per iteration last measured (1: none yet).
 GABuffers = namedtuple("GABuffers", [
     "qn", "vn", "zn", "xdd", "a", "y", "r", "dy", "delta", "qt", "vt", "zt", "dq", "dv", "dz",
     "S", "piv", "u", "info", "hit", "flags", "rq", "rv", "rz", "ru", "rinfo",
-    "h", "nsub", "q_s", "v_s", "z_s", "xdd_s", "a_s", "vn_s"])
-FLAG_HISTORY, FLAG_MATRIX, FLAG_CHECK_ERROR = 0, 1, 2
+    "h", "nsub", "q_s", "v_s", "z_s", "xdd_s", "a_s", "vn_s", "Zm", "Ks", "Cs", "Zr", "theta"])
+FLAG_HISTORY, FLAG_MATRIX, FLAG_CHECK_ERROR, FLAG_KIND, FLAG_FALLBACK = 0, 1, 2, 3, 4
 
 
 def ga_parameters(rho_inf: float) -> tuple[float, float, float, float]:
@@ -118,15 +138,19 @@ def ga_parameters(rho_inf: float) -> tuple[float, float, float, float]:
     return am, af, beta, gamma
 
 
-def ga_buffers(nq: int, nv: int, nz: int) -> GABuffers:
-    """Work arrays of :func:`ga_segment`."""
+def ga_buffers(nq: int, nv: int, nz: int, K=None, C=None) -> GABuffers:
+    """Work arrays of :func:`ga_segment`; ``K``, ``C``: the structural stiffness and damping (nv x
+    nv, implicit_driver.structural_stiffness_damping; zero if not given)."""
     e = np.empty
     return GABuffers(qn=e(nq), vn=e(nv), zn=e(nz), xdd=np.zeros(nv), a=np.zeros(nv), y=np.zeros(nv), r=np.zeros(nv),
                      dy=np.zeros(nv), delta=np.zeros(nv), qt=e(nq), vt=e(nv), zt=e(nz), dq=e(nq), dv=e(nv),
                      dz=e(nz), S=np.zeros((nv, nv)), piv=np.zeros(nv, np.int64), u=e(nv), info=np.zeros(4),
-                     hit=np.zeros(nz, np.int64), flags=np.zeros(3, np.int64), rq=e(nq), rv=e(nv), rz=e(nz),
+                     hit=np.zeros(nz, np.int64), flags=np.zeros(5, np.int64), rq=e(nq), rv=e(nv), rz=e(nz),
                      ru=e(nv), rinfo=np.zeros(4), h=np.zeros(1), nsub=np.ones(1, np.int64), q_s=e(nq),
-                     v_s=e(nv), z_s=e(nz), xdd_s=np.zeros(nv), a_s=np.zeros(nv), vn_s=np.zeros(nv))
+                     v_s=e(nv), z_s=e(nz), xdd_s=np.zeros(nv), a_s=np.zeros(nv), vn_s=np.zeros(nv),
+                     Zm=np.zeros((nv, nv)), Ks=np.zeros((nv, nv)) if K is None else np.array(K, float),
+                     Cs=np.zeros((nv, nv)) if C is None else np.array(C, float), Zr=np.zeros(nv),
+                     theta=np.ones(1))
 
 
 @internal
@@ -278,6 +302,44 @@ def _iteration_matrix(m, w, inp, t, opts, buf, acc, fric):
 
 
 @internal
+def _structural_matrix(m, w, opts, buf, acc):
+    """``T = Z + beta' K + gamma' C`` at the trial state of ``buf.y``, LU-factored into ``buf.S``,
+    with ``Z`` kept in ``buf.Zm`` (module docstring: the correction is ``T^-1 Z r``). One
+    evaluation of the body terms and the composite-body ``Z``. False if T is singular."""
+    _trial(m, opts, buf, buf.y)
+    body_terms(m, w, buf.qt, buf.vt)
+    mass_matrix_and_bias(m, w)
+    h, am, af = buf.h[0], opts.alpha_m, opts.alpha_f
+    bp = h * h * opts.beta * (1.0 - af) / (1.0 - am)
+    cp = h * opts.gamma * (1.0 - af) / (1.0 - am)
+    nv = buf.y.size
+    for i in range(nv):
+        for j in range(nv):
+            buf.Zm[i, j] = w.Z[i, j]
+            buf.S[i, j] = w.Z[i, j] + bp * buf.Ks[i, j] + cp * buf.Cs[i, j]
+    acc[ACC_STRUCTURAL] += 1.0
+    acc[ACC_EVALUATIONS] += 1.0
+    return lu_factor(buf.S, buf.piv)
+
+
+@internal
+def _solve_iteration_matrix(buf, b, x):
+    """``x = S^-1 b`` with the matrix in ``buf.S``: the differenced ``S`` as it is, the structural one as
+    ``T^-1 Z b`` (module docstring). ``b`` is left as it was (unless it is ``x``)."""
+    nv = x.size
+    if buf.flags[FLAG_KIND] == MATRIX_STRUCTURAL:
+        for i in range(nv):
+            acc = 0.0
+            for k in range(nv):
+                acc += buf.Zm[i, k] * b[k]
+            x[i] = acc
+    else:
+        for k in range(nv):
+            x[k] = b[k]
+    lu_solve(buf.S, buf.piv, x)
+
+
+@internal
 def _stop_joints(m, w, x, inp, t, fric, buf, acc, crossing):
     """Stick impulses at the step start ``x`` (friction.stick_impulse, after an evaluation there):
     with ``crossing`` the joints slipping at the start whose slip rate at the last trial state
@@ -351,14 +413,18 @@ def _newton(m, w, inp, t, opts, buf, acc, fric):
         if not ok:
             return 1, it + 1
         if flags[FLAG_MATRIX] == 0:
-            if not _iteration_matrix(m, w, inp, t, opts, buf, acc, fric):
-                return 1, it + 1
+            if opts.matrix == MATRIX_STRUCTURAL and flags[FLAG_FALLBACK] == 0:
+                flags[FLAG_KIND] = MATRIX_STRUCTURAL
+                if not _structural_matrix(m, w, opts, buf, acc):
+                    return 1, it + 1
+            else:
+                flags[FLAG_KIND] = MATRIX_DIFFERENCES
+                if not _iteration_matrix(m, w, inp, t, opts, buf, acc, fric):
+                    return 1, it + 1
             flags[FLAG_MATRIX] = 1
             fresh = True
             last = np.inf
-        for k in range(nv):
-            dy[k] = r[k]
-        lu_solve(buf.S, buf.piv, dy)
+        _solve_iteration_matrix(buf, r, dy)
         nrm = 0.0
         scale = scale0
         for k in range(nv):
@@ -368,7 +434,16 @@ def _newton(m, w, inp, t, opts, buf, acc, fric):
         if not np.isfinite(nrm):
             acc[ACC_FAIL_CORRECTION] = nrm
             return 2 if fresh else 3, it + 1
-        if nrm <= tol * scale:
+        # converged when the error left after this correction, theta / (1 - theta) |dy| with theta the
+        # contraction per iteration, is below the tolerance (Hairer & Wanner, Solving ODEs II, IV.8);
+        # at the first iteration theta is the last step's (inflated, ^0.8, as Radau5 does) with the same
+        # matrix, and with a new one there is none: |dy| itself must be below it
+        if last < np.inf:  # a correction before with this matrix
+            theta = nrm / last
+            buf.theta[0] = min(theta, 1.0)
+        else:
+            theta = 1.0 if fresh else buf.theta[0] ** 0.8
+        if nrm <= tol * scale or (theta < 1.0 and theta / (1.0 - theta) * nrm <= tol * scale):
             return 0, it + 1
         acc[ACC_FAIL_CORRECTION] = nrm / scale if scale > 0.0 else nrm
         if nrm > opts.refresh * last:
@@ -390,10 +465,10 @@ def _local_error(opts, buf):
     (``beta' omega^2 >> 1``) do not count. Uses ``buf.dy`` as scratch; returns max |e| / error_tol."""
     h = buf.h[0]
     c = h * h * abs(opts.beta - 1.0 / 6.0)
-    e = buf.dy
+    e, d = buf.dy, buf.Zr
     for k in range(e.size):
-        e[k] = c * (buf.y[k] - buf.xdd[k])
-    lu_solve(buf.S, buf.piv, e)
+        d[k] = c * (buf.y[k] - buf.xdd[k])
+    _solve_iteration_matrix(buf, d, e)
     err = 0.0
     for k in range(e.size):
         err = max(err, abs(e[k]))
@@ -448,6 +523,14 @@ def _advance(m, w, x, inp, t, opts, buf, acc, fric):
             _copy(buf.y, buf.xdd)
             status, its2 = _newton(m, w, inp, t + h, opts, buf, acc, fric)
             its += its2
+        if status == 2 and flags[FLAG_KIND] == MATRIX_STRUCTURAL:  # once more with the differenced matrix
+            flags[FLAG_MATRIX] = 0
+            flags[FLAG_FALLBACK] = 1
+            _copy(buf.y, buf.xdd)
+            status, its2 = _newton(m, w, inp, t + h, opts, buf, acc, fric)
+            its += its2
+            flags[FLAG_FALLBACK] = 0  # (that matrix is kept while it contracts; the next one is structural)
+            acc[ACC_FALLBACKS] += 1.0
         acc[ACC_NEWTON_ITER] += its
         acc[ACC_NEWTON_MAX] = max(acc[ACC_NEWTON_MAX], float(its))
         if status == 0:

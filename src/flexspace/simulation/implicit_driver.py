@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from flexspace.dynamics.friction import friction_options
+from flexspace.dynamics.friction import OFF, friction_options
 from flexspace.errors import ModelError
-from flexspace.model.compiled import workspace
+from flexspace.model.compiled import FREE, workspace
 from flexspace.simulation.driver import (_Chunks, _number, _result, check_memory, check_multiple, check_timing,
                                          held_input)
 from flexspace.simulation.integrate import Segment, SineInput, State, inputs_record, loop_options, sample_buffers, sine_table
@@ -19,7 +19,43 @@ from flexspace.simulation import implicit as K
 
 IMPLICIT_NAMES = ("implicit", "generalized-alpha")
 RHO_INF_DEFAULT = 0.8
-REFRESH_RATE = 0.25  # Newton contraction per iteration above which a kept iteration matrix is formed again
+# Newton contraction per iteration above which a kept iteration matrix is formed again: the structural
+# matrix costs one evaluation, the differenced one nv (measured on the 12-mode paper robot at 1 ms:
+# docs/integrators.md)
+REFRESH_RATE = {"structural": 0.05, "differences": 0.25}
+NEWTON_MATRICES = {"structural": K.MATRIX_STRUCTURAL, "differences": K.MATRIX_DIFFERENCES}
+
+
+def newton_matrix_for(newton_matrix, friction_loop: bool) -> str:
+    """The iteration matrix a run uses: ``"auto"`` takes the structural one without a friction loop and
+    the differenced one with it (the structural matrix knows neither the load-friction coupling nor
+    the stuck joints, so its Newton iteration then needs redos and impulses: measured on paper §4.2,
+    11 fallbacks and 0.18 deg off the RK4 reference against 0.09)."""
+    if not isinstance(newton_matrix, str) or newton_matrix not in ("auto", *NEWTON_MATRICES):
+        raise ModelError(f"newton_matrix: must be 'auto', 'structural' (mass matrix, modal and joint stiffness and "
+                         f"damping; one evaluation) or 'differences' (nv evaluations), not {newton_matrix!r}")
+    if newton_matrix == "auto":
+        return "differences" if friction_loop else "structural"
+    return newton_matrix
+
+
+def structural_stiffness_damping(m) -> tuple[np.ndarray, np.ndarray]:
+    """``K`` and ``C`` (nv x nv, SI) of the structural iteration matrix (simulation/implicit.py): each
+    flexible body's modal stiffness and damping ``K_a``, ``C_a`` on its modal coordinates and each
+    Spong joint's spring and damper on its deflection coordinate (system.joint_spring_forces), the
+    constant linear terms that make a flexible model stiff."""
+    nv = int(m.nv)
+    Kx, Cx = np.zeros((nv, nv)), np.zeros((nv, nv))
+    for i in range(m.parent.size):
+        vs = int(m.vstart[i])
+        Kx[vs, vs] += m.jk[i]  # (zero on a joint without a spring; the base's vs carries none)
+        Cx[vs, vs] += m.jc[i]
+        s = int(m.ns[i])
+        if s:
+            va = vs + (6 if m.jtype[i] == FREE else int(m.nj[i]))
+            Kx[va:va + s, va:va + s] += m.Ka[i, :s, :s]
+            Cx[va:va + s, va:va + s] += m.Ca[i, :s, :s]
+    return Kx, Cx
 
 
 def check_implicit_arguments(rho_inf, newton_tol, newton_maxit) -> tuple[float, float, int]:
@@ -38,12 +74,14 @@ def check_implicit_arguments(rho_inf, newton_tol, newton_maxit) -> tuple[float, 
 
 
 def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fmode, ftol, fmaxit, strict, progress,
-                      table=None, rho_inf=RHO_INF_DEFAULT, newton_tol=1e-8, newton_maxit=25, error_tol=0.0):
+                      table=None, rho_inf=RHO_INF_DEFAULT, newton_tol=1e-6, newton_maxit=25, error_tol=0.0,
+                      newton_matrix="auto"):
     """Run the generalized-alpha kernel (arguments checked by driver.simulate but for the
     method's own). Returns the SimulationResult, as the RK4 run gives it, with stats of the
     method (iteration matrices formed, Newton iterations, friction redos)."""
     rho_inf, newton_tol, newton_maxit = check_implicit_arguments(rho_inf, newton_tol, newton_maxit)
     error_tol = _number("error_tol", error_tol, nonneg=True)
+    newton_matrix = newton_matrix_for(newton_matrix, fmode != OFF and robot.model.fr_body.size > 0)
     sample_dt = dt if sample_dt is None else sample_dt
     nsteps, every = check_timing(t_end, dt, sample_dt)
     check_memory(robot, nsteps // every + 1)
@@ -58,10 +96,10 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
     acc = np.zeros(K.N_ACC_GA)
     am, af, beta, gamma = K.ga_parameters(rho_inf)
     opts = K.GAOptions(float(dt), int(every), float(max_speed), friction_options(fmode, ftol, int(fmaxit)),
-                       am, af, beta, gamma, float(newton_tol), int(newton_maxit), float(REFRESH_RATE),
-                       float(error_tol))
+                       am, af, beta, gamma, float(newton_tol), int(newton_maxit), float(REFRESH_RATE[newton_matrix]),
+                       float(error_tol), NEWTON_MATRICES[newton_matrix])
     w = workspace(m)
-    buf = K.ga_buffers(robot.nq, robot.nv, nf)
+    buf = K.ga_buffers(robot.nq, robot.nv, nf, *structural_stiffness_damping(m))
     q, v = q0.copy(), v0.copy()
     x = State(q, v, np.zeros(nf))
     zero = np.zeros(robot.nv)
@@ -105,7 +143,9 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
         res.status, res.message = "failed", newton_message(robot, (step + 1) * dt, dt, idx, acc, opts)
     n_steps = max(int(step), 1)
     res.stats.update(method="implicit", rho_inf=rho_inf, alpha_m=am, alpha_f=af, beta=beta, gamma=gamma,
-                     newton_tol=newton_tol, iteration_matrices=int(acc[K.ACC_JACOBIANS]),
+                     newton_tol=newton_tol, newton_matrix=newton_matrix,
+                     iteration_matrices=int(acc[K.ACC_JACOBIANS]), structural_matrices=int(acc[K.ACC_STRUCTURAL]),
+                     matrix_fallbacks=int(acc[K.ACC_FALLBACKS]),
                      newton_iterations=int(acc[K.ACC_NEWTON_ITER]),
                      newton_mean_iterations=float(acc[K.ACC_NEWTON_ITER] / n_steps),
                      newton_max_iterations=int(acc[K.ACC_NEWTON_MAX]),
