@@ -48,8 +48,9 @@ def structural_stiffness_damping(m) -> tuple[np.ndarray, np.ndarray]:
     Kx, Cx = np.zeros((nv, nv)), np.zeros((nv, nv))
     for i in range(m.parent.size):
         vs = int(m.vstart[i])
-        Kx[vs, vs] += m.jk[i]  # (zero on a joint without a spring; the base's vs carries none)
-        Cx[vs, vs] += m.jc[i]
+        if m.jk[i] != 0.0 or m.jc[i] != 0.0:  # a Spong joint's spring (a welded body has no coordinate at vs)
+            Kx[vs, vs] += m.jk[i]
+            Cx[vs, vs] += m.jc[i]
         s = int(m.ns[i])
         if s:
             va = vs + (6 if m.jtype[i] == FREE else int(m.nj[i]))
