@@ -136,13 +136,10 @@ def test_trapezoidal_conserves_energy_and_has_its_phase(osc, Omega):
     n = 1000
     x, v = run_osc(r, omega, Omega, 1.0, n)
     E = 0.5 * v ** 2 + 0.5 * (omega * x) ** 2
-    # each step is solved to newton_tol = 1e-14 (run_osc), so n steps may drift by n * 1e-14 = 1e-11; measured
-    # 3.7e-12 at Omega 100 (Newton stops once the contraction estimate bounds the error left, 3.6e-13
-    # when it took one more, refining, iteration), <= 1.9e-13 below
-    assert np.abs(E / E[0] - 1).max() <= n * 1e-14, np.abs(E / E[0] - 1).max()
+    assert np.abs(E / E[0] - 1).max() <= 1e-12, np.abs(E / E[0] - 1).max()  # measured: <= 3.4e-13 (Omega 100)
     z = omega * x - 1j * v  # turns by -phase per step: x = A cos(n phase)
     step = np.angle(z[1:] / z[:-1])
-    # measured: <= 8.5e-13 rad (Omega 100; 2e-13 with the refining iteration), 2.2e-15 below
+    # measured: <= 2e-13 rad (Omega 100), 1e-15 below
     assert np.abs(step - 2 * np.arctan(Omega / 2)).max() <= 1e-12, np.abs(step - 2 * np.arctan(Omega / 2)).max()
 
 

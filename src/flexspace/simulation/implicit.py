@@ -119,11 +119,11 @@ MATRIX_STRUCTURAL, MATRIX_DIFFERENCES = 0, 1
 # evaluation rq, rv, rz, ru, rinfo; the step in use h[0] (s) and the substeps of the next step nsub[0];
 # the step start q_s, v_s, z_s, xdd_s, a_s, vn_s, to redo it in substeps; for the structural matrix
 # Zm (Z where it was formed), Ks and Cs (the constant stiffness and damping, nv x nv) and Zr (scratch
-# of _local_error); theta[0] the Newton contraction per iteration last measured (1: none yet).
+# of _local_error).
 GABuffers = namedtuple("GABuffers", [
     "qn", "vn", "zn", "xdd", "a", "y", "r", "dy", "delta", "qt", "vt", "zt", "dq", "dv", "dz",
     "S", "piv", "u", "info", "hit", "flags", "rq", "rv", "rz", "ru", "rinfo",
-    "h", "nsub", "q_s", "v_s", "z_s", "xdd_s", "a_s", "vn_s", "Zm", "Ks", "Cs", "Zr", "theta"])
+    "h", "nsub", "q_s", "v_s", "z_s", "xdd_s", "a_s", "vn_s", "Zm", "Ks", "Cs", "Zr"])
 FLAG_HISTORY, FLAG_MATRIX, FLAG_CHECK_ERROR, FLAG_KIND, FLAG_FALLBACK = 0, 1, 2, 3, 4
 
 
@@ -149,8 +149,7 @@ def ga_buffers(nq: int, nv: int, nz: int, K=None, C=None) -> GABuffers:
                      ru=e(nv), rinfo=np.zeros(4), h=np.zeros(1), nsub=np.ones(1, np.int64), q_s=e(nq),
                      v_s=e(nv), z_s=e(nz), xdd_s=np.zeros(nv), a_s=np.zeros(nv), vn_s=np.zeros(nv),
                      Zm=np.zeros((nv, nv)), Ks=np.zeros((nv, nv)) if K is None else np.array(K, float),
-                     Cs=np.zeros((nv, nv)) if C is None else np.array(C, float), Zr=np.zeros(nv),
-                     theta=np.ones(1))
+                     Cs=np.zeros((nv, nv)) if C is None else np.array(C, float), Zr=np.zeros(nv))
 
 
 @internal
@@ -435,14 +434,11 @@ def _newton(m, w, inp, t, opts, buf, acc, fric):
             acc[ACC_FAIL_CORRECTION] = nrm
             return 2 if fresh else 3, it + 1
         # converged when the error left after this correction, theta / (1 - theta) |dy| with theta the
-        # contraction per iteration, is below the tolerance (Hairer & Wanner, Solving ODEs II, IV.8);
-        # at the first iteration theta is the last step's (inflated, ^0.8, as Radau5 does) with the same
-        # matrix, and with a new one there is none: |dy| itself must be below it
-        if last < np.inf:  # a correction before with this matrix
-            theta = nrm / last
-            buf.theta[0] = min(theta, 1.0)
-        else:
-            theta = 1.0 if fresh else buf.theta[0] ** 0.8
+        # contraction measured over this step's last two corrections, is below the tolerance (Hairer &
+        # Wanner, Solving ODEs II, IV.8), or |dy| itself is. (Not at a step's first correction with the
+        # last step's theta, as Radau5 does: with the max-norm scaled by the largest acceleration, the
+        # slow coordinates' velocities then drift, 0.1 deg in 2 s on the 12-mode paper robot.)
+        theta = nrm / last if last < np.inf else 1.0
         if nrm <= tol * scale or (theta < 1.0 and theta / (1.0 - theta) * nrm <= tol * scale):
             return 0, it + 1
         acc[ACC_FAIL_CORRECTION] = nrm / scale if scale > 0.0 else nrm
