@@ -14,6 +14,7 @@ import copy
 import json
 import math
 import os
+import signal
 import stat
 import tomllib
 
@@ -342,6 +343,18 @@ def test_sweep_refuses_another_sweeps_directory(tmp_path):
     (tmp_path / "foreign" / "index.csv").write_text("x\n")
     with pytest.raises(OutputError, match="unknown origin"):
         sweep.claim_directory(tmp_path / "foreign", a, resume=True, overwrite=False)
+    # --overwrite deleted a directory's index.csv and summary-*.pdf though no sweep.json said they were a
+    # sweep's (found by probing): now refused, the files kept; in a sweep's own directory only its own go
+    (tmp_path / "foreign" / "summary-notes.pdf").write_text("mine")
+    with pytest.raises(OutputError, match="deletes only a sweep's own files"):
+        sweep.claim_directory(tmp_path / "foreign", a, resume=False, overwrite=True)
+    assert (tmp_path / "foreign" / "index.csv").read_text() == "x\n"
+    assert (tmp_path / "foreign" / "summary-notes.pdf").exists()
+    (out / "summary-notes.pdf").write_text("mine")
+    (out / "summary-max_deflection.png").write_text("the sweep's")
+    (out / "index.csv").write_text("id,status,error\nrun0000,ok,\n")
+    sweep.claim_directory(out, a, resume=False, overwrite=True)
+    assert (out / "summary-notes.pdf").exists() and not (out / "summary-max_deflection.png").exists()
 
 
 def test_cli_sweep_errors_are_one_line_exit_2(files, tmp_path, capsys):
@@ -705,6 +718,8 @@ def test_cli_ctrl_c_saves_an_interrupted_result_and_exits_130(files, tmp_path):
     data["integrator"].update(dt=1e-3, sample_dt=1.0)
     f = files / "long.toml"
     f.write_text(toml(data))
+    (tmp_path / "o").mkdir()
+    (tmp_path / "o" / "s-main.nc").write_bytes(b"an earlier, complete result")  # a rerun must not replace it
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (str(flexspace.__path__[0].rsplit("/", 1)[0]),
                                                                     os.environ.get("PYTHONPATH", "")) if p))
     p = subprocess.Popen([sys.executable, "-m", "flexspace.app.cli", "run", str(f), "-o", str(tmp_path / "o"),
@@ -727,8 +742,10 @@ def test_cli_ctrl_c_saves_an_interrupted_result_and_exits_130(files, tmp_path):
     assert time.time() - t_sig < 10
     last = err.strip().splitlines()[-1]
     assert last.startswith("flexspace: ") and "interrupted at t = " in last and "Traceback" not in err
-    ds = flexspace.load_result(tmp_path / "o" / "s-main.nc")
+    ds = flexspace.load_result(tmp_path / "o" / "s-main-interrupted.nc")
     assert ds.attrs["status"] == "interrupted" and ds.time.size >= 1
+    assert (tmp_path / "o" / "s-main.nc").read_bytes() == b"an earlier, complete result"
+    assert "s-main-interrupted.nc, and the earlier s-main.nc stays" in err
 
 
 # ---------------------------------------------------------------------------------- issue 17: the next round
@@ -1216,3 +1233,44 @@ def test_pose_angles_beyond_ten_turns_and_duplicate_locks_are_refused(tmp_path, 
     (tmp_path / "ov.toml").write_text('lock = ["j1", "j1"]\n')
     with pytest.raises(ModelError, match=r"ov.toml: lock: joint 'j1' is listed twice"):
         flexspace.load_robot(tmp_path / "arm.urdf", overlay=tmp_path / "ov.toml")
+
+
+def _interrupt_after(seconds):
+    """SIGINT to this process after ``seconds``, as Ctrl-C at a terminal."""
+    import threading
+
+    t = threading.Timer(seconds, lambda: os.kill(os.getpid(), signal.SIGINT))
+    t.start()
+    return t
+
+
+def test_ctrl_c_stops_a_fit_and_a_convergence_study():
+    """Ctrl-C in the middle of `fit` or `check --convergence` ended the run in progress as
+    'interrupted', which the loop took for a result (or a failure) and went on: the fit ran 14 s more and
+    exited 0 (found by probing). Now the loop stops at once with KeyboardInterrupt (exit 130)."""
+    import time
+
+    from flexspace.analysis.convergence import mode_convergence
+    from flexspace.analysis.identify import Record, fit
+
+    data = small_robot()
+    data["joints"][0]["friction"] = None
+    data["joints"][0] = {k: v for k, v in data["joints"][0].items() if v is not None}
+    robot = flexspace.robot_from_dict(data, "arm")
+    t = np.arange(0, 2.0001, 0.01)
+    theta = 0.1 * np.sin(2 * np.pi * t)[:, None]
+    rec = Record(t, theta, np.tile([0.5], (t.size, 1)), [robot.joints[0].name], "rec.csv")
+    from flexspace.simulation.inputs import table
+
+    for inputs in (None, table(t, np.zeros((t.size, robot.nv)), "linear")):  # compiled before the clock runs
+        flexspace.simulate(robot, 0.01, inputs=inputs, dt=1e-5, friction="off")
+    for call in (lambda: fit(data, rec, ["joints.*.stiffness"], dt=1e-5, friction="off", max_simulations=20),
+                 lambda: mode_convergence(data, (1, 2, 3), t_end=2.0, dt=1e-5, friction="off")):
+        timer = _interrupt_after(1.5)
+        t0 = time.time()
+        try:
+            with pytest.raises(KeyboardInterrupt, match="interrupted"):
+                call()
+        finally:
+            timer.cancel()
+        assert time.time() - t0 < 1.5 + 5  # one chunk of the run in progress, not the rest of the study

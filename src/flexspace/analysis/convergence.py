@@ -16,7 +16,7 @@ import numpy as np
 from flexspace.errors import ModelError
 from flexspace.model.beam import BASES
 from flexspace.robot import Robot, robot_from_dict
-from flexspace.simulation.driver import simulate
+from flexspace.simulation.driver import simulate, stop_if_interrupted
 
 
 @dataclass
@@ -102,6 +102,7 @@ def mode_convergence(data: dict, counts=(1, 2, 3, 4, 6), t_end: float = 2.0, sou
         if callable(kw.get("inputs")) and getattr(kw["inputs"], "__robot_factory__", False):
             kw["inputs"] = kw["inputs"](robot)
         res = simulate(robot, t_end, **kw)
+        stop_if_interrupted(res, f"the convergence study's run at {n} modes per plane")
         runs.append((robot, res))
     t = runs[-1][1].t
     joints = [j.name for j in runs[-1][0].joints]

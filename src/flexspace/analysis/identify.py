@@ -31,7 +31,7 @@ from flexspace.errors import ModelError, NumericalError
 from flexspace.model.overrides import scale_values
 from flexspace.robot import robot_from_dict
 from flexspace.simulation.inputs import table
-from flexspace.simulation.driver import simulate
+from flexspace.simulation.driver import simulate, stop_if_interrupted
 
 
 @dataclass
@@ -176,6 +176,7 @@ def fit(data: dict, record: Record, parameters, friction: str | None = None, dt:
             raise _Budget
         count[0] += 1
         robot, res = simulate_record(data, record, dict(zip(parameters, np.exp(logf))), friction, dt, source, base_dir)
+        stop_if_interrupted(res, f"fit: simulation {count[0]}")
         if not res.ok:
             raise NumericalError(f"fit: the simulation with factors {np.round(np.exp(logf), 4).tolist()} failed: "
                                  f"{res.message}")

@@ -96,7 +96,12 @@ def cmd_run(args) -> int:
         finally:
             bar.finish()
         ds = results.to_dataset(run)
-        path, why = results.save_or_rescue(ds, targets[run.variant])
+        dest = targets[run.variant]
+        if run.result.status != "ok" and dest.exists():  # a rerun cut short does not replace a result
+            dest = dest.with_name(f"{dest.stem}-{run.result.status}.nc")
+            print(f"flexspace: the run ended {run.result.status}: its samples go to {dest.name}, and the "
+                  f"earlier {targets[run.variant].name} stays", file=sys.stderr)
+        path, why = results.save_or_rescue(ds, dest)
         if why:
             print(f"flexspace: error: {why}; the result is kept in {path}", file=sys.stderr)
             return 2

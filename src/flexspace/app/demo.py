@@ -381,7 +381,7 @@ def _crosschecks(r41, ds41, segments, rep, timing, log):
     """§4.1 again by independent engines: rigid links in flexspace and Pinocchio, and the
     flexible links against a segmented-beam Pinocchio model."""
     from flexspace.app import crosscheck
-    from flexspace.simulation.driver import simulate
+    from flexspace.simulation.driver import simulate, stop_if_interrupted
 
     sc = r41.scenario
     data = copy.deepcopy(r41.robot_dict)
@@ -393,6 +393,7 @@ def _crosschecks(r41, ds41, segments, rep, timing, log):
     it = sc.spec.integrator
     t0 = time.perf_counter()
     fs_rigid = simulate(rigid, sc.spec.duration, inputs=u, dt=it.dt, sample_dt=it.sample_dt, friction="off")
+    stop_if_interrupted(fs_rigid, "the rigid cross-check run")
     t1 = time.perf_counter()
     ref = crosscheck.rigid_reference(rigid, rigid.neutral(), np.zeros(rigid.nv), lambda t: u, sc.spec.duration,
                                      it.dt, it.sample_dt)

@@ -356,12 +356,17 @@ def claim_directory(out: Path, manifest: dict, resume: bool, overwrite: bool) ->
         problem = ""
     if problem and not overwrite:
         raise OutputError(f"{out}: {problem}; use another output directory, or --overwrite to replace it")
+    if problem and old is None:  # no sweep.json: the files may be the user's own, never deleted
+        raise OutputError(f"{out}: {problem}; flexspace deletes only a sweep's own files (named in its "
+                          "sweep.json), so not these even with --overwrite: use another output directory, or "
+                          "remove them yourself")
     if problem:  # overwrite: the old sweep's files go, so the directory stays consistent
         (out / "index.csv").unlink(missing_ok=True)
-        for f in (out / "runs").glob("*.nc"):
+        for f in (out / "runs").glob("run[0-9][0-9][0-9][0-9].nc"):
             f.unlink()
-        for f in out.glob("summary-*.p[nd][gf]"):
-            f.unlink()
+        for f in out.glob("summary-*.p[nd][gf]"):  # only the summaries a sweep writes (one per metric)
+            if f.stem.removeprefix("summary-") in METRICS:
+                f.unlink()
     atomic.write_text(mpath, json.dumps(manifest, indent=1) + "\n")
 
 

@@ -259,6 +259,14 @@ def check_step_count(steps: float, what: str, fix: str) -> None:
                          f"(hours: about 1e4 steps a second); raise {fix} or split the run")
 
 
+def stop_if_interrupted(res, what: str) -> None:
+    """A loop of runs (a fit, a convergence study) stops at Ctrl-C: ``simulate`` ends an interrupted
+    run with ``status = "interrupted"`` (its samples kept), which the loop must not take for a result
+    and go on; KeyboardInterrupt naming ``what`` and the time reached."""
+    if res.status == "interrupted":
+        raise KeyboardInterrupt(f"{what} interrupted (Ctrl-C) at t = {res.t_reached:.6g} s")
+
+
 def check_robot(robot, name="robot"):
     """ModelError unless ``robot`` is a :class:`flexspace.Robot`."""
     if not isinstance(robot, Robot):
