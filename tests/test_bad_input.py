@@ -14,6 +14,7 @@ import copy
 import json
 import math
 import os
+import re
 import signal
 import stat
 import tomllib
@@ -832,6 +833,8 @@ RAMP = {"coordinate": "hub.motor", "type": "ramp", "rate": 1.0, "t_ramp": 0.01}
      "integrator.kink_substeps: not used by method 'implicit'"),
     (lambda: _sc(integrator={"method": "DOP853", "sample_dt": 2e-3, "kink_substeps": 2}),
      "integrator.kink_substeps: not used by method 'DOP853'"),
+    (lambda: _sc(integrator={"method": "DOP853", "sample_dt": 2e-3, "dt": 5e-4}),
+     "integrator.dt: not used by method 'DOP853'"),
     (lambda: _sc(variants=[{"name": "a", "controller": {"type": "pd"}}]), "variants[0].controller: the scenario's inputs"),
     (lambda: _sc(motion=[{**RAMP, "goal": 3.0}]), "motion[0]: 'goal' is not used by a motion of type 'ramp'"),
     (lambda: _sc(inputs={"type": "controller", "controller": {"type": "paper", "kp": 1.0},
@@ -1274,3 +1277,48 @@ def test_ctrl_c_stops_a_fit_and_a_convergence_study():
         finally:
             timer.cancel()
         assert time.time() - t0 < 1.5 + 5  # one chunk of the run in progress, not the rest of the study
+
+
+@pytest.mark.parametrize("kw,rule", [
+    (dict(method="rk4", rho_inf=0.3), "rho_inf: not used by method 'rk4'"),
+    (dict(method="rk4", newton_tol=5.0), "newton_tol: not used by method 'rk4'"),
+    (dict(method="DOP853", dt=0.5), "dt: not used by method 'DOP853'"),
+    (dict(method="DOP853", kink_substeps=7), "kink_substeps: not used by method 'DOP853'"),
+    (dict(method="implicit", kink_substeps=2), "kink_substeps: not used by method 'implicit'"),
+    (dict(method="implicit", rtol=1e-3), "rtol: not used by method 'implicit'"),
+    (dict(strict_friction="yes"), "strict_friction: True or False"),
+    (dict(progress="yes"), "progress: a callable"),
+])
+def test_simulate_refuses_options_its_method_does_not_read(kw, rule, arm):
+    """`simulate(method="rk4", rho_inf=0.3)`, `method="DOP853", dt=0.5` ran and ignored the option
+    (found by probing); the scenario file already refused them."""
+    with pytest.raises(ModelError, match="^" + re.escape(rule)):
+        flexspace.simulate(arm, 0.01, friction="off", **kw)
+
+
+def test_a_file_of_another_kind_is_named_as_such(capsys):
+    """`run robot.toml`, `info scenario.toml`, `sweep scenario.toml` said "duration: Field required
+    (and 4 more problems)" or "bodies: Field required" (found by probing)."""
+    from importlib import resources
+
+    root = resources.files("flexspace")
+    robot, sc = root / "model" / "presets" / "paper.toml", root / "scenarios" / "paper-4.1-verification.toml"
+    sw = root / "sweeps" / "friction-stiffness.toml"
+    for cmd, rule in ((["run", str(robot)], "this is a robot file, not a scenario file"),
+                      (["run", str(sw)], "this is a sweep file, not a scenario file"),
+                      (["info", str(sc)], "this is a scenario file, not a robot file"),
+                      (["sweep", str(sc), "-o", "/tmp/never-written"], "this is a scenario file, not a sweep file")):
+        assert cli(cmd) == 2, cmd
+        err = capsys.readouterr().err.strip()
+        assert rule in err and len(err.splitlines()) == 1, err
+
+
+def test_messages_carry_no_schema_internals():
+    """`kd = -1` was reported as 'inputs.controller.kd.constrained-float: ...' (pydantic's name)."""
+    d = {"name": "t", "robot": "paper", "duration": 0.1,
+         "inputs": {"type": "controller", "trajectory": {"kind": "quintic", "duration": 0.1, "targets_deg": [5.0] * 6},
+                    "controller": {"type": "realisable", "kd": -1}}}
+    with pytest.raises(ModelError) as e:
+        scenario.scenario_from_dict(d, "s.toml")
+    assert "constrained" not in str(e.value)
+    assert str(e.value).startswith("s.toml: inputs.controller.kd: Input should be greater than or equal to 0")

@@ -30,7 +30,7 @@ from pydantic import Field, ValidationError, model_validator
 
 from flexspace.errors import OutputError
 from flexspace.io import atomic
-from flexspace.model import ModelError, format_validation_error, read_toml
+from flexspace.model import ModelError, format_validation_error, read_toml, refuse_other_kind
 from flexspace.model.schema import Strict
 
 METRICS = ("max_deflection", "friction_lag", "max_friction_torque", "tracking_rms", "final_error", "base_drift")
@@ -132,6 +132,7 @@ def load_sweep(path) -> tuple[SweepFile, Path]:
     try:
         return SweepFile.model_validate(data), p
     except ValidationError as err:
+        refuse_other_kind(data, "sweep", str(p))
         raise ModelError(format_validation_error(str(p), err)) from None
 
 

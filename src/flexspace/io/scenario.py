@@ -22,7 +22,7 @@ from flexspace.simulation import control
 from flexspace.simulation import trajectory
 from flexspace.simulation.driver import check_motion_coordinate, check_multiple, check_timing, simulate
 from flexspace.simulation.integrate import _METHODS_ADAPTIVE, SineInput
-from flexspace.model import ModelError, format_validation_error, preset_path, read_toml
+from flexspace.model import ModelError, format_validation_error, preset_path, read_toml, refuse_other_kind
 from flexspace.model.overrides import apply_overrides, rigid_joints  # noqa: F401 (their home before 0.2)
 from flexspace.model.schema import MAX_MAGNITUDE, Strict
 from flexspace.robot import Robot, check_vector, is_urdf, robot_from_dict
@@ -236,6 +236,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>", text: str = "", base_
     try:
         spec = ScenarioFile.model_validate(data)
     except ValidationError as err:
+        refuse_other_kind(data, "scenario", source)
         raise ModelError(format_validation_error(source, err)) from None
     names = [v.name for v in spec.variants]
     if len(set(names)) != len(names):
@@ -251,10 +252,10 @@ def check_scenario(spec: ScenarioFile, source: str) -> None:
     for k, v in enumerate(spec.variants):
         safe_name(v.name, f"{source}: variants[{k}].name")
     it = spec.integrator
-    reads = {"rk4": {"kink_substeps"}, "implicit": {"rho_inf", "newton_tol", "error_tol", "newton_matrix"}}
+    reads = {"rk4": {"kink_substeps", "dt"}, "implicit": {"rho_inf", "newton_tol", "error_tol", "newton_matrix", "dt"}}
     reads["generalized-alpha"] = reads["implicit"]
     own = reads.get(it.method, {"rtol", "atol"})
-    method_keys = {"kink_substeps", "rho_inf", "newton_tol", "error_tol", "newton_matrix", "rtol", "atol"}
+    method_keys = {"kink_substeps", "rho_inf", "newton_tol", "error_tol", "newton_matrix", "rtol", "atol", "dt"}
     for key in sorted(it.model_fields_set & (method_keys - own)):
         raise ModelError(f"{source}: integrator.{key}: not used by method '{it.method}' (it reads "
                          f"{', '.join(sorted(own))}); remove it or change integrator.method")
@@ -504,6 +505,7 @@ def run_variant(sc: Scenario, variant: Variant | None = None, progress=None) -> 
     else:
         kw.update(rtol=it.rtol, atol=it.atol)
         kw.pop("progress")
+        kw.pop("dt")  # (an adaptive method has no step; check_scenario refuses integrator.dt for it)
         if friction == "auto":
             friction = "off"
     if sc.spec.motion:

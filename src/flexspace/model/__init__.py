@@ -21,7 +21,7 @@ from .compiled import ModelArrays
 from .schema import RobotFile
 
 _UNION_MEMBER = re.compile(r"^(list|dict|tuple|set|literal|function-\w+|nullable|union|tagged-union)\[.*\]$|"
-                           r"^(str|float|int|bool|none|list|dict)$")
+                           r"^(str|float|int|bool|none|list|dict)$|^constrained-\w+$")
 _TAGS = {"rigid", "massless", "beam", "modal", "free", "fixed", "revolute", "cardan"}
 
 
@@ -85,11 +85,36 @@ def preset_path(name: str) -> Path:
     return Path(str(ref))
 
 
+def file_kind(data) -> str | None:
+    """What a parsed TOML file is by its top-level keys: "robot" ([[bodies]]), "sweep" ([[parameters]]
+    with a scenario), "scenario" (a duration, inputs or variants), or None. For the message when a file of
+    one kind is given where another is expected."""
+    if not isinstance(data, dict):
+        return None
+    if "bodies" in data:
+        return "robot"
+    if "parameters" in data or ("scenario" in data and "metrics" in data):
+        return "sweep"
+    if {"duration", "inputs", "variants", "integrator"} & set(data):
+        return "scenario"
+    return None
+
+
+def refuse_other_kind(data, expected: str, source: str) -> None:
+    """ModelError when ``data`` is plainly a file of another kind than ``expected``."""
+    kind = file_kind(data)
+    if kind is not None and kind != expected:
+        raise ModelError(f"{source}: this is a {kind} file, not a {expected} file"
+                         + {"robot": " (it has [[bodies]])", "sweep": " (it has [[parameters]])",
+                            "scenario": " (it has a duration, inputs or variants)"}[kind])
+
+
 def description_from_dict(data: dict, source: str = "<dict>", base_dir: Path | None = None) -> Description:
     """Validate a robot given as a dict (the parsed TOML) and build it."""
     try:
         spec = RobotFile.model_validate(data)
     except ValidationError as err:
+        refuse_other_kind(data, "robot", source)
         raise ModelError(format_validation_error(source, err)) from None
     bodies: dict[str, PhysicalBody] = {}
     for k, b in enumerate(spec.bodies):

@@ -92,6 +92,13 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     (rk4_segment); 1 = off.
     """
     check_robot(robot)
+    _refuse_unused_options(method, dict(dt=dt, kink_substeps=kink_substeps, rho_inf=rho_inf, newton_tol=newton_tol,
+                                        newton_maxit=newton_maxit, error_tol=error_tol, newton_matrix=newton_matrix,
+                                        rtol=rtol, atol=atol))
+    if not isinstance(strict_friction, (bool, np.bool_)):
+        raise ModelError(f"strict_friction: True or False, not {strict_friction!r}")
+    if progress is not None and not callable(progress):
+        raise ModelError(f"progress: a callable progress(t_reached, t_end) or None, not {type(progress).__name__}")
     if motion is not None and not isinstance(motion, dict):
         raise ModelError(f"motion: a dict {{v label: path}} (a TimeTable of one channel or f(t) -> (q, q_dot, "
                          f"q_ddot)), not {type(motion).__name__}")
@@ -115,8 +122,6 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         if motion:
             raise ModelError("motion: prescribed motion runs with method='rk4' (the implicit method does not "
                              "impose it)")
-        if kink_substeps != 1:
-            raise ModelError(f"kink_substeps: an RK4 option; the implicit method takes none (got {kink_substeps!r})")
         res = simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fmode, friction_tol,
                                 friction_maxit, strict_friction, progress, table, rho_inf, newton_tol, newton_maxit,
                                 error_tol, newton_matrix)
@@ -257,6 +262,33 @@ def check_step_count(steps: float, what: str, fix: str) -> None:
     if steps > MAX_STEPS:
         raise ModelError(f"{what} is {steps:.3g} steps, more than the {MAX_STEPS:.0e} a fixed-step run may take "
                          f"(hours: about 1e4 steps a second); raise {fix} or split the run")
+
+
+# The options only some methods read, with their defaults: another method given another value is
+# refused (it would be ignored without a word)
+_METHOD_OPTIONS = {"dt": 1e-3, "kink_substeps": 1, "rho_inf": 0.8, "newton_tol": 1e-6, "newton_maxit": 25,
+                   "error_tol": 0.0, "newton_matrix": "auto", "rtol": 1e-9, "atol": 1e-11}
+_READS = {"rk4": ("dt", "kink_substeps"),
+          "implicit": ("dt", "rho_inf", "newton_tol", "newton_maxit", "error_tol", "newton_matrix")}
+_READS["generalized-alpha"] = _READS["implicit"]
+
+
+def _refuse_unused_options(method, given: dict) -> None:
+    """ModelError naming an option that ``method`` does not read but was given a value other than its
+    default (``simulate(method="rk4", rho_inf=0.3)``, ``method="DOP853", dt=0.5``)."""
+    def is_default(value, default) -> bool:
+        if isinstance(default, str) or isinstance(value, (str, bool, np.bool_)):
+            return isinstance(value, str) and value == default
+        try:
+            return float(value) == float(default)
+        except (TypeError, ValueError):
+            return False
+
+    reads = _READS.get(method, ("rtol", "atol")) if isinstance(method, str) else ()
+    for key, value in given.items():
+        if key not in reads and not is_default(value, _METHOD_OPTIONS[key]):
+            raise ModelError(f"{key}: not used by method {method!r} (it reads {', '.join(reads)}); leave it out or "
+                             "change method")
 
 
 def stop_if_interrupted(res, what: str) -> None:
