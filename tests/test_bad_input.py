@@ -1322,3 +1322,12 @@ def test_messages_carry_no_schema_internals():
         scenario.scenario_from_dict(d, "s.toml")
     assert "constrained" not in str(e.value)
     assert str(e.value).startswith("s.toml: inputs.controller.kd: Input should be greater than or equal to 0")
+
+
+@pytest.mark.parametrize("make,what", [(lambda n: np.ones(n) + 1j, "complex numbers"), (lambda n: ["1"] * n, "text"),
+                                       (lambda n: np.ones(n) > 0, "booleans")])
+def test_a_callable_input_returning_complex_text_or_booleans_is_refused(make, what, arm):
+    """The imaginary part was dropped, text and booleans turned into numbers (found by probing)."""
+    with pytest.raises(ModelError, match=rf"^inputs: the input callable's output at t = 0 s: expected {arm.nv} real "
+                                         rf"numbers, got {what}"):
+        flexspace.simulate(arm, 0.01, inputs=lambda t, q, v: make(arm.nv), dt=1e-3, friction="off")

@@ -19,7 +19,7 @@ from flexspace.model.compiled import FREE, workspace
 from flexspace.simulation.assumptions import control_warnings, deflection_warnings, step_warning
 from flexspace.simulation.feedback import ControlLoop
 from flexspace.simulation.inputs import TimeTable
-from flexspace.robot import Robot
+from flexspace.robot import Robot, _refuse_non_real
 from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, ACC_ITER_SUM, ACC_MAX_ITER,
                                             ACC_MAX_RESIDUAL, ACC_NONCONVERGED, ACC_REFINED_STEPS, N_OUT_FRICTION,
                                             Cycles, Segment, SimulationResult, SineInput, State,
@@ -384,6 +384,7 @@ class CheckedInput:
         except Exception as err:
             raise ModelError(f"inputs: the input callable raised at t = {t:.6g} s: {type(err).__name__}: "
                              f"{str(err).splitlines()[0] if str(err) else ''}") from err
+        _refuse_non_real(out, f"{self._nv} real numbers", f"inputs: the input callable's output at t = {t:.6g} s")
         try:
             u = np.asarray(out, dtype=float)
         except (TypeError, ValueError):
