@@ -1331,3 +1331,50 @@ def test_a_callable_input_returning_complex_text_or_booleans_is_refused(make, wh
     with pytest.raises(ModelError, match=rf"^inputs: the input callable's output at t = 0 s: expected {arm.nv} real "
                                          rf"numbers, got {what}"):
         flexspace.simulate(arm, 0.01, inputs=lambda t, q, v: make(arm.nv), dt=1e-3, friction="off")
+
+
+def test_api_arguments_of_the_wrong_kind_found_by_probing(arm, free, tmp_path):
+    """Duplicates that gave identical rows or columns, strings where lists belong (split into
+    characters), wrong types that raised TypeError or AttributeError, an empty batch whose message
+    contradicted itself, and a mode sweep whose default count exceeded the robot's modes."""
+    from flexspace.analysis.identify import fit
+    from flexspace.analysis.linearize import linearize
+    from flexspace.analysis.modes import mode_sweep
+    from flexspace.io.records import load_record
+
+    cases = [
+        (lambda: linearize(free, inputs=[free.v_labels[6]] * 2), "linearize: inputs: '.*' is given twice"),
+        (lambda: linearize(free, outputs=["joint_angles", "joint_angles"]), "linearize: outputs: 'joint_angles' is given twice"),
+        (lambda: free.forward_dynamics_batch(np.zeros((0, free.nq)), np.zeros((0, free.nv))), r"q: no rows \(shape \(0, 8\)\)"),
+        (lambda: flexspace.run_scenario(5), "run_scenario: a Scenario"),
+        (lambda: flexspace.load_scenario(5), "load_scenario: a scenario file's path"),
+        (lambda: flexspace.robot_from_dict(small_robot(), base_dir=5), "robot_from_dict: base_dir must be"),
+        (lambda: fit(small_robot(), None, "joints.*.stiffness"), "fit: parameters must be a list"),
+        (lambda: load_record(tmp_path / "r.csv", "hub"), "load_record: joints must be a list"),
+    ]
+    for call, rule in cases:
+        with pytest.raises(ModelError, match=rule) as e:
+            call()
+        assert "\n" not in str(e.value)
+    from flexspace.analysis.modes import system_modes
+
+    d = small_robot()
+    d["bodies"][0].update(modes_y=1, modes_z=1)
+    few = flexspace.robot_from_dict(d, "arm")
+    n = system_modes(few, few.neutral()).flexible.size
+    assert n < 8 and mode_sweep(few, "hub", [0.0, 0.1]).frequency_hz.shape == (2, n)  # (count 8 was refused)
+
+
+def test_modes_cli_without_flexible_modes_and_at_on_the_swept_joint(files, capsys):
+    rigid = small_robot()
+    rigid["bodies"][0].update(modes_y=0, modes_z=0)
+    rigid["bodies"][0].pop("damping_ratio", None)
+    rigid["joints"][0] = {k: v for k, v in rigid["joints"][0].items() if k not in ("stiffness", "damping", "rotor",
+                                                                                    "flexible")}
+    (files / "rigid.toml").write_text(toml(rigid))
+    for cmd, rule in ((["modes", str(files / "rigid.toml")], "no coordinate of the robot is left to move"),
+                      (["modes", str(files / "rigid.toml"), "--joints", "free"], "the robot has no flexible modes"),
+                      (["modes", "paper", "--at", "joint2=30", "--sweep", "joint2=0:10:5"], "that joint is the one --sweep moves")):
+        assert cli(cmd + ["-o", str(files / "never")]) == 2, cmd
+        err = capsys.readouterr().err.strip()
+        assert rule in err and len(err.splitlines()) == 1, err

@@ -370,9 +370,11 @@ class Robot:
             a = np.ascontiguousarray(x, dtype=float)
         except (TypeError, ValueError):
             raise ModelError(f"{name}: expected an array of shape (N, {n}), got {type(x).__name__}") from None
-        if a.ndim != 2 or a.shape[1] != n or a.shape[0] < 1 or (rows is not None and a.shape[0] != rows):
+        if a.ndim != 2 or a.shape[1] != n or (rows is not None and a.shape[0] != rows):
             want = f"({rows if rows is not None else 'N'}, {n})"
             raise ModelError(f"{name}: must have shape {want}, got {a.shape}")
+        if a.shape[0] < 1:
+            raise ModelError(f"{name}: no rows (shape {a.shape}); give at least one state")
         return a
 
     def inverse_dynamics(self, q, v, vdot) -> np.ndarray:
@@ -695,5 +697,10 @@ def preset(name: str = "paper") -> Robot:
 
 
 def robot_from_dict(data: dict, source: str = "<dict>", base_dir: str | Path | None = None) -> Robot:
+    if not isinstance(data, dict):
+        raise ModelError(f"robot_from_dict: data must be a dict (a robot file as read from its TOML), not "
+                         f"{type(data).__name__}")
+    if base_dir is not None and not isinstance(base_dir, (str, Path)):
+        raise ModelError(f"robot_from_dict: base_dir must be a directory path or None, not {type(base_dir).__name__}")
     """Build a robot from the parsed content of a robot file."""
     return Robot(description_from_dict(data, source, Path(base_dir) if base_dir else None))

@@ -137,7 +137,10 @@ def fit(data: dict, record: Record, parameters, friction: str | None = None, dt:
 
     if method not in ("least-squares", "nelder-mead"):
         raise ModelError(f"fit: method must be 'least-squares' or 'nelder-mead', got {method!r}")
-    parameters = [str(p) for p in parameters]
+    if not isinstance(parameters, (list, tuple)) or not all(isinstance(p, str) for p in parameters):
+        raise ModelError(f"fit: parameters must be a list of robot-file keys (e.g. ['joints.*.stiffness']), not "
+                         f"{parameters!r}")
+    parameters = list(parameters)
     if not parameters:
         raise ModelError("fit: give at least one parameter")
     for p in parameters:

@@ -130,6 +130,9 @@ def _input_matrix(robot: Robot, inputs):
             raise ModelError(f"linearize: inputs must be 'drives' or a list of v labels, got {inputs!r}")
         return robot.joint_actuation(), [f"{j.name}.drive" for j in robot.joints]
     inputs = list(inputs)
+    twice = [k for k in dict.fromkeys(inputs) if inputs.count(k) > 1]
+    if twice:
+        raise ModelError(f"linearize: inputs: {twice[0]!r} is given twice (two identical columns of B); give it once")
     bad = [k for k in inputs if k not in robot.v_labels]
     if bad or not inputs:
         raise ModelError(f"linearize: inputs: unknown v labels {bad} (v labels: {', '.join(robot.v_labels)})")
@@ -146,7 +149,11 @@ def _output_matrix(robot: Robot, outputs, q0):
     if not isinstance(outputs, (str, list, tuple)) or not outputs:
         raise ModelError(f"linearize: outputs must be a name or a non-empty list of names (joint_angles, "
                          f"base_attitude, point:BODY:AT or v labels), got {outputs!r}")
-    for spec in ([outputs] if isinstance(outputs, str) else list(outputs)):
+    specs = [outputs] if isinstance(outputs, str) else list(outputs)
+    twice = [k for k in dict.fromkeys(map(str, specs)) if list(map(str, specs)).count(k) > 1]
+    if twice:
+        raise ModelError(f"linearize: outputs: {twice[0]!r} is given twice (identical rows of C); give it once")
+    for spec in specs:
         if spec == "joint_angles":
             for j in robot.joints:
                 r = np.zeros(robot.nv)

@@ -212,6 +212,9 @@ def system_modes(robot: Robot, q=None, joints: str = "locked", rigid_tol: float 
                      "differences, and the pose need not be an equilibrium (frozen linearisation).")
     held_v = [j.motor_v for j in robot.joints] if joints == "locked" else []
     keep = np.array([k for k in range(nv) if k not in held_v], dtype=int)
+    if keep.size == 0:
+        raise ModelError(f"system_modes: with the drives {joints}, no coordinate of the robot is left to move "
+                         "(every one is a locked drive); use joints='free'")
     Zr, Kr, Cr = Z[np.ix_(keep, keep)], K[np.ix_(keep, keep)], C[np.ix_(keep, keep)]
     if np.abs(Kr - Kr.T).max() <= 1e-9 * max(np.abs(Kr).max(), 1e-300):
         Kr = 0.5 * (Kr + Kr.T)
@@ -317,18 +320,21 @@ class ModeSweep:
 MAX_SWEEP_POSES = 2000  # as the CLI's --sweep
 
 
-def mode_sweep(robot: Robot, joint: str, angles, count: int = 8, q=None, joints: str = "locked") -> ModeSweep:
-    """The first ``count`` flexible modes at every angle (rad) of ``joint``'s motor-side coordinate,
-    the other coordinates as in ``q`` (default zero)."""
+def mode_sweep(robot: Robot, joint: str, angles, count: int | None = None, q=None, joints: str = "locked") -> ModeSweep:
+    """The first ``count`` flexible modes (default: 8, or all the robot has if fewer) at every angle
+    (rad) of ``joint``'s motor-side coordinate, the other coordinates as in ``q`` (default zero)."""
     angles = np.asarray(angles, float).ravel()
     if angles.size == 0 or not np.all(np.isfinite(angles)):
         raise ModelError("mode_sweep: angles must be a non-empty list of finite numbers (rad)")
-    if not (isinstance(count, (int, np.integer)) and count >= 1):
+    if count is not None and not (isinstance(count, (int, np.integer)) and not isinstance(count, bool) and count >= 1):
         raise ModelError(f"mode_sweep: count must be a positive integer, got {count!r}")
     if angles.size > MAX_SWEEP_POSES:
         raise ModelError(f"mode_sweep: {angles.size} poses, at most {MAX_SWEEP_POSES} (each is an eigenproblem)")
     first = system_modes(robot, pose(robot, {joint: angles[0]}, q), joints=joints)
     n_flex = int((~first.rigid).sum())
+    if n_flex == 0:
+        raise ModelError(f"mode_sweep: the robot has no flexible modes (drives {joints}): nothing to follow")
+    count = min(8, n_flex) if count is None else count
     if count > n_flex:
         raise ModelError(f"mode_sweep: count = {count}, but the robot has {n_flex} flexible modes "
                          f"(drives {joints}); ask for at most {n_flex}")

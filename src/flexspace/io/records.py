@@ -42,6 +42,8 @@ def _column(head: str, path: Path):
 def load_record(path, joints: list) -> Record:
     """The record in ``path`` (a flexspace result ``.nc`` or a CSV, module docstring) for the robot
     joints ``joints`` (names, in the robot's order)."""
+    if not isinstance(joints, (list, tuple)) or not all(isinstance(j, str) for j in joints):
+        raise ModelError(f"load_record: joints must be a list of joint names, not {joints!r}")
     path = Path(path)
     if not path.exists():
         raise ModelError(f"{path}: file not found")

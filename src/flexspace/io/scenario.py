@@ -290,6 +290,9 @@ def check_scenario(spec: ScenarioFile, source: str) -> None:
 
 def load_scenario(path) -> Scenario:
     """Read and validate a scenario file (a path, or the name of a packaged scenario)."""
+    if not isinstance(path, (str, Path)):
+        raise ModelError(f"load_scenario: a scenario file's path or a packaged scenario's name, not "
+                         f"{type(path).__name__}")
     p = Path(path)
     if not p.exists() and not str(path).endswith(".toml"):
         p = scenario_path(str(path))
@@ -546,6 +549,11 @@ def motion_paths(robot: Robot, specs: list[MotionSpec], source: str, base_dir) -
 
 
 def run_scenario(sc: Scenario, progress=None) -> list[Run]:
-    """Run every variant of the scenario (or the scenario itself when it has none)."""
+    """Run every variant of the scenario (or the scenario itself when it has none); ``sc`` from
+    :func:`load_scenario`, or a scenario file's path or packaged name (loaded here)."""
+    if isinstance(sc, (str, Path)):
+        sc = load_scenario(sc)
+    if not isinstance(sc, Scenario):
+        raise ModelError(f"run_scenario: a Scenario (load_scenario(path)) or a path, not {type(sc).__name__}")
     variants = sc.spec.variants or [None]
     return [run_variant(sc, v, progress) for v in variants]
