@@ -1378,3 +1378,23 @@ def test_modes_cli_without_flexible_modes_and_at_on_the_swept_joint(files, capsy
         assert cli(cmd + ["-o", str(files / "never")]) == 2, cmd
         err = capsys.readouterr().err.strip()
         assert rule in err and len(err.splitlines()) == 1, err
+
+
+@pytest.mark.parametrize("what,key", [("q", "base.x_deg"), ("q", "base.qx_deg"), ("v", "base.vx_deg")])
+def test_deg_on_a_length_or_a_quaternion_is_refused(what, key, files):
+    """`initial.q."base.x_deg" = 10` started the base at x = 0.1745 m (found by probing): _deg is for
+    angles (and, in initial.v, angular rates)."""
+    sc = small_scenario()
+    sc["robot"] = "free.toml"
+    sc["inputs"] = {"type": "none"}
+    sc["variants"] = []
+    sc["overrides"] = {}
+    sc["initial"] = {what: {key: 10.0}}
+    f = files / "deg.toml"
+    f.write_text(toml(sc))
+    with pytest.raises(ModelError, match=rf"initial.{what}.'{re.escape(key)}': '.*' is not an angle"):
+        scenario.prepare(flexspace.load_scenario(f))
+    sc["initial"] = {"v": {"base.wz_deg": 10.0}}  # an angular rate: fine
+    f.write_text(toml(sc))
+    _, _, _, v0, *_ = scenario.prepare(flexspace.load_scenario(f))
+    assert v0[5] == pytest.approx(np.radians(10.0))

@@ -24,6 +24,7 @@ from flexspace.simulation.driver import check_motion_coordinate, check_multiple,
 from flexspace.simulation.integrate import _METHODS_ADAPTIVE, SineInput
 from flexspace.model import ModelError, format_validation_error, preset_path, read_toml, refuse_other_kind
 from flexspace.model.overrides import apply_overrides, rigid_joints  # noqa: F401 (their home before 0.2)
+from flexspace.model.compiled import FREE, REVOLUTE
 from flexspace.model.schema import MAX_MAGNITUDE, Strict
 from flexspace.robot import Robot, check_vector, is_urdf, robot_from_dict
 
@@ -341,6 +342,14 @@ def robot_dict(sc: Scenario) -> dict:
 
 def initial_state(robot: Robot, init: Initial, source: str):
     q, v = robot.neutral(), np.zeros(robot.nv)
+    m = robot.model
+    angles = {"q": set(), "v": set()}  # the coordinates that are angles (rad) or angular rates (rad/s)
+    for i in range(m.parent.size):
+        if m.jtype[i] == REVOLUTE:
+            angles["q"].update(range(int(m.qstart[i]), int(m.qstart[i] + m.nj[i])))
+            angles["v"].update(range(int(m.vstart[i]), int(m.vstart[i] + m.nj[i])))
+        elif m.jtype[i] == FREE:
+            angles["v"].update(range(int(m.vstart[i]) + 3, int(m.vstart[i]) + 6))
     for store, labels, values, what in ((q, robot.q_labels, init.q, "q"), (v, robot.v_labels, init.v, "v")):
         given = {}
         for key, val in values.items():
@@ -348,6 +357,10 @@ def initial_state(robot: Robot, init: Initial, source: str):
             if lab not in labels:
                 raise ModelError(f"{source}: initial.{what}.'{key}': unknown coordinate '{lab}' "
                                  f"(labels: {', '.join(labels)})")
+            if scale != 1.0 and labels.index(lab) not in angles[what]:
+                raise ModelError(f"{source}: initial.{what}.'{key}': '{lab}' is not an angle"
+                                 f"{' or an angular rate' if what == 'v' else ''} (a length, a modal coordinate "
+                                 "or a quaternion part): give it without _deg, in SI units")
             if lab in given:
                 raise ModelError(f"{source}: initial.{what}.'{key}': coordinate '{lab}' is also given as "
                                  f"'{given[lab]}'; give it once")
