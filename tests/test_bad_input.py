@@ -670,6 +670,12 @@ CORPUS = [
      "r.toml: coordinate label 'hub.motor' of joint 'hub.motor' is also a coordinate of joint 'hub'"),
     (lambda: flexspace.robot_from_dict(mutate(free_robot(), ("joints", 1, "name"), "base.x"), "r.toml"),
      "r.toml: coordinate label 'base.x'"),
+    (lambda: flexspace.robot_from_dict(mutate(small_robot(), ("joints", 0, "name"), "hub\nx"), "r.toml"),
+     "r.toml: joints[0].name: name 'hub\\nx': '\\n' cannot be in a name"),
+    (lambda: flexspace.robot_from_dict(mutate(small_robot(), ("bodies", 1, "name"), "*"), "r.toml"),
+     "r.toml: bodies[1].name: name '*': '*' cannot be in a name"),
+    (lambda: flexspace.robot_from_dict(mutate(small_robot(), ("bodies", 1, "inertia"), [2e-4, "3e-4", 3e-4]), "r.toml"),
+     "r.toml: bodies[1].inertia: inertia values must be numbers, not text"),
     (lambda: flexspace.preset("nope.toml"), "nope.toml: robot file not found"),
 ]
 
@@ -866,6 +872,31 @@ RAMP = {"coordinate": "hub.motor", "type": "ramp", "rate": 1.0, "t_ramp": 0.01}
     (lambda: _sc(overrides={"bodies..mass": 1.0}), "an empty part in the dotted key"),
     (lambda: _sc(duration=2.0, integrator={"method": "rk4", "dt": 1e-12, "sample_dt": 1e-3}),
      "s.toml: integrator.dt: 1e-12 s over duration = 2 s is 2e+12 steps, more than the 1e+08"),  # was a hang
+    # found by the session-15 probe: accepted, and meaningless
+    (lambda: _sc(inputs={"type": "sine", "joint_torques": [0.5], "frequency_hz": 1e5}),
+     "inputs.frequency_hz: 100000 Hz is at or above the step's Nyquist frequency"),
+    (lambda: _sc(inputs={"type": "sine", "joint_torques": [0.5], "frequency_hz": 0.0}),
+     "inputs.frequency_hz: Input should be greater than 0"),
+    (lambda: _sc(integrator={"method": "DOP853", "sample_dt": 0.003}),
+     "duration: 0.02 s is not a whole multiple of integrator.sample_dt = 0.003 s"),
+    (lambda: _sc(integrator={"method": "DOP853", "sample_dt": 2e-3}, variants=[{"name": "a", "friction": "implicit"}]),
+     "variants[0].friction: 'implicit': the adaptive method 'DOP853' runs without friction"),
+    (lambda: _sc(figures=["fig99"]), "figures[0]: Input should be 'fig08'"),
+    (lambda: _sc(inputs={"type": "controller", "controller": {"type": "pd", "control_dt": 0.5},
+                         "trajectory": {"duration": 0.01, "targets": [0.1]}}),
+     "inputs.controller.control_dt: 0.5 s is longer than the run"),
+    (lambda: _sc(inputs={"type": "controller", "controller": {"type": "paper", "controlled": []},
+                         "trajectory": {"duration": 0.01, "targets": [0.1]}}),
+     "inputs.controller.controlled: List should have at least 1 item"),
+    (lambda: _sc(inputs={"type": "controller", "controller": {"type": "paper", "controlled": ["base", "joints"], "control_dt": 0.01},
+                         "trajectory": {"duration": 0.01, "targets": [0.1]}}),
+     "inputs.controller.controlled: 'base': this robot has no base coordinates (a fixed base)"),
+    (lambda: _sc(inputs={"type": "controller", "controller": {"type": "paper", "gains": {"base_rotation": [1.0, 1.0]}, "control_dt": 0.01},
+                         "trajectory": {"duration": 0.01, "targets": [0.1]}}),
+     "inputs.controller.gains.base_rotation: the group has no coordinate on this robot"),
+    (lambda: _sc(inputs={"type": "controller", "controller": {"type": "realisable", "reaction_wheel": True, "control_dt": 0.01},
+                         "trajectory": {"duration": 0.01, "targets": [0.1]}}),
+     "inputs.controller.reaction_wheel: the robot has no free base"),
 ])
 def test_scenario_keys_that_would_be_ignored_or_misnamed_are_rejected(make, rule, files):
     line = _scenario_error(make(), files)
@@ -885,6 +916,13 @@ def test_scenario_keys_that_would_be_ignored_or_misnamed_are_rejected(make, rule
     (lambda d: d.update(metrics=["base_drift"]), "metrics: 'base_drift' cannot be computed: the robot has no free base"),
     (lambda d: d.update(metrics=["tracking_rms"]), "metrics: 'tracking_rms' cannot be computed"),
     (lambda d: d["parameters"][0].update(values=["0.1", "0.2"]), "friction.mu: Input should be a valid number, not the text '0.1'"),
+    (lambda d: (d.update(mode="random"), d["parameters"].__setitem__(
+        0, {"name": "mu", "key": "joints.hub.friction.mu", "min": 0.0, "max": 0.1, "n": 7})),
+     "parameter 'mu': 'n' (points of a grid) is not used by mode 'random'"),
+    (lambda d: d["parameters"].append({"name": "all_k", "key": "joints.*.stiffness", "values": [350.0]}),
+     "keys 'joints.hub.stiffness' and 'joints.*.stiffness' set the same value"),
+    (lambda d: d["parameters"].append({"name": "ov", "key": "scenario.overrides", "values": [{"joints.hub.stiffness": 50.0}]}),
+     "sweep a robot key itself"),
 ])
 def test_sweep_definitions_that_would_lose_a_value_are_rejected(change, rule, files):
     (files / "s.toml").write_text(toml(small_scenario()))
@@ -1033,9 +1071,10 @@ def test_cli_plot_of_a_one_joint_robot_and_a_bad_scale(arm, tmp_path, capsys):
     assert cli(["plot", str(f), "-o", str(tmp_path / "p")]) == 0
     assert (tmp_path / "p" / "w-main-torques.png").exists()
     capsys.readouterr()
-    assert cli(["plot", str(f), "--animate", "--scale", "nan", "-o", str(tmp_path / "p")]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "--scale: the deflection scale must be a finite number >= 0" in err, err
+    for scale in ("nan", "1e300"):  # 1e300: matplotlib's "Axis limits cannot be NaN or Inf" (found by probing)
+        assert cli(["plot", str(f), "--animate", "--scale", scale, "-o", str(tmp_path / "p")]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "--scale: the deflection scale must be a number in [0, 1e6]" in err, err
 
 
 # ------------------------------------------------------------------ outputs that would destroy an input
@@ -1398,3 +1437,58 @@ def test_deg_on_a_length_or_a_quaternion_is_refused(what, key, files):
     f.write_text(toml(sc))
     _, _, _, v0, *_ = scenario.prepare(flexspace.load_scenario(f))
     assert v0[5] == pytest.approx(np.radians(10.0))
+
+
+@pytest.mark.parametrize("old,new,message", [
+    ('<origin xyz="0 0 0.1"/>', '<origin xyz="0 0 0.1 7"/>', "joint 'j1' <origin xyz='0 0 0.1 7'>: needs 3 numbers, got 4"),
+    ('<axis xyz="0 0 1"/>', '<axis xyz="0 1"/>', "joint 'j1' <axis xyz='0 1'>: needs 3 numbers, got 2"),
+    ('<mass value="1"/>', '<mass/>', "link 'l1' <inertial> <mass>: the attribute 'value' is missing (the link's mass, kg)"),
+    ('<parent link="base"/>', '', "joint 'j1': <parent link='...'/> is missing"),
+])
+def test_urdf_elements_yourdfpy_reads_leniently_are_refused(tmp_path, old, new, message):
+    """yourdfpy dropped a fourth number of an origin, took a missing <mass value> as 0 and raised
+    AttributeError for a joint without <parent>; a two-number axis was blamed on the overlay (found by
+    probing)."""
+    p = tmp_path / "arm.urdf"
+    assert old in URDF_ARM
+    p.write_text(URDF_ARM.replace(old, new))
+    with pytest.raises(ModelError) as e:
+        flexspace.load_robot(p)
+    assert str(e.value) == f"{p}: {message}"
+
+
+def test_records_with_a_column_twice_a_bom_or_from_a_failed_run(tmp_path, arm):
+    """Two hub.angle columns (the later won), both t and time, a UTF-8 byte-order mark (Excel) and a
+    result file of a failed run (fitted as if complete) (found by probing)."""
+    from flexspace.io.records import load_record
+
+    rows = ["0,0,0.1", "0.01,0.001,0.1", "0.02,0.002,0.1"]
+    for head, rule in (("t,hub.angle,hub.angle", "column 'hub.angle' (column 3) gives the angle of hub again"),
+                       ("t,time,hub.angle", "column 'time' (column 2) gives the time again")):
+        f = tmp_path / "r.csv"
+        f.write_text(head + ",hub.torque\n" + "".join(r + ",0.1\n" for r in rows))
+        with pytest.raises(ModelError, match=re.escape(rule)):
+            load_record(f, ["hub"])
+    f = tmp_path / "bom.csv"
+    f.write_bytes(("\ufefft,hub.angle,hub.torque\n" + "".join(r + "\n" for r in rows)).encode("utf-8"))
+    assert load_record(f, ["hub"]).t.size == 3
+    res = flexspace.simulate(arm, 1.0, inputs=arm.joint_actuation() @ [1e6], dt=1e-3, sample_dt=0.01, max_speed=1.0)
+    assert res.status == "failed"
+    sc = scenario.scenario_from_dict({"name": "f", "duration": 1.0}, "f.toml")
+    nc = tmp_path / "failed.nc"
+    results.save(results.to_dataset(scenario.Run(sc, "main", arm, small_robot(), res, 0.0)), nc)
+    with pytest.raises(ModelError, match="the run in this result file ended 'failed'"):
+        load_record(nc, ["hub"])
+
+
+def test_reaction_wrenches_refuse_u_beside_vdot_and_controllers_negative_limits(arm):
+    """reaction_wrenches(q, v, vdot, u=...) neither checked nor used u; a negative saturation limit was
+    accepted (found by probing)."""
+    from flexspace import control, trajectory
+
+    q, v = arm.neutral(), np.zeros(arm.nv)
+    with pytest.raises(ModelError, match="reaction_wrenches: give vdot or u, not both"):
+        arm.reaction_wrenches(q, v, np.zeros(arm.nv), u=np.zeros(2))
+    tr = trajectory.Quintic(np.zeros(1), np.ones(1) * 0.1, 1.0)
+    with pytest.raises(ModelError, match="limits: the saturation limits must be >= 0"):
+        control.RealisableComputedTorque(arm, tr, limits=-1.0)

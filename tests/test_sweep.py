@@ -7,6 +7,7 @@ import signal
 import numpy as np
 import pytest
 
+import flexspace
 from flexspace.app import sweep
 from flexspace.app.cli import main as cli
 from flexspace.io.scenario import load_scenario
@@ -73,13 +74,18 @@ def test_interrupted_sweep_resumes_with_every_run_once(client, tmp_path):
         sweep.run_sweep(f, tmp_path / "out", client=client, progress=stop_after_two)
     first = sweep.read_index(tmp_path / "out" / "index.csv")
     assert len(first) == 2
-    stamps = {rid: (tmp_path / "out" / "runs" / f"{rid}.nc").stat().st_mtime_ns for rid in first}
+    # one finished run's file cut short on disk (found by probing: resume skipped it as ok)
+    damaged = sorted(first)[0]
+    path = tmp_path / "out" / "runs" / f"{damaged}.nc"
+    path.write_bytes(path.read_bytes()[:200])
+    stamps = {rid: (tmp_path / "out" / "runs" / f"{rid}.nc").stat().st_mtime_ns for rid in first if rid != damaged}
     seen = []
     rows = sweep.run_sweep(f, tmp_path / "out", client=client, resume=True, progress=lambda d, fl, l: seen.append(d))
     assert sorted(rows) == [f"run{k:04d}" for k in range(6)] and all(r["status"] == "ok" for r in rows.values())
-    assert max(seen) == 4  # only the four missing runs were run again
-    for rid, st in stamps.items():  # the finished ones were not redone
+    assert max(seen) == 5  # the four missing runs and the damaged one were run again
+    for rid, st in stamps.items():  # the intact finished one was not redone
         assert (tmp_path / "out" / "runs" / f"{rid}.nc").stat().st_mtime_ns == st
+    flexspace.load_result(path)  # whole again
 
 
 def test_lost_worker_loses_nothing(client, tmp_path):

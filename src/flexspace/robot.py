@@ -413,6 +413,8 @@ class Robot:
         ``vdot`` defaults to the forward dynamics under ``u``.
         """
         q, v = self._q(q), self._v(v)
+        if vdot is not None and u is not None:  # u only sets the accelerations when they are not given
+            raise ModelError("reaction_wrenches: give vdot or u, not both (u is used only to compute vdot)")
         if vdot is None:
             vdot = self.forward_dynamics(q, v, u)
         vdot = self._v(vdot, "vdot")

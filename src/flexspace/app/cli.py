@@ -115,6 +115,8 @@ def cmd_run(args) -> int:
             print(f"  csv: {results.to_csv(ds, path.with_suffix('.csv'))}")
         if not args.no_plots:
             plots.plot_result(ds, out)
+            if sc.spec.animation:  # the scenario asks for the GIF (plot --animate)
+                print(f"  animation: {plots.animate(run.robot, ds, path.with_name(f'{path.stem}-anim'))}")
         if not run.result.ok:
             print(f"  {run.result.message}", file=sys.stderr)
             code = 3
@@ -139,8 +141,9 @@ def cmd_plot(args) -> int:
 
     from flexspace.io import atomic
 
-    if not (np.isfinite(args.scale) and args.scale >= 0):
-        raise ValueError(f"--scale: the deflection scale must be a finite number >= 0, not {args.scale}")
+    if not (np.isfinite(args.scale) and 0 <= args.scale <= 1e6):
+        raise ValueError(f"--scale: the deflection scale must be a number in [0, 1e6], not {args.scale:g} (a larger one "
+                         "draws the links beyond any axis)")
     ds = results.load_result(args.result)
     out = atomic.writable_dir(Path(args.output or Path(args.result).parent))
     files = plots.plot_result(ds, out)

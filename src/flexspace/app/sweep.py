@@ -110,6 +110,21 @@ class SweepFile(Strict):
         if self.duration is not None and "scenario.duration" in seen:
             raise ValueError(f"'duration' and parameter '{seen['scenario.duration']}' (scenario.duration) both set the "
                              "run's duration; give one")
+        if self.mode != "grid":
+            for p in self.parameters:
+                if p.n is not None:
+                    raise ValueError(f"parameter '{p.label}': 'n' (points of a grid) is not used by mode "
+                                     f"'{self.mode}'; remove it")
+        keys = [(k, p.label) for p in self.parameters for k in p.keys]
+        for a, (ka, la) in enumerate(keys):
+            if ka == "scenario.overrides" or ka.startswith("scenario.overrides."):
+                raise ValueError(f"parameter '{la}': key '{ka}': sweep a robot key itself (e.g. "
+                                 "'joints.hub.stiffness'), not the scenario's overrides table")
+            for kb, lb in keys[a + 1:]:
+                pa, pb = ka.split("."), kb.split(".")
+                if ka != kb and len(pa) == len(pb) and all(x == y or "*" in (x, y) for x, y in zip(pa, pb)):
+                    raise ValueError(f"parameters '{la}' and '{lb}': keys '{ka}' and '{kb}' set the same value "
+                                     "(a '*' matches the other); the later would silently win")
         if self.mode in ("grid", "list"):
             for key in ("samples", "seed"):  # (by value: a model_dump() of the sweep carries the defaults)
                 if getattr(self, key) != type(self).model_fields[key].default:
@@ -371,6 +386,20 @@ def claim_directory(out: Path, manifest: dict, resume: bool, overwrite: bool) ->
     atomic.write_text(mpath, json.dumps(manifest, indent=1) + "\n")
 
 
+def _complete(path: Path) -> bool:
+    """Whether a run's result file is there and reads back as a flexspace result (one damaged or cut
+    short on disk is run again by --resume)."""
+    if not path.exists():
+        return False
+    from flexspace.io.results import load_result
+
+    try:
+        load_result(path)
+    except ModelError:
+        return False
+    return True
+
+
 def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: bool = False,
               progress=None, n_workers: int | None = None, overwrite: bool = False) -> dict[str, dict]:
     """Run a sweep on Dask: ``client`` (a distributed.Client), else ``scheduler`` (address of
@@ -393,7 +422,7 @@ def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: 
     todo = []
     for k, params in enumerate(samples(sw)):
         rid = f"run{k:04d}"
-        if rows.get(rid, {}).get("status") == "ok" and (out / "runs" / f"{rid}.nc").exists():
+        if rows.get(rid, {}).get("status") == "ok" and _complete(out / "runs" / f"{rid}.nc"):
             continue
         todo.append((rid, params))
     own = None

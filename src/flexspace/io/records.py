@@ -56,10 +56,13 @@ def load_record(path, joints: list) -> Record:
         if missing:
             raise ModelError(f"{path}: the result has no joint(s) {missing} (it has {names})")
         idx = [names.index(j) for j in joints]
+        if ds.attrs.get("status", "ok") != "ok":
+            raise ModelError(f"{path}: the run in this result file ended '{ds.attrs.get('status')}' "
+                             f"({ds.attrs.get('message', '')[:80]}); fit to a complete record")
         return Record(ds["time"].values, ds["joint_angle"].values[:, idx], ds["drive_torque"].values[:, idx],
                       list(joints), str(path))
     try:
-        with open(path, newline="", encoding="utf-8") as f:
+        with open(path, newline="", encoding="utf-8-sig") as f:  # (-sig: the byte-order mark Excel writes)
             rows = list(csv.reader(f))
     except (OSError, UnicodeDecodeError) as err:
         raise ModelError(f"{path}: cannot be read as a CSV record ({err})") from None
@@ -73,6 +76,9 @@ def load_record(path, joints: list) -> Record:
         if unit and unit not in _UNITS[kind]:
             raise ModelError(f"{path}: column '{head}': unit [{unit}] is not {' or '.join(_UNITS[kind])} "
                              "(records are in SI units, angles in radians)")
+        if (kind, joint) in cols:  # the later column would win without a word
+            raise ModelError(f"{path}: column '{head}' (column {c + 1}) gives the {kind}{' of ' + joint if joint else ''} "
+                             f"again, after '{rows[0][cols[(kind, joint)]]}' (column {cols[(kind, joint)] + 1}); keep one")
         cols[(kind, joint)] = c
     if ("time", None) not in cols:
         raise ModelError(f"{path}: no time column ('t' or 'time [s]')")

@@ -74,7 +74,7 @@ class TrajectorySpec(_Strict):
 class ControllerSpec(_Strict):
     type: Literal["paper", "realisable", "pd"]
     control_dt: float | None = Field(None, gt=0, description="s; default per controller")
-    controlled: list[Literal["base", "joints", "modes"]] = ["base", "joints"]
+    controlled: Annotated[list[Literal["base", "joints", "modes"]], Field(min_length=1)] = ["base", "joints"]
     gains: dict[str, Annotated[list[Annotated[float, Field(ge=0)]], Field(min_length=2, max_length=2)]] = {}
     friction_compensation: bool = True
     kp: Annotated[float, Field(ge=0)] | list[Annotated[float, Field(ge=0)]] | None = None
@@ -97,7 +97,7 @@ class Inputs(_Strict):
     joint_torques: list[float] | None = Field(None, description="N m per joint (drive torques)")
     base_force: Vec3 = [0.0, 0.0, 0.0]
     base_torque: Vec3 = [0.0, 0.0, 0.0]
-    frequency_hz: float = Field(1.0, ge=0)
+    frequency_hz: float = Field(1.0, gt=0, description="Hz (a sine of 0 Hz is a constant: type 'constant')")
     phase_deg: float = 0.0
     table: str | None = Field(None, description="CSV file: t, then one column per joint (N m)")
     interpolation: Literal["linear", "cubic", "hold"] = Field(
@@ -174,8 +174,9 @@ class ScenarioFile(_Strict):
     motion: list[MotionSpec] = Field([], description="prescribed coordinates, [[motion]] tables")
     integrator: Integrator = Integrator()
     variants: list[Variant] = []
-    figures: list[str] = []
-    animation: bool = False
+    figures: list[Literal["fig08", "fig09", "fig10", "fig11", "fig12", "fig13", "fig14", "fig15"]] = Field(
+        [], description="the paper's figures this scenario reproduces (the demo draws them)")
+    animation: bool = Field(False, description="run: also write the GIF of the run (plot --animate)")
 
 
 @dataclass
@@ -282,9 +283,23 @@ def check_scenario(spec: ScenarioFile, source: str) -> None:
                         cdt = c.control_dt if c.control_dt is not None else _CONTROL_DT[c.type]
                         what = f"{key}.control_dt" + ("" if c.control_dt is not None else f" (default {cdt} s)")
                         check_multiple(what, cdt, "integrator.dt", it.dt)
-        elif it.sample_dt > spec.duration * (1 + 1e-9):
-            raise ModelError(f"integrator.sample_dt: {it.sample_dt:g} s is longer than the run (duration = "
-                             f"{spec.duration:g} s)")
+                        if cdt > spec.duration * (1 + 1e-9):
+                            raise ModelError(f"{what}: {cdt:g} s is longer than the run (duration = "
+                                             f"{spec.duration:g} s): the controller would act once")
+            if spec.inputs.type == "sine" and spec.inputs.frequency_hz * it.dt >= 0.5:
+                raise ModelError(f"inputs.frequency_hz: {spec.inputs.frequency_hz:g} Hz is at or above the step's "
+                                 f"Nyquist frequency 1 / (2 integrator.dt) = {0.5 / it.dt:g} Hz: the run cannot "
+                                 "follow it")
+        else:
+            if it.sample_dt > spec.duration * (1 + 1e-9):
+                raise ModelError(f"integrator.sample_dt: {it.sample_dt:g} s is longer than the run (duration = "
+                                 f"{spec.duration:g} s)")
+            check_multiple("duration", spec.duration, "integrator.sample_dt", it.sample_dt)  # (the end is a sample)
+            for key, fr in [("integrator.friction", it.friction)] + [(f"variants[{k}].friction", v.friction)
+                                                                     for k, v in enumerate(spec.variants)]:
+                if fr in ("implicit", "lagged"):
+                    raise ModelError(f"{key}: '{fr}': the adaptive method '{it.method}' runs without friction; "
+                                     "use integrator.method = 'rk4' or 'implicit', or friction = 'off'")
     except ModelError as err:
         raise ModelError(f"{source}: {err}") from None
 
@@ -430,6 +445,12 @@ def _inputs(robot: Robot, inp: Inputs, ctrl: ControllerSpec | None, q0, source: 
             else:
                 ctl = control.JointPD(robot, tr, kp=c.kp if c.kp is not None else 200.0,
                                       kd=c.kd if c.kd is not None else 100.0, **kw)
+            if "controlled" in c.model_fields_set:  # asked for by name: a group with nothing to act on is a mistake
+                for group in c.controlled:
+                    parts = {"base": ("base_translation", "base_rotation"), "joints": ("motor",), "modes": ("modes",)}
+                    if not any(getattr(ctl.groups, p) for p in parts[group]):
+                        raise ModelError(f"controlled: {group!r}: this robot has no {group} coordinates "
+                                         f"({'a fixed base' if group == 'base' else 'rigid links'}); leave it out")
         except ModelError as err:  # the controller names its argument; the file and key are ours
             raise ModelError(f"{source}: {key}.{err}") from None
         return ctl, ctl, tr

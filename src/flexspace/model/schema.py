@@ -7,12 +7,28 @@ import types
 from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 PositiveFloat = Annotated[float, Field(gt=0.0)]
 NonNegFloat = Annotated[float, Field(ge=0.0)]
-Name = Annotated[str, Field(min_length=1)]  # body, joint, axis and cross names: they become coordinate labels
+_NOT_IN_NAMES = set("*=,:[]\"'")
+
+
+def _name(value: str) -> str:
+    """Body, joint, axis and cross names become coordinate labels (``joint2.motor``), override keys
+    (``joints.joint2.stiffness``, ``bodies.*.EIy``) and CLI items (``--at joint2=30``): no ``*`` ``=`` ``,``
+    ``:`` brackets, quotes, spaces or control characters. (A ``.`` is allowed: the URDF import names a
+    link's beam ``LINK.beam``; labels that collide are refused by name when the tree is built.)"""
+    bad = sorted({c for c in value if c in _NOT_IN_NAMES or c.isspace() or not c.isprintable()})
+    if bad:
+        raise ValueError(f"name {value!r}: {' '.join(repr(c) for c in bad)} cannot be in a name (names become "
+                         "labels such as joint2.motor, keys such as bodies.*.EIy and items such as --at joint2=30); "
+                         "use letters, digits, '_', '-' or '.'")
+    return value
+
+
+Name = Annotated[str, Field(min_length=1), AfterValidator(_name)]  # they become coordinate labels
 
 
 MAX_MAGNITUDE = 1e15  # SI: beyond it products and squares of the dynamics leave double precision's safe range
@@ -125,6 +141,8 @@ _Strict = Strict
 
 
 def _inertia_matrix(value) -> np.ndarray:
+    if any(isinstance(x, (str, bytes)) for x in np.ravel(np.asarray(value, dtype=object))):
+        raise ValueError("inertia values must be numbers, not text")
     try:
         a = np.asarray(value, dtype=float)
     except (TypeError, ValueError):

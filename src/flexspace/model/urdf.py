@@ -179,6 +179,9 @@ def read_urdf(path):
     catch, propagate = _Errors(), log.propagate
     log.addHandler(catch)
     log.propagate = False  # yourdfpy logs a syntax error and then parses in recovery mode: we refuse instead
+    located = _bad_number(path)  # before yourdfpy, which drops extra numbers and fills missing ones
+    if located:
+        raise ModelError(f"{path}: {located}")
     try:
         with np.errstate(invalid="ignore", over="ignore"):  # a nan or inf in an origin: rejected below, by name
             model = yourdfpy.URDF.load(str(path), build_scene_graph=False, build_collision_scene_graph=False,
@@ -186,9 +189,6 @@ def read_urdf(path):
     except Exception as err:  # a missing attribute (KeyError), a bad number (ValueError), a missing tag
         if catch.messages:
             raise ModelError(f"{path}: not valid XML: {catch.messages[0]}") from None
-        located = _bad_number(path)
-        if located:
-            raise ModelError(f"{path}: {located}") from None
         what = f"missing attribute {err}" if isinstance(err, KeyError) else str(err).splitlines()[0] if str(err) else ""
         raise ModelError(f"{path}: not a readable URDF file ({type(err).__name__}: {what})") from None
     finally:
@@ -215,7 +215,8 @@ _NUMBERS = {("origin", "xyz"): 3, ("origin", "rpy"): 3, ("axis", "xyz"): 3, ("ma
 
 def _bad_number(path) -> str:
     """Where the URDF holds an attribute that is not the numbers it must be ("link 'l1' <inertial>
-    <mass value='abc'>: ..."), or '' (yourdfpy's own message names no element)."""
+    <mass value='abc'>: ..."), a <mass> without its value or a joint without its parent or child link,
+    or '' (then yourdfpy's own message, which names no element)."""
     import xml.etree.ElementTree as ET
 
     try:
@@ -226,6 +227,9 @@ def _bad_number(path) -> str:
     def walk(el, where):
         if el.tag in ("link", "joint") and el.get("name") is not None:
             where = [f"{el.tag} '{el.get('name')}'"]
+        if el.tag == "mass" and el.get("value") is None:
+            return f"{' '.join(where + ['<mass>'])}: the attribute 'value' is missing (the link's mass, kg)"
+
         for (tag, attr), count in _NUMBERS.items():
             if el.tag != tag or el.get(attr) is None:
                 continue
@@ -244,6 +248,11 @@ def _bad_number(path) -> str:
                 return found
         return ""
 
+    for j in root.findall("joint"):  # the tree's joints (not a <transmission>'s, which name one)
+        for need in ("parent", "child"):
+            sub = j.find(need)
+            if sub is None or sub.get("link") is None:
+                return f"joint '{j.get('name')}': <{need} link='...'/> is missing"
     return walk(root, [])
 
 

@@ -112,6 +112,9 @@ class _Base:
         self.groups = Groups.of(robot)
         self.limits = np.full(robot.nv, np.inf) if limits is None else np.broadcast_to(np.asarray(limits, float),
                                                                                           (robot.nv,)).copy()
+        if np.any(np.isnan(self.limits)) or np.any(self.limits < 0):
+            raise ModelError(f"limits: the saturation limits must be >= 0 (N, N m; inf for none), got "
+                             f"{self.limits[np.isnan(self.limits) | (self.limits < 0)][0]}")
         self.friction_compensation = friction_compensation
         if len(trajectory.q0) != len(robot.joints):
             raise ValueError(f"the trajectory has {len(trajectory.q0)} coordinates; the robot has "
@@ -245,7 +248,13 @@ class PaperComputedTorque(_Base):
             if c not in expand and c not in PAPER_GAINS:
                 raise ModelError(f"controlled: unknown group {c!r} (base, joints, modes or one of "
                                  f"{', '.join(PAPER_GAINS)})")
+        if not controlled:
+            raise ModelError("controlled: no group: the controller would apply nothing (give base, joints, modes)")
         names = [x for c in controlled for x in expand.get(c, [c])]
+        idle = [n for n in (gains or {}) if not getattr(self.groups, n)]
+        if idle:  # a gain for the base of a fixed-base robot, for the modes of rigid links: it acts on nothing
+            raise ModelError(f"gains.{idle[0]}: the group has no coordinate on this robot (a fixed base has no base "
+                             "groups, rigid links no modes, rigid joints no deflections); leave it out")
         self.C = sorted(set(i for n in names for i in getattr(self.groups, n)))
         self._base0 = None
 
@@ -315,6 +324,8 @@ class RealisableComputedTorque(_Base):
                 raise ModelError(f"{name}: one value or {len(J)} (one per joint), got {np.size(x)}")
         self.kp_j = np.asarray(kp, float) * np.ones(len(J)) if kp is not None else kp_per_inertia * J
         self.kd_j = np.asarray(kd, float) * np.ones(len(J)) if kd is not None else kd_per_inertia * J
+        if reaction_wheel and not self.groups.base_rotation:
+            raise ModelError("reaction_wheel: the robot has no free base, so no attitude for a wheel to hold")
         self.reaction_wheel = reaction_wheel
         self.wheel_gains = wheel_gains
         self.wheel_limit = wheel_limit
