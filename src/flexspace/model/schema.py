@@ -12,14 +12,15 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validat
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 PositiveFloat = Annotated[float, Field(gt=0.0)]
 NonNegFloat = Annotated[float, Field(ge=0.0)]
-_NOT_IN_NAMES = set("*=,:[]\"'")
+_NOT_IN_NAMES = set("*=,:")
 
 
 def _name(value: str) -> str:
     """Body, joint, axis and cross names become coordinate labels (``joint2.motor``), override keys
-    (``joints.joint2.stiffness``, ``bodies.*.EIy``) and CLI items (``--at joint2=30``): no ``*`` ``=`` ``,``
-    ``:`` brackets, quotes, spaces or control characters. (A ``.`` is allowed: the URDF import names a
-    link's beam ``LINK.beam``; labels that collide are refused by name when the tree is built.)"""
+    (``joints.joint2.stiffness``, ``bodies.*.EIy``), CLI items (``--at joint2=30``) and output names
+    (``point:BODY:AT``): no ``*`` ``=`` ``,`` ``:``, spaces or control characters. (A ``.`` is allowed:
+    the URDF import names a link's beam ``LINK.beam``; labels that collide are refused by name when the
+    tree is built.)"""
     bad = sorted({c for c in value if c in _NOT_IN_NAMES or c.isspace() or not c.isprintable()})
     if bad:
         raise ValueError(f"name {value!r}: {' '.join(repr(c) for c in bad)} cannot be in a name (names become "

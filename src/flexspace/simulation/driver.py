@@ -8,6 +8,7 @@ This module holds no compiled kernels, so changing a check here keeps the kernel
 
 from __future__ import annotations
 
+import inspect
 import time
 
 import numpy as np
@@ -264,10 +265,8 @@ def check_step_count(steps: float, what: str, fix: str) -> None:
                          f"(hours: about 1e4 steps a second); raise {fix} or split the run")
 
 
-# The options only some methods read, with their defaults: another method given another value is
+# The options only some methods read: another method given a value other than simulate's default is
 # refused (it would be ignored without a word)
-_METHOD_OPTIONS = {"dt": 1e-3, "kink_substeps": 1, "rho_inf": 0.8, "newton_tol": 1e-6, "newton_maxit": 25,
-                   "error_tol": 0.0, "newton_matrix": "auto", "rtol": 1e-9, "atol": 1e-11}
 _READS = {"rk4": ("dt", "kink_substeps"),
           "implicit": ("dt", "rho_inf", "newton_tol", "newton_maxit", "error_tol", "newton_matrix")}
 _READS["generalized-alpha"] = _READS["implicit"]
@@ -284,9 +283,10 @@ def _refuse_unused_options(method, given: dict) -> None:
         except (TypeError, ValueError):
             return False
 
+    defaults = {k: p.default for k, p in inspect.signature(simulate).parameters.items()}
     reads = _READS.get(method, ("rtol", "atol")) if isinstance(method, str) else ()
     for key, value in given.items():
-        if key not in reads and not is_default(value, _METHOD_OPTIONS[key]):
+        if key not in reads and not is_default(value, defaults[key]):
             raise ModelError(f"{key}: not used by method {method!r} (it reads {', '.join(reads)}); leave it out or "
                              "change method")
 

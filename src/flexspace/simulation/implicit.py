@@ -29,8 +29,9 @@ eps_j`` (one evaluation per column). ``S`` is LU-factored (partial pivoting) and
 steps (modified Newton); it is formed again when the iteration contracts slower than
 ``opts.refresh`` or does not converge, at the current iterate.
 
-That differenced ``S`` costs nv evaluations. By default (``opts.matrix = MATRIX_STRUCTURAL``) the
-matrix is instead the structural one of flexible multibody codes: with ``F = Z^-1 (Q - K q - C
+That differenced ``S`` costs nv evaluations. With ``opts.matrix = MATRIX_STRUCTURAL`` (the default
+of runs without friction, implicit_driver.newton_matrix_for) the matrix is instead the structural one
+of flexible multibody codes: with ``F = Z^-1 (Q - K q - C
 v)``, the terms that make the model stiff are the mass matrix ``Z`` (eq. 96), the modal stiffness and
 damping of the flexible bodies and the Spong joints' springs and dampers (``K``, ``C``: constant,
 ``buf.Ks``, ``buf.Cs``), so ``S ~ Z^-1 (Z + beta' K + gamma' C)`` and the correction is ``dy = (Z +
@@ -40,9 +41,10 @@ robot's slow motions, so the iteration still converges, only not quadratically. 
 evaluation (the composite-body ``Z`` at the iterate) and an LU factorisation. Newton's residual is
 the same, so the converged step is the same as with the differenced matrix (to ``newton_tol``). When
 a step does not converge with a new structural matrix, it is tried once more with the differenced
-one, which is then kept while it contracts. Converged when
-``max|dy| <= tol max(max|y|, max|xdd_n|, ACCELERATION_FLOOR / h^2)`` (the floor: at rest, with
-friction, the accelerations are round-off).
+one, which is then kept while it contracts. Converged when ``max|dy|``, or the error left after it,
+``theta / (1 - theta) max|dy|`` with ``theta`` the contraction of the step's last two corrections
+(Hairer & Wanner, Solving ODEs II, IV.8), is at most ``tol max(max|y|, max|xdd_n|,
+ACCELERATION_FLOOR / h^2)`` (the floor: at rest, with friction, the accelerations are round-off).
 
 The first-order LuGre bristle states go with backward Euler in the same step: ``z_dot = v_s -
 sigma0 |v_s| z / g(v_s)`` is affine in ``z``, so ``z_{n+1} = (z_n + h v_s) / (1 + h sigma0 |v_s| /

@@ -30,7 +30,7 @@ def newton_matrix_for(newton_matrix, friction_loop: bool) -> str:
     """The iteration matrix a run uses: ``"auto"`` takes the structural one without a friction loop and
     the differenced one with it (the structural matrix knows neither the load-friction coupling nor
     the stuck joints, so its Newton iteration then needs redos and impulses: measured on paper §4.2,
-    11 fallbacks and 0.18 deg off the RK4 reference against 0.09)."""
+    10 fallbacks and 0.18 deg off the RK4 reference against 0.09)."""
     if not isinstance(newton_matrix, str) or newton_matrix not in ("auto", *NEWTON_MATRICES):
         raise ModelError(f"newton_matrix: must be 'auto', 'structural' (mass matrix, modal and joint stiffness and "
                          f"damping; one evaluation) or 'differences' (nv evaluations), not {newton_matrix!r}")
