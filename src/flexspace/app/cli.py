@@ -376,14 +376,14 @@ def cmd_modes(args) -> int:
         raise ValueError(f"--count: must be at least 1, got {args.count}")
     at = _degrees_list(args.at, "--at")
     sweep = _sweep_range(args.sweep) if args.sweep else None
+    if sweep and sweep[0] in at:  # the sweep sets that joint at every pose: the --at value would be dropped
+        raise ModelError(f"--at {sweep[0]}=...: that joint is the one --sweep moves; give it in one place")
     out = atomic.writable_dir(args.output)  # checked before anything is computed
     q = pose(robot, at)
     sm = system_modes(robot, q, joints=args.joints)
     if sm.flexible.size == 0:
         raise ModelError(f"{args.robot}: the robot has no flexible modes (drives {args.joints}): only the rigid-body "
                          "modes, which are not tabulated; give it flexible joints or links")
-    if sweep and sweep[0] in at:  # the sweep sets that joint at every pose: the --at value would be dropped
-        raise ModelError(f"--at {sweep[0]}=...: that joint is the one --sweep moves; give it in one place")
     if args.count > sm.flexible.size:
         if args.count_given:
             raise ValueError(f"--count: {args.count} modes asked, the robot has {sm.flexible.size} flexible modes "

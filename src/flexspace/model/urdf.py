@@ -179,7 +179,7 @@ def read_urdf(path):
     catch, propagate = _Errors(), log.propagate
     log.addHandler(catch)
     log.propagate = False  # yourdfpy logs a syntax error and then parses in recovery mode: we refuse instead
-    located = _bad_number(path)  # before yourdfpy, which drops extra numbers and fills missing ones
+    located = _urdf_problem(path)  # before yourdfpy, which drops extra numbers and fills missing ones
     if located:
         raise ModelError(f"{path}: {located}")
     try:
@@ -213,7 +213,12 @@ _NUMBERS = {("origin", "xyz"): 3, ("origin", "rpy"): 3, ("axis", "xyz"): 3, ("ma
                                                      "k_velocity")}}
 
 
-def _bad_number(path) -> str:
+_NUMBERS_OF: dict = {}  # tag -> [(attribute, count)]
+for (_tag, _attr), _count in _NUMBERS.items():
+    _NUMBERS_OF.setdefault(_tag, []).append((_attr, _count))
+
+
+def _urdf_problem(path) -> str:
     """Where the URDF holds an attribute that is not the numbers it must be ("link 'l1' <inertial>
     <mass value='abc'>: ..."), a <mass> without its value or a joint without its parent or child link,
     or '' (then yourdfpy's own message, which names no element)."""
@@ -230,10 +235,10 @@ def _bad_number(path) -> str:
         if el.tag == "mass" and el.get("value") is None:
             return f"{' '.join(where + ['<mass>'])}: the attribute 'value' is missing (the link's mass, kg)"
 
-        for (tag, attr), count in _NUMBERS.items():
-            if el.tag != tag or el.get(attr) is None:
+        for attr, count in _NUMBERS_OF.get(el.tag, ()):
+            tag, text = el.tag, el.get(attr)
+            if text is None:
                 continue
-            text = el.get(attr)
             parts = text.split()
             try:
                 [float(x) for x in parts]
