@@ -133,6 +133,18 @@ def us_python_calls(robot, friction, n=5000):
     return best_of(loop) * 1e6
 
 
+def linearization_cost(robot):
+    """Issue 19's cost: one ``linearize`` (no friction) of ``robot`` at a moving state, in µs, against one
+    forward-dynamics evaluation of the same robot from Python and in a compiled loop through a call,
+    measured here. Returns (µs linearize, µs Python call, µs compiled call, complex columns)."""
+    from flexspace.analysis.linearize import linearize
+
+    q, v, u = state(robot, np.random.default_rng(0))
+    lm = linearize(robot, q, v, u)
+    t = best_of(lambda: (sum(1 for _ in range(50) if linearize(robot, q, v, u)), 50)[1]) * 1e6
+    return t, us_python_calls(robot, False), us_per_eval(robot, call=True), lm.evaluations - 2
+
+
 def batch_speedup(robot, n_states=10000):
     """Throughput of forward_dynamics_batch on all Numba threads against one thread (states/s ratio),
     and µs per state on all threads."""
@@ -320,6 +332,8 @@ def main():
         ref = pin_a[0] if pin_a else float("nan")
         lines.append(f"| `{name}` | {label} | {t:.2f} | {ref:.2f} | {t / ref:.2f} |")
         print(name, label, f"{t:.2f} us", flush=True)
+    lin = linearization_cost(variants[2][1])
+    print("linearize (c)", lin, flush=True)
     nt, t1, tn = batch_speedup(variants[2][1])
     lines += ["", f"A call validates its arguments in Python (type, shape, layout) and in the kernel (finite numbers, "
               f"non-zero quaternions) and passes the robot as one flat arena (model/compiled.py `pack`; "
@@ -327,6 +341,14 @@ def main():
               f"from `robot.friction_solution()`; without it each call allocates a new one). "
               f"`forward_dynamics_batch` on (c), 10000 states: {t1:.2f} µs per state on 1 thread, {tn:.2f} on "
               f"{nt} threads, a throughput ratio of {t1 / tn:.2f}.", ""]
+    l_t, l_py, l_call, l_cols = lin
+    lines += ["## Linearisation", "", "| `linearize(robot, q, v, u)`, (c), a moving state | µs | forward-dynamics "
+              "calls from Python | compiled evaluations (through a call) |", "|---|---|---|---|",
+              f"| exact (complex step), one thread | {l_t:.0f} | {l_t / l_py:.1f} | {l_t / l_call:.1f} |", "",
+              f"Units measured in this run: `robot.forward_dynamics(q, v, u, out=out)` {l_py:.2f} µs from Python, "
+              f"{l_call:.2f} µs compiled (through a call). The linear model takes {l_cols} complex-step columns of the "
+              f"inverse dynamics (each recomputes the bodies from the one whose coordinate it is; docs/linearization.md), "
+              f"the operating point and Z, and is exact to round-off; issue 19's bound is 50 evaluations.", ""]
 
     lines += ["## Cost scaling", "", "| chain bodies | nv | µs/eval |", "|---|---|---|"]
     ns, ts = [], []

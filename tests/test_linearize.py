@@ -53,12 +53,62 @@ def test_against_central_differences_at_a_moving_state(paper):
     assert rel(lm.A[n:, n:], Fv) < 1e-7
     assert rel(lm.B[n:], Fu) < 1e-7
     np.testing.assert_array_equal(lm.A[:n, n:], np.eye(n))
-    assert not lm.exact and 0 < lm.error_estimate < 1e-4 and lm.evaluations == 6 * n
+    # complex step: one complex inverse dynamics per column (the base position's and linear velocity's
+    # 3 + 3 are zero), the operating point and Z
+    assert lm.exact and lm.error_estimate == 0.0 and lm.evaluations == 2 * (n - 3) + 2
+
+
+def test_the_complex_step_is_exact_to_round_off(paper):
+    """No truncation error: steps of 1e-30 and 1e-8 (O(h^2) = 1e-16 relative) give the same blocks to
+    round-off, and at rest F_q is -Z^-1 K with K from exact differences of the (there linear) bias
+    forces (analysis/modes.py)."""
+    from flexspace.analysis import linearize as lin
+    from flexspace.analysis.modes import stiffness_damping
+
+    q, v, u = moving_state(paper, seed=5)
+    Bu = paper.joint_actuation()
+    Fq, Fv, _, _ = lin._complex_step_blocks(paper, q, v, u, Bu)
+    old = lin.COMPLEX_STEP
+    try:
+        lin.COMPLEX_STEP = 1e-8
+        Fq8, Fv8, _, _ = lin._complex_step_blocks(paper, q, v, u, Bu)
+    finally:
+        lin.COMPLEX_STEP = old
+    assert rel(Fq8, Fq) < 1e-13 and rel(Fv8, Fv) < 1e-13
+    n = paper.nv
+    q0 = paper.neutral()
+    K, C, exact = stiffness_damping(paper, q0)
+    Z = paper.mass_matrix(q0)
+    lm = linearize(paper)
+    assert exact
+    assert rel(lm.A[n:, :n], -np.linalg.solve(Z, K)) < 1e-12
+    assert rel(lm.A[n:, n:], -np.linalg.solve(Z, C)) < 1e-12
+
+
+def test_gravity_and_loads_against_central_differences():
+    """With gravity and a constant load the dynamics still do not depend on the base position and linear
+    velocity (their columns are left out as zero): the whole of F_q and F_v against central differences."""
+    import tomllib
+
+    from flexspace.model import preset_path
+
+    data = tomllib.loads(preset_path("paper").read_text())
+    data["gravity"] = [0.3, -0.2, -9.81]
+    tip = data["bodies"][-1]["name"]
+    data["loads"] = [{"body": tip, "at": [0.1, 0.02, 0.0], "force": [1.0, -2.0, 3.0], "torque": [0.5, 0.0, -0.4]}]
+    r = flexspace.robot_from_dict(data)
+    q, v, u = moving_state(r, seed=7)
+    lm = linearize(r, q, v, u)
+    n = r.nv
+    Fq, Fv, Fu = central_difference_blocks(r, q, v, u)
+    assert rel(lm.A[n:, :n], Fq) < 1e-7 and rel(lm.A[n:, n:], Fv) < 1e-7 and rel(lm.B[n:], Fu) < 1e-7
+    # the reference agrees: neither position nor linear velocity of the base matters
+    assert np.abs(Fq[:, :3]).max() < 1e-7 * np.abs(Fq).max() and np.abs(Fv[:, :3]).max() < 1e-7 * np.abs(Fv).max()
 
 
 def test_speeds_enter_quadratically(paper):
-    """The premise of the exact F_v: the right side of eq. 97 is a quadratic in v, so central
-    differences with steps 1 and 1e-3 agree to round-off."""
+    """The right side of eq. 97 is a quadratic in v (what the at-rest modes, analysis/modes.py, rely on):
+    central differences with steps 1 and 1e-3 agree to round-off."""
     q, v, u = moving_state(paper, seed=3)
     fd = paper.forward_dynamics
     for k in (0, 4, 7, 11, 21):
@@ -246,7 +296,7 @@ def test_rotating_cantilever_from_the_linear_model_follows_southwell():
         v = np.zeros(robot.nv)
         v[robot.v_labels.index("spin")] = Omega
         lm = linearize(robot, v=v)
-        assert not lm.exact
+        assert lm.exact and lm.evaluations == 3 + 3 + 2  # complex step, no free base
         lam = np.linalg.eigvals(lm.A)
         w = np.sort(lam.imag[lam.imag > 1e-6])
         # the chordwise (in the spin plane) mode is the lower one: K - 1 < K

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from flexspace.dynamics import arena as _arena
+from flexspace.dynamics import derivatives as _derivatives
 from flexspace.dynamics import diagnostics as _diag
 from flexspace.dynamics import friction as _fr
 from flexspace.dynamics import loads as _loads
@@ -199,6 +200,7 @@ class Robot:
         self._opts_off = self._opts["off"].copy()
         self._opts_off[_arena.OPT_FRESH] = 0.0  # no loop: the workspace's friction state is left as it is
         self._nf = nf
+        self._complex_row = None  # a complex copy of the arena row, for the complex step (linearize)
 
     def __reduce__(self):
         """Pickle and deepcopy rebuild the Robot from its description: its records are views into
@@ -383,6 +385,20 @@ class Robot:
         out = np.empty(self.nv)
         _sys.inverse_dynamics(self.model, self._w, q, v, vdot, out)
         return out
+
+    def _inverse_dynamics_columns(self, q0, v0, vdot, Q, V, first):
+        """The inverse dynamics (as :meth:`inverse_dynamics`) at every row of the complex ``Q``, ``V``,
+        each differing from ``(q0, v0)`` only in coordinates of body ``first[k]`` (non-increasing),
+        and the mass matrix at ``q0``: the complex-step derivatives of analysis/linearize.py
+        (dynamics/derivatives.py). No checks: the caller builds the rows from checked states."""
+        if self._complex_row is None:
+            self._complex_row = (self._arena.F[0].astype(complex), self._arena.I[0].copy(), self._arena.L)
+        F, I, L = self._complex_row
+        tau = np.empty((Q.shape[0], self.nv), complex)
+        Z = np.empty((self.nv, self.nv))
+        _derivatives.inverse_dynamics_columns(F, I, L, q0.astype(complex), v0.astype(complex), vdot.astype(complex),
+                                              Q, V, first, tau, Z)
+        return tau, Z
 
     def mass_matrix(self, q) -> np.ndarray:
         """``Z = G^T M G`` (eq. 96), nv x nv."""

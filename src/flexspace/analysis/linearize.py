@@ -12,18 +12,23 @@ so ``A = [[W, I], [F_q, F_v]]``, ``B = [[0], [F_u]]``, where ``W`` holds ``[omeg
 body's rotation entries (with left perturbations ``R = exp([dtheta]) R0`` and absolute angular speeds,
 ``dtheta_dot = domega + omega0 x dtheta``).
 
-How each block is computed, without friction:
+How each block is computed, without friction: from the inverse dynamics ``tau(q, v, a) = Z a - z - f_s``
+(system.inverse_dynamics, the recursive Newton-Euler pass of eq. 96) at the operating acceleration
+``a0 = ydd(q0, v0, u0)``: ``tau(q, v, ydd(q, v, u)) = u`` for all states, so
 
-- ``F_u = Z^-1 B_u``: exact (the mass matrix, eq. 96, and a Cholesky solve);
-- ``F_v``: the right side of eq. 97 is *quadratic* in v (velocities are linear in v, inertia forces
-  quadratic, damping linear), so the central difference ``(f(v + s e) - f(v - s e)) / 2s`` is exact
-  for any step s: taken with s = 1, it is exact to round-off;
-- ``F_q``: nonlinear in q (rotations, mode-dependent inertia). Central differences with Richardson
-  extrapolation, ``(4 D(h/2) - D(h)) / 3``, truncation O(h^4): with h = 1e-3 (rad, m, modal units)
-  about 1e-10 relative; :attr:`LinearModel.error_estimate` bounds it from the two steps. About an
-  equilibrium at rest (``v0 = 0``, no net force, no gravity or loads) ``F_q = -Z^-1 K`` exactly
-  (the ``dZ/dq ydd`` term vanishes with ``ydd = 0``) and ``K`` comes from analysis/modes.py by exact
-  differences; that path is used there.
+    F_q = -Z^-1 dtau/dq,   F_v = -Z^-1 dtau/dv,   F_u = Z^-1 B_u
+
+- ``dtau/dq`` and ``dtau/dv`` column by column by the **complex step** (dynamics/derivatives.py):
+  ``Im tau(q0 + i h e_k, v0, a0) / h`` with ``h = COMPLEX_STEP = 1e-30``, no difference taken, so
+  exact to round-off (a free body's attitude is turned by ``exp(i h e_k)`` about an absolute axis);
+  one complex inverse dynamics per column, which costs about one forward-dynamics evaluation
+  (docs/performance.md). The columns of a free body's position are zero and not computed: nothing in
+  the model depends on where the system is (gravity is uniform, the loads are constant absolute-frame
+  wrenches at body markers, and the kinematics use positions only as differences); likewise for its
+  linear velocity (Galilean invariance: no force depends on absolute velocity; the inertia and
+  ``beta`` terms hold angular and joint rates only). A column of body ``b`` recomputes the kinematics
+  and body terms of ``b`` and the bodies after it only.
+- ``Z`` (eq. 96) once and a Cholesky solve for all columns and ``B_u``.
 
 With friction (``friction = "on"``): the load-dependent friction of every *slipping* joint is
 linearised with the rest (its torque ``-mu L(W) sign(omega) - c_v omega``: the dependence of the load
@@ -44,16 +49,18 @@ motor-side coordinate) or a list of v labels (a generalized force on each).
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from flexspace.analysis.modes import retract, tangent_map
+from flexspace.analysis.modes import quaternion_product, retract, tangent_map
 from flexspace.errors import ModelError
 from flexspace.model.compiled import FREE, LAW_CODES
 from flexspace.robot import Robot
 
-RICHARDSON_STEP = 1e-3  # h of the q differences (rad, m, modal units); error ~ h^4
+RICHARDSON_STEP = 1e-3  # h of the q differences with friction (rad, m, modal units); error ~ h^4
+COMPLEX_STEP = 1e-30  # h of the complex step without friction: no difference is taken, any tiny h is exact
 STUCK_RATE = 1e-6  # rad/s: a friction joint slipping slower than this is stuck (its law is not smooth there)
 
 
@@ -219,7 +226,6 @@ def linearize(robot: Robot, q=None, v=None, u=None, friction: str = "off", input
     u0 = np.zeros(nv) if u is None else robot._v(u, "u").copy()
     Bu, in_labels = _input_matrix(robot, inputs)
     Cq, out_labels = _output_matrix(robot, outputs, q0)
-    tmap = tangent_map(robot)
     notes: list = []
     locked: list = []
     has_friction = friction == "on" and robot.model.fr_body.size > 0
@@ -230,49 +236,36 @@ def linearize(robot: Robot, q=None, v=None, u=None, friction: str = "off", input
                          "or another law")
 
     keep = np.arange(nv)
-    m = robot.model
-    at_rest_equilibrium = (not has_friction and not np.any(v0) and not (np.any(m.gravity) or m.load_body.size)
-                           and np.abs(robot.forward_dynamics(q0, v0, u0)).max() == 0.0)
-    if at_rest_equilibrium:  # F_q = -Z^-1 K, F_v = -Z^-1 C, both exact (analysis/modes.py)
-        from flexspace.analysis.modes import stiffness_damping
-
-        K, Cd, _ = stiffness_damping(robot, q0)
-        Z = robot.mass_matrix(q0)
-        Fq, Fv, Fu = -np.linalg.solve(Z, K), -np.linalg.solve(Z, Cd), np.linalg.solve(Z, Bu)
+    if not has_friction:
+        Fq, Fv, Fu, rows = _complex_step_blocks(robot, q0, v0, u0, Bu)
         return _assemble(robot, keep, Fq, Fv, Fu, Cq, v0, q0, u0, in_labels, out_labels, friction, True, 0.0,
-                         [], notes, 3 * nv + 1)
-    if has_friction:
-        sol = robot.friction_dynamics(q0, v0, u0)
-        if not sol["converged"]:
-            raise ModelError("linearize: the friction loop does not converge at this state")
-        stuck = [k for k, (s, w) in enumerate(zip(sol["state"], sol["slip_rate"])) if s == 1 or abs(w) < STUCK_RATE]
-        locked = [robot.friction_joint_names[k] for k in stuck]
-        held = [int(robot.model.fr_v[k]) for k in stuck]
-        keep = np.array([k for k in range(nv) if k not in held], dtype=int)
-        slips = np.abs(sol["slip_rate"][[k for k in range(len(sol["state"])) if k not in stuck]])
-        step_v = min(1.0, 0.25 * slips.min()) if slips.size else 1.0
-        held_labels = {robot.v_labels[k]: 0.0 for k in held}
+                         [], notes, rows + 2)
+    tmap = tangent_map(robot)
+    sol = robot.friction_dynamics(q0, v0, u0)
+    if not sol["converged"]:
+        raise ModelError("linearize: the friction loop does not converge at this state")
+    stuck = [k for k, (s, w) in enumerate(zip(sol["state"], sol["slip_rate"])) if s == 1 or abs(w) < STUCK_RATE]
+    locked = [robot.friction_joint_names[k] for k in stuck]
+    held = [int(robot.model.fr_v[k]) for k in stuck]
+    keep = np.array([k for k in range(nv) if k not in held], dtype=int)
+    slips = np.abs(sol["slip_rate"][[k for k in range(len(sol["state"])) if k not in stuck]])
+    step_v = min(1.0, 0.25 * slips.min()) if slips.size else 1.0
+    held_labels = {robot.v_labels[k]: 0.0 for k in held}
 
-        def f(Q, V, U):
-            if not held:
-                return robot.forward_dynamics_batch(Q, V, U, friction="implicit")
-            return np.array([robot.prescribed_dynamics(a, b, c, held_labels, friction="implicit")["vdot"]
-                             for a, b, c in zip(Q, V, U)])
-    else:
-        step_v = 1.0
+    def f(Q, V, U):
+        if not held:
+            return robot.forward_dynamics_batch(Q, V, U, friction="implicit")
+        return np.array([robot.prescribed_dynamics(a, b, c, held_labels, friction="implicit")["vdot"]
+                         for a, b, c in zip(Q, V, U)])
 
-        def f(Q, V, U):
-            return robot.forward_dynamics_batch(Q, V, U, friction="off")
-
-    # every perturbed state in one batch, blocks of rows [+h, -h] per step: q columns at +-h and
-    # +-h/2, v columns at +-s (and +-s/2 with friction), u columns likewise with friction (else
-    # F_u = Z^-1 B_u)
+    # every perturbed state in one batch, blocks of rows [+h, -h] per step: q, v and u columns at
+    # +-step and +-step/2
     n = keep.size
     hs = (step, step / 2)
-    v_steps = (step_v, step_v / 2) if has_friction else (step_v,)
+    v_steps = (step_v, step_v / 2)
     s_u0 = 1e-3 * max(1.0, np.abs(u0).max())  # N m: a thousandth of the operating input
     u_steps = (s_u0, s_u0 / 2)
-    rows = n * (2 * len(hs) + 2 * len(v_steps)) + (Bu.shape[1] * 4 if has_friction else 0)
+    rows = n * (2 * len(hs) + 2 * len(v_steps)) + Bu.shape[1] * 4
     Q, V, U = np.tile(q0, (rows, 1)), np.tile(v0, (rows, 1)), np.tile(u0, (rows, 1))
     blocks = []  # (kind, step, first row): n (or n_inputs) rows at +step, then as many at -step
     r = 0
@@ -290,41 +283,114 @@ def linearize(robot: Robot, q=None, v=None, u=None, friction: str = "off", input
             V[r + np.arange(n), keep] += sgn * s_v
             r += n
         blocks.append(("v", s_v, r - 2 * n))
-    if has_friction:
-        nu = Bu.shape[1]
-        for s_u in u_steps:
-            for sgn in (1, -1):
-                U[r:r + nu] += sgn * s_u * Bu.T
-                r += nu
-            blocks.append(("u", s_u, r - 2 * nu))
+    nu = Bu.shape[1]
+    for s_u in u_steps:
+        for sgn in (1, -1):
+            U[r:r + nu] += sgn * s_u * Bu.T
+            r += nu
+        blocks.append(("u", s_u, r - 2 * nu))
     Y = f(Q, V, U)
 
     def derivative(kind):
         """The block's columns (rows: the kept coordinates); Richardson's extrapolation of two steps,
-        with |extrapolated - finer| as the error bound, or the one central difference."""
+        with |extrapolated - finer| as the error bound."""
         d = []
         for k, h, r0 in blocks:
             if k == kind:
-                m = Bu.shape[1] if kind == "u" else n
+                m = nu if kind == "u" else n
                 d.append(((Y[r0:r0 + m] - Y[r0 + m:r0 + 2 * m]) / (2 * h))[:, keep].T)
-        if len(d) == 1:
-            return d[0], 0.0
         rich = (4 * d[1] - d[0]) / 3
         return rich, float(np.abs(rich - d[1]).max())
 
     Fq, err_q = derivative("q")
     Fv, err_v = derivative("v")
-    err = max(err_q, err_v)
-    if has_friction:
-        Fu, err_u = derivative("u")
-        err = max(err, err_u)
-    else:
-        Z = robot.mass_matrix(q0)
-        Fu = np.linalg.solve(Z, Bu)[keep]
+    Fu, err_u = derivative("u")
+    err = max(err_q, err_v, err_u)
     scale = max(np.abs(Fq).max(), np.abs(Fv).max(), 1e-300)
 
     return _assemble(robot, keep, Fq, Fv, Fu, Cq, v0, q0, u0, in_labels, out_labels, friction, False,
                      err / scale, locked, notes, rows)
+
+
+@dataclass(frozen=True)
+class _ColumnPlan:
+    """The complex-step columns of a robot (:func:`_complex_step_blocks`), in the order the kernel takes
+    them (the body's last first, derivatives.py): ``first`` the body of each, rows ``q_rows`` perturb
+    ``q[q_index]``, rows ``rot_rows`` turn a free body's attitude (``rot_dirs``: (first quaternion entry, axis)),
+    rows ``v_rows`` perturb ``v[v_index]``; ``q_cols``/``v_cols``: the speed index of each q/v row."""
+
+    first: np.ndarray
+    q_rows: np.ndarray
+    q_index: np.ndarray
+    rot_rows: list
+    rot_dirs: list
+    v_rows: np.ndarray
+    v_index: np.ndarray
+    fq_rows: np.ndarray
+    fq_cols: np.ndarray
+    fv_rows: np.ndarray
+    fv_cols: np.ndarray
+
+
+_PLANS: "weakref.WeakKeyDictionary[Robot, _ColumnPlan]" = weakref.WeakKeyDictionary()
+
+
+def _column_plan(robot: Robot) -> _ColumnPlan:
+    plan = _PLANS.get(robot)
+    if plan is not None:
+        return plan
+    nv, m, tmap = robot.nv, robot.model, tangent_map(robot)
+    body = np.empty(nv, dtype=np.int64)  # the body whose coordinate each speed is
+    translation = set()
+    for i in range(len(robot.bodies)):
+        vs, ny = int(m.vstart[i]), int(m.nj[i]) + int(m.ns[i])
+        body[vs:vs + ny] = i
+        if m.jtype[i] == FREE:
+            translation.update(range(vs, vs + 3))
+    # a free body's position and linear velocity are left out (zero columns, module docstring)
+    cols = [(kind, k) for kind in ("q", "v") for k in range(nv) if k not in translation]
+    cols.sort(key=lambda c: -body[c[1]])
+    qr = [(r, tmap[k][1]) for r, (kind, k) in enumerate(cols) if kind == "q" and tmap[k][0] == "q"]
+    rot = [(r, tmap[k]) for r, (kind, k) in enumerate(cols) if kind == "q" and tmap[k][0] != "q"]
+    vr = [(r, k) for r, (kind, k) in enumerate(cols) if kind == "v"]
+    fq = [(r, k) for r, (kind, k) in enumerate(cols) if kind == "q"]
+
+    def ix(pairs, c):
+        return np.array([p[c] for p in pairs], dtype=np.int64)
+
+    plan = _ColumnPlan(np.array([body[k] for _, k in cols], dtype=np.int64), ix(qr, 0), ix(qr, 1),
+                       [p[0] for p in rot], [p[1][1] for p in rot], ix(vr, 0), ix(vr, 1), ix(fq, 0), ix(fq, 1),
+                       ix(vr, 0), ix(vr, 1))
+    _PLANS[robot] = plan
+    return plan
+
+
+def _complex_step_blocks(robot: Robot, q0, v0, u0, Bu):
+    """``F_q``, ``F_v``, ``F_u`` without friction (module docstring): the complex-step columns of the
+    inverse dynamics at ``a0``, solved with ``Z`` together with ``B_u``. Also returns the number of
+    complex columns."""
+    nv, plan = robot.nv, _column_plan(robot)
+    a0 = robot.forward_dynamics(q0, v0, u0)
+    h = COMPLEX_STEP
+    n_cols = plan.first.size
+    Q = np.empty((n_cols, q0.size), complex)
+    Q[:] = q0
+    V = np.empty((n_cols, nv), complex)
+    V[:] = v0
+    Q[plan.q_rows, plan.q_index] += 1j * h
+    for r, (i0, axis) in zip(plan.rot_rows, plan.rot_dirs):
+        # turned by exp(i h e_axis) about an absolute axis: to first order in h (all the complex step
+        # reads) the quaternion gains i h/2 (e_axis, 0) * q0
+        e = np.zeros(4)
+        e[1 + axis] = 1.0
+        Q[r, i0:i0 + 4] += 0.5j * h * quaternion_product(e, q0[i0:i0 + 4])
+    V[plan.v_rows, plan.v_index] += 1j * h
+    tau, Z = robot._inverse_dynamics_columns(q0, v0, a0, Q, V, plan.first)
+    D = np.linalg.solve(Z, np.hstack([tau.imag.T / -h, Bu]))  # column r: d ydd / d(column r); then Z^-1 B_u
+    Fq, Fv = np.zeros((nv, nv)), np.zeros((nv, nv))
+    Fq[:, plan.fq_cols] = D[:, plan.fq_rows]
+    Fv[:, plan.fv_cols] = D[:, plan.fv_rows]
+    return Fq, Fv, D[:, n_cols:], n_cols
 
 
 def _assemble(robot, keep, Fq, Fv, Fu, Cq, v0, q0, u0, in_labels, out_labels, friction, exact, err, locked,
@@ -341,8 +407,10 @@ def _assemble(robot, keep, Fq, Fv, Fu, Cq, v0, q0, u0, in_labels, out_labels, fr
             cross = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
             idx = [pos[r0 + a] for a in range(3)]
             W[np.ix_(idx, idx)] = cross
-    A = np.block([[W, np.eye(n)], [Fq, Fv]])
-    B = np.vstack([np.zeros((n, Fu.shape[1])), Fu])
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, :n], A[:n, n:], A[n:, :n], A[n:, n:] = W, np.eye(n), Fq, Fv
+    B = np.zeros((2 * n, Fu.shape[1]))
+    B[n:] = Fu
     C = np.hstack([Cq[:, keep], np.zeros((Cq.shape[0], n))])
     D = np.zeros((Cq.shape[0], Fu.shape[1]))
     tl = _tangent_labels(robot)

@@ -122,7 +122,8 @@ def tangent_map(robot: Robot):
     return out
 
 
-def _quat_mul(a, b):
+def quaternion_product(a, b):
+    """``a * b`` (scalar first)."""
     w1, x1, y1, z1 = a
     w2, x2, y2, z2 = b
     return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
@@ -139,7 +140,7 @@ def retract(q, kind, h: float) -> np.ndarray:
         i0, a = i
         e = np.zeros(3)
         e[a] = np.sin(h / 2)
-        q[i0:i0 + 4] = _quat_mul(np.array([np.cos(h / 2), *e]), q[i0:i0 + 4])
+        q[i0:i0 + 4] = quaternion_product(np.array([np.cos(h / 2), *e]), q[i0:i0 + 4])
     return q
 
 

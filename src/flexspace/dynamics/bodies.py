@@ -231,8 +231,10 @@ def flexible_body_terms(m, w, i, a, ad):
             wperp = ob[1] * ob[1] + ob[2] * ob[2]
             for b in range(s):
                 exb = (0.0, -Pq[2, b], Pq[1, b])  # e_x x Pn[:, b]
-                for r in range(3):
-                    Sr[r, b] += -0.5 * sa * exb[r] - pax[r] * ga[b]
+                # row 0 of e_x x Pn and of (Pn a) x e_x is zero (and indexed literally: with the
+                # complex step, derivatives.py, the tuples mix a real zero and complex parts)
+                Sr[1, b] += -0.5 * sa * exb[1] - pax[1] * ga[b]
+                Sr[2, b] += -0.5 * sa * exb[2] - pax[2] * ga[b]
                 bw[6 + b] += add * ga[b] + 2.0 * (ga[b] * dot3(ob, exd) - sad * dot3(ob, exb))
                 # -1/2 w^T (d dI / d a_b) w (modal rows)
                 pbo = Pq[0, b] * ob[0] + Pq[1, b] * ob[1] + Pq[2, b] * ob[2]
@@ -291,11 +293,13 @@ def flexible_body_terms(m, w, i, a, ad):
 
 
 @internal
-def add_loads(m, w, q):
+def add_loads(m, w, q, first):
     """Add the constant external loads (absolute-frame force and torque at a body
-    marker) to ``w.fw`` as generalized forces (eq. 31)."""
+    marker) to ``w.fw`` as generalized forces (eq. 31), on bodies ``first`` onwards."""
     for k in range(m.load_body.size):
         i = m.load_body[k]
+        if i < first:
+            continue
         s = m.ns[i]
         qa = m.qstart[i] + (7 if m.jtype[i] == 0 else m.nj[i])
         a = q[qa:qa + s]

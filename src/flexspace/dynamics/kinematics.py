@@ -29,8 +29,10 @@ from flexspace.dynamics.rotations import (add3, axis_angle_into, copy3x3, cross3
 
 
 @internal
-def forward_kinematics(m, w, q, v):
-    """Positions, orientations, velocities and the recursive matrices of every body.
+def forward_kinematics(m, w, q, v, first):
+    """Positions, orientations, velocities and the recursive matrices of bodies ``first`` onwards
+    (0: every body; a body's coordinates move only it and the bodies after it, which the complex-step
+    derivatives use, dynamics/derivatives.py).
 
     Fills, per tree body ``i``: ``w.r`` origin (m), ``w.A`` direction cosine matrix,
     ``w.AF`` joint (moving) frame at ``P_i``, ``w.rhoQ``/``w.rhoP`` joint-point
@@ -45,7 +47,7 @@ def forward_kinematics(m, w, q, v):
     product reads contiguous memory. Nothing is allocated.
     """
     R = w.R33
-    for i in range(m.parent.size):
+    for i in range(first, m.parent.size):
         j = m.parent[i]
         nji = m.nj[i]
         ns = m.ns[i]

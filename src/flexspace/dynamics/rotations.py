@@ -48,7 +48,7 @@ def quat_rate_into(q, w, out):
 @internal
 def _coefficients(t2):
     """c1 = (1-cos t)/t^2, c2 = (t-sin t)/t^3 and their derivatives divided by t."""
-    if t2 < _SERIES * _SERIES:
+    if t2.real < _SERIES * _SERIES:  # .real: also compiled for the complex step (derivatives.py)
         c1 = 0.5 - t2 / 24.0 + t2 * t2 / 720.0 - t2**3 / 40320.0 + t2**4 / 3628800.0
         c2 = 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0 - t2**3 / 362880.0 + t2**4 / 39916800.0
         d1 = -1.0 / 12.0 + t2 / 180.0 - t2 * t2 / 6720.0 + t2**3 / 453600.0

@@ -30,16 +30,17 @@ def modal_slice_q(m, q, i):
 
 
 @njit(cache=True, inline="always")
-def _body_terms(m, w, q, v):
-    """:func:`body_terms`, inlined into :func:`forward_dynamics` (the hot path)."""
-    forward_kinematics(m, w, q, v)
+def _body_terms(m, w, q, v, first):
+    """:func:`body_terms` of bodies ``first`` onwards (0: all), inlined into :func:`forward_dynamics`
+    (the hot path)."""
+    forward_kinematics(m, w, q, v, first)
     AI = w.R33[0]
-    for i in range(m.parent.size):
+    for i in range(first, m.parent.size):
         if m.ns[i] == 0:  # rigid or massless
             rigid_body_terms(m, w, i, AI)
         else:
             flexible_body_terms(m, w, i, modal_slice_q(m, q, i), w.vel[i, 6:6 + m.ns[i]])
-    add_loads(m, w, q)
+    add_loads(m, w, q, first)
 
 
 @njit(cache=True, _nrt=False)
@@ -50,7 +51,7 @@ def body_terms(m, w, q, v):
     (friction.friction_solve, through :func:`forward_dynamics`): it is the largest kernel to
     compile, and a call passes the model and workspace by value (0.2-0.3 us on the paper
     robot, docs/performance.md)."""
-    _body_terms(m, w, q, v)
+    _body_terms(m, w, q, v, 0)
 
 
 # Products with T_ij and U_i by their structure (kinematics.py): T_ij = [[1, -skew(d), TQ_t],
@@ -305,7 +306,7 @@ def forward_dynamics(m, w, q, v, u, vdot):
     ``u``: applied generalized forces ``f_e`` (N, N m, per coordinate of v). Also fills
     ``w.acc`` (``v_dot_i``). Returns False when the system is not positive definite.
     """
-    _body_terms(m, w, q, v)
+    _body_terms(m, w, q, v, 0)
     joint_spring_forces(m, q, v, w.rhs)
     for k in range(u.size):
         w.rhs[k] += u[k]
