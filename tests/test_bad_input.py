@@ -284,8 +284,12 @@ def test_timing_is_run_as_asked_or_refused_naming_the_key(duration, dt, sample_d
     ("t,hub\n0,0\n0.1,1\n0.05,2\n", "times must increase strictly"),
     ("t,hub\n0,nan\n0.1,1\n", "not a finite number"),
     ("t,hub\n0,0\n", "at least two rows"),
-    ("t,hub,x\n0,0,0\n1,1,1\n", "needs columns t, then 1 joint torques"),
-    ("t,hub\n0,abc\n1,1\n", "not a CSV of numbers"),
+    ("t,hub,x\n0,0,0\n1,1,1\n", r"line 1: 3 comma-separated fields, expected 2 \(t, then 1 joint torque\)"),
+    ("t,hub\n0,abc\n1,1\n", "line 2, column 2: 'abc' is not a number"),
+    ("t,hub\n0,0\n1,1,2\n", "line 3: 3 comma-separated fields, expected 2"),  # a ragged row
+    ("t;hub\n0;0\n1;1\n", "line 1: 1 comma-separated fields, expected 2"),  # another separator
+    ("t,hub\n0,\n1,1\n", "line 2, column 2: '' is not a number"),  # an empty field
+    ("# torques\nt,hub\n\n0,0\n0.1,1\n0.1,2\n", "line 6: times must increase strictly"),  # lines as an editor counts
     ("", "has no rows of numbers"),  # was numpy's "input contained no data" warning and a misleading column count
     ("t,hub\n", "has no rows of numbers"),
     ("t,hub\n0,1e20\n1,1\n", "beyond the magnitude"),
@@ -774,6 +778,12 @@ def _modal_arrays():
     (dict(node_names=np.array([["a"], ["b"], ["c"]])), {}, "'node_names' has shape (3, 1), expected (3,)"),
     (dict(node_names=np.array(["", "b", "c"])), {}, "'node_names' has an empty name"),
     (dict(C=np.eye(2) * 0.1), {"damping_ratio": 0.02}, "damping_ratio: the data file gives 'C' as well"),
+    # a skew part (a circulatory force) np.allclose's default tolerances let through (session-16 probe)
+    (dict(K=np.array([[100.0, 5.0], [5.00004, 120.0]])), {}, "K must be symmetric positive semi-definite"),
+    (dict(K=np.array([[1e-8, 4e-9], [-4e-9, 1e-8]])), {}, "K must be symmetric positive semi-definite"),
+    (dict(C=np.array([[0.1, 0.01], [0.0, 0.1]])), {}, "C must be symmetric positive semi-definite"),
+    (dict(node_names=np.array([b"a", b"b", b"c"])), {}, "'node_names' must be an array of text"),  # was "b'a'"
+    (dict(node_names=np.array([0.5, 1.5, 2.5])), {}, "'node_names' must be an array of text"),
 ])
 def test_modal_data_that_would_be_misread_is_rejected(change, body, rule, tmp_path):
     np.savez(tmp_path / "panel.npz", **{**_modal_arrays(), **change})
@@ -1492,3 +1502,224 @@ def test_reaction_wrenches_refuse_u_beside_vdot_and_controllers_negative_limits(
     tr = trajectory.Quintic(np.zeros(1), np.ones(1) * 0.1, 1.0)
     with pytest.raises(ModelError, match="limits: the saturation limits must be >= 0"):
         control.RealisableComputedTorque(arm, tr, limits=-1.0)
+
+
+# ------------------------------------------------------------------- the session-16 probe (issue 17)
+def test_cli_os_errors_are_one_line_exit_2(tmp_path, capsys):
+    """A raw OSError reaching the CLI (a file name too long for the file system) crashed the error
+    handler (NameError, traceback, exit 1)."""
+    long = tmp_path / ("x" * 300 + ".urdf")
+    assert cli(["export", "paper", "-o", str(long)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("flexspace: error: ") and "too long" in err, err
+
+
+def test_names_are_limited_in_bytes_so_result_files_fit(files):
+    """A name of 100 CJK characters is 300 bytes: the result file's name would pass 255 bytes."""
+    data = small_scenario()
+    data["name"] = "名" * 100
+    with pytest.raises(ModelError, match="at most 100 bytes in UTF-8"):
+        scenario.scenario_from_dict(data, "s.toml", "", files)
+
+
+def test_run_does_not_replace_a_file_that_is_not_its_result(files, tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    sc = tmp_path / "s.toml"
+    data = small_scenario()
+    data["variants"] = [{"name": "a"}]
+    data["robot"] = str(files / "arm.toml")
+    sc.write_text(toml(data))
+    mine = out / "s-a.nc"
+    mine.write_text("user data")
+    assert cli(["run", str(sc), "-o", str(out), "--no-plots"]) == 2
+    err = capsys.readouterr().err
+    assert "exists and is not a flexspace result" in err and err.count("\n") == 1, err
+    assert mine.read_text() == "user data"
+    mine.unlink()  # a flexspace result at that path is replaced by a rerun, as before
+    assert cli(["run", str(sc), "-o", str(out), "--no-plots"]) == 0
+    assert cli(["run", str(sc), "-o", str(out), "--no-plots"]) == 0
+    (out / "s-a.csv").write_text("my,own\n1,2\n")
+    assert cli(["run", str(sc), "-o", str(out), "--no-plots", "--csv"]) == 2
+    assert "not a flexspace result CSV" in capsys.readouterr().err
+    assert (out / "s-a.csv").read_text() == "my,own\n1,2\n"
+
+
+def test_a_result_file_with_non_finite_samples_is_refused(arm, tmp_path):
+    ds = _ds(arm)
+    q = ds["q"].values.copy()
+    q[1, 0] = NAN
+    ds["q"] = (ds["q"].dims, q, ds["q"].attrs)
+    path = results.save(ds, tmp_path / "nan.nc")
+    with pytest.raises(ModelError, match=r"nan.nc: q\[1, 0\]: not a finite number"):
+        results.load_result(path)
+
+
+@pytest.mark.parametrize("friction,rule", [
+    ({"mu": 0.1, "pin_radius": 0.01, "bending_arm": 1e-300}, "bending_arm = 1e-300 m: N3"),
+    ({"mu": 0.1, "friction_arm": 0.01, "preload": 2.0, "use_preload": False}, "'preload' is not used with use_preload"),
+    ({"mu": 0.1, "friction_arm": 0.01, "pin_radius": 0.01, "bending_arm": 0.5, "use_bending_moment": False},
+     "'bending_arm' is not used with use_bending_moment = false"),
+    ({"mu": 0.1, "preload": 1.0, "friction_arm": 0.01, "use_reaction_force": False},
+     "'friction_arm' is not used with use_reaction_force = false"),
+])
+def test_friction_tables_with_absurd_or_unread_arms_are_refused(friction, rule):
+    with pytest.raises(ModelError, match=rule) as e:
+        friction_case(**friction)()
+    clear(e.value, "r.toml")
+
+
+def test_a_singular_model_is_named_before_any_run(capsys, tmp_path):
+    """Two coaxial joints through a massless body: Z is singular everywhere; check said ok and every
+    run failed blaming q0."""
+    d = {"name": "coaxial",
+         "bodies": [{"name": "a", "type": "rigid", "mass": 10.0, "inertia": [1.0, 1.0, 1.0]},
+                    {"name": "m1", "type": "massless"},
+                    {"name": "c", "type": "rigid", "mass": 1.0, "com": [0.5, 0, 0], "inertia": [0.01, 0.1, 0.1]}],
+         "joints": [{"name": "base", "type": "free", "child": "a"},
+                    {"name": "j1", "type": "revolute", "parent": "a", "child": "m1", "axis": [0, 0, 1]},
+                    {"name": "j2", "type": "revolute", "parent": "m1", "child": "c", "axis": [0, 0, 1]}]}
+    r = flexspace.robot_from_dict(d, "coaxial")
+    with pytest.raises(ModelError, match=r"q0: the mass matrix Z is singular here .* j1, j2 do not move mass"):
+        flexspace.simulate(r, 0.01)
+    path = tmp_path / "coaxial.toml"
+    path.write_text(toml(d))
+    assert cli(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "at the neutral pose: the mass matrix Z is singular" in err and err.count("\n") == 1, err
+
+
+@pytest.mark.parametrize("make,rule", [
+    (lambda: _sc(initial={"q": {"hub.motor_deg": 4e10}}), r"initial.q.'hub.motor_deg': 4e\+10 degrees is more than 3600"),
+    (lambda: _sc(initial={"q": {"hub.motor": 1e14}}), "initial.q.'hub.motor': 1e\\+14 rad is more than 3600"),
+    (lambda: _sc(inputs={"type": "table", "table": "late.csv"}), "times 5 to 6 s do not overlap the run"),
+    (lambda: _sc(variants=[{"name": "r", "joints": "rigid", "overrides": {"joints.hub.stiffness": 5000.0}}]),
+     "'joints.hub.stiffness' is not used with joints = 'rigid'"),
+    (lambda: _sc(robot="free.toml", overrides={}, initial={}, inputs={"type": "none"},
+                 variants=[{"name": "f", "friction": "implicit"}]),
+     "variants 'f'.friction = 'implicit': the robot has no friction joints"),
+])
+def test_scenario_values_that_would_be_dropped_or_replaced_are_refused(make, rule, files):
+    (files / "late.csv").write_text("t,hub\n5,1\n6,2\n")
+    assert re.search(rule, _scenario_error(make(), files)), rule
+
+
+def test_a_prescribed_coordinate_takes_no_initial_value_and_a_table_no_start(files, tmp_path):
+    d = small_robot()
+    d["joints"][0].pop("friction")
+    (tmp_path / "arm.toml").write_text(toml(d))
+    (tmp_path / "path.csv").write_text("t,q\n0,0\n0.02,0.1\n")
+    ramp = {"coordinate": "hub.motor", "type": "ramp", "rate": 1.0, "t_ramp": 0.01}
+    line = _scenario_error(_sc(motion=[ramp], overrides={}), tmp_path)
+    assert "initial.q.'hub.motor_deg': 'hub.motor' follows motion[0]" in line, line
+    line = _scenario_error(_sc(motion=[ramp], overrides={}, initial={"v": {"hub.motor": 3.0}}), tmp_path)
+    assert "initial.v.'hub.motor': 'hub.motor' follows motion[0]" in line, line
+    table = {"coordinate": "hub.motor", "type": "table", "table": "path.csv", "start": 5.0}
+    line = _scenario_error(_sc(motion=[table], overrides={}, initial={}), tmp_path)
+    assert "'start' is not used by a motion of type 'table'" in line, line
+
+
+def test_paper_controller_gains_of_an_uncontrolled_group_are_refused():
+    from flexspace.simulation import control, trajectory
+
+    r = flexspace.preset("paper")
+    tr = trajectory.Quintic(np.zeros(6), np.ones(6), 1.0)
+    with pytest.raises(ModelError, match=r"gains.modes: the group is not controlled"):
+        control.PaperComputedTorque(r, tr, gains={"modes": (100.0, 20.0)})
+    control.PaperComputedTorque(r, tr, gains={"modes": (100.0, 20.0)}, controlled=("base", "joints", "modes"))
+
+
+@pytest.mark.parametrize("call,rule", [
+    (lambda r: r.forward_dynamics(None, np.zeros(r.nv)), "q: expected 8 numbers, got None"),
+    (lambda r: r.forward_dynamics(r.neutral(), np.zeros(r.nv), np.full(r.nv, 1e300)),
+     r"u\[0\] \('base.vx'\): 1e\+300 is beyond 1e\+15"),
+    (lambda r: r.forward_dynamics_batch(np.tile(r.neutral(), (2, 1)), np.full((2, r.nv), 1e16)), r"v\[0\]\[0\]"),
+    (lambda r: flexspace.simulate(r, 0.01, method="DOP853", dt=1e-3), "dt: not used by method 'DOP853'"),
+    (lambda r: flexspace.simulate(r, 0.01, inputs=lambda t, q, v: np.full(r.nv, 1e300)),
+     r"inputs: the input callable returned 1e\+300 for 'base.vx' at t = 0 s"),
+    (lambda r: flexspace.simulation.inputs.table([0.0, 0.2, 0.1], np.zeros((3, 1))), "table: times must increase"),
+    (lambda r: flexspace.simulation.inputs.table([0.0, 0.1], np.zeros((3, 1))), "one row per time"),
+])
+def test_api_values_beyond_the_files_rules_are_refused(call, rule, free):
+    with pytest.raises(ModelError, match=rule):
+        call(free)
+
+
+def test_float32_times_are_taken_as_written(free):
+    res = flexspace.simulate(free, np.float32(0.1), dt=np.float32(1e-3))
+    assert res.ok and res.stats["steps"] == 100 and res.t[-1] == pytest.approx(0.1, rel=1e-12)
+
+
+def test_a_progress_callable_that_raises_ends_the_run_keeping_its_samples(free):
+    calls = []
+
+    def progress(t, t_end):
+        calls.append(t)
+        if len(calls) > 1:
+            raise ZeroDivisionError("boom")
+
+    res = flexspace.simulate(free, 200.0, dt=1e-3, progress=progress)
+    assert res.status == "failed" and "progress: the progress callable raised at t = " in res.message
+    assert "ZeroDivisionError: boom" in res.message and res.t.size > 1 and np.all(np.isfinite(res.q))
+
+
+def test_a_blow_up_in_the_first_step_is_not_blamed_on_q0(arm):
+    """Z depends on q only: a Z that fails within the first step from a good q0 is the initial speed
+    (or dt), which the message said was q0."""
+    v0 = np.zeros(arm.nv)
+    v0[arm.v_labels.index("hub.motor")] = 1e14
+    res = flexspace.simulate(arm, 0.01, v0=v0)
+    assert res.status == "failed" and res.message.startswith("the state blew up within the first step (dt = 0.001 s")
+    assert "1e+14 for 'hub.motor'" in res.message, res.message
+
+
+@pytest.mark.parametrize("argv,rule", [
+    (["view", "RESULT", "--fps", "1e300"], "max_fps must be a number in (0, 1000]"),
+    (["view", "RESULT", "--scale", "1e300"], "scale must be a number in [0, 1e+06]"),
+    (["linearize", "paper", "--fmin", "1e-300"], "--fmin: must be a frequency from 1e-6 to 1e9 Hz"),
+])
+def test_cli_numbers_outside_what_can_be_drawn_are_refused(argv, rule, arm, tmp_path, capsys):
+    path = results.save(_ds(arm), tmp_path / "r.nc")
+    argv = [str(path) if a == "RESULT" else a for a in argv] + ["-o", str(tmp_path / "o.html" if argv[0] == "view"
+                                                                            else tmp_path / "lin")]
+    assert cli(argv) == 2
+    err = capsys.readouterr().err
+    assert rule in err and err.count("\n") == 1, err
+
+
+def test_model_messages_name_what_they_mean(tmp_path):
+    d = small_robot()
+    d["bodies"][0]["modes_y"] = True
+    with pytest.raises(ModelError, match="modes_y: expected an integer, got a boolean"):
+        flexspace.robot_from_dict(d, "r.toml")
+    d = small_robot()
+    d["bodies"][0]["basis"] = "cantilever"
+    d["joints"][1] = {"name": "arm.mode_y1", "type": "revolute", "parent": "arm", "child": "payload", "at": "tip",
+                      "axis": [0, 0, 1]}
+    with pytest.raises(ModelError, match=r"'arm.mode_y1' of joint 'arm.mode_y1' is also a coordinate of body 'arm' "
+                                         r"\(a modal coordinate\)"):
+        flexspace.robot_from_dict(d, "r.toml")
+
+
+def test_urdf_attributes_flexspace_does_not_model_must_still_be_finite(tmp_path):
+    urdf = tmp_path / "a.urdf"
+    urdf.write_text("""<robot name="a">
+  <link name="base"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+  <link name="l1"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="nan" velocity="1"/></joint>
+</robot>""")
+    with pytest.raises(ModelError, match=r"joint 'j1' <limit effort='nan'>: not a finite number"):
+        flexspace.load_robot(urdf)
+
+
+def test_modes_sweep_reports_progress_per_pose():
+    """A sweep of up to 2000 eigenproblems showed nothing until it ended (the CLI draws its bar)."""
+    from flexspace.analysis.modes import mode_sweep
+
+    seen = []
+    mode_sweep(flexspace.preset("paper"), "joint2", np.radians([0.0, 5.0, 10.0]), count=2,
+               progress=lambda done, total: seen.append((done, total)))
+    assert seen == [(1, 3), (2, 3), (3, 3)]
+    with pytest.raises(ModelError, match="mode_sweep: progress must be a callable"):
+        mode_sweep(flexspace.preset("paper"), "joint2", [0.0], progress=3)

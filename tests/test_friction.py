@@ -303,10 +303,17 @@ def test_friction_on_the_link_side_uses_that_sub_joint():
 
 
 def test_load_switches_select_the_terms():
-    robot = single_rotor({"mu": 0.2, "preload": 0.5, "pin_radius": 0.05, "friction_arm": 0.03,
-                          "use_preload": False}, gravity=(0, 0, -9.81))
+    robot = single_rotor({"mu": 0.2, "pin_radius": 0.05, "friction_arm": 0.03, "use_preload": False},
+                         gravity=(0, 0, -9.81))
     d = robot.friction_dynamics(robot.neutral(), np.array([1.0]))
     assert d["load"][0] == pytest.approx(0.05 * 2.0 * 9.81, rel=1e-12)  # Rp N2 only: preload switched off
+    # a value its switch leaves unread is refused, like a key the law does not read
+    for extra, switch in (({"preload": 0.5}, "use_preload = false"),
+                          ({"bending_arm": 0.1, "use_bending_moment": False}, "use_bending_moment = false")):
+        with pytest.raises(flexspace.ModelError, match=switch):
+            single_rotor({"mu": 0.2, "pin_radius": 0.05, "friction_arm": 0.03, "use_preload": False, **extra})
+    with pytest.raises(flexspace.ModelError, match="bending_arm = 1e-300 m: N3"):
+        single_rotor({"mu": 0.2, "pin_radius": 0.05, "bending_arm": 1e-300})
     robot = single_rotor({"mu": 0.2, "preload": 0.5, "pin_radius": 0.05, "use_reaction_force": False},
                          gravity=(0, 0, -9.81))
     d = robot.friction_dynamics(robot.neutral(), np.array([1.0]))

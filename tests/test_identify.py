@@ -83,7 +83,8 @@ def test_records_from_csv_and_result_files(tmp_path):
     bad = {
         "deg.csv": (p2.read_text().replace("joint_angle.joint1 [rad]", "joint_angle.joint1 [deg]"), "unit \\[deg\\]"),
         "missing.csv": (p.read_text().replace("joint3.torque", "joint3.force"), "missing column.*joint3.torque"),
-        "nan.csv": (p.read_text().replace(repr(float(rows[3, 2])), "nan", 1), "not finite"),
+        "nan.csv": (p.read_text().replace(repr(float(rows[3, 2])), "nan", 1), "line 5: column 'joint2.angle': 'nan' "
+                    "is not a finite number"),
         "text.csv": (p.read_text().replace(repr(float(rows[2, 0])), "abc", 1), "line 4"),
         "time.csv": (p.read_text().replace(repr(float(rows[2, 0])), repr(float(rows[1, 0])), 1), "uniformly spaced"),
     }
@@ -186,3 +187,62 @@ def test_max_simulations_is_a_hard_cap(method):
         assert stopped == any("budget of" in n for n in res.notes) and (stopped or budget > 3)
     with pytest.raises(flexspace.ModelError, match=r"max_simulations = 3 is too few for 2 parameter\(s\): at least 4"):
         fit(data, record, PARAMS[:2], max_simulations=3, method=method)
+
+
+def test_csv_rows_must_match_the_header_and_unused_columns_are_not_read(tmp_path):
+    """Rows with a fourth field under a three-column header were read with the extra field dropped,
+    and a text column 'note' (not used) was refused as 'not 4 numbers' though extra columns are
+    documented as ignored (found by probing)."""
+    rows = ["0.0,0.0,1.0", "0.01,0.001,1.0", "0.02,0.004,1.0"]
+    p = tmp_path / "r.csv"
+    for head, body, line, fields in (("t,hub.angle,hub.torque", [r + ",999" for r in rows], 2, 4),
+                                     ("t,hub.angle,hub.torque", rows[:2] + ["0.02,0.004"], 4, 2)):
+        p.write_text(head + "\n" + "\n".join(body) + "\n")
+        with pytest.raises(flexspace.ModelError) as e:
+            load_record(p, ["hub"])
+        assert str(e.value) == f"{p}: line {line}: {fields} fields, the header has 3"
+    p.write_text("t,hub.angle,hub.torque,note\n" + "\n".join(r + f",take {k}" for k, r in enumerate(rows)) + "\n")
+    rec = load_record(p, ["hub"])
+    np.testing.assert_array_equal(rec.joint_angles[:, 0], [0.0, 0.001, 0.004])
+    np.testing.assert_array_equal(rec.drive_torques[:, 0], [1.0, 1.0, 1.0])
+    p.write_text("note,t,hub.angle,hub.torque\n" + "\n".join(f"x,{r}" for r in rows).replace("0.004", "4 mrad") + "\n")
+    with pytest.raises(flexspace.ModelError) as e:  # a column it uses: still numbers only
+        load_record(p, ["hub"])
+    assert str(e.value) == f"{p}: line 4: column 'hub.angle': '4 mrad' is not a finite number"
+
+
+@pytest.mark.parametrize("parameters,message", [
+    (["joints.joint1.stiffness", "joints.joint1.stiffness"], "fit: parameter 'joints.joint1.stiffness' is given twice"),
+    (["joints.*.stiffness", "joints.joint1.stiffness"],
+     "fit: parameters 'joints.*.stiffness' and 'joints.joint1.stiffness': 'joints.*.stiffness' already covers "
+     "'joints.joint1.stiffness' (its number would be scaled twice); give each key once"),
+    (["joints.joint1.stiffness+joints.joint1.stiffness"],
+     "fit: parameter 'joints.joint1.stiffness+joints.joint1.stiffness': the key 'joints.joint1.stiffness' is joined "
+     "to itself; give each key once"),
+    (["bodies.*.EIy+bodies.link1.EIy"],
+     "fit: parameter 'bodies.*.EIy+bodies.link1.EIy': 'bodies.*.EIy' already covers 'bodies.link1.EIy' (its number "
+     "would be scaled twice); give each key once"),
+    (["bodies.*.EIy", "bodies.*.EIz+bodies.*.EIy"],
+     "fit: parameters 'bodies.*.EIy' and 'bodies.*.EIz+bodies.*.EIy': both scale 'bodies.*.EIy'; give each key once"),
+    (["bodies.link1.modes_y"], "fit: parameter 'bodies.link1.modes_y' is an integer key (a count), which cannot be "
+                               "fitted as a factor"),
+    (["bodies.*.EIy+bodies.*.modes_z"], "fit: parameter 'bodies.*.EIy+bodies.*.modes_z': 'bodies.*.modes_z' is an "
+                                        "integer key (a count), which cannot be fitted as a factor"),
+])
+def test_a_key_twice_or_an_integer_key_is_refused_before_any_simulation(monkeypatch, parameters, message):
+    """A key given twice (or covered by a '*' of another) ran every simulation and then failed with
+    exit 3 (no standard error), or in a + group was silently used once; an integer key (a mode count)
+    failed in the schema, blaming the robot file (found by probing)."""
+    import flexspace.analysis.identify as identify
+
+    data = tomllib.loads(preset_path("paper").read_text())
+    t = np.arange(0.0, 0.02, 0.005)
+    record = Record(t, np.outer(t, np.ones(6)), np.ones((t.size, 6)), JOINTS)
+    monkeypatch.setattr(identify, "simulate", lambda *a, **k: pytest.fail("a simulation ran"))
+    with pytest.raises(flexspace.ModelError) as e:
+        fit(data, record, parameters)
+    assert str(e.value) == message
+    if len(set(parameters)) == len(parameters):  # simulate_record's factors, the same rule (a dict holds a key once)
+        with pytest.raises(flexspace.ModelError) as e:
+            simulate_record(data, record, dict.fromkeys(parameters, 1.0))
+        assert str(e.value) == message

@@ -142,3 +142,71 @@ def test_latin_hypercube_covers_every_stratum():
         x = np.array([d[key] for d in s])
         strata = np.floor((x - lo) / ((1.0 if key == "a" else 10.0) / 8)).astype(int)
         assert sorted(strata) == list(range(8))
+
+
+def test_a_directory_with_files_a_sweep_writes_but_no_sweep_json_is_refused(tmp_path, capsys):
+    """The user's own summary-max_deflection.png/pdf in -o (no sweep.json, index.csv or runs) were
+    overwritten by the sweep's summaries (found by probing); a sweep.json flexspace did not write was
+    taken for another sweep's and replaced with --overwrite. Now refused, nothing written."""
+    f = write(tmp_path, mu="[0.1]")
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in ("summary-max_deflection.png", "summary-max_deflection.pdf"):
+        (out / name).write_text("mine")
+    for extra in ([], ["--overwrite"]):
+        assert cli(["sweep", str(f), "-o", str(out), "--workers", "1", *extra]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err == (f"flexspace: error: {out}: holds summary-max_deflection.png, summary-max_deflection.pdf "
+                       "(files a sweep writes) of unknown origin: no sweep.json of a flexspace sweep says they are "
+                       "a sweep's; flexspace replaces or deletes only a sweep's own files (named in its sweep.json), "
+                       "so not these even with --overwrite: use another output directory, or remove them yourself")
+        mine = ["summary-max_deflection.pdf", "summary-max_deflection.png"]
+        assert sorted(p.name for p in out.iterdir()) == mine and all((out / p).read_text() == "mine" for p in mine)
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "sweep.json").write_text('{"my": "settings"}\n')
+    manifest = {"sweep": "tiny", "definition": "1"}
+    with pytest.raises(sweep.OutputError, match=r"holds sweep\.json \(files a sweep writes\) of unknown origin"):
+        sweep.claim_directory(other, manifest, resume=False, overwrite=True)
+    assert (other / "sweep.json").read_text() == '{"my": "settings"}\n'
+    (other / "sweep.json").unlink()  # an empty directory, or a user's file the sweep never writes: fine
+    (other / "notes.txt").write_text("mine")
+    sweep.claim_directory(other, manifest, resume=False, overwrite=False)
+    assert (other / "notes.txt").read_text() == "mine"
+
+
+@pytest.mark.parametrize("param,mode,message", [
+    ({"min": 100.0, "max": 1000.0, "n": 1}, "grid",
+     "parameters[0]: parameter 'k': n = 1 with min < max would run min (100.0) only and drop max (1000.0); n must "
+     "be at least 2 (or give values = [100.0])"),
+    ({"values": [400.0, 400.0]}, "grid",
+     "(top level): parameter 'k': the value 400.0 is given twice (its runs would repeat); give each value once"),
+    ({"values": [400, 500.0, 400.0]}, "random",
+     "(top level): parameter 'k': the value 400.0 is given twice (its runs would repeat); give each value once"),
+    ({"min": 100.0, "max": 100.0, "n": 3}, "grid",
+     "(top level): parameter 'k': min = max = 100.0 gives n = 3 equal values (the same run 3 times); give "
+     "values = [100.0]"),
+    ({"min": 100.0, "max": 100.0}, "grid",
+     "(top level): parameter 'k': min = max = 100.0 gives n = 5 equal values (the same run 5 times); give "
+     "values = [100.0]"),
+])
+def test_a_parameter_that_would_drop_a_value_or_repeat_a_run_is_refused(tmp_path, param, mode, message):
+    """n = 1 kept min and dropped max; values = [400, 400] and min = max with n = 3 ran identical runs
+    (found by probing)."""
+    f = tmp_path / "s.toml"
+    body = "".join(f"{k} = {v!r}\n" for k, v in param.items())
+    f.write_text(f'name = "w"\nscenario = "paper-4.2-friction"\nmode = "{mode}"\n[[parameters]]\nname = "k"\n'
+                 f'key = "joints.joint1.stiffness"\n{body}')
+    with pytest.raises(sweep.ModelError) as e:
+        sweep.load_sweep(f)
+    assert str(e.value) == f"{f}: {message}"
+
+
+def test_list_mode_refuses_a_repeated_run_not_a_repeated_value():
+    base = {"name": "l", "scenario": "s", "mode": "list"}
+    ok = sweep.SweepFile.model_validate({**base, "parameters": [{"key": "a", "values": [1.0, 1.0, 2.0]},
+                                                                {"key": "b", "values": [10.0, 20.0, 10.0]}]})
+    assert len(sweep.samples(ok)) == 3  # a value twice in one parameter, every run different
+    with pytest.raises(ValueError, match=r"mode 'list': run 3 \(a = 1, b = 10.0\) repeats run 1; give each run once"):
+        sweep.SweepFile.model_validate({**base, "parameters": [{"key": "a", "values": [1.0, 2.0, 1]},
+                                                               {"key": "b", "values": [10.0, 10.0, 10.0]}]})

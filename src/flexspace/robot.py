@@ -21,6 +21,7 @@ from flexspace.dynamics import system as _sys
 from flexspace.errors import ModelError, NumericalError
 from flexspace.model import Description, description_from_dict, load_description, preset_path
 from flexspace.model.compiled import FR_VISC, FREE, REVOLUTE, pack, workspace
+from flexspace.model.schema import MAX_MAGNITUDE
 
 
 _F8 = np.dtype(np.float64)
@@ -112,6 +113,8 @@ def check_vector(x, n: int, name: str, labels=None, quaternions=(), unit: bool =
     ``unit``: one that is not of unit length to 1e-6). The one check of every array argument."""
     if isinstance(x, (str, bytes)):
         raise ModelError(f"{name}: expected {n} numbers, got the text {str(x)[:60]!r}")
+    if x is None:
+        raise ModelError(f"{name}: expected {n} numbers, got None")
     _refuse_non_real(x, f"{n} real numbers", name)
     try:
         a = np.ascontiguousarray(x, dtype=float)
@@ -123,6 +126,10 @@ def check_vector(x, n: int, name: str, labels=None, quaternions=(), unit: bool =
         bad = np.flatnonzero(~np.isfinite(a))
         lab = f" ('{labels[bad[0]]}')" if labels is not None else ""
         raise ModelError(f"{name}[{bad[0]}]{lab}: must be a finite number, got {a[bad[0]]}")
+    if a.size and np.abs(a).max() > MAX_MAGNITUDE:  # as in the files: beyond it the dynamics lose precision
+        k = int(np.argmax(np.abs(a)))
+        lab = f" ('{labels[k]}')" if labels is not None else ""
+        raise ModelError(f"{name}[{k}]{lab}: {a[k]:g} is beyond {MAX_MAGNITUDE:g} in magnitude (SI units)")
     for s, body in quaternions:
         norm = math.sqrt(a[s] * a[s] + a[s + 1] * a[s + 1] + a[s + 2] * a[s + 2] + a[s + 3] * a[s + 3])
         if norm < 1e-9 or (unit and abs(norm - 1.0) > 1e-6):
@@ -148,6 +155,9 @@ class JointInfo:
     deflection_v: int
     stiffness: float
     damping: float
+
+
+SINGULAR_Z = 1e-13  # Z's smallest eigenvalue below this fraction of its largest: singular in double precision
 
 
 class Robot:
@@ -406,6 +416,21 @@ class Robot:
         _sys.body_terms(self.model, self._w, q, np.zeros(self.nv))
         _sys.mass_matrix_and_bias(self.model, self._w)
         return self._w.Z.copy()
+
+    def _refuse_singular(self, q, name: str = "q0") -> None:
+        """ModelError when ``Z`` (eq. 96) is singular at ``q``: some coordinates move no mass
+        independently (two joints about one axis through a massless body, a joint whose outboard
+        bodies have no mass or inertia about its axis), so no dynamics can be computed; names them."""
+        Z = self.mass_matrix(q)
+        lam, vec = np.linalg.eigh(Z)
+        if lam[0] > SINGULAR_Z * lam[-1]:
+            return
+        v0 = vec[:, 0]
+        labels = [self.v_labels[k] for k in np.flatnonzero(np.abs(v0) > 0.3 * np.abs(v0).max())]
+        raise ModelError(f"{name}: the mass matrix Z is singular here (smallest eigenvalue {lam[0]:.3g} against "
+                         f"{lam[-1]:.3g}): the coordinates {', '.join(labels)} do not move mass independently (e.g. "
+                         "two joints about the same axis through a massless body, or a joint with nothing of mass "
+                         "or inertia outboard); change the robot")
 
     def joint_spring_forces(self, q, v) -> np.ndarray:
         """``f_s``: spring/damper forces of the flexible joints on their deflection coordinates

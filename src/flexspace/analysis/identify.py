@@ -23,11 +23,15 @@ cannot tell apart.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
+from typing import get_args
 
 import numpy as np
+from pydantic import BaseModel
 
 from flexspace.errors import ModelError, NumericalError
+from flexspace.model import schema
 from flexspace.model.overrides import scale_values
 from flexspace.robot import robot_from_dict
 from flexspace.simulation.inputs import table
@@ -109,10 +113,41 @@ def _keys(parameter: str) -> list:
     return keys
 
 
+@functools.cache
+def _integer_keys() -> frozenset:
+    """The robot file's integer keys (mode counts): a count times a factor is no count."""
+    return frozenset(name for m in vars(schema).values() if isinstance(m, type) and issubclass(m, BaseModel)
+                     for name, f in m.model_fields.items() if int in (f.annotation, *get_args(f.annotation)))
+
+
+def check_parameters(parameters) -> None:
+    """Each parameter's keys well formed, none an integer key, and none named twice or covered by a
+    '*' of another (the number would be scaled by two factors, or a + group would keep one key)."""
+    keys = [(k, i, p) for i, p in enumerate(parameters) for k in _keys(p)]
+    for a, (ka, ia, pa) in enumerate(keys):
+        if ka.split(".")[-1] in _integer_keys():
+            raise ModelError(f"fit: parameter {pa!r}{'' if ka == pa else f': {ka!r}'} is an integer key (a count), "
+                             "which cannot be fitted as a factor")
+        for kb, ib, pb in keys[a + 1:]:
+            xa, xb = ka.split("."), kb.split(".")
+            if len(xa) != len(xb) or not all(x == y or "*" in (x, y) for x, y in zip(xa, xb)):
+                continue
+            where = f"parameter {pa!r}" if ia == ib else f"parameters {pa!r} and {pb!r}"
+            if ka != kb:
+                wild, named = (ka, kb) if "*" in xa else (kb, ka)
+                raise ModelError(f"fit: {where}: '{wild}' already covers '{named}' (its number would be scaled "
+                                 "twice); give each key once")
+            if ia == ib:
+                raise ModelError(f"fit: {where}: the key '{ka}' is joined to itself; give each key once")
+            raise ModelError(f"fit: parameter {pa!r} is given twice" if pa == pb else
+                             f"fit: {where}: both scale '{ka}'; give each key once")
+
+
 def simulate_record(data: dict, record: Record, factors: dict | None = None, friction: str | None = None,
                     dt: float = 5e-4, source: str = "<robot>", base_dir=None):
     """The robot ``data`` (factors applied: {parameter: factor}) run under the record's torques from its
     first angles at rest; returns (robot, result)."""
+    check_parameters(list(factors or {}))  # (a key twice would be dropped from this dict)
     scaled = {k: f for p, f in (factors or {}).items() for k in _keys(p)}
     robot = robot_from_dict(scale_values(data, scaled, source), source, base_dir)
     names = [j.name for j in robot.joints]
@@ -143,8 +178,7 @@ def fit(data: dict, record: Record, parameters, friction: str | None = None, dt:
     parameters = list(parameters)
     if not parameters:
         raise ModelError("fit: give at least one parameter")
-    for p in parameters:
-        _keys(p)
+    check_parameters(parameters)
     try:
         lo, hi = (float(b) for b in bounds)
     except (TypeError, ValueError):

@@ -321,9 +321,14 @@ class ModeSweep:
 MAX_SWEEP_POSES = 2000  # as the CLI's --sweep
 
 
-def mode_sweep(robot: Robot, joint: str, angles, count: int | None = None, q=None, joints: str = "locked") -> ModeSweep:
+def mode_sweep(robot: Robot, joint: str, angles, count: int | None = None, q=None, joints: str = "locked",
+               progress=None) -> ModeSweep:
     """The first ``count`` flexible modes (default: 8, or all the robot has if fewer) at every angle
-    (rad) of ``joint``'s motor-side coordinate, the other coordinates as in ``q`` (default zero)."""
+    (rad) of ``joint``'s motor-side coordinate, the other coordinates as in ``q`` (default zero).
+    ``progress``: a callable ``progress(poses_done, poses)`` called after each pose."""
+    if progress is not None and not callable(progress):
+        raise ModelError(f"mode_sweep: progress must be a callable progress(done, total) or None, not "
+                         f"{type(progress).__name__}")
     angles = np.asarray(angles, float).ravel()
     if angles.size == 0 or not np.all(np.isfinite(angles)):
         raise ModelError("mode_sweep: angles must be a non-empty list of finite numbers (rad)")
@@ -348,4 +353,6 @@ def mode_sweep(robot: Robot, joint: str, angles, count: int | None = None, q=Non
         F[a, :idx.size] = sm.frequency_hz[idx]
         D[a, :idx.size] = sm.damping_ratio[idx]
         dom.append([sm.dominant(k) for k in idx])
+        if progress is not None:
+            progress(a + 1, angles.size)
     return ModeSweep(joint, angles, F, D, dom, joints)

@@ -14,13 +14,18 @@ from pathlib import Path
 
 import numpy as np
 
+from flexspace.errors import ModelError
+from flexspace.model.schema import MAX_ANGLE_DEG as MAX_POSE_DEG  # ten turns
+
 
 class Progress:
     """A text progress bar on stderr for runs longer than a second."""
 
-    def __init__(self, name, stream=sys.stderr):
+    def __init__(self, name, stream=sys.stderr, counting: str | None = None):
+        """``counting``: what the bar counts (e.g. "poses"), instead of simulated seconds."""
         self.name, self.stream, self.t0, self.shown = name, stream, time.perf_counter(), False
         self.last = 0.0
+        self.counting = counting
 
     def __call__(self, t, t_end):
         now = time.perf_counter()
@@ -29,7 +34,8 @@ class Progress:
         self.last = now
         frac = min(1.0, t / t_end)
         bar = "#" * int(30 * frac)
-        self.stream.write(f"\r{self.name:<28} [{bar:<30}] {100 * frac:5.1f}%  t = {t:6.2f} s")
+        where = f"{int(t)} of {int(t_end)} {self.counting}" if self.counting else f"t = {t:6.2f} s"
+        self.stream.write(f"\r{self.name:<28} [{bar:<30}] {100 * frac:5.1f}%  {where}")
         self.shown = True
         if frac >= 1.0:
             self.stream.write("\n")
@@ -85,6 +91,13 @@ def cmd_run(args) -> int:
             raise atomic.OutputError(f"{p}: cannot write the result there: it is a directory")
         for q in [p] + ([p.with_suffix(".csv")] if args.csv else []):  # never over what the scenario reads
             atomic.not_an_input(q, inputs, f"{sc.source}: the output")
+        if p.exists() and not results.is_result_file(p):  # a rerun replaces its own result, nothing else
+            raise atomic.OutputError(f"{p}: exists and is not a flexspace result; it is not replaced (move it "
+                                     "or choose another -o)")
+        csv = p.with_suffix(".csv")
+        if args.csv and csv.exists() and not results.is_result_csv(csv):
+            raise atomic.OutputError(f"{csv}: exists and is not a flexspace result CSV; it is not replaced (move "
+                                     "it or choose another -o)")
     for v in variants:  # every variant's robot, initial state and inputs checked before any run starts
         scenario.prepare(sc, v)
     code = 0
@@ -234,6 +247,7 @@ def cmd_check(args) -> int:
                              f"{', '.join(packaged_scenarios())}; or a preset robot: paper)") from None
     if is_urdf(p) or args.overlay is not None:
         r = _quiet_load(p, args.overlay)
+        r._refuse_singular(r.neutral(), f"{p}: at the neutral pose")
         print(f"{p}: ok (URDF robot '{r.description.spec.name}', {len(r.bodies)} bodies, nv = {r.nv})")
         return 0
     given = [f"--{k}" for k in CONVERGENCE_OPTIONS if getattr(args, k) is not None]
@@ -256,6 +270,7 @@ def cmd_check(args) -> int:
                          f"with its URDF: flexspace check ROBOT.urdf --overlay {p}")
     if "bodies" in data or "joints" in data:
         r = load_robot(p)
+        r._refuse_singular(r.neutral(), f"{p}: at the neutral pose")
         print(f"{p}: ok (robot '{r.description.spec.name}', {len(r.bodies)} bodies, nv = {r.nv})")
         if args.convergence:
             return _convergence(p, data, args)
@@ -319,7 +334,6 @@ def _convergence(path: Path, data: dict, args) -> int:
     return 0
 
 
-MAX_POSE_DEG = 3600.0  # ten turns: a larger pose angle is a typo (and loses sin/cos precision), not a pose
 
 
 def _degrees_list(text: str, what: str) -> dict:
@@ -403,7 +417,11 @@ def cmd_modes(args) -> int:
     written = [out / "modes.md", out / "modes.csv"]
     if sweep:
         joint, angles = sweep
-        ms = mode_sweep(robot, joint, angles, count=args.count, q=q, joints=args.joints)
+        bar = Progress(f"modes --sweep {joint}", counting="poses")
+        try:
+            ms = mode_sweep(robot, joint, angles, count=args.count, q=q, joints=args.joints, progress=bar)
+        finally:
+            bar.finish()
         name = atomic.safe_name(f"modes-{joint}", "--sweep")
         atomic.write_text(out / f"{name}.md", f"# Modes as {joint} moves\n\n{ms.table()}\n")
         head = f"{joint}_deg," + ",".join(f"f{k + 1}_hz" for k in range(args.count))
@@ -426,8 +444,8 @@ def cmd_linearize(args) -> int:
     at = _degrees_list(args.at, "--at")
     inputs = "drives" if args.inputs == ["drives"] else args.inputs
     for name, x in (("--fmin", args.fmin), ("--fmax", args.fmax)):
-        if not (np.isfinite(x) and x > 0):
-            raise ValueError(f"{name}: must be a positive frequency (Hz), got {x}")
+        if not (np.isfinite(x) and 1e-6 <= x <= 1e9):  # beyond, the figure's axes overflow
+            raise ValueError(f"{name}: must be a frequency from 1e-6 to 1e9 Hz, got {x:g}")
     if args.fmax <= args.fmin:
         raise ValueError(f"--fmax ({args.fmax} Hz) must be above --fmin ({args.fmin} Hz)")
     out = atomic.writable_dir(args.output)
@@ -473,7 +491,7 @@ def cmd_linearize(args) -> int:
 def cmd_fit(args) -> int:
     """``flexspace fit ROBOT RECORD --param KEY ...``: identification by least squares over
     simulations (docs/identification.md)."""
-    from flexspace.analysis.identify import fit
+    from flexspace.analysis.identify import check_parameters, fit
     from flexspace.io import atomic, plots
     from flexspace.io.records import load_record
     from flexspace.model import preset_path, read_toml
@@ -489,6 +507,7 @@ def cmd_fit(args) -> int:
     record = load_record(args.record, [j.name for j in robot.joints])
     if not args.param:
         raise ValueError("fit: give at least one --param KEY (e.g. --param joints.*.friction.mu)")
+    check_parameters(args.param)  # before -o is made: a refused --param leaves nothing behind
     out = atomic.writable_dir(args.output)
     res = fit(data, record, args.param, friction=args.friction, dt=args.dt, source=str(path),
               bounds=(args.bounds[0], args.bounds[1]), max_simulations=args.max_simulations, base_dir=path.parent,

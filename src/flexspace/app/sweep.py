@@ -55,6 +55,9 @@ class Parameter(Strict):
             raise ValueError(f"parameter '{self.label}': give 'values' or 'min'/'max' (and 'n'), not both")
         if self.min is not None and self.max is not None and self.min > self.max:
             raise ValueError(f"parameter '{self.label}': min ({self.min}) must not exceed max ({self.max})")
+        if self.n == 1 and self.min is not None and self.max is not None and self.min < self.max:
+            raise ValueError(f"parameter '{self.label}': n = 1 with min < max would run min ({self.min}) only and "
+                             f"drop max ({self.max}); n must be at least 2 (or give values = [{self.min}])")
         for v in self.values or []:
             if isinstance(v, float) and not np.isfinite(v):
                 raise ValueError(f"parameter '{self.label}': values must be finite numbers (got {v})")
@@ -67,6 +70,29 @@ class Parameter(Strict):
     @property
     def keys(self) -> list[str]:
         return [self.key] if isinstance(self.key, str) else list(self.key)
+
+    def axis(self) -> list:
+        """The parameter's values on a grid: ``values``, or ``n`` (default 5) points from min to max."""
+        if self.values is not None:
+            return self.values
+        return [float(x) for x in np.linspace(self.min, self.max, self.n or 5)]  # (floats: they print as written)
+
+
+def _same(value):
+    """A sweep value as a key of equal runs: 400 and 400.0 are one value, true and 1 are not."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    return json.dumps(value, sort_keys=True, default=str)
+
+
+def _repeat(values) -> int | None:
+    """The index of the first value that repeats an earlier one, or None."""
+    seen = set()
+    for k, v in enumerate(values):
+        if _same(v) in seen:
+            return k
+        seen.add(_same(v))
+    return None
 
 
 class SweepFile(Strict):
@@ -89,6 +115,22 @@ class SweepFile(Strict):
             lens = {len(p.values or []) for p in self.parameters}
             if len(lens) != 1 or 0 in lens:
                 raise ValueError("mode 'list' needs the same number of 'values' for every parameter")
+            rows = [json.dumps([_same(v) for v in row]) for row in zip(*[p.values for p in self.parameters])]
+            k = _repeat(rows)
+            if k is not None:  # the same run twice: the index and the summaries would hold it twice
+                run = ", ".join(f"{p.label} = {p.values[k]!r}" for p in self.parameters)
+                raise ValueError(f"mode 'list': run {k + 1} ({run}) repeats run {rows.index(rows[k]) + 1}; "
+                                 "give each run once")
+        else:  # a grid runs every value (a repeat is a repeated run); random and lhs would draw it twice as often
+            for p in self.parameters:
+                if self.mode == "grid" and p.values is None and p.min == p.max and (p.n or 5) > 1:
+                    raise ValueError(f"parameter '{p.label}': min = max = {p.min} gives n = {p.n or 5} equal "
+                                     f"values (the same run {p.n or 5} times); give values = [{p.min}]")
+                vals = p.axis() if self.mode == "grid" else p.values or []
+                k = _repeat(vals)
+                if k is not None:
+                    raise ValueError(f"parameter '{p.label}': the value {vals[k]!r} is given twice (its runs would "
+                                     "repeat); give each value once")
         if self.mode == "grid":
             n = int(np.prod([len(p.values) if p.values is not None else (p.n or 5) for p in self.parameters],
                             dtype=float))
@@ -155,7 +197,7 @@ def samples(sw: SweepFile) -> list[dict]:
     """The parameter sets of the sweep, in a fixed order (their index is the run id)."""
     ps = sw.parameters
     if sw.mode == "grid":
-        axes = [p.values if p.values is not None else list(np.linspace(p.min, p.max, p.n or 5)) for p in ps]
+        axes = [p.axis() for p in ps]
         return [dict(zip([p.label for p in ps], combo)) for combo in itertools.product(*axes)]
     if sw.mode == "list":
         return [dict(zip([p.label for p in ps], combo)) for combo in zip(*[p.values for p in ps])]
@@ -347,9 +389,10 @@ def _definition(sw: SweepFile, sc) -> dict:
 
 def claim_directory(out: Path, manifest: dict, resume: bool, overwrite: bool) -> None:
     """Make ``out`` this sweep's directory (``sweep.json`` names the sweep and a hash of its
-    definition). Refused (OutputError) if it holds another sweep, a different definition of this
-    one, or sweep files of unknown origin, unless ``overwrite`` (which removes them); refused for
-    this sweep's own results unless ``resume`` or ``overwrite``."""
+    definition). Refused (OutputError) if it holds another sweep or a different definition of this
+    one, unless ``overwrite`` (which removes them); refused for this sweep's own results unless
+    ``resume`` or ``overwrite``; always refused if it holds a file a sweep writes (sweep.json,
+    index.csv, runs/*.nc, summary-METRIC.png/pdf) without a sweep.json that flexspace wrote."""
     out = Path(out)
     atomic.writable_dir(out)
     mpath = out / "sweep.json"
@@ -358,11 +401,19 @@ def claim_directory(out: Path, manifest: dict, resume: bool, overwrite: bool) ->
         try:
             old = json.loads(mpath.read_text())
         except (OSError, ValueError):
-            old = {"sweep": "?", "definition": "unreadable"}
+            old = None
+        if not (isinstance(old, dict) and set(old) == {"sweep", "definition"}):
+            old = None  # not a manifest flexspace wrote: the user's own file, never replaced
     atomic.remove_partial(out / "runs")  # what writers of an earlier, killed sweep left half-written
     has_files = (out / "index.csv").exists() or any((out / "runs").glob("*.nc"))
-    if old is None and has_files:
-        problem = "holds sweep files (index.csv, runs/) of unknown origin (no sweep.json)"
+    # every file a sweep writes here: without a sweep.json of ours, any of them may be the user's own
+    ours = [out / "sweep.json", out / "index.csv", *sorted((out / "runs").glob("*.nc")),
+            *(out / f"summary-{m}{ext}" for m in METRICS for ext in (".png", ".pdf"))]
+    found = [str(f.relative_to(out)) for f in ours if f.exists()]
+    if old is None and found:
+        listed = ", ".join(found[:3]) + (f" and {len(found) - 3} more" if len(found) > 3 else "")
+        problem = (f"holds {listed} (files a sweep writes) of unknown origin: no sweep.json of a flexspace "
+                   "sweep says they are a sweep's")
     elif old is not None and old != manifest:
         problem = (f"holds sweep '{old.get('sweep')}'" if old.get("sweep") != manifest["sweep"]
                    else f"holds sweep '{manifest['sweep']}' with a different definition (parameters, scenario)")
@@ -370,12 +421,12 @@ def claim_directory(out: Path, manifest: dict, resume: bool, overwrite: bool) ->
         problem = f"already holds the results of sweep '{manifest['sweep']}' (--resume continues it)"
     else:
         problem = ""
+    if problem and old is None:  # no sweep.json: the files may be the user's own, never replaced or deleted
+        raise OutputError(f"{out}: {problem}; flexspace replaces or deletes only a sweep's own files (named in "
+                          "its sweep.json), so not these even with --overwrite: use another output directory, or "
+                          "remove them yourself")
     if problem and not overwrite:
         raise OutputError(f"{out}: {problem}; use another output directory, or --overwrite to replace it")
-    if problem and old is None:  # no sweep.json: the files may be the user's own, never deleted
-        raise OutputError(f"{out}: {problem}; flexspace deletes only a sweep's own files (named in its "
-                          "sweep.json), so not these even with --overwrite: use another output directory, or "
-                          "remove them yourself")
     if problem:  # overwrite: the old sweep's files go, so the directory stays consistent
         (out / "index.csv").unlink(missing_ok=True)
         for f in (out / "runs").glob("run[0-9][0-9][0-9][0-9].nc"):

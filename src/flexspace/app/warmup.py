@@ -97,6 +97,13 @@ def _batch_calls():
     r.forward_dynamics_batch(Q, V, friction="implicit")
 
 
+def _linearize():
+    from flexspace.analysis.linearize import linearize
+    from flexspace.robot import preset
+
+    linearize(preset("paper"))
+
+
 # name -> (what it compiles, the job)
 JOBS = {
     "simulate": ("the RK4 loop without and with the friction loop (simulate)", _simulate),
@@ -109,6 +116,7 @@ JOBS = {
     "robot": ("the Robot calls (forward, friction, inverse dynamics, Z, diagnostics)", _robot_calls),
     "batch": ("the batched forward dynamics on Numba's threads (forward_dynamics_batch; the analyses use it)",
               _batch_calls),
+    "linearize": ("the complex-step inverse dynamics of the linear models (linearize)", _linearize),
 }
 
 

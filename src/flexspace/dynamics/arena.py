@@ -35,17 +35,21 @@ WRENCH_COLUMN = 7
 N_SOLVE_OUTPUTS = WRENCH_COLUMN + 6
 
 
+MAX_INPUT = 1e15  # model/schema.py MAX_MAGNITUDE: beyond it (or NaN, inf) an input is refused
+
+
 @njit(cache=True, inline="always")
 def _finite(x):
     for r in range(x.size):
-        if not np.isfinite(x[r]):
+        if not abs(x[r]) <= MAX_INPUT:  # also False for NaN
             return False
     return True
 
 
 @njit(cache=True, inline="always")
 def _inputs_finite(m, q, v, u):
-    """False when q, v or u holds a NaN or inf, or a base quaternion is (nearly) zero."""
+    """False when q, v or u holds a NaN, inf or a number beyond MAX_INPUT, or a base quaternion is
+    (nearly) zero."""
     if not (_finite(q) and _finite(v) and _finite(u)):
         return False
     for i in range(m.parent.size):

@@ -109,12 +109,17 @@ def write_text(path, text: str) -> Path:
 _SAFE = re.compile(r"^[^/\\\x00-\x1f]+$")
 
 
+NAME_BYTES = 100
+
+
 def safe_name(name: str, what: str) -> str:
     """``name`` if it can be one file name component (no separators, not '.'/'..', no leading dot,
-    no control characters), else OutputError naming ``what``."""
-    if not isinstance(name, str) or not name or not _SAFE.match(name) or name.startswith(".") or len(name) > 200:
+    no control characters, at most NAME_BYTES bytes in UTF-8: two names, their joins and a suffix such as
+    '-interrupted.nc' stay within the 255 bytes of a file name), else OutputError naming ``what``."""
+    if (not isinstance(name, str) or not name or not _SAFE.match(name) or name.startswith(".")
+            or len(name.encode("utf-8", "surrogatepass")) > NAME_BYTES):
         raise OutputError(f"{what}: {name!r} cannot be part of a file name (no '/', '\\\\', leading '.', "
-                          "control characters; at most 200 characters)")
+                          f"control characters; at most {NAME_BYTES} bytes in UTF-8)")
     return name
 
 

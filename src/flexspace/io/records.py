@@ -1,7 +1,8 @@
 """Measured records for identification (analysis/identify.py): a flexspace result file, or a CSV of
 times, joint angles and drive torques.
 
-CSV: a header row, then one row per sample, comma separated. Columns (any order, extra ones ignored):
+CSV: a header row, then one row per sample, comma separated, each row with as many fields as the
+header. Columns (any order; columns the record does not use are not read, so they may hold text):
 ``t`` or ``time`` (s); per joint ``<joint>.angle`` or ``joint_angle.<joint>`` (rad) and
 ``<joint>.torque`` or ``drive_torque.<joint>`` (N m). A unit in brackets may follow a name
 (``time [s]``, ``joint_angle.joint1 [rad]``: the CSV that ``flexspace run --csv`` writes is a
@@ -85,20 +86,26 @@ def load_record(path, joints: list) -> Record:
     need = [(k, j) for j in joints for k in ("angle", "torque") if (k, j) not in cols]
     if need:
         raise ModelError(f"{path}: missing column(s) " + ", ".join(f"{j}.{k}" for k, j in need))
-    try:
-        data = np.array([[float(r[c]) for c in range(len(rows[0]))] for r in rows[1:] if r], float)
-    except (ValueError, IndexError):
-        bad = next(k for k, r in enumerate(rows[1:], 2) if r and (len(r) != len(rows[0]) or not _numbers(r)))
-        raise ModelError(f"{path}: line {bad}: not {len(rows[0])} numbers") from None
-    t = data[:, cols[("time", None)]]
-    th = data[:, [cols[("angle", j)] for j in joints]]
-    tau = data[:, [cols[("torque", j)] for j in joints]]
-    return Record(t, th, tau, list(joints), str(path))
+    # only the columns the record uses are read (the others may hold text, a note say), but
+    # every row has the header's fields: a field more or less shifts or drops values without a word
+    used = [cols[("time", None)]] + [cols[(k, j)] for k in ("angle", "torque") for j in joints]
+    data = []
+    for line, r in enumerate(rows[1:], 2):
+        if not r:  # a blank line
+            continue
+        if len(r) != len(rows[0]):
+            raise ModelError(f"{path}: line {line}: {len(r)} fields, the header has {len(rows[0])}")
+        bad = next((c for c in used if not _number(r[c])), None)
+        if bad is not None:
+            raise ModelError(f"{path}: line {line}: column '{rows[0][bad]}': {r[bad][:40]!r} is not a finite number")
+        data.append([float(r[c]) for c in used])
+    data = np.array(data, float).reshape(-1, len(used))
+    n = len(joints)
+    return Record(data[:, 0], data[:, 1:1 + n], data[:, 1 + n:], list(joints), str(path))
 
 
-def _numbers(row) -> bool:
+def _number(text) -> bool:
     try:
-        [float(x) for x in row]
+        return bool(np.isfinite(float(text)))
     except ValueError:
         return False
-    return True

@@ -125,7 +125,30 @@ def load_result(path):
     missing = [k for k in REQUIRED if k not in ds.variables] + [c for c in ("time",) if c not in ds.coords]
     if missing or "flexspace_version" not in ds.attrs:
         raise ModelError(f"{path}: not a flexspace result file (missing {', '.join(missing) or 'flexspace_version'})")
+    for k in ("time",) + REQUIRED:  # flexspace writes finite samples only (a failed run stops before)
+        bad = np.argwhere(~np.isfinite(np.asarray(ds[k].values, float)))
+        if bad.size:
+            raise ModelError(f"{path}: {k}{[int(i) for i in bad[0]]}: not a finite number (a result file is an input too)")
     return ds
+
+
+def is_result_file(path) -> bool:
+    """Whether the existing file ``path`` is a flexspace result (a rerun may replace it; anything
+    else at that path is the user's and is not replaced)."""
+    try:
+        with _xr().open_dataset(path, engine="scipy") as ds:
+            return "flexspace_version" in ds.attrs
+    except Exception:  # not NetCDF-3 at all
+        return False
+
+
+def is_result_csv(path) -> bool:
+    """Whether the existing file ``path`` starts as :func:`to_csv` writes (its first column)."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            return f.readline().startswith("time [s],")
+    except (OSError, UnicodeDecodeError):
+        return False
 
 
 def to_csv(ds, path) -> Path:

@@ -25,7 +25,7 @@ from flexspace.simulation.integrate import _METHODS_ADAPTIVE, SineInput
 from flexspace.model import ModelError, format_validation_error, preset_path, read_toml, refuse_other_kind
 from flexspace.model.overrides import apply_overrides, rigid_joints  # noqa: F401 (their home before 0.2)
 from flexspace.model.compiled import FREE, REVOLUTE
-from flexspace.model.schema import MAX_MAGNITUDE, Strict
+from flexspace.model.schema import MAX_ANGLE_DEG, MAX_MAGNITUDE, AngleDeg, Strict
 from flexspace.robot import Robot, check_vector, is_urdf, robot_from_dict
 
 
@@ -58,8 +58,9 @@ class Integrator(_Strict):
 class TrajectorySpec(_Strict):
     kind: Literal["quintic", "septic", "cubic", "trapezoidal"] = "quintic"
     duration: float = Field(gt=0, description="t_e, s")
-    targets: list[float] | None = Field(None, description="joint targets, rad")
-    targets_deg: list[float] | None = None
+    targets: list[Annotated[float, Field(ge=-np.radians(MAX_ANGLE_DEG), le=np.radians(MAX_ANGLE_DEG))]] | None = \
+        Field(None, description="joint targets, rad (at most ten turns)")
+    targets_deg: list[AngleDeg] | None = None
 
     @model_validator(mode="after")
     def _one(self):
@@ -137,11 +138,12 @@ class MotionSpec(_Strict):
 
     @model_validator(mode="after")
     def _complete(self):
-        need = {"ramp": ("rate", "t_ramp"), "quintic": ("goal", "duration"), "table": ("table",)}[self.type]
-        unused = sorted(self.model_fields_set - set(need) - {"coordinate", "type", "start"})
+        need = {"ramp": ("rate", "t_ramp", "start"), "quintic": ("goal", "duration", "start"),
+                "table": ("table",)}[self.type]  # a table starts where its first row says
+        unused = sorted(self.model_fields_set - set(need) - {"coordinate", "type"})
         if unused:
             raise ValueError(f"'{unused[0]}' is not used by a motion of type '{self.type}' (it reads: "
-                             f"{', '.join(need)}, start); remove it or change 'type'")
+                             f"{', '.join(need)}); remove it or change 'type'")
         missing = [k for k in need if getattr(self, k) is None]
         if missing:
             raise ValueError(f"a motion of type '{self.type}' needs {', '.join(missing)}")
@@ -376,6 +378,9 @@ def initial_state(robot: Robot, init: Initial, source: str):
                 raise ModelError(f"{source}: initial.{what}.'{key}': '{lab}' is not an angle"
                                  f"{' or an angular rate' if what == 'v' else ''} (a length, a modal coordinate "
                                  "or a quaternion part): give it without _deg, in SI units")
+            if what == "q" and labels.index(lab) in angles["q"] and not abs(val * scale) <= np.radians(MAX_ANGLE_DEG):
+                raise ModelError(f"{source}: initial.q.'{key}': {val:g} {'degrees' if scale != 1.0 else 'rad'} is "
+                                 f"more than {MAX_ANGLE_DEG:g} degrees (ten turns): a typo, not a pose")
             if lab in given:
                 raise ModelError(f"{source}: initial.{what}.'{key}': coordinate '{lab}' is also given as "
                                  f"'{given[lab]}'; give it once")
@@ -388,7 +393,7 @@ def initial_state(robot: Robot, init: Initial, source: str):
     return q, v
 
 
-def _inputs(robot: Robot, inp: Inputs, ctrl: ControllerSpec | None, q0, source: str, base_dir):
+def _inputs(robot: Robot, inp: Inputs, ctrl: ControllerSpec | None, q0, source: str, base_dir, duration=None):
     """The simulate() input and, for a controller, the controller and its trajectory."""
     nj = len(robot.joints)
     B = robot.joint_actuation()
@@ -415,7 +420,7 @@ def _inputs(robot: Robot, inp: Inputs, ctrl: ControllerSpec | None, q0, source: 
         path = Path(inp.table)
         if not path.is_absolute() and base_dir is not None:
             path = base_dir / path
-        tab = read_table(path, nj, f"{source}: inputs.table")
+        tab = read_table(path, nj, f"{source}: inputs.table", duration)
         from flexspace.simulation import inputs as time_tables
 
         # evaluated at every stage (a held callable would be first order); ends held as before
@@ -457,44 +462,68 @@ def _inputs(robot: Robot, inp: Inputs, ctrl: ControllerSpec | None, q0, source: 
     return None, None, None
 
 
-def read_table(path: Path, nj: int, where: str) -> np.ndarray:
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+        return True
+    except ValueError:
+        return False
+
+
+def read_table(path: Path, nj: int, where: str, duration: float | None = None) -> np.ndarray:
     """A torque table: rows ``t, tau_1 .. tau_nj``; finite numbers, at least two rows, times strictly
-    increasing; ModelError naming the file and the row otherwise."""
+    increasing and, with ``duration``, overlapping the run ``[0, duration]``; ModelError naming the
+    file and the line otherwise."""
     if path.is_dir():
         raise ModelError(f"{where}: '{path}' is a directory, not a CSV file")
     if not path.is_file():
         raise ModelError(f"{where}: file '{path}' not found")
-    import warnings
-
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # "input contained no data": reported below
-            try:
-                tab = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
-            except ValueError:  # a header line (t, joint names) before the numbers
-                tab = np.loadtxt(path, delimiter=",", comments="#", ndmin=2, skiprows=1)
-    except (ValueError, UnicodeDecodeError) as err:
-        raise ModelError(f"{where}: '{path}' is not a CSV of numbers ({str(err).splitlines()[0][:100]})") from None
+        text = path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError:
+        raise ModelError(f"{where}: '{path}' is not a text (UTF-8) CSV file") from None
     except OSError as err:
         raise ModelError(f"{where}: '{path}' cannot be read ({err.strerror or err})") from None
-    if tab.size == 0:
-        raise ModelError(f"{where}: '{path}' has no rows of numbers (t, then {nj} joint torques per row)")
-    if tab.ndim != 2 or tab.shape[1] != nj + 1:
-        raise ModelError(f"{where}: '{path}' needs columns t, then {nj} joint torques (got {tab.shape[-1]} columns)")
+    want = f"t, then {nj} joint torque{'s' if nj != 1 else ''}"
+    rows, lines = [], []  # the numbers, and each row's line in the file (1-based, as an editor shows)
+    for n, line in enumerate(text.splitlines(), 1):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        fields = [f.strip() for f in line.split(",")]
+        if len(fields) != nj + 1:
+            raise ModelError(f"{where}: '{path}' line {n}: {len(fields)} comma-separated fields, expected {nj + 1} "
+                             f"({want})")
+        try:
+            rows.append([float(f) for f in fields])
+        except ValueError:
+            if not rows and not lines:  # a header line (t, joint names) before the numbers
+                lines.append(None)
+                continue
+            col = next(k for k, f in enumerate(fields) if not _is_number(f))
+            raise ModelError(f"{where}: '{path}' line {n}, column {col + 1}: {fields[col][:40]!r} is not a number") from None
+        lines.append(n)
+    lines = [n for n in lines if n is not None]
+    if not rows:
+        raise ModelError(f"{where}: '{path}' has no rows of numbers ({want} per row)")
+    tab = np.array(rows)
     if tab.shape[0] < 2:
         raise ModelError(f"{where}: '{path}' needs at least two rows (times) to interpolate")
     bad = np.argwhere(~np.isfinite(tab))
     if bad.size:
-        raise ModelError(f"{where}: '{path}' row {bad[0][0] + 1}, column {bad[0][1] + 1}: not a finite number")
+        raise ModelError(f"{where}: '{path}' line {lines[bad[0][0]]}, column {bad[0][1] + 1}: not a finite number")
     big = np.argwhere(np.abs(tab) > MAX_MAGNITUDE)
     if big.size:
         r, c = big[0]
-        raise ModelError(f"{where}: '{path}' row {r + 1}, column {c + 1}: {tab[r, c]:g} is beyond the magnitude "
+        raise ModelError(f"{where}: '{path}' line {lines[r]}, column {c + 1}: {tab[r, c]:g} is beyond the magnitude "
                          f"flexspace computes reliably ({MAX_MAGNITUDE:g}, SI units)")
     dec = np.flatnonzero(np.diff(tab[:, 0]) <= 0)
     if dec.size:
-        raise ModelError(f"{where}: '{path}' row {dec[0] + 2}: times must increase strictly "
+        raise ModelError(f"{where}: '{path}' line {lines[dec[0] + 1]}: times must increase strictly "
                          f"({tab[dec[0] + 1, 0]:g} after {tab[dec[0], 0]:g})")
+    if duration is not None and (tab[0, 0] >= duration or tab[-1, 0] <= 0.0):  # it would act as one constant
+        raise ModelError(f"{where}: '{path}' times {tab[0, 0]:g} to {tab[-1, 0]:g} s do not overlap the run "
+                         f"(0 to {duration:g} s); times are in seconds")
     return tab
 
 
@@ -507,6 +536,11 @@ def prepare(sc: Scenario, variant: Variant | None = None):
     if variant is not None:
         data = apply_overrides(data, variant.overrides, f"{sc.source}: variants '{variant.name}'")
         if variant.joints == "rigid":
+            dropped = [k for k in variant.overrides if k.startswith("joints.")
+                       and k.rsplit(".", 1)[-1] in ("stiffness", "damping", "flexible")]
+            if dropped:  # rigid_joints would remove them without a word
+                raise ModelError(f"{sc.source}: variants '{variant.name}'.overrides: '{dropped[0]}' is not used with "
+                                 "joints = 'rigid' (every joint is made rigid); remove one or the other")
             data = rigid_joints(data)
         friction = variant.friction or friction
         ctrl = variant.controller
@@ -516,11 +550,16 @@ def prepare(sc: Scenario, variant: Variant | None = None):
            f" with the rigid joints of variant '{variant.name}'") if by_variant else " after overrides"
     robot = robot_from_dict(data, f"{sc.source} (robot '{sc.spec.robot}'{how if changed else ''})",
                            base_dir=robot_path.parent)
+    if friction in ("implicit", "lagged") and robot.model.fr_body.size == 0:
+        key = f"variants '{variant.name}'.friction" if variant is not None and variant.friction else "integrator.friction"
+        raise ModelError(f"{sc.source}: {key} = '{friction}': the robot has no friction joints (no joint has a "
+                         "friction table); leave it out or use 'off'")
     try:
         q0, v0 = initial_state(robot, sc.spec.initial, sc.source)
-        inputs, ctl, tr = _inputs(robot, sc.spec.inputs, ctrl, q0, sc.source, sc.base_dir)
-        if sc.spec.motion:
-            motion_paths(robot, sc.spec.motion, sc.source, sc.base_dir)  # checked before any run starts
+        inputs, ctl, tr = _inputs(robot, sc.spec.inputs, ctrl, q0, sc.source, sc.base_dir, sc.spec.duration)
+        if sc.spec.motion:  # checked before any run starts
+            motion_paths(robot, sc.spec.motion, sc.source, sc.base_dir, sc.spec.duration)
+            _no_initial_on_paths(robot, sc.spec.motion, sc.spec.initial, sc.source)
     except ModelError as err:
         if variant is None or not (variant.overrides or variant.joints != "as_is" or variant.controller):
             raise
@@ -552,7 +591,23 @@ def run_variant(sc: Scenario, variant: Variant | None = None, progress=None) -> 
     return Run(sc, variant.name if variant else "main", robot, data, res, wall, ctl, tr)
 
 
-def motion_paths(robot: Robot, specs: list[MotionSpec], source: str, base_dir) -> dict:
+def _no_initial_on_paths(robot: Robot, specs: list[MotionSpec], init: Initial, source: str) -> None:
+    """ModelError for an initial value of a prescribed coordinate: its path sets it (it would be
+    replaced without a word)."""
+    from flexspace.simulation.driver import _q_of_v
+
+    q_of_v = _q_of_v(robot)
+    for k, m in enumerate(specs):
+        j = robot.v_labels.index(m.coordinate)
+        qlab = robot.q_labels[q_of_v[j]]
+        for what, given, lab in (("q", init.q, qlab), ("v", init.v, m.coordinate)):
+            for key in (lab, f"{lab}_deg"):
+                if key in given:
+                    raise ModelError(f"{source}: initial.{what}.'{key}': '{m.coordinate}' follows motion[{k}], "
+                                     f"whose path gives its value and rate at t = 0; leave it out of initial")
+
+
+def motion_paths(robot: Robot, specs: list[MotionSpec], source: str, base_dir, duration=None) -> dict:
     """``{v label: path}`` for simulate(motion=...) from the scenario's [[motion]] tables."""
     out = {}
     for k, m in enumerate(specs):
@@ -570,7 +625,7 @@ def motion_paths(robot: Robot, specs: list[MotionSpec], source: str, base_dir) -
             path = Path(m.table)
             if not path.is_absolute() and base_dir is not None:
                 path = base_dir / path
-            tab = read_table(path, 1, f"{where}.table")
+            tab = read_table(path, 1, f"{where}.table", duration)
             sp = CubicSpline(tab[:, 0], tab[:, 1], bc_type="natural")
 
             def f(t, sp=sp, t0=tab[0, 0], t1=tab[-1, 0]):

@@ -245,6 +245,10 @@ def view(result, out=None, scale: float = 1.0, max_fps: float = MAX_FPS) -> Path
     from flexspace.io.atomic import not_an_input
     from flexspace.io.results import load_result
 
+    for name, x, top in (("scale", scale, 1e6), ("max_fps", max_fps, 1000.0)):  # the CLI's --scale, --fps
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not (0 < x <= top or (name == "scale" and x == 0)):
+            raise ModelError(f"view: {name} must be a number in {'[0' if name == 'scale' else '(0'}, {top:g}], "
+                             f"not {x!r}")
     result = Path(result)
     out = result.with_suffix(".html") if out is None else Path(out)
     if out.suffix.lower() not in (".html", ".htm") and not out.is_dir():  # a directory: write_page says so

@@ -113,6 +113,13 @@ class PhysicalBody:
         return Marker(np.asarray(at, float), zero, zero.copy())
 
 
+
+SYMMETRY_TOL = 1e-9  # relative: a modal K or C exported in double precision is symmetric far below this
+
+
+def _symmetric(A) -> bool:
+    return bool(np.abs(A - A.T).max(initial=0.0) <= SYMMETRY_TOL * np.abs(A).max(initial=0.0))
+
 def beam_slopes(body: PhysicalBody, x):
     """``Psi`` and ``Psi'`` (n x 3 x s) of a beam body's axis at the positions ``x`` (m)."""
     b = body.beam
@@ -253,8 +260,9 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=(
                 raise ModelError(f"{where}.data: array '{key}' has shape {arr.shape}, expected {shapes[key]}")
         if np.any(masses < 0) or masses.sum() <= 0:
             raise ModelError(f"{where}.data: node masses must be >= 0 with a positive total")
-        if not np.allclose(K, K.T) or (s and np.linalg.eigvalsh(K).min() < -1e-12 * max(1.0, np.abs(K).max())):
-            raise ModelError(f"{where}.data: K must be symmetric positive semi-definite")
+        if not _symmetric(K) or (s and np.linalg.eigvalsh(K).min() < -1e-12 * max(1.0, np.abs(K).max())):
+            raise ModelError(f"{where}.data: K must be symmetric positive semi-definite (|K - K^T| <= "
+                             f"{SYMMETRY_TOL:g} max|K|; a skew part is a circulatory force)")
         for k in range(n):
             Jk = J[k]
             if not np.allclose(Jk, Jk.T, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(Jk).max())) or \
@@ -271,11 +279,15 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=(
             C = np.asarray(data.get("C", np.zeros((s, s))), float)
             if C.shape != (s, s):
                 raise ModelError(f"{where}.data: array 'C' has shape {C.shape}, expected {(s, s)}")
-            if s and (not np.allclose(C, C.T) or np.linalg.eigvalsh(C).min() < -1e-12 * max(1.0, np.abs(C).max())):
-                raise ModelError(f"{where}.data: C must be symmetric positive semi-definite (damping dissipates)")
+            if s and (not _symmetric(C) or np.linalg.eigvalsh(C).min() < -1e-12 * max(1.0, np.abs(C).max())):
+                raise ModelError(f"{where}.data: C must be symmetric positive semi-definite (damping dissipates; "
+                                 f"|C - C^T| <= {SYMMETRY_TOL:g} max|C|)")
         nn = data.get("node_names", np.arange(n))
         if nn.ndim != 1:
             raise ModelError(f"{where}.data: 'node_names' has shape {nn.shape}, expected ({n},)")
+        if nn.dtype.kind not in "Uiu":  # str() of bytes or floats gives names nobody wrote ("b'tip'", "0.5")
+            raise ModelError(f"{where}.data: 'node_names' must be an array of text (or integers), got dtype "
+                             f"{nn.dtype} (write it with np.array([...], dtype=str))")
         names = [str(x) for x in nn]
         if any(not x.strip() for x in names):
             raise ModelError(f"{where}.data: 'node_names' has an empty name")
@@ -480,8 +492,10 @@ def _unique_labels(tree: list[TreeBody], source: str) -> None:
     seen: dict[str, str] = {}
     for t in tree:
         ql, vl = coordinate_labels(t)
-        owner = f"joint '{t.joint}'" if t.jtype in (FREE, REVOLUTE) else f"body '{t.name}'"
+        joint = f"joint '{t.joint}'" if t.jtype in (FREE, REVOLUTE) else None
+        modal = {f"{t.name}.{lab}" for lab in t.body.mode_labels}
         for lab in dict.fromkeys(ql + vl):
+            owner = f"body '{t.name}' (a modal coordinate)" if lab in modal else joint or f"body '{t.name}'"
             if lab in seen:
                 raise ModelError(f"{source}: coordinate label '{lab}' of {owner} is also a coordinate of "
                                  f"{seen[lab]}; rename one (labels must be unique)")

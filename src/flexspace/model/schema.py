@@ -32,7 +32,10 @@ def _name(value: str) -> str:
 Name = Annotated[str, Field(min_length=1), AfterValidator(_name)]  # they become coordinate labels
 
 
+MAX_ANGLE_DEG = 3600.0  # ten turns: a larger angle in a file is a typo (and loses sin/cos precision), not a pose
 MAX_MAGNITUDE = 1e15  # SI: beyond it products and squares of the dynamics leave double precision's safe range
+AngleDeg = Annotated[float, Field(ge=-MAX_ANGLE_DEG, le=MAX_ANGLE_DEG, description="degrees, at most ten turns")]
+AnglesDeg3 = Annotated[list[AngleDeg], Field(min_length=3, max_length=3)]
 
 
 def _plain_numbers(value, where_bool_ok: bool):
@@ -132,7 +135,9 @@ class Strict(BaseModel):
                 elif "float" in ann or "list" in ann:  # a number or numbers: checked as such
                     _plain_numbers(value, "bool" in ann and not isinstance(value, list))
                 elif isinstance(value, bool) and "bool" not in ann and "Any" not in ann:
-                    raise ValueError("expected a number or text, got a boolean")
+                    want = ("a number or text" if "str" in ann or "Literal" in ann else
+                            "an integer" if "int" in ann and "float" not in ann else "a number")
+                    raise ValueError(f"expected {want}, got a boolean")
             except ValueError as err:
                 raise ValueError(f"[{key}] {err}") from None  # format_validation_error puts the key in the path
         return data
@@ -267,6 +272,9 @@ _LAW_KEYS = {"stiction_velocity": ("tanh", "adams"), "stribeck_velocity": ("stri
              "lugre_sigma0": ("lugre",), "lugre_sigma1": ("lugre",), "mu_static": ("coulomb", "adams", "stribeck", "lugre")}
 
 
+MIN_BENDING_ARM = 1e-6  # m: a bearing spacing below a micrometre is a typo (N3 = |M| / bending_arm)
+
+
 class Friction(_Strict):
     """Joint friction of one revolute axis (docs/friction.md; ADAMS names in brackets).
 
@@ -309,6 +317,20 @@ class Friction(_Strict):
         unused = sorted(k for k in given & set(_LAW_KEYS) if self.law not in _LAW_KEYS[k])
         if self.stick_velocity_set_without_stiction():
             unused.append("stick_velocity")
+        switched_off = [k for k, on in (("preload", self.use_preload), ("bending_arm", self.use_bending_moment),
+                                         ("friction_arm", self.use_reaction_force),
+                                         ("pin_radius", self.use_reaction_force or self.use_bending_moment))
+                        if k in given and not on]
+        if switched_off:
+            k = switched_off[0]
+            switch = {"preload": "use_preload = false", "bending_arm": "use_bending_moment = false",
+                      "friction_arm": "use_reaction_force = false",
+                      "pin_radius": "use_reaction_force = use_bending_moment = false"}[k]
+            raise ValueError(f"'{k}' is not used with {switch}; remove it or switch its load on")
+        if self.use_bending_moment and self.pin_radius > 0.0 and self.bending_arm < MIN_BENDING_ARM:
+            raise ValueError(f"bending_arm = {self.bending_arm:g} m: N3 = |M|/bending_arm would exceed the bending "
+                             f"moment a million times over a pin of {self.pin_radius:g} m; give the bearing spacing "
+                             f"(at least {MIN_BENDING_ARM:g} m)")
         if unused:
             k = unused[0]
             users = _LAW_KEYS.get(k, ("coulomb and stribeck with stiction",))
@@ -405,7 +427,7 @@ class FixedJoint(_Connection):
 
     type: Literal["fixed"]
     name: Name
-    rotation_deg: Vec3 = ROTATION_DEG
+    rotation_deg: AnglesDeg3 = ROTATION_DEG
 
 
 class RevoluteJoint(_Connection, Axis):
@@ -413,7 +435,7 @@ class RevoluteJoint(_Connection, Axis):
     the parent; ``axis`` is given in that turned frame (URDF's ``origin rpy`` and ``axis``)."""
 
     type: Literal["revolute"]
-    rotation_deg: Vec3 = ROTATION_DEG
+    rotation_deg: AnglesDeg3 = ROTATION_DEG
 
 
 class CardanJoint(_Connection):
@@ -423,7 +445,7 @@ class CardanJoint(_Connection):
     type: Literal["cardan"]
     name: Name
     cross: Name | None = None
-    rotation_deg: Vec3 = ROTATION_DEG
+    rotation_deg: AnglesDeg3 = ROTATION_DEG
     axes: Annotated[list[Axis], Field(min_length=2, max_length=2)]
 
 

@@ -241,9 +241,11 @@ def _urdf_problem(path) -> str:
                 continue
             parts = text.split()
             try:
-                [float(x) for x in parts]
+                values = [float(x) for x in parts]
             except ValueError:
                 return f"{' '.join(where + [f'<{tag} {attr}={text!r}>'])}: not a number"
+            if not all(math.isfinite(x) for x in values):  # also in elements flexspace does not model
+                return f"{' '.join(where + [f'<{tag} {attr}={text!r}>'])}: not a finite number"
             if len(parts) != count and not (tag == "mesh" and len(parts) == 1):
                 return f"{' '.join(where + [f'<{tag} {attr}={text!r}>'])}: needs {count} numbers, got {len(parts)}"
         for child in el:

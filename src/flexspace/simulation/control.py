@@ -117,7 +117,7 @@ class _Base:
                              f"{self.limits[np.isnan(self.limits) | (self.limits < 0)][0]}")
         self.friction_compensation = friction_compensation
         if len(trajectory.q0) != len(robot.joints):
-            raise ValueError(f"the trajectory has {len(trajectory.q0)} coordinates; the robot has "
+            raise ModelError(f"the trajectory has {len(trajectory.q0)} coordinates; the robot has "
                              f"{len(robot.joints)} joints")
         self.log = []  # (t, u) at every control sample
 
@@ -255,6 +255,10 @@ class PaperComputedTorque(_Base):
         if idle:  # a gain for the base of a fixed-base robot, for the modes of rigid links: it acts on nothing
             raise ModelError(f"gains.{idle[0]}: the group has no coordinate on this robot (a fixed base has no base "
                              "groups, rigid links no modes, rigid joints no deflections); leave it out")
+        unread = [n for n in (gains or {}) if n not in names]
+        if unread:  # the law acts only on the controlled groups: a gain elsewhere is never used
+            raise ModelError(f"gains.{unread[0]}: the group is not controlled (controlled = {list(controlled)}); "
+                             f"add it to controlled or leave the gain out")
         self.C = sorted(set(i for n in names for i in getattr(self.groups, n)))
         self._base0 = None
 

@@ -17,6 +17,7 @@ from flexspace.dynamics.friction import IMPLICIT, LAGGED, N_INFO, OFF, STUCK, fr
 from flexspace.dynamics.prescribed import STALL_TOL
 from flexspace.errors import ModelError, NumericalError
 from flexspace.model.compiled import FREE, workspace
+from flexspace.model.schema import MAX_MAGNITUDE
 from flexspace.simulation.assumptions import control_warnings, deflection_warnings, step_warning
 from flexspace.simulation.feedback import ControlLoop
 from flexspace.simulation.inputs import TimeTable
@@ -29,8 +30,13 @@ from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, A
                                             step_options)
 
 
-def _failure_message(robot, t, code, index):
+def _failure_message(robot, t, code, index, q0=None, v0=None, dt=None):
     if code == 1 and t == 0.0:
+        if q0 is not None and _positive_definite(robot, q0):  # Z depends on q only: the first step blew up
+            k = int(np.argmax(np.abs(v0)))
+            return (f"the state blew up within the first step (dt = {dt:g} s; Z lost positive definiteness although "
+                    f"it is positive definite at q0): the largest initial speed is {v0[k]:g} for "
+                    f"'{robot.v_labels[k]}'; give smaller initial speeds or a smaller dt")
         return ("Z is not positive definite at the initial state (t = 0): check q0 / the initial coordinates "
                 "and the robot's masses and inertias")
     if code == 1:
@@ -44,7 +50,10 @@ def _failure_message(robot, t, code, index):
     return f"speed '{robot.v_labels[index]}' exceeded the blow-up limit at t = {t:.6g} s"
 
 
-def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "rk4", dt: float = 1e-3,
+DEFAULT_DT = 1e-3  # s: the fixed-step methods' step when none is given
+
+
+def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "rk4", dt: float | None = None,
              sample_dt: float | None = None, rtol: float = 1e-9, atol: float = 1e-11,
              max_speed: float = 1e4, friction: str = "auto", friction_tol: float = 1e-12,
              friction_maxit: int = 50, strict_friction: bool = False, progress=None,
@@ -65,7 +74,7 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     acceleration is imposed and the force that does it is solved for at every stage;
     ``result.u`` holds every applied force, so its column of a prescribed coordinate is the
     force (N) or torque (N m) of the motion (plus any input on it). The path sets their initial
-    values; ``q0``/``v0`` there are ignored. ``method``: ``"rk4"`` (fixed step ``dt``, compiled),
+    values; ``q0``/``v0`` there are ignored. ``method``: ``"rk4"`` (fixed step ``dt``, default 1e-3 s, compiled),
     ``"implicit"`` (alias ``"generalized-alpha"``: fixed step ``dt``, compiled; for stiff models,
     whose highest mode makes RK4 need a tiny step; simulation/implicit.py, docs/integrators.md) or a
     SciPy method name (adaptive; ``rtol``/``atol``; no friction). Samples every ``sample_dt`` s
@@ -96,6 +105,8 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     _refuse_unused_options(method, dict(dt=dt, kink_substeps=kink_substeps, rho_inf=rho_inf, newton_tol=newton_tol,
                                         newton_maxit=newton_maxit, error_tol=error_tol, newton_matrix=newton_matrix,
                                         rtol=rtol, atol=atol))
+    dt = _number("dt", DEFAULT_DT if dt is None else dt, positive=True)
+    t_end = _number("t_end", t_end, positive=True)
     if not isinstance(strict_friction, (bool, np.bool_)):
         raise ModelError(f"strict_friction: True or False, not {strict_friction!r}")
     if progress is not None and not callable(progress):
@@ -242,7 +253,9 @@ def _number(name, x, positive=False, nonneg=False):
     """``x`` as a finite float (> 0 with ``positive``, >= 0 with ``nonneg``), or ModelError naming it."""
     if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
         raise ModelError(f"{name}: must be a number, got {type(x).__name__} {x!r}")
-    x = float(x)
+    # a float32 (or float16) is taken as the decimal it prints: float(np.float32(0.1)) is 0.100000001,
+    # which no step divides evenly
+    x = float(str(x)) if isinstance(x, np.floating) and x.dtype.itemsize < 8 else float(x)
     if not np.isfinite(x):
         raise ModelError(f"{name}: must be a finite number, got {x}")
     if positive and x <= 0.0:
@@ -276,6 +289,8 @@ def _refuse_unused_options(method, given: dict) -> None:
     """ModelError naming an option that ``method`` does not read but was given a value other than its
     default (``simulate(method="rk4", rho_inf=0.3)``, ``method="DOP853", dt=0.5``)."""
     def is_default(value, default) -> bool:
+        if value is None or default is None:  # dt: None unless given
+            return value is default
         if isinstance(default, str) or isinstance(value, (str, bool, np.bool_)):
             return isinstance(value, str) and value == default
         try:
@@ -393,11 +408,26 @@ class CheckedInput:
         if u.shape != (self._nv,):
             raise ModelError(f"inputs: the input callable returned shape {u.shape} at t = {t:.6g} s; "
                              f"expected ({self._nv},), one generalized force per entry of v")
-        bad = np.flatnonzero(~np.isfinite(u))
+        bad = np.flatnonzero(~(np.abs(u) <= MAX_MAGNITUDE))  # NaN, inf, or beyond what a file may hold
         if bad.size:
-            raise ModelError(f"inputs: the input callable returned {u[bad[0]]} for '{self._labels[bad[0]]}' at "
-                             f"t = {t:.6g} s (inputs must be finite)")
+            raise ModelError(f"inputs: the input callable returned {u[bad[0]]:g} for '{self._labels[bad[0]]}' at "
+                             f"t = {t:.6g} s (inputs must be finite, at most {MAX_MAGNITUDE:g} in magnitude)")
         return u
+
+
+def report_progress(progress, t: float, t_end: float) -> str:
+    """Call the user's ``progress(t, t_end)``; "" or, when it raised, the one-line reason the run stops
+    there (its samples are kept, as for an input callable that raises)."""
+    if progress is None:
+        return ""
+    try:
+        progress(t, t_end)
+    except (KeyboardInterrupt, ModelError):
+        raise
+    except Exception as err:
+        return (f"progress: the progress callable raised at t = {t:.6g} s: {type(err).__name__}: "
+                f"{str(err).splitlines()[0] if str(err) else ''}")
+    return ""
 
 
 def check_arguments(robot, q0, v0, inputs):
@@ -408,6 +438,7 @@ def check_arguments(robot, q0, v0, inputs):
     q0 = robot.neutral() if q0 is None else check_vector(q0, robot.nq, "q0", robot.q_labels, robot._quaternions,
                                                           unit=True).copy()
     v0 = np.zeros(robot.nv) if v0 is None else check_vector(v0, robot.nv, "v0", robot.v_labels).copy()
+    robot._refuse_singular(q0)  # a degenerate model: said before the run, naming its coordinates
     if inputs is None:
         return q0, v0, SineInput(np.zeros(robot.nv))
     if isinstance(inputs, (np.ndarray, list, tuple)) or np.isscalar(inputs):
@@ -474,6 +505,7 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
         rows = step = 0
         code, idx = 0, -1
         c0 = 0
+        progress_error = ""
         with chunks:
             while c0 < ncyc and not code and not chunks.stop:
                 c1 = min(ncyc, c0 + chunks.size())
@@ -484,12 +516,13 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
                 rows += r
                 step += s_done
                 c0 = c1
-                if progress is not None:
-                    progress(step * dt, nsteps * dt)
+                progress_error = report_progress(progress, step * dt, nsteps * dt)
+                if progress_error:
+                    break
         ran = -(-step // hold) if step else 0
         inputs.record_log(np.arange(ncyc)[:max(ran, 1)] * hold * dt, u_log[:max(ran, 1)], ctl.q_start)
         return _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out,
-                       interrupted=chunks.stop and step < nsteps)
+                       interrupted=chunks.stop and step < nsteps, input_error=progress_error)
 
     def record(sine_tab):
         return base._replace(sine=sine_tab)
@@ -515,8 +548,9 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
             rows += r
             step = k + s_done
             k += n
-            if progress is not None:
-                progress(step * dt, nsteps * dt)
+            input_error = report_progress(progress, step * dt, nsteps * dt)
+            if input_error:
+                break
     return _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out,
                    interrupted=chunks.stop and step < nsteps, input_error=input_error)
 
@@ -580,6 +614,14 @@ class _Chunks:
         return False
 
 
+def _positive_definite(robot, q) -> bool:
+    try:
+        np.linalg.cholesky(robot.mass_matrix(q))
+        return True
+    except (np.linalg.LinAlgError, ModelError):
+        return False
+
+
 def _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out, interrupted=False,
             input_error=""):
     """The SimulationResult of an RK4 run from its output arrays ``out`` (:data:`SampleBuffers`;
@@ -595,7 +637,8 @@ def _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out,
              "friction_mean_iterations": float(acc[ACC_ITER_SUM] / n_eval) if n_eval else 0.0}
     status, message = "ok", ""
     if code:
-        status, message = "failed", _failure_message(robot, step * dt, code, idx)
+        first = (out.q[0], out.v[0]) if rows else (None, None)  # sample 0 is the initial state
+        status, message = "failed", _failure_message(robot, step * dt, code, idx, *first, dt)
     elif input_error:
         status, message = "failed", f"{input_error}; the run stopped at t = {step * dt:.6g} s, every sample before is kept"
     elif interrupted:

@@ -13,7 +13,7 @@ from flexspace.dynamics.friction import OFF, friction_options
 from flexspace.errors import ModelError
 from flexspace.model.compiled import FREE, workspace
 from flexspace.simulation.driver import (_Chunks, _number, _result, check_memory, check_multiple, check_timing,
-                                         held_input)
+                                         held_input, report_progress)
 from flexspace.simulation.integrate import Segment, SineInput, State, inputs_record, loop_options, sample_buffers, sine_table
 from flexspace.simulation import implicit as K
 
@@ -135,8 +135,9 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
             rows += r
             step = k + s_done
             k += n
-            if progress is not None:
-                progress(step * dt, nsteps * dt)
+            input_error = report_progress(progress, step * dt, nsteps * dt)
+            if input_error:
+                break
     newton = code == K.NEWTON_FAILED
     res = _result(robot, nf, nout, every, dt, rows, step, 0 if newton else code, idx, acc, strict, out,
                   interrupted=chunks.stop and step < nsteps, input_error=input_error)

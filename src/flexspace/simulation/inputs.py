@@ -24,6 +24,8 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
+from flexspace.errors import ModelError
+
 TimeTable = namedtuple("TimeTable", ["breaks", "coef"])  # breaks (m+1,), coef (m, channels, 6)
 
 
@@ -35,12 +37,12 @@ def empty_table(channels: int = 0) -> TimeTable:
 def _check_times(t, where: str) -> np.ndarray:
     t = np.asarray(t, float)
     if t.ndim != 1 or t.size < 2:
-        raise ValueError(f"{where}: needs at least two times")
+        raise ModelError(f"{where}: needs at least two times")
     if not np.all(np.isfinite(t)):
-        raise ValueError(f"{where}: times must be finite")
+        raise ModelError(f"{where}: times must be finite")
     if np.any(np.diff(t) <= 0):
         k = int(np.argmax(np.diff(t) <= 0))
-        raise ValueError(f"{where}: times must increase (t[{k + 1}] = {t[k + 1]:g} s after t[{k}] = {t[k]:g} s)")
+        raise ModelError(f"{where}: times must increase (t[{k + 1}] = {t[k + 1]:g} s after t[{k}] = {t[k]:g} s)")
     return t
 
 
@@ -51,7 +53,7 @@ def quintic_hermite(t, q, qd, qdd) -> TimeTable:
     q, qd, qdd = (np.asarray(x, float).reshape(t.size, -1) for x in (q, qd, qdd))
     for name, x in (("values", q), ("rates", qd), ("accelerations", qdd)):
         if not np.all(np.isfinite(x)):
-            raise ValueError(f"quintic_hermite: {name} must be finite")
+            raise ModelError(f"quintic_hermite: {name} must be finite")
     h = np.diff(t)[:, None]
     p0, p1 = q[:-1], q[1:]
     v0, v1 = qd[:-1] * h, qd[1:] * h  # per unit tau
@@ -71,9 +73,15 @@ def table(t, values, interpolation: str = "linear") -> TimeTable:
     """A table of ``values`` (n x channels) at the times ``t`` (s), joined by ``"hold"`` (the value
     until the next time), ``"linear"`` or ``"cubic"`` (natural C2 spline) pieces."""
     t = _check_times(t, "table")
-    y = np.asarray(values, float).reshape(t.size, -1)
+    try:
+        y = np.asarray(values, float)
+    except (TypeError, ValueError):
+        raise ModelError(f"table: values must be numbers, one row per time, got {type(values).__name__}") from None
+    if y.ndim not in (1, 2) or y.shape[0] != t.size:
+        raise ModelError(f"table: values must have one row per time ({t.size} rows), got shape {y.shape}")
+    y = y.reshape(t.size, -1)
     if not np.all(np.isfinite(y)):
-        raise ValueError("table: values must be finite")
+        raise ModelError("table: values must be finite")
     c = np.zeros((t.size - 1, y.shape[1], 6))
     if interpolation == "hold":
         c[..., 0] = y[:-1]
@@ -88,7 +96,7 @@ def table(t, values, interpolation: str = "linear") -> TimeTable:
         for k in range(4):
             c[..., 3 - k] = sp.c[k] * h ** (3 - k)
     else:
-        raise ValueError(f"table: interpolation '{interpolation}' is not one of hold, linear, cubic")
+        raise ModelError(f"table: interpolation '{interpolation}' is not one of hold, linear, cubic")
     return TimeTable(t, c)
 
 
@@ -99,11 +107,11 @@ def sampled(f, t_end: float, dt: float, channels: int | None = None) -> TimeTabl
     t = np.linspace(0.0, t_end, n)
     out = f(t)
     if not isinstance(out, tuple) or len(out) < 3:
-        raise ValueError("a prescribed motion or trajectory f(t) must return (q, q_dot, q_ddot, ...) "
+        raise ModelError("a prescribed motion or trajectory f(t) must return (q, q_dot, q_ddot, ...) "
                          "for an array of times t")
     q, qd, qdd = (np.asarray(x, float).reshape(n, -1) for x in out[:3])
     if channels is not None and q.shape[1] != channels:
-        raise ValueError(f"f(t) gives {q.shape[1]} channels, expected {channels}")
+        raise ModelError(f"f(t) gives {q.shape[1]} channels, expected {channels}")
     return quintic_hermite(t, q, qd, qdd)
 
 

@@ -111,7 +111,7 @@ class Trapezoidal(Trajectory):
     def __post_init__(self):
         super().__post_init__()
         if not 0 < self.blend <= 0.5:
-            raise ValueError("blend must be in (0, 0.5]")
+            raise ModelError("blend must be in (0, 0.5]")
 
     def profile(self, tau):
         b = self.blend
@@ -141,9 +141,9 @@ class RampToRate:
         self.rate = np.atleast_1d(np.asarray(self.rate, float))
         self.q0 = np.broadcast_to(np.asarray(self.q0, float), self.rate.shape).copy()
         if not (np.isfinite(self.t_ramp) and self.t_ramp > 0):
-            raise ValueError("t_ramp must be a finite time > 0 s")
+            raise ModelError("t_ramp must be a finite time > 0 s")
         if not np.all(np.isfinite(self.rate)):
-            raise ValueError("rate must be finite")
+            raise ModelError("rate must be finite")
 
     def __call__(self, t):
         """``(q, qd, qdd, qddd)`` at ``t`` (s): arrays (..., n)."""
@@ -180,9 +180,9 @@ class Waypoints:
         self.points = np.atleast_2d(np.asarray(self.points, float))
         self.times = np.asarray(self.times, float)
         if self.points.shape[0] != self.times.size or self.times.size < 2:
-            raise ValueError("need one time per waypoint and at least two waypoints")
+            raise ModelError("need one time per waypoint and at least two waypoints")
         if np.any(np.diff(self.times) <= 0):
-            raise ValueError("waypoint times must increase")
+            raise ModelError("waypoint times must increase")
         cls = PROFILES[self.kind]
         self.segments = [cls(self.points[k], self.points[k + 1], self.times[k + 1] - self.times[k])
                          for k in range(self.times.size - 1)]
@@ -206,5 +206,5 @@ class Waypoints:
 def make(kind: str, q0, qe, t_e: float, **kw) -> Trajectory:
     """Trajectory by name: ``quintic`` (eqs. 98-102), ``septic``, ``cubic``, ``trapezoidal``."""
     if kind not in PROFILES:
-        raise ValueError(f"unknown trajectory '{kind}' (one of {', '.join(PROFILES)})")
+        raise ModelError(f"unknown trajectory '{kind}' (one of {', '.join(PROFILES)})")
     return PROFILES[kind](q0, qe, t_e, **kw)
