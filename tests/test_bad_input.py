@@ -718,7 +718,7 @@ def test_long_run_reports_progress_often_and_stops_on_ctrl_c_keeping_samples(arm
     assert wall < 30
 
 
-def test_cli_ctrl_c_saves_an_interrupted_result_and_exits_130(files, tmp_path):
+def test_cli_ctrl_c_saves_an_interrupted_result_and_exits_130(files, tmp_path, arm):
     import signal
     import subprocess
     import sys
@@ -730,7 +730,7 @@ def test_cli_ctrl_c_saves_an_interrupted_result_and_exits_130(files, tmp_path):
     f = files / "long.toml"
     f.write_text(toml(data))
     (tmp_path / "o").mkdir()
-    (tmp_path / "o" / "s-main.nc").write_bytes(b"an earlier, complete result")  # a rerun must not replace it
+    earlier = results.save(_ds(arm), tmp_path / "o" / "s-main.nc").read_bytes()  # a rerun must not replace it
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (str(flexspace.__path__[0].rsplit("/", 1)[0]),
                                                                     os.environ.get("PYTHONPATH", "")) if p))
     p = subprocess.Popen([sys.executable, "-m", "flexspace.app.cli", "run", str(f), "-o", str(tmp_path / "o"),
@@ -755,7 +755,7 @@ def test_cli_ctrl_c_saves_an_interrupted_result_and_exits_130(files, tmp_path):
     assert last.startswith("flexspace: ") and "interrupted at t = " in last and "Traceback" not in err
     ds = flexspace.load_result(tmp_path / "o" / "s-main-interrupted.nc")
     assert ds.attrs["status"] == "interrupted" and ds.time.size >= 1
-    assert (tmp_path / "o" / "s-main.nc").read_bytes() == b"an earlier, complete result"
+    assert (tmp_path / "o" / "s-main.nc").read_bytes() == earlier
     assert "s-main-interrupted.nc, and the earlier s-main.nc stays" in err
 
 
@@ -1673,16 +1673,12 @@ def test_a_blow_up_in_the_first_step_is_not_blamed_on_q0(arm):
     assert "1e+14 for 'hub.motor'" in res.message, res.message
 
 
-@pytest.mark.parametrize("argv,rule", [
-    (["view", "RESULT", "--fps", "1e300"], "max_fps must be a number in (0, 1000]"),
-    (["view", "RESULT", "--scale", "1e300"], "scale must be a number in [0, 1e+06]"),
+@pytest.mark.parametrize("argv,rule", [  # view's --fps and --scale: tests/test_viewer.py
     (["linearize", "paper", "--fmin", "1e-300"], "--fmin: must be a frequency from 1e-6 to 1e9 Hz"),
+    (["linearize", "paper", "--fmax", "1e300"], "--fmax: must be a frequency from 1e-6 to 1e9 Hz"),
 ])
-def test_cli_numbers_outside_what_can_be_drawn_are_refused(argv, rule, arm, tmp_path, capsys):
-    path = results.save(_ds(arm), tmp_path / "r.nc")
-    argv = [str(path) if a == "RESULT" else a for a in argv] + ["-o", str(tmp_path / "o.html" if argv[0] == "view"
-                                                                            else tmp_path / "lin")]
-    assert cli(argv) == 2
+def test_cli_numbers_outside_what_can_be_drawn_are_refused(argv, rule, tmp_path, capsys):
+    assert cli(argv + ["-o", str(tmp_path / "lin")]) == 2
     err = capsys.readouterr().err
     assert rule in err and err.count("\n") == 1, err
 
@@ -1709,7 +1705,7 @@ def test_urdf_attributes_flexspace_does_not_model_must_still_be_finite(tmp_path)
   <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
     <limit lower="-1" upper="1" effort="nan" velocity="1"/></joint>
 </robot>""")
-    with pytest.raises(ModelError, match=r"joint 'j1' <limit effort='nan'>: not a finite number"):
+    with pytest.raises(ModelError, match=r"joint 'j1' <limit>: non-finite number \(nan\) in effort='nan'"):
         flexspace.load_robot(urdf)
 
 

@@ -55,7 +55,7 @@ def test_against_central_differences_at_a_moving_state(paper):
     np.testing.assert_array_equal(lm.A[:n, n:], np.eye(n))
     # complex step: one complex inverse dynamics per column (the base position's and linear velocity's
     # 3 + 3 are zero), the operating point and Z
-    assert lm.exact and lm.error_estimate == 0.0 and lm.evaluations == 2 * (n - 3) + 2
+    assert lm.exact and lm.error_estimate == 0.0 and lm.evaluations == 2 * (n - 3) - 3 + 2
 
 
 def test_the_complex_step_is_exact_to_round_off(paper):
@@ -75,6 +75,9 @@ def test_the_complex_step_is_exact_to_round_off(paper):
     finally:
         lin.COMPLEX_STEP = old
     assert rel(Fq8, Fq) < 1e-13 and rel(Fv8, Fv) < 1e-13
+    # the base attitude's columns from the rotation symmetry, against their own complex step
+    Fq_cs, Fv_cs, _, _ = lin._complex_step_blocks(paper, q, v, u, Bu, symmetry=False)
+    assert rel(Fq, Fq_cs) < 1e-13 and rel(Fv, Fv_cs) < 1e-13
     n = paper.nv
     q0 = paper.neutral()
     K, C, exact = stiffness_damping(paper, q0)

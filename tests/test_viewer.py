@@ -220,7 +220,9 @@ def test_bad_input_one_line_exit_2(short, tmp_path, capsys):
              ([str(norobot)], "norobot.nc: the result has no embedded robot description"),
              ([str(path), "-o", str(tmp_path)], "cannot write a file there: it is a directory"),
              ([str(path), "--scale", "nan"], "deformation scale must be a finite number"),
-             ([str(path), "--fps", "0"], "frame rate must be a finite number > 0")]
+             ([str(path), "--fps", "0"], "frame rate must be a finite number in (0, 1000] per second"),
+             ([str(path), "--fps", "1e300"], "frame rate must be a finite number in (0, 1000] per second"),
+             ([str(path), "--scale", "1e300"], "deformation scale must be a finite number in [0, 1e+06]")]
     for argv, msg in cases:
         assert cli(["view", *argv]) == 2, argv
         err = capsys.readouterr().err

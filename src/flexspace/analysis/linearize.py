@@ -26,9 +26,11 @@ How each block is computed, without friction: from the inverse dynamics ``tau(q,
   the model depends on where the system is (gravity is uniform, the loads are constant absolute-frame
   wrenches at body markers, and the kinematics use positions only as differences); likewise for its
   linear velocity (Galilean invariance: no force depends on absolute velocity; the inertia and
-  ``beta`` terms hold angular and joint rates only). A column of body ``b`` recomputes the kinematics
-  and body terms of ``b`` and the bodies after it only.
-- ``Z`` (eq. 96) once and a Cholesky solve for all columns and ``B_u``.
+  ``beta`` terms hold angular and joint rates only). When one free body carries the whole tree and
+  nothing is fixed in space (no gravity, no loads), its attitude's columns come from the rotation
+  symmetry ``ydd(R q, v) = R ydd(q, R^T v)``: ``W_e a0 - F_v W_e v0`` (:func:`_turn`). A column of
+  body ``b`` recomputes the kinematics and body terms of ``b`` and the bodies after it only.
+- ``Z`` (eq. 96) once, factored in the kernel, and a Cholesky solve for every column and ``B_u``.
 
 With friction (``friction = "on"``): the load-dependent friction of every *slipping* joint is
 linearised with the rest (its torque ``-mu L(W) sign(omega) - c_v omega``: the dependence of the load
@@ -117,6 +119,15 @@ class LinearModel:
 
         return control.ss(self.A, self.B, self.C, self.D, states=names(self.state_labels),
                           inputs=names(self.input_labels), outputs=names(self.output_labels))
+
+
+def _state_labels(robot: Robot, keep: tuple) -> list:
+    """The tangent coordinates, then the speeds, of the kept coordinates (cached per robot)."""
+    cache = _PLANS.setdefault(robot, {})
+    if ("labels", keep) not in cache:
+        tl = _tangent_labels(robot)
+        cache[("labels", keep)] = [tl[k] for k in keep] + [f"d({robot.v_labels[k]})" for k in keep]
+    return list(cache[("labels", keep)])
 
 
 def _tangent_labels(robot: Robot) -> list:
@@ -330,15 +341,17 @@ class _ColumnPlan:
     fq_cols: np.ndarray
     fv_rows: np.ndarray
     fv_cols: np.ndarray
+    turned: list  # [(speed index of the attitude column, axis, free body's vstart)] taken from symmetry
 
 
-_PLANS: "weakref.WeakKeyDictionary[Robot, _ColumnPlan]" = weakref.WeakKeyDictionary()
+# robot -> {symmetry: its column plan, ("labels", kept coordinates): the state labels}
+_PLANS: "weakref.WeakKeyDictionary[Robot, dict]" = weakref.WeakKeyDictionary()
 
 
-def _column_plan(robot: Robot) -> _ColumnPlan:
-    plan = _PLANS.get(robot)
-    if plan is not None:
-        return plan
+def _column_plan(robot: Robot, symmetry: bool = True) -> _ColumnPlan:
+    plans = _PLANS.setdefault(robot, {})
+    if symmetry in plans:
+        return plans[symmetry]
     nv, m, tmap = robot.nv, robot.model, tangent_map(robot)
     body = np.empty(nv, dtype=np.int64)  # the body whose coordinate each speed is
     translation = set()
@@ -347,8 +360,15 @@ def _column_plan(robot: Robot) -> _ColumnPlan:
         body[vs:vs + ny] = i
         if m.jtype[i] == FREE:
             translation.update(range(vs, vs + 3))
-    # a free body's position and linear velocity are left out (zero columns, module docstring)
-    cols = [(kind, k) for kind in ("q", "v") for k in range(nv) if k not in translation]
+    # a free body's position and linear velocity are left out (zero columns, module docstring); so are its
+    # attitude's when the free body carries the whole tree and nothing is fixed in space (symmetry)
+    free = [i for i in range(len(robot.bodies)) if m.jtype[i] == FREE]
+    rotation = set()
+    if (symmetry and len(free) == 1 and free[0] == 0 and all(m.parent[i] >= 0 for i in range(1, len(robot.bodies)))
+            and not np.any(m.gravity) and m.load_body.size == 0):
+        rotation = set(range(int(m.vstart[0]) + 3, int(m.vstart[0]) + 6))
+    cols = [(kind, k) for kind in ("q", "v") for k in range(nv)
+            if k not in translation and not (kind == "q" and k in rotation)]
     cols.sort(key=lambda c: -body[c[1]])
     qr = [(r, tmap[k][1]) for r, (kind, k) in enumerate(cols) if kind == "q" and tmap[k][0] == "q"]
     rot = [(r, tmap[k]) for r, (kind, k) in enumerate(cols) if kind == "q" and tmap[k][0] != "q"]
@@ -360,16 +380,16 @@ def _column_plan(robot: Robot) -> _ColumnPlan:
 
     plan = _ColumnPlan(np.array([body[k] for _, k in cols], dtype=np.int64), ix(qr, 0), ix(qr, 1),
                        [p[0] for p in rot], [p[1][1] for p in rot], ix(vr, 0), ix(vr, 1), ix(fq, 0), ix(fq, 1),
-                       ix(vr, 0), ix(vr, 1))
-    _PLANS[robot] = plan
+                       ix(vr, 0), ix(vr, 1), [(k, k - int(m.vstart[0]) - 3, int(m.vstart[0])) for k in sorted(rotation)])
+    plans[symmetry] = plan
     return plan
 
 
-def _complex_step_blocks(robot: Robot, q0, v0, u0, Bu):
+def _complex_step_blocks(robot: Robot, q0, v0, u0, Bu, symmetry: bool = True):
     """``F_q``, ``F_v``, ``F_u`` without friction (module docstring): the complex-step columns of the
-    inverse dynamics at ``a0``, solved with ``Z`` together with ``B_u``. Also returns the number of
-    complex columns."""
-    nv, plan = robot.nv, _column_plan(robot)
+    inverse dynamics at ``a0``, solved with ``Z`` together with ``B_u`` (``symmetry``: the base attitude's
+    columns from the rotation symmetry where it holds). Also returns the number of complex columns."""
+    nv, plan = robot.nv, _column_plan(robot, symmetry)
     a0 = robot.forward_dynamics(q0, v0, u0)
     h = COMPLEX_STEP
     n_cols = plan.first.size
@@ -385,36 +405,48 @@ def _complex_step_blocks(robot: Robot, q0, v0, u0, Bu):
         e[1 + axis] = 1.0
         Q[r, i0:i0 + 4] += 0.5j * h * quaternion_product(e, q0[i0:i0 + 4])
     V[plan.v_rows, plan.v_index] += 1j * h
-    tau, Z = robot._inverse_dynamics_columns(q0, v0, a0, Q, V, plan.first)
-    D = np.linalg.solve(Z, np.hstack([tau.imag.T / -h, Bu]))  # column r: d ydd / d(column r); then Z^-1 B_u
+    D = robot._linear_columns(q0, v0, a0, Q, V, plan.first, h, Bu).T  # column r: d ydd / d(column r); then Z^-1 B_u
     Fq, Fv = np.zeros((nv, nv)), np.zeros((nv, nv))
     Fq[:, plan.fq_cols] = D[:, plan.fq_rows]
     Fv[:, plan.fv_cols] = D[:, plan.fv_rows]
+    for k, axis, vs in plan.turned:
+        # the whole robot turned about an absolute axis e with the speeds held: as the dynamics commute with
+        # a rigid rotation R of everything (ydd(R q, v) = R ydd(q, R^T v) on the base's absolute vectors),
+        # the column is W_e a0 - F_v W_e v0, with W_e = [e x] on the base's linear and angular parts
+        Fq[:, k] = _turn(a0, axis, vs) - Fv @ _turn(v0, axis, vs)
     return Fq, Fv, D[:, n_cols:], n_cols
+
+
+def _turn(x, axis: int, vs: int) -> np.ndarray:
+    """``W_e x``: ``e_axis x`` applied to the free body's linear and angular parts of ``x`` (at ``vs``),
+    zero elsewhere (joint and modal entries are relative: a rigid rotation leaves them)."""
+    b, c = (axis + 1) % 3, (axis + 2) % 3  # e_a x y = y_b e_c - y_c e_b (np.cross costs 40 us a call)
+    out = np.zeros_like(x)
+    for s in (vs, vs + 3):
+        out[s + c], out[s + b] = x[s + b], -x[s + c]
+    return out
 
 
 def _assemble(robot, keep, Fq, Fv, Fu, Cq, v0, q0, u0, in_labels, out_labels, friction, exact, err, locked,
               notes, evaluations) -> LinearModel:
     """A, B, C, D from the blocks (module docstring) on the kept coordinates."""
     n, nv = keep.size, robot.nv
-    W = np.zeros((n, n))  # d(dtheta)/dt = domega + omega0 x dtheta on each free body's rotation
     m = robot.model
-    pos = {int(k): c for c, k in enumerate(keep)}
-    for i in range(len(robot.bodies)):
-        if m.jtype[i] == FREE:
-            r0 = int(m.vstart[i]) + 3
-            w = v0[r0:r0 + 3]
-            cross = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
-            idx = [pos[r0 + a] for a in range(3)]
-            W[np.ix_(idx, idx)] = cross
     A = np.zeros((2 * n, 2 * n))
-    A[:n, :n], A[:n, n:], A[n:, :n], A[n:, n:] = W, np.eye(n), Fq, Fv
+    A[n:, :n], A[n:, n:] = Fq, Fv
+    A[np.arange(n), n + np.arange(n)] = 1.0
+    pos = np.full(nv, -1)
+    pos[keep] = np.arange(n)
+    for i in np.flatnonzero(m.jtype == FREE):  # d(dtheta)/dt = domega + omega0 x dtheta on each free body
+        r0 = int(m.vstart[i]) + 3
+        w = v0[r0:r0 + 3]
+        x, y, z = pos[r0:r0 + 3]
+        A[x, y], A[x, z], A[y, x], A[y, z], A[z, x], A[z, y] = -w[2], w[1], w[2], -w[0], -w[1], w[0]
     B = np.zeros((2 * n, Fu.shape[1]))
     B[n:] = Fu
     C = np.hstack([Cq[:, keep], np.zeros((Cq.shape[0], n))])
     D = np.zeros((Cq.shape[0], Fu.shape[1]))
-    tl = _tangent_labels(robot)
-    state_labels = [tl[k] for k in keep] + [f"d({robot.v_labels[k]})" for k in keep]
+    state_labels = _state_labels(robot, tuple(keep.tolist()))
     if locked:
         notes.append(f"stuck at this state, treated as locked: {', '.join(locked)}")
         dropped = [k for k in range(nv) if k not in set(keep.tolist())]

@@ -226,6 +226,24 @@ def cmd_info(args) -> int:
 CONVERGENCE_OPTIONS = {"modes": "1,2,3,4,6", "duration": 1.0, "dt": 1e-4, "torques": None, "basis": None}
 
 
+def _check_singular(robot, p) -> None:
+    """A mass matrix singular at the neutral pose and at a generic one is a model that cannot move
+    (ModelError naming the coordinates); singular at the neutral pose only, a singular pose (a wrist
+    with collinear axes through massless bodies): a warning, since a run may start elsewhere."""
+    try:
+        robot._refuse_singular(robot.neutral(), f"{p}: at the neutral pose")
+    except ModelError as err:
+        q = robot.neutral()
+        rng = np.random.default_rng(0)
+        for info in robot.joints:  # a generic pose: every joint turned a little
+            q[robot.q_labels.index(robot.v_labels[info.motor_v])] = rng.uniform(0.2, 0.5)
+        try:
+            robot._refuse_singular(q, f"{p}: at a generic pose")
+        except ModelError:
+            raise err from None
+        print(f"  warning: {err} (only there: a singular pose; a run cannot start from it)", file=sys.stderr)
+
+
 def cmd_check(args) -> int:
     from flexspace.robot import load_robot
     from flexspace.model import read_toml
@@ -247,7 +265,7 @@ def cmd_check(args) -> int:
                              f"{', '.join(packaged_scenarios())}; or a preset robot: paper)") from None
     if is_urdf(p) or args.overlay is not None:
         r = _quiet_load(p, args.overlay)
-        r._refuse_singular(r.neutral(), f"{p}: at the neutral pose")
+        _check_singular(r, p)
         print(f"{p}: ok (URDF robot '{r.description.spec.name}', {len(r.bodies)} bodies, nv = {r.nv})")
         return 0
     given = [f"--{k}" for k in CONVERGENCE_OPTIONS if getattr(args, k) is not None]
@@ -270,7 +288,7 @@ def cmd_check(args) -> int:
                          f"with its URDF: flexspace check ROBOT.urdf --overlay {p}")
     if "bodies" in data or "joints" in data:
         r = load_robot(p)
-        r._refuse_singular(r.neutral(), f"{p}: at the neutral pose")
+        _check_singular(r, p)
         print(f"{p}: ok (robot '{r.description.spec.name}', {len(r.bodies)} bodies, nv = {r.nv})")
         if args.convergence:
             return _convergence(p, data, args)

@@ -15,28 +15,53 @@ leaves the bodies before the next column's ``b`` untouched.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
+import numpy as np
 from numba import njit
 
 from flexspace.dynamics._unpack import unpack
-from flexspace.dynamics.system import _body_terms, joint_spring_forces, mass_matrix_and_bias, recursive_inverse_dynamics
+from flexspace.dynamics.system import (_body_terms, cholesky_factor, cholesky_solve, joint_spring_forces,
+                                       mass_matrix_and_bias, recursive_inverse_dynamics)
+
+
+# the operating point (complex: zero imaginary parts), the perturbed rows and the input columns B_u^T
+# (real, one row per input) of inverse_dynamics_columns
+OperatingPoint = namedtuple("OperatingPoint", ["q", "v", "vdot"])
+Columns = namedtuple("Columns", ["Q", "V", "first", "inputs"])
 
 
 @njit(cache=True)
-def inverse_dynamics_columns(F, I, L, q0, v0, vdot, Q, V, first, tau, Z):
-    """``tau[k]`` = the inverse dynamics ``u = Z vdot - z - f_s`` (system.inverse_dynamics) at
-    ``(Q[k], V[k], vdot)``, where row ``k`` differs from ``(q0, v0)`` only in coordinates of body
-    ``first[k]`` (non-increasing in ``k``); ``Z`` (real): the mass matrix at ``q0``. ``F``: a complex
-    copy of the arena row (model numbers and workspace), ``I``, ``L``: the robot's integers and layout.
-    (One thread: split between two, the launch cost about what the second thread saved, measured.)"""
+def inverse_dynamics_columns(F, I, L, point, columns, h, out):
+    """``out[k] = -Z^-1 Im tau_k / h`` with ``tau_k`` the inverse dynamics ``u = Z vdot - z - f_s``
+    (system.inverse_dynamics) at ``(columns.Q[k], columns.V[k], point.vdot)``: the derivative of the
+    accelerations along column ``k``. Row ``k`` differs from ``(point.q, point.v)`` only in coordinates
+    of body ``columns.first[k]`` (non-increasing in ``k``). Then ``out[K + j] = Z^-1 inputs[j]``.
+    ``Z`` is the mass matrix at ``point.q`` (eq. 96), factored once. ``F``: a complex copy of the arena
+    row (model numbers and workspace), ``I``, ``L``: the robot's integers and layout. Returns False if
+    ``Z`` is not positive definite. (One thread: split between two, the launch cost about what the
+    second thread saved, measured.)"""
     m, w = unpack(F, I, L)
-    _body_terms(m, w, q0, v0, 0)
+    _body_terms(m, w, point.q, point.v, 0)
     mass_matrix_and_bias(m, w)
-    for r in range(Z.shape[0]):
-        for c in range(Z.shape[1]):
+    n = out.shape[1]
+    Z = np.empty((n, n))
+    for r in range(n):
+        for c in range(n):
             Z[r, c] = w.Z[r, c].real
+    Lz = np.empty((n, n))
+    if not cholesky_factor(Z, Lz):
+        return False
+    Q, V, first = columns.Q, columns.V, columns.first
+    tau = np.empty(n, dtype=F.dtype)
+    b = np.empty(n)
     for k in range(Q.shape[0]):
         _body_terms(m, w, Q[k], V[k], first[k])
-        recursive_inverse_dynamics(m, w, vdot, tau[k])
+        recursive_inverse_dynamics(m, w, point.vdot, tau)
         joint_spring_forces(m, Q[k], V[k], w.rhs)
-        for c in range(tau.shape[1]):
-            tau[k, c] -= w.rhs[c]
+        for c in range(n):
+            b[c] = -(tau[c] - w.rhs[c]).imag / h
+        cholesky_solve(Lz, b, out[k])
+    for j in range(columns.inputs.shape[0]):
+        cholesky_solve(Lz, columns.inputs[j], out[Q.shape[0] + j])
+    return True

@@ -36,6 +36,8 @@ from flexspace.errors import ModelError
 from flexspace.io.atomic import atomic_write
 
 MAX_FPS = 100.0  # frames per second of simulated time, at most
+MAX_FPS_LIMIT = 1000.0  # the largest --fps taken
+MAX_SCALE = 1e6  # the largest --scale taken (plot's bound too)
 STATIONS = 16  # points along each beam's centre line
 MAX_NODES = 32  # nodes drawn per modal body, at most
 RHO_BEAM = 2700.0  # kg/m^3: a beam is drawn as a solid aluminium rod of its mass per length rhoA
@@ -227,10 +229,12 @@ def page(data: dict, scale: float = 1.0) -> str:
 
 def write_page(robot, ds, path, source: str = "result", scale: float = 1.0, max_fps: float = MAX_FPS) -> Path:
     """Write the viewer page of result ``ds`` (run with ``robot``) to ``path``, atomically."""
-    if not (math.isfinite(scale) and scale >= 0):
-        raise ModelError(f"viewer: the deformation scale must be a finite number >= 0, not {scale}")
-    if not (math.isfinite(max_fps) and max_fps > 0):
-        raise ModelError(f"viewer: the frame rate must be a finite number > 0, not {max_fps}")
+    # bounded as plot --scale: beyond, the links are drawn past any view, and frames past any screen's rate
+    if not (math.isfinite(scale) and 0 <= scale <= MAX_SCALE):
+        raise ModelError(f"viewer: the deformation scale must be a finite number in [0, {MAX_SCALE:g}], not {scale:g}")
+    if not (math.isfinite(max_fps) and 0 < max_fps <= MAX_FPS_LIMIT):
+        raise ModelError(f"viewer: the frame rate must be a finite number in (0, {MAX_FPS_LIMIT:g}] per second, "
+                         f"not {max_fps:g}")
     text = page(scene(robot, ds, source, max_fps), scale)
     path = Path(path)
     with atomic_write(path, "w", encoding="utf-8") as f:
@@ -245,10 +249,6 @@ def view(result, out=None, scale: float = 1.0, max_fps: float = MAX_FPS) -> Path
     from flexspace.io.atomic import not_an_input
     from flexspace.io.results import load_result
 
-    for name, x, top in (("scale", scale, 1e6), ("max_fps", max_fps, 1000.0)):  # the CLI's --scale, --fps
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or not (0 < x <= top or (name == "scale" and x == 0)):
-            raise ModelError(f"view: {name} must be a number in {'[0' if name == 'scale' else '(0'}, {top:g}], "
-                             f"not {x!r}")
     result = Path(result)
     out = result.with_suffix(".html") if out is None else Path(out)
     if out.suffix.lower() not in (".html", ".htm") and not out.is_dir():  # a directory: write_page says so

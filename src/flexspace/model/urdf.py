@@ -244,8 +244,9 @@ def _urdf_problem(path) -> str:
                 values = [float(x) for x in parts]
             except ValueError:
                 return f"{' '.join(where + [f'<{tag} {attr}={text!r}>'])}: not a number"
-            if not all(math.isfinite(x) for x in values):  # also in elements flexspace does not model
-                return f"{' '.join(where + [f'<{tag} {attr}={text!r}>'])}: not a finite number"
+            bad = [x for x in values if not math.isfinite(x)]
+            if bad:  # also in elements flexspace does not model
+                return f"{' '.join(where + [f'<{tag}>'])}: non-finite number ({bad[0]}) in {attr}={text!r}"
             if len(parts) != count and not (tag == "mesh" and len(parts) == 1):
                 return f"{' '.join(where + [f'<{tag} {attr}={text!r}>'])}: needs {count} numbers, got {len(parts)}"
         for child in el:

@@ -298,8 +298,10 @@ def _refuse_unused_options(method, given: dict) -> None:
         except (TypeError, ValueError):
             return False
 
+    if not isinstance(method, str) or (method not in _READS and method not in _METHODS_ADAPTIVE):
+        return  # an unknown method: simulate's own check names it
     defaults = {k: p.default for k, p in inspect.signature(simulate).parameters.items()}
-    reads = _READS.get(method, ("rtol", "atol")) if isinstance(method, str) else ()
+    reads = _READS.get(method, ("rtol", "atol"))
     for key, value in given.items():
         if key not in reads and not is_default(value, defaults[key]):
             raise ModelError(f"{key}: not used by method {method!r} (it reads {', '.join(reads)}); leave it out or "
