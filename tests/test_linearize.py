@@ -54,8 +54,8 @@ def test_against_central_differences_at_a_moving_state(paper):
     assert rel(lm.B[n:], Fu) < 1e-7
     np.testing.assert_array_equal(lm.A[:n, n:], np.eye(n))
     # complex step: one complex inverse dynamics per column (the base position's and linear velocity's
-    # 3 + 3 are zero), the operating point and Z
-    assert lm.exact and lm.error_estimate == 0.0 and lm.evaluations == 2 * (n - 3) - 3 + 2
+    # 3 + 3 are zero, its attitude's 3 and the six rotors' 6 come from symmetries), the operating point and Z
+    assert lm.exact and lm.error_estimate == 0.0 and lm.evaluations == 2 * (n - 3) - 3 - 6 + 2
 
 
 def test_the_complex_step_is_exact_to_round_off(paper):
@@ -75,7 +75,9 @@ def test_the_complex_step_is_exact_to_round_off(paper):
     finally:
         lin.COMPLEX_STEP = old
     assert rel(Fq8, Fq) < 1e-13 and rel(Fv8, Fv) < 1e-13
-    # the base attitude's columns from the rotation symmetry, against their own complex step
+    # the base attitude's columns from the rotation symmetry and the rotors' from their axisymmetry (the six
+    # Spong joints' theta-), against their own complex step
+    assert [c[:2] for c in lin._coaxial_rotors(paper)] == [(6, 7), (8, 9), (12, 13), (16, 17), (18, 19), (20, 21)]
     Fq_cs, Fv_cs, _, _ = lin._complex_step_blocks(paper, q, v, u, Bu, symmetry=False)
     assert rel(Fq, Fq_cs) < 1e-13 and rel(Fv, Fv_cs) < 1e-13
     n = paper.nv

@@ -28,7 +28,8 @@ How each block is computed, without friction: from the inverse dynamics ``tau(q,
   linear velocity (Galilean invariance: no force depends on absolute velocity; the inertia and
   ``beta`` terms hold angular and joint rates only). When one free body carries the whole tree and
   nothing is fixed in space (no gravity, no loads), its attitude's columns come from the rotation
-  symmetry ``ydd(R q, v) = R ydd(q, R^T v)``: ``W_e a0 - F_v W_e v0`` (:func:`_turn`). A column of
+  symmetry ``ydd(R q, v) = R ydd(q, R^T v)``: ``W_e a0 - F_v W_e v0`` (:func:`_turn`); a Spong rotor's
+  angle column is its link's less the spring (:func:`_coaxial_rotors`). A column of
   body ``b`` recomputes the kinematics and body terms of ``b`` and the bodies after it only.
 - ``Z`` (eq. 96) once, factored in the kernel, and a Cholesky solve for every column and ``B_u``.
 
@@ -58,7 +59,7 @@ import numpy as np
 
 from flexspace.analysis.modes import quaternion_product, retract, tangent_map
 from flexspace.errors import ModelError
-from flexspace.model.compiled import FREE, LAW_CODES
+from flexspace.model.compiled import FREE, LAW_CODES, REVOLUTE
 from flexspace.robot import Robot
 
 RICHARDSON_STEP = 1e-3  # h of the q differences with friction (rad, m, modal units); error ~ h^4
@@ -342,6 +343,11 @@ class _ColumnPlan:
     fv_rows: np.ndarray
     fv_cols: np.ndarray
     turned: list  # [(speed index of the attitude column, axis, free body's vstart)] taken from symmetry
+    coaxial: list  # [(rotor's speed index, link's, spring difference jk_link, jk_rotor)] (_coaxial_rotors)
+    spring_units: np.ndarray  # nv x 2 per coaxial rotor: e_link, e_rotor (their Z^-1 e columns)
+
+
+_UNIT_QUATERNIONS = np.eye(4)[1:]  # (0, e_axis) for axis x, y, z
 
 
 # robot -> {symmetry: its column plan, ("labels", kept coordinates): the state labels}
@@ -367,8 +373,10 @@ def _column_plan(robot: Robot, symmetry: bool = True) -> _ColumnPlan:
     if (symmetry and len(free) == 1 and free[0] == 0 and all(m.parent[i] >= 0 for i in range(1, len(robot.bodies)))
             and not np.any(m.gravity) and m.load_body.size == 0):
         rotation = set(range(int(m.vstart[0]) + 3, int(m.vstart[0]) + 6))
+    coaxial = _coaxial_rotors(robot) if symmetry else []
+    rotors = {c[0] for c in coaxial}
     cols = [(kind, k) for kind in ("q", "v") for k in range(nv)
-            if k not in translation and not (kind == "q" and k in rotation)]
+            if k not in translation and not (kind == "q" and (k in rotation or k in rotors))]
     cols.sort(key=lambda c: -body[c[1]])
     qr = [(r, tmap[k][1]) for r, (kind, k) in enumerate(cols) if kind == "q" and tmap[k][0] == "q"]
     rot = [(r, tmap[k]) for r, (kind, k) in enumerate(cols) if kind == "q" and tmap[k][0] != "q"]
@@ -380,9 +388,48 @@ def _column_plan(robot: Robot, symmetry: bool = True) -> _ColumnPlan:
 
     plan = _ColumnPlan(np.array([body[k] for _, k in cols], dtype=np.int64), ix(qr, 0), ix(qr, 1),
                        [p[0] for p in rot], [p[1][1] for p in rot], ix(vr, 0), ix(vr, 1), ix(fq, 0), ix(fq, 1),
-                       ix(vr, 0), ix(vr, 1), [(k, k - int(m.vstart[0]) - 3, int(m.vstart[0])) for k in sorted(rotation)])
+                       ix(vr, 0), ix(vr, 1), [(k, k - int(m.vstart[0]) - 3, int(m.vstart[0])) for k in sorted(rotation)],
+                       coaxial, _spring_units(nv, coaxial))
     plans[symmetry] = plan
     return plan
+
+
+def _spring_units(nv: int, coaxial: list) -> np.ndarray:
+    E = np.zeros((nv, 2 * len(coaxial)))
+    for j, (kr, kl, _, _) in enumerate(coaxial):
+        E[kl, 2 * j], E[kr, 2 * j + 1] = 1.0, 1.0
+    return E
+
+
+def _coaxial_rotors(robot: Robot) -> list:
+    """The rotors whose angle acts as the link's: a revolute body R (a Spong joint's rotor, theta-) with no
+    modes, no load and one child L, its mass centre on its axis and its inertia axisymmetric about it, its
+    frame the joint's (P marker at the origin, unturned), and L on R's origin about the same axis. Turning
+    R by d with L's angle held moves every body as turning L by d does, except R about its own axis, which
+    changes none of its terms: the columns of ``tau`` differ by the joint springs only,
+    ``dtau/dq_R = dtau/dq_L - k_L e_L + k_R e_R``. Returns [(R's speed index, L's, k_L, k_R)]."""
+    m, out = robot.model, []
+    children = {}
+    for i in range(1, m.parent.size):
+        children.setdefault(int(m.parent[i]), []).append(i)
+    loaded = set(int(b) for b in m.load_body)
+    for r, kids in children.items():
+        if len(kids) != 1 or r < 0 or m.jtype[r] != REVOLUTE or m.ns[r] or r in loaded:
+            continue
+        link = kids[0]
+        n = m.axis[r]
+        I0 = m.I0[r]
+        axial = float(n @ I0 @ n)
+        trans = I0 - axial * np.outer(n, n)  # t (1 - n n^T) for an axisymmetric inertia
+        t = float(np.trace(trans)) / 2.0
+        eye = np.eye(3)
+        if not (m.jtype[link] == REVOLUTE and np.allclose(m.axis[link], n, rtol=0.0, atol=1e-15)
+                and not np.any(m.S0[r]) and not np.any(m.p_pos[r]) and np.array_equal(m.p_rot[r], eye)
+                and not np.any(m.q_pos[link]) and np.array_equal(m.q_rot[link], eye)
+                and np.allclose(trans, t * (eye - np.outer(n, n)), rtol=0.0, atol=1e-14 * max(abs(axial), abs(t), 1e-300))):
+            continue
+        out.append((int(m.vstart[r]), int(m.vstart[link]), float(m.jk[link]), float(m.jk[r])))
+    return out
 
 
 def _complex_step_blocks(robot: Robot, q0, v0, u0, Bu, symmetry: bool = True):
@@ -401,20 +448,27 @@ def _complex_step_blocks(robot: Robot, q0, v0, u0, Bu, symmetry: bool = True):
     for r, (i0, axis) in zip(plan.rot_rows, plan.rot_dirs):
         # turned by exp(i h e_axis) about an absolute axis: to first order in h (all the complex step
         # reads) the quaternion gains i h/2 (e_axis, 0) * q0
-        e = np.zeros(4)
-        e[1 + axis] = 1.0
-        Q[r, i0:i0 + 4] += 0.5j * h * quaternion_product(e, q0[i0:i0 + 4])
+        Q[r, i0:i0 + 4] += 0.5j * h * quaternion_product(_UNIT_QUATERNIONS[axis], q0[i0:i0 + 4])
     V[plan.v_rows, plan.v_index] += 1j * h
+    nu = Bu.shape[1]
+    if plan.coaxial:  # the springs' unit columns too: Z^-1 e for the coaxial rotors' columns
+        Bu = np.hstack([Bu, plan.spring_units])
     D = robot._linear_columns(q0, v0, a0, Q, V, plan.first, h, Bu).T  # column r: d ydd / d(column r); then Z^-1 B_u
     Fq, Fv = np.zeros((nv, nv)), np.zeros((nv, nv))
     Fq[:, plan.fq_cols] = D[:, plan.fq_rows]
     Fv[:, plan.fv_cols] = D[:, plan.fv_rows]
-    for k, axis, vs in plan.turned:
+    if plan.coaxial:  # F = -Z^-1 dtau/dq (_coaxial_rotors)
+        kr, kl, k_link, k_rotor = (np.array(c) for c in zip(*plan.coaxial))
+        units = D[:, n_cols + nu:]
+        Fq[:, kr] = Fq[:, kl] + k_link * units[:, 0::2] - k_rotor * units[:, 1::2]
+    if plan.turned:
         # the whole robot turned about an absolute axis e with the speeds held: as the dynamics commute with
         # a rigid rotation R of everything (ydd(R q, v) = R ydd(q, R^T v) on the base's absolute vectors),
         # the column is W_e a0 - F_v W_e v0, with W_e = [e x] on the base's linear and angular parts
-        Fq[:, k] = _turn(a0, axis, vs) - Fv @ _turn(v0, axis, vs)
-    return Fq, Fv, D[:, n_cols:], n_cols
+        ks = [t[0] for t in plan.turned]
+        Fq[:, ks] = (np.column_stack([_turn(a0, axis, vs) for _, axis, vs in plan.turned])
+                     - Fv @ np.column_stack([_turn(v0, axis, vs) for _, axis, vs in plan.turned]))
+    return Fq, Fv, D[:, n_cols:n_cols + nu], n_cols
 
 
 def _turn(x, axis: int, vs: int) -> np.ndarray:
