@@ -28,7 +28,7 @@ How each block is computed, without friction: from the inverse dynamics ``tau(q,
   linear velocity (Galilean invariance: no force depends on absolute velocity; the inertia and
   ``beta`` terms hold angular and joint rates only). When one free body carries the whole tree and
   nothing is fixed in space (no gravity, no loads), its attitude's columns come from the rotation
-  symmetry ``ydd(R q, v) = R ydd(q, R^T v)``: ``W_e a0 - F_v W_e v0`` (:func:`_turn`); a Spong rotor's
+  symmetry ``ydd(R q, v) = R ydd(q, R^T v)``: ``W_e a0 - F_v W_e v0`` (:func:`_turned`); a Spong rotor's
   angle column is its link's less the spring (:func:`_coaxial_rotors`). A column of
   body ``b`` recomputes the kinematics and body terms of ``b`` and the bodies after it only.
 - ``Z`` (eq. 96) once, factored in the kernel, and a Cholesky solve for every column and ``B_u``.
@@ -52,6 +52,7 @@ motor-side coordinate) or a list of v labels (a generalized force on each).
 
 from __future__ import annotations
 
+import functools
 import weakref
 from dataclasses import dataclass, field
 
@@ -346,6 +347,11 @@ class _ColumnPlan:
     coaxial: list  # [(rotor's speed index, link's, spring difference jk_link, jk_rotor)] (_coaxial_rotors)
     spring_units: np.ndarray  # nv x 2 per coaxial rotor: e_link, e_rotor (their Z^-1 e columns)
 
+    @functools.cached_property
+    def coaxial_arrays(self):
+        """The coaxial rotors' speed indices, the links', k_link and k_rotor, as arrays."""
+        return tuple(np.array(c) for c in zip(*self.coaxial))
+
 
 _UNIT_QUATERNIONS = np.eye(4)[1:]  # (0, e_axis) for axis x, y, z
 
@@ -453,31 +459,32 @@ def _complex_step_blocks(robot: Robot, q0, v0, u0, Bu, symmetry: bool = True):
     nu = Bu.shape[1]
     if plan.coaxial:  # the springs' unit columns too: Z^-1 e for the coaxial rotors' columns
         Bu = np.hstack([Bu, plan.spring_units])
-    D = robot._linear_columns(q0, v0, a0, Q, V, plan.first, h, Bu).T  # column r: d ydd / d(column r); then Z^-1 B_u
-    Fq, Fv = np.zeros((nv, nv)), np.zeros((nv, nv))
-    Fq[:, plan.fq_cols] = D[:, plan.fq_rows]
-    Fv[:, plan.fv_cols] = D[:, plan.fv_rows]
+    # the blocks transposed (a row per column: the kernel's layout), so every copy reads whole rows
+    D = robot._linear_columns(q0, v0, a0, Q, V, plan.first, h, Bu)  # row r: d ydd / d(column r); then Z^-1 B_u
+    FqT, FvT = np.zeros((nv, nv)), np.zeros((nv, nv))
+    FqT[plan.fq_cols] = D[plan.fq_rows]
+    FvT[plan.fv_cols] = D[plan.fv_rows]
     if plan.coaxial:  # F = -Z^-1 dtau/dq (_coaxial_rotors)
-        kr, kl, k_link, k_rotor = (np.array(c) for c in zip(*plan.coaxial))
-        units = D[:, n_cols + nu:]
-        Fq[:, kr] = Fq[:, kl] + k_link * units[:, 0::2] - k_rotor * units[:, 1::2]
+        kr, kl, k_link, k_rotor = plan.coaxial_arrays
+        units = D[n_cols + nu:]
+        FqT[kr] = FqT[kl] + k_link[:, None] * units[0::2] - k_rotor[:, None] * units[1::2]
     if plan.turned:
         # the whole robot turned about an absolute axis e with the speeds held: as the dynamics commute with
         # a rigid rotation R of everything (ydd(R q, v) = R ydd(q, R^T v) on the base's absolute vectors),
         # the column is W_e a0 - F_v W_e v0, with W_e = [e x] on the base's linear and angular parts
-        ks = [t[0] for t in plan.turned]
-        Fq[:, ks] = (np.column_stack([_turn(a0, axis, vs) for _, axis, vs in plan.turned])
-                     - Fv @ np.column_stack([_turn(v0, axis, vs) for _, axis, vs in plan.turned]))
-    return Fq, Fv, D[:, n_cols:n_cols + nu], n_cols
+        k0, vs = plan.turned[0][0], plan.turned[0][2]
+        FqT[k0:k0 + 3] = _turned(a0, vs).T - _turned(v0, vs).T @ FvT
+    return FqT.T, FvT.T, D[n_cols:n_cols + nu].T, n_cols
 
 
-def _turn(x, axis: int, vs: int) -> np.ndarray:
-    """``W_e x``: ``e_axis x`` applied to the free body's linear and angular parts of ``x`` (at ``vs``),
-    zero elsewhere (joint and modal entries are relative: a rigid rotation leaves them)."""
-    b, c = (axis + 1) % 3, (axis + 2) % 3  # e_a x y = y_b e_c - y_c e_b (np.cross costs 40 us a call)
-    out = np.zeros_like(x)
+def _turned(x, vs: int) -> np.ndarray:
+    """``[W_x x, W_y x, W_z x]`` (nv x 3): ``e x`` applied to the free body's linear and angular parts of
+    ``x`` (at ``vs``) for the three absolute axes, zero elsewhere (joint and modal entries are relative:
+    a rigid rotation leaves them). ``e_a x p`` is column ``a`` of ``-[p x]``."""
+    out = np.zeros((x.size, 3))
     for s in (vs, vs + 3):
-        out[s + c], out[s + b] = x[s + b], -x[s + c]
+        p0, p1, p2 = x[s], x[s + 1], x[s + 2]
+        out[s:s + 3] = ((0.0, p2, -p1), (-p2, 0.0, p0), (p1, -p0, 0.0))
     return out
 
 

@@ -7,8 +7,10 @@ derivative is exact to round-off (Squire & Trapp 1998, SIAM Rev. 40(1); Martins,
 workspace); their branches on computed values (the small-angle series) compare real parts.
 
 A coordinate of body ``b`` (its joint, its modes, its speeds) moves only ``b`` and the bodies after it
-(the tree is stored parents first), so a column recomputes the kinematics and body terms from ``b``
-on; the bodies before keep the values of the unperturbed pass (the tangent's sparsity, which
+(the tree is stored parents first), so a column recomputes the kinematics, the body terms and the
+Newton-Euler forward pass from ``b`` on; the bodies before keep the values of the unperturbed pass
+(their accelerations, and their own forces saved before the backward pass gathers them: the tangent's
+sparsity, which
 Pinocchio's derivative algorithms exploit the same way). Taken in decreasing ``b``, each column
 leaves the bodies before the next column's ``b`` untouched.
 """
@@ -21,8 +23,8 @@ import numpy as np
 from numba import njit
 
 from flexspace.dynamics._unpack import unpack
-from flexspace.dynamics.system import (_body_terms, cholesky_factor, cholesky_solve, joint_spring_forces,
-                                       mass_matrix_and_bias, recursive_inverse_dynamics)
+from flexspace.dynamics.system import (_body_terms, body_acceleration_and_force, cholesky_factor, cholesky_solve,
+                                       joint_spring_forces, mass_matrix_and_bias, subtree_forces_to_joints)
 
 
 # the operating point (complex: zero imaginary parts), the perturbed rows and the input columns B_u^T
@@ -43,6 +45,10 @@ def inverse_dynamics_columns(F, I, L, point, columns, h, out):
     second thread saved, measured.)"""
     m, w = unpack(F, I, L)
     _body_terms(m, w, point.q, point.v, 0)
+    nb = m.parent.size
+    for i in range(nb):  # the unperturbed pass: the bodies before a column's keep these (acc and own force)
+        body_acceleration_and_force(m, w, point.vdot, i, True)
+    own = w.Fhat.copy()
     mass_matrix_and_bias(m, w)
     n = out.shape[1]
     Z = np.empty((n, n))
@@ -56,8 +62,15 @@ def inverse_dynamics_columns(F, I, L, point, columns, h, out):
     tau = np.empty(n, dtype=F.dtype)
     b = np.empty(n)
     for k in range(Q.shape[0]):
-        _body_terms(m, w, Q[k], V[k], first[k])
-        recursive_inverse_dynamics(m, w, point.vdot, tau)
+        b0 = first[k]
+        _body_terms(m, w, Q[k], V[k], b0)
+        for i in range(nb):  # the Newton-Euler pass from b0 on (the accelerations before it are unchanged)
+            if i < b0:
+                for r in range(own.shape[1]):
+                    w.Fhat[i, r] = own[i, r]
+            else:
+                body_acceleration_and_force(m, w, point.vdot, i, True)
+        subtree_forces_to_joints(m, w, tau)
         joint_spring_forces(m, Q[k], V[k], w.rhs)
         for c in range(n):
             b[c] = -(tau[c] - w.rhs[c]).imag / h

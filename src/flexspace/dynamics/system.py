@@ -338,36 +338,36 @@ def forward_dynamics_composite(m, w, q, v, u, vdot):
     return True
 
 
-@njit(cache=True, _nrt=False)
-def recursive_inverse_dynamics(m, w, vdot, tau, bias=True):
-    """After ``body_terms``: body accelerations ``v_dot_i`` (eq. 50), subtree wrenches
-    ``w.Fhat`` and generalized forces ``tau = Z y_ddot - z`` (Newton-Euler backward pass).
-
-    With ``bias=False`` the velocity, applied and ``beta`` terms are left out: the pass is
-    then the linear map ``y_ddot -> (Fhat, Z y_ddot)`` (used for the friction loop, whose
-    reaction loads are affine in ``y_ddot``)."""
-    nb = m.parent.size
-    for i in range(nb):
-        j = m.parent[i]
-        n = 6 + m.ns[i]
-        vs = m.vstart[i]
-        # v_dot_i = T_ij v_dot_j + U_i y_ddot_i + beta_i (eq. 50)
-        if j >= 0:
-            motion_from_parent(w.d[i], w.TQ[i], m.ns[j], w.acc[j], w.acc[i])
-        else:
-            w.acc[i, :6] = 0.0
-        for r in range(6, n):
-            w.acc[i, r] = 0.0
-        if bias:
-            for r in range(n):
-                w.acc[i, r] += w.beta[i, r]
-        u_apply(w.U[i], m.nj[i], m.ns[i], vdot[vs:], w.acc[i])
-        # M_i v_dot_i + f^w_i - f_i
+@njit(cache=True, inline="always")
+def body_acceleration_and_force(m, w, vdot, i, bias):
+    """Body ``i``'s ``v_dot_i = T_ij v_dot_j + U_i y_ddot_i (+ beta_i)`` (eq. 50) into ``w.acc[i]``
+    and its own ``M_i v_dot_i (+ f^w_i - f_i)`` into ``w.Fhat[i]`` (the forward pass of
+    :func:`recursive_inverse_dynamics`)."""
+    j = m.parent[i]
+    n = 6 + m.ns[i]
+    vs = m.vstart[i]
+    if j >= 0:
+        motion_from_parent(w.d[i], w.TQ[i], m.ns[j], w.acc[j], w.acc[i])
+    else:
+        w.acc[i, :6] = 0.0
+    for r in range(6, n):
+        w.acc[i, r] = 0.0
+    if bias:
         for r in range(n):
-            acc = w.bw[i, r] - w.fw[i, r] if bias else 0.0
-            for k in range(n):
-                acc += w.Mw[i, r, k] * w.acc[i, k]
-            w.Fhat[i, r] = acc
+            w.acc[i, r] += w.beta[i, r]
+    u_apply(w.U[i], m.nj[i], m.ns[i], vdot[vs:], w.acc[i])
+    for r in range(n):
+        acc = w.bw[i, r] - w.fw[i, r] if bias else 0.0
+        for k in range(n):
+            acc += w.Mw[i, r, k] * w.acc[i, k]
+        w.Fhat[i, r] = acc
+
+
+@njit(cache=True, inline="always")
+def subtree_forces_to_joints(m, w, tau):
+    """The backward pass: each body's ``w.Fhat`` gathers its subtree (leaves to root), then ``tau``
+    is its projection on the joint and modal coordinates."""
+    nb = m.parent.size
     for i in range(nb - 1, -1, -1):
         j = m.parent[i]
         if j >= 0:
@@ -376,6 +376,19 @@ def recursive_inverse_dynamics(m, w, vdot, tau, bias=True):
         vs = m.vstart[i]
         for c in range(m.nj[i] + m.ns[i]):
             tau[vs + c] = u_transpose(w.U[i], m.nj[i], w.Fhat[i], c)
+
+
+@njit(cache=True, _nrt=False)
+def recursive_inverse_dynamics(m, w, vdot, tau, bias=True):
+    """After ``body_terms``: body accelerations ``v_dot_i`` (eq. 50), subtree wrenches
+    ``w.Fhat`` and generalized forces ``tau = Z y_ddot - z`` (Newton-Euler backward pass).
+
+    With ``bias=False`` the velocity, applied and ``beta`` terms are left out: the pass is
+    then the linear map ``y_ddot -> (Fhat, Z y_ddot)`` (used for the friction loop, whose
+    reaction loads are affine in ``y_ddot``)."""
+    for i in range(m.parent.size):
+        body_acceleration_and_force(m, w, vdot, i, bias)
+    subtree_forces_to_joints(m, w, tau)
 
 
 @njit(cache=True, _nrt=False)
