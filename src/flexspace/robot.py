@@ -396,18 +396,18 @@ class Robot:
         _sys.inverse_dynamics(self.model, self._w, q, v, vdot, out)
         return out
 
-    def _linear_columns(self, q0, v0, vdot, Q, V, first, h, Bu) -> np.ndarray:
+    def _linear_columns(self, q0, v0, vdot, Q, V, first, h, inputs) -> np.ndarray:
         """Complex-step columns of the accelerations (dynamics/derivatives.py inverse_dynamics_columns) at
         the complex rows ``Q``, ``V`` (each differing from ``(q0, v0)`` only in coordinates of body
-        ``first[k]``, non-increasing), then ``Z^-1 Bu``: an array (rows + inputs, nv), for
-        analysis/linearize.py. No checks: the caller builds the rows from checked states."""
+        ``first[k]``, non-increasing), then ``Z^-1 inputs[j]`` (``inputs``: rows of nv forces): an array
+        (rows + inputs, nv), for analysis/linearize.py. No checks: the caller builds the rows from
+        checked states."""
         if self._complex_row is None:
             self._complex_row = (self._arena.F[0].astype(complex), self._arena.I[0].copy(), self._arena.L)
         F, I, L = self._complex_row
-        out = np.empty((Q.shape[0] + Bu.shape[1], self.nv))
+        out = np.empty((Q.shape[0] + inputs.shape[0], self.nv))
         point = _derivatives.OperatingPoint(q0.astype(complex), v0.astype(complex), vdot.astype(complex))
-        if not _derivatives.inverse_dynamics_columns(F, I, L, point, _derivatives.Columns(Q, V, first, Bu.T.copy()),
-                                                     h, out):
+        if not _derivatives.inverse_dynamics_columns(F, I, L, point, _derivatives.Columns(Q, V, first, inputs), h, out):
             raise NumericalError("Z is not positive definite at this state (degenerate model or blown-up state)")
         return out
 

@@ -142,6 +142,28 @@ def _tangent_labels(robot: Robot) -> list:
     return labels
 
 
+def _input_output(robot: Robot, inputs, outputs, q0):
+    """``B_u``, input labels, ``C`` over the tangent, output labels; cached per robot for inputs and outputs
+    that do not depend on the pose (all but 'point:' outputs), as a loop of linearisations asks them."""
+    key = None
+    if isinstance(inputs, (str, tuple)) and isinstance(outputs, (str, tuple)):
+        specs = (outputs,) if isinstance(outputs, str) else outputs
+        if all(isinstance(x, str) and not x.startswith("point:") for x in specs) and \
+                all(isinstance(x, str) for x in ((inputs,) if isinstance(inputs, str) else inputs)):
+            key = ("io", inputs, outputs)
+    cache = _PLANS.setdefault(robot, {})
+    if key is not None and key in cache:
+        Bu, il, Cq, ol = cache[key]
+        return Bu, list(il), Cq, list(ol)
+    Bu, il = _input_matrix(robot, inputs)
+    Cq, ol = _output_matrix(robot, outputs, q0)
+    if key is not None:
+        Bu.setflags(write=False)
+        Cq.setflags(write=False)
+        cache[key] = (Bu, list(il), Cq, list(ol))
+    return Bu, il, Cq, ol
+
+
 def _input_matrix(robot: Robot, inputs):
     if not isinstance(inputs, (str, list, tuple)):
         raise ModelError(f"linearize: inputs must be 'drives' or a list of v labels, got {inputs!r}")
@@ -237,8 +259,7 @@ def linearize(robot: Robot, q=None, v=None, u=None, friction: str = "off", input
     q0 = robot.neutral() if q is None else robot._q(q).copy()
     v0 = np.zeros(nv) if v is None else robot._v(v).copy()
     u0 = np.zeros(nv) if u is None else robot._v(u, "u").copy()
-    Bu, in_labels = _input_matrix(robot, inputs)
-    Cq, out_labels = _output_matrix(robot, outputs, q0)
+    Bu, in_labels, Cq, out_labels = _input_output(robot, inputs, outputs, q0)
     notes: list = []
     locked: list = []
     has_friction = friction == "on" and robot.model.fr_body.size > 0
@@ -457,10 +478,10 @@ def _complex_step_blocks(robot: Robot, q0, v0, u0, Bu, symmetry: bool = True):
         Q[r, i0:i0 + 4] += 0.5j * h * quaternion_product(_UNIT_QUATERNIONS[axis], q0[i0:i0 + 4])
     V[plan.v_rows, plan.v_index] += 1j * h
     nu = Bu.shape[1]
-    if plan.coaxial:  # the springs' unit columns too: Z^-1 e for the coaxial rotors' columns
-        Bu = np.hstack([Bu, plan.spring_units])
+    # the inputs as rows, then the springs' unit columns of the coaxial rotors (their Z^-1 e)
+    inputs = np.concatenate((Bu.T, plan.spring_units.T)) if plan.coaxial else np.ascontiguousarray(Bu.T)
     # the blocks transposed (a row per column: the kernel's layout), so every copy reads whole rows
-    D = robot._linear_columns(q0, v0, a0, Q, V, plan.first, h, Bu)  # row r: d ydd / d(column r); then Z^-1 B_u
+    D = robot._linear_columns(q0, v0, a0, Q, V, plan.first, h, inputs)  # row r: d ydd / d(column r); then Z^-1 B_u
     FqT, FvT = np.zeros((nv, nv)), np.zeros((nv, nv))
     FqT[plan.fq_cols] = D[plan.fq_rows]
     FvT[plan.fv_cols] = D[plan.fv_rows]
@@ -473,7 +494,7 @@ def _complex_step_blocks(robot: Robot, q0, v0, u0, Bu, symmetry: bool = True):
         # a rigid rotation R of everything (ydd(R q, v) = R ydd(q, R^T v) on the base's absolute vectors),
         # the column is W_e a0 - F_v W_e v0, with W_e = [e x] on the base's linear and angular parts
         k0, vs = plan.turned[0][0], plan.turned[0][2]
-        FqT[k0:k0 + 3] = _turned(a0, vs).T - _turned(v0, vs).T @ FvT
+        FqT[k0:k0 + 3] = _turned(a0, vs).T - _turned(v0[vs:vs + 6], 0).T @ FvT[vs:vs + 6]  # W_e: base rows only
     return FqT.T, FvT.T, D[n_cols:n_cols + nu].T, n_cols
 
 
@@ -496,16 +517,20 @@ def _assemble(robot, keep, Fq, Fv, Fu, Cq, v0, q0, u0, in_labels, out_labels, fr
     A = np.zeros((2 * n, 2 * n))
     A[n:, :n], A[n:, n:] = Fq, Fv
     A[np.arange(n), n + np.arange(n)] = 1.0
-    pos = np.full(nv, -1)
-    pos[keep] = np.arange(n)
-    for i in np.flatnonzero(m.jtype == FREE):  # d(dtheta)/dt = domega + omega0 x dtheta on each free body
-        r0 = int(m.vstart[i]) + 3
-        w = v0[r0:r0 + 3]
-        x, y, z = pos[r0:r0 + 3]
-        A[x, y], A[x, z], A[y, x], A[y, z], A[z, x], A[z, y] = -w[2], w[1], w[2], -w[0], -w[1], w[0]
+    full = n == nv  # nothing locked: the tangent coordinates are v's
+    pos = np.arange(nv) if full else np.full(nv, -1)
+    if not full:
+        pos[keep] = np.arange(n)
+    for i in range(m.parent.size):  # d(dtheta)/dt = domega + omega0 x dtheta on each free body
+        if m.jtype[i] == FREE:
+            r0 = int(m.vstart[i]) + 3
+            w = v0[r0:r0 + 3]
+            x, y, z = pos[r0:r0 + 3]
+            A[x, y], A[x, z], A[y, x], A[y, z], A[z, x], A[z, y] = -w[2], w[1], w[2], -w[0], -w[1], w[0]
     B = np.zeros((2 * n, Fu.shape[1]))
     B[n:] = Fu
-    C = np.hstack([Cq[:, keep], np.zeros((Cq.shape[0], n))])
+    C = np.zeros((Cq.shape[0], 2 * n))
+    C[:, :n] = Cq if full else Cq[:, keep]
     D = np.zeros((Cq.shape[0], Fu.shape[1]))
     state_labels = _state_labels(robot, tuple(keep.tolist()))
     if locked:
