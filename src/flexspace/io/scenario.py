@@ -20,7 +20,8 @@ from pydantic import Field, ValidationError, model_validator
 from flexspace.io.atomic import safe_name
 from flexspace.simulation import control
 from flexspace.simulation import trajectory
-from flexspace.simulation.driver import check_motion_coordinate, check_multiple, check_timing, simulate
+from flexspace.simulation.driver import (check_motion_coordinate, check_multiple, check_timing, integrated_coordinates,
+                                         simulate)
 from flexspace.simulation.integrate import _METHODS_ADAPTIVE, SineInput
 from flexspace.model import ModelError, format_validation_error, preset_path, read_toml, refuse_other_kind
 from flexspace.model.overrides import apply_overrides, rigid_joints  # noqa: F401 (their home before 0.2)
@@ -594,9 +595,7 @@ def run_variant(sc: Scenario, variant: Variant | None = None, progress=None) -> 
 def _no_initial_on_paths(robot: Robot, specs: list[MotionSpec], init: Initial, source: str) -> None:
     """ModelError for an initial value of a prescribed coordinate: its path sets it (it would be
     replaced without a word)."""
-    from flexspace.simulation.driver import _q_of_v
-
-    q_of_v = _q_of_v(robot)
+    q_of_v = integrated_coordinates(robot)
     for k, m in enumerate(specs):
         j = robot.v_labels.index(m.coordinate)
         qlab = robot.q_labels[q_of_v[j]]

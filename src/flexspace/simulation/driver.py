@@ -177,7 +177,7 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     return res
 
 
-def _q_of_v(robot) -> dict:
+def integrated_coordinates(robot) -> dict:
     """{v index: q index} of the coordinates whose q is the integral of v (all but a free base's attitude)."""
     m = robot.model
     q_of_v = {}
@@ -202,7 +202,7 @@ def check_motion_coordinate(robot, label, q_of_v=None, where: str = "motion") ->
     if label not in robot.v_labels:
         raise ModelError(f"{where}: '{label}' is not a coordinate of v (one of {', '.join(robot.v_labels)})")
     j = robot.v_labels.index(label)
-    if j not in (_q_of_v(robot) if q_of_v is None else q_of_v):
+    if j not in (integrated_coordinates(robot) if q_of_v is None else q_of_v):
         raise ModelError(f"{where}: '{label}' is a base angular velocity; the attitude cannot be prescribed "
                          "coordinate by coordinate (fix the base with a fixed joint instead)")
     if j in set(int(x) for x in robot.model.fr_v):
@@ -215,7 +215,7 @@ def _prescribed_path(robot, motion: dict, t_end: float, dt: float):
     the step grid as a C2 quintic through each path's value, rate and acceleration."""
     from flexspace.simulation.inputs import evaluate, quintic_hermite
 
-    q_of_v = _q_of_v(robot)
+    q_of_v = integrated_coordinates(robot)
     t = np.arange(int(round(t_end / dt)) + 1) * dt
     vidx, qidx, Q, QD, QDD = [], [], [], [], []
     for label, path in motion.items():
