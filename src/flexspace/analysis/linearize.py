@@ -349,9 +349,10 @@ def linearize(robot: Robot, q=None, v=None, u=None, friction: str = "off", input
 @dataclass(frozen=True)
 class _ColumnPlan:
     """The complex-step columns of a robot (:func:`_complex_step_blocks`), in the order the kernel takes
-    them (the body's last first, derivatives.py): ``first`` the body of each, rows ``q_rows`` perturb
-    ``q[q_index]``, rows ``rot_rows`` turn a free body's attitude (``rot_dirs``: (first quaternion entry, axis)),
-    rows ``v_rows`` perturb ``v[v_index]``; ``q_cols``/``v_cols``: the speed index of each q/v row."""
+    them (the body's last first, derivatives.py): ``first`` the body of each; rows ``q_rows`` perturb
+    ``q[q_index]``, rows ``rot_rows`` turn a free body's attitude (``rot_dirs``: (first quaternion entry,
+    axis)), rows ``v_rows`` perturb ``v[v_index]`` (so they are F_v's columns ``v_index``); rows
+    ``fq_rows`` are F_q's columns ``fq_cols``."""
 
     first: np.ndarray
     q_rows: np.ndarray
@@ -362,9 +363,7 @@ class _ColumnPlan:
     v_index: np.ndarray
     fq_rows: np.ndarray
     fq_cols: np.ndarray
-    fv_rows: np.ndarray
-    fv_cols: np.ndarray
-    turned: list  # [(speed index of the attitude column, axis, free body's vstart)] taken from symmetry
+    attitude: int  # the base attitude's first speed index when its columns come from symmetry, else -1
     coaxial: list  # [(rotor's speed index, link's, spring difference jk_link, jk_rotor)] (_coaxial_rotors)
     spring_units: np.ndarray  # nv x 2 per coaxial rotor: e_link, e_rotor (their Z^-1 e columns)
 
@@ -415,8 +414,7 @@ def _column_plan(robot: Robot, symmetry: bool = True) -> _ColumnPlan:
 
     plan = _ColumnPlan(np.array([body[k] for _, k in cols], dtype=np.int64), ix(qr, 0), ix(qr, 1),
                        [p[0] for p in rot], [p[1][1] for p in rot], ix(vr, 0), ix(vr, 1), ix(fq, 0), ix(fq, 1),
-                       ix(vr, 0), ix(vr, 1), [(k, k - int(m.vstart[0]) - 3, int(m.vstart[0])) for k in sorted(rotation)],
-                       coaxial, _spring_units(nv, coaxial))
+                       min(rotation) if rotation else -1, coaxial, _spring_units(nv, coaxial))
     plans[symmetry] = plan
     return plan
 
@@ -484,16 +482,17 @@ def _complex_step_blocks(robot: Robot, q0, v0, u0, Bu, symmetry: bool = True):
     D = robot._linear_columns(q0, v0, a0, Q, V, plan.first, h, inputs)  # row r: d ydd / d(column r); then Z^-1 B_u
     FqT, FvT = np.zeros((nv, nv)), np.zeros((nv, nv))
     FqT[plan.fq_cols] = D[plan.fq_rows]
-    FvT[plan.fv_cols] = D[plan.fv_rows]
+    FvT[plan.v_index] = D[plan.v_rows]
     if plan.coaxial:  # F = -Z^-1 dtau/dq (_coaxial_rotors)
         kr, kl, k_link, k_rotor = plan.coaxial_arrays
         units = D[n_cols + nu:]
         FqT[kr] = FqT[kl] + k_link[:, None] * units[0::2] - k_rotor[:, None] * units[1::2]
-    if plan.turned:
+    if plan.attitude >= 0:
         # the whole robot turned about an absolute axis e with the speeds held: as the dynamics commute with
         # a rigid rotation R of everything (ydd(R q, v) = R ydd(q, R^T v) on the base's absolute vectors),
         # the column is W_e a0 - F_v W_e v0, with W_e = [e x] on the base's linear and angular parts
-        k0, vs = plan.turned[0][0], plan.turned[0][2]
+        k0 = plan.attitude
+        vs = k0 - 3  # the free body's first speed (its linear velocity, then the attitude's rates)
         FqT[k0:k0 + 3] = _turned(a0, vs).T - _turned(v0[vs:vs + 6], 0).T @ FvT[vs:vs + 6]  # W_e: base rows only
     return FqT.T, FvT.T, D[n_cols:n_cols + nu].T, n_cols
 

@@ -150,13 +150,12 @@ def cmd_demo(args) -> int:
 
 
 def cmd_plot(args) -> int:
-    from flexspace.io import plots, results
+    from flexspace.io import atomic, plots, results
+    from flexspace.io.viewer import MAX_SCALE
 
-    from flexspace.io import atomic
-
-    if not (np.isfinite(args.scale) and 0 <= args.scale <= 1e6):
-        raise ValueError(f"--scale: the deflection scale must be a number in [0, 1e6], not {args.scale:g} (a larger one "
-                         "draws the links beyond any axis)")
+    if not (np.isfinite(args.scale) and 0 <= args.scale <= MAX_SCALE):
+        raise ValueError(f"--scale: the deflection scale must be a number in [0, 1e6], not {args.scale:g} (a "
+                         "larger one draws the links beyond any axis)")
     ds = results.load_result(args.result)
     out = atomic.writable_dir(Path(args.output or Path(args.result).parent))
     files = plots.plot_result(ds, out)

@@ -37,7 +37,7 @@ from flexspace.io.atomic import atomic_write
 
 MAX_FPS = 100.0  # frames per second of simulated time, at most
 MAX_FPS_LIMIT = 1000.0  # the largest --fps taken
-MAX_SCALE = 1e6  # the largest --scale taken (plot's bound too)
+MAX_SCALE = 1e6  # the largest deformation scale taken, here and by plot --scale
 STATIONS = 16  # points along each beam's centre line
 MAX_NODES = 32  # nodes drawn per modal body, at most
 RHO_BEAM = 2700.0  # kg/m^3: a beam is drawn as a solid aluminium rod of its mass per length rhoA

@@ -317,20 +317,17 @@ class Friction(_Strict):
         unused = sorted(k for k in given & set(_LAW_KEYS) if self.law not in _LAW_KEYS[k])
         if self.stick_velocity_set_without_stiction():
             unused.append("stick_velocity")
-        switched_off = [k for k, on in (("preload", self.use_preload), ("bending_arm", self.use_bending_moment),
-                                         ("friction_arm", self.use_reaction_force),
-                                         ("pin_radius", self.use_reaction_force or self.use_bending_moment))
-                        if k in given and not on]
-        if switched_off:
-            k = switched_off[0]
-            switch = {"preload": "use_preload = false", "bending_arm": "use_bending_moment = false",
-                      "friction_arm": "use_reaction_force = false",
-                      "pin_radius": "use_reaction_force = use_bending_moment = false"}[k]
-            raise ValueError(f"'{k}' is not used with {switch}; remove it or switch its load on")
+        for k, on, switch in (("preload", self.use_preload, "use_preload = false"),
+                              ("bending_arm", self.use_bending_moment, "use_bending_moment = false"),
+                              ("friction_arm", self.use_reaction_force, "use_reaction_force = false"),
+                              ("pin_radius", self.use_reaction_force or self.use_bending_moment,
+                               "use_reaction_force = use_bending_moment = false")):
+            if k in given and not on:
+                raise ValueError(f"'{k}' is not used with {switch}; remove it or switch its load on")
         if self.use_bending_moment and self.pin_radius > 0.0 and self.bending_arm < MIN_BENDING_ARM:
-            raise ValueError(f"bending_arm = {self.bending_arm:g} m: N3 = |M|/bending_arm would exceed the bending "
-                             f"moment a million times over a pin of {self.pin_radius:g} m; give the bearing spacing "
-                             f"(at least {MIN_BENDING_ARM:g} m)")
+            raise ValueError(f"bending_arm = {self.bending_arm:g} m: N3 = |M|/bending_arm would be over a million "
+                             f"times the bending moment (N per N m); give the bearing spacing (at least "
+                             f"{MIN_BENDING_ARM:g} m)")
         if unused:
             k = unused[0]
             users = _LAW_KEYS.get(k, ("coulomb and stribeck with stiction",))

@@ -30,9 +30,11 @@ from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, A
                                             step_options)
 
 
-def _failure_message(robot, t, code, index, q0=None, v0=None, dt=None):
+def _failure_message(robot, t, code, index, v0=None, dt=None):
+    """The message of a failed run; ``v0``, ``dt``: the run's (simulate checked Z at q0 before the run,
+    check_arguments, so a Z failing in the first step is the state blowing up)."""
     if code == 1 and t == 0.0:
-        if q0 is not None and _positive_definite(robot, q0):  # Z depends on q only: the first step blew up
+        if v0 is not None:  # Z depends on q only, and it was positive definite at q0
             k = int(np.argmax(np.abs(v0)))
             return (f"the state blew up within the first step (dt = {dt:g} s; Z lost positive definiteness although "
                     f"it is positive definite at q0): the largest initial speed is {v0[k]:g} for "
@@ -616,14 +618,6 @@ class _Chunks:
         return False
 
 
-def _positive_definite(robot, q) -> bool:
-    try:
-        np.linalg.cholesky(robot.mass_matrix(q))
-        return True
-    except (np.linalg.LinAlgError, ModelError):
-        return False
-
-
 def _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out, interrupted=False,
             input_error=""):
     """The SimulationResult of an RK4 run from its output arrays ``out`` (:data:`SampleBuffers`;
@@ -639,8 +633,8 @@ def _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out,
              "friction_mean_iterations": float(acc[ACC_ITER_SUM] / n_eval) if n_eval else 0.0}
     status, message = "ok", ""
     if code:
-        first = (out.q[0], out.v[0]) if rows else (None, None)  # sample 0 is the initial state
-        status, message = "failed", _failure_message(robot, step * dt, code, idx, *first, dt)
+        v0 = out.v[0] if rows else None  # sample 0 is the initial state
+        status, message = "failed", _failure_message(robot, step * dt, code, idx, v0, dt)
     elif input_error:
         status, message = "failed", f"{input_error}; the run stopped at t = {step * dt:.6g} s, every sample before is kept"
     elif interrupted:
