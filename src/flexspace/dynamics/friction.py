@@ -25,7 +25,11 @@ Stick-slip (Karnopp). A joint whose law has stiction and whose slip rate is belo
 Delassus matrix ``G_kl = e_k^T Z^-1 e_l``, as long as it stays within
 ``mu_static L``; beyond it the joint breaks away with ``mu_dynamic`` in the direction
 of the holding torque. The integrator zeroes the slip rate of joints that stick or cross
-zero with an internal impulse (momentum conserving; its energy loss is recorded).
+zero with an internal impulse (momentum conserving; its energy loss is recorded). An integrator
+that locates the stick-slip events (simulation/implicit.py) locks each joint's mode over a piece of
+a step (``Workspace.fvec[FV_LOCK]``, LOCK_*): the law's direction instead of the sign of the slip
+rate, or held whatever the holding torque, so that the dynamics it integrates between events is
+smooth.
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ from flexspace.dynamics.jit import internal
 from flexspace.dynamics.loads import joint_frame, wrench_in_joint_frame
 from flexspace.model.compiled import (FR_MUD, FR_MUS, FR_PRELOAD, FR_RB, FR_RN, FR_RP, FR_SIG0, FR_SIG1, FR_STICK,
                              FR_USE_BEND, FR_USE_FORCE, FR_USE_PRE, FR_VISC, FR_VS, FR_VSTICK, FR_VSTR)
-from flexspace.model.compiled import FV_B, FV_COEF, FV_DT, FV_R, FV_SDD0, FV_SGN, FV_T, FV_TB, FV_TN, FV_X
+from flexspace.model.compiled import FV_B, FV_COEF, FV_DT, FV_LOCK, FV_R, FV_SDD0, FV_SGN, FV_T, FV_TB, FV_TN, FV_X
 from flexspace.dynamics.system import forward_dynamics
 
 COULOMB, ADAMS, TANH, STRIBECK, LUGRE = 0, 1, 2, 3, 4
@@ -52,6 +56,11 @@ INFO_ITER, INFO_RESIDUAL, INFO_STATUS, INFO_NEWTON = 0, 1, 2, 3
 N_INFO = 4
 OK, NOT_CONVERGED, NOT_SPD = 0, 1, 2
 MATRIX_FREE_ITERATIONS = 6  # fixed-point steps on change passes before the loop forms G and C
+# Locked modes of a stick-slip joint (Workspace.fvec[FV_LOCK], set by an integrator that locates stick-slip
+# events): LOCK_NONE the law decides from the slip rate (the stick band); +1.0 / -1.0 slipping in that
+# direction whatever the slip rate (the law's smooth continuation through zero); LOCK_HOLD held whatever
+# the holding torque (its limit mu_s L is the integrator's event function)
+LOCK_NONE, LOCK_HOLD = 0.0, 2.0
 
 # How friction_solve treats the load-friction loop: ``mode`` IMPLICIT / LAGGED / OFF, ``tol`` the
 # loop's tolerance relative to the friction torque scale, ``max_iter`` its iteration limit.
@@ -187,16 +196,21 @@ def _loads_at(w, nf, T, implicit, out):
 
 
 @njit(cache=True, inline="always")
-def _law_torque(m, v, zb, k, breakaway, W, grad):
+def _law_torque(m, v, zb, k, breakaway, lock, W, grad):
     """Friction torque ``phi_k = c L(W) - c_v omega`` (N m) that the law gives joint ``k``
     at loads ``W``, and ``c = dphi/dL``; dL/dW into ``grad``. ``breakaway``: 0 for a
     slipping joint, else the sign of the holding torque of a joint that breaks away
-    (``c = breakaway mu_d``)."""
+    (``c = breakaway mu_d``). ``lock`` (LOCK_*): a slip direction of +-1 replaces the sign of the
+    slip rate in the laws with stiction (coulomb: ``c = -lock mu_d``; stribeck: ``-lock g(v)``)."""
     par = m.fr_par[k]
     L = normal_load(par, W, grad)
     omega = v[m.fr_v[k]]
     if breakaway != 0.0:
         c = breakaway * par[FR_MUD]
+    elif (lock == 1.0 or lock == -1.0) and m.fr_law[k] == COULOMB:
+        c = -lock * par[FR_MUD]
+    elif (lock == 1.0 or lock == -1.0) and m.fr_law[k] == STRIBECK:
+        c = -lock * lugre_g(par, surface_speed(par, omega))
     else:
         c = -slip_coefficient(m.fr_law[k], par, omega, zb[k])
     return c * L - par[FR_VISC] * omega, c
@@ -221,7 +235,8 @@ def _residual(m, w, v, zb, implicit):
             R[k] = acc
             coef[k] = 0.0
         else:
-            phi, c = _law_torque(m, v, zb, k, sgn[k] if state[k] == BREAKAWAY else 0.0, Wt[k], grad[k])
+            phi, c = _law_torque(m, v, zb, k, sgn[k] if state[k] == BREAKAWAY else 0.0, fv[FV_LOCK, k], Wt[k],
+                                 grad[k])
             coef[k] = c
             R[k] = T[k] - phi
 
@@ -277,7 +292,7 @@ def _matrix_free_loop(m, w, v, zb, implicit, tol, nit, ydd, info):
         res = 0.0
         scale = 1e-300
         for k in range(nf):
-            phi, _ = _law_torque(m, v, zb, k, 0.0, Wt[k] if implicit else w.fWprev[k], grad[k])
+            phi, _ = _law_torque(m, v, zb, k, 0.0, w.fvec[FV_LOCK, k], Wt[k] if implicit else w.fWprev[k], grad[k])
             R[k] = T[k] - phi
             res = max(res, abs(R[k]))
             scale = max(scale, abs(T[k]))
@@ -356,13 +371,14 @@ def friction_solve(m, w, q, v, u, zb, opts, ydd, info):
         par = m.fr_par[k]
         state[k] = SLIPPING
         sgn[k] = 0.0
-        if par[FR_STICK] > 0 and abs(v[m.fr_v[k]]) < par[FR_VSTICK]:
+        lock = fv[FV_LOCK, k]
+        if lock == LOCK_HOLD or (lock == LOCK_NONE and par[FR_STICK] > 0 and abs(v[m.fr_v[k]]) < par[FR_VSTICK]):
             state[k] = STUCK
             held = True
         if implicit or state[k] == STUCK:
             Tb[k] = w.fT[k]
         else:
-            Tb[k], _ = _law_torque(m, v, zb, k, 0.0, w.fWprev[k], grad[k])
+            Tb[k], _ = _law_torque(m, v, zb, k, 0.0, lock, w.fWprev[k], grad[k])
         T[k] = Tb[k]
         if Tb[k] != 0.0:
             w.fu[m.fr_v[k]] += Tb[k]
@@ -469,7 +485,7 @@ def friction_solve(m, w, q, v, u, zb, opts, ydd, info):
         _loads_at(w, nf, T, implicit, Wt)
         changed = False
         for k in range(nf):
-            if state[k] == STUCK:
+            if state[k] == STUCK and fv[FV_LOCK, k] != LOCK_HOLD:
                 L = normal_load(m.fr_par[k], Wt[k], grad[k])
                 if abs(T[k]) > m.fr_par[k, FR_MUS] * L * (1.0 + 1e-12) + 1e-300:
                     state[k] = BREAKAWAY

@@ -54,6 +54,9 @@ class Integrator(_Strict):
                                                     "substeps; 0 = off")
     newton_matrix: Literal["auto", "structural", "differences"] = Field(
         "auto", description="implicit: the iteration matrix (docs/integrators.md)")
+    stick_events: bool = Field(True, description="implicit: locate stick-slip events (a slip rate through zero, a "
+                                                 "held joint at mu_s L) inside the step; false: stop joints at step "
+                                                 "starts (first order)")
 
 
 class TrajectorySpec(_Strict):
@@ -257,10 +260,12 @@ def check_scenario(spec: ScenarioFile, source: str) -> None:
     for k, v in enumerate(spec.variants):
         safe_name(v.name, f"{source}: variants[{k}].name")
     it = spec.integrator
-    reads = {"rk4": {"kink_substeps", "dt"}, "implicit": {"rho_inf", "newton_tol", "error_tol", "newton_matrix", "dt"}}
+    reads = {"rk4": {"kink_substeps", "dt"},
+             "implicit": {"rho_inf", "newton_tol", "error_tol", "newton_matrix", "stick_events", "dt"}}
     reads["generalized-alpha"] = reads["implicit"]
     own = reads.get(it.method, {"rtol", "atol"})
-    method_keys = {"kink_substeps", "rho_inf", "newton_tol", "error_tol", "newton_matrix", "rtol", "atol", "dt"}
+    method_keys = {"kink_substeps", "rho_inf", "newton_tol", "error_tol", "newton_matrix", "stick_events", "rtol", "atol",
+                   "dt"}
     for key in sorted(it.model_fields_set & (method_keys - own)):
         raise ModelError(f"{source}: integrator.{key}: not used by method '{it.method}' (it reads "
                          f"{', '.join(sorted(own))}); remove it or change integrator.method")
@@ -578,7 +583,8 @@ def run_variant(sc: Scenario, variant: Variant | None = None, progress=None) -> 
     if it.method == "rk4":
         kw.update(kink_substeps=it.kink_substeps)
     elif it.method in FIXED_STEP:
-        kw.update(rho_inf=it.rho_inf, newton_tol=it.newton_tol, error_tol=it.error_tol, newton_matrix=it.newton_matrix)
+        kw.update(rho_inf=it.rho_inf, newton_tol=it.newton_tol, error_tol=it.error_tol, newton_matrix=it.newton_matrix,
+                  stick_events=it.stick_events)
     else:
         kw.update(rtol=it.rtol, atol=it.atol)
         kw.pop("progress")

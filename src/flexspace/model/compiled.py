@@ -54,9 +54,10 @@ LAW_CODES = {"coulomb": 0, "adams": 1, "tanh": 2, "stribeck": 3, "lugre": 4}
 (FR_MUS, FR_MUD, FR_VS, FR_RN, FR_RP, FR_RB, FR_PRELOAD, FR_USE_PRE, FR_USE_FORCE, FR_USE_BEND,
  FR_VISC, FR_VSTR, FR_SIG0, FR_SIG1, FR_STICK, FR_VSTICK) = range(16)
 N_FR_PAR = 16
-# rows of Workspace.fvec: the friction loop's per-joint vectors
-FV_T, FV_TN, FV_SDD0, FV_SGN, FV_COEF, FV_R, FV_DT, FV_B, FV_X, FV_TB = range(10)
-N_FV = 10
+# rows of Workspace.fvec: the friction loop's per-joint vectors; FV_LOCK is the integrator's (friction.LOCK_*:
+# a stick-slip joint's mode held over a step for event location), the loop only reads it
+FV_T, FV_TN, FV_SDD0, FV_SGN, FV_COEF, FV_R, FV_DT, FV_B, FV_X, FV_TB, FV_LOCK = range(11)
+N_FV = 11
 
 Workspace = namedtuple(
     "Workspace",

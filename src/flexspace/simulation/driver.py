@@ -61,7 +61,7 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
              friction_maxit: int = 50, strict_friction: bool = False, progress=None,
              kink_substeps: int = 1, motion: dict | None = None, rho_inf: float = 0.8,
              newton_tol: float = 1e-6, newton_maxit: int = 25, error_tol: float = 0.0,
-             newton_matrix: str = "auto") -> SimulationResult:
+             newton_matrix: str = "auto", stick_events: bool | None = None) -> SimulationResult:
     """Integrate the robot from ``(q0, v0)`` (default: neutral, at rest) for ``t_end`` s.
 
     ``inputs``: None (no applied force), an array (constant ``f_e``, length nv), a
@@ -89,7 +89,10 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     ``newton_matrix`` its iteration matrix: ``"structural"`` (the mass matrix with the modal and joint
     stiffness and damping, one evaluation to form), ``"differences"`` (differenced, nv evaluations,
     the friction loop inside) or ``"auto"`` (default: structural without friction, differenced with
-    it); the converged steps agree to ``newton_tol``; it runs
+    it); the converged steps agree to ``newton_tol``; ``stick_events`` (None: on with the friction loop
+    solved) cuts each step at its stick-slip events (a slip rate through zero, a held joint's torque at
+    mu_s L), so Coulomb friction keeps the method's second order (False: joints stopped at step starts,
+    first order; docs/integrators.md); it runs
     inputs, tables, callables and controllers (sampled and held as with RK4) and friction, not
     prescribed ``motion`` nor ``kink_substeps``.
 
@@ -106,7 +109,7 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     check_robot(robot)
     _refuse_unused_options(method, dict(dt=dt, kink_substeps=kink_substeps, rho_inf=rho_inf, newton_tol=newton_tol,
                                         newton_maxit=newton_maxit, error_tol=error_tol, newton_matrix=newton_matrix,
-                                        rtol=rtol, atol=atol))
+                                        stick_events=stick_events, rtol=rtol, atol=atol))
     dt = _number("dt", DEFAULT_DT if dt is None else dt, positive=True)
     t_end = _number("t_end", t_end, positive=True)
     if not isinstance(strict_friction, (bool, np.bool_)):
@@ -138,7 +141,7 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
                              "impose it)")
         res = simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fmode, friction_tol,
                                 friction_maxit, strict_friction, progress, table, rho_inf, newton_tol, newton_maxit,
-                                error_tol, newton_matrix)
+                                error_tol, newton_matrix, stick_events)
         res.warnings = control_warnings(inputs) + deflection_warnings(robot, res.q, res.t)
         return res
     if method == "rk4":
@@ -283,7 +286,7 @@ def check_step_count(steps: float, what: str, fix: str) -> None:
 # The options only some methods read: another method given a value other than simulate's default is
 # refused (it would be ignored without a word)
 _READS = {"rk4": ("dt", "kink_substeps"),
-          "implicit": ("dt", "rho_inf", "newton_tol", "newton_maxit", "error_tol", "newton_matrix")}
+          "implicit": ("dt", "rho_inf", "newton_tol", "newton_maxit", "error_tol", "newton_matrix", "stick_events")}
 _READS["generalized-alpha"] = _READS["implicit"]
 
 

@@ -50,7 +50,18 @@ The first-order LuGre bristle states go with backward Euler in the same step: ``
 sigma0 |v_s| z / g(v_s)`` is affine in ``z``, so ``z_{n+1} = (z_n + h v_s) / (1 + h sigma0 |v_s| /
 g(v_s))`` at ``v_s`` of ``v_{n+1}`` (L-stable; first order in ``z``).
 
-Stick-slip as in rk4_segment: at each step start, friction joints that are held with a nonzero
+Stick-slip events (``opts.events``, the default with the friction loop solved; _advance_events): the
+Coulomb law's friction torque jumps where a slip rate passes zero and where a held joint breaks away,
+so a fixed step across either is first order whatever the method. The step is therefore cut at each
+event: over a piece of it every stick-slip joint's mode is locked (friction.LOCK_*: slipping in its
+direction, or held), which makes the dynamics smooth, Newton converge and the event functions (the
+locked slip rate ``d omega``, the margin ``mu_s L - |T|`` of a held joint) continuous; a piece over
+which one changes sign is taken again to the earliest root (Illinois regula falsi, to LOCATE_TOL of
+its change), where the joint stops (an internal impulse of the size of the location's error) and the
+law decides at the event state whether it stays held or slips, and in which direction. The history
+restarts there (``a_n = xdd_n``), as the accelerations jump. The step keeps the method's order.
+
+Without events (``opts.events`` 0; lagged friction), as in rk4_segment: at each step start, friction joints that are held with a nonzero
 slip rate, or whose slip rate changed sign over the last step, get it zeroed by an internal
 impulse (friction.stick_impulse); after an impulse that changed a slip rate beyond the joint's
 ``stick_velocity`` the history restarts consistently (``a_n = xdd_n = F(q_n, v_n)``). A step
@@ -71,11 +82,11 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from flexspace.dynamics.friction import (INFO_STATUS, LAGGED, LUGRE, NOT_SPD, STUCK, lugre_g, stick_impulse,
-                                         surface_speed)
+from flexspace.dynamics.friction import (BREAKAWAY, IMPLICIT, INFO_STATUS, LAGGED, LOCK_HOLD, LOCK_NONE, LUGRE,
+                                         NOT_SPD, STUCK, lugre_g, normal_load, stick_impulse, surface_speed)
 from flexspace.dynamics.jit import internal
 from flexspace.dynamics.system import body_terms, mass_matrix_and_bias
-from flexspace.model.compiled import FR_SIG0, FR_STICK, FR_VSTICK, FREE
+from flexspace.model.compiled import FR_MUS, FR_SIG0, FR_STICK, FR_VSTICK, FREE, FV_LOCK
 from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, N_ACC, State, _copy, _normalize_quaternions,
                                             _rhs, _track, store_sample)
 
@@ -98,17 +109,25 @@ ACC_MAX_SUBSTEPS = N_ACC + 9  # the most substeps a step took
 ACC_ERROR_REDOS = N_ACC + 10  # steps redone in substeps because of their local error estimate
 ACC_STRUCTURAL = N_ACC + 11  # structural iteration matrices formed (ACC_JACOBIANS counts the differenced ones)
 ACC_FALLBACKS = N_ACC + 12  # steps tried again with the differenced matrix after the structural one did not do
-N_ACC_GA = N_ACC + 13
+ACC_EVENTS = N_ACC + 13  # stick-slip events located (a slip rate through zero, a held joint's torque at its limit)
+ACC_LOCATE_STEPS = N_ACC + 14  # steps taken to locate them
+N_ACC_GA = N_ACC + 15
 ERROR_TOO_LARGE = 6  # _advance: the local error estimate above opts.error_tol (the step is not taken)
+SLIP_EVENT, BREAK_EVENT = 1, 2  # GABuffers.evt: a joint's slip rate reached zero / its holding torque its limit
+MAX_EVENTS = 16  # events located in one step; a step with more takes the rest at its end
+MAX_LOCATE = 12  # Illinois steps to locate one event
+LOCATE_TOL = 1e-7  # an event function is at its root within this fraction of its change over the step
 
 # Options fixed for a run: the step dt (s), a sample every ``every`` steps, the blow-up speed limit
 # max_speed, the friction loop's FrictionOptions, the method's alpha_m, alpha_f, beta, gamma, the
 # Newton tolerance (relative to the accelerations), its iteration limit per attempt and ``refresh``:
 # the contraction max|dy_k| / max|dy_{k-1}| above which a kept iteration matrix is formed again;
 # ``error_tol`` (rad or m; 0: off) the local error a step may make (see _local_error), beyond which it
-# is redone in substeps; ``matrix`` the iteration matrix, MATRIX_STRUCTURAL or MATRIX_DIFFERENCES.
+# is redone in substeps; ``matrix`` the iteration matrix, MATRIX_STRUCTURAL or MATRIX_DIFFERENCES; ``events``
+# 1: stick-slip events are located (_advance_events; with the friction loop solved), 0: the joints are
+# stopped at step starts (_stop_joints).
 GAOptions = namedtuple("GAOptions", ["dt", "every", "max_speed", "friction", "alpha_m", "alpha_f", "beta", "gamma",
-                                     "tol", "max_iter", "refresh", "error_tol", "matrix"])
+                                     "tol", "max_iter", "refresh", "error_tol", "matrix", "events"])
 MATRIX_STRUCTURAL, MATRIX_DIFFERENCES = 0, 1
 
 # Work arrays of ga_segment, allocated once per run (compiled without reference counting):
@@ -121,11 +140,18 @@ MATRIX_STRUCTURAL, MATRIX_DIFFERENCES = 0, 1
 # evaluation rq, rv, rz, ru, rinfo; the step in use h[0] (s) and the substeps of the next step nsub[0];
 # the step start q_s, v_s, z_s, xdd_s, a_s, vn_s, to redo it in substeps; for the structural matrix
 # Zm (Z where it was formed), Ks and Cs (the constant stiffness and damping, nv x nv) and Zr (scratch
-# of _local_error).
+# of _local_error); for stick-slip events (_advance_events), per friction joint: evt (SLIP_EVENT,
+# BREAK_EVENT or 0: what the last piece ended on), brk (the slip direction after a break event), lock_prev
+# (the locks of the last piece), g0, g1, glo (event functions at a piece's start, its end and the lower
+# end of the bracket), gtol (their tolerances); the piece start e_q, e_v, e_z, e_xdd, e_a and e_hist
+# (its FLAG_HISTORY), and evt_s, brk_s, lockp_s (those at the step start, to redo it in substeps); hm[0]
+# the step at which the iteration matrix was formed.
 GABuffers = namedtuple("GABuffers", [
     "qn", "vn", "zn", "xdd", "a", "y", "r", "dy", "delta", "qt", "vt", "zt", "dq", "dv", "dz",
     "S", "piv", "u", "info", "hit", "flags", "rq", "rv", "rz", "ru", "rinfo",
-    "h", "nsub", "q_s", "v_s", "z_s", "xdd_s", "a_s", "vn_s", "Zm", "Ks", "Cs", "Zr"])
+    "h", "nsub", "q_s", "v_s", "z_s", "xdd_s", "a_s", "vn_s", "Zm", "Ks", "Cs", "Zr",
+    "evt", "brk", "lock_prev", "g0", "g1", "glo", "gtol", "e_q", "e_v", "e_z", "e_xdd", "e_a", "e_hist",
+    "evt_s", "brk_s", "lockp_s", "hm"])
 FLAG_HISTORY, FLAG_MATRIX, FLAG_CHECK_ERROR, FLAG_KIND, FLAG_FALLBACK = 0, 1, 2, 3, 4
 
 
@@ -151,7 +177,11 @@ def ga_buffers(nq: int, nv: int, nz: int, K=None, C=None) -> GABuffers:
                      ru=e(nv), rinfo=np.zeros(4), h=np.zeros(1), nsub=np.ones(1, np.int64), q_s=e(nq),
                      v_s=e(nv), z_s=e(nz), xdd_s=np.zeros(nv), a_s=np.zeros(nv), vn_s=np.zeros(nv),
                      Zm=np.zeros((nv, nv)), Ks=np.zeros((nv, nv)) if K is None else np.array(K, float),
-                     Cs=np.zeros((nv, nv)) if C is None else np.array(C, float), Zr=np.zeros(nv))
+                     Cs=np.zeros((nv, nv)) if C is None else np.array(C, float), Zr=np.zeros(nv),
+                     evt=np.zeros(nz, np.int64), brk=np.zeros(nz), lock_prev=np.full(nz, np.nan), g0=np.zeros(nz),
+                     g1=np.zeros(nz), glo=np.zeros(nz), gtol=np.zeros(nz), e_q=e(nq), e_v=e(nv), e_z=e(nz),
+                     e_xdd=np.zeros(nv), e_a=np.zeros(nv), e_hist=np.zeros(1, np.int64),
+                     evt_s=np.zeros(nz, np.int64), brk_s=np.zeros(nz), lockp_s=np.full(nz, np.nan), hm=np.zeros(1))
 
 
 @internal
@@ -423,6 +453,7 @@ def _newton(m, w, inp, t, opts, buf, acc, fric):
                 if not _iteration_matrix(m, w, inp, t, opts, buf, acc, fric):
                     return 1, it + 1
             flags[FLAG_MATRIX] = 1
+            buf.hm[0] = h
             fresh = True
             last = np.inf
         _solve_iteration_matrix(buf, r, dy)
@@ -489,12 +520,13 @@ def _advance(m, w, x, inp, t, opts, buf, acc, fric):
     nz = zb.size
     nv = v.size
     flags = buf.flags
-    if fric is not None:  # held joints, joints whose slip rate changed sign: stopped (as rk4)
+    if fric is not None and opts.events == 0:  # held joints, joints whose slip rate changed sign: stopped (as rk4)
         s = _stop_joints(m, w, x, inp, t, fric, buf, acc, False)
         if s < 0:
             return 1, -1
         if s == 2:
             flags[FLAG_HISTORY] = 0
+    if fric is not None:
         if fric.mode == LAGGED:
             for k in range(nz):
                 for c in range(6):
@@ -537,7 +569,7 @@ def _advance(m, w, x, inp, t, opts, buf, acc, fric):
             if status == 1 and buf.info[INFO_STATUS] == NOT_SPD:
                 return 1, -1
         crossing = False
-        if fric is not None and redo < FRICTION_RETRIES:
+        if fric is not None and opts.events == 0 and redo < FRICTION_RETRIES:
             s = _stop_joints(m, w, x, inp, t, fric, buf, acc, True)
             if s < 0:
                 return 1, -1
@@ -573,14 +605,240 @@ def _advance(m, w, x, inp, t, opts, buf, acc, fric):
 
 
 @internal
-def _set_step(h, buf):
-    """Make ``h`` (s) the step in use: a change forms the iteration matrix again and restarts the
-    history as ``a_n = xdd_n`` (the algorithmic accelerations lag by a fraction of the step, so
-    they do not carry over to another step; no evaluation needed)."""
+def _set_step(h, buf, keep):
+    """Make ``h`` (s) the step in use: a change restarts the history as ``a_n = xdd_n`` (the
+    algorithmic accelerations lag by a fraction of the step, so they do not carry over to another
+    step; no evaluation needed) and forms the iteration matrix again, unless ``keep`` and ``h`` is
+    within a factor 2 of the step it was formed at (the steps of event location: Newton's own
+    contraction test forms it again when it does not do)."""
     if buf.h[0] != h:
         buf.h[0] = h
-        buf.flags[FLAG_MATRIX] = 0
+        if not (keep and 0.5 * buf.hm[0] <= h <= 2.0 * buf.hm[0]):
+            buf.flags[FLAG_MATRIX] = 0
         _copy(buf.a, buf.xdd)
+
+
+@internal
+def _stick_joint(m, k):
+    """True for a friction joint whose law has stiction (coulomb, stribeck): the joints with events."""
+    return m.fr_par[k, FR_STICK] > 0
+
+
+@internal
+def _event_functions(m, w, v, g):
+    """Per friction joint, ``g_k`` (positive while the locked mode of the piece holds, friction.LOCK_*):
+    a joint locked slipping in direction ``d``, ``d omega_k`` (rad/s: zero when it stops); a held one,
+    the margin ``mu_s L - |T_k|`` (N m) of the last evaluation (``w.fT``, ``w.fW``); +inf otherwise."""
+    lock = w.fvec[FV_LOCK]
+    for k in range(g.size):
+        if lock[k] == 1.0 or lock[k] == -1.0:
+            g[k] = lock[k] * v[m.fr_v[k]]
+        elif lock[k] == LOCK_HOLD:
+            par = m.fr_par[k]
+            g[k] = par[FR_MUS] * normal_load(par, w.fW[k], w.fgrad[k]) - abs(w.fT[k])
+        else:
+            g[k] = np.inf
+
+
+@internal
+def _lock_modes(m, w, x, inp, t, fric, buf, acc):
+    """The friction modes of the piece that starts at ``x`` (time ``t``), locked for its steps
+    (``w.fvec[FV_LOCK]``) so that its dynamics is smooth: a stick-slip joint that slips (``|omega| >=
+    stick_velocity``) keeps its direction; one in the stick band, or that the last piece ended on an
+    event, is held or breaks away as the law decides at ``x`` (friction_solve: held if its holding
+    torque is within ``mu_s L``), after an internal impulse that zeroes its slip rate
+    (friction.stick_impulse: the exact Coulomb event, ``omega = 0``, of which the located one is
+    within LOCATE_TOL); after a break event it slips in the direction of its holding torque's
+    reaction. Sets ``buf.g0`` and ``buf.lock_prev``. Returns -1 if an evaluation failed, 1 if a
+    lock changed or an impulse left the stick band (the accelerations jump: the history restarts),
+    else 0."""
+    v = x.v
+    lock = w.fvec[FV_LOCK]
+    hit = buf.hit
+    nf = lock.size
+    need, slip_events = False, False
+    for k in range(nf):
+        lock[k] = LOCK_NONE
+        if _stick_joint(m, k):
+            if buf.evt[k] == SLIP_EVENT:
+                slip_events = True
+            if buf.evt[k] != 0 or abs(v[m.fr_v[k]]) < m.fr_par[k, FR_VSTICK]:
+                need = True
+    big = False
+    if slip_events:  # stopped exactly first, so that the law decides in the stick band
+        for k in range(buf.info.size):
+            buf.info[k] = 0.0
+        if not _dynamics(m, w, x, inp, t, fric, None, State(buf.dq, buf.dv, buf.dz), buf.u, buf.info):
+            return -1
+        acc[ACC_EVALUATIONS] += 1.0
+        n = np.int64(0)
+        for k in range(nf):
+            if buf.evt[k] == SLIP_EVENT or (_stick_joint(m, k) and w.fstate[k] == STUCK and v[m.fr_v[k]] != 0.0):
+                hit[n] = k
+                n += 1
+                big = big or abs(v[m.fr_v[k]]) >= m.fr_par[k, FR_VSTICK]
+        acc[ACC_IMPULSE_LOSS] += stick_impulse(m, w, v, hit, n)
+    if need:
+        for k in range(buf.info.size):
+            buf.info[k] = 0.0
+        if not _dynamics(m, w, x, inp, t, fric, None, State(buf.dq, buf.dv, buf.dz), buf.u, buf.info):
+            return -1
+        acc[ACC_EVALUATIONS] += 1.0
+    n = np.int64(0)
+    for k in range(nf):
+        if not _stick_joint(m, k):
+            continue
+        om = v[m.fr_v[k]]
+        if buf.evt[k] == BREAK_EVENT:
+            lock[k] = buf.brk[k]
+        elif abs(om) >= m.fr_par[k, FR_VSTICK]:
+            lock[k] = np.sign(om)
+        elif w.fstate[k] == STUCK:
+            lock[k] = LOCK_HOLD
+            if om != 0.0:
+                hit[n] = k
+                n += 1
+        elif w.fstate[k] == BREAKAWAY:
+            lock[k] = -np.sign(w.fT[k])
+        else:
+            lock[k] = np.sign(om)
+    if n > 0:  # held joints with a slip rate left in the band: zeroed (within it: no jump)
+        acc[ACC_IMPULSE_LOSS] += stick_impulse(m, w, v, hit, n)
+    changed = big
+    for k in range(nf):
+        buf.evt[k] = 0
+        if lock[k] != buf.lock_prev[k]:
+            changed = True
+        buf.lock_prev[k] = lock[k]
+    _event_functions(m, w, v, buf.g0)
+    return 1 if changed else 0
+
+
+@internal
+def _save_piece(x, buf):
+    _copy(buf.e_q, x.q)
+    _copy(buf.e_v, x.v)
+    _copy(buf.e_z, x.z)
+    _copy(buf.e_xdd, buf.xdd)
+    _copy(buf.e_a, buf.a)
+    buf.e_hist[0] = buf.flags[FLAG_HISTORY]
+
+
+@internal
+def _restore_piece(x, buf):
+    _copy(x.q, buf.e_q)
+    _copy(x.v, buf.e_v)
+    _copy(x.z, buf.e_z)
+    _copy(buf.xdd, buf.e_xdd)
+    _copy(buf.a, buf.e_a)
+    buf.flags[FLAG_HISTORY] = buf.e_hist[0]
+
+
+@internal
+def _first_crossing(buf):
+    """The joint whose event function went below its window ``-buf.gtol`` over the piece, the earliest by
+    linear interpolation of ``buf.glo`` (at the bracket's lower end) to ``buf.g1``; -1 if none."""
+    first, best = -1, np.inf
+    for k in range(buf.g1.size):
+        if buf.g1[k] < -buf.gtol[k] and buf.glo[k] > buf.g1[k]:
+            f = buf.glo[k] / (buf.glo[k] - buf.g1[k])
+            if f < best:
+                best, first = f, k
+    return first
+
+
+@internal
+def _mark_events(m, w, buf, k):
+    """Joints whose event function ended within its window (and ``k`` if >= 0) start the next piece
+    with their event: a slip event stops the joint, a break event releases it in the direction
+    opposite to its holding torque."""
+    lock = w.fvec[FV_LOCK]
+    for j in range(buf.g1.size):
+        if j == k or (np.isfinite(buf.g1[j]) and abs(buf.g1[j]) <= buf.gtol[j]):
+            if lock[j] == LOCK_HOLD:
+                buf.evt[j] = BREAK_EVENT
+                buf.brk[j] = -np.sign(w.fT[j])
+            else:
+                buf.evt[j] = SLIP_EVENT
+
+
+@internal
+def _advance_events(m, w, x, inp, t, H, opts, buf, acc, fric):
+    """One step of ``H`` (s) from ``x`` at ``t`` with its stick-slip events located: the friction modes
+    are locked over a piece (:func:`_lock_modes`), so each Newton iteration sees smooth dynamics; a
+    piece over which an event function (:func:`_event_functions`: a slip rate through zero, a held
+    joint's torque beyond ``mu_s L``) changes sign is taken again to the earliest root, found by the
+    Illinois variant of regula falsi (to LOCATE_TOL of the function's change), and the step goes on
+    from there with the modes the law gives at the event. The error of a fixed step across a
+    Coulomb discontinuity (first order) goes, the method keeps its order. Returns as :func:`_advance`."""
+    tt = t
+    tend = t + H
+    for piece in range(MAX_EVENTS + 1):
+        h = H if piece == 0 else tend - tt  # (t + H) - t need not be H in floating point
+        r = _lock_modes(m, w, x, inp, tt, fric, buf, acc)
+        if r < 0:
+            return 1, -1
+        if r > 0:
+            buf.flags[FLAG_HISTORY] = 0
+        _save_piece(x, buf)
+        _set_step(h, buf, True)
+        code, idx = _advance(m, w, x, inp, tt, opts, buf, acc, fric)
+        if code != 0:
+            return code, idx
+        _event_functions(m, w, x.v, buf.g1)
+        for k in range(buf.g1.size):
+            floor = m.fr_par[k, FR_VSTICK] if w.fvec[FV_LOCK, k] != LOCK_HOLD else 1e-12
+            span = abs(buf.g0[k] - buf.g1[k])
+            buf.gtol[k] = max(floor, LOCATE_TOL * span) if np.isfinite(span) else floor
+            buf.glo[k] = buf.g0[k]
+        k = _first_crossing(buf) if piece < MAX_EVENTS else -1
+        if k < 0:
+            _mark_events(m, w, buf, -1)
+            return 0, -1
+        if buf.glo[k] <= buf.gtol[k]:  # at its root already at the piece start (from rest, loads and torque zero)
+            buf.evt[k] = BREAK_EVENT if w.fvec[FV_LOCK, k] == LOCK_HOLD else SLIP_EVENT
+            buf.brk[k] = -np.sign(w.fT[k])  # (the holding torque's sign over the piece)
+            _restore_piece(x, buf)
+            acc[ACC_EVENTS] += 1.0
+            continue
+        # Illinois on g_k over (lo, hi), from the piece start
+        lo, hi = 0.0, h
+        glo, ghi = buf.glo[k], buf.g1[k]
+        side = 0
+        s = h
+        for it in range(MAX_LOCATE):
+            s = lo + (hi - lo) * glo / (glo - ghi)
+            s = min(max(s, lo + 1e-6 * (hi - lo)), hi - 1e-6 * (hi - lo))
+            _restore_piece(x, buf)
+            _set_step(s, buf, True)
+            code, idx = _advance(m, w, x, inp, tt, opts, buf, acc, fric)
+            acc[ACC_LOCATE_STEPS] += 1.0
+            if code != 0:
+                return code, idx
+            _event_functions(m, w, x.v, buf.g1)
+            j = _first_crossing(buf)
+            if j >= 0:  # past an event (k's, or an earlier one of j)
+                if j != k:
+                    k = j
+                    glo = buf.glo[k]
+                    side = 0
+                hi, ghi = s, buf.g1[k]
+                if side == -1:
+                    glo *= 0.5
+                side = -1
+            else:
+                if abs(buf.g1[k]) <= buf.gtol[k]:
+                    break
+                lo, glo = s, buf.g1[k]
+                for i in range(buf.g1.size):
+                    buf.glo[i] = buf.g1[i]
+                if side == 1:
+                    ghi *= 0.5
+                side = 1
+        acc[ACC_EVENTS] += 1.0
+        _mark_events(m, w, buf, k)
+        tt += s
+    return 0, -1
 
 
 @njit(cache=True, _nrt=False)
@@ -629,14 +887,20 @@ def ga_segment(m, w, x, seg, inp, opts, out, acc, buf, fric):
         _copy(buf.xdd_s, buf.xdd)
         _copy(buf.a_s, buf.a)
         _copy(buf.vn_s, buf.vn)
+        _copy(buf.evt_s, buf.evt)
+        _copy(buf.brk_s, buf.brk)
+        _copy(buf.lockp_s, buf.lock_prev)
         hist = flags[FLAG_HISTORY]
         loss = acc[ACC_IMPULSE_LOSS]
         while True:
-            _set_step(dt / nsub, buf)
+            _set_step(dt / nsub, buf, opts.events == 1)
             flags[FLAG_CHECK_ERROR] = 1 if (opts.error_tol > 0.0 and nsub < MAX_SUBSTEPS) else 0
             code, idx = 0, -1
             for sub in range(nsub):
-                code, idx = _advance(m, w, x, inp, t + sub * (dt / nsub), opts, buf, acc, fric)
+                if opts.events == 1:
+                    code, idx = _advance_events(m, w, x, inp, t + sub * (dt / nsub), dt / nsub, opts, buf, acc, fric)
+                else:
+                    code, idx = _advance(m, w, x, inp, t + sub * (dt / nsub), opts, buf, acc, fric)
                 if code != 0:
                     break
             if code == 0:
@@ -651,6 +915,9 @@ def ga_segment(m, w, x, seg, inp, opts, out, acc, buf, fric):
             _copy(buf.xdd, buf.xdd_s)
             _copy(buf.a, buf.a_s)
             _copy(buf.vn, buf.vn_s)
+            _copy(buf.evt, buf.evt_s)
+            _copy(buf.brk, buf.brk_s)
+            _copy(buf.lock_prev, buf.lockp_s)
             flags[FLAG_HISTORY] = hist
             acc[ACC_IMPULSE_LOSS] = loss
             nsub *= 2

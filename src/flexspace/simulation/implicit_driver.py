@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from flexspace.dynamics.friction import OFF, friction_options
+from flexspace.dynamics.friction import IMPLICIT, OFF, friction_options
 from flexspace.errors import ModelError
-from flexspace.model.compiled import FREE, workspace
+from flexspace.model.compiled import FR_STICK, FREE, workspace
 from flexspace.simulation.driver import (_Chunks, _number, _result, check_memory, check_multiple, check_timing,
                                          held_input, report_progress)
 from flexspace.simulation.integrate import Segment, SineInput, State, inputs_record, loop_options, sample_buffers, sine_table
@@ -59,6 +59,17 @@ def structural_stiffness_damping(m) -> tuple[np.ndarray, np.ndarray]:
     return Kx, Cx
 
 
+def locates_events(robot, fmode, stick_events) -> bool:
+    """Whether the run locates stick-slip events (implicit.py ``_advance_events``): ``stick_events`` None
+    or True, the friction loop solved (``friction = "implicit"``) and a friction joint whose law has
+    stiction; ``False`` stops the joints at step starts instead (the first-order treatment of rk4)."""
+    if stick_events is not None and not isinstance(stick_events, (bool, np.bool_)):
+        raise ModelError(f"stick_events: True, False or None (the method's default), not {stick_events!r}")
+    m = robot.model
+    sticks = m.fr_body.size > 0 and bool(np.any(m.fr_par[:, FR_STICK] > 0))
+    return stick_events is not False and fmode == IMPLICIT and sticks
+
+
 def check_implicit_arguments(rho_inf, newton_tol, newton_maxit) -> tuple[float, float, int]:
     """``rho_inf`` in [0, 1], ``newton_tol`` > 0 (below 1), ``newton_maxit`` an integer >= 2;
     ModelError naming the argument."""
@@ -76,7 +87,7 @@ def check_implicit_arguments(rho_inf, newton_tol, newton_maxit) -> tuple[float, 
 
 def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fmode, ftol, fmaxit, strict, progress,
                       table=None, rho_inf=RHO_INF_DEFAULT, newton_tol=1e-6, newton_maxit=25, error_tol=0.0,
-                      newton_matrix="auto"):
+                      newton_matrix="auto", stick_events=None):
     """Run the generalized-alpha kernel (arguments checked by driver.simulate but for the
     method's own). Returns the SimulationResult, as the RK4 run gives it, with stats of the
     method (iteration matrices formed, Newton iterations, friction redos)."""
@@ -96,9 +107,10 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
     out = sample_buffers(nout, robot.nq, robot.nv, nf)
     acc = np.zeros(K.N_ACC_GA)
     am, af, beta, gamma = K.ga_parameters(rho_inf)
+    events = locates_events(robot, fmode, stick_events)
     opts = K.GAOptions(float(dt), int(every), float(max_speed), friction_options(fmode, ftol, int(fmaxit)),
                        am, af, beta, gamma, float(newton_tol), int(newton_maxit), float(REFRESH_RATE[newton_matrix]),
-                       float(error_tol), NEWTON_MATRICES[newton_matrix])
+                       float(error_tol), NEWTON_MATRICES[newton_matrix], int(events))
     w = workspace(m)
     buf = K.ga_buffers(robot.nq, robot.nv, nf, *structural_stiffness_damping(m))
     q, v = q0.copy(), v0.copy()
@@ -153,7 +165,8 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
                      newton_max_iterations=int(acc[K.ACC_NEWTON_MAX]),
                      friction_redos=int(acc[K.ACC_FRICTION_REDOS]), history_restarts=int(acc[K.ACC_RESTARTS]),
                      subdivided_steps=int(acc[K.ACC_SUBDIVIDED]), max_substeps=max(1, int(acc[K.ACC_MAX_SUBSTEPS])),
-                     error_redos=int(acc[K.ACC_ERROR_REDOS]), error_tol=error_tol)
+                     error_redos=int(acc[K.ACC_ERROR_REDOS]), error_tol=error_tol, stick_events=events,
+                     events_located=int(acc[K.ACC_EVENTS]), event_steps=int(acc[K.ACC_LOCATE_STEPS]))
     return res
 
 
