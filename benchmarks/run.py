@@ -116,13 +116,18 @@ def us_per_eval(robot, n=2000, call=False):
     return best_of(lambda: (loop(m, w, q, v, u, out, n), n)[1]) * 1e6
 
 
-def us_python_calls(robot, friction, n=5000):
-    """µs per call from Python: Robot.forward_dynamics or friction_dynamics, each into a given output (``out=``)."""
+def us_python_calls(robot, friction, n=5000, fresh=False):
+    """µs per call from Python: Robot.forward_dynamics or friction_dynamics, each into a given output (``out=``;
+    friction_dynamics' loop then starts from that solution's torques, as the (d) row's loop does); ``fresh``:
+    friction_dynamics without ``out`` (a new solution each call, the loop from zero torques)."""
     q, v, u = state(robot, np.random.default_rng(0))
     out = np.empty(robot.nv)
     sol = robot.friction_solution()
-    f = (lambda: robot.friction_dynamics(q, v, u, out=sol)) if friction else \
-        (lambda: robot.forward_dynamics(q, v, u, out=out))
+    if fresh:
+        f = lambda: robot.friction_dynamics(q, v, u)  # noqa: E731
+    else:
+        f = (lambda: robot.friction_dynamics(q, v, u, out=sol)) if friction else \
+            (lambda: robot.forward_dynamics(q, v, u, out=out))
     f()
 
     def loop():
@@ -223,6 +228,47 @@ def scenario_timing(name, dt, duration=None, overrides=None, variant=None, kink_
         out[h] = (time.perf_counter() - t0, run.robot.joint_angles(run.result.q), run.result.stats)
     (w1, th1, stats), (_, th2, _) = out[dt], out[dt / 2]
     return w1, float(np.abs(th1 - th2).max()), s2.spec.duration, stats
+
+
+def paper_modes(modes):
+    """The paper preset with ``modes`` cantilever modes per plane in both beams."""
+    data = copy.deepcopy(tomllib.loads(preset_path("paper").read_text()))
+    for b in data["bodies"]:
+        if b["type"] == "beam":
+            b.update(modes_y=modes, modes_z=modes)
+    return flexspace.robot_from_dict(data, f"paper, {modes} cantilever modes per plane")
+
+
+def implicit_runs():
+    """Issue 18's stiff-model targets, each against its stored reference (tests/data): paper 4.1 with 12
+    modes per plane (constant torques, 2 s; RK4 at 5e-5 s) and paper 4.2 with 5 modes per plane (the
+    sine drive, friction with stick-slip; SciPy DOP853 hybrid run, scripts/stick_slip_reference.py), over
+    2 s and the scenario's 10 s. Rows: (case, dt, options, simulated s, best wall s of 3, worst joint-angle
+    error deg, evaluations)."""
+    torques = np.array([100.0, 100.0, 100.0, 1.0, 1.0, 0.1])
+    rows = []
+    stiff = np.load(ROOT / "tests" / "data" / "implicit_refs.npz")
+    stick = np.load(ROOT / "tests" / "data" / "stick_slip_ref.npz")
+    r12, r5 = paper_modes(12), paper_modes(5)
+    sine = flexspace.SineInput(np.zeros(r5.nv), r5.joint_actuation() @ torques, 2 * np.pi)
+    cases = [("paper 4.1, 12 modes per plane", r12, r12.joint_actuation() @ torques, "off", stiff["stiff_theta"],
+              1e-3, {"error_tol": 1e-5}, 2.0),
+             ("paper 4.2, 5 modes per plane, friction", r5, sine, "implicit", stick["theta"], 1e-3, {}, 2.0),
+             ("paper 4.2, 5 modes per plane, friction", r5, sine, "implicit", stick["theta"], 1e-3, {}, 10.0),
+             ("paper 4.2, 5 modes per plane, friction", r5, sine, "implicit", stick["theta"], 2.5e-4, {}, 10.0),
+             ("paper 4.2, 5 modes per plane, friction", r5, sine, "implicit", stick["theta"], 1e-3,
+              {"stick_events": False}, 2.0)]
+    for case, r, u, fric, ref, dt, kw, t_end in cases:
+        walls = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            res = flexspace.simulate(r, t_end, inputs=u, dt=dt, sample_dt=0.01, friction=fric, method="implicit", **kw)
+            walls.append(time.perf_counter() - t0)
+        th = r.joint_angles(res.q)
+        err = float(np.degrees(np.abs(th - ref[:th.shape[0]]).max())) if res.ok else float("nan")
+        rows.append((case, dt, kw, t_end, min(walls), err, res.stats["evaluations"], res.status))
+        print("implicit", rows[-1], flush=True)
+    return rows
 
 
 def batch_throughput(n_runs=8, duration=2.0):
@@ -326,9 +372,10 @@ def main():
 
     lines += ["## From Python", "", "| call | variant | flexspace (µs) | Pinocchio `aba` from Python (µs) | ratio |",
               "|---|---|---|---|---|"]
-    for label, robot, fric in (variants[0], variants[3]):
-        t = us_python_calls(robot, fric)
-        name = "robot.friction_dynamics(q, v, u, out=sol)" if fric else "robot.forward_dynamics(q, v, u, out=out)"
+    for label, robot, fric, fresh in (variants[0] + (False,), variants[3] + (False,), variants[3] + (True,)):
+        t = us_python_calls(robot, fric, fresh=fresh)
+        name = ("robot.friction_dynamics(q, v, u)" if fresh else "robot.friction_dynamics(q, v, u, out=sol)") if fric \
+            else "robot.forward_dynamics(q, v, u, out=out)"
         ref = pin_a[0] if pin_a else float("nan")
         lines.append(f"| `{name}` | {label} | {t:.2f} | {ref:.2f} | {t / ref:.2f} |")
         print(name, label, f"{t:.2f} us", flush=True)
@@ -338,7 +385,9 @@ def main():
     lines += ["", f"A call validates its arguments in Python (type, shape, layout) and in the kernel (finite numbers, "
               f"non-zero quaternions) and passes the robot as one flat arena (model/compiled.py `pack`; "
               f"dynamics/arena.py), three arrays instead of ~110; friction_dynamics fills a FrictionSolution given as `out` (one "
-              f"from `robot.friction_solution()`; without it each call allocates a new one). "
+              f"from `robot.friction_solution()`; without it each call allocates a new one) and starts its loop from "
+              f"that solution's torques, as the (d) row's loop starts from the last evaluation's (here the same "
+              f"state: one residual evaluation); without `out` the loop starts from zero torques, as the cold row. "
               f"`forward_dynamics_batch` on (c), 10000 states: {t1:.2f} µs per state on 1 thread, {tn:.2f} on "
               f"{nt} threads, a throughput ratio of {t1 / tn:.2f}.", ""]
     l_t, l_py, l_call, l_cols = lin
@@ -424,6 +473,18 @@ def main():
               "controllers inside the compiled loop (the law, friction compensation and RK4; simulation/feedback.py), the "
               "realisable one at its 1 ms cycle.", ""]
 
+    lines += ["## Stiff models: the implicit method", "",
+              "| case | dt (s) | options | simulated (s) | wall (s) | worst joint-angle error (deg) | evaluations |",
+              "|---|---|---|---|---|---|---|"]
+    for case, dt, kw, t_end, wall, err, nev, status in implicit_runs():
+        opt = ", ".join(f"`{k}` {v}" for k, v in kw.items()) or "defaults"
+        lines.append(f"| {case} | {dt:g} | {opt} | {t_end:g} | {wall:.2f} | "
+                     + (f"{err:.4f}" if status == "ok" else status) + f" | {nev} |")
+    lines += ["", "References: paper 4.1, RK4 at 5e-5 s (tests/data/implicit_refs.npz); paper 4.2, SciPy's DOP853 "
+              "at rtol 1e-11 as a hybrid system with SciPy's own event location (tests/data/stick_slip_ref.npz, "
+              "scripts/stick_slip_reference.py). The 4.2 runs locate the stick-slip events inside the step "
+              "(docs/integrators.md); `stick_events` False stops the joints at step starts instead, as RK4 does. "
+              "Issue 18's bound: 2 s simulated in <= 2 s wall at dt >= 1 ms, within 0.01 deg.", ""]
     b = batch_throughput()
     lines += ["## Batch throughput", "", "| Dask workers | wall (s) | runs/s | mean time per run (s) |", "|---|---|---|---|"]
     lines += [f"| {k} | {v[0]:.1f} | {v[1]:.2f} | {v[2]:.2f} |" for k, v in b.items()]

@@ -132,8 +132,9 @@ def test_bad_numbers_named_on_the_fast_path():
 
 
 def test_friction_solution_filled_in_place():
-    """friction_dynamics(out=sol) refills the same arrays with the numbers a fresh call gives (bit for
-    bit: the same kernel from the same fresh start), and reads as the dict it replaces."""
+    """friction_dynamics(out=sol) refills the same arrays with the numbers a fresh call gives (to the
+    loop's tolerance: its loop starts from sol's torques, the last state's solution), and reads as the
+    dict it replaces."""
     robot = flexspace.preset("paper")
     rng = np.random.default_rng(5)
     sol = robot.friction_solution()
@@ -144,7 +145,14 @@ def test_friction_solution_filled_in_place():
         assert robot.friction_dynamics(q, v, u, out=sol) is sol
         assert all(a is b for a, b in zip(arrays, (sol.vdot, sol.outputs, sol.info)))
         for key in sol.keys():
-            assert np.array_equal(np.asarray(sol[key]), np.asarray(fresh[key])), key
+            a, b = np.asarray(sol[key], float), np.asarray(fresh[key], float)
+            if key not in ("iterations", "residual"):
+                assert np.allclose(a, b, rtol=1e-10, atol=1e-10 * np.abs(b).max()), key
+        # passed back at the same state, the loop starts at its solution: one residual evaluation
+        assert robot.friction_dynamics(q, v, u, out=sol).iterations == 1 < fresh.iterations
+        sol.outputs[:, 0] = np.nan  # a start that is not finite is a start from zero: the fresh call's numbers
+        robot.friction_dynamics(q, v, u, out=sol)
+        assert np.array_equal(sol.vdot, fresh.vdot) and sol.iterations == fresh.iterations
         assert sol["wrench"].shape == (robot.model.fr_body.size, 6) and np.any(sol.wrench != 0.0)
         assert sol.state.dtype.kind == "i" and isinstance(sol.converged, bool) and sol.converged
     # a fresh start by default: the lagged and warm-started forms do not leak into the next call

@@ -28,7 +28,6 @@ _F8 = np.dtype(np.float64)
 _S8 = (8,)  # the strides of a contiguous 1-d float64 array
 _ND = np.ndarray
 _arena_solve = _arena.solve
-_INFO_STATUS, _NOT_SPD = _fr.INFO_STATUS, _fr.NOT_SPD
 assert _arena.SOLVED == 0  # _solve tests the return code for truth
 _FRICTION_MODES = {"implicit": _fr.IMPLICIT, "lagged": _fr.LAGGED, "off": _fr.OFF}
 
@@ -206,7 +205,9 @@ class Robot:
         self._info = np.zeros(_fr.N_INFO)
         self._no_outputs = np.zeros((0, _arena.N_SOLVE_OUTPUTS))
         # [mode, tol, maxit, fresh]: fresh = 1 starts the loop from zero torques, bristles and lagged loads
-        self._opts = {mode: np.array([code, 1e-12, 50.0, 1.0]) for mode, code in _FRICTION_MODES.items()}
+        self._opts = {mode: np.array([code, 1e-12, 50.0, _arena.START_ZERO]) for mode, code in _FRICTION_MODES.items()}
+        self._opts_out = {mode: np.array([code, 1e-12, 50.0, _arena.START_FROM_OUT])
+                          for mode, code in _FRICTION_MODES.items()}
         self._opts_off = self._opts["off"].copy()
         self._opts_off[_arena.OPT_FRESH] = 0.0  # no loop: the workspace's friction state is left as it is
         self._nf = nf
@@ -248,11 +249,12 @@ class Robot:
         if info is None:
             info = self._info
         F, I, L = self._row
-        if _arena_solve(F, I, L, q, v, u, opts, ydd, info, fout):
+        code = _arena_solve(F, I, L, q, v, u, opts, ydd, info, fout)
+        if code:
+            if code == _arena.NOT_POSITIVE_DEFINITE:
+                raise NumericalError("Z is not positive definite at this state (degenerate model or blown-up state)")
             self._q(q), self._v(v), self._v(u, "u")
             raise ModelError("q, v, u: not finite, or a zero base quaternion")  # the checks above name it
-        if info[_INFO_STATUS] == _NOT_SPD:
-            raise NumericalError("Z is not positive definite at this state (degenerate model or blown-up state)")
         return info
 
     def _out(self, out, n, name="out"):
@@ -534,18 +536,21 @@ class Robot:
         ``N2``, ``N3``, ``load``, ``slip_rate``, ``state``, ``wrench``, and ``iterations``,
         ``residual``, ``converged``; also read by name, ``sol["vdot"]``). ``out``: a solution
         from :meth:`friction_solution` (or an earlier call) to fill instead of a new one, so a loop
-        of calls allocates nothing.
+        of calls allocates nothing; the loop then starts from ``out``'s torques (unless
+        ``initial_torque`` is given): passed back over nearby states, as a simulation does, it
+        converges in fewer iterations (one, at the same state), to the same solution within ``tol``.
         """
         try:
-            opts = self._opts[mode]
+            opts = self._opts[mode] if out is None else self._opts_out[mode]
         except (KeyError, TypeError):
             raise ModelError(f"mode: must be one of {', '.join(_FRICTION_MODES)}, not {mode!r}") from None
         if out is None:
             out = FrictionSolution(self.nv, self._nf)
         elif not (type(out) is FrictionSolution and out.vdot.size == self.nv and out.outputs.shape[0] == self._nf):
             raise ModelError(f"out: must be a FrictionSolution of this robot (Robot.friction_solution()), not {out!r}")
-        if opts[1] != tol or opts[2] != maxit:
-            opts = np.array([_FRICTION_MODES[mode], _number_arg("tol", tol), _count_arg("maxit", maxit), 1.0])
+        if tol != 1e-12 or maxit != 50:  # (the defaults of the cached options; Python numbers compare fastest)
+            opts = np.array([_FRICTION_MODES[mode], _number_arg("tol", tol), _count_arg("maxit", maxit),
+                             opts[_arena.OPT_FRESH]])
         if bristle is not None or previous_loads is not None or initial_torque is not None:
             opts = self._start(opts, bristle, previous_loads, initial_torque)
         self._solve(q, v, u, opts, out.vdot, out.outputs, out.info)

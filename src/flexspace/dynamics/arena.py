@@ -25,10 +25,14 @@ from flexspace.dynamics.friction import INFO_STATUS, NOT_SPD, FrictionOptions, f
 from flexspace.model.compiled import FREE
 
 # solve's return codes
-SOLVED, BAD_INPUT = 0, 1
+SOLVED, BAD_INPUT, NOT_POSITIVE_DEFINITE = 0, 1, 2
 # rows of the options array: friction mode, loop tolerance, loop iteration cap, fresh start (1: the
 # loop starts from zero torques, zero bristle states and zero lagged loads; 0: from the workspace's)
 OPT_MODE, OPT_TOL, OPT_MAXIT, OPT_FRESH = 0, 1, 2, 3
+# opts[OPT_FRESH]: 0 the loop starts from the workspace's state as it is; START_ZERO from zero torques,
+# bristle states and lagged loads; START_FROM_OUT the same but the torques from fout's first column (the
+# solution a caller passes back, Robot.friction_dynamics(out=...): a loop over nearby states)
+START_ZERO, START_FROM_OUT = 1.0, 2.0
 N_OPT = 4
 # columns of solve's outputs per friction joint: friction.friction_outputs' 7, then the joint's wrench (6)
 WRENCH_COLUMN = 7
@@ -64,22 +68,28 @@ def _inputs_finite(m, q, v, u):
 def solve(F, I, L, q, v, u, opts, ydd, info, fout):
     """Forward dynamics ``y_ddot`` (eq. 97, with the friction loop unless ``opts[OPT_MODE]`` is
     OFF) at ``(q, v)`` for applied forces ``u``, on the arena row ``(F, I)``; the bristle states
-    are the workspace's ``fzb`` (zeroed first, with the loop's start, when ``opts[OPT_FRESH]``).
+    are the workspace's ``fzb`` (zeroed first, with the loop's start, when ``opts[OPT_FRESH]``; the
+    loop's torques then start from zero, or with START_FROM_OUT from ``fout``'s torque column where it is
+    finite).
     Fills ``ydd``, ``info`` (friction.N_INFO) and, when it has rows, ``fout`` (n_friction x
     N_SOLVE_OUTPUTS: friction_outputs, then from WRENCH_COLUMN the joint's wrench). Returns
-    SOLVED, or BAD_INPUT (nothing computed) for a non-finite input or a zero base quaternion."""
+    SOLVED, BAD_INPUT (nothing computed) for a non-finite input or a zero base quaternion, or
+    NOT_POSITIVE_DEFINITE (Z, also ``info[INFO_STATUS]``)."""
     m, w = unpack(F, I, L)
     if not _inputs_finite(m, q, v, u):
         return BAD_INPUT
     if opts[OPT_FRESH] != 0.0:
+        from_out = opts[OPT_FRESH] == START_FROM_OUT and fout.shape[0] == w.fT.size
         for k in range(w.fT.size):
-            w.fT[k] = 0.0
+            w.fT[k] = fout[k, 0] if from_out and np.isfinite(fout[k, 0]) else 0.0
             w.fzb[k] = 0.0
             for c in range(6):
                 w.fWprev[k, c] = 0.0
     fopt = FrictionOptions(int(opts[OPT_MODE]), opts[OPT_TOL], int(opts[OPT_MAXIT]))
     friction_solve(m, w, q, v, u, w.fzb, fopt, ydd, info)
-    if fout.shape[0] > 0 and info[INFO_STATUS] != NOT_SPD:
+    if info[INFO_STATUS] == NOT_SPD:
+        return NOT_POSITIVE_DEFINITE
+    if fout.shape[0] > 0:
         friction_outputs(m, w, v, fout)
         for k in range(fout.shape[0]):
             for c in range(6):
