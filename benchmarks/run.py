@@ -30,6 +30,8 @@ ADAMS_DTS = (1e-3, 0.005 / 7, 0.005 / 8, 5e-4)  # steps tried with the adams law
 KINK_DTS = (0.005, 0.0025)  # the same with steps across friction kinks redone in KINK_SUBSTEPS substeps
 KINK_SUBSTEPS = 4
 sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT / "scripts"))
+from implicit_references import paper  # noqa: E402  (the paper preset with n cantilever modes per plane)
 
 
 # Each loop nudges a joint angle by +-1e-12 rad every evaluation, so that no part of the
@@ -230,15 +232,6 @@ def scenario_timing(name, dt, duration=None, overrides=None, variant=None, kink_
     return w1, float(np.abs(th1 - th2).max()), s2.spec.duration, stats
 
 
-def paper_modes(modes):
-    """The paper preset with ``modes`` cantilever modes per plane in both beams."""
-    data = copy.deepcopy(tomllib.loads(preset_path("paper").read_text()))
-    for b in data["bodies"]:
-        if b["type"] == "beam":
-            b.update(modes_y=modes, modes_z=modes)
-    return flexspace.robot_from_dict(data, f"paper, {modes} cantilever modes per plane")
-
-
 def implicit_runs():
     """Issue 18's stiff-model targets, each against its stored reference (tests/data): paper 4.1 with 12
     modes per plane (constant torques, 2 s; RK4 at 5e-5 s) and paper 4.2 with 5 modes per plane (the
@@ -249,7 +242,7 @@ def implicit_runs():
     rows = []
     stiff = np.load(ROOT / "tests" / "data" / "implicit_refs.npz")
     stick = np.load(ROOT / "tests" / "data" / "stick_slip_ref.npz")
-    r12, r5 = paper_modes(12), paper_modes(5)
+    r12, r5 = paper(12), paper(5)
     sine = flexspace.SineInput(np.zeros(r5.nv), r5.joint_actuation() @ torques, 2 * np.pi)
     cases = [("paper 4.1, 12 modes per plane", r12, r12.joint_actuation() @ torques, "off", stiff["stiff_theta"],
               1e-3, {"error_tol": 1e-5}, 2.0),

@@ -16,30 +16,18 @@ Run: PYTHONPATH=src python scripts/stick_slip_reference.py  (a few minutes).
 
 from __future__ import annotations
 
-import copy
 import time
-import tomllib
 from pathlib import Path
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-import flexspace
-from flexspace.dynamics.friction import LOCK_HOLD, LOCK_NONE, STUCK, BREAKAWAY
-from flexspace.model import preset_path
+from flexspace.dynamics.friction import BREAKAWAY, LOCK_HOLD, LOCK_NONE, STUCK
 from flexspace.model.compiled import FR_MUS, FR_STICK, FR_VSTICK, FREE, FV_LOCK
+from implicit_references import TORQUES, paper  # (scripts/ is on the path of a script run from it)
 
-TORQUES = np.array([100.0, 100.0, 100.0, 1.0, 1.0, 0.1])
 OUT = Path(__file__).resolve().parents[1] / "tests" / "data" / "stick_slip_ref.npz"
 DURATION, SAMPLE = 10.0, 0.01
-
-
-def paper(modes: int):
-    data = copy.deepcopy(tomllib.loads(preset_path("paper").read_text()))
-    for b in data["bodies"]:
-        if b["type"] == "beam":
-            b.update(modes_y=modes, modes_z=modes)
-    return flexspace.robot_from_dict(data, f"paper, {modes} cantilever modes per plane")
 
 
 def hybrid_run(r, rtol):

@@ -82,7 +82,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from flexspace.dynamics.friction import (BREAKAWAY, IMPLICIT, INFO_STATUS, LAGGED, LOCK_HOLD, LOCK_NONE, LUGRE,
+from flexspace.dynamics.friction import (BREAKAWAY, INFO_STATUS, LAGGED, LOCK_HOLD, LOCK_NONE, LUGRE,
                                          NOT_SPD, STUCK, lugre_g, normal_load, stick_impulse, surface_speed)
 from flexspace.dynamics.jit import internal
 from flexspace.dynamics.system import body_terms, mass_matrix_and_bias
