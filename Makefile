@@ -12,7 +12,7 @@ $(VENV)/.installed: pyproject.toml
 	touch $@
 
 demo: $(VENV)/.installed
-	$(VENV)/bin/flexspace warmup
+	$(VENV)/bin/flexspace warmup --jobs demo
 	$(VENV)/bin/flexspace demo -o out
 
 test: $(VENV)/.installed

@@ -17,3 +17,13 @@ def test_warmup_robot_job(capsys):
 def test_warmup_refuses(argv, msg, capsys):
     assert cli(argv) == 2
     assert msg in capsys.readouterr().err
+
+
+
+def test_demo_group_names_jobs():
+    """``--jobs demo`` (make demo) expands to jobs that exist, each once, whatever else is listed."""
+    from flexspace.app import warmup as wu
+
+    assert set(wu.GROUPS["demo"]) <= set(wu.JOBS)
+    assert wu.job_names(["robot", "demo", "simulate"]) == ["robot", "simulate", "paper-controller", "realisable"]
+    assert wu.job_names(None) == list(wu.JOBS)

@@ -723,7 +723,8 @@ def main(argv=None) -> int:
     p.set_defaults(func=cmd_import_urdf)
     p = sub.add_parser("warmup", help="compile the kernels ahead of time, on all cores (first run only)")
     p.add_argument("--jobs", default=None, help="comma-separated jobs (default all: simulate, implicit, "
-                                                "paper-controller, realisable, pd, robot, batch)")
+                                                "paper-controller, realisable, pd, prescribed, robot, batch, "
+                                                "linearize), or 'demo': the ones flexspace demo needs")
     p.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
     p.set_defaults(func=cmd_warmup)
     ap.add_argument("--debug", action="store_true", help="show the Python traceback of an error")

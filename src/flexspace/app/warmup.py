@@ -120,21 +120,37 @@ JOBS = {
 }
 
 
+# The jobs `flexspace demo` needs (its scenarios, the cross-check, the system modes: measured with an empty
+# cache, the demo then compiles two small kernels of 1 s): `make demo` warms only these, 116 s on two cores
+# against 221 s for all
+GROUPS = {"demo": ("simulate", "paper-controller", "realisable", "robot")}
+
+
 def _run(name: str) -> tuple[str, float]:
     t0 = time.perf_counter()
     JOBS[name][1]()
     return name, time.perf_counter() - t0
 
 
+def job_names(jobs) -> list[str]:
+    """``jobs`` (None: all) with each group of :data:`GROUPS` replaced by its jobs, each name once."""
+    names = []
+    for n in (list(JOBS) if not jobs else list(jobs)):
+        for job in GROUPS.get(n, (n,)):
+            if job not in names:
+                names.append(job)
+    return names
+
+
 def warmup(jobs=None, workers: int | None = None, echo=print) -> dict[str, float]:
-    """Run ``jobs`` (names of :data:`JOBS`, default all) in ``workers`` processes (default: one per
-    core, at most one per job). Returns the wall time of each (s)."""
+    """Run ``jobs`` (names of :data:`JOBS`, or of a group of them in :data:`GROUPS`; default all) in
+    ``workers`` processes (default: one per core, at most one per job). Returns the wall time of each (s)."""
     from flexspace.errors import ModelError
 
-    names = list(JOBS) if not jobs else list(jobs)
+    names = job_names(jobs)
     unknown = [n for n in names if n not in JOBS]
     if unknown:
-        raise ModelError(f"warmup: unknown job {unknown[0]!r} (jobs: {', '.join(JOBS)})")
+        raise ModelError(f"warmup: unknown job {unknown[0]!r} (jobs: {', '.join(JOBS)}; groups: {', '.join(GROUPS)})")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise ModelError(f"--workers: must be an integer >= 1, not {workers!r}")
     n = min(len(names), workers or os.cpu_count() or 1)
