@@ -75,8 +75,8 @@ def test_the_method_keeps_its_order(paper5, ref):
 def test_without_events_the_step_is_first_order(paper5, ref):
     """``stick_events=False``: joints stopped at step starts (as RK4 does); the error is that of a
     fixed step across the Coulomb jumps."""
-    res, th = run(paper5, 1e-3, stick_events=False)
-    assert res.stats["events_located"] == 0
+    res, th = run(paper5, 1e-3, stick_events=np.False_)  # (NumPy's booleans as Python's)
+    assert res.stats["events_located"] == 0 and res.stats["stick_events"] is False
     assert error_deg(th, ref) >= 0.05  # measured: 0.21 deg
 
 

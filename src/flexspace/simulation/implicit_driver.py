@@ -67,7 +67,7 @@ def locates_events(robot, fmode, stick_events) -> bool:
         raise ModelError(f"stick_events: True, False or None (the method's default), not {stick_events!r}")
     m = robot.model
     sticks = m.fr_body.size > 0 and bool(np.any(m.fr_par[:, FR_STICK] > 0))
-    return stick_events is not False and fmode == IMPLICIT and sticks
+    return (stick_events is None or bool(stick_events)) and fmode == IMPLICIT and sticks
 
 
 def check_implicit_arguments(rho_inf, newton_tol, newton_maxit) -> tuple[float, float, int]:
