@@ -108,7 +108,7 @@ def test_bad_stick_events(paper5, kw, name):
     assert msg.startswith(f"{name}:") and "\n" not in msg, msg
 
 
-def test_scenario_key(tmp_path):
+def test_scenario_key():
     from flexspace.io import scenario
 
     sc = scenario.load_scenario("paper-4.2-friction")

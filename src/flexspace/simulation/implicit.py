@@ -748,18 +748,22 @@ def _first_crossing(buf):
 
 
 @internal
-def _mark_events(m, w, buf, k):
-    """Joints whose event function ended within its window (and ``k`` if >= 0) start the next piece
-    with their event: a slip event stops the joint, a break event releases it in the direction
-    opposite to its holding torque."""
-    lock = w.fvec[FV_LOCK]
+def _mark_event(w, buf, j):
+    """Joint ``j`` starts the next piece with its event: a slip event stops it, a break event releases
+    it in the direction opposite to its holding torque (that of the last evaluation)."""
+    if w.fvec[FV_LOCK, j] == LOCK_HOLD:
+        buf.evt[j] = BREAK_EVENT
+        buf.brk[j] = -np.sign(w.fT[j])
+    else:
+        buf.evt[j] = SLIP_EVENT
+
+
+@internal
+def _mark_events(w, buf, k):
+    """:func:`_mark_event` for the joints whose event function ended within its window, and ``k`` if >= 0."""
     for j in range(buf.g1.size):
         if j == k or (np.isfinite(buf.g1[j]) and abs(buf.g1[j]) <= buf.gtol[j]):
-            if lock[j] == LOCK_HOLD:
-                buf.evt[j] = BREAK_EVENT
-                buf.brk[j] = -np.sign(w.fT[j])
-            else:
-                buf.evt[j] = SLIP_EVENT
+            _mark_event(w, buf, j)
 
 
 @internal
@@ -793,11 +797,10 @@ def _advance_events(m, w, x, inp, t, H, opts, buf, acc, fric):
             buf.glo[k] = buf.g0[k]
         k = _first_crossing(buf) if piece < MAX_EVENTS else -1
         if k < 0:
-            _mark_events(m, w, buf, -1)
+            _mark_events(w, buf, -1)
             return 0, -1
         if buf.glo[k] <= buf.gtol[k]:  # at its root already at the piece start (from rest, loads and torque zero)
-            buf.evt[k] = BREAK_EVENT if w.fvec[FV_LOCK, k] == LOCK_HOLD else SLIP_EVENT
-            buf.brk[k] = -np.sign(w.fT[k])  # (the holding torque's sign over the piece)
+            _mark_event(w, buf, k)  # (a break's direction: the holding torque's sign over the piece)
             _restore_piece(x, buf)
             acc[ACC_EVENTS] += 1.0
             continue
@@ -836,7 +839,7 @@ def _advance_events(m, w, x, inp, t, H, opts, buf, acc, fric):
                     ghi *= 0.5
                 side = 1
         acc[ACC_EVENTS] += 1.0
-        _mark_events(m, w, buf, k)
+        _mark_events(w, buf, k)
         tt += s
     return 0, -1
 
