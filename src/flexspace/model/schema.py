@@ -32,6 +32,9 @@ def _name(value: str) -> str:
 Name = Annotated[str, Field(min_length=1), AfterValidator(_name)]  # they become coordinate labels
 
 
+MAX_LENGTH = 1e5  # m (100 km): a robot's positions and lengths beyond it are a unit error (mm for m), not a robot
+MAX_GRAVITY = 1e3  # m/s^2 (100 g): beyond it gravity is in other units (mm/s^2, or g's in cm/s^2), not a robot's
+MAX_FRICTION_COEFFICIENT = 10.0  # dry friction coefficients are below about 2 (clean metals in vacuum); 10 is a typo
 MAX_ANGLE_DEG = 3600.0  # ten turns: a larger angle in a file is a typo (and loses sin/cos precision), not a pose
 MAX_MAGNITUDE = 1e15  # SI: beyond it products and squares of the dynamics leave double precision's safe range
 AngleDeg = Annotated[float, Field(ge=-MAX_ANGLE_DEG, le=MAX_ANGLE_DEG, description="degrees, at most ten turns")]
@@ -41,12 +44,13 @@ AnglesDeg3 = Annotated[list[AngleDeg], Field(min_length=3, max_length=3)]
 def _plain_numbers(value, where_bool_ok: bool):
     """ValueError for a bool where a number is meant (TOML ``true`` is not 1.0) or a number beyond
     MAX_MAGNITUDE, also inside lists and dicts."""
-    if isinstance(value, bool):
+    if isinstance(value, (bool, np.bool_)):  # NumPy's booleans too (np.True_ is no more 1.0 than true is)
         if not where_bool_ok:
             raise ValueError("expected a number, got a boolean")
-    elif isinstance(value, (int, float)):
+    elif isinstance(value, (int, float, np.integer, np.floating)):
         if abs(value) > MAX_MAGNITUDE and abs(value) != float("inf"):  # inf/nan: allow_inf_nan's message
-            raise ValueError(f"{value:g} is beyond the magnitude flexspace computes reliably ({MAX_MAGNITUDE:g}, SI units)")
+            shown = f"{value:g}" if abs(value) < 1e300 else f"a number of {len(str(abs(int(value))))} digits"
+            raise ValueError(f"{shown} is beyond the magnitude flexspace computes reliably ({MAX_MAGNITUDE:g}, SI units)")
     elif isinstance(value, (list, tuple)):  # numbers and lists of numbers (tables are their own models)
         for x in value:
             if not isinstance(x, dict):
@@ -90,7 +94,7 @@ def _plain_types(value, kinds: set[str]):
             want = ("a valid number" if "number" in kinds else "true or false" if "bool" in kinds
                     else "a table" if "table" in kinds else "a list")
             raise ValueError(f"Input should be {want}, not the text {value[:40]!r}")
-    elif isinstance(value, (int, float)) and not isinstance(value, (bool, np.bool_)):
+    elif isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_)):
         if "bool" in kinds and "number" not in kinds:
             raise ValueError(f"Input should be true or false, not the number {value!r}")
     elif isinstance(value, (list, tuple)):
@@ -113,6 +117,10 @@ class Strict(BaseModel):
     def _numbers(cls, data):
         if not isinstance(data, dict):
             return data
+        for key in data:  # a dict from the API: a key that is not text is no key of any file
+            if not isinstance(key, str):
+                raise ValueError(f"key {key!r} ({type(key).__name__}) is not text: every key of a robot, scenario "
+                                 "or sweep table is a name")
         for key, value in data.items():
             field = cls.model_fields.get(key)
             if field is None or isinstance(value, BaseModel):
@@ -144,6 +152,25 @@ class Strict(BaseModel):
 
 
 _Strict = Strict
+
+
+def check_length(values, what: str = "position"):
+    """ValueError when a position (or length) in m is beyond MAX_LENGTH: a unit error, not a robot."""
+    for x in np.atleast_1d(np.asarray(values, float)).ravel():
+        if abs(x) > MAX_LENGTH:
+            raise ValueError(f"{what} {x:g} m is beyond {MAX_LENGTH:g} m (100 km): lengths and positions are in "
+                             "m (a unit error, mm for m?)")
+    return values
+
+
+def _robot_name(value: str) -> str:
+    if not value.strip() or any(not c.isprintable() for c in value):
+        raise ValueError(f"robot name {value!r} is empty or has control characters (it names the robot in "
+                         "`flexspace info`, exported URDF/MJCF files and results); give a name such as 'arm'")
+    return value
+
+
+RobotName = Annotated[str, AfterValidator(_robot_name)]
 
 
 def _inertia_matrix(value) -> np.ndarray:
@@ -193,6 +220,11 @@ class RigidBody(_Strict):
         check_inertia(_inertia_matrix(v))
         return v
 
+    @field_validator("com")
+    @classmethod
+    def _com(cls, v):
+        return check_length(v, "mass centre coordinate")
+
     def inertia_matrix(self) -> np.ndarray:
         return _inertia_matrix(self.inertia)
 
@@ -238,7 +270,22 @@ class BeamBody(_Strict):
                     "clamped-free modes per plane here (Euler-Bernoulli theory is not valid that high)")
         if self.damping_ratio >= 1.0:
             raise ValueError("damping_ratio must be < 1 (modal damping ratio, not a damping coefficient)")
+        check_beam_section(self.length, self.rhoA, self.rhoIy, self.rhoIz)
         return self
+
+
+def check_beam_section(length: float, rhoA: float, rhoIy: float, rhoIz: float) -> None:
+    """ValueError for a beam longer than MAX_LENGTH or whose section's radius of gyration
+    sqrt(rhoI / rhoA) exceeds its length (a section wider than the beam is long is no Euler-Bernoulli
+    beam: rhoI is rho times the area moment, kg m, usually a tiny fraction of rhoA L^2)."""
+    if length > MAX_LENGTH:
+        raise ValueError(f"[length] {length:g} m is beyond {MAX_LENGTH:g} m (100 km): lengths are in m "
+                         "(a unit error, mm for m?)")
+    for key, rhoI in (("rhoIy", rhoIy), ("rhoIz", rhoIz)):
+        if rhoI > rhoA * length ** 2:
+            raise ValueError(f"[{key}] {key} = {rhoI:g} kg m gives a section radius of gyration sqrt({key}/rhoA) = "
+                             f"{np.sqrt(rhoI / rhoA):.3g} m, more than the beam's length {length:g} m: {key} is the "
+                             "rotary inertia per length rho*I of the section (kg m), not of the beam")
 
 
 class ModalBody(_Strict):
@@ -307,10 +354,22 @@ class Friction(_Strict):
     def _laws(self):
         if self.stiction and self.law in ("tanh", "adams", "lugre"):
             raise ValueError(f"stiction = true is for the coulomb and stribeck laws; '{self.law}' is smooth through zero")
+        given = self.model_fields_set
+        for k in ("mu", "mu_static", "mu_dynamic"):
+            x = getattr(self, k)
+            if x is not None and x > MAX_FRICTION_COEFFICIENT:
+                raise ValueError(f"[{k}] {k} = {x:g} is no friction coefficient (dry friction is below about 2; "
+                                 f"at most {MAX_FRICTION_COEFFICIENT:g} here): a torque goes in 'preload' (N m), a "
+                                 "damping coefficient in 'viscous' (N m s/rad)")
+        if "mu" in given and self.mu_static is not None and self.mu_dynamic is None and self.mu > self.mu_static:
+            raise ValueError(f"mu = {self.mu} is the dynamic coefficient here (mu_dynamic is not given) and must not "
+                             f"exceed mu_static ({self.mu_static}); give mu_dynamic, or a smaller mu")
+        if "mu" in given and self.mu_dynamic is not None and self.mu_static is None and self.mu < self.mu_dynamic:
+            raise ValueError(f"mu = {self.mu} is the static coefficient here (mu_static is not given) and must not be "
+                             f"below mu_dynamic ({self.mu_dynamic}); give mu_static, or a larger mu")
         ms, md = self.static_dynamic()
         if md > ms:
             raise ValueError(f"mu_dynamic ({md}) must not exceed mu_static ({ms})")
-        given = self.model_fields_set
         if not given & {"mu", "mu_static", "mu_dynamic", "viscous"}:
             raise ValueError("a friction table needs a coefficient: give 'mu' (or 'mu_static'/'mu_dynamic') or "
                              "'viscous'; without one it gives no friction torque")
@@ -394,10 +453,19 @@ class Axis(_Strict):
 Point = Union[Vec3, Literal["tip", "root"], str]
 
 
+def _point_length(at):
+    return at if isinstance(at, str) else check_length(at, "point coordinate")
+
+
 class _Connection(_Strict):
     parent: str | None = None
     child: str
     at: Point = [0.0, 0.0, 0.0]
+
+    @field_validator("at", mode="after")
+    @classmethod
+    def _at_length(cls, at):
+        return _point_length(at)
 
 
 class FreeJoint(_Connection):
@@ -457,13 +525,42 @@ class Load(_Strict):
     force: Vec3 = [0.0, 0.0, 0.0]
     torque: Vec3 = [0.0, 0.0, 0.0]
 
+    @field_validator("at", mode="after")
+    @classmethod
+    def _at_length(cls, at):
+        return _point_length(at)
+
 
 class RobotFile(_Strict):
     """Top level of a robot TOML file."""
 
-    name: str = "robot"
+    name: RobotName = "robot"
     description: str = ""
     gravity: Vec3 = [0.0, 0.0, 0.0]
     bodies: Annotated[list[Body], Field(min_length=1)]
     joints: Annotated[list[Joint], Field(min_length=1)]
     loads: list[Load] = []
+
+    @model_validator(mode="before")
+    @classmethod
+    def _overlay(cls, data):
+        if isinstance(data, dict) and "bodies" not in data and (
+                "links" in data or "lock" in data or isinstance(data.get("joints"), dict)
+                or isinstance(data.get("base"), str)):
+            raise ValueError("a URDF overlay (links and joints are tables by name), not a robot file: load it with "
+                             "its URDF (load_robot('arm.urdf', overlay=...), flexspace ... ARM.urdf --overlay FILE)")
+        return data
+
+    @field_validator("gravity")
+    @classmethod
+    def _gravity(cls, g):
+        return check_gravity(g)
+
+
+def check_gravity(g):
+    """ValueError for a gravity beyond MAX_GRAVITY (m/s^2): other units, not a robot's."""
+    norm = float(np.linalg.norm(np.asarray(g, float)))
+    if norm > MAX_GRAVITY:
+        raise ValueError(f"|gravity| = {norm:g} m/s^2 is beyond {MAX_GRAVITY:g} m/s^2 (100 g): gravity is in m/s^2 "
+                         "(Earth: [0, 0, -9.81]; a unit error, mm/s^2?)")
+    return g
