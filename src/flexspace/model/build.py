@@ -26,7 +26,7 @@ from . import invariants as inv
 from .compiled import FIXED, FREE, GN_POINTS, LAW_CODES, N_FR_PAR, REVOLUTE, ModelArrays
 from .compiled import (FR_MUD, FR_MUS, FR_PRELOAD, FR_RB, FR_RN, FR_RP, FR_SIG0, FR_SIG1, FR_STICK, FR_USE_BEND,
                        FR_USE_FORCE, FR_USE_PRE, FR_VISC, FR_VS, FR_VSTICK, FR_VSTR)
-from .schema import MAX_MAGNITUDE, BeamBody, CardanJoint, FixedJoint, FreeJoint, MasslessBody, ModalBody, RigidBody
+from .schema import MAX_LENGTH, MAX_MAGNITUDE, BeamBody, CardanJoint, FixedJoint, FreeJoint, MasslessBody, ModalBody, RigidBody
 
 
 @dataclass
@@ -216,7 +216,18 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=(
                              "numpy.savez(path, positions=..., masses=..., Phi=..., Psi=..., K=...)")
         try:
             with np.load(path, allow_pickle=False) as d:
-                data = {k: d[k] for k in d.files}
+                data = {}
+                for k in d.files:
+                    try:
+                        data[k] = d[k]
+                    except ValueError as err:
+                        if "allow_pickle" not in str(err):
+                            raise
+                        raise ModelError(f"{where}.data: array '{k}' of '{path}' is an array of Python objects "
+                                         "(pickled), which flexspace does not load; save numbers as float arrays "
+                                         "and node names with np.array([...], dtype=str)") from None
+        except ModelError:
+            raise
         except Exception as err:  # truncated, pickled objects
             raise ModelError(f"{where}.data: '{path}' is not a readable .npz file ({type(err).__name__}: "
                              f"{str(err).splitlines()[0] if str(err) else ''})") from None
@@ -243,6 +254,10 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=(
                     raise ModelError(f"{where}.data: array '{key}' has {big:g}, beyond the magnitude flexspace "
                                      f"computes reliably ({MAX_MAGNITUDE:g}, SI units)")
         pos = data["positions"]
+        far = np.abs(pos).max(initial=0.0)
+        if far > MAX_LENGTH:
+            raise ModelError(f"{where}.data: array 'positions' has a node {far:g} m from the body's origin, beyond "
+                             f"{MAX_LENGTH:g} m (100 km): positions are in m (a unit error, mm for m?)")
         if pos.ndim != 2:
             raise ModelError(f"{where}.data: array 'positions' has shape {pos.shape}, expected (n, 3)")
         n = pos.shape[0]
@@ -291,6 +306,12 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=(
         names = [str(x) for x in nn]
         if any(not x.strip() for x in names):
             raise ModelError(f"{where}.data: 'node_names' has an empty name")
+        for x in names:  # names are addressed as at = "NAME" and as linearize's output point:BODY:NAME
+            bad = sorted({c for c in x if c in ":,=*" or c.isspace() or not c.isprintable()})
+            if bad:
+                raise ModelError(f"{where}.data: 'node_names' has {x!r}: {' '.join(repr(c) for c in bad)} cannot be "
+                                 "in a node name (nodes are named in at = 'NAME' and in outputs point:BODY:NAME); "
+                                 "use letters, digits, '_', '-' or '.'")
         if len(names) != n or len(set(names)) != n:
             raise ModelError(f"{where}.data: 'node_names' must give {n} distinct names, one per node")
         freq = np.sqrt(np.abs(np.linalg.eigvals(np.linalg.solve(I.Me, K)).real))
