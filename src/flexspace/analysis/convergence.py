@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -56,9 +57,10 @@ def with_modes(data: dict, n: int, basis: str | None = None) -> dict:
     given, every beam's ``basis``: "interface", "craig-bampton" or "cantilever")."""
     d = copy.deepcopy(data)
     for b in d["bodies"]:
-        if b.get("type") == "beam":
+        if isinstance(b, dict) and b.get("type") == "beam":
             for key in ("modes_y", "modes_z"):
-                if b.get(key, 1) > 0:
+                v = b.get(key, 1)  # a value that is no count is left for the robot's validation to name
+                if isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0:
                     b[key] = n
             if basis is not None:
                 b["basis"] = basis
@@ -80,11 +82,14 @@ def _tip_deflections(robot: Robot, q: np.ndarray):
 
 
 def mode_convergence(data: dict, counts=(1, 2, 3, 4, 6), t_end: float = 2.0, source: str = "<dict>",
-                     basis: str | None = None, **simulate_kw) -> ConvergenceStudy:
+                     basis: str | None = None, base_dir=None, **simulate_kw) -> ConvergenceStudy:
     """Simulate the robot ``data`` (a robot dict, as read from its TOML) for ``t_end`` s at each mode
     count of ``counts`` (increasing; the last is the reference) with ``simulate_kw`` (inputs, dt,
     sample_dt, friction, ...; ``inputs`` may be a function of the robot), and compare. ``basis``: every
-    beam's basis for the study (default: each beam's own)."""
+    beam's basis for the study (default: each beam's own). ``base_dir``: the directory relative paths
+    of the robot (modal ``data`` files) are read from; default: the directory of ``source`` when it
+    names a file, as the robot file's own loading does. The robot needs a beam with modes (the counts
+    vary only beams; a modal body keeps its FE modes)."""
     raw = list(counts) if isinstance(counts, (list, tuple, np.ndarray)) else None
     if raw is None or not all(isinstance(c, (int, np.integer)) and not isinstance(c, bool) for c in raw):
         raise ModelError(f"counts: a list of integer mode counts, not {counts!r}")
@@ -95,9 +100,17 @@ def mode_convergence(data: dict, counts=(1, 2, 3, 4, 6), t_end: float = 2.0, sou
         raise ModelError(f"{source}: a robot dict with 'bodies' (as read from its TOML file)")
     if basis is not None and basis not in BASES:
         raise ModelError(f"basis: one of {', '.join(BASES)}, not {basis!r}")
+    if base_dir is None and isinstance(source, str) and Path(source).is_file():
+        base_dir = Path(source).parent
+    varied = [b.get("name", "?") for b in data["bodies"] if isinstance(b, dict) and b.get("type") == "beam"
+              and any(not isinstance(b.get(k, 1), int) or isinstance(b.get(k, 1), bool) or b.get(k, 1) > 0
+                      for k in ("modes_y", "modes_z"))]
+    if not varied:
+        raise ModelError(f"{source}: the mode convergence study varies the mode counts of beams, and the robot has "
+                         "no beam with modes (rigid and modal bodies keep theirs): there is nothing to converge")
     runs = []
     for n in counts:
-        robot = robot_from_dict(with_modes(data, n, basis), f"{source} ({n} modes per plane)")
+        robot = robot_from_dict(with_modes(data, n, basis), f"{source} ({n} modes per plane)", base_dir)
         kw = dict(simulate_kw)
         if callable(kw.get("inputs")) and getattr(kw["inputs"], "__robot_factory__", False):
             kw["inputs"] = kw["inputs"](robot)

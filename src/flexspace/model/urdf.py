@@ -37,8 +37,8 @@ from flexspace.errors import ModelError
 
 from . import beam as beam_modes
 from . import invariants as inv
-from .build import _rpy
-from .schema import (MAX_MAGNITUDE, Axis, BeamBody, Friction, NonNegFloat, PositiveFloat, Rotor, Strict, Vec3,
+from .build import _rpy, physical_body
+from .schema import (MAX_MAGNITUDE, Axis, ModalBody, RobotName, check_beam_section, BeamBody, Friction, NonNegFloat, PositiveFloat, Rotor, Strict, Vec3,
                      check_inertia)
 
 SUPPORTED_JOINTS = ("revolute", "continuous", "fixed")
@@ -125,7 +125,7 @@ class JointOverlay(Strict):
 class Overlay(Strict):
     """Top level of an overlay file (TOML)."""
 
-    name: str | None = None
+    name: RobotName | None = None
     description: str | None = None
     base: Literal["floating", "fixed"] = "floating"
     gravity: Vec3 = [0.0, 0.0, 0.0]
@@ -142,6 +142,8 @@ def read_overlay(overlay) -> tuple[Overlay, str, Path | None]:
         return Overlay(), "<no overlay>", None
     if isinstance(overlay, dict):
         data, source, base = overlay, "<overlay>", None
+    elif not isinstance(overlay, (str, Path)) and not hasattr(overlay, "__fspath__"):
+        raise ModelError(f"overlay: an overlay file path (str or Path), a dict or None, not {type(overlay).__name__}")
     else:
         path = Path(overlay)
         data, _ = read_toml(path)
@@ -234,6 +236,11 @@ def _urdf_problem(path) -> str:
             where = [f"{el.tag} '{el.get('name')}'"]
         if el.tag == "mass" and el.get("value") is None:
             return f"{' '.join(where + ['<mass>'])}: the attribute 'value' is missing (the link's mass, kg)"
+        if el.tag == "inertia":  # yourdfpy reads a missing moment as 1 kg m^2: a value nobody wrote
+            missing = [a for a in ("ixx", "iyy", "izz") if el.get(a) is None]
+            if missing:
+                return (f"{' '.join(where + ['<inertia>'])}: the attribute '{missing[0]}' is missing (URDF requires "
+                        "ixx, iyy, izz, ixy, ixz and iyz, kg m^2)")
 
         for attr, count in _NUMBERS_OF.get(el.tag, ()):
             tag, text = el.tag, el.get(attr)
@@ -527,6 +534,10 @@ def urdf_robot_dict(urdf, overlay=None) -> tuple[dict, list[str]]:
             b = {"name": name, "type": "modal", "data": str(path.resolve())}
             if link_ov.damping_ratio is not None:
                 b["damping_ratio"] = link_ov.damping_ratio
+            try:  # the data file's problems named by the overlay's key, not by the generated robot's bodies[k]
+                physical_body(ModalBody(**b), "\0", 0, None)
+            except ModelError as err:
+                raise ModelError(str(err).replace(f"\0: bodies[0] ('{name}')", where)) from None
             bodies.append(b)
             frames[name] = (name, np.eye(3), np.zeros(3), None)
             m = props[name][0] if props[name] is not None else 0.0
@@ -558,6 +569,11 @@ def urdf_robot_dict(urdf, overlay=None) -> tuple[dict, list[str]]:
         EIy = link_ov.EI if link_ov.EI is not None else link_ov.EIy
         EIz = link_ov.EI if link_ov.EI is not None else link_ov.EIz
         rhoA = link_ov.rhoA if link_ov.rhoA is not None else link_ov.mass / length
+        try:  # the rules of the beam body that need the length, named by the overlay's key
+            check_beam_section(float(length), float(rhoA), link_ov.rhoIy, link_ov.rhoIz)
+        except ValueError as err:
+            key, _, rule = str(err).removeprefix("[").partition("] ")
+            raise ModelError(f"{where}.{key}: {rule}") from None
         beam = {"name": f"{name}.beam", "type": "beam", "length": float(length), "rhoA": float(rhoA),
                 "EIy": float(EIy), "EIz": float(EIz), "rhoIy": link_ov.rhoIy, "rhoIz": link_ov.rhoIz,
                 "modes_y": my, "modes_z": mz, "damping_ratio": link_ov.damping_ratio, "basis": link_ov.basis,
