@@ -250,3 +250,40 @@ def test_convergence_reads_modal_data_beside_the_robot_file(tmp_path):
     study = mode_convergence(modal_robot("tool.npz"), (1, 2), t_end=0.002, source=str(p), dt=1e-4,
                              friction="off")
     assert study.counts == [1, 2] and not study.failed
+
+
+def test_a_load_on_a_merged_rotor_names_the_body_it_is_merged_into():
+    # j2 is a rigid revolute at the tip of a rigid link: its rotor is merged into link2 (no body of its own)
+    d = robot(**{"joints[3].at": [0.5, 0.0, 0.0], "loads[0].body": "j3.rotor"})
+    d["joints"][2]["parent"], d["joints"][2]["at"] = "hub", [0.2, 0.0, 0.0]
+    d["joints"][2]["rotor"] = {"mass": 0.1, "axial_inertia": 0.001, "transverse_inertia": 0.0005}
+    d["loads"][0]["body"] = "j2.rotor"
+    with pytest.raises(ModelError) as err:
+        flexspace.robot_from_dict(d, "arm.toml")
+    assert str(err.value) == ("arm.toml: loads[0].body: the rotor of joint 'j2' is merged into the body 'link2' it "
+                              "drives (a rigid revolute with a rotor, no joint flexibility between them); put the "
+                              "load on 'link2'")
+    d["loads"][0]["body"] = "nope"
+    with pytest.raises(ModelError, match=r"arm.toml: loads\[0\].body: unknown body 'nope' \(bodies: hub, "):
+        flexspace.robot_from_dict(d, "arm.toml")
+
+
+@pytest.mark.parametrize("text, message", [
+    ('\ufeffname = "x"\n', None),  # a byte-order mark (Windows editors) is read past
+    ("a = " + "[" * 3000 + "]" * 3000 + "\n", "arrays or tables nested too deeply to read"),
+])
+def test_read_toml_byte_order_mark_and_deep_nesting(tmp_path, text, message):
+    from flexspace.model import read_toml
+
+    p = tmp_path / "r.toml"
+    p.write_text(text, encoding="utf-8")
+    if message is None:
+        assert read_toml(p)[0] == {"name": "x"}
+    else:
+        with pytest.raises(ModelError, match=f"r.toml: {message}"):
+            read_toml(p)
+
+
+def test_a_load_on_the_rotor_of_a_joint_without_one_is_an_unknown_body():
+    with pytest.raises(ModelError, match=r"arm.toml: loads\[0\].body: unknown body 'j2.rotor' \(bodies: "):
+        flexspace.robot_from_dict(robot(**{"loads[0].body": "j2.rotor"}), "arm.toml")

@@ -109,6 +109,18 @@ def refuse_other_kind(data, expected: str, source: str) -> None:
                             "scenario": " (it has a duration, inputs or variants)"}[kind])
 
 
+def _unknown_load_body(spec, name: str, index: dict) -> str:
+    """Why a load's body is not in the tree: a rotor merged into its link, or no such name."""
+    joint = name.removesuffix(".rotor")
+    for j in spec.joints:
+        child = getattr(j, "child", None)
+        with_rotor = [a.name for a in [j, *getattr(j, "axes", [])] if getattr(a, "rotor", None) is not None]
+        if name.endswith(".rotor") and joint in with_rotor and child in index:
+            return (f"the rotor of joint '{joint}' is merged into the body '{child}' it drives (a rigid revolute "
+                    f"with a rotor, no joint flexibility between them); put the load on '{child}'")
+    return f"unknown body '{name}' (bodies: {', '.join(index)})"
+
+
 def description_from_dict(data: dict, source: str = "<dict>", base_dir: Path | None = None) -> Description:
     """Validate a robot given as a dict (the parsed TOML) and build it."""
     try:
@@ -135,7 +147,7 @@ def description_from_dict(data: dict, source: str = "<dict>", base_dir: Path | N
     loads = []
     for k, ld in enumerate(spec.loads):
         if ld.body not in index:
-            raise ModelError(f"{source}: loads[{k}].body: unknown body '{ld.body}'")
+            raise ModelError(f"{source}: loads[{k}].body: {_unknown_load_body(spec, ld.body, index)}")
         marker: Marker = tree[index[ld.body]].body.marker(ld.at, f"{source}: loads[{k}].at")
         loads.append((index[ld.body], marker, np.asarray(ld.force, float), np.asarray(ld.torque, float)))
     arrays, ql, vl = compile_arrays(tree, spec.gravity, loads)
@@ -156,10 +168,13 @@ def read_toml(path) -> tuple[dict, str]:
         raise ModelError(f"{path}: not a text file (UTF-8 expected: {err.reason} at byte {err.start})") from None
     except OSError as err:
         raise ModelError(f"{path}: cannot be read ({err.strerror or err})") from None
+    text = text.removeprefix("\ufeff")  # a UTF-8 byte-order mark (Windows editors write one): not TOML, harmless
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ModelError(f"{path}: TOML syntax error: {err}") from None
+    except RecursionError:
+        raise ModelError(f"{path}: arrays or tables nested too deeply to read (hundreds of levels)") from None
     if not data:
         raise ModelError(f"{path}: the file is empty (no TOML keys)")
     return data, text
