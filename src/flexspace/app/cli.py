@@ -94,6 +94,10 @@ def cmd_run(args) -> int:
         if p.exists() and not results.is_result_file(p):  # a rerun replaces its own result, nothing else
             raise atomic.OutputError(f"{p}: exists and is not a flexspace result; it is not replaced (move it "
                                      "or choose another -o)")
+        other = results.result_source(p) if p.exists() else None
+        if other and Path(other) != Path(sc.source).resolve():  # the same name, another scenario file
+            raise atomic.OutputError(f"{p}: holds the result of another scenario file ({other}) with the same "
+                                     f"name; it is not replaced (choose another -o, or move it)")
         csv = p.with_suffix(".csv")
         if args.csv and csv.exists() and not results.is_result_csv(csv):
             raise atomic.OutputError(f"{csv}: exists and is not a flexspace result CSV; it is not replaced (move "
@@ -733,6 +737,8 @@ def main(argv=None) -> int:
     args = ap.parse_args([a for a in argv if a != "--debug"])
     args.debug = debug
     try:
+        if getattr(args, "output", None) == "":  # -o "$DIR" with DIR unset: not the current directory silently
+            raise ModelError("-o: an empty path; give a directory (or leave -o out for the default)")
         return args.func(args)
     except KeyboardInterrupt as err:
         msg = str(err) if isinstance(err, Interrupted) else "interrupted"

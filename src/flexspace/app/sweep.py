@@ -451,6 +451,9 @@ def _complete(path: Path) -> bool:
     return True
 
 
+MAX_WORKERS_PER_CORE = 8  # local worker processes per core --workers may ask for
+
+
 def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: bool = False,
               progress=None, n_workers: int | None = None, overwrite: bool = False) -> dict[str, dict]:
     """Run a sweep on Dask: ``client`` (a distributed.Client), else ``scheduler`` (address of
@@ -462,11 +465,21 @@ def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: 
 
     if n_workers is not None and (isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1):
         raise ModelError(f"--workers: must be an integer >= 1, not {n_workers!r}")
+    cores = os.cpu_count() or 1
+    if n_workers is not None and n_workers > MAX_WORKERS_PER_CORE * cores:
+        # each local worker is a process of its own: 100 000 of them would not start for hours
+        raise ModelError(f"--workers: {n_workers} local worker processes on {cores} cores; at most "
+                         f"{MAX_WORKERS_PER_CORE * cores} (the runs are CPU-bound: more workers than cores only wait)")
+    if resume and overwrite:
+        raise ModelError("--resume and --overwrite: give one (--resume keeps the runs done, --overwrite removes them)")
     sw, sw_path = load_sweep(path)
     sc = sweep_scenario(sw, sw_path)
     validate_sweep(sw, sw_path, sc)
     out = Path(out_dir)
     claim_directory(out, _definition(sw, sc), resume, overwrite)
+    if (out / "runs").exists() and not (out / "runs").is_dir():
+        raise OutputError(f"{out / 'runs'}: is a file; a sweep writes its runs in the directory runs/ there (move "
+                          "the file or choose another -o)")
     (out / "runs").mkdir(parents=True, exist_ok=True)
     index_path = out / "index.csv"
     rows = read_index(index_path) if resume else {}

@@ -62,6 +62,11 @@ def atomic_path(path, mkdir: bool = True):
     given the normal mode and renamed onto ``path``. On any exception the temporary file is removed
     and ``path`` is untouched. OSError becomes OutputError naming ``path``."""
     path = Path(path)
+    for p in path.parents:  # a file where a directory is expected: said so (mkdir says "File exists")
+        if p.exists() and not p.is_dir():
+            raise OutputError(f"{path}: cannot write there: '{p}' is a file, not a directory")
+        if p.exists():
+            break
     try:
         if mkdir:
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -155,6 +160,9 @@ def writable_dir(out) -> Path:
     OutputError with one line otherwise (a regular file in the way, no permission, read-only)."""
     out = Path(out)
     for p in [out, *out.parents]:
+        if p.is_symlink() and not p.exists():  # a dangling link: mkdir would say "File exists"
+            raise OutputError(f"{out}: cannot be the output directory: '{p}' is a symbolic link to "
+                              f"'{os.readlink(p)}', which does not exist")
         if p.exists() and not p.is_dir():
             raise OutputError(f"{out}: cannot be the output directory: '{p}' is a file")
         if p.exists():

@@ -75,6 +75,7 @@ def to_dataset(run):
     )
     ds.attrs.update({
         "title": f"flexspace run: {run.scenario.spec.name} / {run.variant}",
+        "scenario_file": _source_file(run.scenario.source),  # (a rerun replaces only its own file's result)
         "scenario_name": run.scenario.spec.name, "variant": run.variant, "status": res.status,
         "message": res.message, "t_reached": float(res.t_reached), "flexspace_version": __version__,
         "scenario": run.scenario.text or json.dumps(run.scenario.spec.model_dump()),
@@ -83,6 +84,22 @@ def to_dataset(run):
         "warnings": json.dumps(list(getattr(res, "warnings", []))),  # the model outside its assumptions
     })
     return ds
+
+
+def _source_file(source) -> str:
+    """The scenario's file as an absolute path ("" for a scenario made from a dict)."""
+    p = Path(str(source))
+    return str(p.resolve()) if p.is_file() else ""
+
+
+def result_source(path) -> str:
+    """The scenario file an existing result was written from ("" when it does not say: an older
+    result, a scenario made in Python)."""
+    try:
+        with _xr().open_dataset(path, engine="scipy") as ds:
+            return str(ds.attrs.get("scenario_file", "") or "")
+    except Exception:
+        return ""
 
 
 def save(ds, path) -> Path:
@@ -125,11 +142,48 @@ def load_result(path):
     missing = [k for k in REQUIRED if k not in ds.variables] + [c for c in ("time",) if c not in ds.coords]
     if missing or "flexspace_version" not in ds.attrs:
         raise ModelError(f"{path}: not a flexspace result file (missing {', '.join(missing) or 'flexspace_version'})")
+    _check_layout(ds, path)
     for k in ("time",) + REQUIRED:  # flexspace writes finite samples only (a failed run stops before)
         bad = np.argwhere(~np.isfinite(np.asarray(ds[k].values, float)))
         if bad.size:
             raise ModelError(f"{path}: {k}{[int(i) for i in bad[0]]}: not a finite number (a result file is an input too)")
     return ds
+
+
+_DIMS = {"q": ("time", "q_coord"), "v": ("time", "v_coord"), "u": ("time", "v_coord"),
+         "joint_angle": ("time", "joint"), "deflection": ("time", "joint"), "drive_torque": ("time", "joint")}
+
+
+def _check_layout(ds, path) -> None:
+    """ModelError naming the file for a result that is not laid out as flexspace writes it (an edited
+    or foreign file): its status, its samples (at least one, times strictly increasing), the numbers
+    being numbers, the variables' dimensions and an embedded robot that is JSON."""
+    status = ds.attrs.get("status")
+    if status not in ("ok", "failed", "interrupted"):
+        raise ModelError(f"{path}: attribute 'status' is {status!r}, not 'ok', 'failed' or 'interrupted' (an edited "
+                         "or foreign file)")
+    t = ds["time"]
+    if t.ndim != 1 or t.size == 0:
+        raise ModelError(f"{path}: time: the result has no samples")
+    for k in ("time",) + REQUIRED:
+        if ds[k].dtype.kind not in "iuf":
+            raise ModelError(f"{path}: {k}: holds {ds[k].dtype.name} values, not numbers (an edited or foreign file)")
+    dt = np.diff(np.asarray(t.values, float))
+    if dt.size and not np.all(dt > 0):
+        k = int(np.flatnonzero(~(dt > 0))[0])
+        raise ModelError(f"{path}: time[{k + 1}]: the sample times must increase strictly ({float(t[k + 1]):g} s "
+                         f"after {float(t[k]):g} s)")
+    for k, dims in _DIMS.items():
+        if ds[k].dims != dims:
+            raise ModelError(f"{path}: {k}: dimensions {ds[k].dims}, not {dims} as flexspace writes them")
+    robot = ds.attrs.get("robot")
+    if robot is not None:
+        try:
+            ok = isinstance(json.loads(robot), dict)
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise ModelError(f"{path}: attribute 'robot': not the JSON of a robot (an edited or damaged file)")
 
 
 def is_result_file(path) -> bool:

@@ -20,8 +20,8 @@ from pydantic import Field, ValidationError, model_validator
 from flexspace.io.atomic import safe_name
 from flexspace.simulation import control
 from flexspace.simulation import trajectory
-from flexspace.simulation.driver import (check_motion_coordinate, check_multiple, check_timing, integrated_coordinates,
-                                         simulate)
+from flexspace.simulation.driver import (MAX_KINK_SUBSTEPS, _prescribed_path, MIN_RTOL, check_memory, check_motion_coordinate,
+                                         check_multiple, check_timing, integrated_coordinates, simulate)
 from flexspace.simulation.integrate import _METHODS_ADAPTIVE, SineInput
 from flexspace.model import ModelError, format_validation_error, preset_path, read_toml, refuse_other_kind
 from flexspace.model.overrides import apply_overrides, rigid_joints  # noqa: F401 (their home before 0.2)
@@ -45,7 +45,7 @@ class Integrator(_Strict):
     friction: Literal["auto", "implicit", "lagged", "off"] = "auto"
     rtol: float = Field(1e-9, gt=0)
     atol: float = Field(1e-11, gt=0)
-    kink_substeps: int = Field(1, ge=1, description="RK4: substeps for a step that crosses a kink of the friction "
+    kink_substeps: int = Field(1, ge=1, le=MAX_KINK_SUBSTEPS, description="RK4: substeps for a step that crosses a kink of the friction "
                                                    "torque (adams STEP joins, load components through zero); 1 = off")
     rho_inf: float = Field(0.8, ge=0.0, le=1.0, description="implicit: spectral radius at infinity (1: no numerical "
                                                           "damping, the trapezoidal rule; 0: the most)")
@@ -80,6 +80,13 @@ class ControllerSpec(_Strict):
     type: Literal["paper", "realisable", "pd"]
     control_dt: float | None = Field(None, gt=0, description="s; default per controller")
     controlled: Annotated[list[Literal["base", "joints", "modes"]], Field(min_length=1)] = ["base", "joints"]
+
+    @model_validator(mode="after")
+    def _once(self):
+        twice = sorted({g for g in self.controlled if self.controlled.count(g) > 1})
+        if twice:
+            raise ValueError(f"controlled: group '{twice[0]}' is given twice; give each group once")
+        return self
     gains: dict[str, Annotated[list[Annotated[float, Field(ge=0)]], Field(min_length=2, max_length=2)]] = {}
     friction_compensation: bool = True
     kp: Annotated[float, Field(ge=0)] | list[Annotated[float, Field(ge=0)]] | None = None
@@ -240,7 +247,52 @@ def input_files(sc: Scenario) -> list[Path]:
     return out
 
 
+_ARRAYS_OF_TABLES = ("motion", "variants")  # [[motion]], [[variants]]
+_TABLES = ("initial", "inputs", "integrator")  # [initial], [inputs], [integrator]
+
+
+def _precheck(data, source: str) -> None:
+    """ModelError for the TOML shapes of plausible mistakes, in the user's words: ``[motion]`` for
+    ``[[motion]]`` (and the reverse), unquoted dotted keys (``joints.hub.stiffness = 1`` in an
+    ``overrides`` table is a nested table in TOML), and a text or a boolean as an initial value."""
+    if not isinstance(data, dict):
+        return
+    for key in _ARRAYS_OF_TABLES:
+        if isinstance(data.get(key), dict):
+            raise ModelError(f"{source}: {key}: a single table ([{key}]); write [[{key}]] (an array of tables, one "
+                             f"per entry) or {key} = [{{...}}]")
+    for key in _TABLES:
+        if isinstance(data.get(key), list):
+            raise ModelError(f"{source}: {key}: an array of tables ([[{key}]]); write [{key}] (one table)")
+    where = [("overrides", data.get("overrides"))]
+    if isinstance(data.get("variants"), list):
+        where += [(f"variants[{k}].overrides", v.get("overrides")) for k, v in enumerate(data["variants"])
+                  if isinstance(v, dict)]
+    for name, ovr in where:
+        if isinstance(ovr, dict):
+            for k, v in ovr.items():
+                if isinstance(v, dict):
+                    inner = next(iter(v), "")
+                    raise ModelError(f"{source}: {name}.{k}: a table, not a value: TOML reads an unquoted dotted key "
+                                     f"as nested tables; quote the whole key (\"{k}.{inner}...\" = value)")
+    init = data.get("initial")
+    if isinstance(init, dict):
+        for what in ("q", "v"):
+            vals = init.get(what)
+            if not isinstance(vals, dict):
+                continue
+            for k, v in vals.items():
+                if isinstance(v, dict):
+                    inner = next(iter(v), "")
+                    raise ModelError(f"{source}: initial.{what}.{k}: a table, not a number: TOML reads an unquoted "
+                                     f"dotted label as nested tables; quote it (\"{k}.{inner}\" = value)")
+                if isinstance(v, bool) or isinstance(v, str):
+                    raise ModelError(f"{source}: initial.{what}.'{k}': a number, not "
+                                     f"{'a boolean' if isinstance(v, bool) else f'the text {v!r}'}")
+
+
 def scenario_from_dict(data: dict, source: str = "<dict>", text: str = "", base_dir: Path | None = None) -> Scenario:
+    _precheck(data, source)
     try:
         spec = ScenarioFile.model_validate(data)
     except ValidationError as err:
@@ -257,6 +309,9 @@ def check_scenario(spec: ScenarioFile, source: str) -> None:
     """The rules across keys: names usable as file names, the timing rules of the integrator
     (driver.check_timing) and control cycles that are whole multiples of dt."""
     safe_name(spec.name, f"{source}: name")
+    twice = sorted({f for f in spec.figures if spec.figures.count(f) > 1})
+    if twice:
+        raise ModelError(f"{source}: figures: '{twice[0]}' is given twice (a typo for another figure?); give each once")
     for k, v in enumerate(spec.variants):
         safe_name(v.name, f"{source}: variants[{k}].name")
     it = spec.integrator
@@ -269,6 +324,9 @@ def check_scenario(spec: ScenarioFile, source: str) -> None:
     for key in sorted(it.model_fields_set & (method_keys - own)):
         raise ModelError(f"{source}: integrator.{key}: not used by method '{it.method}' (it reads "
                          f"{', '.join(sorted(own))}); remove it or change integrator.method")
+    if it.method not in FIXED_STEP and it.rtol < MIN_RTOL:
+        raise ModelError(f"{source}: integrator.rtol: {it.rtol:g} is below what SciPy's {it.method} can hold "
+                         f"({MIN_RTOL:.3g}, 100 machine epsilons; it would raise it without a word)")
     if spec.motion and it.method != "rk4":
         raise ModelError(f"{source}: motion: prescribed motion runs with integrator.method = 'rk4', not "
                          f"'{it.method}'")
@@ -320,8 +378,16 @@ def load_scenario(path) -> Scenario:
     p = Path(path)
     if not p.exists() and not str(path).endswith(".toml"):
         p = scenario_path(str(path))
+    _regular(p, str(p))
     data, text = read_toml(p)
     return scenario_from_dict(data, str(p), text, p.parent)
+
+
+def _regular(path: Path, where: str) -> None:
+    """ModelError for a path that exists but is not a regular file or directory (a FIFO blocks a read,
+    /dev/zero never ends)."""
+    if path.exists() and not path.is_file() and not path.is_dir():
+        raise ModelError(f"{where}: is not a regular file (a pipe or a device); give a TOML file")
 
 
 # ---------------------------------------------------------------------------------- robot
@@ -333,6 +399,8 @@ def robot_dict(sc: Scenario) -> dict:
         path = sc.base_dir / path
     if path.is_dir():
         raise ModelError(f"{sc.source}: robot: '{name}' is a directory, not a robot file")
+    if path.exists() and not path.is_file():
+        raise ModelError(f"{sc.source}: robot: '{name}' is not a regular file (a pipe or a device)")
     if is_urdf(path):  # a URDF robot, made flexible by its overlay (docs/urdf.md)
         from flexspace.model.urdf import urdf_robot_dict
 
@@ -482,6 +550,8 @@ def read_table(path: Path, nj: int, where: str, duration: float | None = None) -
     file and the line otherwise."""
     if path.is_dir():
         raise ModelError(f"{where}: '{path}' is a directory, not a CSV file")
+    if path.exists() and not path.is_file():  # a FIFO would block the read, a device never end
+        raise ModelError(f"{where}: '{path}' is not a regular file (a pipe or a device); give a CSV file")
     if not path.is_file():
         raise ModelError(f"{where}: file '{path}' not found")
     try:
@@ -556,6 +626,20 @@ def prepare(sc: Scenario, variant: Variant | None = None):
            f" with the rigid joints of variant '{variant.name}'") if by_variant else " after overrides"
     robot = robot_from_dict(data, f"{sc.source} (robot '{sc.spec.robot}'{how if changed else ''})",
                            base_dir=robot_path.parent)
+    it = sc.spec.integrator
+    if it.method not in FIXED_STEP and friction == "auto" and robot.model.fr_body.size:
+        names = list(getattr(robot, "friction_joint_names", []))
+        raise ModelError(f"{sc.source}: integrator.method = '{it.method}': the SciPy methods run without friction, and "
+                         f"the robot has friction joints{' (' + ', '.join(names) + ')' if names else ''}; set "
+                         "integrator.friction = 'off' to run it without friction, or use method 'rk4' or 'implicit'")
+    if it.method in FIXED_STEP:
+        n_samples = int(round(sc.spec.duration / it.sample_dt)) + 1
+    else:
+        n_samples = int(sc.spec.duration / it.sample_dt) + 2
+    try:
+        check_memory(robot, n_samples, "integrator.sample_dt")
+    except ModelError as err:
+        raise ModelError(f"{sc.source}: {err}") from None
     if friction in ("implicit", "lagged") and robot.model.fr_body.size == 0:
         key = f"variants '{variant.name}'.friction" if variant is not None and variant.friction else "integrator.friction"
         raise ModelError(f"{sc.source}: {key} = '{friction}': the robot has no friction joints (no joint has a "
@@ -564,7 +648,12 @@ def prepare(sc: Scenario, variant: Variant | None = None):
         q0, v0 = initial_state(robot, sc.spec.initial, sc.source)
         inputs, ctl, tr = _inputs(robot, sc.spec.inputs, ctrl, q0, sc.source, sc.base_dir, sc.spec.duration)
         if sc.spec.motion:  # checked before any run starts
-            motion_paths(robot, sc.spec.motion, sc.source, sc.base_dir, sc.spec.duration)
+            paths = motion_paths(robot, sc.spec.motion, sc.source, sc.base_dir, sc.spec.duration,
+                                 sc.spec.integrator.dt)
+            try:  # the paths on the step grid, as simulate samples them (finite, within 1e15)
+                _prescribed_path(robot, paths, sc.spec.duration, sc.spec.integrator.dt)
+            except ModelError as err:
+                raise ModelError(f"{sc.source}: {err}") from None
             _no_initial_on_paths(robot, sc.spec.motion, sc.spec.initial, sc.source)
     except ModelError as err:
         if variant is None or not (variant.overrides or variant.joints != "as_is" or variant.controller):
@@ -612,7 +701,29 @@ def _no_initial_on_paths(robot: Robot, specs: list[MotionSpec], init: Initial, s
                                      f"whose path gives its value and rate at t = 0; leave it out of initial")
 
 
-def motion_paths(robot: Robot, specs: list[MotionSpec], source: str, base_dir, duration=None) -> dict:
+def _motion_values(robot: Robot, m: MotionSpec, where: str, dt: float | None) -> None:
+    """ModelError for a motion whose angles are beyond ten turns (a revolute coordinate's start and
+    goal, as initial angles and trajectory targets) or whose time scale (t_ramp, a quintic's duration)
+    is shorter than two steps, which the step grid cannot follow."""
+    j = robot.v_labels.index(m.coordinate)
+    m_ = robot.model
+    angle = any(m_.jtype[i] == REVOLUTE and m_.vstart[i] <= j < m_.vstart[i] + m_.nj[i] for i in range(m_.parent.size))
+    if angle:
+        for key in ("start", "goal"):
+            val = getattr(m, key)
+            if val is not None and abs(val) > np.radians(MAX_ANGLE_DEG):
+                raise ModelError(f"{where}.{key}: {val:g} rad is more than {MAX_ANGLE_DEG:g} degrees (ten turns) on "
+                                 f"the joint angle '{m.coordinate}': a typo, not a pose (angles here are in rad)")
+    if dt is not None:
+        for key in ("t_ramp", "duration"):
+            val = getattr(m, key)
+            if val is not None and val < 2 * dt * (1 - 1e-9):
+                raise ModelError(f"{where}.{key}: {val:g} s is shorter than two steps (2 integrator.dt = {2 * dt:g} "
+                                 "s): the step grid cannot follow the path; lengthen it or lower integrator.dt")
+    return angle
+
+
+def motion_paths(robot: Robot, specs: list[MotionSpec], source: str, base_dir, duration=None, dt=None) -> dict:
     """``{v label: path}`` for simulate(motion=...) from the scenario's [[motion]] tables."""
     out = {}
     for k, m in enumerate(specs):
@@ -620,6 +731,7 @@ def motion_paths(robot: Robot, specs: list[MotionSpec], source: str, base_dir, d
         if m.coordinate in out:
             raise ModelError(f"{where}.coordinate: '{m.coordinate}' is prescribed twice")
         check_motion_coordinate(robot, m.coordinate, where=f"{where}.coordinate")
+        angle = _motion_values(robot, m, where, dt)
         if m.type == "ramp":
             out[m.coordinate] = trajectory.RampToRate(m.rate, m.t_ramp, m.start)
         elif m.type == "quintic":
@@ -631,6 +743,11 @@ def motion_paths(robot: Robot, specs: list[MotionSpec], source: str, base_dir, d
             if not path.is_absolute() and base_dir is not None:
                 path = base_dir / path
             tab = read_table(path, 1, f"{where}.table", duration)
+            big = np.flatnonzero(np.abs(tab[:, 1]) > np.radians(MAX_ANGLE_DEG)) if angle else []
+            if len(big):
+                raise ModelError(f"{where}.table: '{path}': the value {tab[big[0], 1]:g} rad is more than "
+                                 f"{MAX_ANGLE_DEG:g} degrees (ten turns) on the joint angle '{m.coordinate}': a "
+                                 "typo, not a pose (values are in rad)")
             sp = CubicSpline(tab[:, 0], tab[:, 1], bc_type="natural")
 
             def f(t, sp=sp, t0=tab[0, 0], t1=tab[-1, 0]):

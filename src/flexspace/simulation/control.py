@@ -110,8 +110,17 @@ class _Base:
         _finite("control_dt", control_dt, positive=True)
         self.control_dt = float(control_dt)
         self.groups = Groups.of(robot)
-        self.limits = np.full(robot.nv, np.inf) if limits is None else np.broadcast_to(np.asarray(limits, float),
-                                                                                          (robot.nv,)).copy()
+        if limits is None:
+            self.limits = np.full(robot.nv, np.inf)
+        else:
+            lim = np.asarray(limits)
+            if lim.dtype.kind not in "iuf":
+                raise ModelError(f"limits: the saturation limits must be real numbers (N, N m; inf for none), got "
+                                 f"{lim.dtype.name} {limits!r:.60}")
+            if lim.ndim > 1 or lim.size not in (1, robot.nv):
+                raise ModelError(f"limits: one value or {robot.nv} (one per entry of v: {', '.join(robot.v_labels[:3])}"
+                                 f", ...), got shape {lim.shape}")
+            self.limits = np.broadcast_to(lim.astype(float), (robot.nv,)).copy()
         if np.any(np.isnan(self.limits)) or np.any(self.limits < 0):
             raise ModelError(f"limits: the saturation limits must be >= 0 (N, N m; inf for none), got "
                              f"{self.limits[np.isnan(self.limits) | (self.limits < 0)][0]}")

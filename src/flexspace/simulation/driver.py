@@ -133,6 +133,11 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     if not isinstance(friction, str) or friction not in modes:
         raise ModelError(f"friction: must be one of {', '.join(modes)}, not {friction!r}")
     fmode = modes[friction]
+    cdt = getattr(inputs, "control_dt", None)
+    if (isinstance(method, str) and method in _READS and cdt is not None and not isinstance(cdt, bool)
+            and isinstance(cdt, (int, float, np.integer, np.floating)) and cdt > t_end * (1 + 1e-9)):
+        raise ModelError(f"control_dt: {float(cdt):g} s is longer than the run (t_end = {t_end:g} s): the controller "
+                         "would act once")
     if isinstance(method, str) and method in ("implicit", "generalized-alpha"):
         from flexspace.simulation.implicit_driver import simulate_implicit
 
@@ -142,7 +147,9 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         res = simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fmode, friction_tol,
                                 friction_maxit, strict_friction, progress, table, rho_inf, newton_tol, newton_maxit,
                                 error_tol, newton_matrix, stick_events)
-        res.warnings = control_warnings(inputs) + deflection_warnings(robot, res.q, res.t)
+        from flexspace.simulation.implicit_driver import error_tol_warnings
+
+        res.warnings = control_warnings(inputs) + deflection_warnings(robot, res.q, res.t) + error_tol_warnings(res.stats)
         return res
     if method == "rk4":
         sample_dt = dt if sample_dt is None else sample_dt
@@ -150,8 +157,12 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         check_memory(robot, nsteps // every + 1)
         if getattr(inputs, "control_dt", None) is not None:
             check_multiple("control_dt", inputs.control_dt, "dt", dt)
-        if isinstance(kink_substeps, bool) or int(kink_substeps) != kink_substeps or kink_substeps < 1:
-            raise ModelError(f"kink_substeps: must be an integer >= 1, not {kink_substeps!r}")
+        if (isinstance(kink_substeps, bool) or not isinstance(kink_substeps, (int, float, np.integer, np.floating))
+                or not np.isfinite(kink_substeps) or int(kink_substeps) != kink_substeps
+                or not 1 <= kink_substeps <= MAX_KINK_SUBSTEPS):
+            raise ModelError(f"kink_substeps: must be an integer in [1, {MAX_KINK_SUBSTEPS}], not {kink_substeps!r} "
+                             "(each step across a kink is redone in that many RK4 substeps; more would not return "
+                             "for hours)")
         if isinstance(friction_maxit, bool) or int(friction_maxit) != friction_maxit or friction_maxit < 1:
             raise ModelError(f"friction_maxit: must be an integer >= 1, not {friction_maxit!r}")
         path = _prescribed_path(robot, motion, nsteps * dt, dt) if motion else None
@@ -174,10 +185,13 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     _number("sample_dt", sample_dt, positive=True)
     if sample_dt > t_end * (1 + 1e-9):
         raise ModelError(f"sample_dt: {sample_dt:g} s is longer than the run (t_end = {t_end:g} s)")
-    _number("rtol", rtol, positive=True)
+    rtol = _number("rtol", rtol, positive=True)
+    if rtol < MIN_RTOL:
+        raise ModelError(f"rtol: {rtol:g} is below what SciPy's {method} can hold ({MIN_RTOL:.3g}, 100 machine "
+                         "epsilons; it would raise it without a word here)")
     _number("atol", atol, positive=True)
     check_memory(robot, int(t_end / sample_dt) + 2)
-    res = _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, atol, max_speed)
+    res = _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, atol, max_speed, progress)
     res.warnings = control_warnings(inputs) + deflection_warnings(robot, res.q, res.t)
     return res
 
@@ -215,6 +229,55 @@ def check_motion_coordinate(robot, label, q_of_v=None, where: str = "motion") ->
                          "prescribed motion includes the friction: prescribe the drive without friction there")
 
 
+def _path_samples(path, t, where: str) -> list:
+    """Value, rate and acceleration of the path ``f(t) -> (q, q_dot, q_ddot, ...)`` at the times ``t``:
+    each an array of t.size real, finite numbers within 1e15; ModelError naming ``where`` otherwise
+    (a path that raises, returns scalars, two columns, text or complex numbers)."""
+    names = ("value", "rate", "acceleration")
+    try:
+        out = path(t)
+    except (KeyboardInterrupt, ModelError):
+        raise
+    except Exception as err:
+        raise ModelError(f"{where}: the path f(t) raised for the {t.size} step times: {type(err).__name__}: "
+                         f"{(str(err).splitlines() or [''])[0]}") from None
+    if not isinstance(out, tuple) or len(out) < 3:
+        raise ModelError(f"{where}: f(t) must return (q, q_dot, q_ddot, ...) for an array of times")
+    samples = []
+    for k, x in enumerate(out[:3]):
+        a = np.asarray(x)
+        if a.dtype.kind not in "iuf":
+            kind = {"b": "booleans", "c": "complex numbers", "U": "text", "S": "text"}.get(a.dtype.kind, a.dtype.name)
+            raise ModelError(f"{where}: the path's {names[k]} must be real numbers, got {kind}")
+        if a.shape not in ((t.size,), (t.size, 1)):
+            raise ModelError(f"{where}: the path's {names[k]} has shape {a.shape} for {t.size} times; expected "
+                             f"({t.size},), one value per time (one coordinate per path)")
+        a = a.astype(float).reshape(t.size)
+        if not np.all(np.isfinite(a)):
+            i = int(np.flatnonzero(~np.isfinite(a))[0])
+            raise ModelError(f"{where}: the path's {names[k]} is not finite at t = {t[i]:.6g} s")
+        if np.max(np.abs(a), initial=0.0) > 1e15:
+            i = int(np.argmax(np.abs(a)))
+            raise ModelError(f"{where}: the path's {names[k]} {a[i]:g} at t = {t[i]:.6g} s is beyond 1e+15 in "
+                             "magnitude (SI units)")
+        samples.append(a)
+    return samples
+
+
+def _path_time_scale(path):
+    """(name, seconds) of the shortest time over which a flexspace trajectory object changes (a
+    profile's t_e, a ramp's t_ramp, a waypoint segment), or None for another callable."""
+    from flexspace.simulation import trajectory as tr
+
+    if isinstance(path, tr.RampToRate):
+        return "t_ramp", float(path.t_ramp)
+    if isinstance(path, tr.Waypoints):
+        return "shortest segment", float(np.min(np.diff(path.times)))
+    if isinstance(path, tr.Trajectory):
+        return "duration t_e", float(path.t_e)
+    return None
+
+
 def _prescribed_path(robot, motion: dict, t_end: float, dt: float):
     """``(v indices, q indices, TimeTable)`` of the prescribed coordinates of ``motion``, sampled on
     the step grid as a C2 quintic through each path's value, rate and acceleration."""
@@ -231,10 +294,11 @@ def _prescribed_path(robot, motion: dict, t_end: float, dt: float):
                 raise ModelError(f"motion['{label}']: a TimeTable of one channel, not {path.coef.shape[1]}")
             samples = [evaluate(path, t, k)[:, 0] for k in range(3)]
         elif callable(path):
-            out = path(t)
-            if not isinstance(out, tuple) or len(out) < 3:
-                raise ModelError(f"motion['{label}']: f(t) must return (q, q_dot, q_ddot, ...) for an array of times")
-            samples = [np.asarray(x, float).reshape(t.size, -1)[:, 0] for x in out[:3]]
+            samples = _path_samples(path, t, f"motion['{label}']")
+            span = _path_time_scale(path)
+            if span is not None and span[1] < 2 * dt * (1 - 1e-9):
+                raise ModelError(f"motion['{label}']: its {span[0]} is {span[1]:g} s, shorter than two steps (2 dt = "
+                                 f"{2 * dt:g} s): the step grid cannot follow the path; lengthen it or lower dt")
         else:
             raise ModelError(f"motion['{label}']: a TimeTable or a function f(t) -> (q, q_dot, q_ddot), "
                              f"not {type(path).__name__}")
@@ -274,6 +338,12 @@ def _number(name, x, positive=False, nonneg=False):
 # this machine) 1e8 steps are about 3 h; more is a mistyped dt or t_end (dt = 1e-12 s over 2 s is
 # 2e12 steps), not a simulation. A longer study runs as several shorter runs.
 MAX_STEPS = 10**8
+# kink_substeps beyond this would make one step take longer than a whole run (and a compiled step
+# cannot be interrupted): 1e9 substeps is a typo
+MAX_KINK_SUBSTEPS = 1000
+# SciPy's adaptive methods raise an rtol below 100 machine epsilons to that value with a warning:
+# refused instead, so the tolerance run is the one asked for
+MIN_RTOL = 100 * np.finfo(float).eps
 
 
 def check_step_count(steps: float, what: str, fix: str) -> None:
@@ -467,6 +537,13 @@ def check_arguments(robot, q0, v0, inputs):
     if not callable(inputs):
         raise ModelError(f"inputs: expected None, an array of {robot.nv} forces, a SineInput or a callable "
                          f"u(t, q, v); got {type(inputs).__name__}")
+    other = getattr(inputs, "robot", None)
+    if other is not None and other is not robot and hasattr(other, "v_labels") and (
+            other.nq, other.nv, list(other.v_labels)) != (robot.nq, robot.nv, list(robot.v_labels)):
+        # its arrays (gains, groups, the compiled law) are sized and indexed for that robot's coordinates
+        raise ModelError(f"inputs: the controller was made for another robot ('{other.description.spec.name}', nv = "
+                         f"{other.nv}), not this one ('{robot.description.spec.name}', nv = {robot.nv}); build it with "
+                         "this robot")
     if hasattr(inputs, "feedback_law"):  # the compiled controllers: their gains were checked when built
         return q0, v0, inputs
     return q0, v0, CheckedInput(inputs, robot)
@@ -667,7 +744,7 @@ def _check_state(robot, q, v, max_speed):
     return None
 
 
-def _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, atol, max_speed):
+def _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, atol, max_speed, progress=None):
     from scipy import integrate
 
 
@@ -710,6 +787,10 @@ def _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, at
         bad = _check_state(robot, solver.y[:nq], solver.y[nq:], max_speed)
         if bad is not None:
             status, message = "failed", _failure_message(robot, solver.t, *bad)
+            break
+        why = report_progress(progress, float(solver.t), t_end)  # (the CLI's bar: a long run shows it moves)
+        if why:
+            status, message = "failed", f"{why}; the run stopped at t = {solver.t:.6g} s, every sample before is kept"
             break
     U = np.array([np.asarray(inputs(t, X[i, :nq], X[i, nq:]), float) for i, t in enumerate(t_s[:k])]).reshape(k, nv)
     stats = {"steps": None, "evaluations": int(solver.nfev), "method": method}

@@ -170,6 +170,17 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
     return res
 
 
+def error_tol_warnings(stats: dict) -> list[str]:
+    """A warning when error control asked for a tolerance some steps did not reach even in the most
+    substeps (K.MAX_SUBSTEPS): those steps were kept as they were, which the caller must hear."""
+    tol = stats.get("error_tol", 0.0)
+    if tol > 0 and stats.get("error_redos", 0) > 0 and stats.get("max_substeps", 1) >= K.MAX_SUBSTEPS:
+        return [f"error_tol = {tol:g}: steps redone for it reached the limit of {K.MAX_SUBSTEPS} substeps and were "
+                "kept there; the tolerance may not be met in them (it may be below the round-off of the "
+                "coordinates): raise error_tol or lower dt"]
+    return []
+
+
 def newton_message(robot, t, dt, idx, acc, opts) -> str:
     """The message of a step whose Newton iteration did not converge (ga_segment's NEWTON_FAILED)."""
     label = robot.v_labels[idx] if 0 <= idx < robot.nv else "?"

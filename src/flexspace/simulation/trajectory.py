@@ -19,6 +19,23 @@ import numpy as np
 from flexspace.errors import ModelError
 
 
+_KINDS = {"b": "booleans", "c": "complex numbers", "U": "text", "S": "text", "O": "objects", "M": "dates", "m": "time spans"}
+
+
+def _reals(name: str, x, scalar: bool = False):
+    """``x`` as float (an array, or a float with ``scalar``); ModelError naming ``name`` for text,
+    booleans, complex numbers or objects, which a float conversion would change or take silently
+    (``Quintic("0", "1", 1.0)``)."""
+    a = np.asarray(x)
+    if a.dtype.kind not in "iuf":
+        raise ModelError(f"{name}: must be real numbers, got {_KINDS.get(a.dtype.kind, a.dtype.name)} {x!r:.60}")
+    if scalar:
+        if a.ndim != 0:
+            raise ModelError(f"{name}: must be one number, got shape {a.shape}")
+        return float(a)
+    return np.atleast_1d(a.astype(float))
+
+
 def _as_times(t):
     t = np.asarray(t, float)
     return t, t.ndim == 0
@@ -34,8 +51,9 @@ class Trajectory:
     t_e: float
 
     def __post_init__(self):
-        self.q0 = np.atleast_1d(np.asarray(self.q0, float))
-        self.qe = np.atleast_1d(np.asarray(self.qe, float))
+        self.q0 = _reals("trajectory.q0", self.q0)
+        self.qe = _reals("trajectory.qe", self.qe)
+        self.t_e = _reals("trajectory.t_e", self.t_e, scalar=True)
         if self.q0.shape != self.qe.shape:
             raise ModelError(f"trajectory: start and goal must have the same shape ({self.q0.shape} and {self.qe.shape})")
         for name, a in (("q0", self.q0), ("qe", self.qe)):
@@ -110,8 +128,9 @@ class Trapezoidal(Trajectory):
 
     def __post_init__(self):
         super().__post_init__()
+        self.blend = _reals("trajectory.blend", self.blend, scalar=True)
         if not 0 < self.blend <= 0.5:
-            raise ModelError("blend must be in (0, 0.5]")
+            raise ModelError(f"trajectory.blend: must be in (0, 0.5] (the fraction of t_e at each end), got {self.blend:g}")
 
     def profile(self, tau):
         b = self.blend
@@ -138,12 +157,18 @@ class RampToRate:
     q0: np.ndarray = 0.0
 
     def __post_init__(self):
-        self.rate = np.atleast_1d(np.asarray(self.rate, float))
-        self.q0 = np.broadcast_to(np.asarray(self.q0, float), self.rate.shape).copy()
+        self.rate = _reals("RampToRate.rate", self.rate)
+        self.t_ramp = _reals("RampToRate.t_ramp", self.t_ramp, scalar=True)
+        q0 = _reals("RampToRate.q0", self.q0)
+        if q0.size not in (1, self.rate.size):
+            raise ModelError(f"RampToRate.q0: {q0.size} values for {self.rate.size} rates")
+        self.q0 = np.broadcast_to(q0, self.rate.shape).copy()
         if not (np.isfinite(self.t_ramp) and self.t_ramp > 0):
-            raise ModelError("t_ramp must be a finite time > 0 s")
+            raise ModelError(f"RampToRate.t_ramp: must be a finite time > 0 s, got {self.t_ramp:g}")
         if not np.all(np.isfinite(self.rate)):
-            raise ModelError("rate must be finite")
+            raise ModelError("RampToRate.rate: must be finite")
+        if not np.all(np.isfinite(self.q0)):
+            raise ModelError("RampToRate.q0: must be finite")
 
     def __call__(self, t):
         """``(q, qd, qdd, qddd)`` at ``t`` (s): arrays (..., n)."""
@@ -177,12 +202,19 @@ class Waypoints:
     segments: list = field(init=False)
 
     def __post_init__(self):
-        self.points = np.atleast_2d(np.asarray(self.points, float))
-        self.times = np.asarray(self.times, float)
-        if self.points.shape[0] != self.times.size or self.times.size < 2:
-            raise ModelError("need one time per waypoint and at least two waypoints")
+        self.points = np.atleast_2d(_reals("Waypoints.points", self.points))
+        self.times = _reals("Waypoints.times", self.times)
+        if self.times.ndim != 1 or self.points.shape[0] != self.times.size or self.times.size < 2:
+            raise ModelError(f"Waypoints: need one time per waypoint and at least two waypoints (points of shape "
+                             f"{self.points.shape}, times of shape {self.times.shape})")
+        if not (np.all(np.isfinite(self.points)) and np.all(np.isfinite(self.times))):
+            raise ModelError("Waypoints: points and times must be finite numbers")
         if np.any(np.diff(self.times) <= 0):
-            raise ModelError("waypoint times must increase")
+            k = int(np.flatnonzero(np.diff(self.times) <= 0)[0])
+            raise ModelError(f"Waypoints.times: must increase strictly ({self.times[k + 1]:g} s after "
+                             f"{self.times[k]:g} s)")
+        if self.kind not in PROFILES:
+            raise ModelError(f"Waypoints.kind: unknown profile {self.kind!r} (one of {', '.join(PROFILES)})")
         cls = PROFILES[self.kind]
         self.segments = [cls(self.points[k], self.points[k + 1], self.times[k + 1] - self.times[k])
                          for k in range(self.times.size - 1)]

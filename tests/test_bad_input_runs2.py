@@ -1,0 +1,287 @@
+"""Bad input never gets through (issue 17), the runs family, second probe: scenario files, the
+simulate API and its callables, result files read back, sweeps and the command line. Each case
+asserts the one-line message names the file (or argument), the key and the rule."""
+
+from __future__ import annotations
+
+import copy
+import os
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import flexspace
+from flexspace import trajectory
+from flexspace.app import sweep
+from flexspace.app.cli import main as cli
+from flexspace.errors import ModelError
+from flexspace.io import results, scenario
+from flexspace.simulation import control
+
+from test_bad_input import free_robot, small_robot, toml
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("runs2")
+    (d / "arm.toml").write_text(toml(small_robot()))
+    (d / "free.toml").write_text(toml(free_robot()))
+    return d
+
+
+def arm_scenario() -> dict:
+    return {"name": "s", "robot": "arm.toml", "duration": 0.02, "initial": {"q": {"hub.motor_deg": 2.0}},
+            "inputs": {"type": "sine", "joint_torques": [0.5], "frequency_hz": 1.0},
+            "integrator": {"method": "rk4", "dt": 1e-3, "sample_dt": 2e-3}}
+
+
+def free_motion(**m) -> dict:
+    return {"name": "f", "robot": "free.toml", "duration": 0.02, "integrator": {"dt": 1e-3, "sample_dt": 2e-3},
+            "motion": [{"coordinate": "j1", **m}]}
+
+
+def prepared(data, d):
+    sc = scenario.scenario_from_dict(data, "s.toml", "", d)
+    for v in sc.spec.variants or [None]:
+        scenario.prepare(sc, v)
+    return sc
+
+
+def with_(base, path, value):
+    d = copy.deepcopy(base)
+    t = d
+    for k in path[:-1]:
+        t = t.setdefault(k, {})
+    t[path[-1]] = value
+    return d
+
+
+SCENARIO_CASES = [
+    # an adaptive method with friction "auto" dropped the robot's friction without a word
+    (with_(arm_scenario(), ("integrator",), {"method": "DOP853", "sample_dt": 2e-3}),
+     "s.toml: integrator.method = 'DOP853': the SciPy methods run without friction, and the robot has friction joints"),
+    # SciPy raised an rtol below 100 eps with a warning and ran another tolerance
+    (with_(arm_scenario(), ("integrator",), {"method": "RK45", "sample_dt": 2e-3, "friction": "off", "rtol": 1e-30}),
+     "s.toml: integrator.rtol: 1e-30 is below what SciPy's RK45 can hold"),
+    # 1e9 kink substeps: a step that never returns (a hang)
+    (with_(arm_scenario(), ("integrator", "kink_substeps"), 10**9),
+     "s.toml: integrator.kink_substeps: Input should be less than or equal to 1000"),
+    # TOML shapes of plausible mistakes
+    (with_(arm_scenario(), ("overrides",), {"joints": {"hub": {"stiffness": 300.0}}}),
+     "s.toml: overrides.joints: a table, not a value: TOML reads an unquoted dotted key as nested tables"),
+    (with_(arm_scenario(), ("variants",), [{"name": "a", "overrides": {"joints": {"hub": {"damping": 0.1}}}}]),
+     "s.toml: variants[0].overrides.joints: a table, not a value"),
+    (with_(arm_scenario(), ("initial", "q"), {"hub": {"motor_deg": 2.0}}),
+     "s.toml: initial.q.hub: a table, not a number: TOML reads an unquoted dotted label as nested tables"),
+    (with_(arm_scenario(), ("initial", "q"), {"hub.motor_deg": "2.0"}),
+     "s.toml: initial.q.'hub.motor_deg': a number, not the text '2.0'"),
+    (with_(arm_scenario(), ("initial", "q"), {"hub.motor_deg": True}),
+     "s.toml: initial.q.'hub.motor_deg': a number, not a boolean"),
+    (with_(arm_scenario(), ("variants",), {"name": "a"}), "s.toml: variants: a single table ([variants]); write [[variants]]"),
+    (with_(free_motion(type="ramp", rate=1.0, t_ramp=0.01), ("motion",), {"coordinate": "j1", "type": "ramp"}),
+     "s.toml: motion: a single table ([motion]); write [[motion]]"),
+    (with_(arm_scenario(), ("integrator",), [{"dt": 1e-3}]), "s.toml: integrator: an array of tables ([[integrator]])"),
+    # names given twice
+    (with_(arm_scenario(), ("figures",), ["fig08", "fig08"]), "s.toml: figures: 'fig08' is given twice"),
+    # prescribed motion: angles beyond ten turns, time scales the step grid cannot follow, paths beyond 1e15
+    (free_motion(type="ramp", rate=1.0, t_ramp=0.01, start=1e12),
+     "s.toml: motion[0].start: 1e+12 rad is more than 3600 degrees (ten turns) on the joint angle 'j1'"),
+    (free_motion(type="quintic", goal=1e10, duration=0.01), "s.toml: motion[0].goal: 1e+10 rad is more than 3600 degrees"),
+    (free_motion(type="ramp", rate=1.0, t_ramp=1e-12),
+     "s.toml: motion[0].t_ramp: 1e-12 s is shorter than two steps (2 integrator.dt = 0.002 s)"),
+    (free_motion(type="quintic", goal=1.0, duration=1e-9), "s.toml: motion[0].duration: 1e-09 s is shorter than two steps"),
+    (free_motion(type="ramp", rate=1e14, t_ramp=0.01), "s.toml: motion['j1']: the path's acceleration"),
+]
+
+
+@pytest.mark.parametrize("data,rule", SCENARIO_CASES)
+def test_scenario_inputs_that_were_silent_or_unclear(data, rule, files):
+    with pytest.raises(ModelError) as e:
+        prepared(data, files)
+    assert rule in str(e.value).splitlines()[0], str(e.value)
+
+
+def test_controller_groups_given_twice_are_refused(files):
+    data = {"name": "c", "robot": "arm.toml", "duration": 0.1, "integrator": {"dt": 1e-3, "sample_dt": 0.01},
+            "inputs": {"type": "controller", "controller": {"type": "paper", "control_dt": 0.01,
+                                                          "controlled": ["joints", "joints"]},
+                       "trajectory": {"duration": 0.05, "targets_deg": [5.0]}}}
+    with pytest.raises(ModelError, match=r"s.toml: inputs.controller: controlled: group 'joints' is given twice"):
+        prepared(data, files)
+
+
+@pytest.mark.parametrize("what", ["table", "motion"])
+def test_a_pipe_or_device_as_a_table_is_named_not_read(what, files, tmp_path):
+    (tmp_path / "arm.toml").write_text((files / "arm.toml").read_text())
+    (tmp_path / "free.toml").write_text((files / "free.toml").read_text())
+    os.mkfifo(tmp_path / "f.csv")  # reading it would block for ever
+    if what == "table":
+        data = with_(arm_scenario(), ("inputs",), {"type": "table", "table": "f.csv"})
+        key = "inputs.table"
+    else:
+        data = free_motion(type="table", table="f.csv")
+        key = r"motion\[0\]\.table"
+    with pytest.raises(ModelError, match=rf"s.toml: {key}: '.*f.csv' is not a regular file \(a pipe or a device\)"):
+        prepared(data, tmp_path)
+    with pytest.raises(ModelError, match="is not a regular file"):
+        scenario.load_scenario(tmp_path / "f.csv")
+
+
+# ---------------------------------------------------------------------------------- the API
+@pytest.fixture(scope="module")
+def arm():
+    return flexspace.robot_from_dict(small_robot(), "arm")
+
+
+@pytest.fixture(scope="module")
+def free():
+    return flexspace.robot_from_dict(free_robot(), "free")
+
+
+def _tr(n=1, te=0.05):
+    return trajectory.Quintic(np.zeros(n), np.ones(n), te)
+
+
+API_CASES = [
+    # a motion path's outputs: were raw NumPy errors, a first column taken silently, complex parts dropped
+    (lambda f, a: {"motion": {"j1": lambda t: (0.0, 0.0, 0.0)}}, "motion['j1']: the path's value has shape ()"),
+    (lambda f, a: {"motion": {"j1": lambda t: (np.zeros((t.size, 2)),) * 3}}, "motion['j1']: the path's value has shape (11, 2)"),
+    (lambda f, a: {"motion": {"j1": lambda t: (t + 1j, t, t)}}, "motion['j1']: the path's value must be real numbers, got complex"),
+    (lambda f, a: {"motion": {"j1": lambda t: (np.array(["a"] * t.size),) * 3}}, "the path's value must be real numbers, got text"),
+    (lambda f, a: {"motion": {"j1": lambda t: 1 / 0}}, "motion['j1']: the path f(t) raised for the 11 step times: ZeroDivisionError"),
+    (lambda f, a: {"motion": {"j1": lambda t: (t * 1e20, t * 0, t * 0)}}, "motion['j1']: the path's value 1e+18 at t = 0.01 s is beyond 1e+15"),
+    (lambda f, a: {"motion": {"j1": trajectory.Quintic([0.0], [1.0], 1e-9)}},
+     "motion['j1']: its duration t_e is 1e-09 s, shorter than two steps (2 dt = 0.002 s)"),
+    (lambda f, a: {"motion": {"j1": trajectory.RampToRate(1.0, 1e-9)}}, "motion['j1']: its t_ramp is 1e-09 s, shorter than two steps"),
+    # a controller made for another robot ran 'ok' on this one
+    (lambda f, a: {"inputs": control.JointPD(a, _tr(), control_dt=0.005)},
+     "inputs: the controller was made for another robot ('arm', nv = 9), not this one ('free', nv = 7)"),
+    # a control period longer than the run: the scenario refused it, the API acted once
+    (lambda f, a: {"inputs": control.JointPD(f, _tr(), control_dt=0.05)},
+     "control_dt: 0.05 s is longer than the run (t_end = 0.01 s): the controller would act once"),
+    (lambda f, a: {"method": "DOP853", "rtol": 1e-30, "dt": None}, "rtol: 1e-30 is below what SciPy's DOP853 can hold"),
+    (lambda f, a: {"kink_substeps": 10**9}, "kink_substeps: must be an integer in [1, 1000], not 1000000000"),
+]
+
+
+@pytest.mark.parametrize("make,rule", API_CASES)
+def test_simulate_arguments_that_were_silent_or_unclear(make, rule, free, arm):
+    kw = dict(dt=1e-3)
+    kw.update(make(free, arm))
+    if kw.get("dt") is None:
+        kw.pop("dt")
+    with pytest.raises(ModelError) as e:
+        flexspace.simulate(free, 0.01, **kw)
+    assert rule in str(e.value).splitlines()[0], str(e.value)
+
+
+@pytest.mark.parametrize("call,rule", [
+    (lambda r: trajectory.Quintic("0", "1", 1.0), "trajectory.q0: must be real numbers, got text"),
+    (lambda r: trajectory.Quintic([True], [1.0], 1.0), "trajectory.q0: must be real numbers, got booleans"),
+    (lambda r: trajectory.Trapezoidal([0.0], [1.0], 1.0, blend=0.7), "trajectory.blend: must be in (0, 0.5]"),
+    (lambda r: trajectory.RampToRate(1.0, -1.0), "RampToRate.t_ramp: must be a finite time > 0 s, got -1"),
+    (lambda r: trajectory.Waypoints([[0.0], [1.0], [2.0]], [0.0, 2.0, 1.0]), "Waypoints.times: must increase strictly (1 s after 2 s)"),
+    (lambda r: trajectory.Waypoints([[0.0], [1.0]], [0.0, 1.0], kind="linear"), "Waypoints.kind: unknown profile 'linear'"),
+    (lambda r: control.JointPD(r, _tr(), limits=np.ones(3)), "limits: one value or 9 (one per entry of v"),
+    (lambda r: control.JointPD(r, _tr(), limits=["1"] * 9), "limits: the saturation limits must be real numbers"),
+])
+def test_trajectory_and_controller_arguments_are_named(call, rule, arm):
+    with pytest.raises(ModelError) as e:
+        call(arm)
+    assert rule in str(e.value), str(e.value)
+
+
+def test_unmet_error_tol_is_said_and_adaptive_runs_report_progress(arm, free):
+    res = flexspace.simulate(arm, 0.02, method="implicit", dt=1e-3, error_tol=1e-300)
+    assert res.ok and any("error_tol = 1e-300: steps redone for it reached the limit of 256 substeps" in w
+                          for w in res.warnings)
+    seen = []
+    res = flexspace.simulate(free, 0.05, method="DOP853", sample_dt=0.01, progress=lambda t, te: seen.append((t, te)))
+    assert res.ok and seen and seen[-1][1] == 0.05
+
+
+# ---------------------------------------------------------------------------------- result files
+@pytest.fixture(scope="module")
+def result_file(files, tmp_path_factory):
+    d = tmp_path_factory.mktemp("res")
+    (d / "arm.toml").write_text((files / "arm.toml").read_text())
+    (d / "s.toml").write_text(toml(arm_scenario()))
+    assert cli(["run", str(d / "s.toml"), "-o", str(d / "out"), "--no-plots"]) == 0
+    return d / "out" / "s-main.nc"
+
+
+def _drop(ds, k):
+    ds.attrs.pop(k)
+    return ds
+
+
+@pytest.mark.parametrize("edit,rule", [
+    (lambda ds: ds.isel(time=slice(0, 0)), "time: the result has no samples"),
+    (lambda ds: ds.assign_coords(time=ds.time.values[::-1]), "time[1]: the sample times must increase strictly"),
+    (lambda ds: _drop(ds, "status"), "attribute 'status' is None, not 'ok', 'failed' or 'interrupted'"),
+    (lambda ds: ds.assign_attrs(robot="{not json"), "attribute 'robot': not the JSON of a robot"),
+    (lambda ds: ds.assign(q=ds.q.astype("S4")), "q: holds bytes32 values, not numbers"),
+])
+def test_edited_result_files_are_refused_naming_the_file(edit, rule, result_file, tmp_path, capsys):
+    ds = edit(xr.load_dataset(result_file, engine="scipy"))
+    p = tmp_path / "e.nc"
+    ds.to_netcdf(p, engine="scipy")
+    with pytest.raises(ModelError) as e:
+        results.load_result(p)
+    assert str(e.value).startswith(f"{p}: ") and rule in str(e.value), str(e.value)
+    assert cli(["plot", str(p), "--animate", "-o", str(tmp_path / "pl")]) == 2  # was a JSON error naming no file
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(p) in err
+
+
+def test_run_does_not_replace_another_scenario_files_result(result_file, capsys):
+    d = result_file.parent.parent
+    other = with_(arm_scenario(), ("duration",), 0.04)
+    (d / "other.toml").write_text(toml(other))  # the same name 's': the same result file name
+    before = result_file.read_bytes()
+    assert cli(["run", str(d / "other.toml"), "-o", str(d / "out"), "--no-plots"]) == 2
+    err = capsys.readouterr().err
+    assert "holds the result of another scenario file" in err and str(d / "s.toml") in err
+    assert result_file.read_bytes() == before
+    assert cli(["run", str(d / "s.toml"), "-o", str(d / "out"), "--no-plots"]) == 0  # its own: replaced
+
+
+# ---------------------------------------------------------------------------------- command line, sweeps
+@pytest.mark.parametrize("argv,rule", [
+    (["run", "x.toml", "-o", ""], "-o: an empty path"),
+    (["sweep", "x.toml", "-o", ""], "-o: an empty path"),
+    (["view", "x.nc", "-o", ""], "-o: an empty path"),
+])
+def test_cli_empty_output_path_is_refused(argv, rule, capsys):
+    assert cli(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and rule in err
+
+
+def test_output_paths_through_a_dangling_link_or_under_a_file(tmp_path):
+    from flexspace.io import atomic
+
+    (tmp_path / "lnk").symlink_to(tmp_path / "nowhere" / "zz")
+    with pytest.raises(atomic.OutputError, match=r"'.*lnk' is a symbolic link to '.*zz', which does not exist"):
+        atomic.writable_dir(tmp_path / "lnk")
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(atomic.OutputError, match=r"x.html: cannot write there: '.*f' is a file, not a directory"):
+        with atomic.atomic_path(tmp_path / "f" / "x.html"):
+            pass
+
+
+def test_sweep_options_that_would_hang_or_contradict(tmp_path):
+    with pytest.raises(ModelError, match=r"--workers: 100000 local worker processes on \d+ cores; at most"):
+        sweep.run_sweep("friction-stiffness", tmp_path, n_workers=100000)
+    with pytest.raises(ModelError, match="--resume and --overwrite: give one"):
+        sweep.run_sweep("friction-stiffness", tmp_path, resume=True, overwrite=True)
+
+
+def test_sweep_run_too_large_for_memory_is_refused_before_any_task(files, tmp_path):
+    (tmp_path / "arm.toml").write_text((files / "arm.toml").read_text())
+    data = with_(arm_scenario(), ("integrator", "sample_dt"), 1e-3)
+    data["duration"] = 99000.0  # 1e8 steps at most, but 1e8 samples do not fit
+    (tmp_path / "s.toml").write_text(toml(data))
+    with pytest.raises(ModelError, match=r"s.toml: integrator.sample_dt: the run would record"):
+        scenario.prepare(scenario.load_scenario(tmp_path / "s.toml"))
