@@ -286,9 +286,11 @@ def _precheck(data, source: str) -> None:
                     inner = next(iter(v), "")
                     raise ModelError(f"{source}: initial.{what}.{k}: a table, not a number: TOML reads an unquoted "
                                      f"dotted label as nested tables; quote it (\"{k}.{inner}\" = value)")
-                if isinstance(v, bool) or isinstance(v, str):
-                    raise ModelError(f"{source}: initial.{what}.'{k}': a number, not "
-                                     f"{'a boolean' if isinstance(v, bool) else f'the text {v!r}'}")
+                if isinstance(v, bool):
+                    raise ModelError(f"{source}: initial.{what}: expected a number, got a boolean (at '{k}')")
+                if isinstance(v, str):
+                    raise ModelError(f"{source}: initial.{what}: Input should be a valid number, not the text {v!r} "
+                                     f"(at '{k}')")
 
 
 def scenario_from_dict(data: dict, source: str = "<dict>", text: str = "", base_dir: Path | None = None) -> Scenario:
