@@ -677,8 +677,7 @@ def run_variant(sc: Scenario, variant: Variant | None = None, progress=None) -> 
         kw.update(rho_inf=it.rho_inf, newton_tol=it.newton_tol, error_tol=it.error_tol, newton_matrix=it.newton_matrix,
                   stick_events=it.stick_events)
     else:
-        kw.update(rtol=it.rtol, atol=it.atol)
-        kw.pop("progress")
+        kw.update(rtol=it.rtol, atol=it.atol)  # (progress too: a long adaptive run shows its bar)
         kw.pop("dt")  # (an adaptive method has no step; check_scenario refuses integrator.dt for it)
         if friction == "auto":
             friction = "off"
