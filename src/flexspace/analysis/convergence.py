@@ -98,6 +98,13 @@ def mode_convergence(data: dict, counts=(1, 2, 3, 4, 6), t_end: float = 2.0, sou
         raise ModelError(f"counts: at least two different mode counts, each >= 1, not {raw}")
     if not isinstance(data, dict) or not isinstance(data.get("bodies"), list):
         raise ModelError(f"{source}: a robot dict with 'bodies' (as read from its TOML file)")
+    import inspect
+
+    known = set(inspect.signature(simulate).parameters) - {"robot", "t_end"}
+    unknown = [k for k in simulate_kw if k not in known]
+    if unknown:
+        raise ModelError(f"mode_convergence: {unknown[0]!r} is not an option of simulate (the study passes the rest "
+                         f"of its keywords to it: {', '.join(sorted(known))})")
     if basis is not None and basis not in BASES:
         raise ModelError(f"basis: one of {', '.join(BASES)}, not {basis!r}")
     if base_dir is None and isinstance(source, str) and Path(source).is_file():

@@ -50,23 +50,43 @@ class Record:
     source: str = "<record>"
 
     def __post_init__(self):
-        self.t = np.asarray(self.t, float)
-        self.joint_angles = np.asarray(self.joint_angles, float)
-        self.drive_torques = np.asarray(self.drive_torques, float)
+        from flexspace.analysis import checks
+
+        src = self.source if isinstance(self.source, str) else str(self.source)
+        self.source = src
+        joints = self.joints
+        if isinstance(joints, str) or not isinstance(joints, (list, tuple)) or \
+                not all(isinstance(j, str) and j.strip() for j in joints):
+            raise ModelError(f"{src}: joints: a list of joint names (text), one per column, not {joints!r}")
+        twice = [j for j in dict.fromkeys(joints) if list(joints).count(j) > 1]
+        if twice:
+            raise ModelError(f"{src}: joints: '{twice[0]}' is given twice; each column is one joint")
+        self.joints = list(joints)
+        self.t = checks.real_array(self.t, f"{src}: t", "the sample times (s), real numbers")
+        self.joint_angles = checks.real_array(self.joint_angles, f"{src}: joint angles",
+                                              "an (n, n_joints) array of real numbers (rad)")
+        self.drive_torques = checks.real_array(self.drive_torques, f"{src}: drive torques",
+                                               "an (n, n_joints) array of real numbers (N m)")
+        if self.t.ndim != 1:
+            raise ModelError(f"{src}: t: must be a flat list of sample times (s), got an array of shape {self.t.shape}")
         n = self.t.size
-        if n < 3 or self.t.ndim != 1:
-            raise ModelError(f"{self.source}: a record needs at least 3 samples in time")
+        if n < 3:
+            raise ModelError(f"{src}: a record needs at least 3 samples in time")
         for name, a in (("joint angles", self.joint_angles), ("drive torques", self.drive_torques)):
             if a.shape != (n, len(self.joints)):
-                raise ModelError(f"{self.source}: {name}: expected shape ({n}, {len(self.joints)}), got {a.shape}")
-            if not np.all(np.isfinite(a)):
-                raise ModelError(f"{self.source}: {name}: not finite (NaN or inf) at sample "
-                                 f"{int(np.argwhere(~np.isfinite(a))[0, 0])}")
-        if not np.all(np.isfinite(self.t)):
-            raise ModelError(f"{self.source}: t: not finite")
+                raise ModelError(f"{src}: {name}: expected shape ({n}, {len(self.joints)}), got {a.shape}")
+        big = np.argwhere(np.abs(self.joint_angles) > checks.MAX_ANGLE)
+        if big.size:
+            k, j = big[0]
+            raise ModelError(f"{src}: joint angles: {self.joint_angles[k, j]:g} rad at sample {k} of "
+                             f"'{self.joints[j]}' is more than 3600 degrees (ten turns): the angles are in rad")
         h = np.diff(self.t)
-        if np.any(h <= 0) or np.abs(h - h.mean()).max() > 1e-6 * h.mean():
-            raise ModelError(f"{self.source}: t: the samples must be uniformly spaced and increasing")
+        if np.any(h <= 0):
+            k = int(np.argmax(h <= 0))
+            raise ModelError(f"{src}: t: the samples must be uniformly spaced and increasing; t[{k + 1}] = {self.t[k + 1]:g} s follows "
+                             f"t[{k}] = {self.t[k]:g} s")
+        if np.abs(h - h.mean()).max() > 1e-6 * h.mean():
+            raise ModelError(f"{src}: t: the samples must be uniformly spaced and increasing")
 
     @property
     def sample_dt(self) -> float:
@@ -123,6 +143,10 @@ def _integer_keys() -> frozenset:
 def check_parameters(parameters) -> None:
     """Each parameter's keys well formed, none an integer key, and none named twice or covered by a
     '*' of another (the number would be scaled by two factors, or a + group would keep one key)."""
+    if isinstance(parameters, str) or not isinstance(parameters, (list, tuple)) or \
+            not all(isinstance(p, str) for p in parameters):
+        raise ModelError(f"fit: parameters must be a list of robot-file keys (e.g. ['joints.*.stiffness']), not "
+                         f"{parameters!r}")
     keys = [(k, i, p) for i, p in enumerate(parameters) for k in _keys(p)]
     for a, (ka, ia, pa) in enumerate(keys):
         if ka.split(".")[-1] in _integer_keys():
@@ -147,6 +171,15 @@ def simulate_record(data: dict, record: Record, factors: dict | None = None, fri
                     dt: float = 5e-4, source: str = "<robot>", base_dir=None):
     """The robot ``data`` (factors applied: {parameter: factor}) run under the record's torques from its
     first angles at rest; returns (robot, result)."""
+    if factors is not None and not isinstance(factors, dict):
+        raise ModelError(f"simulate_record: factors must be a dict {{parameter: factor}}, not {type(factors).__name__}")
+    if not isinstance(record, Record):
+        raise ModelError(f"record: a flexspace Record (analysis.identify.Record or io.records.load_record), not "
+                         f"{type(record).__name__}")
+    for p, f in (factors or {}).items():
+        if isinstance(f, (bool, np.bool_)) or not isinstance(f, (int, float, np.integer, np.floating)) or \
+                not (np.isfinite(f) and f > 0):
+            raise ModelError(f"factors: {p!r}: a factor must be a positive finite number, not {f!r}")
     check_parameters(list(factors or {}))  # (a key twice would be dropped from this dict)
     scaled = {k: f for p, f in (factors or {}).items() for k in _keys(p)}
     robot = robot_from_dict(scale_values(data, scaled, source), source, base_dir)
@@ -179,15 +212,32 @@ def fit(data: dict, record: Record, parameters, friction: str | None = None, dt:
     if not parameters:
         raise ModelError("fit: give at least one parameter")
     check_parameters(parameters)
+    from flexspace.analysis import checks
+
+    if not isinstance(data, dict):
+        raise ModelError(f"fit: data must be the robot dict (as read from its TOML file), not {type(data).__name__}")
+    if not isinstance(record, Record):
+        raise ModelError(f"fit: record must be a flexspace Record (analysis.identify.Record or "
+                         f"io.records.load_record), not {type(record).__name__}")
     try:
-        lo, hi = (float(b) for b in bounds)
+        lo, hi = (checks.number(b, "fit: bounds") for b in bounds)
     except (TypeError, ValueError):
         raise ModelError(f"fit: bounds must be two numbers (lo, hi), got {bounds!r}") from None
     if not (0 < lo < 1 < hi and np.isfinite(hi)):
         raise ModelError(f"fit: bounds must be (lo, hi) with 0 < lo < 1 < hi, got {bounds!r}")
     for name, x in (("dt", dt), ("diff_step", diff_step)):
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or not (np.isfinite(x) and x > 0):
+        try:
+            v = checks.number(x, f"fit: {name}")
+        except ModelError:
+            v = float("nan")
+        if not (np.isfinite(v) and v > 0):
             raise ModelError(f"fit: {name} must be a positive number, got {x!r}")
+    dt, diff_step = checks.number(dt, "dt"), checks.number(diff_step, "diff_step")
+    if not 1e-8 <= diff_step <= 0.1:
+        raise ModelError(f"fit: diff_step = {diff_step:g}: the relative step of the factors' differences must be in "
+                         "[1e-8, 0.1] (default 1e-3): a smaller one is lost in the simulations' round-off, a larger "
+                         "one is no derivative")
+    robot_from_dict(data, source, base_dir)  # the robot's own problems named by its keys, before any scaling
     if isinstance(max_simulations, bool) or not isinstance(max_simulations, (int, np.integer)) or max_simulations < 2:
         raise ModelError(f"fit: max_simulations must be an integer >= 2, got {max_simulations!r}")
     k = int(round(record.sample_dt / dt))

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flexspace.analysis import checks
 from flexspace.errors import ModelError
 from flexspace.model.compiled import FREE
 from flexspace.robot import Robot
@@ -64,6 +65,15 @@ class GeneralizedJacobian:
         return self.J[:, self.flexible_columns]
 
 
+def _configuration(robot: Robot, q) -> np.ndarray:
+    """``q`` checked (nq finite real numbers, unit quaternions: a Jacobian is of a pose); None is an
+    error here, as ``q`` is a required argument."""
+    if q is None:
+        raise ModelError(f"q: expected {robot.nq} numbers (the configuration), got None; robot.neutral() is the "
+                         "zero pose")
+    return checks.operating_q(robot, q)
+
+
 def _free_base(robot: Robot) -> int:
     roots = [i for i in range(len(robot.bodies)) if robot.model.jtype[i] == FREE and robot.model.parent[i] < 0]
     if not roots:
@@ -75,7 +85,7 @@ def _free_base(robot: Robot) -> int:
 def momentum_matrix(robot: Robot, q) -> np.ndarray:
     """``H`` (6 x nv): ``[p; h_c] = H v`` (kg m/s, kg m^2/s per unit speed; absolute frame, angular
     about the mass centre)."""
-    q = robot._q(q)
+    q = _configuration(robot, q)
     H = np.empty((6, robot.nv))
     e = np.zeros(robot.nv)
     for k in range(robot.nv):
@@ -89,7 +99,8 @@ def momentum_matrix(robot: Robot, q) -> np.ndarray:
 def point_jacobian(robot: Robot, body: str, at, q) -> np.ndarray:
     """6 x nv: the linear velocity of point ``at`` of ``body`` and the angular velocity of the body's
     frame (its floating frame for a flexible body), per unit speed, absolute frame."""
-    q = robot._q(q)
+    q = _configuration(robot, q)
+    checks.point_in_range(at, f"point({body!r}, at)")
     i = robot.body_index(body)
     J = np.empty((6, robot.nv))
     e = np.zeros(robot.nv)
@@ -104,7 +115,7 @@ def point_jacobian(robot: Robot, body: str, at, q) -> np.ndarray:
 def generalized_jacobian(robot: Robot, body: str, at, q) -> GeneralizedJacobian:
     """J* of point ``at`` (``[x, y, z]`` in the body frame, m, or ``"tip"`` / a node name) of
     ``body`` at configuration ``q``, at zero momentum (module docstring)."""
-    q = robot._q(q)
+    q = _configuration(robot, q)
     b = _free_base(robot)
     vb = int(robot.model.vstart[b])
     base = np.arange(vb, vb + 6)
@@ -126,7 +137,7 @@ def reaction_null_space(robot: Robot, q, tol: float = 1e-10):
     flexible rates zero) that leave the base's angular velocity zero at zero momentum; ``G_j``
     (3 x n_joints) and ``G_f`` (3 x n_flexible): the base angular velocity per unit joint rate and
     per unit flexible rate. Singular values below ``tol`` times the largest count as zero."""
-    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.floating)) or not 0.0 < tol < 1.0:
+    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.floating)) or not 0.0 < float(tol) < 1.0:
         raise ModelError(f"reaction_null_space: tol must be a number in (0, 1) (relative to the largest singular "
                          f"value), not {tol!r}")
     gj = generalized_jacobian(robot, robot.bodies[_free_base(robot)], [0.0, 0.0, 0.0], q)

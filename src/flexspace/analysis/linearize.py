@@ -53,19 +53,22 @@ motor-side coordinate) or a list of v labels (a generalized force on each).
 from __future__ import annotations
 
 import functools
+import math
 import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from flexspace.analysis import checks
 from flexspace.analysis.modes import quaternion_product, retract, tangent_map
-from flexspace.errors import ModelError
+from flexspace.errors import ModelError, NumericalError
 from flexspace.model.compiled import FREE, LAW_CODES, REVOLUTE
 from flexspace.robot import Robot
 
 RICHARDSON_STEP = 1e-3  # h of the q differences with friction (rad, m, modal units); error ~ h^4
 COMPLEX_STEP = 1e-30  # h of the complex step without friction: no difference is taken, any tiny h is exact
 STUCK_RATE = 1e-6  # rad/s: a friction joint slipping slower than this is stuck (its law is not smooth there)
+MAX_FREQUENCIES = 100_000  # frequency_response: one complex solve each (a million would take minutes)
 
 
 @dataclass
@@ -97,16 +100,39 @@ class LinearModel:
     def frequency_response(self, omega) -> np.ndarray:
         """``G(j omega) = C (j omega I - A)^-1 B + D`` for every ``omega`` (rad/s): an array
         (len(omega), n_outputs, n_inputs) of complex gains in output units per input unit."""
+        if omega is None or isinstance(omega, (str, bytes, dict, set)):
+            raise ModelError("frequency_response: omega must be a non-empty array of finite numbers (rad/s), "
+                             f"not {type(omega).__name__}")
         try:
             raw = np.asarray(omega)
-            omega = raw.astype(float).ravel() if raw.dtype.kind in "fiu" else None
+            omega = raw.astype(float) if raw.dtype.kind in "fiu" else None
         except (TypeError, ValueError):
             omega = None
         if omega is None or omega.size == 0 or not np.all(np.isfinite(omega)):
             raise ModelError("frequency_response: omega must be a non-empty array of finite numbers (rad/s)")
+        if omega.ndim > 1:
+            raise ModelError(f"frequency_response: omega must be a flat list of frequencies (rad/s), got an array "
+                             f"of shape {omega.shape}")
+        omega = omega.ravel()
+        if np.any(omega < 0):
+            raise ModelError(f"frequency_response: omega[{int(np.argmax(omega < 0))}] = {omega[omega < 0][0]:g} rad/s: "
+                             "frequencies are >= 0 (G(-j omega) is the conjugate of G(j omega)); for a log range "
+                             "use np.logspace(lo, hi, n), which takes the exponents")
+        if omega.size > MAX_FREQUENCIES:
+            raise ModelError(f"frequency_response: {omega.size} frequencies, at most {MAX_FREQUENCIES} (one complex "
+                             "solve each); a Bode plot needs a few hundred")
         n = self.A.shape[0]
         eye = np.eye(n)
-        return np.array([self.C @ np.linalg.solve(1j * w * eye - self.A, self.B) + self.D for w in omega])
+        out = np.empty((omega.size, self.C.shape[0], self.B.shape[1]), complex)
+        for k, w in enumerate(omega):
+            try:
+                out[k] = self.C @ np.linalg.solve(1j * w * eye - self.A, self.B) + self.D
+            except np.linalg.LinAlgError:
+                raise ModelError(f"frequency_response: omega[{k}] = {w:g} rad/s is a pole of the model (j omega I - A "
+                                 "is singular: " + ("the rigid-body motions and free drives are poles at 0; "
+                                                    "start the range above 0)" if w == 0 else "a mode at exactly "
+                                                    "that frequency)")) from None
+        return out
 
     def to_control(self):
         """The python-control ``StateSpace`` (optional dependency: ``pip install control``), with the
@@ -172,6 +198,9 @@ def _input_matrix(robot: Robot, inputs):
             raise ModelError(f"linearize: inputs must be 'drives' or a list of v labels, got {inputs!r}")
         return robot.joint_actuation(), [f"{j.name}.drive" for j in robot.joints]
     inputs = list(inputs)
+    if not inputs:
+        raise ModelError("linearize: inputs: an empty list; give 'drives' or a list of v labels "
+                         f"({', '.join(robot.v_labels)})")
     twice = [k for k in dict.fromkeys(inputs) if inputs.count(k) > 1]
     if twice:
         raise ModelError(f"linearize: inputs: {twice[0]!r} is given twice (two identical columns of B); give it once")
@@ -224,6 +253,7 @@ def _output_matrix(robot: Robot, outputs, q0):
                     at = [float(x) for x in at.split(",")]
                 except ValueError:
                     raise ModelError(f"linearize: outputs {spec!r}: AT must be x,y,z numbers") from None
+                checks.point_in_range(at, f"linearize: outputs {spec!r}: AT")
             J = np.empty((3, robot.nv))
             for k in range(robot.nv):  # velocity is linear in v: column k of the point's Jacobian
                 e = np.zeros(robot.nv)
@@ -246,17 +276,24 @@ def _output_matrix(robot: Robot, outputs, q0):
 
 
 def linearize(robot: Robot, q=None, v=None, u=None, friction: str = "off", inputs="drives",
-              outputs=("joint_angles",), step: float = RICHARDSON_STEP) -> LinearModel:
+              outputs=("joint_angles",), step: float | None = None) -> LinearModel:
     """The linear model about ``(q, v, u)`` (defaults: zero pose, at rest, no input); ``u``
     (nv, generalized forces) is the operating input the perturbations ``du`` add to. ``friction``:
     ``"off"`` or ``"on"`` (the robot's joint friction: slipping joints linearised, stuck ones locked).
-    Module docstring for what is exact and what is differenced."""
-    if friction not in ("off", "on"):
+    Module docstring for what is exact and what is differenced. ``step`` (default RICHARDSON_STEP):
+    the difference step with friction; without friction nothing is differenced, and a step is refused."""
+    if not isinstance(friction, str) or friction not in ("off", "on"):
         raise ModelError(f"linearize: friction must be 'off' or 'on', got {friction!r}")
-    if not (isinstance(step, (int, float)) and np.isfinite(step) and 0 < step <= 0.1):
-        raise ModelError(f"linearize: step must be a number in (0, 0.1], got {step!r}")
+    if step is not None:
+        try:
+            s = checks.number(step, "linearize: step")
+        except ModelError:
+            s = float("nan")
+        if not (math.isfinite(s) and 0 < s <= 0.1):
+            raise ModelError(f"linearize: step must be a number in (0, 0.1], got {step!r}")
+        step = s
     nv = robot.nv
-    q0 = robot.neutral() if q is None else robot._q(q).copy()
+    q0 = checks.operating_q(robot, q)
     v0 = np.zeros(nv) if v is None else robot._v(v).copy()
     u0 = np.zeros(nv) if u is None else robot._v(u, "u").copy()
     Bu, in_labels, Cq, out_labels = _input_output(robot, inputs, outputs, q0)
@@ -265,17 +302,31 @@ def linearize(robot: Robot, q=None, v=None, u=None, friction: str = "off", input
     has_friction = friction == "on" and robot.model.fr_body.size > 0
     if friction == "on" and not has_friction:
         notes.append("friction = 'on', but the robot has no friction joints")
+    if step is not None and not has_friction:
+        raise ModelError(f"linearize: step = {step:g} is the difference step of friction = 'on'; "
+                         + ("the robot has no friction joints, so" if friction == "on" else "with friction = 'off'")
+                         + " every block is exact (complex step) and no step is read: leave step out")
+    step = RICHARDSON_STEP if step is None else step
+    notes += checks.deflection_notes(robot, q0)
     if has_friction and np.any(robot.model.fr_law == LAW_CODES["lugre"]):
         raise ModelError("linearize: the LuGre law's bristle states are not linearised; use friction='off' "
                          "or another law")
 
     keep = np.arange(nv)
     if not has_friction:
-        Fq, Fv, Fu, rows = _complex_step_blocks(robot, q0, v0, u0, Bu)
-        return _assemble(robot, keep, Fq, Fv, Fu, Cq, v0, q0, u0, in_labels, out_labels, friction, True, 0.0,
-                         [], notes, rows + 2)
+        try:
+            Fq, Fv, Fu, rows = _complex_step_blocks(robot, q0, v0, u0, Bu)
+        except NumericalError:
+            _refuse_singular(robot, q0)
+            raise
+        return _finite(_assemble(robot, keep, Fq, Fv, Fu, Cq, v0, q0, u0, in_labels, out_labels, friction, True, 0.0,
+                         [], notes, rows + 2))
     tmap = tangent_map(robot)
-    sol = robot.friction_dynamics(q0, v0, u0)
+    try:
+        sol = robot.friction_dynamics(q0, v0, u0)
+    except NumericalError:
+        _refuse_singular(robot, q0)
+        raise
     if not sol["converged"]:
         raise ModelError("linearize: the friction loop does not converge at this state")
     stuck = [k for k, (s, w) in enumerate(zip(sol["state"], sol["slip_rate"])) if s == 1 or abs(w) < STUCK_RATE]
@@ -287,10 +338,16 @@ def linearize(robot: Robot, q=None, v=None, u=None, friction: str = "off", input
     held_labels = {robot.v_labels[k]: 0.0 for k in held}
 
     def f(Q, V, U):
-        if not held:
-            return robot.forward_dynamics_batch(Q, V, U, friction="implicit")
-        return np.array([robot.prescribed_dynamics(a, b, c, held_labels, friction="implicit")["vdot"]
-                         for a, b, c in zip(Q, V, U)])
+        try:
+            if not held:
+                return robot.forward_dynamics_batch(Q, V, U, friction="implicit")
+            return np.array([robot.prescribed_dynamics(a, b, c, held_labels, friction="implicit")["vdot"]
+                             for a, b, c in zip(Q, V, U)])
+        except NumericalError as err:
+            what = f"holding the stuck joints {', '.join(locked)} fixed" if held else "the friction dynamics"
+            raise NumericalError(f"linearize: {what} failed at a state step = {step:g} from the operating point "
+                                 f"(speeds up to {np.abs(v0).max():.3g}): {err}; try a smaller step or a state "
+                                 "the robot reaches") from None
 
     # every perturbed state in one batch, blocks of rows [+h, -h] per step: q, v and u columns at
     # +-step and +-step/2
@@ -342,8 +399,28 @@ def linearize(robot: Robot, q=None, v=None, u=None, friction: str = "off", input
     err = max(err_q, err_v, err_u)
     scale = max(np.abs(Fq).max(), np.abs(Fv).max(), 1e-300)
 
-    return _assemble(robot, keep, Fq, Fv, Fu, Cq, v0, q0, u0, in_labels, out_labels, friction, False,
-                     err / scale, locked, notes, rows)
+    return _finite(_assemble(robot, keep, Fq, Fv, Fu, Cq, v0, q0, u0, in_labels, out_labels, friction, False,
+                             err / scale, locked, notes, rows))
+
+
+def _refuse_singular(robot: Robot, q0) -> None:
+    """A ModelError naming the coordinates when Z is singular at the pose (the cause of a failed
+    factorisation); otherwise nothing (the failure is numerical: a blown-up state)."""
+    nv = robot.nv
+    checks.refuse_singular(robot, robot.mass_matrix(q0), list(range(nv)), "q", "linearize", q0)
+
+
+def _finite(lm: LinearModel) -> LinearModel:
+    """NumericalError when a block is not finite at the state (speeds or inputs so large that the
+    dynamics overflow): a matrix of NaN would otherwise pass as a model."""
+    for name in ("A", "B"):
+        M = getattr(lm, name)
+        if not np.all(np.isfinite(M)):
+            r, c = np.argwhere(~np.isfinite(M))[0]
+            raise NumericalError(f"linearize: {name}[{r}, {c}] ({lm.state_labels[r]}) is not finite at this state: the "
+                                 "dynamics overflow at these speeds or inputs (a blown-up state); linearise about "
+                                 "a state the robot reaches")
+    return lm
 
 
 @dataclass(frozen=True)

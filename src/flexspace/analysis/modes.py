@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flexspace.errors import ModelError
+from flexspace.errors import ModelError, NumericalError
 from flexspace.model.compiled import FREE
 from flexspace.robot import Robot
 
@@ -79,6 +79,10 @@ class SystemModes:
 
     def dominant(self, k: int) -> str:
         """What deforms most in mode ``k``: the spring with the largest strain-energy share."""
+        n = self.rigid.size
+        if isinstance(k, (bool, np.bool_)) or not isinstance(k, (int, np.integer)) or not 0 <= k < n:
+            raise ModelError(f"dominant: k must be a mode index, an integer in 0..{n - 1} (modes lowest first), "
+                             f"got {k!r}")
         if self.rigid[k] or not self.springs:
             return "rigid-body"
         s = self.strain_share[k]
@@ -199,15 +203,22 @@ def system_modes(robot: Robot, q=None, joints: str = "locked", rigid_tol: float 
     ``joints = "locked" | "free"`` (module docstring). Frequencies in rad/s and Hz."""
     from scipy import linalg
 
-    if joints not in ("locked", "free"):
+    from flexspace.analysis import checks
+
+    if not isinstance(joints, str) or joints not in ("locked", "free"):
         raise ModelError(f"system_modes: joints must be 'locked' or 'free', got {joints!r}")
-    if not (isinstance(rigid_tol, (int, float)) and np.isfinite(rigid_tol) and 0 < rigid_tol < 1):
+    try:
+        tol = checks.number(rigid_tol, "system_modes: rigid_tol")
+    except ModelError:
+        tol = float("nan")
+    if not (np.isfinite(tol) and 0 < tol < 1):
         raise ModelError(f"system_modes: rigid_tol must be a number in (0, 1), got {rigid_tol!r}")
-    q = robot.neutral() if q is None else robot._q(q)
+    rigid_tol = tol
+    q = checks.operating_q(robot, q)
     nv = robot.nv
     Z = robot.mass_matrix(q)
     K, C, exact = stiffness_damping(robot, q)
-    notes = []
+    notes = checks.deflection_notes(robot, q)
     if not exact:
         notes.append("Note: the robot has gravity or constant loads; K includes their load stiffness by central "
                      "differences, and the pose need not be an equilibrium (frozen linearisation).")
@@ -217,15 +228,23 @@ def system_modes(robot: Robot, q=None, joints: str = "locked", rigid_tol: float 
         raise ModelError(f"system_modes: with the drives {joints}, no coordinate of the robot is left to move "
                          "(every one is a locked drive); use joints='free'")
     Zr, Kr, Cr = Z[np.ix_(keep, keep)], K[np.ix_(keep, keep)], C[np.ix_(keep, keep)]
-    if np.abs(Kr - Kr.T).max() <= 1e-9 * max(np.abs(Kr).max(), 1e-300):
-        Kr = 0.5 * (Kr + Kr.T)
-        w2, X = linalg.eigh(Kr, Zr)
-    else:  # load stiffness of non-conservative loads: not symmetric
-        w2, X = linalg.eig(Kr, Zr)
-        w2, X = w2.real, X.real
-        o = np.argsort(w2)
-        w2, X = w2[o], X[:, o]
-        X = X / np.sqrt(np.einsum("ik,ij,jk->k", X, Zr, X))[None, :]
+    if not (np.all(np.isfinite(Kr)) and np.all(np.isfinite(Cr))):
+        raise NumericalError("system_modes: the stiffness or damping matrix is not finite at this pose (the modal "
+                             "coordinates or angles of q are so large that the forces overflow)")
+    try:
+        if np.abs(Kr - Kr.T).max() <= 1e-9 * max(np.abs(Kr).max(), 1e-300):
+            Kr = 0.5 * (Kr + Kr.T)
+            w2, X = linalg.eigh(Kr, Zr)
+        else:  # load stiffness of non-conservative loads: not symmetric
+            w2, X = linalg.eig(Kr, Zr)
+            w2, X = w2.real, X.real
+            o = np.argsort(w2)
+            w2, X = w2[o], X[:, o]
+            X = X / np.sqrt(np.einsum("ik,ij,jk->k", X, Zr, X))[None, :]
+    except (np.linalg.LinAlgError, linalg.LinAlgError):  # Z not positive definite: say which coordinates
+        checks.refuse_singular(robot, Zr, keep, "q", f"system_modes (drives {joints})", q)
+        raise NumericalError(f"system_modes: the eigenproblem failed at this pose (drives {joints}): the mass "
+                             "matrix is not positive definite here") from None
     scale = max(np.abs(w2).max(), 1e-300)
     rigid = np.abs(w2) <= rigid_tol * scale
     n_free_bodies = int(np.sum(robot.model.jtype == FREE))
@@ -286,14 +305,17 @@ def system_modes(robot: Robot, q=None, joints: str = "locked", rigid_tol: float 
 
 def pose(robot: Robot, angles: dict | None = None, q=None) -> np.ndarray:
     """The configuration with the named joints' motor-side angles set (rad; deflections 0)."""
-    q = robot.neutral() if q is None else np.array(robot._q(q), float)
+    from flexspace.analysis import checks
+
+    q = checks.operating_q(robot, q)
     names = {j.name: j for j in robot.joints}
+    if angles is not None and not isinstance(angles, dict):
+        raise ModelError(f"pose: angles must be a dict {{joint name: angle in rad}}, not {type(angles).__name__}")
     for name, value in (angles or {}).items():
         if name not in names:
             raise ModelError(f"unknown joint '{name}' (joints: {', '.join(names)})")
-        if not np.isfinite(value):
-            raise ModelError(f"joint '{name}': angle must be finite, got {value!r}")
-        q[int(robot.model.qstart[names[name].motor])] = float(value)
+        value = checks.angle(value, f"joint '{name}': angle")
+        q[int(robot.model.qstart[names[name].motor])] = value
     return q
 
 
@@ -326,11 +348,27 @@ def mode_sweep(robot: Robot, joint: str, angles, count: int | None = None, q=Non
     """The first ``count`` flexible modes (default: 8, or all the robot has if fewer) at every angle
     (rad) of ``joint``'s motor-side coordinate, the other coordinates as in ``q`` (default zero).
     ``progress``: a callable ``progress(poses_done, poses)`` called after each pose."""
+    from flexspace.analysis import checks
+
     if progress is not None and not callable(progress):
         raise ModelError(f"mode_sweep: progress must be a callable progress(done, total) or None, not "
                          f"{type(progress).__name__}")
-    angles = np.asarray(angles, float).ravel()
-    if angles.size == 0 or not np.all(np.isfinite(angles)):
+    if progress is not None:
+        import inspect
+
+        try:
+            inspect.signature(progress).bind(1, 1)
+        except TypeError:
+            raise ModelError("mode_sweep: progress must take two arguments, progress(poses_done, poses)") from None
+        except ValueError:  # a builtin without a signature: called as it is
+            pass
+    names = [j.name for j in robot.joints]
+    if not isinstance(joint, str) or joint not in names:
+        raise ModelError(f"mode_sweep: joint: unknown joint {joint!r} (joints: {', '.join(names)})")
+    if angles is None:
+        raise ModelError("mode_sweep: angles must be a non-empty list of finite numbers (rad)")
+    angles = checks.angles(angles, "mode_sweep: angles")
+    if angles.size == 0:
         raise ModelError("mode_sweep: angles must be a non-empty list of finite numbers (rad)")
     if count is not None and not (isinstance(count, (int, np.integer)) and not isinstance(count, bool) and count >= 1):
         raise ModelError(f"mode_sweep: count must be a positive integer, got {count!r}")

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flexspace.errors import ModelError
+from flexspace.errors import ModelError, OutputError
 from flexspace.io.atomic import write_text
 from flexspace.io.rigid import ROTORS, rigid_equivalent
 
@@ -64,12 +64,33 @@ def _v(values) -> str:
     return " ".join(_f(x) for x in values)
 
 
+def _rotation(R, who: str) -> np.ndarray:
+    """``R`` as a 3 x 3 rotation matrix (real, finite, orthonormal with det +1 to 1e-6), or ModelError."""
+    try:
+        raw = np.asarray(R)
+        ok = raw.dtype.kind in "fiu"
+        a = raw.astype(float) if ok else None
+    except (TypeError, ValueError):
+        a = None
+    if a is None or a.shape != (3, 3):
+        shape = getattr(a, "shape", None) if a is not None else None
+        raise ModelError(f"{who}: R must be a 3 x 3 rotation matrix of real numbers, got "
+                         f"{'shape ' + str(shape) if shape is not None else type(R).__name__}")
+    if not np.all(np.isfinite(a)):
+        raise ModelError(f"{who}: R holds a non-finite number (NaN or inf)")
+    err = np.abs(a @ a.T - np.eye(3)).max()
+    if err > 1e-6 or np.linalg.det(a) < 0:
+        raise ModelError(f"{who}: R is not a rotation matrix (|R R^T - I| = {err:.3g}, det {np.linalg.det(a):.3g}; "
+                         "a rotation is orthonormal with det +1)")
+    return a
+
+
 def rpy_of(R) -> np.ndarray:
     """URDF roll, pitch, yaw (rad) of the rotation matrix R = Rz(yaw) Ry(pitch) Rx(roll).
 
     Yaw first zeroes R'[1,0] of R' = Rz(-yaw) R exactly, so pitch and roll follow from R' without
     loss of precision at any pitch (also at +-90 degrees, where yaw alone is undetermined)."""
-    R = np.asarray(R, float)
+    R = _rotation(R, "rpy_of")
     yaw = np.arctan2(R[1, 0], R[0, 0])
     c, s = np.cos(yaw), np.sin(yaw)
     Rp = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) @ R
@@ -80,7 +101,7 @@ def rpy_of(R) -> np.ndarray:
 
 def quat_of(R) -> np.ndarray:
     """Unit quaternion (w, x, y, z), w >= 0, of the rotation matrix R (Shepperd's method)."""
-    R = np.asarray(R, float)
+    R = _rotation(R, "quat_of")
     tr = np.trace(R)
     k = int(np.argmax([tr, R[0, 0], R[1, 1], R[2, 2]]))
     if k == 0:
@@ -112,6 +133,11 @@ def _comment(text: str) -> ET.Element:
 
 
 # ---------------------------------------------------------------------------- common checks
+def _bool(x, who: str, name: str = "warn") -> None:
+    if not isinstance(x, (bool, np.bool_)):
+        raise ModelError(f"{who}: {name} must be True or False, not {x!r}")
+
+
 def _model(robot, rotors, fmt):
     if rotors not in ROTORS:
         raise ModelError(f"rotors: must be one of {', '.join(map(repr, ROTORS))}, got {rotors!r}")
@@ -148,6 +174,7 @@ def urdf_string(robot, rotors: str = "separate", warn: bool = True) -> str:
     """The URDF (text) of ``robot``'s rigid equivalent (module docstring). A free-floating robot
     must have exactly one free root, the URDF root link; a fixed-base robot hangs from ``world``.
     ``warn``: an :class:`ExportWarning` per thing the file cannot carry."""
+    _bool(warn, "urdf_string")
     rm = _model(robot, rotors, "urdf")
     text = _urdf(rm)
     if warn:
@@ -228,6 +255,7 @@ def _needs_bound(m, moments) -> bool:
 def mjcf_string(robot, rotors: str = "separate", warn: bool = True) -> str:
     """The MJCF (text) of ``robot``'s rigid equivalent (module docstring). ``warn``: an
     :class:`ExportWarning` per thing the file cannot carry."""
+    _bool(warn, "mjcf_string")
     rm = _model(robot, rotors, "mjcf")
     text = _mjcf(rm)
     if warn:
@@ -293,6 +321,11 @@ def exact_inertia(model, data=None):
     constants (``mj_setConst``; ``data``: an MjData of the model, made if None). Returns ``model``."""
     import mujoco
 
+    if not isinstance(model, mujoco.MjModel):
+        raise ModelError(f"exact_inertia: model must be a compiled mujoco.MjModel (mujoco.MjModel.from_xml_path), "
+                         f"not {type(model).__name__}")
+    if data is not None and not isinstance(data, mujoco.MjData):
+        raise ModelError(f"exact_inertia: data must be a mujoco.MjData of the model or None, not {type(data).__name__}")
     for k in range(model.nnumeric):
         name = model.numeric(k).name
         if not name.startswith(EXACT_PREFIX):
@@ -306,17 +339,41 @@ def exact_inertia(model, data=None):
 
 
 # ---------------------------------------------------------------------------- files
-def export(robot, path, format: str | None = None, rotors: str = "separate") -> Path:
+EXPORT_MARK = "rigid equivalent exported to"  # in the first comment of every file export writes
+
+
+def _ours(path: Path) -> bool:
+    """Whether the existing file ``path`` was written by flexspace's export (its header comment)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4096).decode("utf-8", "replace")
+    except OSError:
+        return False
+    return "<!-- flexspace " in head and EXPORT_MARK in head
+
+
+def export(robot, path, format: str | None = None, rotors: str = "separate", overwrite: bool = False) -> Path:
     """Write ``robot``'s rigid equivalent to ``path`` (atomically) as URDF or MJCF.
 
     ``format``: "urdf" or "mjcf"; None takes it from the suffix (.urdf; .xml or .mjcf).
     ``rotors``: "separate" (default: rotor on the motor revolute, the link on the deflection
     revolute with the joint spring; flexspace's dynamics with rigid links) or "merged" (rigid
     joints, rotors merged into the links). What the file cannot carry (friction, loads, modes)
-    is a comment in it and an :class:`ExportWarning`. Returns the path."""
-    if not isinstance(path, (str, Path)) or not str(path).strip():
+    is a comment in it and an :class:`ExportWarning`. An existing file that an earlier export wrote
+    is replaced; any other existing file (the URDF the robot was imported from, a hand-written
+    MJCF) only with ``overwrite=True``. A leading ``~`` is the home directory. Returns the path."""
+    if isinstance(path, Path) or hasattr(path, "__fspath__"):
+        path = str(Path(path))
+    if not isinstance(path, str) or not path.strip():
         raise ModelError(f"export: path must be the file to write (.urdf, .xml or .mjcf), got {path!r}")
-    path = Path(path)
+    _bool(overwrite, "export", "overwrite")
+    if "\0" in path:
+        raise ModelError(f"export: path {path!r} holds a NUL character, which no file name can")
+    path = Path(path).expanduser()
+    long = [part for part in path.parts if len(part.encode("utf-8", "surrogateescape")) > 255]
+    if long:
+        raise ModelError(f"{path}: the name '{long[0][:40]}...' is {len(long[0].encode('utf-8', 'surrogateescape'))} "
+                         "bytes; file systems allow at most 255 per name")
     if format is None:
         format = _SUFFIX.get(path.suffix.lower())
         if format is None:
@@ -335,6 +392,13 @@ def export(robot, path, format: str | None = None, rotors: str = "separate") -> 
         raise ModelError(f"{path}: the suffix '{path.suffix}' names {named.upper()}, but the format is "
                          f"{format.upper()}; use {'.urdf' if format == 'urdf' else '.xml or .mjcf'}")
     rm = _model(robot, rotors, format)
-    write_text(path, (_urdf if format == "urdf" else _mjcf)(rm))
+    text = (_urdf if format == "urdf" else _mjcf)(rm)
+    if path.exists() and not overwrite and not _ours(path):
+        raise OutputError(f"{path}: exists and was not written by flexspace's export (it may be your own file, e.g. "
+                          "the URDF the robot was imported from): give another path, or overwrite=True to replace it")
+    try:
+        write_text(path, text)
+    except OSError as err:  # (write_text names most of these itself, as OutputError)
+        raise OutputError(f"{path}: cannot write: {err.strerror or err}") from None
     _warn(rm, format)
     return path
