@@ -267,7 +267,12 @@ def system_modes(robot: Robot, q=None, joints: str = "locked", rigid_tol: float 
                      "(almost) no inertia about some axis, e.g. a beam line about its own axis.")
     with warnings.catch_warnings():  # the condition number is reported above
         warnings.simplefilter("ignore", linalg.LinAlgWarning)
-        Zi_K, Zi_C = linalg.solve(Zr, Kr, assume_a="pos"), linalg.solve(Zr, Cr, assume_a="pos")
+        try:
+            Zi_K, Zi_C = linalg.solve(Zr, Kr, assume_a="pos"), linalg.solve(Zr, Cr, assume_a="pos")
+        except (np.linalg.LinAlgError, linalg.LinAlgError):  # Z not positive definite: say which coordinates
+            checks.refuse_singular(robot, Zr, keep, "q", f"system_modes (drives {joints})", q)
+            raise NumericalError(f"system_modes: the mass matrix is not positive definite at this pose (drives "
+                                 f"{joints})") from None
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-Zi_K, -Zi_C]])
     lam, Y = linalg.eig(A)
     Yd = Y[:n]
