@@ -15,8 +15,10 @@ demo: $(VENV)/.installed
 	$(VENV)/bin/flexspace warmup --jobs demo
 	$(VENV)/bin/flexspace demo -o out
 
+# The kernels first, on every core (a warm cache loads in seconds), then the suite on every core
 test: $(VENV)/.installed
-	$(PY) -m pytest -q
+	$(VENV)/bin/flexspace warmup
+	$(PY) -m pytest -q -n auto
 
 bench: $(VENV)/.installed
 	$(PY) -m pip install -q -e ".[bench]"

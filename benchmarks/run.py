@@ -365,7 +365,9 @@ def main():
 
     lines += ["## From Python", "", "| call | variant | flexspace (µs) | Pinocchio `aba` from Python (µs) | ratio |",
               "|---|---|---|---|---|"]
-    for label, robot, fric, fresh in (variants[0] + (False,), variants[3] + (False,), variants[3] + (True,)):
+    rigid_friction = ("(a) + friction, loop solved", paper_variant(False, False, True), True, False)
+    for label, robot, fric, fresh in (variants[0] + (False,), rigid_friction, variants[3] + (False,),
+                                      variants[3] + (True,)):
         t = us_python_calls(robot, fric, fresh=fresh)
         name = ("robot.friction_dynamics(q, v, u)" if fresh else "robot.friction_dynamics(q, v, u, out=sol)") if fric \
             else "robot.forward_dynamics(q, v, u, out=out)"
@@ -381,6 +383,9 @@ def main():
               f"from `robot.friction_solution()`; without it each call allocates a new one) and starts its loop from "
               f"that solution's torques, as the (d) row's loop starts from the last evaluation's (here the same "
               f"state: one residual evaluation); without `out` the loop starts from zero torques, as the cold row. "
+              f"The (a) + friction row is (a)'s rigid model with the paper's six friction joints: the same model as "
+              f"the peer's, as issue 18's bound (friction_dynamics at most 3 x pinocchio.aba from Python) reads; the "
+              f"(d) rows add the flexible joints and links (nv 22). "
               f"`forward_dynamics_batch` on (c), 10000 states: {t1:.2f} µs per state on 1 thread, {tn:.2f} on "
               f"{nt} threads, a throughput ratio of {t1 / tn:.2f}.", ""]
     l_t, l_py, l_call, l_cols = lin

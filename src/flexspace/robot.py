@@ -408,6 +408,7 @@ class Robot:
             self._complex_row = (self._arena.F[0].astype(complex), self._arena.I[0].copy(), self._arena.L)
         F, I, L = self._complex_row
         out = np.empty((Q.shape[0] + inputs.shape[0], self.nv))
+        inputs = np.require(inputs, float, ["C", "W"])  # one compiled form (a read-only or F-order array is another)
         point = _derivatives.OperatingPoint(q0.astype(complex), v0.astype(complex), vdot.astype(complex))
         if not _derivatives.inverse_dynamics_columns(F, I, L, point, _derivatives.Columns(Q, V, first, inputs), h, out):
             raise NumericalError("Z is not positive definite at this state (degenerate model or blown-up state)")

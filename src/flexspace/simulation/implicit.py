@@ -83,7 +83,7 @@ import numpy as np
 from numba import njit
 
 from flexspace.dynamics.friction import (BREAKAWAY, INFO_STATUS, LAGGED, LOCK_HOLD, LOCK_NONE, LUGRE,
-                                         NOT_SPD, STUCK, lugre_g, normal_load, stick_impulse, surface_speed)
+                                         NOT_SPD, OFF, STUCK, lugre_g, normal_load, stick_impulse, surface_speed)
 from flexspace.dynamics.jit import internal
 from flexspace.dynamics.system import body_terms, mass_matrix_and_bias
 from flexspace.model.compiled import FR_MUS, FR_SIG0, FR_STICK, FR_VSTICK, FREE, FV_LOCK
@@ -513,24 +513,24 @@ def _advance(m, w, x, inp, t, opts, buf, acc, fric):
     index)``: 0 done; 1 / 4 an evaluation failed (Z not positive definite / prescribed motion);
     NEWTON_FAILED with the coordinate of v of the largest last correction; ERROR_TOO_LARGE (the
     state not advanced) when ``buf.flags[FLAG_CHECK_ERROR]`` and the local error estimate is above
-    ``opts.error_tol``. ``fric`` None: no friction loop (off, or no friction joint), and no
-    friction code compiled."""
+    ``opts.error_tol``. ``fric``: the friction loop's options, mode OFF without friction (off, or no
+    friction joint)."""
     q, v, zb = x.q, x.v, x.z
     h = buf.h[0]
     nz = zb.size
     nv = v.size
     flags = buf.flags
-    if fric is not None and opts.events == 0:  # held joints, joints whose slip rate changed sign: stopped (as rk4)
+    friction = fric.mode != OFF  # (always a FrictionOptions here: one compiled loop, with friction or without)
+    if friction and opts.events == 0:  # held joints, joints whose slip rate changed sign: stopped (as rk4)
         s = _stop_joints(m, w, x, inp, t, fric, buf, acc, False)
         if s < 0:
             return 1, -1
         if s == 2:
             flags[FLAG_HISTORY] = 0
-    if fric is not None:
-        if fric.mode == LAGGED:
-            for k in range(nz):
-                for c in range(6):
-                    w.fWprev[k, c] = w.fW[k, c]
+    if fric.mode == LAGGED:
+        for k in range(nz):
+            for c in range(6):
+                w.fWprev[k, c] = w.fW[k, c]
     redo = 0
     while True:
         if flags[FLAG_HISTORY] == 0:  # consistent start: a_n = xdd_n = F(q_n, v_n)
@@ -565,11 +565,11 @@ def _advance(m, w, x, inp, t, opts, buf, acc, fric):
         acc[ACC_NEWTON_MAX] = max(acc[ACC_NEWTON_MAX], float(its))
         if status == 0:
             break
-        if fric is None:
+        if not friction:
             if status == 1 and buf.info[INFO_STATUS] == NOT_SPD:
                 return 1, -1
         crossing = False
-        if fric is not None and opts.events == 0 and redo < FRICTION_RETRIES:
+        if friction and opts.events == 0 and redo < FRICTION_RETRIES:
             s = _stop_joints(m, w, x, inp, t, fric, buf, acc, True)
             if s < 0:
                 return 1, -1
@@ -852,8 +852,9 @@ def ga_segment(m, w, x, seg, inp, opts, out, acc, buf, fric):
     first segment first records the initial state), as integrate.rk4_segment. ``opts``:
     :data:`GAOptions`; ``buf``: :data:`GABuffers`, which carries the history (xdd, a) and the
     iteration matrix from one segment to the next (and in ``buf.vn`` the slip rates at the last
-    step start, for the zero-crossing test). ``acc``: N_ACC_GA run counters. ``fric``: as
-    integrate.rk4_segment's (integrate.loop_options; None: no friction code compiled).
+    step start, for the zero-crossing test). ``acc``: N_ACC_GA run counters. ``fric``: the friction
+    loop's FrictionOptions, mode OFF for a run without friction (unlike rk4_segment, never None: one
+    compiled loop serves runs with and without friction, implicit_driver.py).
 
     A step whose Newton iteration fails, or (``opts.error_tol > 0``) whose local error estimate
     (:func:`_local_error`) is above ``opts.error_tol``, is redone from its start in 2, 4, ...

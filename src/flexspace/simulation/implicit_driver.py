@@ -124,7 +124,9 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
         return held_input(robot, inputs, t, q, v, u_prev, w, fmode)
 
     base = inputs_record(sine_table(zero, zero, zero, zero), robot.nv, table, None)
-    fric, _ = loop_options(opts, base, m.fr_body.size)  # no prescribed motion here (simulate refuses it)
+    # always a FrictionOptions (mode OFF without friction): the generalized-alpha loop is large (about
+    # 3 min of first compile), and one compiled form serves runs with and without friction
+    fric = loop_options(opts, base, m.fr_body.size)[0] or friction_options(OFF)  # (no prescribed motion here)
     first = base._replace(sine=inputs.table(robot.nv) if sine else sine_table(u_at(0.0), zero, zero, zero))
     chunks = _Chunks()
     rows, step, code, idx = 0, 0, 0, -1
