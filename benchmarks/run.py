@@ -516,7 +516,10 @@ def main():
               "A run compiles only what it uses: the RK4 loop is specialised on its friction options and its "
               "prescribed coordinates, each None when the run has none (integrate.loop_options; Numba prunes the "
               "branches on a None argument), so a frictionless run compiles neither the friction loop nor the "
-              "hybrid solve. `flexspace warmup` compiles the demo's kernels ahead of time in parallel processes."]
+              "hybrid solve. The generalized-alpha loop is the exception: it is the largest, and one compiled form "
+              "serves runs with and without friction (a frictionless run passes the friction options with mode OFF). "
+              "`flexspace warmup` compiles kernels ahead of time in parallel processes: `make demo` the demo's, "
+              "`make test` all of them before the suite runs on every core."]
     print("startup", cold, warm, cold41, flush=True)
     ra = rows[0][2] / rows[0][3][0] if rows[0][3] else float("nan")
     rd = rows[3][2] / rows[3][3][0] if rows[3][3] else float("nan")
