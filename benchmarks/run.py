@@ -365,7 +365,9 @@ def main():
 
     lines += ["## From Python", "", "| call | variant | flexspace (µs) | Pinocchio `aba` from Python (µs) | ratio |",
               "|---|---|---|---|---|"]
-    for label, robot, fric, fresh in (variants[0] + (False,), variants[3] + (False,), variants[3] + (True,)):
+    rigid_friction = ("(a) + friction, loop solved", paper_variant(False, False, True), True, False)
+    for label, robot, fric, fresh in (variants[0] + (False,), rigid_friction, variants[3] + (False,),
+                                      variants[3] + (True,)):
         t = us_python_calls(robot, fric, fresh=fresh)
         name = ("robot.friction_dynamics(q, v, u)" if fresh else "robot.friction_dynamics(q, v, u, out=sol)") if fric \
             else "robot.forward_dynamics(q, v, u, out=out)"
@@ -381,6 +383,9 @@ def main():
               f"from `robot.friction_solution()`; without it each call allocates a new one) and starts its loop from "
               f"that solution's torques, as the (d) row's loop starts from the last evaluation's (here the same "
               f"state: one residual evaluation); without `out` the loop starts from zero torques, as the cold row. "
+              f"The (a) + friction row is (a)'s rigid model with the paper's six friction joints: the same model as "
+              f"the peer's, as issue 18's bound (friction_dynamics at most 3 x pinocchio.aba from Python) reads; the "
+              f"(d) rows add the flexible joints and links (nv 22). "
               f"`forward_dynamics_batch` on (c), 10000 states: {t1:.2f} µs per state on 1 thread, {tn:.2f} on "
               f"{nt} threads, a throughput ratio of {t1 / tn:.2f}.", ""]
     l_t, l_py, l_call, l_cols = lin
@@ -511,7 +516,10 @@ def main():
               "A run compiles only what it uses: the RK4 loop is specialised on its friction options and its "
               "prescribed coordinates, each None when the run has none (integrate.loop_options; Numba prunes the "
               "branches on a None argument), so a frictionless run compiles neither the friction loop nor the "
-              "hybrid solve. `flexspace warmup` compiles the demo's kernels ahead of time in parallel processes."]
+              "hybrid solve. The generalized-alpha loop is the exception: it is the largest, and one compiled form "
+              "serves runs with and without friction (a frictionless run passes the friction options with mode OFF). "
+              "`flexspace warmup` compiles kernels ahead of time in parallel processes: `make demo` the demo's, "
+              "`make test` all of them before the suite runs on every core."]
     print("startup", cold, warm, cold41, flush=True)
     ra = rows[0][2] / rows[0][3][0] if rows[0][3] else float("nan")
     rd = rows[3][2] / rows[3][3][0] if rows[3][3] else float("nan")
