@@ -287,3 +287,95 @@ def test_read_toml_byte_order_mark_and_deep_nesting(tmp_path, text, message):
 def test_a_load_on_the_rotor_of_a_joint_without_one_is_an_unknown_body():
     with pytest.raises(ModelError, match=r"arm.toml: loads\[0\].body: unknown body 'j2.rotor' \(bodies: "):
         flexspace.robot_from_dict(robot(**{"loads[0].body": "j2.rotor"}), "arm.toml")
+
+
+ARM_URDF = """<robot name="arm">
+  <link name="base"><inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="l1"><inertial><origin xyz="0.5 0 0"/><mass value="1"/><inertia ixx="0.01" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/></joint>
+</robot>
+"""
+
+
+def _cli(args, capsys):
+    from flexspace.app.cli import main
+
+    code = main([str(a) for a in args])
+    err = capsys.readouterr().err.strip()
+    return code, err
+
+
+def test_cli_check_urdf_refuses_convergence_and_a_urdf_as_overlay(tmp_path, capsys):
+    arm = tmp_path / "arm.urdf"
+    arm.write_text(ARM_URDF)
+    code, err = _cli(["check", arm, "--convergence"], capsys)
+    assert code == 2 and err == (f"flexspace: error: {arm}: --convergence is for flexspace robot files; write this URDF "
+                                 f"robot's file first (flexspace import-urdf {arm} -o robot.toml) and check that")
+    code, err = _cli(["check", arm, "--overlay", arm], capsys)
+    assert code == 2 and err.startswith(f"flexspace: error: {arm}: a URDF file, not an overlay") and "\n" not in err
+
+
+def test_cli_check_robot_file_with_a_stray_overlay_key_names_the_key(tmp_path, capsys):
+    import tomllib
+
+    from flexspace.model import preset_path
+
+    text = preset_path("paper").read_text()
+    for key, line in (("base", 'base = "fixed"\n'), ("lock", 'lock = ["joint1"]\n')):
+        f = tmp_path / f"{key}.toml"
+        f.write_text(line + text)
+        assert key in tomllib.loads(f.read_text())
+        code, err = _cli(["check", f], capsys)
+        assert code == 2 and err == f"flexspace: error: {f}: {key}: Extra inputs are not permitted", err
+
+
+def test_a_missing_table_kind_names_the_type_key():
+    d = robot()
+    del d["bodies"][1]["type"]
+    with pytest.raises(ModelError) as err:
+        flexspace.robot_from_dict(d, "arm.toml")
+    assert str(err.value) == ("arm.toml: bodies[1].type: missing: every table here says its kind ('rigid', "
+                              "'massless', 'beam' or 'modal')")
+    d = robot(**{"joints[1].type": "prismatic"})
+    with pytest.raises(ModelError) as err:
+        flexspace.robot_from_dict(d, "arm.toml")
+    assert str(err.value) == ("arm.toml: joints[1].type: must be one of 'free', 'fixed', 'revolute', 'cardan', "
+                              "not 'prismatic'")
+
+
+def test_read_toml_refuses_pipes_and_names_result_files(tmp_path):
+    import os
+
+    from flexspace.model import read_toml
+
+    fifo = tmp_path / "pipe.toml"
+    os.mkfifo(fifo)
+    with pytest.raises(ModelError, match=r"pipe.toml: not a regular file \(a pipe, socket or device\)"):
+        read_toml(fifo)  # (it used to block, waiting for a writer)
+    nc = tmp_path / "run.nc"
+    nc.write_bytes(b"\x89HDF\r\n\x1a\n" + bytes(range(128, 256)))
+    with pytest.raises(ModelError, match=r"run.nc: a NetCDF file \(a flexspace result\?\), not a TOML file"):
+        read_toml(nc)
+
+
+def test_cli_export_keeps_a_file_it_did_not_write_unless_overwrite(tmp_path, capsys):
+    target = tmp_path / "mine.urdf"
+    target.write_text(ARM_URDF)
+    code, err = _cli(["export", "paper", "-o", target], capsys)
+    assert code == 2 and "\n" not in err and target.read_text() == ARM_URDF
+    code, err = _cli(["export", "paper", "-o", target, "--overwrite"], capsys)
+    assert code == 0 and target.read_text() != ARM_URDF and "<robot" in target.read_text()
+
+
+@pytest.mark.parametrize("name, message", [
+    ("a\0b.csv", "cannot write there: a path cannot hold a NUL character"),
+    ("x" * 300 + ".csv", "cannot write: File name too long"),
+    ("y" * 300 + "/r.csv", "cannot write: File name too long"),
+])
+def test_atomic_writes_refuse_impossible_names_with_an_output_error(tmp_path, name, message):
+    from flexspace.errors import OutputError
+    from flexspace.io.atomic import atomic_write
+
+    with pytest.raises(OutputError, match=message):
+        with atomic_write(str(tmp_path) + "/" + name) as f:
+            f.write("x")

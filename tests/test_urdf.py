@@ -371,7 +371,8 @@ def test_bad_inertials_name_the_link(tmp_path, inertial, msg):
 
 @pytest.mark.parametrize("text,msg", [
     ("<robot name='r'><link name='a'>", "not valid XML"),
-    ("<robot name='r'><link/></robot>", "not a readable URDF file (KeyError: missing attribute 'name')"),
+    ("<robot name='r'><link/></robot>", "a <link> without its 'name' attribute (URDF requires one on every link and joint)"),
+    ("<robot><link name='a'/></robot>", "<robot>: the attribute 'name' is missing (URDF requires <robot name='...'>)"),
     ("<robot name='r'></robot>", "the URDF has no <link>"),
 ])
 def test_unreadable_urdf(tmp_path, text, msg):
@@ -405,7 +406,12 @@ def test_lock_welds_a_prismatic_joint(tmp_path):
     ({"links": {"panda_link4": {"type": "beam", "EI": -1.0, "rhoA": 1.0}}}, "links.panda_link4.EI: Input should be greater than 0"),
     ({"links": {"panda_link4": {"type": "beam", "EI": 1.0, "rhoA": 1.0, "modes": 99}}}, "modes_y = 99: a beam gives at most"),
     ({"links": {"panda_link4": {"type": "beam", "EI": 1.0, "rhoA": 1.0, "damping_ratio": 1.5}}}, "damping_ratio must be < 1"),
-    ({"links": {"panda_link4": {"type": "rod", "EI": 1.0}}}, "<overlay>: links.panda_link4: Input tag 'rod' found using 'type'"),
+    ({"links": {"panda_link4": {"type": "rod", "EI": 1.0}}},
+     "<overlay>: links.panda_link4.type: must be one of 'beam', 'modal', not 'rod'"),
+    ({"links": {"panda_link4": {"EI": 1.0}}},
+     "<overlay>: links.panda_link4.type: missing: every table here says its kind ('beam' or 'modal')"),
+    ({"joints": {"panda_joint2": {}}}, "<overlay>: joints.panda_joint2: an overlay joint table without stiffness, "
+                                       "rotor or friction changes nothing"),
     ({"links": {"panda_link4": {"type": "beam", "EI": 1.0, "rhoA": 50.0}}},
      "<overlay>: links.panda_link4.rhoA: the beam's mass 19.6381 kg exceeds the URDF link's 3.5879 kg"),
     ({"links": {"panda_link2": {"type": "beam", "EI": 1.0, "rhoA": 1.0}}},

@@ -267,6 +267,10 @@ def cmd_check(args) -> int:
             raise ModelError(f"{args.file}: file not found (nor a packaged scenario: "
                              f"{', '.join(packaged_scenarios())}; or a preset robot: paper)") from None
     if is_urdf(p) or args.overlay is not None:
+        if args.convergence or any(getattr(args, k) is not None for k in CONVERGENCE_OPTIONS):
+            raise ModelError(f"{p}: --convergence is for flexspace robot files; write this URDF robot's file first "
+                             f"(flexspace import-urdf {p}{' --overlay ' + str(args.overlay) if args.overlay else ''} "
+                             f"-o robot.toml) and check that")
         r = _quiet_load(p, args.overlay)
         _check_singular(r, p)
         print(f"{p}: ok (URDF robot '{r.description.spec.name}', {len(r.bodies)} bodies, nv = {r.nv})")
@@ -286,7 +290,8 @@ def cmd_check(args) -> int:
         n = sweep.validate_sweep(sw, p)
         print(f"{p}: ok (sweep '{sw.name}', {n} run(s))")
         return 0
-    if "links" in data or "lock" in data or isinstance(data.get("joints"), dict) or isinstance(data.get("base"), str):
+    if "bodies" not in data and ("links" in data or "lock" in data or isinstance(data.get("joints"), dict)
+                                 or isinstance(data.get("base"), str)):  # (a robot file's stray key: its own error)
         raise ModelError(f"{p}: a URDF overlay (its links and joints are tables by name), not a robot file; check it "
                          f"with its URDF: flexspace check ROBOT.urdf --overlay {p}")
     if "bodies" in data or "joints" in data:
@@ -565,7 +570,7 @@ def cmd_export(args) -> int:
     robot = _robot(args.robot)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ExportWarning)
-        path = export(robot, args.output, args.format, args.rotors)
+        path = export(robot, args.output, args.format, args.rotors, overwrite=args.overwrite)
     for w in caught:
         if issubclass(w.category, ExportWarning):
             print(f"flexspace: note: {w.message}", file=sys.stderr)
@@ -719,6 +724,8 @@ def main(argv=None) -> int:
     p.add_argument("--rotors", choices=["separate", "merged"], default="separate",
                    help="flexible joints: rotor on its own revolute with the spring (default), or rigid with the "
                         "rotor merged into the link")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing file that flexspace's export did not write (kept by default)")
     p.set_defaults(func=cmd_export)
     p = sub.add_parser("import-urdf", help="write the flexspace robot file of a URDF robot (with an overlay)")
     p.add_argument("urdf", help="the URDF file")

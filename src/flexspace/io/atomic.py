@@ -62,12 +62,14 @@ def atomic_path(path, mkdir: bool = True):
     given the normal mode and renamed onto ``path``. On any exception the temporary file is removed
     and ``path`` is untouched. OSError becomes OutputError naming ``path``."""
     path = Path(path)
-    for p in path.parents:  # a file where a directory is expected: said so (mkdir says "File exists")
-        if p.exists() and not p.is_dir():
-            raise OutputError(f"{path}: cannot write there: '{p}' is a file, not a directory")
-        if p.exists():
-            break
+    if "\0" in str(path):
+        raise OutputError(f"{str(path)!r}: cannot write there: a path cannot hold a NUL character")
     try:
+        for p in path.parents:  # a file where a directory is expected: said so (mkdir says "File exists")
+            if p.exists() and not p.is_dir():
+                raise OutputError(f"{path}: cannot write there: '{p}' is a file, not a directory")
+            if p.exists():
+                break
         if mkdir:
             path.parent.mkdir(parents=True, exist_ok=True)
         if path.is_dir():

@@ -39,6 +39,11 @@ class Description:
     notes: list[str] = field(default_factory=list)  # what an import (URDF) changed or left out
 
 
+# the kinds of the tagged tables, by the key that holds them (schema.Body, schema.Joint, urdf.LinkOverlay)
+_TABLE_KINDS = {"bodies": "'rigid', 'massless', 'beam' or 'modal'", "joints": "'free', 'fixed', 'revolute' or 'cardan'",
+                "links": "'beam' or 'modal'"}
+
+
 def format_validation_error(source: str, err: ValidationError) -> str:
     """One line per problem: ``file: key.path: rule``."""
     found = {}
@@ -55,6 +60,12 @@ def format_validation_error(source: str, err: ValidationError) -> str:
             else:
                 parts.append(str(item))
         msg = e["msg"].removeprefix("Value error, ")
+        if e["type"] in ("union_tag_not_found", "union_tag_invalid"):  # a tagged table: name its tag key
+            tags = (e.get("ctx") or {}).get("expected_tags", "")
+            parts.append(str((e.get("ctx") or {}).get("discriminator", "type")).strip("'"))
+            kinds = _TABLE_KINDS.get(str(loc[0]) if loc else "", "")
+            msg = (f"missing: every table here says its kind{' (' + kinds + ')' if kinds else ''}"
+                   if e["type"] == "union_tag_not_found" else f"must be one of {tags}, not {(e.get('ctx') or {}).get('tag')!r}")
         sub = re.match(r"^\[(\w+)\] (.*)$", msg, re.S)  # a rule of schema.Strict about one key of this table
         if sub:
             parts.append(sub.group(1))
@@ -162,9 +173,16 @@ def read_toml(path) -> tuple[dict, str]:
         raise ModelError(f"{path}: file not found")
     if path.is_dir():
         raise ModelError(f"{path}: is a directory, not a TOML file")
+    if not path.is_file():  # a pipe or a device: reading it could block or never end
+        raise ModelError(f"{path}: not a regular file (a pipe, socket or device); give a TOML file")
     try:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as err:
+        with open(path, "rb") as f:
+            head = f.read(8)
+        if head.startswith((b"\x89HDF", b"CDF\x01", b"CDF\x02")):
+            raise ModelError(f"{path}: a NetCDF file (a flexspace result?), not a TOML file; read results with "
+                             f"flexspace plot / view or flexspace.load_result") from None
         raise ModelError(f"{path}: not a text file (UTF-8 expected: {err.reason} at byte {err.start})") from None
     except OSError as err:
         raise ModelError(f"{path}: cannot be read ({err.strerror or err})") from None

@@ -121,6 +121,13 @@ class JointOverlay(Strict):
     rotor: Rotor | None = None
     friction: Friction | None = None
 
+    @model_validator(mode="after")
+    def _says_something(self):
+        if self.stiffness is None and self.damping == 0.0 and self.rotor is None and self.friction is None:
+            raise ValueError("an overlay joint table without stiffness, rotor or friction changes nothing; "
+                             "give one of them or leave the table out")
+        return self
+
 
 class Overlay(Strict):
     """Top level of an overlay file (TOML)."""
@@ -146,6 +153,9 @@ def read_overlay(overlay) -> tuple[Overlay, str, Path | None]:
         raise ModelError(f"overlay: an overlay file path (str or Path), a dict or None, not {type(overlay).__name__}")
     else:
         path = Path(overlay)
+        if path.suffix.lower() in (".urdf", ".xml") or (path.is_file() and path.read_bytes()[:64].lstrip().startswith(b"<")):
+            raise ModelError(f"{path}: a URDF file, not an overlay: the overlay is the TOML file that makes a URDF "
+                             f"robot's links flexible (docs/urdf.md); give the URDF as the robot")
         data, _ = read_toml(path)
         source, base = str(path), path.parent
     try:
@@ -263,6 +273,11 @@ def _urdf_problem(path) -> str:
                 return found
         return ""
 
+    if root.tag == "robot" and not (root.get("name") or "").strip():
+        return "<robot>: the attribute 'name' is missing (URDF requires <robot name='...'>)"
+    for el in root.iter():
+        if el.tag in ("link", "joint") and el in list(root) and el.get("name") is None:
+            return f"a <{el.tag}> without its 'name' attribute (URDF requires one on every link and joint)"
     for j in root.findall("joint"):  # the tree's joints (not a <transmission>'s, which name one)
         for need in ("parent", "child"):
             sub = j.find(need)
