@@ -4,6 +4,7 @@ asserts the one-line message names the file (or argument), the key and the rule.
 
 from __future__ import annotations
 
+import sys
 import copy
 import os
 
@@ -285,3 +286,88 @@ def test_sweep_run_too_large_for_memory_is_refused_before_any_task(files, tmp_pa
     (tmp_path / "s.toml").write_text(toml(data))
     with pytest.raises(ModelError, match=r"s.toml: integrator.sample_dt: the run would record"):
         scenario.prepare(scenario.load_scenario(tmp_path / "s.toml"))
+
+
+@pytest.mark.parametrize("delay", [0.05, 0.3])
+def test_ctrl_c_while_the_package_imports_exits_130_with_one_line(tmp_path, delay):
+    """The command's entry point (src/flexspace_cli.py) is outside the package: Ctrl-C during the import of
+    flexspace (Numba, the kernel cache: about a second) is one line and exit 130, not a traceback."""
+    import signal
+    import subprocess
+    import time
+
+    p = subprocess.Popen([sys.executable, "-m", "flexspace_cli", "run", "paper-4.1-verification", "--no-plots",
+                          "-o", str(tmp_path / "o")], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
+    time.sleep(delay)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+
+
+# ------------------------------------------------------- Ctrl-C at any moment (simulation/driver.py CtrlC)
+@pytest.fixture
+def python_sigint(monkeypatch):
+    """SIGINT handled by Python's default handler (as in a terminal), whatever the test runner set."""
+    import signal
+
+    monkeypatch.setattr(signal, "_flexspace_test_old", signal.signal(signal.SIGINT, signal.default_int_handler),
+                        raising=False)
+    yield
+    signal.signal(signal.SIGINT, signal._flexspace_test_old)
+
+
+def _sigint():
+    import signal
+
+    os.kill(os.getpid(), signal.SIGINT)
+
+
+@pytest.mark.parametrize("method", ["rk4", "implicit", "DOP853"])
+def test_ctrl_c_after_the_last_step_ends_the_run_interrupted_with_every_sample(arm, python_sigint, method):
+    sent = []
+
+    def progress(t, t_end):  # the last report: the loop has nothing left to run
+        if t >= t_end and not sent:
+            sent.append(t)
+            _sigint()
+
+    kw = {} if method == "DOP853" else {"dt": 1e-3}
+    res = flexspace.simulate(arm, 0.02, inputs=np.zeros(arm.nv), progress=progress, method=method,
+                             friction="off", **kw)
+    assert sent and res.status == "interrupted", (res.status, res.message)  # not an ok that swallowed the key
+    assert res.t[-1] == pytest.approx(0.02) and np.isfinite(res.q).all()
+
+
+def test_cli_ctrl_c_before_the_first_step_keeps_the_initial_sample(files, tmp_path, python_sigint, monkeypatch, capsys):
+    from flexspace.simulation import driver
+
+    check = driver.check_memory
+
+    def check_then_key(*a):  # the key comes in the run's set-up, before its first compiled call
+        _sigint()
+        return check(*a)
+
+    monkeypatch.setattr(driver, "check_memory", check_then_key)
+    (files / "s.toml").write_text(toml(arm_scenario()))
+    assert cli(["run", str(files / "s.toml"), "-o", str(tmp_path / "o"), "--no-plots"]) == 130
+    assert "interrupted at t = " in capsys.readouterr().err
+    ds = flexspace.load_result(tmp_path / "o" / "s-main.nc")  # the initial state at least: a readable file
+    assert ds.attrs["status"] == "interrupted" and ds.sizes["time"] >= 1
+
+
+def test_cli_ctrl_c_while_a_finished_run_is_saved_keeps_it_and_exits_130(files, tmp_path, python_sigint, monkeypatch,
+                                                                         capsys):
+    save = results.save_or_rescue
+
+    def save_then_key(ds, dest):  # the key comes while the file is written: the file is still whole
+        _sigint()
+        return save(ds, dest)
+
+    monkeypatch.setattr(results, "save_or_rescue", save_then_key)
+    (files / "s.toml").write_text(toml(arm_scenario()))
+    assert cli(["run", str(files / "s.toml"), "-o", str(tmp_path / "o"), "--no-plots"]) == 130
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("flexspace: interrupted (Ctrl-C) after s / main ended; its result is in ")
+    ds = flexspace.load_result(tmp_path / "o" / "s-main.nc")
+    assert ds.attrs["status"] == "ok" and ds.sizes["time"] == 11

@@ -105,20 +105,29 @@ def cmd_run(args) -> int:
     for v in variants:  # every variant's robot, initial state and inputs checked before any run starts
         scenario.prepare(sc, v)
     code = 0
+    from flexspace.simulation.driver import CtrlC
+
     for v in variants:
         name = f"{sc.spec.name} / {v.name if v else 'main'}"
         bar = Progress(name)
-        try:
-            run = scenario.run_variant(sc, v, bar)
-        finally:
-            bar.finish()
-        ds = results.to_dataset(run)
-        dest = targets[run.variant]
-        if run.result.status != "ok" and dest.exists():  # a rerun cut short does not replace a result
-            dest = dest.with_name(f"{dest.stem}-{run.result.status}.nc")
-            print(f"flexspace: the run ended {run.result.status}: its samples go to {dest.name}, and the "
-                  f"earlier {targets[run.variant].name} stays", file=sys.stderr)
-        path, why = results.save_or_rescue(ds, dest)
+        # Ctrl-C from the run's start to its saved file is a flag: the run stops at its next safe point and
+        # what it computed is saved, whenever the key comes (also after the run's last step, in its
+        # post-processing or while it is written); the plots below stop at once
+        with CtrlC() as ctrl_c:
+            try:
+                run = scenario.run_variant(sc, v, bar)
+            finally:
+                bar.finish()
+            ds = results.to_dataset(run)
+            dest = targets[run.variant]
+            if run.result.status != "ok" and dest.exists():  # a rerun cut short does not replace a result
+                dest = dest.with_name(f"{dest.stem}-{run.result.status}.nc")
+                print(f"flexspace: the run ended {run.result.status}: its samples go to {dest.name}, and the "
+                      f"earlier {targets[run.variant].name} stays", file=sys.stderr)
+            path, why = results.save_or_rescue(ds, dest)
+        if ctrl_c.requested and run.result.status != "interrupted" and not why:
+            print(f"{name}: {run.result.status} in {run.wall_time:.2f} s wall -> {path}")
+            raise Interrupted(f"interrupted (Ctrl-C) after {name} ended; its result is in {path}")
         if why:
             print(f"flexspace: error: {why}; the result is kept in {path}", file=sys.stderr)
             return 2

@@ -84,6 +84,8 @@ def deflection_warnings(robot, q: np.ndarray, t: np.ndarray) -> list[str]:
     """A warning per beam whose tip deflection exceeded DEFLECTION_LIMIT of its length in the samples."""
     out = []
     m = robot.model
+    if q.shape[0] == 0:
+        return out
     for i, tb in enumerate(robot.description.tree):
         body = tb.body
         if body.kind != "beam" or body.n_modes == 0 or tb.role == "rotor":

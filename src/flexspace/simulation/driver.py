@@ -591,7 +591,7 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
         c0 = 0
         progress_error = ""
         with chunks:
-            while c0 < ncyc and not code and not chunks.stop:
+            while c0 < ncyc and not code and not (chunks.stop and rows):  # (a first call: sample 0 is kept)
                 c1 = min(ncyc, c0 + chunks.size())
                 cycles = Cycles(int(c0), int(c1), int(hold), int(nsteps), int(rows))
                 chunks.start()
@@ -606,7 +606,7 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
         ran = -(-step // hold) if step else 0
         inputs.record_log(np.arange(ncyc)[:max(ran, 1)] * hold * dt, u_log[:max(ran, 1)], ctl.q_start)
         return _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out,
-                       interrupted=chunks.stop and step < nsteps, input_error=progress_error)
+                       interrupted=chunks.stop, input_error=progress_error)
 
     def record(sine_tab):
         return base._replace(sine=sine_tab)
@@ -616,7 +616,7 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
     input_error = ""
     k = 0
     with chunks:
-        while k < nsteps and not code and not chunks.stop:
+        while k < nsteps and not code and not (chunks.stop and rows):  # (a first call: sample 0 is kept)
             n = min(chunks.size() if sine else hold, nsteps - k)
             try:
                 inp = first if (k == 0 or sine) else record(sine_table(u_at(k * dt), zero, zero, zero))
@@ -636,7 +636,7 @@ def _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, ft
             if input_error:
                 break
     return _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out,
-                   interrupted=chunks.stop and step < nsteps, input_error=input_error)
+                   interrupted=chunks.stop, input_error=input_error)
 
 
 def held_input(robot, inputs, t, q, v, u_prev, w, fmode):
@@ -655,16 +655,55 @@ def held_input(robot, inputs, t, q, v, u_prev, w, fmode):
     return np.asarray(inputs(t, q, v, ff), float)
 
 
-class _Chunks:
+class CtrlC:
+    """Ctrl-C as a flag: inside the block SIGINT only sets ``requested`` (when Python's default handler
+    is installed, in the main thread), so that a compiled call, a sample being stored or a file being
+    written is never cut in two; the code reads the flag at its safe points. A second Ctrl-C raises
+    KeyboardInterrupt at once. Nested inside another CtrlC (the command line's, around a run and its
+    save) it reads the outer flag and installs nothing."""
+
+    def __init__(self):
+        self.requested, self._old, self._outer = False, None, None
+
+    @property
+    def stop(self) -> bool:
+        return self.requested or (self._outer is not None and self._outer.stop)
+
+    def _on_sigint(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        handler = signal.getsignal(signal.SIGINT)
+        if isinstance(getattr(handler, "__self__", None), CtrlC):
+            self._outer = handler.__self__
+        elif threading.current_thread() is threading.main_thread() and handler is signal.default_int_handler:
+            self._old = signal.signal(signal.SIGINT, self._on_sigint)
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+            self._old = None
+        return False
+
+
+class _Chunks(CtrlC):
     """How many steps (or control cycles) the next compiled call may run so that it returns within
     about ``target`` s of wall time, from the measured cost of the last call (growing at most 4x a
     call, so a first call that compiled or a change of pace cannot overshoot much); and Ctrl-C as a
-    flag read between calls. Used as a context manager around the loop: inside, SIGINT (when Python's
-    default handler is installed, in the main thread) only sets ``stop``, so the samples written so far
-    stay consistent; a second Ctrl-C raises KeyboardInterrupt at once."""
+    flag read between calls (:class:`CtrlC`): a run stopped by it ends ``interrupted`` with the samples
+    written so far, also when the flag came after its last call (the user asked to stop)."""
 
     def __init__(self, target: float = 0.2, first: int = 8):
-        self.target, self.n, self.stop, self._t0, self._old = target, first, False, 0.0, None
+        super().__init__()
+        self.target, self.n, self._t0 = target, first, 0.0
 
     def size(self) -> int:
         return self.n
@@ -675,27 +714,6 @@ class _Chunks:
     def done(self, n_run: int):
         per = max(time.perf_counter() - self._t0, 1e-7) / max(n_run, 1)
         self.n = int(max(1, min(4 * max(n_run, 1), self.target / per)))
-
-    def _on_sigint(self, signum, frame):
-        if self.stop:
-            raise KeyboardInterrupt
-        self.stop = True
-
-    def __enter__(self):
-        import signal
-        import threading
-
-        if threading.current_thread() is threading.main_thread() and \
-                signal.getsignal(signal.SIGINT) is signal.default_int_handler:
-            self._old = signal.signal(signal.SIGINT, self._on_sigint)
-        return self
-
-    def __exit__(self, *exc):
-        import signal
-
-        if self._old is not None:
-            signal.signal(signal.SIGINT, self._old)
-        return False
 
 
 def _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out, interrupted=False,
@@ -765,33 +783,41 @@ def _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, at
     X[0] = np.concatenate([q0, v0])
     k = 1
     status, message = "ok", ""
-    while solver.status == "running":
-        try:
-            msg = solver.step()
-        except KeyboardInterrupt:
-            status, message = "interrupted", f"interrupted (Ctrl-C) at t = {solver.t:.6g} s; every sample computed is kept"
-            break
-        except NumericalError as err:
-            status, message = "failed", (str(err) if "non-finite" in str(err)
-                                         else _failure_message(robot, solver.t, 1, -1))
-            break
-        if solver.status == "failed":
-            status, message = "failed", f"{method} failed at t = {solver.t:.6g} s: {msg}"
-            break
-        if k < t_s.size and t_s[k] <= solver.t:
-            dense = solver.dense_output()
-            while k < t_s.size and t_s[k] <= solver.t:
-                X[k] = dense(t_s[k])
-                _normalize_quaternions(robot.model, X[k, :nq])
-                k += 1
-        bad = _check_state(robot, solver.y[:nq], solver.y[nq:], max_speed)
-        if bad is not None:
-            status, message = "failed", _failure_message(robot, solver.t, *bad)
-            break
-        why = report_progress(progress, float(solver.t), t_end)  # (the CLI's bar: a long run shows it moves)
-        if why:
-            status, message = "failed", f"{why}; the run stopped at t = {solver.t:.6g} s, every sample before is kept"
-            break
+    with CtrlC() as ctrl_c:  # a step or a sample is never cut in two; a second Ctrl-C stops at once
+        while solver.status == "running":
+            try:
+                msg = solver.step()
+            except KeyboardInterrupt:  # the second Ctrl-C
+                status = "interrupted"
+                break
+            except NumericalError as err:
+                status, message = "failed", (str(err) if "non-finite" in str(err)
+                                             else _failure_message(robot, solver.t, 1, -1))
+                break
+            if solver.status == "failed":
+                status, message = "failed", f"{method} failed at t = {solver.t:.6g} s: {msg}"
+                break
+            if k < t_s.size and t_s[k] <= solver.t:
+                dense = solver.dense_output()
+                while k < t_s.size and t_s[k] <= solver.t:
+                    X[k] = dense(t_s[k])
+                    _normalize_quaternions(robot.model, X[k, :nq])
+                    k += 1
+            bad = _check_state(robot, solver.y[:nq], solver.y[nq:], max_speed)
+            if bad is not None:
+                status, message = "failed", _failure_message(robot, solver.t, *bad)
+                break
+            why = report_progress(progress, float(solver.t), t_end)  # (the CLI's bar: a long run shows it moves)
+            if why:
+                status, message = "failed", f"{why}; the run stopped at t = {solver.t:.6g} s, every sample before is kept"
+                break
+            if ctrl_c.stop:
+                status = "interrupted"
+                break
+    if status == "ok" and ctrl_c.stop:  # (also a Ctrl-C after the last step: the user asked to stop)
+        status = "interrupted"
+    if status == "interrupted":
+        message = f"interrupted (Ctrl-C) at t = {solver.t:.6g} s; every sample computed is kept"
     U = np.array([np.asarray(inputs(t, X[i, :nq], X[i, nq:]), float) for i, t in enumerate(t_s[:k])]).reshape(k, nv)
     stats = {"steps": None, "evaluations": int(solver.nfev), "method": method}
     return SimulationResult(t_s[:k].copy(), X[:k, :nq].copy(), X[:k, nq:].copy(), U, robot.q_labels, robot.v_labels,

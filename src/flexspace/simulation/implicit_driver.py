@@ -133,7 +133,7 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
     input_error = ""
     k = 0
     with chunks:
-        while k < nsteps and not code and not chunks.stop:
+        while k < nsteps and not code and not (chunks.stop and rows):  # (a first call: sample 0 is kept)
             n = min(chunks.size() if sine else hold, nsteps - k)
             try:
                 inp = first if (k == 0 or sine) else base._replace(sine=sine_table(u_at(k * dt), zero, zero, zero))
@@ -154,7 +154,7 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
                 break
     newton = code == K.NEWTON_FAILED
     res = _result(robot, nf, nout, every, dt, rows, step, 0 if newton else code, idx, acc, strict, out,
-                  interrupted=chunks.stop and step < nsteps, input_error=input_error)
+                  interrupted=chunks.stop, input_error=input_error)
     if newton:
         res.status, res.message = "failed", newton_message(robot, (step + 1) * dt, dt, idx, acc, opts)
     n_steps = max(int(step), 1)
