@@ -371,3 +371,20 @@ def test_cli_ctrl_c_while_a_finished_run_is_saved_keeps_it_and_exits_130(files, 
     assert err.startswith("flexspace: interrupted (Ctrl-C) after s / main ended; its result is in ")
     ds = flexspace.load_result(tmp_path / "o" / "s-main.nc")
     assert ds.attrs["status"] == "ok" and ds.sizes["time"] == 11
+
+
+def test_cli_ctrl_c_as_a_compiled_function_returns_is_an_interruption(monkeypatch, capsys):
+    """CPython turns a KeyboardInterrupt pending when a compiled (Numba) function returns into
+    SystemError("... returned a result with an exception set") chained to it: still Ctrl-C, exit 130."""
+    from flexspace.app import cli as cli_module
+
+    def compiled_call_interrupted(args):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as key:
+            raise SystemError("CPUDispatcher(<function f>) returned a result with an exception set") from key
+
+    monkeypatch.setattr(cli_module, "cmd_check", compiled_call_interrupted)
+    parser_default = cli(["check", "paper"])
+    assert parser_default == 130
+    assert capsys.readouterr().err.strip() == "flexspace: interrupted"

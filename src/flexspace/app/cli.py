@@ -777,6 +777,10 @@ def main(argv=None) -> int:
     except Exception as err:  # a bug: one line, exit 1; --debug shows where
         if args.debug:
             traceback.print_exc()
+        if isinstance(err, SystemError) and isinstance(err.__cause__ or err.__context__, KeyboardInterrupt):
+            # Ctrl-C as a compiled function returned (CPython: "returned a result with an exception set")
+            print("flexspace: interrupted", file=sys.stderr)
+            return 130
         print(f"flexspace: internal error: {type(err).__name__}: {_one_line(err)} (rerun with --debug for "
               "the traceback and please report it)", file=sys.stderr)
         return 1
