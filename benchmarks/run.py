@@ -289,6 +289,39 @@ def batch_throughput(n_runs=8, duration=2.0):
     return out
 
 
+def native_peers(rows) -> list[str]:
+    """The kernels against the peers compiled natively, without their bindings (benchmarks/native.py):
+    Pinocchio's ABA in C++ (-O3 -march=native) and MuJoCo's mj_forward in a C loop."""
+    from native import us_mujoco_c, us_pinocchio_cpp
+
+    cpp = {fj: us_pinocchio_cpp(fj) for fj in (False, True)}
+    mjc = {fj: us_mujoco_c(fj) for fj in (False, True)}
+    print("native peers", cpp, mjc, flush=True)
+    out = ["## Against the peers compiled natively", "",
+           "| variant | flexspace (µs) | Pinocchio ABA, C++ (µs) | ratio | MuJoCo mj_forward, C loop (µs) | ratio |",
+           "|---|---|---|---|---|---|"]
+
+    def cell(t, peer):
+        return f"{peer[0]:.2f} | {t / peer[0]:.2f}" if peer[0] else "- | -"
+
+    for label, nv, t, _, _, _ in rows:
+        if label[:3] == "(c)":
+            continue
+        fj = label[:3] == "(b)"  # (d) against (a)'s rigid model, as the From-Python rows
+        out.append(f"| {label} | {t:.2f} | {cell(t, cpp[fj])} | {cell(t, mjc[fj])} |")
+    why = sorted({w for _, w in [*cpp.values(), *mjc.values()] if w})
+    d = next(t for label, _, t, *_ in rows if label[:3] == "(d)")
+    target = f"(d) is {d / cpp[False][0]:.2f} × the C++ ABA of (a) (issue 18: towards 1.5 ×). " if cpp[False][0] else ""
+    out += ["", "The same models and states as the Python peers above, timed without the bindings: "
+            "benchmarks/native/aba.cpp compiled here header-only with `g++ -O3 -march=native` against the `pin` "
+            "wheel's headers and the `cmeel-eigen` package, on the model tests/pinocchio_ref.py builds (written "
+            "out joint by joint and rebuilt with the same calls), and benchmarks/native/mj_forward.c against the "
+            "wheel's libmujoco on the compiled model saved as MJB; each checks its accelerations against the "
+            f"Python call to 1e-9. {target}"
+            + (f"Not measured: {'; '.join(why)}." if why else ""), ""]
+    return out
+
+
 def main():
     import tempfile
 
@@ -363,6 +396,7 @@ def main():
               f"evaluations, each after one O(n) change pass of the articulated solve. What a run costs lies "
               f"between: see the paper-4.2 row below the scenario table.", ""]
 
+    lines += native_peers(rows)
     lines += ["## From Python", "", "| call | variant | flexspace (µs) | Pinocchio `aba` from Python (µs) | ratio |",
               "|---|---|---|---|---|"]
     rigid_friction = ("(a) + friction, loop solved", paper_variant(False, False, True), True, False)
