@@ -84,11 +84,22 @@ def _number_arg(name, x) -> float:
     return float(x)
 
 
+MAX_ITERATIONS = 10**9  # an iteration count the compiled loops take (int64); more is a typo, and would not end
+
+
 def _count_arg(name, x) -> int:
-    """``x`` as an integer >= 1, or ModelError naming ``name``."""
+    """``x`` as an integer in [1, MAX_ITERATIONS], or ModelError naming ``name``."""
     if isinstance(x, bool) or not isinstance(x, (int, np.integer)) or x < 1:
-        raise ModelError(f"{name}: must be an integer >= 1, not {x!r}")
+        raise ModelError(f"{name}: must be an integer >= 1, not {_short(x)}")
+    if x > MAX_ITERATIONS:
+        raise ModelError(f"{name}: {x} is more than the {MAX_ITERATIONS:.0e} iterations a loop may take")
     return int(x)
+
+
+def _short(x, n: int = 60) -> str:
+    """``repr(x)`` on one line, at most ``n`` characters (an array's repr spans lines)."""
+    text = " ".join(repr(x).split())
+    return text if len(text) <= n else text[:n - 3] + "..."
 
 
 def _refuse_non_real(x, expected: str, name: str) -> None:
@@ -311,10 +322,12 @@ class Robot:
             raise ModelError(f"joint_angles: q must be numbers, got {type(q).__name__}") from None
         if q.ndim == 0 or q.shape[-1] != self.nq:
             raise ModelError(f"joint_angles: q must have shape ({self.nq},) or (N, {self.nq}), got {q.shape}")
-        if not np.isfinite(q).all():
-            bad = np.argwhere(~np.isfinite(q))[0]
+        if not (np.abs(q) <= MAX_MAGNITUDE).all():
+            bad = np.argwhere(~(np.abs(q) <= MAX_MAGNITUDE))[0]
+            x = q[tuple(bad)]
             raise ModelError(f"joint_angles: q[{', '.join(map(str, bad))}] ({self.q_labels[bad[-1]]}) is "
-                             f"{q[tuple(bad)]}, not a finite number")
+                             f"{x}, " + ("not a finite number" if not np.isfinite(x) else
+                                         f"beyond {MAX_MAGNITUDE:g} in magnitude (SI units)"))
         out = []
         for j in self.joints:
             th = q[..., self.model.qstart[j.motor]]
@@ -487,7 +500,7 @@ class Robot:
         m) and direction cosine matrices (N x n_bodies x 3 x 3). The arguments are checked once for
         the whole array (finite numbers, non-zero quaternions), not per row."""
         q = self._batch(q, self.nq, "q")
-        bad = ~np.isfinite(q).all(axis=1)
+        bad = ~(np.abs(q) <= MAX_MAGNITUDE).all(axis=1)  # NaN, inf, or beyond what check_vector takes
         for s, _ in self._quaternions:
             bad |= np.linalg.norm(q[:, s:s + 4], axis=1) < 1e-9
         if bad.any():
@@ -548,7 +561,16 @@ class Robot:
         if out is None:
             out = FrictionSolution(self.nv, self._nf)
         elif not (type(out) is FrictionSolution and out.vdot.size == self.nv and out.outputs.shape[0] == self._nf):
-            raise ModelError(f"out: must be a FrictionSolution of this robot (Robot.friction_solution()), not {out!r}")
+            raise ModelError(f"out: must be a FrictionSolution of this robot (Robot.friction_solution()), not "
+                             f"{type(out).__name__} {_short(out)}")
+        elif (v.__class__ is _ND and np.may_share_memory(v, out.vdot)) or (
+                u.__class__ is _ND and np.may_share_memory(u, out.vdot)) or (
+                q.__class__ is _ND and np.may_share_memory(q, out.vdot)):
+            # the kernel writes vdot while it still reads q, v and u: the result would be wrong without a word
+            which = "v" if v.__class__ is _ND and np.may_share_memory(v, out.vdot) else (
+                "u" if u.__class__ is _ND and np.may_share_memory(u, out.vdot) else "q")
+            raise ModelError(f"{which}: shares memory with out.vdot, which the call overwrites; pass a copy "
+                             f"({which}.copy()) or another FrictionSolution as out")
         if tol != 1e-12 or maxit != 50:  # (the defaults of the cached options; Python numbers compare fastest)
             opts = np.array([_FRICTION_MODES[mode], _number_arg("tol", tol), _count_arg("maxit", maxit),
                              opts[_arena.OPT_FRESH]])
@@ -556,6 +578,10 @@ class Robot:
             opts = self._start(opts, bristle, previous_loads, initial_torque)
         self._solve(q, v, u, opts, out.vdot, out.outputs, out.info)
         return out
+
+    @staticmethod
+    def _mode_name(code: int) -> str:
+        return next(k for k, c in _FRICTION_MODES.items() if c == code)
 
     def friction_solution(self) -> FrictionSolution:
         """An empty :class:`FrictionSolution` of this robot, to pass as ``out=`` to
@@ -566,19 +592,29 @@ class Robot:
         """Set the loop's start in the workspace (bristle states, the lagged loads, the torques;
         zero where not given) and return ``opts`` with the fresh-start flag cleared."""
         nf, fl, w = self._nf, self.friction_joint_names, self._w
+        mode = int(opts[0])
+        # an argument the mode does not read would be ignored without a word: refused, naming the mode
+        unread = [(name, why) for name, x, why in (
+            ("bristle", bristle, "the LuGre bristle states are read only with friction on"),
+            ("previous_loads", previous_loads, "the lagged loads are read only with mode='lagged'"),
+            ("initial_torque", initial_torque, "the loop's start is read only with friction on"))
+            if x is not None and (mode == _fr.OFF or (name == "previous_loads" and mode != _fr.LAGGED))]
+        if unread:
+            raise ModelError(f"{unread[0][0]}: {unread[0][1]}, not with mode={self._mode_name(mode)!r}; leave it out")
+        if bristle is not None and not np.any(self.model.fr_law == _fr.LUGRE):
+            raise ModelError("bristle: no friction joint of this robot has the LuGre law (the only one with bristle "
+                             "states); leave it out")
         w.fzb[:] = 0.0 if bristle is None else check_vector(bristle, nf, "bristle", fl)
         if previous_loads is None:
             w.fWprev[:] = 0.0
         else:
-            w.fWprev[:] = check_vector(np.asarray(previous_loads, float).ravel() if np.shape(previous_loads) == (nf, 6)
-                                       else previous_loads, 6 * nf, "previous_loads (n_friction x 6)").reshape(nf, 6)
+            _refuse_non_real(previous_loads, f"{nf} x 6 real numbers", "previous_loads")
+            if np.shape(previous_loads) == (nf, 6):
+                previous_loads = np.asarray(previous_loads, float).ravel()
+            w.fWprev[:] = check_vector(previous_loads, 6 * nf, "previous_loads (n_friction x 6)").reshape(nf, 6)
         w.fT[:] = 0.0
         if initial_torque is not None:
-            T0 = np.asarray(initial_torque, float)
-            if T0.shape != (nf,):
-                raise ModelError(f"initial_torque: expected {nf} friction torques (one per friction joint), "
-                                 f"got shape {T0.shape}")
-            w.fT[:] = check_vector(T0, nf, "initial_torque", fl)
+            w.fT[:] = check_vector(initial_torque, nf, "initial_torque (one friction torque per friction joint)", fl)
         opts = opts.copy()
         opts[_arena.OPT_FRESH] = 0.0
         return opts
@@ -601,11 +637,14 @@ class Robot:
         for k, a in accelerations.items():
             if isinstance(a, (bool, str)) or not isinstance(a, (int, float, np.integer, np.floating)):
                 raise ModelError(f"prescribed_dynamics: accelerations['{k}'] must be a real number, not {a!r}")
+            if not math.isfinite(a) or abs(a) > MAX_MAGNITUDE:
+                raise ModelError(f"prescribed_dynamics: accelerations['{k}'] must be a finite number within "
+                                 f"{MAX_MAGNITUDE:g}, not {a!r}")
         bad = [k for k in accelerations if k not in self.v_labels]
         if bad:
             raise ModelError(f"prescribed_dynamics: unknown coordinate(s) {bad} (v labels: {', '.join(self.v_labels)})")
         modes = {"implicit": _fr.IMPLICIT, "off": _fr.OFF}
-        if friction not in modes:
+        if not isinstance(friction, str) or friction not in modes:
             raise ModelError(f"prescribed_dynamics: friction must be 'off' or 'implicit', not {friction!r}")
         labels = list(accelerations)
         p = prescribed([self.v_labels.index(k) for k in labels], self.nv)

@@ -102,10 +102,29 @@ def result_source(path) -> str:
         return ""
 
 
+def _path_arg(path, what: str) -> Path:
+    """``path`` as a Path: a str or os.PathLike (bytes, numbers, None are refused, naming ``what``)."""
+    if isinstance(path, Path):
+        return path
+    if isinstance(path, str) or (hasattr(path, "__fspath__") and isinstance(os.fspath(path), str)):
+        if str(path) == "":
+            raise ModelError(f"{what}: the path is empty")
+        return Path(path)
+    raise ModelError(f"{what}: path must be a file path (str or Path), got {type(path).__name__}")
+
+
+def _dataset_arg(ds, what: str) -> None:
+    if not isinstance(ds, _xr().Dataset):
+        hint = (" (a SimulationResult from simulate(): flexspace run writes results; from Python, build the Dataset "
+                "with results.to_dataset(run) for a scenario run)") if hasattr(ds, "q_labels") else ""
+        raise ModelError(f"{what}: expects an xarray Dataset of a run, got {type(ds).__name__}{hint}")
+
+
 def save(ds, path) -> Path:
     """Write ``ds`` to ``path`` (NetCDF) atomically (atomic.atomic_path): a failure leaves the
     earlier file and no partial one."""
-    path = Path(path)
+    _dataset_arg(ds, "save")
+    path = _path_arg(path, "save")
     with atomic_path(path) as tmp:
         ds.to_netcdf(tmp, engine="scipy")
     return path
@@ -129,7 +148,7 @@ def load_result(path):
     """Read a result file back as an xarray Dataset (all values loaded); ModelError naming the
     file if it is missing, not NetCDF, or not a flexspace result."""
     xr = _xr()
-    path = Path(path)
+    path = _path_arg(path, "load_result")
     if not path.exists():
         raise ModelError(f"{path}: file not found")
     if path.is_dir():
@@ -208,6 +227,8 @@ def is_result_csv(path) -> bool:
 def to_csv(ds, path) -> Path:
     """Time series of ``ds`` as CSV: one column per variable and coordinate label, with units
     in the header."""
+    _dataset_arg(ds, "to_csv")
+    path = _path_arg(path, "to_csv")
     cols = {"time [s]": ds["time"].values}
     for name, da in ds.data_vars.items():
         un = da.attrs.get("units", "")

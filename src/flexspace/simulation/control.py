@@ -22,6 +22,7 @@ import numpy as np
 
 from flexspace.errors import ModelError
 from flexspace.model.compiled import FREE
+from flexspace.model.schema import MAX_MAGNITUDE
 
 
 def quat_multiply(a, b):
@@ -83,17 +84,32 @@ PAPER_GAINS = {"base_translation": (0.1, 0.01), "base_rotation": (0.1, 1.0), "mo
                "deflection": (10.0, 1.0), "modes": (10.0, 1.0)}
 
 
-def _finite(name, x, positive=False):
-    """``x`` as a float array of finite numbers >= 0 (> 0 with ``positive``), or ModelError naming ``name``."""
+def _finite(name, x, positive=False, scalar=False, ndim=1):
+    """``x`` as a float array (a float with ``scalar``; at most ``ndim`` dimensions) of finite numbers >= 0
+    (> 0 with ``positive``) within MAX_MAGNITUDE, or ModelError naming ``name``. Text, booleans and
+    complex numbers are refused, not converted."""
     if isinstance(x, (str, bytes, bool)):
         raise ModelError(f"{name}: must be a number, got {x!r}")
-    try:
-        a = np.asarray(x, float)
-    except (TypeError, ValueError):
-        raise ModelError(f"{name}: must be a number, got {type(x).__name__}") from None
-    if not np.all(np.isfinite(a)) or np.any(a <= 0 if positive else a < 0):
-        raise ModelError(f"{name}: must be finite and {'> 0' if positive else '>= 0'}, got {x!r}")
-    return a
+    raw = np.asarray(x) if not isinstance(x, np.ndarray) else x
+    if raw.dtype.kind not in "iuf":
+        what = {"b": "booleans", "c": "complex numbers", "U": "text", "S": "text"}.get(raw.dtype.kind, type(x).__name__)
+        raise ModelError(f"{name}: must be real numbers, got {what} {' '.join(repr(x).split())[:60]}")
+    a = raw.astype(float)  # a copy: the caller's array may change later
+    if scalar and a.ndim != 0:
+        raise ModelError(f"{name}: must be one number, got shape {a.shape}")
+    if a.ndim > ndim:
+        raise ModelError(f"{name}: must have at most {ndim} dimension(s), got shape {a.shape}")
+    if not np.all(np.isfinite(a)) or np.any(a <= 0 if positive else a < 0) or np.any(a > MAX_MAGNITUDE):
+        raise ModelError(f"{name}: must be finite and {'> 0' if positive else '>= 0'} (at most {MAX_MAGNITUDE:g}), got "
+                         f"{' '.join(repr(x).split())[:60]}")
+    return float(a) if scalar else a
+
+
+def _flag(name, x) -> bool:
+    """``x`` as a bool; ModelError for anything else (``"no"`` is true to Python, not to a user)."""
+    if not isinstance(x, (bool, np.bool_)):
+        raise ModelError(f"{name}: must be True or False, not {x!r}")
+    return bool(x)
 
 
 class _Base:
@@ -102,13 +118,15 @@ class _Base:
     needs_friction = True
 
     def __init__(self, robot, trajectory, control_dt=0.05, limits=None, friction_compensation=True):
+        from flexspace.simulation.driver import check_robot
+
+        check_robot(robot)
         self.robot = robot
         self.trajectory = trajectory
         if not callable(trajectory) or not hasattr(trajectory, "q0"):
             raise ModelError(f"trajectory: expected a trajectory (flexspace.trajectory.Quintic, make(...), ...), "
                              f"got {type(trajectory).__name__}")
-        _finite("control_dt", control_dt, positive=True)
-        self.control_dt = float(control_dt)
+        self.control_dt = _finite("control_dt", control_dt, positive=True, scalar=True)
         self.groups = Groups.of(robot)
         if limits is None:
             self.limits = np.full(robot.nv, np.inf)
@@ -124,11 +142,12 @@ class _Base:
         if np.any(np.isnan(self.limits)) or np.any(self.limits < 0):
             raise ModelError(f"limits: the saturation limits must be >= 0 (N, N m; inf for none), got "
                              f"{self.limits[np.isnan(self.limits) | (self.limits < 0)][0]}")
-        self.friction_compensation = friction_compensation
-        if len(trajectory.q0) != len(robot.joints):
+        self.friction_compensation = _flag("friction_compensation", friction_compensation)
+        if np.ndim(trajectory.q0) != 1 or len(trajectory.q0) != len(robot.joints):
             raise ModelError(f"the trajectory has {len(trajectory.q0)} coordinates; the robot has "
                              f"{len(robot.joints)} joints")
         self.log = []  # (t, u) at every control sample
+        self._t_last = -np.inf  # the last sample's time: a sample before it starts a new run (episode)
 
     def gains_per_unit_inertia(self) -> list[tuple[float, float]]:
         """The feedback law's largest ``(kp, kd)`` per unit inertia (1/s^2, 1/s): what sets how
@@ -181,6 +200,21 @@ class _Base:
         u[C] = np.linalg.solve(Zi[np.ix_(C, C)], a_C - free[C])
         return u
 
+    def _start(self, t, q, v):
+        """Check a call from Python (``q``, ``v`` of this robot) and, when ``t`` is before the last
+        sample's time (a new run, episode, from the start), forget the last run: its log and the base
+        pose held (which would otherwise be the first run's)."""
+        r = self.robot
+        q, v = r._q(q), r._v(v)
+        t = float(t)
+        if not np.isfinite(t):
+            raise ModelError(f"t: must be a finite time (s), got {t}")
+        if t < self._t_last:
+            self.log = []
+            self._base0 = None
+        self._t_last = t
+        return t, q, v
+
     def _finish(self, t, u):
         u = np.clip(u, -self.limits, self.limits)
         self.log.append((t, u.copy()))
@@ -222,6 +256,7 @@ class _Base:
         """After a compiled run: the (t, u) of every control sample, as calling it would log."""
         self.log = [(float(t), x.copy()) for t, x in zip(times, u)]
         self._base0 = np.asarray(q_start, float).copy()
+        self._t_last = float(times[-1]) if len(times) else -np.inf  # a call from Python at t = 0 starts anew
 
 
 class PaperComputedTorque(_Base):
@@ -241,20 +276,28 @@ class PaperComputedTorque(_Base):
                  limits=None, friction_compensation=True):
         super().__init__(robot, trajectory, control_dt, limits, friction_compensation)
         g = dict(PAPER_GAINS)
-        for name, kv in (gains or {}).items():
+        if gains is not None and not isinstance(gains, dict):
+            raise ModelError(f"gains: must be a dict {{group: (kp, kd)}} (groups: {', '.join(PAPER_GAINS)}), not "
+                             f"{type(gains).__name__}")
+        gains = {} if gains is None else dict(gains)
+        for name, kv in gains.items():
             if name not in PAPER_GAINS:
                 raise ModelError(f"gains: unknown group {name!r} (groups: {', '.join(PAPER_GAINS)})")
             kv = _finite(f"gains.{name}", kv)
             if kv.shape != (2,):
                 raise ModelError(f"gains.{name}: must be (kp, kd), got {kv.tolist()}")
-        g.update(gains or {})
+            gains[name] = (float(kv[0]), float(kv[1]))
+        g.update(gains)
         self.kp, self.kd = self._gain_vectors(g)
         expand = {"base": ["base_translation", "base_rotation"], "joints": ["motor", "deflection"],
                   "modes": ["modes"]}
         if isinstance(controlled, str):
             controlled = (controlled,)
+        if not isinstance(controlled, (list, tuple)):
+            raise ModelError(f"controlled: must be a group name or a list of them (base, joints, modes or one of "
+                             f"{', '.join(PAPER_GAINS)}), not {type(controlled).__name__}")
         for c in controlled:
-            if c not in expand and c not in PAPER_GAINS:
+            if not isinstance(c, str) or (c not in expand and c not in PAPER_GAINS):
                 raise ModelError(f"controlled: unknown group {c!r} (base, joints, modes or one of "
                                  f"{', '.join(PAPER_GAINS)})")
         if not controlled:
@@ -279,6 +322,7 @@ class PaperComputedTorque(_Base):
 
     def __call__(self, t, q, v, friction_force=None):
         r = self.robot
+        t, q, v = self._start(t, q, v)
         if self._base0 is None:
             self._base0 = q.copy()
         pos, vel, acc = self.desired(t, self._base0)
@@ -327,25 +371,43 @@ class RealisableComputedTorque(_Base):
     be damped by any sampled collocated law).
     """
 
-    def __init__(self, robot, trajectory, control_dt=0.001, kp_per_inertia=1000.0, kd_per_inertia=200.0,
+    def __init__(self, robot, trajectory, control_dt=0.001, kp_per_inertia=None, kd_per_inertia=None,
                  kp=None, kd=None, limits=None, friction_compensation=True, reaction_wheel=False,
-                 wheel_gains=(400.0, 800.0), wheel_limit=20.0):
+                 wheel_gains=None, wheel_limit=None):
         super().__init__(robot, trajectory, control_dt, limits, friction_compensation)
         J = self._rotor_inertias()
+        for absolute, per in (("kp", "kp_per_inertia"), ("kd", "kd_per_inertia")):
+            if locals()[absolute] is not None and locals()[per] is not None:  # the per-inertia gain would be unread
+                raise ModelError(f"{per}: give {absolute} (N m/rad per joint) or {per} (times each rotor's inertia), "
+                                 "not both")
+        kp_per_inertia = 1000.0 if kp_per_inertia is None else kp_per_inertia
+        kd_per_inertia = 200.0 if kd_per_inertia is None else kd_per_inertia
         for name, x in (("kp", kp), ("kd", kd), ("kp_per_inertia", kp_per_inertia), ("kd_per_inertia", kd_per_inertia)):
             if x is not None and _finite(name, x).size not in (1, len(J)):
                 raise ModelError(f"{name}: one value or {len(J)} (one per joint), got {np.size(x)}")
-        self.kp_j = np.asarray(kp, float) * np.ones(len(J)) if kp is not None else kp_per_inertia * J
-        self.kd_j = np.asarray(kd, float) * np.ones(len(J)) if kd is not None else kd_per_inertia * J
+        self.kp_j = _finite("kp", kp) * np.ones(len(J)) if kp is not None else _finite("kp_per_inertia", kp_per_inertia) * J
+        self.kd_j = _finite("kd", kd) * np.ones(len(J)) if kd is not None else _finite("kd_per_inertia", kd_per_inertia) * J
+        reaction_wheel = _flag("reaction_wheel", reaction_wheel)
         if reaction_wheel and not self.groups.base_rotation:
             raise ModelError("reaction_wheel: the robot has no free base, so no attitude for a wheel to hold")
+        if not reaction_wheel:
+            for name, x in (("wheel_gains", wheel_gains), ("wheel_limit", wheel_limit)):
+                if x is not None:  # read only by the wheel
+                    raise ModelError(f"{name}: read only with reaction_wheel=True; leave it out or add the wheel")
+        wheel_gains = (400.0, 800.0) if wheel_gains is None else wheel_gains
+        g = _finite("wheel_gains", wheel_gains)
+        if g.shape != (2,):
+            raise ModelError(f"wheel_gains: must be (kp, kd) of the wheel's attitude PD (N m/rad, N m s/rad), got "
+                             f"{g.tolist()}")
         self.reaction_wheel = reaction_wheel
-        self.wheel_gains = wheel_gains
-        self.wheel_limit = wheel_limit
+        self.wheel_gains = (float(g[0]), float(g[1]))
+        self.wheel_limit = _finite("wheel_limit", 20.0 if wheel_limit is None else wheel_limit, positive=True,
+                                   scalar=True)
         self._base0 = None
 
     def __call__(self, t, q, v, friction_force=None):
         r = self.robot
+        t, q, v = self._start(t, q, v)
         if self._base0 is None:
             self._base0 = q.copy()
         th, thd, thdd, _ = self.trajectory(t)
@@ -385,11 +447,12 @@ class JointPD(_Base):
         for name, x in (("kp", kp), ("kd", kd)):
             if _finite(name, x).size not in (1, len(robot.joints)):
                 raise ModelError(f"{name}: one value or {len(robot.joints)} (one per joint), got {np.size(x)}")
-        self.kp_j = np.broadcast_to(np.asarray(kp, float), (len(robot.joints),))
-        self.kd_j = np.broadcast_to(np.asarray(kd, float), (len(robot.joints),))
+        self.kp_j = _finite("kp", kp) * np.ones(len(robot.joints))  # copies: the caller's arrays may change later
+        self.kd_j = _finite("kd", kd) * np.ones(len(robot.joints))
 
     def __call__(self, t, q, v, friction_force=None):
         r = self.robot
+        t, q, v = self._start(t, q, v)
         th, thd, _, _ = self.trajectory(t)
         u = np.zeros(r.nv)
         for k, j in enumerate(r.joints):
@@ -429,6 +492,17 @@ def tracking_metrics(robot, result, trajectory, settle_band: float = np.radians(
     into ``settle_band`` of the goal (s, NaN if never), residual vibration after ``t_e``
     (max |deflection| per joint, max |modal coordinate|), control effort (RMS drive torque
     per joint, N m) and the base attitude drift (max rotation from the start, rad)."""
+    from flexspace.simulation.driver import check_robot
+
+    check_robot(robot)
+    if not hasattr(result, "q_labels") or list(result.q_labels) != list(robot.q_labels):
+        raise ModelError("result: must be a SimulationResult of this robot (flexspace.simulate(robot, ...)), got "
+                         f"{type(result).__name__}" + (" of another robot" if hasattr(result, "q_labels") else ""))
+    if not callable(trajectory) or np.ndim(getattr(trajectory, "q0", None)) != 1 or \
+            len(trajectory.q0) != len(robot.joints):
+        raise ModelError(f"trajectory: must be a joint trajectory of {len(robot.joints)} coordinates (one per joint), "
+                         f"got {type(trajectory).__name__} of shape {np.shape(getattr(trajectory, 'q0', None))}")
+    settle_band = _finite("settle_band", settle_band, positive=True, scalar=True)
     t = result.t
     th = robot.joint_angles(result.q)
     thd = trajectory(t)[0]

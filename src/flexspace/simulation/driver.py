@@ -124,6 +124,7 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         if inputs.coef.ndim != 3 or inputs.coef.shape[1] != robot.nv:
             raise ModelError(f"inputs: a TimeTable needs {robot.nv} channels (one per coordinate of v), "
                              f"not {inputs.coef.shape[1] if inputs.coef.ndim == 3 else inputs.coef.shape}")
+        check_table(inputs, "inputs")
         table, inputs = inputs, None
     q0, v0, inputs = check_arguments(robot, q0, v0, inputs)
     _number("max_speed", max_speed, positive=True)
@@ -292,6 +293,7 @@ def _prescribed_path(robot, motion: dict, t_end: float, dt: float):
         if isinstance(path, TimeTable):
             if path.coef.shape[1] != 1:
                 raise ModelError(f"motion['{label}']: a TimeTable of one channel, not {path.coef.shape[1]}")
+            check_table(path, f"motion['{label}']")
             samples = [evaluate(path, t, k)[:, 0] for k in range(3)]
         elif callable(path):
             samples = _path_samples(path, t, f"motion['{label}']")
@@ -321,7 +323,8 @@ def _prescribed_path(robot, motion: dict, t_end: float, dt: float):
 def _number(name, x, positive=False, nonneg=False):
     """``x`` as a finite float (> 0 with ``positive``, >= 0 with ``nonneg``), or ModelError naming it."""
     if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
-        raise ModelError(f"{name}: must be a number, got {type(x).__name__} {x!r}")
+        text = " ".join(repr(x).split())  # one line (an array's repr spans several)
+        raise ModelError(f"{name}: must be a number, got {type(x).__name__} {text[:60] + ('...' if len(text) > 60 else '')}")
     # a float32 (or float16) is taken as the decimal it prints: float(np.float32(0.1)) is 0.100000001,
     # which no step divides evenly
     x = float(str(x)) if isinstance(x, np.floating) and x.dtype.itemsize < 8 else float(x)
@@ -492,6 +495,41 @@ class CheckedInput:
         return u
 
 
+def check_table(tab, name: str) -> None:
+    """ModelError naming ``name`` for a TimeTable the compiled loop cannot evaluate meaningfully: breaks
+    not finite or not increasing, or coefficients (values, rates) not finite or beyond MAX_MAGNITUDE (a
+    table built by hand, or from values of 1e300)."""
+    b, c = np.asarray(tab.breaks), np.asarray(tab.coef)
+    if b.dtype.kind not in "iuf" or c.dtype.kind not in "iuf":
+        raise ModelError(f"{name}: a TimeTable of numbers (simulation.inputs.table), got {b.dtype.name}/{c.dtype.name}")
+    if b.ndim != 1 or c.ndim != 3 or c.shape[0] != max(b.size - 1, 0) or c.shape[2] != 6:
+        raise ModelError(f"{name}: not a TimeTable as simulation.inputs.table builds it (breaks {b.shape}, "
+                         f"coefficients {c.shape})")
+    if not (np.all(np.isfinite(b)) and np.all(np.diff(b) > 0)):
+        raise ModelError(f"{name}: the table's times must be finite and increase strictly")
+    bad = np.argwhere(~(np.abs(c) <= MAX_MAGNITUDE))
+    if bad.size:
+        i, ch = int(bad[0][0]), int(bad[0][1])
+        raise ModelError(f"{name}: the table's piece from t = {b[i]:g} s, channel {ch}: values must be finite, at most "
+                         f"{MAX_MAGNITUDE:g} in magnitude")
+
+
+def _channel(self, label: str) -> np.ndarray:
+    """Time history of one coordinate (q label first, else v label); ModelError for an unknown label."""
+    if isinstance(label, str) and label in self.q_labels:
+        return self.q[:, self.q_labels.index(label)]
+    if isinstance(label, str) and label in self.v_labels:
+        return self.v[:, self.v_labels.index(label)]
+    raise ModelError(f"channel: unknown coordinate {label!r} (q labels: {', '.join(self.q_labels)}; v labels: "
+                     f"{', '.join(self.v_labels)})")
+
+
+# SimulationResult lives in integrate.py, a kernel file (an edit there recompiles every kernel): its
+# channel() raised "'nope' is not in list"; the checked lookup is set here, where every run comes from.
+# (Move it into integrate.SimulationResult.channel at the next kernel edit.)
+SimulationResult.channel = _channel
+
+
 def report_progress(progress, t: float, t_end: float) -> str:
     """Call the user's ``progress(t, t_end)``; "" or, when it raised, the one-line reason the run stops
     there (its samples are kept, as for an input callable that raises)."""
@@ -528,11 +566,20 @@ def check_arguments(robot, q0, v0, inputs):
         for key in ("u0", "amplitude", "omega", "phase"):
             x = getattr(inputs, key)
             if x is None:
+                if key == "u0":
+                    raise ModelError(f"inputs.u0: a SineInput needs its constant part u0 ({robot.nv} generalized "
+                                     "forces, or 0), not None")
                 parts[key] = None
                 continue
             if np.ndim(x) == 0:
                 x = np.full(robot.nv, _number(f"inputs.{key}", x) if not isinstance(x, np.ndarray) else float(x))
             parts[key] = check_vector(x, robot.nv, f"inputs.{key}", robot.v_labels)
+        if parts["amplitude"] is not None:
+            # amplitude * sin(0 t + 0) is 0: an amplitude without a frequency or phase would be dropped silently
+            idle = np.flatnonzero((parts["amplitude"] != 0) & (parts["omega"] == 0) & (parts["phase"] == 0))
+            if idle.size:
+                raise ModelError(f"inputs.amplitude[{idle[0]}] ('{robot.v_labels[idle[0]]}'): an amplitude with omega = 0 "
+                                 "and phase = 0 gives no force (sin 0 = 0); give omega (rad/s) or put the force in u0")
         return q0, v0, SineInput(**parts)
     if not callable(inputs):
         raise ModelError(f"inputs: expected None, an array of {robot.nv} forces, a SineInput or a callable "
@@ -649,8 +696,8 @@ def held_input(robot, inputs, t, q, v, u_prev, w, fmode):
         return np.asarray(inputs(t, q, v), float)
     ff = None
     if robot.model.fr_body.size and fmode != OFF:
-        d = robot.friction_dynamics(q, v, u_prev, mode="implicit" if fmode == IMPLICIT else "lagged",
-                                    previous_loads=w.fWprev.copy())
+        d = (robot.friction_dynamics(q, v, u_prev, mode="implicit") if fmode == IMPLICIT else
+             robot.friction_dynamics(q, v, u_prev, mode="lagged", previous_loads=w.fWprev.copy()))
         ff = robot.friction_actuation() @ np.where(d["state"] == STUCK, 0.0, d["torque"])
     return np.asarray(inputs(t, q, v, ff), float)
 

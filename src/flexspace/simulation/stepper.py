@@ -17,6 +17,7 @@ import numpy as np
 
 from flexspace.dynamics.friction import IMPLICIT, LAGGED, OFF, friction_options
 from flexspace.errors import ModelError, NumericalError
+from flexspace.robot import _count_arg
 from flexspace.model.compiled import workspace
 from flexspace.simulation.assumptions import step_warning
 from flexspace.simulation.driver import _failure_message, _number, check_arguments, check_robot, check_step_count
@@ -40,15 +41,16 @@ class Stepper:
         _number("dt", dt, positive=True)
         _number("max_speed", max_speed, positive=True)
         _number("friction_tol", friction_tol, positive=True)
-        if isinstance(friction_maxit, bool) or int(friction_maxit) != friction_maxit or friction_maxit < 1:
-            raise ModelError(f"friction_maxit: must be an integer >= 1, not {friction_maxit!r}")
+        if isinstance(friction_maxit, (float, np.floating)) and float(friction_maxit).is_integer():
+            friction_maxit = int(friction_maxit)  # 5.0: an integer written as a float
+        friction_maxit = _count_arg("friction_maxit", friction_maxit)
         q0, v0, _ = check_arguments(robot, q0, v0, None)
         m = robot.model
         nf = m.fr_body.size
         modes = {"implicit": IMPLICIT, "lagged": LAGGED, "off": OFF, "auto": IMPLICIT if nf else OFF}
         if not isinstance(friction, str) or friction not in modes:
             raise ModelError(f"friction: must be one of {', '.join(modes)}, not {friction!r}")
-        self.robot, self.dt = robot, float(dt)
+        self._robot, self._dt = robot, _number("dt", dt, positive=True)
         self._fopt = friction_options(modes[friction], friction_tol, int(friction_maxit))
         self._nf = nf
         self._max_speed = float(max_speed)
@@ -67,6 +69,22 @@ class Stepper:
         self._failed = ""
         self._last = 0
         self.warnings = [w for w in [step_warning(robot, dt, q0, v0)] if w]
+
+    @property
+    def robot(self):
+        """The robot (fixed when the stepper is made: its records are built for it)."""
+        return self._robot
+
+    @property
+    def dt(self) -> float:
+        """The RK4 step (s), fixed when the stepper is made (the step options are built for it)."""
+        return self._dt
+
+    def __setattr__(self, name, value):
+        if name in ("robot", "dt", "t", "q", "v", "friction", "stats"):
+            raise ModelError(f"Stepper.{name}: cannot be set ({'the records are built for the robot and dt given' if name in ('robot', 'dt') else 'the state advances only by step()'}); "
+                             "make a new Stepper(robot, dt, q0, v0) to start from another state or with another step")
+        object.__setattr__(self, name, value)
 
     @property
     def t(self) -> float:
@@ -98,7 +116,7 @@ class Stepper:
             raise NumericalError(f"the simulation failed earlier: {self._failed}")
         n = 1
         if duration is not None:
-            _number("duration", duration, positive=True)
+            duration = _number("duration", duration, positive=True)  # (a float32 as the decimal it prints)
             check_step_count(duration / self.dt, f"duration: {duration:g} s at dt = {self.dt:g} s", "dt")
             n = int(round(duration / self.dt))
             if n < 1 or not math.isclose(n * self.dt, duration, rel_tol=1e-9, abs_tol=1e-15):

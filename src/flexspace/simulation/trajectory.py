@@ -17,6 +17,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flexspace.errors import ModelError
+from flexspace.model.schema import MAX_MAGNITUDE
+
+# a profile's duration: shorter, its rates (up to 1/t_e^3 of the jerk) overflow; longer, it is no motion
+T_MIN, T_MAX = 1e-9, 1e12
 
 
 _KINDS = {"b": "booleans", "c": "complex numbers", "U": "text", "S": "text", "O": "objects", "M": "dates", "m": "time spans"}
@@ -37,8 +41,31 @@ def _reals(name: str, x, scalar: bool = False):
 
 
 def _as_times(t):
+    """The times ``t`` (s) as a float array: real, finite numbers (text, None, NaN, complex refused)."""
+    if not isinstance(t, (float, int)) or isinstance(t, bool):
+        a = np.asarray(t)
+        if a.dtype.kind not in "iuf":
+            raise ModelError(f"t: the times of a trajectory must be real numbers (s), got "
+                             f"{_KINDS.get(a.dtype.kind, a.dtype.name)} {' '.join(repr(t).split())[:60]}")
     t = np.asarray(t, float)
+    if not np.all(np.isfinite(t)):
+        raise ModelError(f"t: the times of a trajectory must be finite (s), got {t[~np.isfinite(t)].ravel()[0]}")
     return t, t.ndim == 0
+
+
+def _coordinates(name: str, a: np.ndarray) -> np.ndarray:
+    """``a`` (already real) as one value per coordinate: 1-D, not empty, finite, within MAX_MAGNITUDE."""
+    if a.ndim != 1 or a.size == 0:
+        raise ModelError(f"{name}: must be one value per coordinate (a flat list of at least one), got shape {a.shape}")
+    if not np.all(np.abs(a) <= MAX_MAGNITUDE):
+        raise ModelError(f"{name}: must be finite numbers within {MAX_MAGNITUDE:g}, got {a.tolist()}")
+    return a
+
+
+def _duration(name: str, x: float) -> float:
+    if not (np.isfinite(x) and T_MIN <= x <= T_MAX):
+        raise ModelError(f"{name}: must be a finite time in [{T_MIN:g}, {T_MAX:g}] s, got {x:g}")
+    return x
 
 
 @dataclass
@@ -59,8 +86,10 @@ class Trajectory:
         for name, a in (("q0", self.q0), ("qe", self.qe)):
             if not np.all(np.isfinite(a)):
                 raise ModelError(f"trajectory.{name}: must be finite numbers, got {a.tolist()}")
+            _coordinates(f"trajectory.{name}", a)
         if not (np.isfinite(self.t_e) and self.t_e > 0):
             raise ModelError(f"trajectory.t_e: must be a finite time > 0 s, got {self.t_e}")
+        _duration("trajectory.t_e", self.t_e)
 
     def profile(self, tau):  # pragma: no cover - abstract
         raise NotImplementedError
@@ -169,6 +198,9 @@ class RampToRate:
             raise ModelError("RampToRate.rate: must be finite")
         if not np.all(np.isfinite(self.q0)):
             raise ModelError("RampToRate.q0: must be finite")
+        _coordinates("RampToRate.rate", self.rate)
+        _coordinates("RampToRate.q0", self.q0)
+        _duration("RampToRate.t_ramp", self.t_ramp)
 
     def __call__(self, t):
         """``(q, qd, qdd, qddd)`` at ``t`` (s): arrays (..., n)."""
@@ -203,6 +235,9 @@ class Waypoints:
 
     def __post_init__(self):
         self.points = np.atleast_2d(_reals("Waypoints.points", self.points))
+        if self.points.ndim != 2:
+            raise ModelError(f"Waypoints.points: must be k x n (one row per waypoint, one column per coordinate), "
+                             f"got shape {self.points.shape}")
         self.times = _reals("Waypoints.times", self.times)
         if self.times.ndim != 1 or self.points.shape[0] != self.times.size or self.times.size < 2:
             raise ModelError(f"Waypoints: need one time per waypoint and at least two waypoints (points of shape "
@@ -213,8 +248,10 @@ class Waypoints:
             k = int(np.flatnonzero(np.diff(self.times) <= 0)[0])
             raise ModelError(f"Waypoints.times: must increase strictly ({self.times[k + 1]:g} s after "
                              f"{self.times[k]:g} s)")
-        if self.kind not in PROFILES:
+        if not isinstance(self.kind, str) or self.kind not in PROFILES:
             raise ModelError(f"Waypoints.kind: unknown profile {self.kind!r} (one of {', '.join(PROFILES)})")
+        if not np.all(np.abs(self.points) <= MAX_MAGNITUDE):
+            raise ModelError(f"Waypoints.points: must be finite numbers within {MAX_MAGNITUDE:g}")
         cls = PROFILES[self.kind]
         self.segments = [cls(self.points[k], self.points[k + 1], self.times[k + 1] - self.times[k])
                          for k in range(self.times.size - 1)]
@@ -237,6 +274,11 @@ class Waypoints:
 
 def make(kind: str, q0, qe, t_e: float, **kw) -> Trajectory:
     """Trajectory by name: ``quintic`` (eqs. 98-102), ``septic``, ``cubic``, ``trapezoidal``."""
-    if kind not in PROFILES:
+    if not isinstance(kind, str) or kind not in PROFILES:
         raise ModelError(f"unknown trajectory '{kind}' (one of {', '.join(PROFILES)})")
+    extra = [k for k in kw if k != "blend" or kind != "trapezoidal"]
+    if extra:  # (the dataclass would raise "__init__() got an unexpected keyword argument")
+        raise ModelError(f"make: {extra[0]!r} is not an option of a {kind} trajectory"
+                         + (" (blend is the trapezoidal profile's)" if extra[0] == "blend" else
+                            " (only the trapezoidal profile has one: blend)"))
     return PROFILES[kind](q0, qe, t_e, **kw)
