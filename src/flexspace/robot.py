@@ -32,6 +32,14 @@ assert _arena.SOLVED == 0  # _solve tests the return code for truth
 _FRICTION_MODES = {"implicit": _fr.IMPLICIT, "lagged": _fr.LAGGED, "off": _fr.OFF}
 
 
+def _aliases(a, b, c, owner) -> bool:
+    """Whether ``a``, ``b`` or ``c`` is ``owner`` (an array a FrictionSolution allocated, so owning its
+    memory) or a view of it: NumPy gives every view the owner as its ``base``. Identity tests only
+    (``np.may_share_memory`` costs about 0.2 us a call on the per-call path)."""
+    return (a is owner or b is owner or c is owner or (a.__class__ is _ND and a.base is owner)
+            or (b.__class__ is _ND and b.base is owner) or (c.__class__ is _ND and c.base is owner))
+
+
 class FrictionSolution:
     """What :meth:`Robot.friction_dynamics` returns, held in arrays it allocates once:
     ``vdot`` (y_ddot, eq. 97 with ``f_f``), per friction joint ``torque`` (N m), ``N1``, ``N2``,
@@ -563,12 +571,10 @@ class Robot:
         elif not (type(out) is FrictionSolution and out.vdot.size == self.nv and out.outputs.shape[0] == self._nf):
             raise ModelError(f"out: must be a FrictionSolution of this robot (Robot.friction_solution()), not "
                              f"{type(out).__name__} {_short(out)}")
-        elif (v.__class__ is _ND and np.may_share_memory(v, out.vdot)) or (
-                u.__class__ is _ND and np.may_share_memory(u, out.vdot)) or (
-                q.__class__ is _ND and np.may_share_memory(q, out.vdot)):
+        elif ((vd := out.vdot) is v or vd is u or vd is q or (v.__class__ is _ND and v.base is vd)
+              or (u.__class__ is _ND and u.base is vd) or (q.__class__ is _ND and q.base is vd)):  # (as _aliases)
             # the kernel writes vdot while it still reads q, v and u: the result would be wrong without a word
-            which = "v" if v.__class__ is _ND and np.may_share_memory(v, out.vdot) else (
-                "u" if u.__class__ is _ND and np.may_share_memory(u, out.vdot) else "q")
+            which = "v" if _aliases(v, None, None, out.vdot) else "u" if _aliases(u, None, None, out.vdot) else "q"
             raise ModelError(f"{which}: shares memory with out.vdot, which the call overwrites; pass a copy "
                              f"({which}.copy()) or another FrictionSolution as out")
         if tol != 1e-12 or maxit != 50:  # (the defaults of the cached options; Python numbers compare fastest)
