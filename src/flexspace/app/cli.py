@@ -56,7 +56,21 @@ def _robot(name: str, overlay=None):
     p = Path(name)
     if overlay is not None or p.suffix in (".toml", ".urdf") or p.exists() or "/" in name:
         return _quiet_load(p, overlay)
+    _not_a_robot_name(name)
     return preset(name)
+
+
+def _not_a_robot_name(name: str) -> None:
+    """ModelError when ``name`` (given where a robot goes) is a packaged scenario or sweep, not a preset."""
+    from importlib import resources
+
+    from flexspace.io.scenario import packaged_scenarios
+
+    if name in packaged_scenarios():
+        raise ModelError(f"{name}: a packaged scenario, not a robot (the robot of a scenario is its 'robot' key; "
+                         "for this command give a preset robot name, e.g. paper, or a robot file)")
+    if (resources.files("flexspace") / "sweeps" / f"{name}.toml").is_file():
+        raise ModelError(f"{name}: a packaged sweep, not a robot (run it with flexspace sweep {name})")
 
 
 def _quiet_load(p, overlay=None):
@@ -166,6 +180,9 @@ def cmd_plot(args) -> int:
     from flexspace.io import atomic, plots, results
     from flexspace.io.viewer import MAX_SCALE
 
+    if args.scale is not None and not args.animate:  # it scales the animation's deflections only
+        raise ModelError(f"--scale: the deflection scale of the animation; add --animate, or leave --scale out")
+    args.scale = 20.0 if args.scale is None else args.scale
     if not (np.isfinite(args.scale) and 0 <= args.scale <= MAX_SCALE):
         raise ValueError(f"--scale: the deflection scale must be a number in [0, 1e6], not {args.scale:g} (a "
                          "larger one draws the links beyond any axis)")
@@ -270,8 +287,12 @@ def cmd_check(args) -> int:
         from flexspace.io.scenario import packaged_scenarios, scenario_path  # a packaged name, as run/info take
         from flexspace.model import preset_path
 
+        from importlib import resources
+
+        packaged_sweep = resources.files("flexspace") / "sweeps" / f"{args.file}.toml"
         try:
-            p = scenario_path(args.file) if args.file in packaged_scenarios() else preset_path(args.file)
+            p = (scenario_path(args.file) if args.file in packaged_scenarios() else Path(str(packaged_sweep))
+                 if packaged_sweep.is_file() else preset_path(args.file))
         except ModelError:
             raise ModelError(f"{args.file}: file not found (nor a packaged scenario: "
                              f"{', '.join(packaged_scenarios())}; or a preset robot: paper)") from None
@@ -413,6 +434,14 @@ def _sweep_range(text: str):
     return name.strip(), np.radians(a + h * np.arange(n))
 
 
+def _pose(pose, robot, at: dict, option: str, q=None):
+    """analysis.modes.pose, its errors (an unknown joint) named by the option that gave the angles."""
+    try:
+        return pose(robot, at) if q is None else pose(robot, at, q)
+    except ModelError as err:
+        raise ModelError(f"{option}: {err}") from None
+
+
 def cmd_modes(args) -> int:
     from flexspace.analysis.modes import mode_sweep, pose, system_modes
     from flexspace.errors import ModelError
@@ -428,7 +457,7 @@ def cmd_modes(args) -> int:
     if sweep and sweep[0] in at:  # the sweep sets that joint at every pose: the --at value would be dropped
         raise ModelError(f"--at {sweep[0]}=...: that joint is the one --sweep moves; give it in one place")
     out = atomic.writable_dir(args.output)  # checked before anything is computed
-    q = pose(robot, at)
+    q = _pose(pose, robot, at, "--at")
     sm = system_modes(robot, q, joints=args.joints)
     if sm.flexible.size == 0:
         raise ModelError(f"{args.robot}: the robot has no flexible modes (drives {args.joints}): only the rigid-body "
@@ -439,7 +468,7 @@ def cmd_modes(args) -> int:
                              f"(drives {args.joints})")
         args.count = int(sm.flexible.size)  # the default: as many as there are, up to 10
     if sweep:  # the sweep's joint checked before any file is written
-        pose(robot, {sweep[0]: sweep[1][0]}, q)
+        _pose(pose, robot, {sweep[0]: sweep[1][0]}, "--sweep", q)
     where = ", ".join(f"{k} = {np.degrees(v):g} deg" for k, v in at.items()) or "zero configuration"
     text = f"# System modes of {robot.description.spec.name} at {where} (drives {args.joints})\n\n{sm.table(args.count)}\n"
     print(text)
@@ -478,13 +507,16 @@ def cmd_linearize(args) -> int:
     robot = _robot(args.robot)
     at = _degrees_list(args.at, "--at")
     inputs = "drives" if args.inputs == ["drives"] else args.inputs
+    given = [f"--{k}" for k in ("fmin", "fmax") if getattr(args, k) is not None]
+    args.fmin = 0.01 if args.fmin is None else args.fmin
+    args.fmax = 100.0 if args.fmax is None else args.fmax
     for name, x in (("--fmin", args.fmin), ("--fmax", args.fmax)):
         if not (np.isfinite(x) and 1e-6 <= x <= 1e9):  # beyond, the figure's axes overflow
             raise ValueError(f"{name}: must be a frequency from 1e-6 to 1e9 Hz, got {x:g}")
     if args.fmax <= args.fmin:
         raise ValueError(f"--fmax ({args.fmax} Hz) must be above --fmin ({args.fmin} Hz)")
     out = atomic.writable_dir(args.output)
-    lm = linearize(robot, pose(robot, at), friction=args.friction, inputs=inputs, outputs=args.outputs)
+    lm = linearize(robot, _pose(pose, robot, at, "--at"), friction=args.friction, inputs=inputs, outputs=args.outputs)
     pairs = []
     for item in args.bode or []:
         a, colon, b = item.partition(":")
@@ -495,6 +527,10 @@ def cmd_linearize(args) -> int:
     if not pairs and args.bode is None and inputs == "drives" and "joint_angles" in args.outputs:
         pairs = [(f"{j.name} drive -> angle", lm.output_labels.index(f"{j.name}.angle"), k)
                  for k, j in enumerate(robot.joints)]
+    if given and not pairs:  # the range of Bode figures that are not drawn
+        raise ModelError(f"{given[0]}: the frequency range of the Bode figures, and none is drawn ("
+                         + ("--bode without pairs" if args.bode is not None else "no drive-to-angle pair: give --bode "
+                            "INPUT:OUTPUT") + "); leave it out or give --bode pairs")
     with atomic.atomic_write(out / "linear_model.npz", "wb") as f:
         np.savez(f, A=lm.A, B=lm.B, C=lm.C, D=lm.D, state_labels=np.array(lm.state_labels),
                  input_labels=np.array(lm.input_labels), output_labels=np.array(lm.output_labels),
@@ -534,6 +570,8 @@ def cmd_fit(args) -> int:
     p = Path(args.robot)
     if p.suffix == ".urdf":
         raise ValueError(f"fit: {args.robot}: give a TOML robot file (`flexspace import-urdf` writes one from a URDF)")
+    if not (p.suffix == ".toml" or p.exists() or "/" in args.robot):
+        _not_a_robot_name(args.robot)
     path = p if (p.suffix == ".toml" or p.exists() or "/" in args.robot) else preset_path(args.robot)
     for name in ("fit.md", "fit.csv", "fit.png", "fit.pdf"):  # the record may sit in the output directory
         atomic.not_an_input(Path(args.output) / name, [args.record, path], "fit -o")
@@ -625,7 +663,10 @@ def cmd_import_urdf(args) -> int:
 def cmd_warmup(args) -> int:
     from flexspace.app.warmup import warmup
 
-    warmup(args.jobs.split(",") if args.jobs else None, args.workers)
+    if args.jobs is not None and not args.jobs.strip():  # --jobs "$JOBS" with JOBS unset: not every job silently
+        raise ModelError("--jobs: an empty list; give job names (e.g. simulate,robot or demo), or leave --jobs out "
+                         "for all")
+    warmup([j.strip() for j in args.jobs.split(",")] if args.jobs else None, args.workers)
     return 0
 
 
@@ -656,7 +697,7 @@ def main(argv=None) -> int:
     p.add_argument("result")
     p.add_argument("-o", "--output", default=None)
     p.add_argument("--animate", action="store_true")
-    p.add_argument("--scale", type=float, default=20.0, help="deflection scale of the animation")
+    p.add_argument("--scale", type=float, default=None, help="deflection scale of the animation (default 20)")
     p.set_defaults(func=cmd_plot)
     p = sub.add_parser("view", help="a self-contained 3-D viewer page (HTML) of a result file")
     p.add_argument("result")
@@ -706,8 +747,8 @@ def main(argv=None) -> int:
     p.add_argument("--outputs", nargs="+", default=["joint_angles"],
                    help="joint_angles, base_attitude, point:BODY:AT, or v labels")
     p.add_argument("--bode", nargs="*", default=None, help="INPUT:OUTPUT pairs (default: each drive to its angle)")
-    p.add_argument("--fmin", type=float, default=0.01, help="Bode range start (Hz)")
-    p.add_argument("--fmax", type=float, default=100.0, help="Bode range end (Hz)")
+    p.add_argument("--fmin", type=float, default=None, help="Bode range start (Hz, default 0.01)")
+    p.add_argument("--fmax", type=float, default=None, help="Bode range end (Hz, default 100)")
     p.add_argument("-o", "--output", default="out/linearize")
     p.set_defaults(func=cmd_linearize)
     p = sub.add_parser("fit", help="identify robot parameters from a measured record (least squares over simulations)")

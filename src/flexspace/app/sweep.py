@@ -39,10 +39,26 @@ METRICS = ("max_deflection", "friction_lag", "max_friction_torque", "tracking_rm
 MAX_RUNS = 10_000  # checking a run's inputs takes ~40 ms: 10 000 runs are 7 min before the first starts
 
 
+def _finite_values(value, where: str) -> None:
+    """ValueError for a non-finite float or a number beyond MAX_MAGNITUDE anywhere in a sweep value
+    (also inside lists and tables); booleans and text are the key's own schema's to check."""
+    from flexspace.model.schema import MAX_MAGNITUDE
+
+    if isinstance(value, float) and not np.isfinite(value):
+        raise ValueError(f"{where}: values must be finite numbers (got {value})")
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and abs(value) > MAX_MAGNITUDE:
+        raise ValueError(f"{where}: {value:g} is beyond the magnitude flexspace computes reliably "
+                         f"({MAX_MAGNITUDE:g}, SI units)")
+    for x in (value.values() if isinstance(value, dict) else value if isinstance(value, list) else ()):
+        _finite_values(x, where)
+
+
 class Parameter(Strict):
-    name: str | None = None
+    name: Annotated[str, Field(min_length=1)] | None = None
     key: Annotated[str, Field(min_length=1)] | Annotated[list[Annotated[str, Field(min_length=1)]], Field(min_length=1)]
-    values: Annotated[list[Any], Field(min_length=1)] | None = None
+    # (Any, not list[Any]: the Strict check of lists of numbers would refuse true/false, which a boolean
+    # key such as bodies.link1.geometric_stiffening takes; each value is checked by its key's schema)
+    values: Any = None
     min: float | None = None
     max: float | None = None
     n: int | None = Field(None, ge=1, le=MAX_RUNS)
@@ -58,9 +74,10 @@ class Parameter(Strict):
         if self.n == 1 and self.min is not None and self.max is not None and self.min < self.max:
             raise ValueError(f"parameter '{self.label}': n = 1 with min < max would run min ({self.min}) only and "
                              f"drop max ({self.max}); n must be at least 2 (or give values = [{self.min}])")
-        for v in self.values or []:
-            if isinstance(v, float) and not np.isfinite(v):
-                raise ValueError(f"parameter '{self.label}': values must be finite numbers (got {v})")
+        if self.values is not None and (not isinstance(self.values, list) or not self.values):
+            raise ValueError(f"parameter '{self.label}': 'values' must be a non-empty list of values, not "
+                             f"{self.values!r}")
+        _finite_values(self.values or [], f"parameter '{self.label}'")
         return self
 
     @property
@@ -111,6 +128,9 @@ class SweepFile(Strict):
     def _needs(self):
         if "friction_lag" in self.metrics and not self.reference_variant:
             raise ValueError("metric 'friction_lag' needs 'reference_variant' (e.g. the frictionless run)")
+        twice = next((m for k, m in enumerate(self.metrics) if m in self.metrics[:k]), None)
+        if twice:
+            raise ValueError(f"metrics: '{twice}' is given twice; give each metric once")
         if self.mode == "list":
             lens = {len(p.values or []) for p in self.parameters}
             if len(lens) != 1 or 0 in lens:
@@ -173,6 +193,22 @@ class SweepFile(Strict):
                     raise ValueError(f"'{key}' is for modes 'random' and 'lhs', not '{self.mode}'; remove it")
         if self.reference_variant is not None and "friction_lag" not in self.metrics:
             raise ValueError("'reference_variant' is only used by the metric 'friction_lag'; remove it or add the metric")
+        if self.reference_variant is not None and self.reference_variant == self.variant:
+            raise ValueError(f"reference_variant: '{self.reference_variant}' is the variant itself; its friction lag "
+                             "would be 0 in every run: give the variant to compare with (e.g. the frictionless one)")
+        if self.mode in ("random", "lhs"):  # every run once, as in grid and list
+            for p in self.parameters:
+                if p.values is None and p.min == p.max:
+                    raise ValueError(f"parameter '{p.label}': min = max = {p.min}: every one of the {self.samples} "
+                                     f"samples would be the same value; give values = [{p.min}] in mode 'grid'")
+            rows = [json.dumps([_same(v) for v in run.values()]) for run in samples(self)]
+            k = _repeat(rows)
+            if k is not None:
+                j = rows.index(rows[k])
+                raise ValueError(f"mode '{self.mode}': sample {k + 1} repeats sample {j + 1} ("
+                                 + ", ".join(f"{n} = {v!r}" for n, v in samples(self)[k].items())
+                                 + f"): drawing {self.samples} samples from the parameters' 'values' runs the same "
+                                 "run twice; use mode 'grid' for a set of values, or 'min'/'max' to sample a range")
         return self
 
 
@@ -313,6 +349,24 @@ def read_index(path) -> dict[str, dict]:
     return {r["id"]: r for r in rows}
 
 
+def _number_cell(text) -> bool:
+    try:
+        return bool(np.isfinite(float(text)))
+    except (TypeError, ValueError):
+        return False
+
+
+def _row_done(row: dict | None, params: dict) -> bool:
+    """Whether an index row records this run as done: status ok, its parameter cells the run's values and
+    every metric cell a number (an edited or damaged row is run again by --resume, not trusted)."""
+    if not row or row.get("status") != "ok":
+        return False
+    if any(row.get(f"param.{k}") != str(v) for k, v in params.items()):
+        return False
+    return all(_number_cell(v) for c, v in row.items()
+               if c not in ("id", "status", "error") and not c.startswith("param.") and v != "")
+
+
 def write_index(path, rows: dict[str, dict]):
     path = Path(path)
     cols = ["id", "status", "error"]
@@ -349,6 +403,7 @@ def validate_sweep(sw: SweepFile, sw_path: Path, sc=None) -> int:
         if name is not None and name not in names:
             raise ModelError(f"{sw_path}: {key}: scenario '{sc.spec.name}' has no variant '{name}' "
                              f"(variants: {', '.join(names) or 'none'})")
+    _unread_parameters(sw, sw_path, sc)
     runs = samples(sw)
     for k, params in enumerate(runs):
         try:
@@ -365,6 +420,46 @@ def validate_sweep(sw: SweepFile, sw_path: Path, sc=None) -> int:
             raise ModelError(f"{sw_path}: run{k:04d} {params}: {str(err).splitlines()[0]}") from None
     _check_metrics(sw, sw_path, first)
     return len(runs)
+
+
+def _matches(a: str, b: str) -> bool:
+    """Whether dotted keys ``a`` and ``b`` name the same value (a '*' part matches any part)."""
+    pa, pb = a.split("."), b.split(".")
+    return len(pa) == len(pb) and all(x == y or "*" in (x, y) for x, y in zip(pa, pb))
+
+
+def _unread_parameters(sw: SweepFile, sw_path: Path, sc) -> None:
+    """ModelError for a parameter the swept variant does not read: a robot key its own overrides set
+    (applied after the sweep's), a joint's stiffness, damping or flexibility with ``joints = 'rigid'``, a
+    friction key with friction off, ``scenario.integrator.friction`` next to the variant's ``friction``,
+    ``scenario.inputs.controller`` next to its ``controller``: every run would be the same run."""
+    variants = sc.spec.variants
+    v = next((x for x in variants if x.name == sw.variant), None) if sw.variant else (variants[0] if variants else None)
+    friction = (v.friction if v is not None and v.friction else None) or sc.spec.integrator.friction
+    where = f"scenario '{sc.spec.name}', variant '{v.name}'" if v is not None else f"scenario '{sc.spec.name}'"
+    for p in sw.parameters:
+        for key in p.keys:
+            why = None
+            if key.startswith("scenario."):
+                sub = key.removeprefix("scenario.")
+                if v is not None and v.friction and _matches(sub, "integrator.friction"):
+                    why = f"the variant sets friction = '{v.friction}' itself"
+                elif v is not None and v.controller is not None and (sub == "inputs.controller"
+                                                                     or sub.startswith("inputs.controller.")):
+                    why = "the variant gives its own controller"
+            else:
+                own = next((k for k in (v.overrides if v is not None else {}) if _matches(key, k)), None)
+                last = key.rsplit(".", 1)[-1]
+                if own is not None:
+                    why = f"the variant's overrides set '{own}' after the sweep's value"
+                elif v is not None and v.joints == "rigid" and key.startswith("joints.") and \
+                        last in ("stiffness", "damping", "flexible"):
+                    why = "the variant makes every joint rigid (joints = 'rigid')"
+                elif friction == "off" and key.startswith("joints.") and ".friction." in f".{key}.":
+                    why = "the run has friction = 'off'"
+            if why:
+                raise ModelError(f"{sw_path}: parameter '{p.label}': key '{key}' is not read by the run of {where}: "
+                                 f"{why}; every run would be the same. Sweep another key or another variant")
 
 
 def _check_metrics(sw: SweepFile, sw_path: Path, prep) -> None:
@@ -472,21 +567,27 @@ def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: 
                          f"{MAX_WORKERS_PER_CORE * cores} (the runs are CPU-bound: more workers than cores only wait)")
     if resume and overwrite:
         raise ModelError("--resume and --overwrite: give one (--resume keeps the runs done, --overwrite removes them)")
+    if scheduler is not None and not str(scheduler).strip():  # --scheduler "$ADDR" with ADDR unset: not local silently
+        raise ModelError("--scheduler: an empty address; give the scheduler's (e.g. tcp://host:8786), or leave "
+                         "--scheduler out for a local cluster")
+    if n_workers is not None and (scheduler is not None or client is not None):
+        raise ModelError("--workers: the number of local workers; with --scheduler the cluster's own workers run the "
+                         "sweep (give one of --workers and --scheduler)")
     sw, sw_path = load_sweep(path)
     sc = sweep_scenario(sw, sw_path)
     validate_sweep(sw, sw_path, sc)
     out = Path(out_dir)
-    claim_directory(out, _definition(sw, sc), resume, overwrite)
-    if (out / "runs").exists() and not (out / "runs").is_dir():
+    if (out / "runs").exists() and not (out / "runs").is_dir():  # (before sweep.json is written)
         raise OutputError(f"{out / 'runs'}: is a file; a sweep writes its runs in the directory runs/ there (move "
                           "the file or choose another -o)")
+    claim_directory(out, _definition(sw, sc), resume, overwrite)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     index_path = out / "index.csv"
     rows = read_index(index_path) if resume else {}
     todo = []
     for k, params in enumerate(samples(sw)):
         rid = f"run{k:04d}"
-        if rows.get(rid, {}).get("status") == "ok" and _complete(out / "runs" / f"{rid}.nc"):
+        if _row_done(rows.get(rid), params) and _complete(out / "runs" / f"{rid}.nc"):
             continue
         todo.append((rid, params))
     own = None
@@ -562,7 +663,12 @@ def summary_figures(out_dir) -> list[Path]:
         for g in groups:
             sel = sorted([r for r in rows if p2 is None or r[p2] == g], key=lambda r: x_of[r[p1]])
             x = np.array([x_of[r[p1]] for r in sel])
-            y = np.array([[float(r[c]) for c in cols] for r in sel])
+            for r in sel:
+                bad = next((c for c in cols if r.get(c, "") != "" and not _number_cell(r[c])), None)
+                if bad is not None:
+                    raise OutputError(f"{out / 'index.csv'}: run {r['id']}: column '{bad}': {r[bad][:40]!r} is not a "
+                                      "number (the file was edited?); rerun the sweep with --resume to run it again")
+            y = np.array([[float(r[c]) if r.get(c, "") != "" else np.nan for c in cols] for r in sel])  # (a gap)
             series.append((f"{p2.removeprefix('param.')} = {g}" if p2 else fam, x, y, "o-"))
         unit = cols[0].split("[")[-1].rstrip("]") if "[" in cols[0] else ""
         names = [c.split(".", 1)[1].split(" [")[0] for c in cols]

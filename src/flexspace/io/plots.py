@@ -31,8 +31,11 @@ def _save(fig, path) -> list[Path]:
     path.parent.mkdir(parents=True, exist_ok=True)
     out = []
     try:
+        # the name as given, plus the extension: with_suffix would cut a stem with a dot ('paper-4.2-friction-x'
+        # -> 'paper-4.png'), and every figure of such a scenario would overwrite the one before
+        base = path.with_suffix("") if path.suffix.lower() in (".png", ".pdf") else path
         for ext in (".png", ".pdf"):
-            p = path.with_suffix(ext)
+            p = base.with_name(base.name + ext)
             with atomic_path(p) as tmp:
                 fig.savefig(tmp, dpi=110, format=ext[1:])
             out.append(p)

@@ -62,11 +62,24 @@ def load_record(path, joints: list) -> Record:
                              f"({ds.attrs.get('message', '')[:80]}); fit to a complete record")
         return Record(ds["time"].values, ds["joint_angle"].values[:, idx], ds["drive_torque"].values[:, idx],
                       list(joints), str(path))
+    if path.is_dir() or (path.exists() and not path.is_file()):  # a pipe would block the read
+        raise ModelError(f"{path}: a directory or a device, not a CSV record file")
     try:
         with open(path, newline="", encoding="utf-8-sig") as f:  # (-sig: the byte-order mark Excel writes)
-            rows = list(csv.reader(f))
+            text = f.read()
     except (OSError, UnicodeDecodeError) as err:
         raise ModelError(f"{path}: cannot be read as a CSV record ({err})") from None
+    if text.lstrip().startswith(("[", "name", "<")) and "=" in text.split("\n", 1)[0] or text.lstrip().startswith("<"):
+        raise ModelError(f"{path}: a TOML or XML file, not a CSV record (t, <joint>.angle, <joint>.torque columns)")
+    # '#' lines are comments (as in torque tables), before the header and between samples
+    lines = text.splitlines()
+    keep = [(n, line) for n, line in enumerate(lines, 1) if not line.lstrip().startswith("#")]
+    rows = [r for r in csv.reader([line for _, line in keep])]
+    numbers = [n for n, _ in keep]  # each row's line in the file
+    if rows and len(rows[0]) == 1 and any(d in rows[0][0] for d in (";", "\t", "|")):
+        sep = next(d for d in (";", "\t", "|") if d in rows[0][0])
+        raise ModelError(f"{path}: line {numbers[0]}: the header is one field separated by {sep!r}; a CSV record is "
+                         "comma separated (t,joint1.angle,...,joint1.torque,...)")
     if len(rows) < 2:
         raise ModelError(f"{path}: a CSV record needs a header row and samples")
     cols: dict = {}
@@ -90,7 +103,7 @@ def load_record(path, joints: list) -> Record:
     # every row has the header's fields: a field more or less shifts or drops values without a word
     used = [cols[("time", None)]] + [cols[(k, j)] for k in ("angle", "torque") for j in joints]
     data = []
-    for line, r in enumerate(rows[1:], 2):
+    for line, r in zip(numbers[1:], rows[1:]):
         if not r:  # a blank line
             continue
         if len(r) != len(rows[0]):
@@ -104,8 +117,10 @@ def load_record(path, joints: list) -> Record:
     return Record(data[:, 0], data[:, 1:1 + n], data[:, 1 + n:], list(joints), str(path))
 
 
+_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")  # float() would also read '1_0' as 10
+
+
 def _number(text) -> bool:
-    try:
-        return bool(np.isfinite(float(text)))
-    except ValueError:
+    if not _NUMBER.match(text.strip()):
         return False
+    return bool(np.isfinite(float(text)))

@@ -14,6 +14,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
+import re
+
 import numpy as np
 from pydantic import Field, ValidationError, model_validator
 
@@ -538,15 +540,45 @@ def _inputs(robot: Robot, inp: Inputs, ctrl: ControllerSpec | None, q0, source: 
     return None, None, None
 
 
+# a number as a CSV file writes it: Python's float() also reads '1_0' (10), which no spreadsheet writes
+_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+
+
+def _float(text: str) -> float:
+    """``text`` as a number (ValueError if it is none; 'nan' and 'inf' are read, for the finite check to name)."""
+    t = text.strip()
+    if not (_NUMBER.match(t) or t.lower().lstrip("+-") in ("nan", "inf", "infinity")):
+        raise ValueError(f"not a number: {text!r}")
+    return float(t)
+
+
 def _is_number(text: str) -> bool:
     try:
-        float(text)
+        _float(text)
         return True
     except ValueError:
         return False
 
 
-def read_table(path: Path, nj: int, where: str, duration: float | None = None) -> np.ndarray:
+TORQUE_UNITS = ("N m", "Nm", "N*m", "N.m")
+
+
+def _header_units(fields: list, where: str, path: Path, n: int, value_units) -> None:
+    """A header's units in brackets ('t [s]', 'joint1 [N m]'): the time in s, the values in ``value_units``;
+    another unit (ms, deg, kN m) would be read as SI without a word."""
+    for c, f in enumerate(fields):
+        m = re.search(r"\[([^\]]*)\]", f)
+        if m is None:
+            continue
+        unit, allowed = m.group(1).strip(), (("s",) if c == 0 else value_units)
+        if unit not in allowed:
+            raise ModelError(f"{where}: '{path}' line {n}, column {c + 1}: {f.strip()!r}: unit [{unit}] is not "
+                             f"{' or '.join(allowed)} (tables are in SI units: times in s"
+                             + (", angles in rad" if "rad" in value_units else ", torques in N m") + ")")
+
+
+def read_table(path: Path, nj: int, where: str, duration: float | None = None,
+               value_units=TORQUE_UNITS) -> np.ndarray:
     """A torque table: rows ``t, tau_1 .. tau_nj``; finite numbers, at least two rows, times strictly
     increasing and, with ``duration``, overlapping the run ``[0, duration]``; ModelError naming the
     file and the line otherwise."""
@@ -573,9 +605,10 @@ def read_table(path: Path, nj: int, where: str, duration: float | None = None) -
             raise ModelError(f"{where}: '{path}' line {n}: {len(fields)} comma-separated fields, expected {nj + 1} "
                              f"({want})")
         try:
-            rows.append([float(f) for f in fields])
+            rows.append([_float(f) for f in fields])
         except ValueError:
-            if not rows and not lines:  # a header line (t, joint names) before the numbers
+            if not rows and not lines and not _is_number(fields[0]):  # a header line (t, joint names) first
+                _header_units(fields, where, path, n, value_units)
                 lines.append(None)
                 continue
             col = next(k for k, f in enumerate(fields) if not _is_number(f))
@@ -743,7 +776,7 @@ def motion_paths(robot: Robot, specs: list[MotionSpec], source: str, base_dir, d
             path = Path(m.table)
             if not path.is_absolute() and base_dir is not None:
                 path = base_dir / path
-            tab = read_table(path, 1, f"{where}.table", duration)
+            tab = read_table(path, 1, f"{where}.table", duration, value_units=("rad", "m"))
             big = np.flatnonzero(np.abs(tab[:, 1]) > np.radians(MAX_ANGLE_DEG)) if angle else []
             if len(big):
                 raise ModelError(f"{where}.table: '{path}': the value {tab[big[0], 1]:g} rad is more than "
