@@ -11,10 +11,10 @@ import numpy as np
 
 from flexspace.errors import ModelError
 from flexspace.robot import MAX_MAGNITUDE, check_vector
+from flexspace.simulation.assumptions import DEFLECTION_LIMIT, tip_deflections
 
 MAX_ANGLE = math.radians(3600.0)  # rad: ten turns, as the files, --at and --sweep (model/schema.py MAX_ANGLE_DEG)
 MAX_POINT = 1e5  # m: a point beyond 100 km is a unit error, as in the robot files
-DEFLECTION_LIMIT = 0.10  # tip deflection / length (simulation/assumptions.py)
 SINGULAR = 1e-13  # smallest eigenvalue of Z below this fraction of the largest: singular (robot.SINGULAR_Z)
 
 
@@ -143,16 +143,9 @@ def deflection_notes(robot, q: np.ndarray) -> list[str]:
     """A note per beam whose tip deflection at the pose ``q`` exceeds 10 % of its length: the pose is
     outside small-deformation theory (simulation/assumptions.py), and so is anything computed there."""
     out = []
-    m = robot.model
-    for i, tb in enumerate(robot.description.tree):
-        body = tb.body
-        if body.kind != "beam" or body.n_modes == 0 or tb.role == "rotor":
-            continue
-        tip = body.marker("tip", "deflection check")
-        qa = int(m.qstart[i]) + (7 if m.jtype[i] == 0 else int(m.nj[i]))
-        d = float(np.linalg.norm(tip.phi @ q[qa:qa + body.n_modes]))
-        if d > DEFLECTION_LIMIT * body.length:
-            out.append(f"Note: {body.name}: tip deflection {d:.3g} m = {d / body.length:.0%} of its length "
+    for body, d in tip_deflections(robot, np.asarray(q, float)[None, :]):
+        if d[0] > DEFLECTION_LIMIT * body.length:
+            out.append(f"Note: {body.name}: tip deflection {d[0]:.3g} m = {d[0] / body.length:.0%} of its length "
                        f"{body.length:g} m at this pose, beyond small-deformation theory ({DEFLECTION_LIMIT:.0%}): "
                        "the result is not reliable there")
     return out

@@ -80,12 +80,30 @@ def step_warning(robot, dt: float, q0=None, v0=None) -> str | None:
             f"(generalized-alpha, stable at any dt; it damps the modes the step cannot resolve, rho_inf)")
 
 
+def tip_deflections(robot, q: np.ndarray):
+    """``(body, d)`` per beam with modes: ``d`` its tip deflection (m) in each row of ``q`` (samples x nq)."""
+    m = robot.model
+    for i, tb in enumerate(robot.description.tree):
+        body = tb.body
+        if body.kind != "beam" or body.n_modes == 0 or tb.role == "rotor":
+            continue
+        tip = body.marker("tip", "deflection check")
+        qa = int(m.qstart[i]) + (7 if m.jtype[i] == 0 else int(m.nj[i]))
+        yield body, np.linalg.norm(q[:, qa:qa + body.n_modes] @ tip.phi.T, axis=1)
+
+
 def deflection_warnings(robot, q: np.ndarray, t: np.ndarray) -> list[str]:
     """A warning per beam whose tip deflection exceeded DEFLECTION_LIMIT of its length in the samples."""
     out = []
-    m = robot.model
     if q.shape[0] == 0:
         return out
+    for body, d in tip_deflections(robot, q):
+        k = int(np.argmax(d))
+        if d[k] > DEFLECTION_LIMIT * body.length:
+            out.append(f"{body.name}: tip deflection {d[k]:.3g} m = {d[k] / body.length:.0%} of its length "
+                       f"{body.length:g} m at t = {t[k]:.4g} s, beyond small-deformation theory "
+                       f"({DEFLECTION_LIMIT:.0%}); the result is not reliable there")
+    return out
     for i, tb in enumerate(robot.description.tree):
         body = tb.body
         if body.kind != "beam" or body.n_modes == 0 or tb.role == "rotor":
