@@ -191,3 +191,18 @@ def test_export_expands_the_home_directory(paper, tmp_path, monkeypatch):
     with pytest.warns(ex.ExportWarning):
         out = flexspace.export(paper, "~/p.urdf")
     assert out == tmp_path / "p.urdf" and out.is_file()
+
+
+def test_a_pose_beyond_small_deformations_is_noted_by_linearize_and_system_modes():
+    """A beam tip deflected by more than 10 % of the link at the operating point: the analyses say so
+    (analysis/checks.deflection_notes, the same rule as a run's warnings in simulation/assumptions.py)."""
+    from flexspace.analysis.linearize import linearize
+    from flexspace.analysis.modes import system_modes
+
+    r = flexspace.preset("paper")
+    q = r.neutral()
+    q[r.q_labels.index("link1.mode_y1")] = 0.5  # the 2 m link's first mode: a tip deflection of about 1 m
+    for notes in (linearize(r, q).notes, system_modes(r, q).notes):
+        assert any(n.startswith("Note: link1: tip deflection") and "beyond small-deformation theory (10%)" in n
+                   for n in notes), notes
+    assert not any("tip deflection" in n for n in linearize(r, r.neutral()).notes)
