@@ -212,11 +212,6 @@ def fit(data: dict, record: Record, parameters, friction: str | None = None, dt:
     if not parameters:
         raise ModelError("fit: give at least one parameter")
     check_parameters(parameters)
-    unread = next((k for prm in parameters for k in _keys(prm) if friction == "off" and k.startswith("joints.")
-                   and ".friction." in f".{k}."), None)
-    if unread:  # the runs would not read it: every simulation the same, its factor undetermined
-        raise ModelError(f"fit: parameter '{unread}': a friction key, and the runs have friction = 'off'; fit it "
-                         "with friction on (leave --friction out, or 'implicit'), or fit another key")
     from flexspace.analysis import checks
 
     if not isinstance(data, dict):

@@ -456,8 +456,10 @@ def cmd_modes(args) -> int:
     sweep = _sweep_range(args.sweep) if args.sweep else None
     if sweep and sweep[0] in at:  # the sweep sets that joint at every pose: the --at value would be dropped
         raise ModelError(f"--at {sweep[0]}=...: that joint is the one --sweep moves; give it in one place")
+    q = _pose(pose, robot, at, "--at")  # (a bad joint before -o is made)
+    if sweep:  # the sweep's joint checked before any file is written
+        _pose(pose, robot, {sweep[0]: sweep[1][0]}, "--sweep", q)
     out = atomic.writable_dir(args.output)  # checked before anything is computed
-    q = _pose(pose, robot, at, "--at")
     sm = system_modes(robot, q, joints=args.joints)
     if sm.flexible.size == 0:
         raise ModelError(f"{args.robot}: the robot has no flexible modes (drives {args.joints}): only the rigid-body "
@@ -467,8 +469,6 @@ def cmd_modes(args) -> int:
             raise ValueError(f"--count: {args.count} modes asked, the robot has {sm.flexible.size} flexible modes "
                              f"(drives {args.joints})")
         args.count = int(sm.flexible.size)  # the default: as many as there are, up to 10
-    if sweep:  # the sweep's joint checked before any file is written
-        _pose(pose, robot, {sweep[0]: sweep[1][0]}, "--sweep", q)
     where = ", ".join(f"{k} = {np.degrees(v):g} deg" for k, v in at.items()) or "zero configuration"
     text = f"# System modes of {robot.description.spec.name} at {where} (drives {args.joints})\n\n{sm.table(args.count)}\n"
     print(text)
@@ -515,8 +515,14 @@ def cmd_linearize(args) -> int:
             raise ValueError(f"{name}: must be a frequency from 1e-6 to 1e9 Hz, got {x:g}")
     if args.fmax <= args.fmin:
         raise ValueError(f"--fmax ({args.fmax} Hz) must be above --fmin ({args.fmin} Hz)")
+    drawn = bool(args.bode) if args.bode is not None else (inputs == "drives" and "joint_angles" in args.outputs)
+    if given and not drawn:  # the range of Bode figures that are not drawn (checked before anything is computed)
+        raise ModelError(f"{given[0]}: the frequency range of the Bode figures, and none is drawn ("
+                         + ("--bode without pairs" if args.bode is not None else "no drive-to-angle pair: give --bode "
+                            "INPUT:OUTPUT") + "); leave it out or give --bode pairs")
+    q0 = _pose(pose, robot, at, "--at")
     out = atomic.writable_dir(args.output)
-    lm = linearize(robot, _pose(pose, robot, at, "--at"), friction=args.friction, inputs=inputs, outputs=args.outputs)
+    lm = linearize(robot, q0, friction=args.friction, inputs=inputs, outputs=args.outputs)
     pairs = []
     for item in args.bode or []:
         a, colon, b = item.partition(":")
@@ -527,10 +533,6 @@ def cmd_linearize(args) -> int:
     if not pairs and args.bode is None and inputs == "drives" and "joint_angles" in args.outputs:
         pairs = [(f"{j.name} drive -> angle", lm.output_labels.index(f"{j.name}.angle"), k)
                  for k, j in enumerate(robot.joints)]
-    if given and not pairs:  # the range of Bode figures that are not drawn
-        raise ModelError(f"{given[0]}: the frequency range of the Bode figures, and none is drawn ("
-                         + ("--bode without pairs" if args.bode is not None else "no drive-to-angle pair: give --bode "
-                            "INPUT:OUTPUT") + "); leave it out or give --bode pairs")
     with atomic.atomic_write(out / "linear_model.npz", "wb") as f:
         np.savez(f, A=lm.A, B=lm.B, C=lm.C, D=lm.D, state_labels=np.array(lm.state_labels),
                  input_labels=np.array(lm.input_labels), output_labels=np.array(lm.output_labels),
