@@ -236,3 +236,32 @@ def test_cli_options_that_would_be_ignored_or_misnamed(tmp_path, capsys, argv, m
     line = one_line(capsys)
     assert line.startswith("flexspace: error: ") and msg in line, line
     assert not (tmp_path / "out").exists()
+
+
+def test_a_directory_where_a_run_goes_is_refused_before_any_task(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(BASE + K)
+    sw, p = sweep.load_sweep(f)
+    sc = sweep.sweep_scenario(sw, p)
+    sweep.claim_directory(tmp_path / "out", sweep._definition(sw, sc), False, False)  # a sweep's own directory
+    (tmp_path / "out" / "runs" / "run0001.nc").mkdir(parents=True)
+    with pytest.raises(OutputError, match=r"runs/run0001.nc: is a directory \(or not a regular file\); the sweep "
+                                          "writes this run's result there"):
+        sweep.run_sweep(f, tmp_path / "out", scheduler="tcp://127.0.0.1:1", resume=True)
+
+
+def test_ctrl_c_in_a_sweep_says_what_is_kept_and_how_to_go_on(tmp_path, capsys, monkeypatch):
+    f = tmp_path / "s.toml"
+    f.write_text(BASE + K)
+    out = tmp_path / "out"
+
+    def interrupted(path, out_dir, **kw):
+        out.mkdir()
+        (out / "sweep.json").write_text("{}")
+        sweep.write_index(out / "index.csv", {"run0000": {"id": "run0000", "status": "ok", "error": "", "param.k": 600.0}})
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep, "run_sweep", interrupted)
+    assert cli(["sweep", str(f), "-o", str(out)]) == 130
+    assert capsys.readouterr().err.strip() == (f"flexspace: sweep interrupted (Ctrl-C): 1 run(s) done, recorded in "
+                                               f"{out / 'index.csv'}; 'flexspace sweep {f} -o {out} --resume' runs the rest")

@@ -223,8 +223,20 @@ def cmd_sweep(args) -> int:
             sys.stderr.write("\n")
         sys.stderr.flush()
 
-    rows = sweep.run_sweep(args.sweep, args.output, scheduler=args.scheduler, resume=args.resume,
-                           progress=progress, n_workers=args.workers, overwrite=args.overwrite)
+    try:
+        rows = sweep.run_sweep(args.sweep, args.output, scheduler=args.scheduler, resume=args.resume,
+                               progress=progress, n_workers=args.workers, overwrite=args.overwrite)
+    except KeyboardInterrupt:
+        sys.stderr.write("\n")
+        index = Path(args.output) / "index.csv"
+        try:
+            done = sum(r["status"] == "ok" for r in sweep.read_index(index).values())
+        except ModelError:
+            done = 0
+        if not (Path(args.output) / "sweep.json").exists():  # before the directory was claimed: nothing ran
+            raise Interrupted("sweep interrupted (Ctrl-C) before any run started") from None
+        raise Interrupted(f"sweep interrupted (Ctrl-C): {done} run(s) done, recorded in {index}; "
+                          f"'flexspace sweep {args.sweep} -o {args.output} --resume' runs the rest") from None
     figs = sweep.summary_figures(args.output)
     ok = sum(r["status"] == "ok" for r in rows.values())
     print(f"sweep: {ok} ok, {len(rows) - ok} failed -> {Path(args.output) / 'index.csv'}; "

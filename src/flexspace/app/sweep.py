@@ -546,6 +546,13 @@ def _complete(path: Path) -> bool:
     return True
 
 
+def _ignore_ctrl_c() -> None:
+    """In a local worker process (its event loop runs in its main thread): SIGINT ignored."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 MAX_WORKERS_PER_CORE = 8  # local worker processes per core --workers may ask for
 
 
@@ -590,6 +597,11 @@ def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: 
         if _row_done(rows.get(rid), params) and _complete(out / "runs" / f"{rid}.nc"):
             continue
         todo.append((rid, params))
+    in_way = next((out / "runs" / f"{rid}.nc" for rid, _ in todo if (out / "runs" / f"{rid}.nc").exists()
+                   and not (out / "runs" / f"{rid}.nc").is_file()), None)
+    if in_way is not None:  # found before any task starts, not as the run's failure after it ran
+        raise OutputError(f"{in_way}: is a directory (or not a regular file); the sweep writes this run's result "
+                          "there: move it")
     own = None
     if client is None:
         if scheduler:
@@ -599,9 +611,15 @@ def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: 
                 raise ModelError(f"--scheduler {scheduler}: cannot connect to a Dask scheduler there "
                                  f"({type(err).__name__}: {(str(err).splitlines() or [''])[0][:120]})") from None
         else:
-            own = LocalCluster(n_workers=n_workers or os.cpu_count(), threads_per_worker=1, processes=True)
+            import logging
+
+            # (silence_logs: the workers' warnings, e.g. of the tasks Ctrl-C cancels, are not the user's one line)
+            own = LocalCluster(n_workers=n_workers or os.cpu_count(), threads_per_worker=1, processes=True,
+                               silence_logs=logging.ERROR)
             client = Client(own)
     try:
+        if own is not None:  # Ctrl-C is the driver's (it records what finished and closes the cluster): a Ctrl-C
+            client.run(_ignore_ctrl_c)  # at the terminal reaches every worker, and each printed a traceback
         futures = {}
         tag = uuid.uuid4().hex[:10]  # task keys unique to this call: Dask must not hand back another sweep's run
         for rid, params in todo:
