@@ -52,6 +52,15 @@ SWEEPS = [
      "'values' must be a non-empty list of values, not 600.0"),
     ('[[parameters]]\nkey = "joints.joint1.stiffness"\nvalues = [[1.0, 2e20], [1.0, 2.0]]\n',
      "2e+20 is beyond the magnitude flexspace computes reliably"),
+    ('[[parameters]]\nname = "k"\nkey = ["joints.joint1.stiffness", "joints.joint1.stiffness"]\nvalues = [1.0, 2.0]\n',
+     "parameter 'k': key 'joints.joint1.stiffness' is given twice in its 'key' list"),
+    ('[[parameters]]\nkey = "joints.joint1.friction"\nvalues = [{mu = 0.1}, {mu = 0.2}]\n',
+     "the value {'mu': 0.1} is a table; a robot key takes one value: sweep the keys inside it one by one "
+     "(e.g. 'joints.joint1.friction.mu')"),
+    ('mode = "list"\n[[parameters]]\nkey = "joints.joint1.stiffness"\nmin = 1.0\nmax = 2.0\n',
+     "mode 'list' takes 'values' (the runs' values, taken together), not 'min'/'max'"),
+    ('[[parameters]]\nkey = "scenario.initial.q.joint1.motor_deg"\nvalues = [1.0, 1e5]\n',
+     "initial.q.'joint1.motor_deg': 100000 degrees is more than 3600 degrees"),  # a dotted label, as one label
     ('[[parameters]]\nkey = "bodies.link1.geometric_stiffening"\nvalues = [true, 1]\n',
      "bodies[1].geometric_stiffening: Input should be true or false, not the number 1"),
 ]
@@ -71,6 +80,7 @@ def test_sweep_definitions_refused_before_any_run(tmp_path, capsys, body, msg):
     'variant = "flexible-friction"\n[[parameters]]\nkey = "scenario.integrator.friction"\nvalues = ["off", "implicit"]\n',
     'mode = "random"\nsamples = 3\n[[parameters]]\nkey = "joints.joint1.stiffness"\nmin = 600.0\nmax = 700.0\n',
     'variant = "flexible-frictionless"\n' + K,  # a stiffness is read without friction
+    '[[parameters]]\nkey = "scenario.initial.q.joint1.motor_deg"\nvalues = [1.0, 2.0]\n',  # a label with a dot
 ])
 def test_sweeps_that_vary_their_runs_pass(tmp_path, capsys, body):
     f = tmp_path / "s.toml"
@@ -222,6 +232,8 @@ def test_record_comment_lines_are_skipped(tmp_path):
     (["modes", "paper", "--sweep", "nope=0:10:5"], "--sweep: unknown joint 'nope'"),
     (["linearize", "paper", "--at", "nope=10"], "--at: unknown joint 'nope'"),
     (["warmup", "--jobs", ""], "--jobs: an empty list"),
+    (["linearize", "paper", "--bode", "joint1.drive:joint1.angle", "joint1.drive:joint1.angle"],
+     "--bode: 'joint1.drive:joint1.angle' is given twice"),
     (["info", "paper-4.2-friction"], "paper-4.2-friction: a packaged scenario, not a robot"),
     (["modes", "paper-4.2-friction"], "paper-4.2-friction: a packaged scenario, not a robot"),
     (["fit", "paper-4.2-friction", "REC", "--param", "joints.joint1.stiffness"], "a packaged scenario, not a robot"),

@@ -527,6 +527,9 @@ def cmd_linearize(args) -> int:
             raise ValueError(f"{name}: must be a frequency from 1e-6 to 1e9 Hz, got {x:g}")
     if args.fmax <= args.fmin:
         raise ValueError(f"--fmax ({args.fmax} Hz) must be above --fmin ({args.fmin} Hz)")
+    twice = next((b for k, b in enumerate(args.bode or []) if b in args.bode[:k]), None)
+    if twice is not None:  # the same figure panel twice
+        raise ModelError(f"--bode: {twice!r} is given twice; give each pair once")
     drawn = bool(args.bode) if args.bode is not None else (inputs == "drives" and "joint_angles" in args.outputs)
     if given and not drawn:  # the range of Bode figures that are not drawn (checked before anything is computed)
         raise ModelError(f"{given[0]}: the frequency range of the Bode figures, and none is drawn ("

@@ -132,6 +132,10 @@ class SweepFile(Strict):
         if twice:
             raise ValueError(f"metrics: '{twice}' is given twice; give each metric once")
         if self.mode == "list":
+            ranged = next((p for p in self.parameters if p.values is None), None)
+            if ranged is not None:
+                raise ValueError(f"parameter '{ranged.label}': mode 'list' takes 'values' (the runs' values, taken "
+                                 "together), not 'min'/'max'; give values, or use mode 'grid', 'random' or 'lhs'")
             lens = {len(p.values or []) for p in self.parameters}
             if len(lens) != 1 or 0 in lens:
                 raise ValueError("mode 'list' needs the same number of 'values' for every parameter")
@@ -165,6 +169,9 @@ class SweepFile(Strict):
                 if not all(x.strip() for x in parts) or key == "scenario":
                     raise ValueError(f"parameter '{p.label}': key '{key}' has an empty part (e.g. "
                                      "'joints.<name>.<key>' or 'scenario.integrator.dt')")
+                if key in seen and seen[key] == p.label:
+                    raise ValueError(f"parameter '{p.label}': key '{key}' is given twice in its 'key' list; give each "
+                                     "key once")
                 if key in seen:
                     raise ValueError(f"parameter '{p.label}': key '{key}' is also set by parameter '{seen[key]}'; "
                                      "each key once (the later value would silently win)")
@@ -177,6 +184,13 @@ class SweepFile(Strict):
                 if p.n is not None:
                     raise ValueError(f"parameter '{p.label}': 'n' (points of a grid) is not used by mode "
                                      f"'{self.mode}'; remove it")
+        for p in self.parameters:  # a robot key takes a value: a table would be a table of overrides
+            table = next((v for v in p.values or [] if isinstance(v, dict)), None)
+            robot_key = next((k for k in p.keys if not k.startswith("scenario.")), None)
+            if table is not None and robot_key is not None:
+                inner = next(iter(table), "mu")
+                raise ValueError(f"parameter '{p.label}': key '{robot_key}': the value {table!r} is a table; a robot "
+                                 f"key takes one value: sweep the keys inside it one by one (e.g. '{robot_key}.{inner}')")
         keys = [(k, p.label) for p in self.parameters for k in p.keys]
         for a, (ka, la) in enumerate(keys):
             if ka == "scenario.overrides" or ka.startswith("scenario.overrides."):
@@ -266,6 +280,8 @@ def _scenario_for(sw_dict: dict, scenario_text: str, scenario_source: str, base_
             if key.startswith("scenario."):
                 target = data
                 parts = key.split(".")[1:]
+                if parts[:2] in (["initial", "q"], ["initial", "v"]) and len(parts) > 3:
+                    parts = parts[:2] + [".".join(parts[2:])]  # a coordinate label has a dot: 'joint1.motor_deg'
                 for k, part in enumerate(parts[:-1]):
                     target = target.setdefault(part, {})
                     if not isinstance(target, dict):
