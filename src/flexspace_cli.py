@@ -8,14 +8,25 @@ import sys
 
 
 def main() -> int:
+    pressed = []
+
+    def on_sigint(signum, frame):
+        pressed.append(True)
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGINT, on_sigint)
     try:
         from flexspace.app.cli import main as cli
-    except KeyboardInterrupt:
-        # nothing was computed yet; exit at once: a half-imported package must not run its shutdown code,
-        # and a second Ctrl-C must not turn the exit into a traceback
+    except BaseException:
+        # a C extension being imported can turn the KeyboardInterrupt into another error (NumPy's
+        # "PyCapsule_Import could not import module 'datetime'"): the key decides, not the exception
+        if not pressed:
+            raise
+    if pressed:  # nothing was computed yet: exit at once, also when an importer swallowed the key
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         print("flexspace: interrupted", file=sys.stderr, flush=True)
         os._exit(130)
+    signal.signal(signal.SIGINT, old)
     code = cli()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the work is done and saved: Ctrl-C cannot cut the exit short
     return code

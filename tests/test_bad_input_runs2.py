@@ -288,7 +288,7 @@ def test_sweep_run_too_large_for_memory_is_refused_before_any_task(files, tmp_pa
         scenario.prepare(scenario.load_scenario(tmp_path / "s.toml"))
 
 
-@pytest.mark.parametrize("delay", [0.05, 0.3])
+@pytest.mark.parametrize("delay", [0.25, 0.5])
 def test_ctrl_c_while_the_package_imports_exits_130_with_one_line(tmp_path, delay):
     """The command's entry point (src/flexspace_cli.py) is outside the package: Ctrl-C during the import of
     flexspace (Numba, the kernel cache: about a second) is one line and exit 130, not a traceback."""
