@@ -277,3 +277,15 @@ def test_ctrl_c_in_a_sweep_says_what_is_kept_and_how_to_go_on(tmp_path, capsys, 
     assert cli(["sweep", str(f), "-o", str(out)]) == 130
     assert capsys.readouterr().err.strip() == (f"flexspace: sweep interrupted (Ctrl-C): 1 run(s) done, recorded in "
                                                f"{out / 'index.csv'}; 'flexspace sweep {f} -o {out} --resume' runs the rest")
+
+
+def test_resume_refuses_an_index_row_of_no_run_of_the_sweep(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(BASE + K)
+    out = tmp_path / "out"
+    sw, p = sweep.load_sweep(f)
+    sweep.claim_directory(out, sweep._definition(sw, sweep.sweep_scenario(sw, p)), False, False)
+    sweep.write_index(out / "index.csv", {"run0099": {"id": "run0099", "status": "ok", "error": "", "param.k": 5000.0}})
+    with pytest.raises(OutputError, match=r"index.csv: row 'run0099' is not a run of sweep 't' \(its runs are run0000 "
+                                          r"to run0001\); the file was edited"):
+        sweep.run_sweep(f, out, scheduler="tcp://127.0.0.1:1", resume=True)

@@ -607,6 +607,11 @@ def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: 
     (out / "runs").mkdir(parents=True, exist_ok=True)
     index_path = out / "index.csv"
     rows = read_index(index_path) if resume else {}
+    ids = [f"run{k:04d}" for k in range(len(samples(sw)))]
+    alien = next((rid for rid in rows if rid not in ids), None)
+    if alien is not None:  # it would be summarized and counted with this sweep's runs
+        raise OutputError(f"{index_path}: row '{alien}' is not a run of sweep '{sw.name}' (its runs are {ids[0]} to "
+                          f"{ids[-1]}); the file was edited: remove the row, or rerun with --overwrite")
     todo = []
     for k, params in enumerate(samples(sw)):
         rid = f"run{k:04d}"
