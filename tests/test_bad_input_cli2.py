@@ -165,6 +165,7 @@ ROWS = ["0,1,1,1,1,1,1", "0.01,1,1,1,1,1,1", "0.02,1,1,1,1,1,1"]
     (["t,a,b,c,d,e,f", "0,1,1,1,1,1,1", "0.01,1_0,1,1,1,1,1", ROWS[2]], "line 3, column 2: '1_0' is not a number"),
     (["0,1_0,1,1,1,1,1"] + ROWS[1:], "line 1, column 2: '1_0' is not a number"),  # not taken for a header
     (["t [ms],a,b,c,d,e,f"] + ROWS, "line 1, column 1: 't [ms]': unit [ms] is not s"),
+    (["a,b,c,d,e,f,t [s]"] + ROWS, "line 1, column 7: 't [s]': the time is the first column of a table"),
     (["t [s],joint1 [deg],b,c,d,e,f"] + ROWS, "line 1, column 2: 'joint1 [deg]': unit [deg] is not N m"),
 ])
 def test_torque_table_numbers_and_units(tmp_path, capsys, lines, msg):

@@ -567,6 +567,9 @@ def _header_units(fields: list, where: str, path: Path, n: int, value_units) -> 
     """A header's units in brackets ('t [s]', 'joint1 [N m]'): the time in s, the values in ``value_units``;
     another unit (ms, deg, kN m) would be read as SI without a word."""
     for c, f in enumerate(fields):
+        if c > 0 and re.sub(r"\[[^\]]*\]", "", f).strip().lower() in ("t", "time"):  # read by position, not by name
+            raise ModelError(f"{where}: '{path}' line {n}, column {c + 1}: {f.strip()!r}: the time is the first column "
+                             f"of a table (t, then the values); the first column would be read as the times")
         m = re.search(r"\[([^\]]*)\]", f)
         if m is None:
             continue
