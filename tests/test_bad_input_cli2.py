@@ -290,3 +290,30 @@ def test_resume_refuses_an_index_row_of_no_run_of_the_sweep(tmp_path):
     with pytest.raises(OutputError, match=r"index.csv: row 'run0099' is not a run of sweep 't' \(its runs are run0000 "
                                           r"to run0001\); the file was edited"):
         sweep.run_sweep(f, out, scheduler="tcp://127.0.0.1:1", resume=True)
+
+
+@pytest.mark.parametrize("argv, taken", [
+    (["fit", "paper", "REC", "--param", "joints.joint1.stiffness"], "fit.csv"),
+    (["modes", "paper"], "modes.csv"),
+    (["linearize", "paper"], "linear_model.npz"),
+])
+def test_an_output_file_that_is_a_directory_is_found_before_the_work(tmp_path, capsys, argv, taken):
+    (tmp_path / "rec.csv").write_text(record_text())
+    (tmp_path / "out" / taken).mkdir(parents=True)
+    argv = [str(tmp_path / "rec.csv") if a == "REC" else a for a in argv] + ["-o", str(tmp_path / "out")]
+    assert cli(argv) == 2
+    assert one_line(capsys) == (f"flexspace: error: {tmp_path / 'out' / taken}: {argv[0]} writes this file, and it is "
+                                "a directory; move it or choose another -o")
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [taken]  # nothing else written
+
+
+def test_a_sweep_summary_name_taken_by_a_directory_is_found_before_any_task(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(BASE + K)
+    out = tmp_path / "out"
+    sw, p = sweep.load_sweep(f)
+    sweep.claim_directory(out, sweep._definition(sw, sweep.sweep_scenario(sw, p)), False, False)
+    (out / "summary-max_deflection.png").mkdir()
+    with pytest.raises(OutputError, match="summary-max_deflection.png: the sweep's summary writes this file, and it is "
+                                          "a directory"):
+        sweep.run_sweep(f, out, scheduler="tcp://127.0.0.1:1", resume=True)

@@ -472,6 +472,8 @@ def cmd_modes(args) -> int:
     if sweep:  # the sweep's joint checked before any file is written
         _pose(pose, robot, {sweep[0]: sweep[1][0]}, "--sweep", q)
     out = atomic.writable_dir(args.output)  # checked before anything is computed
+    names = ["modes.md", "modes.csv"] + ([f"modes-{sweep[0]}{e}" for e in (".md", ".csv", ".png", ".pdf")] if sweep else [])
+    atomic.files_free([out / n for n in names], "modes")
     sm = system_modes(robot, q, joints=args.joints)
     if sm.flexible.size == 0:
         raise ModelError(f"{args.robot}: the robot has no flexible modes (drives {args.joints}): only the rigid-body "
@@ -537,6 +539,7 @@ def cmd_linearize(args) -> int:
                             "INPUT:OUTPUT") + "); leave it out or give --bode pairs")
     q0 = _pose(pose, robot, at, "--at")
     out = atomic.writable_dir(args.output)
+    atomic.files_free([out / n for n in ("linear_model.npz", "linear_model.md", "bode.png", "bode.pdf")], "linearize")
     lm = linearize(robot, q0, friction=args.friction, inputs=inputs, outputs=args.outputs)
     pairs = []
     for item in args.bode or []:
@@ -599,6 +602,7 @@ def cmd_fit(args) -> int:
         raise ValueError("fit: give at least one --param KEY (e.g. --param joints.*.friction.mu)")
     check_parameters(args.param)  # before -o is made: a refused --param leaves nothing behind
     out = atomic.writable_dir(args.output)
+    atomic.files_free([out / n for n in ("fit.md", "fit.csv", "fit.png", "fit.pdf")], "fit")
     res = fit(data, record, args.param, friction=args.friction, dt=args.dt, source=str(path),
               bounds=(args.bounds[0], args.bounds[1]), max_simulations=args.max_simulations, base_dir=path.parent,
               method=args.method)

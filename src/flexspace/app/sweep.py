@@ -618,6 +618,8 @@ def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: 
         if _row_done(rows.get(rid), params) and _complete(out / "runs" / f"{rid}.nc"):
             continue
         todo.append((rid, params))
+    families = {m for m in sw.metrics if m not in ("base_drift",)}  # (base_drift has no joints: no summary family)
+    atomic.files_free([out / f"summary-{m}{e}" for m in sorted(families) for e in (".png", ".pdf")], "the sweep's summary")
     in_way = next((out / "runs" / f"{rid}.nc" for rid, _ in todo if (out / "runs" / f"{rid}.nc").exists()
                    and not (out / "runs" / f"{rid}.nc").is_file()), None)
     if in_way is not None:  # found before any task starts, not as the run's failure after it ran

@@ -179,6 +179,15 @@ def writable_dir(out) -> Path:
     return out
 
 
+def files_free(paths, what: str) -> None:
+    """OutputError when a file to be written is a directory (or a pipe, a device): found before the work
+    that makes it, not when the result is written (a fit or a sweep computed for nothing)."""
+    for p in map(Path, paths):
+        if p.exists() and not p.is_file():
+            kind = "a directory" if p.is_dir() else "not a regular file"
+            raise OutputError(f"{p}: {what} writes this file, and it is {kind}; move it or choose another -o")
+
+
 def rescue_dir() -> Path:
     """Where a result that could not be saved where asked is kept instead."""
     d = Path(tempfile.gettempdir()) / "flexspace-rescue"
