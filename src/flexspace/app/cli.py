@@ -322,6 +322,9 @@ def cmd_check(args) -> int:
         raise ModelError(f"{given[0]}: an option of --convergence; add --convergence or leave it out")
     if args.basis is not None and args.basis not in BASES:
         raise ModelError(f"--basis: one of {', '.join(BASES)}, not {args.basis!r}")
+    if p.suffix.lower() in (".csv", ".tsv", ".txt"):
+        raise ModelError(f"{p}: a CSV file (a torque or motion table, a record), not a robot, scenario or sweep file; "
+                         "check the scenario that reads it (flexspace check SCENARIO.toml)")
     data, _ = read_toml(p)
     if args.convergence and not ("bodies" in data or "joints" in data):
         raise ModelError(f"{p}: --convergence is for robot files (it runs the robot at increasing mode counts)")
@@ -375,6 +378,8 @@ def _convergence(path: Path, data: dict, args) -> int:
     for name, x in (("--duration", args.duration), ("--dt", args.dt)):
         if not (np.isfinite(x) and x > 0):
             raise ModelError(f"{name}: must be a finite time > 0 s, got {x}")
+    if args.dt > args.duration:
+        raise ModelError(f"--dt: {args.dt:g} s is longer than --duration ({args.duration:g} s): no step would be taken")
     torques = np.array(numbers(args.torques, "--torques")) if args.torques else None
 
     @robot_inputs

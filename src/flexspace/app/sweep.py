@@ -235,6 +235,8 @@ def load_sweep(path) -> tuple[SweepFile, Path]:
         if not ref.is_file():
             raise ModelError(f"{path}: file not found")
         p = Path(str(ref))
+    if p.suffix.lower() in (".csv", ".tsv", ".nc"):
+        raise ModelError(f"{p}: a {p.suffix[1:].upper()} file, not a sweep file (TOML: name, scenario, [[parameters]])")
     data, _ = read_toml(p)
     try:
         return SweepFile.model_validate(data), p
