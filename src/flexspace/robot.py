@@ -22,6 +22,7 @@ from flexspace.errors import ModelError, NumericalError
 from flexspace.model import Description, description_from_dict, load_description, preset_path
 from flexspace.model.compiled import FR_VISC, FREE, REVOLUTE, pack, workspace
 from flexspace.model.schema import MAX_MAGNITUDE
+from flexspace.model.schema import refuse_non_real as _refuse_non_real
 
 
 _F8 = np.dtype(np.float64)
@@ -108,21 +109,6 @@ def _short(x, n: int = 60) -> str:
     """``repr(x)`` on one line, at most ``n`` characters (an array's repr spans lines)."""
     text = " ".join(repr(x).split())
     return text if len(text) <= n else text[:n - 3] + "..."
-
-
-def _refuse_non_real(x, expected: str, name: str) -> None:
-    """ModelError when ``x`` holds text, booleans or complex numbers (which a float conversion would
-    turn into numbers, or drop the imaginary part of)."""
-    if not isinstance(x, np.ndarray) or x.dtype.kind not in "fiu":
-        try:
-            raw = np.asarray(x)
-        except (TypeError, ValueError):
-            raw = None
-        kind = raw.dtype.kind if raw is not None else "O"
-        if kind in "USb" or kind == "c" or (kind == "O" and any(isinstance(e, (str, bytes, bool, complex))
-                                                              for e in np.ravel(raw))):
-            what = {"U": "text", "S": "text", "b": "booleans", "c": "complex numbers"}.get(kind, "text or booleans")
-            raise ModelError(f"{name}: expected {expected}, got {what} ({' '.join(str(x)[:60].split())})")
 
 
 def check_vector(x, n: int, name: str, labels=None, quaternions=(), unit: bool = False) -> np.ndarray:

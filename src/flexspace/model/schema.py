@@ -9,6 +9,8 @@ from typing import Annotated, Any, Literal, Union, get_args, get_origin
 import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from flexspace.errors import ModelError
+
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 PositiveFloat = Annotated[float, Field(gt=0.0)]
 NonNegFloat = Annotated[float, Field(ge=0.0)]
@@ -37,6 +39,23 @@ MAX_GRAVITY = 1e3  # m/s^2 (100 g): beyond it gravity is in other units (mm/s^2,
 MAX_FRICTION_COEFFICIENT = 10.0  # dry friction coefficients are below about 2 (clean metals in vacuum); 10 is a typo
 MAX_ANGLE_DEG = 3600.0  # ten turns: a larger angle in a file is a typo (and loses sin/cos precision), not a pose
 MAX_MAGNITUDE = 1e15  # SI: beyond it products and squares of the dynamics leave double precision's safe range
+
+
+def refuse_non_real(x, expected: str, name: str) -> None:
+    """ModelError when ``x`` holds text, booleans or complex numbers (which a float conversion would
+    turn into numbers, or drop the imaginary part of)."""
+    if not isinstance(x, np.ndarray) or x.dtype.kind not in "fiu":
+        try:
+            raw = np.asarray(x)
+        except (TypeError, ValueError):
+            raw = None
+        kind = raw.dtype.kind if raw is not None else "O"
+        if kind in "USb" or kind == "c" or (kind == "O" and any(isinstance(e, (str, bytes, bool, complex))
+                                                              for e in np.ravel(raw))):
+            what = {"U": "text", "S": "text", "b": "booleans", "c": "complex numbers"}.get(kind, "text or booleans")
+            raise ModelError(f"{name}: expected {expected}, got {what} ({' '.join(str(x)[:60].split())})")
+
+
 AngleDeg = Annotated[float, Field(ge=-MAX_ANGLE_DEG, le=MAX_ANGLE_DEG, description="degrees, at most ten turns")]
 AnglesDeg3 = Annotated[list[AngleDeg], Field(min_length=3, max_length=3)]
 

@@ -514,20 +514,6 @@ def check_table(tab, name: str) -> None:
                          f"{MAX_MAGNITUDE:g} in magnitude")
 
 
-def _channel(self, label: str) -> np.ndarray:
-    """Time history of one coordinate (q label first, else v label); ModelError for an unknown label."""
-    if isinstance(label, str) and label in self.q_labels:
-        return self.q[:, self.q_labels.index(label)]
-    if isinstance(label, str) and label in self.v_labels:
-        return self.v[:, self.v_labels.index(label)]
-    raise ModelError(f"channel: unknown coordinate {label!r} (q labels: {', '.join(self.q_labels)}; v labels: "
-                     f"{', '.join(self.v_labels)})")
-
-
-# SimulationResult lives in integrate.py, a kernel file (an edit there recompiles every kernel): its
-# channel() raised "'nope' is not in list"; the checked lookup is set here, where every run comes from.
-# (Move it into integrate.SimulationResult.channel at the next kernel edit.)
-SimulationResult.channel = _channel
 
 
 def report_progress(progress, t: float, t_end: float) -> str:

@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit
 
 from flexspace.errors import ModelError
+from flexspace.model.schema import refuse_non_real
 
 TimeTable = namedtuple("TimeTable", ["breaks", "coef"])  # breaks (m+1,), coef (m, channels, 6)
 
@@ -35,7 +36,11 @@ def empty_table(channels: int = 0) -> TimeTable:
 
 
 def _check_times(t, where: str) -> np.ndarray:
-    t = np.asarray(t, float)
+    refuse_non_real(t, "times in s, real numbers", f"{where}: t")
+    try:
+        t = np.asarray(t, float)
+    except (TypeError, ValueError):
+        raise ModelError(f"{where}: t: times must be numbers, got {type(t).__name__}") from None
     if t.ndim != 1 or t.size < 2:
         raise ModelError(f"{where}: needs at least two times")
     if not np.all(np.isfinite(t)):
@@ -50,6 +55,8 @@ def quintic_hermite(t, q, qd, qdd) -> TimeTable:
     """The C2 piecewise quintic through values, rates and accelerations at the times ``t`` (n) for
     ``q, qd, qdd`` of shape (n, channels)."""
     t = _check_times(t, "quintic_hermite")
+    for name, x in (("values", q), ("rates", qd), ("accelerations", qdd)):
+        refuse_non_real(x, "real numbers", f"quintic_hermite: {name}")
     q, qd, qdd = (np.asarray(x, float).reshape(t.size, -1) for x in (q, qd, qdd))
     for name, x in (("values", q), ("rates", qd), ("accelerations", qdd)):
         if not np.all(np.isfinite(x)):
@@ -73,6 +80,7 @@ def table(t, values, interpolation: str = "linear") -> TimeTable:
     """A table of ``values`` (n x channels) at the times ``t`` (s), joined by ``"hold"`` (the value
     until the next time), ``"linear"`` or ``"cubic"`` (natural C2 spline) pieces."""
     t = _check_times(t, "table")
+    refuse_non_real(values, "real numbers, one row per time", "table: values")
     try:
         y = np.asarray(values, float)
     except (TypeError, ValueError):

@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit
 
 from flexspace.dynamics.jit import internal
+from flexspace.errors import ModelError
 from flexspace.dynamics.kinematics import coordinate_rates
 from flexspace.dynamics.friction import (ADAMS, INFO_ITER, INFO_RESIDUAL, INFO_STATUS, LAGGED, LUGRE, N_INFO,
                                          NOT_CONVERGED, NOT_SPD, OFF, STUCK, FrictionOptions, friction_options,
@@ -29,6 +30,7 @@ from flexspace.dynamics.system import forward_solve
 from flexspace.simulation.feedback import feedback_force
 from flexspace.simulation.inputs import TimeTable, empty_table, table_eval
 from flexspace.model.compiled import FR_STICK, FR_VS, FREE
+from flexspace.model.schema import refuse_non_real
 
 _METHODS_ADAPTIVE = ("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA")
 
@@ -44,11 +46,23 @@ class SineInput:
     phase: float | np.ndarray = 0.0
 
     def arrays(self, nv: int):
-        u0 = np.broadcast_to(np.asarray(self.u0, float), (nv,)).copy()
-        amp = np.zeros(nv) if self.amplitude is None else np.broadcast_to(np.asarray(self.amplitude, float), (nv,)).copy()
-        om = np.broadcast_to(np.asarray(self.omega, float), (nv,)).copy()
-        ph = np.broadcast_to(np.asarray(self.phase, float), (nv,)).copy()
-        return u0, amp, om, ph
+        """``u0, amplitude, omega, phase`` as arrays of ``nv`` (a number stands for all); ModelError
+        naming the field that is neither one number nor ``nv`` real numbers."""
+        out = []
+        for name in ("u0", "amplitude", "omega", "phase"):
+            x = getattr(self, name)
+            if x is None and name == "amplitude":
+                out.append(np.zeros(nv))
+                continue
+            refuse_non_real(x, f"one number or {nv} real numbers", f"SineInput.{name}")
+            try:
+                a = np.asarray(x, float)
+                out.append(np.broadcast_to(a, (nv,)).copy())
+            except (TypeError, ValueError):
+                shape = np.shape(x) if not isinstance(x, (str, bytes)) else "text"
+                raise ModelError(f"SineInput.{name}: expected one number or {nv} real numbers (one per entry of "
+                                 f"v), got shape {shape}") from None
+        return tuple(out)
 
     def table(self, nv: int) -> "SineTable":
         """The input as the compiled loop evaluates it (:data:`SineTable`)."""
@@ -88,10 +102,13 @@ class SimulationResult:
         return self.status == "ok"
 
     def channel(self, label: str) -> np.ndarray:
-        """Time history of one coordinate (q label first, else v label)."""
-        if label in self.q_labels:
+        """Time history of one coordinate (q label first, else v label); ModelError for an unknown label."""
+        if isinstance(label, str) and label in self.q_labels:
             return self.q[:, self.q_labels.index(label)]
-        return self.v[:, self.v_labels.index(label)]
+        if isinstance(label, str) and label in self.v_labels:
+            return self.v[:, self.v_labels.index(label)]
+        raise ModelError(f"channel: unknown coordinate {label!r} (q labels: {', '.join(self.q_labels)}; v labels: "
+                         f"{', '.join(self.v_labels)})")
 
 
 @njit(cache=True, inline="always")
