@@ -234,3 +234,25 @@ def test_driver_friction_of_python_controllers_unchanged(robot):
 
     res = flexspace.simulate(robot, 0.01, inputs=Sub(robot, tr, control_dt=1e-3), dt=1e-3)
     assert res.ok and np.all(np.isfinite(res.u))
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: inputs_table(["0", "1"], [[1.0, 2.0], [3.0, 4.0]]), "table: t: expected times in s, real numbers, got text"),
+    (lambda: inputs_table([0.0, 1.0], [["1", "2"], ["3", "4"]]), "table: values: expected real numbers, one row per time, got text"),
+    (lambda: inputs_table([0.0, 1.0], [[True, False], [False, True]]), "table: values: expected real numbers, one row per time, got booleans"),
+    (lambda: inputs_table([0.0, 1.0], [[1j, 0.0], [0.0, 1.0]]), "table: values: expected real numbers, one row per time, got complex"),
+    (lambda: flexspace.SineInput(np.zeros(3), np.ones(2), 1.0)(0.0),
+     "SineInput.amplitude: expected one number or 3 real numbers (one per entry of v), got shape (2,)"),
+    (lambda: flexspace.SineInput(np.zeros(3), ["a", "b", "c"]).arrays(3), "SineInput.amplitude: expected one number or 3 real numbers, got text"),
+    (lambda: flexspace.SineInput(np.zeros(3), omega=[1.0, 2.0]).arrays(3), "SineInput.omega: expected one number or 3 real numbers"),
+])
+def test_input_tables_and_sines_refuse_non_numbers_and_wrong_lengths(make, message):
+    with pytest.raises(flexspace.ModelError) as err:
+        make()
+    assert str(err.value).startswith(message), str(err.value)
+
+
+def inputs_table(t, values):
+    from flexspace.simulation.inputs import table
+
+    return table(t, values)
