@@ -173,6 +173,8 @@ def read_toml(path) -> tuple[dict, str]:
         raise ModelError(f"{path}: file not found")
     if path.is_dir():
         raise ModelError(f"{path}: is a directory, not a TOML file")
+    if path.suffix.lower() in (".csv", ".tsv"):
+        raise ModelError(f"{path}: a {path.suffix[1:].upper()} file (a table or a record), not a TOML file")
     if not path.is_file():  # a pipe or a device: reading it could block or never end
         raise ModelError(f"{path}: not a regular file (a pipe, socket or device); give a TOML file")
     try:
