@@ -379,3 +379,12 @@ def test_atomic_writes_refuse_impossible_names_with_an_output_error(tmp_path, na
     with pytest.raises(OutputError, match=message):
         with atomic_write(str(tmp_path) + "/" + name) as f:
             f.write("x")
+
+
+def test_read_toml_names_a_csv_given_where_a_toml_file_goes(tmp_path):
+    from flexspace.model import read_toml
+
+    f = tmp_path / "torques.csv"
+    f.write_text("t,joint1\n0,1\n")
+    with pytest.raises(ModelError, match=r"torques.csv: a CSV file \(a table or a record\), not a TOML file"):
+        read_toml(f)
