@@ -606,6 +606,9 @@ class Robot:
             w.fWprev[:] = check_vector(previous_loads, 6 * nf, "previous_loads (n_friction x 6)").reshape(nf, 6)
         w.fT[:] = 0.0
         if initial_torque is not None:
+            if np.ndim(initial_torque) != 1 or np.size(initial_torque) != nf:
+                raise ModelError(f"initial_torque: expected {nf} friction torques (one per friction joint), got shape "
+                                 f"{np.shape(initial_torque)}")
             w.fT[:] = check_vector(initial_torque, nf, "initial_torque (one friction torque per friction joint)", fl)
         opts = opts.copy()
         opts[_arena.OPT_FRESH] = 0.0
