@@ -15,6 +15,7 @@ Joints of the file expand into tree bodies the way the paper models them (§2.2,
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -62,6 +63,12 @@ class PhysicalBody:
     @property
     def n_modes(self) -> int:
         return self.K.shape[0]
+
+    @cached_property
+    def tip(self) -> "Marker":
+        """A beam's tip marker, computed once (its shapes take a root search of the beam's modes: about
+        0.2 ms, which the checks of every linearisation and run would otherwise pay)."""
+        return self.marker("tip", f"beam '{self.name}'")
 
     def marker(self, at, where: str) -> Marker:
         s = self.n_modes

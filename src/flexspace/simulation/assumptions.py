@@ -87,9 +87,8 @@ def tip_deflections(robot, q: np.ndarray):
         body = tb.body
         if body.kind != "beam" or body.n_modes == 0 or tb.role == "rotor":
             continue
-        tip = body.marker("tip", "deflection check")
         qa = int(m.qstart[i]) + (7 if m.jtype[i] == 0 else int(m.nj[i]))
-        yield body, np.linalg.norm(q[:, qa:qa + body.n_modes] @ tip.phi.T, axis=1)
+        yield body, np.linalg.norm(q[:, qa:qa + body.n_modes] @ body.tip.phi.T, axis=1)
 
 
 def deflection_warnings(robot, q: np.ndarray, t: np.ndarray) -> list[str]:
