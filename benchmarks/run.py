@@ -383,8 +383,8 @@ def main():
               f"(issue 16's bound: 1.5 ×)."]
     lines += ["", "Peers on the rigid equivalents (links rigid; rotors merged into the links for (a), on their own "
               "revolutes with a spring for (b)); (d) is compared with (a)'s model, as the target states. Both peers "
-              "are called from Python, so their figures include the binding overhead (about 1 µs for MuJoCo, "
-              "measured once with a C loop over mj_forward: 1.9 µs for (a)). flexspace is timed inside a compiled "
+              "are called from Python, so their figures include the binding overhead (the next table times both "
+              "without it). flexspace is timed inside a compiled "
               "loop that nudges a joint angle every evaluation (nothing can be hoisted): 'flexspace' with "
               "forward_dynamics inlined in the loop (the kernel; ratios use it), 'through a call' with the model and "
               "workspace passed to a compiled function, which is how the integrator reaches the dynamics (its "
