@@ -103,20 +103,6 @@ def deflection_warnings(robot, q: np.ndarray, t: np.ndarray) -> list[str]:
                        f"{body.length:g} m at t = {t[k]:.4g} s, beyond small-deformation theory "
                        f"({DEFLECTION_LIMIT:.0%}); the result is not reliable there")
     return out
-    for i, tb in enumerate(robot.description.tree):
-        body = tb.body
-        if body.kind != "beam" or body.n_modes == 0 or tb.role == "rotor":
-            continue
-        tip = body.marker("tip", "deflection check")
-        qa = int(m.qstart[i]) + (7 if m.jtype[i] == 0 else int(m.nj[i]))
-        a = q[:, qa:qa + body.n_modes]
-        d = np.linalg.norm(a @ tip.phi.T, axis=1)
-        k = int(np.argmax(d))
-        if d[k] > DEFLECTION_LIMIT * body.length:
-            out.append(f"{body.name}: tip deflection {d[k]:.3g} m = {d[k] / body.length:.0%} of its length "
-                       f"{body.length:g} m at t = {t[k]:.4g} s, beyond small-deformation theory "
-                       f"({DEFLECTION_LIMIT:.0%}); the result is not reliable there")
-    return out
 
 
 def control_warnings(controller) -> list[str]:
