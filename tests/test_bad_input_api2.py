@@ -256,3 +256,10 @@ def inputs_table(t, values):
     from flexspace.simulation.inputs import table
 
     return table(t, values)
+
+
+def test_a_batch_too_large_for_memory_is_named_not_a_memory_error():
+    r = flexspace.preset("paper")
+    rows = 10**13  # a broadcast view costs nothing; made contiguous it exceeds any address space
+    with pytest.raises(flexspace.ModelError, match=r"q: 10,000,000,000,000 rows of 23 numbers \(.* GB as float64"):
+        r.forward_dynamics_batch(np.broadcast_to(r.neutral(), (rows, r.nq)), np.broadcast_to(np.zeros(r.nv), (rows, r.nv)))

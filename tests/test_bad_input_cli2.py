@@ -321,3 +321,12 @@ def test_a_sweep_summary_name_taken_by_a_directory_is_found_before_any_task(tmp_
     with pytest.raises(OutputError, match="summary-max_deflection.png: the sweep's summary writes this file, and it is "
                                           "a directory"):
         sweep.run_sweep(f, out, scheduler="tcp://127.0.0.1:1", resume=True)
+
+
+@pytest.mark.parametrize("option", [["--modes", "x"], ["--torques", "1,2"], ["--duration", "-1"], ["--dt", "5"]])
+def test_check_convergence_checks_its_options_before_saying_ok(option, capsys):
+    from flexspace.app.cli import main
+
+    assert main(["check", "paper", "--convergence", *option]) == 2
+    out, err = capsys.readouterr()
+    assert ": ok (" not in out and err.startswith(f"flexspace: error: {option[0]}: "), (out, err)

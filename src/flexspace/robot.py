@@ -391,6 +391,10 @@ class Robot:
             a = np.ascontiguousarray(x, dtype=float)
         except (TypeError, ValueError):
             raise ModelError(f"{name}: expected an array of shape (N, {n}), got {type(x).__name__}") from None
+        except MemoryError:  # (a broadcast view of many rows is cheap until it is made contiguous)
+            raise ModelError(f"{name}: {np.shape(x)[0]:,} rows of {n} numbers ({8 * np.prod(np.shape(x)) / 1e9:.3g} GB "
+                             "as float64, with as much again for the results) do not fit in memory; split the "
+                             "batch") from None
         if a.ndim != 2 or a.shape[1] != n or (rows is not None and a.shape[0] != rows):
             want = f"({rows if rows is not None else 'N'}, {n})"
             raise ModelError(f"{name}: must have shape {want}, got {a.shape}")

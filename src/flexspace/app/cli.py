@@ -342,9 +342,10 @@ def cmd_check(args) -> int:
     if "bodies" in data or "joints" in data:
         r = load_robot(p)
         _check_singular(r, p)
-        print(f"{p}: ok (robot '{r.description.spec.name}', {len(r.bodies)} bodies, nv = {r.nv})")
-        if args.convergence:
-            return _convergence(p, data, args)
+        ok = f"{p}: ok (robot '{r.description.spec.name}', {len(r.bodies)} bodies, nv = {r.nv})"
+        if args.convergence:  # its options are checked first: no "ok" line above an error
+            return _convergence(p, data, args, r, ok)
+        print(ok)
     else:
         sc = load_scenario(p)
         from flexspace.io.scenario import prepare
@@ -355,7 +356,7 @@ def cmd_check(args) -> int:
     return 0
 
 
-def _convergence(path: Path, data: dict, args) -> int:
+def _convergence(path: Path, data: dict, args, robot=None, ok: str = "") -> int:
     """``check ROBOT --convergence``: the robot's run at increasing mode counts (analysis/convergence.py)."""
     import numpy as np
 
@@ -390,6 +391,10 @@ def _convergence(path: Path, data: dict, args) -> int:
         return robot.joint_actuation() @ tau
 
     counts = numbers(args.modes, "--modes", int)
+    if robot is not None and torques is not None and torques.size != len(robot.joints):
+        raise ModelError(f"--torques: {torques.size} values for {len(robot.joints)} joints")
+    if ok:
+        print(ok)
     n = max(1, round(args.duration / args.dt))  # about 200 samples, every a whole number of steps dividing the run
     every = max(d for d in range(1, max(1, n // 200) + 1) if n % d == 0)
     study = mode_convergence(data, counts, t_end=args.duration, source=str(path), inputs=inputs, dt=args.dt,
