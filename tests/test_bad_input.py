@@ -1569,16 +1569,20 @@ def test_friction_tables_with_absurd_or_unread_arms_are_refused(friction, rule):
     clear(e.value, "r.toml")
 
 
+# two coaxial joints through a massless body: Z is singular at every pose (also tests/test_bad_input_analysis.py)
+COAXIAL = {"name": "coaxial",
+           "bodies": [{"name": "a", "type": "rigid", "mass": 10.0, "inertia": [1.0, 1.0, 1.0]},
+                      {"name": "m1", "type": "massless"},
+                      {"name": "c", "type": "rigid", "mass": 1.0, "com": [0.5, 0, 0], "inertia": [0.01, 0.1, 0.1]}],
+           "joints": [{"name": "base", "type": "free", "child": "a"},
+                      {"name": "j1", "type": "revolute", "parent": "a", "child": "m1", "axis": [0, 0, 1]},
+                      {"name": "j2", "type": "revolute", "parent": "m1", "child": "c", "axis": [0, 0, 1]}]}
+
+
 def test_a_singular_model_is_named_before_any_run(capsys, tmp_path):
     """Two coaxial joints through a massless body: Z is singular everywhere; check said ok and every
     run failed blaming q0."""
-    d = {"name": "coaxial",
-         "bodies": [{"name": "a", "type": "rigid", "mass": 10.0, "inertia": [1.0, 1.0, 1.0]},
-                    {"name": "m1", "type": "massless"},
-                    {"name": "c", "type": "rigid", "mass": 1.0, "com": [0.5, 0, 0], "inertia": [0.01, 0.1, 0.1]}],
-         "joints": [{"name": "base", "type": "free", "child": "a"},
-                    {"name": "j1", "type": "revolute", "parent": "a", "child": "m1", "axis": [0, 0, 1]},
-                    {"name": "j2", "type": "revolute", "parent": "m1", "child": "c", "axis": [0, 0, 1]}]}
+    d = COAXIAL
     r = flexspace.robot_from_dict(d, "coaxial")
     with pytest.raises(ModelError, match=r"q0: the mass matrix Z is singular here .* j1, j2 do not move mass"):
         flexspace.simulate(r, 0.01)

@@ -12,13 +12,7 @@ from flexspace.analysis.modes import mode_sweep, pose, system_modes
 from flexspace.errors import ModelError, OutputError
 from flexspace.io import export as ex
 
-COAXIAL = {"name": "coaxial",
-           "bodies": [{"name": "a", "type": "rigid", "mass": 10.0, "inertia": [1.0, 1.0, 1.0]},
-                      {"name": "m1", "type": "massless"},
-                      {"name": "c", "type": "rigid", "mass": 1.0, "com": [0.5, 0, 0], "inertia": [0.01, 0.1, 0.1]}],
-           "joints": [{"name": "base", "type": "free", "child": "a"},
-                      {"name": "j1", "type": "revolute", "parent": "a", "child": "m1", "axis": [0, 0, 1]},
-                      {"name": "j2", "type": "revolute", "parent": "m1", "child": "c", "axis": [0, 0, 1]}]}
+from test_bad_input import COAXIAL  # Z singular at every pose
 
 
 @pytest.fixture(scope="module")

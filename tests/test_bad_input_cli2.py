@@ -284,12 +284,18 @@ def test_ctrl_c_in_a_sweep_says_what_is_kept_and_how_to_go_on(tmp_path, capsys, 
                                                f"{out / 'index.csv'}; 'flexspace sweep {f} -o {out} --resume' runs the rest")
 
 
-def test_resume_refuses_an_index_row_of_no_run_of_the_sweep(tmp_path):
+def claimed_sweep(tmp_path):
+    """The sweep BASE + K and its output directory, claimed as a sweep run would claim it."""
     f = tmp_path / "s.toml"
     f.write_text(BASE + K)
     out = tmp_path / "out"
     sw, p = sweep.load_sweep(f)
     sweep.claim_directory(out, sweep._definition(sw, sweep.sweep_scenario(sw, p)), False, False)
+    return f, out
+
+
+def test_resume_refuses_an_index_row_of_no_run_of_the_sweep(tmp_path):
+    f, out = claimed_sweep(tmp_path)
     sweep.write_index(out / "index.csv", {"run0099": {"id": "run0099", "status": "ok", "error": "", "param.k": 5000.0}})
     with pytest.raises(OutputError, match=r"index.csv: row 'run0099' is not a run of sweep 't' \(its runs are run0000 "
                                           r"to run0001\); the file was edited"):
@@ -312,11 +318,7 @@ def test_an_output_file_that_is_a_directory_is_found_before_the_work(tmp_path, c
 
 
 def test_a_sweep_summary_name_taken_by_a_directory_is_found_before_any_task(tmp_path):
-    f = tmp_path / "s.toml"
-    f.write_text(BASE + K)
-    out = tmp_path / "out"
-    sw, p = sweep.load_sweep(f)
-    sweep.claim_directory(out, sweep._definition(sw, sweep.sweep_scenario(sw, p)), False, False)
+    f, out = claimed_sweep(tmp_path)
     (out / "summary-max_deflection.png").mkdir()
     with pytest.raises(OutputError, match="summary-max_deflection.png: the sweep's summary writes this file, and it is "
                                           "a directory"):

@@ -164,6 +164,25 @@ class JointInfo:
 SINGULAR_Z = 1e-13  # Z's smallest eigenvalue below this fraction of its largest: singular in double precision
 
 
+def singular_direction(Z: np.ndarray, labels) -> tuple | None:
+    """None, or ``(smallest, largest eigenvalue, the labels that move in the null direction)`` when the
+    (symmetric) mass matrix ``Z`` over the coordinates ``labels`` is singular (SINGULAR_Z)."""
+    if Z.size == 0:
+        return None
+    lam, vec = np.linalg.eigh(0.5 * (Z + Z.T))
+    if lam[0] > SINGULAR_Z * max(lam[-1], 1e-300):
+        return None
+    v0 = vec[:, 0]
+    return lam[0], lam[-1], [labels[k] for k in np.flatnonzero(np.abs(v0) > 0.3 * np.abs(v0).max())]
+
+
+def singular_message(smallest: float, largest: float, labels) -> str:
+    """What a singular Z (:func:`singular_direction`) means, in one line."""
+    return (f"the mass matrix Z is singular here (smallest eigenvalue {smallest:.3g} against {largest:.3g}): the "
+            f"coordinates {', '.join(labels)} do not move mass independently (e.g. two joints about the same axis "
+            "through a massless body, or a joint with nothing of mass or inertia outboard); change the robot")
+
+
 class Robot:
     """A free-floating (or fixed-base) tree of rigid and flexible bodies.
 
@@ -436,16 +455,9 @@ class Robot:
         """ModelError when ``Z`` (eq. 96) is singular at ``q``: some coordinates move no mass
         independently (two joints about one axis through a massless body, a joint whose outboard
         bodies have no mass or inertia about its axis), so no dynamics can be computed; names them."""
-        Z = self.mass_matrix(q)
-        lam, vec = np.linalg.eigh(Z)
-        if lam[0] > SINGULAR_Z * lam[-1]:
-            return
-        v0 = vec[:, 0]
-        labels = [self.v_labels[k] for k in np.flatnonzero(np.abs(v0) > 0.3 * np.abs(v0).max())]
-        raise ModelError(f"{name}: the mass matrix Z is singular here (smallest eigenvalue {lam[0]:.3g} against "
-                         f"{lam[-1]:.3g}): the coordinates {', '.join(labels)} do not move mass independently (e.g. "
-                         "two joints about the same axis through a massless body, or a joint with nothing of mass "
-                         "or inertia outboard); change the robot")
+        found = singular_direction(self.mass_matrix(q), self.v_labels)
+        if found:
+            raise ModelError(f"{name}: {singular_message(*found)}")
 
     def joint_spring_forces(self, q, v) -> np.ndarray:
         """``f_s``: spring/damper forces of the flexible joints on their deflection coordinates

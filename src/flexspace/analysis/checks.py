@@ -10,12 +10,11 @@ import math
 import numpy as np
 
 from flexspace.errors import ModelError
-from flexspace.robot import MAX_MAGNITUDE, check_vector
+from flexspace.robot import MAX_MAGNITUDE, check_vector, singular_direction, singular_message
 from flexspace.simulation.assumptions import DEFLECTION_LIMIT, tip_deflections
 
 MAX_ANGLE = math.radians(3600.0)  # rad: ten turns, as the files, --at and --sweep (model/schema.py MAX_ANGLE_DEG)
 MAX_POINT = 1e5  # m: a point beyond 100 km is a unit error, as in the robot files
-SINGULAR = 1e-13  # smallest eigenvalue of Z below this fraction of the largest: singular (robot.SINGULAR_Z)
 
 
 def number(x, name: str) -> float:
@@ -120,23 +119,16 @@ def point_in_range(at, name: str) -> None:
 def refuse_singular(robot, Z: np.ndarray, keep, name: str, who: str, q=None) -> None:
     """ModelError when the (reduced) mass matrix ``Z`` over the coordinates ``keep`` is singular:
     those coordinates move no mass independently, so no dynamics (and no modes) exist there."""
-    if Z.size == 0:
+    found = singular_direction(Z, [robot.v_labels[k] for k in keep])
+    if not found:
         return
-    lam, vec = np.linalg.eigh(0.5 * (Z + Z.T))
-    if lam[0] > SINGULAR * max(lam[-1], 1e-300):
-        return
-    v0 = vec[:, 0]
-    labels = [robot.v_labels[keep[k]] for k in np.flatnonzero(np.abs(v0) > 0.3 * np.abs(v0).max())]
     bent = deflection_notes(robot, q) if q is not None else []
     if bent:  # the pose, not the robot: modal coordinates far beyond the model
-        raise ModelError(f"{who}: {name}: the mass matrix Z is singular at this pose ({', '.join(labels)}), where "
+        raise ModelError(f"{who}: {name}: the mass matrix Z is singular at this pose ({', '.join(found[2])}), where "
                          + bent[0].removeprefix("Note: ").split(", beyond")[0]
                          + ": the modal coordinates of q are far outside small-deformation theory; give a pose the "
                          "robot reaches")
-    raise ModelError(f"{who}: {name}: the mass matrix Z is singular here (smallest eigenvalue {lam[0]:.3g} against "
-                     f"{lam[-1]:.3g}): the coordinates {', '.join(labels)} do not move mass independently (e.g. "
-                     "two joints about the same axis through a massless body, or a joint with nothing of mass "
-                     "or inertia outboard); change the robot")
+    raise ModelError(f"{who}: {name}: {singular_message(*found)}")
 
 
 def deflection_notes(robot, q: np.ndarray) -> list[str]:
