@@ -150,7 +150,7 @@ def _articulated_body(m, w, i, j, free, nj, ns, nsj, tau):
     return True
 
 
-@internal
+@internal(llvm_inline=True)
 def articulated_inertias(m, w, tau):
     """Backward pass (module docstring): ``I^A`` into ``w.IA``, ``p^A`` into ``w.pA`` and the
     factors ``w.LA``, ``w.GA``, ``w.xA`` of every body, after system.body_terms (``w.d``,
@@ -305,7 +305,7 @@ def _forward_step_sized(m, w, i, y, acc):
         _forward_step(m, w, i, j, nj_[i], ns_[i], nsj, y, acc)
 
 
-@internal
+@internal(llvm_inline=True)
 def articulated_accelerations(m, w, ydd):
     """Forward pass after :func:`articulated_inertias`: ``y_ddot_i = x~_i - K_i^T (T_ij
     v_dot_j)`` into ``ydd`` and the body accelerations ``v_dot_i`` (eq. 50) into ``w.acc``;
@@ -366,7 +366,7 @@ def _force_change_body(m, w, i, j, nj, ns, nsj, y, dp):
         y[vs + c] = t / LA[i, c, c]
 
 
-@internal
+@internal(llvm_inline=True)
 def articulated_force_change(m, w, last, y, dp):
     """Backward part of a change ``dtau`` of the applied generalized forces on the factors of
     :func:`articulated_inertias` (which do not depend on ``tau``).
@@ -390,7 +390,7 @@ def articulated_force_change(m, w, last, y, dp):
             _force_change_body(m, w, i, j, nj_[i], ns_[i], nsj, y, dp)
 
 
-@internal
+@internal(llvm_inline=True)
 def articulated_acceleration_change(m, w, y, dacc):
     """Forward part of :func:`articulated_force_change`: the forward pass of
     :func:`articulated_accelerations` with ``beta = 0``, from ``y = dx~`` to ``y = dy_ddot``

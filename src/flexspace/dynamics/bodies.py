@@ -80,7 +80,7 @@ def rigid_body_terms(m, w, i, AI):
 
 # Compiled once and called (not inlined): its geometric-stiffening terms made it the largest body of
 # IR that every kernel inlining the body terms copied, which dominated the first compile.
-@internal
+@internal(llvm_inline=True)
 def flexible_body_terms(m, w, i, a, ad):
     """``M_i`` (eq. 29), inertia bias ``f_i^w`` (eq. 30) and applied force (eq. 32: gravity,
     modal elastic and damping forces ``-(K_a a + C_a a_dot)``, with stiffening the curvature's quartic

@@ -216,7 +216,7 @@ def _law_torque(m, v, zb, k, breakaway, lock, W, grad):
     return c * L - par[FR_VISC] * omega, c
 
 
-@internal
+@internal(llvm_inline=True)
 def _residual(m, w, v, zb, implicit):
     """Loop residual ``R = w.fvec[FV_R]`` (N m for slipping joints, rad/s^2 for held ones) at the
     torques ``w.fvec[FV_T]`` and joint states ``w.fstate_k`` (held rows from ``FV_SDD0`` and

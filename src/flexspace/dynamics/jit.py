@@ -15,8 +15,13 @@
   whole call tree once more, so a thin layer costs as much as the tree beneath it (measured: 25-30 s
   each for the stage evaluation and the sample record); inlined in Numba IR it costs its few lines.
 - Large bodies (the kinematics, a flexible body's terms, the articulated passes, the friction loop)
-  are compiled once each and called; so are the 3-vector helpers, which LLVM inlines anyway (inlined
-  in Numba IR at every call site they made the kinematics' first compile 42 s, called 14 s).
+  and the 3-vector helpers are compiled by Numba once each (inlined in Numba IR at every call site
+  the helpers made the kinematics' first compile 42 s, called 14 s). The ones on the hot path are
+  ``internal(llvm_inline=True)``: their LLVM definition is marked ``alwaysinline``, so LLVM inlines
+  them where a caller links them in, which costs little compile time. Called instead, a kernel taking
+  the model and workspace records receives some 500 flattened array fields by value: (a) took
+  2.49 us instead of 1.83 and (c) 6.2 instead of 5.1 (benchmarks/run.py loops; LLVM's own
+  heuristic left those calls, and calls to mm3_into and expmap_into, in place).
 - Numba's IR inliner copies a callee block by block, each block with a deep copy of the function's
   whole variable scope: quadratic in the callee's size, and a third of the first compile of the
   friction loop went there. :func:`_copy_blocks_once` makes it copy the scope once per callee.
@@ -77,11 +82,55 @@ def _copy_blocks_once() -> bool:
 INLINER_PATCHED = _copy_blocks_once()
 
 
-def internal(fn=None, *, nrt: bool = False):
+# Mangled-name prefixes of the kernels LLVM inlines at every call site (``internal(llvm_inline=True)``).
+_LLVM_INLINE: set[str] = set()
+
+
+def _mangled_prefix(fn) -> str:
+    """The start of Numba's (Itanium) mangled name of ``fn``: ``_ZN`` and each dotted part length-prefixed."""
+    return "_ZN" + "".join(f"{len(p)}{p}" for p in (fn.__module__ + "." + fn.__qualname__).split("."))
+
+
+def _install_llvm_inline() -> bool:
+    """Make Numba mark the definitions of the kernels in ``_LLVM_INLINE`` ``alwaysinline`` when it adds
+    their LLVM module to a library (so the mark travels in the bitcode that callers link in, cached or
+    not). Returns whether the hook is installed."""
+    from numba.core import codegen
+
+    lib = codegen.CPUCodeLibrary
+    orig = lib.add_llvm_module
+    if getattr(orig, "_flexspace_inline", False):
+        return True
+
+    def add_llvm_module(self, ll_module):
+        if _LLVM_INLINE:
+            prefixes = tuple(_LLVM_INLINE)
+            for f in ll_module.functions:
+                if not f.is_declaration and f.name.startswith(prefixes):
+                    f.add_function_attribute("alwaysinline")
+        return orig(self, ll_module)
+
+    add_llvm_module._flexspace_inline = True
+    lib.add_llvm_module = add_llvm_module
+    return True
+
+
+LLVM_INLINE_HOOK = _install_llvm_inline()
+
+
+def internal(fn=None, *, nrt: bool = False, llvm_inline: bool = False):
     """``njit(cache=True)`` without the CPython and C entry points (module docstring), and without
-    reference counting unless ``nrt`` (a kernel that allocates needs it)."""
+    reference counting unless ``nrt`` (a kernel that allocates needs it). ``llvm_inline``: LLVM inlines
+    it at every call site (a small helper: a call would cost more than its body), while Numba compiles
+    it once."""
     deco = njit(cache=True, _nrt=nrt, **_NO_ENTRY)
-    return deco(fn) if fn is not None else deco
+
+    def wrap(f):
+        if llvm_inline:
+            _LLVM_INLINE.add(_mangled_prefix(f))
+        return deco(f)
+
+    return wrap(fn) if fn is not None else wrap
 
 
 @intrinsic

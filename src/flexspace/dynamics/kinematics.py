@@ -28,7 +28,7 @@ from flexspace.dynamics.rotations import (add3, axis_angle_into, copy3x3, cross3
                         vec3)
 
 
-@internal
+@internal(llvm_inline=True)
 def forward_kinematics(m, w, q, v, first):
     """Positions, orientations, velocities and the recursive matrices of bodies ``first`` onwards
     (0: every body; a body's coordinates move only it and the bodies after it, which the complex-step

@@ -45,7 +45,7 @@ def wrench_of_force_moment(R, rhoP, F, M0, out):
     put3(out, 3, tmatvec3(R, M))
 
 
-@internal
+@internal(llvm_inline=True)
 def joint_wrench(m, w, i, out):
     """Wrench (N, N m) the inboard joint of tree body ``i`` transmits, in its output frame."""
     joint_frame(m, w, i, w.R33[0])

@@ -32,7 +32,7 @@ def cross(a, b):
     return out
 
 
-@internal
+@internal(llvm_inline=True)
 def quat_rate_into(q, w, out):
     """Quaternion derivative for an angular velocity ``w`` in the absolute frame, into ``out`` (4).
 
@@ -45,7 +45,7 @@ def quat_rate_into(q, w, out):
     out[3] = 0.5 * (w[0] * q[2] - w[1] * q[1] + w[2] * q[0])
 
 
-@internal
+@internal(llvm_inline=True)
 def _coefficients(t2):
     """c1 = (1-cos t)/t^2, c2 = (t-sin t)/t^3 and their derivatives divided by t."""
     if t2.real < _SERIES * _SERIES:  # .real: also compiled for the complex step (derivatives.py)
@@ -77,7 +77,7 @@ def mv(A, x):
     return out
 
 
-@internal
+@internal(llvm_inline=True)
 def dot3(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
@@ -85,13 +85,13 @@ def dot3(a, b):
 # Allocation-free forms for the hot path. A 3-vector is a tuple ``(x, y, z)`` (kept in
 # registers by Numba; a NumPy temporary costs a heap allocation, ~20 ns); 3x3 results go
 # into caller-owned buffers.
-@internal
+@internal(llvm_inline=True)
 def vec3(a, k=0):
     """``a[k:k+3]`` as a tuple."""
     return (a[k], a[k + 1], a[k + 2])
 
 
-@internal
+@internal(llvm_inline=True)
 def put3(out, k, x):
     """``out[k:k+3] = x``."""
     out[k] = x[0]
@@ -99,28 +99,28 @@ def put3(out, k, x):
     out[k + 2] = x[2]
 
 
-@internal
+@internal(llvm_inline=True)
 def add3(a, b):
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
-@internal
+@internal(llvm_inline=True)
 def sub3(a, b):
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
-@internal
+@internal(llvm_inline=True)
 def scale3(s, a):
     return (s * a[0], s * a[1], s * a[2])
 
 
-@internal
+@internal(llvm_inline=True)
 def cross3(a, b):
     """``a x b`` of two tuples (or arrays) as a tuple."""
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@internal
+@internal(llvm_inline=True)
 def matvec3(A, x):
     """``A @ x`` for a 3x3 array ``A`` as a tuple."""
     return (A[0, 0] * x[0] + A[0, 1] * x[1] + A[0, 2] * x[2],
@@ -128,7 +128,7 @@ def matvec3(A, x):
             A[2, 0] * x[0] + A[2, 1] * x[1] + A[2, 2] * x[2])
 
 
-@internal
+@internal(llvm_inline=True)
 def tmatvec3(A, x):
     """``A.T @ x`` for a 3x3 array ``A`` as a tuple."""
     return (A[0, 0] * x[0] + A[1, 0] * x[1] + A[2, 0] * x[2],
@@ -136,7 +136,7 @@ def tmatvec3(A, x):
             A[0, 2] * x[0] + A[1, 2] * x[1] + A[2, 2] * x[2])
 
 
-@internal
+@internal(llvm_inline=True)
 def modal3(Phi, a, n):
     """``Phi[:, :n] @ a[:n]`` for a 3 x S mode-shape matrix, as a tuple."""
     x = y = z = 0.0
@@ -147,7 +147,7 @@ def modal3(Phi, a, n):
     return (x, y, z)
 
 
-@internal
+@internal(llvm_inline=True)
 def modal3_rows(Phi_t, a, n):
     """``Phi_t[:n].T @ a[:n]`` for mode shapes stored as rows (S x 3), as a tuple."""
     x = y = z = 0.0
@@ -158,7 +158,7 @@ def modal3_rows(Phi_t, a, n):
     return (x, y, z)
 
 
-@internal
+@internal(llvm_inline=True)
 def copy3x3(A, out):
     """``out[:, :] = A`` by elements (a slice copy may allocate a temporary)."""
     for i in range(3):
@@ -166,7 +166,7 @@ def copy3x3(A, out):
             out[i, j] = A[i, j]
 
 
-@internal
+@internal(llvm_inline=True)
 def mm3_into(A, B, out):
     """``out = A @ B`` for 3x3 arrays (``out`` distinct from both)."""
     for i in range(3):
@@ -174,7 +174,7 @@ def mm3_into(A, B, out):
             out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
 
 
-@internal
+@internal(llvm_inline=True)
 def mmt3_into(A, B, out):
     """``out = A @ B.T`` for 3x3 arrays (``out`` distinct from both)."""
     for i in range(3):
@@ -182,7 +182,7 @@ def mmt3_into(A, B, out):
             out[i, j] = A[i, 0] * B[j, 0] + A[i, 1] * B[j, 1] + A[i, 2] * B[j, 2]
 
 
-@internal
+@internal(llvm_inline=True)
 def quat_to_matrix_into(q, k, out):
     """Direction cosine matrix of the quaternion ``q[k:k+4]`` (normalised first) into ``out``."""
     n = np.sqrt(q[k] * q[k] + q[k + 1] * q[k + 1] + q[k + 2] * q[k + 2] + q[k + 3] * q[k + 3])
@@ -198,14 +198,14 @@ def quat_to_matrix_into(q, k, out):
     out[2, 2] = 1.0 - 2.0 * (x * x + y * y)
 
 
-@internal
+@internal(llvm_inline=True)
 def axis_angle_into(n, theta, out):
     """Rotation by ``theta`` (rad) about the unit axis ``n`` into ``out`` (Rodrigues:
     ``1 + sin(theta) skew(n) + (1 - cos(theta)) skew(n)^2``)."""
     _eye_skew_sq(n, np.sin(theta), 1.0 - np.cos(theta), out)
 
 
-@internal
+@internal(llvm_inline=True)
 def _eye_skew_sq(psi, ca, cb, out):
     """``out = 1 + ca skew(psi) + cb skew(psi)^2`` with ``skew^2 = psi psi^T - |psi|^2 1``."""
     t2 = psi[0] * psi[0] + psi[1] * psi[1] + psi[2] * psi[2]
@@ -221,7 +221,7 @@ def _eye_skew_sq(psi, ca, cb, out):
     out[2, 1] += ca * psi[0]
 
 
-@internal
+@internal(llvm_inline=True)
 def expmap_into(psi, out):
     """``exp(skew(psi))`` of a rotation vector ``psi`` (rad, tuple) into ``out``."""
     t2 = psi[0] * psi[0] + psi[1] * psi[1] + psi[2] * psi[2]
@@ -229,14 +229,14 @@ def expmap_into(psi, out):
     _eye_skew_sq(psi, 1.0 - t2 * c2, c1, out)  # sin(t)/t = 1 - t^2 c2
 
 
-@internal
+@internal(llvm_inline=True)
 def left_jacobian_into(psi, out):
     """Left Jacobian ``J_l(psi)`` of SO(3) into ``out``."""
     c1, c2, _, _ = _coefficients(psi[0] * psi[0] + psi[1] * psi[1] + psi[2] * psi[2])
     _eye_skew_sq(psi, c1, c2, out)
 
 
-@internal
+@internal(llvm_inline=True)
 def left_jacobian_rate3(psi, psid):
     """``(d/dt J_l(psi)) psi_dot`` for a rotation vector ``psi`` moving at ``psid`` (tuples), as a tuple."""
     c1, c2, d1, d2 = _coefficients(psi[0] ** 2 + psi[1] ** 2 + psi[2] ** 2)
