@@ -98,8 +98,8 @@ def flexible_body_terms(m, w, i, a, ad):
     ``S += e_x s``, ``S1 += -e_x (Gm a)^T``, ``I += 2 k (1 - e_x e_x^T)`` and the velocity terms
     ``-e_x a_dot^T Gm a_dot`` (translation), ``-2 (a^T Gx a_dot) (1 - e_x e_x^T) w`` (rotation) and
     ``|w_perp|^2 Gx a`` (modal rows: the centrifugal stiffening); with ``S1(a)`` in the mass matrix the
-    axial acceleration of the frame adds ``-(a_O)_x Gm a``. The terms of higher order, on 16 Gauss
-    points (the axial motion's modal mass ``sum_q (Gn_q a)(Gn_q a)^T``, the shortening's moments in
+    axial acceleration of the frame adds ``-(a_O)_x Gm a``. The terms of higher order, on the body's
+    ``m.geo[i]`` Gauss points (the axial motion's modal mass ``sum_q (Gn_q a)(Gn_q a)^T``, the shortening's moments in
     ``Sr`` and its third- and fourth-order terms in ``I``) with their velocity terms make ``M_i`` the
     node sum of the exact kinematics: a sum of squares, positive definite at any deflection
     (tests/test_stiffened_node_sum.py)."""
@@ -190,7 +190,7 @@ def flexible_body_terms(m, w, i, a, ad):
         # sum (Gn a)(Gn a)^T, and in Sr the moments of the shortening and of the axial motion,
         # -1/2 (a^T Gn a)(e_x x Pn) - ((Pn a) x e_x)(Gn a)^T, and their velocity terms
         ga, gd = w.RS[0], w.RS[1]
-        for qp in range(m.Gn.shape[1]):
+        for qp in range(m.geo[i]):  # the body's Gauss points (invariants.gauss_point_count)
             Gq = m.Gn[i, qp]
             Pq = m.Pn[i, qp]
             add = 0.0  # a_dot^T Gn a_dot

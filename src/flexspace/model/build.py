@@ -596,10 +596,11 @@ def compile_arrays(tree: list[TreeBody], gravity, loads) -> tuple[ModelArrays, l
         if t.body.geo is not None:
             a["Gm"][i, :s, :s] = t.body.geo.Gm
             a["Gx"][i, :s, :s] = t.body.geo.Gx
-            a["Gn"][i, :, :s, :s] = t.body.geo.Gn
-            a["Pn"][i, :, :, :s] = t.body.geo.Pn
+            n_gauss = t.body.geo.Gn.shape[0]
+            a["Gn"][i, :n_gauss, :s, :s] = t.body.geo.Gn
+            a["Pn"][i, :n_gauss, :, :s] = t.body.geo.Pn
             Ec[i, :n_ec[i], :s, :s] = t.body.geo.Ec
-            geo[i] = 1
+            geo[i] = n_gauss
         a["Ka"][i, :s, :s] = t.body.K
         a["Ca"][i, :s, :s] = t.body.C
         jk[i], jc[i] = t.stiffness, t.damping

@@ -17,7 +17,7 @@ from collections import namedtuple
 import numpy as np
 
 FREE, REVOLUTE, FIXED = 0, 1, 2
-GN_POINTS = 16  # Gauss points of the foreshortening's modal mass (invariants.GeometricStiffening.Gn)
+GN_POINTS = 16  # at most this many Gauss points for the foreshortening's sums (invariants.GeometricStiffening.Gn)
 
 ModelArrays = namedtuple(
     "ModelArrays",
@@ -35,7 +35,8 @@ ModelArrays = namedtuple(
         "mass", "S0", "S1", "I0", "P", "Q", "Sr0", "Sr1", "JPsi", "Me",
         # foreshortening invariants (geometric stiffening, invariants.GeometricStiffening; zero without):
         # Gm, Gx (s x s), the scaled slope grams Gn (GN_POINTS x s x s) and shapes Pn (GN_POINTS x 3 x s)
-        # at Gauss points, a per-body flag geo (1: on); the curvature's quartic strain energy
+        # at Gauss points, per body geo: how many of those points it uses (0: no stiffening; invariants.
+        # gauss_point_count); the curvature's quartic strain energy
         # 1/2 sum_r (a^T Ec_r a)^2 over the body's nEc factors
         "Gm", "Gx", "Gn", "Pn", "geo", "Ec", "nEc",
         # elastic and damping terms: modal K_a, C_a; joint spring on the joint coordinate

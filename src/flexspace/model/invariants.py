@@ -110,8 +110,9 @@ class GeometricStiffening:
     whose products with the axial acceleration of the frame and the spin are the geometric stiffness
     of the inertia loads (Kane, Ryan and Banerjee 1987; Banerjee and Dickens 1990), and
 
-    Gn: sqrt(rho A w_q) G(x_q) at GN_POINTS Gauss points x_q (sqrt(kg)/m, GN_POINTS x s x s)
-    Pn: sqrt(rho A w_q) Phi(x_q) there (sqrt(kg), GN_POINTS x 3 x s)
+    Gn: sqrt(rho A w_q) G(x_q) at n Gauss points x_q (sqrt(kg)/m, n x s x s; n from
+        :func:`gauss_point_count`)
+    Pn: sqrt(rho A w_q) Phi(x_q) there (sqrt(kg), n x 3 x s)
 
     whose sum ``sum_q (Gn_q a)(Gn_q a)^T`` is the modal mass of the axial motion ``-e_x (G a)^T a_dot``:
     with it the translational-modal block of the mass matrix is the exact node sum, positive
@@ -187,21 +188,65 @@ def twist_form(slopes_at, x: float, s: int, breaks=(), segments: int = 16, order
     return 0.5 * (N + N.T)
 
 
-def beam_geometric_stiffening(mass, pos, Psi, length: float, shapes_at, points: int = 16,
+# The Gauss-point sums of the foreshortening (Gn, Pn; the kernel's cost grows with their count, about
+# 0.1 us per point and beam at 3 shapes per plane) use the fewest Gauss-Legendre points of
+# GN_CANDIDATES whose second moments are within GN_TOL of a rule with twice the largest count.
+GN_CANDIDATES = (6, 8, 10, 12, 16)
+GN_TOL = 1e-8
+
+
+def _gauss_sums(rho_a, length, shapes_at, points):
+    """``Gn`` and ``Pn`` (see :class:`GeometricStiffening`) on ``points`` Gauss-Legendre points of ``[0, L]``."""
+    xg, wg = np.polynomial.legendre.leggauss(points)
+    xg, wg = 0.5 * length * (xg + 1.0), 0.5 * length * wg
+    # G(x_q) for every q at once: slope_gram_at's composite rule on [0, x_q], all nodes in one evaluation
+    g, wq = np.polynomial.legendre.leggauss(16)
+    unit = (np.arange(16)[:, None] + 0.5 * (g[None, :] + 1.0)).ravel() / 16  # nodes on [0, 1]
+    Psi = shapes_at((xg[:, None] * unit[None, :]).ravel())[1]
+    S = slope_gram(Psi).reshape(points, unit.size, Psi.shape[2], Psi.shape[2])
+    G = np.einsum("qk,qkbc->qbc", (xg / 16)[:, None] * np.tile(0.5 * wq, 16)[None, :], S)
+    Gn = np.sqrt(rho_a * wg)[:, None, None] * G
+    Pn = np.sqrt(rho_a * wg)[:, None, None] * shapes_at(xg)[0]
+    return Gn, Pn
+
+
+def _second_moments(Gn, Pn):
+    """``sum_q F_q F_q^T`` with ``F_q`` the entries of ``Gn_q`` and ``Pn_q``: every Gauss-point sum the
+    body terms form (dynamics/bodies.py: the axial modal mass, the shortening's moments in ``Sr`` and
+    ``I``) is a contraction of it with the modal coordinates and rates."""
+    F = np.concatenate([Gn.reshape(Gn.shape[0], -1), Pn.reshape(Pn.shape[0], -1)], axis=1)
+    return F.T @ F
+
+
+def gauss_point_count(rho_a, length, shapes_at, candidates=GN_CANDIDATES, tol=GN_TOL):
+    """The Gauss-point sums of a beam on the fewest points that are accurate: returns ``(Gn, Pn)`` on
+    the first count of ``candidates`` whose second moments (:func:`_second_moments`) differ from those
+    of a rule with twice the largest count by at most ``tol`` relative (Frobenius norm), else on the
+    largest. The paper's beams with 1 normal mode and the tip's interface shapes take 10 points
+    (against 16 for all before: 5.8e-12 deg of joint angle over paper 4.1 at full torques, 1.4 us less
+    per evaluation; measured), with 3 modes 16."""
+    Gr, Pr = _gauss_sums(rho_a, length, shapes_at, 2 * max(candidates))
+    ref = _second_moments(Gr, Pr)
+    scale = max(np.linalg.norm(ref), np.finfo(float).tiny)
+    for n in candidates:
+        Gn, Pn = _gauss_sums(rho_a, length, shapes_at, n)
+        if np.linalg.norm(_second_moments(Gn, Pn) - ref) <= tol * scale or n == max(candidates):
+            return Gn, Pn
+    raise AssertionError("unreachable")
+
+
+def beam_geometric_stiffening(mass, pos, Psi, length: float, shapes_at, max_points: int = 16,
                               Ec=None) -> GeometricStiffening:
     """``Gm``, ``Gx`` and ``Gn`` of a uniform beam from its quadrature nodes (masses ``rho A w_k`` at
     ``x_k``, the node rotational shapes ``Psi``; ``psi_at(x)``: the rotational shapes at positions x):
     the outboard mass and moment are exact for a uniform beam, ``n_1 = rho A (L - x)``,
-    ``n_2 = rho A (L^2 - x^2) / 2``, so the node masses carry ``rho A w_k``; ``Gn`` on ``points``
-    Gauss-Legendre points of ``[0, L]``."""
+    ``n_2 = rho A (L^2 - x^2) / 2``, so the node masses carry ``rho A w_k``; ``Gn`` and ``Pn`` on the
+    Gauss-Legendre points of ``[0, L]`` that :func:`gauss_point_count` chooses, at most ``max_points``."""
     m = np.asarray(mass, float)
     x = np.asarray(pos, float)[:, 0]
     g = slope_gram(Psi)
     rho_a = m.sum() / length
-    xg, wg = np.polynomial.legendre.leggauss(points)
-    xg, wg = 0.5 * length * (xg + 1.0), 0.5 * length * wg
-    Gn = np.stack([np.sqrt(rho_a * wq) * slope_gram_at(lambda xi: shapes_at(xi)[1], xq) for xq, wq in zip(xg, wg)])
-    Pn = np.sqrt(rho_a * wg)[:, None, None] * shapes_at(xg)[0]
+    Gn, Pn = gauss_point_count(rho_a, length, shapes_at, tuple(n for n in GN_CANDIDATES if n <= max_points))
     s = g.shape[1]
     return GeometricStiffening(Gm=np.einsum("k,kbc->bc", m * (length - x), g),
                                Gx=np.einsum("k,kbc->bc", m * 0.5 * (length**2 - x**2), g), Gn=Gn, Pn=Pn,
