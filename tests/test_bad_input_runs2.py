@@ -388,3 +388,39 @@ def test_cli_ctrl_c_as_a_compiled_function_returns_is_an_interruption(monkeypatc
     parser_default = cli(["check", "paper"])
     assert parser_default == 130
     assert capsys.readouterr().err.strip() == "flexspace: interrupted"
+
+
+def test_ctrl_c_stops_a_long_stepper_step_and_stepping_goes_on(arm, python_sigint):
+    """Stepper.step over a long duration runs in compiled chunks of about CHUNK_SECONDS: Ctrl-C stops it
+    within about that (as one call, 1e4 s at 1e-4 s would take minutes), the state is where the last
+    whole chunk ended, and stepping goes on from there."""
+    import threading
+    import time
+
+    s = flexspace.Stepper(arm, 1e-4, friction="off")
+    s.step(duration=1e-3)
+    timer = threading.Timer(0.5, _sigint)
+    t0 = time.perf_counter()
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        s.step(duration=1e4)
+    waited = time.perf_counter() - t0
+    timer.join()
+    assert waited < 0.5 + 10 * flexspace.simulation.stepper.CHUNK_SECONDS, waited
+    t = s.t
+    assert 1e-3 < t < 1e4 and abs(t / 1e-4 - round(t / 1e-4)) < 1e-6
+    assert np.isfinite(s.q).all() and np.isfinite(s.v).all()
+    q, _ = s.step()
+    assert s.t == pytest.approx(t + 1e-4) and np.isfinite(q).all()
+
+
+def test_a_stepper_in_chunks_equals_one_segment(arm):
+    """The chunks change nothing: 3000 steps in one step() (chunks of 1000 at first) equal 3000 single
+    steps to the last bit."""
+    a = flexspace.Stepper(arm, 1e-3, friction="off")
+    b = flexspace.Stepper(arm, 1e-3, friction="off")
+    u = np.full(arm.nv, 0.3)
+    qa, va = a.step(u, duration=3.0)
+    for _ in range(3000):
+        qb, vb = b.step(u)
+    assert np.array_equal(qa, qb) and np.array_equal(va, vb)

@@ -133,13 +133,22 @@ def test_cli_fit(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "flexspace.app.cli", "fit", "paper", str(p), "-o",
                           str(tmp_path / "b")], capture_output=True, text=True)
     assert bad.returncode == 2 and "--param" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
-    # a parameter the record cannot determine (friction off: mu acts nowhere) was written as inf, exit 0
-    loose = subprocess.run([sys.executable, "-m", "flexspace.app.cli", "fit", "paper", str(p), "--param",
-                            "joints.*.friction.mu", "--friction", "off", "--max-simulations", "8", "-o",
+    # a friction parameter with friction off acts in no simulation: refused before anything runs
+    off = subprocess.run([sys.executable, "-m", "flexspace.app.cli", "fit", "paper", str(p), "--param",
+                          "joints.*.friction.mu", "--friction", "off", "-o", str(tmp_path / "f")],
+                         capture_output=True, text=True)
+    assert off.returncode == 2 and len(off.stderr.strip().splitlines()) == 1, off.stderr
+    assert "'joints.*.friction.mu' scales joint friction" in off.stderr and not (tmp_path / "f").exists()
+    # a parameter the record cannot determine (a damping written as 0: a factor on it acts nowhere) was
+    # written as inf, exit 0; now exit 3, and the table is written all the same
+    zero = tmp_path / "zero.toml"
+    zero.write_text(preset_path("paper").read_text().replace("damping = 0.5", "damping = 0.0", 1))
+    loose = subprocess.run([sys.executable, "-m", "flexspace.app.cli", "fit", str(zero), str(p), "--param",
+                            "joints.joint4.damping", "--friction", "off", "--max-simulations", "8", "-o",
                             str(tmp_path / "l")], capture_output=True, text=True)
     assert loose.returncode == 3, loose.stderr
-    assert "the record does not determine joints.*.friction.mu" in loose.stderr
-    assert (tmp_path / "l" / "fit.csv").exists()  # written all the same: nothing computed is lost
+    assert "the record does not determine joints.joint4.damping" in loose.stderr
+    assert (tmp_path / "l" / "fit.csv").exists()  # nothing computed is lost
 
 
 def test_malformed_csv_records_are_rejected_clearly(tmp_path):

@@ -140,14 +140,20 @@ def _integer_keys() -> frozenset:
                      for name, f in m.model_fields.items() if int in (f.annotation, *get_args(f.annotation)))
 
 
-def check_parameters(parameters) -> None:
+def check_parameters(parameters, friction: str | None = None) -> None:
     """Each parameter's keys well formed, none an integer key, and none named twice or covered by a
-    '*' of another (the number would be scaled by two factors, or a + group would keep one key)."""
+    '*' of another (the number would be scaled by two factors, or a + group would keep one key); with
+    ``friction = "off"`` none a friction key (it would act in no simulation)."""
     if isinstance(parameters, str) or not isinstance(parameters, (list, tuple)) or \
             not all(isinstance(p, str) for p in parameters):
         raise ModelError(f"fit: parameters must be a list of robot-file keys (e.g. ['joints.*.stiffness']), not "
                          f"{parameters!r}")
     keys = [(k, i, p) for i, p in enumerate(parameters) for k in _keys(p)]
+    if friction == "off":
+        for k, _, p in keys:
+            if "friction" in k.split("."):
+                raise ModelError(f"fit: parameter {p!r} scales joint friction, which friction = 'off' leaves out of "
+                                 "every simulation; fit it with friction on, or leave it out")
     for a, (ka, ia, pa) in enumerate(keys):
         if ka.split(".")[-1] in _integer_keys():
             raise ModelError(f"fit: parameter {pa!r}{'' if ka == pa else f': {ka!r}'} is an integer key (a count), "
@@ -211,7 +217,7 @@ def fit(data: dict, record: Record, parameters, friction: str | None = None, dt:
     parameters = list(parameters)
     if not parameters:
         raise ModelError("fit: give at least one parameter")
-    check_parameters(parameters)
+    check_parameters(parameters, friction)
     from flexspace.analysis import checks
 
     if not isinstance(data, dict):

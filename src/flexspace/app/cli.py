@@ -610,7 +610,7 @@ def cmd_fit(args) -> int:
     record = load_record(args.record, [j.name for j in robot.joints])
     if not args.param:
         raise ValueError("fit: give at least one --param KEY (e.g. --param joints.*.friction.mu)")
-    check_parameters(args.param)  # before -o is made: a refused --param leaves nothing behind
+    check_parameters(args.param, args.friction)  # before -o is made: a refused --param leaves nothing behind
     out = atomic.writable_dir(args.output)
     atomic.files_free([out / n for n in ("fit.md", "fit.csv", "fit.png", "fit.pdf")], "fit")
     res = fit(data, record, args.param, friction=args.friction, dt=args.dt, source=str(path),

@@ -12,6 +12,7 @@ over the cycle and sampled at its end (tests/test_stepper.py checks it to the la
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -24,6 +25,11 @@ from flexspace.simulation.driver import _failure_message, _number, check_argumen
 from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, Segment, State, inputs_record,
                                             loop_options, rk4_segment, sample_buffers, sine_table, step_buffers,
                                             step_options)
+
+# A long step() runs as compiled calls of about this much wall time (s) each, so Ctrl-C stops it
+# within about that: Python sees the key only between calls.
+CHUNK_SECONDS = 0.2
+
 
 class Stepper:
     """An RK4 simulation advanced from Python: ``s = Stepper(robot, dt, q0, v0)``, then
@@ -55,6 +61,7 @@ class Stepper:
         self._nf = nf
         self._max_speed = float(max_speed)
         self._opts = {}  # per cycle length in steps: a sample at every cycle's end
+        self._chunk = 1000  # steps per compiled call of a long step(); adapted to CHUNK_SECONDS
         self._m, self._w = m, workspace(m)
         self._buf = step_buffers(robot.nq, robot.nv, nf)
         self._out = sample_buffers(2, robot.nq, robot.nv, nf)  # the first call also records the start
@@ -111,7 +118,9 @@ class Stepper:
         """Advance by ``duration`` s (default one step ``dt``; a whole multiple of it) with the applied
         generalized forces ``u`` (nv: N, N m; default zero) held. Returns copies of ``(q, v)`` at the
         end. A numerical failure raises NumericalError with the time and the cause; the state stays
-        where the failing step left it and further calls refuse."""
+        where the failing step left it and further calls refuse. Ctrl-C raises KeyboardInterrupt within
+        about CHUNK_SECONDS; the state is then where the last whole chunk ended (``t``), and stepping
+        can go on from there."""
         if self._failed:
             raise NumericalError(f"the simulation failed earlier: {self._failed}")
         n = 1
@@ -126,16 +135,24 @@ class Stepper:
         else:
             self._u[:] = self.robot._v(u, "u")
         inp = self._base._replace(sine=sine_table(self._u, self._zero, self._zero, self._zero))
-        opts = self._opts.get(n)
-        if opts is None:
-            opts = self._opts[n] = step_options(self.dt, n, self._max_speed, 1, self._fopt)
-        # step0: 0 on the first call (the start is recorded too), else any multiple of n (a sample at the end)
-        seg = Segment(float(self._step * self.dt), 0 if self._step == 0 else int(n), int(n), 0)
-        rows, done, code, idx = rk4_segment(self._m, self._w, self._x, seg, inp, opts, self._out, self._buf,
-                                            *loop_options(opts, inp, self._nf))
-        self._last = max(rows - 1, 0)
-        self._step += done
-        if code:
-            self._failed = _failure_message(self.robot, self._step * self.dt, code, idx)
-            raise NumericalError(self._failed)
+        left = n
+        while left:  # in chunks of about CHUNK_SECONDS of wall time: Ctrl-C is seen between them
+            k = min(left, self._chunk)
+            opts = self._opts.get(k)
+            if opts is None:
+                opts = self._opts[k] = step_options(self.dt, k, self._max_speed, 1, self._fopt)
+            # step0: 0 on the first call (the start is recorded too), else any multiple of k (a sample at the end)
+            seg = Segment(float(self._step * self.dt), 0 if self._step == 0 else int(k), int(k), 0)
+            t0 = time.perf_counter()
+            rows, done, code, idx = rk4_segment(self._m, self._w, self._x, seg, inp, opts, self._out, self._buf,
+                                                *loop_options(opts, inp, self._nf))
+            wall = time.perf_counter() - t0
+            self._last = max(rows - 1, 0)
+            self._step += done
+            if code:
+                self._failed = _failure_message(self.robot, self._step * self.dt, code, idx)
+                raise NumericalError(self._failed)
+            left -= k
+            if k == self._chunk and wall > 0.0:  # a full chunk: aim the next at CHUNK_SECONDS
+                self._chunk = int(min(max(k * CHUNK_SECONDS / wall, 16), 2**31 - 1))
         return self._x.q.copy(), self._x.v.copy()
