@@ -597,9 +597,15 @@ def main():
               "(by hand; friction off: 7.5 to 6.1 against 5.2 for (c) through a call). Small helpers are inlined at the "
               "Numba IR level. The solve is compiled once, inside friction_solve (which with friction off is "
               "also Robot.forward_dynamics); the body terms are inlined there and compiled once more as a "
-              "function of their own for the other callers (controllers, inverse dynamics, the object API): a "
-              "call passes the model and workspace by value, 0.2-0.3 µs here, and the body terms inlined into "
-              "every caller cost 280 s of first compile.", "",
+              "function of their own for the other callers (controllers, inverse dynamics, the object API): "
+              "inlined in Numba IR into every caller they cost 280 s of first compile. The large passes (the "
+              "kinematics, a flexible body's terms, the articulated passes, the friction residual and joint "
+              "loads) and the 3-vector helpers are compiled by Numba once each and inlined by LLVM "
+              "(dynamics/jit.py `internal(llvm_inline=True)`: their definitions are marked alwaysinline). Called "
+              "instead, each receives the model and workspace records by value, some 500 flattened array fields: "
+              "(a) took 2.49 µs instead of 1.83 and (c) 6.2 instead of 5.1 (the same loops, one session; "
+              "bisected to the commit that stopped inlining them in Numba IR), at the same first compile (236 s "
+              "for `flexspace warmup` either way).", "",
               "What limits the rest. "
               f"(d) is (c) (the body terms 2.0 µs and the articulated passes 2.4, by hand) plus the call that "
               f"passes the model and workspace (0.3), the joint frames and loads at the base and one residual "
