@@ -424,3 +424,24 @@ def test_a_stepper_in_chunks_equals_one_segment(arm):
     for _ in range(3000):
         qb, vb = b.step(u)
     assert np.array_equal(qa, qb) and np.array_equal(va, vb)
+
+
+@pytest.mark.parametrize("delay", [1.5, 3.0])
+def test_ctrl_c_at_the_terminal_while_a_sweep_starts_is_one_line(tmp_path, delay):
+    """Ctrl-C at a terminal reaches the whole process group: the driver and the local workers it is
+    spawning (about 1-2 s after the start) or running. Each case printed tracebacks (a worker's
+    KeyboardInterrupt while importing Dask; Dask's clean-up of the cluster and the workers' file lock at
+    exit); now one line and exit 130."""
+    import signal
+    import subprocess
+    import time
+
+    p = subprocess.Popen([sys.executable, "-m", "flexspace_cli", "sweep", "friction-stiffness", "-o",
+                          str(tmp_path / "s")], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
+                         start_new_session=True)
+    time.sleep(delay)
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    lines = [ln for ln in err.strip().splitlines() if not ln.startswith("sweep [") and ln.strip()]
+    assert "Traceback" not in err and len(lines) == 1 and "interrupted" in lines[0], err

@@ -209,6 +209,10 @@ def cmd_view(args) -> int:
     return 0
 
 
+def _quiet_unraisable(unraisable) -> None:
+    """sys.unraisablehook after a sweep's Ctrl-C: the cluster's shutdown complaints are not printed."""
+
+
 def cmd_sweep(args) -> int:
     from flexspace.app import sweep
 
@@ -227,6 +231,10 @@ def cmd_sweep(args) -> int:
         rows = sweep.run_sweep(args.sweep, args.output, scheduler=args.scheduler, resume=args.resume,
                                progress=progress, n_workers=args.workers, overwrite=args.overwrite)
     except KeyboardInterrupt:
+        # Dask's clean-up of a cluster stopped mid-way (an atexit hook, Client.__del__ after its loop closed)
+        # reports "Exception ignored ..." with tracebacks at exit; the index is already written, so the
+        # user's line below is the whole story
+        sys.unraisablehook = _quiet_unraisable
         sys.stderr.write("\n")
         index = Path(args.output) / "index.csv"
         try:

@@ -319,7 +319,13 @@ def run_one(sw_dict, scenario_text, scenario_source, base_dir, params, run_id, o
     ds.attrs["sweep"] = sw.name
     ds.attrs["sweep_run"] = run_id
     ds.attrs["sweep_parameters"] = repr(params)
-    results.save(ds, Path(out_dir) / "runs" / f"{run_id}.nc")
+    import dask
+
+    # xarray takes a distributed Lock (and a Client) for a write inside a Dask worker; the dataset is in
+    # memory and only this task writes this file, so the local lock does. (Stopped mid-write by Ctrl-C,
+    # the distributed lock's release printed tracebacks from every worker.)
+    with dask.config.set(scheduler="synchronous"):
+        results.save(ds, Path(out_dir) / "runs" / f"{run_id}.nc")
     row = {}
     joints = [j.name for j in run.robot.joints]
     if "max_deflection" in sw.metrics:
@@ -571,6 +577,35 @@ def _ignore_ctrl_c() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+class _WorkersDeafToCtrlC:
+    """While active, every process multiprocessing spawns starts with SIGINT blocked (the signal mask
+    survives fork and exec): Ctrl-C at a terminal reaches the whole process group, and a local worker
+    still importing Dask printed a KeyboardInterrupt traceback before :func:`_ignore_ctrl_c` could run
+    in it. The driver's own thread is unaffected: SIGINT is blocked only in the spawning thread, only
+    for the spawn, and a blocked signal waits (it is not lost)."""
+
+    def __enter__(self):
+        import signal
+        from multiprocessing import util
+
+        self._util, self._orig = util, util.spawnv_passfds
+        orig = self._orig
+
+        def spawnv_passfds(path, args, passfds):
+            old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+            try:
+                return orig(path, args, passfds)
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+        util.spawnv_passfds = spawnv_passfds
+        return self
+
+    def __exit__(self, *exc):
+        self._util.spawnv_passfds = self._orig
+        return False
+
+
 MAX_WORKERS_PER_CORE = 8  # local worker processes per core --workers may ask for
 
 
@@ -638,9 +673,12 @@ def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: 
         else:
             import logging
 
-            # (silence_logs: the workers' warnings, e.g. of the tasks Ctrl-C cancels, are not the user's one line)
-            own = LocalCluster(n_workers=n_workers or os.cpu_count(), threads_per_worker=1, processes=True,
-                               silence_logs=logging.ERROR)
+            # (silence_logs: the workers' warnings and errors, e.g. of the tasks Ctrl-C cancels or a heartbeat to
+            # a scheduler that is closing, are not the user's one line; each task's outcome reaches the index
+            # through its future)
+            with _WorkersDeafToCtrlC():
+                own = LocalCluster(n_workers=n_workers or os.cpu_count(), threads_per_worker=1, processes=True,
+                                   silence_logs=logging.CRITICAL)
             client = Client(own)
     try:
         if own is not None:  # Ctrl-C is the driver's (it records what finished and closes the cluster): a Ctrl-C
