@@ -445,3 +445,24 @@ def test_ctrl_c_at_the_terminal_while_a_sweep_starts_is_one_line(tmp_path, delay
     assert p.returncode == 130, err
     lines = [ln for ln in err.strip().splitlines() if not ln.startswith("sweep [") and ln.strip()]
     assert "Traceback" not in err and len(lines) == 1 and "interrupted" in lines[0], err
+
+
+def test_ctrl_c_stops_the_demo_after_saving_the_run_it_cut(tmp_path):
+    """The demo took an interrupted run as a result and went on to every other scenario (exit 0, half a
+    minute later); now the run is saved and the demo stops: one line naming it, exit 130."""
+    import signal
+    import subprocess
+    import time
+
+    out = tmp_path / "demo"
+    p = subprocess.Popen([sys.executable, "-m", "flexspace_cli", "demo", "-o", str(out)], stderr=subprocess.PIPE,
+                         stdout=subprocess.PIPE, text=True, start_new_session=True)
+    time.sleep(1.5)
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    lines = [ln for ln in err.strip().splitlines() if ln.strip() and "[" not in ln[:40]]
+    assert "Traceback" not in err and len(lines) == 1 and lines[0].startswith("flexspace: "), err
+    for f in out.glob("*.nc"):  # what was saved is whole
+        assert results.load_result(f).attrs["status"] in ("ok", "interrupted")
+    assert not (out / "report.md").exists()

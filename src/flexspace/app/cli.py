@@ -837,7 +837,7 @@ def main(argv=None) -> int:
             raise ModelError("-o: an empty path; give a directory (or leave -o out for the default)")
         return args.func(args)
     except KeyboardInterrupt as err:
-        msg = str(err) if isinstance(err, Interrupted) else "interrupted"
+        msg = str(err) or "interrupted"  # Interrupted, or a loop of runs that names what it stopped
         if args.debug:
             traceback.print_exc()
         print(f"flexspace: {msg}", file=sys.stderr)

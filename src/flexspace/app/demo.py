@@ -80,16 +80,28 @@ def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: in
     datasets = {}
 
     def run(name):
+        from flexspace.simulation.driver import CtrlC
+
         sc = scenario.load_scenario(name)
-        runs = scenario.run_scenario(sc, progress=progress(name) if progress else None)
-        for r in runs:
-            ds = results.to_dataset(r)
-            path = results.save(ds, out / f"{name}-{r.variant}.nc")
+        bar = progress(name) if progress else None
+        runs = []
+        for v in sc.spec.variants or [None]:
+            # Ctrl-C from a run's start to its saved file is a flag (as in `flexspace run`): the run stops at
+            # its next safe point and is saved; then the demo stops, instead of going on to the next run
+            with CtrlC() as ctrl_c:
+                r = scenario.run_variant(sc, v, bar)
+                ds = results.to_dataset(r)
+                path = results.save(ds, out / f"{name}-{r.variant}.nc")
             datasets[(name, r.variant)] = (r, ds)
             timing.append((f"{name} / {r.variant}", sc.spec.duration, r.wall_time, r.result.stats.get("steps")))
             log(f"{name} / {r.variant}: {r.result.status} in {r.wall_time:.1f} s -> {path}")
             if not r.result.ok:
                 log(f"  {r.result.message}")
+            if ctrl_c.stop or r.result.status == "interrupted":
+                raise KeyboardInterrupt(f"demo interrupted (Ctrl-C) in {name} / {r.variant} at t = "
+                                        f"{r.result.t_reached:.6g} s; that run's samples and the runs before are "
+                                        f"in {out}")
+            runs.append(r)
         return runs
 
     # ---------------------------------------------------------------- §4.1
