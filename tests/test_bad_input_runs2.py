@@ -466,3 +466,28 @@ def test_ctrl_c_stops_the_demo_after_saving_the_run_it_cut(tmp_path):
     for f in out.glob("*.nc"):  # what was saved is whole
         assert results.load_result(f).attrs["status"] in ("ok", "interrupted")
     assert not (out / "report.md").exists()
+
+
+def test_ctrl_c_stops_a_large_batch(arm, python_sigint):
+    """forward_dynamics_batch runs in compiled chunks of about BATCH_CHUNK_SECONDS: Ctrl-C stops a batch
+    of 2 million states (7 s as one call here, measured) within about that. In chunks it equals the rows
+    one by one."""
+    import threading
+    import time
+
+    from flexspace.robot import BATCH_CHUNK_SECONDS
+
+    rng = np.random.default_rng(0)
+    n = 2_000_000
+    q = np.repeat(arm.neutral()[None, :], n, axis=0)
+    v = rng.normal(size=(n, arm.nv))
+    timer = threading.Timer(0.5, _sigint)
+    t0 = time.perf_counter()
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        arm.forward_dynamics_batch(q, v)
+    waited = time.perf_counter() - t0
+    timer.join()
+    assert waited < 0.5 + 10 * BATCH_CHUNK_SECONDS, waited
+    some = arm.forward_dynamics_batch(q[:5000], v[:5000])
+    assert np.array_equal(some[[0, 1234, 4999]], np.array([arm.forward_dynamics(q[k], v[k]) for k in (0, 1234, 4999)]))

@@ -7,6 +7,7 @@ Every method takes NumPy arrays in the order of ``robot.q_labels`` / ``robot.v_l
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,6 +32,7 @@ _ND = np.ndarray
 _arena_solve = _arena.solve
 assert _arena.SOLVED == 0  # _solve tests the return code for truth
 _FRICTION_MODES = {"implicit": _fr.IMPLICIT, "lagged": _fr.LAGGED, "off": _fr.OFF}
+BATCH_CHUNK_SECONDS = 0.2  # a batch runs as compiled calls of about this wall time: Ctrl-C is seen between them
 
 
 def _aliases(a, b, c, owner) -> bool:
@@ -389,7 +391,17 @@ class Robot:
         I[:] = self._arena.I[0]
         out = np.empty_like(V)
         info = np.zeros((Q.shape[0], _fr.N_INFO))
-        _arena.solve_batch(F, I, self._arena.L, Q, V, U, opts, out, info)
+        # in chunks of about BATCH_CHUNK_SECONDS of wall time, so that Ctrl-C (seen by Python only between
+        # compiled calls) stops a batch of millions of states within about that
+        a, chunk = 0, 4 * nt
+        while a < Q.shape[0]:
+            b = min(Q.shape[0], a + chunk)
+            t0 = time.perf_counter()
+            _arena.solve_batch(F, I, self._arena.L, Q[a:b], V[a:b], U[a:b], opts, out[a:b], info[a:b])
+            wall = time.perf_counter() - t0
+            if b - a == chunk:
+                chunk = int(min(max(chunk * BATCH_CHUNK_SECONDS / max(wall, 1e-6), 4 * nt), 2**31 - 1))
+            a = b
         status = info[:, _fr.INFO_STATUS]
         for code, what in ((-1.0, "not finite, or a zero base quaternion"),
                            (_fr.NOT_SPD, "Z is not positive definite"),
