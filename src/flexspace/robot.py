@@ -393,7 +393,7 @@ class Robot:
         info = np.zeros((Q.shape[0], _fr.N_INFO))
         # in chunks of about BATCH_CHUNK_SECONDS of wall time, so that Ctrl-C (seen by Python only between
         # compiled calls) stops a batch of millions of states within about that
-        a, chunk = 0, 4 * nt
+        a, chunk = 0, 256 * nt
         while a < Q.shape[0]:
             b = min(Q.shape[0], a + chunk)
             t0 = time.perf_counter()
