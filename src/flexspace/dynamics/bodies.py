@@ -154,22 +154,15 @@ def flexible_body_terms(m, w, i, a, ad):
         for c in range(s):
             acc += 2.0 * ad[c] * (ob[0] * m.Sr1[i, c, 0, b] + ob[1] * m.Sr1[i, c, 1, b] + ob[2] * m.Sr1[i, c, 2, b])
         bw[6 + b] += acc
-        # I(a): the a_b P_b and a_b a_c Q_bc terms
+        # I(a): the a_b P_b and a_b a_c Q_bc terms, a_b (P_b + P_b^T + sum_c a_c Q_bc) = a_b (P_b^T + V_b)
+        # (V_b holds the sum over c already: no second loop over c)
         P = m.P[i, b]
         ab = a[b]
-        tr = P[0, 0] + P[1, 1] + P[2, 2]
+        tr = P[0, 0] + P[1, 1] + P[2, 2] + V[0, 0] + V[1, 1] + V[2, 2]
         for r in range(3):
             for c in range(3):
-                I[r, c] -= ab * (P[r, c] + P[c, r])
-            I[r, r] += 2.0 * ab * tr
-        for c2 in range(s):
-            Qm = m.Q[i, b, c2]
-            f = ab * a[c2]
-            trq = Qm[0, 0] + Qm[1, 1] + Qm[2, 2]
-            for r in range(3):
-                for c in range(3):
-                    I[r, c] -= f * Qm[r, c]
-                I[r, r] += f * trq
+                I[r, c] -= ab * (P[c, r] + V[r, c])
+            I[r, r] += ab * tr
         # Sr(a) column b
         for r in range(3):
             acc = m.Sr0[i, r, b]
