@@ -35,6 +35,26 @@ _FRICTION_MODES = {"implicit": _fr.IMPLICIT, "lagged": _fr.LAGGED, "off": _fr.OF
 BATCH_CHUNK_SECONDS = 0.2  # a batch runs as compiled calls of about this wall time: Ctrl-C is seen between them
 
 
+class ChunkTimer:
+    """How many units (steps, control cycles, batch rows) the next compiled call may run so that it
+    returns within about ``target`` s of wall time (Python sees Ctrl-C only between compiled calls): from
+    the measured cost of the last call, growing at most 4x a call, so that a first call that compiled or
+    a change of pace cannot overshoot much."""
+
+    def __init__(self, target: float = 0.2, first: int = 8):
+        self.target, self.n, self._t0 = target, first, 0.0
+
+    def size(self) -> int:
+        return self.n
+
+    def start(self):
+        self._t0 = time.perf_counter()
+
+    def done(self, n_run: int):
+        per = max(time.perf_counter() - self._t0, 1e-7) / max(n_run, 1)
+        self.n = int(max(1, min(4 * max(n_run, 1), self.target / per)))
+
+
 def _aliases(a, b, c, owner) -> bool:
     """Whether ``a``, ``b`` or ``c`` is ``owner`` (an array a FrictionSolution allocated, so owning its
     memory) or a view of it: NumPy gives every view the owner as its ``base``. Identity tests only
@@ -393,14 +413,12 @@ class Robot:
         info = np.zeros((Q.shape[0], _fr.N_INFO))
         # in chunks of about BATCH_CHUNK_SECONDS of wall time, so that Ctrl-C (seen by Python only between
         # compiled calls) stops a batch of millions of states within about that
-        a, chunk = 0, 256 * nt
+        a, chunk = 0, ChunkTimer(BATCH_CHUNK_SECONDS, 256 * nt)
         while a < Q.shape[0]:
-            b = min(Q.shape[0], a + chunk)
-            t0 = time.perf_counter()
+            b = min(Q.shape[0], a + max(chunk.size(), nt))
+            chunk.start()
             _arena.solve_batch(F, I, self._arena.L, Q[a:b], V[a:b], U[a:b], opts, out[a:b], info[a:b])
-            wall = time.perf_counter() - t0
-            if b - a == chunk:
-                chunk = int(min(max(chunk * BATCH_CHUNK_SECONDS / max(wall, 1e-6), 4 * nt), 2**31 - 1))
+            chunk.done(b - a)
             a = b
         status = info[:, _fr.INFO_STATUS]
         for code, what in ((-1.0, "not finite, or a zero base quaternion"),

@@ -21,7 +21,7 @@ from flexspace.model.schema import MAX_MAGNITUDE
 from flexspace.simulation.assumptions import control_warnings, deflection_warnings, step_warning
 from flexspace.simulation.feedback import ControlLoop
 from flexspace.simulation.inputs import TimeTable
-from flexspace.robot import Robot, _refuse_non_real
+from flexspace.robot import ChunkTimer, Robot, _refuse_non_real
 from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, ACC_ITER_SUM, ACC_MAX_ITER,
                                             ACC_MAX_RESIDUAL, ACC_NONCONVERGED, ACC_REFINED_STEPS, N_OUT_FRICTION,
                                             Cycles, Segment, SimulationResult, SineInput, State,
@@ -727,26 +727,15 @@ class CtrlC:
         return False
 
 
-class _Chunks(CtrlC):
-    """How many steps (or control cycles) the next compiled call may run so that it returns within
-    about ``target`` s of wall time, from the measured cost of the last call (growing at most 4x a
-    call, so a first call that compiled or a change of pace cannot overshoot much); and Ctrl-C as a
-    flag read between calls (:class:`CtrlC`): a run stopped by it ends ``interrupted`` with the samples
-    written so far, also when the flag came after its last call (the user asked to stop)."""
+class _Chunks(CtrlC, ChunkTimer):
+    """How many steps (or control cycles) the next compiled call may run (:class:`ChunkTimer`) and
+    Ctrl-C as a flag read between calls (:class:`CtrlC`): a run stopped by it ends ``interrupted``
+    with the samples written so far, also when the flag came after its last call (the user asked to
+    stop)."""
 
     def __init__(self, target: float = 0.2, first: int = 8):
-        super().__init__()
-        self.target, self.n, self._t0 = target, first, 0.0
-
-    def size(self) -> int:
-        return self.n
-
-    def start(self):
-        self._t0 = time.perf_counter()
-
-    def done(self, n_run: int):
-        per = max(time.perf_counter() - self._t0, 1e-7) / max(n_run, 1)
-        self.n = int(max(1, min(4 * max(n_run, 1), self.target / per)))
+        CtrlC.__init__(self)
+        ChunkTimer.__init__(self, target, first)
 
 
 def _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out, interrupted=False,

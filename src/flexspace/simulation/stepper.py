@@ -12,13 +12,12 @@ over the cycle and sampled at its end (tests/test_stepper.py checks it to the la
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
 from flexspace.dynamics.friction import IMPLICIT, LAGGED, OFF, friction_options
 from flexspace.errors import ModelError, NumericalError
-from flexspace.robot import _count_arg
+from flexspace.robot import ChunkTimer, _count_arg
 from flexspace.model.compiled import workspace
 from flexspace.simulation.assumptions import step_warning
 from flexspace.simulation.driver import _failure_message, _number, check_arguments, check_robot, check_step_count
@@ -61,7 +60,7 @@ class Stepper:
         self._nf = nf
         self._max_speed = float(max_speed)
         self._opts = {}  # per cycle length in steps: a sample at every cycle's end
-        self._chunk = 1000  # steps per compiled call of a long step(); adapted to CHUNK_SECONDS
+        self._chunk = ChunkTimer(CHUNK_SECONDS, 1000)  # steps per compiled call of a long step()
         self._m, self._w = m, workspace(m)
         self._buf = step_buffers(robot.nq, robot.nv, nf)
         self._out = sample_buffers(2, robot.nq, robot.nv, nf)  # the first call also records the start
@@ -137,22 +136,20 @@ class Stepper:
         inp = self._base._replace(sine=sine_table(self._u, self._zero, self._zero, self._zero))
         left = n
         while left:  # in chunks of about CHUNK_SECONDS of wall time: Ctrl-C is seen between them
-            k = min(left, self._chunk)
+            k = min(left, self._chunk.size())
             opts = self._opts.get(k)
             if opts is None:
                 opts = self._opts[k] = step_options(self.dt, k, self._max_speed, 1, self._fopt)
             # step0: 0 on the first call (the start is recorded too), else any multiple of k (a sample at the end)
             seg = Segment(float(self._step * self.dt), 0 if self._step == 0 else int(k), int(k), 0)
-            t0 = time.perf_counter()
+            self._chunk.start()
             rows, done, code, idx = rk4_segment(self._m, self._w, self._x, seg, inp, opts, self._out, self._buf,
                                                 *loop_options(opts, inp, self._nf))
-            wall = time.perf_counter() - t0
+            self._chunk.done(done)
             self._last = max(rows - 1, 0)
             self._step += done
             if code:
                 self._failed = _failure_message(self.robot, self._step * self.dt, code, idx)
                 raise NumericalError(self._failed)
             left -= k
-            if k == self._chunk and wall > 0.0:  # a full chunk: aim the next at CHUNK_SECONDS
-                self._chunk = int(min(max(k * CHUNK_SECONDS / wall, 16), 2**31 - 1))
         return self._x.q.copy(), self._x.v.copy()
