@@ -491,3 +491,79 @@ def test_ctrl_c_stops_a_large_batch(arm, python_sigint):
     assert waited < 0.5 + 10 * BATCH_CHUNK_SECONDS, waited
     some = arm.forward_dynamics_batch(q[:5000], v[:5000])
     assert np.array_equal(some[[0, 1234, 4999]], np.array([arm.forward_dynamics(q[k], v[k]) for k in (0, 1234, 4999)]))
+
+
+# ------------------------------------------------------- session 19's probe: silent changes of the run
+def test_an_input_callable_cannot_change_the_state(arm):
+    """q and v reached a Python input as the integrator's own arrays: `v *= 0` stopped the arm (q 3e-48
+    instead of 0.00998), status ok. They are read-only views now, and writing into them is named."""
+    v0 = np.zeros(arm.nv)
+    v0[0] = 1.0
+
+    def brake(t, q, v):
+        v *= 0.0
+        return np.zeros(arm.nv)
+
+    for method, kw in (("rk4", {"dt": 1e-3}), ("implicit", {"dt": 1e-3}), ("DOP853", {})):
+        with pytest.raises(ModelError, match=r"inputs: the input callable wrote into its q, v or friction argument at "
+                                             r"t = 0 s: they are the simulation's state \(read-only\)"):
+            flexspace.simulate(arm, 0.01, v0=v0, inputs=brake, method=method, friction="off", sample_dt=1e-3, **kw)
+    res = flexspace.simulate(arm, 0.01, v0=v0, inputs=lambda t, q, v: np.zeros(arm.nv) * q[0], dt=1e-3, sample_dt=1e-3)
+    assert res.ok and res.q[-1, 0] == pytest.approx(0.01, rel=0.01)  # reading them still works
+
+
+def test_a_run_whose_samples_stop_short_of_its_end_is_refused(arm, files):
+    """t_end 0.02 s with samples every 3 ms ended ok with the last sample at 0.018 s: the final state
+    dropped."""
+    for method in ("rk4", "implicit"):
+        with pytest.raises(ModelError, match=r"t_end: 0.02 s is not a whole multiple of sample_dt = 0.003 s \(6.66667 "
+                                             r"samples\): the final state would not be recorded; use e.g. t_end = "
+                                             r"0.018 or 0.021"):
+            flexspace.simulate(arm, 0.02, dt=1e-3, sample_dt=3e-3, method=method)
+    with pytest.raises(ModelError, match=r"s.toml: duration: 0.02 s is not a whole multiple of integrator.sample_dt"):
+        prepared(with_(arm_scenario(), ("integrator", "sample_dt"), 3e-3), files)
+
+
+def test_a_sine_input_above_the_steps_nyquist_frequency_is_refused(arm):
+    """The scenario refused it; simulate ran it: at 1 kHz and dt = 1 ms the sine is zero at every stage,
+    the unforced run with status ok."""
+    u = np.zeros(arm.nv)
+    u[0] = 5.0
+    for method in ("rk4", "implicit"):
+        with pytest.raises(ModelError, match=r"inputs.omega\[0\]: 1000 Hz is at or above the step's Nyquist frequency"):
+            flexspace.simulate(arm, 0.02, inputs=flexspace.SineInput(0.0, u, omega=2 * np.pi * 1000), dt=1e-3,
+                               sample_dt=2e-3, method=method)
+    assert flexspace.simulate(arm, 0.02, inputs=flexspace.SineInput(0.0, u, omega=2 * np.pi * 100), dt=1e-3,
+                              sample_dt=2e-3).ok
+
+
+def test_a_table_column_headed_with_another_joint_is_refused(tmp_path):
+    """Columns are read by position: a header 't,joint2,joint1,...' put joint 2's torques on joint 1
+    without a word. A header naming the right channels (with units) or generic names still loads."""
+    (tmp_path / "tq.csv").write_text("t,joint2,joint1,joint3,joint4,joint5,joint6\n0,1,100,0,0,0,0\n1,1,100,0,0,0,0\n")
+    (tmp_path / "ok.csv").write_text("t [s],joint1 [N m],joint2,joint3,joint4,joint5,joint6\n0,1,0,0,0,0,0\n1,1,0,0,0,0,0\n")
+    (tmp_path / "gen.csv").write_text("time,tau1,tau2,tau3,tau4,tau5,tau6\n0,1,0,0,0,0,0\n1,1,0,0,0,0,0\n")
+    base = {"name": "s", "robot": "paper", "duration": 0.02, "integrator": {"dt": 1e-3, "sample_dt": 2e-3}}
+    with pytest.raises(ModelError, match=r"s.toml: inputs.table: '.*tq.csv' line 1, column 2: headed 'joint2', but it "
+                                         r"is read as joint1 \(columns are read by position: t, then joint1, joint2"):
+        prepared({**base, "inputs": {"type": "table", "table": "tq.csv"}}, tmp_path)
+    for ok in ("ok.csv", "gen.csv"):
+        prepared({**base, "inputs": {"type": "table", "table": ok}}, tmp_path)
+
+
+def test_a_motion_table_must_fit_its_coordinate_and_cover_the_run(files, tmp_path):
+    """A motion table headed with another coordinate was read as this one's; one that ended (or began)
+    inside the run held the angle outside it, so the rate jumped to zero: an impulse, status ok."""
+    (tmp_path / "free.toml").write_text((files / "free.toml").read_text())
+    (tmp_path / "other.csv").write_text("t,base.wz\n0,0\n0.01,0.1\n0.02,0.2\n")
+    (tmp_path / "short.csv").write_text("t,j1\n0,0\n0.005,0.05\n0.01,0.1\n")
+    (tmp_path / "late.csv").write_text("t,j1\n0.005,0\n0.01,0.05\n0.03,0.1\n")
+    (tmp_path / "ok.csv").write_text("t [s],j1 [rad]\n0,0\n0.01,0.05\n0.02,0.1\n")
+    with pytest.raises(ModelError, match=r"motion\[0\].table: '.*other.csv' line 1, column 2: headed 'base.wz', but "
+                                         r"it is read as j1"):
+        prepared(free_motion(type="table", table="other.csv"), tmp_path)
+    for f in ("short.csv", "late.csv"):
+        with pytest.raises(ModelError, match=rf"motion\[0\].table: '.*{f}': times .* do not cover the run \(0 to "
+                                             r"0.02 s\): outside the table the motion would be held"):
+            prepared(free_motion(type="table", table=f), tmp_path)
+    prepared(free_motion(type="table", table="ok.csv"), tmp_path)

@@ -498,7 +498,8 @@ def _inputs(robot: Robot, inp: Inputs, ctrl: ControllerSpec | None, q0, source: 
         path = Path(inp.table)
         if not path.is_absolute() and base_dir is not None:
             path = base_dir / path
-        tab = read_table(path, nj, f"{source}: inputs.table", duration)
+        tab = read_table(path, nj, f"{source}: inputs.table", duration, names=[(j.name,) for j in robot.joints],
+                         known=_column_names(robot))
         from flexspace.simulation import inputs as time_tables
 
         # evaluated at every stage (a held callable would be first order); ends held as before
@@ -563,10 +564,17 @@ def _is_number(text: str) -> bool:
 TORQUE_UNITS = ("N m", "Nm", "N*m", "N.m")
 
 
-def _header_units(fields: list, where: str, path: Path, n: int, value_units) -> None:
+def _header_units(fields: list, where: str, path: Path, n: int, value_units, names=None, known=()) -> None:
     """A header's units in brackets ('t [s]', 'joint1 [N m]'): the time in s, the values in ``value_units``;
-    another unit (ms, deg, kN m) would be read as SI without a word."""
+    another unit (ms, deg, kN m) would be read as SI without a word. Columns are read by position:
+    ``names`` (what column c + 1 holds) against ``known`` (every joint name and coordinate label of the
+    robot): a column headed with another of them would put its values on the wrong joint."""
     for c, f in enumerate(fields):
+        head = re.sub(r"\[[^\]]*\]", "", f).strip()
+        if c > 0 and names is not None and head in known and head not in names[c - 1]:
+            raise ModelError(f"{where}: '{path}' line {n}, column {c + 1}: headed {head!r}, but it is read as "
+                             f"{names[c - 1][0]} (columns are read by position: t, then "
+                             f"{', '.join(nm[0] for nm in names)}); reorder the columns to match")
         if c > 0 and re.sub(r"\[[^\]]*\]", "", f).strip().lower() in ("t", "time"):  # read by position, not by name
             raise ModelError(f"{where}: '{path}' line {n}, column {c + 1}: {f.strip()!r}: the time is the first column "
                              f"of a table (t, then the values); the first column would be read as the times")
@@ -580,11 +588,17 @@ def _header_units(fields: list, where: str, path: Path, n: int, value_units) -> 
                              + (", angles in rad" if "rad" in value_units else ", torques in N m") + ")")
 
 
+def _column_names(robot) -> set:
+    """Every name a table's header might use for one of the robot's channels: joints and coordinates."""
+    return {j.name for j in robot.joints} | set(robot.v_labels) | set(robot.q_labels)
+
+
 def read_table(path: Path, nj: int, where: str, duration: float | None = None,
-               value_units=TORQUE_UNITS) -> np.ndarray:
+               value_units=TORQUE_UNITS, names=None, known=()) -> np.ndarray:
     """A torque table: rows ``t, tau_1 .. tau_nj``; finite numbers, at least two rows, times strictly
     increasing and, with ``duration``, overlapping the run ``[0, duration]``; ModelError naming the
-    file and the line otherwise."""
+    file and the line otherwise. ``names``/``known``: the header's column names checked
+    (:func:`_header_units`; each entry of ``names`` a tuple of the names that column may carry)."""
     if path.is_dir():
         raise ModelError(f"{where}: '{path}' is a directory, not a CSV file")
     if path.exists() and not path.is_file():  # a FIFO would block the read, a device never end
@@ -611,7 +625,7 @@ def read_table(path: Path, nj: int, where: str, duration: float | None = None,
             rows.append([_float(f) for f in fields])
         except ValueError:
             if not rows and not lines and not _is_number(fields[0]):  # a header line (t, joint names) first
-                _header_units(fields, where, path, n, value_units)
+                _header_units(fields, where, path, n, value_units, names, known)
                 lines.append(None)
                 continue
             col = next(k for k, f in enumerate(fields) if not _is_number(f))
@@ -779,7 +793,12 @@ def motion_paths(robot: Robot, specs: list[MotionSpec], source: str, base_dir, d
             path = Path(m.table)
             if not path.is_absolute() and base_dir is not None:
                 path = base_dir / path
-            tab = read_table(path, 1, f"{where}.table", duration, value_units=("rad", "m"))
+            tab = read_table(path, 1, f"{where}.table", duration, value_units=("rad", "m"),
+                             names=[(m.coordinate, m.coordinate.rsplit(".", 1)[0])], known=_column_names(robot))
+            if duration is not None and (tab[0, 0] > 0.0 or tab[-1, 0] < duration * (1 - 1e-9)):
+                raise ModelError(f"{where}.table: '{path}': times {tab[0, 0]:g} to {tab[-1, 0]:g} s do not cover the run "
+                                 f"(0 to {duration:g} s): outside the table the motion would be held and its rate "
+                                 "jump to zero, an impulse on the joint; extend the table")
             big = np.flatnonzero(np.abs(tab[:, 1]) > np.radians(MAX_ANGLE_DEG)) if angle else []
             if len(big):
                 raise ModelError(f"{where}.table: '{path}': the value {tab[big[0], 1]:g} rad is more than "

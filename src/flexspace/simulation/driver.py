@@ -139,6 +139,8 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
             and isinstance(cdt, (int, float, np.integer, np.floating)) and cdt > t_end * (1 + 1e-9)):
         raise ModelError(f"control_dt: {float(cdt):g} s is longer than the run (t_end = {t_end:g} s): the controller "
                          "would act once")
+    if isinstance(method, str) and method in ("rk4", "implicit", "generalized-alpha") and isinstance(inputs, SineInput):
+        check_sine_nyquist(inputs, dt)
     if isinstance(method, str) and method in ("implicit", "generalized-alpha"):
         from flexspace.simulation.implicit_driver import simulate_implicit
 
@@ -414,6 +416,23 @@ def check_multiple(name, x, of_name, of, rel=1e-9) -> int:
     return n
 
 
+def check_sine_nyquist(inputs, dt) -> None:
+    """ModelError when a SineInput's frequency is at or above the fixed step's Nyquist frequency: the
+    stages sample it at (or near) its zeros, and the run follows something else (at 1 kHz and dt = 1 ms
+    it is zero at every stage: the unforced run, status ok). The scenario's inputs.frequency_hz has the
+    same rule (io/scenario.py)."""
+    if inputs.omega is None or inputs.amplitude is None or not isinstance(dt, (int, float, np.floating)):
+        return
+    live = np.flatnonzero(np.asarray(inputs.amplitude) != 0)
+    if not live.size or not (np.isfinite(dt) and dt > 0):
+        return
+    k = live[np.argmax(np.abs(np.asarray(inputs.omega)[live]))]
+    f = abs(float(inputs.omega[k])) / (2 * np.pi)
+    if f * dt >= 0.5:
+        raise ModelError(f"inputs.omega[{k}]: {f:g} Hz is at or above the step's Nyquist frequency 1 / (2 dt) = "
+                         f"{0.5 / dt:g} Hz: the run cannot follow it (use a smaller dt)")
+
+
 def check_timing(t_end, dt, sample_dt, names=("t_end", "dt", "sample_dt")) -> tuple[int, int]:
     """The fixed-step timing rules: ``dt <= t_end``, ``t_end`` a multiple of ``dt`` and
     ``dt <= sample_dt <= t_end`` a multiple of ``dt`` (each to 1e-9 relative). Returns (steps,
@@ -429,6 +448,11 @@ def check_timing(t_end, dt, sample_dt, names=("t_end", "dt", "sample_dt")) -> tu
     if sample_dt > t_end * (1 + 1e-9):
         raise ModelError(f"{n_s}: {sample_dt:g} s is longer than the run ({n_t} = {t_end:g} s)")
     every = check_multiple(n_s, sample_dt, n_dt, dt)
+    if nsteps % every:  # the samples would stop short of the end, and the final state be dropped
+        k = nsteps // every
+        raise ModelError(f"{n_t}: {t_end:g} s is not a whole multiple of {n_s} = {sample_dt:g} s ({nsteps / every:.6g} "
+                         f"samples): the final state would not be recorded; use e.g. {n_t} = {k * every * dt:g} or "
+                         f"{(k + 1) * every * dt:g}")
     return nsteps, every
 
 
@@ -472,10 +496,25 @@ class CheckedInput:
         return getattr(self._fn, name)
 
     def __call__(self, t, *args):
+        # the state arrays are the integrator's own: the callable gets read-only views of them (writing
+        # into q or v changed the run's state, with status ok)
+        views = []
+        for a in args:
+            if isinstance(a, np.ndarray):
+                a = a.view()
+                a.flags.writeable = False
+            views.append(a)
         try:
-            out = self._fn(t, *args)
+            out = self._fn(t, *views)
         except (ModelError, NumericalError, KeyboardInterrupt):
             raise
+        except ValueError as err:
+            if "read-only" not in str(err):
+                raise ModelError(f"inputs: the input callable raised at t = {t:.6g} s: ValueError: "
+                                 f"{str(err).splitlines()[0] if str(err) else ''}") from err
+            raise ModelError(f"inputs: the input callable wrote into its q, v or friction argument at t = {t:.6g} "
+                             "s: they are the simulation's state (read-only); copy them (q.copy()) to change "
+                             "them") from err
         except Exception as err:
             raise ModelError(f"inputs: the input callable raised at t = {t:.6g} s: {type(err).__name__}: "
                              f"{str(err).splitlines()[0] if str(err) else ''}") from err

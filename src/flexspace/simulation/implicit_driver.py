@@ -76,7 +76,7 @@ def check_implicit_arguments(rho_inf, newton_tol, newton_maxit) -> tuple[float, 
     r = _number("rho_inf", rho_inf)
     if not 0.0 <= r <= 1.0:
         raise ModelError(f"rho_inf: the spectral radius at infinity must be in [0, 1] (1: no numerical damping, "
-                         f"0: the most), got {r:g}")
+                         f"0: the most), got {r!r}")
     tol = _number("newton_tol", newton_tol, positive=True)
     if tol >= 1.0:
         raise ModelError(f"newton_tol: the Newton tolerance is relative to the accelerations and must be < 1, got {tol:g}")
