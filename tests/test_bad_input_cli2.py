@@ -134,13 +134,14 @@ def test_summary_names_an_edited_metric_cell(tmp_path):
 
 
 def test_figures_of_a_dotted_name_are_each_their_own_file(tmp_path):
-    from flexspace.io import plots
+    from flexspace.io import atomic, plots
 
     plt = plots._plt()
     made = []
     for stem in ("paper-4.2-friction-a-joint-angles", "paper-4.2-friction-a-torques"):
         made += plots._save(plt.figure(), tmp_path / stem)
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in made) == [
+    written = [p.name for p in tmp_path.iterdir() if p.name != atomic.WRITTEN]  # and the record of what flexspace wrote
+    assert sorted(written) == sorted(p.name for p in made) == [
         "paper-4.2-friction-a-joint-angles.pdf", "paper-4.2-friction-a-joint-angles.png",
         "paper-4.2-friction-a-torques.pdf", "paper-4.2-friction-a-torques.png"]
     assert plots._save(plt.figure(), tmp_path / "x.png")[0].name == "x.png"  # a suffix given is not doubled

@@ -567,3 +567,32 @@ def test_a_motion_table_must_fit_its_coordinate_and_cover_the_run(files, tmp_pat
                                              r"0.02 s\): outside the table the motion would be held"):
             prepared(free_motion(type="table", table=f), tmp_path)
     prepared(free_motion(type="table", table="ok.csv"), tmp_path)
+
+
+def test_commands_do_not_replace_a_users_own_file(tmp_path, capsys):
+    """view, modes, linearize and plot replaced any file of the names they write (a user's notes.html,
+    modes.csv, ...), exit 0. Each directory now records what flexspace wrote into it (atomic.WRITTEN):
+    a command replaces only those, unchanged since; a rerun replaces its own files."""
+    res = tmp_path / "r"
+    assert cli(["run", "paper-4.1-verification", "--no-plots", "-o", str(res)]) == 0
+    nc = sorted(res.glob("*.nc"))[0]
+    (tmp_path / "mine.html").write_text("notes")
+    (tmp_path / "u").mkdir()
+    (tmp_path / "u" / "modes.csv").write_text("mine")
+    (tmp_path / "p").mkdir()
+    capsys.readouterr()
+    for argv, victim, what in ((["view", str(nc), "-o", str(tmp_path / "mine.html")], tmp_path / "mine.html", "view"),
+                               (["modes", "paper", "-o", str(tmp_path / "u")], tmp_path / "u" / "modes.csv", "modes")):
+        assert cli(argv) == 2
+        err = capsys.readouterr().err
+        assert f"{victim}: exists and was not written by flexspace (or was changed since); {what} does not replace" in err
+        assert victim.read_text() in ("notes", "mine")
+    assert cli(["plot", str(nc), "-o", str(tmp_path / "p")]) == 0
+    assert cli(["plot", str(nc), "-o", str(tmp_path / "p")]) == 0  # its own files: replaced
+    png = next((tmp_path / "p").glob("*-torques.png"))
+    png.write_bytes(b"edited by hand")
+    capsys.readouterr()
+    assert cli(["plot", str(nc), "-o", str(tmp_path / "p")]) == 2
+    assert f"{png}: exists and was not written by flexspace (or was changed since); plot does not replace it" in \
+        capsys.readouterr().err
+    assert png.read_bytes() == b"edited by hand"

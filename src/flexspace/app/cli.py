@@ -188,6 +188,8 @@ def cmd_plot(args) -> int:
                          "larger one draws the links beyond any axis)")
     ds = results.load_result(args.result)
     out = atomic.writable_dir(Path(args.output or Path(args.result).parent))
+    atomic.files_free(plots.result_figure_files(ds, out) + ([out / f"{Path(args.result).stem}-anim.gif"]
+                                                            if args.animate else []), "plot")
     files = plots.plot_result(ds, out)
     if args.animate:
         import json
@@ -235,6 +237,10 @@ def cmd_sweep(args) -> int:
         # reports "Exception ignored ..." with tracebacks at exit; the index is already written, so the
         # user's line below is the whole story
         sys.unraisablehook = _quiet_unraisable
+        import logging
+
+        for name in ("asyncio", "distributed", "tornado"):  # "Task exception was never retrieved: Nanny failed ..."
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
         sys.stderr.write("\n")
         index = Path(args.output) / "index.csv"
         try:

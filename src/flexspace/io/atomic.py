@@ -5,7 +5,9 @@ exception in the writer, Ctrl-C) leaves the earlier file as it was and no partia
 
 Output paths are also checked here: ``inside(out, name)`` refuses a name that would leave the
 output directory, ``writable_dir(out)`` that the directory can be created and written before a
-run starts.
+run starts, ``files_free(paths)`` that no file there is the user's own: each directory keeps a
+record (``.flexspace-written``: name, size, modification time) of the files flexspace wrote into it,
+and a command replaces only those, unchanged since.
 """
 
 from __future__ import annotations
@@ -92,6 +94,53 @@ def atomic_path(path, mkdir: bool = True):
         tmp.unlink(missing_ok=True)
         raise
     _fsync_dir(path.parent)
+    _remember(path)
+
+
+WRITTEN = ".flexspace-written"  # per directory, a line per file flexspace wrote: size, mtime_ns, name
+
+
+def _written(directory: Path) -> dict:
+    """{name: [size, mtime_ns]} from a directory's WRITTEN record (the last line of a name counts)."""
+    out = {}
+    try:
+        text = (directory / WRITTEN).read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return out
+    for line in text.splitlines():
+        parts = line.split(" ", 2)
+        if len(parts) == 3 and parts[0].isdigit() and parts[1].isdigit():
+            out[parts[2]] = [int(parts[0]), int(parts[1])]
+    return out
+
+
+def _remember(path: Path) -> None:
+    """Append ``path`` (just written) to its directory's WRITTEN record: one short line with O_APPEND,
+    so writers in several processes (a sweep's workers) do not lose each other's lines. A record that
+    cannot be written only means the file is later treated as the user's (kept), never that it is lost."""
+    if "\n" in path.name or "\r" in path.name:
+        return
+    try:
+        st = path.stat()
+        line = f"{st.st_size} {st.st_mtime_ns} {path.name}\n".encode("utf-8")
+        fd = os.open(path.parent / WRITTEN, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o666)
+        try:
+            os.write(fd, line)
+        finally:
+            os.close(fd)
+    except OSError:
+        pass
+
+
+def written_by_flexspace(path) -> bool:
+    """Whether flexspace wrote the file at ``path`` and it is unchanged since (its record's size and
+    modification time)."""
+    path = Path(path)
+    try:
+        st = path.stat()
+    except OSError:
+        return False
+    return _written(path.parent).get(path.name) == [st.st_size, st.st_mtime_ns]
 
 
 @contextlib.contextmanager
@@ -180,12 +229,17 @@ def writable_dir(out) -> Path:
 
 
 def files_free(paths, what: str) -> None:
-    """OutputError when a file to be written is a directory (or a pipe, a device): found before the work
-    that makes it, not when the result is written (a fit or a sweep computed for nothing)."""
+    """OutputError when a file to be written is a directory (or a pipe, a device), or an existing file
+    flexspace did not write (or that changed since: :func:`written_by_flexspace`), which would be the
+    user's own: found before the work that makes it, not when the result is written (a fit or a sweep
+    computed for nothing)."""
     for p in map(Path, paths):
         if p.exists() and not p.is_file():
             kind = "a directory" if p.is_dir() else "not a regular file"
             raise OutputError(f"{p}: {what} writes this file, and it is {kind}; move it or choose another -o")
+        if p.is_file() and not written_by_flexspace(p):
+            raise OutputError(f"{p}: exists and was not written by flexspace (or was changed since); {what} does not "
+                              "replace it: move it or choose another -o")
 
 
 def rescue_dir() -> Path:

@@ -161,8 +161,17 @@ def compare(series, var, path, title, ylabel=None) -> list[Path]:
     return joint_panels(rows, ylabel or f"{var.replace('_', ' ')} ({unit})", title, path)
 
 
+RESULT_FIGURES = ("joint-angles", "deflections", "torques", "base-attitude", "tracking")
+
+
+def result_figure_files(ds, out_dir) -> list[Path]:
+    """Every file :func:`plot_result` may write for ``ds`` in ``out_dir`` (checked before it writes)."""
+    stem = f"{ds.attrs.get('scenario_name', 'run')}-{ds.attrs.get('variant', 'main')}"
+    return [Path(out_dir) / f"{stem}-{k}{e}" for k in RESULT_FIGURES for e in (".png", ".pdf")]
+
+
 def plot_result(ds, out_dir) -> list[Path]:
-    """The figures that make sense for one result file."""
+    """The figures that make sense for one result file (the names of :func:`result_figure_files`)."""
     out_dir = Path(out_dir)
     stem = f"{ds.attrs.get('scenario_name', 'run')}-{ds.attrs.get('variant', 'main')}"
     safe_name(stem, "the result's scenario_name/variant")  # a file from elsewhere must not write outside out_dir

@@ -246,7 +246,7 @@ def view(result, out=None, scale: float = 1.0, max_fps: float = MAX_FPS) -> Path
     """``flexspace view``: the page of result file ``result`` at ``out`` (default: beside it,
     ``.html``). ModelError (one line) for a missing file, a file that is not a flexspace result,
     or one without a usable robot description."""
-    from flexspace.io.atomic import not_an_input
+    from flexspace.io.atomic import files_free, not_an_input
     from flexspace.io.results import load_result
 
     result = Path(result)
@@ -254,6 +254,8 @@ def view(result, out=None, scale: float = 1.0, max_fps: float = MAX_FPS) -> Path
     if out.suffix.lower() not in (".html", ".htm") and not out.is_dir():  # a directory: write_page says so
         raise ModelError(f"{out}: the viewer writes an HTML page; give a file ending in .html")
     not_an_input(out, [result], "view -o")
+    if not out.is_dir():
+        files_free([out], "view")
     ds = load_result(result)
     robot = robot_of(ds, str(result))
     return write_page(robot, ds, out, str(result), scale, max_fps)
