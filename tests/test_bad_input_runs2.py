@@ -596,3 +596,35 @@ def test_commands_do_not_replace_a_users_own_file(tmp_path, capsys):
     assert f"{png}: exists and was not written by flexspace (or was changed since); plot does not replace it" in \
         capsys.readouterr().err
     assert png.read_bytes() == b"edited by hand"
+
+
+@pytest.mark.parametrize("argv,opt", [
+    (["modes", "paper", "--at", "joint2=10", "--at", "joint2=20"], "--at"),
+    (["linearize", "paper", "--inputs", "joint1.motor", "--inputs", "joint2.motor"], "--inputs"),
+    (["run", "paper-4.1-verification", "-o", "a", "--output=b"], "-o/--output"),
+])
+def test_an_option_given_twice_is_refused(argv, opt, capsys, tmp_path, monkeypatch):
+    """A one-value option given twice kept the last without a word (the modes at 20 deg, the linear
+    model with the second input only); options that collect (--param) still repeat."""
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as e:
+        cli(argv)
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"{opt} given 2 times; it takes one value" in err, err
+    assert not any(tmp_path.iterdir())
+
+
+def test_a_friction_override_for_runs_without_friction_is_refused(files):
+    """A scenario's or a variant's friction override with friction = 'off' changed nothing, exit 0 (a sweep
+    refused the same)."""
+    off = with_(arm_scenario(), ("integrator", "friction"), "off")
+    with pytest.raises(ModelError, match=r"s.toml: overrides: 'joints.hub.friction.mu' is not used: the run has "
+                                         r"friction = 'off'"):
+        prepared({**off, "overrides": {"joints.hub.friction.mu": 0.05}}, files)
+    var = {**arm_scenario(), "variants": [{"name": "r", "friction": "off", "overrides": {"joints.hub.friction.mu": 0.05}}]}
+    with pytest.raises(ModelError, match=r"s.toml: variants 'r'.overrides: 'joints.hub.friction.mu' is not used"):
+        prepared(var, files)
+    # a shared override that another variant (with friction) uses is fine
+    prepared({**arm_scenario(), "overrides": {"joints.hub.friction.mu": 0.05},
+              "variants": [{"name": "a"}, {"name": "b", "friction": "off"}]}, files)

@@ -723,6 +723,20 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+def _refuse_repeated_options(parser, argv) -> None:
+    """An option that takes one value, given twice (``--at hub=10 --at hub=20``, ``-o a -o b``), kept only
+    the last without a word: a usage error instead (options that collect, such as --param, may repeat)."""
+    for action in parser._actions:
+        if not action.option_strings or isinstance(action, (argparse._AppendAction, argparse._CountAction,
+                                                            argparse._HelpAction)):
+            continue
+        given = [a for a in argv for o in action.option_strings
+                 if a == o or (o.startswith("--") and a.startswith(o + "="))]
+        if len(given) > 1:
+            parser.error(f"{'/'.join(action.option_strings)} given {len(given)} times; it takes one value (the "
+                         "last would win without a word): give it once")
+
+
 def main(argv=None) -> int:
     from flexspace.errors import ModelError, NumericalError
 
@@ -838,6 +852,7 @@ def main(argv=None) -> int:
     debug = "--debug" in argv  # accepted anywhere on the line
     args = ap.parse_args([a for a in argv if a != "--debug"])
     args.debug = debug
+    _refuse_repeated_options(sub.choices[args.cmd], argv)
     try:
         if getattr(args, "output", None) == "":  # -o "$DIR" with DIR unset: not the current directory silently
             raise ModelError("-o: an empty path; give a directory (or leave -o out for the default)")

@@ -655,6 +655,15 @@ def read_table(path: Path, nj: int, where: str, duration: float | None = None,
     return tab
 
 
+def _refuse_unused_friction_keys(overrides, off: bool, where: str) -> None:
+    """A friction key overridden for runs that all have friction = 'off' changes nothing (a sweep refuses
+    the same): ModelError naming it."""
+    bad = [k for k in (overrides or {}) if k.startswith("joints.") and ".friction." in f".{k}."]
+    if off and bad:
+        raise ModelError(f"{where}: '{bad[0]}' is not used: the run has friction = 'off' (integrator.friction or the "
+                         "variant's friction); remove it or turn friction on")
+
+
 def prepare(sc: Scenario, variant: Variant | None = None):
     """Robot, initial state, inputs and integrator settings of one variant."""
     data, robot_path = robot_dict(sc)
@@ -672,6 +681,11 @@ def prepare(sc: Scenario, variant: Variant | None = None):
             data = rigid_joints(data)
         friction = variant.friction or friction
         ctrl = variant.controller
+        _refuse_unused_friction_keys(variant.overrides, friction == "off",
+                                     f"{sc.source}: variants '{variant.name}'.overrides")
+    _refuse_unused_friction_keys(sc.spec.overrides, all(
+        ((v.friction if v is not None and v.friction else None) or sc.spec.integrator.friction) == "off"
+        for v in (sc.spec.variants or [None])), f"{sc.source}: overrides")
     changed = bool(sc.spec.overrides or (variant is not None and (variant.overrides or variant.joints != "as_is")))
     by_variant = variant is not None and (variant.overrides or variant.joints != "as_is")
     how = (f" after the overrides of variant '{variant.name}'" if variant.overrides else
