@@ -28,6 +28,7 @@ from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, S
 # A long step() runs as compiled calls of about this much wall time (s) each, so Ctrl-C stops it
 # within about that: Python sees the key only between calls.
 CHUNK_SECONDS = 0.2
+MIN_CHUNK = 1000  # steps: a call for one control cycle (a step or a few) is never split
 
 
 class Stepper:
@@ -60,7 +61,7 @@ class Stepper:
         self._nf = nf
         self._max_speed = float(max_speed)
         self._opts = {}  # per cycle length in steps: a sample at every cycle's end
-        self._chunk = ChunkTimer(CHUNK_SECONDS, 1000)  # steps per compiled call of a long step()
+        self._chunk = ChunkTimer(CHUNK_SECONDS, MIN_CHUNK)  # steps per compiled call of a long step()
         self._m, self._w = m, workspace(m)
         self._buf = step_buffers(robot.nq, robot.nv, nf)
         self._out = sample_buffers(2, robot.nq, robot.nv, nf)  # the first call also records the start
@@ -136,7 +137,7 @@ class Stepper:
         inp = self._base._replace(sine=sine_table(self._u, self._zero, self._zero, self._zero))
         left = n
         while left:  # in chunks of about CHUNK_SECONDS of wall time: Ctrl-C is seen between them
-            k = min(left, self._chunk.size())
+            k = min(left, max(self._chunk.size(), MIN_CHUNK))  # a control cycle of up to MIN_CHUNK steps: one call
             opts = self._opts.get(k)
             if opts is None:
                 opts = self._opts[k] = step_options(self.dt, k, self._max_speed, 1, self._fopt)
