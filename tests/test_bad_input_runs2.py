@@ -628,3 +628,17 @@ def test_a_friction_override_for_runs_without_friction_is_refused(files):
     # a shared override that another variant (with friction) uses is fine
     prepared({**arm_scenario(), "overrides": {"joints.hub.friction.mu": 0.05},
               "variants": [{"name": "a"}, {"name": "b", "friction": "off"}]}, files)
+
+
+def test_integrator_options_the_run_does_not_use_or_cannot_meet_are_refused(arm):
+    """kink_substeps with friction off and stick_events = True without the friction loop changed nothing;
+    newton_tol = 1e-300 was accepted, then the run failed (or not) by chance."""
+    with pytest.raises(ModelError, match=r"kink_substeps = 50: the run has no friction kinks to refine \(friction = "
+                                         r"'off'\)"):
+        flexspace.simulate(arm, 0.02, dt=1e-3, sample_dt=2e-3, kink_substeps=50, friction="off")
+    with pytest.raises(ModelError, match=r"stick_events = True: the run has no stick-slip events to locate \(friction "
+                                         r"= 'off'"):
+        flexspace.simulate(arm, 0.02, dt=1e-3, sample_dt=2e-3, method="implicit", friction="off", stick_events=True)
+    with pytest.raises(ModelError, match=r"newton_tol: 1e-300 is below the round-off of double precision"):
+        flexspace.simulate(arm, 0.02, dt=1e-3, sample_dt=2e-3, method="implicit", newton_tol=1e-300)
+    assert flexspace.simulate(arm, 0.02, dt=1e-3, sample_dt=2e-3, method="implicit", friction="off").ok

@@ -739,7 +739,7 @@ def run_variant(sc: Scenario, variant: Variant | None = None, progress=None) -> 
         kw.update(kink_substeps=it.kink_substeps)
     elif it.method in FIXED_STEP:
         kw.update(rho_inf=it.rho_inf, newton_tol=it.newton_tol, error_tol=it.error_tol, newton_matrix=it.newton_matrix,
-                  stick_events=it.stick_events)
+                  stick_events=it.stick_events if "stick_events" in it.model_fields_set else None)
     else:
         kw.update(rtol=it.rtol, atol=it.atol)  # (progress too: a long adaptive run shows its bar)
         kw.pop("dt")  # (an adaptive method has no step; check_scenario refuses integrator.dt for it)

@@ -59,6 +59,9 @@ def structural_stiffness_damping(m) -> tuple[np.ndarray, np.ndarray]:
     return Kx, Cx
 
 
+NEWTON_TOL_MIN = 1e-14  # relative: below it a converged iterate is round-off, and the test can fail at random
+
+
 def locates_events(robot, fmode, stick_events) -> bool:
     """Whether the run locates stick-slip events (implicit.py ``_advance_events``): ``stick_events`` None
     or True, the friction loop solved (``friction = "implicit"``) and a friction joint whose law has
@@ -67,6 +70,10 @@ def locates_events(robot, fmode, stick_events) -> bool:
         raise ModelError(f"stick_events: True, False or None (the method's default), not {stick_events!r}")
     m = robot.model
     sticks = m.fr_body.size > 0 and bool(np.any(m.fr_par[:, FR_STICK] > 0))
+    if stick_events is not None and bool(stick_events) and not (fmode == IMPLICIT and sticks):
+        why = "no joint whose friction law sticks" if fmode == IMPLICIT else \
+            f"friction = '{'off' if fmode == OFF else 'lagged'}' (events need the friction loop solved: 'implicit')"
+        raise ModelError(f"stick_events = True: the run has no stick-slip events to locate ({why}); leave it out")
     return (stick_events is None or bool(stick_events)) and fmode == IMPLICIT and sticks
 
 
@@ -80,6 +87,9 @@ def check_implicit_arguments(rho_inf, newton_tol, newton_maxit) -> tuple[float, 
     tol = _number("newton_tol", newton_tol, positive=True)
     if tol >= 1.0:
         raise ModelError(f"newton_tol: the Newton tolerance is relative to the accelerations and must be < 1, got {tol:g}")
+    if tol < NEWTON_TOL_MIN:
+        raise ModelError(f"newton_tol: {tol!r} is below the round-off of double precision (the tolerance is relative "
+                         f"to the accelerations; at least {NEWTON_TOL_MIN:g}): Newton could not reach it")
     if isinstance(newton_maxit, bool) or not isinstance(newton_maxit, (int, np.integer)) or newton_maxit < 2:
         raise ModelError(f"newton_maxit: must be an integer >= 2, not {newton_maxit!r}")
     return r, tol, int(newton_maxit)
