@@ -642,3 +642,13 @@ def test_integrator_options_the_run_does_not_use_or_cannot_meet_are_refused(arm)
     with pytest.raises(ModelError, match=r"newton_tol: 1e-300 is below the round-off of double precision"):
         flexspace.simulate(arm, 0.02, dt=1e-3, sample_dt=2e-3, method="implicit", newton_tol=1e-300)
     assert flexspace.simulate(arm, 0.02, dt=1e-3, sample_dt=2e-3, method="implicit", friction="off").ok
+
+
+def test_two_overrides_of_one_value_are_refused(files):
+    """'joints.hub.friction.mu' = 0.2 with 'joints.*.friction.mu' = 0.3 ran with 0.3 (the later key), without
+    a word; equal values, or keys on different values, stay fine."""
+    with pytest.raises(ModelError, match=r"s.toml: overrides 'joints.hub.friction.mu' = 0.2 and 'joints.\*.friction.mu' "
+                                         r"= 0.3 both set the same value \('mu'\); give it once"):
+        prepared({**arm_scenario(), "overrides": {"joints.hub.friction.mu": 0.2, "joints.*.friction.mu": 0.3}}, files)
+    prepared({**arm_scenario(), "overrides": {"joints.hub.friction.mu": 0.2, "joints.*.friction.mu": 0.2}}, files)
+    prepared({**arm_scenario(), "overrides": {"joints.hub.friction.mu": 0.2, "joints.hub.stiffness": 50.0}}, files)

@@ -50,8 +50,13 @@ def _targets(data: dict, key: str, source: str, create: bool = True):
 def apply_overrides(data: dict, overrides: dict, source: str) -> dict:
     """A copy of the robot dict with each dotted key of ``overrides`` set to its value."""
     data = copy.deepcopy(data)
-    for key, value in overrides.items():
+    by = {}  # (table, name) -> the key that set it: two keys on one value (a '*' covering a named key) with
+    for key, value in overrides.items():  # different values kept the later without a word
         for table, name in _targets(data, key, source):
+            first = by.setdefault((id(table), name), (key, value))
+            if first[0] != key and first[1] != value:
+                raise ModelError(f"{source}: overrides '{first[0]}' = {first[1]!r} and '{key}' = {value!r} both set "
+                                 f"the same value ('{name}'); give it once (a '*' key covers the named one)")
             table[name] = value
     return data
 
