@@ -97,8 +97,10 @@ def _install_llvm_inline() -> bool:
     not). Returns whether the hook is installed."""
     from numba.core import codegen
 
-    lib = codegen.CPUCodeLibrary
-    orig = lib.add_llvm_module
+    lib = getattr(codegen, "CPUCodeLibrary", None)
+    orig = getattr(lib, "add_llvm_module", None)
+    if orig is None:  # another Numba's code library: the kernels are called, not inlined (slower, as correct)
+        return False
     if getattr(orig, "_flexspace_inline", False):
         return True
 
