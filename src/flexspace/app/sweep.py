@@ -31,6 +31,7 @@ from pydantic import Field, ValidationError, model_validator
 from flexspace.errors import OutputError
 from flexspace.io import atomic
 from flexspace.model import ModelError, format_validation_error, read_toml, refuse_other_kind
+from flexspace.model.overrides import is_friction_key
 from flexspace.model.schema import Strict
 
 METRICS = ("max_deflection", "friction_lag", "max_friction_torque", "tracking_rms", "final_error", "base_drift")
@@ -479,7 +480,7 @@ def _unread_parameters(sw: SweepFile, sw_path: Path, sc) -> None:
                 elif v is not None and v.joints == "rigid" and key.startswith("joints.") and \
                         last in ("stiffness", "damping", "flexible"):
                     why = "the variant makes every joint rigid (joints = 'rigid')"
-                elif friction == "off" and key.startswith("joints.") and ".friction." in f".{key}.":
+                elif friction == "off" and is_friction_key(key):
                     why = "the run has friction = 'off'"
             if why:
                 raise ModelError(f"{sw_path}: parameter '{p.label}': key '{key}' is not read by the run of {where}: "

@@ -132,15 +132,16 @@ def _remember(path: Path) -> None:
         pass
 
 
-def written_by_flexspace(path) -> bool:
+def written_by_flexspace(path, record: dict | None = None) -> bool:
     """Whether flexspace wrote the file at ``path`` and it is unchanged since (its record's size and
-    modification time)."""
+    modification time; ``record``: its directory's, when already read)."""
     path = Path(path)
     try:
         st = path.stat()
     except OSError:
         return False
-    return _written(path.parent).get(path.name) == [st.st_size, st.st_mtime_ns]
+    record = _written(path.parent) if record is None else record
+    return record.get(path.name) == [st.st_size, st.st_mtime_ns]
 
 
 @contextlib.contextmanager
@@ -233,11 +234,14 @@ def files_free(paths, what: str) -> None:
     flexspace did not write (or that changed since: :func:`written_by_flexspace`), which would be the
     user's own: found before the work that makes it, not when the result is written (a fit or a sweep
     computed for nothing)."""
+    records = {}
     for p in map(Path, paths):
         if p.exists() and not p.is_file():
             kind = "a directory" if p.is_dir() else "not a regular file"
             raise OutputError(f"{p}: {what} writes this file, and it is {kind}; move it or choose another -o")
-        if p.is_file() and not written_by_flexspace(p):
+        if p.is_file() and p.parent not in records:
+            records[p.parent] = _written(p.parent)
+        if p.is_file() and not written_by_flexspace(p, records[p.parent]):
             raise OutputError(f"{p}: exists and was not written by flexspace (or was changed since); {what} does not "
                               "replace it: move it or choose another -o")
 

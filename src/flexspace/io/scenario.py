@@ -26,7 +26,7 @@ from flexspace.simulation.driver import (MAX_KINK_SUBSTEPS, _prescribed_path, MI
                                          check_multiple, check_timing, integrated_coordinates, simulate)
 from flexspace.simulation.integrate import _METHODS_ADAPTIVE, SineInput
 from flexspace.model import ModelError, format_validation_error, preset_path, read_toml, refuse_other_kind
-from flexspace.model.overrides import apply_overrides, rigid_joints  # noqa: F401 (their home before 0.2)
+from flexspace.model.overrides import apply_overrides, is_friction_key, rigid_joints  # noqa: F401 (their home before 0.2)
 from flexspace.model.compiled import FREE, REVOLUTE
 from flexspace.model.schema import MAX_ANGLE_DEG, MAX_MAGNITUDE, AngleDeg, Strict
 from flexspace.robot import Robot, check_vector, is_urdf, robot_from_dict
@@ -658,7 +658,7 @@ def read_table(path: Path, nj: int, where: str, duration: float | None = None,
 def _refuse_unused_friction_keys(overrides, off: bool, where: str) -> None:
     """A friction key overridden for runs that all have friction = 'off' changes nothing (a sweep refuses
     the same): ModelError naming it."""
-    bad = [k for k in (overrides or {}) if k.startswith("joints.") and ".friction." in f".{k}."]
+    bad = [k for k in (overrides or {}) if is_friction_key(k)]
     if off and bad:
         raise ModelError(f"{where}: '{bad[0]}' is not used: the run has friction = 'off' (integrator.friction or the "
                          "variant's friction); remove it or turn friction on")

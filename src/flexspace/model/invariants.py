@@ -228,11 +228,11 @@ def gauss_point_count(rho_a, length, shapes_at, candidates=GN_CANDIDATES, tol=GN
     Gr, Pr = _gauss_sums(rho_a, length, shapes_at, 2 * max(candidates))
     ref = _second_moments(Gr, Pr)
     scale = max(np.linalg.norm(ref), np.finfo(float).tiny)
-    for n in candidates:
+    for n in sorted(candidates):  # the largest when none passes
         Gn, Pn = _gauss_sums(rho_a, length, shapes_at, n)
-        if np.linalg.norm(_second_moments(Gn, Pn) - ref) <= tol * scale or n == max(candidates):
-            return Gn, Pn
-    raise AssertionError("unreachable")
+        if np.linalg.norm(_second_moments(Gn, Pn) - ref) <= tol * scale:
+            break
+    return Gn, Pn
 
 
 def beam_geometric_stiffening(mass, pos, Psi, length: float, shapes_at, max_points: int = 16,

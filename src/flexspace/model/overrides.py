@@ -47,6 +47,11 @@ def _targets(data: dict, key: str, source: str, create: bool = True):
     return out
 
 
+def is_friction_key(key: str) -> bool:
+    """Whether an override key sets something in a joint's friction table (acts only with friction on)."""
+    return key.startswith("joints.") and ".friction." in f".{key}."
+
+
 def apply_overrides(data: dict, overrides: dict, source: str) -> dict:
     """A copy of the robot dict with each dotted key of ``overrides`` set to its value."""
     data = copy.deepcopy(data)
