@@ -139,9 +139,9 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
             and isinstance(cdt, (int, float, np.integer, np.floating)) and cdt > t_end * (1 + 1e-9)):
         raise ModelError(f"control_dt: {float(cdt):g} s is longer than the run (t_end = {t_end:g} s): the controller "
                          "would act once")
-    if isinstance(method, str) and method in ("rk4", "implicit", "generalized-alpha") and isinstance(inputs, SineInput):
+    if isinstance(method, str) and method in FIXED_STEP_METHODS and isinstance(inputs, SineInput):
         check_sine_nyquist(inputs, dt)
-    if isinstance(method, str) and method in ("implicit", "generalized-alpha"):
+    if isinstance(method, str) and method in IMPLICIT_METHODS:
         from flexspace.simulation.implicit_driver import simulate_implicit
 
         if motion:
@@ -149,7 +149,7 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
                              "impose it)")
         res = simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fmode, friction_tol,
                                 friction_maxit, strict_friction, progress, table, rho_inf, newton_tol, newton_maxit,
-                                error_tol, newton_matrix, stick_events)
+                                error_tol, newton_matrix, stick_events, method)
         from flexspace.simulation.implicit_driver import error_tol_warnings
 
         res.warnings = control_warnings(inputs) + deflection_warnings(robot, res.q, res.t) + error_tol_warnings(res.stats)
@@ -181,7 +181,7 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         raise ModelError("motion, inputs: prescribed motion and input tables run with method='rk4' (the compiled loop; "
                          "tables also with method='implicit')")
     if not isinstance(method, str) or method not in _METHODS_ADAPTIVE:
-        raise ModelError(f"method: unknown method {method!r} (rk4, implicit (alias generalized-alpha) or one of "
+        raise ModelError(f"method: unknown method {method!r} (rk4, implicit (alias generalized-alpha), radau or one of "
                          f"{', '.join(_METHODS_ADAPTIVE)})")
     if fmode != OFF:
         raise ModelError("friction: adaptive methods run without friction here (stick-slip needs the fixed-step "
@@ -366,6 +366,9 @@ def check_step_count(steps: float, what: str, fix: str) -> None:
 _READS = {"rk4": ("dt", "kink_substeps"),
           "implicit": ("dt", "rho_inf", "newton_tol", "newton_maxit", "error_tol", "newton_matrix", "stick_events")}
 _READS["generalized-alpha"] = _READS["implicit"]
+_READS["radau"] = tuple(k for k in _READS["implicit"] if k not in ("rho_inf", "error_tol"))
+IMPLICIT_METHODS = ("implicit", "generalized-alpha", "radau")  # the compiled implicit kernel (implicit_driver.py)
+FIXED_STEP_METHODS = ("rk4",) + IMPLICIT_METHODS
 
 
 def _refuse_unused_options(method, given: dict) -> None:

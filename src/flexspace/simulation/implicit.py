@@ -1,4 +1,4 @@
-"""Compiled generalized-alpha integrator for stiff flexible models (issue 18 item 2).
+"""Compiled implicit integrators for stiff flexible models (issue 18 item 2): generalized-alpha, Radau IIA.
 
 The method of Chung & Hulbert (1993) in the form of Arnold & Bruls (2007) for the second-order
 ODE ``y_ddot = F(t, q, v)`` of the forward dynamics (``Z y_ddot = z + f_s + f_e`` with the
@@ -69,6 +69,17 @@ whose Newton iteration fails while a slipping joint's slip rate reaches the stic
 sign inside it (Coulomb friction has no root there) is redone with those joints stopped at the step
 start (impulse, restart).
 
+Radau IIA (``opts.stages`` 2, ``simulate(method="radau")``): the two-stage Radau IIA collocation method
+(Hairer & Wanner, Solving ODEs II, IV.5; order 3, L-stable, stiffly accurate) in Nystrom form on the
+same unknowns, one stage acceleration per stage: ``A_i = F(t_n + c_i h, Q_i, V_i)`` with ``V_i = v_n +
+h sum_k a_ik A_k`` and ``Q_i = q_n (+) (c_i h v_n + h^2 sum_k (A^2)_ik A_k)`` (the attitude by
+Runge-Kutta-Munthe-Kaas, _radau_stage); the end state is the last stage. Newton runs on the 2 nv stage
+accelerations with the matrix ``I - h^2 A^2 (x) dF/dq - h A (x) dF/dv`` (differenced at the step's end)
+or ``I (x) Z + h^2 A^2 (x) K + h A (x) C`` (structural). Its error is third order where the
+generalized-alpha step's is second: the phase error of the slow, lightly damped modes that accumulates
+over a long run (docs/integrators.md). The events, substeps and friction treatment are the same; it
+carries no history (``a_n = xdd_n``), and has no error control here.
+
 Substeps and error control (ga_segment): a step whose Newton iteration fails, or whose filtered
 local error estimate (_local_error) is above ``opts.error_tol`` when that is > 0, is redone in 2, 4,
 ... MAX_SUBSTEPS substeps; a change of the step restarts the history as ``a_n = xdd_n``. The
@@ -127,7 +138,8 @@ LOCATE_TOL = 1e-7  # an event function is at its root within this fraction of it
 # 1: stick-slip events are located (_advance_events; with the friction loop solved), 0: the joints are
 # stopped at step starts (_stop_joints).
 GAOptions = namedtuple("GAOptions", ["dt", "every", "max_speed", "friction", "alpha_m", "alpha_f", "beta", "gamma",
-                                     "tol", "max_iter", "refresh", "error_tol", "matrix", "events"])
+                                     "tol", "max_iter", "refresh", "error_tol", "matrix", "events", "stages"])
+GENERALIZED_ALPHA, RADAU_IIA = 1, 2  # GAOptions.stages: the scheme (its stage count; Newton's unknown has stages * nv entries)
 MATRIX_STRUCTURAL, MATRIX_DIFFERENCES = 0, 1
 
 # Work arrays of ga_segment, allocated once per run (compiled without reference counting):
@@ -145,13 +157,15 @@ MATRIX_STRUCTURAL, MATRIX_DIFFERENCES = 0, 1
 # (the locks of the last piece), g0, g1, glo (event functions at a piece's start, its end and the lower
 # end of the bracket), gtol (their tolerances); the piece start e_q, e_v, e_z, e_xdd, e_a and e_hist
 # (its FLAG_HISTORY), and evt_s, brk_s, lockp_s (those at the step start, to redo it in substeps); hm[0]
-# the step at which the iteration matrix was formed.
+# the step at which the iteration matrix was formed. Radau IIA (opts.stages 2): y, r, dy, piv hold both
+# stages (2 nv), S is 2 nv x 2 nv; its differenced matrix takes dF/dq and dF/dv (Fq, Fv) at the step's
+# end with the scratch f0 (F there), qp, vp (perturbed state) and e_dir (a tangent direction).
 GABuffers = namedtuple("GABuffers", [
     "qn", "vn", "zn", "xdd", "a", "y", "r", "dy", "delta", "qt", "vt", "zt", "dq", "dv", "dz",
     "S", "piv", "u", "info", "hit", "flags", "rq", "rv", "rz", "ru", "rinfo",
     "h", "nsub", "q_s", "v_s", "z_s", "xdd_s", "a_s", "vn_s", "Zm", "Ks", "Cs", "Zr",
     "evt", "brk", "lock_prev", "g0", "g1", "glo", "gtol", "e_q", "e_v", "e_z", "e_xdd", "e_a", "e_hist",
-    "evt_s", "brk_s", "lockp_s", "hm"])
+    "evt_s", "brk_s", "lockp_s", "hm", "f0", "qp", "vp", "e_dir", "Fq", "Fv"])
 FLAG_HISTORY, FLAG_MATRIX, FLAG_CHECK_ERROR, FLAG_KIND, FLAG_FALLBACK = 0, 1, 2, 3, 4
 
 
@@ -166,13 +180,15 @@ def ga_parameters(rho_inf: float) -> tuple[float, float, float, float]:
     return am, af, beta, gamma
 
 
-def ga_buffers(nq: int, nv: int, nz: int, K=None, C=None) -> GABuffers:
+def ga_buffers(nq: int, nv: int, nz: int, K=None, C=None, stages: int = GENERALIZED_ALPHA) -> GABuffers:
     """Work arrays of :func:`ga_segment`; ``K``, ``C``: the structural stiffness and damping (nv x
-    nv, implicit_driver.structural_stiffness_damping; zero if not given)."""
+    nv, implicit_driver.structural_stiffness_damping; zero if not given); ``stages``: GAOptions.stages."""
     e = np.empty
-    return GABuffers(qn=e(nq), vn=e(nv), zn=e(nz), xdd=np.zeros(nv), a=np.zeros(nv), y=np.zeros(nv), r=np.zeros(nv),
-                     dy=np.zeros(nv), delta=np.zeros(nv), qt=e(nq), vt=e(nv), zt=e(nz), dq=e(nq), dv=e(nv),
-                     dz=e(nz), S=np.zeros((nv, nv)), piv=np.zeros(nv, np.int64), u=e(nv), info=np.zeros(4),
+    ny = stages * nv
+    nd = nv if stages == RADAU_IIA else 1
+    return GABuffers(qn=e(nq), vn=e(nv), zn=e(nz), xdd=np.zeros(nv), a=np.zeros(nv), y=np.zeros(ny), r=np.zeros(ny),
+                     dy=np.zeros(ny), delta=np.zeros(nv), qt=e(nq), vt=e(nv), zt=e(nz), dq=e(nq), dv=e(nv),
+                     dz=e(nz), S=np.zeros((ny, ny)), piv=np.zeros(ny, np.int64), u=e(nv), info=np.zeros(4),
                      hit=np.zeros(nz, np.int64), flags=np.zeros(5, np.int64), rq=e(nq), rv=e(nv), rz=e(nz),
                      ru=e(nv), rinfo=np.zeros(4), h=np.zeros(1), nsub=np.ones(1, np.int64), q_s=e(nq),
                      v_s=e(nv), z_s=e(nz), xdd_s=np.zeros(nv), a_s=np.zeros(nv), vn_s=np.zeros(nv),
@@ -181,7 +197,9 @@ def ga_buffers(nq: int, nv: int, nz: int, K=None, C=None) -> GABuffers:
                      evt=np.zeros(nz, np.int64), brk=np.zeros(nz), lock_prev=np.full(nz, np.nan), g0=np.zeros(nz),
                      g1=np.zeros(nz), glo=np.zeros(nz), gtol=np.zeros(nz), e_q=e(nq), e_v=e(nv), e_z=e(nz),
                      e_xdd=np.zeros(nv), e_a=np.zeros(nv), e_hist=np.zeros(1, np.int64),
-                     evt_s=np.zeros(nz, np.int64), brk_s=np.zeros(nz), lockp_s=np.full(nz, np.nan), hm=np.zeros(1))
+                     evt_s=np.zeros(nz, np.int64), brk_s=np.zeros(nz), lockp_s=np.full(nz, np.nan), hm=np.zeros(1),
+                     f0=np.zeros(nv), qp=e(nq), vp=np.zeros(nv), e_dir=np.zeros(nv), Fq=np.zeros((nd, nd)),
+                     Fv=np.zeros((nd, nd)))
 
 
 @internal
@@ -246,15 +264,91 @@ def _trial(m, opts, buf, y):
 
 
 @internal
+def _radau_coefficients(i):
+    """Stage ``i`` of two-stage Radau IIA (0: ``t_n + h/3``, 1: ``t_n + h``): ``c_i``, the row ``a_i0,
+    a_i1`` of its matrix A and the row of A^2 (the stage positions' weights of the stage
+    accelerations, Nystrom form: Q_i = q_n + c_i h v_n + h^2 sum_k (A^2)_ik A_k). Hairer & Wanner,
+    Solving ODEs II, Table IV.5.5: A = [[5/12, -1/12], [3/4, 1/4]], c = (1/3, 1)."""
+    if i == 0:
+        return 1.0 / 3.0, 5.0 / 12.0, -1.0 / 12.0, 1.0 / 9.0, -1.0 / 18.0
+    return 1.0, 0.75, 0.25, 0.5, 0.0
+
+
+@internal
+def _radau_stage(m, buf, y, i):
+    """The state of Radau stage ``i`` for the stage accelerations ``y`` (``y[:nv]`` at ``t_n + h/3``,
+    ``y[nv:]`` at ``t_n + h``) from the step start ``buf.qn, vn, zn``, into ``buf.qt, vt, zt``:
+    ``V_i = v_n + h sum_k a_ik A_k``, ``q_i = q_n (+) Delta_i`` with ``Delta_i = h sum_k a_ik V_k``
+    (``= c_i h v_n + h^2 sum_k (A^2)_ik A_k``). On a free body's attitude the increment is the
+    rotation vector of the Runge-Kutta-Munthe-Kaas method, whose stage rates are ``dexp^-1``
+    of the angular velocity to the order the method needs: ``V_k - 1/2 Theta_k x V_k`` with
+    ``Theta_k`` the stage's rotation vector (Munthe-Kaas 1998; without it the attitude would be
+    second order). LuGre states: backward Euler over ``c_i h``, as the generalized-alpha step."""
+    h = buf.h[0]
+    nv = buf.vn.size
+    vn, delta, vt = buf.vn, buf.delta, buf.vt
+    ci, ai0, ai1, bi0, bi1 = _radau_coefficients(i)
+    for r in range(nv):
+        delta[r] = h * ci * vn[r] + h * h * (bi0 * y[r] + bi1 * y[nv + r])
+        vt[r] = vn[r] + h * (ai0 * y[r] + ai1 * y[nv + r])
+    for b in range(m.parent.size):
+        if m.jtype[b] == FREE:
+            o = m.vstart[b] + 3
+            for k in range(2):
+                ck, ak0, ak1, bk0, bk1 = _radau_coefficients(k)
+                aik = ai0 if k == 0 else ai1
+                V0 = vn[o] + h * (ak0 * y[o] + ak1 * y[nv + o])
+                V1 = vn[o + 1] + h * (ak0 * y[o + 1] + ak1 * y[nv + o + 1])
+                V2 = vn[o + 2] + h * (ak0 * y[o + 2] + ak1 * y[nv + o + 2])
+                T0 = h * ck * vn[o] + h * h * (bk0 * y[o] + bk1 * y[nv + o])
+                T1 = h * ck * vn[o + 1] + h * h * (bk0 * y[o + 1] + bk1 * y[nv + o + 1])
+                T2 = h * ck * vn[o + 2] + h * h * (bk0 * y[o + 2] + bk1 * y[nv + o + 2])
+                c = -0.5 * h * aik
+                delta[o] += c * (T1 * V2 - T2 * V1)
+                delta[o + 1] += c * (T2 * V0 - T0 * V2)
+                delta[o + 2] += c * (T0 * V1 - T1 * V0)
+    group_add(m, buf.qn, delta, buf.qt)
+    hc = h * ci
+    for k in range(buf.zt.size):
+        if m.fr_law[k] == LUGRE:
+            par = m.fr_par[k]
+            vs = surface_speed(par, vt[m.fr_v[k]])
+            buf.zt[k] = (buf.zn[k] + hc * vs) / (1.0 + hc * par[FR_SIG0] * abs(vs) / lugre_g(par, vs))
+        else:
+            buf.zt[k] = buf.zn[k]
+
+
+@internal
+def _end_state(m, opts, buf, y):
+    """The trial state at ``t_{n+1}`` for the iterate ``y`` into ``buf.qt, vt, zt``: the
+    generalized-alpha formulas, or Radau's last stage (stiffly accurate: the step's end)."""
+    if opts.stages == RADAU_IIA:
+        _radau_stage(m, buf, y, 1)
+    else:
+        _trial(m, opts, buf, y)
+
+
+@internal
 def _residual(m, w, inp, t, opts, buf, y, r, fric):
-    """``r = y - F(t, q_{n+1}(y), v_{n+1}(y))``; False if the evaluation failed (Z not positive
-    definite; ``buf.info``)."""
-    _trial(m, opts, buf, y)
-    ok = _dynamics(m, w, State(buf.qt, buf.vt, buf.zt), inp, t, fric, None, State(buf.dq, buf.dv, buf.dz),
-                   buf.u, buf.info)
-    for k in range(r.size):
-        r[k] = y[k] - buf.dv[k]
-    return ok
+    """``r = y - F(t, q_{n+1}(y), v_{n+1}(y))`` (generalized-alpha), or per Radau stage ``i``
+    ``r_i = A_i - F(t_n + c_i h, Q_i, V_i)`` (``t`` is ``t_{n+1}``; stage 1, the step's end, last,
+    so that ``buf.qt, vt, zt`` and ``buf.dv`` end at the end state); False if an evaluation failed
+    (Z not positive definite; ``buf.info``)."""
+    nv = buf.vn.size
+    for i in range(opts.stages):
+        if opts.stages == RADAU_IIA:
+            _radau_stage(m, buf, y, i)
+            ti = t - (1.0 - _radau_coefficients(i)[0]) * buf.h[0]
+        else:
+            _trial(m, opts, buf, y)
+            ti = t
+        ok = _dynamics(m, w, State(buf.qt, buf.vt, buf.zt), inp, ti, fric, None, State(buf.dq, buf.dv, buf.dz),
+                       buf.u, buf.info)
+        for k in range(nv):
+            r[i * nv + k] = y[i * nv + k] - buf.dv[k]
+        if not ok:
+            return False
+    return True
 
 
 @internal
@@ -354,18 +448,97 @@ def _structural_matrix(m, w, opts, buf, acc):
 
 
 @internal
+def _radau_structural_matrix(m, w, buf, acc):
+    """Radau's structural matrix: with ``F = Z^-1 (Q - K q - C v)`` the stage residuals' Jacobian is
+    ``I + Z^-1 (h^2 (A^2)_ik K + h a_ik C)`` per block, so ``T = I (x) Z + h^2 A^2 (x) K + h A (x) C``
+    (2 nv x 2 nv, ``Z`` at the step's end, kept in ``buf.Zm``) and the correction ``T^-1 (I (x) Z) r``.
+    LU-factored into ``buf.S``; one evaluation of the body terms and ``Z``. False if T is singular."""
+    _radau_stage(m, buf, buf.y, 1)
+    body_terms(m, w, buf.qt, buf.vt)
+    mass_matrix_and_bias(m, w)
+    h = buf.h[0]
+    nv = buf.vn.size
+    for p in range(nv):
+        for q in range(nv):
+            buf.Zm[p, q] = w.Z[p, q]
+    for i in range(2):
+        ci, ai0, ai1, bi0, bi1 = _radau_coefficients(i)
+        for k in range(2):
+            a, b2 = (ai0, bi0) if k == 0 else (ai1, bi1)
+            for p in range(nv):
+                for q in range(nv):
+                    zz = w.Z[p, q] if i == k else 0.0
+                    buf.S[i * nv + p, k * nv + q] = zz + h * h * b2 * buf.Ks[p, q] + h * a * buf.Cs[p, q]
+    acc[ACC_STRUCTURAL] += 1.0
+    acc[ACC_EVALUATIONS] += 1.0
+    return lu_factor(buf.S, buf.piv)
+
+
+@internal
+def _radau_differenced_matrix(m, w, inp, t, buf, acc, fric):
+    """Radau's iteration matrix from the Jacobians of F at the step's end (simplified Newton, as
+    Radau5): ``Fq = dF/dq`` (tangent directions, through the group map) and ``Fv = dF/dv`` by
+    forward differences, one evaluation per column each, then ``S = I - h^2 A^2 (x) Fq - h A (x) Fv``,
+    LU-factored into ``buf.S``. Called right after :func:`_residual` at ``buf.y``, so ``buf.qt, vt,
+    zt`` hold the end state and ``buf.dv`` F there. Steps: ``dv_j = sqrt(eps) max(1, |v_j|)``, ``dq_j =
+    h dv_j / 2`` (those of the generalized-alpha matrix's combined column). False if an evaluation
+    failed or S is singular."""
+    nv = buf.vn.size
+    h = buf.h[0]
+    _copy(buf.f0, buf.dv)
+    _copy(buf.vp, buf.vt)
+    for j in range(nv):
+        ev = 1.4901161193847656e-08 * max(1.0, abs(buf.vt[j]))
+        eq = 0.5 * h * ev
+        buf.e_dir[j] = eq
+        group_add(m, buf.qt, buf.e_dir, buf.qp)
+        buf.e_dir[j] = 0.0
+        ok = _dynamics(m, w, State(buf.qp, buf.vt, buf.zt), inp, t, fric, None, State(buf.dq, buf.dv, buf.dz),
+                       buf.u, buf.info)
+        if not ok:
+            return False
+        for i in range(nv):
+            buf.Fq[i, j] = (buf.dv[i] - buf.f0[i]) / eq
+        vj = buf.vt[j]
+        buf.vp[j] = vj + ev
+        ev = buf.vp[j] - vj
+        ok = _dynamics(m, w, State(buf.qt, buf.vp, buf.zt), inp, t, fric, None, State(buf.dq, buf.dv, buf.dz),
+                       buf.u, buf.info)
+        buf.vp[j] = vj
+        if not ok:
+            return False
+        for i in range(nv):
+            buf.Fv[i, j] = (buf.dv[i] - buf.f0[i]) / ev
+    acc[ACC_EVALUATIONS] += 2.0 * nv
+    for i in range(2):
+        ci, ai0, ai1, bi0, bi1 = _radau_coefficients(i)
+        for k in range(2):
+            a, b2 = (ai0, bi0) if k == 0 else (ai1, bi1)
+            for p in range(nv):
+                for q in range(nv):
+                    e = 1.0 if (i == k and p == q) else 0.0
+                    buf.S[i * nv + p, k * nv + q] = e - h * h * b2 * buf.Fq[p, q] - h * a * buf.Fv[p, q]
+    acc[ACC_JACOBIANS] += 1.0
+    return lu_factor(buf.S, buf.piv)
+
+
+@internal
 def _solve_iteration_matrix(buf, b, x):
     """``x = S^-1 b`` with the matrix in ``buf.S``: the differenced ``S`` as it is, the structural one as
-    ``T^-1 Z b`` (module docstring). ``b`` is left as it was (unless it is ``x``)."""
-    nv = x.size
+    ``T^-1 Z b`` (module docstring; Radau: ``Z`` on each stage's block). ``b`` is left as it was
+    (unless it is ``x``); ``b``, ``x`` have the size of ``buf.y``."""
+    ny = x.size
+    nv = buf.vn.size
     if buf.flags[FLAG_KIND] == MATRIX_STRUCTURAL:
-        for i in range(nv):
+        for i in range(ny):
+            o = (i // nv) * nv
+            p = i - o
             acc = 0.0
             for k in range(nv):
-                acc += buf.Zm[i, k] * b[k]
+                acc += buf.Zm[p, k] * b[o + k]
             x[i] = acc
     else:
-        for k in range(nv):
+        for k in range(ny):
             x[k] = b[k]
     lu_solve(buf.S, buf.piv, x)
 
@@ -427,11 +600,11 @@ def _newton(m, w, inp, t, opts, buf, acc, fric):
     matrix formed in this attempt, 3 not converged with an old matrix (the caller retries)."""
     y, r, dy = buf.y, buf.r, buf.dy
     flags = buf.flags
-    nv = y.size
+    ny = y.size
     tol, maxit = opts.tol, opts.max_iter
     h = buf.h[0]
     scale0 = ACCELERATION_FLOOR / (h * h)  # at rest the accelerations are round-off: a floor
-    for k in range(nv):
+    for k in range(buf.xdd.size):
         scale0 = max(scale0, abs(buf.xdd[k]))
     fresh = False
     last = np.inf
@@ -439,19 +612,25 @@ def _newton(m, w, inp, t, opts, buf, acc, fric):
         for k in range(buf.info.size):
             buf.info[k] = 0.0
         ok = _residual(m, w, inp, t, opts, buf, y, r, fric)
-        acc[ACC_EVALUATIONS] += 1.0
+        acc[ACC_EVALUATIONS] += opts.stages
         _track(buf.info, acc)
         if not ok:
             return 1, it + 1
         if flags[FLAG_MATRIX] == 0:
             if opts.matrix == MATRIX_STRUCTURAL and flags[FLAG_FALLBACK] == 0:
                 flags[FLAG_KIND] = MATRIX_STRUCTURAL
-                if not _structural_matrix(m, w, opts, buf, acc):
-                    return 1, it + 1
+                if opts.stages == RADAU_IIA:
+                    ok = _radau_structural_matrix(m, w, buf, acc)
+                else:
+                    ok = _structural_matrix(m, w, opts, buf, acc)
             else:
                 flags[FLAG_KIND] = MATRIX_DIFFERENCES
-                if not _iteration_matrix(m, w, inp, t, opts, buf, acc, fric):
-                    return 1, it + 1
+                if opts.stages == RADAU_IIA:
+                    ok = _radau_differenced_matrix(m, w, inp, t, buf, acc, fric)
+                else:
+                    ok = _iteration_matrix(m, w, inp, t, opts, buf, acc, fric)
+            if not ok:
+                return 1, it + 1
             flags[FLAG_MATRIX] = 1
             buf.hm[0] = h
             fresh = True
@@ -459,7 +638,7 @@ def _newton(m, w, inp, t, opts, buf, acc, fric):
         _solve_iteration_matrix(buf, r, dy)
         nrm = 0.0
         scale = scale0
-        for k in range(nv):
+        for k in range(ny):
             y[k] -= dy[k]
             nrm = max(nrm, abs(dy[k]))
             scale = max(scale, abs(y[k]))
@@ -505,6 +684,14 @@ def _local_error(opts, buf):
 
 
 @internal
+def _predict(buf):
+    """Newton's start: the last accelerations (``buf.xdd``), for each stage."""
+    nv = buf.xdd.size
+    for k in range(buf.y.size):
+        buf.y[k] = buf.xdd[k % nv]
+
+
+@internal
 def _advance(m, w, x, inp, t, opts, buf, acc, fric):
     """One step of ``buf.h[0]`` from ``x`` at ``t`` (advanced in place, with the history): stick
     impulses at its start (as rk4), a consistent restart of the history when it is not valid,
@@ -546,17 +733,17 @@ def _advance(m, w, x, inp, t, opts, buf, acc, fric):
         _copy(buf.qn, q)
         _copy(buf.vn, v)
         _copy(buf.zn, zb)
-        _copy(buf.y, buf.xdd)  # predictor: the last accelerations
+        _predict(buf)  # predictor: the last accelerations
         status, its = _newton(m, w, inp, t + h, opts, buf, acc, fric)
         if status == 3:  # an old matrix: once more from the predictor with a new one
             flags[FLAG_MATRIX] = 0
-            _copy(buf.y, buf.xdd)
+            _predict(buf)
             status, its2 = _newton(m, w, inp, t + h, opts, buf, acc, fric)
             its += its2
         if status == 2 and flags[FLAG_KIND] == MATRIX_STRUCTURAL:  # once more with the differenced matrix
             flags[FLAG_MATRIX] = 0
             flags[FLAG_FALLBACK] = 1
-            _copy(buf.y, buf.xdd)
+            _predict(buf)
             status, its2 = _newton(m, w, inp, t + h, opts, buf, acc, fric)
             its += its2
             flags[FLAG_FALLBACK] = 0  # (that matrix is kept while it contracts; the next one is structural)
@@ -585,18 +772,23 @@ def _advance(m, w, x, inp, t, opts, buf, acc, fric):
         if status == 1:
             return (1 if buf.info[INFO_STATUS] == NOT_SPD else 4), -1
         big = 0
-        for k in range(nv):
+        for k in range(buf.dy.size):
             if abs(buf.dy[k]) > abs(buf.dy[big]):
                 big = k
-        return NEWTON_FAILED, big
+        return NEWTON_FAILED, big % nv
     if flags[FLAG_CHECK_ERROR] == 1 and _local_error(opts, buf) > 1.0:
         return ERROR_TOO_LARGE, -1
-    # accept: the state at y; the history moves on
-    _trial(m, opts, buf, buf.y)
-    am, af = opts.alpha_m, opts.alpha_f
-    for r in range(nv):
-        buf.a[r] = ((1.0 - af) * buf.y[r] + af * buf.xdd[r] - am * buf.a[r]) / (1.0 - am)
-        buf.xdd[r] = buf.y[r]
+    # accept: the state at y; the history moves on (Radau: the last stage's accelerations, F at the end)
+    _end_state(m, opts, buf, buf.y)
+    if opts.stages == RADAU_IIA:
+        for r in range(nv):
+            buf.xdd[r] = buf.y[nv + r]
+            buf.a[r] = buf.xdd[r]
+    else:
+        am, af = opts.alpha_m, opts.alpha_f
+        for r in range(nv):
+            buf.a[r] = ((1.0 - af) * buf.y[r] + af * buf.xdd[r] - am * buf.a[r]) / (1.0 - am)
+            buf.xdd[r] = buf.y[r]
     _copy(q, buf.qt)
     _copy(v, buf.vt)
     _copy(zb, buf.zt)

@@ -18,6 +18,8 @@ from flexspace.simulation.integrate import Segment, SineInput, State, inputs_rec
 from flexspace.simulation import implicit as K
 
 IMPLICIT_NAMES = ("implicit", "generalized-alpha")
+RADAU_NAMES = ("radau",)  # two-stage Radau IIA, order 3 (simulation/implicit.py)
+SCHEMES = {**{n: K.GENERALIZED_ALPHA for n in IMPLICIT_NAMES}, **{n: K.RADAU_IIA for n in RADAU_NAMES}}
 RHO_INF_DEFAULT = 0.8
 # Newton contraction per iteration above which a kept iteration matrix is formed again: the structural
 # matrix costs one evaluation, the differenced one nv (measured on the 12-mode paper robot at 1 ms:
@@ -97,12 +99,16 @@ def check_implicit_arguments(rho_inf, newton_tol, newton_maxit) -> tuple[float, 
 
 def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fmode, ftol, fmaxit, strict, progress,
                       table=None, rho_inf=RHO_INF_DEFAULT, newton_tol=1e-6, newton_maxit=25, error_tol=0.0,
-                      newton_matrix="auto", stick_events=None):
-    """Run the generalized-alpha kernel (arguments checked by driver.simulate but for the
-    method's own). Returns the SimulationResult, as the RK4 run gives it, with stats of the
-    method (iteration matrices formed, Newton iterations, friction redos)."""
+                      newton_matrix="auto", stick_events=None, method="implicit"):
+    """Run the compiled implicit kernel, generalized-alpha or (``method="radau"``) Radau IIA (arguments
+    checked by driver.simulate but for the method's own). Returns the SimulationResult, as the RK4 run
+    gives it, with stats of the method (iteration matrices formed, Newton iterations, friction redos)."""
+    stages = SCHEMES[method]
     rho_inf, newton_tol, newton_maxit = check_implicit_arguments(rho_inf, newton_tol, newton_maxit)
     error_tol = _number("error_tol", error_tol, nonneg=True)
+    if stages == K.RADAU_IIA and error_tol > 0:
+        raise ModelError(f"error_tol: method = {method!r} has no error control here (a fixed step; its local error "
+                         "is third order); use method = 'implicit' for error control, or a smaller dt")
     newton_matrix = newton_matrix_for(newton_matrix, fmode != OFF and robot.model.fr_body.size > 0)
     sample_dt = dt if sample_dt is None else sample_dt
     nsteps, every = check_timing(t_end, dt, sample_dt)
@@ -120,9 +126,9 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
     events = locates_events(robot, fmode, stick_events)
     opts = K.GAOptions(float(dt), int(every), float(max_speed), friction_options(fmode, ftol, int(fmaxit)),
                        am, af, beta, gamma, float(newton_tol), int(newton_maxit), float(REFRESH_RATE[newton_matrix]),
-                       float(error_tol), NEWTON_MATRICES[newton_matrix], int(events))
+                       float(error_tol), NEWTON_MATRICES[newton_matrix], int(events), int(stages))
     w = workspace(m)
-    buf = K.ga_buffers(robot.nq, robot.nv, nf, *structural_stiffness_damping(m))
+    buf = K.ga_buffers(robot.nq, robot.nv, nf, *structural_stiffness_damping(m), stages=stages)
     q, v = q0.copy(), v0.copy()
     x = State(q, v, np.zeros(nf))
     zero = np.zeros(robot.nv)
@@ -168,7 +174,8 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
     if newton:
         res.status, res.message = "failed", newton_message(robot, (step + 1) * dt, dt, idx, acc, opts)
     n_steps = max(int(step), 1)
-    res.stats.update(method="implicit", rho_inf=rho_inf, alpha_m=am, alpha_f=af, beta=beta, gamma=gamma,
+    scheme = {} if stages == K.RADAU_IIA else dict(rho_inf=rho_inf, alpha_m=am, alpha_f=af, beta=beta, gamma=gamma)
+    res.stats.update(method="radau" if stages == K.RADAU_IIA else "implicit", **scheme,
                      newton_tol=newton_tol, newton_matrix=newton_matrix,
                      iteration_matrices=int(acc[K.ACC_JACOBIANS]), structural_matrices=int(acc[K.ACC_STRUCTURAL]),
                      matrix_fallbacks=int(acc[K.ACC_FALLBACKS]),
