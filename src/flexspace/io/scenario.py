@@ -22,8 +22,8 @@ from pydantic import Field, ValidationError, model_validator
 from flexspace.io.atomic import safe_name
 from flexspace.simulation import control
 from flexspace.simulation import trajectory
-from flexspace.simulation.driver import (MAX_KINK_SUBSTEPS, _prescribed_path, MIN_RTOL, check_memory, check_motion_coordinate,
-                                         check_multiple, check_timing, integrated_coordinates, simulate)
+from flexspace.simulation.driver import (FIXED_STEP_METHODS, METHOD_READS, MAX_KINK_SUBSTEPS, _prescribed_path, MIN_RTOL,
+                                         check_memory, check_motion_coordinate, check_multiple, check_timing, integrated_coordinates, simulate)
 from flexspace.simulation.integrate import _METHODS_ADAPTIVE, SineInput
 from flexspace.model import ModelError, format_validation_error, preset_path, read_toml, refuse_other_kind
 from flexspace.model.overrides import apply_overrides, is_friction_key, rigid_joints  # noqa: F401 (their home before 0.2)
@@ -37,11 +37,11 @@ Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 _CONTROL_DT = {"paper": 0.05, "realisable": 0.001, "pd": 0.05}  # the controllers' defaults (control.py)
 
 
-FIXED_STEP = ("rk4", "implicit", "generalized-alpha")  # the compiled fixed-step methods (driver.simulate)
+FIXED_STEP = FIXED_STEP_METHODS  # the compiled fixed-step methods (driver.simulate)
 
 
 class Integrator(_Strict):
-    method: Literal[("rk4", "implicit", "generalized-alpha") + _METHODS_ADAPTIVE] = "rk4"
+    method: Literal[FIXED_STEP_METHODS + _METHODS_ADAPTIVE] = "rk4"
     dt: float = Field(5e-4, gt=0, description="s")
     sample_dt: float = Field(0.01, gt=0, description="s")
     friction: Literal["auto", "implicit", "lagged", "off"] = "auto"
@@ -319,12 +319,9 @@ def check_scenario(spec: ScenarioFile, source: str) -> None:
     for k, v in enumerate(spec.variants):
         safe_name(v.name, f"{source}: variants[{k}].name")
     it = spec.integrator
-    reads = {"rk4": {"kink_substeps", "dt"},
-             "implicit": {"rho_inf", "newton_tol", "error_tol", "newton_matrix", "stick_events", "dt"}}
-    reads["generalized-alpha"] = reads["implicit"]
-    own = reads.get(it.method, {"rtol", "atol"})
     method_keys = {"kink_substeps", "rho_inf", "newton_tol", "error_tol", "newton_matrix", "stick_events", "rtol", "atol",
                    "dt"}
+    own = set(METHOD_READS.get(it.method, ("rtol", "atol"))) & method_keys  # (simulate's rule, on the file's keys)
     for key in sorted(it.model_fields_set & (method_keys - own)):
         raise ModelError(f"{source}: integrator.{key}: not used by method '{it.method}' (it reads "
                          f"{', '.join(sorted(own))}); remove it or change integrator.method")
@@ -335,7 +332,7 @@ def check_scenario(spec: ScenarioFile, source: str) -> None:
         raise ModelError(f"{source}: motion: prescribed motion runs with integrator.method = 'rk4', not "
                          f"'{it.method}'")
     if spec.inputs.type == "table" and it.method not in FIXED_STEP:
-        raise ModelError(f"{source}: inputs.table: input tables run with integrator.method = 'rk4' or 'implicit', "
+        raise ModelError(f"{source}: inputs.table: input tables run with integrator.method = 'rk4', 'implicit' or 'radau', "
                          f"not '{it.method}'")
     for k, v in enumerate(spec.variants):
         if v.controller is not None and spec.inputs.type != "controller":
@@ -369,7 +366,7 @@ def check_scenario(spec: ScenarioFile, source: str) -> None:
                                                                      for k, v in enumerate(spec.variants)]:
                 if fr in ("implicit", "lagged"):
                     raise ModelError(f"{key}: '{fr}': the adaptive method '{it.method}' runs without friction; "
-                                     "use integrator.method = 'rk4' or 'implicit', or friction = 'off'")
+                                     "use integrator.method = 'rk4', 'implicit' or 'radau', or friction = 'off'")
     except ModelError as err:
         raise ModelError(f"{source}: {err}") from None
 
@@ -697,7 +694,7 @@ def prepare(sc: Scenario, variant: Variant | None = None):
         names = list(getattr(robot, "friction_joint_names", []))
         raise ModelError(f"{sc.source}: integrator.method = '{it.method}': the SciPy methods run without friction, and "
                          f"the robot has friction joints{' (' + ', '.join(names) + ')' if names else ''}; set "
-                         "integrator.friction = 'off' to run it without friction, or use method 'rk4' or 'implicit'")
+                         "integrator.friction = 'off' to run it without friction, or use method 'rk4', 'implicit' or 'radau'")
     if it.method in FIXED_STEP:
         n_samples = int(round(sc.spec.duration / it.sample_dt)) + 1
     else:

@@ -135,7 +135,7 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         raise ModelError(f"friction: must be one of {', '.join(modes)}, not {friction!r}")
     fmode = modes[friction]
     cdt = getattr(inputs, "control_dt", None)
-    if (isinstance(method, str) and method in _READS and cdt is not None and not isinstance(cdt, bool)
+    if (isinstance(method, str) and method in METHOD_READS and cdt is not None and not isinstance(cdt, bool)
             and isinstance(cdt, (int, float, np.integer, np.floating)) and cdt > t_end * (1 + 1e-9)):
         raise ModelError(f"control_dt: {float(cdt):g} s is longer than the run (t_end = {t_end:g} s): the controller "
                          "would act once")
@@ -363,10 +363,10 @@ def check_step_count(steps: float, what: str, fix: str) -> None:
 
 # The options only some methods read: another method given a value other than simulate's default is
 # refused (it would be ignored without a word)
-_READS = {"rk4": ("dt", "kink_substeps"),
+METHOD_READS = {"rk4": ("dt", "kink_substeps"),
           "implicit": ("dt", "rho_inf", "newton_tol", "newton_maxit", "error_tol", "newton_matrix", "stick_events")}
-_READS["generalized-alpha"] = _READS["implicit"]
-_READS["radau"] = tuple(k for k in _READS["implicit"] if k not in ("rho_inf", "error_tol"))
+METHOD_READS["generalized-alpha"] = METHOD_READS["implicit"]
+METHOD_READS["radau"] = tuple(k for k in METHOD_READS["implicit"] if k not in ("rho_inf", "error_tol"))
 IMPLICIT_METHODS = ("implicit", "generalized-alpha", "radau")  # the compiled implicit kernel (implicit_driver.py)
 FIXED_STEP_METHODS = ("rk4",) + IMPLICIT_METHODS
 
@@ -384,10 +384,10 @@ def _refuse_unused_options(method, given: dict) -> None:
         except (TypeError, ValueError):
             return False
 
-    if not isinstance(method, str) or (method not in _READS and method not in _METHODS_ADAPTIVE):
+    if not isinstance(method, str) or (method not in METHOD_READS and method not in _METHODS_ADAPTIVE):
         return  # an unknown method: simulate's own check names it
     defaults = {k: p.default for k, p in inspect.signature(simulate).parameters.items()}
-    reads = _READS.get(method, ("rtol", "atol"))
+    reads = METHOD_READS.get(method, ("rtol", "atol"))
     for key, value in given.items():
         if key not in reads and not is_default(value, defaults[key]):
             raise ModelError(f"{key}: not used by method {method!r} (it reads {', '.join(reads)}); leave it out or "

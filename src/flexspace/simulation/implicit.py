@@ -603,9 +603,8 @@ def _newton(m, w, inp, t, opts, buf, acc, fric):
     ny = y.size
     tol, maxit = opts.tol, opts.max_iter
     h = buf.h[0]
-    scale0 = ACCELERATION_FLOOR / (h * h)  # at rest the accelerations are round-off: a floor
-    for k in range(buf.xdd.size):
-        scale0 = max(scale0, abs(buf.xdd[k]))
+    nv = buf.xdd.size
+    floor = ACCELERATION_FLOOR / (h * h)  # at rest the accelerations are round-off: a floor
     fresh = False
     last = np.inf
     for it in range(maxit):
@@ -636,12 +635,10 @@ def _newton(m, w, inp, t, opts, buf, acc, fric):
             fresh = True
             last = np.inf
         _solve_iteration_matrix(buf, r, dy)
-        nrm = 0.0
-        scale = scale0
+        nrm = 0.0  # max_k |dy_k| / s_k, each coordinate on the scale of its own acceleration
         for k in range(ny):
             y[k] -= dy[k]
-            nrm = max(nrm, abs(dy[k]))
-            scale = max(scale, abs(y[k]))
+            nrm = max(nrm, abs(dy[k]) / max(floor, abs(y[k]), abs(buf.xdd[k % nv])))
         if not np.isfinite(nrm):
             acc[ACC_FAIL_CORRECTION] = nrm
             return 2 if fresh else 3, it + 1
@@ -651,9 +648,9 @@ def _newton(m, w, inp, t, opts, buf, acc, fric):
         # last step's theta, as Radau5 does: with the max-norm scaled by the largest acceleration, the
         # slow coordinates' velocities then drift, 0.1 deg in 2 s on the 12-mode paper robot.)
         theta = nrm / last if last < np.inf else 1.0
-        if nrm <= tol * scale or (theta < 1.0 and theta / (1.0 - theta) * nrm <= tol * scale):
+        if nrm <= tol or (theta < 1.0 and theta / (1.0 - theta) * nrm <= tol):
             return 0, it + 1
-        acc[ACC_FAIL_CORRECTION] = nrm / scale if scale > 0.0 else nrm
+        acc[ACC_FAIL_CORRECTION] = nrm
         if nrm > opts.refresh * last:
             if fresh and nrm > last:  # diverging with a matrix formed in this attempt
                 return 2, it + 1

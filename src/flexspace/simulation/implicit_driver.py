@@ -28,16 +28,19 @@ REFRESH_RATE = {"structural": 0.05, "differences": 0.25}
 NEWTON_MATRICES = {"structural": K.MATRIX_STRUCTURAL, "differences": K.MATRIX_DIFFERENCES}
 
 
-def newton_matrix_for(newton_matrix, friction_loop: bool) -> str:
-    """The iteration matrix a run uses: ``"auto"`` takes the structural one without a friction loop and
-    the differenced one with it (the structural matrix knows neither the load-friction coupling nor
-    the stuck joints, so its Newton iteration then needs redos and impulses: measured on paper §4.2,
-    10 fallbacks and 0.18 deg off the RK4 reference against 0.09)."""
+def newton_matrix_for(newton_matrix, friction_loop: bool, events: bool = False) -> str:
+    """The iteration matrix a run uses: ``"auto"`` takes the structural one, except with a friction
+    loop whose stick-slip events are not located: there the structural matrix, which knows neither
+    the load-friction coupling nor the stuck joints, makes the Newton iteration need redos and
+    impulses (measured on paper §4.2 without events, 10 fallbacks and 0.18 deg off the RK4
+    reference against 0.09). With events each piece of a step has its friction modes locked, the
+    dynamics is smooth and the structural matrix does as well for half the evaluations (§4.2,
+    docs/integrators.md)."""
     if not isinstance(newton_matrix, str) or newton_matrix not in ("auto", *NEWTON_MATRICES):
         raise ModelError(f"newton_matrix: must be 'auto', 'structural' (mass matrix, modal and joint stiffness and "
                          f"damping; one evaluation) or 'differences' (nv evaluations), not {newton_matrix!r}")
     if newton_matrix == "auto":
-        return "differences" if friction_loop else "structural"
+        return "differences" if friction_loop and not events else "structural"
     return newton_matrix
 
 
@@ -109,7 +112,8 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
     if stages == K.RADAU_IIA and error_tol > 0:
         raise ModelError(f"error_tol: method = {method!r} has no error control here (a fixed step; its local error "
                          "is third order); use method = 'implicit' for error control, or a smaller dt")
-    newton_matrix = newton_matrix_for(newton_matrix, fmode != OFF and robot.model.fr_body.size > 0)
+    events = locates_events(robot, fmode, stick_events)
+    newton_matrix = newton_matrix_for(newton_matrix, fmode != OFF and robot.model.fr_body.size > 0, events)
     sample_dt = dt if sample_dt is None else sample_dt
     nsteps, every = check_timing(t_end, dt, sample_dt)
     check_memory(robot, nsteps // every + 1)
@@ -123,7 +127,6 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
     out = sample_buffers(nout, robot.nq, robot.nv, nf)
     acc = np.zeros(K.N_ACC_GA)
     am, af, beta, gamma = K.ga_parameters(rho_inf)
-    events = locates_events(robot, fmode, stick_events)
     opts = K.GAOptions(float(dt), int(every), float(max_speed), friction_options(fmode, ftol, int(fmaxit)),
                        am, af, beta, gamma, float(newton_tol), int(newton_maxit), float(REFRESH_RATE[newton_matrix]),
                        float(error_tol), NEWTON_MATRICES[newton_matrix], int(events), int(stages))
