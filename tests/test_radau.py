@@ -1,4 +1,4 @@
-"""Two-stage Radau IIA (simulate(method="radau"); simulation/implicit.py) against references from
+"""Two-stage Radau IIA (simulate(method="radau3"); simulation/implicit.py) against references from
 outside this code.
 
 1. The single-mode oscillator of test_implicit.py (``x_ddot = -omega^2 x`` exactly): its samples are
@@ -41,7 +41,7 @@ def radau_stability(z):
 def test_oscillator_follows_the_stability_function(Omega):
     r, om = oscillator()
     h, x0, n = Omega / om, 1e-3, 20
-    res = flexspace.simulate(r, n * h, q0=np.array([x0]), v0=np.zeros(1), dt=h, method="radau", newton_tol=1e-12)
+    res = flexspace.simulate(r, n * h, q0=np.array([x0]), v0=np.zeros(1), dt=h, method="radau3", newton_tol=1e-12)
     assert res.ok, res.message
     J = np.array([[0.0, 1.0], [-om ** 2, 0.0]])
     I = np.eye(2)
@@ -71,7 +71,7 @@ def test_third_order_on_the_paper_robot():
     assert ref.ok, ref.message
     err = []
     for dt in (4e-3, 2e-3, 1e-3):
-        res = flexspace.simulate(r, T, inputs=u, dt=dt, sample_dt=sdt, friction="off", method="radau",
+        res = flexspace.simulate(r, T, inputs=u, dt=dt, sample_dt=sdt, friction="off", method="radau3",
                                  newton_tol=1e-10)
         assert res.ok, res.message
         err.append(np.abs(res.q - ref.q).max())
@@ -100,7 +100,7 @@ def test_third_order_attitude_of_a_tumbling_body():
     assert ref.ok, ref.message
     err = []
     for dt in (0.02, 0.01, 0.005):
-        res = flexspace.simulate(r, T, q0=q0, v0=v0, dt=dt, sample_dt=sdt, method="radau", newton_tol=1e-12)
+        res = flexspace.simulate(r, T, q0=q0, v0=v0, dt=dt, sample_dt=sdt, method="radau3", newton_tol=1e-12)
         assert res.ok, res.message
         err.append(max(np.abs(res.q - ref.q).max(), np.abs(res.v - ref.v).max()))
         L = np.array([momentum_matrix(r, q) @ v for q, v in zip(res.q, res.v)])  # (linear, angular), absolute
@@ -114,7 +114,7 @@ def test_stiff_model_at_1_ms():
     ref = np.load(DATA / "implicit_refs.npz")
     r = paper(12)
     u = r.joint_actuation() @ TORQUES
-    res = flexspace.simulate(r, 2.0, inputs=u, dt=1e-3, sample_dt=0.01, friction="off", method="radau")
+    res = flexspace.simulate(r, 2.0, inputs=u, dt=1e-3, sample_dt=0.01, friction="off", method="radau3")
     assert res.ok, res.message
     err = np.degrees(np.abs(r.joint_angles(res.q) - ref["stiff_theta"]))
     assert err.max() <= 0.01, err.max()  # measured: 0.0074 deg (at the start's transient; 3.1e-4 after 0.2 s)
@@ -136,7 +136,7 @@ def test_stick_slip_over_10_s_at_1_ms():
             b.update(modes_y=5, modes_z=5)
     r = flexspace.robot_from_dict(data, "paper, 5 cantilever modes per plane")
     u = flexspace.SineInput(np.zeros(r.nv), r.joint_actuation() @ TORQUES, 2 * np.pi)
-    res = flexspace.simulate(r, 10.0, inputs=u, dt=1e-3, sample_dt=0.01, friction="implicit", method="radau")
+    res = flexspace.simulate(r, 10.0, inputs=u, dt=1e-3, sample_dt=0.01, friction="implicit", method="radau3")
     assert res.ok, res.message
     assert res.stats["events_located"] > 150 and res.stats["newton_matrix"] == "structural"
     err = np.degrees(np.abs(r.joint_angles(res.q) - ref))
@@ -149,9 +149,9 @@ def test_stick_slip_over_10_s_at_1_ms():
 def test_options_it_does_not_have_are_refused(kw, name):
     r, _ = oscillator()
     with pytest.raises(ModelError) as err:
-        flexspace.simulate(r, 0.01, dt=1e-3, method="radau", **kw)
+        flexspace.simulate(r, 0.01, dt=1e-3, method="radau3", **kw)
     msg = str(err.value)
-    assert msg.startswith(f"{name}:") and "\n" not in msg and "radau" in msg, msg
+    assert msg.startswith(f"{name}:") and "\n" not in msg and "radau3" in msg, msg
 
 
 def test_scenario_runs_radau():
@@ -164,11 +164,11 @@ def test_scenario_runs_radau():
     data.update(duration=0.2, variants=data["variants"][:1])
     data["integrator"].update(sample_dt=0.01)
     rk4 = scenario.run_scenario(scenario.scenario_from_dict(data, "4.1 (rk4)", sc.text))[0]
-    data["integrator"].update(method="radau", dt=1e-3)
+    data["integrator"].update(method="radau3", dt=1e-3)
     run = scenario.run_scenario(scenario.scenario_from_dict(data, "4.1 (radau)", sc.text))[0]
-    assert run.result.ok and run.result.stats["method"] == "radau"
+    assert run.result.ok and run.result.stats["method"] == "radau3"
     err = np.degrees(np.abs(run.robot.joint_angles(run.result.q) - rk4.robot.joint_angles(rk4.result.q)).max())
     assert err <= 0.001, err  # measured: 4.9e-5 deg (the generalized-alpha run of test_implicit.py: 4.4e-4)
     data["integrator"].update(rho_inf=0.9)
-    with pytest.raises(ModelError, match="integrator.rho_inf: not used by method 'radau'"):
+    with pytest.raises(ModelError, match="integrator.rho_inf: not used by method 'radau3'"):
         scenario.scenario_from_dict(data, "4.1 (bad)", sc.text)

@@ -332,7 +332,7 @@ def check_scenario(spec: ScenarioFile, source: str) -> None:
         raise ModelError(f"{source}: motion: prescribed motion runs with integrator.method = 'rk4', not "
                          f"'{it.method}'")
     if spec.inputs.type == "table" and it.method not in FIXED_STEP:
-        raise ModelError(f"{source}: inputs.table: input tables run with integrator.method = 'rk4', 'implicit' or 'radau', "
+        raise ModelError(f"{source}: inputs.table: input tables run with integrator.method = 'rk4', 'implicit' or 'radau3', "
                          f"not '{it.method}'")
     for k, v in enumerate(spec.variants):
         if v.controller is not None and spec.inputs.type != "controller":
@@ -366,7 +366,7 @@ def check_scenario(spec: ScenarioFile, source: str) -> None:
                                                                      for k, v in enumerate(spec.variants)]:
                 if fr in ("implicit", "lagged"):
                     raise ModelError(f"{key}: '{fr}': the adaptive method '{it.method}' runs without friction; "
-                                     "use integrator.method = 'rk4', 'implicit' or 'radau', or friction = 'off'")
+                                     "use integrator.method = 'rk4', 'implicit' or 'radau3', or friction = 'off'")
     except ModelError as err:
         raise ModelError(f"{source}: {err}") from None
 
@@ -694,7 +694,7 @@ def prepare(sc: Scenario, variant: Variant | None = None):
         names = list(getattr(robot, "friction_joint_names", []))
         raise ModelError(f"{sc.source}: integrator.method = '{it.method}': the SciPy methods run without friction, and "
                          f"the robot has friction joints{' (' + ', '.join(names) + ')' if names else ''}; set "
-                         "integrator.friction = 'off' to run it without friction, or use method 'rk4', 'implicit' or 'radau'")
+                         "integrator.friction = 'off' to run it without friction, or use method 'rk4', 'implicit' or 'radau3'")
     if it.method in FIXED_STEP:
         n_samples = int(round(sc.spec.duration / it.sample_dt)) + 1
     else:

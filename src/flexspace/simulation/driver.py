@@ -181,7 +181,7 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         raise ModelError("motion, inputs: prescribed motion and input tables run with method='rk4' (the compiled loop; "
                          "tables also with method='implicit')")
     if not isinstance(method, str) or method not in _METHODS_ADAPTIVE:
-        raise ModelError(f"method: unknown method {method!r} (rk4, implicit (alias generalized-alpha), radau or one of "
+        raise ModelError(f"method: unknown method {method!r} (rk4, implicit (alias generalized-alpha), radau3 or one of "
                          f"{', '.join(_METHODS_ADAPTIVE)})")
     if fmode != OFF:
         raise ModelError("friction: adaptive methods run without friction here (stick-slip needs the fixed-step "
@@ -366,8 +366,8 @@ def check_step_count(steps: float, what: str, fix: str) -> None:
 METHOD_READS = {"rk4": ("dt", "kink_substeps"),
           "implicit": ("dt", "rho_inf", "newton_tol", "newton_maxit", "error_tol", "newton_matrix", "stick_events")}
 METHOD_READS["generalized-alpha"] = METHOD_READS["implicit"]
-METHOD_READS["radau"] = tuple(k for k in METHOD_READS["implicit"] if k not in ("rho_inf", "error_tol"))
-IMPLICIT_METHODS = ("implicit", "generalized-alpha", "radau")  # the compiled implicit kernel (implicit_driver.py)
+METHOD_READS["radau3"] = tuple(k for k in METHOD_READS["implicit"] if k not in ("rho_inf", "error_tol"))
+IMPLICIT_METHODS = ("implicit", "generalized-alpha", "radau3")  # the compiled implicit kernel (implicit_driver.py)
 FIXED_STEP_METHODS = ("rk4",) + IMPLICIT_METHODS
 
 

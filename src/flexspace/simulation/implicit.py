@@ -69,7 +69,7 @@ whose Newton iteration fails while a slipping joint's slip rate reaches the stic
 sign inside it (Coulomb friction has no root there) is redone with those joints stopped at the step
 start (impulse, restart).
 
-Radau IIA (``opts.stages`` 2, ``simulate(method="radau")``): the two-stage Radau IIA collocation method
+Radau IIA (``opts.stages`` 2, ``simulate(method="radau3")``): the two-stage Radau IIA collocation method
 (Hairer & Wanner, Solving ODEs II, IV.5; order 3, L-stable, stiffly accurate) in Nystrom form on the
 same unknowns, one stage acceleration per stage: ``A_i = F(t_n + c_i h, Q_i, V_i)`` with ``V_i = v_n +
 h sum_k a_ik A_k`` and ``Q_i = q_n (+) (c_i h v_n + h^2 sum_k (A^2)_ik A_k)`` (the attitude by

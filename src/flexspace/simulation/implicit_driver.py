@@ -18,7 +18,7 @@ from flexspace.simulation.integrate import Segment, SineInput, State, inputs_rec
 from flexspace.simulation import implicit as K
 
 IMPLICIT_NAMES = ("implicit", "generalized-alpha")
-RADAU_NAMES = ("radau",)  # two-stage Radau IIA, order 3 (simulation/implicit.py)
+RADAU_NAMES = ("radau3",)  # two-stage Radau IIA, order 3 (simulation/implicit.py)
 SCHEMES = {**{n: K.GENERALIZED_ALPHA for n in IMPLICIT_NAMES}, **{n: K.RADAU_IIA for n in RADAU_NAMES}}
 RHO_INF_DEFAULT = 0.8
 # Newton contraction per iteration above which a kept iteration matrix is formed again: the structural
@@ -103,7 +103,7 @@ def check_implicit_arguments(rho_inf, newton_tol, newton_maxit) -> tuple[float, 
 def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fmode, ftol, fmaxit, strict, progress,
                       table=None, rho_inf=RHO_INF_DEFAULT, newton_tol=1e-6, newton_maxit=25, error_tol=0.0,
                       newton_matrix="auto", stick_events=None, method="implicit"):
-    """Run the compiled implicit kernel, generalized-alpha or (``method="radau"``) Radau IIA (arguments
+    """Run the compiled implicit kernel, generalized-alpha or (``method="radau3"``) Radau IIA (arguments
     checked by driver.simulate but for the method's own). Returns the SimulationResult, as the RK4 run
     gives it, with stats of the method (iteration matrices formed, Newton iterations, friction redos)."""
     stages = SCHEMES[method]
@@ -178,7 +178,7 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
         res.status, res.message = "failed", newton_message(robot, (step + 1) * dt, dt, idx, acc, opts)
     n_steps = max(int(step), 1)
     scheme = {} if stages == K.RADAU_IIA else dict(rho_inf=rho_inf, alpha_m=am, alpha_f=af, beta=beta, gamma=gamma)
-    res.stats.update(method="radau" if stages == K.RADAU_IIA else "implicit", **scheme,
+    res.stats.update(method="radau3" if stages == K.RADAU_IIA else "implicit", **scheme,
                      newton_tol=newton_tol, newton_matrix=newton_matrix,
                      iteration_matrices=int(acc[K.ACC_JACOBIANS]), structural_matrices=int(acc[K.ACC_STRUCTURAL]),
                      matrix_fallbacks=int(acc[K.ACC_FALLBACKS]),
