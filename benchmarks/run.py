@@ -250,12 +250,18 @@ def implicit_runs():
              ("paper 4.2, 5 modes per plane, friction", r5, sine, "implicit", stick["theta"], 1e-3, {}, 10.0),
              ("paper 4.2, 5 modes per plane, friction", r5, sine, "implicit", stick["theta"], 2.5e-4, {}, 10.0),
              ("paper 4.2, 5 modes per plane, friction", r5, sine, "implicit", stick["theta"], 1e-3,
-              {"stick_events": False}, 2.0)]
+              {"stick_events": False}, 2.0),
+             ("paper 4.1, 12 modes per plane", r12, r12.joint_actuation() @ torques, "off", stiff["stiff_theta"],
+              1e-3, {"method": "radau3"}, 2.0),
+             ("paper 4.2, 5 modes per plane, friction", r5, sine, "implicit", stick["theta"], 1e-3,
+              {"method": "radau3"}, 2.0),
+             ("paper 4.2, 5 modes per plane, friction", r5, sine, "implicit", stick["theta"], 1e-3,
+              {"method": "radau3"}, 10.0)]
     for case, r, u, fric, ref, dt, kw, t_end in cases:
         walls = []
         for _ in range(3):
             t0 = time.perf_counter()
-            res = flexspace.simulate(r, t_end, inputs=u, dt=dt, sample_dt=0.01, friction=fric, method="implicit", **kw)
+            res = flexspace.simulate(r, t_end, inputs=u, dt=dt, sample_dt=0.01, friction=fric, **({"method": "implicit"} | kw))
             walls.append(time.perf_counter() - t0)
         th = r.joint_angles(res.q)
         err = float(np.degrees(np.abs(th - ref[:th.shape[0]]).max())) if res.ok else float("nan")
@@ -505,10 +511,11 @@ def main():
               "controllers inside the compiled loop (the law, friction compensation and RK4; simulation/feedback.py), the "
               "realisable one at its 1 ms cycle.", ""]
 
-    lines += ["## Stiff models: the implicit method", "",
+    lines += ["## Stiff models: the implicit methods", "",
               "| case | dt (s) | options | simulated (s) | wall (s) | worst joint-angle error (deg) | evaluations |",
               "|---|---|---|---|---|---|---|"]
-    for case, dt, kw, t_end, wall, err, nev, status in implicit_runs():
+    stiff_rows = implicit_runs()
+    for case, dt, kw, t_end, wall, err, nev, status in stiff_rows:
         opt = ", ".join(f"`{k}` {v}" for k, v in kw.items()) or "defaults"
         lines.append(f"| {case} | {dt:g} | {opt} | {t_end:g} | {wall:.2f} | "
                      + (f"{err:.4f}" if status == "ok" else status) + f" | {nev} |")
@@ -516,7 +523,14 @@ def main():
               "at rtol 1e-11 as a hybrid system with SciPy's own event location (tests/data/stick_slip_ref.npz, "
               "scripts/stick_slip_reference.py). The 4.2 runs locate the stick-slip events inside the step "
               "(docs/integrators.md); `stick_events` False stops the joints at step starts instead, as RK4 does. "
-              "Issue 18's bound: 2 s simulated in <= 2 s wall at dt >= 1 ms, within 0.01 deg.", ""]
+              "`method` radau3: two-stage Radau IIA (third order); the others are generalized-alpha "
+              "(`method` implicit, second order).", ""]
+    bound = [(case, t_end, wall, err, kw.get("method", "implicit")) for case, dt, kw, t_end, wall, err, nev, status
+             in stiff_rows if dt >= 1e-3 and "stick_events" not in kw]
+    lines += ["Issue 18's bound, <= 2 s wall at dt >= 1 ms within 0.01 deg: "
+              + "; ".join(f"{case} over {t_end:g} s with {meth}: {wall:.2f} s, {err:.4f} deg "
+                          f"({'met' if wall <= 2.0 and err <= 0.01 else 'not met'})" for case, t_end, wall, err, meth in bound)
+              + ".", ""]
     b = batch_throughput()
     lines += ["## Batch throughput", "", "| Dask workers | wall (s) | runs/s | mean time per run (s) |", "|---|---|---|---|"]
     lines += [f"| {k} | {v[0]:.1f} | {v[1]:.2f} | {v[2]:.2f} |" for k, v in b.items()]
