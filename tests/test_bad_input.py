@@ -862,6 +862,13 @@ RAMP = {"coordinate": "hub.motor", "type": "ramp", "rate": 1.0, "t_ramp": 0.01}
     (lambda: _sc(motion=[{**RAMP, "coordinate": "hub.deflection"}] * 2),
      "motion[1].coordinate: 'hub.deflection' is prescribed twice"),
     (lambda: _sc(motion=[RAMP]), "motion[0].coordinate: 'hub.motor' is the slip coordinate of a friction joint"),
+    # names that look like another (session-19 probe): trailing space, decomposed accents, bidi controls, case
+    (lambda: _sc(variants=[{"name": "a "}]), "variants[0].name: 'a ' begins or ends with white space"),
+    (lambda: _sc(variants=[{"name": "cafe\u0301"}]), "is not in Unicode's composed form (NFC"),
+    (lambda: _sc(variants=[{"name": "a\u202eb"}]), "invisible or control character (U+202E, RIGHT-TO-LEFT OVERRIDE)"),
+    (lambda: _sc(variants=[{"name": "a\u200bb"}]), "invisible or control character (U+200B"),
+    (lambda: _sc(name="s\u00a0"), r"name: 's\xa0' begins or ends with white space"),
+    (lambda: _sc(variants=[{"name": "Fast"}, {"name": "fast"}]), "variants: 'fast' and 'Fast' differ only in case"),
     # what run refused after check said ok: the coordinate rules are checked when the scenario loads
     (lambda: {**_sc(robot="free.toml", motion=[{**RAMP, "coordinate": "base.wx"}], overrides={}, initial={}),
               "inputs": {"type": "none"}}, "motion[0].coordinate: 'base.wx' is a base angular velocity"),
@@ -1675,6 +1682,13 @@ def test_a_blow_up_in_the_first_step_is_not_blamed_on_q0(arm):
     res = flexspace.simulate(arm, 0.01, v0=v0)
     assert res.status == "failed" and res.message.startswith("the state blew up within the first step (dt = 0.001 s")
     assert "1e+14 for 'hub.motor'" in res.message, res.message
+    # from rest, driven by a huge input: the input is named, not the initial speeds (session-19 probe)
+    u = np.full(arm.nv, 1e12)
+    res = flexspace.simulate(arm, 0.01, inputs=u, friction="off")
+    assert res.status == "failed" and "the largest input at t = 0 is 1e+12 N or N m" in res.message, res.message
+    assert "largest initial speed" not in res.message
+    with pytest.raises(flexspace.NumericalError, match="the largest input at t = 0 is 1e.12 N or N m"):
+        flexspace.Stepper(arm, 1e-3, friction="off").step(u, 0.01)
 
 
 @pytest.mark.parametrize("argv,rule", [  # view's --fps and --scale: tests/test_viewer.py

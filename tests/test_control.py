@@ -109,6 +109,31 @@ def test_controller_output_is_piecewise_constant_on_the_control_cycle(paper_robo
     assert len(ctl.log) == 10
 
 
+@pytest.mark.parametrize("make_ctl", [lambda r, tr: control.JointPD(r, tr, control_dt=0.005, kp=20.0, kd=2.0),
+                                      lambda r, tr: control.PaperComputedTorque(r, tr, control_dt=0.05)])
+def test_a_plain_function_is_a_trajectory(paper_robot, make_ctl):
+    """Any f(t) -> (q, q_dot, q_ddot) for an array of times drives the controllers (as README says):
+    the run equals the one with the trajectory object it evaluates, sample for sample."""
+    tr = trajectory.Quintic(np.zeros(6), TARGETS, 1.0)
+
+    def f(t):
+        return tr(t)[:3]
+
+    runs = [flexspace.simulate(paper_robot, 0.3, inputs=make_ctl(paper_robot, x), dt=1e-3, sample_dt=0.01,
+                               friction="off") for x in (tr, f)]
+    assert runs[0].ok and runs[1].ok, (runs[0].message, runs[1].message)
+    assert np.array_equal(runs[0].q, runs[1].q) and np.array_equal(runs[0].u, runs[1].u)
+    met = control.tracking_metrics(paper_robot, runs[1], f)
+    assert np.allclose(met.rms_error, control.tracking_metrics(paper_robot, runs[0], tr).rms_error)
+    assert np.all(np.isnan(met.overshoot))  # a function has no goal
+    with pytest.raises(flexspace.ModelError, match=r"trajectory: f\(t\)'s q has shape \(1, 3\)"):
+        make_ctl(paper_robot, lambda t: (np.zeros((t.size, 3)),) * 3)
+    with pytest.raises(flexspace.ModelError, match="must return a tuple"):
+        make_ctl(paper_robot, lambda t: np.zeros((t.size, 6)))
+    with pytest.raises(flexspace.ModelError, match="not a finite number"):
+        make_ctl(paper_robot, lambda t: (np.full((t.size, 6), np.nan),) * 3)
+
+
 def test_realisable_controller_reaches_targets(paper_robot):
     tr = trajectory.Quintic(np.zeros(6), TARGETS, 10.0)
     ctl = control.RealisableComputedTorque(paper_robot, tr)

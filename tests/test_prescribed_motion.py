@@ -144,6 +144,11 @@ def test_motion_errors_name_the_coordinate(robot):
     with pytest.raises(ValueError, match="slip coordinate of a friction joint"):
         slip = robot.v_labels[int(robot.model.fr_v[0])]
         flexspace.simulate(robot, 0.01, motion={slip: RampToRate(1.0, 1.0)}, dt=1e-3)
+    # without friction the same coordinate is an ordinary joint: it follows the path
+    path = RampToRate(1.0, 0.05)
+    res = flexspace.simulate(robot, 0.1, motion={slip: path}, dt=1e-3, sample_dt=0.01, friction="off")
+    assert res.ok, res.message
+    assert np.abs(res.v[:, robot.v_labels.index(slip)] - path(res.t)[1][:, 0]).max() <= 1e-9
     with pytest.raises(ValueError, match="method='rk4'"):
         flexspace.simulate(robot, 0.01, motion={"joint2.deflection": RampToRate(1.0, 1.0)}, method="DOP853",
                            friction="off")

@@ -816,7 +816,17 @@ def load_robot(path, overlay=None) -> Robot:
     if overlay is not None:
         raise ModelError(f"{path}: an overlay is for URDF files (flexible links and joints on a URDF robot); "
                          "a flexspace TOML file says it all itself")
+    if not Path(path).exists() and _is_preset_name(str(path)):
+        raise ModelError(f"{path}: file not found; '{path}' is a packaged robot: flexspace.preset('{path}')")
     return Robot(load_description(path))
+
+
+def _is_preset_name(name: str) -> bool:
+    try:
+        preset_path(name)
+    except ModelError:
+        return False
+    return True
 
 
 def preset(name: str = "paper") -> Robot:

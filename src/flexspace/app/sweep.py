@@ -12,6 +12,7 @@ or duplicated. See docs/sweeps.md.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import hashlib
 import itertools
@@ -579,7 +580,8 @@ def _ignore_ctrl_c() -> None:
 
 
 class _WorkersDeafToCtrlC:
-    """While active, every process multiprocessing spawns starts with SIGINT blocked (the signal mask
+    """While active (a sweep's whole LocalCluster, so that a worker its nanny restarts after a crash is
+    covered too), every process multiprocessing spawns starts with SIGINT blocked (the signal mask
     survives fork and exec): Ctrl-C at a terminal reaches the whole process group, and a local worker
     still importing Dask printed a KeyboardInterrupt traceback before :func:`_ignore_ctrl_c` could run
     in it. The driver's own thread is unaffected: SIGINT is blocked only in the spawning thread, only
@@ -664,6 +666,7 @@ def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: 
         raise OutputError(f"{in_way}: is a directory (or not a regular file); the sweep writes this run's result "
                           "there: move it")
     own = None
+    deaf = contextlib.ExitStack()
     if client is None:
         if scheduler:
             try:
@@ -677,10 +680,14 @@ def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: 
             # (silence_logs: the workers' warnings and errors, e.g. of the tasks Ctrl-C cancels or a heartbeat to
             # a scheduler that is closing, are not the user's one line; each task's outcome reaches the index
             # through its future)
-            with _WorkersDeafToCtrlC():
+            deaf.enter_context(_WorkersDeafToCtrlC())  # until the cluster closes: a worker the nanny restarts too
+            try:
                 own = LocalCluster(n_workers=n_workers or os.cpu_count(), threads_per_worker=1, processes=True,
                                    silence_logs=logging.CRITICAL)
-            client = Client(own)
+                client = Client(own)
+            except BaseException:
+                deaf.close()
+                raise
     try:
         if own is not None:  # Ctrl-C is the driver's (it records what finished and closes the cluster): a Ctrl-C
             client.run(_ignore_ctrl_c)  # at the terminal reaches every worker, and each printed a traceback
@@ -706,8 +713,11 @@ def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: 
                 progress(done, failed, len(todo) - done - failed)
     finally:
         if own is not None:
-            client.close()
-            own.close()
+            try:
+                client.close()
+                own.close()
+            finally:
+                deaf.close()
         atomic.remove_partial(out / "runs")  # what lost workers were writing when they died
     return rows
 

@@ -17,6 +17,7 @@ import os
 import re
 import tempfile
 import threading
+import unicodedata
 from pathlib import Path
 
 from flexspace.errors import OutputError
@@ -177,6 +178,16 @@ def safe_name(name: str, what: str) -> str:
             or len(name.encode("utf-8", "surrogatepass")) > NAME_BYTES):
         raise OutputError(f"{what}: {name!r} cannot be part of a file name (no '/', '\\\\', leading '.', "
                           f"control characters; at most {NAME_BYTES} bytes in UTF-8)")
+    # names that look like another: they make files a user cannot tell apart or type
+    if name != name.strip():
+        raise OutputError(f"{what}: {name!r} begins or ends with white space; remove it")
+    hidden = [c for c in name if unicodedata.category(c) in ("Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp")]
+    if hidden:
+        raise OutputError(f"{what}: {name!r} holds an invisible or control character (U+{ord(hidden[0]):04X}, "
+                          f"{unicodedata.name(hidden[0], 'unnamed')}); use visible characters only")
+    if unicodedata.normalize("NFC", name) != name:
+        raise OutputError(f"{what}: {name!r} is not in Unicode's composed form (NFC; it would look like "
+                          f"{unicodedata.normalize('NFC', name)!r} and name another file); write it composed")
     return name
 
 

@@ -305,6 +305,11 @@ def scenario_from_dict(data: dict, source: str = "<dict>", text: str = "", base_
     names = [v.name for v in spec.variants]
     if len(set(names)) != len(names):
         raise ModelError(f"{source}: variants: names must be distinct")
+    folded = [n.casefold() for n in names]
+    if len(set(folded)) != len(folded):
+        a = next(n for k, n in enumerate(names) if folded.index(n.casefold()) != k)
+        raise ModelError(f"{source}: variants: '{a}' and '{names[folded.index(a.casefold())]}' differ only in case; "
+                         "their files would be one on a case-insensitive file system: name them apart")
     check_scenario(spec, source)
     return Scenario(spec, source, text, base_dir)
 
@@ -712,9 +717,9 @@ def prepare(sc: Scenario, variant: Variant | None = None):
         inputs, ctl, tr = _inputs(robot, sc.spec.inputs, ctrl, q0, sc.source, sc.base_dir, sc.spec.duration)
         if sc.spec.motion:  # checked before any run starts
             paths = motion_paths(robot, sc.spec.motion, sc.source, sc.base_dir, sc.spec.duration,
-                                 sc.spec.integrator.dt)
+                                 sc.spec.integrator.dt, friction != "off")
             try:  # the paths on the step grid, as simulate samples them (finite, within 1e15)
-                _prescribed_path(robot, paths, sc.spec.duration, sc.spec.integrator.dt)
+                _prescribed_path(robot, paths, sc.spec.duration, sc.spec.integrator.dt, friction != "off")
             except ModelError as err:
                 raise ModelError(f"{sc.source}: {err}") from None
             _no_initial_on_paths(robot, sc.spec.motion, sc.spec.initial, sc.source)
@@ -743,7 +748,7 @@ def run_variant(sc: Scenario, variant: Variant | None = None, progress=None) -> 
         if friction == "auto":
             friction = "off"
     if sc.spec.motion:
-        kw["motion"] = motion_paths(robot, sc.spec.motion, sc.source, sc.base_dir)
+        kw["motion"] = motion_paths(robot, sc.spec.motion, sc.source, sc.base_dir, friction=friction != "off")
     res = simulate(robot, sc.spec.duration, q0, v0, inputs=inputs, friction=friction, **kw)
     wall = time.perf_counter() - t0
     return Run(sc, variant.name if variant else "main", robot, data, res, wall, ctl, tr)
@@ -785,14 +790,16 @@ def _motion_values(robot: Robot, m: MotionSpec, where: str, dt: float | None) ->
     return angle
 
 
-def motion_paths(robot: Robot, specs: list[MotionSpec], source: str, base_dir, duration=None, dt=None) -> dict:
-    """``{v label: path}`` for simulate(motion=...) from the scenario's [[motion]] tables."""
+def motion_paths(robot: Robot, specs: list[MotionSpec], source: str, base_dir, duration=None, dt=None,
+                 friction: bool = True) -> dict:
+    """``{v label: path}`` for simulate(motion=...) from the scenario's [[motion]] tables; ``friction``: the
+    run has friction (a friction joint's slip coordinate is then refused)."""
     out = {}
     for k, m in enumerate(specs):
         where = f"{source}: motion[{k}]"
         if m.coordinate in out:
             raise ModelError(f"{where}.coordinate: '{m.coordinate}' is prescribed twice")
-        check_motion_coordinate(robot, m.coordinate, where=f"{where}.coordinate")
+        check_motion_coordinate(robot, m.coordinate, where=f"{where}.coordinate", friction=friction)
         angle = _motion_values(robot, m, where, dt)
         if m.type == "ramp":
             out[m.coordinate] = trajectory.RampToRate(m.rate, m.t_ramp, m.start)

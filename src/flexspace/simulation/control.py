@@ -23,6 +23,7 @@ import numpy as np
 from flexspace.errors import ModelError
 from flexspace.model.compiled import FREE
 from flexspace.model.schema import MAX_MAGNITUDE
+from flexspace.simulation.trajectory import as_trajectory
 
 
 def quat_multiply(a, b):
@@ -122,10 +123,10 @@ class _Base:
 
         check_robot(robot)
         self.robot = robot
-        self.trajectory = trajectory
-        if not callable(trajectory) or not hasattr(trajectory, "q0"):
-            raise ModelError(f"trajectory: expected a trajectory (flexspace.trajectory.Quintic, make(...), ...), "
-                             f"got {type(trajectory).__name__}")
+        if not callable(trajectory):
+            raise ModelError(f"trajectory: expected a trajectory (flexspace.trajectory.Quintic, make(...), ...) or a "
+                             f"function f(t) -> (q, q_dot, q_ddot), got {type(trajectory).__name__}")
+        self.trajectory = trajectory = as_trajectory(trajectory, len(robot.joints))
         self.control_dt = _finite("control_dt", control_dt, positive=True, scalar=True)
         self.groups = Groups.of(robot)
         if limits is None:
@@ -486,6 +487,11 @@ class TrackingMetrics:
         return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in self.__dict__.items()}
 
 
+def _attitude_drift(robot, result) -> float:
+    """The base's largest rotation from its start over the run (rad)."""
+    return max(np.linalg.norm(attitude_error(result.q[0, 3:7], qq[3:7])) for qq in result.q)
+
+
 def tracking_metrics(robot, result, trajectory, settle_band: float = np.radians(0.1)) -> TrackingMetrics:
     """Tracking figures of a controlled run against the joint trajectory: errors of the joint
     angles (eq. 33), overshoot past the goal (in the direction of travel, rad), settling time
@@ -498,6 +504,8 @@ def tracking_metrics(robot, result, trajectory, settle_band: float = np.radians(
     if not hasattr(result, "q_labels") or list(result.q_labels) != list(robot.q_labels):
         raise ModelError("result: must be a SimulationResult of this robot (flexspace.simulate(robot, ...)), got "
                          f"{type(result).__name__}" + (" of another robot" if hasattr(result, "q_labels") else ""))
+    if callable(trajectory):
+        trajectory = as_trajectory(trajectory, len(robot.joints))
     if not callable(trajectory) or np.ndim(getattr(trajectory, "q0", None)) != 1 or \
             len(trajectory.q0) != len(robot.joints):
         raise ModelError(f"trajectory: must be a joint trajectory of {len(robot.joints)} coordinates (one per joint), "
@@ -507,6 +515,12 @@ def tracking_metrics(robot, result, trajectory, settle_band: float = np.radians(
     th = robot.joint_angles(result.q)
     thd = trajectory(t)[0]
     err = thd - th
+    if not hasattr(trajectory, "qe"):  # a JointPath: no goal, so no overshoot, settling or residual vibration
+        nan = np.full(th.shape[1], np.nan)
+        effort = np.sqrt(np.mean(result.u[:, [j.motor_v for j in robot.joints]] ** 2, axis=0))
+        drift = _attitude_drift(robot, result) if robot.has_free_base else 0.0
+        return TrackingMetrics(np.sqrt(np.mean(err**2, axis=0)), np.abs(err).max(axis=0), np.abs(err[-1]), nan, nan,
+                               nan, float("nan"), effort, float(drift))
     goal = trajectory.qe
     d = np.sign(goal - trajectory.q0)
     over = np.maximum(0.0, ((th - goal) * d).max(axis=0))
@@ -526,8 +540,6 @@ def tracking_metrics(robot, result, trajectory, settle_band: float = np.radians(
     modes = robot.modal_q
     modal = float(np.abs(result.q[np.ix_(after, modes)]).max()) if modes and after.any() else 0.0
     effort = np.sqrt(np.mean(result.u[:, [j.motor_v for j in robot.joints]] ** 2, axis=0))
-    drift = 0.0
-    if robot.has_free_base:
-        drift = max(np.linalg.norm(attitude_error(result.q[0, 3:7], qq[3:7])) for qq in result.q)
+    drift = _attitude_drift(robot, result) if robot.has_free_base else 0.0
     return TrackingMetrics(np.sqrt(np.mean(err**2, axis=0)), np.abs(err).max(axis=0), np.abs(err[-1]), over, settle,
                            defl, modal, effort, float(drift))

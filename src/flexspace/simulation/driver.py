@@ -30,15 +30,20 @@ from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, A
                                             step_options)
 
 
-def _failure_message(robot, t, code, index, v0=None, dt=None):
-    """The message of a failed run; ``v0``, ``dt``: the run's (simulate checked Z at q0 before the run,
-    check_arguments, so a Z failing in the first step is the state blowing up)."""
+def _failure_message(robot, t, code, index, v0=None, dt=None, u0=None):
+    """The message of a failed run; ``v0``, ``dt``, ``u0``: the run's initial speeds, step and input at t =
+    0 (simulate checked Z at q0 before the run, check_arguments, so a Z failing in the first step is the
+    state blowing up, driven by the speeds or the inputs)."""
     if code == 1 and t == 0.0:
         if v0 is not None:  # Z depends on q only, and it was positive definite at q0
-            k = int(np.argmax(np.abs(v0)))
+            causes = []
+            for what, x, unit in (("initial speed", v0, ""), ("input at t = 0", u0, " N or N m")):
+                if x is not None and np.any(x != 0):
+                    k = int(np.argmax(np.abs(x)))
+                    causes.append(f"the largest {what} is {x[k]:g}{unit} for '{robot.v_labels[k]}'")
+            cause = " and ".join(causes) if causes else "the initial speeds and the inputs are zero"
             return (f"the state blew up within the first step (dt = {dt:g} s; Z lost positive definiteness although "
-                    f"it is positive definite at q0): the largest initial speed is {v0[k]:g} for "
-                    f"'{robot.v_labels[k]}'; give smaller initial speeds or a smaller dt")
+                    f"it is positive definite at q0): {cause}; give smaller initial speeds or inputs, or a smaller dt")
         return ("Z is not positive definite at the initial state (t = 0): check q0 / the initial coordinates "
                 "and the robot's masses and inertias")
     if code == 1:
@@ -171,7 +176,7 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
                              + ("friction = 'off'" if nf else "the robot has no friction joints") + "); leave it out")
         if isinstance(friction_maxit, bool) or int(friction_maxit) != friction_maxit or friction_maxit < 1:
             raise ModelError(f"friction_maxit: must be an integer >= 1, not {friction_maxit!r}")
-        path = _prescribed_path(robot, motion, nsteps * dt, dt) if motion else None
+        path = _prescribed_path(robot, motion, nsteps * dt, dt, fmode != OFF) if motion else None
         before = [w for w in [step_warning(robot, dt, q0, v0)] if w] + control_warnings(inputs)
         res = _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, friction_tol,
                             int(friction_maxit), strict_friction, progress, int(kink_substeps), table, path)
@@ -221,18 +226,20 @@ def integrated_coordinates(robot) -> dict:
     return q_of_v
 
 
-def check_motion_coordinate(robot, label, q_of_v=None, where: str = "motion") -> None:
+def check_motion_coordinate(robot, label, q_of_v=None, where: str = "motion", friction: bool = True) -> None:
     """ModelError unless ``label`` is a coordinate a prescribed motion can drive: a v label whose q is
-    its integral (not a base angular velocity), and not the slip coordinate of a friction joint."""
+    its integral (not a base angular velocity), and, in a run with friction (``friction``), not the slip
+    coordinate of a friction joint."""
     if label not in robot.v_labels:
         raise ModelError(f"{where}: '{label}' is not a coordinate of v (one of {', '.join(robot.v_labels)})")
     j = robot.v_labels.index(label)
     if j not in (integrated_coordinates(robot) if q_of_v is None else q_of_v):
         raise ModelError(f"{where}: '{label}' is a base angular velocity; the attitude cannot be prescribed "
                          "coordinate by coordinate (fix the base with a fixed joint instead)")
-    if j in set(int(x) for x in robot.model.fr_v):
+    if friction and j in set(int(x) for x in robot.model.fr_v):
         raise ModelError(f"{where}: '{label}' is the slip coordinate of a friction joint; its torque under a "
-                         "prescribed motion includes the friction: prescribe the drive without friction there")
+                         "prescribed motion includes the friction: prescribe the drive without friction there "
+                         "(or run with friction = 'off')")
 
 
 def _path_samples(path, t, where: str) -> list:
@@ -284,16 +291,17 @@ def _path_time_scale(path):
     return None
 
 
-def _prescribed_path(robot, motion: dict, t_end: float, dt: float):
+def _prescribed_path(robot, motion: dict, t_end: float, dt: float, friction: bool = True):
     """``(v indices, q indices, TimeTable)`` of the prescribed coordinates of ``motion``, sampled on
-    the step grid as a C2 quintic through each path's value, rate and acceleration."""
+    the step grid as a C2 quintic through each path's value, rate and acceleration; ``friction``: the
+    run has friction (check_motion_coordinate)."""
     from flexspace.simulation.inputs import evaluate, quintic_hermite
 
     q_of_v = integrated_coordinates(robot)
     t = np.arange(int(round(t_end / dt)) + 1) * dt
     vidx, qidx, Q, QD, QDD = [], [], [], [], []
     for label, path in motion.items():
-        check_motion_coordinate(robot, label, q_of_v)
+        check_motion_coordinate(robot, label, q_of_v, friction=friction)
         j = robot.v_labels.index(label)
         if isinstance(path, TimeTable):
             if path.coef.shape[1] != 1:
@@ -798,8 +806,8 @@ def _result(robot, nf, nout, every, dt, rows, step, code, idx, acc, strict, out,
              "friction_mean_iterations": float(acc[ACC_ITER_SUM] / n_eval) if n_eval else 0.0}
     status, message = "ok", ""
     if code:
-        v0 = out.v[0] if rows else None  # sample 0 is the initial state
-        status, message = "failed", _failure_message(robot, step * dt, code, idx, v0, dt)
+        v0, u0 = (out.v[0], out.u[0]) if rows else (None, None)  # sample 0 is the initial state
+        status, message = "failed", _failure_message(robot, step * dt, code, idx, v0, dt, u0)
     elif input_error:
         status, message = "failed", f"{input_error}; the run stopped at t = {step * dt:.6g} s, every sample before is kept"
     elif interrupted:

@@ -405,8 +405,48 @@ def _iteration_matrix(m, w, inp, t, opts, buf, acc, fric):
     eps_j``, i.e. ``q`` moved by ``beta' eps_j`` along tangent direction ``j`` through the group
     map, ``v_j`` by ``gamma' eps_j``), LU-factored into ``buf.S``. ``buf.r`` must hold ``r(y)``
     on entry; it is restored. ``eps_j = sqrt(eps) max(|y_j|, max(1, |v_j|) / gamma')``. False if an
-    evaluation failed or S is singular."""
+    evaluation failed or S is singular.
+
+    Radau (``opts.stages`` 2): the simplified Newton matrix of Radau5, from the Jacobians of F at the
+    step's end, ``Fq = dF/dq`` (tangent directions, through the group map) and ``Fv = dF/dv``, by
+    forward differences (one evaluation per column each; ``dv_j = sqrt(eps) max(1, |v_j|)``, ``dq_j = h
+    dv_j / 2``, the steps of the generalized-alpha matrix's combined column), then ``S = I - h^2 A^2
+    (x) Fq - h A (x) Fv`` (:func:`_radau_differences_fill`). Called right after :func:`_residual` at
+    ``buf.y``, so ``buf.qt, vt, zt`` hold the end state and ``buf.dv`` F there. (In this function,
+    not one of its own: a kernel that calls the dynamics costs a compile of its whole call tree.)"""
     y, S, dy, r = buf.y, buf.S, buf.dy, buf.r
+    if opts.stages == RADAU_IIA:
+        nv = buf.vn.size
+        h = buf.h[0]
+        _copy(buf.f0, buf.dv)
+        _copy(buf.qp, buf.qt)
+        _copy(buf.vp, buf.vt)
+        for col in range(2 * nv):
+            j = col % nv
+            ev = 1.4901161193847656e-08 * max(1.0, abs(buf.vt[j]))
+            if col < nv:  # q along tangent direction j
+                eps = 0.5 * h * ev
+                buf.e_dir[j] = eps
+                group_add(m, buf.qt, buf.e_dir, buf.qp)
+                buf.e_dir[j] = 0.0
+            else:
+                buf.vp[j] = buf.vt[j] + ev
+                eps = buf.vp[j] - buf.vt[j]
+            ok = _dynamics(m, w, State(buf.qp, buf.vp, buf.zt), inp, t, fric, None, State(buf.dq, buf.dv, buf.dz),
+                           buf.u, buf.info)
+            _copy(buf.qp, buf.qt)
+            buf.vp[j] = buf.vt[j]
+            if not ok:
+                return False
+            for i in range(nv):
+                if col < nv:
+                    buf.Fq[i, j] = (buf.dv[i] - buf.f0[i]) / eps
+                else:
+                    buf.Fv[i, j] = (buf.dv[i] - buf.f0[i]) / eps
+        acc[ACC_EVALUATIONS] += 2.0 * nv
+        acc[ACC_JACOBIANS] += 1.0
+        _radau_differences_fill(buf)
+        return lu_factor(S, buf.piv)
     h, am, af, gamma = buf.h[0], opts.alpha_m, opts.alpha_f, opts.gamma
     cv = h * gamma * (1.0 - af) / (1.0 - am)
     nv = y.size
@@ -429,87 +469,54 @@ def _iteration_matrix(m, w, inp, t, opts, buf, acc, fric):
 @internal
 def _structural_matrix(m, w, opts, buf, acc):
     """``T = Z + beta' K + gamma' C`` at the trial state of ``buf.y``, LU-factored into ``buf.S``,
-    with ``Z`` kept in ``buf.Zm`` (module docstring: the correction is ``T^-1 Z r``). One
-    evaluation of the body terms and the composite-body ``Z``. False if T is singular."""
-    _trial(m, opts, buf, buf.y)
+    with ``Z`` kept in ``buf.Zm`` (module docstring: the correction is ``T^-1 Z r``); Radau's
+    :func:`_radau_structural_fill`. One evaluation of the body terms and the composite-body ``Z``.
+    False if T is singular."""
+    _end_state(m, opts, buf, buf.y)
     body_terms(m, w, buf.qt, buf.vt)
     mass_matrix_and_bias(m, w)
-    h, am, af = buf.h[0], opts.alpha_m, opts.alpha_f
-    bp = h * h * opts.beta * (1.0 - af) / (1.0 - am)
-    cp = h * opts.gamma * (1.0 - af) / (1.0 - am)
-    nv = buf.y.size
+    nv = buf.vn.size
     for i in range(nv):
         for j in range(nv):
             buf.Zm[i, j] = w.Z[i, j]
-            buf.S[i, j] = w.Z[i, j] + bp * buf.Ks[i, j] + cp * buf.Cs[i, j]
+    if opts.stages == RADAU_IIA:
+        _radau_structural_fill(buf)
+    else:
+        h, am, af = buf.h[0], opts.alpha_m, opts.alpha_f
+        bp = h * h * opts.beta * (1.0 - af) / (1.0 - am)
+        cp = h * opts.gamma * (1.0 - af) / (1.0 - am)
+        for i in range(nv):
+            for j in range(nv):
+                buf.S[i, j] = w.Z[i, j] + bp * buf.Ks[i, j] + cp * buf.Cs[i, j]
     acc[ACC_STRUCTURAL] += 1.0
     acc[ACC_EVALUATIONS] += 1.0
     return lu_factor(buf.S, buf.piv)
 
 
 @internal
-def _radau_structural_matrix(m, w, buf, acc):
+def _radau_structural_fill(buf):
     """Radau's structural matrix: with ``F = Z^-1 (Q - K q - C v)`` the stage residuals' Jacobian is
     ``I + Z^-1 (h^2 (A^2)_ik K + h a_ik C)`` per block, so ``T = I (x) Z + h^2 A^2 (x) K + h A (x) C``
-    (2 nv x 2 nv, ``Z`` at the step's end, kept in ``buf.Zm``) and the correction ``T^-1 (I (x) Z) r``.
-    LU-factored into ``buf.S``; one evaluation of the body terms and ``Z``. False if T is singular."""
-    _radau_stage(m, buf, buf.y, 1)
-    body_terms(m, w, buf.qt, buf.vt)
-    mass_matrix_and_bias(m, w)
+    (2 nv x 2 nv, ``Z`` at the step's end, in ``buf.Zm``) into ``buf.S``, and the correction is ``T^-1
+    (I (x) Z) r``."""
     h = buf.h[0]
     nv = buf.vn.size
-    for p in range(nv):
-        for q in range(nv):
-            buf.Zm[p, q] = w.Z[p, q]
     for i in range(2):
         ci, ai0, ai1, bi0, bi1 = _radau_coefficients(i)
         for k in range(2):
             a, b2 = (ai0, bi0) if k == 0 else (ai1, bi1)
             for p in range(nv):
                 for q in range(nv):
-                    zz = w.Z[p, q] if i == k else 0.0
+                    zz = buf.Zm[p, q] if i == k else 0.0
                     buf.S[i * nv + p, k * nv + q] = zz + h * h * b2 * buf.Ks[p, q] + h * a * buf.Cs[p, q]
-    acc[ACC_STRUCTURAL] += 1.0
-    acc[ACC_EVALUATIONS] += 1.0
-    return lu_factor(buf.S, buf.piv)
 
 
 @internal
-def _radau_differenced_matrix(m, w, inp, t, buf, acc, fric):
-    """Radau's iteration matrix from the Jacobians of F at the step's end (simplified Newton, as
-    Radau5): ``Fq = dF/dq`` (tangent directions, through the group map) and ``Fv = dF/dv`` by
-    forward differences, one evaluation per column each, then ``S = I - h^2 A^2 (x) Fq - h A (x) Fv``,
-    LU-factored into ``buf.S``. Called right after :func:`_residual` at ``buf.y``, so ``buf.qt, vt,
-    zt`` hold the end state and ``buf.dv`` F there. Steps: ``dv_j = sqrt(eps) max(1, |v_j|)``, ``dq_j =
-    h dv_j / 2`` (those of the generalized-alpha matrix's combined column). False if an evaluation
-    failed or S is singular."""
-    nv = buf.vn.size
+def _radau_differences_fill(buf):
+    """Radau's differenced matrix from the Jacobians at the step's end: ``S = I - h^2 A^2 (x) Fq - h A (x)
+    Fv`` into ``buf.S``."""
     h = buf.h[0]
-    _copy(buf.f0, buf.dv)
-    _copy(buf.vp, buf.vt)
-    for j in range(nv):
-        ev = 1.4901161193847656e-08 * max(1.0, abs(buf.vt[j]))
-        eq = 0.5 * h * ev
-        buf.e_dir[j] = eq
-        group_add(m, buf.qt, buf.e_dir, buf.qp)
-        buf.e_dir[j] = 0.0
-        ok = _dynamics(m, w, State(buf.qp, buf.vt, buf.zt), inp, t, fric, None, State(buf.dq, buf.dv, buf.dz),
-                       buf.u, buf.info)
-        if not ok:
-            return False
-        for i in range(nv):
-            buf.Fq[i, j] = (buf.dv[i] - buf.f0[i]) / eq
-        vj = buf.vt[j]
-        buf.vp[j] = vj + ev
-        ev = buf.vp[j] - vj
-        ok = _dynamics(m, w, State(buf.qt, buf.vp, buf.zt), inp, t, fric, None, State(buf.dq, buf.dv, buf.dz),
-                       buf.u, buf.info)
-        buf.vp[j] = vj
-        if not ok:
-            return False
-        for i in range(nv):
-            buf.Fv[i, j] = (buf.dv[i] - buf.f0[i]) / ev
-    acc[ACC_EVALUATIONS] += 2.0 * nv
+    nv = buf.vn.size
     for i in range(2):
         ci, ai0, ai1, bi0, bi1 = _radau_coefficients(i)
         for k in range(2):
@@ -518,8 +525,6 @@ def _radau_differenced_matrix(m, w, inp, t, buf, acc, fric):
                 for q in range(nv):
                     e = 1.0 if (i == k and p == q) else 0.0
                     buf.S[i * nv + p, k * nv + q] = e - h * h * b2 * buf.Fq[p, q] - h * a * buf.Fv[p, q]
-    acc[ACC_JACOBIANS] += 1.0
-    return lu_factor(buf.S, buf.piv)
 
 
 @internal
@@ -618,16 +623,10 @@ def _newton(m, w, inp, t, opts, buf, acc, fric):
         if flags[FLAG_MATRIX] == 0:
             if opts.matrix == MATRIX_STRUCTURAL and flags[FLAG_FALLBACK] == 0:
                 flags[FLAG_KIND] = MATRIX_STRUCTURAL
-                if opts.stages == RADAU_IIA:
-                    ok = _radau_structural_matrix(m, w, buf, acc)
-                else:
-                    ok = _structural_matrix(m, w, opts, buf, acc)
+                ok = _structural_matrix(m, w, opts, buf, acc)
             else:
                 flags[FLAG_KIND] = MATRIX_DIFFERENCES
-                if opts.stages == RADAU_IIA:
-                    ok = _radau_differenced_matrix(m, w, inp, t, buf, acc, fric)
-                else:
-                    ok = _iteration_matrix(m, w, inp, t, opts, buf, acc, fric)
+                ok = _iteration_matrix(m, w, inp, t, opts, buf, acc, fric)
             if not ok:
                 return 1, it + 1
             flags[FLAG_MATRIX] = 1

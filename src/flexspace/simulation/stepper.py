@@ -144,13 +144,15 @@ class Stepper:
             # step0: 0 on the first call (the start is recorded too), else any multiple of k (a sample at the end)
             seg = Segment(float(self._step * self.dt), 0 if self._step == 0 else int(k), int(k), 0)
             self._chunk.start()
+            v_start = self._x.v.copy() if self._step == 0 else None  # (for the message of a first step's blow-up)
             rows, done, code, idx = rk4_segment(self._m, self._w, self._x, seg, inp, opts, self._out, self._buf,
                                                 *loop_options(opts, inp, self._nf))
             self._chunk.done(done)
             self._last = max(rows - 1, 0)
             self._step += done
             if code:
-                self._failed = _failure_message(self.robot, self._step * self.dt, code, idx)
+                self._failed = _failure_message(self.robot, self._step * self.dt, code, idx, v_start, self.dt,
+                                                self._u)
                 raise NumericalError(self._failed)
             left -= k
         return self._x.q.copy(), self._x.v.copy()

@@ -219,6 +219,57 @@ class RampToRate:
         return (out[0] + self.q0, out[1], out[2], out[3])
 
 
+class JointPath:
+    """A user's joint path ``f(t) -> (q, q_dot, q_ddot[, jerk])`` as a trajectory: ``f`` takes an array of
+    k times (s) and returns arrays of k x n (n coordinates; k values for n = 1); the jerk is 0 when not
+    given. Each call checks what ``f`` returns (a tuple of 3 or 4 real, finite arrays of that shape)
+    and names the rule it broke. ``q0`` is ``f(0)``'s position. It has no goal (``qe``, ``t_e``), so
+    :func:`control.tracking_metrics` gives the errors and the effort but no overshoot or settling."""
+
+    def __init__(self, f, n: int):
+        if not callable(f):
+            raise ModelError(f"trajectory: expected a trajectory object or a function f(t) -> (q, q_dot, q_ddot), got "
+                             f"{type(f).__name__}")
+        self.f, self.n = f, int(n)
+        self.q0 = self(np.zeros(1))[0][0]
+
+    def __call__(self, t):
+        t, scalar = _as_times(t)
+        tt = np.atleast_1d(t).ravel()
+        try:
+            out = self.f(tt)
+        except (KeyboardInterrupt, ModelError):
+            raise
+        except Exception as err:
+            raise ModelError(f"trajectory: f(t) raised for {tt.size} times: {type(err).__name__}: "
+                             f"{(str(err).splitlines() or [''])[0]}") from None
+        if not isinstance(out, tuple) or len(out) not in (3, 4):
+            raise ModelError("trajectory: f(t) must return a tuple (q, q_dot, q_ddot) or (q, q_dot, q_ddot, jerk), "
+                             f"got {type(out).__name__}" + (f" of {len(out)}" if isinstance(out, tuple) else ""))
+        vals = []
+        for name, x in zip(("q", "q_dot", "q_ddot", "jerk"), out):
+            a = _reals(f"trajectory: f(t)'s {name}", x)
+            if a.shape == (tt.size,) and self.n == 1:
+                a = a.reshape(tt.size, 1)
+            if a.shape != (tt.size, self.n):
+                raise ModelError(f"trajectory: f(t)'s {name} has shape {a.shape} for {tt.size} times; expected "
+                                 f"({tt.size}, {self.n}): one row per time, one column per joint")
+            if not np.all(np.abs(a) <= MAX_MAGNITUDE):
+                i = int(np.flatnonzero(~(np.abs(a) <= MAX_MAGNITUDE).all(axis=1))[0])
+                raise ModelError(f"trajectory: f(t)'s {name} at t = {tt[i]:.6g} s is not a finite number within "
+                                 f"{MAX_MAGNITUDE:g}")
+            vals.append(a)
+        if len(vals) == 3:
+            vals.append(np.zeros_like(vals[0]))
+        return tuple(v[0] for v in vals) if scalar else tuple(v.reshape(t.shape + (self.n,)) for v in vals)
+
+
+def as_trajectory(trajectory, n: int):
+    """``trajectory`` itself when it is one of this module's (it has ``q0``), else a :class:`JointPath`
+    of the function ``f(t)`` for ``n`` coordinates."""
+    return trajectory if hasattr(trajectory, "q0") else JointPath(trajectory, n)
+
+
 PROFILES = {"quintic": Quintic, "septic": Septic, "cubic": Cubic, "trapezoidal": Trapezoidal}
 
 
