@@ -27,16 +27,3 @@ def test_demo_group_names_jobs():
     assert set(wu.GROUPS["demo"]) <= set(wu.JOBS)
     assert wu.job_names(["robot", "demo", "simulate"]) == ["robot", "simulate", "paper-controller", "realisable"]
     assert wu.job_names(None) == list(wu.JOBS)
-
-
-def test_shared_kernels_are_compiled_once():
-    """The Robot calls compile the kernels most jobs share; they run first, beside an independent job, and
-    the rest follow longest first (so that two processes do not compile the same kernels side by side)."""
-    from flexspace.app import warmup as wu
-
-    first, side, rest = wu.schedule(wu.job_names(None), 2)
-    assert first == ["robot"] and side == ["linearize"] and rest[0] == "implicit"
-    assert sorted(first + side + rest) == sorted(wu.JOBS)
-    first, side, rest = wu.schedule(wu.job_names(["demo"]), 2)
-    assert first == ["robot"] and side == ["simulate"] and sorted(rest) == ["paper-controller", "realisable"]
-    assert wu.schedule(["implicit"], 2) == ([], [], ["implicit"])

@@ -107,7 +107,8 @@ def _linearize():
 # name -> (what it compiles, the job)
 JOBS = {
     "simulate": ("the RK4 loop without and with the friction loop (simulate)", _simulate),
-    "implicit": ("the generalized-alpha loop with the friction loop (simulate method='implicit')", _implicit),
+    "implicit": ("the implicit loop, generalized-alpha and Radau IIA, with the friction loop (simulate method='implicit', "
+                 "'radau3')", _implicit),
     "paper-controller": ("the RK4 loop with the paper's computed torque inside (paper 4.3)", _controller("paper")),
     "realisable": ("the RK4 loop with the realisable computed torque inside (paper 4.3)", _controller("realisable")),
     "pd": ("the RK4 loop with the joint PD inside, without friction", _controller("pd")),
@@ -119,16 +120,6 @@ JOBS = {
     "linearize": ("the complex-step inverse dynamics of the linear models (linearize)", _linearize),
 }
 
-
-# Jobs whose kernels most others share (the kinematics, the articulated passes, the body terms, the
-# friction loop: the Robot calls compile them all): run first, on one core, while the other cores take jobs
-# that share little with them (INDEPENDENT); every later job then loads those kernels from the cache
-# instead of compiling them again side by side (measured with an empty cache: the implicit job alone
-# 198 s, after the robot job 137 s)
-SHARED_FIRST = ("robot",)
-INDEPENDENT = ("linearize",)  # the complex-step inverse dynamics: its own (complex) specialisations
-# the rest, longest first (the last measured times, this machine): the pool then ends with short jobs
-LONGEST_FIRST = ("implicit", "simulate", "batch", "paper-controller", "prescribed", "pd", "realisable")
 
 # The jobs `flexspace demo` needs (its scenarios, the cross-check, the system modes: measured with an empty
 # cache, the demo then compiles two small kernels of 1 s): `make demo` warms only these, 116 s on two cores
@@ -152,19 +143,6 @@ def job_names(jobs) -> list[str]:
     return names
 
 
-def schedule(names: list[str], workers: int) -> tuple[list[str], list[str], list[str]]:
-    """The order :func:`warmup` runs ``names`` in: ``(first, side, rest)``: the SHARED_FIRST jobs, the jobs
-    that run beside them (INDEPENDENT ones, else the longest other job, so that no core idles), and the
-    others, longest first, submitted once the first are done."""
-    first = [j for j in SHARED_FIRST if j in names]
-    side = [j for j in INDEPENDENT if j in names] if first else []
-    rest = sorted((j for j in names if j not in first and j not in side),
-                  key=lambda j: LONGEST_FIRST.index(j) if j in LONGEST_FIRST else len(LONGEST_FIRST))
-    if first and not side and rest and workers > 1:
-        side = [rest.pop(0)]
-    return first, side, rest
-
-
 def warmup(jobs=None, workers: int | None = None, echo=print) -> dict[str, float]:
     """Run ``jobs`` (names of :data:`JOBS`, or of a group of them in :data:`GROUPS`; default all) in
     ``workers`` processes (default: one per core, at most one per job). Returns the wall time of each (s)."""
@@ -186,18 +164,11 @@ def warmup(jobs=None, workers: int | None = None, echo=print) -> dict[str, float
     os.environ["FLEXSPACE_QUIET"] = "1"  # inherited by the workers (they import flexspace first): the parent reports
     try:
         with ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn")) as pool:
-            def report(fut):
+            futures = [pool.submit(_run, name) for name in names]
+            for fut in as_completed(futures):
                 name, dt = fut.result()
                 times[name] = dt
                 echo(f"  {name}: {JOBS[name][0]}: {dt:.0f} s")
-
-            first, side, rest = schedule(names, n)
-            early = [pool.submit(_run, name) for name in first + side]
-            for fut in as_completed(early[:len(first)]):  # (the side jobs run on meanwhile)
-                report(fut)
-            later = [pool.submit(_run, name) for name in rest]
-            for fut in as_completed(early[len(first):] + later):
-                report(fut)
     finally:
         if quiet is None:
             del os.environ["FLEXSPACE_QUIET"]

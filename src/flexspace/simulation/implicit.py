@@ -243,6 +243,20 @@ def group_add(m, q, delta, out):
 
 
 @internal
+def _bristles(m, buf, h):
+    """The LuGre bristle states ``buf.zt`` after ``h`` (s) from ``buf.zn`` by backward Euler at the slip
+    rates of ``buf.vt``: ``z_dot = v_s - sigma0 |v_s| z / g(v_s)`` is affine in ``z``, so ``z = (z_n + h
+    v_s) / (1 + h sigma0 |v_s| / g(v_s))`` (L-stable, first order); the other laws' states are kept."""
+    for k in range(buf.zt.size):
+        if m.fr_law[k] == LUGRE:
+            par = m.fr_par[k]
+            vs = surface_speed(par, buf.vt[m.fr_v[k]])
+            buf.zt[k] = (buf.zn[k] + h * vs) / (1.0 + h * par[FR_SIG0] * abs(vs) / lugre_g(par, vs))
+        else:
+            buf.zt[k] = buf.zn[k]
+
+
+@internal
 def _trial(m, opts, buf, y):
     """The state at ``t_{n+1}`` for the trial accelerations ``y`` (= xdd_{n+1}) from the step start
     ``buf.qn, vn, zn`` and the history ``buf.xdd, buf.a``: ``buf.qt, vt`` by the generalized-alpha
@@ -254,13 +268,7 @@ def _trial(m, opts, buf, y):
         delta[r] = h * vn[r] + h * h * ((0.5 - beta) * a[r] + beta * a1)
         vt[r] = vn[r] + h * ((1.0 - gamma) * a[r] + gamma * a1)
     group_add(m, buf.qn, delta, buf.qt)
-    for k in range(buf.zt.size):
-        if m.fr_law[k] == LUGRE:
-            par = m.fr_par[k]
-            vs = surface_speed(par, vt[m.fr_v[k]])
-            buf.zt[k] = (buf.zn[k] + h * vs) / (1.0 + h * par[FR_SIG0] * abs(vs) / lugre_g(par, vs))
-        else:
-            buf.zt[k] = buf.zn[k]
+    _bristles(m, buf, h)
 
 
 @internal
@@ -308,14 +316,7 @@ def _radau_stage(m, buf, y, i):
                 delta[o + 1] += c * (T2 * V0 - T0 * V2)
                 delta[o + 2] += c * (T0 * V1 - T1 * V0)
     group_add(m, buf.qn, delta, buf.qt)
-    hc = h * ci
-    for k in range(buf.zt.size):
-        if m.fr_law[k] == LUGRE:
-            par = m.fr_par[k]
-            vs = surface_speed(par, vt[m.fr_v[k]])
-            buf.zt[k] = (buf.zn[k] + hc * vs) / (1.0 + hc * par[FR_SIG0] * abs(vs) / lugre_g(par, vs))
-        else:
-            buf.zt[k] = buf.zn[k]
+    _bristles(m, buf, h * ci)
 
 
 @internal
