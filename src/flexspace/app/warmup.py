@@ -84,6 +84,12 @@ def _robot_calls():
     r.mass_matrix(q)
     r.momentum(q, v)
     r.energy(q, v)
+    # the other calls of the object API the analyses and the tests make (each its own small kernel)
+    r.point("link2", "tip", q)
+    r.reaction_wrenches(q, v)
+    r.friction_torques(q, v, np.zeros(r.nv))
+    r.body_momenta(q, v)
+    r.dissipation(q, v)
 
 
 def _batch_calls():
