@@ -23,7 +23,8 @@ from flexspace.io.atomic import safe_name
 from flexspace.simulation import control
 from flexspace.simulation import trajectory
 from flexspace.simulation.driver import (FIXED_STEP_METHODS, METHOD_READS, MAX_KINK_SUBSTEPS, _prescribed_path, MIN_RTOL,
-                                         check_memory, check_motion_coordinate, check_multiple, check_timing, integrated_coordinates, simulate)
+                                         check_memory, check_motion_coordinate, check_multiple, check_timing,
+                                         integrated_coordinates, simulate)
 from flexspace.simulation.integrate import _METHODS_ADAPTIVE, SineInput
 from flexspace.model import ModelError, format_validation_error, preset_path, read_toml, refuse_other_kind
 from flexspace.model.overrides import apply_overrides, is_friction_key, rigid_joints  # noqa: F401 (their home before 0.2)

@@ -83,8 +83,9 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     force (N) or torque (N m) of the motion (plus any input on it). The path sets their initial
     values; ``q0``/``v0`` there are ignored. ``method``: ``"rk4"`` (fixed step ``dt``, default 1e-3 s, compiled),
     ``"implicit"`` (alias ``"generalized-alpha"``: fixed step ``dt``, compiled; for stiff models,
-    whose highest mode makes RK4 need a tiny step; simulation/implicit.py, docs/integrators.md) or a
-    SciPy method name (adaptive; ``rtol``/``atol``; no friction). Samples every ``sample_dt`` s
+    whose highest mode makes RK4 need a tiny step; simulation/implicit.py, docs/integrators.md),
+    ``"radau3"`` (two-stage Radau IIA: the same, third order and L-stable, for long runs; it reads the
+    implicit method's options but ``rho_inf`` and ``error_tol``) or a SciPy method name (adaptive; ``rtol``/``atol``; no friction). Samples every ``sample_dt`` s
     (default: ``dt`` for the fixed-step methods, 0.01 s adaptive). The implicit method's
     ``rho_inf`` in [0, 1] is its spectral radius at infinity (1: no numerical damping, the
     trapezoidal rule; lower damps the modes above the step's resolution more), ``newton_tol`` the
