@@ -298,25 +298,34 @@ def test_prescribed_motion_is_refused(paper1):
                            motion={"joint1.motor": lambda t: (0 * t, 0 * t, 0 * t)})
 
 
-def test_scenario_runs_the_implicit_method():
+def scenario_against_rk4(**integrator):
+    """Paper §4.1's scenario file, shortened to 0.2 s, run with RK4 as written and with ``integrator``
+    keys: ``(run, worst joint-angle difference in deg, scenario text, its data, scenario module)``."""
     import tomllib
 
-    from flexspace.io import results, scenario
+    from flexspace.io import scenario
 
     sc = scenario.load_scenario("paper-4.1-verification")
     data = tomllib.loads(sc.text)
     data.update(duration=0.2, variants=data["variants"][:1])
     data["integrator"].update(sample_dt=0.01)
     rk4 = scenario.run_scenario(scenario.scenario_from_dict(data, "4.1 (rk4)", sc.text))[0]
-    data["integrator"].update(method="implicit", rho_inf=0.9)
-    run = scenario.run_scenario(scenario.scenario_from_dict(data, "4.1 (implicit)", sc.text))[0]
-    assert run.result.ok and run.result.stats["method"] == "implicit" and run.result.stats["rho_inf"] == 0.9
+    data["integrator"].update(**integrator)
+    run = scenario.run_scenario(scenario.scenario_from_dict(data, "4.1 (other)", sc.text))[0]
     err = np.degrees(np.abs(run.robot.joint_angles(run.result.q) - rk4.robot.joint_angles(rk4.result.q)).max())
+    return run, err, sc.text, data, scenario
+
+
+def test_scenario_runs_the_implicit_method():
+    from flexspace.io import results
+
+    run, err, text, data, scenario = scenario_against_rk4(method="implicit", rho_inf=0.9)
+    assert run.result.ok and run.result.stats["method"] == "implicit" and run.result.stats["rho_inf"] == 0.9
     assert err <= 0.01, err  # measured: 4.4e-4 deg
     assert results.to_dataset(run).attrs["status"] == "ok"
     data["integrator"].update(rho_inf=1.5)
     with pytest.raises(ModelError, match="rho_inf"):
-        scenario.scenario_from_dict(data, "4.1 (bad)", sc.text)
+        scenario.scenario_from_dict(data, "4.1 (bad)", text)
 
 
 def test_structural_iteration_matrix():

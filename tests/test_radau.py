@@ -28,7 +28,7 @@ import pytest
 
 import flexspace
 from flexspace.errors import ModelError
-from test_implicit import TORQUES, oscillator, paper
+from test_implicit import TORQUES, oscillator, paper, scenario_against_rk4
 
 DATA = Path(__file__).parent / "data"
 
@@ -155,20 +155,9 @@ def test_options_it_does_not_have_are_refused(kw, name):
 
 
 def test_scenario_runs_radau():
-    import tomllib
-
-    from flexspace.io import scenario
-
-    sc = scenario.load_scenario("paper-4.1-verification")
-    data = tomllib.loads(sc.text)
-    data.update(duration=0.2, variants=data["variants"][:1])
-    data["integrator"].update(sample_dt=0.01)
-    rk4 = scenario.run_scenario(scenario.scenario_from_dict(data, "4.1 (rk4)", sc.text))[0]
-    data["integrator"].update(method="radau3", dt=1e-3)
-    run = scenario.run_scenario(scenario.scenario_from_dict(data, "4.1 (radau)", sc.text))[0]
+    run, err, text, data, scenario = scenario_against_rk4(method="radau3", dt=1e-3)
     assert run.result.ok and run.result.stats["method"] == "radau3"
-    err = np.degrees(np.abs(run.robot.joint_angles(run.result.q) - rk4.robot.joint_angles(rk4.result.q)).max())
     assert err <= 0.001, err  # measured: 4.9e-5 deg (the generalized-alpha run of test_implicit.py: 4.4e-4)
     data["integrator"].update(rho_inf=0.9)
     with pytest.raises(ModelError, match="integrator.rho_inf: not used by method 'radau3'"):
-        scenario.scenario_from_dict(data, "4.1 (bad)", sc.text)
+        scenario.scenario_from_dict(data, "4.1 (bad)", text)
