@@ -164,18 +164,23 @@ def paper1():
     return paper(1)
 
 
-def test_second_order_on_the_paper_robot(paper1):
-    r = paper1
+def orders_on_the_paper_robot(r, **kw):
+    """Errors of every coordinate (the base quaternion included) at dt = 4, 2, 1 ms against RK4 at 0.1 ms
+    (frictionless, §4.1 torques, 0.4 s) and the orders between them."""
     u = r.joint_actuation() @ TORQUES
     T, sdt = 0.4, 0.02
     ref = flexspace.simulate(r, T, inputs=u, dt=1e-4, sample_dt=sdt, friction="off")
     assert ref.ok, ref.message
     err = []
     for dt in (4e-3, 2e-3, 1e-3):
-        res = flexspace.simulate(r, T, inputs=u, dt=dt, sample_dt=sdt, friction="off", method="implicit")
+        res = flexspace.simulate(r, T, inputs=u, dt=dt, sample_dt=sdt, friction="off", **kw)
         assert res.ok, res.message
-        err.append(np.abs(res.q - ref.q).max())  # every coordinate, the base quaternion included
-    order = np.log2(np.array(err[:-1]) / np.array(err[1:]))
+        err.append(np.abs(res.q - ref.q).max())
+    return err, np.log2(np.array(err[:-1]) / np.array(err[1:]))
+
+
+def test_second_order_on_the_paper_robot(paper1):
+    err, order = orders_on_the_paper_robot(paper1, method="implicit")
     # measured: errors 9.1e-4, 2.4e-4, 6.3e-5 (rad or m), orders 1.90, 1.95
     assert np.all((order > 1.8) & (order < 2.3)), (err, order)
 

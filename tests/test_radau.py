@@ -28,7 +28,7 @@ import pytest
 
 import flexspace
 from flexspace.errors import ModelError
-from test_implicit import TORQUES, oscillator, paper, scenario_against_rk4
+from test_implicit import TORQUES, orders_on_the_paper_robot, oscillator, paper, scenario_against_rk4
 
 DATA = Path(__file__).parent / "data"
 
@@ -64,18 +64,7 @@ def _order(errors):
 
 
 def test_third_order_on_the_paper_robot():
-    r = paper(1)
-    u = r.joint_actuation() @ TORQUES
-    T, sdt = 0.4, 0.02
-    ref = flexspace.simulate(r, T, inputs=u, dt=1e-4, sample_dt=sdt, friction="off")
-    assert ref.ok, ref.message
-    err = []
-    for dt in (4e-3, 2e-3, 1e-3):
-        res = flexspace.simulate(r, T, inputs=u, dt=dt, sample_dt=sdt, friction="off", method="radau3",
-                                 newton_tol=1e-10)
-        assert res.ok, res.message
-        err.append(np.abs(res.q - ref.q).max())
-    order = _order(err)
+    err, order = orders_on_the_paper_robot(paper(1), method="radau3", newton_tol=1e-10)
     # measured: errors 5.9e-5, 8.5e-6, 1.1e-6 (rad or m), orders 2.80, 2.91 (generalized-alpha: 1.90, 1.95)
     assert np.all((order > 2.7) & (order < 3.5)), (err, order)
 
