@@ -1,5 +1,5 @@
-"""The Python side of ``simulate(method="implicit")``: argument checks, the run in wall-time-bounded
-chunks of the compiled generalized-alpha kernel (simulation/implicit.py), and its result.
+"""The Python side of ``simulate(method="implicit" | "radau3")``: argument checks, the run in wall-time-bounded
+chunks of the compiled implicit kernel (generalized-alpha or Radau IIA, simulation/implicit.py), and its result.
 
 Kept out of the kernels' file on purpose: the compiled-kernel cache is keyed by a hash of every
 source file that holds kernels (flexspace/__init__.py), so a change here recompiles nothing.
