@@ -869,6 +869,19 @@ RAMP = {"coordinate": "hub.motor", "type": "ramp", "rate": 1.0, "t_ramp": 0.01}
     (lambda: _sc(variants=[{"name": "a\u200bb"}]), "invisible or control character (U+200B"),
     (lambda: _sc(name="s\u00a0"), r"name: 's\xa0' begins or ends with white space"),
     (lambda: _sc(variants=[{"name": "Fast"}, {"name": "fast"}]), "variants: 'fast' and 'Fast' differ only in case"),
+    # names that do not travel (session-20 probe)
+    (lambda: _sc(name="a:b"), "name: 'a:b' holds ':', which file names cannot hold on every system"),
+    (lambda: _sc(variants=[{"name": "x*"}]), "variants[0].name: 'x*' holds '*'"),
+    (lambda: _sc(variants=[{"name": "ends."}]), "'ends.' ends with '.'"),
+    (lambda: _sc(variants=[{"name": "-rf"}]), "'-rf' begins with '-'"),
+    (lambda: _sc(variants=[{"name": "nul"}]), "'nul' is a device name on Windows (NUL)"),
+    # stick_events that a file's friction cannot have: refused when the file loads (check passed it)
+    (lambda: _sc(integrator={"method": "radau3", "dt": 1e-3, "sample_dt": 2e-3, "friction": "lagged",
+                             "stick_events": True}),
+     "integrator.stick_events = true: integrator.friction = 'lagged' has no stick-slip events to locate"),
+    (lambda: _sc(integrator={"method": "implicit", "dt": 1e-3, "sample_dt": 2e-3, "stick_events": True},
+                 variants=[{"name": "a", "friction": "off"}]),
+     "integrator.stick_events = true: variants[0].friction = 'off' has no stick-slip events"),
     # what run refused after check said ok: the coordinate rules are checked when the scenario loads
     (lambda: {**_sc(robot="free.toml", motion=[{**RAMP, "coordinate": "base.wx"}], overrides={}, initial={}),
               "inputs": {"type": "none"}}, "motion[0].coordinate: 'base.wx' is a base angular velocity"),
@@ -1737,3 +1750,40 @@ def test_modes_sweep_reports_progress_per_pose():
     assert seen == [(1, 3), (2, 3), (3, 3)]
     with pytest.raises(ModelError, match="mode_sweep: progress must be a callable"):
         mode_sweep(flexspace.preset("paper"), "joint2", [0.0], progress=3)
+
+
+def test_session_20_probe_api(arm, files, tmp_path, capsys):
+    """What the session-20 probe found through the API and the CLI, refused in one line."""
+    from flexspace import control
+    from flexspace.simulation import inputs as I
+
+    u = np.zeros(arm.nv)
+    late = I.table([0.5, 0.6], np.vstack([u, u]), "linear")  # held at its first row over the whole run
+    for method in ("rk4", "radau3"):
+        with pytest.raises(ModelError, match=r"^inputs: the table's times 0.5 to 0.6 s do not overlap the run"):
+            flexspace.simulate(arm, 0.01, inputs=late, method=method, dt=1e-3)
+    with pytest.raises(ModelError, match=r"^newton_maxit: at most 10000"):
+        flexspace.simulate(arm, 0.01, method="radau3", dt=1e-3, newton_maxit=10**12)
+    # a joint path beyond ten turns; a function carrying a q0 attribute is still checked
+    n = len(arm.joints)
+    with pytest.raises(ModelError, match=r"^trajectory: f\(t\)'s q at t = 0 s is 100000 rad for joint 1"):
+        control.JointPD(arm, lambda t: (np.full((np.size(t), n), 1e5),) + (np.zeros((np.size(t), n)),) * 2)
+
+    def g(t):
+        return (np.zeros(np.size(t)),) * 3  # k values instead of k x n
+    g.q0 = np.zeros(n)
+    ctl = control.JointPD(arm, g)
+    assert isinstance(ctl.trajectory, flexspace.trajectory.JointPath)
+    # run's figures never over the user's own files (plot, view and export refused this before)
+    d = small_scenario()
+    d["variants"] = [{"name": "a"}]
+    f = files / "fig.toml"
+    f.write_text(toml(d))
+    out = tmp_path / "o"
+    out.mkdir()
+    mine = out / "s-a-torques.png"
+    mine.write_text("MINE")
+    assert cli(["run", str(f), "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "s-a-torques.png: exists and was not written by flexspace" in err and "\n" not in err, err
+    assert mine.read_text() == "MINE" and not (out / "s-a.nc").exists()

@@ -116,6 +116,12 @@ def cmd_run(args) -> int:
         if args.csv and csv.exists() and not results.is_result_csv(csv):
             raise atomic.OutputError(f"{csv}: exists and is not a flexspace result CSV; it is not replaced (move "
                                      "it or choose another -o)")
+    if not args.no_plots:  # the figures (and the GIF) never over a user's own file, found before any run
+        figures = []
+        for v in variants:
+            stem = f"{sc.spec.name}-{v.name if v else 'main'}"
+            figures += plots.figure_files(stem, out) + ([out / f"{stem}-anim.gif"] if sc.spec.animation else [])
+        atomic.files_free(figures, "run")
     for v in variants:  # every variant's robot, initial state and inputs checked before any run starts
         scenario.prepare(sc, v)
     code = 0

@@ -168,6 +168,8 @@ _SAFE = re.compile(r"^[^/\\\x00-\x1f]+$")
 
 
 NAME_BYTES = 100
+_NOT_PORTABLE = '<>:"|?*'  # not in a Windows file name (and ':' not on macOS's Finder)
+_RESERVED = {"CON", "PRN", "AUX", "NUL", *(f"COM{k}" for k in range(1, 10)), *(f"LPT{k}" for k in range(1, 10))}
 
 
 def safe_name(name: str, what: str) -> str:
@@ -185,6 +187,15 @@ def safe_name(name: str, what: str) -> str:
     if hidden:
         raise OutputError(f"{what}: {name!r} holds an invisible or control character (U+{ord(hidden[0]):04X}, "
                           f"{unicodedata.name(hidden[0], 'unnamed')}); use visible characters only")
+    bad = sorted(set(name) & set(_NOT_PORTABLE))
+    if bad:
+        raise OutputError(f"{what}: {name!r} holds {bad[0]!r}, which file names cannot hold on every system "
+                          f"(none of {_NOT_PORTABLE}); use letters, digits, '-', '_', '.'")
+    if name.endswith(".") or name.startswith("-"):
+        raise OutputError(f"{what}: {name!r} " + ("ends with '.' (dropped by some file systems)" if name.endswith(".")
+                                                   else "begins with '-' (a command line reads it as an option)"))
+    if name.split(".")[0].upper() in _RESERVED:
+        raise OutputError(f"{what}: {name!r} is a device name on Windows ({name.split('.')[0].upper()}); choose another")
     if unicodedata.normalize("NFC", name) != name:
         raise OutputError(f"{what}: {name!r} is not in Unicode's composed form (NFC; it would look like "
                           f"{unicodedata.normalize('NFC', name)!r} and name another file); write it composed")

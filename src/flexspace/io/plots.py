@@ -166,7 +166,11 @@ RESULT_FIGURES = ("joint-angles", "deflections", "torques", "base-attitude", "tr
 
 def result_figure_files(ds, out_dir) -> list[Path]:
     """Every file :func:`plot_result` may write for ``ds`` in ``out_dir`` (checked before it writes)."""
-    stem = f"{ds.attrs.get('scenario_name', 'run')}-{ds.attrs.get('variant', 'main')}"
+    return figure_files(f"{ds.attrs.get('scenario_name', 'run')}-{ds.attrs.get('variant', 'main')}", out_dir)
+
+
+def figure_files(stem: str, out_dir) -> list[Path]:
+    """The figures of the result ``stem`` (``<scenario>-<variant>``) in ``out_dir``."""
     return [Path(out_dir) / f"{stem}-{k}{e}" for k in RESULT_FIGURES for e in (".png", ".pdf")]
 
 

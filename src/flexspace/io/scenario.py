@@ -331,6 +331,13 @@ def check_scenario(spec: ScenarioFile, source: str) -> None:
     for key in sorted(it.model_fields_set & (method_keys - own)):
         raise ModelError(f"{source}: integrator.{key}: not used by method '{it.method}' (it reads "
                          f"{', '.join(sorted(own))}); remove it or change integrator.method")
+    if "stick_events" in it.model_fields_set and it.stick_events:  # events need the friction loop solved
+        for key, fr in [("integrator.friction", it.friction)] + [(f"variants[{k}].friction", v.friction)
+                                                                  for k, v in enumerate(spec.variants)]:
+            if fr in ("lagged", "off"):
+                raise ModelError(f"{source}: integrator.stick_events = true: {key} = '{fr}' has no stick-slip "
+                                 "events to locate (they need the friction loop solved, friction 'implicit' or "
+                                 "'auto'); leave stick_events out")
     if it.method not in FIXED_STEP and it.rtol < MIN_RTOL:
         raise ModelError(f"{source}: integrator.rtol: {it.rtol:g} is below what SciPy's {it.method} can hold "
                          f"({MIN_RTOL:.3g}, 100 machine epsilons; it would raise it without a word)")

@@ -131,6 +131,11 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
             raise ModelError(f"inputs: a TimeTable needs {robot.nv} channels (one per coordinate of v), "
                              f"not {inputs.coef.shape[1] if inputs.coef.ndim == 3 else inputs.coef.shape}")
         check_table(inputs, "inputs")
+        b = np.asarray(inputs.breaks, float)
+        if b.size > 1 and isinstance(t_end, (int, float, np.integer, np.floating)) and np.isfinite(t_end) and \
+                (b[0] >= t_end or b[-1] <= 0.0):  # held at one end over the whole run: a constant, not the table
+            raise ModelError(f"inputs: the table's times {b[0]:g} to {b[-1]:g} s do not overlap the run (0 to "
+                             f"{float(t_end):g} s); times are in seconds")
         table, inputs = inputs, None
     q0, v0, inputs = check_arguments(robot, q0, v0, inputs)
     _number("max_speed", max_speed, positive=True)

@@ -64,6 +64,7 @@ def structural_stiffness_damping(m) -> tuple[np.ndarray, np.ndarray]:
     return Kx, Cx
 
 
+NEWTON_MAXIT_MAX = 10_000  # Newton iterations per attempt: converging steps take 2-10; more would only stall a run
 NEWTON_TOL_MIN = 1e-14  # relative: below it a converged iterate is round-off, and the test can fail at random
 
 
@@ -97,6 +98,9 @@ def check_implicit_arguments(rho_inf, newton_tol, newton_maxit) -> tuple[float, 
                          f"to the accelerations; at least {NEWTON_TOL_MIN:g}): Newton could not reach it")
     if isinstance(newton_maxit, bool) or not isinstance(newton_maxit, (int, np.integer)) or newton_maxit < 2:
         raise ModelError(f"newton_maxit: must be an integer >= 2, not {newton_maxit!r}")
+    if newton_maxit > NEWTON_MAXIT_MAX:
+        raise ModelError(f"newton_maxit: at most {NEWTON_MAXIT_MAX} Newton iterations per attempt (a step that has "
+                         f"not converged by then will not), not {newton_maxit!r}")
     return r, tol, int(newton_maxit)
 
 

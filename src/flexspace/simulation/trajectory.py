@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flexspace.errors import ModelError
-from flexspace.model.schema import MAX_MAGNITUDE
+from flexspace.model.schema import MAX_ANGLE_DEG, MAX_MAGNITUDE
 
 # a profile's duration: shorter, its rates (up to 1/t_e^3 of the jerk) overflow; longer, it is no motion
 T_MIN, T_MAX = 1e-9, 1e12
@@ -258,6 +258,10 @@ class JointPath:
                 i = int(np.flatnonzero(~(np.abs(a) <= MAX_MAGNITUDE).all(axis=1))[0])
                 raise ModelError(f"trajectory: f(t)'s {name} at t = {tt[i]:.6g} s is not a finite number within "
                                  f"{MAX_MAGNITUDE:g}")
+            if name == "q" and np.any(np.abs(a) > MAX_ANGLE):  # as a file's joint angles: within ten turns
+                i, j = np.argwhere(np.abs(a) > MAX_ANGLE)[0]
+                raise ModelError(f"trajectory: f(t)'s q at t = {tt[i]:.6g} s is {a[i, j]:g} rad for joint {j + 1}, beyond "
+                                 f"{np.degrees(MAX_ANGLE):g} deg (joint angles are in radians)")
             vals.append(a)
         if len(vals) == 3:
             vals.append(np.zeros_like(vals[0]))
@@ -265,12 +269,13 @@ class JointPath:
 
 
 def as_trajectory(trajectory, n: int):
-    """``trajectory`` itself when it is one of this module's (it has ``q0``), else a :class:`JointPath`
-    of the function ``f(t)`` for ``n`` coordinates."""
-    return trajectory if hasattr(trajectory, "q0") else JointPath(trajectory, n)
+    """``trajectory`` itself when it is one of this module's, else a :class:`JointPath` of the function
+    ``f(t)`` for ``n`` coordinates (a function carrying a ``q0`` attribute is still checked as one)."""
+    return trajectory if isinstance(trajectory, TRAJECTORY_TYPES) else JointPath(trajectory, n)
 
 
 PROFILES = {"quintic": Quintic, "septic": Septic, "cubic": Cubic, "trapezoidal": Trapezoidal}
+MAX_ANGLE = float(np.radians(MAX_ANGLE_DEG))  # rad: a joint path's largest angle, as a robot file's
 
 
 @dataclass
@@ -333,3 +338,6 @@ def make(kind: str, q0, qe, t_e: float, **kw) -> Trajectory:
                          + (" (blend is the trapezoidal profile's)" if extra[0] == "blend" else
                             " (only the trapezoidal profile has one: blend)"))
     return PROFILES[kind](q0, qe, t_e, **kw)
+
+
+TRAJECTORY_TYPES = (Trajectory, RampToRate, Waypoints, JointPath)  # what a controller takes as it is
