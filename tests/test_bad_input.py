@@ -1762,6 +1762,11 @@ def test_session_20_probe_api(arm, files, tmp_path, capsys):
     for method in ("rk4", "radau3"):
         with pytest.raises(ModelError, match=r"^inputs: the table's times 0.5 to 0.6 s do not overlap the run"):
             flexspace.simulate(arm, 0.01, inputs=late, method=method, dt=1e-3)
+    # an option the method does not read is refused even at simulate's default value (it was taken silently)
+    for method, kw in (("radau3", dict(rho_inf=0.8)), ("radau3", dict(error_tol=0.0)), ("rk4", dict(newton_tol=1e-6)),
+                       ("implicit", dict(kink_substeps=1)), ("DOP853", dict(newton_matrix="auto"))):
+        with pytest.raises(ModelError, match=f"^{next(iter(kw))}: not used by method '{method}'"):
+            flexspace.simulate(arm, 0.01, method=method, friction="off", **kw)
     with pytest.raises(ModelError, match=r"^newton_maxit: at most 10000"):
         flexspace.simulate(arm, 0.01, method="radau3", dt=1e-3, newton_maxit=10**12)
     # a joint path beyond ten turns; a function carrying a q0 attribute is still checked

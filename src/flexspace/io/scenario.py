@@ -745,11 +745,8 @@ def run_variant(sc: Scenario, variant: Variant | None = None, progress=None) -> 
     it = sc.spec.integrator
     t0 = time.perf_counter()
     kw = dict(method=it.method, dt=it.dt, sample_dt=it.sample_dt, progress=progress)
-    if it.method == "rk4":
-        kw.update(kink_substeps=it.kink_substeps)
-    elif it.method in FIXED_STEP:
-        kw.update(rho_inf=it.rho_inf, newton_tol=it.newton_tol, error_tol=it.error_tol, newton_matrix=it.newton_matrix,
-                  stick_events=it.stick_events if "stick_events" in it.model_fields_set else None)
+    if it.method in FIXED_STEP:  # the options the method reads that the file sets (simulate refuses any other)
+        kw.update({k: getattr(it, k) for k in METHOD_READS[it.method] if k != "dt" and k in it.model_fields_set})
     else:
         kw.update(rtol=it.rtol, atol=it.atol)  # (progress too: a long adaptive run shows its bar)
         kw.pop("dt")  # (an adaptive method has no step; check_scenario refuses integrator.dt for it)

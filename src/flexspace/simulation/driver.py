@@ -8,7 +8,6 @@ This module holds no compiled kernels, so changing a check here keeps the kernel
 
 from __future__ import annotations
 
-import inspect
 import time
 
 import numpy as np
@@ -60,13 +59,31 @@ def _failure_message(robot, t, code, index, v0=None, dt=None, u0=None):
 DEFAULT_DT = 1e-3  # s: the fixed-step methods' step when none is given
 
 
+class _Default:
+    """simulate's own default of a method's option: a value the caller gave, even an equal one, is not one,
+    so an option the method does not read is refused whenever it is given (``rho_inf=0.8`` with RK4)."""
+
+
+class _DefaultFloat(float, _Default):
+    pass
+
+
+class _DefaultInt(int, _Default):
+    pass
+
+
+class _DefaultStr(str, _Default):
+    pass
+
+
 def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "rk4", dt: float | None = None,
-             sample_dt: float | None = None, rtol: float = 1e-9, atol: float = 1e-11,
+             sample_dt: float | None = None, rtol: float = _DefaultFloat(1e-9), atol: float = _DefaultFloat(1e-11),
              max_speed: float = 1e4, friction: str = "auto", friction_tol: float = 1e-12,
              friction_maxit: int = 50, strict_friction: bool = False, progress=None,
-             kink_substeps: int = 1, motion: dict | None = None, rho_inf: float = 0.8,
-             newton_tol: float = 1e-6, newton_maxit: int = 25, error_tol: float = 0.0,
-             newton_matrix: str = "auto", stick_events: bool | None = None) -> SimulationResult:
+             kink_substeps: int = _DefaultInt(1), motion: dict | None = None, rho_inf: float = _DefaultFloat(0.8),
+             newton_tol: float = _DefaultFloat(1e-6), newton_maxit: int = _DefaultInt(25),
+             error_tol: float = _DefaultFloat(0.0), newton_matrix: str = _DefaultStr("auto"),
+             stick_events: bool | None = None) -> SimulationResult:
     """Integrate the robot from ``(q0, v0)`` (default: neutral, at rest) for ``t_end`` s.
 
     ``inputs``: None (no applied force), an array (constant ``f_e``, length nv), a
@@ -156,7 +173,7 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         from flexspace.simulation.implicit_driver import simulate_implicit
 
         if motion:
-            raise ModelError("motion: prescribed motion runs with method='rk4' (the implicit method does not "
+            raise ModelError(f"motion: prescribed motion runs with method='rk4' (method {method!r} does not "
                              "impose it)")
         res = simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fmode, friction_tol,
                                 friction_maxit, strict_friction, progress, table, rho_inf, newton_tol, newton_maxit,
@@ -386,24 +403,14 @@ FIXED_STEP_METHODS = ("rk4",) + IMPLICIT_METHODS
 
 
 def _refuse_unused_options(method, given: dict) -> None:
-    """ModelError naming an option that ``method`` does not read but was given a value other than its
-    default (``simulate(method="rk4", rho_inf=0.3)``, ``method="DOP853", dt=0.5``)."""
-    def is_default(value, default) -> bool:
-        if value is None or default is None:  # dt: None unless given
-            return value is default
-        if isinstance(default, str) or isinstance(value, (str, bool, np.bool_)):
-            return isinstance(value, str) and value == default
-        try:
-            return float(value) == float(default)
-        except (TypeError, ValueError):
-            return False
-
+    """ModelError naming an option that ``method`` does not read but was given (``simulate(method="rk4",
+    rho_inf=0.8)``, ``method="DOP853", dt=0.5``): any value but simulate's own default (:class:`_Default`;
+    None for ``dt`` and ``stick_events``)."""
     if not isinstance(method, str) or (method not in METHOD_READS and method not in _METHODS_ADAPTIVE):
         return  # an unknown method: simulate's own check names it
-    defaults = {k: p.default for k, p in inspect.signature(simulate).parameters.items()}
     reads = METHOD_READS.get(method, ("rtol", "atol"))
     for key, value in given.items():
-        if key not in reads and not is_default(value, defaults[key]):
+        if key not in reads and not (value is None or isinstance(value, _Default)):
             raise ModelError(f"{key}: not used by method {method!r} (it reads {', '.join(reads)}); leave it out or "
                              "change method")
 

@@ -187,8 +187,10 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
                      iteration_matrices=int(acc[K.ACC_JACOBIANS]), structural_matrices=int(acc[K.ACC_STRUCTURAL]),
                      matrix_fallbacks=int(acc[K.ACC_FALLBACKS]),
                      newton_iterations=int(acc[K.ACC_NEWTON_ITER]),
-                     newton_mean_iterations=float(acc[K.ACC_NEWTON_ITER] / n_steps),
-                     newton_max_iterations=int(acc[K.ACC_NEWTON_MAX]),
+                     # per output step (its event pieces, locating steps and redos included), and the most
+                     # in one Newton solve: two different units, named so
+                     newton_iterations_per_step=float(acc[K.ACC_NEWTON_ITER] / n_steps),
+                     newton_max_iterations_per_solve=int(acc[K.ACC_NEWTON_MAX]),
                      friction_redos=int(acc[K.ACC_FRICTION_REDOS]), history_restarts=int(acc[K.ACC_RESTARTS]),
                      subdivided_steps=int(acc[K.ACC_SUBDIVIDED]), max_substeps=max(1, int(acc[K.ACC_MAX_SUBSTEPS])),
                      error_redos=int(acc[K.ACC_ERROR_REDOS]), error_tol=error_tol, stick_events=events,
