@@ -412,7 +412,7 @@ def _iteration_matrix(m, w, inp, t, opts, buf, acc, fric):
     step's end, ``Fq = dF/dq`` (tangent directions, through the group map) and ``Fv = dF/dv``, by
     forward differences (one evaluation per column each; ``dv_j = sqrt(eps) max(1, |v_j|)``, ``dq_j = h
     dv_j / 2``, the steps of the generalized-alpha matrix's combined column), then ``S = I - h^2 A^2
-    (x) Fq - h A (x) Fv`` (:func:`_radau_differences_fill`). Called right after :func:`_residual` at
+    (x) Fq - h A (x) Fv`` (:func:`_radau_fill`). Called right after :func:`_residual` at
     ``buf.y``, so ``buf.qt, vt, zt`` hold the end state and ``buf.dv`` F there. (In this function,
     not one of its own: a kernel that calls the dynamics costs a compile of its whole call tree.)"""
     y, S, dy, r = buf.y, buf.S, buf.dy, buf.r
@@ -446,7 +446,7 @@ def _iteration_matrix(m, w, inp, t, opts, buf, acc, fric):
                     buf.Fv[i, j] = (buf.dv[i] - buf.f0[i]) / eps
         acc[ACC_EVALUATIONS] += 2.0 * nv
         acc[ACC_JACOBIANS] += 1.0
-        _radau_differences_fill(buf)
+        _radau_fill(buf, buf.Fq, buf.Fv, -1.0, True)
         return lu_factor(S, buf.piv)
     h, am, af, gamma = buf.h[0], opts.alpha_m, opts.alpha_f, opts.gamma
     cv = h * gamma * (1.0 - af) / (1.0 - am)
@@ -471,7 +471,7 @@ def _iteration_matrix(m, w, inp, t, opts, buf, acc, fric):
 def _structural_matrix(m, w, opts, buf, acc):
     """``T = Z + beta' K + gamma' C`` at the trial state of ``buf.y``, LU-factored into ``buf.S``,
     with ``Z`` kept in ``buf.Zm`` (module docstring: the correction is ``T^-1 Z r``); Radau's
-    :func:`_radau_structural_fill`. One evaluation of the body terms and the composite-body ``Z``.
+    :func:`_radau_fill`. One evaluation of the body terms and the composite-body ``Z``.
     False if T is singular."""
     _end_state(m, opts, buf, buf.y)
     body_terms(m, w, buf.qt, buf.vt)
@@ -481,7 +481,7 @@ def _structural_matrix(m, w, opts, buf, acc):
         for j in range(nv):
             buf.Zm[i, j] = w.Z[i, j]
     if opts.stages == RADAU_IIA:
-        _radau_structural_fill(buf)
+        _radau_fill(buf, buf.Ks, buf.Cs, 1.0, False)
     else:
         h, am, af = buf.h[0], opts.alpha_m, opts.alpha_f
         bp = h * h * opts.beta * (1.0 - af) / (1.0 - am)
@@ -495,11 +495,13 @@ def _structural_matrix(m, w, opts, buf, acc):
 
 
 @internal
-def _radau_structural_fill(buf):
-    """Radau's structural matrix: with ``F = Z^-1 (Q - K q - C v)`` the stage residuals' Jacobian is
-    ``I + Z^-1 (h^2 (A^2)_ik K + h a_ik C)`` per block, so ``T = I (x) Z + h^2 A^2 (x) K + h A (x) C``
-    (2 nv x 2 nv, ``Z`` at the step's end, in ``buf.Zm``) into ``buf.S``, and the correction is ``T^-1
-    (I (x) Z) r``."""
+def _radau_fill(buf, Kx, Cx, sign, identity):
+    """Radau's iteration matrix into ``buf.S`` (2 nv x 2 nv), block ``(i, k)`` = ``delta_ik D + sign (h^2
+    (A^2)_ik Kx + h a_ik Cx)``. Structural (``identity`` False, ``sign`` +1, ``Kx, Cx = buf.Ks, buf.Cs``):
+    with ``F = Z^-1 (Q - K q - C v)`` the stage residuals' Jacobian is ``I + Z^-1 (h^2 (A^2)_ik K + h a_ik
+    C)`` per block, so ``T = I (x) Z + h^2 A^2 (x) K + h A (x) C`` with ``D = Z`` at the step's end
+    (``buf.Zm``) and the correction ``T^-1 (I (x) Z) r``. Differenced (``identity`` True, ``sign`` -1,
+    ``Kx, Cx = buf.Fq, buf.Fv``): ``S = I - h^2 A^2 (x) dF/dq - h A (x) dF/dv``."""
     h = buf.h[0]
     nv = buf.vn.size
     for i in range(2):
@@ -508,24 +510,10 @@ def _radau_structural_fill(buf):
             a, b2 = (ai0, bi0) if k == 0 else (ai1, bi1)
             for p in range(nv):
                 for q in range(nv):
-                    zz = buf.Zm[p, q] if i == k else 0.0
-                    buf.S[i * nv + p, k * nv + q] = zz + h * h * b2 * buf.Ks[p, q] + h * a * buf.Cs[p, q]
-
-
-@internal
-def _radau_differences_fill(buf):
-    """Radau's differenced matrix from the Jacobians at the step's end: ``S = I - h^2 A^2 (x) Fq - h A (x)
-    Fv`` into ``buf.S``."""
-    h = buf.h[0]
-    nv = buf.vn.size
-    for i in range(2):
-        ci, ai0, ai1, bi0, bi1 = _radau_coefficients(i)
-        for k in range(2):
-            a, b2 = (ai0, bi0) if k == 0 else (ai1, bi1)
-            for p in range(nv):
-                for q in range(nv):
-                    e = 1.0 if (i == k and p == q) else 0.0
-                    buf.S[i * nv + p, k * nv + q] = e - h * h * b2 * buf.Fq[p, q] - h * a * buf.Fv[p, q]
+                    d = 0.0
+                    if i == k:
+                        d = (1.0 if p == q else 0.0) if identity else buf.Zm[p, q]
+                    buf.S[i * nv + p, k * nv + q] = d + sign * (h * h * b2 * Kx[p, q] + h * a * Cx[p, q])
 
 
 @internal
