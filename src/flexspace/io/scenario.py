@@ -38,9 +38,6 @@ Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 _CONTROL_DT = {"paper": 0.05, "realisable": 0.001, "pd": 0.05}  # the controllers' defaults (control.py)
 
 
-FIXED_STEP = FIXED_STEP_METHODS  # the compiled fixed-step methods (driver.simulate)
-
-
 class Integrator(_Strict):
     method: Literal[FIXED_STEP_METHODS + _METHODS_ADAPTIVE] = "rk4"
     dt: float = Field(5e-4, gt=0, description="s")
@@ -338,13 +335,13 @@ def check_scenario(spec: ScenarioFile, source: str) -> None:
                 raise ModelError(f"{source}: integrator.stick_events = true: {key} = '{fr}' has no stick-slip "
                                  "events to locate (they need the friction loop solved, friction 'implicit' or "
                                  "'auto'); leave stick_events out")
-    if it.method not in FIXED_STEP and it.rtol < MIN_RTOL:
+    if it.method not in FIXED_STEP_METHODS and it.rtol < MIN_RTOL:
         raise ModelError(f"{source}: integrator.rtol: {it.rtol:g} is below what SciPy's {it.method} can hold "
                          f"({MIN_RTOL:.3g}, 100 machine epsilons; it would raise it without a word)")
     if spec.motion and it.method != "rk4":
         raise ModelError(f"{source}: motion: prescribed motion runs with integrator.method = 'rk4', not "
                          f"'{it.method}'")
-    if spec.inputs.type == "table" and it.method not in FIXED_STEP:
+    if spec.inputs.type == "table" and it.method not in FIXED_STEP_METHODS:
         raise ModelError(f"{source}: inputs.table: input tables run with integrator.method = 'rk4', 'implicit' or 'radau3', "
                          f"not '{it.method}'")
     for k, v in enumerate(spec.variants):
@@ -353,7 +350,7 @@ def check_scenario(spec: ScenarioFile, source: str) -> None:
                              f"'{spec.inputs.type}'; a variant's controller replaces [inputs.controller] and needs "
                              "inputs of type 'controller' (with [inputs.trajectory])")
     try:
-        if it.method in FIXED_STEP:
+        if it.method in FIXED_STEP_METHODS:
             check_timing(spec.duration, it.dt, it.sample_dt, ("duration", "integrator.dt", "integrator.sample_dt"))
             ctrls = [("inputs.controller", spec.inputs.controller)]
             ctrls += [(f"variants[{k}].controller", v.controller) for k, v in enumerate(spec.variants)]
@@ -703,12 +700,12 @@ def prepare(sc: Scenario, variant: Variant | None = None):
     robot = robot_from_dict(data, f"{sc.source} (robot '{sc.spec.robot}'{how if changed else ''})",
                            base_dir=robot_path.parent)
     it = sc.spec.integrator
-    if it.method not in FIXED_STEP and friction == "auto" and robot.model.fr_body.size:
+    if it.method not in FIXED_STEP_METHODS and friction == "auto" and robot.model.fr_body.size:
         names = list(getattr(robot, "friction_joint_names", []))
         raise ModelError(f"{sc.source}: integrator.method = '{it.method}': the SciPy methods run without friction, and "
                          f"the robot has friction joints{' (' + ', '.join(names) + ')' if names else ''}; set "
                          "integrator.friction = 'off' to run it without friction, or use method 'rk4', 'implicit' or 'radau3'")
-    if it.method in FIXED_STEP:
+    if it.method in FIXED_STEP_METHODS:
         n_samples = int(round(sc.spec.duration / it.sample_dt)) + 1
     else:
         n_samples = int(sc.spec.duration / it.sample_dt) + 2
@@ -745,7 +742,7 @@ def run_variant(sc: Scenario, variant: Variant | None = None, progress=None) -> 
     it = sc.spec.integrator
     t0 = time.perf_counter()
     kw = dict(method=it.method, dt=it.dt, sample_dt=it.sample_dt, progress=progress)
-    if it.method in FIXED_STEP:  # the options the method reads that the file sets (simulate refuses any other)
+    if it.method in FIXED_STEP_METHODS:  # the options the method reads that the file sets (simulate refuses any other)
         kw.update({k: getattr(it, k) for k in METHOD_READS[it.method] if k != "dt" and k in it.model_fields_set})
     else:
         kw.update(rtol=it.rtol, atol=it.atol)  # (progress too: a long adaptive run shows its bar)

@@ -12,14 +12,13 @@ import numpy as np
 from flexspace.dynamics.friction import IMPLICIT, OFF, friction_options
 from flexspace.errors import ModelError
 from flexspace.model.compiled import FR_STICK, FREE, workspace
-from flexspace.simulation.driver import (_Chunks, _number, _result, check_memory, check_multiple, check_timing,
+from flexspace.simulation.driver import (IMPLICIT_METHODS, _Chunks, _number, _result, check_memory, check_multiple, check_timing,
                                          held_input, report_progress)
 from flexspace.simulation.integrate import Segment, SineInput, State, inputs_record, loop_options, sample_buffers, sine_table
 from flexspace.simulation import implicit as K
 
-IMPLICIT_NAMES = ("implicit", "generalized-alpha")
-RADAU_NAMES = ("radau3",)  # two-stage Radau IIA, order 3 (simulation/implicit.py)
-SCHEMES = {**{n: K.GENERALIZED_ALPHA for n in IMPLICIT_NAMES}, **{n: K.RADAU_IIA for n in RADAU_NAMES}}
+# driver.IMPLICIT_METHODS' scheme each: "radau3" two-stage Radau IIA (order 3), the others generalized-alpha
+SCHEMES = {n: K.RADAU_IIA if n == "radau3" else K.GENERALIZED_ALPHA for n in IMPLICIT_METHODS}
 RHO_INF_DEFAULT = 0.8
 # Newton contraction per iteration above which a kept iteration matrix is formed again: the structural
 # matrix costs one evaluation, the differenced one nv (measured on the 12-mode paper robot at 1 ms:
