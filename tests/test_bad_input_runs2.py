@@ -342,13 +342,13 @@ def test_ctrl_c_after_the_last_step_ends_the_run_interrupted_with_every_sample(a
 def test_cli_ctrl_c_before_the_first_step_keeps_the_initial_sample(files, tmp_path, python_sigint, monkeypatch, capsys):
     from flexspace.simulation import driver
 
-    check = driver.check_memory
+    check = driver.step_warning
 
-    def check_then_key(*a):  # the key comes in the run's set-up, before its first compiled call
+    def check_then_key(*a):  # the key comes in the run's set-up (after the checks), before its first compiled call
         _sigint()
         return check(*a)
 
-    monkeypatch.setattr(driver, "check_memory", check_then_key)
+    monkeypatch.setattr(driver, "step_warning", check_then_key)
     (files / "s.toml").write_text(toml(arm_scenario()))
     assert cli(["run", str(files / "s.toml"), "-o", str(tmp_path / "o"), "--no-plots"]) == 130
     assert "interrupted at t = " in capsys.readouterr().err

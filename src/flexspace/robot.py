@@ -32,6 +32,14 @@ _ND = np.ndarray
 _arena_solve = _arena.solve
 assert _arena.SOLVED == 0  # _solve tests the return code for truth
 _FRICTION_MODES = {"implicit": _fr.IMPLICIT, "lagged": _fr.LAGGED, "off": _fr.OFF}
+
+
+def refuse_friction_without_joints(robot, mode, key: str = "friction") -> None:
+    """ModelError when friction ``mode`` ("implicit" or "lagged": a friction loop) is asked of a robot
+    without friction joints: it would run without friction and say nothing (scenario files refuse the same)."""
+    if isinstance(mode, str) and mode in ("implicit", "lagged") and robot.model.fr_body.size == 0:
+        raise ModelError(f"{key} = '{mode}': the robot has no friction joints (no joint has a friction table); "
+                         "leave it out or use 'off'")
 BATCH_CHUNK_SECONDS = 0.2  # a batch runs as compiled calls of about this wall time: Ctrl-C is seen between them
 
 
@@ -399,9 +407,14 @@ class Robot:
         Q = self._batch(q, self.nq, "q")
         V = self._batch(v, self.nv, "v", Q.shape[0])
         U = np.zeros_like(V) if u is None else self._batch(u, self.nv, "u", Q.shape[0])
-        if friction not in ("off", "implicit"):
+        if not isinstance(friction, str) or friction not in ("off", "implicit"):
             raise ModelError(f"friction: must be 'off' or 'implicit', not {friction!r}")
-        opts = np.array([_FRICTION_MODES[friction], _number_arg("tol", tol), _count_arg("maxit", maxit), 1.0])
+        refuse_friction_without_joints(self, friction)
+        tol, maxit = _number_arg("tol", tol), _count_arg("maxit", maxit)
+        if friction == "off" and (tol != 1e-12 or maxit != 50):
+            raise ModelError(f"{'tol' if tol != 1e-12 else 'maxit'}: not used with friction = 'off' (the friction "
+                             "loop's tolerance and iterations); leave it out")
+        opts = np.array([_FRICTION_MODES[friction], tol, maxit, 1.0])
         import numba
 
         nt = max(1, min(numba.get_num_threads(), Q.shape[0]))
@@ -687,6 +700,7 @@ class Robot:
         modes = {"implicit": _fr.IMPLICIT, "off": _fr.OFF}
         if not isinstance(friction, str) or friction not in modes:
             raise ModelError(f"prescribed_dynamics: friction must be 'off' or 'implicit', not {friction!r}")
+        refuse_friction_without_joints(self, friction, "prescribed_dynamics: friction")
         labels = list(accelerations)
         p = prescribed([self.v_labels.index(k) for k in labels], self.nv)
         p.acc[:] = [float(accelerations[k]) for k in labels]
@@ -711,6 +725,9 @@ class Robot:
         W = self.reaction_wrenches(q, v, vdot)
         v = self._v(v)
         nf = self.model.fr_body.size
+        if bristle is not None and not np.any(self.model.fr_law == _fr.LUGRE):
+            raise ModelError("bristle: no friction joint of this robot has the LuGre law (the only one with bristle "
+                             "states); leave it out")
         zb = np.zeros(nf) if bristle is None else check_vector(bristle, nf, "bristle", self.friction_joint_names)
         out = np.empty(nf)
         g = np.empty(6)

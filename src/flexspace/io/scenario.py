@@ -61,7 +61,7 @@ class Integrator(_Strict):
 
 class TrajectorySpec(_Strict):
     kind: Literal["quintic", "septic", "cubic", "trapezoidal"] = "quintic"
-    duration: float = Field(gt=0, description="t_e, s")
+    duration: float = Field(ge=trajectory.T_MIN, le=trajectory.T_MAX, description="t_e, s")
     targets: list[Annotated[float, Field(ge=-np.radians(MAX_ANGLE_DEG), le=np.radians(MAX_ANGLE_DEG))]] | None = \
         Field(None, description="joint targets, rad (at most ten turns)")
     targets_deg: list[AngleDeg] | None = None
@@ -110,7 +110,7 @@ class Inputs(_Strict):
     base_force: Vec3 = [0.0, 0.0, 0.0]
     base_torque: Vec3 = [0.0, 0.0, 0.0]
     frequency_hz: float = Field(1.0, gt=0, description="Hz (a sine of 0 Hz is a constant: type 'constant')")
-    phase_deg: float = 0.0
+    phase_deg: AngleDeg = 0.0
     table: str | None = Field(None, description="CSV file: t, then one column per joint (N m)")
     interpolation: Literal["linear", "cubic", "hold"] = Field(
         "linear", description="of the table between its times; evaluated at every integrator stage")
@@ -328,13 +328,20 @@ def check_scenario(spec: ScenarioFile, source: str) -> None:
     for key in sorted(it.model_fields_set & (method_keys - own)):
         raise ModelError(f"{source}: integrator.{key}: not used by method '{it.method}' (it reads "
                          f"{', '.join(sorted(own))}); remove it or change integrator.method")
-    if "stick_events" in it.model_fields_set and it.stick_events:  # events need the friction loop solved
+    if "stick_events" in it.model_fields_set:  # events (located or not) need the friction loop solved
         for key, fr in [("integrator.friction", it.friction)] + [(f"variants[{k}].friction", v.friction)
                                                                   for k, v in enumerate(spec.variants)]:
             if fr in ("lagged", "off"):
-                raise ModelError(f"{source}: integrator.stick_events = true: {key} = '{fr}' has no stick-slip "
-                                 "events to locate (they need the friction loop solved, friction 'implicit' or "
-                                 "'auto'); leave stick_events out")
+                raise ModelError(f"{source}: integrator.stick_events = {str(it.stick_events).lower()}: {key} = "
+                                 f"'{fr}' has no stick-slip events to locate or skip (they need the friction loop "
+                                 "solved, friction 'implicit' or 'auto'); leave stick_events out")
+    seen = {}
+    for k, v in enumerate(spec.variants):  # a variant that repeats another runs the same thing twice
+        what = repr(v.model_dump(exclude={"name", "description"}))
+        if what in seen:
+            raise ModelError(f"{source}: variants[{k}] ('{v.name}') is the same run as variants[{seen[what]}] "
+                             f"('{spec.variants[seen[what]].name}'): they differ only in name; remove one or change it")
+        seen[what] = k
     if it.method not in FIXED_STEP_METHODS and it.rtol < MIN_RTOL:
         raise ModelError(f"{source}: integrator.rtol: {it.rtol:g} is below what SciPy's {it.method} can hold "
                          f"({MIN_RTOL:.3g}, 100 machine epsilons; it would raise it without a word)")
@@ -518,6 +525,9 @@ def _inputs(robot: Robot, inp: Inputs, ctrl: ControllerSpec | None, q0, source: 
             raise ModelError(f"{source}: inputs.trajectory: {goal.size} targets for {nj} joints")
         tr = trajectory.make(inp.trajectory.kind, robot.joint_angles(q0), goal, inp.trajectory.duration)
         key = "inputs.controller" if ctrl is None else "controller"  # prepare() names the variant
+        if c.friction_compensation and "friction_compensation" in c.model_fields_set and not robot.model.fr_body.size:
+            raise ModelError(f"{source}: {key}.friction_compensation = true: the robot has no friction joints, there "
+                             "is no friction to compensate; leave it out")
         try:
             kw = {}
             if c.control_dt is not None:
@@ -685,6 +695,11 @@ def prepare(sc: Scenario, variant: Variant | None = None):
             if dropped:  # rigid_joints would remove them without a word
                 raise ModelError(f"{sc.source}: variants '{variant.name}'.overrides: '{dropped[0]}' is not used with "
                                  "joints = 'rigid' (every joint is made rigid); remove one or the other")
+            axes = [ax for j in data.get("joints", []) for ax in (j.get("axes", []) if j.get("type") == "cardan" else
+                                                                 [j] if j.get("type") == "revolute" else [])]
+            if not any(ax.get("flexible") for ax in axes):
+                raise ModelError(f"{sc.source}: variants '{variant.name}'.joints = 'rigid': the robot has no flexible "
+                                 "joint to make rigid; leave it out")
             data = rigid_joints(data)
         friction = variant.friction or friction
         ctrl = variant.controller
@@ -733,25 +748,57 @@ def prepare(sc: Scenario, variant: Variant | None = None):
             raise
         head, _, rest = str(err).partition(": ")  # the variant changed the robot: say so
         raise ModelError(f"{head} (variant '{variant.name}'): {rest}") from None
+    # every argument of the run checked now, as simulate checks it, so that no variant fails after others ran
+    kw = _simulate_kwargs(sc, robot, friction)
+    try:
+        simulate(robot, sc.spec.duration, q0, v0, inputs=inputs, check_only=True, **kw)
+    except ModelError as err:
+        where = f"{sc.source}: variants '{variant.name}'" if variant is not None else sc.source
+        raise ModelError(f"{where}: {_scenario_key(str(err), variant)}") from None
     return robot, data, q0, v0, inputs, ctl, tr, friction
+
+
+# simulate's arguments by the scenario keys that set them (its messages start with the argument's name)
+_SIMULATE_KEYS = {"t_end": "duration", "q0": "initial.q", "v0": "initial.v", "motion": "motion",
+                  **{k: f"integrator.{k}" for k in Integrator.model_fields}}
+
+
+def _scenario_key(message: str, variant: Variant | None) -> str:
+    """simulate's ``message`` with the argument it starts with named by the scenario key that sets it."""
+    name = re.match(r"[A-Za-z_0-9]+", message)
+    if name is None or name.group() not in _SIMULATE_KEYS:
+        return message
+    key = _SIMULATE_KEYS[name.group()]
+    if key == "integrator.friction" and variant is not None and variant.friction:
+        key = "friction"  # the variant's own key
+    return key + message[name.end():]
+
+
+def _simulate_kwargs(sc: Scenario, robot: Robot, friction: str) -> dict:
+    """simulate's keyword arguments for a run of ``sc`` (variant friction ``friction``): the options the
+    method reads that the file sets (simulate refuses any other), the friction mode and the motion paths."""
+    it = sc.spec.integrator
+    kw = dict(method=it.method, dt=it.dt, sample_dt=it.sample_dt)
+    if it.method in FIXED_STEP_METHODS:
+        kw.update({k: getattr(it, k) for k in METHOD_READS[it.method] if k != "dt" and k in it.model_fields_set})
+    else:
+        kw.update(rtol=it.rtol, atol=it.atol)
+        kw.pop("dt")  # (an adaptive method has no step; check_scenario refuses integrator.dt for it)
+        if friction == "auto":
+            friction = "off"
+    kw["friction"] = friction
+    if sc.spec.motion:
+        kw["motion"] = motion_paths(robot, sc.spec.motion, sc.source, sc.base_dir, friction=friction != "off")
+    return kw
 
 
 def run_variant(sc: Scenario, variant: Variant | None = None, progress=None) -> Run:
     """Run one variant (None: the scenario as written)."""
     robot, data, q0, v0, inputs, ctl, tr, friction = prepare(sc, variant)
-    it = sc.spec.integrator
     t0 = time.perf_counter()
-    kw = dict(method=it.method, dt=it.dt, sample_dt=it.sample_dt, progress=progress)
-    if it.method in FIXED_STEP_METHODS:  # the options the method reads that the file sets (simulate refuses any other)
-        kw.update({k: getattr(it, k) for k in METHOD_READS[it.method] if k != "dt" and k in it.model_fields_set})
-    else:
-        kw.update(rtol=it.rtol, atol=it.atol)  # (progress too: a long adaptive run shows its bar)
-        kw.pop("dt")  # (an adaptive method has no step; check_scenario refuses integrator.dt for it)
-        if friction == "auto":
-            friction = "off"
-    if sc.spec.motion:
-        kw["motion"] = motion_paths(robot, sc.spec.motion, sc.source, sc.base_dir, friction=friction != "off")
-    res = simulate(robot, sc.spec.duration, q0, v0, inputs=inputs, friction=friction, **kw)
+    # (progress too for an adaptive method: a long adaptive run shows its bar)
+    res = simulate(robot, sc.spec.duration, q0, v0, inputs=inputs, progress=progress,
+                   **_simulate_kwargs(sc, robot, friction))
     wall = time.perf_counter() - t0
     return Run(sc, variant.name if variant else "main", robot, data, res, wall, ctl, tr)
 

@@ -304,6 +304,10 @@ class PaperComputedTorque(_Base):
         if not controlled:
             raise ModelError("controlled: no group: the controller would apply nothing (give base, joints, modes)")
         names = [x for c in controlled for x in expand.get(c, [c])]
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:  # ("joints", "joints"), or a group and one of its parts: its gain would act twice
+            raise ModelError(f"controlled: {twice[0]!r} is controlled twice (groups {list(controlled)}); give each "
+                             "group once")
         idle = [n for n in (gains or {}) if not getattr(self.groups, n)]
         if idle:  # a gain for the base of a fixed-base robot, for the modes of rigid links: it acts on nothing
             raise ModelError(f"gains.{idle[0]}: the group has no coordinate on this robot (a fixed base has no base "

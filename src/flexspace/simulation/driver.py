@@ -20,7 +20,7 @@ from flexspace.model.schema import MAX_MAGNITUDE
 from flexspace.simulation.assumptions import control_warnings, deflection_warnings, step_warning
 from flexspace.simulation.feedback import ControlLoop
 from flexspace.simulation.inputs import TimeTable
-from flexspace.robot import ChunkTimer, Robot, _refuse_non_real
+from flexspace.robot import MAX_ITERATIONS, ChunkTimer, Robot, _refuse_non_real, refuse_friction_without_joints
 from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, ACC_ITER_SUM, ACC_MAX_ITER,
                                             ACC_MAX_RESIDUAL, ACC_NONCONVERGED, ACC_REFINED_STEPS, N_OUT_FRICTION,
                                             Cycles, Segment, SimulationResult, SineInput, State,
@@ -78,12 +78,12 @@ class _DefaultStr(str, _Default):
 
 def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "rk4", dt: float | None = None,
              sample_dt: float | None = None, rtol: float = _DefaultFloat(1e-9), atol: float = _DefaultFloat(1e-11),
-             max_speed: float = 1e4, friction: str = "auto", friction_tol: float = 1e-12,
-             friction_maxit: int = 50, strict_friction: bool = False, progress=None,
+             max_speed: float = 1e4, friction: str = "auto", friction_tol: float = _DefaultFloat(1e-12),
+             friction_maxit: int = _DefaultInt(50), strict_friction: bool = False, progress=None,
              kink_substeps: int = _DefaultInt(1), motion: dict | None = None, rho_inf: float = _DefaultFloat(0.8),
              newton_tol: float = _DefaultFloat(1e-6), newton_maxit: int = _DefaultInt(25),
              error_tol: float = _DefaultFloat(0.0), newton_matrix: str = _DefaultStr("auto"),
-             stick_events: bool | None = None) -> SimulationResult:
+             stick_events: bool | None = None, check_only: bool = False) -> SimulationResult | None:
     """Integrate the robot from ``(q0, v0)`` (default: neutral, at rest) for ``t_end`` s.
 
     ``inputs``: None (no applied force), an array (constant ``f_e``, length nv), a
@@ -127,9 +127,12 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     ``progress(t_reached, t_end)`` called as the run advances (RK4). ``kink_substeps`` (RK4):
     a step in which the friction torque passes a kink (an adams joint's slip speed crossing
     ``v_s`` or ``1.5 v_s``, a load component changing sign) is redone in that many substeps
-    (rk4_segment); 1 = off.
+    (rk4_segment); 1 = off. ``check_only``: check every argument as the run would, then return None
+    without integrating (a scenario checks each of its variants so before the first runs).
     """
     check_robot(robot)
+    if not isinstance(check_only, (bool, np.bool_)):
+        raise ModelError(f"check_only: True or False, not {check_only!r}")
     _refuse_unused_options(method, dict(dt=dt, kink_substeps=kink_substeps, rho_inf=rho_inf, newton_tol=newton_tol,
                                         newton_maxit=newton_maxit, error_tol=error_tol, newton_matrix=newton_matrix,
                                         stick_events=stick_events, rtol=rtol, atol=atol))
@@ -162,6 +165,19 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     if not isinstance(friction, str) or friction not in modes:
         raise ModelError(f"friction: must be one of {', '.join(modes)}, not {friction!r}")
     fmode = modes[friction]
+    refuse_friction_without_joints(robot, friction)
+    if fmode == OFF or not nf:  # options of the friction loop, given for a run without one
+        why = "friction = 'off'" if nf else "the robot has no friction joints"
+        for key, value in (("friction_tol", friction_tol), ("friction_maxit", friction_maxit)):
+            if not isinstance(value, _Default):
+                raise ModelError(f"{key}: not used: the run has no friction loop ({why}); leave it out")
+        if strict_friction:
+            raise ModelError(f"strict_friction: not used: the run has no friction loop ({why}); leave it out")
+    if (isinstance(friction_maxit, bool) or not isinstance(friction_maxit, (int, float, np.integer, np.floating))
+            or not np.isfinite(friction_maxit) or int(friction_maxit) != friction_maxit
+            or not 1 <= friction_maxit <= MAX_ITERATIONS):
+        raise ModelError(f"friction_maxit: must be an integer in [1, {MAX_ITERATIONS:.0e}], not {friction_maxit!r} "
+                         "(the friction loop's iterations per evaluation; 50 is the default)")
     cdt = getattr(inputs, "control_dt", None)
     if (isinstance(method, str) and method in METHOD_READS and cdt is not None and not isinstance(cdt, bool)
             and isinstance(cdt, (int, float, np.integer, np.floating)) and cdt > t_end * (1 + 1e-9)):
@@ -177,7 +193,9 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
                              "impose it)")
         res = simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fmode, friction_tol,
                                 friction_maxit, strict_friction, progress, table, rho_inf, newton_tol, newton_maxit,
-                                error_tol, newton_matrix, stick_events, method)
+                                error_tol, newton_matrix, stick_events, method, check_only)
+        if check_only:
+            return None
         from flexspace.simulation.implicit_driver import error_tol_warnings
 
         res.warnings = control_warnings(inputs) + deflection_warnings(robot, res.q, res.t) + error_tol_warnings(res.stats)
@@ -200,6 +218,8 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         if isinstance(friction_maxit, bool) or int(friction_maxit) != friction_maxit or friction_maxit < 1:
             raise ModelError(f"friction_maxit: must be an integer >= 1, not {friction_maxit!r}")
         path = _prescribed_path(robot, motion, nsteps * dt, dt, fmode != OFF) if motion else None
+        if check_only:
+            return None
         before = [w for w in [step_warning(robot, dt, q0, v0)] if w] + control_warnings(inputs)
         res = _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, friction_tol,
                             int(friction_maxit), strict_friction, progress, int(kink_substeps), table, path)
@@ -223,8 +243,16 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     if rtol < MIN_RTOL:
         raise ModelError(f"rtol: {rtol:g} is below what SciPy's {method} can hold ({MIN_RTOL:.3g}, 100 machine "
                          "epsilons; it would raise it without a word here)")
-    _number("atol", atol, positive=True)
+    if rtol >= 1.0:
+        raise ModelError(f"rtol: {rtol:g} allows an error as large as the solution itself; it must be below 1 "
+                         "(1e-6 to 1e-10 is usual)")
+    atol = _number("atol", atol, positive=True)
+    if atol >= 1.0:
+        raise ModelError(f"atol: {atol:g} m or rad allows an error of a whole metre or radian; it must be below 1 "
+                         "(1e-8 to 1e-12 is usual)")
     check_memory(robot, int(t_end / sample_dt) + 2)
+    if check_only:
+        return None
     res = _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, atol, max_speed, progress)
     res.warnings = control_warnings(inputs) + deflection_warnings(robot, res.q, res.t)
     return res
@@ -861,6 +889,11 @@ def _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, at
         bad = np.flatnonzero(~np.isfinite(x))
         if bad.size:  # a blown-up trial state: a numerical failure, not a bad argument
             raise NumericalError(_failure_message(robot, t, 2, int(bad[0])))
+        big = np.flatnonzero(~(np.abs(x) <= MAX_MAGNITUDE))
+        if big.size:  # (forward_dynamics would refuse it as an argument beyond 1e15)
+            lab = robot.q_labels[big[0]] if big[0] < nq else robot.v_labels[big[0] - nq]
+            raise NumericalError(f"the state blew up: '{lab}' reached {x[big[0]]:.3g} at t = {t:.6g} s (a trial step "
+                                 f"of {method}; rtol = {rtol:g}, atol = {atol:g})")
         u = np.asarray(inputs(t, q, v), float)
         return np.concatenate([robot.qdot(q, v), robot.forward_dynamics(q, v, u)])
 
@@ -879,11 +912,14 @@ def _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, at
                 status = "interrupted"
                 break
             except NumericalError as err:
-                status, message = "failed", (str(err) if "non-finite" in str(err)
+                status, message = "failed", (str(err) if "non-finite" in str(err) or "blew up" in str(err)
                                              else _failure_message(robot, solver.t, 1, -1))
                 break
             if solver.status == "failed":
-                status, message = "failed", f"{method} failed at t = {solver.t:.6g} s: {msg}"
+                why = (f" (the step it needs is below the spacing of doubles: rtol = {rtol:g}, atol = {atol:g} ask "
+                       "for more than double precision holds here, or the state is blowing up)"
+                       if "spacing between numbers" in str(msg) else "")
+                status, message = "failed", f"{method} failed at t = {solver.t:.6g} s: {msg}{why}"
                 break
             if k < t_s.size and t_s[k] <= solver.t:
                 dense = solver.dense_output()

@@ -75,10 +75,11 @@ def locates_events(robot, fmode, stick_events) -> bool:
         raise ModelError(f"stick_events: True, False or None (the method's default), not {stick_events!r}")
     m = robot.model
     sticks = m.fr_body.size > 0 and bool(np.any(m.fr_par[:, FR_STICK] > 0))
-    if stick_events is not None and bool(stick_events) and not (fmode == IMPLICIT and sticks):
+    if stick_events is not None and not (fmode == IMPLICIT and sticks):  # True or False: either way no effect
         why = "no joint whose friction law sticks" if fmode == IMPLICIT else \
             f"friction = '{'off' if fmode == OFF else 'lagged'}' (events need the friction loop solved: 'implicit')"
-        raise ModelError(f"stick_events = True: the run has no stick-slip events to locate ({why}); leave it out")
+        raise ModelError(f"stick_events = {bool(stick_events)}: the run has no stick-slip events to "
+                         f"{'locate' if stick_events else 'leave unlocated'} ({why}); leave it out")
     return (stick_events is None or bool(stick_events)) and fmode == IMPLICIT and sticks
 
 
@@ -105,10 +106,11 @@ def check_implicit_arguments(rho_inf, newton_tol, newton_maxit) -> tuple[float, 
 
 def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fmode, ftol, fmaxit, strict, progress,
                       table=None, rho_inf=RHO_INF_DEFAULT, newton_tol=1e-6, newton_maxit=25, error_tol=0.0,
-                      newton_matrix="auto", stick_events=None, method="implicit"):
+                      newton_matrix="auto", stick_events=None, method="implicit", check_only=False):
     """Run the compiled implicit kernel, generalized-alpha or (``method="radau3"``) Radau IIA (arguments
     checked by driver.simulate but for the method's own). Returns the SimulationResult, as the RK4 run
-    gives it, with stats of the method (iteration matrices formed, Newton iterations, friction redos)."""
+    gives it, with stats of the method (iteration matrices formed, Newton iterations, friction redos);
+    ``check_only``: None once every argument is checked, nothing integrated."""
     stages = SCHEMES[method]
     rho_inf, newton_tol, newton_maxit = check_implicit_arguments(rho_inf, newton_tol, newton_maxit)
     error_tol = _number("error_tol", error_tol, nonneg=True)
@@ -124,6 +126,8 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
         raise ModelError(f"friction_maxit: must be an integer >= 1, not {fmaxit!r}")
     if getattr(inputs, "control_dt", None) is not None:
         check_multiple("control_dt", inputs.control_dt, "dt", dt)
+    if check_only:
+        return None
     m = robot.model
     nf = m.fr_body.size
     nout = nsteps // every + 1

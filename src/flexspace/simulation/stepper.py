@@ -17,7 +17,7 @@ import numpy as np
 
 from flexspace.dynamics.friction import IMPLICIT, LAGGED, OFF, friction_options
 from flexspace.errors import ModelError, NumericalError
-from flexspace.robot import ChunkTimer, _count_arg
+from flexspace.robot import ChunkTimer, _count_arg, refuse_friction_without_joints
 from flexspace.model.compiled import workspace
 from flexspace.simulation.assumptions import step_warning
 from flexspace.simulation.driver import _failure_message, _number, check_arguments, check_robot, check_step_count
@@ -56,6 +56,7 @@ class Stepper:
         modes = {"implicit": IMPLICIT, "lagged": LAGGED, "off": OFF, "auto": IMPLICIT if nf else OFF}
         if not isinstance(friction, str) or friction not in modes:
             raise ModelError(f"friction: must be one of {', '.join(modes)}, not {friction!r}")
+        refuse_friction_without_joints(robot, friction)
         self._robot, self._dt = robot, _number("dt", dt, positive=True)
         self._fopt = friction_options(modes[friction], friction_tol, int(friction_maxit))
         self._nf = nf
