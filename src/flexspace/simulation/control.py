@@ -304,10 +304,11 @@ class PaperComputedTorque(_Base):
         if not controlled:
             raise ModelError("controlled: no group: the controller would apply nothing (give base, joints, modes)")
         names = [x for c in controlled for x in expand.get(c, [c])]
-        twice = sorted({n for n in names if names.count(n) > 1})
-        if twice:  # ("joints", "joints"), or a group and one of its parts: its gain would act twice
-            raise ModelError(f"controlled: {twice[0]!r} is controlled twice (groups {list(controlled)}); give each "
-                             "group once")
+        for k, c in enumerate(controlled):  # ("joints", "joints"), or a group and one of its parts: a gain twice
+            earlier = next((e for e in controlled[:k] if set(expand.get(e, [e])) & set(expand.get(c, [c]))), None)
+            if earlier is not None:
+                raise ModelError(f"controlled: {c!r} is controlled twice (it repeats {earlier!r} in "
+                                 f"{list(controlled)}); give each group once")
         idle = [n for n in (gains or {}) if not getattr(self.groups, n)]
         if idle:  # a gain for the base of a fixed-base robot, for the modes of rigid links: it acts on nothing
             raise ModelError(f"gains.{idle[0]}: the group has no coordinate on this robot (a fixed base has no base "

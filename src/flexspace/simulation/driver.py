@@ -897,7 +897,8 @@ def _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, at
         u = np.asarray(inputs(t, q, v), float)
         return np.concatenate([robot.qdot(q, v), robot.forward_dynamics(q, v, u)])
 
-    solver = getattr(integrate, method)(fun, 0.0, np.concatenate([q0, v0]), t_end, rtol=rtol, atol=atol)
+    with np.errstate(over="ignore", invalid="ignore"):  # (its first-step estimate at a tiny atol overflows)
+        solver = getattr(integrate, method)(fun, 0.0, np.concatenate([q0, v0]), t_end, rtol=rtol, atol=atol)
     t_s = np.arange(0.0, t_end + 0.5 * sample_dt, sample_dt)
     t_s[-1] = min(t_s[-1], t_end)
     X = np.empty((t_s.size, nq + nv))
@@ -907,7 +908,8 @@ def _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, at
     with CtrlC() as ctrl_c:  # a step or a sample is never cut in two; a second Ctrl-C stops at once
         while solver.status == "running":
             try:
-                msg = solver.step()
+                with np.errstate(over="ignore", invalid="ignore"):  # a blowing-up trial step: reported below
+                    msg = solver.step()
             except KeyboardInterrupt:  # the second Ctrl-C
                 status = "interrupted"
                 break

@@ -76,7 +76,8 @@ def locates_events(robot, fmode, stick_events) -> bool:
     m = robot.model
     sticks = m.fr_body.size > 0 and bool(np.any(m.fr_par[:, FR_STICK] > 0))
     if stick_events is not None and not (fmode == IMPLICIT and sticks):  # True or False: either way no effect
-        why = "no joint whose friction law sticks" if fmode == IMPLICIT else \
+        why = "the robot has no friction joints" if m.fr_body.size == 0 else \
+            "no joint whose friction law sticks" if fmode == IMPLICIT else \
             f"friction = '{'off' if fmode == OFF else 'lagged'}' (events need the friction loop solved: 'implicit')"
         raise ModelError(f"stick_events = {bool(stick_events)}: the run has no stick-slip events to "
                          f"{'locate' if stick_events else 'leave unlocated'} ({why}); leave it out")
