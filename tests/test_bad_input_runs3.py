@@ -211,3 +211,18 @@ def test_check_only_runs_nothing(arm):
         flexspace.simulate(arm, 0.002, dt=1e-3, check_only="yes")
     data = copy.deepcopy(small_robot())
     assert data == small_robot()  # (nothing above changes the fixtures)
+
+
+@pytest.mark.parametrize("name,rule", [
+    ("k\nx", "parameter name 'k\\nx': holds the invisible or control character U+000A"),
+    ("k\u200b", "holds the invisible or control character U+200B"),
+    (" k", "parameter name ' k': begins or ends with white space"),
+])
+def test_a_sweep_parameter_name_is_one_visible_line(name, rule):
+    """A parameter name is a column of index.csv: 'k\\nx' split its header over two lines."""
+    from flexspace.app import sweep
+
+    with pytest.raises(ValueError) as e:
+        sweep.SweepFile.model_validate({"name": "w", "scenario": "s", "parameters": [
+            {"name": name, "key": "joints.hub.stiffness", "values": [1.0]}]})
+    assert rule in str(e.value), str(e.value)

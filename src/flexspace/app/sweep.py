@@ -20,6 +20,7 @@ import json
 import os
 import time
 import tomllib
+import unicodedata
 import uuid
 from pathlib import Path
 from typing import Any, Literal
@@ -67,6 +68,12 @@ class Parameter(Strict):
 
     @model_validator(mode="after")
     def _values(self):
+        if self.name is not None:  # a column of index.csv and of the summaries: one visible line
+            hidden = [c for c in self.name if unicodedata.category(c) in ("Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp")]
+            if hidden or self.name != self.name.strip():
+                raise ValueError(f"parameter name {self.name!r}: " + (
+                    f"holds the invisible or control character U+{ord(hidden[0]):04X} (it would break the index's "
+                    "header); remove it" if hidden else "begins or ends with white space; remove it"))
         if self.values is None and (self.min is None or self.max is None):
             raise ValueError(f"parameter '{self.label}' needs 'values', or 'min' and 'max'")
         if self.values is not None and (self.min is not None or self.max is not None or self.n is not None):
