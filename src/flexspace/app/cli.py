@@ -660,15 +660,18 @@ def cmd_export(args) -> int:
     """``flexspace export ROBOT -f urdf|mjcf -o FILE [--rotors merged|separate]`` (docs/export.md)."""
     import warnings
 
-    from flexspace.io.export import ExportWarning, export
-
+    from flexspace.errors import OutputError
     from flexspace.io.atomic import not_an_input
+    from flexspace.io.export import ExportWarning, export
 
     not_an_input(args.output, [args.robot], "export -o")  # before anything is read
     robot = _robot(args.robot)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ExportWarning)
-        path = export(robot, args.output, args.format, args.rotors, overwrite=args.overwrite)
+        try:
+            path = export(robot, args.output, args.format, args.rotors, overwrite=args.overwrite)
+        except OutputError as err:  # the API's opt-in, named as the command line spells it
+            raise OutputError(str(err).replace("overwrite=True to replace it", "--overwrite to replace it")) from None
     for w in caught:
         if issubclass(w.category, ExportWarning):
             print(f"flexspace: note: {w.message}", file=sys.stderr)
@@ -687,12 +690,14 @@ def cmd_import_urdf(args) -> int:
     from flexspace.model import description_from_dict
     from flexspace.model.urdf import to_toml, urdf_robot_dict
 
-    from flexspace.io.atomic import not_an_input
+    from flexspace.io.atomic import files_free, not_an_input
 
     out = Path(args.output)
     if out.suffix.lower() != ".toml":
         raise ValueError(f"import-urdf -o: {out}: a robot file is TOML; give a file ending in .toml")
-    not_an_input(out, [args.urdf, args.overlay], "import-urdf -o")
+    not_an_input(out, [args.urdf, args.overlay], "import-urdf -o")  # (even with --overwrite)
+    if out.exists() and not out.is_file() or not args.overwrite:  # a robot file of the user's own is kept
+        files_free([out], "import-urdf", opt_in="--overwrite")
     d, notes = urdf_robot_dict(args.urdf, args.overlay)
     for b in d["bodies"]:  # modal data: relative to the written file
         if b["type"] == "modal":
@@ -846,6 +851,9 @@ def main(argv=None) -> int:
     p.add_argument("urdf", help="the URDF file")
     p.add_argument("--overlay", default=None, help="TOML overlay: flexible links and joints, the base (docs/urdf.md)")
     p.add_argument("-o", "--output", required=True, help="the robot TOML file to write")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing file that flexspace did not write, or that was edited since (kept by "
+                        "default)")
     p.set_defaults(func=cmd_import_urdf)
     p = sub.add_parser("warmup", help="compile the kernels ahead of time, on all cores (first run only)")
     p.add_argument("--jobs", default=None, help="comma-separated jobs (default all: simulate, implicit, "

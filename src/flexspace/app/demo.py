@@ -66,9 +66,27 @@ def _fmt(x, nd=3):
     return f"{x:.{nd}f}"
 
 
+SCENARIOS = ("paper-4.1-verification", "paper-4.2-friction", "paper-4.3-tracking")
+FIGURES = ("fig08-joint-angles", "fig09-friction-vs-ideal", "fig10-deflections", "fig11-drive-vs-friction",
+           "fig09-models", "fig10-models", "fig11-models", "fig12-base-attitude", "fig13-tracking", "fig14-deflections",
+           "fig15-control-vs-friction", "modes-joint2")
+OTHER_FILES = ("anim-paper-4.1.gif", "view-paper-4.1.html", "view-paper-4.3.html", "modes-joint2.csv", "report.md")
+
+
+def demo_files(out: Path) -> list[Path]:
+    """Every file the demo writes into ``out``: the results of each scenario's variants, the figures (PNG
+    and PDF), the animation, the viewer pages, the modes table and the report."""
+    names = [f"{n}-{v.name if v else 'main'}.nc" for n in SCENARIOS
+             for v in scenario.load_scenario(n).spec.variants or [None]]
+    names += [f"{f}{e}" for f in FIGURES for e in (".png", ".pdf")] + list(OTHER_FILES)
+    return [Path(out) / n for n in names]
+
+
 def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: int = 10, log=print) -> Path:
-    """Run every packaged paper scenario; write results, figures and ``report.md``."""
+    """Run every packaged paper scenario; write results, figures and ``report.md``. A file of those names
+    in ``out_dir`` that flexspace did not write (a report.md of the user's own) is refused before any run."""
     out = atomic.writable_dir(Path(out_dir))  # before hours of runs, not at the first save
+    atomic.files_free(demo_files(out), "demo")
     t_start = time.perf_counter()
     rep = _Report()
     rep.p("Robot: the `paper` preset (issue #2's reconstruction of the paper's Tables 1-2). Angles in degrees. "

@@ -251,11 +251,12 @@ def writable_dir(out) -> Path:
     return out
 
 
-def files_free(paths, what: str) -> None:
+def files_free(paths, what: str, opt_in: str | None = None) -> None:
     """OutputError when a file to be written is a directory (or a pipe, a device), or an existing file
     flexspace did not write (or that changed since: :func:`written_by_flexspace`), which would be the
     user's own: found before the work that makes it, not when the result is written (a fit or a sweep
-    computed for nothing)."""
+    computed for nothing). ``opt_in``: the option that lets the command replace such a file (e.g.
+    ``--overwrite``), named in the message; the caller skips this check when it is given."""
     records = {}
     for p in map(Path, paths):
         if p.exists() and not p.is_file():
@@ -265,7 +266,8 @@ def files_free(paths, what: str) -> None:
             records[p.parent] = _written(p.parent)
         if p.is_file() and not written_by_flexspace(p, records[p.parent]):
             raise OutputError(f"{p}: exists and was not written by flexspace (or was changed since); {what} does not "
-                              "replace it: move it or choose another -o")
+                              "replace it: move it or choose another -o"
+                              + (f", or give {opt_in} to replace it" if opt_in else ""))
 
 
 def rescue_dir() -> Path:

@@ -343,7 +343,13 @@ EXPORT_MARK = "rigid equivalent exported to"  # in the first comment of every fi
 
 
 def _ours(path: Path) -> bool:
-    """Whether the existing file ``path`` was written by flexspace's export (its header comment)."""
+    """Whether the existing file ``path`` was written by flexspace's export (its header comment) and is
+    unchanged since (the directory's record of what flexspace wrote, io/atomic.py): an exported file the
+    user edited (limits, meshes added by hand) is theirs now, and kept as any other."""
+    from flexspace.io.atomic import written_by_flexspace
+
+    if not written_by_flexspace(path):
+        return False
     try:
         with open(path, "rb") as f:
             head = f.read(4096).decode("utf-8", "replace")
@@ -359,8 +365,8 @@ def export(robot, path, format: str | None = None, rotors: str = "separate", ove
     ``rotors``: "separate" (default: rotor on the motor revolute, the link on the deflection
     revolute with the joint spring; flexspace's dynamics with rigid links) or "merged" (rigid
     joints, rotors merged into the links). What the file cannot carry (friction, loads, modes)
-    is a comment in it and an :class:`ExportWarning`. An existing file that an earlier export wrote
-    is replaced; any other existing file (the URDF the robot was imported from, a hand-written
+    is a comment in it and an :class:`ExportWarning`. An existing file that an earlier export wrote,
+    unchanged since, is replaced; any other existing file (the URDF the robot was imported from, a hand-written
     MJCF) only with ``overwrite=True``. A leading ``~`` is the home directory. Returns the path."""
     if isinstance(path, Path) or hasattr(path, "__fspath__"):
         path = str(Path(path))
@@ -394,8 +400,9 @@ def export(robot, path, format: str | None = None, rotors: str = "separate", ove
     rm = _model(robot, rotors, format)
     text = (_urdf if format == "urdf" else _mjcf)(rm)
     if path.exists() and not overwrite and not _ours(path):
-        raise OutputError(f"{path}: exists and was not written by flexspace's export (it may be your own file, e.g. "
-                          "the URDF the robot was imported from): give another path, or overwrite=True to replace it")
+        raise OutputError(f"{path}: exists and was not written by flexspace's export, or was changed since (it may be "
+                          "your own file, e.g. the URDF the robot was imported from): give another path, or "
+                          "overwrite=True to replace it")
     try:
         write_text(path, text)
     except OSError as err:  # (write_text names most of these itself, as OutputError)

@@ -1,0 +1,111 @@
+"""Issue 17, I/O and analysis probe 3: the writers that replaced a user's file (import-urdf), options named
+by their internal names (--modes, --duration/--dt), empty and no-op options, the differencing step of
+linearize and its error estimate, outputs named twice by aliases, size-dependent keywords of the mode
+convergence study, records and result files (an empty joint list, suffix case, magnitudes) and the input
+tables' functions. Each case asserts the fragment of the one line that names the argument and the rule;
+the command line's also exit 2 without a traceback."""
+
+import copy
+
+import numpy as np
+import pytest
+
+import flexspace
+from flexspace.app.cli import main as cli
+from flexspace.errors import ModelError, OutputError
+from flexspace.model import read_toml
+
+from test_bad_input import small_robot, toml
+from test_bad_input_models2 import ARM_URDF
+
+
+def rigid_arm() -> dict:
+    """small_robot without flexible joints, friction or link modes (nothing for --rotors or --friction)."""
+    d = copy.deepcopy(small_robot())
+    hub = d["joints"][0]
+    for k in ("stiffness", "damping", "rotor", "friction"):
+        hub.pop(k)
+    hub["flexible"] = False
+    d["bodies"][0]["modes_y"] = d["bodies"][0]["modes_z"] = 0
+    return d
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("io3")
+    (d / "arm.toml").write_text(toml(small_robot()))
+    (d / "arm_rigid.toml").write_text(toml(rigid_arm()))
+    (d / "u.urdf").write_text(ARM_URDF)
+    t = np.arange(21) * 0.01
+    (d / "rec.csv").write_text("t,hub.angle,hub.torque\n" + "".join(f"{x:g},{0.5 * x * x:.6g},0.1\n" for x in t))
+    return d
+
+
+def run_cli(argv, capsys):
+    """(exit code, stdout, the one line of stderr); the line checked to be one, without a traceback."""
+    code = cli([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert "Traceback" not in err and len(lines) == 1, err
+    return code, out, lines[0]
+
+
+def refused(argv, capsys, fragment):
+    code, out, line = run_cli(argv, capsys)
+    assert code == 2 and line.startswith("flexspace: error: ") and fragment in line, line
+    return out, line
+
+
+# ---------------------------------------------------------------------------- 1. writers keep a user's file
+def test_import_urdf_keeps_a_file_it_did_not_write_unless_overwrite(files, tmp_path, capsys):
+    mine = tmp_path / "mine.toml"
+    mine.write_text("user robot\n")
+    refused(["import-urdf", files / "u.urdf", "-o", mine], capsys,
+            f"{mine}: exists and was not written by flexspace (or was changed since); import-urdf does not replace "
+            "it: move it or choose another -o, or give --overwrite to replace it")
+    assert mine.read_text() == "user robot\n"
+    assert cli(["import-urdf", str(files / "u.urdf"), "-o", str(mine), "--overwrite"]) == 0
+    assert "written by 'flexspace import-urdf'" in mine.read_text()
+    assert cli(["import-urdf", str(files / "u.urdf"), "-o", str(mine)]) == 0  # its own file, unchanged: replaced
+    capsys.readouterr()
+    with open(mine, "a") as f:  # edited ("Edit it freely"): the user's now
+        f.write("# my note\n")
+    refused(["import-urdf", files / "u.urdf", "-o", mine], capsys, "exists and was not written by flexspace (or was "
+                                                                    "changed since); import-urdf does not replace it")
+    assert mine.read_text().endswith("# my note\n")
+    assert not list(tmp_path.glob(".*.part*"))  # written through a temporary file, renamed (atomic)
+
+
+def test_import_urdf_refuses_a_directory_even_with_overwrite(files, tmp_path, capsys):
+    (tmp_path / "d.toml").mkdir()
+    refused(["import-urdf", files / "u.urdf", "-o", tmp_path / "d.toml", "--overwrite"], capsys,
+            "d.toml: import-urdf writes this file, and it is a directory")
+
+
+def test_export_keeps_an_exported_file_the_user_edited(tmp_path, capsys):
+    paper = flexspace.preset("paper")
+    path = tmp_path / "p.urdf"
+    with pytest.warns(flexspace.io.export.ExportWarning):
+        flexspace.export(paper, path)
+        flexspace.export(paper, path)  # its own, unchanged: replaced
+    path.write_text(path.read_text().replace("</robot>", "<!-- my limits --></robot>"))
+    with pytest.raises(OutputError, match="exists and was not written by flexspace's export, or was changed since"):
+        flexspace.export(paper, path)
+    assert "my limits" in path.read_text()
+    refused(["export", "paper", "-o", path], capsys, "or was changed since (it may be your own file, e.g. the URDF the "
+                                                     "robot was imported from): give another path, or --overwrite to "
+                                                     "replace it")
+    assert "my limits" in path.read_text()
+
+
+def test_demo_keeps_a_users_file_in_its_directory_before_any_run(tmp_path, monkeypatch):
+    from flexspace.app import demo
+
+    monkeypatch.setattr(demo.scenario, "run_variant", lambda *a, **k: pytest.fail("a run started"))
+    (tmp_path / "report.md").write_text("my report")
+    with pytest.raises(OutputError, match=r"report.md: exists and was not written by flexspace \(or was changed "
+                                          r"since\); demo does not replace it"):
+        demo.run_demo(tmp_path)
+    assert (tmp_path / "report.md").read_text() == "my report"
+    names = {p.name for p in demo.demo_files(tmp_path)}  # what it writes: results, figures, pages, report
+    assert {"paper-4.2-friction-ideal.nc", "fig08-joint-angles.pdf", "view-paper-4.3.html", "report.md"} <= names
