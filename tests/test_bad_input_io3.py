@@ -109,3 +109,24 @@ def test_demo_keeps_a_users_file_in_its_directory_before_any_run(tmp_path, monke
     assert (tmp_path / "report.md").read_text() == "my report"
     names = {p.name for p in demo.demo_files(tmp_path)}  # what it writes: results, figures, pages, report
     assert {"paper-4.2-friction-ideal.nc", "fig08-joint-angles.pdf", "view-paper-4.3.html", "report.md"} <= names
+
+
+# ---------------------------------------------------------------------------- 2. options named as the user gave them
+@pytest.mark.parametrize("argv, fragment", [
+    (["--modes", "1,100"], "--modes: 100 modes per plane is more than a beam gives (20: Euler-Bernoulli theory is not "
+                           "valid that high); give counts from 1 to 20"),
+    (["--duration", "0.01005", "--dt", "1e-4"], "--duration: 0.01005 s is not a whole multiple of --dt = 0.0001 s "
+                                                "(100.5 steps); use e.g. 0.01 or 0.0101"),
+    (["--duration", "1e9", "--dt", "1e-9"], "--dt: 1e-09 s over --duration = 1e+09 s is 1e+18 steps"),
+])
+def test_check_convergence_names_its_options_before_ok(files, capsys, argv, fragment):
+    out, _ = refused(["check", files / "arm.toml", "--convergence", *argv], capsys, fragment)
+    assert "ok" not in out  # found before the "ok" line and any run
+
+
+def test_mode_convergence_refuses_a_count_beyond_the_schema_before_any_run(files, monkeypatch):
+    from flexspace.analysis import convergence
+
+    monkeypatch.setattr(convergence, "simulate", lambda *a, **k: pytest.fail("a run started"))
+    with pytest.raises(ModelError, match=r"counts: 100 modes per plane is more than a beam gives \(20"):
+        convergence.mode_convergence(read_toml(files / "arm.toml")[0], (1, 100), 0.01, dt=1e-4)

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from flexspace.errors import ModelError
-from flexspace.model.beam import BASES
+from flexspace.model.beam import BASES, MAX_MODES_PER_PLANE
 from flexspace.robot import Robot, robot_from_dict
 from flexspace.simulation.driver import simulate, stop_if_interrupted
 
@@ -96,6 +96,9 @@ def mode_convergence(data: dict, counts=(1, 2, 3, 4, 6), t_end: float = 2.0, sou
     counts = sorted(int(c) for c in raw)
     if len(counts) < 2 or counts[0] < 1 or len(set(counts)) != len(counts):
         raise ModelError(f"counts: at least two different mode counts, each >= 1, not {raw}")
+    if counts[-1] > MAX_MODES_PER_PLANE:  # the robot file's limit, named by the argument that gave the count
+        raise ModelError(f"counts: {counts[-1]} modes per plane is more than a beam gives ({MAX_MODES_PER_PLANE}: "
+                         f"Euler-Bernoulli theory is not valid that high); give counts from 1 to {MAX_MODES_PER_PLANE}")
     if not isinstance(data, dict) or not isinstance(data.get("bodies"), list):
         raise ModelError(f"{source}: a robot dict with 'bodies' (as read from its TOML file)")
     import inspect

@@ -401,7 +401,10 @@ def _convergence(path: Path, data: dict, args, robot=None, ok: str = "") -> int:
             raise ModelError(f"{name}: must be a finite time > 0 s, got {x}")
     if args.dt > args.duration:
         raise ModelError(f"--dt: {args.dt:g} s is longer than --duration ({args.duration:g} s): no step would be taken")
-    torques = np.array(numbers(args.torques, "--torques")) if args.torques else None
+    from flexspace.simulation.driver import check_timing
+
+    check_timing(args.duration, args.dt, args.dt, names=("--duration", "--dt", "--dt"))  # named as the options
+    torques = np.array(numbers(args.torques, "--torques")) if args.torques is not None else None
 
     @robot_inputs
     def inputs(robot):
@@ -411,6 +414,12 @@ def _convergence(path: Path, data: dict, args, robot=None, ok: str = "") -> int:
         return robot.joint_actuation() @ tau
 
     counts = numbers(args.modes, "--modes", int)
+    from flexspace.model.beam import MAX_MODES_PER_PLANE
+
+    if max(counts) > MAX_MODES_PER_PLANE:  # the robot file's own limit, named by the option that gave it
+        raise ModelError(f"--modes: {max(counts)} modes per plane is more than a beam gives ({MAX_MODES_PER_PLANE}: "
+                         "Euler-Bernoulli theory is not valid that high); give counts from 1 to "
+                         f"{MAX_MODES_PER_PLANE}")
     if robot is not None and torques is not None and torques.size != len(robot.joints):
         raise ModelError(f"--torques: {torques.size} values for {len(robot.joints)} joints")
     if ok:
