@@ -56,6 +56,17 @@ def refused(argv, capsys, fragment):
     return out, line
 
 
+def no_runs(module, monkeypatch):
+    """``module.simulate`` replaced by a failure (its signature kept: callers check keywords against it)."""
+    import functools
+
+    @functools.wraps(module.simulate)
+    def fail(*a, **k):
+        pytest.fail("a run started")
+
+    monkeypatch.setattr(module, "simulate", fail)
+
+
 # ---------------------------------------------------------------------------- 1. writers keep a user's file
 def test_import_urdf_keeps_a_file_it_did_not_write_unless_overwrite(files, tmp_path, capsys):
     mine = tmp_path / "mine.toml"
@@ -127,6 +138,43 @@ def test_check_convergence_names_its_options_before_ok(files, capsys, argv, frag
 def test_mode_convergence_refuses_a_count_beyond_the_schema_before_any_run(files, monkeypatch):
     from flexspace.analysis import convergence
 
-    monkeypatch.setattr(convergence, "simulate", lambda *a, **k: pytest.fail("a run started"))
+    no_runs(convergence, monkeypatch)
     with pytest.raises(ModelError, match=r"counts: 100 modes per plane is more than a beam gives \(20"):
         convergence.mode_convergence(read_toml(files / "arm.toml")[0], (1, 100), 0.01, dt=1e-4)
+
+
+# ---------------------------------------------------------------------------- 7. the study's size-dependent keywords
+def _sized_cases(rb):
+    from flexspace.simulation.inputs import table
+
+    return [
+        (dict(q0=rb.neutral()), "mode_convergence: q0: has nq entries, and nq changes with the mode count (8 at 1 mode "
+                                "per plane, 10 at 2); give it as a function of the robot marked with "
+                                "analysis.convergence.robot_inputs"),
+        (dict(v0=np.zeros(rb.nv)), "mode_convergence: v0: has nv entries, and nv changes with the mode count"),
+        (dict(inputs=np.zeros(rb.nv)), "mode_convergence: inputs: a constant input of nv numbers, and nv changes"),
+        (dict(inputs=table([0.0, 1.0], np.zeros((2, rb.nv)))), "inputs: a table of nv channels, and nv changes"),
+        (dict(inputs=flexspace.SineInput(np.zeros(rb.nv))), "inputs: a SineInput of nv entries"),
+    ]
+
+
+def test_mode_convergence_refuses_keywords_sized_for_one_model_before_any_run(files, monkeypatch):
+    from flexspace.analysis import convergence
+
+    rb = flexspace.load_robot(files / "arm.toml")
+    data = read_toml(files / "arm.toml")[0]
+    no_runs(convergence, monkeypatch)
+    for kw, fragment in _sized_cases(rb):
+        with pytest.raises(ModelError) as err:
+            convergence.mode_convergence(data, (1, 2), 0.01, dt=1e-4, **kw)
+        assert fragment in str(err.value) and "\n" not in str(err.value), str(err.value)
+
+
+def test_mode_convergence_builds_marked_keywords_per_model(files):
+    from flexspace.analysis.convergence import mode_convergence, robot_inputs
+
+    data = read_toml(files / "arm.toml")[0]
+    study = mode_convergence(data, (1, 2), 0.01, dt=1e-4, q0=robot_inputs(lambda r: r.neutral()),
+                             inputs=robot_inputs(lambda r: r.joint_actuation() @ [0.5]),
+                             sample_dt=1e-3)
+    assert study.counts == [1, 2] and not study.failed and study.angle_peak[0] > 0

@@ -118,12 +118,12 @@ def mode_convergence(data: dict, counts=(1, 2, 3, 4, 6), t_end: float = 2.0, sou
     if not varied:
         raise ModelError(f"{source}: the mode convergence study varies the mode counts of beams, and the robot has "
                          "no beam with modes (rigid and modal bodies keep theirs): there is nothing to converge")
+    # every model built before any run: a count the robot file cannot take is found before hours of runs
+    robots = [robot_from_dict(with_modes(data, n, basis), f"{source} ({n} modes per plane)", base_dir) for n in counts]
+    _refuse_sized_keywords(simulate_kw, robots, counts)
     runs = []
-    for n in counts:
-        robot = robot_from_dict(with_modes(data, n, basis), f"{source} ({n} modes per plane)", base_dir)
-        kw = dict(simulate_kw)
-        if callable(kw.get("inputs")) and getattr(kw["inputs"], "__robot_factory__", False):
-            kw["inputs"] = kw["inputs"](robot)
+    for n, robot in zip(counts, robots):
+        kw = {k: (x(robot) if _is_factory(x) else x) for k, x in simulate_kw.items()}
         res = simulate(robot, t_end, **kw)
         stop_if_interrupted(res, f"the convergence study's run at {n} modes per plane")
         runs.append((robot, res))
@@ -150,7 +150,61 @@ def mode_convergence(data: dict, counts=(1, 2, 3, 4, 6), t_end: float = 2.0, sou
 
 
 def robot_inputs(factory):
-    """Mark ``factory(robot) -> inputs`` so that :func:`mode_convergence` builds the inputs for each
-    model (their size nv changes with the mode count)."""
+    """Mark ``factory(robot) -> value`` so that :func:`mode_convergence` builds that keyword's value for
+    each model: ``inputs=robot_inputs(lambda r: r.joint_actuation() @ tau)``, and the same for ``q0``,
+    ``v0`` or ``motion`` (their sizes nq and nv change with the mode count)."""
     factory.__robot_factory__ = True
     return factory
+
+
+def _per_plane(n: int) -> str:
+    return f"{n} mode{'' if n == 1 else 's'} per plane"
+
+
+def _is_factory(x) -> bool:
+    return callable(x) and getattr(x, "__robot_factory__", False) is True
+
+
+def _refuse_sized_keywords(kw: dict, robots: list, counts: list) -> None:
+    """ModelError for a simulate keyword whose size is one model's: ``q0`` (nq entries), ``v0`` (nv), an
+    ``inputs`` array, table (nv channels), SineInput of nv entries or controller built for one robot,
+    and a ``motion`` label that some of the models lack (a modal coordinate). Given as a function of the
+    robot (:func:`robot_inputs`) each is built per model instead."""
+    first, last = robots[0], robots[-1]
+    sizes = {"q0": ("nq", first.nq, last.nq), "v0": ("nv", first.nv, last.nv)}
+    hint = "give it as a function of the robot marked with analysis.convergence.robot_inputs, built for each model"
+
+    def changes(what, a, b):
+        return (f"{what} changes with the mode count ({a} at {_per_plane(counts[0])}, {b} at {counts[-1]})"
+                if a != b else f"it is built for one model (the study builds one per mode count)")
+
+    for key in ("q0", "v0"):
+        x = kw.get(key)
+        if x is not None and not _is_factory(x):
+            name, a, b = sizes[key]
+            raise ModelError(f"mode_convergence: {key}: has {name} entries, and {changes(name, a, b)}; {hint}, or "
+                             "leave it out (the neutral pose at rest)")
+    x = kw.get("inputs")
+    if x is not None and not _is_factory(x):
+        from flexspace.simulation.inputs import TimeTable
+        from flexspace.simulation.integrate import SineInput
+
+        sized = None
+        if isinstance(x, TimeTable):
+            sized = "a table of nv channels"
+        elif isinstance(x, SineInput):
+            if any(np.size(getattr(x, f)) > 1 for f in ("u0", "amplitude", "omega", "phase") if getattr(x, f) is not None):
+                sized = "a SineInput of nv entries"
+        elif isinstance(getattr(x, "robot", None), Robot):
+            sized = f"a {type(x).__name__} built for one robot"
+        elif not callable(x):
+            sized = "a constant input of nv numbers"
+        if sized:
+            raise ModelError(f"mode_convergence: inputs: {sized}, and {changes('nv', first.nv, last.nv)}; {hint}")
+    motion = kw.get("motion")
+    if isinstance(motion, dict):
+        for label in motion:
+            lacking = [n for n, r in zip(counts, robots) if label not in r.v_labels]
+            if lacking and len(lacking) < len(counts):  # (a label of no model: simulate names it)
+                raise ModelError(f"mode_convergence: motion: {label!r} is a coordinate of some models only (not at "
+                                 f"{', '.join(map(str, lacking))} modes per plane); prescribe joint or base coordinates")
