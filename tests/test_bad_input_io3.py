@@ -143,6 +143,36 @@ def test_mode_convergence_refuses_a_count_beyond_the_schema_before_any_run(files
         convergence.mode_convergence(read_toml(files / "arm.toml")[0], (1, 100), 0.01, dt=1e-4)
 
 
+# ---------------------------------------------------------------------------- 3. empty paths and values
+@pytest.mark.parametrize("argv, fragment", [
+    (["export", "{arm}", "-o", ""], "-o: an empty path; give the URDF or MJCF file to write (e.g. robot.urdf)"),
+    (["import-urdf", "{urdf}", "-o", ""], "-o: an empty path; give the robot TOML file to write (e.g. robot.toml)"),
+    (["view", "x.nc", "-o", ""], "-o: an empty path; give the HTML page to write (or leave -o out"),
+    (["modes", "paper", "-o", ""], "-o: an empty path; give a directory (or leave -o out for the default)"),
+    (["info", ""], "ROBOT: an empty argument (''); give a preset name or a robot file"),
+    (["check", ""], "FILE: an empty argument (''); give a robot, scenario or sweep file"),
+    (["run", ""], "SCENARIO: an empty argument"),
+    (["plot", ""], "RESULT: an empty argument (''); give a result file (.nc)"),
+    (["fit", "paper", "", "--param", "joints.*.damping"], "RECORD: an empty argument"),
+    (["import-urdf", "", "-o", "x.toml"], "URDF: an empty argument"),
+    (["info", "{urdf}", "--overlay", " "], "--overlay: a blank value (' '); give an overlay TOML file, or leave "
+                                           "--overlay out"),
+    (["check", "{arm}", "--convergence", "--torques", ""], "--torques: an empty value (''); give comma-separated "
+                                                           "joint torques (N m), or leave --torques out for 1 N m"),
+    (["modes", "paper", "--sweep", ""], "--sweep: an empty value (''); give JOINT=START:STOP:STEP, or leave --sweep out"),
+    # (4) an empty --at was the zero pose without a word
+    (["modes", "paper", "--at", ""], "--at: an empty value (''); give JOINT=DEGREES,..., or leave --at out for the "
+                                     "zero pose"),
+    (["linearize", "paper", "--at", ""], "--at: an empty value"),
+    (["modes", "paper", "--at", ","], "--at: ',' names no joint; give JOINT=DEGREES,..., or leave --at out"),
+])
+def test_empty_paths_and_values_are_named(files, tmp_path, monkeypatch, capsys, argv, fragment):
+    monkeypatch.chdir(tmp_path)
+    argv = [a.format(arm=files / "arm.toml", urdf=files / "u.urdf") for a in argv]
+    refused(argv, capsys, fragment)
+    assert not [p for p in tmp_path.iterdir()]  # nothing written
+
+
 # ---------------------------------------------------------------------------- 7. the study's size-dependent keywords
 def _sized_cases(rb):
     from flexspace.simulation.inputs import table

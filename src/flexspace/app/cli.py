@@ -448,7 +448,11 @@ def _degrees_list(text: str, what: str) -> dict:
     from flexspace.errors import ModelError
 
     out = {}
-    for item in filter(None, (t.strip() for t in (text or "").split(","))):
+    items = [t.strip() for t in (text or "").split(",") if t.strip()]
+    if text is not None and not items:  # --at "," (or "$POSE" unset): not the zero pose without a word
+        raise ModelError(f"{what}: {text!r} names no joint; give JOINT=DEGREES,..., or leave {what} out for the "
+                         "zero pose")
+    for item in items:
         name, eq, value = item.partition("=")
         try:
             x = float(value)
@@ -504,7 +508,7 @@ def cmd_modes(args) -> int:
     if args.count < 1:
         raise ValueError(f"--count: must be at least 1, got {args.count}")
     at = _degrees_list(args.at, "--at")
-    sweep = _sweep_range(args.sweep) if args.sweep else None
+    sweep = _sweep_range(args.sweep_range) if args.sweep_range is not None else None
     if sweep and sweep[0] in at:  # the sweep sets that joint at every pose: the --at value would be dropped
         raise ModelError(f"--at {sweep[0]}=...: that joint is the one --sweep moves; give it in one place")
     q = _pose(pose, robot, at, "--at")  # (a bad joint before -o is made)
@@ -757,6 +761,35 @@ def _refuse_repeated_options(parser, argv) -> None:
                          "last would win without a word): give it once")
 
 
+# what -o names, per command: a file for these, a directory for the others
+OUTPUT_FILES = {"export": "the URDF or MJCF file to write (e.g. robot.urdf)",
+                "import-urdf": "the robot TOML file to write (e.g. robot.toml)",
+                "view": "the HTML page to write (or leave -o out: the result's name with .html)"}
+# the file or name arguments a command takes: an empty one ("$FILE" with FILE unset) is named as such, not
+# read as the current directory '.'
+NAMED_ARGUMENTS = {"scenario": ("SCENARIO", "a packaged scenario name or a scenario TOML file"),
+                   "result": ("RESULT", "a result file (.nc)"), "sweep": ("SWEEP", "a sweep TOML file or packaged name"),
+                   "robot": ("ROBOT", "a preset name or a robot file"), "file": ("FILE", "a robot, scenario or sweep file"),
+                   "record": ("RECORD", "a record file (a result .nc or a CSV)"), "urdf": ("URDF", "a URDF file"),
+                   "overlay": ("--overlay", "an overlay TOML file, or leave --overlay out"),
+                   "torques": ("--torques", "comma-separated joint torques (N m), or leave --torques out for 1 N m"),
+                   "sweep_range": ("--sweep", "JOINT=START:STOP:STEP, or leave --sweep out"),
+                   "at": ("--at", "JOINT=DEGREES,..., or leave --at out for the zero pose")}
+
+
+def _refuse_empty(args) -> None:
+    """ModelError for an empty -o, file argument or option value: a shell variable left unset
+    ("$DIR") is not the current directory, the default or nothing, silently."""
+    if getattr(args, "output", None) == "":
+        what = OUTPUT_FILES.get(args.cmd)
+        raise ModelError("-o: an empty path; give " + (what if what else "a directory (or leave -o out for the default)"))
+    for dest, (label, what) in NAMED_ARGUMENTS.items():
+        value = getattr(args, dest, None)
+        if isinstance(value, str) and not value.strip():
+            raise ModelError(f"{label}: {'an empty' if not value else 'a blank'} "
+                             f"{'value' if label.startswith('-') else 'argument'} ({value!r}); give {what}")
+
+
 def main(argv=None) -> int:
     from flexspace.errors import ModelError, NumericalError
 
@@ -811,8 +844,10 @@ def main(argv=None) -> int:
     p.set_defaults(func=cmd_check)
     p = sub.add_parser("modes", help="system modes of a robot at a pose, and how they move with a joint")
     p.add_argument("robot", help="preset name or robot TOML file")
-    p.add_argument("--at", default="", help="pose: motor-side joint angles, e.g. joint2=30,joint3=-45 (degrees)")
-    p.add_argument("--sweep", default=None, help="JOINT=START:STOP:STEP in degrees, e.g. joint2=-90:90:5")
+    p.add_argument("--at", default=None, help="pose: motor-side joint angles, e.g. joint2=30,joint3=-45 (degrees; "
+                   "default: the zero pose)")
+    p.add_argument("--sweep", dest="sweep_range", default=None,
+                   help="JOINT=START:STOP:STEP in degrees, e.g. joint2=-90:90:5")
     p.add_argument("--count", type=int, default=None, help="flexible modes reported (default 10, or all if fewer)")
     p.add_argument("--joints", choices=("locked", "free"), default="locked",
                    help="drives hold the motor-side coordinates (locked) or nothing (free)")
@@ -820,7 +855,8 @@ def main(argv=None) -> int:
     p.set_defaults(func=cmd_modes)
     p = sub.add_parser("linearize", help="linear model (A, B, C, D), its poles and Bode figures about a pose")
     p.add_argument("robot", help="preset name or robot TOML file")
-    p.add_argument("--at", default="", help="pose: motor-side joint angles, e.g. joint2=30,joint3=-45 (degrees)")
+    p.add_argument("--at", default=None, help="pose: motor-side joint angles, e.g. joint2=30,joint3=-45 (degrees; "
+                   "default: the zero pose)")
     p.add_argument("--friction", choices=("off", "on"), default="off")
     p.add_argument("--inputs", nargs="+", default=["drives"], help="'drives' (default) or v labels")
     p.add_argument("--outputs", nargs="+", default=["joint_angles"],
@@ -877,8 +913,7 @@ def main(argv=None) -> int:
     args.debug = debug
     _refuse_repeated_options(sub.choices[args.cmd], argv)
     try:
-        if getattr(args, "output", None) == "":  # -o "$DIR" with DIR unset: not the current directory silently
-            raise ModelError("-o: an empty path; give a directory (or leave -o out for the default)")
+        _refuse_empty(args)
         return args.func(args)
     except KeyboardInterrupt as err:
         msg = str(err) or "interrupted"  # Interrupted, or a loop of runs that names what it stopped
