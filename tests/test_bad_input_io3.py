@@ -67,6 +67,17 @@ def no_runs(module, monkeypatch):
     monkeypatch.setattr(module, "simulate", fail)
 
 
+@pytest.fixture(scope="module")
+def result(files):
+    """A short run of the arm (0.02 s): its result file."""
+    sc = {"name": "s", "robot": str(files / "arm.toml"), "duration": 0.02,
+          "inputs": {"type": "constant", "joint_torques": [0.5]},
+          "integrator": {"method": "rk4", "dt": 1e-3, "sample_dt": 2e-3}}
+    (files / "s.toml").write_text(toml(sc))
+    assert cli(["run", str(files / "s.toml"), "--no-plots", "-o", str(files / "res")]) == 0
+    return files / "res" / "s-main.nc"
+
+
 # ---------------------------------------------------------------------------- 1. writers keep a user's file
 def test_import_urdf_keeps_a_file_it_did_not_write_unless_overwrite(files, tmp_path, capsys):
     mine = tmp_path / "mine.toml"
@@ -171,6 +182,78 @@ def test_empty_paths_and_values_are_named(files, tmp_path, monkeypatch, capsys, 
     argv = [a.format(arm=files / "arm.toml", urdf=files / "u.urdf") for a in argv]
     refused(argv, capsys, fragment)
     assert not [p for p in tmp_path.iterdir()]  # nothing written
+
+
+# ---------------------------------------------------------------------------- 4. options that would do nothing
+@pytest.mark.parametrize("argv, fragment", [
+    (["fit", "{rigid}", "{rec}", "--param", "bodies.payload.mass", "--friction", "implicit"],
+     "--friction = 'implicit': the robot has no friction joints (no joint has a friction table); leave it out or use "
+     "'off'"),
+    (["fit", "{rigid}", "{rec}", "--param", "bodies.payload.mass", "--friction", "lagged"], "--friction = 'lagged'"),
+    (["fit", "{rigid}", "{rec}", "--param", "bodies.payload.mass", "--max-simulations", "1000000000000"],
+     "--max-simulations = 1000000000000: at most 10,000 simulations"),
+    (["fit", "{rigid}", "{rec}", "--param", "bodies.payload.mass", "--max-simulations", "2"],
+     "--max-simulations = 2 is too few for 1 parameter(s): at least 3"),
+    (["export", "{rigid}", "--rotors", "merged", "-o", "r.urdf"],
+     "--rotors merged: {rigid} has no flexible joints, so there are no rotors on springs to keep separate or merge "
+     "(both write the same file); leave --rotors out"),
+    (["export", "{rigid}", "--rotors", "separate", "-o", "r.urdf"], "--rotors separate: {rigid} has no flexible joints"),
+])
+def test_options_that_would_do_nothing_are_refused_before_any_work(files, tmp_path, monkeypatch, capsys, argv, fragment):
+    from flexspace.analysis import identify
+
+    monkeypatch.chdir(tmp_path)
+    no_runs(identify, monkeypatch)
+    f = dict(rigid=files / "arm_rigid.toml", rec=files / "rec.csv")
+    refused([a.format(**f) for a in argv], capsys, fragment.format(**f))
+    assert not [p for p in tmp_path.iterdir()]  # nothing written, no -o directory made
+
+
+def test_fit_api_refuses_friction_without_friction_joints_and_a_huge_budget(files, monkeypatch):
+    from flexspace.analysis import identify
+    from flexspace.io.records import load_record
+
+    no_runs(identify, monkeypatch)
+    data, rec = read_toml(files / "arm_rigid.toml")[0], load_record(files / "rec.csv", ["hub"])
+    with pytest.raises(ModelError, match="fit: friction = 'implicit': the robot has no friction joints"):
+        identify.fit(data, rec, ["bodies.payload.mass"], friction="implicit")
+    with pytest.raises(ModelError, match="fit: max_simulations = 1000000000000: at most 10,000 simulations"):
+        identify.fit(data, rec, ["bodies.payload.mass"], max_simulations=10**12)
+
+
+def test_export_api_refuses_rotors_merged_without_flexible_joints(files, tmp_path):
+    rigid = flexspace.load_robot(files / "arm_rigid.toml")
+    with pytest.raises(ModelError, match="rotors = 'merged': robot 'arm' has no flexible \\(Spong\\) joints, so no "
+                                         "rotor on a spring to merge"):
+        flexspace.export(rigid, tmp_path / "r.urdf", rotors="merged")
+    assert not (tmp_path / "r.urdf").exists()
+
+
+def test_export_rotors_merged_still_merges_flexible_joints(files, tmp_path, capsys):
+    code, out, err = cli(["export", str(files / "arm.toml"), "--rotors", "merged", "-o", str(tmp_path / "m.urdf")]), \
+        *capsys.readouterr()
+    assert code == 0 and "rotors merged" in (tmp_path / "m.urdf").read_text(), err
+
+
+@pytest.mark.parametrize("fps, fragment", [
+    ("1e-9", "--fps: 1e-09 frames per second puts frames 1e+09 s apart, longer than the run (0.02 s): the page would "
+             "show its first frame only; give at least 50 (at most 1000)"),
+    ("2000", "--fps: the frame rate must be a finite number in (0, 1000] frames per second of simulated time, not 2000"),
+    ("nan", "--fps: the frame rate must be a finite number"),
+])
+def test_view_fps_range(result, tmp_path, capsys, fps, fragment):
+    refused(["view", result, "-o", tmp_path / "v.html", "--fps", fps], capsys, fragment)
+    assert not (tmp_path / "v.html").exists()
+    assert cli(["view", str(result), "-o", str(tmp_path / "v.html"), "--fps", "50"]) == 0  # two frames: the ends
+
+
+def test_viewer_api_names_its_own_arguments(result, tmp_path):
+    from flexspace.io import viewer
+
+    with pytest.raises(ModelError, match="max_fps: 1e-09 frames per second puts frames"):
+        viewer.view(result, tmp_path / "v.html", max_fps=1e-9)
+    with pytest.raises(ModelError, match="scale: must be a real number, not the text '2'"):
+        viewer.view(result, tmp_path / "v.html", scale="2")
 
 
 # ---------------------------------------------------------------------------- 7. the study's size-dependent keywords

@@ -173,6 +173,34 @@ def check_parameters(parameters, friction: str | None = None) -> None:
                              f"fit: {where}: both scale '{ka}'; give each key once")
 
 
+MAX_SIMULATIONS = 10_000  # a fit's budget, at most: the search keeps every residual (a few thousand numbers each)
+
+
+def check_budget(max_simulations, n_parameters: int, name: str = "max_simulations") -> int:
+    """``max_simulations`` when it is an integer from ``n_parameters + 2`` (the nominal run, one step and
+    the covariance's Jacobian) to MAX_SIMULATIONS; ModelError naming ``name`` otherwise."""
+    if isinstance(max_simulations, (bool, np.bool_)) or not isinstance(max_simulations, (int, np.integer)) \
+            or max_simulations < 2:
+        raise ModelError(f"{name} must be an integer >= 2, got {max_simulations!r}")
+    n = n_parameters
+    if max_simulations < n + 2:
+        raise ModelError(f"{name} = {max_simulations} is too few for {n} parameter(s): at least "
+                         f"{n + 2} (the nominal run, one step and the {n} runs of the covariance's Jacobian)")
+    if max_simulations > MAX_SIMULATIONS:
+        raise ModelError(f"{name} = {max_simulations}: at most {MAX_SIMULATIONS:,} simulations (the search keeps "
+                         "every residual it computed, and a fit that needs more does not converge: fit fewer parameters "
+                         "or give a better start)")
+    return int(max_simulations)
+
+
+def check_friction(robot, friction, name: str = "friction") -> None:
+    """ModelError when ``friction`` asks for joint friction ('implicit', 'lagged') of a robot that has no
+    friction joints (it would act in no simulation), as a scenario's integrator.friction."""
+    if friction in ("implicit", "lagged") and robot.model.fr_body.size == 0:
+        raise ModelError(f"{name} = '{friction}': the robot has no friction joints (no joint has a friction table); "
+                         "leave it out or use 'off'")
+
+
 def simulate_record(data: dict, record: Record, factors: dict | None = None, friction: str | None = None,
                     dt: float = 5e-4, source: str = "<robot>", base_dir=None):
     """The robot ``data`` (factors applied: {parameter: factor}) run under the record's torques from its
@@ -243,9 +271,9 @@ def fit(data: dict, record: Record, parameters, friction: str | None = None, dt:
         raise ModelError(f"fit: diff_step = {diff_step:g}: the relative step of the factors' differences must be in "
                          "[1e-8, 0.1] (default 1e-3): a smaller one is lost in the simulations' round-off, a larger "
                          "one is no derivative")
-    robot_from_dict(data, source, base_dir)  # the robot's own problems named by its keys, before any scaling
-    if isinstance(max_simulations, bool) or not isinstance(max_simulations, (int, np.integer)) or max_simulations < 2:
-        raise ModelError(f"fit: max_simulations must be an integer >= 2, got {max_simulations!r}")
+    robot = robot_from_dict(data, source, base_dir)  # the robot's own problems named by its keys, before any scaling
+    check_friction(robot, friction, "fit: friction")
+    check_budget(max_simulations, len(parameters), "fit: max_simulations")
     k = int(round(record.sample_dt / dt))
     if k < 1 or abs(k * dt - record.sample_dt) > 1e-9 * record.sample_dt:
         raise ModelError(f"fit: the record's sampling {record.sample_dt:g} s must be a multiple of dt = {dt:g} s")
@@ -255,9 +283,6 @@ def fit(data: dict, record: Record, parameters, friction: str | None = None, dt:
         raise ModelError(f"{record.source}: joint(s) {[j for j, s in zip(record.joints, scale) if s == 0]} do not move: "
                          "nothing to fit them to")
     n = len(parameters)
-    if max_simulations < n + 2:
-        raise ModelError(f"fit: max_simulations = {max_simulations} is too few for {n} parameter(s): at least "
-                         f"{n + 2} (the nominal run, one step and the {n} runs of the covariance's Jacobian)")
     count = [0]
     limit = [max_simulations - n]  # the search's share; the covariance's Jacobian takes the last n
 

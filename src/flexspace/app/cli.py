@@ -212,7 +212,7 @@ def cmd_plot(args) -> int:
 def cmd_view(args) -> int:
     from flexspace.io import viewer
 
-    path = viewer.view(args.result, args.output, scale=args.scale, max_fps=args.fps)
+    path = viewer.view(args.result, args.output, scale=args.scale, max_fps=args.fps, names=("--scale", "--fps"))
     print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB; open it in a browser, it works offline)")
     return 0
 
@@ -625,7 +625,7 @@ def cmd_linearize(args) -> int:
 def cmd_fit(args) -> int:
     """``flexspace fit ROBOT RECORD --param KEY ...``: identification by least squares over
     simulations (docs/identification.md)."""
-    from flexspace.analysis.identify import check_parameters, fit
+    from flexspace.analysis.identify import check_budget, check_friction, check_parameters, fit
     from flexspace.io import atomic, plots
     from flexspace.io.records import load_record
     from flexspace.model import preset_path, read_toml
@@ -640,10 +640,12 @@ def cmd_fit(args) -> int:
         atomic.not_an_input(Path(args.output) / name, [args.record, path], "fit -o")
     data = read_toml(path)[0]
     robot = _robot(args.robot)
-    record = load_record(args.record, [j.name for j in robot.joints])
     if not args.param:
         raise ValueError("fit: give at least one --param KEY (e.g. --param joints.*.friction.mu)")
     check_parameters(args.param, args.friction)  # before -o is made: a refused --param leaves nothing behind
+    check_friction(robot, args.friction, "--friction")
+    check_budget(args.max_simulations, len(args.param), "--max-simulations")
+    record = load_record(args.record, [j.name for j in robot.joints])
     out = atomic.writable_dir(args.output)
     atomic.files_free([out / n for n in ("fit.md", "fit.csv", "fit.png", "fit.pdf")], "fit")
     res = fit(data, record, args.param, friction=args.friction, dt=args.dt, source=str(path),
@@ -679,10 +681,14 @@ def cmd_export(args) -> int:
 
     not_an_input(args.output, [args.robot], "export -o")  # before anything is read
     robot = _robot(args.robot)
+    if args.rotors is not None and not any(j.flexible for j in robot.joints):
+        # it chooses how flexible (Spong) joints are written; without any, both values write the same file
+        raise ModelError(f"--rotors {args.rotors}: {args.robot} has no flexible joints, so there are no rotors on "
+                         "springs to keep separate or merge (both write the same file); leave --rotors out")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ExportWarning)
         try:
-            path = export(robot, args.output, args.format, args.rotors, overwrite=args.overwrite)
+            path = export(robot, args.output, args.format, args.rotors or "separate", overwrite=args.overwrite)
         except OutputError as err:  # the API's opt-in, named as the command line spells it
             raise OutputError(str(err).replace("overwrite=True to replace it", "--overwrite to replace it")) from None
     for w in caught:
@@ -886,9 +892,9 @@ def main(argv=None) -> int:
     p.add_argument("-f", "--format", choices=["urdf", "mjcf"], default=None,
                    help="default: from the suffix of -o (.urdf; .xml, .mjcf)")
     p.add_argument("-o", "--output", required=True, help="file to write")
-    p.add_argument("--rotors", choices=["separate", "merged"], default="separate",
-                   help="flexible joints: rotor on its own revolute with the spring (default), or rigid with the "
-                        "rotor merged into the link")
+    p.add_argument("--rotors", choices=["separate", "merged"], default=None,
+                   help="flexible joints: rotor on its own revolute with the spring (separate, the default), or rigid "
+                        "with the rotor merged into the link (merged); refused for a robot without flexible joints")
     p.add_argument("--overwrite", action="store_true",
                    help="replace an existing file that flexspace's export did not write (kept by default)")
     p.set_defaults(func=cmd_export)

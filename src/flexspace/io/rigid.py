@@ -144,6 +144,10 @@ def rigid_equivalent(robot, rotors: str = "separate") -> RigidModel:
         raise ModelError(f"rotors: must be one of {', '.join(map(repr, ROTORS))}, got {rotors!r}")
     d = _description(robot)
     tree = d.tree
+    if rotors == "merged" and not any(t.role == "motor" for t in tree):
+        # (a rigid joint's rotor is welded to its link either way: nothing would be merged)
+        raise ModelError(f"rotors = 'merged': robot '{d.spec.name}' has no flexible (Spong) joints, so no rotor on a "
+                         "spring to merge; both values give the same model: leave rotors out")
     links: list[RigidLink] = []
     where: dict[int, tuple[int, tuple]] = {}  # tree body -> (link, body frame in the link frame)
     lost = []

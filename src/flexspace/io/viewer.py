@@ -227,14 +227,41 @@ def page(data: dict, scale: float = 1.0) -> str:
     return re.sub(r"%%([A-Z_]+)%%", lambda m: parts[m.group(1)], _asset("viewer.html"))
 
 
-def write_page(robot, ds, path, source: str = "result", scale: float = 1.0, max_fps: float = MAX_FPS) -> Path:
-    """Write the viewer page of result ``ds`` (run with ``robot``) to ``path``, atomically."""
+def number_of(x, name: str) -> float:
+    """``x`` as a float when it is a real number (no text, boolean or complex), else ModelError naming ``name``."""
+    from flexspace.analysis.checks import number
+
+    return number(x, name)
+
+
+def check_fps(max_fps, t, name: str = "max_fps") -> float:
+    """``max_fps`` (frames per second of simulated time, at most) if the page it gives plays the run: a
+    finite number at most MAX_FPS_LIMIT (beyond, frames past any screen's rate) whose frame spacing
+    ``1 / max_fps`` is not longer than the run of sample times ``t`` (else the page shows its first frame
+    only); ModelError naming ``name`` otherwise."""
+    fps = number_of(max_fps, name)
+    if not (math.isfinite(fps) and 0 < fps <= MAX_FPS_LIMIT):
+        raise ModelError(f"{name}: the frame rate must be a finite number in (0, {MAX_FPS_LIMIT:g}] frames per second "
+                         f"of simulated time, not {fps:g}")
+    t = np.asarray(t, float)
+    span = float(t[-1] - t[0]) if t.size > 1 else 0.0
+    if span > 0 and 1.0 / fps > span * (1 + 1e-9):
+        raise ModelError(f"{name}: {fps:g} frames per second puts frames {1.0 / fps:g} s apart, longer than the run "
+                         f"({span:g} s): the page would show its first frame only; give at least {1.0 / span:.3g} "
+                         f"(at most {MAX_FPS_LIMIT:g})")
+    return fps
+
+
+def write_page(robot, ds, path, source: str = "result", scale: float = 1.0, max_fps: float = MAX_FPS,
+               names=("scale", "max_fps")) -> Path:
+    """Write the viewer page of result ``ds`` (run with ``robot``) to ``path``, atomically. ``names``: how
+    the caller calls the scale and the frame rate in its messages."""
     # bounded as plot --scale: beyond, the links are drawn past any view, and frames past any screen's rate
+    scale = number_of(scale, names[0])
     if not (math.isfinite(scale) and 0 <= scale <= MAX_SCALE):
-        raise ModelError(f"viewer: the deformation scale must be a finite number in [0, {MAX_SCALE:g}], not {scale:g}")
-    if not (math.isfinite(max_fps) and 0 < max_fps <= MAX_FPS_LIMIT):
-        raise ModelError(f"viewer: the frame rate must be a finite number in (0, {MAX_FPS_LIMIT:g}] per second, "
-                         f"not {max_fps:g}")
+        raise ModelError(f"{names[0]}: the deformation scale must be a finite number in [0, {MAX_SCALE:g}], not "
+                         f"{scale:g}")
+    max_fps = check_fps(max_fps, np.asarray(ds.time.values, float), names[1])
     text = page(scene(robot, ds, source, max_fps), scale)
     path = Path(path)
     with atomic_write(path, "w", encoding="utf-8") as f:
@@ -242,7 +269,7 @@ def write_page(robot, ds, path, source: str = "result", scale: float = 1.0, max_
     return path
 
 
-def view(result, out=None, scale: float = 1.0, max_fps: float = MAX_FPS) -> Path:
+def view(result, out=None, scale: float = 1.0, max_fps: float = MAX_FPS, names=("scale", "max_fps")) -> Path:
     """``flexspace view``: the page of result file ``result`` at ``out`` (default: beside it,
     ``.html``). ModelError (one line) for a missing file, a file that is not a flexspace result,
     or one without a usable robot description."""
@@ -258,4 +285,4 @@ def view(result, out=None, scale: float = 1.0, max_fps: float = MAX_FPS) -> Path
         files_free([out], "view")
     ds = load_result(result)
     robot = robot_of(ds, str(result))
-    return write_page(robot, ds, out, str(result), scale, max_fps)
+    return write_page(robot, ds, out, str(result), scale, max_fps, names)
