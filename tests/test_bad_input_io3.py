@@ -291,3 +291,52 @@ def test_mode_convergence_builds_marked_keywords_per_model(files):
                              inputs=robot_inputs(lambda r: r.joint_actuation() @ [0.5]),
                              sample_dt=1e-3)
     assert study.counts == [1, 2] and not study.failed and study.angle_peak[0] > 0
+
+
+# ---------------------------------------------------------------------------- 8. records and result files
+def test_load_record_refuses_an_empty_joint_list(result):
+    from flexspace.io.records import load_record
+
+    with pytest.raises(ModelError, match=r"load_record: joints: an empty list; give the robot's joint names"):
+        load_record(result, [])
+
+
+@pytest.mark.parametrize("name", ["S.NC", "s.Nc", "record.csv"])  # by suffix in any case, or by content
+def test_a_result_file_is_read_as_a_result_whatever_its_suffix(result, tmp_path, name):
+    from flexspace.io.records import load_record
+
+    p = tmp_path / name
+    p.write_bytes(result.read_bytes())
+    rec = load_record(p, ["hub"])
+    assert rec.joints == ["hub"] and rec.t.size == 11
+
+
+def test_plot_and_view_take_upper_case_suffixes(result, tmp_path, capsys):
+    p = tmp_path / "S.NC"
+    p.write_bytes(result.read_bytes())
+    assert cli(["view", str(p), "-o", str(tmp_path / "V.HTML")]) == 0 and (tmp_path / "V.HTML").exists()
+    assert cli(["plot", str(p), "-o", str(tmp_path / "p")]) == 0
+    capsys.readouterr()
+
+
+def test_load_result_holds_a_result_file_to_the_magnitude_rule_of_inputs(result, tmp_path):
+    from flexspace.io import results
+
+    ds = results.load_result(result)
+    q = ds["q"].values.copy()
+    q[3, 1] = 1e20
+    ds["q"].values[:] = q
+    bad = results.save(ds, tmp_path / "big.nc")
+    with pytest.raises(ModelError, match=r"big.nc: q\[3, 1\]: 1e\+20 is beyond 1e\+15 in magnitude \(SI units; a "
+                                         r"result file is an input too"):
+        results.load_result(bad)
+
+
+def test_cli_names_upper_case_robot_suffixes(files, tmp_path, capsys):
+    up = tmp_path / "ARM.TOML"
+    up.write_text((files / "arm.toml").read_text())
+    assert cli(["info", str(up)]) == 0
+    refused(["fit", tmp_path / "NOPE.URDF", files / "rec.csv", "--param", "x"], capsys,
+            "NOPE.URDF: give a TOML robot file (`flexspace import-urdf` writes one from a URDF)")
+    refused(["check", "NOPE.TOML"], capsys, "NOPE.TOML: file not found")  # not looked up as a preset name
+    refused(["info", "NOPE.TOML"], capsys, "NOPE.TOML: file not found")

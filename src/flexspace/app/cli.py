@@ -54,7 +54,7 @@ def _robot(name: str, overlay=None):
     from flexspace.robot import load_robot, preset
 
     p = Path(name)
-    if overlay is not None or p.suffix in (".toml", ".urdf") or p.exists() or "/" in name:
+    if overlay is not None or p.suffix.lower() in (".toml", ".urdf") or p.exists() or "/" in name:
         return _quiet_load(p, overlay)
     _not_a_robot_name(name)
     return preset(name)
@@ -315,7 +315,7 @@ def cmd_check(args) -> int:
     from flexspace.model.beam import BASES
 
     p = Path(args.file)
-    if not p.exists() and "/" not in args.file and not args.file.endswith((".toml", ".urdf")):
+    if not p.exists() and "/" not in args.file and p.suffix.lower() not in (".toml", ".urdf"):
         from flexspace.io.scenario import packaged_scenarios, scenario_path  # a packaged name, as run/info take
         from flexspace.model import preset_path
 
@@ -631,11 +631,14 @@ def cmd_fit(args) -> int:
     from flexspace.model import preset_path, read_toml
 
     p = Path(args.robot)
-    if p.suffix == ".urdf":
+    from flexspace.robot import is_urdf
+
+    if p.suffix.lower() == ".urdf" or (p.is_file() and is_urdf(p)):
         raise ValueError(f"fit: {args.robot}: give a TOML robot file (`flexspace import-urdf` writes one from a URDF)")
-    if not (p.suffix == ".toml" or p.exists() or "/" in args.robot):
+    named = p.suffix.lower() == ".toml" or p.exists() or "/" in args.robot
+    if not named:
         _not_a_robot_name(args.robot)
-    path = p if (p.suffix == ".toml" or p.exists() or "/" in args.robot) else preset_path(args.robot)
+    path = p if named else preset_path(args.robot)
     for name in ("fit.md", "fit.csv", "fit.png", "fit.pdf"):  # the record may sit in the output directory
         atomic.not_an_input(Path(args.output) / name, [args.record, path], "fit -o")
     data = read_toml(path)[0]

@@ -242,7 +242,7 @@ def animate(robot, ds, path, scale: float = 20.0, frames: int = 60, fps: int = 1
 
     anim = FuncAnimation(fig, draw, frames=idx, blit=False)
     path = Path(path)
-    path = path if path.suffix == ".gif" else path.parent / f"{path.name}.gif"
+    path = path if path.suffix.lower() == ".gif" else path.parent / f"{path.name}.gif"
     try:
         with atomic_path(path) as tmp:
             anim.save(tmp, writer=PillowWriter(fps=fps))

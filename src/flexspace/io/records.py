@@ -45,10 +45,13 @@ def load_record(path, joints: list) -> Record:
     joints ``joints`` (names, in the robot's order)."""
     if not isinstance(joints, (list, tuple)) or not all(isinstance(j, str) for j in joints):
         raise ModelError(f"load_record: joints must be a list of joint names, not {joints!r}")
+    if not joints:  # a record of no joint: nothing to compare a simulation with
+        raise ModelError("load_record: joints: an empty list; give the robot's joint names ([j.name for j in "
+                         "robot.joints])")
     path = Path(path)
     if not path.exists():
         raise ModelError(f"{path}: file not found")
-    if path.suffix == ".nc":
+    if path.suffix.lower() == ".nc" or (path.is_file() and _netcdf(path)):  # (S.NC; a result named otherwise)
         from flexspace.io.results import load_result
 
         ds = load_result(path)
@@ -115,6 +118,16 @@ def load_record(path, joints: list) -> Record:
     data = np.array(data, float).reshape(-1, len(used))
     n = len(joints)
     return Record(data[:, 0], data[:, 1:1 + n], data[:, 1 + n:], list(joints), str(path))
+
+
+def _netcdf(path: Path) -> bool:
+    """Whether the file starts as a NetCDF file does (classic 'CDF', or HDF5 for NetCDF-4)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(8)
+    except OSError:
+        return False
+    return head[:3] == b"CDF" or head == b"\x89HDF\r\n\x1a\n"
 
 
 _NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")  # float() would also read '1_0' as 10

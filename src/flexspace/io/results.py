@@ -20,6 +20,7 @@ import numpy as np
 from flexspace.dynamics.friction import INFO_ITER, INFO_RESIDUAL
 from flexspace.errors import ModelError, OutputError
 from flexspace.io.atomic import atomic_path, atomic_write, rescue_dir
+from flexspace.model.schema import MAX_MAGNITUDE
 from flexspace.simulation.control import euler_xyz
 
 
@@ -163,9 +164,17 @@ def load_result(path):
         raise ModelError(f"{path}: not a flexspace result file (missing {', '.join(missing) or 'flexspace_version'})")
     _check_layout(ds, path)
     for k in ("time",) + REQUIRED:  # flexspace writes finite samples only (a failed run stops before)
-        bad = np.argwhere(~np.isfinite(np.asarray(ds[k].values, float)))
+        a = np.asarray(ds[k].values, float)
+        bad = np.argwhere(~np.isfinite(a))
         if bad.size:
             raise ModelError(f"{path}: {k}{[int(i) for i in bad[0]]}: not a finite number (a result file is an input too)")
+        # and within the magnitude every input is held to (plot, view, fit and the embedded robot compute with
+        # them; a run's speeds stop at max_speed, far below): an edited or foreign file
+        big = np.argwhere(np.abs(a) > MAX_MAGNITUDE)
+        if big.size:
+            where = [int(i) for i in big[0]]
+            raise ModelError(f"{path}: {k}{where}: {a[tuple(big[0])]:g} is beyond {MAX_MAGNITUDE:g} in magnitude (SI "
+                             "units; a result file is an input too, held to the rule of every input)")
     return ds
 
 
