@@ -256,6 +256,37 @@ def test_viewer_api_names_its_own_arguments(result, tmp_path):
         viewer.view(result, tmp_path / "v.html", scale="2")
 
 
+# ---------------------------------------------------------------------------- 6. an output named twice by aliases
+@pytest.fixture(scope="module")
+def paper():
+    return flexspace.preset("paper")
+
+
+@pytest.mark.parametrize("outputs, fragment", [
+    (["point:link2:tip", "point:link2:2,0,0"], "outputs: 'point:link2:2,0,0' is the point 'point:link2:tip' names "
+                                               "(the same point of the body: identical rows of C); give it once"),
+    (["base_attitude", "base.wx"], "outputs: 'base.wx' gives the output 'base_attitude' gives (base.wx is base.rx: "
+                                   "identical rows of C); give it once"),
+    (["point:base:0,0,0", "base.vx"], "'base.vx' gives the output 'point:base:0,0,0' gives"),
+])
+def test_linearize_refuses_an_output_named_twice_by_aliases(paper, outputs, fragment):
+    from flexspace.analysis.linearize import linearize
+
+    with pytest.raises(ModelError) as err:
+        linearize(paper, outputs=outputs)
+    assert fragment in str(err.value) and "\n" not in str(err.value), str(err.value)
+
+
+def test_linearize_alias_of_a_rigid_joints_angle_and_distinct_points_pass(files, paper):
+    from flexspace.analysis.linearize import linearize
+
+    rigid = flexspace.load_robot(files / "arm_rigid.toml")
+    with pytest.raises(ModelError, match=r"'hub' gives the output 'joint_angles' gives \(hub is hub.angle"):
+        linearize(rigid, outputs=["joint_angles", "hub"])
+    lm = linearize(paper, outputs=["point:link2:tip", "point:link2:1,0,0", "joint_angles", "joint4.deflection"])
+    assert lm.C.shape[0] == 3 + 3 + 6 + 1
+
+
 # ---------------------------------------------------------------------------- 7. the study's size-dependent keywords
 def _sized_cases(rb):
     from flexspace.simulation.inputs import table

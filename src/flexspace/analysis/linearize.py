@@ -224,7 +224,9 @@ def _output_matrix(robot: Robot, outputs, q0):
     twice = [k for k in dict.fromkeys(map(str, specs)) if list(map(str, specs)).count(k) > 1]
     if twice:
         raise ModelError(f"linearize: outputs: {twice[0]!r} is given twice (identical rows of C); give it once")
+    owners = []  # per spec: (first row, row count, the point it resolves to or None)
     for spec in specs:
+        first, point_key = len(rows), None
         if spec == "joint_angles":
             for j in robot.joints:
                 r = np.zeros(robot.nv)
@@ -254,6 +256,12 @@ def _output_matrix(robot: Robot, outputs, q0):
                 except ValueError:
                     raise ModelError(f"linearize: outputs {spec!r}: AT must be x,y,z numbers") from None
                 checks.point_in_range(at, f"linearize: outputs {spec!r}: AT")
+            try:  # the point it names (a node name, 'tip' and x,y,z may name one point twice)
+                i = robot.body_index(name=body)
+                pos = robot.description.tree[i].body.marker(at, f"point({body!r}, {at!r})").pos
+                point_key = (i, tuple(np.round(np.asarray(pos, float), 12)))
+            except (ModelError, ValueError, TypeError):
+                point_key = None  # (robot.point below names the problem)
             J = np.empty((3, robot.nv))
             for k in range(robot.nv):  # velocity is linear in v: column k of the point's Jacobian
                 e = np.zeros(robot.nv)
@@ -272,7 +280,32 @@ def _output_matrix(robot: Robot, outputs, q0):
         else:
             raise ModelError(f"linearize: outputs: {spec!r} is not 'joint_angles', 'base_attitude', "
                              "'point:BODY:AT' or a v label")
-    return np.array(rows).reshape(len(rows), robot.nv), labels
+        owners.append((spec, first, len(rows) - first, point_key))
+    C = np.array(rows).reshape(len(rows), robot.nv)
+    _refuse_aliases(owners, C, labels)
+    return C, labels
+
+
+def _refuse_aliases(owners, C, labels) -> None:
+    """ModelError when two outputs, by different names, are the same output (identical rows of C, a model
+    with a redundant output): a point named twice ('tip' and its x,y,z; a node and its position), a rigid
+    joint's angle and its v label, the base attitude and its rotation speeds' labels. Two points are the
+    same when they resolve to the same body point (two other points may share C's rows at a pose: they
+    differ by a constant); any other pair when a non-zero row of C repeats."""
+    for a, (sa, fa, na, pa) in enumerate(owners):
+        for sb, fb, nb, pb in owners[a + 1:]:
+            if pa is not None and pb is not None:
+                if pa == pb:
+                    raise ModelError(f"linearize: outputs: {sb!r} is the point {sa!r} names (the same point of the "
+                                     "body: identical rows of C); give it once")
+                continue
+            for ra in range(fa, fa + na):
+                if not C[ra].any():
+                    continue
+                for rb in range(fb, fb + nb):
+                    if np.array_equal(C[ra], C[rb]):
+                        raise ModelError(f"linearize: outputs: {sb!r} gives the output {sa!r} gives ({labels[rb]} is "
+                                         f"{labels[ra]}: identical rows of C); give it once")
 
 
 def linearize(robot: Robot, q=None, v=None, u=None, friction: str = "off", inputs="drives",
