@@ -42,7 +42,7 @@ CASES = [
     # linearize
     (lambda r, lm: linearize(r, q=_unit_quaternion_off(r)), "q[3:7] ('base.qw'..'base.qz'): the attitude quaternion of 'base' has norm 2"),
     (lambda r, lm: linearize(r, step=1e-2), "step = 0.01 is the difference step of friction = 'on'; with friction = 'off'"),
-    (lambda r, lm: linearize(r, friction="on", step=np.float32(0.5)), "step must be a number in (0, 0.1]"),
+    (lambda r, lm: linearize(r, friction="on", step=np.float32(0.5)), "step must be a number in [1e-06, 0.1]"),
     (lambda r, lm: linearize(r, inputs=[]), "linearize: inputs: an empty list; give 'drives' or a list of v labels"),
     (lambda r, lm: linearize(r, outputs=["point:link4:1e9,0,0"]), "AT[0]: point coordinate 1e+09 m is beyond 100000 m"),
     (lambda r, lm: linearize(flexspace.robot_from_dict(COAXIAL)), "linearize: q: the mass matrix Z is singular here"),

@@ -287,6 +287,44 @@ def test_linearize_alias_of_a_rigid_joints_angle_and_distinct_points_pass(files,
     assert lm.C.shape[0] == 3 + 3 + 6 + 1
 
 
+# ---------------------------------------------------------------------------- 5. linearize's differencing step
+@pytest.mark.parametrize("step", [1e-300, 1e-8, 9.9e-7, 0.2])
+def test_linearize_step_is_bounded_where_the_difference_means_something(paper, step):
+    from flexspace.analysis.linearize import linearize
+
+    with pytest.raises(ModelError) as err:
+        linearize(paper, friction="on", step=step)
+    assert ("linearize: step must be a number in [1e-06, 0.1] (the absolute step of the q differences with "
+            "friction, rad, m or modal units; default 0.001)") in str(err.value), str(err.value)
+
+
+def moving(robot, seed):
+    rng = np.random.default_rng(seed)
+    q = robot.neutral()
+    q[7:] = rng.normal(0.0, 0.3, robot.nq - 7)
+    q[3:7] = np.array([0.9, 0.1, -0.2, 0.3]) / np.linalg.norm([0.9, 0.1, -0.2, 0.3])
+    return q, rng.normal(0.0, 0.5, robot.nv), robot.joint_actuation() @ rng.normal(0.0, 20.0, len(robot.joints))
+
+
+def test_linearize_error_estimate_covers_the_noise_of_a_small_step(paper):
+    """The Richardson estimate |extrapolated - finer| missed the differences' noise (round-off, the friction
+    loop's tolerance), which both steps share: at small steps it was several times below the error. The
+    noise term from the second differences covers it."""
+    from flexspace.analysis.linearize import linearize
+
+    q, v, u = moving(paper, 9)
+    ref = linearize(paper, q, v, u, friction="on", step=3e-4)
+    for step in (1e-6, 1e-5, 1e-3):
+        lm = linearize(paper, q, v, u, friction="on", step=step)
+        actual = np.abs(lm.A - ref.A).max() / np.abs(ref.A).max()
+        assert lm.error_estimate >= actual, (step, lm.error_estimate, actual)
+    assert not any("estimated error" in n for n in lm.notes)
+    coarse = linearize(paper, q, v, u, friction="on", step=0.1)  # a large estimate is said, not only a number
+    assert coarse.error_estimate > 1e-4
+    assert any(n.startswith("Note: the differenced blocks' estimated error is") and "step = 0.1" in n
+               for n in coarse.notes), coarse.notes
+
+
 # ---------------------------------------------------------------------------- 7. the study's size-dependent keywords
 def _sized_cases(rb):
     from flexspace.simulation.inputs import table

@@ -36,7 +36,9 @@ How each block is computed, without friction: from the inverse dynamics ``tau(q,
 With friction (``friction = "on"``): the load-dependent friction of every *slipping* joint is
 linearised with the rest (its torque ``-mu L(W) sign(omega) - c_v omega``: the dependence of the load
 ``L`` on the reaction wrench ``W``, which depends on the accelerations, is kept), by central
-differences with Richardson on all blocks (the quadratic structure no longer holds); a joint that is
+differences with Richardson on all blocks (the quadratic structure no longer holds; ``step``: the absolute
+q step, rad, m or modal units, in STEP_RANGE; the error estimate counts the truncation and the noise of the
+differences, :func:`linearize`'s ``derivative``); a joint that is
 *stuck* at the state (the law's stick state, or a slip rate below STUCK_RATE = 1e-6 rad/s, where the
 friction torque is not differentiable) is treated as **locked**: its slip
 coordinate leaves the state and is held by the constraint force, computed as a prescribed zero
@@ -66,6 +68,11 @@ from flexspace.model.compiled import FREE, LAW_CODES, REVOLUTE
 from flexspace.robot import Robot
 
 RICHARDSON_STEP = 1e-3  # h of the q differences with friction (rad, m, modal units); error ~ h^4
+# the steps linearize takes (absolute, as RICHARDSON_STEP): below 1e-6 the friction loop's tolerance (1e-12 of
+# its torques) and round-off over the step exceed 1e-6 of the derivative, and a step below a coordinate's
+# resolution is no step at all (q0 + 1e-300 == q0: a zero column); above 0.1 the difference is no derivative
+STEP_RANGE = (1e-6, 0.1)
+ERROR_NOTE = 1e-4  # an error estimate above this is said in the model's notes (the estimate is conservative)
 COMPLEX_STEP = 1e-30  # h of the complex step without friction: no difference is taken, any tiny h is exact
 STUCK_RATE = 1e-6  # rad/s: a friction joint slipping slower than this is stuck (its law is not smooth there)
 MAX_FREQUENCIES = 100_000  # frequency_response: one complex solve each (a million would take minutes)
@@ -77,7 +84,9 @@ class LinearModel:
 
     ``state_labels`` (2 n: the tangent coordinates, then the speeds), ``input_labels``,
     ``output_labels``; ``exact``: True where every block is exact to round-off (no friction);
-    ``error_estimate``: a bound on the relative truncation error of the differenced blocks;
+    ``error_estimate``: a conservative estimate of the differenced blocks' error relative to their largest
+    entry, truncation and noise (round-off, the friction loop's tolerance), said in ``notes`` above
+    ERROR_NOTE;
     ``locked``: joints stuck at the state, held fixed (their coordinates left out)."""
 
     A: np.ndarray
@@ -314,7 +323,8 @@ def linearize(robot: Robot, q=None, v=None, u=None, friction: str = "off", input
     (nv, generalized forces) is the operating input the perturbations ``du`` add to. ``friction``:
     ``"off"`` or ``"on"`` (the robot's joint friction: slipping joints linearised, stuck ones locked).
     Module docstring for what is exact and what is differenced. ``step`` (default RICHARDSON_STEP):
-    the difference step with friction; without friction nothing is differenced, and a step is refused."""
+    the absolute difference step of the q columns with friction (rad, m, modal units), in STEP_RANGE;
+    without friction nothing is differenced, and a step is refused."""
     if not isinstance(friction, str) or friction not in ("off", "on"):
         raise ModelError(f"linearize: friction must be 'off' or 'on', got {friction!r}")
     if step is not None:
@@ -322,8 +332,12 @@ def linearize(robot: Robot, q=None, v=None, u=None, friction: str = "off", input
             s = checks.number(step, "linearize: step")
         except ModelError:
             s = float("nan")
-        if not (math.isfinite(s) and 0 < s <= 0.1):
-            raise ModelError(f"linearize: step must be a number in (0, 0.1], got {step!r}")
+        lo, hi = STEP_RANGE
+        if not (math.isfinite(s) and lo <= s <= hi):
+            raise ModelError(f"linearize: step must be a number in [{lo:g}, {hi:g}] (the absolute step of the q "
+                             f"differences with friction, rad, m or modal units; default {RICHARDSON_STEP:g}): below, "
+                             "the friction loop's tolerance and round-off swamp the difference; above, it is no "
+                             f"derivative; got {step!r}")
         step = s
     nv = robot.nv
     q0 = checks.operating_q(robot, q)
@@ -389,7 +403,7 @@ def linearize(robot: Robot, q=None, v=None, u=None, friction: str = "off", input
     v_steps = (step_v, step_v / 2)
     s_u0 = 1e-3 * max(1.0, np.abs(u0).max())  # N m: a thousandth of the operating input
     u_steps = (s_u0, s_u0 / 2)
-    rows = n * (2 * len(hs) + 2 * len(v_steps)) + Bu.shape[1] * 4
+    rows = n * (2 * len(hs) + 2 * len(v_steps)) + Bu.shape[1] * 4 + 1  # the last: the operating point itself
     Q, V, U = np.tile(q0, (rows, 1)), np.tile(v0, (rows, 1)), np.tile(u0, (rows, 1))
     blocks = []  # (kind, step, first row): n (or n_inputs) rows at +step, then as many at -step
     r = 0
@@ -414,26 +428,44 @@ def linearize(robot: Robot, q=None, v=None, u=None, friction: str = "off", input
             r += nu
         blocks.append(("u", s_u, r - 2 * nu))
     Y = f(Q, V, U)
+    Y0 = Y[-1]
 
     def derivative(kind):
-        """The block's columns (rows: the kept coordinates); Richardson's extrapolation of two steps,
-        with |extrapolated - finer| as the error bound."""
-        d = []
+        """The block's columns (rows: the kept coordinates); Richardson's extrapolation of two steps, and
+        two error estimates: truncation, |extrapolated - finer| (the finer difference's error, larger than the
+        extrapolation's); and noise, the friction loop's tolerance and round-off over the step, which the
+        two differences share and the first estimate misses (it is small however wrong a too small step
+        makes the columns). The noise comes from the second differences at the two steps, whose combination
+        s(h) - 4 s(h/2) cancels the smooth part to O(h^4) and leaves the evaluations' noise: for noise of
+        size sigma in each evaluation it is about 8 sigma, and the extrapolated column's noise about
+        1.9 sigma / h, so |s(h) - 4 s(h/2)| / h bounds it with a margin."""
+        d, second, steps = [], [], []
         for k, h, r0 in blocks:
             if k == kind:
                 m = nu if kind == "u" else n
-                d.append(((Y[r0:r0 + m] - Y[r0 + m:r0 + 2 * m]) / (2 * h))[:, keep].T)
+                plus, minus = Y[r0:r0 + m], Y[r0 + m:r0 + 2 * m]
+                d.append(((plus - minus) / (2 * h))[:, keep].T)
+                second.append((plus + minus - 2 * Y0)[:, keep].T)
+                steps.append(h)
         rich = (4 * d[1] - d[0]) / 3
-        return rich, float(np.abs(rich - d[1]).max())
+        truncation = float(np.abs(rich - d[1]).max())
+        noise = float(np.abs(second[0] - 4 * second[1]).max()) / steps[0]
+        return rich, truncation, noise
 
-    Fq, err_q = derivative("q")
-    Fv, err_v = derivative("v")
-    Fu, err_u = derivative("u")
-    err = max(err_q, err_v, err_u)
+    Fq, tq, nq_ = derivative("q")
+    Fv, tv, nv_ = derivative("v")
+    Fu, tu, nu_ = derivative("u")
+    truncation, noise = max(tq, tv, tu), max(nq_, nv_, nu_)
     scale = max(np.abs(Fq).max(), np.abs(Fv).max(), 1e-300)
+    err = max(truncation, noise) / scale
+    if err > ERROR_NOTE:  # said, never only a number in a field
+        notes.append(f"Note: the differenced blocks' estimated error is {err:.1e} of their largest entry (above "
+                     f"{ERROR_NOTE:g}; step = {step:g}, speed step {step_v:.3g}): the friction dynamics are not smooth "
+                     "on the steps' scale (a joint near sticking, a stiff mode), or a step so small that round-off and "
+                     f"the friction loop's tolerance show; the default step {RICHARDSON_STEP:g} balances the two")
 
     return _finite(_assemble(robot, keep, Fq, Fv, Fu, Cq, v0, q0, u0, in_labels, out_labels, friction, False,
-                             err / scale, locked, notes, rows))
+                             err, locked, notes, rows))
 
 
 def _refuse_singular(robot: Robot, q0) -> None:

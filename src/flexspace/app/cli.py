@@ -603,7 +603,7 @@ def cmd_linearize(args) -> int:
     where = ", ".join(f"{k} = {np.degrees(v):g} deg" for k, v in at.items()) or "zero configuration"
     rows = [f"# Linear model of {robot.description.spec.name} at {where} (friction {args.friction})", "",
             f"{lm.A.shape[0]} states, {lm.B.shape[1]} inputs, {lm.C.shape[0]} outputs; "
-            f"{'exact to round-off' if lm.exact else f'differenced blocks, error bound {lm.error_estimate:.1e}'}; "
+            f"{'exact to round-off' if lm.exact else f'differenced blocks, estimated error {lm.error_estimate:.1e} of their largest entry'}; "
             f"{lm.evaluations} evaluations of the dynamics.", "",
             "| pole pair | f (Hz) | damping ratio |", "|---|---|---|"]
     rows += [f"| {k} | {w / 2 / np.pi:.6g} | {z:.4g} |" for k, (w, z) in enumerate(osc, 1)]
