@@ -238,7 +238,7 @@ def test_export_rotors_merged_still_merges_flexible_joints(files, tmp_path, caps
 @pytest.mark.parametrize("fps, fragment", [
     ("1e-9", "--fps: 1e-09 frames per second puts frames 1e+09 s apart, longer than the run (0.02 s): the page would "
              "show its first frame only; give at least 50 (at most 1000)"),
-    ("2000", "--fps: the frame rate must be a finite number in (0, 1000] frames per second of simulated time, not 2000"),
+    ("2000", "--fps: the frame rate must be a finite number in (0, 1000] per second of simulated time, not 2000"),
     ("nan", "--fps: the frame rate must be a finite number"),
 ])
 def test_view_fps_range(result, tmp_path, capsys, fps, fragment):

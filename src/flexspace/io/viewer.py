@@ -241,7 +241,7 @@ def check_fps(max_fps, t, name: str = "max_fps") -> float:
     only); ModelError naming ``name`` otherwise."""
     fps = number_of(max_fps, name)
     if not (math.isfinite(fps) and 0 < fps <= MAX_FPS_LIMIT):
-        raise ModelError(f"{name}: the frame rate must be a finite number in (0, {MAX_FPS_LIMIT:g}] frames per second "
+        raise ModelError(f"{name}: the frame rate must be a finite number in (0, {MAX_FPS_LIMIT:g}] per second "
                          f"of simulated time, not {fps:g}")
     t = np.asarray(t, float)
     span = float(t[-1] - t[0]) if t.size > 1 else 0.0
