@@ -155,7 +155,7 @@ CASES = [
      "inputs.u0: a SineInput needs its constant part u0"),
     ("table 1e300", lambda r, s: flexspace.simulate(r, 0.002, dt=1e-3,
                                                     inputs=inp.table([0, 1], np.full((2, r.nv), 1e300))),
-     "inputs: the table's piece from t = 0 s, channel 0: values must be finite, at most 1e+15"),
+     "table: values: 1e+300 (row 0, t = 0 s, channel 0) is beyond 1e+15 in magnitude"),  # (refused by table itself)
     # results
     ("channel unknown", lambda r, s: flexspace.simulate(r, 0.002, dt=1e-3).channel("nope"),
      "channel: unknown coordinate 'nope' (q labels: base.x"),

@@ -409,3 +409,105 @@ def test_cli_names_upper_case_robot_suffixes(files, tmp_path, capsys):
             "NOPE.URDF: give a TOML robot file (`flexspace import-urdf` writes one from a URDF)")
     refused(["check", "NOPE.TOML"], capsys, "NOPE.TOML: file not found")  # not looked up as a preset name
     refused(["info", "NOPE.TOML"], capsys, "NOPE.TOML: file not found")
+
+
+# ---------------------------------------------------------------------------- 9. input tables and sampled functions
+def _tab():
+    from flexspace.simulation import inputs
+
+    return inputs.table([0.0, 0.5, 1.0], [[0.0], [1.0], [0.0]], "cubic")
+
+
+@pytest.mark.parametrize("t, k, fragment", [
+    ([0.25], 3, "evaluate: k: the derivative, an integer 0 (value), 1 (rate) or 2 (acceleration), not 3"),
+    ([0.25], -1, "evaluate: k: the derivative, an integer 0 (value), 1 (rate) or 2 (acceleration), not -1"),
+    ([0.25], 2.5, "not 2.5"),
+    ([0.25], True, "not True"),
+    ([0.25], np.True_, "not np.True_"),
+    (["0.1"], 0, "evaluate: t: expected times in s, real numbers, got text"),
+    ([True], 0, "evaluate: t: expected times in s, real numbers, got booleans"),
+    ([np.nan], 0, "evaluate: t[0]: must be a finite time, got nan"),
+    ([0.0, np.inf], 0, "evaluate: t[1]: must be a finite time, got inf"),
+    ([[0.1, 0.2]], 0, "evaluate: t: a flat list of times (s), got an array of shape (1, 2)"),
+])
+def test_evaluate_takes_a_derivative_in_range_and_finite_real_times(t, k, fragment):
+    from flexspace.simulation import inputs
+
+    with pytest.raises(ModelError) as err:
+        inputs.evaluate(_tab(), t, k)
+    assert fragment in str(err.value) and "\n" not in str(err.value), str(err.value)
+
+
+def test_evaluate_still_gives_each_derivative():
+    from flexspace.simulation import inputs
+
+    tab = inputs.table([0.0, 1.0], [[0.0], [2.0]], "linear")
+    assert inputs.evaluate(tab, 0.25)[0, 0] == 0.5 and inputs.evaluate(tab, [0.25], np.int64(1))[0, 0] == 2.0
+    assert inputs.evaluate(tab, [0.25, 2.0], 2).tolist() == [[0.0], [0.0]]
+    with pytest.raises(ModelError, match="evaluate: tab: must be a TimeTable"):
+        inputs.evaluate({"breaks": [0, 1]}, [0.1])
+
+
+def _f(t):
+    return np.sin(t), np.cos(t), -np.sin(t)
+
+
+@pytest.mark.parametrize("call, fragment", [
+    (lambda i: i.sampled(_f, 0.1, 1.0), "sampled: dt: 1 s is longer than t_end = 0.1 s: there would be no sample "
+                                        "inside the table; give dt <= t_end"),
+    (lambda i: i.sampled(_f, -0.1, 0.01), "sampled: t_end: must be a finite time > 0 s (at most 1e+15), got -0.1"),
+    (lambda i: i.sampled(_f, np.nan, 0.01), "sampled: t_end: must be a finite time > 0 s"),
+    (lambda i: i.sampled(_f, "1", 0.01), "sampled: t_end: must be a real number of seconds, not the text '1'"),
+    (lambda i: i.sampled(_f, 1.0, True), "sampled: dt: must be a real number of seconds, not bool True"),
+    (lambda i: i.sampled(_f, 1e16, 1.0), "sampled: t_end: must be a finite time > 0 s (at most 1e+15), got 1e+16"),
+    (lambda i: i.sampled(lambda t: (0.0, 0.0, 0.0), 0.1, 0.01),
+     "sampled: f(t)'s q: must have one row per time (11 rows: shape (11,) or (11, channels)), got shape ()"),
+    (lambda i: i.sampled(lambda t: (t, t, t[:-1]), 0.1, 0.01), "sampled: f(t)'s q_ddot: must have one row per time"),
+    (lambda i: i.sampled(lambda t: (t * np.nan, t, t), 0.1, 0.01),
+     "sampled: f(t)'s q must be finite (row 0, t = 0 s, channel 0: nan)"),
+    (lambda i: i.sampled(lambda t: (t + 1e16, t, t), 0.1, 0.01), "sampled: f(t)'s q: 1e+16 (row 0, t = 0 s, channel 0) "
+                                                                "is beyond 1e+15 in magnitude"),
+    (lambda i: i.sampled(lambda t: (t, t), 0.1, 0.01), "sampled: f(t) must return a tuple (q, q_dot, q_ddot, ...) for "
+                                                       "an array of times t, got tuple of 2"),
+    (lambda i: i.sampled(lambda t: (t, t, t), 0.1, 0.01, channels=2), "sampled: f(t) gives 1 channels, expected 2"),
+    (lambda i: i.sampled(lambda t: (t, t, t), 0.1, 0.01, channels=0), "sampled: channels: must be an integer >= 1"),
+    (lambda i: i.sampled(3.0, 0.1, 0.01), "sampled: f: must be a function f(t) -> (q, q_dot, q_ddot, ...), not float"),
+    (lambda i: i.quintic_hermite([0, 1], [0, 1], [0], [0, 0]),
+     "quintic_hermite: rates: must have one row per time (2 rows: shape (2,) or (2, channels)), got shape (1,)"),
+    (lambda i: i.quintic_hermite([0, 1], [0, 1], [[0, 0], [0, 0]], [0, 0]),
+     "quintic_hermite: values, rates and accelerations must have the same channels, got 1, 2 and 1"),
+    (lambda i: i.table([0, 1e16], [0.0, 1.0]), "table: t[1] = 1e+16 s is beyond 1e+15 in magnitude (SI units)"),
+    (lambda i: i.table([0, 1], [0.0, 1e16]), "table: values: 1e+16 (row 1, t = 1 s, channel 0) is beyond 1e+15"),
+    (lambda i: i.table([0, 1], [0.0, np.nan]), "table: values must be finite (row 1, t = 1 s, channel 0: nan)"),
+])
+def test_tables_and_sampled_functions_name_their_own_arguments(call, fragment):
+    from flexspace.simulation import inputs
+
+    with pytest.raises(ModelError) as err:
+        call(inputs)
+    assert fragment in str(err.value) and "\n" not in str(err.value), str(err.value)
+
+
+def test_sampled_refuses_a_table_beyond_memory_before_allocating_it(monkeypatch):
+    from flexspace.simulation import driver, inputs
+
+    calls = []
+    with pytest.raises(ModelError, match=r"sampled: dt: the table would hold 1,000,000,000,001 samples \(1\.52e\+05 "
+                                         r"GB with f's values and the table's coefficients\), more than the"):
+        inputs.sampled(lambda t: calls.append(t) or _f(t), 1e6, 1e-6)
+    assert not calls  # f never called: nothing allocated
+    monkeypatch.setattr(driver, "_available_memory", lambda: 10_000)  # f's channels counted once known
+    with pytest.raises(ModelError, match="sampled: dt: the table would hold 11 samples"):
+        inputs.sampled(lambda t: (np.zeros((t.size, 100)),) * 3, 0.1, 0.01)
+
+
+def test_sampled_still_reproduces_a_quintic():
+    from flexspace import trajectory
+    from flexspace.simulation import inputs
+
+    tr = trajectory.Quintic(np.zeros(2), np.array([1.0, -2.0]), 1.0)
+    tab = inputs.sampled(tr, 1.0, 0.1, channels=2)
+    t = np.linspace(0, 1, 37)
+    for k in range(3):
+        assert np.allclose(inputs.evaluate(tab, t, k), tr(t)[k], rtol=0, atol=1e-9)
+    assert inputs.sampled(_f, 0.1, 0.1).breaks.tolist() == [0.0, 0.1]  # dt = t_end: the two ends
