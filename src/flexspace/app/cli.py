@@ -54,7 +54,7 @@ def _robot(name: str, overlay=None):
     from flexspace.robot import load_robot, preset
 
     p = Path(name)
-    if overlay is not None or p.suffix in (".toml", ".urdf") or p.exists() or "/" in name:
+    if overlay is not None or p.suffix.lower() in (".toml", ".urdf") or p.exists() or "/" in name:
         return _quiet_load(p, overlay)
     _not_a_robot_name(name)
     return preset(name)
@@ -212,7 +212,7 @@ def cmd_plot(args) -> int:
 def cmd_view(args) -> int:
     from flexspace.io import viewer
 
-    path = viewer.view(args.result, args.output, scale=args.scale, max_fps=args.fps)
+    path = viewer.view(args.result, args.output, scale=args.scale, max_fps=args.fps, names=("--scale", "--fps"))
     print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB; open it in a browser, it works offline)")
     return 0
 
@@ -315,7 +315,7 @@ def cmd_check(args) -> int:
     from flexspace.model.beam import BASES
 
     p = Path(args.file)
-    if not p.exists() and "/" not in args.file and not args.file.endswith((".toml", ".urdf")):
+    if not p.exists() and "/" not in args.file and p.suffix.lower() not in (".toml", ".urdf"):
         from flexspace.io.scenario import packaged_scenarios, scenario_path  # a packaged name, as run/info take
         from flexspace.model import preset_path
 
@@ -401,7 +401,10 @@ def _convergence(path: Path, data: dict, args, robot=None, ok: str = "") -> int:
             raise ModelError(f"{name}: must be a finite time > 0 s, got {x}")
     if args.dt > args.duration:
         raise ModelError(f"--dt: {args.dt:g} s is longer than --duration ({args.duration:g} s): no step would be taken")
-    torques = np.array(numbers(args.torques, "--torques")) if args.torques else None
+    from flexspace.simulation.driver import check_timing
+
+    check_timing(args.duration, args.dt, args.dt, names=("--duration", "--dt", "--dt"))  # named as the options
+    torques = np.array(numbers(args.torques, "--torques")) if args.torques is not None else None
 
     @robot_inputs
     def inputs(robot):
@@ -411,6 +414,12 @@ def _convergence(path: Path, data: dict, args, robot=None, ok: str = "") -> int:
         return robot.joint_actuation() @ tau
 
     counts = numbers(args.modes, "--modes", int)
+    from flexspace.model.beam import MAX_MODES_PER_PLANE
+
+    if max(counts) > MAX_MODES_PER_PLANE:  # the robot file's own limit, named by the option that gave it
+        raise ModelError(f"--modes: {max(counts)} modes per plane is more than a beam gives ({MAX_MODES_PER_PLANE}: "
+                         "Euler-Bernoulli theory is not valid that high); give counts from 1 to "
+                         f"{MAX_MODES_PER_PLANE}")
     if robot is not None and torques is not None and torques.size != len(robot.joints):
         raise ModelError(f"--torques: {torques.size} values for {len(robot.joints)} joints")
     if ok:
@@ -439,7 +448,11 @@ def _degrees_list(text: str, what: str) -> dict:
     from flexspace.errors import ModelError
 
     out = {}
-    for item in filter(None, (t.strip() for t in (text or "").split(","))):
+    items = [t.strip() for t in (text or "").split(",") if t.strip()]
+    if text is not None and not items:  # --at "," (or "$POSE" unset): not the zero pose without a word
+        raise ModelError(f"{what}: {text!r} names no joint; give JOINT=DEGREES,..., or leave {what} out for the "
+                         "zero pose")
+    for item in items:
         name, eq, value = item.partition("=")
         try:
             x = float(value)
@@ -495,7 +508,7 @@ def cmd_modes(args) -> int:
     if args.count < 1:
         raise ValueError(f"--count: must be at least 1, got {args.count}")
     at = _degrees_list(args.at, "--at")
-    sweep = _sweep_range(args.sweep) if args.sweep else None
+    sweep = _sweep_range(args.sweep_range) if args.sweep_range is not None else None
     if sweep and sweep[0] in at:  # the sweep sets that joint at every pose: the --at value would be dropped
         raise ModelError(f"--at {sweep[0]}=...: that joint is the one --sweep moves; give it in one place")
     q = _pose(pose, robot, at, "--at")  # (a bad joint before -o is made)
@@ -590,7 +603,7 @@ def cmd_linearize(args) -> int:
     where = ", ".join(f"{k} = {np.degrees(v):g} deg" for k, v in at.items()) or "zero configuration"
     rows = [f"# Linear model of {robot.description.spec.name} at {where} (friction {args.friction})", "",
             f"{lm.A.shape[0]} states, {lm.B.shape[1]} inputs, {lm.C.shape[0]} outputs; "
-            f"{'exact to round-off' if lm.exact else f'differenced blocks, error bound {lm.error_estimate:.1e}'}; "
+            f"{'exact to round-off' if lm.exact else f'differenced blocks, estimated error {lm.error_estimate:.1e} of their largest entry'}; "
             f"{lm.evaluations} evaluations of the dynamics.", "",
             "| pole pair | f (Hz) | damping ratio |", "|---|---|---|"]
     rows += [f"| {k} | {w / 2 / np.pi:.6g} | {z:.4g} |" for k, (w, z) in enumerate(osc, 1)]
@@ -612,25 +625,30 @@ def cmd_linearize(args) -> int:
 def cmd_fit(args) -> int:
     """``flexspace fit ROBOT RECORD --param KEY ...``: identification by least squares over
     simulations (docs/identification.md)."""
-    from flexspace.analysis.identify import check_parameters, fit
+    from flexspace.analysis.identify import check_budget, check_friction, check_parameters, fit
     from flexspace.io import atomic, plots
     from flexspace.io.records import load_record
     from flexspace.model import preset_path, read_toml
 
     p = Path(args.robot)
-    if p.suffix == ".urdf":
+    from flexspace.robot import is_urdf
+
+    if p.suffix.lower() == ".urdf" or (p.is_file() and is_urdf(p)):
         raise ValueError(f"fit: {args.robot}: give a TOML robot file (`flexspace import-urdf` writes one from a URDF)")
-    if not (p.suffix == ".toml" or p.exists() or "/" in args.robot):
+    named = p.suffix.lower() == ".toml" or p.exists() or "/" in args.robot
+    if not named:
         _not_a_robot_name(args.robot)
-    path = p if (p.suffix == ".toml" or p.exists() or "/" in args.robot) else preset_path(args.robot)
+    path = p if named else preset_path(args.robot)
     for name in ("fit.md", "fit.csv", "fit.png", "fit.pdf"):  # the record may sit in the output directory
         atomic.not_an_input(Path(args.output) / name, [args.record, path], "fit -o")
     data = read_toml(path)[0]
     robot = _robot(args.robot)
-    record = load_record(args.record, [j.name for j in robot.joints])
     if not args.param:
         raise ValueError("fit: give at least one --param KEY (e.g. --param joints.*.friction.mu)")
     check_parameters(args.param, args.friction)  # before -o is made: a refused --param leaves nothing behind
+    check_friction(robot, args.friction, "--friction")
+    check_budget(args.max_simulations, len(args.param), "--max-simulations")
+    record = load_record(args.record, [j.name for j in robot.joints])
     out = atomic.writable_dir(args.output)
     atomic.files_free([out / n for n in ("fit.md", "fit.csv", "fit.png", "fit.pdf")], "fit")
     res = fit(data, record, args.param, friction=args.friction, dt=args.dt, source=str(path),
@@ -660,15 +678,22 @@ def cmd_export(args) -> int:
     """``flexspace export ROBOT -f urdf|mjcf -o FILE [--rotors merged|separate]`` (docs/export.md)."""
     import warnings
 
-    from flexspace.io.export import ExportWarning, export
-
+    from flexspace.errors import OutputError
     from flexspace.io.atomic import not_an_input
+    from flexspace.io.export import ExportWarning, export
 
     not_an_input(args.output, [args.robot], "export -o")  # before anything is read
     robot = _robot(args.robot)
+    if args.rotors is not None and not any(j.flexible for j in robot.joints):
+        # it chooses how flexible (Spong) joints are written; without any, both values write the same file
+        raise ModelError(f"--rotors {args.rotors}: {args.robot} has no flexible joints, so there are no rotors on "
+                         "springs to keep separate or merge (both write the same file); leave --rotors out")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ExportWarning)
-        path = export(robot, args.output, args.format, args.rotors, overwrite=args.overwrite)
+        try:
+            path = export(robot, args.output, args.format, args.rotors or "separate", overwrite=args.overwrite)
+        except OutputError as err:  # the API's opt-in, named as the command line spells it
+            raise OutputError(str(err).replace("overwrite=True to replace it", "--overwrite to replace it")) from None
     for w in caught:
         if issubclass(w.category, ExportWarning):
             print(f"flexspace: note: {w.message}", file=sys.stderr)
@@ -687,12 +712,14 @@ def cmd_import_urdf(args) -> int:
     from flexspace.model import description_from_dict
     from flexspace.model.urdf import to_toml, urdf_robot_dict
 
-    from flexspace.io.atomic import not_an_input
+    from flexspace.io.atomic import files_free, not_an_input
 
     out = Path(args.output)
     if out.suffix.lower() != ".toml":
         raise ValueError(f"import-urdf -o: {out}: a robot file is TOML; give a file ending in .toml")
-    not_an_input(out, [args.urdf, args.overlay], "import-urdf -o")
+    not_an_input(out, [args.urdf, args.overlay], "import-urdf -o")  # (even with --overwrite)
+    if out.exists() and not out.is_file() or not args.overwrite:  # a robot file of the user's own is kept
+        files_free([out], "import-urdf", opt_in="--overwrite")
     d, notes = urdf_robot_dict(args.urdf, args.overlay)
     for b in d["bodies"]:  # modal data: relative to the written file
         if b["type"] == "modal":
@@ -741,6 +768,35 @@ def _refuse_repeated_options(parser, argv) -> None:
         if len(given) > 1:
             parser.error(f"{'/'.join(action.option_strings)} given {len(given)} times; it takes one value (the "
                          "last would win without a word): give it once")
+
+
+# what -o names, per command: a file for these, a directory for the others
+OUTPUT_FILES = {"export": "the URDF or MJCF file to write (e.g. robot.urdf)",
+                "import-urdf": "the robot TOML file to write (e.g. robot.toml)",
+                "view": "the HTML page to write (or leave -o out: the result's name with .html)"}
+# the file or name arguments a command takes: an empty one ("$FILE" with FILE unset) is named as such, not
+# read as the current directory '.'
+NAMED_ARGUMENTS = {"scenario": ("SCENARIO", "a packaged scenario name or a scenario TOML file"),
+                   "result": ("RESULT", "a result file (.nc)"), "sweep": ("SWEEP", "a sweep TOML file or packaged name"),
+                   "robot": ("ROBOT", "a preset name or a robot file"), "file": ("FILE", "a robot, scenario or sweep file"),
+                   "record": ("RECORD", "a record file (a result .nc or a CSV)"), "urdf": ("URDF", "a URDF file"),
+                   "overlay": ("--overlay", "an overlay TOML file, or leave --overlay out"),
+                   "torques": ("--torques", "comma-separated joint torques (N m), or leave --torques out for 1 N m"),
+                   "sweep_range": ("--sweep", "JOINT=START:STOP:STEP, or leave --sweep out"),
+                   "at": ("--at", "JOINT=DEGREES,..., or leave --at out for the zero pose")}
+
+
+def _refuse_empty(args) -> None:
+    """ModelError for an empty -o, file argument or option value: a shell variable left unset
+    ("$DIR") is not the current directory, the default or nothing, silently."""
+    if getattr(args, "output", None) == "":
+        what = OUTPUT_FILES.get(args.cmd)
+        raise ModelError("-o: an empty path; give " + (what if what else "a directory (or leave -o out for the default)"))
+    for dest, (label, what) in NAMED_ARGUMENTS.items():
+        value = getattr(args, dest, None)
+        if isinstance(value, str) and not value.strip():
+            raise ModelError(f"{label}: {'an empty' if not value else 'a blank'} "
+                             f"{'value' if label.startswith('-') else 'argument'} ({value!r}); give {what}")
 
 
 def main(argv=None) -> int:
@@ -797,8 +853,10 @@ def main(argv=None) -> int:
     p.set_defaults(func=cmd_check)
     p = sub.add_parser("modes", help="system modes of a robot at a pose, and how they move with a joint")
     p.add_argument("robot", help="preset name or robot TOML file")
-    p.add_argument("--at", default="", help="pose: motor-side joint angles, e.g. joint2=30,joint3=-45 (degrees)")
-    p.add_argument("--sweep", default=None, help="JOINT=START:STOP:STEP in degrees, e.g. joint2=-90:90:5")
+    p.add_argument("--at", default=None, help="pose: motor-side joint angles, e.g. joint2=30,joint3=-45 (degrees; "
+                   "default: the zero pose)")
+    p.add_argument("--sweep", dest="sweep_range", default=None,
+                   help="JOINT=START:STOP:STEP in degrees, e.g. joint2=-90:90:5")
     p.add_argument("--count", type=int, default=None, help="flexible modes reported (default 10, or all if fewer)")
     p.add_argument("--joints", choices=("locked", "free"), default="locked",
                    help="drives hold the motor-side coordinates (locked) or nothing (free)")
@@ -806,7 +864,8 @@ def main(argv=None) -> int:
     p.set_defaults(func=cmd_modes)
     p = sub.add_parser("linearize", help="linear model (A, B, C, D), its poles and Bode figures about a pose")
     p.add_argument("robot", help="preset name or robot TOML file")
-    p.add_argument("--at", default="", help="pose: motor-side joint angles, e.g. joint2=30,joint3=-45 (degrees)")
+    p.add_argument("--at", default=None, help="pose: motor-side joint angles, e.g. joint2=30,joint3=-45 (degrees; "
+                   "default: the zero pose)")
     p.add_argument("--friction", choices=("off", "on"), default="off")
     p.add_argument("--inputs", nargs="+", default=["drives"], help="'drives' (default) or v labels")
     p.add_argument("--outputs", nargs="+", default=["joint_angles"],
@@ -836,9 +895,9 @@ def main(argv=None) -> int:
     p.add_argument("-f", "--format", choices=["urdf", "mjcf"], default=None,
                    help="default: from the suffix of -o (.urdf; .xml, .mjcf)")
     p.add_argument("-o", "--output", required=True, help="file to write")
-    p.add_argument("--rotors", choices=["separate", "merged"], default="separate",
-                   help="flexible joints: rotor on its own revolute with the spring (default), or rigid with the "
-                        "rotor merged into the link")
+    p.add_argument("--rotors", choices=["separate", "merged"], default=None,
+                   help="flexible joints: rotor on its own revolute with the spring (separate, the default), or rigid "
+                        "with the rotor merged into the link (merged); refused for a robot without flexible joints")
     p.add_argument("--overwrite", action="store_true",
                    help="replace an existing file that flexspace's export did not write (kept by default)")
     p.set_defaults(func=cmd_export)
@@ -846,6 +905,9 @@ def main(argv=None) -> int:
     p.add_argument("urdf", help="the URDF file")
     p.add_argument("--overlay", default=None, help="TOML overlay: flexible links and joints, the base (docs/urdf.md)")
     p.add_argument("-o", "--output", required=True, help="the robot TOML file to write")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing file that flexspace did not write, or that was edited since (kept by "
+                        "default)")
     p.set_defaults(func=cmd_import_urdf)
     p = sub.add_parser("warmup", help="compile the kernels ahead of time, on all cores (first run only)")
     p.add_argument("--jobs", default=None, help="comma-separated jobs (default all: simulate, implicit, "
@@ -860,8 +922,7 @@ def main(argv=None) -> int:
     args.debug = debug
     _refuse_repeated_options(sub.choices[args.cmd], argv)
     try:
-        if getattr(args, "output", None) == "":  # -o "$DIR" with DIR unset: not the current directory silently
-            raise ModelError("-o: an empty path; give a directory (or leave -o out for the default)")
+        _refuse_empty(args)
         return args.func(args)
     except KeyboardInterrupt as err:
         msg = str(err) or "interrupted"  # Interrupted, or a loop of runs that names what it stopped
