@@ -369,8 +369,13 @@ def _prescribed_path(robot, motion: dict, t_end: float, dt: float, friction: boo
             raise ModelError(f"motion['{label}']: a TimeTable or a function f(t) -> (q, q_dot, q_ddot), "
                              f"not {type(path).__name__}")
         for k, s in enumerate(samples):
+            what = ('value', 'rate', 'acceleration')[k]
             if not np.all(np.isfinite(s)):
-                raise ModelError(f"motion['{label}']: the path's {('value', 'rate', 'acceleration')[k]} is not finite")
+                raise ModelError(f"motion['{label}']: the path's {what} is not finite")
+            if np.max(np.abs(s), initial=0.0) > MAX_MAGNITUDE:  # (a table's rates between close knots)
+                i = int(np.argmax(np.abs(s)))
+                raise ModelError(f"motion['{label}']: the path's {what} {s[i]:g} at t = {t[i]:.6g} s is beyond "
+                                 f"{MAX_MAGNITUDE:g} in magnitude (SI units)")
         vidx.append(j)
         qidx.append(q_of_v[j])
         Q.append(samples[0])
