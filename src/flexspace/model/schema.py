@@ -4,6 +4,7 @@ docs/model-format.md. Units are SI; angles in radians unless a key ends in ``_de
 from __future__ import annotations
 
 import types
+import unicodedata
 from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
 import numpy as np
@@ -183,9 +184,23 @@ def check_length(values, what: str = "position"):
 
 
 def _robot_name(value: str) -> str:
-    if not value.strip() or any(not c.isprintable() for c in value):
-        raise ValueError(f"robot name {value!r} is empty or has control characters (it names the robot in "
-                         "`flexspace info`, exported URDF/MJCF files and results); give a name such as 'arm'")
+    """The rules of scenario and variant names (io.atomic.safe_name) about names that look like another: not
+    blank, no white space at either end, no invisible, control or bidi characters, Unicode NFC. (Its file-name
+    rules, '/', ':' and the like, do not apply: a robot name is no file name.)"""
+    if not value.strip():
+        raise ValueError(f"robot name {value!r} is empty (it names the robot in `flexspace info`, exported URDF/MJCF "
+                         "files and results); give a name such as 'arm'")
+    if value != value.strip():
+        raise ValueError(f"robot name {value!r} begins or ends with white space (it would look like "
+                         f"{value.strip()!r} and be another name); remove it")
+    hidden = [c for c in value if not c.isprintable() and c != " "]  # Unicode's other and separator categories
+    if hidden:
+        c = hidden[0]
+        raise ValueError(f"robot name {value!r} holds an invisible or control character (U+{ord(c):04X}"
+                         f"{', ' + unicodedata.name(c) if unicodedata.name(c, '') else ''}); use visible characters only")
+    if unicodedata.normalize("NFC", value) != value:
+        raise ValueError(f"robot name {value!r} is not in Unicode's composed form (NFC; it would look like "
+                         f"{unicodedata.normalize('NFC', value)!r} and be another name); write it composed")
     return value
 
 

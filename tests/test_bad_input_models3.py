@@ -1,0 +1,123 @@
+"""Issue 17, robot-description inputs (session-21 probe): each bad input gives one line naming the file, the
+key and the rule. Beams whose derived data would overflow, robots with nothing to move, empty paths, a robot
+file given as an overlay, friction keys that can never act, stick velocities, loads on welded bodies, robot
+names that look like another, ambiguous modal points, modal damping ratios on coupled modes, URDF angles."""
+
+from __future__ import annotations
+
+import copy
+import warnings
+
+import numpy as np
+import pytest
+
+import flexspace
+from flexspace.errors import ModelError
+
+ROBOT = {
+    "name": "planar3", "gravity": [0.0, -9.81, 0.0],
+    "bodies": [
+        {"name": "hub", "type": "rigid", "mass": 2.0, "inertia": [0.01, 0.01, 0.01]},
+        {"name": "link1", "type": "beam", "length": 1.0, "rhoA": 2.0, "EIy": 500.0, "EIz": 500.0, "damping_ratio": 0.01},
+        {"name": "link2", "type": "rigid", "mass": 1.0, "com": [0.25, 0.0, 0.0], "inertia": [0.001, 0.02, 0.02]},
+        {"name": "tool", "type": "rigid", "mass": 0.2, "com": [0.05, 0.0, 0.0], "inertia": [1e-4, 1e-4, 1e-4]},
+    ],
+    "joints": [
+        {"name": "j0", "type": "revolute", "child": "hub", "axis": [0.0, 0.0, 1.0]},
+        {"name": "j1", "type": "revolute", "parent": "hub", "child": "link1", "at": [0.1, 0.0, 0.0],
+         "axis": [0.0, 0.0, 1.0], "flexible": True, "stiffness": 800.0, "damping": 1.0,
+         "rotor": {"mass": 0.5, "axial_inertia": 0.02, "transverse_inertia": 0.001},
+         "friction": {"mu": 0.1, "friction_arm": 0.01, "pin_radius": 0.01, "bending_arm": 0.03}},
+        {"name": "j2", "type": "revolute", "parent": "link1", "child": "link2", "at": "tip", "axis": [0.0, 0.0, 1.0]},
+        {"name": "j3", "type": "fixed", "parent": "link2", "child": "tool", "at": [0.5, 0.0, 0.0]},
+    ],
+    "loads": [{"body": "tool", "force": [0.0, -1.0, 0.0]}],
+}
+
+
+def robot(**edits):
+    """ROBOT with edits {"bodies[1].rhoIz": value, "name": value, ...}; a value None deletes the key."""
+    d = copy.deepcopy(ROBOT)
+    for path, value in edits.items():
+        node, parts = d, path.replace("]", "").replace("[", ".").split(".")
+        for p in parts[:-1]:
+            node = node[int(p)] if p.isdigit() else node[p]
+        last = int(parts[-1]) if parts[-1].isdigit() else parts[-1]
+        if value is None:
+            node.pop(last)
+        else:
+            node[last] = value
+    return d
+
+
+def refused(d, source="arm.toml", base_dir=None) -> str:
+    """The one-line message of the ModelError that building the robot dict ``d`` raises."""
+    with pytest.raises(ModelError) as e:
+        flexspace.robot_from_dict(d, source, base_dir)
+    msg = str(e.value)
+    assert "\n" not in msg, msg
+    return msg
+
+
+def cli(args, capsys):
+    """(exit code, stderr) of the command line; stderr is one line without a traceback."""
+    from flexspace.app.cli import main
+
+    code = main([str(a) for a in args])
+    err = capsys.readouterr().err.strip()
+    assert "Traceback" not in err and len(err.splitlines()) <= 1, err
+    return code, err
+
+
+def toml_of(d) -> str:
+    from flexspace.model.urdf import to_toml
+
+    return to_toml(d)
+
+
+def test_the_robot_is_valid():
+    assert flexspace.robot_from_dict(ROBOT, "arm.toml").nv == 10
+
+
+# ---------------------------------------------------------------------------- robot names (finding 8)
+@pytest.mark.parametrize("name, message", [
+    ("arm ", "arm.toml: name: robot name 'arm ' begins or ends with white space (it would look like 'arm' and be "
+             "another name); remove it"),
+    (" arm", "arm.toml: name: robot name ' arm' begins or ends with white space"),
+    ("\tarm", "arm.toml: name: robot name '\\tarm' begins or ends with white space"),
+    ("a\u200brm", "arm.toml: name: robot name 'a\\u200brm' holds an invisible or control character (U+200B, ZERO "
+                  "WIDTH SPACE); use visible characters only"),
+    ("ar\u202em", "holds an invisible or control character (U+202E, RIGHT-TO-LEFT OVERRIDE)"),
+    ("a\x07rm", "holds an invisible or control character (U+0007)"),
+    ("a\u00a0rm", "holds an invisible or control character (U+00A0, NO-BREAK SPACE)"),
+    ("caf\u0065\u0301", "is not in Unicode's composed form (NFC; it would look like 'café' and be another name)"),
+    ("", "arm.toml: name: robot name '' is empty"),
+])
+def test_robot_names_that_look_like_another(name, message):
+    assert message in refused(robot(name=name))
+
+
+def test_robot_names_that_stay_valid():
+    for name in ("Franka Panda", "arm-v2.1", "UR5e:left", "café", "机械臂"):
+        assert flexspace.robot_from_dict(robot(name=name), "arm.toml").description.spec.name == name
+
+
+def test_a_urdf_robot_name_and_an_overlay_name(tmp_path):
+    p = tmp_path / "arm.urdf"
+    p.write_text(URDF.replace('<robot name="arm3">', '<robot name="arm3 ">'))
+    with pytest.raises(ModelError, match=r"arm.urdf: name: robot name 'arm3 ' begins or ends with white space"):
+        flexspace.load_robot(p)
+    assert flexspace.load_robot(p, overlay={"name": "arm3"}).description.spec.name == "arm3"
+    with pytest.raises(ModelError, match=r"<overlay>: name: robot name ' x' begins or ends with white space"):
+        flexspace.load_robot(p, overlay={"name": " x"})
+
+
+URDF = """<?xml version="1.0"?>
+<robot name="arm3">
+  <link name="base"><inertial><mass value="5"/><inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="l1"><inertial><origin xyz="0.25 0 0"/><mass value="1"/><inertia ixx="0.001" iyy="0.02" izz="0.02" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="l2"><inertial><origin xyz="0.2 0 0"/><mass value="0.8"/><inertia ixx="0.001" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="q1" type="revolute"><parent link="base"/><child link="l1"/><origin xyz="0 0 0.1"/><axis xyz="0 0 1"/></joint>
+  <joint name="q2" type="continuous"><parent link="l1"/><child link="l2"/><origin xyz="0.5 0 0"/><axis xyz="0 0 1"/></joint>
+</robot>
+"""
