@@ -121,3 +121,101 @@ URDF = """<?xml version="1.0"?>
   <joint name="q2" type="continuous"><parent link="l1"/><child link="l2"/><origin xyz="0.5 0 0"/><axis xyz="0 0 1"/></joint>
 </robot>
 """
+
+
+# ---------------------------------------------------------------------------- friction keys that never act (5, 6)
+NO_DRY = "has no effect: the table gives no dry friction coefficient"
+ONLY_VISCOUS = "(no 'mu', 'mu_static' or 'mu_dynamic', only 'viscous')"
+
+
+@pytest.mark.parametrize("table, key, why", [
+    ({"mu": 0.0, "preload": 5.0}, "preload", "(mu = 0)"),
+    ({"viscous": 0.1, "friction_arm": 0.02}, "friction_arm", ONLY_VISCOUS),
+    ({"mu_static": 0.0, "mu_dynamic": 0.0, "pin_radius": 0.02}, "pin_radius", "(mu_static = 0, mu_dynamic = 0)"),
+    ({"mu": 0.0, "friction_arm": 0.01, "pin_radius": 0.01, "bending_arm": 0.03}, "friction_arm", "(mu = 0)"),
+    ({"viscous": 0.1, "bending_arm": 0.03}, "bending_arm", ONLY_VISCOUS),
+    ({"viscous": 0.1, "law": "stribeck"}, "law", ONLY_VISCOUS),
+    ({"viscous": 0.1, "law": "lugre"}, "law", ONLY_VISCOUS),  # (its bristle rate would divide by g = 0)
+    ({"viscous": 0.1, "stick_velocity": 1e-4}, "stick_velocity", ONLY_VISCOUS),
+    ({"viscous": 0.1, "stiction": False}, "stiction", ONLY_VISCOUS),
+    ({"mu": 0.0, "viscous": 0.1, "use_preload": False}, "use_preload", "(mu = 0)"),
+])
+def test_friction_keys_without_a_dry_coefficient(table, key, why):
+    msg = refused(robot(**{"joints[1].friction": table}))
+    assert msg.startswith(f"arm.toml: joints[1].friction.{key}: '{key}' {NO_DRY} {why}, and the friction load and "
+                          "law act only through it (T_f = -mu L - viscous omega); give 'mu' > 0 (or "
+                          f"'mu_static'/'mu_dynamic'), or remove '{key}'"), msg
+
+
+def test_friction_tables_without_a_dry_coefficient_that_stay_valid():
+    for table in ({"viscous": 0.1}, {"viscous": 0.1, "location": "link"}, {"mu": 0.0}, {"mu": 0.0, "viscous": 0.2}):
+        r = flexspace.robot_from_dict(robot(**{"joints[1].friction": table}), "arm.toml")
+        assert r.description.spec.joints[1].friction.static_dynamic() == (0.0, 0.0)
+
+
+def test_lugre_needs_a_dynamic_coefficient():
+    msg = refused(robot(**{"joints[1].friction": {"law": "lugre", "mu_static": 0.1, "mu_dynamic": 0.0,
+                                                   "friction_arm": 0.01}}))
+    assert msg == ("arm.toml: joints[1].friction: law 'lugre' needs mu_dynamic > 0 (got mu_static = 0.1, mu_dynamic "
+                   "= 0): its bristle rate divides by the Stribeck curve g(v), which falls to mu_dynamic as the slip "
+                   "grows; give mu_dynamic > 0, or law 'stribeck'")
+
+
+@pytest.mark.parametrize("value", [1e14, 0.5, 1e-13])
+def test_stick_velocity_range(value):
+    msg = refused(robot(**{"joints[1].friction.stick_velocity": value}))
+    assert msg.startswith(f"arm.toml: joints[1].friction.stick_velocity: stick_velocity = {value:g} rad/s is outside "
+                          "[1e-12, 0.1] rad/s: it is the slip rate below which a joint is held (Karnopp's band"), msg
+
+
+def test_stick_velocity_at_the_ends_of_its_range_loads():
+    for value in (1e-12, 0.1):
+        r = flexspace.robot_from_dict(robot(**{"joints[1].friction.stick_velocity": value}), "arm.toml")
+        assert r.description.spec.joints[1].friction.stick_velocity == value
+
+
+@pytest.mark.parametrize("key, law", [("stiction_velocity", "tanh"), ("stribeck_velocity", "stribeck")])
+def test_law_velocities_beyond_any_slip(key, law):
+    msg = refused(robot(**{"joints[1].friction.law": law, f"joints[1].friction.{key}": 1e14}))
+    assert msg.startswith(f"arm.toml: joints[1].friction.{key}: {key} = 1e+14 m/s is beyond 10 m/s: it is the slip "
+                          "velocity on the pin surface where the law's transition lies"), msg
+
+
+def test_an_override_to_mu_0_takes_the_unread_keys_out_and_a_later_one_gives_them_back():
+    """A sweep's mu = 0 point (or a frictionless variant) on a file whose friction has arms: the arms are unread
+    there, not refused; a variant's override after the scenario's sets mu again and gets the arms back."""
+    import tomllib
+
+    from flexspace.model import preset_path
+    from flexspace.model.overrides import apply_overrides
+
+    d = tomllib.loads(preset_path("paper").read_text())
+    zero = apply_overrides(d, {"joints.*.friction.mu": 0.0}, "s.toml")
+    r = flexspace.robot_from_dict(zero, "s.toml")
+    assert all(f.static_dynamic() == (0.0, 0.0) for f in (t.friction for t in r.description.tree) if f is not None)
+    assert "friction_arm" not in zero["joints"][2]["friction"] and d["joints"][2]["friction"]["friction_arm"] == 0.02
+    back = apply_overrides(zero, {"joints.joint3.friction.mu": 0.2}, "s.toml: variants 'v'")
+    assert back["joints"][2]["friction"] == {**d["joints"][2]["friction"], "mu": 0.2}
+    assert "friction_arm" not in back["joints"][3]["friction"]  # still mu = 0 there
+    flexspace.robot_from_dict(back, "s.toml")
+    # a robot file that writes mu = 0 with its arms is refused (nothing would ever read them)
+    d["joints"][2]["friction"]["mu"] = 0.0
+    assert "joints[2].friction.friction_arm: 'friction_arm' has no effect" in refused(d, "paper.toml")
+
+
+def test_cli_check_refuses_a_preload_without_a_coefficient(tmp_path, capsys):
+    f = tmp_path / "arm.toml"
+    f.write_text(toml_of(robot(**{"joints[1].friction": {"mu": 0.0, "preload": 5.0}})))
+    code, err = cli(["check", f], capsys)
+    assert code == 2 and err.startswith(f"flexspace: error: {f}: joints[1].friction.preload: 'preload' {NO_DRY} "
+                                        "(mu = 0)"), err
+
+
+def test_cli_check_a_scenario_with_mu_0_and_a_variant_that_sets_it_again(tmp_path, capsys):
+    f = tmp_path / "s.toml"
+    f.write_text('name = "s"\nrobot = "paper"\nduration = 0.01\noverrides = { "joints.*.friction.mu" = 0.0 }\n'
+                 '[inputs]\ntype = "none"\n[integrator]\nmethod = "rk4"\ndt = 1e-3\nsample_dt = 1e-3\n'
+                 'friction = "implicit"\n[[variants]]\nname = "zero"\n[[variants]]\nname = "some"\n'
+                 'overrides = { "joints.joint3.friction.mu" = 0.2 }\n')
+    code, err = cli(["check", f], capsys)
+    assert code == 0 and err == "", err

@@ -52,10 +52,56 @@ def is_friction_key(key: str) -> bool:
     return key.startswith("joints.") and ".friction." in f".{key}."
 
 
+_COEFFICIENTS = ("mu", "mu_static", "mu_dynamic")
+
+
+class Overridden(dict):
+    """A robot dict with overrides applied. ``idle``: the keys of friction tables whose dry coefficients an
+    override set to 0 (path of the table -> {key: value}), taken out of the table because nothing reads them
+    then (schema.Friction refuses them in a file), and given back when a later override (a variant's after
+    the scenario's) sets a coefficient again; ``zeroed``: the paths of the tables whose coefficient an
+    override set."""
+
+    idle: dict
+    zeroed: set
+
+
+def _friction_tables(data: dict):
+    """(path, table) of every friction table of the robot dict: path ('joints', k) or ('joints', k, 'axes', a)."""
+    for k, j in enumerate(data.get("joints", []) if isinstance(data.get("joints"), list) else []):
+        if not isinstance(j, dict):
+            continue
+        if isinstance(j.get("friction"), dict):
+            yield ("joints", k), j["friction"]
+        for a, ax in enumerate(j.get("axes", []) if isinstance(j.get("axes"), list) else []):
+            if isinstance(ax, dict) and isinstance(ax.get("friction"), dict):
+                yield ("joints", k, "axes", a), ax["friction"]
+
+
+def _no_dry_friction(table: dict) -> bool:
+    """Whether a friction table's dry coefficients are all 0 or not given (numbers: anything else is the
+    schema's to refuse)."""
+    values = [table.get(c, 0.0) for c in _COEFFICIENTS]
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) and v == 0 for v in values)
+
+
 def apply_overrides(data: dict, overrides: dict, source: str) -> dict:
-    """A copy of the robot dict with each dotted key of ``overrides`` set to its value."""
-    data = copy.deepcopy(data)
+    """A copy of the robot dict with each dotted key of ``overrides`` set to its value.
+
+    An override that sets a friction table's dry coefficients to 0 (a sweep's ``mu = 0`` point, a
+    frictionless variant) leaves the table's load keys and law unread (T_f = -mu L - viscous omega): they are
+    taken out of that table (a robot file that wrote them with mu = 0 is refused), and given back if a later
+    override sets a coefficient again (:class:`Overridden`)."""
+    idle = {p: dict(keys) for p, keys in getattr(data, "idle", {}).items()}
+    zeroed = set(getattr(data, "zeroed", ()))
+    data = copy.deepcopy(dict(data))
+    tables = dict(_friction_tables(data))
+    for path, keys in idle.items():  # what an earlier call took out, back for this call's overrides
+        if path in tables:
+            for k, v in keys.items():
+                tables[path].setdefault(k, v)
     by = {}  # (table, name) -> the key that set it: two keys on one value (a '*' covering a named key) with
+    set_coefficient = set()
     for key, value in overrides.items():  # different values kept the later without a word
         for table, name in _targets(data, key, source):
             first = by.setdefault((id(table), name), (key, value))
@@ -63,7 +109,20 @@ def apply_overrides(data: dict, overrides: dict, source: str) -> dict:
                 raise ModelError(f"{source}: overrides '{first[0]}' = {first[1]!r} and '{key}' = {value!r} both set "
                                  f"the same value ('{name}'); give it once (a '*' key covers the named one)")
             table[name] = value
-    return data
+            if name in _COEFFICIENTS:
+                set_coefficient.add(id(table))
+    from .schema import _DRY_ONLY
+
+    out = Overridden(data)
+    out.idle, out.zeroed = {}, set()
+    for path, table in _friction_tables(out):  # (the tables an override created are new)
+        if id(table) in set_coefficient or path in zeroed:
+            out.zeroed.add(path)
+            if _no_dry_friction(table):
+                taken = {k: table.pop(k) for k in _DRY_ONLY if k in table}
+                if taken:
+                    out.idle[path] = taken
+    return out
 
 
 def scale_values(data: dict, factors: dict, source: str) -> dict:

@@ -354,6 +354,18 @@ _LAW_KEYS = {"stiction_velocity": ("tanh", "adams"), "stribeck_velocity": ("stri
 
 
 MIN_BENDING_ARM = 1e-6  # m: a bearing spacing below a micrometre is a typo (N3 = |M| / bending_arm)
+# stick_velocity (rad/s): a joint slipping slower is held (Karnopp). Joints of a robot move at degrees per second
+# and more; a band above 0.1 rad/s (5.7 deg/s) would hold moving joints, one below 1e-12 rad/s is under the
+# round-off of a slip rate (the default is 1e-6)
+STICK_VELOCITY_RANGE = (1e-12, 0.1)
+# stiction_velocity, stribeck_velocity (m/s on the pin surface, rad/s without one): a pin surface slips at mm/s
+# to cm/s; above 10 m/s the law's transition would lie beyond any slip (a unit error, mm/s for m/s?)
+MAX_LAW_VELOCITY = 10.0
+# keys that act only through a dry friction coefficient (T_f = -mu L - viscous omega): the load L, its switches
+# and the law mu(omega) with its stiction (named in this order)
+_DRY_ONLY = ("preload", "friction_arm", "pin_radius", "bending_arm", "use_preload", "use_reaction_force",
+             "use_bending_moment", "stiction_velocity", "stribeck_velocity", "lugre_sigma0", "lugre_sigma1",
+             "stiction", "stick_velocity", "law")
 
 
 class Friction(_Strict):
@@ -407,6 +419,30 @@ class Friction(_Strict):
         if not given & {"mu", "mu_static", "mu_dynamic", "viscous"}:
             raise ValueError("a friction table needs a coefficient: give 'mu' (or 'mu_static'/'mu_dynamic') or "
                              "'viscous'; without one it gives no friction torque")
+        lo, hi = STICK_VELOCITY_RANGE
+        if not lo <= self.stick_velocity <= hi:
+            raise ValueError(f"[stick_velocity] stick_velocity = {self.stick_velocity:g} rad/s is outside [{lo:g}, "
+                             f"{hi:g}] rad/s: it is the slip rate below which a joint is held (Karnopp's band, "
+                             f"docs/friction.md §4), a small rate (default 1e-6 rad/s); above {hi:g} rad/s it would "
+                             "hold joints that are moving")
+        for k in ("stiction_velocity", "stribeck_velocity"):
+            if getattr(self, k) > MAX_LAW_VELOCITY:
+                raise ValueError(f"[{k}] {k} = {getattr(self, k):g} m/s is beyond {MAX_LAW_VELOCITY:g} m/s: it is the "
+                                 "slip velocity on the pin surface where the law's transition lies (pin surfaces slip "
+                                 "at mm/s to cm/s; a unit error, mm/s for m/s?)")
+        if max(ms, md) == 0.0:  # no dry friction: only viscous acts, and nothing that acts through mu
+            idle = [k for k in _DRY_ONLY if k in given]
+            if idle:
+                k = idle[0]
+                none = [f"{c} = 0" for c in ("mu", "mu_static", "mu_dynamic") if c in given]
+                why = ", ".join(none) if none else "no 'mu', 'mu_static' or 'mu_dynamic', only 'viscous'"
+                raise ValueError(f"[{k}] '{k}' has no effect: the table gives no dry friction coefficient ({why}), and "
+                                 "the friction load and law act only through it (T_f = -mu L - viscous omega); give "
+                                 f"'mu' > 0 (or 'mu_static'/'mu_dynamic'), or remove '{k}'")
+        if self.law == "lugre" and md == 0.0:
+            raise ValueError(f"law 'lugre' needs mu_dynamic > 0 (got mu_static = {ms:g}, mu_dynamic = 0): its bristle "
+                             "rate divides by the Stribeck curve g(v), which falls to mu_dynamic as the slip grows; give "
+                             "mu_dynamic > 0, or law 'stribeck'")
         unused = sorted(k for k in given & set(_LAW_KEYS) if self.law not in _LAW_KEYS[k])
         if self.stick_velocity_set_without_stiction():
             unused.append("stick_velocity")
