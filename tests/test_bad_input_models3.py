@@ -219,3 +219,81 @@ def test_cli_check_a_scenario_with_mu_0_and_a_variant_that_sets_it_again(tmp_pat
                  'overrides = { "joints.joint3.friction.mu" = 0.2 }\n')
     code, err = cli(["check", f], capsys)
     assert code == 0 and err == "", err
+
+
+# ---------------------------------------------------------------------------- beams whose data overflows (1)
+@pytest.mark.parametrize("length", [1e-300, 1e-100, 1e-10, 9.9e-7])
+def test_a_beam_shorter_than_a_micrometre(length):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no numpy RuntimeWarning on the way
+        msg = refused(robot(**{"bodies[1].length": length}))
+    assert msg == (f"arm.toml: bodies[1].length: {length:g} m is below 1e-06 m (a micrometre): no flexible link is that "
+                   "short, and its modal stiffness (EI/length^3) would overflow; lengths are in m")
+
+
+@pytest.mark.parametrize("edits, key", [
+    ({"bodies[1].length": 1e-6}, "EIz"),
+    ({"bodies[1].rhoA": 1e-300}, "EIz"),
+    ({"bodies[1].EIy": 1e15, "bodies[1].modes_y": 0}, "EIy"),
+])
+def test_a_bending_stiffness_no_section_of_any_material_has(edits, key):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        msg = refused(robot(**edits))
+    assert msg.startswith(f"arm.toml: bodies[1].{key}: {key} = "), msg
+    assert (f"is the section's radius of gyration times its material's bar speed sqrt(E/rho), below 30000 m/s for every "
+            "material, so the section would be wider than the beam is long") in msg
+
+
+def test_a_plane_without_modes_does_not_read_its_stiffness():
+    r = flexspace.robot_from_dict(robot(**{"bodies[1].EIz": 1e15, "bodies[1].modes_y": 0}), "arm.toml")
+    assert r.description.bodies["link1"].mode_labels == ["mode_z1", "iface_z1", "iface_z2"]
+
+
+def test_a_beam_whose_modal_stiffness_is_beyond_the_magnitude_computed():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        msg = refused(robot(**{"bodies[1].length": 1e-3, "bodies[1].modes_y": 20, "bodies[1].modes_z": 20}))
+    assert msg.startswith("arm.toml: bodies[1] ('link1'): length = 0.001 m, rhoA = 2 kg/m, EIy = 500 N m^2, EIz = 500 "
+                          "N m^2, modes_y = 20, modes_z = 20 give a modal stiffness K of 2.1e+18 N/m, beyond the "
+                          "magnitude flexspace computes reliably (1e+15, SI units; the limit of a modal data file's "
+                          "arrays): a longer or less stiff beam, or fewer modes"), msg
+    # a millimetre beam with one mode per plane still loads
+    assert flexspace.robot_from_dict(robot(**{"bodies[1].length": 1e-3}), "arm.toml").nv == 10
+
+
+@pytest.mark.parametrize("command", ["check", "info"])
+def test_cli_a_tiny_beam_is_one_line_without_warnings(tmp_path, capsys, command):
+    f = tmp_path / "arm.toml"
+    f.write_text(toml_of(robot(**{"bodies[1].length": 1e-300})))
+    code, err = cli([command, f], capsys)
+    assert code == 2 and err == (f"flexspace: error: {f}: bodies[1].length: 1e-300 m is below 1e-06 m (a micrometre): "
+                                 "no flexible link is that short, and its modal stiffness (EI/length^3) would overflow; "
+                                 "lengths are in m")
+    with pytest.raises(ModelError, match=r"bodies\[1\].length: 1e-300 m is below 1e-06 m"):
+        flexspace.load_robot(f)
+
+
+def _urdf(tmp_path):
+    p = tmp_path / "arm.urdf"
+    p.write_text(URDF)
+    return p
+
+
+@pytest.mark.parametrize("table, message", [
+    ('type = "beam"\nEI = 100.0\nrhoA = 1.0\nlength = 1e-300\n', "links.l1.length: 1e-300 m is below 1e-06 m"),
+    ('type = "beam"\nEI = 1e15\nrhoA = 1.0\n', "links.l1.EI: EI = 1e+15 N m^2 with rhoA = 1 kg/m on a beam of length "
+                                                "0.5 m: sqrt(EIz/rhoA) = 3.16e+07 m^2/s"),
+    ('type = "beam"\nEIy = 100.0\nEIz = 1e15\nrhoA = 1.0\n', "links.l1.EIz: EIz = 1e+15 N m^2"),
+    ('type = "beam"\nEI = 1e8\nrhoA = 1.0\nmodes = 20\ninertia = "replace"\n',
+     "links.l1: length = 0.5 m, rhoA = 1 kg/m, EIy = 1e+08 N m^2, EIz = 1e+08 N m^2, modes_y = 20, modes_z = 20 "
+     "give a modal stiffness K of"),
+])
+def test_overlay_beams_are_named_by_the_overlay_key(tmp_path, table, message):
+    ov = tmp_path / "flex.toml"
+    ov.write_text('base = "fixed"\n[links.l1]\n' + table)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ModelError) as e:
+            flexspace.load_robot(_urdf(tmp_path), overlay=ov)
+    assert str(e.value).startswith(f"{ov}: {message}"), str(e.value)

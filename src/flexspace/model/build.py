@@ -177,31 +177,15 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=(
         return PhysicalBody(spec.name, "massless", inv.rigid(0.0, np.zeros(3), np.zeros((3, 3))),
                             np.zeros((0, 0)), np.zeros((0, 0)), [])
     if isinstance(spec, BeamBody):
-        shapes = None
-        if spec.basis == "cantilever":
-            m, pos, J, Phi, Psi, K, labels, roots = beam_modes.beam_nodes(
-                spec.length, spec.rhoA, spec.EIy, spec.EIz, spec.rhoIy, spec.rhoIz, spec.modes_y, spec.modes_z)
-        else:
-            m, pos, J, Phi, Psi, K, labels, roots, shapes = beam_modes.beam_nodes_interface(
-                spec.length, spec.rhoA, spec.EIy, spec.EIz, spec.rhoIy, spec.rhoIz, spec.modes_y, spec.modes_z,
-                attach, spec.basis)
-        I = inv.from_nodes(m, pos, J, Phi, Psi)
-        C = _modal_damping(K, I.Me, spec.damping_ratio)
-        freq = np.sqrt(np.diag(K) / np.diag(I.Me)) if labels else np.zeros(0)
-        geo = None
-        if spec.geometric_stiffening and labels:
-            if shapes is not None:
-                axis = shapes.axis_shapes
-            else:
-                def axis(xi):
-                    return beam_modes.axis_shapes(spec.length, spec.modes_y, spec.modes_z, xi)
-            # the curvature's quartic energy on the beam's own quadrature (node masses rhoA w at x)
-            xq, wq = pos[:, 0], m / spec.rhoA
-            planes = beam_modes.plane_shapes(spec.length, spec.modes_y, spec.modes_z, xq, shapes)
-            Ec = inv.curvature_quartic(planes, {"y": spec.EIz, "z": spec.EIy}, wq, len(labels))
-            geo = inv.beam_geometric_stiffening(m, pos, Psi, spec.length, axis, GN_POINTS, Ec=Ec)
-        return PhysicalBody(spec.name, "beam", I, K, C, labels, length=spec.length, beam=spec,
-                            frequencies=freq, mode_roots=roots, shapes=shapes, geo=geo)
+        try:
+            with np.errstate(all="ignore"):  # what overflows is named by _check_beam_data, by the beam's keys
+                body = _beam_body(spec, attach)
+        except (ArithmeticError, ValueError, np.linalg.LinAlgError) as err:  # (an infinity reached a solver)
+            raise ModelError(f"{where}: {_beam_keys(spec)} give a beam whose modal data cannot be computed "
+                             f"({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}): no beam "
+                             "flexspace can compute (a unit error?)") from None
+        _check_beam_data(body, spec, where)
+        return body
     if isinstance(spec, ModalBody):
         path = Path(spec.data)
         if not path.is_absolute() and base_dir is not None:
@@ -326,6 +310,64 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=(
                             nodes={"positions": pos, "Phi": Phi, "Psi": Psi, "names": names},
                             frequencies=np.sort(freq))
     raise ModelError(f"{where}: unknown body type")  # pragma: no cover - schema prevents it
+
+
+def _beam_body(spec: BeamBody, attach) -> PhysicalBody:
+    """A beam's nodes, invariants, stiffness, damping and foreshortening data."""
+    shapes = None
+    if spec.basis == "cantilever":
+        m, pos, J, Phi, Psi, K, labels, roots = beam_modes.beam_nodes(
+            spec.length, spec.rhoA, spec.EIy, spec.EIz, spec.rhoIy, spec.rhoIz, spec.modes_y, spec.modes_z)
+    else:
+        m, pos, J, Phi, Psi, K, labels, roots, shapes = beam_modes.beam_nodes_interface(
+            spec.length, spec.rhoA, spec.EIy, spec.EIz, spec.rhoIy, spec.rhoIz, spec.modes_y, spec.modes_z,
+            attach, spec.basis)
+    I = inv.from_nodes(m, pos, J, Phi, Psi)
+    C = _modal_damping(K, I.Me, spec.damping_ratio)
+    freq = np.sqrt(np.diag(K) / np.diag(I.Me)) if labels else np.zeros(0)
+    geo = None
+    if spec.geometric_stiffening and labels:
+        if shapes is not None:
+            axis = shapes.axis_shapes
+        else:
+            def axis(xi):
+                return beam_modes.axis_shapes(spec.length, spec.modes_y, spec.modes_z, xi)
+        # the curvature's quartic energy on the beam's own quadrature (node masses rhoA w at x)
+        xq, wq = pos[:, 0], m / spec.rhoA
+        planes = beam_modes.plane_shapes(spec.length, spec.modes_y, spec.modes_z, xq, shapes)
+        Ec = inv.curvature_quartic(planes, {"y": spec.EIz, "z": spec.EIy}, wq, len(labels))
+        geo = inv.beam_geometric_stiffening(m, pos, Psi, spec.length, axis, GN_POINTS, Ec=Ec)
+    return PhysicalBody(spec.name, "beam", I, K, C, labels, length=spec.length, beam=spec,
+                        frequencies=freq, mode_roots=roots, shapes=shapes, geo=geo)
+
+
+def _beam_keys(spec: BeamBody) -> str:
+    return (f"length = {spec.length:g} m, rhoA = {spec.rhoA:g} kg/m, EIy = {spec.EIy:g} N m^2, EIz = {spec.EIz:g} "
+            f"N m^2, modes_y = {spec.modes_y}, modes_z = {spec.modes_z}")
+
+
+def _check_beam_data(body: PhysicalBody, spec: BeamBody, where: str) -> None:
+    """ModelError, naming the beam's keys, when its modal data is not finite or its stiffness or mass matrix
+    beyond MAX_MAGNITUDE (the limit of a modal data file's arrays): schema.check_beam_section keeps each key
+    in a physical range, this is what they give together (a short, stiff beam with many modes)."""
+    keys = _beam_keys(spec)
+    I, geo = body.inv, body.geo
+    arrays = {"modal stiffness K": body.K, "modal mass matrix": I.Me, "modal damping C": body.C,
+              "frequencies": body.frequencies, "mass": np.asarray(I.mass), "first moment": I.S0, "inertia": I.I0,
+              "modal invariants": np.concatenate([np.ravel(a) for a in (I.S1, I.P, I.Q, I.Sr0, I.Sr1, I.JPsi)])}
+    if geo is not None:
+        arrays["geometric stiffening terms"] = np.concatenate([np.ravel(a) for a in (geo.Gm, geo.Gx, geo.Gn, geo.Pn,
+                                                                                     geo.Ec)])
+    for what, a in arrays.items():
+        if not np.all(np.isfinite(np.asarray(a, float))):
+            raise ModelError(f"{where}: {keys} give a beam whose {what} is not finite (it overflows): no beam "
+                             "flexspace can compute (a unit error?)")
+    for what, unit in (("modal stiffness K", "N/m"), ("modal mass matrix", "kg")):
+        big = np.abs(arrays[what]).max(initial=0.0)
+        if big > MAX_MAGNITUDE:
+            raise ModelError(f"{where}: {keys} give a {what} of {big:.3g} {unit}, beyond the magnitude flexspace "
+                             f"computes reliably ({MAX_MAGNITUDE:g}, SI units; the limit of a modal data file's "
+                             "arrays): a longer or less stiff beam, or fewer modes")
 
 
 def rotor_body(name: str, rotor, axis: np.ndarray) -> PhysicalBody:

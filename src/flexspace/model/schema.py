@@ -3,6 +3,7 @@ docs/model-format.md. Units are SI; angles in radians unless a key ends in ``_de
 
 from __future__ import annotations
 
+import math
 import types
 import unicodedata
 from typing import Annotated, Any, Literal, Union, get_args, get_origin
@@ -304,17 +305,43 @@ class BeamBody(_Strict):
                     "clamped-free modes per plane here (Euler-Bernoulli theory is not valid that high)")
         if self.damping_ratio >= 1.0:
             raise ValueError("damping_ratio must be < 1 (modal damping ratio, not a damping coefficient)")
-        check_beam_section(self.length, self.rhoA, self.rhoIy, self.rhoIz)
+        check_beam_section(self.length, self.rhoA, self.rhoIy, self.rhoIz, self.EIy, self.EIz, self.modes_y,
+                           self.modes_z)
         return self
 
 
-def check_beam_section(length: float, rhoA: float, rhoIy: float, rhoIz: float) -> None:
-    """ValueError for a beam longer than MAX_LENGTH or whose section's radius of gyration
-    sqrt(rhoI / rhoA) exceeds its length (a section wider than the beam is long is no Euler-Bernoulli
-    beam: rhoI is rho times the area moment, kg m, usually a tiny fraction of rhoA L^2)."""
+MIN_BEAM_LENGTH = 1e-6  # m: a flexible link shorter than a micrometre is a typo (and its modal data overflows)
+# m/s: the bar speed sqrt(E/rho) of any material is below it (diamond 1.8e4 m/s, beryllium 1.3e4, steel 5.1e3);
+# sqrt(EI/rhoA) = sqrt(E/rho) r (r the section's radius of gyration), so sqrt(EI/rhoA) <= MAX_BAR_SPEED L says
+# the section is not wider than the beam is long
+MAX_BAR_SPEED = 3e4
+
+
+def check_beam_section(length: float, rhoA: float, rhoIy: float, rhoIz: float, EIy: float | None = None,
+                       EIz: float | None = None, modes_y: int = 1, modes_z: int = 1, ei_key=None) -> None:
+    """ValueError for a beam longer than MAX_LENGTH or shorter than MIN_BEAM_LENGTH, whose section's radius
+    of gyration sqrt(rhoI / rhoA) exceeds its length (a section wider than the beam is long is no
+    Euler-Bernoulli beam: rhoI is rho times the area moment, kg m, usually a tiny fraction of rhoA L^2), or
+    whose bending stiffness would need such a section of any material: sqrt(EI/rhoA) = sqrt(E/rho) r above
+    MAX_BAR_SPEED L (checked for the planes that bend, modes_y > 0 for EIz, modes_z > 0 for EIy). ``ei_key``:
+    the name of a stiffness key in the message (an overlay's 'EI' for both)."""
     if length > MAX_LENGTH:
         raise ValueError(f"[length] {length:g} m is beyond {MAX_LENGTH:g} m (100 km): lengths are in m "
                          "(a unit error, mm for m?)")
+    if length < MIN_BEAM_LENGTH:
+        raise ValueError(f"[length] {length:g} m is below {MIN_BEAM_LENGTH:g} m (a micrometre): no flexible link is "
+                         "that short, and its modal stiffness (EI/length^3) would overflow; lengths are in m")
+    for key, EI, bends in (("EIz", EIz, modes_y > 0), ("EIy", EIy, modes_z > 0)):
+        if EI is None or not bends:
+            continue
+        wave = math.sqrt(EI) / math.sqrt(rhoA)  # (each root first: EI/rhoA itself may overflow)
+        if wave > MAX_BAR_SPEED * length:
+            name = ei_key or key
+            raise ValueError(f"[{name}] {name} = {EI:g} N m^2 with rhoA = {rhoA:g} kg/m on a beam of length {length:g} m: "
+                             f"sqrt({key}/rhoA) = {wave:.3g} m^2/s is the section's radius of gyration times its "
+                             f"material's bar speed sqrt(E/rho), below {MAX_BAR_SPEED:g} m/s for every material, so the "
+                             f"section would be wider than the beam is long ({wave / MAX_BAR_SPEED:.3g} m > {length:g} m): "
+                             "EI is in N m^2, rhoA in kg/m (a unit error?)")
     for key, rhoI in (("rhoIy", rhoIy), ("rhoIz", rhoIz)):
         if rhoI > rhoA * length ** 2:
             raise ValueError(f"[{key}] {key} = {rhoI:g} kg m gives a section radius of gyration sqrt({key}/rhoA) = "

@@ -585,7 +585,8 @@ def urdf_robot_dict(urdf, overlay=None) -> tuple[dict, list[str]]:
         EIz = link_ov.EI if link_ov.EI is not None else link_ov.EIz
         rhoA = link_ov.rhoA if link_ov.rhoA is not None else link_ov.mass / length
         try:  # the rules of the beam body that need the length, named by the overlay's key
-            check_beam_section(float(length), float(rhoA), link_ov.rhoIy, link_ov.rhoIz)
+            check_beam_section(float(length), float(rhoA), link_ov.rhoIy, link_ov.rhoIz, float(EIy), float(EIz), my, mz,
+                               ei_key="EI" if link_ov.EI is not None else None)
         except ValueError as err:
             key, _, rule = str(err).removeprefix("[").partition("] ")
             raise ModelError(f"{where}.{key}: {rule}") from None
@@ -683,7 +684,14 @@ def load_urdf_description(urdf, overlay=None):
     from . import description_from_dict
 
     d, notes = urdf_robot_dict(urdf, overlay)
-    desc = description_from_dict(d, str(urdf), None)
+    try:
+        desc = description_from_dict(d, str(urdf), None)
+    except ModelError as err:  # a beam of the overlay whose modal data overflows: named by the overlay's key
+        beams = {b["name"]: b["name"].removesuffix(".beam") for b in d["bodies"] if b["type"] == "beam"}
+        m = re.match(rf"^{re.escape(str(urdf))}: bodies\[\d+\] \('(.*?)'\): (.*)$", str(err), re.S)
+        if m is None or m.group(1) not in beams:
+            raise
+        raise ModelError(f"{read_overlay(overlay)[1]}: links.{beams[m.group(1)]}: {m.group(2)}") from None
     desc.notes = notes
     return desc
 
