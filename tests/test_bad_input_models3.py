@@ -297,3 +297,74 @@ def test_overlay_beams_are_named_by_the_overlay_key(tmp_path, table, message):
         with pytest.raises(ModelError) as e:
             flexspace.load_robot(_urdf(tmp_path), overlay=ov)
     assert str(e.value).startswith(f"{ov}: {message}"), str(e.value)
+
+
+# ---------------------------------------------------------------------------- nothing that moves (2, 7)
+def welded(**edits):
+    """ROBOT with the hub welded to the world (j0 fixed)."""
+    return robot(**{"joints[0]": {"name": "j0", "type": "fixed", "child": "hub"}, **edits})
+
+
+NO_COORDINATES = ("the robot has no coordinates: every body is fixed to the world (joints[0] 'j0' type 'fixed', and "
+                  "no body has modes); nothing can move: give a joint that moves (revolute, cardan, free) or a "
+                  "flexible body with modes")
+
+
+def test_a_robot_without_coordinates():
+    one = {"name": "w", "bodies": [{"name": "hub", "type": "rigid", "mass": 1.0, "inertia": [1.0, 1.0, 1.0]}],
+           "joints": [{"name": "j0", "type": "fixed", "child": "hub"}]}
+    assert refused(one, "w.toml") == f"w.toml: {NO_COORDINATES}"
+    two = copy.deepcopy(one)
+    two["bodies"].append({"name": "b", "type": "beam", "length": 1.0, "rhoA": 1.0, "EIy": 10.0, "EIz": 10.0,
+                          "modes_y": 0, "modes_z": 0})
+    two["joints"].append({"name": "w", "type": "fixed", "parent": "hub", "child": "b", "at": [0.1, 0.0, 0.0]})
+    assert refused(two, "w.toml") == f"w.toml: {NO_COORDINATES}"
+    two["bodies"][1]["modes_z"] = 1  # a clamped beam that vibrates: coordinates of its own
+    assert flexspace.robot_from_dict(two, "w.toml").nv == 3
+
+
+def test_cli_check_a_robot_without_coordinates(tmp_path, capsys):
+    f = tmp_path / "w.toml"
+    f.write_text('name = "w"\n[[bodies]]\nname = "hub"\ntype = "rigid"\nmass = 1.0\ninertia = [1.0, 1.0, 1.0]\n'
+                 '[[joints]]\nname = "j0"\ntype = "fixed"\nchild = "hub"\n')
+    code, err = cli(["check", f], capsys)
+    assert code == 2 and err == f"flexspace: error: {f}: {NO_COORDINATES}"
+
+
+def test_loads_that_act_on_nothing():
+    assert refused(welded(**{"loads[0].body": "hub"})) == (
+        "arm.toml: loads[0].body: body 'hub' is fixed to the world (welded to the absolute frame, with nothing that "
+        "moves or deforms between them): the load acts on nothing; put it on a body that moves, or remove it")
+    # welded to a welded body: the same
+    d = welded()
+    d["bodies"].append({"name": "plate", "type": "rigid", "mass": 0.1, "inertia": [1e-4, 1e-4, 1e-4]})
+    d["joints"].append({"name": "jp", "type": "fixed", "parent": "hub", "child": "plate", "at": [0.0, 0.1, 0.0]})
+    d["loads"] = [{"body": "plate", "torque": [0.0, 0.0, 1.0]}]
+    assert refused(d).startswith("arm.toml: loads[0].body: body 'plate' is fixed to the world")
+    # at the clamped root of a beam welded to the world
+    d = welded(**{"joints[1]": {"name": "j1", "type": "fixed", "parent": "hub", "child": "link1", "at": [0.1, 0.0, 0.0]}})
+    d["loads"] = [{"body": "link1", "at": "root", "force": [0.0, 1.0, 0.0]}]
+    assert refused(d) == ("arm.toml: loads[0].at: point root of body 'link1' does not move (the body is fixed to the "
+                          "world and its modes are clamped there): the load acts on nothing; put it where the body "
+                          "deforms, or remove it")
+    # at the tip of that beam, or on the body welded at its root's joint, it acts
+    d["loads"] = [{"body": "link1", "at": "tip", "force": [0.0, 1.0, 0.0]}, {"body": "tool", "force": [0.0, -1.0, 0.0]}]
+    flexspace.robot_from_dict(d, "arm.toml")
+    # nothing to act with
+    assert refused(robot(**{"loads[0].force": [0.0, 0.0, 0.0]})) == (
+        "arm.toml: loads[0]: force and torque are both zero: the load acts on nothing; give a force (N) or torque "
+        "(N m), or remove the entry")
+
+
+def test_loads_on_bodies_that_move_stay_valid():
+    for body in ("link1", "link2", "tool", "j1.rotor"):
+        flexspace.robot_from_dict(welded(**{"loads[0].body": body}), "arm.toml")
+    flexspace.robot_from_dict(robot(**{"loads[0].body": "hub", "loads[0].force": None,
+                                       "loads[0].torque": [0.0, 0.0, 0.5]}), "arm.toml")
+
+
+def test_cli_check_a_load_on_a_welded_body(tmp_path, capsys):
+    f = tmp_path / "arm.toml"
+    f.write_text(toml_of(welded(**{"loads[0].body": "hub"})))
+    code, err = cli(["check", f], capsys)
+    assert code == 2 and err.startswith(f"flexspace: error: {f}: loads[0].body: body 'hub' is fixed to the world"), err

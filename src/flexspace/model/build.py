@@ -540,7 +540,49 @@ def expand_tree(spec, bodies: dict[str, PhysicalBody], source: str) -> list[Tree
     for name in roots:
         visit(name)
     _unique_labels(tree, source)
+    if all(t.jtype == FIXED and t.body.n_modes == 0 for t in tree):
+        raise ModelError(f"{source}: the robot has no coordinates: every body is fixed to the world ("
+                         + ", ".join(f"joints[{child_of[n]}] '{spec.joints[child_of[n]].name}'" for n in roots)
+                         + " type 'fixed', and no body has modes); nothing can move: give a joint that moves "
+                         "(revolute, cardan, free) or a flexible body with modes")
+    _refuse_idle_loads(spec, tree, source)
     return tree
+
+
+def _moves(tree: list[TreeBody], i: int, marker: Marker) -> bool:
+    """Whether any coordinate moves the point ``marker`` of tree body ``i``: the body's own modes there, the
+    body's joint, or (through a weld) the point of the parent it is welded at, on the way to the world."""
+    while True:
+        if marker.phi.any() or marker.psi.any() or tree[i].jtype != FIXED:
+            return True
+        if tree[i].parent < 0:
+            return False
+        marker, i = tree[i].q_marker, tree[i].parent
+
+
+def _refuse_idle_loads(spec, tree: list[TreeBody], source: str) -> None:
+    """ModelError for a [[loads]] entry that acts on nothing: a zero force and torque, or a point that no
+    coordinate moves (a body welded to the world, or to a point of a welded body that does not deform).
+    Loads on unknown bodies or points are left to description_from_dict's messages."""
+    index = {t.name: n for n, t in enumerate(tree)}
+    for k, ld in enumerate(spec.loads):
+        if ld.body not in index:
+            continue
+        if not any(ld.force) and not any(ld.torque):
+            raise ModelError(f"{source}: loads[{k}]: force and torque are both zero: the load acts on nothing; give "
+                             "a force (N) or torque (N m), or remove the entry")
+        try:
+            marker = tree[index[ld.body]].body.marker(ld.at, f"{source}: loads[{k}].at")
+        except ModelError:
+            continue
+        if not _moves(tree, index[ld.body], marker):
+            if tree[index[ld.body]].body.n_modes:  # a flexible body, at a point its modes do not move
+                raise ModelError(f"{source}: loads[{k}].at: point {ld.at if isinstance(ld.at, str) else list(ld.at)} of "
+                                 f"body '{ld.body}' does not move (the body is fixed to the world and its modes are "
+                                 "clamped there): the load acts on nothing; put it where the body deforms, or remove it")
+            raise ModelError(f"{source}: loads[{k}].body: body '{ld.body}' is fixed to the world (welded to the "
+                             "absolute frame, with nothing that moves or deforms between them): the load acts on "
+                             "nothing; put it on a body that moves, or remove it")
 
 
 def coordinate_labels(t: TreeBody) -> tuple[list[str], list[str]]:
