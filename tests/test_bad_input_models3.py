@@ -368,3 +368,56 @@ def test_cli_check_a_load_on_a_welded_body(tmp_path, capsys):
     f.write_text(toml_of(welded(**{"loads[0].body": "hub"})))
     code, err = cli(["check", f], capsys)
     assert code == 2 and err.startswith(f"flexspace: error: {f}: loads[0].body: body 'hub' is fixed to the world"), err
+
+
+# ---------------------------------------------------------------------------- empty paths, robots as overlays (3, 4)
+@pytest.mark.parametrize("path", ["", "   "])
+def test_load_robot_an_empty_path(path):
+    with pytest.raises(ModelError) as e:
+        flexspace.load_robot(path)
+    assert str(e.value) == (f"robot: an empty path ({path!r}); give a robot file (.toml or .urdf), or "
+                            "flexspace.preset(name) for a packaged robot")
+
+
+def test_load_robot_an_empty_overlay_path(tmp_path):
+    arm = tmp_path / "arm.toml"
+    arm.write_text(toml_of(ROBOT))
+    for robot_path in (_urdf(tmp_path), arm):
+        with pytest.raises(ModelError) as e:
+            flexspace.load_robot(robot_path, overlay="")
+        assert str(e.value) == "overlay: an empty path (''); give the overlay's TOML file, a dict, or None for no overlay"
+
+
+ROBOT_AS_OVERLAY = ("a robot file (it has [[bodies]] or [[joints]]), not an overlay: an overlay makes a URDF robot's "
+                    "links flexible with tables by name ([links.NAME], [joints.NAME]; docs/urdf.md); load a robot file "
+                    "alone (load_robot('arm.toml'), flexspace check arm.toml)")
+
+
+def test_a_robot_file_given_as_an_overlay(tmp_path):
+    arm = tmp_path / "arm.toml"
+    arm.write_text(toml_of(ROBOT))
+    with pytest.raises(ModelError) as e:
+        flexspace.load_robot(_urdf(tmp_path), overlay=arm)
+    assert str(e.value) == f"{arm}: {ROBOT_AS_OVERLAY}"
+    with pytest.raises(ModelError) as e:
+        flexspace.load_robot(_urdf(tmp_path), overlay=ROBOT)
+    assert str(e.value) == f"<overlay>: {ROBOT_AS_OVERLAY}"
+    joints_only = tmp_path / "j.toml"  # [[joints]] alone (a robot file's half) is a robot file's too
+    joints_only.write_text('[[joints]]\nname = "q1"\ntype = "revolute"\nchild = "l1"\naxis = [0.0, 0.0, 1.0]\n')
+    with pytest.raises(ModelError, match=r"j.toml: a robot file \(it has \[\[bodies\]\] or \[\[joints\]\]\), not an "):
+        flexspace.load_robot(_urdf(tmp_path), overlay=joints_only)
+    sc = tmp_path / "s.toml"
+    sc.write_text('name = "s"\nrobot = "paper"\nduration = 1.0\n')
+    with pytest.raises(ModelError, match=r"s.toml: a scenario file, not an overlay \(docs/urdf.md"):
+        flexspace.load_robot(_urdf(tmp_path), overlay=sc)
+
+
+@pytest.mark.parametrize("command", [["check", "{urdf}", "--overlay", "{arm}"], ["info", "{urdf}", "--overlay", "{arm}"],
+                                     ["import-urdf", "{urdf}", "--overlay", "{arm}", "-o", "{out}"]])
+def test_cli_a_robot_file_given_as_an_overlay(tmp_path, capsys, command):
+    arm = tmp_path / "arm.toml"
+    arm.write_text(toml_of(ROBOT))
+    names = dict(urdf=_urdf(tmp_path), arm=arm, out=tmp_path / "out.toml")
+    code, err = cli([c.format(**names) for c in command], capsys)
+    assert code == 2 and err == f"flexspace: error: {arm}: {ROBOT_AS_OVERLAY}"
+    assert not (tmp_path / "out.toml").exists()

@@ -803,6 +803,11 @@ def load_robot(path, overlay=None) -> Robot:
     are also reported as a ``UserWarning``."""
     if not isinstance(path, (str, Path)) and not hasattr(path, "__fspath__"):
         raise ModelError(f"load_robot: path must be a file path (str or Path), got {type(path).__name__}")
+    for what, p in (("robot", path), ("overlay", overlay)):  # Path('') would be '.', the current directory
+        if isinstance(p, str) and not p.strip():
+            raise ModelError(f"{what}: an empty path ({p!r}); give " + (
+                "a robot file (.toml or .urdf), or flexspace.preset(name) for a packaged robot" if what == "robot"
+                else "the overlay's TOML file, a dict, or None for no overlay"))
     if is_urdf(path):
         from flexspace.model.urdf import load_urdf_description
 

@@ -152,18 +152,39 @@ def read_overlay(overlay) -> tuple[Overlay, str, Path | None]:
     elif not isinstance(overlay, (str, Path)) and not hasattr(overlay, "__fspath__"):
         raise ModelError(f"overlay: an overlay file path (str or Path), a dict or None, not {type(overlay).__name__}")
     else:
+        if isinstance(overlay, str) and not overlay.strip():  # Path('') would be '.', the current directory
+            raise ModelError(f"overlay: an empty path ({overlay!r}); give the overlay's TOML file, a dict, or None for "
+                             "no overlay")
         path = Path(overlay)
         if path.suffix.lower() in (".urdf", ".xml") or (path.is_file() and path.read_bytes()[:64].lstrip().startswith(b"<")):
             raise ModelError(f"{path}: a URDF file, not an overlay: the overlay is the TOML file that makes a URDF "
                              f"robot's links flexible (docs/urdf.md); give the URDF as the robot")
         data, _ = read_toml(path)
         source, base = str(path), path.parent
+    _refuse_other_file(data, source)
     try:
         return Overlay.model_validate(data), source, base
     except ValidationError as err:  # links.NAME.beam.EI -> links.NAME.EI (the tag of the union tried)
         text = re.sub(r"^(.*?: links\.[^:]+?)\.(?:beam|modal)(?=[.:])", r"\1", format_validation_error(source, err),
                       flags=re.M)
         raise ModelError(text) from None
+
+
+def _refuse_other_file(data, source: str) -> None:
+    """ModelError when an overlay's content is a file of another kind: a robot file ([[bodies]], [[joints]]:
+    lists of tables, where an overlay has tables by name), a scenario or a sweep."""
+    from . import file_kind
+
+    kind = file_kind(data)
+    if kind is None and isinstance(data, dict) and isinstance(data.get("joints"), list):
+        kind = "robot"
+    if kind == "robot":
+        raise ModelError(f"{source}: a robot file (it has [[bodies]] or [[joints]]), not an overlay: an overlay makes a "
+                         "URDF robot's links flexible with tables by name ([links.NAME], [joints.NAME]; docs/urdf.md); "
+                         "load a robot file alone (load_robot('arm.toml'), flexspace check arm.toml)")
+    if kind is not None:
+        raise ModelError(f"{source}: a {kind} file, not an overlay (docs/urdf.md: [links.NAME], [joints.NAME], base, "
+                         "lock)")
 
 
 # ---------------------------------------------------------------------------- reading the URDF
