@@ -421,3 +421,118 @@ def test_cli_a_robot_file_given_as_an_overlay(tmp_path, capsys, command):
     code, err = cli([c.format(**names) for c in command], capsys)
     assert code == 2 and err == f"flexspace: error: {arm}: {ROBOT_AS_OVERLAY}"
     assert not (tmp_path / "out.toml").exists()
+
+
+# ---------------------------------------------------------------------------- modal bodies (9, 10)
+def modal_arrays(n=4, s=2):
+    pos = np.zeros((n, 3))
+    pos[:, 0] = np.linspace(0, 0.6, n)
+    Phi, Psi = np.zeros((n, 3, s)), np.zeros((n, 3, s))
+    for k in range(s):
+        Phi[:, 1, k] = (pos[:, 0] / 0.6) ** (k + 2)
+        Psi[:, 2, k] = (k + 2) * (pos[:, 0] / 0.6) ** (k + 1) / 0.6
+    return dict(positions=pos, masses=np.full(n, 0.3), Phi=Phi, Psi=Psi, K=np.diag([100.0, 400.0]),
+                node_names=np.array([f"n{k}" for k in range(n)]))
+
+
+def modal_robot(npz, **body):
+    return robot(**{"bodies[3]": {"name": "tool", "type": "modal", "data": npz, **body}, "loads[0].at": "n3"})
+
+
+def diagonal_arrays():
+    """Shapes whose modal mass is diagonal: each mode moves its own node (n1: mode1, n2: mode2)."""
+    a = modal_arrays()
+    Phi = np.zeros((4, 3, 2))
+    Phi[1, 1, 0] = Phi[2, 1, 1] = 1.0
+    return {**a, "Phi": Phi, "Psi": np.zeros((4, 3, 2))}
+
+
+def test_a_point_on_two_coincident_nodes_with_different_shapes(tmp_path):
+    a = modal_arrays(n=5)
+    a["positions"][4] = a["positions"][3]  # a second node at the tip, its own shapes (two sides of a hinge)
+    a["Phi"][4] *= 0.5
+    a["node_names"] = np.array(["n0", "n1", "n2", "tipA", "tipB"])
+    np.savez(tmp_path / "tool.npz", **a)
+    d = modal_robot("tool.npz")
+    d["loads"][0]["at"] = [0.45, 0.0, 0.0]
+    assert refused(d, base_dir=tmp_path) == (
+        "arm.toml: loads[0].at: point [0.45, 0.0, 0.0] matches nodes 3 ('tipA') and 4 ('tipB') of modal body 'tool', "
+        "at the same position with different mode shapes; name the node instead (at = 'tipA')")
+    d["loads"][0]["at"] = "tipB"  # named, it is one node
+    flexspace.robot_from_dict(d, "arm.toml", tmp_path)
+    # coincident nodes with the same shapes are one point: either is the same
+    a["Phi"][4], a["Psi"][4] = a["Phi"][3], a["Psi"][3]
+    np.savez(tmp_path / "tool.npz", **a)
+    d["loads"][0]["at"] = [0.45, 0.0, 0.0]
+    flexspace.robot_from_dict(d, "arm.toml", tmp_path)
+
+
+def test_the_frame_origin_on_two_coincident_nodes(tmp_path):
+    a = modal_arrays(n=5)
+    a["positions"][4] = 0.0
+    a["Phi"][4, 1, 0] = 0.1  # a node at the origin that moves, beside the clamped n0
+    np.savez(tmp_path / "tool.npz", **a)
+    msg = refused(modal_robot("tool.npz"), base_dir=tmp_path)
+    assert msg == ("arm.toml: joints[3] ('j3'): point [0.0, 0.0, 0.0] matches nodes 0 ('n0') and 4 ('n4') of modal body "
+                   "'tool', at the same position with different mode shapes; the body's inboard joint attaches at its "
+                   "frame origin, so keep one node there")
+
+
+COUPLED = ("gives C = diag(2 zeta sqrt(K_nn M_nn)), which is modal damping only for diagonal K and M, but the {what} "
+           "couples the shapes mode1 and mode2 (|A_ij| / sqrt(A_ii A_jj) = {c}, above 1e-06); give a damping matrix "
+           "'C' in the data file instead (for example the modal damping in the eigenbasis of (K, M); "
+           "docs/flexible-links.md)")
+
+
+def test_a_damping_ratio_on_a_full_stiffness_or_mass(tmp_path):
+    a = diagonal_arrays()
+    np.savez(tmp_path / "ok.npz", **a)
+    r = flexspace.robot_from_dict(modal_robot("ok.npz", damping_ratio=0.05), "arm.toml", tmp_path)
+    C = r.description.bodies["tool"].C
+    assert np.count_nonzero(C - np.diag(np.diag(C))) == 0 and np.all(np.diag(C) > 0)
+    np.savez(tmp_path / "k.npz", **{**a, "K": np.array([[100.0, 30.0], [30.0, 400.0]])})
+    msg = refused(modal_robot("k.npz", damping_ratio=0.05), base_dir=tmp_path)
+    assert msg == ("arm.toml: bodies[3] ('tool').damping_ratio: damping_ratio = 0.05 "
+                   + COUPLED.format(what="stiffness K", c="0.15"))
+    msg = refused(modal_robot("tool.npz", damping_ratio=0.05), base_dir=_save(tmp_path, modal_arrays()))
+    assert "but the modal mass matrix couples the shapes mode1 and mode2 (|A_ij| / sqrt(A_ii A_jj) = 0.9" in msg
+    # without a damping ratio (or with 0: C = 0 in any basis) the same data is fine
+    for body in ({}, {"damping_ratio": 0.0}):
+        flexspace.robot_from_dict(modal_robot("k.npz", **body), "arm.toml", tmp_path)
+
+
+def _save(tmp_path, arrays, name="tool.npz"):
+    np.savez(tmp_path / name, **arrays)
+    return tmp_path
+
+
+def test_a_damping_ratio_on_a_mode_without_stiffness(tmp_path):
+    a = diagonal_arrays()
+    msg = refused(modal_robot("tool.npz", damping_ratio=0.1), base_dir=_save(tmp_path, {**a, "K": np.diag([0.0, 400.0])}))
+    assert msg == ("arm.toml: bodies[3] ('tool').damping_ratio: damping_ratio = 0.1 gives the shape mode1 no damping: it "
+                   "has no stiffness (K[0, 0] = 0), so no frequency, and C = 2 zeta omega m = 0 there; give a damping "
+                   "matrix 'C' in the data file instead (for example the modal damping in the eigenbasis of (K, M); "
+                   "docs/flexible-links.md)")
+    flexspace.robot_from_dict(modal_robot("tool.npz"), "arm.toml", tmp_path)  # undamped, it is a rigid mode
+
+
+def test_a_damping_ratio_on_cantilever_modes_with_rotary_inertia():
+    d = robot(**{"bodies[1].basis": "cantilever", "bodies[1].rhoIz": 1e-3, "bodies[1].modes_y": 2})
+    msg = refused(d)
+    assert msg.startswith("arm.toml: bodies[1] ('link1').damping_ratio: damping_ratio = 0.01 gives C = diag(2 zeta "
+                          "sqrt(K_nn M_nn)), which is modal damping only for diagonal K and M, but the modal mass matrix "
+                          "couples the shapes mode_y1 and mode_y2"), msg
+    assert msg.endswith("the 'interface' or 'craig-bampton' basis is diagonal (rotary inertia couples the cantilever "
+                        "modes' masses), or damping_ratio = 0")
+    for edits in ({"bodies[1].basis": "interface"}, {"bodies[1].damping_ratio": 0.0}, {"bodies[1].rhoIz": 0.0}):
+        flexspace.robot_from_dict(robot(**{**{"bodies[1].basis": "cantilever", "bodies[1].rhoIz": 1e-3,
+                                              "bodies[1].modes_y": 2}, **edits}), "arm.toml")
+
+
+def test_overlay_modal_damping_ratio_is_named_by_the_overlay_key(tmp_path):
+    _save(tmp_path, {**modal_arrays(), "node_names": np.array(["a", "b", "c", "d"])}, "l1.npz")
+    ov = tmp_path / "flex.toml"
+    ov.write_text('[links.l1]\ntype = "modal"\ndata = "l1.npz"\ndamping_ratio = 0.02\n')
+    with pytest.raises(ModelError) as e:
+        flexspace.load_robot(_urdf(tmp_path), overlay=ov)
+    assert str(e.value).startswith(f"{ov}: links.l1.damping_ratio: damping_ratio = 0.02 gives C = diag("), str(e.value)

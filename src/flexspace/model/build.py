@@ -110,10 +110,20 @@ class PhysicalBody:
             else:
                 d = np.linalg.norm(nd["positions"] - np.asarray(at, float), axis=1)
                 k = int(np.argmin(d))
-                if d[k] > 1e-9:
+                if d[k] > NODE_TOL:
                     if np.linalg.norm(at) < 1e-12:  # frame origin with no node: modes clamped there
                         return Marker(np.zeros(3), zero, zero.copy())
                     raise ModelError(f"{where}: point {list(at)} is not a node of modal body '{self.name}'")
+                same = np.flatnonzero(d <= NODE_TOL)  # coincident nodes (two sides of an FE interface, a hinge)
+                other = next((j for j in same if not (np.array_equal(nd["Phi"][j], nd["Phi"][k])
+                                                      and np.array_equal(nd["Psi"][j], nd["Psi"][k]))), None)
+                if other is not None:
+                    a, b = sorted((k, int(other)))
+                    fix = (f"name the node instead (at = '{nd['names'][a]}')" if np.linalg.norm(at) >= 1e-12 else
+                           "the body's inboard joint attaches at its frame origin, so keep one node there")
+                    raise ModelError(f"{where}: point {list(at)} matches nodes {a} ('{nd['names'][a]}') and {b} "
+                                     f"('{nd['names'][b]}') of modal body '{self.name}', at the same position with "
+                                     f"different mode shapes; {fix}")
             return Marker(nd["positions"][k].copy(), nd["Phi"][k].copy(), nd["Psi"][k].copy())
         if isinstance(at, str):
             raise ModelError(f"{where}: '{at}' names no point of {self.kind} body '{self.name}'; give [x, y, z]")
@@ -121,6 +131,7 @@ class PhysicalBody:
 
 
 
+NODE_TOL = 1e-9  # m: a point [x, y, z] within it of a modal body's node is that node
 SYMMETRY_TOL = 1e-9  # relative: a modal K or C exported in double precision is symmetric far below this
 
 
@@ -147,6 +158,45 @@ def _rpy(deg) -> np.ndarray:
 def _modal_damping(K, M, zeta):
     """C_a = diag(2 zeta omega_n m_n) in the modal basis (N s/m)."""
     return np.diag(2.0 * zeta * np.sqrt(np.clip(np.diag(K) * np.diag(M), 0.0, None)))
+
+
+DIAGONAL_TOL = 1e-6  # coupling |A_ij| / sqrt(A_ii A_jj) of a K or M that damping_ratio may take as diagonal
+
+
+def _coupling(A) -> tuple[float, int, int]:
+    """The largest coupling |A_ij| / sqrt(A_ii A_jj) (i != j) of a symmetric positive semi-definite A and its
+    (i, j); rows with A_ii = 0 are skipped (their entries vanish with A_ii)."""
+    d = np.sqrt(np.clip(np.diag(A), 0.0, None))
+    ok = d > 0.0
+    D = np.zeros_like(A)
+    D[np.ix_(ok, ok)] = np.abs(A[np.ix_(ok, ok)]) / np.outer(d[ok], d[ok])
+    np.fill_diagonal(D, 0.0)
+    if D.size == 0:
+        return 0.0, 0, 0
+    i, j = np.unravel_index(int(np.argmax(D)), D.shape)
+    return float(D[i, j]), int(min(i, j)), int(max(i, j))
+
+
+def check_ratio_damping(K, M, zeta: float, labels, where: str, fix: str) -> None:
+    """ModelError when ``damping_ratio = zeta`` (> 0) would give C = diag(2 zeta sqrt(K_nn M_nn)) silently
+    wrong: K or the modal mass M couples two shapes (the formula holds for modal coordinates only), or a shape
+    has no stiffness (no frequency: the formula gives it no damping). ``fix``: what to do instead."""
+    if not zeta or K.shape[0] == 0:
+        return
+    for what, A in (("stiffness K", K), ("modal mass matrix", M)):
+        c, i, j = _coupling(A)
+        if c > DIAGONAL_TOL:
+            raise ModelError(f"{where}.damping_ratio: damping_ratio = {zeta:g} gives C = diag(2 zeta sqrt(K_nn M_nn)), "
+                             f"which is modal damping only for diagonal K and M, but the {what} couples the shapes "
+                             f"{labels[i]} and {labels[j]} (|A_ij| / sqrt(A_ii A_jj) = {c:.3g}, above {DIAGONAL_TOL:g}); "
+                             f"{fix}")
+    kd = np.diag(K)
+    soft = np.flatnonzero(kd <= 1e-12 * np.abs(K).max(initial=0.0))
+    if soft.size:
+        n = int(soft[0])
+        raise ModelError(f"{where}.damping_ratio: damping_ratio = {zeta:g} gives the shape {labels[n]} no damping: it has "
+                         f"no stiffness (K[{n}, {n}] = {kd[n]:g}), so no frequency, and C = 2 zeta omega m = 0 there; "
+                         f"{fix}")
 
 
 def beam_attachments(spec, name: str, length: float) -> list[float]:
@@ -280,6 +330,9 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=(
             raise ModelError(f"{where}.data: the modal mass matrix (from masses, inertias, Phi, Psi) is not positive "
                              "definite: a mode moves no mass")
         if spec.damping_ratio is not None:
+            check_ratio_damping(K, I.Me, spec.damping_ratio, [f"mode{k + 1}" for k in range(s)], where,
+                                "give a damping matrix 'C' in the data file instead (for example the modal damping in "
+                                "the eigenbasis of (K, M); docs/flexible-links.md)")
             C = _modal_damping(K, I.Me, spec.damping_ratio)
         else:
             C = np.asarray(data.get("C", np.zeros((s, s))), float)
@@ -362,6 +415,9 @@ def _check_beam_data(body: PhysicalBody, spec: BeamBody, where: str) -> None:
         if not np.all(np.isfinite(np.asarray(a, float))):
             raise ModelError(f"{where}: {keys} give a beam whose {what} is not finite (it overflows): no beam "
                              "flexspace can compute (a unit error?)")
+    check_ratio_damping(body.K, I.Me, spec.damping_ratio, body.mode_labels, where,
+                        "the 'interface' or 'craig-bampton' basis is diagonal (rotary inertia couples the cantilever "
+                        "modes' masses), or damping_ratio = 0")
     for what, unit in (("modal stiffness K", "N/m"), ("modal mass matrix", "kg")):
         big = np.abs(arrays[what]).max(initial=0.0)
         if big > MAX_MAGNITUDE:

@@ -709,10 +709,10 @@ def load_urdf_description(urdf, overlay=None):
         desc = description_from_dict(d, str(urdf), None)
     except ModelError as err:  # a beam of the overlay whose modal data overflows: named by the overlay's key
         beams = {b["name"]: b["name"].removesuffix(".beam") for b in d["bodies"] if b["type"] == "beam"}
-        m = re.match(rf"^{re.escape(str(urdf))}: bodies\[\d+\] \('(.*?)'\): (.*)$", str(err), re.S)
+        m = re.match(rf"^{re.escape(str(urdf))}: bodies\[\d+\] \('(.*?)'\)(\.\w+)?: (.*)$", str(err), re.S)
         if m is None or m.group(1) not in beams:
             raise
-        raise ModelError(f"{read_overlay(overlay)[1]}: links.{beams[m.group(1)]}: {m.group(2)}") from None
+        raise ModelError(f"{read_overlay(overlay)[1]}: links.{beams[m.group(1)]}{m.group(2) or ''}: {m.group(3)}") from None
     desc.notes = notes
     return desc
 
