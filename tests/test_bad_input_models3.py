@@ -536,3 +536,36 @@ def test_overlay_modal_damping_ratio_is_named_by_the_overlay_key(tmp_path):
     with pytest.raises(ModelError) as e:
         flexspace.load_robot(_urdf(tmp_path), overlay=ov)
     assert str(e.value).startswith(f"{ov}: links.l1.damping_ratio: damping_ratio = 0.02 gives C = diag("), str(e.value)
+
+
+# ---------------------------------------------------------------------------- URDF angles (11)
+@pytest.mark.parametrize("rpy, where, big", [
+    ("1e10 0 0", "joint 'q2' <origin rpy='1e10 0 0'>", "1e+10"),
+    ("70 0 0", "joint 'q2' <origin rpy='70 0 0'>", "70"),
+    ("0 0 -63", "joint 'q2' <origin rpy='0 0 -63'>", "-63"),
+])
+def test_urdf_rpy_beyond_ten_turns(tmp_path, rpy, where, big):
+    p = tmp_path / "arm.urdf"
+    p.write_text(URDF.replace('<origin xyz="0.5 0 0"/>', f'<origin xyz="0.5 0 0" rpy="{rpy}"/>'))
+    with pytest.raises(ModelError) as e:
+        flexspace.load_robot(p)
+    assert str(e.value) == (f"{p}: {where}: {big} rad is beyond ten turns (62.83 rad = 3600 deg, the limit of angles in "
+                            "robot files): URDF angles are in radians (a typo, or degrees?)")
+
+
+def test_urdf_rpy_in_an_inertial_and_within_ten_turns(tmp_path):
+    p = tmp_path / "arm.urdf"
+    p.write_text(URDF.replace('<origin xyz="0.25 0 0"/>', '<origin xyz="0.25 0 0" rpy="0 1e3 0"/>'))
+    with pytest.raises(ModelError, match=r"link 'l1' <inertial> <origin rpy='0 1e3 0'>: 1000 rad is beyond ten turns"):
+        flexspace.load_robot(p)
+    p.write_text(URDF.replace('<origin xyz="0.5 0 0"/>', '<origin xyz="0.5 0 0" rpy="62.8 -3.14159 1.5708"/>'))
+    assert flexspace.load_robot(p, overlay={"base": "fixed"}).nv == 2
+
+
+def test_cli_import_urdf_refuses_rpy_beyond_ten_turns(tmp_path, capsys):
+    p = tmp_path / "arm.urdf"
+    p.write_text(URDF.replace('<origin xyz="0.5 0 0"/>', '<origin xyz="0.5 0 0" rpy="1e10 0 0"/>'))
+    out = tmp_path / "robot.toml"
+    code, err = cli(["import-urdf", p, "-o", out], capsys)
+    assert code == 2 and err.startswith(f"flexspace: error: {p}: joint 'q2' <origin rpy='1e10 0 0'>: 1e+10 rad is "
+                                        "beyond ten turns") and not out.exists(), err

@@ -38,7 +38,7 @@ from flexspace.errors import ModelError
 from . import beam as beam_modes
 from . import invariants as inv
 from .build import _rpy, physical_body
-from .schema import (MAX_MAGNITUDE, Axis, ModalBody, RobotName, check_beam_section, BeamBody, Friction, NonNegFloat, PositiveFloat, Rotor, Strict, Vec3,
+from .schema import (MAX_ANGLE_DEG, MAX_MAGNITUDE, Axis, ModalBody, RobotName, check_beam_section, BeamBody, Friction, NonNegFloat, PositiveFloat, Rotor, Strict, Vec3,
                      check_inertia)
 
 SUPPORTED_JOINTS = ("revolute", "continuous", "fixed")
@@ -287,6 +287,12 @@ def _urdf_problem(path) -> str:
                 return f"{' '.join(where + [f'<{tag}>'])}: non-finite number ({bad[0]}) in {attr}={text!r}"
             if len(parts) != count and not (tag == "mesh" and len(parts) == 1):
                 return f"{' '.join(where + [f'<{tag} {attr}={text!r}>'])}: needs {count} numbers, got {len(parts)}"
+            if (tag, attr) == ("origin", "rpy"):  # the robot file's limit on angles: ten turns
+                big = next((x for x in values if abs(x) > math.radians(MAX_ANGLE_DEG)), None)
+                if big is not None:
+                    return (f"{' '.join(where + [f'<{tag} {attr}={text!r}>'])}: {big:g} rad is beyond ten turns "
+                            f"({math.radians(MAX_ANGLE_DEG):.4g} rad = {MAX_ANGLE_DEG:g} deg, the limit of angles in "
+                            "robot files): URDF angles are in radians (a typo, or degrees?)")
         for child in el:
             found = walk(child, where + ([f"<{child.tag}>"] if child.tag not in ("link", "joint") and
                                          len(child) else []))
