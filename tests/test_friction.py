@@ -109,8 +109,11 @@ def test_loop_converged_and_recorded(law_run):
 def test_zero_mu_reproduces_frictionless_to_rounding():
     """The loop with mu = 0 against friction off: the loop starts from the same
     articulated-body solve and adds its torques, which are exactly zero, so the runs agree bit
-    for bit (a loop that perturbed the solution by as little as one rounding would fail)."""
-    robot = paper_with(mu=0.0)
+    for bit (a loop that perturbed the solution by as little as one rounding would fail). mu = 0 set as a
+    sweep or scenario override does (a robot file may not write mu = 0 next to the load arms it leaves unread)."""
+    from flexspace.model.overrides import apply_overrides
+
+    robot = flexspace.robot_from_dict(apply_overrides(paper_dict(), {"joints.*.friction.mu": 0.0}, "mu = 0"), "paper")
     a = run(robot, 0.5, 5e-4, friction="implicit")
     b = run(robot, 0.5, 5e-4, friction="off")
     assert np.array_equal(a.q, b.q) and np.array_equal(a.v, b.v)
