@@ -110,10 +110,20 @@ class PhysicalBody:
             else:
                 d = np.linalg.norm(nd["positions"] - np.asarray(at, float), axis=1)
                 k = int(np.argmin(d))
-                if d[k] > 1e-9:
+                if d[k] > NODE_TOL:
                     if np.linalg.norm(at) < 1e-12:  # frame origin with no node: modes clamped there
                         return Marker(np.zeros(3), zero, zero.copy())
                     raise ModelError(f"{where}: point {list(at)} is not a node of modal body '{self.name}'")
+                same = np.flatnonzero(d <= NODE_TOL)  # coincident nodes (two sides of an FE interface, a hinge)
+                other = next((j for j in same if not (np.array_equal(nd["Phi"][j], nd["Phi"][k])
+                                                      and np.array_equal(nd["Psi"][j], nd["Psi"][k]))), None)
+                if other is not None:
+                    a, b = sorted((k, int(other)))
+                    fix = (f"name the node instead (at = '{nd['names'][a]}')" if np.linalg.norm(at) >= 1e-12 else
+                           "the body's inboard joint attaches at its frame origin, so keep one node there")
+                    raise ModelError(f"{where}: point {list(at)} matches nodes {a} ('{nd['names'][a]}') and {b} "
+                                     f"('{nd['names'][b]}') of modal body '{self.name}', at the same position with "
+                                     f"different mode shapes; {fix}")
             return Marker(nd["positions"][k].copy(), nd["Phi"][k].copy(), nd["Psi"][k].copy())
         if isinstance(at, str):
             raise ModelError(f"{where}: '{at}' names no point of {self.kind} body '{self.name}'; give [x, y, z]")
@@ -121,6 +131,7 @@ class PhysicalBody:
 
 
 
+NODE_TOL = 1e-9  # m: a point [x, y, z] within it of a modal body's node is that node
 SYMMETRY_TOL = 1e-9  # relative: a modal K or C exported in double precision is symmetric far below this
 
 
@@ -147,6 +158,45 @@ def _rpy(deg) -> np.ndarray:
 def _modal_damping(K, M, zeta):
     """C_a = diag(2 zeta omega_n m_n) in the modal basis (N s/m)."""
     return np.diag(2.0 * zeta * np.sqrt(np.clip(np.diag(K) * np.diag(M), 0.0, None)))
+
+
+DIAGONAL_TOL = 1e-6  # coupling |A_ij| / sqrt(A_ii A_jj) of a K or M that damping_ratio may take as diagonal
+
+
+def _coupling(A) -> tuple[float, int, int]:
+    """The largest coupling |A_ij| / sqrt(A_ii A_jj) (i != j) of a symmetric positive semi-definite A and its
+    (i, j); rows with A_ii = 0 are skipped (their entries vanish with A_ii)."""
+    d = np.sqrt(np.clip(np.diag(A), 0.0, None))
+    ok = d > 0.0
+    D = np.zeros_like(A)
+    D[np.ix_(ok, ok)] = np.abs(A[np.ix_(ok, ok)]) / np.outer(d[ok], d[ok])
+    np.fill_diagonal(D, 0.0)
+    if D.size == 0:
+        return 0.0, 0, 0
+    i, j = np.unravel_index(int(np.argmax(D)), D.shape)
+    return float(D[i, j]), int(min(i, j)), int(max(i, j))
+
+
+def check_ratio_damping(K, M, zeta: float, labels, where: str, fix: str) -> None:
+    """ModelError when ``damping_ratio = zeta`` (> 0) would give C = diag(2 zeta sqrt(K_nn M_nn)) silently
+    wrong: K or the modal mass M couples two shapes (the formula holds for modal coordinates only), or a shape
+    has no stiffness (no frequency: the formula gives it no damping). ``fix``: what to do instead."""
+    if not zeta or K.shape[0] == 0:
+        return
+    for what, A in (("stiffness K", K), ("modal mass matrix", M)):
+        c, i, j = _coupling(A)
+        if c > DIAGONAL_TOL:
+            raise ModelError(f"{where}.damping_ratio: damping_ratio = {zeta:g} gives C = diag(2 zeta sqrt(K_nn M_nn)), "
+                             f"which is modal damping only for diagonal K and M, but the {what} couples the shapes "
+                             f"{labels[i]} and {labels[j]} (|A_ij| / sqrt(A_ii A_jj) = {c:.3g}, above {DIAGONAL_TOL:g}); "
+                             f"{fix}")
+    kd = np.diag(K)
+    soft = np.flatnonzero(kd <= 1e-12 * np.abs(K).max(initial=0.0))
+    if soft.size:
+        n = int(soft[0])
+        raise ModelError(f"{where}.damping_ratio: damping_ratio = {zeta:g} gives the shape {labels[n]} no damping: it has "
+                         f"no stiffness (K[{n}, {n}] = {kd[n]:g}), so no frequency, and C = 2 zeta omega m = 0 there; "
+                         f"{fix}")
 
 
 def beam_attachments(spec, name: str, length: float) -> list[float]:
@@ -177,31 +227,15 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=(
         return PhysicalBody(spec.name, "massless", inv.rigid(0.0, np.zeros(3), np.zeros((3, 3))),
                             np.zeros((0, 0)), np.zeros((0, 0)), [])
     if isinstance(spec, BeamBody):
-        shapes = None
-        if spec.basis == "cantilever":
-            m, pos, J, Phi, Psi, K, labels, roots = beam_modes.beam_nodes(
-                spec.length, spec.rhoA, spec.EIy, spec.EIz, spec.rhoIy, spec.rhoIz, spec.modes_y, spec.modes_z)
-        else:
-            m, pos, J, Phi, Psi, K, labels, roots, shapes = beam_modes.beam_nodes_interface(
-                spec.length, spec.rhoA, spec.EIy, spec.EIz, spec.rhoIy, spec.rhoIz, spec.modes_y, spec.modes_z,
-                attach, spec.basis)
-        I = inv.from_nodes(m, pos, J, Phi, Psi)
-        C = _modal_damping(K, I.Me, spec.damping_ratio)
-        freq = np.sqrt(np.diag(K) / np.diag(I.Me)) if labels else np.zeros(0)
-        geo = None
-        if spec.geometric_stiffening and labels:
-            if shapes is not None:
-                axis = shapes.axis_shapes
-            else:
-                def axis(xi):
-                    return beam_modes.axis_shapes(spec.length, spec.modes_y, spec.modes_z, xi)
-            # the curvature's quartic energy on the beam's own quadrature (node masses rhoA w at x)
-            xq, wq = pos[:, 0], m / spec.rhoA
-            planes = beam_modes.plane_shapes(spec.length, spec.modes_y, spec.modes_z, xq, shapes)
-            Ec = inv.curvature_quartic(planes, {"y": spec.EIz, "z": spec.EIy}, wq, len(labels))
-            geo = inv.beam_geometric_stiffening(m, pos, Psi, spec.length, axis, GN_POINTS, Ec=Ec)
-        return PhysicalBody(spec.name, "beam", I, K, C, labels, length=spec.length, beam=spec,
-                            frequencies=freq, mode_roots=roots, shapes=shapes, geo=geo)
+        try:
+            with np.errstate(all="ignore"):  # what overflows is named by _check_beam_data, by the beam's keys
+                body = _beam_body(spec, attach)
+        except (ArithmeticError, ValueError, np.linalg.LinAlgError) as err:  # (an infinity reached a solver)
+            raise ModelError(f"{where}: {_beam_keys(spec)} give a beam whose modal data cannot be computed "
+                             f"({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}): no beam "
+                             "flexspace can compute (a unit error?)") from None
+        _check_beam_data(body, spec, where)
+        return body
     if isinstance(spec, ModalBody):
         path = Path(spec.data)
         if not path.is_absolute() and base_dir is not None:
@@ -296,6 +330,9 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=(
             raise ModelError(f"{where}.data: the modal mass matrix (from masses, inertias, Phi, Psi) is not positive "
                              "definite: a mode moves no mass")
         if spec.damping_ratio is not None:
+            check_ratio_damping(K, I.Me, spec.damping_ratio, [f"mode{k + 1}" for k in range(s)], where,
+                                "give a damping matrix 'C' in the data file instead (for example the modal damping in "
+                                "the eigenbasis of (K, M); docs/flexible-links.md)")
             C = _modal_damping(K, I.Me, spec.damping_ratio)
         else:
             C = np.asarray(data.get("C", np.zeros((s, s))), float)
@@ -326,6 +363,67 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=(
                             nodes={"positions": pos, "Phi": Phi, "Psi": Psi, "names": names},
                             frequencies=np.sort(freq))
     raise ModelError(f"{where}: unknown body type")  # pragma: no cover - schema prevents it
+
+
+def _beam_body(spec: BeamBody, attach) -> PhysicalBody:
+    """A beam's nodes, invariants, stiffness, damping and foreshortening data."""
+    shapes = None
+    if spec.basis == "cantilever":
+        m, pos, J, Phi, Psi, K, labels, roots = beam_modes.beam_nodes(
+            spec.length, spec.rhoA, spec.EIy, spec.EIz, spec.rhoIy, spec.rhoIz, spec.modes_y, spec.modes_z)
+    else:
+        m, pos, J, Phi, Psi, K, labels, roots, shapes = beam_modes.beam_nodes_interface(
+            spec.length, spec.rhoA, spec.EIy, spec.EIz, spec.rhoIy, spec.rhoIz, spec.modes_y, spec.modes_z,
+            attach, spec.basis)
+    I = inv.from_nodes(m, pos, J, Phi, Psi)
+    C = _modal_damping(K, I.Me, spec.damping_ratio)
+    freq = np.sqrt(np.diag(K) / np.diag(I.Me)) if labels else np.zeros(0)
+    geo = None
+    if spec.geometric_stiffening and labels:
+        if shapes is not None:
+            axis = shapes.axis_shapes
+        else:
+            def axis(xi):
+                return beam_modes.axis_shapes(spec.length, spec.modes_y, spec.modes_z, xi)
+        # the curvature's quartic energy on the beam's own quadrature (node masses rhoA w at x)
+        xq, wq = pos[:, 0], m / spec.rhoA
+        planes = beam_modes.plane_shapes(spec.length, spec.modes_y, spec.modes_z, xq, shapes)
+        Ec = inv.curvature_quartic(planes, {"y": spec.EIz, "z": spec.EIy}, wq, len(labels))
+        geo = inv.beam_geometric_stiffening(m, pos, Psi, spec.length, axis, GN_POINTS, Ec=Ec)
+    return PhysicalBody(spec.name, "beam", I, K, C, labels, length=spec.length, beam=spec,
+                        frequencies=freq, mode_roots=roots, shapes=shapes, geo=geo)
+
+
+def _beam_keys(spec: BeamBody) -> str:
+    return (f"length = {spec.length:g} m, rhoA = {spec.rhoA:g} kg/m, EIy = {spec.EIy:g} N m^2, EIz = {spec.EIz:g} "
+            f"N m^2, modes_y = {spec.modes_y}, modes_z = {spec.modes_z}")
+
+
+def _check_beam_data(body: PhysicalBody, spec: BeamBody, where: str) -> None:
+    """ModelError, naming the beam's keys, when its modal data is not finite or its stiffness or mass matrix
+    beyond MAX_MAGNITUDE (the limit of a modal data file's arrays): schema.check_beam_section keeps each key
+    in a physical range, this is what they give together (a short, stiff beam with many modes)."""
+    keys = _beam_keys(spec)
+    I, geo = body.inv, body.geo
+    arrays = {"modal stiffness K": body.K, "modal mass matrix": I.Me, "modal damping C": body.C,
+              "frequencies": body.frequencies, "mass": np.asarray(I.mass), "first moment": I.S0, "inertia": I.I0,
+              "modal invariants": np.concatenate([np.ravel(a) for a in (I.S1, I.P, I.Q, I.Sr0, I.Sr1, I.JPsi)])}
+    if geo is not None:
+        arrays["geometric stiffening terms"] = np.concatenate([np.ravel(a) for a in (geo.Gm, geo.Gx, geo.Gn, geo.Pn,
+                                                                                     geo.Ec)])
+    for what, a in arrays.items():
+        if not np.all(np.isfinite(np.asarray(a, float))):
+            raise ModelError(f"{where}: {keys} give a beam whose {what} is not finite (it overflows): no beam "
+                             "flexspace can compute (a unit error?)")
+    check_ratio_damping(body.K, I.Me, spec.damping_ratio, body.mode_labels, where,
+                        "the 'interface' or 'craig-bampton' basis is diagonal (rotary inertia couples the cantilever "
+                        "modes' masses), or damping_ratio = 0")
+    for what, unit in (("modal stiffness K", "N/m"), ("modal mass matrix", "kg")):
+        big = np.abs(arrays[what]).max(initial=0.0)
+        if big > MAX_MAGNITUDE:
+            raise ModelError(f"{where}: {keys} give a {what} of {big:.3g} {unit}, beyond the magnitude flexspace "
+                             f"computes reliably ({MAX_MAGNITUDE:g}, SI units; the limit of a modal data file's "
+                             "arrays): a longer or less stiff beam, or fewer modes")
 
 
 def rotor_body(name: str, rotor, axis: np.ndarray) -> PhysicalBody:
@@ -498,7 +596,49 @@ def expand_tree(spec, bodies: dict[str, PhysicalBody], source: str) -> list[Tree
     for name in roots:
         visit(name)
     _unique_labels(tree, source)
+    if all(t.jtype == FIXED and t.body.n_modes == 0 for t in tree):
+        raise ModelError(f"{source}: the robot has no coordinates: every body is fixed to the world ("
+                         + ", ".join(f"joints[{child_of[n]}] '{spec.joints[child_of[n]].name}'" for n in roots)
+                         + " type 'fixed', and no body has modes); nothing can move: give a joint that moves "
+                         "(revolute, cardan, free) or a flexible body with modes")
+    _refuse_idle_loads(spec, tree, source)
     return tree
+
+
+def _moves(tree: list[TreeBody], i: int, marker: Marker) -> bool:
+    """Whether any coordinate moves the point ``marker`` of tree body ``i``: the body's own modes there, the
+    body's joint, or (through a weld) the point of the parent it is welded at, on the way to the world."""
+    while True:
+        if marker.phi.any() or marker.psi.any() or tree[i].jtype != FIXED:
+            return True
+        if tree[i].parent < 0:
+            return False
+        marker, i = tree[i].q_marker, tree[i].parent
+
+
+def _refuse_idle_loads(spec, tree: list[TreeBody], source: str) -> None:
+    """ModelError for a [[loads]] entry that acts on nothing: a zero force and torque, or a point that no
+    coordinate moves (a body welded to the world, or to a point of a welded body that does not deform).
+    Loads on unknown bodies or points are left to description_from_dict's messages."""
+    index = {t.name: n for n, t in enumerate(tree)}
+    for k, ld in enumerate(spec.loads):
+        if ld.body not in index:
+            continue
+        if not any(ld.force) and not any(ld.torque):
+            raise ModelError(f"{source}: loads[{k}]: force and torque are both zero: the load acts on nothing; give "
+                             "a force (N) or torque (N m), or remove the entry")
+        try:
+            marker = tree[index[ld.body]].body.marker(ld.at, f"{source}: loads[{k}].at")
+        except ModelError:
+            continue
+        if not _moves(tree, index[ld.body], marker):
+            if tree[index[ld.body]].body.n_modes:  # a flexible body, at a point its modes do not move
+                raise ModelError(f"{source}: loads[{k}].at: point {ld.at if isinstance(ld.at, str) else list(ld.at)} of "
+                                 f"body '{ld.body}' does not move (the body is fixed to the world and its modes are "
+                                 "clamped there): the load acts on nothing; put it where the body deforms, or remove it")
+            raise ModelError(f"{source}: loads[{k}].body: body '{ld.body}' is fixed to the world (welded to the "
+                             "absolute frame, with nothing that moves or deforms between them): the load acts on "
+                             "nothing; put it on a body that moves, or remove it")
 
 
 def coordinate_labels(t: TreeBody) -> tuple[list[str], list[str]]:

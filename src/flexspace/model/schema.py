@@ -3,7 +3,9 @@ docs/model-format.md. Units are SI; angles in radians unless a key ends in ``_de
 
 from __future__ import annotations
 
+import math
 import types
+import unicodedata
 from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
 import numpy as np
@@ -183,9 +185,23 @@ def check_length(values, what: str = "position"):
 
 
 def _robot_name(value: str) -> str:
-    if not value.strip() or any(not c.isprintable() for c in value):
-        raise ValueError(f"robot name {value!r} is empty or has control characters (it names the robot in "
-                         "`flexspace info`, exported URDF/MJCF files and results); give a name such as 'arm'")
+    """The rules of scenario and variant names (io.atomic.safe_name) about names that look like another: not
+    blank, no white space at either end, no invisible, control or bidi characters, Unicode NFC. (Its file-name
+    rules, '/', ':' and the like, do not apply: a robot name is no file name.)"""
+    if not value.strip():
+        raise ValueError(f"robot name {value!r} is empty (it names the robot in `flexspace info`, exported URDF/MJCF "
+                         "files and results); give a name such as 'arm'")
+    if value != value.strip():
+        raise ValueError(f"robot name {value!r} begins or ends with white space (it would look like "
+                         f"{value.strip()!r} and be another name); remove it")
+    hidden = [c for c in value if not c.isprintable() and c != " "]  # Unicode's other and separator categories
+    if hidden:
+        c = hidden[0]
+        raise ValueError(f"robot name {value!r} holds an invisible or control character (U+{ord(c):04X}"
+                         f"{', ' + unicodedata.name(c) if unicodedata.name(c, '') else ''}); use visible characters only")
+    if unicodedata.normalize("NFC", value) != value:
+        raise ValueError(f"robot name {value!r} is not in Unicode's composed form (NFC; it would look like "
+                         f"{unicodedata.normalize('NFC', value)!r} and be another name); write it composed")
     return value
 
 
@@ -289,17 +305,43 @@ class BeamBody(_Strict):
                     "clamped-free modes per plane here (Euler-Bernoulli theory is not valid that high)")
         if self.damping_ratio >= 1.0:
             raise ValueError("damping_ratio must be < 1 (modal damping ratio, not a damping coefficient)")
-        check_beam_section(self.length, self.rhoA, self.rhoIy, self.rhoIz)
+        check_beam_section(self.length, self.rhoA, self.rhoIy, self.rhoIz, self.EIy, self.EIz, self.modes_y,
+                           self.modes_z)
         return self
 
 
-def check_beam_section(length: float, rhoA: float, rhoIy: float, rhoIz: float) -> None:
-    """ValueError for a beam longer than MAX_LENGTH or whose section's radius of gyration
-    sqrt(rhoI / rhoA) exceeds its length (a section wider than the beam is long is no Euler-Bernoulli
-    beam: rhoI is rho times the area moment, kg m, usually a tiny fraction of rhoA L^2)."""
+MIN_BEAM_LENGTH = 1e-6  # m: a flexible link shorter than a micrometre is a typo (and its modal data overflows)
+# m/s: the bar speed sqrt(E/rho) of any material is below it (diamond 1.8e4 m/s, beryllium 1.3e4, steel 5.1e3);
+# sqrt(EI/rhoA) = sqrt(E/rho) r (r the section's radius of gyration), so sqrt(EI/rhoA) <= MAX_BAR_SPEED L says
+# the section is not wider than the beam is long
+MAX_BAR_SPEED = 3e4
+
+
+def check_beam_section(length: float, rhoA: float, rhoIy: float, rhoIz: float, EIy: float | None = None,
+                       EIz: float | None = None, modes_y: int = 1, modes_z: int = 1, ei_key=None) -> None:
+    """ValueError for a beam longer than MAX_LENGTH or shorter than MIN_BEAM_LENGTH, whose section's radius
+    of gyration sqrt(rhoI / rhoA) exceeds its length (a section wider than the beam is long is no
+    Euler-Bernoulli beam: rhoI is rho times the area moment, kg m, usually a tiny fraction of rhoA L^2), or
+    whose bending stiffness would need such a section of any material: sqrt(EI/rhoA) = sqrt(E/rho) r above
+    MAX_BAR_SPEED L (checked for the planes that bend, modes_y > 0 for EIz, modes_z > 0 for EIy). ``ei_key``:
+    the name of a stiffness key in the message (an overlay's 'EI' for both)."""
     if length > MAX_LENGTH:
         raise ValueError(f"[length] {length:g} m is beyond {MAX_LENGTH:g} m (100 km): lengths are in m "
                          "(a unit error, mm for m?)")
+    if length < MIN_BEAM_LENGTH:
+        raise ValueError(f"[length] {length:g} m is below {MIN_BEAM_LENGTH:g} m (a micrometre): no flexible link is "
+                         "that short, and its modal stiffness (EI/length^3) would overflow; lengths are in m")
+    for key, EI, bends in (("EIz", EIz, modes_y > 0), ("EIy", EIy, modes_z > 0)):
+        if EI is None or not bends:
+            continue
+        wave = math.sqrt(EI) / math.sqrt(rhoA)  # (each root first: EI/rhoA itself may overflow)
+        if wave > MAX_BAR_SPEED * length:
+            name = ei_key or key
+            raise ValueError(f"[{name}] {name} = {EI:g} N m^2 with rhoA = {rhoA:g} kg/m on a beam of length {length:g} m: "
+                             f"sqrt({key}/rhoA) = {wave:.3g} m^2/s is the section's radius of gyration times its "
+                             f"material's bar speed sqrt(E/rho), below {MAX_BAR_SPEED:g} m/s for every material, so the "
+                             f"section would be wider than the beam is long ({wave / MAX_BAR_SPEED:.3g} m > {length:g} m): "
+                             "EI is in N m^2, rhoA in kg/m (a unit error?)")
     for key, rhoI in (("rhoIy", rhoIy), ("rhoIz", rhoIz)):
         if rhoI > rhoA * length ** 2:
             raise ValueError(f"[{key}] {key} = {rhoI:g} kg m gives a section radius of gyration sqrt({key}/rhoA) = "
@@ -339,6 +381,18 @@ _LAW_KEYS = {"stiction_velocity": ("tanh", "adams"), "stribeck_velocity": ("stri
 
 
 MIN_BENDING_ARM = 1e-6  # m: a bearing spacing below a micrometre is a typo (N3 = |M| / bending_arm)
+# stick_velocity (rad/s): a joint slipping slower is held (Karnopp). Joints of a robot move at degrees per second
+# and more; a band above 0.1 rad/s (5.7 deg/s) would hold moving joints, one below 1e-12 rad/s is under the
+# round-off of a slip rate (the default is 1e-6)
+STICK_VELOCITY_RANGE = (1e-12, 0.1)
+# stiction_velocity, stribeck_velocity (m/s on the pin surface, rad/s without one): a pin surface slips at mm/s
+# to cm/s; above 10 m/s the law's transition would lie beyond any slip (a unit error, mm/s for m/s?)
+MAX_LAW_VELOCITY = 10.0
+# keys that act only through a dry friction coefficient (T_f = -mu L - viscous omega): the load L, its switches
+# and the law mu(omega) with its stiction (named in this order)
+_DRY_ONLY = ("preload", "friction_arm", "pin_radius", "bending_arm", "use_preload", "use_reaction_force",
+             "use_bending_moment", "stiction_velocity", "stribeck_velocity", "lugre_sigma0", "lugre_sigma1",
+             "stiction", "stick_velocity", "law")
 
 
 class Friction(_Strict):
@@ -392,6 +446,30 @@ class Friction(_Strict):
         if not given & {"mu", "mu_static", "mu_dynamic", "viscous"}:
             raise ValueError("a friction table needs a coefficient: give 'mu' (or 'mu_static'/'mu_dynamic') or "
                              "'viscous'; without one it gives no friction torque")
+        lo, hi = STICK_VELOCITY_RANGE
+        if not lo <= self.stick_velocity <= hi:
+            raise ValueError(f"[stick_velocity] stick_velocity = {self.stick_velocity:g} rad/s is outside [{lo:g}, "
+                             f"{hi:g}] rad/s: it is the slip rate below which a joint is held (Karnopp's band, "
+                             f"docs/friction.md §4), a small rate (default 1e-6 rad/s); above {hi:g} rad/s it would "
+                             "hold joints that are moving")
+        for k in ("stiction_velocity", "stribeck_velocity"):
+            if getattr(self, k) > MAX_LAW_VELOCITY:
+                raise ValueError(f"[{k}] {k} = {getattr(self, k):g} m/s is beyond {MAX_LAW_VELOCITY:g} m/s: it is the "
+                                 "slip velocity on the pin surface where the law's transition lies (pin surfaces slip "
+                                 "at mm/s to cm/s; a unit error, mm/s for m/s?)")
+        if max(ms, md) == 0.0:  # no dry friction: only viscous acts, and nothing that acts through mu
+            idle = [k for k in _DRY_ONLY if k in given]
+            if idle:
+                k = idle[0]
+                none = [f"{c} = 0" for c in ("mu", "mu_static", "mu_dynamic") if c in given]
+                why = ", ".join(none) if none else "no 'mu', 'mu_static' or 'mu_dynamic', only 'viscous'"
+                raise ValueError(f"[{k}] '{k}' has no effect: the table gives no dry friction coefficient ({why}), and "
+                                 "the friction load and law act only through it (T_f = -mu L - viscous omega); give "
+                                 f"'mu' > 0 (or 'mu_static'/'mu_dynamic'), or remove '{k}'")
+        if self.law == "lugre" and md == 0.0:
+            raise ValueError(f"law 'lugre' needs mu_dynamic > 0 (got mu_static = {ms:g}, mu_dynamic = 0): its bristle "
+                             "rate divides by the Stribeck curve g(v), which falls to mu_dynamic as the slip grows; give "
+                             "mu_dynamic > 0, or law 'stribeck'")
         unused = sorted(k for k in given & set(_LAW_KEYS) if self.law not in _LAW_KEYS[k])
         if self.stick_velocity_set_without_stiction():
             unused.append("stick_velocity")

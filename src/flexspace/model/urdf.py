@@ -38,7 +38,7 @@ from flexspace.errors import ModelError
 from . import beam as beam_modes
 from . import invariants as inv
 from .build import _rpy, physical_body
-from .schema import (MAX_MAGNITUDE, Axis, ModalBody, RobotName, check_beam_section, BeamBody, Friction, NonNegFloat, PositiveFloat, Rotor, Strict, Vec3,
+from .schema import (MAX_ANGLE_DEG, MAX_MAGNITUDE, Axis, ModalBody, RobotName, check_beam_section, BeamBody, Friction, NonNegFloat, PositiveFloat, Rotor, Strict, Vec3,
                      check_inertia)
 
 SUPPORTED_JOINTS = ("revolute", "continuous", "fixed")
@@ -152,18 +152,39 @@ def read_overlay(overlay) -> tuple[Overlay, str, Path | None]:
     elif not isinstance(overlay, (str, Path)) and not hasattr(overlay, "__fspath__"):
         raise ModelError(f"overlay: an overlay file path (str or Path), a dict or None, not {type(overlay).__name__}")
     else:
+        if isinstance(overlay, str) and not overlay.strip():  # Path('') would be '.', the current directory
+            raise ModelError(f"overlay: an empty path ({overlay!r}); give the overlay's TOML file, a dict, or None for "
+                             "no overlay")
         path = Path(overlay)
         if path.suffix.lower() in (".urdf", ".xml") or (path.is_file() and path.read_bytes()[:64].lstrip().startswith(b"<")):
             raise ModelError(f"{path}: a URDF file, not an overlay: the overlay is the TOML file that makes a URDF "
                              f"robot's links flexible (docs/urdf.md); give the URDF as the robot")
         data, _ = read_toml(path)
         source, base = str(path), path.parent
+    _refuse_other_file(data, source)
     try:
         return Overlay.model_validate(data), source, base
     except ValidationError as err:  # links.NAME.beam.EI -> links.NAME.EI (the tag of the union tried)
         text = re.sub(r"^(.*?: links\.[^:]+?)\.(?:beam|modal)(?=[.:])", r"\1", format_validation_error(source, err),
                       flags=re.M)
         raise ModelError(text) from None
+
+
+def _refuse_other_file(data, source: str) -> None:
+    """ModelError when an overlay's content is a file of another kind: a robot file ([[bodies]], [[joints]]:
+    lists of tables, where an overlay has tables by name), a scenario or a sweep."""
+    from . import file_kind
+
+    kind = file_kind(data)
+    if kind is None and isinstance(data, dict) and isinstance(data.get("joints"), list):
+        kind = "robot"
+    if kind == "robot":
+        raise ModelError(f"{source}: a robot file (it has [[bodies]] or [[joints]]), not an overlay: an overlay makes a "
+                         "URDF robot's links flexible with tables by name ([links.NAME], [joints.NAME]; docs/urdf.md); "
+                         "load a robot file alone (load_robot('arm.toml'), flexspace check arm.toml)")
+    if kind is not None:
+        raise ModelError(f"{source}: a {kind} file, not an overlay (docs/urdf.md: [links.NAME], [joints.NAME], base, "
+                         "lock)")
 
 
 # ---------------------------------------------------------------------------- reading the URDF
@@ -266,6 +287,12 @@ def _urdf_problem(path) -> str:
                 return f"{' '.join(where + [f'<{tag}>'])}: non-finite number ({bad[0]}) in {attr}={text!r}"
             if len(parts) != count and not (tag == "mesh" and len(parts) == 1):
                 return f"{' '.join(where + [f'<{tag} {attr}={text!r}>'])}: needs {count} numbers, got {len(parts)}"
+            if (tag, attr) == ("origin", "rpy"):  # the robot file's limit on angles: ten turns
+                big = next((x for x in values if abs(x) > math.radians(MAX_ANGLE_DEG)), None)
+                if big is not None:
+                    return (f"{' '.join(where + [f'<{tag} {attr}={text!r}>'])}: {big:g} rad is beyond ten turns "
+                            f"({math.radians(MAX_ANGLE_DEG):.4g} rad = {MAX_ANGLE_DEG:g} deg, the limit of angles in "
+                            "robot files): URDF angles are in radians (a typo, or degrees?)")
         for child in el:
             found = walk(child, where + ([f"<{child.tag}>"] if child.tag not in ("link", "joint") and
                                          len(child) else []))
@@ -585,7 +612,8 @@ def urdf_robot_dict(urdf, overlay=None) -> tuple[dict, list[str]]:
         EIz = link_ov.EI if link_ov.EI is not None else link_ov.EIz
         rhoA = link_ov.rhoA if link_ov.rhoA is not None else link_ov.mass / length
         try:  # the rules of the beam body that need the length, named by the overlay's key
-            check_beam_section(float(length), float(rhoA), link_ov.rhoIy, link_ov.rhoIz)
+            check_beam_section(float(length), float(rhoA), link_ov.rhoIy, link_ov.rhoIz, float(EIy), float(EIz), my, mz,
+                               ei_key="EI" if link_ov.EI is not None else None)
         except ValueError as err:
             key, _, rule = str(err).removeprefix("[").partition("] ")
             raise ModelError(f"{where}.{key}: {rule}") from None
@@ -683,7 +711,14 @@ def load_urdf_description(urdf, overlay=None):
     from . import description_from_dict
 
     d, notes = urdf_robot_dict(urdf, overlay)
-    desc = description_from_dict(d, str(urdf), None)
+    try:
+        desc = description_from_dict(d, str(urdf), None)
+    except ModelError as err:  # a beam of the overlay whose modal data overflows: named by the overlay's key
+        beams = {b["name"]: b["name"].removesuffix(".beam") for b in d["bodies"] if b["type"] == "beam"}
+        m = re.match(rf"^{re.escape(str(urdf))}: bodies\[\d+\] \('(.*?)'\)(\.\w+)?: (.*)$", str(err), re.S)
+        if m is None or m.group(1) not in beams:
+            raise
+        raise ModelError(f"{read_overlay(overlay)[1]}: links.{beams[m.group(1)]}{m.group(2) or ''}: {m.group(3)}") from None
     desc.notes = notes
     return desc
 
