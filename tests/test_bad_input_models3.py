@@ -478,27 +478,32 @@ def test_the_frame_origin_on_two_coincident_nodes(tmp_path):
                    "frame origin, so keep one node there")
 
 
-COUPLED = ("gives C = diag(2 zeta sqrt(K_nn M_nn)), which is modal damping only for diagonal K and M, but the {what} "
-           "couples the shapes mode1 and mode2 (|A_ij| / sqrt(A_ii A_jj) = {c}, above 1e-06); give a damping matrix "
-           "'C' in the data file instead (for example the modal damping in the eigenbasis of (K, M); "
-           "docs/flexible-links.md)")
+def _damping_ratios(K, M, C):
+    """The damping ratios -Re(lambda) / |lambda| of M x'' + C x' + K x = 0, from its first-order form."""
+    n = K.shape[0]
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
+    lam = np.linalg.eigvals(A)
+    lam = lam[lam.imag > 0]
+    return -lam.real / np.abs(lam)
 
 
-def test_a_damping_ratio_on_a_full_stiffness_or_mass(tmp_path):
+def test_a_damping_ratio_on_a_full_stiffness_or_mass_damps_every_mode_by_it(tmp_path):
+    """damping_ratio = zeta gave C = diag(2 zeta sqrt(K_nn M_nn)) for any K and M: with a full K (or a mass
+    that couples the shapes) that is not modal damping, and the modes' ratios came out other than zeta. Now
+    C = M V diag(2 zeta omega) V^T M in the eigenbasis of (K, M): every mode has the ratio zeta (to 1e-12),
+    checked on the damped eigenvalues of the body's own equations; diagonal data keep the diagonal C."""
     a = diagonal_arrays()
     np.savez(tmp_path / "ok.npz", **a)
     r = flexspace.robot_from_dict(modal_robot("ok.npz", damping_ratio=0.05), "arm.toml", tmp_path)
     C = r.description.bodies["tool"].C
     assert np.count_nonzero(C - np.diag(np.diag(C))) == 0 and np.all(np.diag(C) > 0)
     np.savez(tmp_path / "k.npz", **{**a, "K": np.array([[100.0, 30.0], [30.0, 400.0]])})
-    msg = refused(modal_robot("k.npz", damping_ratio=0.05), base_dir=tmp_path)
-    assert msg == ("arm.toml: bodies[3] ('tool').damping_ratio: damping_ratio = 0.05 "
-                   + COUPLED.format(what="stiffness K", c="0.15"))
-    msg = refused(modal_robot("tool.npz", damping_ratio=0.05), base_dir=_save(tmp_path, modal_arrays()))
-    assert "but the modal mass matrix couples the shapes mode1 and mode2 (|A_ij| / sqrt(A_ii A_jj) = 0.9" in msg
-    # without a damping ratio (or with 0: C = 0 in any basis) the same data is fine
-    for body in ({}, {"damping_ratio": 0.0}):
-        flexspace.robot_from_dict(modal_robot("k.npz", **body), "arm.toml", tmp_path)
+    for name, base in (("k.npz", tmp_path), ("tool.npz", _save(tmp_path, modal_arrays()))):
+        b = flexspace.robot_from_dict(modal_robot(name, damping_ratio=0.05), "arm.toml", base).description.bodies["tool"]
+        zeta = _damping_ratios(b.K, b.inv.Me, b.C)
+        assert zeta.size == b.K.shape[0] and np.abs(zeta - 0.05).max() < 1e-12, zeta
+        naive = np.diag(2 * 0.05 * np.sqrt(np.diag(b.K) * np.diag(b.inv.Me)))  # the formula before
+        assert np.abs(_damping_ratios(b.K, b.inv.Me, naive) - 0.05).max() > 1e-3  # (it was wrong here)
 
 
 def _save(tmp_path, arrays, name="tool.npz"):
@@ -511,31 +516,29 @@ def test_a_damping_ratio_on_a_mode_without_stiffness(tmp_path):
     msg = refused(modal_robot("tool.npz", damping_ratio=0.1), base_dir=_save(tmp_path, {**a, "K": np.diag([0.0, 400.0])}))
     assert msg == ("arm.toml: bodies[3] ('tool').damping_ratio: damping_ratio = 0.1 gives the shape mode1 no damping: it "
                    "has no stiffness (K[0, 0] = 0), so no frequency, and C = 2 zeta omega m = 0 there; give a damping "
-                   "matrix 'C' in the data file instead (for example the modal damping in the eigenbasis of (K, M); "
-                   "docs/flexible-links.md)")
+                   "matrix 'C' in the data file instead (docs/flexible-links.md)")
     flexspace.robot_from_dict(modal_robot("tool.npz"), "arm.toml", tmp_path)  # undamped, it is a rigid mode
 
 
 def test_a_damping_ratio_on_cantilever_modes_with_rotary_inertia():
+    """Rotary inertia couples the cantilever modes' masses (1e-3 here): damping_ratio damps the modes of
+    (K, M) by zeta exactly, as the interface basis (diagonal) does."""
     d = robot(**{"bodies[1].basis": "cantilever", "bodies[1].rhoIz": 1e-3, "bodies[1].modes_y": 2})
-    msg = refused(d)
-    assert msg.startswith("arm.toml: bodies[1] ('link1').damping_ratio: damping_ratio = 0.01 gives C = diag(2 zeta "
-                          "sqrt(K_nn M_nn)), which is modal damping only for diagonal K and M, but the modal mass matrix "
-                          "couples the shapes mode_y1 and mode_y2"), msg
-    assert msg.endswith("the 'interface' or 'craig-bampton' basis is diagonal (rotary inertia couples the cantilever "
-                        "modes' masses), or damping_ratio = 0")
-    for edits in ({"bodies[1].basis": "interface"}, {"bodies[1].damping_ratio": 0.0}, {"bodies[1].rhoIz": 0.0}):
-        flexspace.robot_from_dict(robot(**{**{"bodies[1].basis": "cantilever", "bodies[1].rhoIz": 1e-3,
-                                              "bodies[1].modes_y": 2}, **edits}), "arm.toml")
+    b = flexspace.robot_from_dict(d, "arm.toml").description.bodies["link1"]
+    zeta = _damping_ratios(b.K, b.inv.Me, b.C)
+    assert np.abs(zeta - 0.01).max() < 1e-12, zeta
 
 
 def test_overlay_modal_damping_ratio_is_named_by_the_overlay_key(tmp_path):
-    _save(tmp_path, {**modal_arrays(), "node_names": np.array(["a", "b", "c", "d"])}, "l1.npz")
+    a = modal_arrays()
+    K = np.diag(np.r_[0.0, np.diag(a["K"])[1:]])  # a shape without stiffness: damping_ratio cannot damp it
+    _save(tmp_path, {**a, "K": K, "node_names": np.array(["a", "b", "c", "d"])}, "l1.npz")
     ov = tmp_path / "flex.toml"
     ov.write_text('[links.l1]\ntype = "modal"\ndata = "l1.npz"\ndamping_ratio = 0.02\n')
     with pytest.raises(ModelError) as e:
         flexspace.load_robot(_urdf(tmp_path), overlay=ov)
-    assert str(e.value).startswith(f"{ov}: links.l1.damping_ratio: damping_ratio = 0.02 gives C = diag("), str(e.value)
+    assert str(e.value).startswith(f"{ov}: links.l1.damping_ratio: damping_ratio = 0.02 gives the shape mode1 no "
+                                   "damping"), str(e.value)
 
 
 # ---------------------------------------------------------------------------- URDF angles (11)

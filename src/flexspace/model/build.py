@@ -19,6 +19,7 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
+import scipy.linalg
 
 from flexspace.errors import ModelError
 
@@ -156,8 +157,16 @@ def _rpy(deg) -> np.ndarray:
 
 
 def _modal_damping(K, M, zeta):
-    """C_a = diag(2 zeta omega_n m_n) in the modal basis (N s/m)."""
-    return np.diag(2.0 * zeta * np.sqrt(np.clip(np.diag(K) * np.diag(M), 0.0, None)))
+    """C_a that gives every mode of ``(K, M)`` the damping ratio ``zeta`` (N s/m): ``C = diag(2 zeta omega_n
+    m_n)`` when K and M are diagonal (modal coordinates, to DIAGONAL_TOL), else ``C = M V diag(2 zeta omega)
+    V^T M`` with ``K V = M V Omega^2``, ``V^T M V = 1`` (the same modal damping for shapes that are not modes:
+    modal data with a full K, cantilever modes with rotary inertia, whose mass matrix couples them)."""
+    if not zeta or K.shape[0] == 0 or max(_coupling(K)[0], _coupling(M)[0]) <= DIAGONAL_TOL:
+        return np.diag(2.0 * zeta * np.sqrt(np.clip(np.diag(K) * np.diag(M), 0.0, None)))
+    w2, V = scipy.linalg.eigh(K, M)
+    MV = M @ V
+    C = (MV * (2.0 * zeta * np.sqrt(np.clip(w2, 0.0, None)))) @ MV.T
+    return 0.5 * (C + C.T)
 
 
 DIAGONAL_TOL = 1e-6  # coupling |A_ij| / sqrt(A_ii A_jj) of a K or M that damping_ratio may take as diagonal
@@ -178,18 +187,11 @@ def _coupling(A) -> tuple[float, int, int]:
 
 
 def check_ratio_damping(K, M, zeta: float, labels, where: str, fix: str) -> None:
-    """ModelError when ``damping_ratio = zeta`` (> 0) would give C = diag(2 zeta sqrt(K_nn M_nn)) silently
-    wrong: K or the modal mass M couples two shapes (the formula holds for modal coordinates only), or a shape
-    has no stiffness (no frequency: the formula gives it no damping). ``fix``: what to do instead."""
+    """ModelError when ``damping_ratio = zeta`` (> 0) would leave a mode of ``(K, M)`` undamped without a word:
+    a mode without stiffness has no frequency, and ``2 zeta omega m`` is 0 there. ``fix``: what to do
+    instead."""
     if not zeta or K.shape[0] == 0:
         return
-    for what, A in (("stiffness K", K), ("modal mass matrix", M)):
-        c, i, j = _coupling(A)
-        if c > DIAGONAL_TOL:
-            raise ModelError(f"{where}.damping_ratio: damping_ratio = {zeta:g} gives C = diag(2 zeta sqrt(K_nn M_nn)), "
-                             f"which is modal damping only for diagonal K and M, but the {what} couples the shapes "
-                             f"{labels[i]} and {labels[j]} (|A_ij| / sqrt(A_ii A_jj) = {c:.3g}, above {DIAGONAL_TOL:g}); "
-                             f"{fix}")
     kd = np.diag(K)
     soft = np.flatnonzero(kd <= 1e-12 * np.abs(K).max(initial=0.0))
     if soft.size:
@@ -197,6 +199,11 @@ def check_ratio_damping(K, M, zeta: float, labels, where: str, fix: str) -> None
         raise ModelError(f"{where}.damping_ratio: damping_ratio = {zeta:g} gives the shape {labels[n]} no damping: it has "
                          f"no stiffness (K[{n}, {n}] = {kd[n]:g}), so no frequency, and C = 2 zeta omega m = 0 there; "
                          f"{fix}")
+    w2 = scipy.linalg.eigh(K, M, eigvals_only=True)
+    if w2.min() <= 1e-12 * w2.max():
+        raise ModelError(f"{where}.damping_ratio: damping_ratio = {zeta:g} gives a mode of (K, M) no damping: its "
+                         f"frequency is 0 (K is singular: {int(np.sum(w2 <= 1e-12 * w2.max()))} of {w2.size} modes "
+                         f"have no stiffness), and C = 2 zeta omega m = 0 there; {fix}")
 
 
 def beam_attachments(spec, name: str, length: float) -> list[float]:
@@ -331,8 +338,7 @@ def physical_body(spec, source: str, index: int, base_dir: Path | None, attach=(
                              "definite: a mode moves no mass")
         if spec.damping_ratio is not None:
             check_ratio_damping(K, I.Me, spec.damping_ratio, [f"mode{k + 1}" for k in range(s)], where,
-                                "give a damping matrix 'C' in the data file instead (for example the modal damping in "
-                                "the eigenbasis of (K, M); docs/flexible-links.md)")
+                                "give a damping matrix 'C' in the data file instead (docs/flexible-links.md)")
             C = _modal_damping(K, I.Me, spec.damping_ratio)
         else:
             C = np.asarray(data.get("C", np.zeros((s, s))), float)
@@ -415,9 +421,7 @@ def _check_beam_data(body: PhysicalBody, spec: BeamBody, where: str) -> None:
         if not np.all(np.isfinite(np.asarray(a, float))):
             raise ModelError(f"{where}: {keys} give a beam whose {what} is not finite (it overflows): no beam "
                              "flexspace can compute (a unit error?)")
-    check_ratio_damping(body.K, I.Me, spec.damping_ratio, body.mode_labels, where,
-                        "the 'interface' or 'craig-bampton' basis is diagonal (rotary inertia couples the cantilever "
-                        "modes' masses), or damping_ratio = 0")
+    check_ratio_damping(body.K, I.Me, spec.damping_ratio, body.mode_labels, where, "set damping_ratio = 0")
     for what, unit in (("modal stiffness K", "N/m"), ("modal mass matrix", "kg")):
         big = np.abs(arrays[what]).max(initial=0.0)
         if big > MAX_MAGNITUDE:
