@@ -124,6 +124,8 @@ def cmd_run(args) -> int:
         atomic.files_free(figures, "run")
     for v in variants:  # every variant's robot, initial state and inputs checked before any run starts
         scenario.prepare(sc, v)
+    if args.no_plots and sc.spec.animation:  # the file asks for the GIF: say it is not made
+        print("note: --no-plots: the scenario's animation (animation = true) is not written either")
     code = 0
     from flexspace.simulation.driver import CtrlC
 

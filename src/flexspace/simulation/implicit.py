@@ -84,6 +84,12 @@ Substeps and error control (ga_segment): a step whose Newton iteration fails, or
 local error estimate (_local_error) is above ``opts.error_tol`` when that is > 0, is redone in 2, 4,
 ... MAX_SUBSTEPS substeps; a change of the step restarts the history as ``a_n = xdd_n``. The
 Python side is simulation/implicit_driver.py; docs/integrators.md has the equations.
+
+How it is compiled (dynamics/jit.py): the kernels called from several sites are compiled on their own
+(``_dynamics``, ``_newton``, ``_advance``, ``_advance_events``, ``_stop_joints``, ``ga_segment``); the
+steps called from one site (the residual, the iteration matrices, a sample, the mode locking) are
+inlined in Numba IR, because a kernel compiled on its own re-optimises and re-generates the machine
+code of its whole call tree, the dynamics included: each such thin layer cost 3-8 s of first compile.
 """
 
 from __future__ import annotations
@@ -329,7 +335,7 @@ def _end_state(m, opts, buf, y):
         _trial(m, opts, buf, y)
 
 
-@internal
+@njit(cache=True, inline="always")
 def _residual(m, w, inp, t, opts, buf, y, r, fric):
     """``r = y - F(t, q_{n+1}(y), v_{n+1}(y))`` (generalized-alpha), or per Radau stage ``i``
     ``r_i = A_i - F(t_n + c_i h, Q_i, V_i)`` (``t`` is ``t_{n+1}``; stage 1, the step's end, last,
@@ -400,7 +406,7 @@ def lu_solve(A, piv, b):
         b[i] = s / A[i, i]
 
 
-@internal
+@njit(cache=True, inline="always")
 def _iteration_matrix(m, w, inp, t, opts, buf, acc, fric):
     """``S = dr/dy`` at ``buf.y`` by forward differences of the residual (column ``j``: ``y_j +
     eps_j``, i.e. ``q`` moved by ``beta' eps_j`` along tangent direction ``j`` through the group
@@ -467,7 +473,7 @@ def _iteration_matrix(m, w, inp, t, opts, buf, acc, fric):
     return lu_factor(S, buf.piv)
 
 
-@internal
+@njit(cache=True, inline="always")
 def _structural_matrix(m, w, opts, buf, acc):
     """``T = Z + beta' K + gamma' C`` at the trial state of ``buf.y``, LU-factored into ``buf.S``,
     with ``Z`` kept in ``buf.Zm`` (module docstring: the correction is ``T^-1 Z r``); Radau's
@@ -574,7 +580,7 @@ def _stop_joints(m, w, x, inp, t, fric, buf, acc, crossing):
     return 2 if big else 1
 
 
-@internal
+@njit(cache=True, inline="always")
 def _sample(m, w, x, inp, t, fric, row, out, loss, buf):
     """Output row ``row`` of ``out`` (integrate.SampleBuffers) as integrate._record, through
     :func:`_dynamics`."""
@@ -694,7 +700,7 @@ def _advance(m, w, x, inp, t, opts, buf, acc, fric):
     flags = buf.flags
     friction = fric.mode != OFF  # (always a FrictionOptions here: one compiled loop, with friction or without)
     if friction and opts.events == 0:  # held joints, joints whose slip rate changed sign: stopped (as rk4)
-        s = _stop_joints(m, w, x, inp, t, fric, buf, acc, False)
+        s = _stop_joints(m, w, x, inp, t, fric, buf, acc, bool(False))  # bool(): one compiled form, not one per literal
         if s < 0:
             return 1, -1
         if s == 2:
@@ -742,7 +748,7 @@ def _advance(m, w, x, inp, t, opts, buf, acc, fric):
                 return 1, -1
         crossing = False
         if friction and opts.events == 0 and redo < FRICTION_RETRIES:
-            s = _stop_joints(m, w, x, inp, t, fric, buf, acc, True)
+            s = _stop_joints(m, w, x, inp, t, fric, buf, acc, bool(True))
             if s < 0:
                 return 1, -1
             crossing = s > 0
@@ -817,7 +823,7 @@ def _event_functions(m, w, v, g):
             g[k] = np.inf
 
 
-@internal
+@njit(cache=True, inline="always")
 def _lock_modes(m, w, x, inp, t, fric, buf, acc):
     """The friction modes of the piece that starts at ``x`` (time ``t``), locked for its steps
     (``w.fvec[FV_LOCK]``) so that its dynamics is smooth: a stick-slip joint that slips (``|omega| >=
