@@ -14,40 +14,7 @@ import pytest
 import flexspace
 from flexspace.errors import ModelError
 
-ROBOT = {
-    "name": "planar3", "gravity": [0.0, -9.81, 0.0],
-    "bodies": [
-        {"name": "hub", "type": "rigid", "mass": 2.0, "inertia": [0.01, 0.01, 0.01]},
-        {"name": "link1", "type": "beam", "length": 1.0, "rhoA": 2.0, "EIy": 500.0, "EIz": 500.0, "damping_ratio": 0.01},
-        {"name": "link2", "type": "rigid", "mass": 1.0, "com": [0.25, 0.0, 0.0], "inertia": [0.001, 0.02, 0.02]},
-        {"name": "tool", "type": "rigid", "mass": 0.2, "com": [0.05, 0.0, 0.0], "inertia": [1e-4, 1e-4, 1e-4]},
-    ],
-    "joints": [
-        {"name": "j0", "type": "revolute", "child": "hub", "axis": [0.0, 0.0, 1.0]},
-        {"name": "j1", "type": "revolute", "parent": "hub", "child": "link1", "at": [0.1, 0.0, 0.0],
-         "axis": [0.0, 0.0, 1.0], "flexible": True, "stiffness": 800.0, "damping": 1.0,
-         "rotor": {"mass": 0.5, "axial_inertia": 0.02, "transverse_inertia": 0.001},
-         "friction": {"mu": 0.1, "friction_arm": 0.01, "pin_radius": 0.01, "bending_arm": 0.03}},
-        {"name": "j2", "type": "revolute", "parent": "link1", "child": "link2", "at": "tip", "axis": [0.0, 0.0, 1.0]},
-        {"name": "j3", "type": "fixed", "parent": "link2", "child": "tool", "at": [0.5, 0.0, 0.0]},
-    ],
-    "loads": [{"body": "tool", "force": [0.0, -1.0, 0.0]}],
-}
-
-
-def robot(**edits):
-    """ROBOT with edits {"bodies[1].rhoIz": value, "name": value, ...}; a value None deletes the key."""
-    d = copy.deepcopy(ROBOT)
-    for path, value in edits.items():
-        node, parts = d, path.replace("]", "").replace("[", ".").split(".")
-        for p in parts[:-1]:
-            node = node[int(p)] if p.isdigit() else node[p]
-        last = int(parts[-1]) if parts[-1].isdigit() else parts[-1]
-        if value is None:
-            node.pop(last)
-        else:
-            node[last] = value
-    return d
+from test_bad_input_models2 import ROBOT, robot  # noqa: F401 (the second probe's planar arm and its editor)
 
 
 def refused(d, source="arm.toml", base_dir=None) -> str:
