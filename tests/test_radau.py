@@ -130,7 +130,7 @@ def test_stick_slip_over_10_s_at_1_ms():
     assert res.stats["events_located"] > 150 and res.stats["newton_matrix"] == "structural"
     err = np.degrees(np.abs(r.joint_angles(res.q) - ref))
     assert err[:201].max() <= 0.001, err[:201].max()  # measured: 3.9e-4 deg over the first 2 s
-    assert err.max() <= 0.01, err.max()  # measured: 0.0093 deg (joint 6, at 6.6 s)
+    assert err.max() <= 0.01, err.max()  # measured: 0.0017 deg (0.0093 before a round-off-level change: docs/integrators.md)
 
 
 @pytest.mark.parametrize("kw, name", [(dict(rho_inf=0.5), "rho_inf"), (dict(error_tol=1e-6), "error_tol"),
