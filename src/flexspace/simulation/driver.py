@@ -215,8 +215,6 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         if kink_substeps > 1 and (fmode == OFF or not nf):
             raise ModelError(f"kink_substeps = {kink_substeps:g}: the run has no friction kinks to refine ("
                              + ("friction = 'off'" if nf else "the robot has no friction joints") + "); leave it out")
-        if isinstance(friction_maxit, bool) or int(friction_maxit) != friction_maxit or friction_maxit < 1:
-            raise ModelError(f"friction_maxit: must be an integer >= 1, not {friction_maxit!r}")
         path = _prescribed_path(robot, motion, nsteps * dt, dt, fmode != OFF) if motion else None
         if check_only:
             return None

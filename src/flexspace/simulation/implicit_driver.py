@@ -123,8 +123,6 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
     sample_dt = dt if sample_dt is None else sample_dt
     nsteps, every = check_timing(t_end, dt, sample_dt)
     check_memory(robot, nsteps // every + 1)
-    if isinstance(fmaxit, bool) or int(fmaxit) != fmaxit or fmaxit < 1:
-        raise ModelError(f"friction_maxit: must be an integer >= 1, not {fmaxit!r}")
     if getattr(inputs, "control_dt", None) is not None:
         check_multiple("control_dt", inputs.control_dt, "dt", dt)
     if check_only:
