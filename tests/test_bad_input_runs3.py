@@ -226,3 +226,11 @@ def test_a_sweep_parameter_name_is_one_visible_line(name, rule):
         sweep.SweepFile.model_validate({"name": "w", "scenario": "s", "parameters": [
             {"name": name, "key": "joints.hub.stiffness", "values": [1.0]}]})
     assert rule in str(e.value), str(e.value)
+
+
+def test_run_no_plots_says_the_animation_is_not_written(files, tmp_path, capsys):
+    """A scenario with animation = true run with --no-plots wrote no GIF and said nothing."""
+    (files / "a.toml").write_text(toml(with_(arm_scenario(), ("animation",), True)))
+    assert cli(["run", str(files / "a.toml"), "-o", str(tmp_path / "o"), "--no-plots"]) == 0
+    assert "note: --no-plots: the scenario's animation (animation = true) is not written either" in capsys.readouterr().out
+    assert not list((tmp_path / "o").glob("*.gif"))
