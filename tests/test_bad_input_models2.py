@@ -132,8 +132,8 @@ def modal_arrays(n=4, s=2):
                 node_names=np.array([f"n{k}" for k in range(n)]))
 
 
-def modal_robot(npz):
-    return robot(**{"bodies[3]": {"name": "tool", "type": "modal", "data": npz}, "loads[0].at": "n3"})
+def modal_robot(npz, **body):
+    return robot(**{"bodies[3]": {"name": "tool", "type": "modal", "data": npz, **body}, "loads[0].at": "n3"})
 
 
 def test_the_modal_robot_is_valid(tmp_path):

@@ -14,7 +14,7 @@ import pytest
 import flexspace
 from flexspace.errors import ModelError
 
-from test_bad_input_models2 import ROBOT, robot  # noqa: F401 (the second probe's planar arm and its editor)
+from test_bad_input_models2 import ROBOT, modal_arrays, modal_robot, robot  # (the second probe's arm, its editor, its modal body)
 
 
 def refused(d, source="arm.toml", base_dir=None) -> str:
@@ -391,21 +391,6 @@ def test_cli_a_robot_file_given_as_an_overlay(tmp_path, capsys, command):
 
 
 # ---------------------------------------------------------------------------- modal bodies (9, 10)
-def modal_arrays(n=4, s=2):
-    pos = np.zeros((n, 3))
-    pos[:, 0] = np.linspace(0, 0.6, n)
-    Phi, Psi = np.zeros((n, 3, s)), np.zeros((n, 3, s))
-    for k in range(s):
-        Phi[:, 1, k] = (pos[:, 0] / 0.6) ** (k + 2)
-        Psi[:, 2, k] = (k + 2) * (pos[:, 0] / 0.6) ** (k + 1) / 0.6
-    return dict(positions=pos, masses=np.full(n, 0.3), Phi=Phi, Psi=Psi, K=np.diag([100.0, 400.0]),
-                node_names=np.array([f"n{k}" for k in range(n)]))
-
-
-def modal_robot(npz, **body):
-    return robot(**{"bodies[3]": {"name": "tool", "type": "modal", "data": npz, **body}, "loads[0].at": "n3"})
-
-
 def diagonal_arrays():
     """Shapes whose modal mass is diagonal: each mode moves its own node (n1: mode1, n2: mode2)."""
     a = modal_arrays()

@@ -6,7 +6,6 @@ and the rule."""
 
 from __future__ import annotations
 
-import copy
 
 import numpy as np
 import pytest
@@ -124,8 +123,7 @@ def test_scipy_blow_up_is_a_failed_result_with_the_cause(plain):
     u = np.zeros(plain.nv)
     u[0] = 5.0
     res = flexspace.simulate(plain, 0.5, inputs=u, method="DOP853", rtol=0.5, atol=0.5, friction="off")
-    if res.ok:  # (this model may survive so loose a tolerance; then the rule below is what is tested)
-        pytest.skip("the loose run did not blow up")
+    assert not res.ok, res.message  # (measured: it blows up)
     assert "blew up" in res.message or "non-finite" in res.message or "exceeded" in res.message, res.message
     assert res.t.size >= 1
 
@@ -142,8 +140,7 @@ def test_scipy_tolerances_out_of_range(kw, rule, plain):
 
 def test_scipy_too_tight_says_why(plain):
     res = flexspace.simulate(plain, 0.01, method="DOP853", friction="off", atol=1e-300, rtol=MIN_RTOL_X10)
-    if res.ok:
-        pytest.skip("SciPy met the tolerance")
+    assert not res.ok, res.message  # (measured: SciPy cannot meet it)
     assert "double precision" in res.message or "spacing" in res.message, res.message
 
 
@@ -209,8 +206,6 @@ def test_check_only_runs_nothing(arm):
     assert flexspace.simulate(arm, 0.002, dt=1e-3, check_only=True) is None
     with pytest.raises(ModelError, match="check_only: True or False"):
         flexspace.simulate(arm, 0.002, dt=1e-3, check_only="yes")
-    data = copy.deepcopy(small_robot())
-    assert data == small_robot()  # (nothing above changes the fixtures)
 
 
 @pytest.mark.parametrize("name,rule", [

@@ -7,6 +7,7 @@ import copy
 import math
 
 from flexspace.errors import ModelError
+from flexspace.model.schema import DRY_COEFFICIENTS, DRY_ONLY_KEYS
 
 
 def _targets(data: dict, key: str, source: str, create: bool = True):
@@ -52,9 +53,6 @@ def is_friction_key(key: str) -> bool:
     return key.startswith("joints.") and ".friction." in f".{key}."
 
 
-_COEFFICIENTS = ("mu", "mu_static", "mu_dynamic")
-
-
 class Overridden(dict):
     """A robot dict with overrides applied. ``idle``: the keys of friction tables whose dry coefficients an
     override set to 0 (path of the table -> {key: value}), taken out of the table because nothing reads them
@@ -81,7 +79,7 @@ def _friction_tables(data: dict):
 def _no_dry_friction(table: dict) -> bool:
     """Whether a friction table's dry coefficients are all 0 or not given (numbers: anything else is the
     schema's to refuse)."""
-    values = [table.get(c, 0.0) for c in _COEFFICIENTS]
+    values = [table.get(c, 0.0) for c in DRY_COEFFICIENTS]
     return all(isinstance(v, (int, float)) and not isinstance(v, bool) and v == 0 for v in values)
 
 
@@ -109,17 +107,15 @@ def apply_overrides(data: dict, overrides: dict, source: str) -> dict:
                 raise ModelError(f"{source}: overrides '{first[0]}' = {first[1]!r} and '{key}' = {value!r} both set "
                                  f"the same value ('{name}'); give it once (a '*' key covers the named one)")
             table[name] = value
-            if name in _COEFFICIENTS:
+            if name in DRY_COEFFICIENTS:
                 set_coefficient.add(id(table))
-    from .schema import _DRY_ONLY
-
     out = Overridden(data)
     out.idle, out.zeroed = {}, set()
     for path, table in _friction_tables(out):  # (the tables an override created are new)
         if id(table) in set_coefficient or path in zeroed:
             out.zeroed.add(path)
             if _no_dry_friction(table):
-                taken = {k: table.pop(k) for k in _DRY_ONLY if k in table}
+                taken = {k: table.pop(k) for k in DRY_ONLY_KEYS if k in table}
                 if taken:
                     out.idle[path] = taken
     return out

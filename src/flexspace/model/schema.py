@@ -390,7 +390,8 @@ STICK_VELOCITY_RANGE = (1e-12, 0.1)
 MAX_LAW_VELOCITY = 10.0
 # keys that act only through a dry friction coefficient (T_f = -mu L - viscous omega): the load L, its switches
 # and the law mu(omega) with its stiction (named in this order)
-_DRY_ONLY = ("preload", "friction_arm", "pin_radius", "bending_arm", "use_preload", "use_reaction_force",
+DRY_COEFFICIENTS = ("mu", "mu_static", "mu_dynamic")
+DRY_ONLY_KEYS = ("preload", "friction_arm", "pin_radius", "bending_arm", "use_preload", "use_reaction_force",
              "use_bending_moment", "stiction_velocity", "stribeck_velocity", "lugre_sigma0", "lugre_sigma1",
              "stiction", "stick_velocity", "law")
 
@@ -458,10 +459,10 @@ class Friction(_Strict):
                                  "slip velocity on the pin surface where the law's transition lies (pin surfaces slip "
                                  "at mm/s to cm/s; a unit error, mm/s for m/s?)")
         if max(ms, md) == 0.0:  # no dry friction: only viscous acts, and nothing that acts through mu
-            idle = [k for k in _DRY_ONLY if k in given]
+            idle = [k for k in DRY_ONLY_KEYS if k in given]
             if idle:
                 k = idle[0]
-                none = [f"{c} = 0" for c in ("mu", "mu_static", "mu_dynamic") if c in given]
+                none = [f"{c} = 0" for c in DRY_COEFFICIENTS if c in given]
                 why = ", ".join(none) if none else "no 'mu', 'mu_static' or 'mu_dynamic', only 'viscous'"
                 raise ValueError(f"[{k}] '{k}' has no effect: the table gives no dry friction coefficient ({why}), and "
                                  "the friction load and law act only through it (T_f = -mu L - viscous omega); give "
