@@ -122,8 +122,16 @@ def cmd_run(args) -> int:
             stem = f"{sc.spec.name}-{v.name if v else 'main'}"
             figures += plots.figure_files(stem, out) + ([out / f"{stem}-anim.gif"] if sc.spec.animation else [])
         atomic.files_free(figures, "run")
-    for v in variants:  # every variant's robot, initial state and inputs checked before any run starts
-        scenario.prepare(sc, v)
+    from flexspace.app.warmup import compile_ahead
+    from flexspace.simulation import ahead
+
+    compile_ahead(sc)  # a cold kernel cache: the run loops compile in a second process during the checks
+    try:
+        for v in variants:  # every variant's robot, initial state and inputs checked before any run starts
+            scenario.prepare(sc, v)
+    except BaseException:
+        ahead.stop()
+        raise
     if args.no_plots and sc.spec.animation:  # the file asks for the GIF: say it is not made
         print("note: --no-plots: the scenario's animation (animation = true) is not written either")
     code = 0

@@ -110,6 +110,47 @@ def _linearize():
     linearize(preset("paper"))
 
 
+def compile_runs(source: str) -> None:
+    """The second process of :func:`compile_ahead`: every variant of the scenario file ``source`` run for
+    two steps (two control cycles with a controller), the results dropped, so that their loops are in the
+    cache when the real runs call them (the kernels of the checks and of the result, the body terms
+    among them, are compiled by the first process meanwhile). A variant that cannot run so is left to
+    its real run (it compiles what it needs, or reports the error)."""
+    from flexspace.io import scenario
+    from flexspace.simulation.driver import DEFAULT_DT, simulate
+
+    sc = scenario.load_scenario(source)
+    for v in sc.spec.variants or [None]:
+        try:
+            robot, _, q0, v0, inputs, _, _, friction = scenario.prepare(sc, v, check=False)
+            kw = scenario._simulate_kwargs(sc, robot, friction)
+            dt = kw.get("dt") or DEFAULT_DT
+            kw["sample_dt"] = dt
+            simulate(robot, min(sc.spec.duration, 2 * (getattr(inputs, "control_dt", None) or dt)), q0, v0,
+                     inputs=inputs, _ahead=True, **kw)
+        except Exception:  # noqa: BLE001 (the real run says what is wrong)
+            continue
+
+
+def compile_ahead(sc) -> bool:
+    """Start compiling the run loops of the loaded scenario ``sc`` in a second process
+    (:func:`compile_runs`, simulation/ahead.py) when the kernel cache does not hold its method's loop
+    yet and there is a second core: the first run on a machine then compiles its checks here and its
+    loop there at the same time. True if it started."""
+    from flexspace.simulation import ahead, implicit, integrate
+    from flexspace.simulation.driver import FIXED_STEP_METHODS
+
+    method = sc.spec.integrator.method
+    loops = [implicit.ga_segment]
+    if method == "rk4":  # the loop with a controller inside, or the open-loop one, per variant
+        loops = [integrate.rk4_feedback if sc.spec.inputs.type == "controller" or getattr(v, "controller", None)
+                 else integrate.rk4_segment for v in sc.spec.variants or [None]]
+    if method not in FIXED_STEP_METHODS or (os.cpu_count() or 1) < 2 or all(ahead.cached(k) for k in loops):
+        return False
+    ahead.start(f"from flexspace.app.warmup import compile_runs; compile_runs({str(sc.source)!r})")
+    return True
+
+
 # name -> (what it compiles, the job)
 JOBS = {
     "simulate": ("the RK4 loop without and with the friction loop (simulate)", _simulate),

@@ -681,8 +681,9 @@ def _refuse_unused_friction_keys(overrides, off: bool, where: str) -> None:
                          "variant's friction); remove it or turn friction on")
 
 
-def prepare(sc: Scenario, variant: Variant | None = None):
-    """Robot, initial state, inputs and integrator settings of one variant."""
+def prepare(sc: Scenario, variant: Variant | None = None, check: bool = True):
+    """Robot, initial state, inputs and integrator settings of one variant; ``check``: also every
+    argument of its run as simulate checks it (False for a caller that runs it at once, which checks)."""
     data, robot_path = robot_dict(sc)
     data = apply_overrides(data, sc.spec.overrides, sc.source)
     ctrl = None
@@ -749,6 +750,8 @@ def prepare(sc: Scenario, variant: Variant | None = None):
         head, _, rest = str(err).partition(": ")  # the variant changed the robot: say so
         raise ModelError(f"{head} (variant '{variant.name}'): {rest}") from None
     # every argument of the run checked now, as simulate checks it, so that no variant fails after others ran
+    if not check:
+        return robot, data, q0, v0, inputs, ctl, tr, friction
     kw = _simulate_kwargs(sc, robot, friction)
     try:
         simulate(robot, sc.spec.duration, q0, v0, inputs=inputs, check_only=True, **kw)

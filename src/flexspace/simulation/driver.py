@@ -17,6 +17,7 @@ from flexspace.dynamics.prescribed import STALL_TOL
 from flexspace.errors import ModelError, NumericalError
 from flexspace.model.compiled import FREE, workspace
 from flexspace.model.schema import MAX_MAGNITUDE
+from flexspace.simulation import ahead
 from flexspace.simulation.assumptions import control_warnings, deflection_warnings, step_warning
 from flexspace.simulation.feedback import ControlLoop
 from flexspace.simulation.inputs import TimeTable
@@ -83,7 +84,8 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
              kink_substeps: int = _DefaultInt(1), motion: dict | None = None, rho_inf: float = _DefaultFloat(0.8),
              newton_tol: float = _DefaultFloat(1e-6), newton_maxit: int = _DefaultInt(25),
              error_tol: float = _DefaultFloat(0.0), newton_matrix: str = _DefaultStr("auto"),
-             stick_events: bool | None = None, check_only: bool = False) -> SimulationResult | None:
+             stick_events: bool | None = None, check_only: bool = False,
+             _ahead: bool = False) -> SimulationResult | None:
     """Integrate the robot from ``(q0, v0)`` (default: neutral, at rest) for ``t_end`` s.
 
     ``inputs``: None (no applied force), an array (constant ``f_e``, length nv), a
@@ -129,6 +131,10 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     ``v_s`` or ``1.5 v_s``, a load component changing sign) is redone in that many substeps
     (rk4_segment); 1 = off. ``check_only``: check every argument as the run would, then return None
     without integrating (a scenario checks each of its variants so before the first runs).
+
+    (``_ahead``, private: the run of a second process that compiles the loop ahead of the real run,
+    simulation/ahead.py; it leaves out the two checks that need other kernels, Z at ``q0`` and the
+    step against the highest mode, which the real run makes.)
     """
     check_robot(robot)
     if not isinstance(check_only, (bool, np.bool_)):
@@ -157,7 +163,7 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
             raise ModelError(f"inputs: the table's times {b[0]:g} to {b[-1]:g} s do not overlap the run (0 to "
                              f"{float(t_end):g} s); times are in seconds")
         table, inputs = inputs, None
-    q0, v0, inputs = check_arguments(robot, q0, v0, inputs)
+    q0, v0, inputs = check_arguments(robot, q0, v0, inputs, z_check=not _ahead)
     _number("max_speed", max_speed, positive=True)
     _number("friction_tol", friction_tol, positive=True)
     nf = robot.model.fr_body.size
@@ -191,6 +197,8 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         if motion:
             raise ModelError(f"motion: prescribed motion runs with method='rk4' (method {method!r} does not "
                              "impose it)")
+        if not check_only:
+            ahead.wait()  # the loop compiled by a second process: read from the cache, not compiled again
         res = simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fmode, friction_tol,
                                 friction_maxit, strict_friction, progress, table, rho_inf, newton_tol, newton_maxit,
                                 error_tol, newton_matrix, stick_events, method, check_only)
@@ -218,7 +226,8 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         path = _prescribed_path(robot, motion, nsteps * dt, dt, fmode != OFF) if motion else None
         if check_only:
             return None
-        before = [w for w in [step_warning(robot, dt, q0, v0)] if w] + control_warnings(inputs)
+        before = [w for w in [None if _ahead else step_warning(robot, dt, q0, v0)] if w] + control_warnings(inputs)
+        ahead.wait()  # the loop compiled by a second process: read from the cache, not compiled again
         res = _simulate_rk4(robot, q0, v0, inputs, dt, nsteps, every, max_speed, fmode, friction_tol,
                             int(friction_maxit), strict_friction, progress, int(kink_substeps), table, path)
         res.warnings = before + deflection_warnings(robot, res.q, res.t)
@@ -251,6 +260,7 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     check_memory(robot, int(t_end / sample_dt) + 2)
     if check_only:
         return None
+    ahead.wait()
     res = _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, atol, max_speed, progress)
     res.warnings = control_warnings(inputs) + deflection_warnings(robot, res.q, res.t)
     return res
@@ -628,15 +638,17 @@ def report_progress(progress, t: float, t_end: float) -> str:
     return ""
 
 
-def check_arguments(robot, q0, v0, inputs):
+def check_arguments(robot, q0, v0, inputs, z_check: bool = True):
     """``q0``, ``v0`` (default neutral, at rest; finite, unit quaternions) and ``inputs`` as a
-    checked SineInput or CheckedInput; ModelError naming the argument."""
+    checked SineInput or CheckedInput; ModelError naming the argument (``z_check``: also that Z is
+    positive definite at ``q0``)."""
     from flexspace.robot import check_vector
 
     q0 = robot.neutral() if q0 is None else check_vector(q0, robot.nq, "q0", robot.q_labels, robot._quaternions,
                                                           unit=True).copy()
     v0 = np.zeros(robot.nv) if v0 is None else check_vector(v0, robot.nv, "v0", robot.v_labels).copy()
-    robot._refuse_singular(q0)  # a degenerate model: said before the run, naming its coordinates
+    if z_check:
+        robot._refuse_singular(q0)  # a degenerate model: said before the run, naming its coordinates
     if inputs is None:
         return q0, v0, SineInput(np.zeros(robot.nv))
     if isinstance(inputs, (np.ndarray, list, tuple)) or np.isscalar(inputs):
