@@ -33,7 +33,8 @@ def _implicit():
     from flexspace.simulation.driver import simulate
 
     r = preset("paper")
-    simulate(r, 0.002, inputs=r.joint_actuation() @ np.ones(6), dt=1e-3, method="implicit", friction="implicit")
+    simulate(r, 0.002, inputs=r.joint_actuation() @ np.ones(6), dt=1e-3, method="implicit", friction="implicit",
+             _ahead=True)  # (the checks' kernels are the simulate job's: not compiled twice at once)
 
 
 def _controller(kind):
@@ -49,7 +50,8 @@ def _controller(kind):
         law = {"paper": control.PaperComputedTorque, "realisable": control.RealisableComputedTorque,
                "pd": control.JointPD}[kind]
         # the laws share one compiled loop; the PD job compiles its frictionless form (no friction compensation)
-        simulate(r, 0.002, inputs=law(r, tr, control_dt=1e-3), dt=1e-3, friction="off" if kind == "pd" else "auto")
+        simulate(r, 0.002, inputs=law(r, tr, control_dt=1e-3), dt=1e-3, friction="off" if kind == "pd" else "auto",
+                 _ahead=True)
 
     return job
 
@@ -67,7 +69,7 @@ def _prescribed():
                     "modes_y": 1, "modes_z": 1}],
         "joints": [{"name": "ground", "type": "fixed", "child": "hub"},
                    {"name": "spin", "type": "revolute", "parent": "hub", "child": "arm", "axis": [0, 0, 1]}]})
-    simulate(r, 0.002, motion={"spin": RampToRate(1.0, 0.01)}, dt=1e-3)
+    simulate(r, 0.002, motion={"spin": RampToRate(1.0, 0.01)}, dt=1e-3, _ahead=True)
 
 
 
