@@ -551,23 +551,30 @@ def main():
     # the measure: a new user's first `flexspace run paper-4.1-verification` (frictionless), empty cache
     run41 = ("from flexspace.app.cli import main; import sys; "
              "sys.exit(main(['run', 'paper-4.1-verification', '--no-plots', '-o', sys.argv[1]]))")
-    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as outdir:
-        env = dict(os.environ, FLEXSPACE_CACHE_DIR=cache, FLEXSPACE_QUIET="1")
-        t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-c", run41, outdir], env=env, capture_output=True, text=True, check=True)
-        cold41 = time.perf_counter() - t0
+    cold41s = []
+    for _ in range(2):  # twice, each from an empty cache: this host's noise is tens of seconds on a compile
+        with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as outdir:
+            env = dict(os.environ, FLEXSPACE_CACHE_DIR=cache, FLEXSPACE_QUIET="1")
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-c", run41, outdir], env=env, capture_output=True, text=True, check=True)
+            cold41s.append(time.perf_counter() - t0)
+    cold41 = max(cold41s)
     lines += ["", "## Start-up", "", "| | s |", "|---|---|",
               f"| first call, empty kernel cache (import, compile, 0.01 s run with friction) | {cold:.1f} |",
               f"| same with a warm cache | {warm:.2f} |",
-              f"| first `flexspace run paper-4.1-verification --no-plots`, empty kernel cache (frictionless) | "
-              f"{cold41:.1f} |", "",
+              f"| first `flexspace run paper-4.1-verification --no-plots`, empty kernel cache (frictionless), two "
+              f"runs | {cold41s[0]:.1f}, {cold41s[1]:.1f} |", "",
               "A run compiles only what it uses: the RK4 loop is specialised on its friction options and its "
               "prescribed coordinates, each None when the run has none (integrate.loop_options; Numba prunes the "
               "branches on a None argument), so a frictionless run compiles neither the friction loop nor the "
               "hybrid solve. The generalized-alpha loop is the exception: it is the largest, and one compiled form "
               "serves runs with and without friction (a frictionless run passes the friction options with mode OFF). "
               "`flexspace warmup` compiles kernels ahead of time in parallel processes: `make demo` the demo's, "
-              "`make test` all of them before the suite runs on every core."]
+              "`make test` all of them before the suite runs on every core. Without it, `flexspace run` on a cold "
+              "cache compiles on both cores by itself: a second process runs each variant for two steps, which "
+              "compiles the run loops into the cache, while the command compiles the kernels of its checks (Z at the "
+              "initial state, the step against the highest mode: the body terms and the mass matrix); the runs then "
+              "load their loop from the cache (simulation/ahead.py)."]
     print("startup", cold, warm, cold41, flush=True)
     ra = rows[0][2] / rows[0][3][0] if rows[0][3] else float("nan")
     rd = rows[3][2] / rows[3][3][0] if rows[3][3] else float("nan")

@@ -51,6 +51,8 @@ def running() -> bool:
 def wait(poll: float = 0.05) -> None:
     """Wait for the processes :func:`start` spawned. Ctrl-C here (also one the caller takes as a
     flag, driver.CtrlC) stops them and raises KeyboardInterrupt: nothing of the run is computed yet."""
+    if not _pending:  # (the common case: nothing is touched, not even the Ctrl-C handler)
+        return
     from flexspace.simulation.driver import CtrlC
 
     try:
