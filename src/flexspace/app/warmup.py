@@ -147,7 +147,8 @@ def compile_ahead(sc) -> bool:
     if method == "rk4":  # the loop with a controller inside, or the open-loop one, per variant
         loops = [integrate.rk4_feedback if sc.spec.inputs.type == "controller" or getattr(v, "controller", None)
                  else integrate.rk4_segment for v in sc.spec.variants or [None]]
-    if method not in FIXED_STEP_METHODS or (os.cpu_count() or 1) < 2 or all(ahead.cached(k) for k in loops):
+    if method not in FIXED_STEP_METHODS or method == "auto" or (os.cpu_count() or 1) < 2 \
+            or all(ahead.cached(k) for k in loops):  # ("auto" chooses its loop at the run)
         return False
     ahead.start(f"from flexspace.app.warmup import compile_runs; compile_runs({str(sc.source)!r})")
     return True

@@ -1,6 +1,7 @@
 """Is the model inside its assumptions? Checks that turn into warnings of a run, with the numbers.
 
-- **Step against the highest mode** (before an RK4 run): classical RK4 is stable for
+- **Step against the highest mode** (before an RK4 run, and for ``method="auto"``, which runs RK4 only
+  where its step is stable and the implicit method elsewhere): classical RK4 is stable for
   ``dt omega_max <= 2.78`` on an undamped mode (the warning names that dt and the implicit
   method, which is stable at any dt); ``omega_max`` is the highest frequency of the
   model linearised at the initial state (mass matrix and the stiffness ``-d(z + f_s)/dq`` by central
@@ -78,6 +79,23 @@ def step_warning(robot, dt: float, q0=None, v0=None) -> str | None:
             f"({w / (2 * np.pi):.4g} Hz, omega = {w:.4g} rad/s, at the initial state): the run will blow up; "
             f"RK4 is stable for dt <= {RK4_STABILITY / w:.3g} s, use dt <= {good:.3g} s, or method='implicit' "
             f"(generalized-alpha, stable at any dt; it damps the modes the step cannot resolve, rho_inf)")
+
+
+def choose_method(robot, dt: float, q0=None, v0=None, prescribed: bool = False) -> tuple[str, str]:
+    """``(method, why)`` for ``simulate(method="auto")``: ``"rk4"`` when ``dt omega_max`` is within
+    STEP_MARGIN of RK4's stability limit on the model's highest mode at ``(q0, v0)``, else
+    ``"implicit"``; ``"rk4"`` for a run with prescribed motion (which only RK4 imposes)."""
+    if prescribed:
+        return "rk4", "prescribed motion: RK4 (the only method that imposes it)"
+    w = highest_frequency(robot, q0, v0)
+    limit = STEP_MARGIN * RK4_STABILITY
+    if not w > 0:
+        return "rk4", "no elastic mode at the initial state: RK4"
+    if dt * w <= limit:
+        return "rk4", (f"RK4: dt omega_max = {dt * w:.3g} <= {limit:.3g} (highest mode {w / (2 * np.pi):.4g} Hz at the "
+                       "initial state)")
+    return "implicit", (f"implicit (generalized-alpha): dt omega_max = {dt * w:.3g} > {limit:.3g} (highest mode "
+                        f"{w / (2 * np.pi):.4g} Hz at the initial state); RK4 would need dt <= {limit / w:.3g} s")
 
 
 def tip_deflections(robot, q: np.ndarray):

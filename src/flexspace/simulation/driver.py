@@ -18,7 +18,7 @@ from flexspace.errors import ModelError, NumericalError
 from flexspace.model.compiled import FREE, workspace
 from flexspace.model.schema import MAX_MAGNITUDE
 from flexspace.simulation import ahead
-from flexspace.simulation.assumptions import control_warnings, deflection_warnings, step_warning
+from flexspace.simulation.assumptions import choose_method, control_warnings, deflection_warnings, step_warning
 from flexspace.simulation.feedback import ControlLoop
 from flexspace.simulation.inputs import TimeTable
 from flexspace.robot import MAX_ITERATIONS, ChunkTimer, Robot, _refuse_non_real, refuse_friction_without_joints
@@ -104,7 +104,9 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     ``"implicit"`` (alias ``"generalized-alpha"``: fixed step ``dt``, compiled; for stiff models,
     whose highest mode makes RK4 need a tiny step; simulation/implicit.py, docs/integrators.md),
     ``"radau3"`` (two-stage Radau IIA: the same, third order and L-stable, for long runs; it reads the
-    implicit method's options but ``rho_inf`` and ``error_tol``) or a SciPy method name (adaptive; ``rtol``/``atol``; no friction). Samples every ``sample_dt`` s
+    implicit method's options but ``rho_inf`` and ``error_tol``), ``"auto"`` (RK4 where its step ``dt`` is
+    stable on the model's highest mode at the initial state, else ``"implicit"``; its choice and why in
+    ``result.stats["method"]``, ``["method_choice"]``; it reads ``dt`` of the methods' own options) or a SciPy method name (adaptive; ``rtol``/``atol``; no friction). Samples every ``sample_dt`` s
     (default: ``dt`` for the fixed-step methods, 0.01 s adaptive). The implicit method's
     ``rho_inf`` in [0, 1] is its spectral radius at infinity (1: no numerical damping, the
     trapezoidal rule; lower damps the modes above the step's resolution more), ``newton_tol`` the
@@ -136,6 +138,7 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     simulation/ahead.py; it leaves out the two checks that need other kernels, Z at ``q0`` and the
     step against the highest mode, which the real run makes.)
     """
+    given = dict(locals())  # (method="auto" runs simulate again with the method it chose)
     check_robot(robot)
     if not isinstance(check_only, (bool, np.bool_)):
         raise ModelError(f"check_only: True or False, not {check_only!r}")
@@ -144,6 +147,8 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
                                         stick_events=stick_events, rtol=rtol, atol=atol))
     dt = _number("dt", DEFAULT_DT if dt is None else dt, positive=True)
     t_end = _number("t_end", t_end, positive=True)
+    if isinstance(method, str) and method == "auto":
+        return _simulate_auto(given, dt)
     if not isinstance(strict_friction, (bool, np.bool_)):
         raise ModelError(f"strict_friction: True or False, not {strict_friction!r}")
     if progress is not None and not callable(progress):
@@ -236,7 +241,7 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         raise ModelError("motion, inputs: prescribed motion and input tables run with method='rk4' (the compiled loop; "
                          "tables also with method='implicit')")
     if not isinstance(method, str) or method not in _METHODS_ADAPTIVE:
-        raise ModelError(f"method: unknown method {method!r} (rk4, implicit (alias generalized-alpha), radau3 or one of "
+        raise ModelError(f"method: unknown method {method!r} (rk4, implicit (alias generalized-alpha), radau3, auto or one of "
                          f"{', '.join(_METHODS_ADAPTIVE)})")
     if fmode != OFF:
         raise ModelError("friction: adaptive methods run without friction here (stick-slip needs the fixed-step "
@@ -263,6 +268,25 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     ahead.wait()
     res = _simulate_adaptive(robot, q0, v0, inputs, t_end, method, sample_dt, rtol, atol, max_speed, progress)
     res.warnings = control_warnings(inputs) + deflection_warnings(robot, res.q, res.t)
+    return res
+
+
+def _simulate_auto(given: dict, dt: float) -> SimulationResult | None:
+    """``simulate(method="auto")`` (``given``: its arguments): RK4 when its step ``dt`` is stable on the
+    model's highest mode at the initial state (``dt omega_max`` within STEP_MARGIN of RK4's limit),
+    else the implicit method (generalized-alpha, stable at any step; it damps the modes the step
+    cannot resolve); prescribed motion always RK4 (the implicit method does not impose it). The choice
+    and its numbers are in ``result.stats["method"]`` and ``["method_choice"]``. A check
+    (``check_only``) checks the arguments for each method it may choose."""
+    robot = given["robot"]
+    if given["check_only"]:
+        for method in ("rk4",) if given["motion"] else ("rk4", "implicit"):
+            simulate(**{**given, "method": method})
+        return None
+    q0, v0, _ = check_arguments(robot, given["q0"], given["v0"], None)
+    method, why = choose_method(robot, dt, q0, v0, prescribed=bool(given["motion"]))
+    res = simulate(**{**given, "method": method})
+    res.stats.update(method=method, method_choice=why)
     return res
 
 
@@ -439,8 +463,9 @@ METHOD_READS = {"rk4": ("dt", "kink_substeps"),
           "implicit": ("dt", "rho_inf", "newton_tol", "newton_maxit", "error_tol", "newton_matrix", "stick_events")}
 METHOD_READS["generalized-alpha"] = METHOD_READS["implicit"]
 METHOD_READS["radau3"] = tuple(k for k in METHOD_READS["implicit"] if k not in ("rho_inf", "error_tol"))
+METHOD_READS["auto"] = ("dt",)  # (rk4 or implicit, chosen at the run: only the options both read)
 IMPLICIT_METHODS = ("implicit", "generalized-alpha", "radau3")  # the compiled implicit kernel (implicit_driver.py)
-FIXED_STEP_METHODS = ("rk4",) + IMPLICIT_METHODS
+FIXED_STEP_METHODS = ("rk4",) + IMPLICIT_METHODS + ("auto",)
 
 
 def _refuse_unused_options(method, given: dict) -> None:
