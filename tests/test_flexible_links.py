@@ -163,6 +163,9 @@ def test_beam_without_modes_is_a_rigid_rod():
 L2, RHOA2, MB2 = 2.0, 8.0, 50.0
 TAU0, OMEGA_U = 20.0, 2 * np.pi  # drive torque 20 sin(2 pi t) N m
 SAMPLE = 1e-3
+# the Pinocchio chain: 20 segments (20 / 40 differ from 80 by 0.10 / 0.018 % of the tip deflection; the
+# figures below change by at most 0.04 % and 2e-7 rad from 40 segments to 20, at a quarter of the cost)
+N_CHAIN, DT_CHAIN = 20, 5e-5
 
 
 def pin_segment_chain(L, rhoA, EIy, EIz, n, base_mass, base_com, base_I, joint_at, joint_axis):
@@ -294,21 +297,21 @@ def compare(F, P, L):
 def test_flexible_link_on_free_base_matches_segment_chain():
     """Planar drive (joint axis z) of a 2 m link, 3 + 3 modes, for 2 s.
 
-    Measured (n = 40 chain, dt 2e-5; flexspace dt 2e-4): tip deflection difference 0.51 %
-    of its 3.1 mm maximum, joint angle 8.7e-6 rad over a 1.36 rad swing. The difference
-    is the modal truncation of flexspace: with 1/2/3/4/6/10 modes it is
-    6.7/1.0/0.51/0.25/0.16/0.15 % of the maximum, while the chain with n = 20/40 differs
-    from n = 80 by 0.10/0.018 %. The ~0.15 % floor is consistent with the centrifugal
+    Measured (n = 20 chain, dt 5e-5; flexspace dt 2e-4): tip deflection difference 0.51 %
+    of its 3.1 mm maximum, joint angle 9.0e-6 rad over a 1.36 rad swing (with the n = 40 chain
+    at dt 2e-5, four times the cost: 0.51 %, 8.7e-6 rad). The difference is the modal truncation
+    of flexspace: with 1/2/3/4/6/10 modes it is 6.7/1.0/0.51/0.25/0.16/0.15 % of the maximum,
+    while the chain with n = 20/40 differs from n = 80 by 0.10/0.018 %. The ~0.15 % floor is consistent with the centrifugal
     stiffening (|Omega|^2 / omega_1^2 ~ 0.2 %) that the exact chain kinematics contain
     and the linear assumed-modes model leaves out.
     """
     EI = 8000.0
     common = dict(base_com=(0.0, 0.0, 0.0), base_I=(10.0, 10.0, 10.0), joint_at=(0.5, 0, 0), joint_axis=(0, 0, 1))
-    model, info = pin_segment_chain(L2, RHOA2, EI, EI, 40, MB2, common["base_com"], common["base_I"],
+    model, info = pin_segment_chain(L2, RHOA2, EI, EI, N_CHAIN, MB2, common["base_com"], common["base_I"],
                                     common["joint_at"], common["joint_axis"])
-    # RK4 stability: the stiffest chain mode is ~1.1e5 rad/s for n = 40, so dt = 2e-5 s
-    # (omega dt = 2.2 < 2.8); flexspace's stiffest mode is ~490 rad/s.
-    P = run_pinocchio(model, info, 2.0, 2e-5)
+    # RK4 stability: the stiffest chain mode is ~2.8e4 rad/s for n = 20 (~1.1e5 for n = 40), so
+    # dt = 5e-5 s (omega dt = 1.4 < 2.8); flexspace's stiffest mode is ~490 rad/s.
+    P = run_pinocchio(model, info, 2.0, DT_CHAIN)
     F = run_flexspace(L2, RHOA2, EI, EI, 3, t_end=2.0, dt=2e-4, **common)
     c = compare(F, P, L2)
     print("planar coupling:", {k: float(f"{v:.3g}") for k, v in c.items()})
@@ -323,8 +326,9 @@ def test_flexible_link_on_free_base_matches_segment_chain():
     assert c["axial"] <= 1e-12
     # joint angle: measured 8.7e-6 rad (1 mode: 9e-5); ceiling 3e-5 rad
     assert c["angle"] <= 3e-5
-    # free-floating base (reaction of the drive): position measured 2.3e-7 m over a 7.6 cm
-    # travel, attitude 3.8e-7 rad; ceilings 1e-6 m and 2e-6 rad (1 mode: 3.0e-6 m, 7.4e-6 rad)
+    # free-floating base (reaction of the drive): position measured 2.5e-7 m over a 7.6 cm
+    # travel, attitude 5.5e-7 rad (n = 40: 2.3e-7 m, 3.8e-7 rad); ceilings 1e-6 m and 2e-6 rad
+    # (1 mode: 3.0e-6 m, 7.4e-6 rad)
     assert c["base_pos_range"] > 0.05
     assert c["base_pos"] <= 1e-6
     assert c["base_rot"] <= 2e-6
@@ -336,20 +340,20 @@ def test_flexible_link_3d_tilted_axis_matches_segment_chain():
     EIy, EIz = 5000.0, 8000.0
     common = dict(base_com=(0.1, -0.05, 0.02), base_I=(8.0, 12.0, 10.0), joint_at=(0.5, 0.1, -0.05),
                   joint_axis=(0.0, 0.5, np.sqrt(3) / 2))
-    model, info = pin_segment_chain(L2, RHOA2, EIy, EIz, 40, MB2, common["base_com"], common["base_I"],
+    model, info = pin_segment_chain(L2, RHOA2, EIy, EIz, N_CHAIN, MB2, common["base_com"], common["base_I"],
                                     common["joint_at"], common["joint_axis"])
-    P = run_pinocchio(model, info, 1.0, 2e-5)
+    P = run_pinocchio(model, info, 1.0, DT_CHAIN)
     F = run_flexspace(L2, RHOA2, EIy, EIz, 3, t_end=1.0, dt=2e-4, **common)
     c = compare(F, P, L2)
     print("3d coupling:", {k: float(f"{v:.3g}") for k, v in c.items()})
     # both bending planes are excited (reference max |w_y| 2.6 mm, |w_z| 2.8 mm)
     assert np.abs(P[:, 3]).max() > 2e-3 and np.abs(P[:, 4]).max() > 2e-3
-    # measured 0.29 % (y) and 0.22 % (z) of the max deflection; ceiling 1 %.
+    # measured 0.31 % (y) and 0.26 % (z) of the max deflection (n = 40: 0.29 %, 0.22 %); ceiling 1 %.
     # (1 mode: 7.4 / 5.2 %, 2 modes: 0.82 / 0.49 %; EIy and EIz swapped: 64 / 47 %)
     assert c["defl_y"] <= 0.01
     assert c["defl_z"] <= 0.01
     assert c["axial"] <= 1e-12
-    # joint angle: measured 5.4e-6 rad over a 0.65 rad swing (1 mode 9.8e-5); ceiling 3e-5
+    # joint angle: measured 5.6e-6 rad over a 0.65 rad swing (n = 40: 5.4e-6; 1 mode 9.8e-5); ceiling 3e-5
     assert c["angle_range"] > 0.5
     assert c["angle"] <= 3e-5
     # base: measured 3.5e-7 m (2.7 cm travel) and 4.3e-7 rad; ceilings 1e-6 m, 2e-6 rad
