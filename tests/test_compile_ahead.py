@@ -106,3 +106,21 @@ def test_compile_ahead_looks_for_the_loop_the_scenario_runs(monkeypatch):
     asked.clear()
     warmup.compile_ahead(scenario.load_scenario("paper-4.3-tracking"))  # controllers: the loop with the law inside
     assert set(asked) == {integrate.rk4_feedback}
+
+
+def test_demo_warms_the_cache_on_every_core_only_when_it_is_cold(monkeypatch, tmp_path):
+    import flexspace.app.demo as demo
+    from flexspace.app import cli
+
+    calls = []
+    monkeypatch.setattr(warmup, "warmup", lambda jobs: calls.append(("warmup", tuple(jobs))))
+    monkeypatch.setattr(demo, "run_demo", lambda out, **kw: calls.append(("demo", out)) or tmp_path / "report.md")
+    args = types.SimpleNamespace(output=tmp_path, no_crosscheck=True)
+    assert warmup.warm_for("demo")
+    cli.cmd_demo(args)
+    assert calls == [("demo", tmp_path)]
+    calls.clear()
+    monkeypatch.setattr(ahead, "cached", lambda k: False)
+    assert not warmup.warm_for("demo")
+    cli.cmd_demo(args)
+    assert calls == [("warmup", ("demo",)), ("demo", tmp_path)]

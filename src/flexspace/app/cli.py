@@ -185,8 +185,11 @@ class Interrupted(KeyboardInterrupt):
 
 def cmd_demo(args) -> int:
     from flexspace.app.demo import run_demo
+    from flexspace.app.warmup import warmup, warm_for
 
     t0 = time.perf_counter()
+    if not warm_for("demo"):  # a cold kernel cache (`make demo` warms it first): its kernels on every core first
+        warmup(["demo"])
     report = run_demo(args.output, progress=Progress, crosscheck=not args.no_crosscheck)
     print(f"demo done in {time.perf_counter() - t0:.1f} s: {report}")
     return 0

@@ -112,6 +112,16 @@ def _linearize():
     linearize(preset("paper"))
 
 
+def warm_for(group: str) -> bool:
+    """Whether the kernel cache holds the run loops of the jobs of ``group`` (:data:`GROUPS`): the loop
+    with a controller inside and the open-loop one (each job compiles one of them, or both)."""
+    from flexspace.simulation import ahead, integrate
+
+    loops = [integrate.rk4_segment] + ([integrate.rk4_feedback] if any(
+        j in ("paper-controller", "realisable", "pd") for j in job_names([group])) else [])
+    return all(ahead.cached(k) for k in loops)
+
+
 def compile_runs(source: str) -> None:
     """The second process of :func:`compile_ahead`: every variant of the scenario file ``source`` run for
     two steps (two control cycles with a controller), the results dropped, so that their loops are in the
