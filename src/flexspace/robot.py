@@ -123,6 +123,7 @@ def _number_arg(name, x) -> float:
     return float(x)
 
 
+MAX_MARKERS = 4096  # points whose shapes Robot.point keeps (an animation asks for the same ones every frame)
 MAX_ITERATIONS = 10**9  # an iteration count the compiled loops take (int64); more is a typo, and would not end
 
 
@@ -266,6 +267,7 @@ class Robot:
         self._opts_off[_arena.OPT_FRESH] = 0.0  # no loop: the workspace's friction state is left as it is
         self._nf = nf
         self._complex_row = None  # a complex copy of the arena row, for the complex step (linearize)
+        self._markers = {}  # point(): {(body, point): Marker}, at most MAX_MARKERS
 
     def __reduce__(self):
         """Pickle and deepcopy rebuild the Robot from its description: its records are views into
@@ -577,7 +579,12 @@ class Robot:
         vdot = np.zeros(self.nv) if vdot is None else self._v(vdot, "vdot")
         if not isinstance(at, str):
             at = check_vector(at, 3, f"point({body!r}, at)").tolist()
-        marker = self.description.tree[i].body.marker(at, f"point({body!r}, {at!r})")
+        key = (i, at if isinstance(at, str) else tuple(at))
+        marker = self._markers.get(key)
+        if marker is None:  # its shapes at that point: a root search or an eigenproblem of the beam, once
+            marker = self.description.tree[i].body.marker(at, f"point({body!r}, {at!r})")
+            if len(self._markers) < MAX_MARKERS:
+                self._markers[key] = marker
         tau = np.empty(self.nv)
         _sys.body_terms(self.model, self._w, q, v)
         _sys.recursive_inverse_dynamics(self.model, self._w, vdot, tau)

@@ -194,7 +194,7 @@ def animate(robot, ds, path, scale: float = 20.0, frames: int = 60, fps: int = 1
     """GIF of the robot (side view x-z and top view x-y) with the links' elastic deflection
     (modal coordinates) multiplied by ``scale``, stated in the title."""
     plt = _plt()
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    from PIL import Image
 
     q_all = ds.q.values
     t = _t(ds)
@@ -238,14 +238,29 @@ def animate(robot, ds, path, scale: float = 20.0, frames: int = 60, fps: int = 1
             art[-1].set_data([r[0, a]], [r[0, b]])
         title.set_text(f"{ds.attrs.get('scenario_name', '')} {ds.attrs.get('variant', '')}: t = {t[k]:.2f} s "
                        f"(link deflection x {scale:g})")
-        return [x for art in arts for x in art] + [title]
 
-    anim = FuncAnimation(fig, draw, frames=idx, blit=False)
+    # The axes, ticks and labels are the same in every frame: drawn once, then each frame redraws only
+    # the robot and the title over them (blitting; a full redraw per frame took 0.1-0.2 s, mostly text)
     path = Path(path)
     path = path if path.suffix.lower() == ".gif" else path.parent / f"{path.name}.gif"
     try:
-        with atomic_path(path) as tmp:
-            anim.save(tmp, writer=PillowWriter(fps=fps))
+        for x in [x for art in arts for x in art] + [title]:
+            x.set_animated(True)
+        canvas = fig.canvas
+        canvas.draw()
+        background = canvas.copy_from_bbox(fig.bbox)
+        images = []
+        for k in idx:
+            draw(k)
+            canvas.restore_region(background)
+            for ax, art in zip(axes, arts):
+                for x in art:
+                    ax.draw_artist(x)
+            fig.draw_artist(title)
+            images.append(Image.fromarray(np.asarray(canvas.buffer_rgba()).copy(), "RGBA"))
+        with atomic_path(path) as tmp:  # as matplotlib's PillowWriter writes it
+            images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps),
+                           loop=0)
     finally:
         plt.close(fig)
     return path
