@@ -124,3 +124,15 @@ def test_demo_warms_the_cache_on_every_core_only_when_it_is_cold(monkeypatch, tm
     assert not warmup.warm_for("demo")
     cli.cmd_demo(args)
     assert calls == [("warmup", ("demo",)), ("demo", tmp_path)]
+
+
+def test_compile_outputs_calls_the_kernels_of_the_result_and_the_figures(monkeypatch):
+    r = flexspace.preset("paper")
+    called = []
+    for name in ("momentum", "body_poses", "point"):
+        real = getattr(r, name)
+        monkeypatch.setattr(r, name, lambda *a, _n=name, _f=real, **k: called.append(_n) or _f(*a, **k))
+    warmup.compile_outputs(r, figures=False)
+    assert called == ["momentum"]
+    warmup.compile_outputs(r)
+    assert called == ["momentum", "momentum", "body_poses", "point"]

@@ -122,13 +122,15 @@ def cmd_run(args) -> int:
             stem = f"{sc.spec.name}-{v.name if v else 'main'}"
             figures += plots.figure_files(stem, out) + ([out / f"{stem}-anim.gif"] if sc.spec.animation else [])
         atomic.files_free(figures, "run")
-    from flexspace.app.warmup import compile_ahead
+    from flexspace.app.warmup import compile_ahead, compile_outputs
     from flexspace.simulation import ahead
 
     compile_ahead(sc)  # a cold kernel cache: the run loops compile in a second process during the checks
     try:
         for v in variants:  # every variant's robot, initial state and inputs checked before any run starts
-            scenario.prepare(sc, v)
+            robot = scenario.prepare(sc, v)[0]
+        if ahead.running():  # still compiling the loops there: the result's and the figures' kernels here
+            compile_outputs(robot, figures=not args.no_plots)
     except BaseException:
         ahead.stop()
         raise

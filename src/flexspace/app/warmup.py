@@ -144,6 +144,20 @@ def compile_runs(source: str) -> None:
             continue
 
 
+def compile_outputs(robot, figures: bool = True) -> None:
+    """Compile (by calling them once) the kernels a run's result file and, with ``figures``, its figures
+    and animation call (io/results.py: the momentum; io/plots.py: the body poses and points on the
+    beams): what the first process of a cold `flexspace run` does while the second compiles the loops."""
+    import numpy as np
+
+    q = robot.neutral()
+    robot.momentum(q, np.zeros(robot.nv))
+    beams = [t.name for t in robot.description.tree if t.body.kind == "beam"]
+    if figures and beams:
+        robot.body_poses(q)
+        robot.point(beams[0], [0.0, 0.0, 0.0], q)
+
+
 def compile_ahead(sc) -> bool:
     """Start compiling the run loops of the loaded scenario ``sc`` in a second process
     (:func:`compile_runs`, simulation/ahead.py) when the kernel cache does not hold its method's loop
