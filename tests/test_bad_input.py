@@ -1316,7 +1316,7 @@ def _interrupt_after(seconds):
     return t
 
 
-def test_ctrl_c_stops_a_fit_and_a_convergence_study():
+def test_ctrl_c_stops_a_fit_and_a_convergence_study(monkeypatch):
     """Ctrl-C in the middle of `fit` or `check --convergence` ended the run in progress as
     'interrupted', which the loop took for a result (or a failure) and went on: the fit ran 14 s more and
     exited 0 (found by probing). Now the loop stops at once with KeyboardInterrupt (exit 130)."""
@@ -1336,16 +1336,27 @@ def test_ctrl_c_stops_a_fit_and_a_convergence_study():
 
     for inputs in (None, table(t, np.zeros((t.size, robot.nv)), "linear")):  # compiled before the clock runs
         flexspace.simulate(robot, 0.01, inputs=inputs, dt=1e-5, friction="off")
+    import flexspace.simulation.driver as driver
+
+    real = driver._simulate_rk4
+    timers = []
+
+    def run_then_interrupt(*a, **k):  # Ctrl-C 0.5 s into the study's first run (on a loaded machine the
+        if not timers:                # set-up before it can take longer than any fixed delay)
+            timers.append(_interrupt_after(0.5))
+            timers.append(time.time() + 0.5)
+        return real(*a, **k)
+
+    monkeypatch.setattr(driver, "_simulate_rk4", run_then_interrupt)
     for call in (lambda: fit(data, rec, ["joints.*.stiffness"], dt=1e-5, friction="off", max_simulations=20),
                  lambda: mode_convergence(data, (1, 2, 3), t_end=2.0, dt=1e-5, friction="off")):
-        timer = _interrupt_after(1.5)
-        t0 = time.time()
+        timers.clear()
         try:
             with pytest.raises(KeyboardInterrupt, match="interrupted"):
                 call()
         finally:
-            timer.cancel()
-        assert time.time() - t0 < 1.5 + 5  # one chunk of the run in progress, not the rest of the study
+            timers[0].cancel()
+        assert time.time() - timers[1] < 5  # one chunk of the run in progress, not the rest of the study
 
 
 @pytest.mark.parametrize("kw,rule", [
