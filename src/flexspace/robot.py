@@ -23,6 +23,7 @@ from flexspace.errors import ModelError, NumericalError
 from flexspace.model import Description, description_from_dict, load_description, preset_path
 from flexspace.model.compiled import FR_VISC, FREE, REVOLUTE, pack, workspace
 from flexspace.model.schema import MAX_MAGNITUDE
+from flexspace.model.schema import huge_integer, refuse_huge
 from flexspace.model.schema import refuse_non_real as _refuse_non_real
 
 
@@ -118,8 +119,8 @@ class FrictionSolution:
 
 def _number_arg(name, x) -> float:
     """``x`` as a positive finite float, or ModelError naming ``name``."""
-    if isinstance(x, bool) or not isinstance(x, (int, float, np.number)) or not math.isfinite(x) or x <= 0:
-        raise ModelError(f"{name}: must be a positive finite number, not {x!r}")
+    if isinstance(x, bool) or not isinstance(x, (int, float, np.number)) or huge_integer(x) or not math.isfinite(x) or x <= 0:
+        raise ModelError(f"{name}: must be a positive finite number, not {_short(x)}")
     return float(x)
 
 
@@ -131,7 +132,7 @@ def _count_arg(name, x) -> int:
     if isinstance(x, bool) or not isinstance(x, (int, np.integer)) or x < 1:
         raise ModelError(f"{name}: must be an integer >= 1, not {_short(x)}")
     if x > MAX_ITERATIONS:
-        raise ModelError(f"{name}: {x} is more than the {MAX_ITERATIONS:.0e} iterations a loop may take")
+        raise ModelError(f"{name}: {_short(x)} is more than the {MAX_ITERATIONS:.0e} iterations a loop may take")
     return int(x)
 
 
@@ -151,11 +152,13 @@ def check_vector(x, n: int, name: str, labels=None, quaternions=(), unit: bool =
         raise ModelError(f"{name}: expected {n} numbers, got None")
     _refuse_non_real(x, f"{n} real numbers", name)
     try:
-        a = np.ascontiguousarray(x, dtype=float)
+        a = np.asarray(x, dtype=float)
     except (TypeError, ValueError):
         raise ModelError(f"{name}: expected {n} numbers, got {type(x).__name__} {str(x)[:60]!r}") from None
-    if a.shape != (n,):
-        raise ModelError(f"{name}: must have shape ({n},), got {a.shape}")
+    if a.shape != (n,):  # (the shape given: ascontiguousarray would make one number shape (1,))
+        got = f"one number ({_short(x)}, shape ())" if a.ndim == 0 else a.shape
+        raise ModelError(f"{name}: must have shape ({n},), got {got}")
+    a = np.ascontiguousarray(a)
     if not np.isfinite(a).all():
         bad = np.flatnonzero(~np.isfinite(a))
         lab = f" ('{labels[bad[0]]}')" if labels is not None else ""
@@ -691,6 +694,7 @@ class Robot:
         for k, a in accelerations.items():
             if isinstance(a, (bool, str)) or not isinstance(a, (int, float, np.integer, np.floating)):
                 raise ModelError(f"prescribed_dynamics: accelerations['{k}'] must be a real number, not {a!r}")
+            refuse_huge(a, f"prescribed_dynamics: accelerations['{k}']")
             if not math.isfinite(a) or abs(a) > MAX_MAGNITUDE:
                 raise ModelError(f"prescribed_dynamics: accelerations['{k}'] must be a finite number within "
                                  f"{MAX_MAGNITUDE:g}, not {a!r}")

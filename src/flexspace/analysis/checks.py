@@ -10,6 +10,7 @@ import math
 import numpy as np
 
 from flexspace.errors import ModelError
+from flexspace.model.schema import refuse_huge, refuse_masked_or_huge
 from flexspace.robot import MAX_MAGNITUDE, check_vector, singular_direction, singular_message
 from flexspace.simulation.assumptions import DEFLECTION_LIMIT, tip_deflections
 
@@ -23,6 +24,7 @@ def number(x, name: str) -> float:
     if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
         what = "the text" if isinstance(x, str) else type(x).__name__
         raise ModelError(f"{name}: must be a real number, not {what} {x!r}")
+    refuse_huge(x, name)
     if isinstance(x, np.floating) and not isinstance(x, np.float64):
         return float(str(x))
     return float(x)
@@ -48,9 +50,11 @@ def real_array(x, name: str, what: str) -> np.ndarray:
         raw = np.asarray(x)
     except (TypeError, ValueError):
         raise ModelError(f"{name}: must be {what} (an array of one shape), got {type(x).__name__}") from None
+    refuse_masked_or_huge(x, what, name)
     kind = raw.dtype.kind
     if kind in "USb" or kind == "c" or kind == "O" or kind not in "fiu":
-        label = {"U": "text", "S": "text", "b": "booleans", "c": "complex numbers"}.get(kind, "objects")
+        label = {"U": "text", "S": "text", "b": "booleans", "c": "complex numbers", "M": "dates", "m": "time spans",
+                 "V": "structured records"}.get(kind, "objects")
         if kind == "O":
             flat = list(np.ravel(raw))
             if any(isinstance(e, (str, bytes)) for e in flat):
@@ -108,7 +112,7 @@ def point_in_range(at, name: str) -> None:
         return
     try:
         a = np.asarray(at, dtype=float).ravel()
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         return  # the point's own check names it
     if a.size and np.all(np.isfinite(a)) and np.abs(a).max() > MAX_POINT:
         k = int(np.argmax(np.abs(a)))

@@ -43,19 +43,76 @@ MAX_ANGLE_DEG = 3600.0  # ten turns: a larger angle in a file is a typo (and los
 MAX_MAGNITUDE = 1e15  # SI: beyond it products and squares of the dynamics leave double precision's safe range
 
 
+def huge_integer(x) -> str | None:
+    """``'a number of N digits'`` when ``x`` is an integer (Python or NumPy, not a boolean) beyond what a
+    float holds (``10**400``: a float conversion raises OverflowError), else None."""
+    if isinstance(x, (int, np.integer)) and not isinstance(x, (bool, np.bool_)):
+        try:
+            float(x)
+        except OverflowError:
+            return f"a number of {len(str(abs(int(x))))} digits"
+    return None
+
+
+def refuse_huge(x, name: str) -> None:
+    """ModelError naming ``name`` (and the index) when ``x``, or an item of a list or object array ``x``,
+    is an integer beyond what a float holds: the one check before every float conversion of an
+    argument, so ``10**400`` is the magnitude rule's one line, never an OverflowError."""
+    shown = huge_integer(x)
+    if shown is not None:
+        raise ModelError(f"{name}: {shown} is beyond {MAX_MAGNITUDE:g} in magnitude (SI units)")
+    if isinstance(x, (list, tuple, np.ndarray)):
+        try:
+            raw = np.asarray(x)
+        except (TypeError, ValueError, OverflowError):
+            return
+        if raw.dtype.kind != "O":  # (an integer beyond int64 makes the array one of objects)
+            return
+        for k in np.ndindex(raw.shape):
+            shown = huge_integer(raw[k])
+            if shown is not None:
+                where = f"[{', '.join(str(i) for i in k)}]" if k else ""
+                raise ModelError(f"{name}{where}: {shown} is beyond {MAX_MAGNITUDE:g} in magnitude (SI units)")
+
+
+def refuse_masked(x, expected: str, name: str) -> None:
+    """ModelError when ``x`` is a NumPy masked array with masked entries: a float conversion would use the
+    values under the mask."""
+    if isinstance(x, np.ma.MaskedArray) and np.ma.count_masked(x):
+        raise ModelError(f"{name}: expected {expected}, got a masked array with {np.ma.count_masked(x)} masked "
+                         "entries (a float conversion would use the values under the mask); fill them "
+                         "(x.filled(value)) or give a plain array")
+
+
+def refuse_masked_or_huge(x, expected: str, name: str) -> None:
+    """:func:`refuse_masked` and :func:`refuse_huge`, for the checks that name text, booleans and the
+    other non-numbers in words of their own."""
+    refuse_masked(x, expected, name)
+    refuse_huge(x, name)
+
+
+_NOT_NUMBERS = {"U": "text", "S": "text", "b": "booleans", "c": "complex numbers", "M": "dates",
+                "m": "time spans", "V": "structured records"}
+
+
 def refuse_non_real(x, expected: str, name: str) -> None:
     """ModelError when ``x`` holds text, booleans or complex numbers (which a float conversion would
-    turn into numbers, or drop the imaginary part of)."""
+    turn into numbers, or drop the imaginary part of), dates, time spans or structured records (which
+    it would turn into counts or a field), masked entries (whose hidden values it would use) or integers
+    beyond what a float holds."""
+    refuse_masked(x, expected, name)
     if not isinstance(x, np.ndarray) or x.dtype.kind not in "fiu":
         try:
             raw = np.asarray(x)
         except (TypeError, ValueError):
             raw = None
         kind = raw.dtype.kind if raw is not None else "O"
-        if kind in "USb" or kind == "c" or (kind == "O" and any(isinstance(e, (str, bytes, bool, complex))
-                                                              for e in np.ravel(raw))):
-            what = {"U": "text", "S": "text", "b": "booleans", "c": "complex numbers"}.get(kind, "text or booleans")
+        if kind in _NOT_NUMBERS or (kind == "O" and any(isinstance(e, (str, bytes, bool, complex))
+                                                        for e in np.ravel(raw))):
+            what = _NOT_NUMBERS.get(kind, "text or booleans")
             raise ModelError(f"{name}: expected {expected}, got {what} ({' '.join(str(x)[:60].split())})")
+        if kind == "O" or isinstance(x, (int, np.integer)):
+            refuse_huge(x if raw is None or kind != "O" else raw, name)
 
 
 AngleDeg = Annotated[float, Field(ge=-MAX_ANGLE_DEG, le=MAX_ANGLE_DEG, description="degrees, at most ten turns")]

@@ -22,7 +22,7 @@ import numpy as np
 
 from flexspace.errors import ModelError
 from flexspace.model.compiled import FREE
-from flexspace.model.schema import MAX_MAGNITUDE
+from flexspace.model.schema import MAX_MAGNITUDE, refuse_masked_or_huge
 from flexspace.simulation.trajectory import as_trajectory
 
 
@@ -91,6 +91,7 @@ def _finite(name, x, positive=False, scalar=False, ndim=1):
     complex numbers are refused, not converted."""
     if isinstance(x, (str, bytes, bool)):
         raise ModelError(f"{name}: must be a number, got {x!r}")
+    refuse_masked_or_huge(x, "real numbers", name)
     raw = np.asarray(x) if not isinstance(x, np.ndarray) else x
     if raw.dtype.kind not in "iuf":
         what = {"b": "booleans", "c": "complex numbers", "U": "text", "S": "text"}.get(raw.dtype.kind, type(x).__name__)

@@ -16,11 +16,11 @@ from flexspace.dynamics.friction import IMPLICIT, LAGGED, N_INFO, OFF, STUCK, fr
 from flexspace.dynamics.prescribed import STALL_TOL
 from flexspace.errors import ModelError, NumericalError
 from flexspace.model.compiled import FREE, workspace
-from flexspace.model.schema import MAX_MAGNITUDE
+from flexspace.model.schema import MAX_MAGNITUDE, huge_integer, refuse_huge
 from flexspace.simulation.assumptions import control_warnings, deflection_warnings, step_warning
 from flexspace.simulation.feedback import ControlLoop
 from flexspace.simulation.inputs import TimeTable
-from flexspace.robot import MAX_ITERATIONS, ChunkTimer, Robot, _refuse_non_real, refuse_friction_without_joints
+from flexspace.robot import MAX_ITERATIONS, ChunkTimer, Robot, _refuse_non_real, _short, refuse_friction_without_joints
 from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, ACC_ITER_SUM, ACC_MAX_ITER,
                                             ACC_MAX_RESIDUAL, ACC_NONCONVERGED, ACC_REFINED_STEPS, N_OUT_FRICTION,
                                             Cycles, Segment, SimulationResult, SineInput, State,
@@ -174,9 +174,9 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         if strict_friction:
             raise ModelError(f"strict_friction: not used: the run has no friction loop ({why}); leave it out")
     if (isinstance(friction_maxit, bool) or not isinstance(friction_maxit, (int, float, np.integer, np.floating))
-            or not np.isfinite(friction_maxit) or int(friction_maxit) != friction_maxit
+            or huge_integer(friction_maxit) or not np.isfinite(friction_maxit) or int(friction_maxit) != friction_maxit
             or not 1 <= friction_maxit <= MAX_ITERATIONS):
-        raise ModelError(f"friction_maxit: must be an integer in [1, {MAX_ITERATIONS:.0e}], not {friction_maxit!r} "
+        raise ModelError(f"friction_maxit: must be an integer in [1, {MAX_ITERATIONS:.0e}], not {_short(friction_maxit)} "
                          "(the friction loop's iterations per evaluation; 50 is the default)")
     cdt = getattr(inputs, "control_dt", None)
     if (isinstance(method, str) and method in METHOD_READS and cdt is not None and not isinstance(cdt, bool)
@@ -207,9 +207,9 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         if getattr(inputs, "control_dt", None) is not None:
             check_multiple("control_dt", inputs.control_dt, "dt", dt)
         if (isinstance(kink_substeps, bool) or not isinstance(kink_substeps, (int, float, np.integer, np.floating))
-                or not np.isfinite(kink_substeps) or int(kink_substeps) != kink_substeps
+                or huge_integer(kink_substeps) or not np.isfinite(kink_substeps) or int(kink_substeps) != kink_substeps
                 or not 1 <= kink_substeps <= MAX_KINK_SUBSTEPS):
-            raise ModelError(f"kink_substeps: must be an integer in [1, {MAX_KINK_SUBSTEPS}], not {kink_substeps!r} "
+            raise ModelError(f"kink_substeps: must be an integer in [1, {MAX_KINK_SUBSTEPS}], not {_short(kink_substeps)} "
                              "(each step across a kink is redone in that many RK4 substeps; more would not return "
                              "for hours)")
         if kink_substeps > 1 and (fmode == OFF or not nf):
@@ -392,6 +392,7 @@ def _number(name, x, positive=False, nonneg=False):
     if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
         text = " ".join(repr(x).split())  # one line (an array's repr spans several)
         raise ModelError(f"{name}: must be a number, got {type(x).__name__} {text[:60] + ('...' if len(text) > 60 else '')}")
+    refuse_huge(x, name)
     # a float32 (or float16) is taken as the decimal it prints: float(np.float32(0.1)) is 0.100000001,
     # which no step divides evenly
     x = float(str(x)) if isinstance(x, np.floating) and x.dtype.itemsize < 8 else float(x)

@@ -11,6 +11,7 @@ import numpy as np
 
 from flexspace.dynamics.friction import IMPLICIT, OFF, friction_options
 from flexspace.errors import ModelError
+from flexspace.robot import _short
 from flexspace.model.compiled import FR_STICK, FREE, workspace
 from flexspace.simulation.driver import (IMPLICIT_METHODS, _Chunks, _number, _result, check_memory, check_multiple, check_timing,
                                          held_input, report_progress)
@@ -101,7 +102,7 @@ def check_implicit_arguments(rho_inf, newton_tol, newton_maxit) -> tuple[float, 
         raise ModelError(f"newton_maxit: must be an integer >= 2, not {newton_maxit!r}")
     if newton_maxit > NEWTON_MAXIT_MAX:
         raise ModelError(f"newton_maxit: at most {NEWTON_MAXIT_MAX} Newton iterations per attempt (a step that has "
-                         f"not converged by then will not), not {newton_maxit!r}")
+                         f"not converged by then will not), not {_short(newton_maxit)}")
     return r, tol, int(newton_maxit)
 
 

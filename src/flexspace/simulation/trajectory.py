@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flexspace.errors import ModelError
-from flexspace.model.schema import MAX_ANGLE_DEG, MAX_MAGNITUDE
+from flexspace.model.schema import MAX_ANGLE_DEG, MAX_MAGNITUDE, refuse_masked_or_huge
 
 # a profile's duration: shorter, its rates (up to 1/t_e^3 of the jerk) overflow; longer, it is no motion
 T_MIN, T_MAX = 1e-9, 1e12
@@ -30,18 +30,21 @@ def _reals(name: str, x, scalar: bool = False):
     """``x`` as float (an array, or a float with ``scalar``); ModelError naming ``name`` for text,
     booleans, complex numbers or objects, which a float conversion would change or take silently
     (``Quintic("0", "1", 1.0)``)."""
+    refuse_masked_or_huge(x, "real numbers", name)
     a = np.asarray(x)
     if a.dtype.kind not in "iuf":
         raise ModelError(f"{name}: must be real numbers, got {_KINDS.get(a.dtype.kind, a.dtype.name)} {x!r:.60}")
     if scalar:
         if a.ndim != 0:
             raise ModelError(f"{name}: must be one number, got shape {a.shape}")
-        return float(a)
+        # a float32 (or float16) is the decimal it prints, as every time of simulate (np.float16(0.02) is 0.02)
+        return float(str(a[()])) if a.dtype.kind == "f" and a.dtype.itemsize < 8 else float(a)
     return np.atleast_1d(a.astype(float))
 
 
 def _as_times(t):
     """The times ``t`` (s) as a float array: real, finite numbers (text, None, NaN, complex refused)."""
+    refuse_masked_or_huge(t, "the times of a trajectory, real numbers (s)", "t")
     if not isinstance(t, (float, int)) or isinstance(t, bool):
         a = np.asarray(t)
         if a.dtype.kind not in "iuf":
