@@ -714,11 +714,12 @@ def cmd_import_urdf(args) -> int:
     from flexspace.model import description_from_dict
     from flexspace.model.urdf import to_toml, urdf_robot_dict
 
-    from flexspace.io.atomic import files_free, not_an_input
+    from flexspace.io.atomic import files_free, not_an_input, refuse_link_loop
 
     out = Path(args.output)
     if out.suffix.lower() != ".toml":
         raise ValueError(f"import-urdf -o: {out}: a robot file is TOML; give a file ending in .toml")
+    refuse_link_loop(out, "cannot write there")  # (before out.resolve() below, which raises RuntimeError)
     not_an_input(out, [args.urdf, args.overlay], "import-urdf -o")  # (even with --overwrite)
     if out.exists() and not out.is_file() or not args.overwrite:  # a robot file of the user's own is kept
         files_free([out], "import-urdf", opt_in="--overwrite")

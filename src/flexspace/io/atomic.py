@@ -13,6 +13,7 @@ and a command replaces only those, unchanged since.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import re
 import tempfile
@@ -67,6 +68,7 @@ def atomic_path(path, mkdir: bool = True):
     path = Path(path)
     if "\0" in str(path):
         raise OutputError(f"{str(path)!r}: cannot write there: a path cannot hold a NUL character")
+    refuse_link_loop(path, "cannot write there")
     try:
         for p in path.parents:  # a file where a directory is expected: said so (mkdir says "File exists")
             if p.exists() and not p.is_dir():
@@ -202,10 +204,32 @@ def safe_name(name: str, what: str) -> str:
     return name
 
 
+def link_loop(path) -> Path | None:
+    """The first of ``path`` and its parents that is a symbolic link in a loop (``a -> b -> a``), or None:
+    a path through it names no file (resolve() raises RuntimeError, mkdir says "File exists")."""
+    path = Path(path)
+    for p in [path, *path.parents]:
+        if p.is_symlink():
+            try:
+                os.stat(p)
+            except OSError as err:
+                if err.errno == errno.ELOOP:
+                    return p
+    return None
+
+
+def refuse_link_loop(path, what: str) -> None:
+    loop = link_loop(path)
+    if loop is not None:
+        raise OutputError(f"{path}: {what}: '{loop}' is a symbolic link in a loop (it leads back to itself: "
+                          f"'{loop}' -> '{os.readlink(loop)}'); remove the link or choose another path")
+
+
 def inside(out, name: str, what: str) -> Path:
     """``out / name``, refused (OutputError naming ``what``) if it would leave ``out``."""
     out = Path(out)
     p = out / name
+    refuse_link_loop(p, "cannot be written")
     base = out.resolve()
     if base != p.resolve().parent and base not in p.resolve().parents:
         raise OutputError(f"{what}: {name!r} would be written outside the output directory {out}")
@@ -233,6 +257,7 @@ def writable_dir(out) -> Path:
     """Create ``out`` if needed and check a file can be written in it, before any work starts;
     OutputError with one line otherwise (a regular file in the way, no permission, read-only)."""
     out = Path(out)
+    refuse_link_loop(out, "cannot be the output directory")
     for p in [out, *out.parents]:
         if p.is_symlink() and not p.exists():  # a dangling link: mkdir would say "File exists"
             raise OutputError(f"{out}: cannot be the output directory: '{p}' is a symbolic link to "
