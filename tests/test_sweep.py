@@ -82,7 +82,9 @@ def test_interrupted_sweep_resumes_with_every_run_once(client, tmp_path):
     seen = []
     rows = sweep.run_sweep(f, tmp_path / "out", client=client, resume=True, progress=lambda d, fl, l: seen.append(d))
     assert sorted(rows) == [f"run{k:04d}" for k in range(6)] and all(r["status"] == "ok" for r in rows.values())
-    assert max(seen) == 5  # the four missing runs and the damaged one were run again
+    # the damaged one was run again, and the four missing from the index too, unless their tasks wrote their
+    # files after the interruption (this cluster's tasks go on): those are recorded from the files, not rerun
+    assert 1 <= max(seen) <= 5
     for rid, st in stamps.items():  # the intact finished one was not redone
         assert (tmp_path / "out" / "runs" / f"{rid}.nc").stat().st_mtime_ns == st
     flexspace.load_result(path)  # whole again

@@ -256,9 +256,9 @@ def fit(data: dict, record: Record, parameters, friction: str | None = None, dt:
     try:
         lo, hi = (checks.number(b, "fit: bounds") for b in bounds)
     except (TypeError, ValueError):
-        raise ModelError(f"fit: bounds must be two numbers (lo, hi), got {bounds!r}") from None
+        raise ModelError(f"fit: bounds must be two numbers (lo, hi), got {checks.shown(bounds)}") from None
     if not (0 < lo < 1 < hi and np.isfinite(hi)):
-        raise ModelError(f"fit: bounds must be (lo, hi) with 0 < lo < 1 < hi, got {bounds!r}")
+        raise ModelError(f"fit: bounds must be (lo, hi) with 0 < lo < 1 < hi, got {checks.shown(bounds)}")
     for name, x in (("dt", dt), ("diff_step", diff_step)):
         try:
             v = checks.number(x, f"fit: {name}")

@@ -337,7 +337,7 @@ def linearize(robot: Robot, q=None, v=None, u=None, friction: str = "off", input
             raise ModelError(f"linearize: step must be a number in [{lo:g}, {hi:g}] (the absolute step of the q "
                              f"differences with friction, rad, m or modal units; default {RICHARDSON_STEP:g}): below, "
                              "the friction loop's tolerance and round-off swamp the difference; above, it is no "
-                             f"derivative; got {step!r}")
+                             f"derivative; got {checks.shown(step)}")
         step = s
     nv = robot.nv
     q0 = checks.operating_q(robot, q)

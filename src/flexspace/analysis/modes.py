@@ -212,7 +212,7 @@ def system_modes(robot: Robot, q=None, joints: str = "locked", rigid_tol: float 
     except ModelError:
         tol = float("nan")
     if not (np.isfinite(tol) and 0 < tol < 1):
-        raise ModelError(f"system_modes: rigid_tol must be a number in (0, 1), got {rigid_tol!r}")
+        raise ModelError(f"system_modes: rigid_tol must be a number in (0, 1), got {checks.shown(rigid_tol)}")
     rigid_tol = tol
     q = checks.operating_q(robot, q)
     nv = robot.nv

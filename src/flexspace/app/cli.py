@@ -7,6 +7,7 @@ exits 130 after saving what was computed; ``--debug`` shows the traceback. docs/
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import time
 import traceback
@@ -257,7 +258,8 @@ def cmd_sweep(args) -> int:
             done = 0
         if not (Path(args.output) / "sweep.json").exists():  # before the directory was claimed: nothing ran
             raise Interrupted("sweep interrupted (Ctrl-C) before any run started") from None
-        raise Interrupted(f"sweep interrupted (Ctrl-C): {done} run(s) done, recorded in {index}; "
+        where = f"recorded in {index}" if index.exists() else "no run had finished"
+        raise Interrupted(f"sweep interrupted (Ctrl-C): {done} run(s) done, {where}; "
                           f"'flexspace sweep {args.sweep} -o {args.output} --resume' runs the rest") from None
     figs = sweep.summary_figures(args.output)
     ok = sum(r["status"] == "ok" for r in rows.values())
@@ -387,7 +389,7 @@ def _convergence(path: Path, data: dict, args, robot=None, ok: str = "") -> int:
 
     def numbers(text, what, kind=float):
         try:
-            out = [kind(x) for x in text.split(",")]
+            out = [_number(x, kind) for x in text.split(",")]
         except ValueError:
             out = [float("nan")]
         if not all(np.isfinite(out)) or (kind is int and (len(out) < 2 or min(out) < 1 or len(set(out)) < len(out))):
@@ -445,6 +447,38 @@ def _convergence(path: Path, data: dict, args, robot=None, ok: str = "") -> int:
 
 
 
+_INTEGER = re.compile(r"^[+-]?[0-9]+$")
+
+
+def _number(text: str, kind=float):
+    """``text`` as a number written as a CSV or TOML file writes it (the one rule of numbers on the command
+    line: digits, '.', an exponent; 'nan'/'inf' are read for the finite checks to name). ValueError for
+    anything else: Python's float() and int() read '1_0' as 10, which a file's number rule refuses."""
+    from flexspace.io.scenario import _float
+
+    t = text.strip()
+    if kind is int:
+        if not _INTEGER.match(t):
+            raise ValueError(f"not an integer: {text!r}")
+        return int(t)
+    return _float(t)
+
+
+def _number_arg(kind):
+    def parse(text):
+        try:
+            return _number(text, kind)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not {'an integer' if kind is int else 'a number'} as a file writes it (digits"
+                f"{'' if kind is int else ', a point, an exponent: 0.5, 1e-3'}; '1_0' and '0x10' are not read)") from None
+    parse.__name__ = kind.__name__
+    return parse
+
+
+_float_arg, _int_arg = _number_arg(float), _number_arg(int)
+
+
 def _degrees_list(text: str, what: str) -> dict:
     """``name=deg,name=deg`` -> {name: rad}; one-line ModelError naming ``what``."""
     from flexspace.errors import ModelError
@@ -457,7 +491,7 @@ def _degrees_list(text: str, what: str) -> dict:
     for item in items:
         name, eq, value = item.partition("=")
         try:
-            x = float(value)
+            x = _number(value)
         except ValueError:
             x = float("nan")
         if not eq or not name or not np.isfinite(x):
@@ -478,7 +512,7 @@ def _sweep_range(text: str):
     name, eq, rng = text.partition("=")
     parts = rng.split(":")
     try:
-        a, b, h = (float(x) for x in parts)
+        a, b, h = (_number(x) for x in parts)
     except ValueError:
         a = b = h = float("nan")
     if not eq or not name or len(parts) != 3 or not np.all(np.isfinite([a, b, h])) or h <= 0 or b < a:
@@ -821,13 +855,13 @@ def main(argv=None) -> int:
     p.add_argument("result")
     p.add_argument("-o", "--output", default=None)
     p.add_argument("--animate", action="store_true")
-    p.add_argument("--scale", type=float, default=None, help="deflection scale of the animation (default 20)")
+    p.add_argument("--scale", type=_float_arg, default=None, help="deflection scale of the animation (default 20)")
     p.set_defaults(func=cmd_plot)
     p = sub.add_parser("view", help="a self-contained 3-D viewer page (HTML) of a result file")
     p.add_argument("result")
     p.add_argument("-o", "--output", default=None, help="the page (default: the result's name with .html)")
-    p.add_argument("--scale", type=float, default=1.0, help="initial deformation scale of the links (the page can change it)")
-    p.add_argument("--fps", type=float, default=100.0, help="frames per second of simulated time, at most")
+    p.add_argument("--scale", type=_float_arg, default=1.0, help="initial deformation scale of the links (the page can change it)")
+    p.add_argument("--fps", type=_float_arg, default=100.0, help="frames per second of simulated time, at most")
     p.set_defaults(func=cmd_view)
     p = sub.add_parser("sweep", help="parameter study on Dask (local cluster or --scheduler)")
     p.add_argument("sweep", help="sweep TOML file or packaged name (friction-stiffness)")
@@ -836,7 +870,7 @@ def main(argv=None) -> int:
     p.add_argument("--resume", action="store_true", help="skip runs already done")
     p.add_argument("--overwrite", action="store_true",
                    help="replace the results of another sweep (or another definition) in the output directory")
-    p.add_argument("--workers", type=int, default=None, help="local workers (default: all cores)")
+    p.add_argument("--workers", type=_int_arg, default=None, help="local workers (default: all cores)")
     p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("info", help="describe a robot (preset name, TOML or URDF file)")
     p.add_argument("robot")
@@ -848,8 +882,8 @@ def main(argv=None) -> int:
     p.add_argument("--convergence", action="store_true",
                    help="robot files: run it at increasing mode counts and report how the results change")
     p.add_argument("--modes", default=None, help="mode counts per plane for --convergence (default 1,2,3,4,6)")
-    p.add_argument("--duration", type=float, default=None, help="run length for --convergence (s, default 1)")
-    p.add_argument("--dt", type=float, default=None, help="RK4 step for --convergence (s, default 1e-4)")
+    p.add_argument("--duration", type=_float_arg, default=None, help="run length for --convergence (s, default 1)")
+    p.add_argument("--dt", type=_float_arg, default=None, help="RK4 step for --convergence (s, default 1e-4)")
     p.add_argument("--torques", default=None, help="constant joint torques for --convergence, comma separated (N m)")
     p.add_argument("--basis", default=None, help="every beam's basis for --convergence: interface, craig-bampton or "
                    "cantilever (default: each beam's own)")
@@ -860,7 +894,7 @@ def main(argv=None) -> int:
                    "default: the zero pose)")
     p.add_argument("--sweep", dest="sweep_range", default=None,
                    help="JOINT=START:STOP:STEP in degrees, e.g. joint2=-90:90:5")
-    p.add_argument("--count", type=int, default=None, help="flexible modes reported (default 10, or all if fewer)")
+    p.add_argument("--count", type=_int_arg, default=None, help="flexible modes reported (default 10, or all if fewer)")
     p.add_argument("--joints", choices=("locked", "free"), default="locked",
                    help="drives hold the motor-side coordinates (locked) or nothing (free)")
     p.add_argument("-o", "--output", default="out/modes")
@@ -874,8 +908,8 @@ def main(argv=None) -> int:
     p.add_argument("--outputs", nargs="+", default=["joint_angles"],
                    help="joint_angles, base_attitude, point:BODY:AT, or v labels")
     p.add_argument("--bode", nargs="*", default=None, help="INPUT:OUTPUT pairs (default: each drive to its angle)")
-    p.add_argument("--fmin", type=float, default=None, help="Bode range start (Hz, default 0.01)")
-    p.add_argument("--fmax", type=float, default=None, help="Bode range end (Hz, default 100)")
+    p.add_argument("--fmin", type=_float_arg, default=None, help="Bode range start (Hz, default 0.01)")
+    p.add_argument("--fmax", type=_float_arg, default=None, help="Bode range end (Hz, default 100)")
     p.add_argument("-o", "--output", default="out/linearize")
     p.set_defaults(func=cmd_linearize)
     p = sub.add_parser("fit", help="identify robot parameters from a measured record (least squares over simulations)")
@@ -885,9 +919,9 @@ def main(argv=None) -> int:
                    help="a dotted robot-file key fitted as a factor on its value (repeatable; '+' joins keys "
                         "that share one factor), e.g. joints.*.friction.mu")
     p.add_argument("--friction", choices=("implicit", "lagged", "off"), default=None)
-    p.add_argument("--dt", type=float, default=5e-4, help="RK4 step (s); the record's sampling must be a multiple")
-    p.add_argument("--bounds", type=float, nargs=2, default=(0.1, 10.0), help="range of every factor")
-    p.add_argument("--max-simulations", type=int, default=50,
+    p.add_argument("--dt", type=_float_arg, default=5e-4, help="RK4 step (s); the record's sampling must be a multiple")
+    p.add_argument("--bounds", type=_float_arg, nargs=2, default=(0.1, 10.0), help="range of every factor")
+    p.add_argument("--max-simulations", type=_int_arg, default=50,
                    help="at most this many simulations in all (the search stops at its best point)")
     p.add_argument("--method", choices=("least-squares", "nelder-mead"), default="least-squares",
                    help="nelder-mead (derivative-free) for stick-slip friction, whose runs jump with the parameters")
@@ -916,7 +950,7 @@ def main(argv=None) -> int:
     p.add_argument("--jobs", default=None, help="comma-separated jobs (default all: simulate, implicit, "
                                                 "paper-controller, realisable, pd, prescribed, robot, batch, "
                                                 "linearize), or 'demo': the ones flexspace demo needs")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    p.add_argument("--workers", type=_int_arg, default=None, help="processes (default: one per core)")
     p.set_defaults(func=cmd_warmup)
     ap.add_argument("--debug", action="store_true", help="show the Python traceback of an error")
     argv = list(sys.argv[1:] if argv is None else argv)

@@ -328,13 +328,6 @@ def run_one(sw_dict, scenario_text, scenario_source, base_dir, params, run_id, o
     ds.attrs["sweep"] = sw.name
     ds.attrs["sweep_run"] = run_id
     ds.attrs["sweep_parameters"] = repr(params)
-    import dask
-
-    # xarray takes a distributed Lock (and a Client) for a write inside a Dask worker; the dataset is in
-    # memory and only this task writes this file, so the local lock does. (Stopped mid-write by Ctrl-C,
-    # the distributed lock's release printed tracebacks from every worker.)
-    with dask.config.set(scheduler="synchronous"):
-        results.save(ds, Path(out_dir) / "runs" / f"{run_id}.nc")
     row = {}
     joints = [j.name for j in run.robot.joints]
     if "max_deflection" in sw.metrics:
@@ -360,7 +353,41 @@ def run_one(sw_dict, scenario_text, scenario_source, base_dir, params, run_id, o
         row["base_drift [deg]"] = float(np.degrees(max(np.linalg.norm(control.attitude_error(q[0, 3:7], x[3:7]))
                                                          for x in q)))
     row["wall_time [s]"] = time.perf_counter() - t0
+    # the run's index row goes into its file too: a run whose file was written but whose result did not reach
+    # the driver (Ctrl-C, a driver that died) is recorded from the file, not run again (_recovered_row)
+    ds.attrs["sweep_row"] = json.dumps(row)
+    import dask
+
+    # xarray takes a distributed Lock (and a Client) for a write inside a Dask worker; the dataset is in
+    # memory and only this task writes this file, so the local lock does. (Stopped mid-write by Ctrl-C,
+    # the distributed lock's release printed tracebacks from every worker.)
+    with dask.config.set(scheduler="synchronous"):
+        results.save(ds, Path(out_dir) / "runs" / f"{run_id}.nc")
     return row
+
+
+def _recovered_row(path: Path, run_id: str, params: dict) -> dict | None:
+    """The index row of the run ``run_id`` with ``params`` from its result file (run_one writes it there),
+    or None when the file is absent, damaged, of another run or from before rows were kept in files."""
+    if not path.is_file():
+        return None
+    from flexspace.io.results import load_result
+
+    try:
+        ds = load_result(path)
+        attrs = dict(ds.attrs)
+        ds.close()
+    except (ModelError, OSError, ValueError):
+        return None
+    if attrs.get("sweep_run") != run_id or attrs.get("sweep_parameters") != repr(params) or "sweep_row" not in attrs:
+        return None
+    try:
+        metrics = json.loads(attrs["sweep_row"])
+    except ValueError:
+        return None
+    if not isinstance(metrics, dict):
+        return None
+    return {"id": run_id, **{f"param.{k}": v for k, v in params.items()}, "status": "ok", "error": "", **metrics}
 
 
 def read_index(path) -> dict[str, dict]:
@@ -659,12 +686,18 @@ def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: 
     if alien is not None:  # it would be summarized and counted with this sweep's runs
         raise OutputError(f"{index_path}: row '{alien}' is not a run of sweep '{sw.name}' (its runs are {ids[0]} to "
                           f"{ids[-1]}); the file was edited: remove the row, or rerun with --overwrite")
-    todo = []
+    todo, recovered = [], False
     for k, params in enumerate(samples(sw)):
         rid = f"run{k:04d}"
         if _row_done(rows.get(rid), params) and _complete(out / "runs" / f"{rid}.nc"):
             continue
+        row = _recovered_row(out / "runs" / f"{rid}.nc", rid, params) if resume and rid not in rows else None
+        if row is not None:  # finished, but stopped before the driver recorded it
+            rows[rid], recovered = row, True
+            continue
         todo.append((rid, params))
+    if recovered:
+        write_index(index_path, rows)
     families = {m for m in sw.metrics if m not in ("base_drift",)}  # (base_drift has no joints: no summary family)
     atomic.files_free([out / f"summary-{m}{e}" for m in sorted(families) for e in (".png", ".pdf")], "the sweep's summary")
     in_way = next((out / "runs" / f"{rid}.nc" for rid, _ in todo if (out / "runs" / f"{rid}.nc").exists()
@@ -705,19 +738,35 @@ def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: 
                                 str(out), key=f"{sw.name}-{rid}-{tag}", retries=1, pure=False)
             futures[fut] = (rid, params)
         done = failed = 0
-        for fut in as_completed(futures):
-            rid, params = futures[fut]
-            base = {"id": rid, **{f"param.{k}": v for k, v in params.items()}}
-            if fut.status == "finished":
-                rows[rid] = {**base, "status": "ok", "error": "", **fut.result()}
-                done += 1
-            else:
-                err = fut.exception()
-                rows[rid] = {**base, "status": "failed", "error": f"{type(err).__name__}: {err}".splitlines()[0]}
-                failed += 1
-            write_index(index_path, rows)
-            if progress:
-                progress(done, failed, len(todo) - done - failed)
+        recorded = set()
+        try:
+            for fut in as_completed(futures):
+                rid, params = futures[fut]
+                base = {"id": rid, **{f"param.{k}": v for k, v in params.items()}}
+                if fut.status == "finished":
+                    rows[rid] = {**base, "status": "ok", "error": "", **fut.result()}
+                    done += 1
+                else:
+                    err = fut.exception()
+                    rows[rid] = {**base, "status": "failed", "error": f"{type(err).__name__}: {err}".splitlines()[0]}
+                    failed += 1
+                recorded.add(fut)
+                write_index(index_path, rows)
+                if progress:
+                    progress(done, failed, len(todo) - done - failed)
+        except KeyboardInterrupt:
+            # runs that finished while the driver waited (their files are in runs/) go into the index before
+            # the cluster closes: a finished run is never left out of it, to be run again by --resume
+            late = False
+            for fut, (rid, params) in futures.items():
+                if fut in recorded:
+                    continue
+                row = _recovered_row(out / "runs" / f"{rid}.nc", rid, params)  # its file is written: it finished
+                if row is not None:
+                    rows[rid], late = row, True
+            if late:
+                write_index(index_path, rows)
+            raise
     finally:
         if own is not None:
             try:

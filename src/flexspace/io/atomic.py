@@ -180,7 +180,8 @@ def safe_name(name: str, what: str) -> str:
     '-interrupted.nc' stay within the 255 bytes of a file name), else OutputError naming ``what``."""
     if (not isinstance(name, str) or not name or not _SAFE.match(name) or name.startswith(".")
             or len(name.encode("utf-8", "surrogatepass")) > NAME_BYTES):
-        raise OutputError(f"{what}: {name!r} cannot be part of a file name (no '/', '\\\\', leading '.', "
+        shown = repr(name) if not isinstance(name, str) or len(name) <= 80 else f"{name[:60]!r}... ({len(name)} characters)"
+        raise OutputError(f"{what}: {shown} cannot be part of a file name (no '/', '\\\\', leading '.', "
                           f"control characters; at most {NAME_BYTES} bytes in UTF-8)")
     # names that look like another: they make files a user cannot tell apart or type
     if name != name.strip():

@@ -115,9 +115,10 @@ def refuse_other_kind(data, expected: str, source: str) -> None:
     """ModelError when ``data`` is plainly a file of another kind than ``expected``."""
     kind = file_kind(data)
     if kind is not None and kind != expected:
-        raise ModelError(f"{source}: this is a {kind} file, not a {expected} file"
-                         + {"robot": " (it has [[bodies]])", "sweep": " (it has [[parameters]])",
-                            "scenario": " (it has a duration, inputs or variants)"}[kind])
+        why = {"robot": " (it has [[bodies]])", "scenario": " (it has a duration, inputs or variants)",
+               "sweep": " (it has [[parameters]])" if "parameters" in data else
+               " (it has a scenario and metrics; its [[parameters]] are missing)"}[kind]
+        raise ModelError(f"{source}: this is a {kind} file, not a {expected} file{why}")
 
 
 def _unknown_load_body(spec, name: str, index: dict) -> str:

@@ -133,6 +133,7 @@ class _Base:
         if limits is None:
             self.limits = np.full(robot.nv, np.inf)
         else:
+            refuse_masked_or_huge(limits, "real numbers", "limits")
             lim = np.asarray(limits)
             if lim.dtype.kind not in "iuf":
                 raise ModelError(f"limits: the saturation limits must be real numbers (N, N m; inf for none), got "
