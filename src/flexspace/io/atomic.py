@@ -210,12 +210,13 @@ def link_loop(path) -> Path | None:
     a path through it names no file (resolve() raises RuntimeError, mkdir says "File exists")."""
     path = Path(path)
     for p in [path, *path.parents]:
-        if p.is_symlink():
-            try:
-                os.stat(p)
-            except OSError as err:
-                if err.errno == errno.ELOOP:
-                    return p
+        try:
+            if not p.is_symlink():
+                continue
+            os.stat(p)
+        except OSError as err:  # (a name too long, no permission: the write that follows names it)
+            if err.errno == errno.ELOOP:
+                return p
     return None
 
 
