@@ -90,6 +90,8 @@ HUGE_CASES = [
     ("SineInput", lambda r, f: flexspace.simulate(r, 0.02, dt=1e-3, inputs=flexspace.SineInput([HUGE] * r.nv, 1.0),
                                                   check_only=True),
      "inputs.u0[0]: a number of 401 digits is beyond 1e+15"),
+    ("sampled duration", lambda r, f: inputs.sampled(lambda t: np.zeros((len(t), 1)), HUGE, 1e-3),
+     "sampled: t_end: a number of 401 digits is beyond 1e+15"),
     ("controller limits", lambda r, f: control.JointPD(
         r, trajectory.Quintic([0.0], [0.1], 1.0), control_dt=1e-3, limits=[HUGE]),
      "limits[0]: a number of 401 digits is beyond 1e+15"),

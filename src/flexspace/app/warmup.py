@@ -207,14 +207,22 @@ def _run(name: str) -> tuple[str, float]:
     return name, time.perf_counter() - t0
 
 
+# Each job's compile time alone in a worker (s, this 2-core machine, 2026-12-18, the other worker busy):
+# the jobs start longest first, so that the processes end together (a long job started last keeps one
+# core busy alone); a job that shares its loop with another (realisable: the paper controller's) after it.
+JOB_SECONDS = {"implicit": 151, "linearize": 78, "simulate": 70, "batch": 55, "robot": 42, "paper-controller": 37,
+               "prescribed": 37, "pd": 23, "realisable": 0}
+
+
 def job_names(jobs) -> list[str]:
-    """``jobs`` (None: all) with each group of :data:`GROUPS` replaced by its jobs, each name once."""
+    """``jobs`` (None: all) with each group of :data:`GROUPS` replaced by its jobs, each name once,
+    longest first (:data:`JOB_SECONDS`)."""
     names = []
     for n in (list(JOBS) if not jobs else list(jobs)):
         for job in GROUPS.get(n, (n,)):
             if job not in names:
                 names.append(job)
-    return names
+    return sorted(names, key=lambda n: -JOB_SECONDS.get(n, 0))
 
 
 def warmup(jobs=None, workers: int | None = None, echo=print) -> dict[str, float]:

@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 from flexspace.errors import ModelError
-from flexspace.model.schema import MAX_MAGNITUDE, refuse_non_real
+from flexspace.model.schema import MAX_MAGNITUDE, refuse_huge, refuse_non_real
 
 TimeTable = namedtuple("TimeTable", ["breaks", "coef"])  # breaks (m+1,), coef (m, channels, 6)
 DERIVATIVES = (0, 1, 2)  # what table_eval computes: the value, the rate, the acceleration
@@ -142,6 +142,7 @@ def _positive_time(x, name: str) -> float:
     if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
         what = "the text" if isinstance(x, str) else type(x).__name__
         raise ModelError(f"sampled: {name}: must be a real number of seconds, not {what} {x!r}")
+    refuse_huge(x, f"sampled: {name}")  # (10**400: the magnitude rule, not an OverflowError)
     v = float(str(x)) if isinstance(x, np.floating) and not isinstance(x, np.float64) else float(x)
     if not (np.isfinite(v) and 0 < v <= MAX_MAGNITUDE):
         raise ModelError(f"sampled: {name}: must be a finite time > 0 s (at most {MAX_MAGNITUDE:g}), got {v:g}")
