@@ -559,11 +559,20 @@ def main():
             subprocess.run([sys.executable, "-c", run41, outdir], env=env, capture_output=True, text=True, check=True)
             cold41s.append(time.perf_counter() - t0)
     cold41 = max(cold41s)
+    # and the whole command, as a new user types it: the result files, the figures and the two GIFs too
+    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as outdir:
+        env = dict(os.environ, FLEXSPACE_CACHE_DIR=cache, FLEXSPACE_QUIET="1")
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", run41.replace("'--no-plots', ", ""), outdir], env=env,
+                       capture_output=True, text=True, check=True)
+        cold41_all = time.perf_counter() - t0
     lines += ["", "## Start-up", "", "| | s |", "|---|---|",
               f"| first call, empty kernel cache (import, compile, 0.01 s run with friction) | {cold:.1f} |",
               f"| same with a warm cache | {warm:.2f} |",
               f"| first `flexspace run paper-4.1-verification --no-plots`, empty kernel cache (frictionless), two "
-              f"runs | {cold41s[0]:.1f}, {cold41s[1]:.1f} |", "",
+              f"runs | {cold41s[0]:.1f}, {cold41s[1]:.1f} |",
+              f"| the same with its figures and the two GIFs (`flexspace run paper-4.1-verification`), empty kernel "
+              f"cache | {cold41_all:.1f} |", "",
               "A run compiles only what it uses: the RK4 loop is specialised on its friction options and its "
               "prescribed coordinates, each None when the run has none (integrate.loop_options; Numba prunes the "
               "branches on a None argument), so a frictionless run compiles neither the friction loop nor the "
