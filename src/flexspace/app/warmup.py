@@ -151,11 +151,14 @@ def compile_outputs(robot, figures: bool = True) -> None:
     import numpy as np
 
     q = robot.neutral()
-    robot.momentum(q, np.zeros(robot.nv))
     beams = [t.name for t in robot.description.tree if t.body.kind == "beam"]
-    if figures and beams:
-        robot.body_poses(q)
-        robot.point(beams[0], [0.0, 0.0, 0.0], q)
+    try:  # only a head start: whatever fails here fails again where the run's outputs are made, and is said there
+        robot.momentum(q, np.zeros(robot.nv))
+        if figures and beams:
+            robot.body_poses(q)
+            robot.point(beams[0], [0.0, 0.0, 0.0], q)
+    except Exception:  # noqa: BLE001
+        pass
 
 
 def compile_ahead(sc) -> bool:

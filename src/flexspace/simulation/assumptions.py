@@ -89,8 +89,8 @@ def choose_method(robot, dt: float, q0=None, v0=None, prescribed: bool = False) 
         return "rk4", "prescribed motion: RK4 (the only method that imposes it)"
     w = highest_frequency(robot, q0, v0)
     limit = STEP_MARGIN * RK4_STABILITY
-    if not w > 0:
-        return "rk4", "no elastic mode at the initial state: RK4"
+    if not w > 0:  # (NaN: Z not positive definite at the initial state, which the run then reports)
+        return "rk4", "RK4: no elastic mode at the initial state"
     if dt * w <= limit:
         return "rk4", (f"RK4: dt omega_max = {dt * w:.3g} <= {limit:.3g} (highest mode {w / (2 * np.pi):.4g} Hz at the "
                        "initial state)")
