@@ -25,8 +25,6 @@ def test_demo_group_names_jobs():
     from flexspace.app import warmup as wu
 
     assert set(wu.GROUPS["demo"]) <= set(wu.JOBS)
-    assert wu.job_names(["robot", "demo", "simulate"]) == ["simulate", "robot", "paper-controller", "realisable"]
+    assert wu.job_names(["robot", "demo", "simulate"]) == ["simulate", "robot", "paper-controller"]
     assert sorted(wu.job_names(None)) == sorted(wu.JOBS) and set(wu.JOB_SECONDS) == set(wu.JOBS)
-    # longest first, and the realisable controller (which shares the paper controller's loop) after it
-    names = wu.job_names(None)
-    assert names[0] == "implicit" and names.index("realisable") > names.index("paper-controller")
+    assert wu.job_names(None)[0] == "implicit"  # longest first

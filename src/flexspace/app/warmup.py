@@ -47,9 +47,9 @@ def _controller(kind):
 
         r = preset("paper")
         tr = trajectory.Quintic(np.zeros(6), np.full(6, 0.01), 0.01)
-        law = {"paper": control.PaperComputedTorque, "realisable": control.RealisableComputedTorque,
-               "pd": control.JointPD}[kind]
-        # the laws share one compiled loop; the PD job compiles its frictionless form (no friction compensation)
+        law = {"paper": control.PaperComputedTorque, "pd": control.JointPD}[kind]
+        # the laws share one compiled loop (the realisable computed torque runs in the paper controller's); the
+        # PD job compiles its frictionless form (no friction compensation)
         simulate(r, 0.002, inputs=law(r, tr, control_dt=1e-3), dt=1e-3, friction="off" if kind == "pd" else "auto",
                  _ahead=True)
 
@@ -118,7 +118,7 @@ def warm_for(group: str) -> bool:
     from flexspace.simulation import ahead, integrate
 
     loops = [integrate.rk4_segment] + ([integrate.rk4_feedback] if any(
-        j in ("paper-controller", "realisable", "pd") for j in job_names([group])) else [])
+        j in ("paper-controller", "pd") for j in job_names([group])) else [])
     return all(ahead.cached(k) for k in loops)
 
 
@@ -187,7 +187,6 @@ JOBS = {
     "implicit": ("the implicit loop, generalized-alpha and Radau IIA, with the friction loop (simulate method='implicit', "
                  "'radau3')", _implicit),
     "paper-controller": ("the RK4 loop with the paper's computed torque inside (paper 4.3)", _controller("paper")),
-    "realisable": ("the RK4 loop with the realisable computed torque inside (paper 4.3)", _controller("realisable")),
     "pd": ("the RK4 loop with the joint PD inside, without friction", _controller("pd")),
     "prescribed": ("the RK4 loop with a prescribed joint motion (the hybrid solve), without friction",
                    _prescribed),
@@ -201,7 +200,7 @@ JOBS = {
 # The jobs `flexspace demo` needs (its scenarios, the cross-check, the system modes: measured with an empty
 # cache, the demo then compiles two small kernels of 1 s): `make demo` warms only these, 116 s on two cores
 # against 221 s for all
-GROUPS = {"demo": ("simulate", "paper-controller", "realisable", "robot")}
+GROUPS = {"demo": ("simulate", "paper-controller", "robot")}
 
 
 def _run(name: str) -> tuple[str, float]:
@@ -212,9 +211,10 @@ def _run(name: str) -> tuple[str, float]:
 
 # Each job's compile time alone in a worker (s, this 2-core machine, 2026-12-18, the other worker busy):
 # the jobs start longest first, so that the processes end together (a long job started last keeps one
-# core busy alone); a job that shares its loop with another (realisable: the paper controller's) after it.
+# core busy alone). (The realisable computed torque has no job: it runs in the paper controller's compiled
+# loop, which a job of its own compiled a second time when the two ran at once: 43 s more in `make demo`.)
 JOB_SECONDS = {"implicit": 151, "linearize": 78, "simulate": 70, "batch": 55, "robot": 42, "paper-controller": 37,
-               "prescribed": 37, "pd": 23, "realisable": 0}
+               "prescribed": 37, "pd": 23}
 
 
 def job_names(jobs) -> list[str]:
