@@ -387,7 +387,13 @@ def _recovered_row(path: Path, run_id: str, params: dict) -> dict | None:
         return None
     if not isinstance(metrics, dict):
         return None
-    return {"id": run_id, **{f"param.{k}": v for k, v in params.items()}, "status": "ok", "error": "", **metrics}
+    return index_row(run_id, params, metrics=metrics)
+
+
+def index_row(run_id: str, params: dict, error: str = "", metrics: dict | None = None) -> dict:
+    """The row of ``index.csv`` of one run: its id, parameters, status (failed when ``error``) and metrics."""
+    return {"id": run_id, **{f"param.{k}": v for k, v in params.items()}, "status": "failed" if error else "ok",
+            "error": error, **(metrics or {})}
 
 
 def read_index(path) -> dict[str, dict]:
@@ -742,13 +748,12 @@ def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: 
         try:
             for fut in as_completed(futures):
                 rid, params = futures[fut]
-                base = {"id": rid, **{f"param.{k}": v for k, v in params.items()}}
                 if fut.status == "finished":
-                    rows[rid] = {**base, "status": "ok", "error": "", **fut.result()}
+                    rows[rid] = index_row(rid, params, metrics=fut.result())
                     done += 1
                 else:
                     err = fut.exception()
-                    rows[rid] = {**base, "status": "failed", "error": f"{type(err).__name__}: {err}".splitlines()[0]}
+                    rows[rid] = index_row(rid, params, error=f"{type(err).__name__}: {err}".splitlines()[0])
                     failed += 1
                 recorded.add(fut)
                 write_index(index_path, rows)

@@ -58,9 +58,7 @@ def refuse_huge(x, name: str) -> None:
     """ModelError naming ``name`` (and the index) when ``x``, or an item of a list or object array ``x``,
     is an integer beyond what a float holds: the one check before every float conversion of an
     argument, so ``10**400`` is the magnitude rule's one line, never an OverflowError."""
-    shown = huge_integer(x)
-    if shown is not None:
-        raise ModelError(f"{name}: {shown} is beyond {MAX_MAGNITUDE:g} in magnitude (SI units)")
+    items = [((), x)]
     if isinstance(x, (list, tuple, np.ndarray)):
         try:
             raw = np.asarray(x)
@@ -68,11 +66,12 @@ def refuse_huge(x, name: str) -> None:
             return
         if raw.dtype.kind != "O":  # (an integer beyond int64 makes the array one of objects)
             return
-        for k in np.ndindex(raw.shape):
-            shown = huge_integer(raw[k])
-            if shown is not None:
-                where = f"[{', '.join(str(i) for i in k)}]" if k else ""
-                raise ModelError(f"{name}{where}: {shown} is beyond {MAX_MAGNITUDE:g} in magnitude (SI units)")
+        items = ((k, raw[k]) for k in np.ndindex(raw.shape))
+    for k, e in items:
+        shown = huge_integer(e)
+        if shown is not None:
+            where = f"[{', '.join(str(i) for i in k)}]" if k else ""
+            raise ModelError(f"{name}{where}: {shown} is beyond {MAX_MAGNITUDE:g} in magnitude (SI units)")
 
 
 def refuse_masked(x, expected: str, name: str) -> None:
