@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flexspace.analysis.checks import number
 from flexspace.errors import ModelError
 from flexspace.io.atomic import atomic_write
 
@@ -227,19 +228,12 @@ def page(data: dict, scale: float = 1.0) -> str:
     return re.sub(r"%%([A-Z_]+)%%", lambda m: parts[m.group(1)], _asset("viewer.html"))
 
 
-def number_of(x, name: str) -> float:
-    """``x`` as a float when it is a real number (no text, boolean or complex), else ModelError naming ``name``."""
-    from flexspace.analysis.checks import number
-
-    return number(x, name)
-
-
 def check_fps(max_fps, t, name: str = "max_fps") -> float:
     """``max_fps`` (frames per second of simulated time, at most) if the page it gives plays the run: a
     finite number at most MAX_FPS_LIMIT (beyond, frames past any screen's rate) whose frame spacing
     ``1 / max_fps`` is not longer than the run of sample times ``t`` (else the page shows its first frame
     only); ModelError naming ``name`` otherwise."""
-    fps = number_of(max_fps, name)
+    fps = number(max_fps, name)
     if not (math.isfinite(fps) and 0 < fps <= MAX_FPS_LIMIT):
         raise ModelError(f"{name}: the frame rate must be a finite number in (0, {MAX_FPS_LIMIT:g}] per second "
                          f"of simulated time, not {fps:g}")
@@ -257,7 +251,7 @@ def write_page(robot, ds, path, source: str = "result", scale: float = 1.0, max_
     """Write the viewer page of result ``ds`` (run with ``robot``) to ``path``, atomically. ``names``: how
     the caller calls the scale and the frame rate in its messages."""
     # bounded as plot --scale: beyond, the links are drawn past any view, and frames past any screen's rate
-    scale = number_of(scale, names[0])
+    scale = number(scale, names[0])
     if not (math.isfinite(scale) and 0 <= scale <= MAX_SCALE):
         raise ModelError(f"{names[0]}: the deformation scale must be a finite number in [0, {MAX_SCALE:g}], not "
                          f"{scale:g}")
