@@ -481,6 +481,11 @@ def test_ctrl_c_stops_a_large_batch(arm, python_sigint):
     n = 2_000_000
     q = np.repeat(arm.neutral()[None, :], n, axis=0)
     v = rng.normal(size=(n, arm.nv))
+    # in chunks it equals the rows one by one (and the kernel is loaded before the timed call). The zero u
+    # of u=None is allocated lazily: np.zeros_like filled its 2e6 rows in one C call that Ctrl-C could not
+    # stop (2.5-5 s here, 2.8 s on CI, before the first chunk started)
+    some = arm.forward_dynamics_batch(q[:5000], v[:5000])
+    assert np.array_equal(some[[0, 1234, 4999]], np.array([arm.forward_dynamics(q[k], v[k]) for k in (0, 1234, 4999)]))
     timer = threading.Timer(0.5, _sigint)
     t0 = time.perf_counter()
     timer.start()
@@ -489,8 +494,6 @@ def test_ctrl_c_stops_a_large_batch(arm, python_sigint):
     waited = time.perf_counter() - t0
     timer.join()
     assert waited < 0.5 + 10 * BATCH_CHUNK_SECONDS, waited
-    some = arm.forward_dynamics_batch(q[:5000], v[:5000])
-    assert np.array_equal(some[[0, 1234, 4999]], np.array([arm.forward_dynamics(q[k], v[k]) for k in (0, 1234, 4999)]))
 
 
 # ------------------------------------------------------- session 19's probe: silent changes of the run

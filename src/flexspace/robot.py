@@ -411,7 +411,7 @@ class Robot:
         raises NumericalError naming the first such row."""
         Q = self._batch(q, self.nq, "q")
         V = self._batch(v, self.nv, "v", Q.shape[0])
-        U = np.zeros_like(V) if u is None else self._batch(u, self.nv, "u", Q.shape[0])
+        U = np.zeros(V.shape) if u is None else self._batch(u, self.nv, "u", Q.shape[0])
         if not isinstance(friction, str) or friction not in ("off", "implicit"):
             raise ModelError(f"friction: must be 'off' or 'implicit', not {friction!r}")
         refuse_friction_without_joints(self, friction)
