@@ -68,15 +68,18 @@ def _loop_friction(m, w, q, v, u, zb, out, info, n, cold):
         fr.friction_solve(m, w, q, v, u, zb, fr.FrictionOptions(fr.IMPLICIT, 1e-12, 50), out, info)
 
 
-def paper_variant(links_flexible, joints_flexible, friction, new_file_beams=False):
+def paper_variant(links_flexible, joints_flexible, friction, new_file_beams=False, beams=None):
     """The paper preset with links, joints and friction on or off; ``new_file_beams``: its beams as a new
-    robot file has them (interface basis, geometric stiffening) instead of the paper's formulation."""
+    robot file has them (interface basis, geometric stiffening) instead of the paper's formulation;
+    ``beams``: other beam keys (basis, geometric_stiffening, modes_y, modes_z) for every beam."""
     d = copy.deepcopy(tomllib.loads(preset_path("paper").read_text()))
     for b in d["bodies"]:
         if b["type"] == "beam" and not links_flexible:
             b["modes_y"] = b["modes_z"] = 0
         if b["type"] == "beam" and new_file_beams:
             b.update(basis="interface", geometric_stiffening=True)
+        if b["type"] == "beam" and beams:
+            b.update(beams)
     for j in d["joints"]:
         for ax in j.get("axes", [j] if j["type"] == "revolute" else []):
             if not joints_flexible:
@@ -372,6 +375,10 @@ def main():
     beams = paper_variant(True, True, False, new_file_beams=True)  # issue 16's cost bound: 1.5 x (c)
     t_beams = us_per_eval(beams)
     print(f"(c) with interface shapes and stiffening {beams.nv} {t_beams:.2f} us", flush=True)
+    # where that cost goes: the same beams without stiffening, and 3 cantilever modes per plane (the same nv)
+    t_basis = us_per_eval(paper_variant(True, True, False, new_file_beams=True, beams={"geometric_stiffening": False}))
+    t_modes3 = us_per_eval(paper_variant(True, True, False, beams={"modes_y": 3, "modes_z": 3}))
+    print(f"(c) interface without stiffening {t_basis:.2f} us, 3 cantilever modes {t_modes3:.2f} us", flush=True)
     lines += ["## Forward dynamics of the paper robot", "",
               "| variant | nv | flexspace (µs) | through a call (µs) | Pinocchio ABA (µs) | ratio | "
               "MuJoCo mj_forward (µs) | ratio |", "|---|---|---|---|---|---|---|---|"]
@@ -386,7 +393,12 @@ def main():
     lines += ["", f"(c) with its beams as a new robot file has them (the interface basis: 1 normal mode and the tip's "
               f"force and moment shapes per plane; geometric stiffening with the section rotation and the curvature "
               f"term, theory.md §1), nv = {beams.nv}: {t_beams:.2f} µs, {t_beams / rows[2][2]:.2f} × (c) in this run "
-              f"(issue 16's bound: 1.5 ×)."]
+              f"(issue 16's bound: 1.5 ×). Where it goes: the same beams without stiffening {t_basis:.2f} µs "
+              f"({t_basis / rows[2][2]:.2f} ×), as (c) with 3 cantilever modes per plane, the same nv and no "
+              f"stiffening, costs {t_modes3:.2f} µs ({t_modes3 / rows[2][2]:.2f} ×): the extra coordinates alone "
+              f"{'pass the bound' if min(t_basis, t_modes3) > 1.5 * rows[2][2] else 'come near the bound'}. "
+              f"Stiffening adds the rest, nearly all of it the foreshortening's sums on the 10 Gauss "
+              f"points per beam (about 1 µs per beam, by hand: the body terms alone with those sums and without)."]
     lines += ["", "Peers on the rigid equivalents (links rigid; rotors merged into the links for (a), on their own "
               "revolutes with a spring for (b)); (d) is compared with (a)'s model, as the target states. Both peers "
               "are called from Python, so their figures include the binding overhead (the next table times both "
