@@ -83,10 +83,35 @@ def refuse_masked(x, expected: str, name: str) -> None:
                          "(x.filled(value)) or give a plain array")
 
 
+def _mixed_booleans(x) -> bool:
+    """True when ``x`` is a list or tuple (nested, or of arrays) holding a boolean among numbers: NumPy
+    makes ``[True, 0.5]`` the floats ``[1.0, 0.5]``, so a check of the array's kind alone never sees it."""
+    if not isinstance(x, (list, tuple)):
+        return False
+    stack = [x]
+    while stack:
+        for e in stack.pop():
+            if isinstance(e, (bool, np.bool_)) or (isinstance(e, np.ndarray) and e.dtype.kind == "b"):
+                return True
+            if isinstance(e, (list, tuple)):
+                stack.append(e)
+    return False
+
+
+def refuse_mixed_booleans(x, expected: str, name: str) -> None:
+    """ModelError when a list or tuple ``x`` holds a boolean (Python's or NumPy's) among its numbers
+    (``[True, 0, 0]``: a float conversion reads it as 1.0, as it would not read TOML's ``true``)."""
+    if _mixed_booleans(x):
+        raise ModelError(f"{name}: expected {expected}, got booleans among the numbers "
+                         f"({' '.join(str(x)[:60].split())}); a boolean is no number")
+
+
 def refuse_masked_or_huge(x, expected: str, name: str) -> None:
     """:func:`refuse_masked` and :func:`refuse_huge`, for the checks that name text, booleans and the
-    other non-numbers in words of their own."""
+    other non-numbers in words of their own; and :func:`refuse_mixed_booleans` (a list that holds a
+    boolean among numbers is an array of numbers to NumPy)."""
     refuse_masked(x, expected, name)
+    refuse_mixed_booleans(x, expected, name)
     refuse_huge(x, name)
 
 
@@ -101,6 +126,7 @@ def refuse_non_real(x, expected: str, name: str) -> None:
     beyond what a float holds."""
     refuse_masked(x, expected, name)
     if not isinstance(x, np.ndarray) or x.dtype.kind not in "fiu":
+        refuse_mixed_booleans(x, expected, name)
         try:
             raw = np.asarray(x)
         except (TypeError, ValueError):
@@ -110,6 +136,8 @@ def refuse_non_real(x, expected: str, name: str) -> None:
                                                         for e in np.ravel(raw))):
             what = _NOT_NUMBERS.get(kind, "text or booleans")
             raise ModelError(f"{name}: expected {expected}, got {what} ({' '.join(str(x)[:60].split())})")
+        if kind == "O" and any(e is None for e in np.ravel(raw)):  # a float conversion makes None a NaN
+            raise ModelError(f"{name}: expected {expected}, got None among them ({' '.join(str(x)[:60].split())})")
         if kind == "O" or isinstance(x, (int, np.integer)):
             refuse_huge(x if raw is None or kind != "O" else raw, name)
 
