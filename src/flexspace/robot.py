@@ -124,6 +124,27 @@ def _number_arg(name, x) -> float:
     return float(x)
 
 
+def friction_tolerance(name, x) -> float:
+    """The friction loop's tolerance ``x``, relative to the largest friction torque (docs/friction.md), as
+    a float in (0, 1), or ModelError naming ``name``: at 1 or above the loop stops at its first iterate
+    whatever the residual (``tol = 0.5`` ran with friction torques off by half, status ok)."""
+    tol = _number_arg(name, x)
+    if tol >= 1.0:
+        raise ModelError(f"{name}: the friction loop's tolerance is relative to the largest friction torque and must "
+                         f"be < 1, got {tol:g} (the default is 1e-12)")
+    return tol
+
+
+def speed_limit(name, x) -> float:
+    """``max_speed`` as a float in (0, MAX_MAGNITUDE]: above it a run's speeds would leave the magnitude
+    every input is held to before the run stopped them."""
+    s = _number_arg(name, x)
+    if s > MAX_MAGNITUDE:
+        raise ModelError(f"{name}: {s:g} is beyond {MAX_MAGNITUDE:g} in magnitude (SI units): a run's speeds "
+                         "would leave the range the dynamics compute reliably before it stopped them")
+    return s
+
+
 MAX_MARKERS = 4096  # points whose shapes Robot.point keeps (an animation asks for the same ones every frame)
 MAX_ITERATIONS = 10**9  # an iteration count the compiled loops take (int64); more is a typo, and would not end
 
@@ -415,7 +436,7 @@ class Robot:
         if not isinstance(friction, str) or friction not in ("off", "implicit"):
             raise ModelError(f"friction: must be 'off' or 'implicit', not {friction!r}")
         refuse_friction_without_joints(self, friction)
-        tol, maxit = _number_arg("tol", tol), _count_arg("maxit", maxit)
+        tol, maxit = friction_tolerance("tol", tol), _count_arg("maxit", maxit)
         if friction == "off" and (tol != 1e-12 or maxit != 50):
             raise ModelError(f"{'tol' if tol != 1e-12 else 'maxit'}: not used with friction = 'off' (the friction "
                              "loop's tolerance and iterations); leave it out")
@@ -633,7 +654,7 @@ class Robot:
             raise ModelError(f"{which}: shares memory with out.vdot, which the call overwrites; pass a copy "
                              f"({which}.copy()) or another FrictionSolution as out")
         if tol != 1e-12 or maxit != 50:  # (the defaults of the cached options; Python numbers compare fastest)
-            opts = np.array([_FRICTION_MODES[mode], _number_arg("tol", tol), _count_arg("maxit", maxit),
+            opts = np.array([_FRICTION_MODES[mode], friction_tolerance("tol", tol), _count_arg("maxit", maxit),
                              opts[_arena.OPT_FRESH]])
         if bristle is not None or previous_loads is not None or initial_torque is not None:
             opts = self._start(opts, bristle, previous_loads, initial_torque)
@@ -693,7 +714,7 @@ class Robot:
         from flexspace.dynamics.prescribed import prescribed, prescribed_solve
 
         q, v, u = self._q(q), self._v(v), self._u(u).copy()
-        tol = _number_arg("prescribed_dynamics: tol", tol)
+        tol = friction_tolerance("prescribed_dynamics: tol", tol)
         accelerations = {} if accelerations is None else accelerations
         if not isinstance(accelerations, dict):
             raise ModelError(f"prescribed_dynamics: accelerations must be a dict {{v label: rad/s^2 or m/s^2}}, "

@@ -71,6 +71,9 @@ def robot_of(ds, source: str = "result"):
 def frame_indices(t: np.ndarray, max_fps: float = MAX_FPS) -> np.ndarray:
     """Indices of the samples shown: every ``stride``-th, so that frames are at least ``1/max_fps``
     s of simulated time apart (the sample spacing is the median of the time steps)."""
+    if isinstance(max_fps, (bool, np.bool_)) or not isinstance(max_fps, (int, float, np.integer, np.floating)) \
+            or not 0 < max_fps < math.inf:
+        raise ModelError(f"max_fps: must be a real number > 0 (frames per second of simulated time), not {max_fps!r:.60}")
     n = len(t)
     if n < 2:
         return np.arange(n)

@@ -22,12 +22,33 @@ import numpy as np
 
 from flexspace.errors import ModelError
 from flexspace.model.compiled import FREE
-from flexspace.model.schema import MAX_MAGNITUDE, refuse_masked_or_huge
+from flexspace.model.schema import MAX_MAGNITUDE, refuse_masked_or_huge, refuse_non_real
 from flexspace.simulation.trajectory import as_trajectory
+
+
+def _quaternions(x, name: str, nonzero: bool = True) -> np.ndarray:
+    """``x`` as float quaternions (scalar first, last axis of 4): real, finite numbers (not text or
+    booleans), and none of norm 0 with ``nonzero`` (it is no attitude: its rotation would be NaN or
+    the identity without a word). ModelError naming ``name``."""
+    refuse_non_real(x, "quaternions of 4 real numbers (w, x, y, z)", name)
+    try:
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise ModelError(f"{name}: expected a quaternion of 4 numbers (w, x, y, z), got {type(x).__name__}") from None
+    if a.ndim == 0 or a.shape[-1] != 4:
+        raise ModelError(f"{name}: expected a quaternion of 4 numbers (w, x, y, z), got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ModelError(f"{name}: a quaternion must be finite, got {a[~np.isfinite(a)].ravel()[0]}")
+    if nonzero and np.any(np.linalg.norm(a, axis=-1) < 1e-12):
+        raise ModelError(f"{name}: a quaternion of norm 0 is no attitude; give a unit quaternion (w = 1 for no rotation)")
+    return a
 
 
 def quat_multiply(a, b):
     """Hamilton product of scalar-first quaternions."""
+    a, b = _quaternions(a, "quat_multiply: a", nonzero=False), _quaternions(b, "quat_multiply: b", nonzero=False)
+    if a.shape != (4,) or b.shape != (4,):
+        raise ModelError(f"quat_multiply: one quaternion each (shape (4,)), got shapes {a.shape} and {b.shape}")
     w1, x1, y1, z1 = a
     w2, x2, y2, z2 = b
     return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
@@ -36,6 +57,9 @@ def quat_multiply(a, b):
 
 def attitude_error(q_desired, q):
     """Rotation vector (rad, absolute frame) taking attitude ``q`` to ``q_desired``."""
+    q_desired, q = _quaternions(q_desired, "attitude_error: q_desired"), _quaternions(q, "attitude_error: q")
+    if q.shape != (4,) or q_desired.shape != (4,):
+        raise ModelError(f"attitude_error: one quaternion each (shape (4,)), got shapes {q_desired.shape} and {q.shape}")
     qc = np.array([q[0], -q[1], -q[2], -q[3]]) / np.linalg.norm(q)
     d = quat_multiply(q_desired, qc)
     if d[0] < 0:
@@ -48,7 +72,8 @@ def attitude_error(q_desired, q):
 
 def euler_xyz(q):
     """Roll-pitch-yaw angles (rad) of attitude ``q`` (rotations about fixed X, Y, Z)."""
-    w, x, y, z = np.asarray(q, float).T / np.linalg.norm(q, axis=-1).T
+    q = _quaternions(q, "euler_xyz: q")
+    w, x, y, z = q.T / np.linalg.norm(q, axis=-1).T
     roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1, 1))
     yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
@@ -145,6 +170,9 @@ class _Base:
         if np.any(np.isnan(self.limits)) or np.any(self.limits < 0):
             raise ModelError(f"limits: the saturation limits must be >= 0 (N, N m; inf for none), got "
                              f"{self.limits[np.isnan(self.limits) | (self.limits < 0)][0]}")
+        if not np.any(self.limits > 0):
+            raise ModelError("limits: every saturation limit is 0: the controller would apply nothing (give the "
+                             "largest force or torque of each entry of v, N or N m; inf for none)")
         self.friction_compensation = _flag("friction_compensation", friction_compensation)
         if np.ndim(trajectory.q0) != 1 or len(trajectory.q0) != len(robot.joints):
             raise ModelError(f"the trajectory has {len(trajectory.q0)} coordinates; the robot has "

@@ -21,7 +21,8 @@ from flexspace.simulation import ahead
 from flexspace.simulation.assumptions import choose_method, control_warnings, deflection_warnings, step_warning
 from flexspace.simulation.feedback import ControlLoop
 from flexspace.simulation.inputs import TimeTable
-from flexspace.robot import MAX_ITERATIONS, ChunkTimer, Robot, _refuse_non_real, _short, refuse_friction_without_joints
+from flexspace.robot import (MAX_ITERATIONS, ChunkTimer, Robot, _refuse_non_real, _short, friction_tolerance,
+                             refuse_friction_without_joints, speed_limit)
 from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, ACC_ITER_SUM, ACC_MAX_ITER,
                                             ACC_MAX_RESIDUAL, ACC_NONCONVERGED, ACC_REFINED_STEPS, N_OUT_FRICTION,
                                             Cycles, Segment, SimulationResult, SineInput, State,
@@ -170,7 +171,9 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
         table, inputs = inputs, None
     q0, v0, inputs = check_arguments(robot, q0, v0, inputs, z_check=not _ahead)
     _number("max_speed", max_speed, positive=True)
+    speed_limit("max_speed", max_speed)
     _number("friction_tol", friction_tol, positive=True)
+    friction_tolerance("friction_tol", friction_tol)
     nf = robot.model.fr_body.size
     modes = {"implicit": IMPLICIT, "lagged": LAGGED, "off": OFF, "auto": IMPLICIT if nf else OFF}
     if not isinstance(friction, str) or friction not in modes:

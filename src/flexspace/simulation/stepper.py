@@ -17,7 +17,7 @@ import numpy as np
 
 from flexspace.dynamics.friction import IMPLICIT, LAGGED, OFF, friction_options
 from flexspace.errors import ModelError, NumericalError
-from flexspace.robot import ChunkTimer, _count_arg, refuse_friction_without_joints
+from flexspace.robot import ChunkTimer, _count_arg, friction_tolerance, refuse_friction_without_joints, speed_limit
 from flexspace.model.compiled import workspace
 from flexspace.simulation.assumptions import step_warning
 from flexspace.simulation.driver import _failure_message, _number, check_arguments, check_robot, check_step_count
@@ -46,7 +46,9 @@ class Stepper:
         check_robot(robot)
         _number("dt", dt, positive=True)
         _number("max_speed", max_speed, positive=True)
+        speed_limit("max_speed", max_speed)
         _number("friction_tol", friction_tol, positive=True)
+        friction_tolerance("friction_tol", friction_tol)
         if isinstance(friction_maxit, (float, np.floating)) and float(friction_maxit).is_integer():
             friction_maxit = int(friction_maxit)  # 5.0: an integer written as a float
         friction_maxit = _count_arg("friction_maxit", friction_maxit)

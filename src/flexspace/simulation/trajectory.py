@@ -31,7 +31,10 @@ def _reals(name: str, x, scalar: bool = False):
     booleans, complex numbers or objects, which a float conversion would change or take silently
     (``Quintic("0", "1", 1.0)``)."""
     refuse_masked_or_huge(x, "real numbers", name)
-    a = np.asarray(x)
+    try:
+        a = np.asarray(x)
+    except (TypeError, ValueError):  # rows of different lengths
+        raise ModelError(f"{name}: must be real numbers in rows of one length, got {' '.join(repr(x).split())[:60]}") from None
     if a.dtype.kind not in "iuf":
         raise ModelError(f"{name}: must be real numbers, got {_KINDS.get(a.dtype.kind, a.dtype.name)} {x!r:.60}")
     if scalar:
@@ -46,7 +49,11 @@ def _as_times(t):
     """The times ``t`` (s) as a float array: real, finite numbers (text, None, NaN, complex refused)."""
     refuse_masked_or_huge(t, "the times of a trajectory, real numbers (s)", "t")
     if not isinstance(t, (float, int)) or isinstance(t, bool):
-        a = np.asarray(t)
+        try:
+            a = np.asarray(t)
+        except (TypeError, ValueError):  # rows of different lengths
+            raise ModelError(f"t: the times of a trajectory must be real numbers (s) in rows of one length, got "
+                             f"{' '.join(repr(t).split())[:60]}") from None
         if a.dtype.kind not in "iuf":
             raise ModelError(f"t: the times of a trajectory must be real numbers (s), got "
                              f"{_KINDS.get(a.dtype.kind, a.dtype.name)} {' '.join(repr(t).split())[:60]}")
@@ -233,6 +240,9 @@ class JointPath:
         if not callable(f):
             raise ModelError(f"trajectory: expected a trajectory object or a function f(t) -> (q, q_dot, q_ddot), got "
                              f"{type(f).__name__}")
+        if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or not 1 <= n <= 10**6:
+            raise ModelError(f"trajectory: n, the number of coordinates of the path, must be an integer >= 1, not "
+                             f"{' '.join(repr(n).split())[:60]}")
         self.f, self.n = f, int(n)
         self.q0 = self(np.zeros(1))[0][0]
 
