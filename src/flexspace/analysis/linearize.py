@@ -347,8 +347,9 @@ def linearize(robot: Robot, q=None, v=None, u=None, friction: str = "off", input
     notes: list = []
     locked: list = []
     has_friction = friction == "on" and robot.model.fr_body.size > 0
-    if friction == "on" and not has_friction:
-        notes.append("friction = 'on', but the robot has no friction joints")
+    if friction == "on" and not has_friction:  # it would linearise without friction under a '(friction on)' title
+        raise ModelError("linearize: friction = 'on': the robot has no friction joints (no joint has a friction "
+                         "table); leave it out or use 'off'")
     if step is not None and not has_friction:
         raise ModelError(f"linearize: step = {step:g} is the difference step of friction = 'on'; "
                          + ("the robot has no friction joints, so" if friction == "on" else "with friction = 'off'")

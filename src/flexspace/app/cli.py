@@ -11,6 +11,7 @@ import re
 import sys
 import time
 import traceback
+import unicodedata
 from pathlib import Path
 
 import numpy as np
@@ -611,6 +612,9 @@ def cmd_linearize(args) -> int:
     from flexspace.io import atomic, plots
 
     robot = _robot(args.robot)
+    if args.friction == "on" and robot.model.fr_body.size == 0:  # named as given, before any work
+        raise ModelError(f"--friction on: {args.robot} has no friction joints (no joint has a friction table); "
+                         "leave --friction out")
     at = _degrees_list(args.at, "--at")
     inputs = "drives" if args.inputs == ["drives"] else args.inputs
     given = [f"--{k}" for k in ("fmin", "fmax") if getattr(args, k) is not None]
@@ -743,6 +747,8 @@ def cmd_export(args) -> int:
             path = export(robot, args.output, args.format, args.rotors or "separate", overwrite=args.overwrite)
         except OutputError as err:  # the API's opt-in, named as the command line spells it
             raise OutputError(str(err).replace("overwrite=True to replace it", "--overwrite to replace it")) from None
+        except ModelError as err:  # the API's format argument is the command line's -f
+            raise ModelError(str(err).replace("give format='urdf' or 'mjcf'", "give -f urdf or -f mjcf")) from None
     for w in caught:
         if issubclass(w.category, ExportWarning):
             print(f"flexspace: note: {w.message}", file=sys.stderr)
@@ -847,6 +853,15 @@ def _refuse_empty(args) -> None:
         if isinstance(value, str) and not value.strip():
             raise ModelError(f"{label}: {'an empty' if not value else 'a blank'} "
                              f"{'value' if label.startswith('-') else 'argument'} ({value!r}); give {what}")
+    for dest, value in vars(args).items():
+        # a newline (or another control character) in a path or value: a name pasted with its line end, which
+        # one-line messages would split (and a file of that name cannot be typed again)
+        for item in value if isinstance(value, list) else [value]:
+            if isinstance(item, str) and any(unicodedata.category(c) == "Cc" for c in item):
+                label = "-o" if dest == "output" else NAMED_ARGUMENTS.get(dest, (f"--{dest.replace('_', '-')}",))[0]
+                bad = next(c for c in item if unicodedata.category(c) == "Cc")
+                raise ModelError(f"{label}: {item!r} holds the control character {bad!r}; no file name or value "
+                                 "flexspace reads has one (a line end pasted with the name?)")
 
 
 def main(argv=None) -> int:

@@ -380,16 +380,16 @@ def export(robot, path, format: str | None = None, rotors: str = "separate", ove
     if long:
         raise ModelError(f"{path}: the name '{long[0][:40]}...' is {len(long[0].encode('utf-8', 'surrogateescape'))} "
                          "bytes; file systems allow at most 255 per name")
+    if format is not None and format not in FORMATS:
+        raise ModelError(f"format: must be 'urdf' or 'mjcf', got {format!r}")
+    if path.is_dir():  # before the suffix: a directory has none, and 'give format=' would not help
+        example = path / ("robot.xml" if format == "mjcf" else "robot.urdf")
+        raise ModelError(f"{path}: is a directory; give the file to write (e.g. {example})")
     if format is None:
         format = _SUFFIX.get(path.suffix.lower())
         if format is None:
             raise ModelError(f"{path}: cannot tell the export format from the suffix '{path.suffix}' "
                              "(.urdf for URDF, .xml or .mjcf for MJCF); give format='urdf' or 'mjcf'")
-    if format not in FORMATS:
-        raise ModelError(f"format: must be 'urdf' or 'mjcf', got {format!r}")
-    if path.is_dir():
-        example = path / ("robot.urdf" if format == "urdf" else "robot.xml")
-        raise ModelError(f"{path}: is a directory; give the file to write (e.g. {example})")
     named = _SUFFIX.get(path.suffix.lower())
     if named is None:  # robot.toml, a result .nc: a file of another kind, maybe the user's own
         raise ModelError(f"{path}: the suffix '{path.suffix}' is not a {format.upper()} file's; use "

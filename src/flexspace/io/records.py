@@ -40,6 +40,17 @@ def _column(head: str, path: Path):
     return None, None, None
 
 
+def _toml_table(text: str) -> bool:
+    """True when ``text`` reads as a TOML file with keys (a scenario or robot file, also with quoted keys such as
+    ``"name" = "s"``): no CSV record does (its header ``t,hub.angle`` is no TOML)."""
+    import tomllib
+
+    try:
+        return bool(tomllib.loads(text))
+    except (tomllib.TOMLDecodeError, RecursionError, ValueError):
+        return False
+
+
 def load_record(path, joints: list) -> Record:
     """The record in ``path`` (a flexspace result ``.nc`` or a CSV, module docstring) for the robot
     joints ``joints`` (names, in the robot's order)."""
@@ -72,7 +83,8 @@ def load_record(path, joints: list) -> Record:
             text = f.read()
     except (OSError, UnicodeDecodeError) as err:
         raise ModelError(f"{path}: cannot be read as a CSV record ({err})") from None
-    if text.lstrip().startswith(("[", "name", "<")) and "=" in text.split("\n", 1)[0] or text.lstrip().startswith("<"):
+    if text.lstrip().startswith(("[", "name", "<")) and "=" in text.split("\n", 1)[0] or text.lstrip().startswith("<") \
+            or _toml_table(text):
         raise ModelError(f"{path}: a TOML or XML file, not a CSV record (t, <joint>.angle, <joint>.torque columns)")
     # '#' lines are comments (as in torque tables), before the header and between samples
     lines = text.splitlines()
