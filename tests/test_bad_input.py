@@ -1703,7 +1703,7 @@ def test_a_blow_up_in_the_first_step_is_not_blamed_on_q0(arm):
     (or dt), which the message said was q0."""
     v0 = np.zeros(arm.nv)
     v0[arm.v_labels.index("hub.motor")] = 1e14
-    res = flexspace.simulate(arm, 0.01, v0=v0)
+    res = flexspace.simulate(arm, 0.01, v0=v0, max_speed=1e15)  # (above max_speed, v0 is refused: probe 5)
     assert res.status == "failed" and res.message.startswith("the state blew up within the first step (dt = 0.001 s")
     assert "1e+14 for 'hub.motor'" in res.message, res.message
     # from rest, driven by a huge input: the input is named, not the initial speeds (session-19 probe)

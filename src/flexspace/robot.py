@@ -145,6 +145,17 @@ def speed_limit(name, x) -> float:
     return s
 
 
+def refuse_initial_speed(v0: np.ndarray, max_speed: float, labels, name: str = "v0") -> None:
+    """ModelError when an initial speed is above ``max_speed``: the run would stop after its first step as
+    blown up ("exceeded the blow-up limit"), with ``check`` saying ok before it."""
+    fast = np.flatnonzero(np.abs(v0) > max_speed)
+    if fast.size:
+        k = int(fast[0])
+        raise ModelError(f"{name}[{k}] ('{labels[k]}'): {v0[k]:g} is above max_speed = {max_speed:g}, the speed at "
+                         "which a run stops as blown up: it would fail at its first step; give a smaller initial "
+                         "speed (or raise max_speed)")
+
+
 MAX_MARKERS = 4096  # points whose shapes Robot.point keeps (an animation asks for the same ones every frame)
 MAX_ITERATIONS = 10**9  # an iteration count the compiled loops take (int64); more is a typo, and would not end
 
@@ -526,6 +537,25 @@ class Robot:
         bodies have no mass or inertia about its axis), so no dynamics can be computed; names them."""
         found = singular_direction(self.mass_matrix(q), self.v_labels)
         if found:
+            modal = self.modal_q
+            q = np.asarray(q, float)
+            if modal and np.any(q[modal]):
+                undeformed = q.copy()
+                undeformed[modal] = 0.0
+                if singular_direction(self.mass_matrix(undeformed), self.v_labels) is None:
+                    # the model is regular: the deformation is the cause (a modal amplitude of 1e10 named the
+                    # joints as moving no mass independently)
+                    from flexspace.simulation.assumptions import DEFLECTION_LIMIT, tip_deflections
+
+                    k = modal[int(np.argmax(np.abs(q[modal])))]
+                    tips = [(b.name, float(d[0]), b.length) for b, d in tip_deflections(self, q[None])
+                            if d[0] > DEFLECTION_LIMIT * b.length]
+                    tip = (f"; beam '{tips[0][0]}' is deflected {tips[0][1]:.3g} m at its tip, {tips[0][1] / tips[0][2]:.3g} "
+                           f"times its length" if tips else "")
+                    raise ModelError(f"{name}: the mass matrix Z is singular at this deformation and regular with the "
+                                     f"modal coordinates at 0: the deformation is beyond what the modes represent "
+                                     f"(largest: '{self.q_labels[k]}' = {q[k]:g}{tip}); give a smaller initial "
+                                     "deformation")
             raise ModelError(f"{name}: {singular_message(*found)}")
 
     def joint_spring_forces(self, q, v) -> np.ndarray:

@@ -34,7 +34,7 @@ from flexspace.errors import OutputError
 from flexspace.io import atomic
 from flexspace.model import ModelError, format_validation_error, read_toml, refuse_other_kind
 from flexspace.model.overrides import is_friction_key
-from flexspace.model.schema import Strict
+from flexspace.model.schema import PathText, Strict
 
 METRICS = ("max_deflection", "friction_lag", "max_friction_torque", "tracking_rms", "final_error", "base_drift")
 
@@ -123,7 +123,7 @@ def _repeat(values) -> int | None:
 
 class SweepFile(Strict):
     name: Annotated[str, Field(min_length=1)]
-    scenario: str
+    scenario: PathText
     variant: str | None = None
     reference_variant: str | None = None
     duration: float | None = Field(None, gt=0)

@@ -17,7 +17,7 @@ from typing import Annotated, Any, Literal
 import re
 
 import numpy as np
-from pydantic import Field, ValidationError, model_validator
+from pydantic import AfterValidator, Field, ValidationError, model_validator
 
 from flexspace.io.atomic import safe_name
 from flexspace.simulation import control
@@ -29,7 +29,7 @@ from flexspace.simulation.integrate import _METHODS_ADAPTIVE, SineInput
 from flexspace.model import ModelError, format_validation_error, preset_path, read_toml, refuse_other_kind
 from flexspace.model.overrides import apply_overrides, is_friction_key, rigid_joints  # noqa: F401 (their home before 0.2)
 from flexspace.model.compiled import FREE, REVOLUTE
-from flexspace.model.schema import MAX_ANGLE_DEG, MAX_MAGNITUDE, AngleDeg, Strict
+from flexspace.model.schema import MAX_ANGLE_DEG, MAX_MAGNITUDE, AngleDeg, PathText, Strict, _path_text
 from flexspace.robot import Robot, check_vector, is_urdf, robot_from_dict
 
 
@@ -111,7 +111,7 @@ class Inputs(_Strict):
     base_torque: Vec3 = [0.0, 0.0, 0.0]
     frequency_hz: float = Field(1.0, gt=0, description="Hz (a sine of 0 Hz is a constant: type 'constant')")
     phase_deg: AngleDeg = 0.0
-    table: str | None = Field(None, description="CSV file: t, then one column per joint (N m)")
+    table: PathText | None = Field(None, description="CSV file: t, then one column per joint (N m)")
     interpolation: Literal["linear", "cubic", "hold"] = Field(
         "linear", description="of the table between its times; evaluated at every integrator stage")
     controller: ControllerSpec | None = None
@@ -145,7 +145,7 @@ class MotionSpec(_Strict):
     start: float = Field(0.0, description="the value at t = 0 (rad or m)")
     goal: float | None = Field(None, description="quintic: the value at the end (rad or m)")
     duration: float | None = Field(None, gt=0, description="quintic: its length (s)")
-    table: str | None = Field(None, description="table: CSV file of t (s), value (rad or m); C2 cubic spline")
+    table: PathText | None = Field(None, description="table: CSV file of t (s), value (rad or m); C2 cubic spline")
 
     @model_validator(mode="after")
     def _complete(self):
@@ -178,8 +178,8 @@ class Variant(_Strict):
 class ScenarioFile(_Strict):
     name: str
     description: str = ""
-    robot: Annotated[str, Field(min_length=1)] = "paper"
-    overlay: Annotated[str, Field(min_length=1)] | None = Field(None, description="the URDF robot's overlay file")
+    robot: Annotated[str, Field(min_length=1), AfterValidator(_path_text)] = "paper"
+    overlay: Annotated[str, Field(min_length=1), AfterValidator(_path_text)] | None = Field(None, description="the URDF robot's overlay file")
     overrides: dict[str, Any] = {}
     duration: float = Field(gt=0, description="s")
     initial: Initial = Initial()
@@ -628,6 +628,11 @@ def read_table(path: Path, nj: int, where: str, duration: float | None = None,
         raise ModelError(f"{where}: '{path}' is not a text (UTF-8) CSV file") from None
     except OSError as err:
         raise ModelError(f"{where}: '{path}' cannot be read ({err.strerror or err})") from None
+    from flexspace.io.records import _toml_table
+
+    if _toml_table(text):  # a scenario or robot file given as the table: its first line is no row of numbers
+        raise ModelError(f"{where}: '{path}' is a TOML file (a scenario or robot file?), not a CSV table (t, then the "
+                         "values, comma-separated)")
     want = f"t, then {nj} joint torque{'s' if nj != 1 else ''}"
     rows, lines = [], []  # the numbers, and each row's line in the file (1-based, as an editor shows)
     for n, line in enumerate(text.splitlines(), 1):

@@ -36,6 +36,18 @@ def _name(value: str) -> str:
 Name = Annotated[str, Field(min_length=1), AfterValidator(_name)]  # they become coordinate labels
 
 
+def _path_text(value: str) -> str:
+    """A file name in a file (``robot``, ``overlay``, a ``table``, a sweep's ``scenario``) has no control character:
+    ``"arm.toml\n"`` split its one-line message in two, and a NUL was printed as nothing."""
+    bad = next((c for c in value if unicodedata.category(c) == "Cc"), None)
+    if bad is not None:
+        raise ValueError(f"{value!r} holds the control character {bad!r}; no file name flexspace reads has one")
+    return value
+
+
+PathText = Annotated[str, AfterValidator(_path_text)]  # a file name written in a file
+
+
 MAX_LENGTH = 1e5  # m (100 km): a robot's positions and lengths beyond it are a unit error (mm for m), not a robot
 MAX_GRAVITY = 1e3  # m/s^2 (100 g): beyond it gravity is in other units (mm/s^2, or g's in cm/s^2), not a robot's
 MAX_FRICTION_COEFFICIENT = 10.0  # dry friction coefficients are below about 2 (clean metals in vacuum); 10 is a typo
@@ -88,13 +100,17 @@ def _mixed_booleans(x) -> bool:
     makes ``[True, 0.5]`` the floats ``[1.0, 0.5]``, so a check of the array's kind alone never sees it."""
     if not isinstance(x, (list, tuple)):
         return False
-    stack = [x]
+    stack, booleans, others = [x], False, False  # (all booleans: the checks' own words, "got booleans")
     while stack:
         for e in stack.pop():
             if isinstance(e, (bool, np.bool_)) or (isinstance(e, np.ndarray) and e.dtype.kind == "b"):
-                return True
-            if isinstance(e, (list, tuple)):
+                booleans = True
+            elif isinstance(e, (list, tuple)):
                 stack.append(e)
+            else:
+                others = True
+            if booleans and others:
+                return True
     return False
 
 

@@ -22,7 +22,7 @@ from flexspace.simulation.assumptions import choose_method, control_warnings, de
 from flexspace.simulation.feedback import ControlLoop
 from flexspace.simulation.inputs import TimeTable
 from flexspace.robot import (MAX_ITERATIONS, ChunkTimer, Robot, _refuse_non_real, _short, friction_tolerance,
-                             refuse_friction_without_joints, speed_limit)
+                             refuse_friction_without_joints, refuse_initial_speed, speed_limit)
 from flexspace.simulation.integrate import (ACC_EVALUATIONS, ACC_IMPULSE_LOSS, ACC_ITER_SUM, ACC_MAX_ITER,
                                             ACC_MAX_RESIDUAL, ACC_NONCONVERGED, ACC_REFINED_STEPS, N_OUT_FRICTION,
                                             Cycles, Segment, SimulationResult, SineInput, State,
@@ -172,6 +172,7 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
     q0, v0, inputs = check_arguments(robot, q0, v0, inputs, z_check=not _ahead)
     _number("max_speed", max_speed, positive=True)
     speed_limit("max_speed", max_speed)
+    refuse_initial_speed(v0, float(max_speed), robot.v_labels)
     _number("friction_tol", friction_tol, positive=True)
     friction_tolerance("friction_tol", friction_tol)
     nf = robot.model.fr_body.size

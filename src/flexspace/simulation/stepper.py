@@ -17,7 +17,8 @@ import numpy as np
 
 from flexspace.dynamics.friction import IMPLICIT, LAGGED, OFF, friction_options
 from flexspace.errors import ModelError, NumericalError
-from flexspace.robot import ChunkTimer, _count_arg, friction_tolerance, refuse_friction_without_joints, speed_limit
+from flexspace.robot import (ChunkTimer, _count_arg, friction_tolerance, refuse_friction_without_joints,
+                             refuse_initial_speed, speed_limit)
 from flexspace.model.compiled import workspace
 from flexspace.simulation.assumptions import step_warning
 from flexspace.simulation.driver import _failure_message, _number, check_arguments, check_robot, check_step_count
@@ -53,6 +54,7 @@ class Stepper:
             friction_maxit = int(friction_maxit)  # 5.0: an integer written as a float
         friction_maxit = _count_arg("friction_maxit", friction_maxit)
         q0, v0, _ = check_arguments(robot, q0, v0, None)
+        refuse_initial_speed(v0, float(max_speed), robot.v_labels)
         m = robot.model
         nf = m.fr_body.size
         modes = {"implicit": IMPLICIT, "lagged": LAGGED, "off": OFF, "auto": IMPLICIT if nf else OFF}
