@@ -63,8 +63,12 @@ def robot_of(ds, source: str = "result"):
     robot = robot_from_dict(data, f"{source}: embedded robot")
     labels = [str(x) for x in ds.q_coord.values] if "q_coord" in ds.coords else None
     if labels is not None and labels != list(robot.q_labels):
-        raise ModelError(f"{source}: q_coord does not match the embedded robot's coordinates "
-                         f"({len(labels)} labels, the robot has {robot.nq})")
+        k = next((i for i, (a, b) in enumerate(zip(labels, robot.q_labels)) if a != b), min(len(labels), robot.nq))
+        got = repr(labels[k]) if k < len(labels) else "nothing"
+        want = repr(robot.q_labels[k]) if k < robot.nq else "nothing"
+        raise ModelError(f"{source}: q_coord does not match the embedded robot's coordinates ({len(labels)} labels, "
+                         f"the robot has {robot.nq}; q_coord[{k}] is {got}, the robot's is {want}): an edited or "
+                         "foreign file")
     return robot
 
 
