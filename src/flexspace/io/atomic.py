@@ -106,6 +106,8 @@ WRITTEN = ".flexspace-written"  # per directory, a line per file flexspace wrote
 def _written(directory: Path) -> dict:
     """{name: [size, mtime_ns]} from a directory's WRITTEN record (the last line of a name counts)."""
     out = {}
+    if not (directory / WRITTEN).is_file():  # none yet, or a pipe in its place (whose read would block): no record
+        return out
     try:
         text = (directory / WRITTEN).read_text(encoding="utf-8", errors="replace")
     except OSError:
@@ -123,10 +125,13 @@ def _remember(path: Path) -> None:
     cannot be written only means the file is later treated as the user's (kept), never that it is lost."""
     if "\n" in path.name or "\r" in path.name:
         return
+    record = path.parent / WRITTEN
+    if record.exists() and not record.is_file():  # a pipe there: an open to write would block until read
+        return
     try:
         st = path.stat()
         line = f"{st.st_size} {st.st_mtime_ns} {path.name}\n".encode("utf-8")
-        fd = os.open(path.parent / WRITTEN, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o666)
+        fd = os.open(record, os.O_WRONLY | os.O_CREAT | os.O_APPEND | os.O_NONBLOCK, 0o666)
         try:
             os.write(fd, line)
         finally:

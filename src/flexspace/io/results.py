@@ -96,6 +96,8 @@ def _source_file(source) -> str:
 def result_source(path) -> str:
     """The scenario file an existing result was written from ("" when it does not say: an older
     result, a scenario made in Python)."""
+    if not Path(path).is_file():  # (a pipe in its place would block the read)
+        return ""
     try:
         with _xr().open_dataset(path, engine="scipy") as ds:
             return str(ds.attrs.get("scenario_file", "") or "")
@@ -154,6 +156,8 @@ def load_result(path):
         raise ModelError(f"{path}: file not found")
     if path.is_dir():
         raise ModelError(f"{path}: is a directory, not a result file")
+    if not path.is_file():  # a pipe would block the read for ever (plot, view and fit hung on one)
+        raise ModelError(f"{path}: not a regular file (a pipe, socket or device); give a result file (.nc)")
     try:
         ds = xr.load_dataset(path, engine="scipy")
     except Exception as err:  # xarray / SciPy raise many kinds for a file that is not NetCDF-3
@@ -217,6 +221,8 @@ def _check_layout(ds, path) -> None:
 def is_result_file(path) -> bool:
     """Whether the existing file ``path`` is a flexspace result (a rerun may replace it; anything
     else at that path is the user's and is not replaced)."""
+    if not Path(path).is_file():  # a pipe, a device: not a result, and a read would block
+        return False
     try:
         with _xr().open_dataset(path, engine="scipy") as ds:
             return "flexspace_version" in ds.attrs
@@ -226,6 +232,8 @@ def is_result_file(path) -> bool:
 
 def is_result_csv(path) -> bool:
     """Whether the existing file ``path`` starts as :func:`to_csv` writes (its first column)."""
+    if not Path(path).is_file():  # a pipe, a device: not a result CSV, and a read would block
+        return False
     try:
         with open(path, encoding="utf-8") as f:
             return f.readline().startswith("time [s],")
