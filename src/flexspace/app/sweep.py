@@ -400,6 +400,9 @@ def read_index(path) -> dict[str, dict]:
     path = Path(path)
     if not path.exists():
         return {}
+    if not path.is_file():  # a directory, or a pipe whose read would block the sweep for ever
+        raise OutputError(f"{path}: the sweep index is not a regular file (a directory, a pipe or a device); move it "
+                          "or choose another -o")
     try:
         with open(path, newline="") as f:
             rows = list(csv.DictReader(f))
@@ -559,6 +562,9 @@ def claim_directory(out: Path, manifest: dict, resume: bool, overwrite: bool) ->
     mpath = out / "sweep.json"
     old = None
     if mpath.exists():
+        if not mpath.is_file():  # a pipe would block the read
+            raise OutputError(f"{mpath}: not a regular file (a directory, a pipe or a device); a sweep writes its "
+                              "definition there: move it or choose another -o")
         try:
             old = json.loads(mpath.read_text())
         except (OSError, ValueError):
