@@ -28,13 +28,13 @@ from typing import Any, Literal
 import numpy as np
 from typing import Annotated
 
-from pydantic import Field, ValidationError, model_validator
+from pydantic import AfterValidator, Field, ValidationError, model_validator
 
 from flexspace.errors import OutputError
 from flexspace.io import atomic
 from flexspace.model import ModelError, format_validation_error, read_toml, refuse_other_kind
 from flexspace.model.overrides import is_friction_key
-from flexspace.model.schema import PathText, Strict
+from flexspace.model.schema import PathText, Strict, _robot_name
 
 METRICS = ("max_deflection", "friction_lag", "max_friction_torque", "tracking_rms", "final_error", "base_drift")
 
@@ -121,8 +121,19 @@ def _repeat(values) -> int | None:
     return None
 
 
+def _sweep_name(value: str) -> str:
+    """A sweep's name (in its sweep.json, every run file and the summaries) follows the look-alike rules of robot,
+    scenario and variant names (model/schema.py ``_robot_name``): '\u202esw' and ' sw' were accepted."""
+    if not value.strip():
+        raise ValueError(f"sweep name {value!r} is blank; give a name such as 'friction-stiffness'")
+    try:
+        return _robot_name(value)
+    except ValueError as err:
+        raise ValueError(str(err).replace("robot name", "sweep name", 1)) from None
+
+
 class SweepFile(Strict):
-    name: Annotated[str, Field(min_length=1)]
+    name: Annotated[str, Field(min_length=1), AfterValidator(_sweep_name)]
     scenario: PathText
     variant: str | None = None
     reference_variant: str | None = None
