@@ -975,9 +975,10 @@ def main(argv=None) -> int:
                         "default)")
     p.set_defaults(func=cmd_import_urdf)
     p = sub.add_parser("warmup", help="compile the kernels ahead of time, on all cores (first run only)")
-    p.add_argument("--jobs", default=None, help="comma-separated jobs (default all: simulate, implicit, "
-                                                "paper-controller, realisable, pd, prescribed, robot, batch, "
-                                                "linearize), or 'demo': the ones flexspace demo needs")
+    from flexspace.app.warmup import JOBS as _WARMUP_JOBS  # the help lists the jobs there are ('realisable' went)
+
+    p.add_argument("--jobs", default=None, help=f"comma-separated jobs (default all: {', '.join(_WARMUP_JOBS)}), "
+                                                "or 'demo': the ones flexspace demo needs")
     p.add_argument("--workers", type=_int_arg, default=None, help="processes (default: one per core)")
     p.set_defaults(func=cmd_warmup)
     ap.add_argument("--debug", action="store_true", help="show the Python traceback of an error")
