@@ -311,3 +311,17 @@ def test_warmup_help_lists_only_jobs_there_are(capsys):
         cli(["warmup", "--help"])
     out = capsys.readouterr().out
     assert "paper-controller" in out and "realisable" not in out, out
+
+
+@pytest.mark.parametrize("n, basis, expected", [
+    (True, None, "with_modes: n must be an integer mode count in [1, 20] per plane, not True"),
+    (2.5, None, "not 2.5"), (0, None, "not 0"), (100, None, "not 100"),
+    (2, "bogus", "with_modes: basis must be one of interface, craig-bampton, cantilever or None, not 'bogus'"),
+])
+def test_with_modes_checks_its_count_and_basis(n, basis, expected):
+    """They were written into the dict as they came (modes_y = True, 2.5, 100, basis 'bogus')."""
+    from flexspace.analysis import convergence
+
+    assert expected in _one_line(lambda: convergence.with_modes(small_robot(), n, basis))
+    assert "data must be a robot dict" in _one_line(lambda: convergence.with_modes([1], 2))  # a TypeError
+    assert convergence.with_modes(small_robot(), 3)["bodies"][0]["modes_y"] == 3

@@ -55,6 +55,12 @@ class ConvergenceStudy:
 def with_modes(data: dict, n: int, basis: str | None = None) -> dict:
     """A copy of the robot dict with ``n`` normal modes per flexible plane of every beam (and, when
     given, every beam's ``basis``: "interface", "craig-bampton" or "cantilever")."""
+    if not isinstance(data, dict) or not isinstance(data.get("bodies"), list):
+        raise ModelError(f"with_modes: data must be a robot dict (with a 'bodies' list), not {type(data).__name__}")
+    if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or not 1 <= n <= MAX_MODES_PER_PLANE:
+        raise ModelError(f"with_modes: n must be an integer mode count in [1, {MAX_MODES_PER_PLANE}] per plane, not {n!r}")
+    if basis is not None and basis not in BASES:
+        raise ModelError(f"with_modes: basis must be one of {', '.join(BASES)} or None, not {basis!r}")
     d = copy.deepcopy(data)
     for b in d["bodies"]:
         if isinstance(b, dict) and b.get("type") == "beam":
