@@ -124,6 +124,38 @@ def _number_arg(name, x) -> float:
     return float(x)
 
 
+def friction_tolerance(name, x) -> float:
+    """The friction loop's tolerance ``x``, relative to the largest friction torque (docs/friction.md), as
+    a float in (0, 1), or ModelError naming ``name``: at 1 or above the loop stops at its first iterate
+    whatever the residual (``tol = 0.5`` ran with friction torques off by half, status ok)."""
+    tol = _number_arg(name, x)
+    if tol >= 1.0:
+        raise ModelError(f"{name}: the friction loop's tolerance is relative to the largest friction torque and must "
+                         f"be < 1, got {tol:g} (the default is 1e-12)")
+    return tol
+
+
+def speed_limit(name, x) -> float:
+    """``max_speed`` as a float in (0, MAX_MAGNITUDE]: above it a run's speeds would leave the magnitude
+    every input is held to before the run stopped them."""
+    s = _number_arg(name, x)
+    if s > MAX_MAGNITUDE:
+        raise ModelError(f"{name}: {s:g} is beyond {MAX_MAGNITUDE:g} in magnitude (SI units): a run's speeds "
+                         "would leave the range the dynamics compute reliably before it stopped them")
+    return s
+
+
+def refuse_initial_speed(v0: np.ndarray, max_speed: float, labels, name: str = "v0") -> None:
+    """ModelError when an initial speed is above ``max_speed``: the run would stop after its first step as
+    blown up ("exceeded the blow-up limit"), with ``check`` saying ok before it."""
+    fast = np.flatnonzero(np.abs(v0) > max_speed)
+    if fast.size:
+        k = int(fast[0])
+        raise ModelError(f"{name}[{k}] ('{labels[k]}'): {v0[k]:g} is above max_speed = {max_speed:g}, the speed at "
+                         "which a run stops as blown up: it would fail at its first step; give a smaller initial "
+                         "speed (or raise max_speed)")
+
+
 MAX_MARKERS = 4096  # points whose shapes Robot.point keeps (an animation asks for the same ones every frame)
 MAX_ITERATIONS = 10**9  # an iteration count the compiled loops take (int64); more is a typo, and would not end
 
@@ -415,7 +447,7 @@ class Robot:
         if not isinstance(friction, str) or friction not in ("off", "implicit"):
             raise ModelError(f"friction: must be 'off' or 'implicit', not {friction!r}")
         refuse_friction_without_joints(self, friction)
-        tol, maxit = _number_arg("tol", tol), _count_arg("maxit", maxit)
+        tol, maxit = friction_tolerance("tol", tol), _count_arg("maxit", maxit)
         if friction == "off" and (tol != 1e-12 or maxit != 50):
             raise ModelError(f"{'tol' if tol != 1e-12 else 'maxit'}: not used with friction = 'off' (the friction "
                              "loop's tolerance and iterations); leave it out")
@@ -505,6 +537,25 @@ class Robot:
         bodies have no mass or inertia about its axis), so no dynamics can be computed; names them."""
         found = singular_direction(self.mass_matrix(q), self.v_labels)
         if found:
+            modal = self.modal_q
+            q = np.asarray(q, float)
+            if modal and np.any(q[modal]):
+                undeformed = q.copy()
+                undeformed[modal] = 0.0
+                if singular_direction(self.mass_matrix(undeformed), self.v_labels) is None:
+                    # the model is regular: the deformation is the cause (a modal amplitude of 1e10 named the
+                    # joints as moving no mass independently)
+                    from flexspace.simulation.assumptions import DEFLECTION_LIMIT, tip_deflections
+
+                    k = modal[int(np.argmax(np.abs(q[modal])))]
+                    tips = [(b.name, float(d[0]), b.length) for b, d in tip_deflections(self, q[None])
+                            if d[0] > DEFLECTION_LIMIT * b.length]
+                    tip = (f"; beam '{tips[0][0]}' is deflected {tips[0][1]:.3g} m at its tip, {tips[0][1] / tips[0][2]:.3g} "
+                           f"times its length" if tips else "")
+                    raise ModelError(f"{name}: the mass matrix Z is singular at this deformation and regular with the "
+                                     f"modal coordinates at 0: the deformation is beyond what the modes represent "
+                                     f"(largest: '{self.q_labels[k]}' = {q[k]:g}{tip}); give a smaller initial "
+                                     "deformation")
             raise ModelError(f"{name}: {singular_message(*found)}")
 
     def joint_spring_forces(self, q, v) -> np.ndarray:
@@ -633,7 +684,7 @@ class Robot:
             raise ModelError(f"{which}: shares memory with out.vdot, which the call overwrites; pass a copy "
                              f"({which}.copy()) or another FrictionSolution as out")
         if tol != 1e-12 or maxit != 50:  # (the defaults of the cached options; Python numbers compare fastest)
-            opts = np.array([_FRICTION_MODES[mode], _number_arg("tol", tol), _count_arg("maxit", maxit),
+            opts = np.array([_FRICTION_MODES[mode], friction_tolerance("tol", tol), _count_arg("maxit", maxit),
                              opts[_arena.OPT_FRESH]])
         if bristle is not None or previous_loads is not None or initial_torque is not None:
             opts = self._start(opts, bristle, previous_loads, initial_torque)
@@ -693,7 +744,7 @@ class Robot:
         from flexspace.dynamics.prescribed import prescribed, prescribed_solve
 
         q, v, u = self._q(q), self._v(v), self._u(u).copy()
-        tol = _number_arg("prescribed_dynamics: tol", tol)
+        tol = friction_tolerance("prescribed_dynamics: tol", tol)
         accelerations = {} if accelerations is None else accelerations
         if not isinstance(accelerations, dict):
             raise ModelError(f"prescribed_dynamics: accelerations must be a dict {{v label: rad/s^2 or m/s^2}}, "

@@ -28,13 +28,13 @@ from typing import Any, Literal
 import numpy as np
 from typing import Annotated
 
-from pydantic import Field, ValidationError, model_validator
+from pydantic import AfterValidator, Field, ValidationError, model_validator
 
 from flexspace.errors import OutputError
 from flexspace.io import atomic
 from flexspace.model import ModelError, format_validation_error, read_toml, refuse_other_kind
 from flexspace.model.overrides import is_friction_key
-from flexspace.model.schema import Strict
+from flexspace.model.schema import PathText, Strict, _robot_name
 
 METRICS = ("max_deflection", "friction_lag", "max_friction_torque", "tracking_rms", "final_error", "base_drift")
 
@@ -121,9 +121,20 @@ def _repeat(values) -> int | None:
     return None
 
 
+def _sweep_name(value: str) -> str:
+    """A sweep's name (in its sweep.json, every run file and the summaries) follows the look-alike rules of robot,
+    scenario and variant names (model/schema.py ``_robot_name``): '\u202esw' and ' sw' were accepted."""
+    if not value.strip():
+        raise ValueError(f"sweep name {value!r} is blank; give a name such as 'friction-stiffness'")
+    try:
+        return _robot_name(value)
+    except ValueError as err:
+        raise ValueError(str(err).replace("robot name", "sweep name", 1)) from None
+
+
 class SweepFile(Strict):
-    name: Annotated[str, Field(min_length=1)]
-    scenario: str
+    name: Annotated[str, Field(min_length=1), AfterValidator(_sweep_name)]
+    scenario: PathText
     variant: str | None = None
     reference_variant: str | None = None
     duration: float | None = Field(None, gt=0)
@@ -400,6 +411,9 @@ def read_index(path) -> dict[str, dict]:
     path = Path(path)
     if not path.exists():
         return {}
+    if not path.is_file():  # a directory, or a pipe whose read would block the sweep for ever
+        raise OutputError(f"{path}: the sweep index is not a regular file (a directory, a pipe or a device); move it "
+                          "or choose another -o")
     try:
         with open(path, newline="") as f:
             rows = list(csv.DictReader(f))
@@ -559,6 +573,9 @@ def claim_directory(out: Path, manifest: dict, resume: bool, overwrite: bool) ->
     mpath = out / "sweep.json"
     old = None
     if mpath.exists():
+        if not mpath.is_file():  # a pipe would block the read
+            raise OutputError(f"{mpath}: not a regular file (a directory, a pipe or a device); a sweep writes its "
+                              "definition there: move it or choose another -o")
         try:
             old = json.loads(mpath.read_text())
         except (OSError, ValueError):

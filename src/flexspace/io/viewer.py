@@ -63,14 +63,21 @@ def robot_of(ds, source: str = "result"):
     robot = robot_from_dict(data, f"{source}: embedded robot")
     labels = [str(x) for x in ds.q_coord.values] if "q_coord" in ds.coords else None
     if labels is not None and labels != list(robot.q_labels):
-        raise ModelError(f"{source}: q_coord does not match the embedded robot's coordinates "
-                         f"({len(labels)} labels, the robot has {robot.nq})")
+        k = next((i for i, (a, b) in enumerate(zip(labels, robot.q_labels)) if a != b), min(len(labels), robot.nq))
+        got = repr(labels[k]) if k < len(labels) else "nothing"
+        want = repr(robot.q_labels[k]) if k < robot.nq else "nothing"
+        raise ModelError(f"{source}: q_coord does not match the embedded robot's coordinates ({len(labels)} labels, "
+                         f"the robot has {robot.nq}; q_coord[{k}] is {got}, the robot's is {want}): an edited or "
+                         "foreign file")
     return robot
 
 
 def frame_indices(t: np.ndarray, max_fps: float = MAX_FPS) -> np.ndarray:
     """Indices of the samples shown: every ``stride``-th, so that frames are at least ``1/max_fps``
     s of simulated time apart (the sample spacing is the median of the time steps)."""
+    if isinstance(max_fps, (bool, np.bool_)) or not isinstance(max_fps, (int, float, np.integer, np.floating)) \
+            or not 0 < max_fps < math.inf:
+        raise ModelError(f"max_fps: must be a real number > 0 (frames per second of simulated time), not {max_fps!r:.60}")
     n = len(t)
     if n < 2:
         return np.arange(n)
