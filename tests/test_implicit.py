@@ -92,7 +92,7 @@ def chung_hulbert(omega, h, rho, x0, n):
 def run_osc(r, omega, Omega, rho, n, x0=0.01):
     h = Omega / omega
     res = flexspace.simulate(r, n * h, q0=np.array([x0]), dt=h, friction="off", method="implicit", rho_inf=rho,
-                             newton_tol=1e-14, max_speed=1e30)
+                             newton_tol=1e-14, max_speed=1e15)
     assert res.ok, res.message
     return res.q[:, 0], res.v[:, 0]
 

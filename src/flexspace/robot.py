@@ -35,6 +35,18 @@ assert _arena.SOLVED == 0  # _solve tests the return code for truth
 _FRICTION_MODES = {"implicit": _fr.IMPLICIT, "lagged": _fr.LAGGED, "off": _fr.OFF}
 
 
+def tip_deflections(robot, q: np.ndarray):
+    """``(body, d)`` per beam with modes (not a rotor): ``d`` its tip deflection (m), ``|Phi_tip a|``, in each
+    row of ``q`` (samples x nq). The small-deformation warning, ``check`` and the convergence study read it."""
+    m = robot.model
+    for i, tb in enumerate(robot.description.tree):
+        body = tb.body
+        if body.kind != "beam" or body.n_modes == 0 or tb.role == "rotor":
+            continue
+        qa = int(m.qstart[i]) + (7 if m.jtype[i] == 0 else int(m.nj[i]))
+        yield body, np.linalg.norm(q[:, qa:qa + body.n_modes] @ body.tip.phi.T, axis=1)
+
+
 def refuse_friction_without_joints(robot, mode, key: str = "friction") -> None:
     """ModelError when friction ``mode`` ("implicit" or "lagged": a friction loop) is asked of a robot
     without friction joints: it would run without friction and say nothing (scenario files refuse the same)."""
@@ -545,12 +557,10 @@ class Robot:
                 if singular_direction(self.mass_matrix(undeformed), self.v_labels) is None:
                     # the model is regular: the deformation is the cause (a modal amplitude of 1e10 named the
                     # joints as moving no mass independently)
-                    from flexspace.simulation.assumptions import DEFLECTION_LIMIT, tip_deflections
-
                     k = modal[int(np.argmax(np.abs(q[modal])))]
-                    tips = [(b.name, float(d[0]), b.length) for b, d in tip_deflections(self, q[None])
-                            if d[0] > DEFLECTION_LIMIT * b.length]
-                    tip = (f"; beam '{tips[0][0]}' is deflected {tips[0][1]:.3g} m at its tip, {tips[0][1] / tips[0][2]:.3g} "
+                    tips = sorted(((float(d[0]) / b.length, b.name, float(d[0])) for b, d in tip_deflections(self, q[None])),
+                                  reverse=True)
+                    tip = (f"; beam '{tips[0][1]}' is deflected {tips[0][2]:.3g} m at its tip, {tips[0][0]:.3g} "
                            f"times its length" if tips else "")
                     raise ModelError(f"{name}: the mass matrix Z is singular at this deformation and regular with the "
                                      f"modal coordinates at 0: the deformation is beyond what the modes represent "

@@ -11,9 +11,9 @@ import numpy as np
 
 from flexspace.errors import ModelError
 from flexspace.model.schema import refuse_huge, refuse_masked_or_huge
-from flexspace.robot import MAX_MAGNITUDE, check_vector, singular_direction, singular_message
+from flexspace.robot import MAX_MAGNITUDE, check_vector, singular_direction, singular_message, tip_deflections
 from flexspace.robot import _short as shown  # a value on one short line (10**400 is 401 digits)
-from flexspace.simulation.assumptions import DEFLECTION_LIMIT, tip_deflections
+from flexspace.simulation.assumptions import DEFLECTION_LIMIT
 
 MAX_ANGLE = math.radians(3600.0)  # rad: ten turns, as the files, --at and --sweep (model/schema.py MAX_ANGLE_DEG)
 MAX_POINT = 1e5  # m: a point beyond 100 km is a unit error, as in the robot files

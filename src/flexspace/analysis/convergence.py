@@ -16,7 +16,7 @@ import numpy as np
 
 from flexspace.errors import ModelError
 from flexspace.model.beam import BASES, MAX_MODES_PER_PLANE
-from flexspace.robot import Robot, robot_from_dict
+from flexspace.robot import Robot, robot_from_dict, tip_deflections
 from flexspace.simulation.driver import simulate, stop_if_interrupted
 
 
@@ -74,17 +74,9 @@ def with_modes(data: dict, n: int, basis: str | None = None) -> dict:
 
 
 def _tip_deflections(robot: Robot, q: np.ndarray):
-    m = robot.model
-    names, out = [], []
-    for i, tb in enumerate(robot.description.tree):
-        body = tb.body
-        if body.kind != "beam" or body.n_modes == 0:
-            continue
-        tip = body.marker("tip", "convergence")
-        qa = int(m.qstart[i]) + (7 if m.jtype[i] == 0 else int(m.nj[i]))
-        names.append(body.name)
-        out.append(np.linalg.norm(q[:, qa:qa + body.n_modes] @ tip.phi.T, axis=1))
-    return names, (np.column_stack(out) if out else np.zeros((q.shape[0], 0)))
+    """Beam names and their tip deflections (m), a column each (flexspace.robot.tip_deflections)."""
+    found = list(tip_deflections(robot, q))
+    return [b.name for b, _ in found], (np.column_stack([d for _, d in found]) if found else np.zeros((q.shape[0], 0)))
 
 
 def mode_convergence(data: dict, counts=(1, 2, 3, 4, 6), t_end: float = 2.0, source: str = "<dict>",

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from flexspace.robot import tip_deflections
+
 RK4_STABILITY = 2.78  # |lambda dt| on the imaginary axis where classical RK4 becomes unstable
 STEP_MARGIN = 0.9  # the step suggested: this fraction of the limit
 DEFLECTION_LIMIT = 0.10  # tip deflection / length
@@ -96,17 +98,6 @@ def choose_method(robot, dt: float, q0=None, v0=None, prescribed: bool = False) 
                        "initial state)")
     return "implicit", (f"implicit (generalized-alpha): dt omega_max = {dt * w:.3g} > {limit:.3g} (highest mode "
                         f"{w / (2 * np.pi):.4g} Hz at the initial state); RK4 would need dt <= {limit / w:.3g} s")
-
-
-def tip_deflections(robot, q: np.ndarray):
-    """``(body, d)`` per beam with modes: ``d`` its tip deflection (m) in each row of ``q`` (samples x nq)."""
-    m = robot.model
-    for i, tb in enumerate(robot.description.tree):
-        body = tb.body
-        if body.kind != "beam" or body.n_modes == 0 or tb.role == "rotor":
-            continue
-        qa = int(m.qstart[i]) + (7 if m.jtype[i] == 0 else int(m.nj[i]))
-        yield body, np.linalg.norm(q[:, qa:qa + body.n_modes] @ body.tip.phi.T, axis=1)
 
 
 def deflection_warnings(robot, q: np.ndarray, t: np.ndarray) -> list[str]:
