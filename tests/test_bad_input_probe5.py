@@ -325,3 +325,18 @@ def test_with_modes_checks_its_count_and_basis(n, basis, expected):
     assert expected in _one_line(lambda: convergence.with_modes(small_robot(), n, basis))
     assert "data must be a robot dict" in _one_line(lambda: convergence.with_modes([1], 2))  # a TypeError
     assert convergence.with_modes(small_robot(), 3)["bodies"][0]["modes_y"] == 3
+
+
+def test_a_link_in_the_output_directory_to_the_scenario_is_named(files, tmp_path, capsys):
+    """A symbolic link in -o named as the run's result and pointing at the scenario file: the file was kept,
+    but the message blamed the scenario's name/variants. It names the link now, and the scenario is intact."""
+    scenario = tmp_path / "s.toml"
+    scenario.write_text((files / "s.toml").read_text().replace('robot = "arm.toml"', f'robot = "{files / "arm.toml"}"'))
+    before = scenario.read_bytes()
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "s-main.nc").symlink_to(scenario)
+    assert cli(["run", str(scenario), "-o", str(out), "--no-plots"]) == 2
+    err = capsys.readouterr().err
+    assert f"{out / 's-main.nc'}: is a symbolic link to {scenario.resolve()}, outside the output directory" in err, err
+    assert err.count("\n") == 1 and scenario.read_bytes() == before

@@ -239,6 +239,11 @@ def inside(out, name: str, what: str) -> Path:
     refuse_link_loop(p, "cannot be written")
     base = out.resolve()
     if base != p.resolve().parent and base not in p.resolve().parents:
+        if p.is_symlink() and (base == p.parent.resolve() or base in p.parent.resolve().parents):
+            # the name stays inside: a symbolic link there points out (at the scenario file, say)
+            raise OutputError(f"{p}: is a symbolic link to {p.resolve()}, outside the output directory {out}; "
+                              "flexspace writes no file through a link out of it (remove the link or choose "
+                              "another -o)")
         raise OutputError(f"{what}: {name!r} would be written outside the output directory {out}")
     return p
 
