@@ -374,9 +374,10 @@ def test_cli_sweep_errors_are_one_line_exit_2(files, tmp_path, capsys):
     assert not (tmp_path / "o" / "index.csv").exists()
     good = files / "good.toml"
     good.write_text(toml(small_sweep()))
+    # nothing listens there: the refusal is said at once (Dask's client retried it for its 10 s timeout)
     assert cli(["sweep", str(good), "-o", str(tmp_path / "o2"), "--scheduler", "tcp://127.0.0.1:9"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0 and "cannot connect" in err
+    assert err.count("\n") == 0 and "cannot connect" in err and "ConnectionRefusedError" in err, err
 
 
 # ---------------------------------------------------------------------------------- API arguments

@@ -669,6 +669,28 @@ class _WorkersDeafToCtrlC:
 MAX_WORKERS_PER_CORE = 8  # local worker processes per core --workers may ask for
 
 
+def _refused_at_once(scheduler: str) -> None:
+    """ConnectionRefusedError when nothing listens at a ``tcp://host:port`` scheduler address: Dask's client
+    retries a refused connection until its timeout (10 s) before it says so; a typo in the port is known at once.
+    Any other answer (a timeout, a host that does not resolve, another scheme) is left to the client."""
+    import socket
+    from urllib.parse import urlsplit
+
+    try:
+        parts = urlsplit(scheduler if "://" in scheduler else f"tcp://{scheduler}")
+        host, port = parts.hostname, parts.port
+    except ValueError:  # a port that is no number: the client names it
+        return
+    if parts.scheme != "tcp" or not host or port is None:
+        return
+    try:
+        socket.create_connection((host, port), timeout=2.0).close()
+    except ConnectionRefusedError:
+        raise
+    except OSError:
+        return
+
+
 def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: bool = False,
               progress=None, n_workers: int | None = None, overwrite: bool = False) -> dict[str, dict]:
     """Run a sweep on Dask: ``client`` (a distributed.Client), else ``scheduler`` (address of
@@ -733,6 +755,7 @@ def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: 
     if client is None:
         if scheduler:
             try:
+                _refused_at_once(scheduler)
                 client = Client(scheduler, timeout="10s")
             except (OSError, TimeoutError, ValueError, TypeError) as err:
                 raise ModelError(f"--scheduler {scheduler}: cannot connect to a Dask scheduler there "
