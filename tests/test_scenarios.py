@@ -151,8 +151,11 @@ def test_cli_run_plot_info_end_to_end(tmp_path):
 # ----------------------------------------------------------------- the paper's claims
 @pytest.fixture(scope="module")
 def runs_42():
+    """The two variants the claims compare (the converged ones, three times the cost, are the demo's)."""
     sc = scenario.load_scenario("paper-4.2-friction")
-    return {r.variant: results.to_dataset(r) for r in scenario.run_scenario(sc)}
+    wanted = [v for v in sc.spec.variants if v.name in ("flexible-friction", "flexible-frictionless")]
+    assert len(wanted) == 2
+    return {v.name: results.to_dataset(scenario.run_variant(sc, v)) for v in wanted}
 
 
 def test_42_friction_makes_joints_lag_most_at_joint_6(runs_42):
