@@ -11,13 +11,13 @@ import re
 import sys
 import time
 import traceback
-import unicodedata
 from pathlib import Path
 
 import numpy as np
 
 from flexspace.errors import ModelError
 from flexspace.model.schema import MAX_ANGLE_DEG as MAX_POSE_DEG  # ten turns
+from flexspace.model.schema import control_character
 
 
 class Progress:
@@ -857,9 +857,9 @@ def _refuse_empty(args) -> None:
         # a newline (or another control character) in a path or value: a name pasted with its line end, which
         # one-line messages would split (and a file of that name cannot be typed again)
         for item in value if isinstance(value, list) else [value]:
-            if isinstance(item, str) and any(unicodedata.category(c) == "Cc" for c in item):
+            bad = control_character(item) if isinstance(item, str) else None
+            if bad is not None:
                 label = "-o" if dest == "output" else NAMED_ARGUMENTS.get(dest, (f"--{dest.replace('_', '-')}",))[0]
-                bad = next(c for c in item if unicodedata.category(c) == "Cc")
                 raise ModelError(f"{label}: {item!r} holds the control character {bad!r}; no file name or value "
                                  "flexspace reads has one (a line end pasted with the name?)")
 

@@ -17,7 +17,7 @@ from typing import Annotated, Any, Literal
 import re
 
 import numpy as np
-from pydantic import AfterValidator, Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, model_validator
 
 from flexspace.io.atomic import safe_name
 from flexspace.simulation import control
@@ -29,7 +29,7 @@ from flexspace.simulation.integrate import _METHODS_ADAPTIVE, SineInput
 from flexspace.model import ModelError, format_validation_error, preset_path, read_toml, refuse_other_kind
 from flexspace.model.overrides import apply_overrides, is_friction_key, rigid_joints  # noqa: F401 (their home before 0.2)
 from flexspace.model.compiled import FREE, REVOLUTE
-from flexspace.model.schema import MAX_ANGLE_DEG, MAX_MAGNITUDE, AngleDeg, PathText, Strict, _path_text
+from flexspace.model.schema import MAX_ANGLE_DEG, MAX_MAGNITUDE, AngleDeg, PathText, Strict
 from flexspace.robot import Robot, check_vector, is_urdf, robot_from_dict
 
 
@@ -178,8 +178,8 @@ class Variant(_Strict):
 class ScenarioFile(_Strict):
     name: str
     description: str = ""
-    robot: Annotated[str, Field(min_length=1), AfterValidator(_path_text)] = "paper"
-    overlay: Annotated[str, Field(min_length=1), AfterValidator(_path_text)] | None = Field(None, description="the URDF robot's overlay file")
+    robot: Annotated[PathText, Field(min_length=1)] = "paper"
+    overlay: Annotated[PathText, Field(min_length=1)] | None = Field(None, description="the URDF robot's overlay file")
     overrides: dict[str, Any] = {}
     duration: float = Field(gt=0, description="s")
     initial: Initial = Initial()

@@ -36,10 +36,16 @@ def _name(value: str) -> str:
 Name = Annotated[str, Field(min_length=1), AfterValidator(_name)]  # they become coordinate labels
 
 
+def control_character(text: str) -> str | None:
+    """The first control character (newline, tab, CR, NUL, ...) in ``text``, or None: no name or value
+    flexspace reads has one (a line end pasted with a name would split a one-line message in two)."""
+    return next((c for c in text if unicodedata.category(c) == "Cc"), None)
+
+
 def _path_text(value: str) -> str:
     """A file name in a file (``robot``, ``overlay``, a ``table``, a sweep's ``scenario``) has no control character:
     ``"arm.toml\n"`` split its one-line message in two, and a NUL was printed as nothing."""
-    bad = next((c for c in value if unicodedata.category(c) == "Cc"), None)
+    bad = control_character(value)
     if bad is not None:
         raise ValueError(f"{value!r} holds the control character {bad!r}; no file name flexspace reads has one")
     return value
