@@ -53,7 +53,7 @@ class Progress:
 
 
 def _robot(name: str, overlay=None):
-    from flexspace.robot import load_robot, preset
+    from flexspace.robot import preset
 
     p = Path(name)
     if overlay is not None or p.suffix.lower() in (".toml", ".urdf") or p.exists() or "/" in name:
@@ -138,10 +138,30 @@ def cmd_run(args) -> int:
         raise
     if args.no_plots and sc.spec.animation:  # the file asks for the GIF: say it is not made
         print("note: --no-plots: the scenario's animation (animation = true) is not written either")
-    code = 0
+    from flexspace.app.background import Drawing
+
+    with Drawing() as drawing:  # a variant's figures drawn in a second process while the next one runs
+        code = _run_variants(sc, variants, targets, out, args, drawing)
+        for gif in drawing.finish():
+            if gif:
+                print(f"  animation: {gif}")
+    return code
+
+
+def _draw_result(ds, out, robot, gif):
+    """The figures of one result, and its GIF if ``robot`` is given (then its path)."""
+    from flexspace.io import plots
+
+    plots.plot_result(ds, out)
+    return plots.animate(robot, ds, gif) if robot is not None else None
+
+
+def _run_variants(sc, variants, targets, out, args, drawing) -> int:
+    from flexspace.io import results, scenario
     from flexspace.simulation.driver import CtrlC
 
-    for v in variants:
+    code = 0
+    for k, v in enumerate(variants):
         name = f"{sc.spec.name} / {v.name if v else 'main'}"
         bar = Progress(name)
         # Ctrl-C from the run's start to its saved file is a flag: the run stops at its next safe point and
@@ -173,10 +193,9 @@ def cmd_run(args) -> int:
                               f"far are in {path}")
         if args.csv:
             print(f"  csv: {results.to_csv(ds, path.with_suffix('.csv'))}")
-        if not args.no_plots:
-            plots.plot_result(ds, out)
-            if sc.spec.animation:  # the scenario asks for the GIF (plot --animate)
-                print(f"  animation: {plots.animate(run.robot, ds, path.with_name(f'{path.stem}-anim'))}")
+        if not args.no_plots:  # (with the GIF when the scenario asks for it: plot --animate)
+            drawing.submit(_draw_result, ds, out, run.robot if sc.spec.animation else None,
+                           path.with_name(f"{path.stem}-anim"), more=k + 1 < len(variants))
         if not run.result.ok:
             print(f"  {run.result.message}", file=sys.stderr)
             code = 3
@@ -204,7 +223,7 @@ def cmd_plot(args) -> int:
     from flexspace.io.viewer import MAX_SCALE
 
     if args.scale is not None and not args.animate:  # it scales the animation's deflections only
-        raise ModelError(f"--scale: the deflection scale of the animation; add --animate, or leave --scale out")
+        raise ModelError("--scale: the deflection scale of the animation; add --animate, or leave --scale out")
     args.scale = 20.0 if args.scale is None else args.scale
     if not (np.isfinite(args.scale) and 0 <= args.scale <= MAX_SCALE):
         raise ValueError(f"--scale: the deflection scale must be a number in [0, 1e6], not {args.scale:g} (a "
