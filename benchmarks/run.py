@@ -595,7 +595,9 @@ def main():
               "cache compiles on both cores by itself: a second process runs each variant for two steps, which "
               "compiles the run loops into the cache, while the command compiles the kernels of its checks (Z at the "
               "initial state, the step against the highest mode: the body terms and the mass matrix); the runs then "
-              "load their loop from the cache (simulation/ahead.py)."]
+              "load their loop from the cache (simulation/ahead.py). With figures, a variant's figures and GIF are "
+              "drawn in a forked process while the next variant runs and its figures are drawn (app/background.py): "
+              "about 4.5 s per variant of paper-4.1-verification (2.7 s of figures, 1.8 s of GIF), side by side."]
     print("startup", cold, warm, cold41, flush=True)
     ra = rows[0][2] / rows[0][3][0] if rows[0][3] else float("nan")
     rd = rows[3][2] / rows[3][3][0] if rows[3][3] else float("nan")

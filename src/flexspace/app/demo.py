@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from flexspace.app import claims as cl
+from flexspace.app.background import Drawing
 from flexspace.simulation import control
 from flexspace.io import atomic
 from flexspace.io import plots
@@ -85,6 +86,20 @@ def demo_files(out: Path) -> list[Path]:
 def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: int = 10, log=print) -> Path:
     """Run every packaged paper scenario; write results, figures and ``report.md``. A file of those names
     in ``out_dir`` that flexspace did not write (a report.md of the user's own) is refused before any run."""
+    with Drawing() as drawing:
+        return _run_demo(out_dir, progress, crosscheck, segments, log, drawing)
+
+
+def _draw(calls) -> list[Path]:
+    """The files of the figure calls ``calls`` (function, args, kwargs), one after the other."""
+    files = []
+    for fn, args, kwargs in calls:
+        made = fn(*args, **kwargs)
+        files += made if isinstance(made, list) else [made]
+    return files
+
+
+def _run_demo(out_dir, progress, crosscheck, segments, log, drawing) -> Path:
     out = atomic.writable_dir(Path(out_dir))  # before hours of runs, not at the first save
     atomic.files_free(demo_files(out), "demo")
     t_start = time.perf_counter()
@@ -134,10 +149,13 @@ def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: in
         except ImportError as err:
             rep.p(f"Cross-check skipped: {err}")
     seg = next((r for r in refs if "segment" in r[0]), None)
-    files = plots.fig08(ds41, out / "fig08-joint-angles",
-                        reference=refs + [("converged model (Craig-Bampton, stiffening)", dsc41.time.values,
-                                           dsc41.joint_angle.values)])
-    files.append(plots.animate(r41.robot, ds41, out / "anim-paper-4.1", scale=20.0))
+    # each section's figures drawn in a second process while the demo goes on (app/background.py)
+    drawing.submit(_draw, [
+        (plots.fig08, (ds41, out / "fig08-joint-angles"),
+         {"reference": refs + [("converged model (Craig-Bampton, stiffening)", dsc41.time.values,
+                                dsc41.joint_angle.values)]}),
+        (plots.animate, (r41.robot, ds41, out / "anim-paper-4.1"), {"scale": 20.0})])
+    files = []
     pages = [viewer.write_page(r41.robot, ds41, out / "view-paper-4.1.html", "paper-4.1-verification / paper-model",
                                scale=20.0)]
     pd, hd = momentum_drift(ds41)
@@ -164,18 +182,20 @@ def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: in
         m42[model] = tuple(datasets[("paper-4.2-friction", v + sfx)][1]
                            for v in ("flexible-friction", "flexible-frictionless", "ideal"))
     dsf, dsn, dsi = m42["paper"]
-    files += plots.fig09(dsf, dsi, out / "fig09-friction-vs-ideal")
-    files += plots.fig10(dsf, out / "fig10-deflections")
-    files += plots.fig11(dsf, out / "fig11-drive-vs-friction")
     cf, cn, ci = m42["converged"]
-    files += plots.compare([("with friction, paper's model", dsf, "-"), ("ideal joints, paper's model", dsi, "-"),
-                            ("with friction, converged model", cf, "--"), ("ideal joints, converged model", ci, "--")],
-                           "joint_angle", out / "fig09-models", "Fig. 9, the paper's model (solid) and the converged "
-                           "one (dashed)")
-    files += plots.compare([("paper's model", dsf, "-"), ("converged model", cf, "--")], "deflection",
-                           out / "fig10-models", "Fig. 10, the paper's model and the converged one")
-    files += plots.compare([("paper's model", dsf, "-"), ("converged model", cf, "--")], "friction_torque",
-                           out / "fig11-models", "Fig. 11 friction torque, the paper's model and the converged one")
+    drawing.submit(_draw, [
+        (plots.fig09, (dsf, dsi, out / "fig09-friction-vs-ideal"), {}),
+        (plots.fig10, (dsf, out / "fig10-deflections"), {}),
+        (plots.fig11, (dsf, out / "fig11-drive-vs-friction"), {}),
+        (plots.compare, ([("with friction, paper's model", dsf, "-"), ("ideal joints, paper's model", dsi, "-"),
+                          ("with friction, converged model", cf, "--"), ("ideal joints, converged model", ci, "--")],
+                         "joint_angle", out / "fig09-models", "Fig. 9, the paper's model (solid) and the converged "
+                         "one (dashed)"), {}),
+        (plots.compare, ([("paper's model", dsf, "-"), ("converged model", cf, "--")], "deflection",
+                         out / "fig10-models", "Fig. 10, the paper's model and the converged one"), {}),
+        (plots.compare, ([("paper's model", dsf, "-"), ("converged model", cf, "--")], "friction_torque",
+                         out / "fig11-models", "Fig. 11 friction torque, the paper's model and the converged one"),
+         {})])
     rep.h("§4.2 joint friction and flexibility (Figs. 9-11)")
     rep.p("Friction lag: the largest angle by which the joint with friction falls behind the same flexible joint "
           "without friction (the effect of friction alone); the last column compares with ideal (rigid, "
@@ -201,10 +221,10 @@ def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: in
     sets = [(v, datasets[("paper-4.3-tracking", v)]) for v in ("paper-controller", "realisable",
                                                                "paper-controller-converged")]
     dlist = [(v, ds) for v, (_, ds) in sets]
-    files += plots.fig12(dlist, out / "fig12-base-attitude")
-    files += plots.fig13(dlist, out / "fig13-tracking")
-    files += plots.fig14(dlist, out / "fig14-deflections")
-    files += plots.fig15(dlist, out / "fig15-control-vs-friction")
+    drawing.submit(_draw, [(plots.fig12, (dlist, out / "fig12-base-attitude"), {}),
+                           (plots.fig13, (dlist, out / "fig13-tracking"), {}),
+                           (plots.fig14, (dlist, out / "fig14-deflections"), {}),
+                           (plots.fig15, (dlist, out / "fig15-control-vs-friction"), {})])
     r43, ds43 = datasets[("paper-4.3-tracking", "paper-controller")]
     pages.append(viewer.write_page(r43.robot, ds43, out / "view-paper-4.3.html",
                                    "paper-4.3-tracking / paper-controller", scale=20.0))
@@ -235,6 +255,7 @@ def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: in
                     "converged": datasets[("paper-4.3-tracking", "paper-controller-converged")][1]},
                    np.asarray(sc42.inputs.joint_torques, float), 1.0 / sc42.inputs.frequency_hz,
                    scenario.load_scenario("paper-4.3-tracking").spec.inputs.controller.control_dt)
+    files = [f for group in drawing.finish() for f in group] + files
     rep.h("Run times")
     rep.table(["run", "simulated (s)", "wall (s)", "RK4 steps"],
               [[n, _fmt(s, 1), _fmt(w, 2), st if st is not None else "-"] for n, s, w, st in timing])
