@@ -29,7 +29,24 @@ def main() -> int:
     signal.signal(signal.SIGINT, old)
     code = cli()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the work is done and saved: Ctrl-C cannot cut the exit short
-    return code
+    return _exit(code)
+
+
+def _exit(code: int):
+    """Exit with ``code`` after the exit handlers and the flush of the output, without the interpreter's
+    teardown: freeing the modules and objects of Numba, LLVM, SciPy and matplotlib took 1.3-1.5 s after
+    every command's last line here, and a command has nothing left to clean up (its files are written
+    and closed, its child processes joined)."""
+    import atexit
+
+    code = 0 if code is None else int(code)
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (`flexspace info x | head`): nothing more to say there
+            code = code or 1
+    os._exit(code)
 
 
 if __name__ == "__main__":
