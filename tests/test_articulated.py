@@ -1,5 +1,5 @@
 """The O(n) articulated-body forward dynamics (articulated.py) against the composite
-form ``Z y_ddot = z + f_s + u`` solved by a dense Cholesky factor (system.py).
+form ``Z y_ddot = z + f_s + u`` (system.py: robot.mass_matrix, robot.bias_forces) solved densely.
 
 Two algorithms for the same equations: the composite one forms ``Z`` and ``z`` (eq. 96),
 the articulated one never does. They must agree to rounding on trees where the rigid-body
@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 import flexspace
-from flexspace.dynamics import system
 
 REL_TOL = 1e-11  # relative to the largest acceleration of the sample
 
@@ -53,7 +52,6 @@ def branched_flexible_tree(basis="cantilever", geometric_stiffening=False):
     (lambda: branched_flexible_tree("cantilever", True), 0.05)], ids=["paper", "branched", "branched-stiffened"])
 def test_articulated_forward_dynamics_matches_composite_solve(make, modal_scale):
     robot = make()
-    m, w = robot.model, robot._w
     rng = np.random.default_rng(7)
     worst = 0.0
     modal = [k for k, lab in enumerate(robot.q_labels) if ".mode_" in lab or ".iface_" in lab]
@@ -66,13 +64,14 @@ def test_articulated_forward_dynamics_matches_composite_solve(make, modal_scale)
         v = rng.normal(size=robot.nv)
         u = rng.normal(size=robot.nv) * 5.0
         a_art = robot.forward_dynamics(q, v, u)
-        a_crb = np.empty(robot.nv)
-        assert system.forward_dynamics_composite(m, w, q, v, u, a_crb)
-        # and the equations themselves, through the public API: Z y_ddot = z + f_s + u
-        residual = robot.mass_matrix(q) @ a_art - robot.bias_forces(q, v) - u
+        # the same equations by another algorithm: Z and z + f_s formed by the composite recursion
+        # (robot.mass_matrix, robot.bias_forces) and solved densely (LAPACK)
+        Z, rhs = robot.mass_matrix(q), robot.bias_forces(q, v) + u
+        a_crb = np.linalg.solve(Z, rhs)
+        residual = Z @ a_art - rhs
         scale = np.abs(a_crb).max()
         worst = max(worst, np.abs(a_art - a_crb).max() / scale)
-        assert np.abs(residual).max() <= 1e-9 * np.abs(robot.mass_matrix(q)).max() * scale
+        assert np.abs(residual).max() <= 1e-9 * np.abs(Z).max() * scale
     assert worst <= REL_TOL, worst
 
 
