@@ -232,14 +232,19 @@ def cmd_plot(args) -> int:
     out = atomic.writable_dir(Path(args.output or Path(args.result).parent))
     atomic.files_free(plots.result_figure_files(ds, out) + ([out / f"{Path(args.result).stem}-anim.gif"]
                                                             if args.animate else []), "plot")
-    files = plots.plot_result(ds, out)
-    if args.animate:
-        import json
+    from flexspace.app.background import Drawing
 
-        from flexspace.robot import robot_from_dict
+    with Drawing() as drawing:  # the figures in a second process while this one draws the GIF
+        drawing.submit(plots.plot_result, ds, out, more=args.animate)
+        gif = []
+        if args.animate:
+            import json
 
-        robot = robot_from_dict(json.loads(ds.attrs["robot"]), "embedded robot")
-        files.append(plots.animate(robot, ds, out / f"{Path(args.result).stem}-anim", scale=args.scale))
+            from flexspace.robot import robot_from_dict
+
+            robot = robot_from_dict(json.loads(ds.attrs["robot"]), "embedded robot")
+            gif = [plots.animate(robot, ds, out / f"{Path(args.result).stem}-anim", scale=args.scale)]
+        files = drawing.finish()[0] + gif
     for f in files:
         print(f"wrote {f}")
     return 0
