@@ -290,14 +290,6 @@ def cholesky_solve(L, b, x):
         x[i] = t / L[i, i]
 
 
-@internal
-def unconstrained_rhs(m, w, q, v, u, rhs):
-    """``z + f_s + u`` after ``mass_matrix_and_bias`` (the right side of eq. 97 without friction)."""
-    joint_spring_forces(m, q, v, rhs)
-    for k in range(rhs.size):
-        rhs[k] += w.z[k] + u[k]
-
-
 @njit(cache=True, inline="always", _nrt=False)
 def forward_dynamics(m, w, q, v, u, vdot):
     """``y_ddot`` from ``Z y_ddot = z + f_s + u`` (eq. 97 without friction), in O(n) by the
@@ -322,20 +314,6 @@ def forward_solve(m, w, q, v, u, vdot):
     at several sites (the frictionless RK4 stage and its samples, the prescribed-motion
     sensitivities): inlining it at each would compile the body terms once per site."""
     return forward_dynamics(m, w, q, v, u, vdot)
-
-
-@njit(cache=True, _nrt=False)
-def forward_dynamics_composite(m, w, q, v, u, vdot):
-    """:func:`forward_dynamics` by forming ``Z`` and ``z`` (composite recursion) and a dense
-    Cholesky solve: the same equations by another algorithm (a cross-check of the
-    articulated-body solve)."""
-    body_terms(m, w, q, v)
-    mass_matrix_and_bias(m, w)
-    unconstrained_rhs(m, w, q, v, u, w.rhs)
-    if not cholesky_factor(w.Z, w.L):
-        return False
-    cholesky_solve(w.L, w.rhs, vdot)
-    return True
 
 
 @njit(cache=True, inline="always")
