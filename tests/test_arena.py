@@ -97,6 +97,34 @@ def test_batch_equals_single_calls():
                 assert np.max(np.abs(B[r] - one)) <= 1e-9 * max(1.0, np.max(np.abs(one))), r
 
 
+def test_friction_batch_equals_single_calls():
+    """friction_dynamics_batch: friction_dynamics's every entry per state (each loop from zero torques, as
+    a call without out=), to the loop's tolerance."""
+    robot = flexspace.preset("paper")
+    rng = np.random.default_rng(5)
+    Q, V, U = map(np.array, zip(*[_state(robot, rng) for _ in range(7)]))
+    B = robot.friction_dynamics_batch(Q, V, U)
+    nf = robot.model.fr_body.size
+    assert len(B) == 7 and B.vdot.shape == (7, robot.nv) and B.torque.shape == (7, nf)
+    assert B.wrench.shape == (7, nf, 6) and B.converged.all() and (B.iterations >= 1).all()
+    for r in range(len(Q)):
+        one = robot.friction_dynamics(Q[r], V[r], U[r])
+        for key in ("vdot", "torque", "N1", "N2", "N3", "load", "slip_rate", "wrench"):
+            ref = np.asarray(one[key])
+            assert np.max(np.abs(B[key][r] - ref)) <= 1e-9 * max(1.0, np.max(np.abs(ref))), (r, key)
+        assert np.array_equal(B.state[r], one.state), r
+    # (the threads' workspaces start from the robot's, which the single calls changed: equal to the tolerance)
+    assert np.max(np.abs(B.vdot - robot.forward_dynamics_batch(Q, V, U, friction="implicit"))) <= \
+        1e-9 * max(1.0, np.max(np.abs(B.vdot)))
+    zero_u = robot.friction_dynamics_batch(Q[:2], V[:2])
+    assert np.array_equal(zero_u.vdot, robot.friction_dynamics_batch(Q[:2], V[:2], np.zeros((2, robot.nv))).vdot)
+    plain = flexspace.robot_from_dict({  # no friction joint: its accelerations and empty per-joint arrays
+        "name": "plain", "bodies": [{"name": "link", "type": "rigid", "mass": 1.0, "inertia": [0.1, 0.1, 0.1]}],
+        "joints": [{"name": "j", "type": "revolute", "child": "link", "axis": [0, 0, 1]}]})
+    b = plain.friction_dynamics_batch([[0.3], [0.4]], [[0.0], [1.0]], [[0.2], [0.5]])
+    assert np.allclose(b.vdot, [[2.0], [5.0]], rtol=1e-14) and b.torque.shape == (2, 0)
+
+
 def test_out_argument_and_conversions():
     robot = fixed_arm()
     q, v = robot.neutral(), np.arange(robot.nv, dtype=float)

@@ -103,14 +103,15 @@ class FrictionSolution:
         self.outputs = np.zeros((nf, _arena.N_SOLVE_OUTPUTS))  # friction_outputs' columns, then the wrench
         self.info = np.zeros(_fr.N_INFO)
 
-    torque = property(lambda self: self.outputs[:, 0], doc="friction torque per friction joint (N m)")
-    N1 = property(lambda self: self.outputs[:, 1], doc="axial force |F_x| on the bearing (N)")
-    N2 = property(lambda self: self.outputs[:, 2], doc="radial force on the bearing (N)")
-    N3 = property(lambda self: self.outputs[:, 3], doc="bending moment over the bearing radius (N)")
-    load = property(lambda self: self.outputs[:, 4], doc="the law's load measure (N m)")
-    slip_rate = property(lambda self: self.outputs[:, 5], doc="slip rate (rad/s)")
-    state = property(lambda self: self.outputs[:, 6].astype(int), doc="0 slip, 1 stuck, 2 breakaway")
-    wrench = property(lambda self: self.outputs[:, _arena.WRENCH_COLUMN:],
+    # (the last axis is the column: the same properties serve FrictionBatch, whose arrays have a row axis first)
+    torque = property(lambda self: self.outputs[..., 0], doc="friction torque per friction joint (N m)")
+    N1 = property(lambda self: self.outputs[..., 1], doc="axial force |F_x| on the bearing (N)")
+    N2 = property(lambda self: self.outputs[..., 2], doc="radial force on the bearing (N)")
+    N3 = property(lambda self: self.outputs[..., 3], doc="bending moment over the bearing radius (N)")
+    load = property(lambda self: self.outputs[..., 4], doc="the law's load measure (N m)")
+    slip_rate = property(lambda self: self.outputs[..., 5], doc="slip rate (rad/s)")
+    state = property(lambda self: self.outputs[..., 6].astype(int), doc="0 slip, 1 stuck, 2 breakaway")
+    wrench = property(lambda self: self.outputs[..., _arena.WRENCH_COLUMN:],
                       doc="the joint's reaction wrench [F_axial, F_y, F_z, T_axis, T_y, T_z] (N, N m)")
     iterations = property(lambda self: int(self.info[_fr.INFO_ITER]), doc="residual evaluations of the loop")
     residual = property(lambda self: float(self.info[_fr.INFO_RESIDUAL]), doc="the loop's last residual (N m)")
@@ -127,6 +128,27 @@ class FrictionSolution:
     def __repr__(self):
         return (f"FrictionSolution(n_friction={self.outputs.shape[0]}, iterations={self.iterations}, "
                 f"converged={self.converged})")
+
+
+class FrictionBatch(FrictionSolution):
+    """What :meth:`Robot.friction_dynamics_batch` returns: :class:`FrictionSolution`'s entries with a
+    leading axis of states: ``vdot`` (N x nv), ``torque``, ``N1`` ... ``state`` (N x n_friction),
+    ``wrench`` (N x n_friction x 6), ``iterations``, ``residual`` and ``converged`` (N)."""
+
+    __slots__ = ()
+
+    def __init__(self, vdot, outputs, info):
+        self.vdot, self.outputs, self.info = vdot, outputs, info
+
+    iterations = property(lambda self: self.info[:, _fr.INFO_ITER].astype(int), doc="residual evaluations per state")
+    residual = property(lambda self: self.info[:, _fr.INFO_RESIDUAL].copy(), doc="the loop's last residual per state (N m)")
+    converged = property(lambda self: self.info[:, _fr.INFO_STATUS] == _fr.OK, doc="the loop met its tolerance, per state")
+
+    def __len__(self):
+        return self.vdot.shape[0]
+
+    def __repr__(self):
+        return f"FrictionBatch(states={len(self)}, n_friction={self.outputs.shape[1]}, converged={bool(self.converged.all())})"
 
 
 def _number_arg(name, x) -> float:
@@ -453,12 +475,28 @@ class Robot:
         compiled, the rows split between Numba's threads (``numba.set_num_threads``). Returns
         N x nv accelerations; a row whose loop did not converge or whose Z is not positive definite
         raises NumericalError naming the first such row."""
+        refuse_friction_without_joints(self, friction)
+        return self._solve_batch(q, v, u, friction, tol, maxit, False)[0]
+
+    def friction_dynamics_batch(self, q, v, u=None, tol: float = 1e-12, maxit: int = 50) -> FrictionBatch:
+        """:meth:`friction_dynamics` for every row of ``q`` (N x nq), ``v`` and ``u`` (N x nv; u
+        default zero), compiled, the rows split between Numba's threads, each loop from zero torques
+        and zero bristle states: a :class:`FrictionBatch` (the accelerations, and per state and
+        friction joint the friction torque, the bearing loads, the slip rate and state, the joint's
+        wrench). A row whose loop did not converge or whose Z is not positive definite raises
+        NumericalError naming the first such row, as :meth:`forward_dynamics_batch`. A robot without
+        friction joints gets its accelerations and empty per-joint arrays, as from friction_dynamics."""
+        out, fout, info = self._solve_batch(q, v, u, "implicit", tol, maxit, True)
+        return FrictionBatch(out, fout, info)
+
+    def _solve_batch(self, q, v, u, friction, tol, maxit, outputs):
+        """(accelerations N x nv, per-joint outputs N x n_friction x N_SOLVE_OUTPUTS or an empty array,
+        info N x N_INFO) of the batch kernel, the rows' failures raised."""
         Q = self._batch(q, self.nq, "q")
         V = self._batch(v, self.nv, "v", Q.shape[0])
         U = np.zeros(V.shape) if u is None else self._batch(u, self.nv, "u", Q.shape[0])
         if not isinstance(friction, str) or friction not in ("off", "implicit"):
             raise ModelError(f"friction: must be 'off' or 'implicit', not {friction!r}")
-        refuse_friction_without_joints(self, friction)
         tol, maxit = friction_tolerance("tol", tol), _count_arg("maxit", maxit)
         if friction == "off" and (tol != 1e-12 or maxit != 50):
             raise ModelError(f"{'tol' if tol != 1e-12 else 'maxit'}: not used with friction = 'off' (the friction "
@@ -473,13 +511,20 @@ class Robot:
         I[:] = self._arena.I[0]
         out = np.empty_like(V)
         info = np.zeros((Q.shape[0], _fr.N_INFO))
+        nf = self.model.fr_body.size
+        try:
+            fout = np.zeros((Q.shape[0] if outputs else 0, nf, _arena.N_SOLVE_OUTPUTS))
+        except MemoryError:
+            raise ModelError(f"q: {Q.shape[0]:,} states with {nf} friction joints ({Q.shape[0] * nf * 13 * 8 / 1e9:.3g} GB "
+                             "of per-joint outputs) do not fit in memory; split the batch") from None
         # in chunks of about BATCH_CHUNK_SECONDS of wall time, so that Ctrl-C (seen by Python only between
         # compiled calls) stops a batch of millions of states within about that
         a, chunk = 0, ChunkTimer(BATCH_CHUNK_SECONDS, 256 * nt)
         while a < Q.shape[0]:
             b = min(Q.shape[0], a + max(chunk.size(), nt))
             chunk.start()
-            _arena.solve_batch(F, I, self._arena.L, Q[a:b], V[a:b], U[a:b], opts, out[a:b], info[a:b])
+            _arena.solve_batch(F, I, self._arena.L, Q[a:b], V[a:b], U[a:b], opts, out[a:b], info[a:b],
+                               fout[a:b] if outputs else fout)
             chunk.done(b - a)
             a = b
         status = info[:, _fr.INFO_STATUS]
@@ -493,7 +538,7 @@ class Robot:
                     self._q(Q[r], f"q[{r}]"), self._v(V[r], f"v[{r}]"), self._v(U[r], f"u[{r}]")
                     raise ModelError(f"q[{r}], v[{r}], u[{r}]: {what}")
                 raise NumericalError(f"row {bad[0]} ({bad.size} rows in all): {what}")
-        return out
+        return out, fout, info
 
     def _batch(self, x, n, name, rows=None):
         """``x`` as a C-contiguous float64 array of shape (rows, n), or ModelError naming ``name``."""

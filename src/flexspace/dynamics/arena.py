@@ -12,7 +12,8 @@ fields a kernel does not read), so a call from Python costs the dispatch of ten 
   the input checks (finite numbers, non-zero base quaternions) and the per-joint friction
   outputs, in one call.
 - :func:`solve_batch`: the same over a leading axis of states, the states split between the
-  threads (``prange``), each thread on its own copy of the arena (rows of ``F`` and ``I``).
+  threads (``prange``), each thread on its own copy of the arena (rows of ``F`` and ``I``), with
+  the per-joint outputs of each row when asked (Robot.friction_dynamics_batch).
 """
 
 from __future__ import annotations
@@ -90,19 +91,26 @@ def solve(F, I, L, q, v, u, opts, ydd, info, fout):
     if info[INFO_STATUS] == NOT_SPD:
         return NOT_POSITIVE_DEFINITE
     if fout.shape[0] > 0:
-        friction_outputs(m, w, v, fout)
-        for k in range(fout.shape[0]):
-            for c in range(6):
-                fout[k, WRENCH_COLUMN + c] = w.fW[k, c]
+        _joint_outputs(m, w, v, fout)
     return SOLVED
 
 
+@njit(cache=True, inline="always")
+def _joint_outputs(m, w, v, fout):
+    """``fout`` (n_friction x N_SOLVE_OUTPUTS): friction.friction_outputs, then the joint's wrench."""
+    friction_outputs(m, w, v, fout)
+    for k in range(fout.shape[0]):
+        for c in range(6):
+            fout[k, WRENCH_COLUMN + c] = w.fW[k, c]
+
+
 @njit(cache=True, parallel=True)
-def solve_batch(F, I, L, Q, V, U, opts, Ydd, info):
-    """:func:`solve` for every row of ``Q``, ``V``, ``U`` into the rows of ``Ydd`` and ``info``;
-    thread ``t`` of ``F.shape[0]`` works on arena row ``t``. Each friction loop starts from zero
-    torques and zero bristle states (the rows are independent states). ``info[r, INFO_STATUS]``
-    is -1 for a row with non-finite input."""
+def solve_batch(F, I, L, Q, V, U, opts, Ydd, info, fout):
+    """:func:`solve` for every row of ``Q``, ``V``, ``U`` into the rows of ``Ydd``, ``info`` and, when
+    it has rows, ``fout`` (N x n_friction x N_SOLVE_OUTPUTS, as :func:`solve`'s); thread ``t`` of
+    ``F.shape[0]`` works on arena row ``t``. Each friction loop starts from zero torques and zero
+    bristle states (the rows are independent states). ``info[r, INFO_STATUS]`` is -1 for a row with
+    non-finite input."""
     n = Q.shape[0]
     nt = F.shape[0]
     fopt = FrictionOptions(int(opts[OPT_MODE]), opts[OPT_TOL], int(opts[OPT_MAXIT]))
@@ -116,3 +124,5 @@ def solve_batch(F, I, L, Q, V, U, opts, Ydd, info):
                 w.fT[k] = 0.0
                 w.fzb[k] = 0.0
             friction_solve(m, w, Q[r], V[r], U[r], w.fzb, fopt, Ydd[r], info[r])
+            if fout.shape[0] > 0 and info[r, INFO_STATUS] != NOT_SPD:
+                _joint_outputs(m, w, V[r], fout[r])
