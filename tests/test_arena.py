@@ -118,6 +118,12 @@ def test_friction_batch_equals_single_calls():
         1e-9 * max(1.0, np.max(np.abs(B.vdot)))
     zero_u = robot.friction_dynamics_batch(Q[:2], V[:2])
     assert np.array_equal(zero_u.vdot, robot.friction_dynamics_batch(Q[:2], V[:2], np.zeros((2, robot.nv))).vdot)
+    bad = Q.copy()
+    bad[1, 8] = np.nan
+    with pytest.raises(ModelError, match=r"q\[1\]"):
+        robot.friction_dynamics_batch(bad, V, U)
+    with pytest.raises(ModelError, match=r"v: .*shape"):
+        robot.friction_dynamics_batch(Q, V[:, :3], U)
     plain = flexspace.robot_from_dict({  # no friction joint: its accelerations and empty per-joint arrays
         "name": "plain", "bodies": [{"name": "link", "type": "rigid", "mass": 1.0, "inertia": [0.1, 0.1, 0.1]}],
         "joints": [{"name": "j", "type": "revolute", "child": "link", "axis": [0, 0, 1]}]})
