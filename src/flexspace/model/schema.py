@@ -30,7 +30,22 @@ def _name(value: str) -> str:
         raise ValueError(f"name {value!r}: {' '.join(repr(c) for c in bad)} cannot be in a name (names become "
                          "labels such as joint2.motor, keys such as bodies.*.EIy and items such as --at joint2=30); "
                          "use letters, digits, '_', '-' or '.'")
+    refuse_look_alike(value, "name")
     return value
+
+
+def refuse_look_alike(value: str, what: str) -> None:
+    """ValueError for a name that looks like another (issue 17, probe 6): not in Unicode's composed form NFC
+    ('cafe' + U+0301 looks like 'café' and is another name: `--at café=30` typed on a keyboard names no joint),
+    or beginning with a combining mark (which shows on the character before it, or on nothing)."""
+    if value and unicodedata.category(value[0]).startswith("M"):
+        raise ValueError(f"{what} {value!r} begins with the combining mark U+{ord(value[0]):04X} "
+                         f"({unicodedata.name(value[0], 'unnamed')}), which is drawn on nothing; begin with a letter "
+                         "or digit")
+    composed = unicodedata.normalize("NFC", value)
+    if composed != value:
+        raise ValueError(f"{what} {value!r} is not in Unicode's composed form (NFC; it would look like {composed!r} "
+                         "and be another name); write it composed")
 
 
 Name = Annotated[str, Field(min_length=1), AfterValidator(_name)]  # they become coordinate labels
@@ -305,9 +320,7 @@ def _robot_name(value: str) -> str:
         c = hidden[0]
         raise ValueError(f"robot name {value!r} holds an invisible or control character (U+{ord(c):04X}"
                          f"{', ' + unicodedata.name(c) if unicodedata.name(c, '') else ''}); use visible characters only")
-    if unicodedata.normalize("NFC", value) != value:
-        raise ValueError(f"robot name {value!r} is not in Unicode's composed form (NFC; it would look like "
-                         f"{unicodedata.normalize('NFC', value)!r} and be another name); write it composed")
+    refuse_look_alike(value, "robot name")
     return value
 
 
@@ -411,6 +424,9 @@ class BeamBody(_Strict):
                     "clamped-free modes per plane here (Euler-Bernoulli theory is not valid that high)")
         if self.damping_ratio >= 1.0:
             raise ValueError("damping_ratio must be < 1 (modal damping ratio, not a damping coefficient)")
+        if self.damping_ratio > 0.0 and self.modes_y == 0 and self.modes_z == 0:  # a key that would not be read
+            raise ValueError(f"[damping_ratio] damping_ratio = {self.damping_ratio:g} damps nothing: the beam has no "
+                             "modes (modes_y = modes_z = 0: it is rigid); remove it, or give the beam modes")
         check_beam_section(self.length, self.rhoA, self.rhoIy, self.rhoIz, self.EIy, self.EIz, self.modes_y,
                            self.modes_z)
         return self
@@ -529,6 +545,16 @@ class Friction(_Strict):
     lugre_sigma1: NonNegFloat = Field(1.0, description="bristle damping per unit load, s/m")
     stiction: bool | None = Field(None, description="stick-slip treatment; default on for coulomb and stribeck")
     stick_velocity: PositiveFloat = Field(1e-6, description="rad/s: below it a joint may stick")
+
+    @field_validator("friction_arm", "pin_radius", "bending_arm")
+    @classmethod
+    def _arm_length(cls, x, info):
+        """The arms are lengths (m): beyond 100 km a unit error (mm for m), as every length of the file
+        (issue 17, probe 6: friction_arm = 1e6 was taken as a million metres)."""
+        try:
+            return check_length(x, info.field_name)
+        except ValueError as err:
+            raise ValueError(str(err).replace(f"{info.field_name} {x:g} m", f"{x:g} m", 1)) from None
 
     @model_validator(mode="after")
     def _laws(self):
