@@ -105,3 +105,101 @@ def test_friction_arms_beyond_100_km_are_a_unit_error(key, value):
             "in m") in _one_line(lambda: flexspace.robot_from_dict(d, "r.toml"))
     d["joints"][0]["friction"][key] = 1e5  # at the limit: valid
     assert flexspace.robot_from_dict(d).nv == 9
+
+
+def chain(n: int) -> dict:
+    """A fixed-base chain of n rigid links (a segmented beam's size)."""
+    bodies = [{"name": f"c{k}", "type": "rigid", "mass": 0.2, "com": [0.05, 0.0, 0.0], "inertia": [1e-4, 3e-4, 3e-4]}
+              for k in range(n)]
+    joints = [{"name": f"q{k}", "type": "revolute", "child": f"c{k}", "axis": [0.0, 0.0, 1.0],
+               **({"parent": f"c{k - 1}", "at": [0.1, 0.0, 0.0]} if k else {})} for k in range(n)]
+    return {"name": "chain", "bodies": bodies, "joints": joints}
+
+
+def test_a_chain_of_more_than_a_thousand_bodies_builds():
+    """expand_tree visited the tree recursively: a chain of 1200 bodies was a RecursionError (exit 1)."""
+    r = flexspace.robot_from_dict(chain(1200))
+    assert r.nv == 1200 and r.v_labels[:2] == ["q0", "q1"]
+    d = chain(1200)
+    d["joints"][0]["parent"] = "c1199"  # and a cycle through all of them is still named
+    d["joints"][0]["at"] = [0.1, 0.0, 0.0]
+    assert ("r.toml: joints form a cycle: c0 -> c1199 -> c1198 -> c1197 -> c1196 -> ... (1193 more) -> c2 -> c1 -> c0"
+            in _one_line(lambda: flexspace.robot_from_dict(d, "r.toml")))
+
+
+def test_the_tree_order_is_unchanged_by_the_iterative_walk():
+    r = flexspace.robot_from_dict(branched())
+    assert [t.name for t in r.description.tree] == ["bus", "deploy.rotor", "boom", "camera", "shoulder.cross", "upper",
+                                                    "hand"]
+
+
+# ---------------------------------------------------------------------------------------------- URDF
+_LINK = ('<link name="{n}"><inertial><origin xyz="0.1 0 0"/><mass value="1"/>'
+         '<inertia ixx="0.01" iyy="0.02" izz="0.02" ixy="0" ixz="0" iyz="0"/></inertial></link>')
+
+
+def _urdf(tmp_path, body="", root="robot", head="", name="a.urdf", links=("b", "l1")):
+    text = (f'<?xml version="1.0"?>\n{head}<{root} name="arm">' + "".join(_LINK.format(n=n) for n in links)
+            + '<joint name="j1" type="revolute"><parent link="b"/><child link="l1"/><origin xyz="0.5 0 0"/>'
+            f'<axis xyz="0 0 1"/></joint>{body}</{root.split()[0]}>')
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+XACRO = 'xmlns:xacro="http://www.ros.org/wiki/xacro"'
+URDFS = [  # each loaded as a robot: the xacro parts, a second <mass>, another root element were dropped
+    ("a xacro macro call", dict(body='<xacro:arm prefix="l_"/>', root=f"robot {XACRO}"),
+     "a.urdf: <xacro:arm>: a xacro element: this is a xacro source, not a URDF"),
+    ("a xacro include", dict(body='<xacro:include filename="arm.xacro"/>', root=f"robot {XACRO}"),
+     "a.urdf: <xacro:include>: a xacro element: this is a xacro source, not a URDF"),
+    ("a xacro expression", dict(body='<joint name="j2" type="fixed"><parent link="l1"/><child link="l2"/>'
+                                     '<origin xyz="${l} 0 0"/></joint>', links=("b", "l1", "l2")),
+     "a.urdf: joint 'j2' <origin xyz='${l} 0 0'>: a xacro expression"),
+    ("two masses", dict(links=("b",), body=_LINK.format(n="l1").replace('<mass value="1"/>', '<mass value="1"/><mass value="5"/>')),
+     "a.urdf: link 'l1' <inertial>: <mass> is given 2 times; URDF has one"),
+    ("two inertials", dict(links=("b",), body=_LINK.format(n="l1").replace("</inertial>", "</inertial><inertial><mass value='3'/></inertial>")),
+     "a.urdf: link 'l1': <inertial> is given 2 times"),
+    ("two origins of a joint", dict(body="", links=("b", "l1")), None),
+    ("another root element", dict(root="model"), "a.urdf: the root element is <model>, not <robot>: not a URDF file"),
+    ("nested thousands deep", dict(body='<link name="x">' + "<visual>" * 300 + "</visual>" * 300 + "</link>"),
+     "a.urdf: "),
+]
+
+
+@pytest.mark.parametrize("kw, expected", [c[1:] for c in URDFS if c[2]], ids=[c[0] for c in URDFS if c[2]])
+def test_urdf_files_that_are_no_urdf_are_named(tmp_path, kw, expected):
+    assert expected in _one_line(lambda: flexspace.load_robot(_urdf(tmp_path, **kw)))
+
+
+def test_a_joint_origin_given_twice(tmp_path):
+    p = _urdf(tmp_path)
+    p.write_text(p.read_text().replace('<origin xyz="0.5 0 0"/>', '<origin xyz="0.5 0 0"/><origin xyz="0.7 0 0"/>'))
+    assert "a.urdf: joint 'j1': <origin> is given 2 times; URDF has one" in _one_line(lambda: flexspace.load_robot(p))
+
+
+def test_urdf_files_near_the_new_rules_stay_valid(tmp_path):
+    """A xacro namespace declared but unused, a default namespace, visuals given twice, a 1200-link chain."""
+    assert flexspace.load_robot(_urdf(tmp_path, root=f"robot {XACRO}")).nv == 7
+    p = _urdf(tmp_path, links=("b",), body=_LINK.format(n="l1").replace(
+        "</link>", '<visual><geometry><box size="1 1 1"/></geometry></visual>' * 2 + "</link>"))
+    assert flexspace.load_robot(p).nv == 7
+    links = "".join(_LINK.format(n=f"l{k}") for k in range(1200))
+    joints = "".join(f'<joint name="q{k}" type="revolute"><parent link="l{k - 1}"/><child link="l{k}"/>'
+                     '<origin xyz="0.1 0 0"/><axis xyz="0 0 1"/></joint>' for k in range(1, 1200))
+    (tmp_path / "c.urdf").write_text(f'<robot name="c">{links}{joints}</robot>')
+    assert flexspace.load_robot(tmp_path / "c.urdf").nv == 1199 + 6  # was a RecursionError
+
+
+def test_overlay_rules_name_the_overlay(tmp_path):
+    """|gravity| and a robot welded still by the overlay's base and lock named the URDF file (and joints[0])."""
+    urdf = _urdf(tmp_path)
+    (tmp_path / "g.toml").write_text('gravity = [0.0, 0.0, -1e4]\n')
+    assert "g.toml: gravity: |gravity| = 10000 m/s^2 is beyond 1000 m/s^2" in _one_line(
+        lambda: flexspace.load_robot(urdf, overlay=tmp_path / "g.toml"))
+    (tmp_path / "w.toml").write_text('base = "fixed"\nlock = ["j1"]\n')
+    assert ("w.toml: base = 'fixed' with lock = ['j1']: every joint of a.urdf is welded (fixed or locked) and no link "
+            "has modes") in _one_line(lambda: flexspace.load_robot(urdf, overlay=tmp_path / "w.toml"))
+    (tmp_path / "m.toml").write_text('base = "fixed"\nlock = ["j1"]\n[links.l1]\ntype = "beam"\nEI = 10.0\nrhoA = 0.1\n'
+                                     'inertia = "replace"\naxis = [1.0, 0.0, 0.0]\nlength = 0.5\n')
+    assert flexspace.load_robot(urdf, overlay=tmp_path / "m.toml").nv > 0  # a flexible link still moves

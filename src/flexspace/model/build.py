@@ -499,15 +499,21 @@ def expand_tree(spec, bodies: dict[str, PhysicalBody], source: str) -> list[Tree
     for name in bodies:
         if name not in child_of:
             raise ModelError(f"{source}: body '{name}' has no inboard joint (add a joint with child = '{name}')")
-    # cycle detection: walk to the root from every body
+    # cycle detection: walk to the root from every body (a body known to reach a root ends the walk: a chain of
+    # thousands of bodies is walked once, not once per body)
+    rooted: set[str] = set()
     for name in bodies:
-        seen = [name]
+        seen, on_path = [name], {name}
         cur = spec.joints[child_of[name]].parent
-        while cur is not None:
-            if cur in seen:
-                raise ModelError(f"{source}: joints form a cycle: {' -> '.join(seen + [cur])}")
+        while cur is not None and cur not in rooted:
+            if cur in on_path:
+                loop = seen + [cur]
+                shown = loop if len(loop) <= 10 else loop[:5] + [f"... ({len(loop) - 8} more)"] + loop[-3:]
+                raise ModelError(f"{source}: joints form a cycle: {' -> '.join(shown)}")
             seen.append(cur)
+            on_path.add(cur)
             cur = spec.joints[child_of[cur]].parent
+        rooted.update(seen)
 
     tree: list[TreeBody] = []
     index: dict[str, int] = {}
@@ -587,18 +593,21 @@ def expand_tree(spec, bodies: dict[str, PhysicalBody], source: str) -> list[Tree
             revolute_chain(c, cq, b, body, where)
         else:  # revolute
             revolute_chain(parent, qm, j, body, where)
-        for other in bodies:
-            jj = spec.joints[child_of[other]]
-            if jj.parent == name:
-                visit(other)
 
     for name, b in bodies.items():
         if b.kind == "massless" and not any(jj.parent == name for jj in spec.joints):
             raise ModelError(f"{source}: body '{name}' is massless and carries nothing: "
                              "its joint would have no inertia (give it mass or an outboard body)")
     roots = [n for n in bodies if spec.joints[child_of[n]].parent is None]
-    for name in roots:
+    children: dict[str, list[str]] = {n: [] for n in bodies}
+    for other in bodies:  # (in the order of [[bodies]]: siblings follow it)
+        if spec.joints[child_of[other]].parent is not None:
+            children[spec.joints[child_of[other]].parent].append(other)
+    stack = roots[::-1]  # depth first, parents before children, without recursion: a chain of thousands of bodies
+    while stack:        # (a segmented beam) went beyond Python's recursion limit (RecursionError, exit 1)
+        name = stack.pop()
         visit(name)
+        stack.extend(children[name][::-1])
     _unique_labels(tree, source)
     if all(t.jtype == FIXED and t.body.n_modes == 0 for t in tree):
         raise ModelError(f"{source}: the robot has no coordinates: every body is fixed to the world ("

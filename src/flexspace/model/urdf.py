@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Annotated, Literal, Union
 
 import numpy as np
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
 from flexspace.errors import ModelError
 
@@ -39,7 +39,7 @@ from . import beam as beam_modes
 from . import invariants as inv
 from .build import _rpy, physical_body
 from .schema import (MAX_ANGLE_DEG, MAX_MAGNITUDE, Axis, ModalBody, RobotName, check_beam_section, BeamBody, Friction, NonNegFloat, PositiveFloat, Rotor, Strict, Vec3,
-                     check_inertia)
+                     check_gravity, check_inertia)
 
 SUPPORTED_JOINTS = ("revolute", "continuous", "fixed")
 _TOL = 1e-9  # relative: a child joint on a beam's axis, a beam mass equal to the link's
@@ -139,6 +139,11 @@ class Overlay(Strict):
     lock: list[str] = Field([], description="joints welded at their zero position (e.g. prismatic fingers)")
     links: dict[str, LinkOverlay] = {}
     joints: dict[str, JointOverlay] = {}
+
+    @field_validator("gravity")
+    @classmethod
+    def _gravity(cls, g):  # the robot file's rule, named by the overlay's key (it named the URDF file's)
+        return check_gravity(g)
 
 
 def read_overlay(overlay) -> tuple[Overlay, str, Path | None]:
@@ -251,10 +256,22 @@ for (_tag, _attr), _count in _NUMBERS.items():
     _NUMBERS_OF.setdefault(_tag, []).append((_attr, _count))
 
 
+# the elements URDF allows once in their parent (yourdfpy reads one of two without a word)
+_ONCE = {"link": ("inertial",), "inertial": ("origin", "mass", "inertia"),
+         "joint": ("origin", "axis", "parent", "child", "limit", "dynamics", "mimic", "calibration", "safety_controller")}
+_XACRO = ("http://www.ros.org/wiki/xacro", "http://ros.org/wiki/xacro", "http://wiki.ros.org/xacro")
+
+
+def _tag(el) -> str:
+    """An element's tag without its namespace ('{ns}robot' -> 'robot')."""
+    return el.tag.rsplit("}", 1)[-1] if isinstance(el.tag, str) else ""
+
+
 def _urdf_problem(path) -> str:
     """Where the URDF holds an attribute that is not the numbers it must be ("link 'l1' <inertial>
     <mass value='abc'>: ..."), a <mass> without its value or a joint without its parent or child link,
-    or '' (then yourdfpy's own message, which names no element)."""
+    an element given twice that URDF has once, an unexpanded xacro element or expression, or a root element
+    other than <robot>; or '' (then yourdfpy's own message, which names no element)."""
     import xml.etree.ElementTree as ET
 
     try:
@@ -262,19 +279,31 @@ def _urdf_problem(path) -> str:
     except (ET.ParseError, OSError):
         return ""
 
-    def walk(el, where):
-        if el.tag in ("link", "joint") and el.get("name") is not None:
-            where = [f"{el.tag} '{el.get('name')}'"]
-        if el.tag == "mass" and el.get("value") is None:
+    def check(el, where):
+        tag = _tag(el)
+        if isinstance(el.tag, str) and el.tag.startswith("{") and el.tag[1:].split("}")[0] in _XACRO:
+            return (f"{' '.join(where + [f'<xacro:{tag}>'])}: a xacro element: this is a xacro source, not a URDF "
+                    f"(its macros, includes and properties are not expanded here); expand it first (xacro "
+                    f"{Path(path).name} > robot.urdf)")
+        expr = next(((a, v) for a, v in el.attrib.items() if "${" in v or "$(" in v), None)
+        if expr is not None:
+            return (f"{' '.join(where + [f'<{tag} {expr[0]}={expr[1]!r}>'])}: a xacro expression: this is a xacro "
+                    f"source, not a URDF; expand it first (xacro {Path(path).name} > robot.urdf)")
+        for once in _ONCE.get(tag, ()):
+            n = sum(1 for c in el if _tag(c) == once)
+            if n > 1:
+                return (f"{' '.join(where)}: <{once}> is "
+                        f"given {n} times; URDF has one (one of them would be read, the others dropped without a word)")
+        if tag == "mass" and el.get("value") is None:
             return f"{' '.join(where + ['<mass>'])}: the attribute 'value' is missing (the link's mass, kg)"
-        if el.tag == "inertia":  # yourdfpy reads a missing moment as 1 kg m^2: a value nobody wrote
+        if tag == "inertia":  # yourdfpy reads a missing moment as 1 kg m^2: a value nobody wrote
             missing = [a for a in ("ixx", "iyy", "izz") if el.get(a) is None]
             if missing:
                 return (f"{' '.join(where + ['<inertia>'])}: the attribute '{missing[0]}' is missing (URDF requires "
                         "ixx, iyy, izz, ixy, ixz and iyz, kg m^2)")
 
-        for attr, count in _NUMBERS_OF.get(el.tag, ()):
-            tag, text = el.tag, el.get(attr)
+        for attr, count in _NUMBERS_OF.get(tag, ()):
+            text = el.get(attr)
             if text is None:
                 continue
             parts = text.split()
@@ -293,24 +322,32 @@ def _urdf_problem(path) -> str:
                     return (f"{' '.join(where + [f'<{tag} {attr}={text!r}>'])}: {big:g} rad is beyond ten turns "
                             f"({math.radians(MAX_ANGLE_DEG):.4g} rad = {MAX_ANGLE_DEG:g} deg, the limit of angles in "
                             "robot files): URDF angles are in radians (a typo, or degrees?)")
-        for child in el:
-            found = walk(child, where + ([f"<{child.tag}>"] if child.tag not in ("link", "joint") and
-                                         len(child) else []))
-            if found:
-                return found
         return ""
 
-    if root.tag == "robot" and not (root.get("name") or "").strip():
+    if _tag(root) != "robot":
+        return (f"the root element is <{_tag(root)}>, not <robot>: not a URDF file"
+                + (" (an SDF file? flexspace reads URDF)" if _tag(root) in ("sdf", "model", "world") else ""))
+    if not (root.get("name") or "").strip():
         return "<robot>: the attribute 'name' is missing (URDF requires <robot name='...'>)"
-    for el in root.iter():
-        if el.tag in ("link", "joint") and el in list(root) and el.get("name") is None:
-            return f"a <{el.tag}> without its 'name' attribute (URDF requires one on every link and joint)"
+    for el in root:
+        if _tag(el) in ("link", "joint") and el.get("name") is None:
+            return f"a <{_tag(el)}> without its 'name' attribute (URDF requires one on every link and joint)"
     for j in root.findall("joint"):  # the tree's joints (not a <transmission>'s, which name one)
         for need in ("parent", "child"):
             sub = j.find(need)
             if sub is None or sub.get("link") is None:
                 return f"joint '{j.get('name')}': <{need} link='...'/> is missing"
-    return walk(root, [])
+    stack = [(root, [])]  # in document order, without recursion: elements nested thousands deep went beyond
+    while stack:           # Python's recursion limit (RecursionError, exit 1)
+        el, where = stack.pop()
+        if _tag(el) in ("link", "joint") and el.get("name") is not None:
+            where = [f"{_tag(el)} '{el.get('name')}'"]
+        found = check(el, where)
+        if found:
+            return found
+        stack.extend((c, where + ([f"<{_tag(c)}>"] if _tag(c) not in ("link", "joint") and len(c) else []))
+                     for c in reversed(list(el)))
+    return ""
 
 
 def _finite(values, where: str):
@@ -690,15 +727,22 @@ def urdf_robot_dict(urdf, overlay=None) -> tuple[dict, list[str]]:
         root_joint += "_"
     used_joint_names.add(root_joint)
 
-    def visit(name):
-        body_of(name)
-        for j in kept[name]:
-            jout.append(joint_of(j))
-            visit(j.child)
-
     jout.append({"name": root_joint, "type": "free" if ov.base == "floating" else "fixed", "child": root})
-    visit(root)
+    stack = [(None, root)]  # depth first, the URDF's joint order, without recursion (a chain of a thousand links
+    while stack:            # went beyond Python's recursion limit)
+        j, name = stack.pop()
+        if j is not None:
+            jout.append(joint_of(j))
+        body_of(name)
+        stack.extend((c, c.child) for c in kept[name][::-1])
     # the beams' welds sit right after their link's joint (parents first): visit appended them in order
+    moving = [j for j in jout if j["type"] != "fixed"]
+    modes = [b for b in bodies if b["type"] == "modal" or (b["type"] == "beam" and b["modes_y"] + b["modes_z"] > 0)]
+    if not moving and not modes:  # named by the overlay keys that weld it all, not by the generated robot's joints
+        why = [f"base = 'fixed'"] + ([f"lock = {list(ov.lock)}"] if ov.lock else [])
+        raise ModelError(f"{osrc}: {' with '.join(why)}: every joint of {Path(src).name} is welded (fixed"
+                         f"{' or locked' if ov.lock else ''}) and no link has modes: the robot could not move; lock "
+                         "fewer joints, give base = 'floating', or make a link flexible")
     name = ov.name or robot.name or Path(src).stem
     desc = ov.description if ov.description is not None else (
         f"imported from {Path(src).name}" + (f" with the overlay {Path(osrc).name}" if overlay is not None else ""))
