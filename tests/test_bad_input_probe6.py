@@ -203,3 +203,49 @@ def test_overlay_rules_name_the_overlay(tmp_path):
     (tmp_path / "m.toml").write_text('base = "fixed"\nlock = ["j1"]\n[links.l1]\ntype = "beam"\nEI = 10.0\nrhoA = 0.1\n'
                                      'inertia = "replace"\naxis = [1.0, 0.0, 0.0]\nlength = 0.5\n')
     assert flexspace.load_robot(urdf, overlay=tmp_path / "m.toml").nv > 0  # a flexible link still moves
+
+
+# ---------------------------------------------------------------------------------------------- the Python API
+class _OnDevice:
+    """A tensor on a GPU: its __array__ raises."""
+
+    def __array__(self, dtype=None, copy=None):
+        raise RuntimeError("can't convert cuda:0 device type tensor to numpy; use Tensor.cpu()")
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return flexspace.robot_from_dict(small_robot())
+
+
+RAGGED = [[0.0]] * 8 + [[0.0, 0.0]]
+ARRAYS = [  # the object's own RuntimeError named no argument; a ragged list said "got None among them", or NumPy's
+    ("forward_dynamics u on device", lambda r: r.forward_dynamics(r.neutral(), np.zeros(r.nv), _OnDevice()),
+     "u: expected 9 real numbers; converting the _OnDevice to an array raised RuntimeError: can't convert cuda:0"),
+    ("simulate q0 on device", lambda r: flexspace.simulate(r, 0.01, q0=_OnDevice(), dt=1e-3, check_only=True),
+     "q0: expected 9 real numbers; converting the _OnDevice to an array raised RuntimeError"),
+    ("callable output on device", lambda r: flexspace.simulate(r, 0.01, inputs=lambda t, q, v: _OnDevice(), dt=1e-3),
+     "inputs: the input callable's output at t = 0 s: expected 9 real numbers; converting the _OnDevice"),
+    ("ragged v", lambda r: r.forward_dynamics(r.neutral(), RAGGED),
+     "v: expected 9 real numbers, got a ragged list (rows of different lengths"),
+    ("ragged q of joint_angles", lambda r: r.joint_angles(RAGGED),
+     "joint_angles: q: expected 9 real numbers per configuration, got a ragged list"),
+    ("ragged constant inputs", lambda r: flexspace.simulate(r, 0.01, inputs=RAGGED, dt=1e-3, check_only=True),
+     "inputs: expected 9 real numbers, got a ragged list (rows of different lengths"),
+    ("text as constant inputs", lambda r: flexspace.simulate(r, 0.01, inputs="0,0,0,0,0,0,0,0,0", dt=1e-3, check_only=True),
+     "inputs: a constant input is an array of 9 generalized forces (one per v label), not the text '0,0,0"),
+]
+
+
+@pytest.mark.parametrize("call, expected", [c[1:] for c in ARRAYS], ids=[c[0] for c in ARRAYS])
+def test_arrays_numpy_cannot_read_are_named(arm, call, expected):
+    assert expected in _one_line(lambda: call(arm))
+
+
+def test_array_likes_as_constant_inputs_run(arm):
+    """A memoryview, a pandas Series, a range: refused as 'not the number <memory ...>' or by type, while
+    forward_dynamics took them."""
+    pd = pytest.importorskip("pandas")
+    for u in (memoryview(np.zeros(arm.nv)), pd.Series(np.zeros(arm.nv)), range(arm.nv)):
+        assert flexspace.simulate(arm, 0.002, inputs=u, dt=1e-3).ok
+    assert "not the number 1.0" in _one_line(lambda: flexspace.simulate(arm, 0.002, inputs=1.0, dt=1e-3))

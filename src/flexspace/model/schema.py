@@ -87,15 +87,36 @@ def huge_integer(x) -> str | None:
     return None
 
 
+def _shown(x) -> str:
+    return " ".join(str(x)[:60].split())
+
+
+def as_raw_array(x, expected: str, name: str, ragged: bool = True):
+    """``np.asarray(x)``, or None when NumPy cannot make an array of it (TypeError, ValueError: the caller's
+    float conversion names it); ModelError naming ``name`` for a ragged list (rows of different lengths, which
+    NumPy reports as an "inhomogeneous shape"; with ``ragged``) and for an object whose own conversion raises (an ``__array__``
+    that raises, as a tensor on a GPU does: its error, not the argument, was all the message said)."""
+    try:
+        return np.asarray(x)
+    except (TypeError, ValueError, OverflowError) as err:
+        if ragged and isinstance(x, (list, tuple)) and ("inhomogeneous" in str(err) or "sequence" in str(err)):
+            raise ModelError(f"{name}: expected {expected}, got a ragged list (rows of different lengths: "
+                             f"{_shown(x)})") from None
+        return None
+    except Exception as err:  # noqa: BLE001 - the argument's own conversion: named, with what it said
+        raise ModelError(f"{name}: expected {expected}; converting the {type(x).__name__} to an array raised "
+                         f"{type(err).__name__}: {' '.join(str(err).split())[:120]} (give a NumPy array or a list "
+                         "of numbers)") from None
+
+
 def refuse_huge(x, name: str) -> None:
     """ModelError naming ``name`` (and the index) when ``x``, or an item of a list or object array ``x``,
     is an integer beyond what a float holds: the one check before every float conversion of an
     argument, so ``10**400`` is the magnitude rule's one line, never an OverflowError."""
     items = [((), x)]
     if isinstance(x, (list, tuple, np.ndarray)):
-        try:
-            raw = np.asarray(x)
-        except (TypeError, ValueError, OverflowError):
+        raw = as_raw_array(x, "numbers", name, ragged=False)  # (a ragged list: the caller's words name it)
+        if raw is None:
             return
         if raw.dtype.kind != "O":  # (an integer beyond int64 makes the array one of objects)
             return
@@ -164,19 +185,18 @@ def refuse_non_real(x, expected: str, name: str) -> None:
     refuse_masked(x, expected, name)
     if not isinstance(x, np.ndarray) or x.dtype.kind not in "fiu":
         refuse_mixed_booleans(x, expected, name)
-        try:
-            raw = np.asarray(x)
-        except (TypeError, ValueError):
-            raw = None
-        kind = raw.dtype.kind if raw is not None else "O"
+        raw = as_raw_array(x, expected, name)
+        if raw is None:  # not an array at all (a generator, a dict): the caller's conversion names it
+            return
+        kind = raw.dtype.kind
         if kind in _NOT_NUMBERS or (kind == "O" and any(isinstance(e, (str, bytes, bool, complex))
                                                         for e in np.ravel(raw))):
             what = _NOT_NUMBERS.get(kind, "text or booleans")
-            raise ModelError(f"{name}: expected {expected}, got {what} ({' '.join(str(x)[:60].split())})")
+            raise ModelError(f"{name}: expected {expected}, got {what} ({_shown(x)})")
         if kind == "O" and any(e is None for e in np.ravel(raw)):  # a float conversion makes None a NaN
-            raise ModelError(f"{name}: expected {expected}, got None among them ({' '.join(str(x)[:60].split())})")
+            raise ModelError(f"{name}: expected {expected}, got None among them ({_shown(x)})")
         if kind == "O" or isinstance(x, (int, np.integer)):
-            refuse_huge(x if raw is None or kind != "O" else raw, name)
+            refuse_huge(raw if kind == "O" else x, name)
 
 
 AngleDeg = Annotated[float, Field(ge=-MAX_ANGLE_DEG, le=MAX_ANGLE_DEG, description="degrees, at most ten turns")]

@@ -681,7 +681,15 @@ def check_arguments(robot, q0, v0, inputs, z_check: bool = True):
         robot._refuse_singular(q0)  # a degenerate model: said before the run, naming its coordinates
     if inputs is None:
         return q0, v0, SineInput(np.zeros(robot.nv))
-    if isinstance(inputs, (np.ndarray, list, tuple)) or np.isscalar(inputs):
+    if isinstance(inputs, (str, bytes)):  # (NumPy counts text as a scalar: it was "not the number '0,0'")
+        raise ModelError(f"inputs: a constant input is an array of {robot.nv} generalized forces (one per v label), "
+                         f"not the text {str(inputs)[:60]!r}")
+    if isinstance(inputs, (list, tuple, memoryview, range)) or (hasattr(inputs, "__array__") and not callable(inputs)
+                                                                and not isinstance(inputs, (np.ndarray, np.generic))):
+        # checked as every array argument is (a ragged list named as one; a pandas Series, an xarray DataArray or a
+        # CPU tensor is the array it holds, as forward_dynamics' u takes them)
+        return q0, v0, SineInput(check_vector(inputs, robot.nv, "inputs", robot.v_labels))
+    if isinstance(inputs, np.ndarray) or np.isscalar(inputs):
         if np.isscalar(inputs) or np.ndim(inputs) == 0:
             raise ModelError(f"inputs: a constant input is an array of {robot.nv} generalized forces (one per v "
                              f"label), not the number {inputs!r}")
