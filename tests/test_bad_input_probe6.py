@@ -249,3 +249,33 @@ def test_array_likes_as_constant_inputs_run(arm):
     for u in (memoryview(np.zeros(arm.nv)), pd.Series(np.zeros(arm.nv)), range(arm.nv)):
         assert flexspace.simulate(arm, 0.002, inputs=u, dt=1e-3).ok
     assert "not the number 1.0" in _one_line(lambda: flexspace.simulate(arm, 0.002, inputs=1.0, dt=1e-3))
+
+
+# ---------------------------------------------------------------------------------------------- scenarios
+def _scenario(tmp_path, **changes):
+    from flexspace.io import scenario
+
+    (tmp_path / "arm.toml").write_text(toml(small_robot()))
+    d = {"name": "s", "robot": "arm.toml", "duration": 0.02, "integrator": {"dt": 1e-3, "sample_dt": 2e-3}, **changes}
+    sc = scenario.scenario_from_dict(d, "s.toml", "", tmp_path)
+    for v in sc.spec.variants or [None]:
+        scenario.prepare(sc, v)
+    return sc
+
+
+def test_two_variants_equal_but_for_3_and_3_point_0_are_one_run(tmp_path):
+    """The same-run check compared the variants' repr: modes_y = 3 and 3.0 were two runs of one robot."""
+    vs = [{"name": "a", "overrides": {"bodies.arm.modes_y": 3}}, {"name": "b", "overrides": {"bodies.arm.modes_y": 3.0}}]
+    assert "s.toml: variants[1] ('b') is the same run as variants[0] ('a'): they differ only in name" in _one_line(
+        lambda: _scenario(tmp_path, variants=vs))
+    vs[1]["overrides"]["bodies.arm.modes_y"] = 2
+    assert len(_scenario(tmp_path, variants=vs).spec.variants) == 2
+
+
+def test_a_motion_table_of_the_wrong_width_says_what_its_columns_hold(tmp_path):
+    """'expected 2 (t, then 1 joint torque)': a motion table holds the path's value, not a torque."""
+    (tmp_path / "m.csv").write_text("0,0.1,0\n0.02,0.2,0\n")
+    motion = [{"coordinate": "hub.motor", "type": "table", "table": "m.csv"}]
+    msg = _one_line(lambda: _scenario(tmp_path, motion=motion, integrator={"dt": 1e-3, "sample_dt": 2e-3,
+                                                                           "friction": "off"}))
+    assert "s.toml: motion[0].table: " in msg and "line 1: 3 comma-separated fields, expected 2 (t, then the path's value in rad or m)" in msg

@@ -337,7 +337,7 @@ def check_scenario(spec: ScenarioFile, source: str) -> None:
                                  "solved, friction 'implicit' or 'auto'); leave stick_events out")
     seen = {}
     for k, v in enumerate(spec.variants):  # a variant that repeats another runs the same thing twice
-        what = repr(v.model_dump(exclude={"name", "description"}))
+        what = repr(_same_value(v.model_dump(exclude={"name", "description"})))  # (3 and 3.0 are one value)
         if what in seen:
             raise ModelError(f"{source}: variants[{k}] ('{v.name}') is the same run as variants[{seen[what]}] "
                              f"('{spec.variants[seen[what]].name}'): they differ only in name; remove one or change it")
@@ -386,6 +386,18 @@ def check_scenario(spec: ScenarioFile, source: str) -> None:
                                      "use integrator.method = 'rk4', 'implicit' or 'radau3', or friction = 'off'")
     except ModelError as err:
         raise ModelError(f"{source}: {err}") from None
+
+
+def _same_value(x):
+    """``x`` with every number a float (booleans kept) and tables in key order: equal runs compare equal
+    (``modes_y = 3`` and ``3.0`` override to the same robot)."""
+    if isinstance(x, dict):
+        return {k: _same_value(x[k]) for k in sorted(x)}
+    if isinstance(x, (list, tuple)):
+        return [_same_value(e) for e in x]
+    if isinstance(x, (int, float)) and not isinstance(x, bool):
+        return float(x)
+    return x
 
 
 def load_scenario(path) -> Scenario:
@@ -633,7 +645,8 @@ def read_table(path: Path, nj: int, where: str, duration: float | None = None,
     if _toml_table(text):  # a scenario or robot file given as the table: its first line is no row of numbers
         raise ModelError(f"{where}: '{path}' is a TOML file (a scenario or robot file?), not a CSV table (t, then the "
                          "values, comma-separated)")
-    want = f"t, then {nj} joint torque{'s' if nj != 1 else ''}"
+    want = (f"t, then {nj} joint torque{'s' if nj != 1 else ''}" if value_units == TORQUE_UNITS else
+            f"t, then the path's value in {' or '.join(value_units)}")
     rows, lines = [], []  # the numbers, and each row's line in the file (1-based, as an editor shows)
     for n, line in enumerate(text.splitlines(), 1):
         line = line.split("#", 1)[0].strip()
