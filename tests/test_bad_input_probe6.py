@@ -279,3 +279,44 @@ def test_a_motion_table_of_the_wrong_width_says_what_its_columns_hold(tmp_path):
     msg = _one_line(lambda: _scenario(tmp_path, motion=motion, integrator={"dt": 1e-3, "sample_dt": 2e-3,
                                                                            "friction": "off"}))
     assert "s.toml: motion[0].table: " in msg and "line 1: 3 comma-separated fields, expected 2 (t, then the path's value in rad or m)" in msg
+
+
+# ---------------------------------------------------------------------------------------------- sweeps
+def _sweep(tmp_path, **changes):
+    from flexspace.app import sweep
+
+    (tmp_path / "arm.toml").write_text(toml(small_robot()))
+    (tmp_path / "s.toml").write_text(toml({"name": "s", "robot": "arm.toml", "duration": 0.02,
+                                           "integrator": {"dt": 1e-3, "sample_dt": 2e-3}}))
+    d = {"name": "sw", "scenario": "s.toml", "metrics": ["max_deflection"],
+         "parameters": [{"key": "joints.hub.stiffness", "values": [300.0, 400.0]}], **changes}
+    (tmp_path / "sw.toml").write_text(toml(d))
+    sw, p = sweep.load_sweep(tmp_path / "sw.toml")
+    return sweep.validate_sweep(sw, p)
+
+
+def test_a_list_sweep_has_at_most_ten_thousand_runs(tmp_path):
+    """Mode 'list' had no limit: 20 000 runs were each checked (~40 ms) for a quarter of an hour before the first."""
+    many = [{"key": "joints.hub.stiffness", "values": ["x"] + [300.0 + k for k in range(10_000)]}]  # (run 0 fails fast)
+    assert "sw.toml: (top level): mode 'list' has 10,001 runs, more than 10,000" in _one_line(
+        lambda: _sweep(tmp_path, mode="list", parameters=many))
+    assert _sweep(tmp_path, mode="list") == 2
+
+
+@pytest.mark.parametrize("key, values, expected", [
+    ("scenario.name", ["a", "b"], "key 'scenario.name' is not read by the run of scenario 's': 'name' (the scenario's "
+                                  "name) changes no run; every run would be the same"),
+    ("scenario.description", ["a", "b"], "'description' (a text) changes no run"),
+    ("scenario.figures", [[], ["fig08"]], "'figures' (the figures the demo draws) changes no run"),
+    ("scenario.animation", [True, False], "'animation' (the GIF flexspace run writes) changes no run"),
+    ("scenario.variants", [[], [{"name": "x"}]], "key 'scenario.variants': a sweep runs the variant its 'variant' key "
+                                                 "names"),  # was KeyError: 'fr'
+])
+def test_sweep_parameters_that_change_no_run_are_refused(tmp_path, key, values, expected):
+    msg = _one_line(lambda: _sweep(tmp_path, parameters=[{"key": key, "values": values}]))
+    assert msg.startswith(str(tmp_path / "sw.toml")) and expected in msg, msg
+
+
+def test_scenario_keys_a_run_reads_stay_sweepable(tmp_path):
+    assert _sweep(tmp_path, parameters=[{"key": "scenario.integrator.dt", "values": [1e-3, 5e-4]}]) == 2
+    assert _sweep(tmp_path, parameters=[{"key": "scenario.initial.q.hub.motor_deg", "values": [1.0, 2.0]}]) == 2

@@ -159,6 +159,8 @@ class SweepFile(Strict):
             lens = {len(p.values or []) for p in self.parameters}
             if len(lens) != 1 or 0 in lens:
                 raise ValueError("mode 'list' needs the same number of 'values' for every parameter")
+            if max(lens) > MAX_RUNS:  # (as a grid's: checking each run first would take hours before the first)
+                raise ValueError(f"mode 'list' has {max(lens):,} runs, more than {MAX_RUNS:,}")
             rows = [json.dumps([_same(v) for v in row]) for row in zip(*[p.values for p in self.parameters])]
             k = _repeat(rows)
             if k is not None:  # the same run twice: the index and the summaries would hold it twice
@@ -508,6 +510,11 @@ def _matches(a: str, b: str) -> bool:
     return len(pa) == len(pb) and all(x == y or "*" in (x, y) for x, y in zip(pa, pb))
 
 
+# scenario keys that change no run of a sweep (it writes runs/runNNNN.nc, no figures of its own, no GIF)
+_NOT_RUN_KEYS = {"name": "the scenario's name", "description": "a text", "figures": "the figures the demo draws",
+                 "animation": "the GIF flexspace run writes"}
+
+
 def _unread_parameters(sw: SweepFile, sw_path: Path, sc) -> None:
     """ModelError for a parameter the swept variant does not read: a robot key its own overrides set
     (applied after the sweep's), a joint's stiffness, damping or flexibility with ``joints = 'rigid'``, a
@@ -522,7 +529,14 @@ def _unread_parameters(sw: SweepFile, sw_path: Path, sc) -> None:
             why = None
             if key.startswith("scenario."):
                 sub = key.removeprefix("scenario.")
-                if v is not None and v.friction and _matches(sub, "integrator.friction"):
+                top = sub.split(".")[0]
+                if top == "variants":  # (each run's scenario kept the variant the sweep names: a KeyError)
+                    raise ModelError(f"{sw_path}: parameter '{p.label}': key '{key}': a sweep runs the variant its "
+                                     "'variant' key names; sweep that variant's keys (robot keys, or scenario keys such "
+                                     "as scenario.integrator.dt), not the scenario's list of variants")
+                if top in _NOT_RUN_KEYS:
+                    why = f"'{top}' ({_NOT_RUN_KEYS[top]}) changes no run"
+                elif v is not None and v.friction and _matches(sub, "integrator.friction"):
                     why = f"the variant sets friction = '{v.friction}' itself"
                 elif v is not None and v.controller is not None and (sub == "inputs.controller"
                                                                      or sub.startswith("inputs.controller.")):
