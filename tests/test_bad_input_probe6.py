@@ -320,3 +320,85 @@ def test_sweep_parameters_that_change_no_run_are_refused(tmp_path, key, values, 
 def test_scenario_keys_a_run_reads_stay_sweepable(tmp_path):
     assert _sweep(tmp_path, parameters=[{"key": "scenario.integrator.dt", "values": [1e-3, 5e-4]}]) == 2
     assert _sweep(tmp_path, parameters=[{"key": "scenario.initial.q.hub.motor_deg", "values": [1.0, 2.0]}]) == 2
+
+
+# ---------------------------------------------------------------------------------------------- command line
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    from flexspace.app.cli import main as cli
+
+    d = tmp_path_factory.mktemp("probe6")
+    (d / "arm.toml").write_text(toml(small_robot()))
+    (d / "s.toml").write_text(toml({"name": "s", "robot": "arm.toml", "duration": 0.02,
+                                    "inputs": {"type": "sine", "joint_torques": [0.5], "frequency_hz": 1.0},
+                                    "integrator": {"dt": 1e-3, "sample_dt": 2e-3}}))
+    assert cli(["run", str(d / "s.toml"), "--no-plots", "-o", str(d / "res")]) == 0
+    return d
+
+
+def _cli_error(argv, capsys) -> str:
+    from flexspace.app.cli import main as cli
+
+    capsys.readouterr()
+    assert cli([str(a) for a in argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("flexspace: error: "), err
+    return err[0].removeprefix("flexspace: error: ")
+
+
+@pytest.mark.parametrize("options, expected", [
+    (["--dt", "3e-4"], "--dt: the record's sampling 0.002 s must be a multiple of --dt = 0.0003 s"),
+    (["--bounds", "10", "0.1"], "--bounds: must be (lo, hi) with 0 < lo < 1 < hi, got (10.0, 0.1)"),
+    (["--param", "joints.hub.stiffness"], "--param 'joints.hub.stiffness' is given twice"),
+])
+def test_fit_names_its_options_as_the_command_line_spells_them(files, capsys, options, expected):
+    """'fit: bounds must be ...', '... a multiple of dt = ...': the API's argument names."""
+    argv = ["fit", files / "arm.toml", files / "res" / "s-main.nc", "--param", "joints.hub.stiffness", *options,
+            "-o", files / "fit"]
+    assert expected in _cli_error(argv, capsys)
+    assert not (files / "fit").exists()
+
+
+def test_a_url_where_a_file_goes_is_named(files, capsys):
+    """It was read as the local path 'https:/example.com/r.nc' (one slash): 'file not found'."""
+    assert _cli_error(["plot", "https://example.com/r.nc"], capsys) == (
+        "RESULT: 'https://example.com/r.nc' is a URL; flexspace reads and writes local files (download it first, or "
+        "give its path)")
+    assert _cli_error(["run", files / "s.toml", "-o", "s3://bucket/out"], capsys).startswith("-o: 's3://bucket/out' is a URL")
+
+
+def test_a_mode_sweep_of_one_pose_is_refused(files, capsys):
+    """'hub=0:0:1' wrote a table and a figure of how the modes move, of one point."""
+    assert "--sweep: 'hub=0:0:1' gives one pose (0 deg); a sweep needs two or more" in _cli_error(
+        ["modes", files / "arm.toml", "--sweep", "hub=0:0:1", "-o", files / "m"], capsys)
+    assert "gives one pose" in _cli_error(["modes", files / "arm.toml", "--sweep", "hub=0:5:10", "-o", files / "m"], capsys)
+
+
+def test_version(capsys):
+    from flexspace.app.cli import main as cli
+
+    with pytest.raises(SystemExit) as e:
+        cli(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out.startswith("flexspace ")  # was "arguments are required: cmd"
+
+
+def test_animating_a_result_whose_coordinates_are_not_its_robots(files, capsys):
+    """q with 5 of the robot's 9 coordinates: plot --animate stopped with an internal IndexError (exit 1)."""
+    xr = pytest.importorskip("xarray")
+    ds = flexspace.load_result(files / "res" / "s-main.nc")
+    ds.isel(q_coord=slice(0, 5)).to_netcdf(files / "fewer.nc")
+    msg = _cli_error(["plot", files / "fewer.nc", "--animate", "-o", files / "anim"], capsys)
+    assert "fewer.nc: q_coord does not match the embedded robot's coordinates (5 labels, the robot has 9" in msg
+    assert not (files / "anim").exists()  # nothing written before
+
+
+def test_an_override_that_makes_a_beam_rigid_takes_its_damping_ratio_out(tmp_path):
+    """As an override to mu = 0 takes the friction keys out: a variant (or a sweep's point) with modes_y = modes_z = 0
+    may not be refused for the file's damping_ratio, and the next variant with modes has it back."""
+    from flexspace.io import scenario
+
+    vs = [{"name": "rigid", "overrides": {"bodies.arm.modes_y": 0, "bodies.arm.modes_z": 0}},
+          {"name": "flexible", "overrides": {"bodies.arm.modes_y": 1}}]
+    sc = _scenario(tmp_path, variants=vs)
+    rigid, flexible = (scenario.prepare(sc, v)[0] for v in sc.spec.variants)
+    assert not rigid.modal_v and flexible.description.spec.bodies[0].damping_ratio == 0.01

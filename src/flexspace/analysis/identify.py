@@ -193,6 +193,27 @@ def check_budget(max_simulations, n_parameters: int, name: str = "max_simulation
     return int(max_simulations)
 
 
+def check_bounds(bounds) -> tuple[float, float]:
+    """``(lo, hi)`` of a fit's factors: two numbers with 0 < lo < 1 < hi; ModelError otherwise."""
+    from flexspace.analysis import checks
+
+    try:
+        lo, hi = (checks.number(b, "fit: bounds") for b in bounds)
+    except (TypeError, ValueError):
+        raise ModelError(f"fit: bounds must be two numbers (lo, hi), got {checks.shown(bounds)}") from None
+    if not (0 < lo < 1 < hi and np.isfinite(hi)):
+        raise ModelError(f"fit: bounds must be (lo, hi) with 0 < lo < 1 < hi, got {checks.shown(bounds)}")
+    return lo, hi
+
+
+def check_step(record, dt: float) -> int:
+    """The steps per sample of ``record`` at the RK4 step ``dt``: its sampling must be a whole multiple of it."""
+    k = int(round(record.sample_dt / dt))
+    if k < 1 or abs(k * dt - record.sample_dt) > 1e-9 * record.sample_dt:
+        raise ModelError(f"fit: the record's sampling {record.sample_dt:g} s must be a multiple of dt = {dt:g} s")
+    return k
+
+
 def check_friction(robot, friction, name: str = "friction") -> None:
     """ModelError when ``friction`` asks for joint friction ('implicit', 'lagged') of a robot that has no
     friction joints (it would act in no simulation), as a scenario's integrator.friction."""
@@ -253,12 +274,7 @@ def fit(data: dict, record: Record, parameters, friction: str | None = None, dt:
     if not isinstance(record, Record):
         raise ModelError(f"fit: record must be a flexspace Record (analysis.identify.Record or "
                          f"io.records.load_record), not {type(record).__name__}")
-    try:
-        lo, hi = (checks.number(b, "fit: bounds") for b in bounds)
-    except (TypeError, ValueError):
-        raise ModelError(f"fit: bounds must be two numbers (lo, hi), got {checks.shown(bounds)}") from None
-    if not (0 < lo < 1 < hi and np.isfinite(hi)):
-        raise ModelError(f"fit: bounds must be (lo, hi) with 0 < lo < 1 < hi, got {checks.shown(bounds)}")
+    lo, hi = check_bounds(bounds)
     for name, x in (("dt", dt), ("diff_step", diff_step)):
         try:
             v = checks.number(x, f"fit: {name}")
@@ -274,9 +290,7 @@ def fit(data: dict, record: Record, parameters, friction: str | None = None, dt:
     robot = robot_from_dict(data, source, base_dir)  # the robot's own problems named by its keys, before any scaling
     check_friction(robot, friction, "fit: friction")
     check_budget(max_simulations, len(parameters), "fit: max_simulations")
-    k = int(round(record.sample_dt / dt))
-    if k < 1 or abs(k * dt - record.sample_dt) > 1e-9 * record.sample_dt:
-        raise ModelError(f"fit: the record's sampling {record.sample_dt:g} s must be a multiple of dt = {dt:g} s")
+    k = check_step(record, dt)
     theta0 = record.joint_angles[0]
     scale = np.sqrt(np.mean((record.joint_angles - theta0) ** 2, axis=0))
     if np.any(scale == 0):

@@ -210,16 +210,16 @@ def cmd_plot(args) -> int:
         raise ValueError(f"--scale: the deflection scale must be a number in [0, 1e6], not {args.scale:g} (a "
                          "larger one draws the links beyond any axis)")
     ds = results.load_result(args.result)
+    robot = None
+    if args.animate:  # the embedded robot, and its coordinates against the file's, before anything is written
+        from flexspace.io.viewer import robot_of
+
+        robot = robot_of(ds, args.result)
     out = atomic.writable_dir(Path(args.output or Path(args.result).parent))
     atomic.files_free(plots.result_figure_files(ds, out) + ([out / f"{Path(args.result).stem}-anim.gif"]
                                                             if args.animate else []), "plot")
     files = plots.plot_result(ds, out)
     if args.animate:
-        import json
-
-        from flexspace.robot import robot_from_dict
-
-        robot = robot_from_dict(json.loads(ds.attrs["robot"]), "embedded robot")
         files.append(plots.animate(robot, ds, out / f"{Path(args.result).stem}-anim", scale=args.scale))
     for f in files:
         print(f"wrote {f}")
@@ -536,6 +536,9 @@ def _sweep_range(text: str):
     n = int(np.floor((b - a) / h + 1e-9)) + 1
     if n > 2000:
         raise ModelError(f"--sweep: {n} poses; at most 2000")
+    if n < 2:  # one pose is --at: its 'how the modes move' table and figure would hold one point
+        raise ModelError(f"--sweep: {text!r} gives one pose ({a:g} deg); a sweep needs two or more (STOP above START, "
+                         "STEP at most STOP - START), or give the pose with --at")
     return name.strip(), np.radians(a + h * np.arange(n))
 
 
@@ -678,7 +681,8 @@ def cmd_linearize(args) -> int:
 def cmd_fit(args) -> int:
     """``flexspace fit ROBOT RECORD --param KEY ...``: identification by least squares over
     simulations (docs/identification.md)."""
-    from flexspace.analysis.identify import check_budget, check_friction, check_parameters, fit
+    from flexspace.analysis.identify import (check_bounds, check_budget, check_friction, check_parameters,
+                                             check_step, fit)
     from flexspace.io import atomic, plots
     from flexspace.io.records import load_record
     from flexspace.model import preset_path, read_toml
@@ -698,15 +702,21 @@ def cmd_fit(args) -> int:
     robot = _robot(args.robot)
     if not args.param:
         raise ValueError("fit: give at least one --param KEY (e.g. --param joints.*.friction.mu)")
-    check_parameters(args.param, args.friction)  # before -o is made: a refused --param leaves nothing behind
-    check_friction(robot, args.friction, "--friction")
-    check_budget(args.max_simulations, len(args.param), "--max-simulations")
-    record = load_record(args.record, [j.name for j in robot.joints])
-    out = atomic.writable_dir(args.output)
-    atomic.files_free([out / n for n in ("fit.md", "fit.csv", "fit.png", "fit.pdf")], "fit")
-    res = fit(data, record, args.param, friction=args.friction, dt=args.dt, source=str(path),
-              bounds=(args.bounds[0], args.bounds[1]), max_simulations=args.max_simulations, base_dir=path.parent,
-              method=args.method)
+    try:  # the API's argument names in its messages, named as the command line spells them
+        check_parameters(args.param, args.friction)  # before -o is made: a refused --param leaves nothing behind
+        check_friction(robot, args.friction, "--friction")
+        check_budget(args.max_simulations, len(args.param), "--max-simulations")
+        record = load_record(args.record, [j.name for j in robot.joints])
+        check_bounds(tuple(args.bounds))  # (fit checks them too: here before -o is made)
+        if np.isfinite(args.dt) and args.dt > 0:
+            check_step(record, args.dt)
+        out = atomic.writable_dir(args.output)
+        atomic.files_free([out / n for n in ("fit.md", "fit.csv", "fit.png", "fit.pdf")], "fit")
+        res = fit(data, record, args.param, friction=args.friction, dt=args.dt, source=str(path),
+                  bounds=(args.bounds[0], args.bounds[1]), max_simulations=args.max_simulations, base_dir=path.parent,
+                  method=args.method)
+    except ModelError as err:
+        raise type(err)(_fit_options(str(err))) from None
     text = f"# Fit of {robot.description.spec.name} to {args.record}\n\n{res.table()}\n"
     print(text)
     atomic.write_text(out / "fit.md", text)
@@ -725,6 +735,21 @@ def cmd_fit(args) -> int:
               "give a record that excites it, or fit fewer parameters", file=sys.stderr)
         return 3
     return 0
+
+
+# fit()'s messages name its arguments; the command line's options are named so (issue 17, probe 6)
+_FIT_OPTIONS = [(r"^fit: bounds:? (must be )?", "--bounds: must be "), (r"^fit: the record's sampling (.*) dt = ",
+                r"--dt: the record's sampling \1 --dt = "), (r"^fit: dt must be", "--dt: must be"),
+                (r"^fit: parameters? ", "--param "), (r"^fit: max_simulations", "--max-simulations"),
+                (r"^fit: friction", "--friction")]
+
+
+def _fit_options(msg: str) -> str:
+    for pattern, repl in _FIT_OPTIONS:
+        new = re.sub(pattern, repl, msg, count=1)
+        if new != msg:
+            return new
+    return msg
 
 
 def cmd_export(args) -> int:
@@ -842,9 +867,19 @@ NAMED_ARGUMENTS = {"scenario": ("SCENARIO", "a packaged scenario name or a scena
                    "at": ("--at", "JOINT=DEGREES,..., or leave --at out for the zero pose")}
 
 
+_URL = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*://")
+
+
 def _refuse_empty(args) -> None:
     """ModelError for an empty -o, file argument or option value: a shell variable left unset
-    ("$DIR") is not the current directory, the default or nothing, silently."""
+    ("$DIR") is not the current directory, the default or nothing, silently; and for a URL where a file
+    goes (it was read as the local path 'https:/host/...' and said "file not found")."""
+    for dest in list(NAMED_ARGUMENTS) + ["output"]:
+        value = getattr(args, dest, None)
+        if isinstance(value, str) and _URL.match(value):
+            label = "-o" if dest == "output" else NAMED_ARGUMENTS[dest][0]
+            raise ModelError(f"{label}: {value!r} is a URL; flexspace reads and writes local files (download it "
+                             "first, or give its path)")
     if getattr(args, "output", None) == "":
         what = OUTPUT_FILES.get(args.cmd)
         raise ModelError("-o: an empty path; give " + (what if what else "a directory (or leave -o out for the default)"))
@@ -982,6 +1017,9 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=_int_arg, default=None, help="processes (default: one per core)")
     p.set_defaults(func=cmd_warmup)
     ap.add_argument("--debug", action="store_true", help="show the Python traceback of an error")
+    from flexspace.version import __version__
+
+    ap.add_argument("--version", action="version", version=f"flexspace {__version__}")
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv  # accepted anywhere on the line
     args = ap.parse_args([a for a in argv if a != "--debug"])
