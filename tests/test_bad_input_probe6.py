@@ -402,3 +402,40 @@ def test_an_override_that_makes_a_beam_rigid_takes_its_damping_ratio_out(tmp_pat
     sc = _scenario(tmp_path, variants=vs)
     rigid, flexible = (scenario.prepare(sc, v)[0] for v in sc.spec.variants)
     assert not rigid.modal_v and flexible.description.spec.bodies[0].damping_ratio == 0.01
+
+
+# ---------------------------------------------------------------------------------------------- Ctrl-C
+def test_ctrl_c_pressed_twice_in_a_hurry_is_one_request(arm):
+    """The second key cut the save of the samples short (exit 130, no file): within a second of the first it is the
+    same request, and the run ends interrupted with its samples."""
+    import os
+    import signal
+    import time
+
+    calls = []
+
+    def progress(t, t_end):
+        calls.append(t)
+        if len(calls) == 3:  # two keys 0.1 s apart, both inside the run (the handler runs at once, in this thread)
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.1)
+            os.kill(os.getpid(), signal.SIGINT)
+
+    res = flexspace.simulate(arm, 1e4, dt=1e-3, sample_dt=1.0, progress=progress)  # raised KeyboardInterrupt
+    assert res.status == "interrupted" and res.t.size >= 1 and np.all(np.isfinite(res.q))
+
+
+def test_the_momenta_of_a_run_and_their_budget_after_ctrl_c(tmp_path, arm):
+    """After a Ctrl-C the momenta of 80 000 samples took 5 s before the file was written (63 us a row through the
+    Robot call): now a third faster, and left out (said in an attribute) when they would exceed the budget."""
+    from flexspace.io import results, scenario
+
+    res = flexspace.simulate(arm, 0.2, dt=1e-3, inputs=np.r_[0.5, np.zeros(arm.nv - 1)])
+    direct = results.momenta(arm, res.q, res.v)
+    assert np.array_equal(direct, np.array([np.concatenate(arm.momentum(q, v)) for q, v in zip(res.q, res.v)]))
+    assert results.momenta(arm, res.q, res.v, budget=1e-9) is None
+    sc = _scenario(tmp_path, integrator={"dt": 1e-3, "sample_dt": 1e-3}, duration=0.2)
+    run = scenario.run_variant(sc)
+    ds = results.to_dataset(run, momentum_budget=1e-9)
+    assert "linear_momentum" not in ds and "not computed after the Ctrl-C (201 samples" in ds.attrs["omitted"]
+    assert "linear_momentum" in results.to_dataset(run) and "omitted" not in results.to_dataset(run).attrs

@@ -141,6 +141,8 @@ def cmd_run(args) -> int:
     code = 0
     from flexspace.simulation.driver import CtrlC
 
+    results.preload()  # (their first import after a Ctrl-C delayed its line and file by ~0.6 s)
+
     for v in variants:
         name = f"{sc.spec.name} / {v.name if v else 'main'}"
         bar = Progress(name)
@@ -152,7 +154,8 @@ def cmd_run(args) -> int:
                 run = scenario.run_variant(sc, v, bar)
             finally:
                 bar.finish()
-            ds = results.to_dataset(run)
+            # after a Ctrl-C the file comes within about a second: the momenta are left out if they would take longer
+            ds = results.to_dataset(run, momentum_budget=0.3 if run.result.status == "interrupted" else None)
             dest = targets[run.variant]
             if run.result.status != "ok" and dest.exists():  # a rerun cut short does not replace a result
                 dest = dest.with_name(f"{dest.stem}-{run.result.status}.nc")

@@ -30,8 +30,39 @@ def _xr():
     return xr
 
 
-def to_dataset(run):
-    """The Dataset of one scenario run (scenario.Run)."""
+def preload() -> None:
+    """Import xarray and SciPy's NetCDF writer now: a run's result is then saved without the ~0.6 s of their
+    first import after its last step (or after a Ctrl-C, whose line and file came a second late)."""
+    _xr()
+    import scipy.io  # noqa: F401  (xarray's NetCDF-3 engine)
+
+
+def momenta(robot, q: np.ndarray, v: np.ndarray, budget: float | None = None):
+    """Linear and angular momentum (samples x 6, :meth:`Robot.momentum` of each row) of the rows of ``q`` and
+    ``v``, through the kernels directly (the rows are a run's own, finite and checked: a third faster than the
+    Robot call per row); None when ``budget`` (s) is given and the rows would take longer (measured on the
+    first rows): a run stopped by Ctrl-C is saved within about a second, without them."""
+    from flexspace.dynamics import diagnostics as _diag
+    from flexspace.dynamics import system as _sys
+
+    q, v = np.ascontiguousarray(q, float), np.ascontiguousarray(v, float)
+    if not (np.isfinite(q).all() and np.isfinite(v).all()):  # (never so for a run: the Robot call names it)
+        return np.array([np.concatenate(robot.momentum(a, b)) for a, b in zip(q, v)]).reshape(len(q), 6)
+    m, w = robot.model, robot._w
+    out = np.empty((len(q), 6))
+    t0 = time.perf_counter()
+    for k in range(len(q)):
+        _sys.body_terms(m, w, q[k], v[k])
+        p, h, _, _ = _diag.momentum_com(m, w, q[k])
+        out[k, :3], out[k, 3:] = p, h
+        if budget is not None and k == 99 and (time.perf_counter() - t0) / 100 * len(q) > budget:
+            return None
+    return out
+
+
+def to_dataset(run, momentum_budget: float | None = None):
+    """The Dataset of one scenario run (scenario.Run). ``momentum_budget`` (s): leave the momenta out (an
+    attribute says so) when computing them would take longer, as after a Ctrl-C (flexspace run)."""
     xr = _xr()
     from flexspace.version import __version__
 
@@ -63,9 +94,15 @@ def to_dataset(run):
         data["loop_iterations"] = (("time",), res.friction_info[:, INFO_ITER], "friction loop iterations", "-")
         data["loop_residual"] = (("time",), res.friction_info[:, INFO_RESIDUAL], "friction loop residual", "N m")
         data["impulse_loss"] = (("time",), res.impulse_loss, "energy removed by stick impulses (cumulative)", "J")
-    mom = np.array([np.concatenate(robot.momentum(q, v)) for q, v in zip(res.q, res.v)])
-    data["linear_momentum"] = (("time", "axis"), mom[:, :3], "linear momentum (absolute frame)", "kg m/s")
-    data["angular_momentum"] = (("time", "axis"), mom[:, 3:], "angular momentum about the system CoM", "kg m^2/s")
+    mom = momenta(robot, res.q, res.v, momentum_budget)
+    omitted = ""
+    if mom is not None:
+        data["linear_momentum"] = (("time", "axis"), mom[:, :3], "linear momentum (absolute frame)", "kg m/s")
+        data["angular_momentum"] = (("time", "axis"), mom[:, 3:], "angular momentum about the system CoM", "kg m^2/s")
+    else:
+        omitted = (f"linear_momentum, angular_momentum: not computed after the Ctrl-C ({len(res.t)} samples would "
+                   f"have taken more than {momentum_budget:g} s; flexspace.io.results.momenta(robot, ds.q, ds.v) "
+                   "computes them)")
     if run.trajectory is not None:
         data["joint_angle_desired"] = (("time", "joint"), run.trajectory(res.t)[0], "desired joint angle", "rad")
     ds = xr.Dataset(
@@ -84,6 +121,8 @@ def to_dataset(run):
         "stats": json.dumps(res.stats),
         "warnings": json.dumps(list(getattr(res, "warnings", []))),  # the model outside its assumptions
     })
+    if omitted:
+        ds.attrs["omitted"] = omitted
     return ds
 
 

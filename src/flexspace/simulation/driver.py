@@ -839,20 +839,26 @@ class CtrlC:
     """Ctrl-C as a flag: inside the block SIGINT only sets ``requested`` (when Python's default handler
     is installed, in the main thread), so that a compiled call, a sample being stored or a file being
     written is never cut in two; the code reads the flag at its safe points. A second Ctrl-C raises
-    KeyboardInterrupt at once. Nested inside another CtrlC (the command line's, around a run and its
-    save) it reads the outer flag and installs nothing."""
+    KeyboardInterrupt at once, unless it comes within DOUBLE_PRESS s of the first: a key pressed twice in a
+    hurry is one request (the second cut the save of the samples short, and they were lost). Nested inside
+    another CtrlC (the command line's, around a run and its save) it reads the outer flag and installs nothing."""
+
+    DOUBLE_PRESS = 1.0  # s
 
     def __init__(self):
-        self.requested, self._old, self._outer = False, None, None
+        self.requested, self._old, self._outer, self._first = False, None, None, 0.0
 
     @property
     def stop(self) -> bool:
         return self.requested or (self._outer is not None and self._outer.stop)
 
     def _on_sigint(self, signum, frame):
+        now = time.monotonic()
         if self.requested:
+            if now - self._first < self.DOUBLE_PRESS:
+                return  # the same request, pressed twice
             raise KeyboardInterrupt
-        self.requested = True
+        self.requested, self._first = True, now
 
     def __enter__(self):
         import signal
