@@ -439,3 +439,20 @@ def test_the_momenta_of_a_run_and_their_budget_after_ctrl_c(tmp_path, arm):
     ds = results.to_dataset(run, momentum_budget=1e-9)
     assert "linear_momentum" not in ds and "not computed after the Ctrl-C (201 samples" in ds.attrs["omitted"]
     assert "linear_momentum" in results.to_dataset(run) and "omitted" not in results.to_dataset(run).attrs
+
+
+def test_a_degenerate_robot_names_its_coordinates_at_forward_dynamics():
+    """'Z is not positive definite at this state (degenerate model or blown-up state)' named nothing: the two
+    coaxial revolutes through a massless body are the cause."""
+    from flexspace.errors import NumericalError
+
+    d = _edit(branched(), lambda d: d["bodies"].extend([{"name": "frame", "type": "massless"},
+                                                        {"name": "t2", "type": "rigid", "mass": 0.1,
+                                                         "inertia": [1e-4, 1e-4, 1e-4]}]),
+              lambda d: d["joints"].extend([{"name": "jf", "type": "revolute", "parent": "hand", "child": "frame",
+                                             "axis": [0, 0, 1]},
+                                            {"name": "jg", "type": "revolute", "parent": "frame", "child": "t2",
+                                             "axis": [0, 0, 1]}]))
+    r = flexspace.robot_from_dict(d)
+    msg = _one_line(lambda: r.forward_dynamics(r.neutral(), np.zeros(r.nv)), NumericalError)
+    assert "Z is not positive definite at this state" in msg and "the coordinates jf, jg do not move mass" in msg

@@ -355,10 +355,21 @@ class Robot:
         code = _arena_solve(F, I, L, q, v, u, opts, ydd, info, fout)
         if code:
             if code == _arena.NOT_POSITIVE_DEFINITE:
-                raise NumericalError("Z is not positive definite at this state (degenerate model or blown-up state)")
+                raise self._not_positive_definite(q)
             self._q(q), self._v(v), self._v(u, "u")
             raise ModelError("q, v, u: not finite, or a zero base quaternion")  # the checks above name it
         return info
+
+    def _not_positive_definite(self, q) -> NumericalError:
+        """The NumericalError of a Z that is not positive definite at ``q``, naming the coordinates that move no mass
+        independently when Z is singular there (a degenerate model: it named no coordinate)."""
+        found = None
+        try:
+            found = singular_direction(self.mass_matrix(q), self.v_labels)
+        except (ModelError, NumericalError, np.linalg.LinAlgError):
+            pass
+        return NumericalError("Z is not positive definite at this state (degenerate model or blown-up state)"
+                              + (f": {singular_message(*found)}" if found else ""))
 
     def _out(self, out, n, name="out"):
         if out is None:
