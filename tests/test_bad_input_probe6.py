@@ -9,6 +9,8 @@ near-boundary inputs still compute."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -456,3 +458,40 @@ def test_a_degenerate_robot_names_its_coordinates_at_forward_dynamics():
     r = flexspace.robot_from_dict(d)
     msg = _one_line(lambda: r.forward_dynamics(r.neutral(), np.zeros(r.nv)), NumericalError)
     assert "Z is not positive definite at this state" in msg and "the coordinates jf, jg do not move mass" in msg
+
+
+def test_a_ctrl_c_a_callback_swallowed_still_stops_the_command(tmp_path):
+    """A KeyboardInterrupt raised in a weakref callback or __del__ (matplotlib's transforms while the demo drew) was
+    printed as "Exception ignored in ..." and the command ran on to its end, exit 0; now the key is sent again where
+    it propagates: one line, exit 130, within a moment. (A process of its own: pytest routes unraisable exceptions
+    to its own hook.)"""
+    import subprocess
+    import sys
+
+    script = tmp_path / "swallow.py"
+    script.write_text("""
+import gc, signal, sys, time
+from flexspace.app import cli
+
+signal.signal(signal.SIGINT, signal.default_int_handler)  # as at a terminal (a test runner's worker may ignore it)
+
+class Freed:
+    def __del__(self):
+        raise KeyboardInterrupt  # as SIGINT arriving while the garbage collector runs a finalizer
+
+def work(args):
+    Freed()
+    gc.collect()
+    time.sleep(5)  # the rest of the command: cut short by the key sent again
+    return 0
+
+cli.cmd_info = work
+t0 = time.perf_counter()
+code = cli.main(["info", "paper"])
+print(code, round(time.perf_counter() - t0, 2))
+""")
+    env = dict(__import__("os").environ, PYTHONPATH=str(Path(flexspace.__file__).parents[1]))
+    p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=60)
+    code, seconds = p.stdout.split()
+    assert code == "130" and float(seconds) < 2, (p.stdout, p.stderr)
+    assert p.stderr.strip() == "flexspace: interrupted" and "Exception ignored" not in p.stderr

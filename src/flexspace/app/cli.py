@@ -1028,9 +1028,11 @@ def main(argv=None) -> int:
     args = ap.parse_args([a for a in argv if a != "--debug"])
     args.debug = debug
     _refuse_repeated_options(sub.choices[args.cmd], argv)
+    swallowed = _SwallowedCtrlC()
     try:
         _refuse_empty(args)
-        return args.func(args)
+        with swallowed:
+            return args.func(args)
     except KeyboardInterrupt as err:
         msg = str(err) or "interrupted"  # Interrupted, or a loop of runs that names what it stopped
         if args.debug:
@@ -1052,13 +1054,45 @@ def main(argv=None) -> int:
     except Exception as err:  # a bug: one line, exit 1; --debug shows where
         if args.debug:
             traceback.print_exc()
-        if isinstance(err, SystemError) and isinstance(err.__cause__ or err.__context__, KeyboardInterrupt):
-            # Ctrl-C as a compiled function returned (CPython: "returned a result with an exception set")
+        if (isinstance(err, SystemError) and isinstance(err.__cause__ or err.__context__, KeyboardInterrupt)) or \
+                swallowed.seen:
+            # Ctrl-C as a compiled function returned (CPython: "returned a result with an exception set"), or an
+            # error after a key that a callback swallowed: the key decides, not the exception
             print("flexspace: interrupted", file=sys.stderr)
             return 130
         print(f"flexspace: internal error: {type(err).__name__}: {_one_line(err)} (rerun with --debug for "
               "the traceback and please report it)", file=sys.stderr)
         return 1
+
+
+class _SwallowedCtrlC:
+    """Ctrl-C whose KeyboardInterrupt Python swallowed: raised in a weakref callback or a ``__del__`` (matplotlib's
+    transforms, a figure being freed), it is only printed ("Exception ignored in ...", a traceback) and the command
+    went on to its end (the demo ran two more minutes, exit 0). Within the block sys.unraisablehook sees it, prints
+    nothing and sends SIGINT again a moment later, at a point where it propagates; ``seen`` says a key came."""
+
+    def __init__(self):
+        self.seen, self._old = False, None
+
+    def __enter__(self):
+        self._old = sys.unraisablehook
+        sys.unraisablehook = self._hook
+        return self
+
+    def __exit__(self, *exc):
+        if sys.unraisablehook == self._hook:  # (a sweep's Ctrl-C path installs its own)
+            sys.unraisablehook = self._old
+        return False
+
+    def _hook(self, unraisable):
+        if isinstance(unraisable.exc_value, KeyboardInterrupt):
+            import signal
+            import threading
+
+            self.seen = True  # the key again, outside the callback, to the main thread (a sleep or a wait there wakes)
+            threading.Timer(0.05, signal.pthread_kill, (threading.main_thread().ident, signal.SIGINT)).start()
+            return
+        self._old(unraisable)
 
 
 def _one_line(err) -> str:
