@@ -27,7 +27,12 @@ def main() -> int:
         print("flexspace: interrupted", file=sys.stderr, flush=True)
         os._exit(130)
     signal.signal(signal.SIGINT, old)
-    code = cli()
+    try:
+        code = cli()
+    except KeyboardInterrupt:  # outside the command's own handling (its parser's imports, say): still one line
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        print("flexspace: interrupted", file=sys.stderr, flush=True)
+        return 130
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the work is done and saved: Ctrl-C cannot cut the exit short
     return code
 

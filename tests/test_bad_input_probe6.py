@@ -495,3 +495,23 @@ print(code, round(time.perf_counter() - t0, 2))
     code, seconds = p.stdout.split()
     assert code == "130" and float(seconds) < 2, (p.stdout, p.stderr)
     assert p.stderr.strip() == "flexspace: interrupted" and "Exception ignored" not in p.stderr
+
+
+def test_a_ctrl_c_while_the_command_line_is_parsed_is_one_line(monkeypatch, capsys):
+    """The parser imports flexspace.app.warmup for its help: a key then was a traceback (exit by SIGINT)."""
+    import flexspace_cli
+    from flexspace.app import cli
+
+    def parse(*a, **k):
+        raise KeyboardInterrupt
+
+    import signal
+
+    monkeypatch.setattr(cli._Parser, "parse_args", parse)
+    monkeypatch.setattr("sys.argv", ["flexspace", "info", "paper"])
+    handler = signal.getsignal(signal.SIGINT)
+    try:
+        assert flexspace_cli.main() == 130
+    finally:
+        signal.signal(signal.SIGINT, handler)  # (the entry point ignores Ctrl-C once it has answered)
+    assert capsys.readouterr().err == "flexspace: interrupted\n"

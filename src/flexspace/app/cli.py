@@ -1102,5 +1102,9 @@ def _one_line(err) -> str:
     more = f" (and {len(msg) - 1} more problems)" if len(msg) > 1 else ""
     return f"{msg[0] if msg else type(err).__name__}{more}"
 
-if __name__ == "__main__":
-    sys.exit(main())
+if __name__ == "__main__":  # (python -m flexspace.app.cli: a key outside the command's own handling is one line too)
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:
+        print("flexspace: interrupted", file=sys.stderr)
+        sys.exit(130)
