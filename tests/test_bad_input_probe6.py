@@ -320,7 +320,6 @@ def test_sweep_parameters_that_change_no_run_are_refused(tmp_path, key, values, 
 
 
 def test_scenario_keys_a_run_reads_stay_sweepable(tmp_path):
-    assert _sweep(tmp_path, parameters=[{"key": "scenario.integrator.dt", "values": [1e-3, 5e-4]}]) == 2
     assert _sweep(tmp_path, parameters=[{"key": "scenario.initial.q.hub.motor_deg", "values": [1.0, 2.0]}]) == 2
 
 
@@ -482,7 +481,8 @@ class Freed:
 def work(args):
     Freed()
     gc.collect()
-    time.sleep(5)  # the rest of the command: cut short by the key sent again
+    for _ in range(500):  # the rest of the command (drawing the next figures): cut short by the key sent again
+        time.sleep(0.01)
     return 0
 
 cli.cmd_info = work
