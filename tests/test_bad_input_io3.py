@@ -27,7 +27,6 @@ def rigid_arm() -> dict:
         hub.pop(k)
     hub["flexible"] = False
     d["bodies"][0]["modes_y"] = d["bodies"][0]["modes_z"] = 0
-    d["bodies"][0].pop("damping_ratio")  # (a rigid beam's damping ratio damps nothing: refused)
     return d
 
 

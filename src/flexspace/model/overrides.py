@@ -76,19 +76,6 @@ def _friction_tables(data: dict):
                 yield ("joints", k, "axes", a), ax["friction"]
 
 
-def _beam_tables(data: dict):
-    """(path, table) of every beam body of the robot dict: path ('bodies', k)."""
-    for k, b in enumerate(data.get("bodies", []) if isinstance(data.get("bodies"), list) else []):
-        if isinstance(b, dict) and b.get("type") == "beam":
-            yield ("bodies", k), b
-
-
-def _no_modes(table: dict) -> bool:
-    """Whether a beam's mode counts are both 0 (it is rigid: its damping_ratio damps nothing)."""
-    return all(isinstance(table.get(k, 1), int) and not isinstance(table.get(k, 1), bool) and table.get(k, 1) == 0
-               for k in ("modes_y", "modes_z"))
-
-
 def _no_dry_friction(table: dict) -> bool:
     """Whether a friction table's dry coefficients are all 0 or not given (numbers: anything else is the
     schema's to refuse)."""
@@ -102,12 +89,11 @@ def apply_overrides(data: dict, overrides: dict, source: str) -> dict:
     An override that sets a friction table's dry coefficients to 0 (a sweep's ``mu = 0`` point, a
     frictionless variant) leaves the table's load keys and law unread (T_f = -mu L - viscous omega): they are
     taken out of that table (a robot file that wrote them with mu = 0 is refused), and given back if a later
-    override sets a coefficient again (:class:`Overridden`). So is a beam's ``damping_ratio`` when an override sets
-    its ``modes_y`` and ``modes_z`` to 0 (a rigid link: no mode to damp)."""
+    override sets a coefficient again (:class:`Overridden`)."""
     idle = {p: dict(keys) for p, keys in getattr(data, "idle", {}).items()}
     zeroed = set(getattr(data, "zeroed", ()))
     data = copy.deepcopy(dict(data))
-    tables = dict(_friction_tables(data)) | dict(_beam_tables(data))
+    tables = dict(_friction_tables(data))
     for path, keys in idle.items():  # what an earlier call took out, back for this call's overrides
         if path in tables:
             for k, v in keys.items():
@@ -121,7 +107,7 @@ def apply_overrides(data: dict, overrides: dict, source: str) -> dict:
                 raise ModelError(f"{source}: overrides '{first[0]}' = {first[1]!r} and '{key}' = {value!r} both set "
                                  f"the same value ('{name}'); give it once (a '*' key covers the named one)")
             table[name] = value
-            if name in DRY_COEFFICIENTS or name in ("modes_y", "modes_z"):
+            if name in DRY_COEFFICIENTS:
                 set_coefficient.add(id(table))
     out = Overridden(data)
     out.idle, out.zeroed = {}, set()
@@ -132,11 +118,6 @@ def apply_overrides(data: dict, overrides: dict, source: str) -> dict:
                 taken = {k: table.pop(k) for k in DRY_ONLY_KEYS if k in table}
                 if taken:
                     out.idle[path] = taken
-    for path, table in _beam_tables(out):  # the same for a beam an override made rigid (modes_y = modes_z = 0):
-        if id(table) in set_coefficient or path in zeroed:  # its damping_ratio is unread (a file writing it so is
-            out.zeroed.add(path)                             # refused), and comes back with the modes
-            if _no_modes(table) and "damping_ratio" in table:
-                out.idle[path] = {"damping_ratio": table.pop("damping_ratio")}
     return out
 
 
