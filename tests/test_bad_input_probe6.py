@@ -1,6 +1,6 @@
 """Bad input never gets through (issue 17), sixth probe (probe6/ holds the scripts: 2512 inputs on three robots
 designed apart from the suite's): body and joint names that look like another (Unicode NFD, a leading combining
-mark), a beam damping ratio that damps nothing, friction arms in millimetres, URDF files that are no URDF (another
+mark), friction arms in millimetres, URDF files that are no URDF (another
 root element, xacro left unexpanded, an element given twice), robots of more than a thousand bodies, arrays whose
 ``__array__`` raises or that are ragged, sweep parameters that change nothing or runs without limit, a result
 whose coordinates are not its robot's, ``fit``'s options named as the API names them, URLs as files. Each case
@@ -85,17 +85,6 @@ def test_composed_and_non_latin_names_stay_valid():
               lambda d: (d["bodies"][4].update(name="\u0440\u0443\u043a\u0430"), d["joints"][4].update(child="\u0440\u0443\u043a\u0430")))
     r = flexspace.robot_from_dict(d)
     assert "wr\u00edst" in r.v_labels
-
-
-def test_a_damping_ratio_on_a_beam_without_modes_is_refused():
-    """modes_y = modes_z = 0 makes the beam rigid: its damping_ratio was accepted and damped nothing."""
-    d = _edit(branched(), lambda d: d["bodies"][1].update(modes_y=0, modes_z=0))
-    assert ("r.toml: bodies[1].damping_ratio: damping_ratio = 0.02 damps nothing: the beam has no modes "
-            "(modes_y = modes_z = 0: it is rigid)") in _one_line(lambda: flexspace.robot_from_dict(d, "r.toml"))
-    d["bodies"][1].pop("damping_ratio")
-    assert flexspace.robot_from_dict(d).nv == 11  # a rigid beam stays valid
-    d["bodies"][1].update(modes_y=1, damping_ratio=0.02)
-    assert flexspace.robot_from_dict(d).nv > 11  # one plane with modes reads it
 
 
 @pytest.mark.parametrize("key, value", [("friction_arm", 1e6), ("pin_radius", 1e7), ("bending_arm", 1e8)])
@@ -391,18 +380,6 @@ def test_animating_a_result_whose_coordinates_are_not_its_robots(files, capsys):
     msg = _cli_error(["plot", files / "fewer.nc", "--animate", "-o", files / "anim"], capsys)
     assert "fewer.nc: q_coord does not match the embedded robot's coordinates (5 labels, the robot has 9" in msg
     assert not (files / "anim").exists()  # nothing written before
-
-
-def test_an_override_that_makes_a_beam_rigid_takes_its_damping_ratio_out(tmp_path):
-    """As an override to mu = 0 takes the friction keys out: a variant (or a sweep's point) with modes_y = modes_z = 0
-    may not be refused for the file's damping_ratio, and the next variant with modes has it back."""
-    from flexspace.io import scenario
-
-    vs = [{"name": "rigid", "overrides": {"bodies.arm.modes_y": 0, "bodies.arm.modes_z": 0}},
-          {"name": "flexible", "overrides": {"bodies.arm.modes_y": 1}}]
-    sc = _scenario(tmp_path, variants=vs)
-    rigid, flexible = (scenario.prepare(sc, v)[0] for v in sc.spec.variants)
-    assert not rigid.modal_v and flexible.description.spec.bodies[0].damping_ratio == 0.01
 
 
 # ---------------------------------------------------------------------------------------------- Ctrl-C

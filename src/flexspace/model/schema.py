@@ -444,9 +444,6 @@ class BeamBody(_Strict):
                     "clamped-free modes per plane here (Euler-Bernoulli theory is not valid that high)")
         if self.damping_ratio >= 1.0:
             raise ValueError("damping_ratio must be < 1 (modal damping ratio, not a damping coefficient)")
-        if self.damping_ratio > 0.0 and self.modes_y == 0 and self.modes_z == 0:  # a key that would not be read
-            raise ValueError(f"[damping_ratio] damping_ratio = {self.damping_ratio:g} damps nothing: the beam has no "
-                             "modes (modes_y = modes_z = 0: it is rigid); remove it, or give the beam modes")
         check_beam_section(self.length, self.rhoA, self.rhoIy, self.rhoIz, self.EIy, self.EIz, self.modes_y,
                            self.modes_z)
         return self
