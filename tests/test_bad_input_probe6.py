@@ -1,11 +1,11 @@
 """Bad input never gets through (issue 17), sixth probe (probe6/ holds the scripts: 2512 inputs on three robots
 designed apart from the suite's): body and joint names that look like another (Unicode NFD, a leading combining
-mark), friction arms in millimetres, URDF files that are no URDF (another
-root element, xacro left unexpanded, an element given twice), robots of more than a thousand bodies, arrays whose
-``__array__`` raises or that are ragged, sweep parameters that change nothing or runs without limit, a result
-whose coordinates are not its robot's, ``fit``'s options named as the API names them, URLs as files. Each case
-asserts that the one-line message names the file (or argument), the key and the rule, and a few valid
-near-boundary inputs still compute."""
+mark), friction arms in millimetres, URDF files that are no URDF (another root element, xacro left unexpanded, an
+element given twice), robots of more than a thousand bodies, arrays whose ``__array__`` raises or that are ragged,
+sweep parameters that change nothing or runs without limit, a result whose coordinates are not its robot's,
+``fit``'s options named as the API names them, URLs as files, and Ctrl-C pressed twice, swallowed by a callback or
+met while the command line is parsed. Each case asserts that the one-line message names the file (or argument),
+the key and the rule, and a few valid near-boundary inputs still compute."""
 
 from __future__ import annotations
 
