@@ -161,6 +161,7 @@ def _run_variants(sc, variants, targets, out, args, drawing) -> int:
     from flexspace.simulation.driver import CtrlC
 
     code = 0
+    results.preload()  # (their first import after a Ctrl-C delayed its line and file by ~0.6 s)
     for k, v in enumerate(variants):
         name = f"{sc.spec.name} / {v.name if v else 'main'}"
         bar = Progress(name)
@@ -172,7 +173,8 @@ def _run_variants(sc, variants, targets, out, args, drawing) -> int:
                 run = scenario.run_variant(sc, v, bar)
             finally:
                 bar.finish()
-            ds = results.to_dataset(run)
+            # after a Ctrl-C the file comes within about a second: the momenta are left out if they would take longer
+            ds = results.to_dataset(run, momentum_budget=0.3 if run.result.status == "interrupted" else None)
             dest = targets[run.variant]
             if run.result.status != "ok" and dest.exists():  # a rerun cut short does not replace a result
                 dest = dest.with_name(f"{dest.stem}-{run.result.status}.nc")
@@ -229,6 +231,11 @@ def cmd_plot(args) -> int:
         raise ValueError(f"--scale: the deflection scale must be a number in [0, 1e6], not {args.scale:g} (a "
                          "larger one draws the links beyond any axis)")
     ds = results.load_result(args.result)
+    robot = None
+    if args.animate:  # the embedded robot, and its coordinates against the file's, before anything is written
+        from flexspace.io.viewer import robot_of
+
+        robot = robot_of(ds, args.result)
     out = atomic.writable_dir(Path(args.output or Path(args.result).parent))
     atomic.files_free(plots.result_figure_files(ds, out) + ([out / f"{Path(args.result).stem}-anim.gif"]
                                                             if args.animate else []), "plot")
@@ -236,14 +243,8 @@ def cmd_plot(args) -> int:
 
     with Drawing() as drawing:  # the figures in a second process while this one draws the GIF
         drawing.submit(plots.plot_result, ds, out, more=args.animate)
-        gif = []
-        if args.animate:
-            import json
-
-            from flexspace.robot import robot_from_dict
-
-            robot = robot_from_dict(json.loads(ds.attrs["robot"]), "embedded robot")
-            gif = [plots.animate(robot, ds, out / f"{Path(args.result).stem}-anim", scale=args.scale)]
+        gif = [plots.animate(robot, ds, out / f"{Path(args.result).stem}-anim", scale=args.scale)] \
+            if args.animate else []
         files = drawing.finish()[0] + gif
     for f in files:
         print(f"wrote {f}")
@@ -560,6 +561,9 @@ def _sweep_range(text: str):
     n = int(np.floor((b - a) / h + 1e-9)) + 1
     if n > 2000:
         raise ModelError(f"--sweep: {n} poses; at most 2000")
+    if n < 2:  # one pose is --at: its 'how the modes move' table and figure would hold one point
+        raise ModelError(f"--sweep: {text!r} gives one pose ({a:g} deg); a sweep needs two or more (STOP above START, "
+                         "STEP at most STOP - START), or give the pose with --at")
     return name.strip(), np.radians(a + h * np.arange(n))
 
 
@@ -702,7 +706,8 @@ def cmd_linearize(args) -> int:
 def cmd_fit(args) -> int:
     """``flexspace fit ROBOT RECORD --param KEY ...``: identification by least squares over
     simulations (docs/identification.md)."""
-    from flexspace.analysis.identify import check_budget, check_friction, check_parameters, fit
+    from flexspace.analysis.identify import (check_bounds, check_budget, check_friction, check_parameters,
+                                             check_step, fit)
     from flexspace.io import atomic, plots
     from flexspace.io.records import load_record
     from flexspace.model import preset_path, read_toml
@@ -722,15 +727,21 @@ def cmd_fit(args) -> int:
     robot = _robot(args.robot)
     if not args.param:
         raise ValueError("fit: give at least one --param KEY (e.g. --param joints.*.friction.mu)")
-    check_parameters(args.param, args.friction)  # before -o is made: a refused --param leaves nothing behind
-    check_friction(robot, args.friction, "--friction")
-    check_budget(args.max_simulations, len(args.param), "--max-simulations")
-    record = load_record(args.record, [j.name for j in robot.joints])
-    out = atomic.writable_dir(args.output)
-    atomic.files_free([out / n for n in ("fit.md", "fit.csv", "fit.png", "fit.pdf")], "fit")
-    res = fit(data, record, args.param, friction=args.friction, dt=args.dt, source=str(path),
-              bounds=(args.bounds[0], args.bounds[1]), max_simulations=args.max_simulations, base_dir=path.parent,
-              method=args.method)
+    try:  # the API's argument names in its messages, named as the command line spells them
+        check_parameters(args.param, args.friction)  # before -o is made: a refused --param leaves nothing behind
+        check_friction(robot, args.friction, "--friction")
+        check_budget(args.max_simulations, len(args.param), "--max-simulations")
+        record = load_record(args.record, [j.name for j in robot.joints])
+        check_bounds(tuple(args.bounds))  # (fit checks them too: here before -o is made)
+        if np.isfinite(args.dt) and args.dt > 0:
+            check_step(record, args.dt)
+        out = atomic.writable_dir(args.output)
+        atomic.files_free([out / n for n in ("fit.md", "fit.csv", "fit.png", "fit.pdf")], "fit")
+        res = fit(data, record, args.param, friction=args.friction, dt=args.dt, source=str(path),
+                  bounds=(args.bounds[0], args.bounds[1]), max_simulations=args.max_simulations, base_dir=path.parent,
+                  method=args.method)
+    except ModelError as err:
+        raise type(err)(_fit_options(str(err))) from None
     text = f"# Fit of {robot.description.spec.name} to {args.record}\n\n{res.table()}\n"
     print(text)
     atomic.write_text(out / "fit.md", text)
@@ -749,6 +760,21 @@ def cmd_fit(args) -> int:
               "give a record that excites it, or fit fewer parameters", file=sys.stderr)
         return 3
     return 0
+
+
+# fit()'s messages name its arguments; the command line's options are named so (issue 17, probe 6)
+_FIT_OPTIONS = [(r"^fit: bounds:? (must be )?", "--bounds: must be "), (r"^fit: the record's sampling (.*) dt = ",
+                r"--dt: the record's sampling \1 --dt = "), (r"^fit: dt must be", "--dt: must be"),
+                (r"^fit: parameters? ", "--param "), (r"^fit: max_simulations", "--max-simulations"),
+                (r"^fit: friction", "--friction")]
+
+
+def _fit_options(msg: str) -> str:
+    for pattern, repl in _FIT_OPTIONS:
+        new = re.sub(pattern, repl, msg, count=1)
+        if new != msg:
+            return new
+    return msg
 
 
 def cmd_export(args) -> int:
@@ -866,9 +892,19 @@ NAMED_ARGUMENTS = {"scenario": ("SCENARIO", "a packaged scenario name or a scena
                    "at": ("--at", "JOINT=DEGREES,..., or leave --at out for the zero pose")}
 
 
+_URL = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*://")
+
+
 def _refuse_empty(args) -> None:
     """ModelError for an empty -o, file argument or option value: a shell variable left unset
-    ("$DIR") is not the current directory, the default or nothing, silently."""
+    ("$DIR") is not the current directory, the default or nothing, silently; and for a URL where a file
+    goes (it was read as the local path 'https:/host/...' and said "file not found")."""
+    for dest in list(NAMED_ARGUMENTS) + ["output"]:
+        value = getattr(args, dest, None)
+        if isinstance(value, str) and _URL.match(value):
+            label = "-o" if dest == "output" else NAMED_ARGUMENTS[dest][0]
+            raise ModelError(f"{label}: {value!r} is a URL; flexspace reads and writes local files (download it "
+                             "first, or give its path)")
     if getattr(args, "output", None) == "":
         what = OUTPUT_FILES.get(args.cmd)
         raise ModelError("-o: an empty path; give " + (what if what else "a directory (or leave -o out for the default)"))
@@ -1006,14 +1042,19 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=_int_arg, default=None, help="processes (default: one per core)")
     p.set_defaults(func=cmd_warmup)
     ap.add_argument("--debug", action="store_true", help="show the Python traceback of an error")
+    from flexspace.version import __version__
+
+    ap.add_argument("--version", action="version", version=f"flexspace {__version__}")
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv  # accepted anywhere on the line
     args = ap.parse_args([a for a in argv if a != "--debug"])
     args.debug = debug
     _refuse_repeated_options(sub.choices[args.cmd], argv)
+    swallowed = _SwallowedCtrlC()
     try:
         _refuse_empty(args)
-        return args.func(args)
+        with swallowed:
+            return args.func(args)
     except KeyboardInterrupt as err:
         msg = str(err) or "interrupted"  # Interrupted, or a loop of runs that names what it stopped
         if args.debug:
@@ -1035,13 +1076,45 @@ def main(argv=None) -> int:
     except Exception as err:  # a bug: one line, exit 1; --debug shows where
         if args.debug:
             traceback.print_exc()
-        if isinstance(err, SystemError) and isinstance(err.__cause__ or err.__context__, KeyboardInterrupt):
-            # Ctrl-C as a compiled function returned (CPython: "returned a result with an exception set")
+        if (isinstance(err, SystemError) and isinstance(err.__cause__ or err.__context__, KeyboardInterrupt)) or \
+                swallowed.seen:
+            # Ctrl-C as a compiled function returned (CPython: "returned a result with an exception set"), or an
+            # error after a key that a callback swallowed: the key decides, not the exception
             print("flexspace: interrupted", file=sys.stderr)
             return 130
         print(f"flexspace: internal error: {type(err).__name__}: {_one_line(err)} (rerun with --debug for "
               "the traceback and please report it)", file=sys.stderr)
         return 1
+
+
+class _SwallowedCtrlC:
+    """Ctrl-C whose KeyboardInterrupt Python swallowed: raised in a weakref callback or a ``__del__`` (matplotlib's
+    transforms, a figure being freed), it is only printed ("Exception ignored in ...", a traceback) and the command
+    went on to its end (the demo ran two more minutes, exit 0). Within the block sys.unraisablehook sees it, prints
+    nothing and sends SIGINT again a moment later, at a point where it propagates; ``seen`` says a key came."""
+
+    def __init__(self):
+        self.seen, self._old = False, None
+
+    def __enter__(self):
+        self._old = sys.unraisablehook
+        sys.unraisablehook = self._hook
+        return self
+
+    def __exit__(self, *exc):
+        if sys.unraisablehook == self._hook:  # (a sweep's Ctrl-C path installs its own)
+            sys.unraisablehook = self._old
+        return False
+
+    def _hook(self, unraisable):
+        if isinstance(unraisable.exc_value, KeyboardInterrupt):
+            import signal
+            import threading
+
+            self.seen = True  # the key again, outside the callback, to the main thread (a sleep or a wait there wakes)
+            threading.Timer(0.05, signal.pthread_kill, (threading.main_thread().ident, signal.SIGINT)).start()
+            return
+        self._old(unraisable)
 
 
 def _one_line(err) -> str:
@@ -1051,5 +1124,9 @@ def _one_line(err) -> str:
     more = f" (and {len(msg) - 1} more problems)" if len(msg) > 1 else ""
     return f"{msg[0] if msg else type(err).__name__}{more}"
 
-if __name__ == "__main__":
-    sys.exit(main())
+if __name__ == "__main__":  # (python -m flexspace.app.cli: a key outside the command's own handling is one line too)
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:
+        print("flexspace: interrupted", file=sys.stderr)
+        sys.exit(130)

@@ -30,7 +30,22 @@ def _name(value: str) -> str:
         raise ValueError(f"name {value!r}: {' '.join(repr(c) for c in bad)} cannot be in a name (names become "
                          "labels such as joint2.motor, keys such as bodies.*.EIy and items such as --at joint2=30); "
                          "use letters, digits, '_', '-' or '.'")
+    refuse_look_alike(value, "name")
     return value
+
+
+def refuse_look_alike(value: str, what: str) -> None:
+    """ValueError for a name that looks like another (issue 17, probe 6): not in Unicode's composed form NFC
+    ('cafe' + U+0301 looks like 'café' and is another name: `--at café=30` typed on a keyboard names no joint),
+    or beginning with a combining mark (which shows on the character before it, or on nothing)."""
+    if value and unicodedata.category(value[0]).startswith("M"):
+        raise ValueError(f"{what} {value!r} begins with the combining mark U+{ord(value[0]):04X} "
+                         f"({unicodedata.name(value[0], 'unnamed')}), which is drawn on nothing; begin with a letter "
+                         "or digit")
+    composed = unicodedata.normalize("NFC", value)
+    if composed != value:
+        raise ValueError(f"{what} {value!r} is not in Unicode's composed form (NFC; it would look like {composed!r} "
+                         "and be another name); write it composed")
 
 
 Name = Annotated[str, Field(min_length=1), AfterValidator(_name)]  # they become coordinate labels
@@ -72,15 +87,36 @@ def huge_integer(x) -> str | None:
     return None
 
 
+def _shown(x) -> str:
+    return " ".join(str(x)[:60].split())
+
+
+def as_raw_array(x, expected: str, name: str, ragged: bool = True):
+    """``np.asarray(x)``, or None when NumPy cannot make an array of it (TypeError, ValueError: the caller's
+    float conversion names it); ModelError naming ``name`` for a ragged list (rows of different lengths, which
+    NumPy reports as an "inhomogeneous shape"; with ``ragged``) and for an object whose own conversion raises (an ``__array__``
+    that raises, as a tensor on a GPU does: its error, not the argument, was all the message said)."""
+    try:
+        return np.asarray(x)
+    except (TypeError, ValueError, OverflowError) as err:
+        if ragged and isinstance(x, (list, tuple)) and ("inhomogeneous" in str(err) or "sequence" in str(err)):
+            raise ModelError(f"{name}: expected {expected}, got a ragged list (rows of different lengths: "
+                             f"{_shown(x)})") from None
+        return None
+    except Exception as err:  # noqa: BLE001 - the argument's own conversion: named, with what it said
+        raise ModelError(f"{name}: expected {expected}; converting the {type(x).__name__} to an array raised "
+                         f"{type(err).__name__}: {' '.join(str(err).split())[:120]} (give a NumPy array or a list "
+                         "of numbers)") from None
+
+
 def refuse_huge(x, name: str) -> None:
     """ModelError naming ``name`` (and the index) when ``x``, or an item of a list or object array ``x``,
     is an integer beyond what a float holds: the one check before every float conversion of an
     argument, so ``10**400`` is the magnitude rule's one line, never an OverflowError."""
     items = [((), x)]
     if isinstance(x, (list, tuple, np.ndarray)):
-        try:
-            raw = np.asarray(x)
-        except (TypeError, ValueError, OverflowError):
+        raw = as_raw_array(x, "numbers", name, ragged=False)  # (a ragged list: the caller's words name it)
+        if raw is None:
             return
         if raw.dtype.kind != "O":  # (an integer beyond int64 makes the array one of objects)
             return
@@ -149,19 +185,18 @@ def refuse_non_real(x, expected: str, name: str) -> None:
     refuse_masked(x, expected, name)
     if not isinstance(x, np.ndarray) or x.dtype.kind not in "fiu":
         refuse_mixed_booleans(x, expected, name)
-        try:
-            raw = np.asarray(x)
-        except (TypeError, ValueError):
-            raw = None
-        kind = raw.dtype.kind if raw is not None else "O"
+        raw = as_raw_array(x, expected, name)
+        if raw is None:  # not an array at all (a generator, a dict): the caller's conversion names it
+            return
+        kind = raw.dtype.kind
         if kind in _NOT_NUMBERS or (kind == "O" and any(isinstance(e, (str, bytes, bool, complex))
                                                         for e in np.ravel(raw))):
             what = _NOT_NUMBERS.get(kind, "text or booleans")
-            raise ModelError(f"{name}: expected {expected}, got {what} ({' '.join(str(x)[:60].split())})")
+            raise ModelError(f"{name}: expected {expected}, got {what} ({_shown(x)})")
         if kind == "O" and any(e is None for e in np.ravel(raw)):  # a float conversion makes None a NaN
-            raise ModelError(f"{name}: expected {expected}, got None among them ({' '.join(str(x)[:60].split())})")
+            raise ModelError(f"{name}: expected {expected}, got None among them ({_shown(x)})")
         if kind == "O" or isinstance(x, (int, np.integer)):
-            refuse_huge(x if raw is None or kind != "O" else raw, name)
+            refuse_huge(raw if kind == "O" else x, name)
 
 
 AngleDeg = Annotated[float, Field(ge=-MAX_ANGLE_DEG, le=MAX_ANGLE_DEG, description="degrees, at most ten turns")]
@@ -305,9 +340,7 @@ def _robot_name(value: str) -> str:
         c = hidden[0]
         raise ValueError(f"robot name {value!r} holds an invisible or control character (U+{ord(c):04X}"
                          f"{', ' + unicodedata.name(c) if unicodedata.name(c, '') else ''}); use visible characters only")
-    if unicodedata.normalize("NFC", value) != value:
-        raise ValueError(f"robot name {value!r} is not in Unicode's composed form (NFC; it would look like "
-                         f"{unicodedata.normalize('NFC', value)!r} and be another name); write it composed")
+    refuse_look_alike(value, "robot name")
     return value
 
 
@@ -529,6 +562,16 @@ class Friction(_Strict):
     lugre_sigma1: NonNegFloat = Field(1.0, description="bristle damping per unit load, s/m")
     stiction: bool | None = Field(None, description="stick-slip treatment; default on for coulomb and stribeck")
     stick_velocity: PositiveFloat = Field(1e-6, description="rad/s: below it a joint may stick")
+
+    @field_validator("friction_arm", "pin_radius", "bending_arm")
+    @classmethod
+    def _arm_length(cls, x, info):
+        """The arms are lengths (m): beyond 100 km a unit error (mm for m), as every length of the file
+        (issue 17, probe 6: friction_arm = 1e6 was taken as a million metres)."""
+        try:
+            return check_length(x, info.field_name)
+        except ValueError as err:
+            raise ValueError(str(err).replace(f"{info.field_name} {x:g} m", f"{x:g} m", 1)) from None
 
     @model_validator(mode="after")
     def _laws(self):

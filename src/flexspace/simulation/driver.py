@@ -681,7 +681,15 @@ def check_arguments(robot, q0, v0, inputs, z_check: bool = True):
         robot._refuse_singular(q0)  # a degenerate model: said before the run, naming its coordinates
     if inputs is None:
         return q0, v0, SineInput(np.zeros(robot.nv))
-    if isinstance(inputs, (np.ndarray, list, tuple)) or np.isscalar(inputs):
+    if isinstance(inputs, (str, bytes)):  # (NumPy counts text as a scalar: it was "not the number '0,0'")
+        raise ModelError(f"inputs: a constant input is an array of {robot.nv} generalized forces (one per v label), "
+                         f"not the text {str(inputs)[:60]!r}")
+    if isinstance(inputs, (list, tuple, memoryview, range)) or (hasattr(inputs, "__array__") and not callable(inputs)
+                                                                and not isinstance(inputs, (np.ndarray, np.generic))):
+        # checked as every array argument is (a ragged list named as one; a pandas Series, an xarray DataArray or a
+        # CPU tensor is the array it holds, as forward_dynamics' u takes them)
+        return q0, v0, SineInput(check_vector(inputs, robot.nv, "inputs", robot.v_labels))
+    if isinstance(inputs, np.ndarray) or np.isscalar(inputs):
         if np.isscalar(inputs) or np.ndim(inputs) == 0:
             raise ModelError(f"inputs: a constant input is an array of {robot.nv} generalized forces (one per v "
                              f"label), not the number {inputs!r}")
@@ -831,20 +839,26 @@ class CtrlC:
     """Ctrl-C as a flag: inside the block SIGINT only sets ``requested`` (when Python's default handler
     is installed, in the main thread), so that a compiled call, a sample being stored or a file being
     written is never cut in two; the code reads the flag at its safe points. A second Ctrl-C raises
-    KeyboardInterrupt at once. Nested inside another CtrlC (the command line's, around a run and its
-    save) it reads the outer flag and installs nothing."""
+    KeyboardInterrupt at once, unless it comes within DOUBLE_PRESS s of the first: a key pressed twice in a
+    hurry is one request (the second cut the save of the samples short, and they were lost). Nested inside
+    another CtrlC (the command line's, around a run and its save) it reads the outer flag and installs nothing."""
+
+    DOUBLE_PRESS = 1.0  # s
 
     def __init__(self):
-        self.requested, self._old, self._outer = False, None, None
+        self.requested, self._old, self._outer, self._first = False, None, None, 0.0
 
     @property
     def stop(self) -> bool:
         return self.requested or (self._outer is not None and self._outer.stop)
 
     def _on_sigint(self, signum, frame):
+        now = time.monotonic()
         if self.requested:
+            if now - self._first < self.DOUBLE_PRESS:
+                return  # the same request, pressed twice
             raise KeyboardInterrupt
-        self.requested = True
+        self.requested, self._first = True, now
 
     def __enter__(self):
         import signal
