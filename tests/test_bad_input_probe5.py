@@ -52,11 +52,12 @@ def result(files):
     return files / "res" / "s-main.nc"
 
 
-def _one_line(call, exc=ModelError):
+def _one_line(call, exc=ModelError, limit=500):
+    """The message of ``exc`` raised by ``call``, asserted one line and under ``limit`` characters."""
     with pytest.raises(exc) as e:
         call()
     msg = str(e.value)
-    assert "\n" not in msg and len(msg) < 500, msg
+    assert "\n" not in msg and len(msg) < limit, msg
     return msg
 
 

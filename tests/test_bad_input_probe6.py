@@ -18,14 +18,11 @@ import flexspace
 from flexspace.errors import ModelError
 
 from test_bad_input import small_robot, toml
+from test_bad_input_probe5 import _one_line as one_line
 
 
 def _one_line(call, exc=ModelError):
-    with pytest.raises(exc) as e:
-        call()
-    msg = str(e.value)
-    assert "\n" not in msg and len(msg) < 600, msg
-    return msg
+    return one_line(call, exc, limit=600)  # (a few of these messages quote a long cycle or path)
 
 
 def branched() -> dict:
@@ -374,7 +371,7 @@ def test_version(capsys):
 
 def test_animating_a_result_whose_coordinates_are_not_its_robots(files, capsys):
     """q with 5 of the robot's 9 coordinates: plot --animate stopped with an internal IndexError (exit 1)."""
-    xr = pytest.importorskip("xarray")
+    pytest.importorskip("xarray")
     ds = flexspace.load_result(files / "res" / "s-main.nc")
     ds.isel(q_coord=slice(0, 5)).to_netcdf(files / "fewer.nc")
     msg = _cli_error(["plot", files / "fewer.nc", "--animate", "-o", files / "anim"], capsys)
