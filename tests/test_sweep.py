@@ -73,7 +73,9 @@ def test_interrupted_sweep_resumes_with_every_run_once(client, tmp_path):
     with pytest.raises(KeyboardInterrupt):
         sweep.run_sweep(f, tmp_path / "out", client=client, progress=stop_after_two)
     first = sweep.read_index(tmp_path / "out" / "index.csv")
-    assert len(first) == 2
+    # the two the driver had, and any whose task wrote its file while the key was handled (docs/errors.md: every
+    # run whose file is in runs/ is recorded): how many of those there are is the cluster's timing
+    assert 2 <= len(first) < 6, sorted(first)
     # one finished run's file cut short on disk (found by probing: resume skipped it as ok)
     damaged = sorted(first)[0]
     path = tmp_path / "out" / "runs" / f"{damaged}.nc"

@@ -290,7 +290,7 @@ def fit(data: dict, record: Record, parameters, friction: str | None = None, dt:
     robot = robot_from_dict(data, source, base_dir)  # the robot's own problems named by its keys, before any scaling
     check_friction(robot, friction, "fit: friction")
     check_budget(max_simulations, len(parameters), "fit: max_simulations")
-    k = check_step(record, dt)
+    check_step(record, dt)  # (a record's sampling a whole multiple of dt)
     theta0 = record.joint_angles[0]
     scale = np.sqrt(np.mean((record.joint_angles - theta0) ** 2, axis=0))
     if np.any(scale == 0):

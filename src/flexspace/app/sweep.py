@@ -487,6 +487,7 @@ def validate_sweep(sw: SweepFile, sw_path: Path, sc=None) -> int:
                              f"(variants: {', '.join(names) or 'none'})")
     _unread_parameters(sw, sw_path, sc)
     runs = samples(sw)
+    first = None
     for k, params in enumerate(runs):
         try:
             _, run_sc = _scenario_for(sw.model_dump(), sc.text, sc.source, str(sc.base_dir or ""), params)
@@ -497,10 +498,12 @@ def validate_sweep(sw: SweepFile, sw_path: Path, sc=None) -> int:
                 prep = prep or got
             if sw.variant is None:
                 prep = scenario.prepare(run_sc, run_sc.spec.variants[0] if run_sc.spec.variants else None)
-            first = prep if k == 0 else first
+            if k == 0:
+                first = prep
         except ModelError as err:
             raise ModelError(f"{sw_path}: run{k:04d} {params}: {str(err).splitlines()[0]}") from None
-    _check_metrics(sw, sw_path, first)
+    if first is not None:
+        _check_metrics(sw, sw_path, first)
     return len(runs)
 
 
