@@ -27,8 +27,9 @@ class Drawing:
     """Jobs ``fn(*args)`` run in at most ``jobs`` forked children at once (default: one fewer than the
     cores, the command itself using the last). :meth:`finish` waits for them and returns their answers
     in submission order; the first job's exception (in a child or here) is raised there as the job
-    raised it (a full disk stays an OutputError), after the other jobs have ended. Ctrl-C (or any exception) in the parent interrupts the children:
-    their atomic writes remove their temporary files, as a Ctrl-C in place would."""
+    raised it (a full disk stays an OutputError), after the other jobs have ended. Ctrl-C (or any
+    exception) in the parent interrupts the children: their atomic writes remove their temporary
+    files, as a Ctrl-C in place would."""
 
     def __init__(self, jobs: int | None = None):
         self.jobs = max(1, (os.cpu_count() or 1) - 1) if jobs is None else jobs
@@ -129,9 +130,8 @@ def _child(write, fn, args):
             answer = (False, e)
         try:
             write.send(answer)
-        except Exception as e:  # noqa: BLE001 (an exception that does not pickle: its class and message)
+        except Exception:  # noqa: BLE001 (an exception that does not pickle: its class and message)
             write.send((False, RuntimeError(f"{type(answer[1]).__name__}: {answer[1]}")))
-            del e
         write.close()
         sys.stdout.flush()
         sys.stderr.flush()
