@@ -19,20 +19,10 @@ from flexspace.io import atomic
 from flexspace.simulation import control, inputs, trajectory
 from flexspace.simulation.stepper import Stepper
 
-from test_bad_input import free_robot, small_robot, toml
+from test_bad_input import small_robot, toml
 from test_bad_input_runs2 import arm_scenario
 
 HUGE = 10**400  # no float holds it: float(HUGE) raises OverflowError
-
-
-@pytest.fixture(scope="module")
-def arm():
-    return flexspace.robot_from_dict(small_robot())
-
-
-@pytest.fixture(scope="module")
-def free():
-    return flexspace.robot_from_dict(free_robot())
 
 
 @pytest.fixture(scope="module")

@@ -28,16 +28,6 @@ from test_bad_input_runs2 import arm_scenario
 
 
 @pytest.fixture(scope="module")
-def arm():
-    return flexspace.robot_from_dict(small_robot())
-
-
-@pytest.fixture(scope="module")
-def free():
-    return flexspace.robot_from_dict(free_robot())
-
-
-@pytest.fixture(scope="module")
 def files(tmp_path_factory):
     d = tmp_path_factory.mktemp("probe5")
     (d / "arm.toml").write_text(toml(small_robot()))

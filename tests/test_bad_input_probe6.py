@@ -201,11 +201,6 @@ class _OnDevice:
         raise RuntimeError("can't convert cuda:0 device type tensor to numpy; use Tensor.cpu()")
 
 
-@pytest.fixture(scope="module")
-def arm():
-    return flexspace.robot_from_dict(small_robot())
-
-
 RAGGED = [[0.0]] * 8 + [[0.0, 0.0]]
 ARRAYS = [  # the object's own RuntimeError named no argument; a ragged list said "got None among them", or NumPy's
     ("forward_dynamics u on device", lambda r: r.forward_dynamics(r.neutral(), np.zeros(r.nv), _OnDevice()),

@@ -37,11 +37,6 @@ def files(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def arm():
-    return flexspace.robot_from_dict(small_robot())
-
-
-@pytest.fixture(scope="module")
 def plain():
     return flexspace.robot_from_dict(frictionless_robot())
 
