@@ -90,15 +90,6 @@ def run_demo(out_dir="out", progress=None, crosscheck: bool = True, segments: in
         return _run_demo(out_dir, progress, crosscheck, segments, log, drawing)
 
 
-def _draw(calls) -> list[Path]:
-    """The files of the figure calls ``calls`` (function, args, kwargs), one after the other."""
-    files = []
-    for fn, args, kwargs in calls:
-        made = fn(*args, **kwargs)
-        files += made if isinstance(made, list) else [made]
-    return files
-
-
 def _run_demo(out_dir, progress, crosscheck, segments, log, drawing) -> Path:
     out = atomic.writable_dir(Path(out_dir))  # before hours of runs, not at the first save
     atomic.files_free(demo_files(out), "demo")
@@ -149,12 +140,11 @@ def _run_demo(out_dir, progress, crosscheck, segments, log, drawing) -> Path:
         except ImportError as err:
             rep.p(f"Cross-check skipped: {err}")
     seg = next((r for r in refs if "segment" in r[0]), None)
-    # each section's figures drawn in a second process while the demo goes on (app/background.py)
-    drawing.submit(_draw, [
-        (plots.fig08, (ds41, out / "fig08-joint-angles"),
-         {"reference": refs + [("converged model (Craig-Bampton, stiffening)", dsc41.time.values,
-                                dsc41.joint_angle.values)]}),
-        (plots.animate, (r41.robot, ds41, out / "anim-paper-4.1"), {"scale": 20.0})])
+    # each section's figures drawn in a second process while the demo goes on (app/background.py: forked, so
+    # the closures need no pickling)
+    drawing.submit(lambda: plots.fig08(ds41, out / "fig08-joint-angles", reference=refs + [
+        ("converged model (Craig-Bampton, stiffening)", dsc41.time.values, dsc41.joint_angle.values)])
+        + [plots.animate(r41.robot, ds41, out / "anim-paper-4.1", scale=20.0)])
     files = []
     pages = [viewer.write_page(r41.robot, ds41, out / "view-paper-4.1.html", "paper-4.1-verification / paper-model",
                                scale=20.0)]
@@ -183,19 +173,17 @@ def _run_demo(out_dir, progress, crosscheck, segments, log, drawing) -> Path:
                            for v in ("flexible-friction", "flexible-frictionless", "ideal"))
     dsf, dsn, dsi = m42["paper"]
     cf, cn, ci = m42["converged"]
-    drawing.submit(_draw, [
-        (plots.fig09, (dsf, dsi, out / "fig09-friction-vs-ideal"), {}),
-        (plots.fig10, (dsf, out / "fig10-deflections"), {}),
-        (plots.fig11, (dsf, out / "fig11-drive-vs-friction"), {}),
-        (plots.compare, ([("with friction, paper's model", dsf, "-"), ("ideal joints, paper's model", dsi, "-"),
-                          ("with friction, converged model", cf, "--"), ("ideal joints, converged model", ci, "--")],
-                         "joint_angle", out / "fig09-models", "Fig. 9, the paper's model (solid) and the converged "
-                         "one (dashed)"), {}),
-        (plots.compare, ([("paper's model", dsf, "-"), ("converged model", cf, "--")], "deflection",
-                         out / "fig10-models", "Fig. 10, the paper's model and the converged one"), {}),
-        (plots.compare, ([("paper's model", dsf, "-"), ("converged model", cf, "--")], "friction_torque",
-                         out / "fig11-models", "Fig. 11 friction torque, the paper's model and the converged one"),
-         {})])
+    drawing.submit(lambda: plots.fig09(dsf, dsi, out / "fig09-friction-vs-ideal")
+                   + plots.fig10(dsf, out / "fig10-deflections") + plots.fig11(dsf, out / "fig11-drive-vs-friction")
+                   + plots.compare([("with friction, paper's model", dsf, "-"), ("ideal joints, paper's model", dsi, "-"),
+                                    ("with friction, converged model", cf, "--"),
+                                    ("ideal joints, converged model", ci, "--")], "joint_angle", out / "fig09-models",
+                                   "Fig. 9, the paper's model (solid) and the converged one (dashed)")
+                   + plots.compare([("paper's model", dsf, "-"), ("converged model", cf, "--")], "deflection",
+                                   out / "fig10-models", "Fig. 10, the paper's model and the converged one")
+                   + plots.compare([("paper's model", dsf, "-"), ("converged model", cf, "--")], "friction_torque",
+                                   out / "fig11-models", "Fig. 11 friction torque, the paper's model and the "
+                                   "converged one"))
     rep.h("§4.2 joint friction and flexibility (Figs. 9-11)")
     rep.p("Friction lag: the largest angle by which the joint with friction falls behind the same flexible joint "
           "without friction (the effect of friction alone); the last column compares with ideal (rigid, "
@@ -221,10 +209,9 @@ def _run_demo(out_dir, progress, crosscheck, segments, log, drawing) -> Path:
     sets = [(v, datasets[("paper-4.3-tracking", v)]) for v in ("paper-controller", "realisable",
                                                                "paper-controller-converged")]
     dlist = [(v, ds) for v, (_, ds) in sets]
-    drawing.submit(_draw, [(plots.fig12, (dlist, out / "fig12-base-attitude"), {}),
-                           (plots.fig13, (dlist, out / "fig13-tracking"), {}),
-                           (plots.fig14, (dlist, out / "fig14-deflections"), {}),
-                           (plots.fig15, (dlist, out / "fig15-control-vs-friction"), {})])
+    drawing.submit(lambda: plots.fig12(dlist, out / "fig12-base-attitude") + plots.fig13(dlist, out / "fig13-tracking")
+                   + plots.fig14(dlist, out / "fig14-deflections")
+                   + plots.fig15(dlist, out / "fig15-control-vs-friction"))
     r43, ds43 = datasets[("paper-4.3-tracking", "paper-controller")]
     pages.append(viewer.write_page(r43.robot, ds43, out / "view-paper-4.3.html",
                                    "paper-4.3-tracking / paper-controller", scale=20.0))
