@@ -39,7 +39,6 @@ Run: ``python benchmarks/mujoco_ref.py`` prints both timings next to pin.aba's, 
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import sys
 import tomllib
@@ -52,6 +51,7 @@ import pinocchio as pin
 import flexspace
 from flexspace.io.export import exact_inertia, mjcf_string
 from flexspace.model import preset_path
+from flexspace.model.overrides import rigid_links
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -75,10 +75,7 @@ def model_from_robot(robot, rotors: str = "separate") -> tuple[mujoco.MjModel, m
 
 def paper_rigid_links():
     """The ``paper`` preset with its link modes off (rigid links)."""
-    d = copy.deepcopy(tomllib.loads(preset_path("paper").read_text()))
-    for b in d["bodies"]:
-        if b["type"] == "beam":
-            b["modes_y"] = b["modes_z"] = 0
+    d = rigid_links(tomllib.loads(preset_path("paper").read_text()))
     return flexspace.robot_from_dict(d, "paper (rigid links)")
 
 

@@ -21,6 +21,7 @@ from flexspace.dynamics import friction as fr
 from flexspace.dynamics import system
 from flexspace.model import preset_path
 from flexspace.model.compiled import workspace
+from flexspace.model.schema import MODE_ONLY_KEYS
 from pinocchio_peer import us_pinocchio
 from timing import best_of
 
@@ -76,6 +77,8 @@ def paper_variant(links_flexible, joints_flexible, friction, new_file_beams=Fals
     for b in d["bodies"]:
         if b["type"] == "beam" and not links_flexible:
             b["modes_y"] = b["modes_z"] = 0
+            for k in MODE_ONLY_KEYS:  # (a beam without modes refuses them)
+                b.pop(k, None)
         if b["type"] == "beam" and new_file_beams:
             b.update(basis="interface", geometric_stiffening=True)
         if b["type"] == "beam" and beams:

@@ -329,13 +329,13 @@ def paper_robot(modes=None):
     import flexspace
     from flexspace.model import preset_path
 
+    from flexspace.model.overrides import with_beam_modes
+
     d = copy.deepcopy(tomllib.loads(preset_path("paper").read_text()))
     for b in d["bodies"]:
         if b["type"] == "beam":
             b["damping_ratio"] = 0.0
-            if modes is not None:
-                b["modes_y"] = b["modes_z"] = modes
-    return flexspace.robot_from_dict(d)
+    return flexspace.robot_from_dict(d if modes is None else with_beam_modes(d, modes))
 
 
 def _paper_job(job):

@@ -5,7 +5,6 @@ convergence study, records and result files (an empty joint list, suffix case, m
 tables' functions. Each case asserts the fragment of the one line that names the argument and the rule;
 the command line's also exit 2 without a traceback."""
 
-import copy
 
 import numpy as np
 import pytest
@@ -14,6 +13,7 @@ import flexspace
 from flexspace.app.cli import main as cli
 from flexspace.errors import ModelError, OutputError
 from flexspace.model import read_toml
+from flexspace.model.overrides import rigid_links
 
 from test_bad_input import small_robot, toml
 from test_bad_input_models2 import ARM_URDF
@@ -21,12 +21,11 @@ from test_bad_input_models2 import ARM_URDF
 
 def rigid_arm() -> dict:
     """small_robot without flexible joints, friction or link modes (nothing for --rotors or --friction)."""
-    d = copy.deepcopy(small_robot())
+    d = rigid_links(small_robot())
     hub = d["joints"][0]
     for k in ("stiffness", "damping", "rotor", "friction"):
         hub.pop(k)
     hub["flexible"] = False
-    d["bodies"][0]["modes_y"] = d["bodies"][0]["modes_z"] = 0
     return d
 
 

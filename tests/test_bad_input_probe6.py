@@ -1,6 +1,6 @@
 """Bad input never gets through (issue 17), sixth probe (probe6/ holds the scripts: 2512 inputs on three robots
 designed apart from the suite's): body and joint names that look like another (Unicode NFD, a leading combining
-mark), friction arms in millimetres, URDF files that are no URDF (another root element, xacro left unexpanded, an
+mark), a beam's damping ratio, basis or stiffening on a beam without modes, friction arms in millimetres, URDF files that are no URDF (another root element, xacro left unexpanded, an
 element given twice), robots of more than a thousand bodies, arrays whose ``__array__`` raises or that are ragged,
 sweep parameters that change nothing or runs without limit, a result whose coordinates are not its robot's,
 ``fit``'s options named as the API names them, URLs as files, and Ctrl-C pressed twice, swallowed by a callback or
@@ -82,6 +82,49 @@ def test_composed_and_non_latin_names_stay_valid():
               lambda d: (d["bodies"][4].update(name="\u0440\u0443\u043a\u0430"), d["joints"][4].update(child="\u0440\u0443\u043a\u0430")))
     r = flexspace.robot_from_dict(d)
     assert "wr\u00edst" in r.v_labels
+
+
+@pytest.mark.parametrize("key, value", [("damping_ratio", 0.02), ("basis", "craig-bampton"),
+                                        ("geometric_stiffening", False)])
+def test_a_modal_key_on_a_beam_without_modes_is_refused(key, value):
+    """modes_y = modes_z = 0 makes the beam a rigid link: its damping_ratio was accepted and damped nothing (the
+    basis and the stiffening act on modes too)."""
+    d = _edit(branched(), lambda d: d["bodies"][1].pop("damping_ratio"),
+              lambda d: d["bodies"][1].update({"modes_y": 0, "modes_z": 0, key: value}))
+    assert (f"r.toml: bodies[1].{key}: {key} = {value!r} acts on the beam's modes and it has none (modes_y = modes_z = 0:"
+            " a rigid link); remove it, or give the beam modes") in _one_line(lambda: flexspace.robot_from_dict(d, "r.toml"))
+    d["bodies"][1].update(modes_y=1)
+    assert flexspace.robot_from_dict(d).nv > 11  # one plane with modes reads it
+    d["bodies"][1].update(modes_y=0)
+    d["bodies"][1].pop(key)
+    assert flexspace.robot_from_dict(d).nv == 11  # a rigid beam stays valid
+
+
+def test_the_rigid_link_variant_of_a_robot_drops_the_modal_keys():
+    """with_beam_modes(d, 0) (rigid_links) is how the demo's cross-check, the benchmarks and the tests make the links
+    rigid: the paper preset writes a damping ratio, a basis and the stiffening on each beam."""
+    import tomllib
+
+    from flexspace.model import preset_path
+    from flexspace.model.overrides import rigid_links, with_beam_modes
+
+    paper = tomllib.loads(preset_path("paper").read_text())
+    rigid = flexspace.robot_from_dict(rigid_links(paper))
+    assert not rigid.modal_v and rigid.nv == flexspace.preset("paper").nv - 4  # (2 beams, 1 + 1 modes each)
+    two = with_beam_modes(paper, 2)
+    assert [b["damping_ratio"] for b in two["bodies"] if b["type"] == "beam"] == [0.005, 0.005]
+    assert flexspace.robot_from_dict(two).nv == flexspace.preset("paper").nv + 4
+    assert paper["bodies"][1]["modes_y"] == 1  # (a copy)
+
+
+def test_a_urdf_beam_without_modes_refuses_the_modal_keys_by_the_overlay(tmp_path):
+    urdf = _urdf(tmp_path)
+    beam = '[links.l1]\ntype = "beam"\nEI = 10.0\nrhoA = 0.1\naxis = [1.0, 0.0, 0.0]\nlength = 0.5\nmodes = 0\n'
+    (tmp_path / "o.toml").write_text(beam + "damping_ratio = 0.01\n")
+    assert ("o.toml: links.l1.damping_ratio: damping_ratio = 0.01 acts on the beam's modes and it has none (modes_y = modes_z = 0: a "
+            "rigid link)") in _one_line(lambda: flexspace.load_robot(urdf, overlay=tmp_path / "o.toml"))
+    (tmp_path / "r.toml").write_text(beam)
+    assert flexspace.load_robot(urdf, overlay=tmp_path / "r.toml").nv == 6 + 1  # rigid (a free base), the defaults unwritten
 
 
 @pytest.mark.parametrize("key, value", [("friction_arm", 1e6), ("pin_radius", 1e7), ("bending_arm", 1e8)])
@@ -372,6 +415,21 @@ def test_animating_a_result_whose_coordinates_are_not_its_robots(files, capsys):
     msg = _cli_error(["plot", files / "fewer.nc", "--animate", "-o", files / "anim"], capsys)
     assert "fewer.nc: q_coord does not match the embedded robot's coordinates (5 labels, the robot has 9" in msg
     assert not (files / "anim").exists()  # nothing written before
+
+
+def test_an_override_that_makes_a_beam_rigid_takes_its_modal_keys_out(tmp_path):
+    """As an override to mu = 0 takes the friction keys out: a variant (or a sweep's point) with modes_y = modes_z = 0
+    is not refused for the file's damping_ratio, and the next variant with modes has it back."""
+    from flexspace.io import scenario
+
+    vs = [{"name": "rigid", "overrides": {"bodies.arm.modes_y": 0, "bodies.arm.modes_z": 0}},
+          {"name": "flexible", "overrides": {"bodies.arm.modes_y": 1}}]
+    sc = _scenario(tmp_path, variants=vs)
+    rigid, flexible = (scenario.prepare(sc, v)[0] for v in sc.spec.variants)
+    assert not rigid.modal_v and flexible.description.spec.bodies[0].damping_ratio == 0.01
+    vs[0]["overrides"]["bodies.arm.damping_ratio"] = 0.05  # a grid sweep's point (modes 0 x a ratio): taken out too
+    sc = _scenario(tmp_path, variants=vs)
+    assert not scenario.prepare(sc, sc.spec.variants[0])[0].modal_v
 
 
 # ---------------------------------------------------------------------------------------------- Ctrl-C

@@ -11,6 +11,7 @@ import flexspace
 from flexspace import control
 from flexspace import trajectory
 from flexspace.model import preset_path
+from flexspace.model.overrides import rigid_links
 
 TARGETS = np.radians([5, 5, 5, 5, 10, 10])  # paper §4.3
 
@@ -52,10 +53,7 @@ def test_waypoints_pass_through_points_at_rest():
 
 
 def rigid_paper():
-    d = copy.deepcopy(tomllib.loads(preset_path("paper").read_text()))
-    for b in d["bodies"]:
-        if b["type"] == "beam":
-            b["modes_y"] = b["modes_z"] = 0
+    d = rigid_links(tomllib.loads(preset_path("paper").read_text()))
     for j in d["joints"]:
         for ax in j.get("axes", [j] if j["type"] == "revolute" else []):
             ax.update(flexible=False, damping=0.0)

@@ -13,7 +13,6 @@ Every tolerance is a ceiling; the measured value is stated next to it.
 
 from __future__ import annotations
 
-import copy
 import sys
 import tomllib
 
@@ -23,6 +22,7 @@ import scipy.linalg as sla
 
 import flexspace
 from flexspace.model import preset_path
+from flexspace.model.overrides import with_beam_modes
 
 pytest.importorskip("pinocchio")
 from flexspace.app import crosscheck as cc  # noqa: E402
@@ -31,13 +31,11 @@ TORQUES_41 = np.array([100.0, 100.0, 100.0, 1.0, 1.0, 0.1])  # §4.1, N m on the
 
 
 def paper(modes: int | None = None, damping_ratio: float | None = None):
-    d = copy.deepcopy(tomllib.loads(preset_path("paper").read_text()))
+    d = tomllib.loads(preset_path("paper").read_text())
     for b in d["bodies"]:
-        if b["type"] == "beam":
-            if modes is not None:
-                b["modes_y"] = b["modes_z"] = modes
-            if damping_ratio is not None:
-                b["damping_ratio"] = damping_ratio
+        if b["type"] == "beam" and damping_ratio is not None:
+            b["damping_ratio"] = damping_ratio
+    d = d if modes is None else with_beam_modes(d, modes)
     return flexspace.robot_from_dict(d)
 
 

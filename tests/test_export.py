@@ -15,7 +15,6 @@ robot with rotated fixed joints (one at pitch 90 degrees), and random branched t
 
 from __future__ import annotations
 
-import copy
 import re
 import sys
 import tomllib
@@ -30,6 +29,7 @@ import flexspace
 from flexspace.errors import ModelError, OutputError
 from flexspace.io import export as ex
 from flexspace.model import preset_path
+from flexspace.model.overrides import with_beam_modes
 
 pin = pytest.importorskip("pinocchio")
 mujoco = pytest.importorskip("mujoco")
@@ -41,10 +41,8 @@ TOL = 1e-9  # relative, infinity norm; measured 1e-14 .. 4e-13
 
 # ---------------------------------------------------------------------------- robots
 def paper_dict(modes: int | None = 0, flexible: bool = True) -> dict:
-    d = copy.deepcopy(tomllib.loads(preset_path("paper").read_text()))
-    for b in d["bodies"]:
-        if b["type"] == "beam" and modes is not None:
-            b["modes_y"] = b["modes_z"] = modes
+    d = tomllib.loads(preset_path("paper").read_text())
+    d = d if modes is None else with_beam_modes(d, modes)
     if not flexible:  # the k -> infinity limit of every Spong joint (rotor rides on the link)
         for j in d["joints"]:
             for ax in j.get("axes", [j]):

@@ -10,16 +10,14 @@ import pytest
 import flexspace
 from flexspace.analysis.jacobian import generalized_jacobian, momentum_matrix, reaction_null_space
 from flexspace.model import preset_path
+from flexspace.model.overrides import rigid_links
 from flexspace.robot import robot_from_dict
 
 END = ("link4", [0.4, 0.0, 0.0])  # a point of the last link (m, link frame)
 
 
 def rigid_paper():
-    d = tomllib.loads(preset_path("paper").read_text())
-    for b in d["bodies"]:
-        if b.get("type") == "beam":
-            b["modes_y"] = b["modes_z"] = 0
+    d = rigid_links(tomllib.loads(preset_path("paper").read_text()))
     return robot_from_dict(d, "paper, links rigid")
 
 

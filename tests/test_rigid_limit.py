@@ -5,7 +5,6 @@ time in Pinocchio from the same numbers (tests/pinocchio_ref.py). Flexible joint
 rotor bodies on two revolutes in both; the joint springs enter Pinocchio as torques.
 """
 
-import copy
 import tomllib
 
 import numpy as np
@@ -14,6 +13,7 @@ import pytest
 
 import flexspace
 from flexspace.model import preset_path
+from flexspace.model.overrides import rigid_links
 from pinocchio_ref import Comparison, flexspace_dict, paper_rigid_nodes, pinocchio_model, random_tree
 
 ACC_TOL = 1e-9  # relative to the largest acceleration of the sample
@@ -22,10 +22,7 @@ WRENCH_TOL = 1e-8  # relative to the largest wrench component of the sample
 
 def paper_rigid_robot():
     data = tomllib.loads(preset_path("paper").read_text())
-    data = copy.deepcopy(data)
-    for b in data["bodies"]:
-        if b["type"] == "beam":
-            b["modes_y"] = b["modes_z"] = 0
+    data = rigid_links(data)
     return flexspace.robot_from_dict(data, "paper (rigid links)")
 
 

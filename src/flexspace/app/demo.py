@@ -12,7 +12,6 @@ same robot (Craig-Bampton basis with 3 modes per plane, geometric stiffening; th
 
 from __future__ import annotations
 
-import copy
 import time
 from pathlib import Path
 
@@ -26,6 +25,7 @@ from flexspace.io import plots
 from flexspace.io import results
 from flexspace.io import scenario
 from flexspace.io import viewer
+from flexspace.model.overrides import rigid_links
 
 
 def friction_lag(theta_friction, theta_reference):
@@ -422,10 +422,7 @@ def _crosschecks(r41, ds41, segments, rep, timing, log):
     from flexspace.simulation.driver import simulate, stop_if_interrupted
 
     sc = r41.scenario
-    data = copy.deepcopy(r41.robot_dict)
-    for b in data["bodies"]:
-        if b.get("type") == "beam":
-            b["modes_y"] = b["modes_z"] = 0
+    data = rigid_links(r41.robot_dict)
     rigid = scenario.robot_from_dict(data, "paper, rigid links")
     u = rigid.joint_actuation() @ np.asarray(sc.spec.inputs.joint_torques, float)
     it = sc.spec.integrator

@@ -1,5 +1,5 @@
 """Changes to a robot description given as data: dotted keys set (scenario ``overrides``, sweeps) or
-scaled (identification) in a robot dict, and the rigid-joint variant of a robot."""
+scaled (identification) in a robot dict, and the rigid-joint and rigid-link variants of a robot."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import copy
 import math
 
 from flexspace.errors import ModelError
-from flexspace.model.schema import DRY_COEFFICIENTS, DRY_ONLY_KEYS
+from flexspace.model.schema import DRY_COEFFICIENTS, DRY_ONLY_KEYS, MODE_ONLY_KEYS
 
 
 def _targets(data: dict, key: str, source: str, create: bool = True):
@@ -57,8 +57,8 @@ class Overridden(dict):
     """A robot dict with overrides applied. ``idle``: the keys of friction tables whose dry coefficients an
     override set to 0 (path of the table -> {key: value}), taken out of the table because nothing reads them
     then (schema.Friction refuses them in a file), and given back when a later override (a variant's after
-    the scenario's) sets a coefficient again; ``zeroed``: the paths of the tables whose coefficient an
-    override set."""
+    the scenario's) sets a coefficient again; the same for the mode-only keys of a beam whose mode counts an
+    override set to 0; ``zeroed``: the paths of the tables whose coefficient (or mode count) an override set."""
 
     idle: dict
     zeroed: set
@@ -76,6 +76,19 @@ def _friction_tables(data: dict):
                 yield ("joints", k, "axes", a), ax["friction"]
 
 
+def _beam_tables(data: dict):
+    """(path, table) of every beam body of the robot dict: path ('bodies', k)."""
+    for k, b in enumerate(data.get("bodies", []) if isinstance(data.get("bodies"), list) else []):
+        if isinstance(b, dict) and b.get("type") == "beam":
+            yield ("bodies", k), b
+
+
+def _no_modes(table: dict) -> bool:
+    """Whether a beam's mode counts are both 0 (a rigid link: its MODE_ONLY_KEYS act on nothing). Anything but
+    the integer 0 is not (the schema's to refuse)."""
+    return all(type(table.get(k, 1)) is int and table.get(k, 1) == 0 for k in ("modes_y", "modes_z"))
+
+
 def _no_dry_friction(table: dict) -> bool:
     """Whether a friction table's dry coefficients are all 0 or not given (numbers: anything else is the
     schema's to refuse)."""
@@ -89,11 +102,13 @@ def apply_overrides(data: dict, overrides: dict, source: str) -> dict:
     An override that sets a friction table's dry coefficients to 0 (a sweep's ``mu = 0`` point, a
     frictionless variant) leaves the table's load keys and law unread (T_f = -mu L - viscous omega): they are
     taken out of that table (a robot file that wrote them with mu = 0 is refused), and given back if a later
-    override sets a coefficient again (:class:`Overridden`)."""
+    override sets a coefficient again (:class:`Overridden`). So are a beam's damping ratio, basis and stiffening
+    (schema.MODE_ONLY_KEYS) when an override sets its ``modes_y`` and ``modes_z`` to 0 (a rigid link: no mode
+    for them to act on)."""
     idle = {p: dict(keys) for p, keys in getattr(data, "idle", {}).items()}
     zeroed = set(getattr(data, "zeroed", ()))
     data = copy.deepcopy(dict(data))
-    tables = dict(_friction_tables(data))
+    tables = dict(_friction_tables(data)) | dict(_beam_tables(data))
     for path, keys in idle.items():  # what an earlier call took out, back for this call's overrides
         if path in tables:
             for k, v in keys.items():
@@ -107,7 +122,7 @@ def apply_overrides(data: dict, overrides: dict, source: str) -> dict:
                 raise ModelError(f"{source}: overrides '{first[0]}' = {first[1]!r} and '{key}' = {value!r} both set "
                                  f"the same value ('{name}'); give it once (a '*' key covers the named one)")
             table[name] = value
-            if name in DRY_COEFFICIENTS:
+            if name in DRY_COEFFICIENTS or (name in ("modes_y", "modes_z") and table.get("type") == "beam"):
                 set_coefficient.add(id(table))
     out = Overridden(data)
     out.idle, out.zeroed = {}, set()
@@ -116,6 +131,13 @@ def apply_overrides(data: dict, overrides: dict, source: str) -> dict:
             out.zeroed.add(path)
             if _no_dry_friction(table):
                 taken = {k: table.pop(k) for k in DRY_ONLY_KEYS if k in table}
+                if taken:
+                    out.idle[path] = taken
+    for path, table in _beam_tables(out):  # a beam an override made rigid: its mode-only keys, the same way
+        if id(table) in set_coefficient or path in zeroed:
+            out.zeroed.add(path)
+            if _no_modes(table):
+                taken = {k: table.pop(k) for k in MODE_ONLY_KEYS if k in table}
                 if taken:
                     out.idle[path] = taken
     return out
@@ -150,3 +172,21 @@ def rigid_joints(data: dict) -> dict:
             ax.pop("stiffness", None)
             ax["damping"] = 0.0
     return data
+
+
+def with_beam_modes(data: dict, modes: int) -> dict:
+    """A copy of the robot dict with ``modes`` modes per plane on every beam; with 0 every beam is a rigid
+    link (its undeformed inertia) and loses the keys that act only on modes (damping ratio, basis,
+    stiffening: schema.MODE_ONLY_KEYS, refused on a beam without modes)."""
+    data = copy.deepcopy(data)
+    for _, b in _beam_tables(data):
+        b["modes_y"] = b["modes_z"] = modes
+        if modes == 0:
+            for k in MODE_ONLY_KEYS:
+                b.pop(k, None)
+    return data
+
+
+def rigid_links(data: dict) -> dict:
+    """Every beam rigid (``modes_y = modes_z = 0``): :func:`with_beam_modes` with 0."""
+    return with_beam_modes(data, 0)

@@ -410,6 +410,10 @@ class MasslessBody(_Strict):
     type: Literal["massless"]
 
 
+# the keys of a beam that act only on its modes: a beam with modes_y = modes_z = 0 (a rigid link) refuses them
+MODE_ONLY_KEYS = ("damping_ratio", "basis", "geometric_stiffening")
+
+
 class BeamBody(_Strict):
     """A flexible Euler-Bernoulli beam along body x, root clamped at the body origin."""
 
@@ -444,6 +448,10 @@ class BeamBody(_Strict):
                     "clamped-free modes per plane here (Euler-Bernoulli theory is not valid that high)")
         if self.damping_ratio >= 1.0:
             raise ValueError("damping_ratio must be < 1 (modal damping ratio, not a damping coefficient)")
+        written = [k for k in MODE_ONLY_KEYS if k in self.model_fields_set]
+        if written and self.modes_y == 0 and self.modes_z == 0:  # (issue 17, probe 6: a key nothing reads)
+            raise ValueError(f"[{written[0]}] {written[0]} = {getattr(self, written[0])!r} acts on the beam's modes and it "
+                             "has none (modes_y = modes_z = 0: a rigid link); remove it, or give the beam modes")
         check_beam_section(self.length, self.rhoA, self.rhoIy, self.rhoIz, self.EIy, self.EIz, self.modes_y,
                            self.modes_z)
         return self

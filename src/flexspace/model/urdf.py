@@ -38,7 +38,7 @@ from flexspace.errors import ModelError
 from . import beam as beam_modes
 from . import invariants as inv
 from .build import _rpy, physical_body
-from .schema import (MAX_ANGLE_DEG, MAX_MAGNITUDE, Axis, ModalBody, RobotName, check_beam_section, BeamBody, Friction, NonNegFloat, PositiveFloat, Rotor, Strict, Vec3,
+from .schema import (MAX_ANGLE_DEG, MAX_MAGNITUDE, Axis, ModalBody, RobotName, check_beam_section, BeamBody, MODE_ONLY_KEYS, Friction, NonNegFloat, PositiveFloat, Rotor, Strict, Vec3,
                      check_gravity, check_inertia)
 
 SUPPORTED_JOINTS = ("revolute", "continuous", "fixed")
@@ -89,10 +89,14 @@ class BeamLink(Strict):
         my, mz = self.plane_modes()
         try:  # the beam schema's own rules (mode counts, damping ratio), with a placeholder length
             BeamBody(name="beam", type="beam", length=self.length or 1.0, rhoA=1.0, EIy=1.0, EIz=1.0,
-                     modes_y=my, modes_z=mz, damping_ratio=self.damping_ratio)
+                     modes_y=my, modes_z=mz, **self.mode_keys())
         except ValidationError as err:
             raise ValueError(err.errors()[0]["msg"].removeprefix("Value error, ")) from None
         return self
+
+    def mode_keys(self) -> dict:
+        """The keys of schema.MODE_ONLY_KEYS the overlay gives (a beam without modes refuses them)."""
+        return {k: getattr(self, k) for k in MODE_ONLY_KEYS if k in self.model_fields_set}
 
     def plane_modes(self) -> tuple[int, int]:
         if self.modes is not None:
@@ -656,8 +660,7 @@ def urdf_robot_dict(urdf, overlay=None) -> tuple[dict, list[str]]:
             raise ModelError(f"{where}.{key}: {rule}") from None
         beam = {"name": f"{name}.beam", "type": "beam", "length": float(length), "rhoA": float(rhoA),
                 "EIy": float(EIy), "EIz": float(EIz), "rhoIy": link_ov.rhoIy, "rhoIz": link_ov.rhoIz,
-                "modes_y": my, "modes_z": mz, "damping_ratio": link_ov.damping_ratio, "basis": link_ov.basis,
-                "geometric_stiffening": link_ov.geometric_stiffening}
+                "modes_y": my, "modes_z": mz, **link_ov.mode_keys()}
         if link_ov.inertia == "split":
             rest = _split_inertia(name, props[name], dict(beam, _given=link_ov.model_fields_set), R_b, start,
                                   where, notes)
@@ -739,7 +742,7 @@ def urdf_robot_dict(urdf, overlay=None) -> tuple[dict, list[str]]:
     moving = [j for j in jout if j["type"] != "fixed"]
     modes = [b for b in bodies if b["type"] == "modal" or (b["type"] == "beam" and b["modes_y"] + b["modes_z"] > 0)]
     if not moving and not modes:  # named by the overlay keys that weld it all, not by the generated robot's joints
-        why = [f"base = 'fixed'"] + ([f"lock = {list(ov.lock)}"] if ov.lock else [])
+        why = ["base = 'fixed'"] + ([f"lock = {list(ov.lock)}"] if ov.lock else [])
         raise ModelError(f"{osrc}: {' with '.join(why)}: every joint of {Path(src).name} is welded (fixed"
                          f"{' or locked' if ov.lock else ''}) and no link has modes: the robot could not move; lock "
                          "fewer joints, give base = 'floating', or make a link flexible")
