@@ -86,10 +86,11 @@ local error estimate (_local_error) is above ``opts.error_tol`` when that is > 0
 Python side is simulation/implicit_driver.py; docs/integrators.md has the equations.
 
 How it is compiled (dynamics/jit.py): the kernels called from several sites are compiled on their own
-(``_dynamics``, ``_newton``, ``_advance``, ``_advance_events``, ``_stop_joints``, ``ga_segment``); the
-steps called from one site (the residual, the iteration matrices, a sample, the mode locking) are
-inlined in Numba IR, because a kernel compiled on its own re-optimises and re-generates the machine
-code of its whole call tree, the dynamics included: each such thin layer cost 3-8 s of first compile.
+(``_dynamics``, ``_advance``, ``ga_segment``); the steps called from one site (the residual, the
+iteration matrices, Newton, a sample, the mode locking, the event location) or small ones called from
+two (the stick impulses at a step start) are inlined in Numba IR, because a kernel compiled on its own
+re-optimises and re-generates the machine code of its whole call tree, the dynamics included: each such
+layer cost 3-25 s of first compile.
 """
 
 from __future__ import annotations
@@ -543,7 +544,7 @@ def _solve_iteration_matrix(buf, b, x):
     lu_solve(buf.S, buf.piv, x)
 
 
-@internal
+@njit(cache=True, inline="always")
 def _stop_joints(m, w, x, inp, t, fric, buf, acc, crossing):
     """Stick impulses at the step start ``x`` (friction.stick_impulse, after an evaluation there):
     with ``crossing`` the joints slipping at the start whose slip rate at the last trial state
@@ -591,7 +592,7 @@ def _sample(m, w, x, inp, t, fric, row, out, loss, buf):
     store_sample(m, w, x, u, info, loss, row, out)
 
 
-@internal
+@njit(cache=True, inline="always")
 def _newton(m, w, inp, t, opts, buf, acc, fric):
     """Newton iterations for ``buf.y`` (start: the predictor in it) at ``t = t_{n+1}``, forming
     the iteration matrix when it is not valid (``buf.flags[FLAG_MATRIX]``) or the contraction is
@@ -725,20 +726,24 @@ def _advance(m, w, x, inp, t, opts, buf, acc, fric):
         _copy(buf.vn, v)
         _copy(buf.zn, zb)
         _predict(buf)  # predictor: the last accelerations
-        status, its = _newton(m, w, inp, t + h, opts, buf, acc, fric)
-        if status == 3:  # an old matrix: once more from the predictor with a new one
-            flags[FLAG_MATRIX] = 0
+        its = 0
+        attempt = 0  # 0: the matrix in use; 1: a new one (an old one did not do); 2: the differenced one
+        while True:  # (one call site: _newton is inlined here)
+            status, n_it = _newton(m, w, inp, t + h, opts, buf, acc, fric)
+            its += n_it
+            if attempt == 2:
+                flags[FLAG_FALLBACK] = 0  # (that matrix is kept while it contracts; the next one is structural)
+                acc[ACC_FALLBACKS] += 1.0
+            if status == 3 and attempt == 0:  # an old matrix: once more from the predictor with a new one
+                flags[FLAG_MATRIX] = 0
+                attempt = 1
+            elif status == 2 and attempt < 2 and flags[FLAG_KIND] == MATRIX_STRUCTURAL:  # with the differenced matrix
+                flags[FLAG_MATRIX] = 0
+                flags[FLAG_FALLBACK] = 1
+                attempt = 2
+            else:
+                break
             _predict(buf)
-            status, its2 = _newton(m, w, inp, t + h, opts, buf, acc, fric)
-            its += its2
-        if status == 2 and flags[FLAG_KIND] == MATRIX_STRUCTURAL:  # once more with the differenced matrix
-            flags[FLAG_MATRIX] = 0
-            flags[FLAG_FALLBACK] = 1
-            _predict(buf)
-            status, its2 = _newton(m, w, inp, t + h, opts, buf, acc, fric)
-            its += its2
-            flags[FLAG_FALLBACK] = 0  # (that matrix is kept while it contracts; the next one is structural)
-            acc[ACC_FALLBACKS] += 1.0
         acc[ACC_NEWTON_ITER] += its
         acc[ACC_NEWTON_MAX] = max(acc[ACC_NEWTON_MAX], float(its))
         if status == 0:
@@ -949,9 +954,12 @@ def _mark_events(w, buf, k):
             _mark_event(w, buf, j)
 
 
-@internal
+# (Inlined into ga_segment, its one caller, by Numba: a function of its own made LLVM optimise and emit
+# the whole tree below it a second time, 25 s of the implicit loop's first compile.)
+@njit(cache=True, inline="always")
 def _advance_events(m, w, x, inp, t, H, opts, buf, acc, fric):
-    """One step of ``H`` (s) from ``x`` at ``t`` with its stick-slip events located: the friction modes
+    """One step of ``H`` (s) from ``x`` at ``t``: with ``opts.events`` its stick-slip events located,
+    else :func:`_advance` (the step set by the caller). Events: the friction modes
     are locked over a piece (:func:`_lock_modes`), so each Newton iteration sees smooth dynamics; a
     piece over which an event function (:func:`_event_functions`: a slip rate through zero, a held
     joint's torque beyond ``mu_s L``) changes sign is taken again to the earliest root, found by the
@@ -961,17 +969,19 @@ def _advance_events(m, w, x, inp, t, H, opts, buf, acc, fric):
     tt = t
     tend = t + H
     for piece in range(MAX_EVENTS + 1):
-        h = H if piece == 0 else tend - tt  # (t + H) - t need not be H in floating point
-        r = _lock_modes(m, w, x, inp, tt, fric, buf, acc)
-        if r < 0:
-            return 1, -1
-        if r > 0:
-            buf.flags[FLAG_HISTORY] = 0
-        _save_piece(x, buf)
-        _set_step(h, buf, True)
-        code, idx = _advance(m, w, x, inp, tt, opts, buf, acc, fric)
-        if code != 0:
+        if opts.events == 1:
+            h = H if piece == 0 else tend - tt  # (t + H) - t need not be H in floating point
+            r = _lock_modes(m, w, x, inp, tt, fric, buf, acc)
+            if r < 0:
+                return 1, -1
+            if r > 0:
+                buf.flags[FLAG_HISTORY] = 0
+            _save_piece(x, buf)
+            _set_step(h, buf, True)
+        code, idx = _advance(m, w, x, inp, tt, opts, buf, acc, fric)  # (one call site for both: each is a copy)
+        if code != 0 or opts.events == 0:
             return code, idx
+        h = buf.h[0]
         _event_functions(m, w, x.v, buf.g1)
         for k in range(buf.g1.size):
             floor = m.fr_par[k, FR_VSTICK] if w.fvec[FV_LOCK, k] != LOCK_HOLD else 1e-12
@@ -1084,10 +1094,7 @@ def ga_segment(m, w, x, seg, inp, opts, out, acc, buf, fric):
             flags[FLAG_CHECK_ERROR] = 1 if (opts.error_tol > 0.0 and nsub < MAX_SUBSTEPS) else 0
             code, idx = 0, -1
             for sub in range(nsub):
-                if opts.events == 1:
-                    code, idx = _advance_events(m, w, x, inp, t + sub * (dt / nsub), dt / nsub, opts, buf, acc, fric)
-                else:
-                    code, idx = _advance(m, w, x, inp, t + sub * (dt / nsub), opts, buf, acc, fric)
+                code, idx = _advance_events(m, w, x, inp, t + sub * (dt / nsub), dt / nsub, opts, buf, acc, fric)
                 if code != 0:
                     break
             if code == 0:
