@@ -27,4 +27,18 @@ def test_demo_group_names_jobs():
     assert set(wu.GROUPS["demo"]) <= set(wu.JOBS)
     assert wu.job_names(["robot", "demo", "simulate"]) == ["simulate", "robot", "paper-controller"]
     assert sorted(wu.job_names(None)) == sorted(wu.JOBS) and set(wu.JOB_SECONDS) == set(wu.JOBS)
-    assert wu.job_names(None)[0] == "implicit"  # longest first
+    assert wu.job_names(None)[:2] == ["implicit", "linear-columns"]  # the longest, beside the one sharing no kernel
+
+
+def test_the_columns_job_compiles_the_form_linearize_calls():
+    """The linear-columns job exists to compile linearize's complex-step kernel ahead: a call with other types
+    (a read-only or Fortran-ordered array, another integer width) would be a second compiled form."""
+    from flexspace.analysis.linearize import linearize
+    from flexspace.app import warmup as wu
+    from flexspace.dynamics import derivatives
+    from flexspace.robot import preset
+
+    wu.JOBS["linear-columns"][1]()
+    forms = set(derivatives.inverse_dynamics_columns.signatures)
+    linearize(preset("paper"))
+    assert set(derivatives.inverse_dynamics_columns.signatures) == forms

@@ -105,6 +105,21 @@ def _batch_calls():
     r.forward_dynamics_batch(Q, V, friction="implicit")
 
 
+def _linear_columns():
+    import numpy as np
+
+    from flexspace.analysis.linearize import COMPLEX_STEP, _column_plan
+    from flexspace.robot import preset
+
+    # the complex-step columns of the linear models alone (linearize calls them with the same types): the
+    # complex-valued dynamics share no compiled code with the real-valued dynamics of every other job
+    r = preset("paper")
+    first = _column_plan(r).first
+    Q, V = np.empty((first.size, r.nq), complex), np.zeros((first.size, r.nv), complex)
+    Q[:] = r.neutral()
+    r._linear_columns(r.neutral(), np.zeros(r.nv), np.zeros(r.nv), Q, V, first, COMPLEX_STEP, np.zeros((1, r.nv)))
+
+
 def _linearize():
     from flexspace.analysis.linearize import linearize
     from flexspace.robot import preset
@@ -193,7 +208,9 @@ JOBS = {
     "robot": ("the Robot calls (forward, friction, inverse dynamics, Z, diagnostics)", _robot_calls),
     "batch": ("the batched forward dynamics on Numba's threads (forward_dynamics_batch; the analyses use it)",
               _batch_calls),
-    "linearize": ("the complex-step inverse dynamics of the linear models (linearize)", _linearize),
+    "linear-columns": ("the complex-step inverse dynamics of the linear models (linearize's columns)",
+                       _linear_columns),
+    "linearize": ("the rest of the linear models (linearize)", _linearize),
 }
 
 
@@ -213,19 +230,26 @@ def _run(name: str) -> tuple[str, float]:
 # the jobs start longest first, so that the processes end together (a long job started last keeps one
 # core busy alone). (The realisable computed torque has no job: it runs in the paper controller's compiled
 # loop, which a job of its own compiled a second time when the two ran at once: 43 s more in `make demo`.)
-JOB_SECONDS = {"implicit": 151, "linearize": 78, "simulate": 70, "batch": 55, "robot": 42, "paper-controller": 37,
+JOB_SECONDS = {"implicit": 151, "linear-columns": 50, "linearize": 78, "simulate": 70, "batch": 55, "robot": 42, "paper-controller": 37,
                "prescribed": 37, "pd": 23}
 
 
+# The jobs that start first, in this order, when asked for: the longest, and the one that shares no compiled
+# code with it. Every other job compiles the real-valued dynamics (the friction loop, the articulated solve,
+# the body terms: about 45 s), and two processes that start together compile them twice at once; started
+# beside the complex-valued columns, the implicit loop compiles them alone, and the jobs after load them.
+OPENING = ("implicit", "linear-columns")
+
+
 def job_names(jobs) -> list[str]:
-    """``jobs`` (None: all) with each group of :data:`GROUPS` replaced by its jobs, each name once,
-    longest first (:data:`JOB_SECONDS`)."""
+    """``jobs`` (None: all) with each group of :data:`GROUPS` replaced by its jobs, each name once:
+    :data:`OPENING` first, then longest first (:data:`JOB_SECONDS`)."""
     names = []
     for n in (list(JOBS) if not jobs else list(jobs)):
         for job in GROUPS.get(n, (n,)):
             if job not in names:
                 names.append(job)
-    return sorted(names, key=lambda n: -JOB_SECONDS.get(n, 0))
+    return sorted(names, key=lambda n: (OPENING.index(n) if n in OPENING else len(OPENING), -JOB_SECONDS.get(n, 0)))
 
 
 def warmup(jobs=None, workers: int | None = None, echo=print) -> dict[str, float]:
