@@ -131,6 +131,28 @@ def test_friction_batch_equals_single_calls():
     assert np.allclose(b.vdot, [[2.0], [5.0]], rtol=1e-14) and b.torque.shape == (2, 0)
 
 
+def test_momentum_batch_equals_single_calls_and_names_a_bad_row():
+    """momentum_batch: momentum per state (the same kernels on the same numbers: equal); a NaN or a zero base
+    quaternion named by its row."""
+    robot = flexspace.preset("paper")
+    rng = np.random.default_rng(6)
+    Q, V, _ = map(np.array, zip(*[_state(robot, rng) for _ in range(5)]))
+    B = robot.momentum_batch(Q, V)
+    assert B.shape == (5, 6)
+    for r in range(len(Q)):
+        assert np.array_equal(B[r], np.concatenate(robot.momentum(Q[r], V[r]))), r
+    bad = Q.copy()
+    bad[2, 3:7] = 0.0
+    with pytest.raises(ModelError, match=r"q\[2\]\[3:7\] \('base.qw'..'base.qz'\): the attitude quaternion of 'base' has norm 0"):
+        robot.momentum_batch(bad, V)
+    bad = V.copy()
+    bad[4, 0] = np.inf
+    with pytest.raises(ModelError, match=r"v\[4\]"):
+        robot.momentum_batch(Q, bad)
+    with pytest.raises(ModelError, match=r"v: must have shape \(5, 22\)"):
+        robot.momentum_batch(Q, V[:3])
+
+
 def test_out_argument_and_conversions():
     robot = fixed_arm()
     q, v = robot.neutral(), np.arange(robot.nv, dtype=float)

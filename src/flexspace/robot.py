@@ -882,6 +882,33 @@ class Robot:
         p, h, _, _ = _diag.momentum_com(self.model, self._w, q)
         return p, h
 
+    def momentum_batch(self, q, v) -> np.ndarray:
+        """:meth:`momentum` for every row of ``q`` (N x nq) and ``v`` (N x nv): N x 6, the linear momentum
+        (kg m/s) then the angular momentum about the system mass centre (kg m^2/s), absolute frame. A
+        non-finite row or a zero quaternion is named by its row (``q[3][7:11] ...``)."""
+        Q = self._batch(q, self.nq, "q")
+        V = self._batch(v, self.nv, "v", Q.shape[0])
+        bad = ~(np.isfinite(Q).all(axis=1) & np.isfinite(V).all(axis=1))
+        for s, _ in self._quaternions:
+            bad |= np.einsum("ij,ij->i", Q[:, s:s + 4], Q[:, s:s + 4]) < 1e-18
+        for r in np.flatnonzero(bad)[:1]:
+            self._q(Q[r], f"q[{r}]"), self._v(V[r], f"v[{r}]")
+        return self._momenta(Q, V)
+
+    def _momenta(self, Q, V, budget: float | None = None):
+        """The rows of :meth:`momentum_batch` (checked: finite, no zero quaternion); None when ``budget``
+        (s) is given and they would take longer (measured on the first 100 rows)."""
+        m, w = self.model, self._w
+        out = np.empty((len(Q), 6))
+        t0 = time.perf_counter()
+        for k in range(len(Q)):
+            _sys.body_terms(m, w, Q[k], V[k])
+            p, h, _, _ = _diag.momentum_com(m, w, Q[k])
+            out[k, :3], out[k, 3:] = p, h
+            if budget is not None and k == 99 and (time.perf_counter() - t0) / 100 * len(Q) > budget:
+                return None
+        return out
+
     def body_momenta(self, q, v):
         """Per tree body: linear momentum (n_bodies x 3, kg m/s) and angular momentum about
         the system mass centre (n_bodies x 3, kg m^2/s); they sum to :meth:`momentum`."""

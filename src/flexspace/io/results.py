@@ -38,26 +38,13 @@ def preload() -> None:
 
 
 def momenta(robot, q: np.ndarray, v: np.ndarray, budget: float | None = None):
-    """Linear and angular momentum (samples x 6, :meth:`Robot.momentum` of each row) of the rows of ``q`` and
-    ``v``, through the kernels directly (the rows are a run's own, finite and checked: a third faster than the
-    Robot call per row); None when ``budget`` (s) is given and the rows would take longer (measured on the
-    first rows): a run stopped by Ctrl-C is saved within about a second, without them."""
-    from flexspace.dynamics import diagnostics as _diag
-    from flexspace.dynamics import system as _sys
-
+    """Linear and angular momentum (samples x 6, :meth:`Robot.momentum_batch`) of the rows of ``q`` and
+    ``v``; None when ``budget`` (s) is given and the rows would take longer (measured on the first rows): a
+    run stopped by Ctrl-C is saved within about a second, without them."""
     q, v = np.ascontiguousarray(q, float), np.ascontiguousarray(v, float)
     if not (np.isfinite(q).all() and np.isfinite(v).all()):  # (never so for a run: the Robot call names it)
-        return np.array([np.concatenate(robot.momentum(a, b)) for a, b in zip(q, v)]).reshape(len(q), 6)
-    m, w = robot.model, robot._w
-    out = np.empty((len(q), 6))
-    t0 = time.perf_counter()
-    for k in range(len(q)):
-        _sys.body_terms(m, w, q[k], v[k])
-        p, h, _, _ = _diag.momentum_com(m, w, q[k])
-        out[k, :3], out[k, 3:] = p, h
-        if budget is not None and k == 99 and (time.perf_counter() - t0) / 100 * len(q) > budget:
-            return None
-    return out
+        return robot.momentum_batch(q, v)
+    return robot._momenta(q, v, budget)
 
 
 def to_dataset(run, momentum_budget: float | None = None):
