@@ -131,6 +131,40 @@ def test_friction_batch_equals_single_calls():
     assert np.allclose(b.vdot, [[2.0], [5.0]], rtol=1e-14) and b.torque.shape == (2, 0)
 
 
+def test_a_forked_child_runs_batches_on_threads_of_its_own():
+    """The batches' thread pool is made once per process: a forked child (a figure drawn beside the run, a
+    fork-started worker) has its objects but none of its threads, and a submit there would wait for ever."""
+    import os
+    import time
+
+    import numba
+
+    if numba.get_num_threads() < 2 or not hasattr(os, "fork"):
+        pytest.skip("one thread: the batch runs on the calling thread only")
+    robot = flexspace.preset("paper")
+    rng = np.random.default_rng(7)
+    Q, V, U = map(np.array, zip(*[_state(robot, rng) for _ in range(6)]))
+    ref = robot.forward_dynamics_batch(Q, V, U)  # (the parent's pool made)
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover (the child)
+        code = 2
+        try:
+            code = 0 if np.array_equal(robot.forward_dynamics_batch(Q, V, U), ref) else 1
+        finally:
+            os._exit(code)
+    deadline = time.monotonic() + 20.0
+    while time.monotonic() < deadline:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            break
+        time.sleep(0.05)
+    else:
+        os.kill(pid, 9)
+        os.waitpid(pid, 0)
+        pytest.fail("the forked child's batch did not end in 20 s (a few ms in the parent)")
+    assert os.waitstatus_to_exitcode(status) == 0
+
+
 def test_momentum_batch_equals_single_calls_and_names_a_bad_row():
     """momentum_batch: momentum per state (the same kernels on the same numbers: equal); a NaN or a zero base
     quaternion named by its row."""

@@ -7,6 +7,7 @@ Every method takes NumPy arrays in the order of ``robot.q_labels`` / ``robot.v_l
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -283,6 +284,36 @@ def singular_message(smallest: float, largest: float, labels) -> str:
             "through a massless body, or a joint with nothing of mass or inertia outboard); change the robot")
 
 
+_THREADS: list = []  # [the pool of worker threads of the batched calls, its size, its process id], made at the
+# first batch (a forked child has the pool's objects but not its threads: it makes its own)
+
+
+def _rows_on_threads(F, I, L, Q, V, U, opts, out, info, fout) -> None:
+    """arena.solve_rows on ``F.shape[0]`` threads (this one among them), thread ``t`` on arena row ``t``
+    and the ``t``-th share of the rows; the kernel releases the GIL, so the threads run side by side."""
+    nt, n = F.shape[0], Q.shape[0]
+    cut = [t * n // nt for t in range(nt + 1)]
+
+    def share(t):
+        s = slice(cut[t], cut[t + 1])
+        _arena.solve_rows(F[t], I[t], L, Q[s], V[s], U[s], opts, out[s], info[s], fout[s] if fout.shape[0] else fout)
+
+    if nt == 1:
+        return share(0)
+    if not _THREADS or _THREADS[1] < nt - 1 or _THREADS[2] != os.getpid():
+        from concurrent.futures import ThreadPoolExecutor
+
+        if _THREADS and _THREADS[2] == os.getpid():
+            _THREADS[0].shutdown(wait=False)
+        _THREADS[:] = [ThreadPoolExecutor(nt - 1, thread_name_prefix="flexspace-batch"), nt - 1, os.getpid()]
+    others = [_THREADS[0].submit(share, t) for t in range(1, nt)]
+    try:
+        share(0)
+    finally:  # (after a Ctrl-C too: the others end their share, rows of arrays this call owns)
+        for f in others:
+            f.result()
+
+
 class Robot:
     """A free-floating (or fixed-base) tree of rigid and flexible bodies.
 
@@ -483,7 +514,8 @@ class Robot:
         """:meth:`forward_dynamics` (``friction="off"``) or the accelerations of
         :meth:`friction_dynamics` (``"implicit"``, each loop from zero torques and zero bristle
         states) for every row of ``q`` (N x nq), ``v`` and ``u`` (N x nv; u default zero),
-        compiled, the rows split between Numba's threads (``numba.set_num_threads``). Returns
+        compiled, the rows split between ``numba.get_num_threads()`` threads (``numba.set_num_threads``
+        sets it; each runs the compiled loop without the GIL). Returns
         N x nv accelerations; a row whose loop did not converge or whose Z is not positive definite
         raises NumericalError naming the first such row."""
         refuse_friction_without_joints(self, friction)
@@ -491,7 +523,7 @@ class Robot:
 
     def friction_dynamics_batch(self, q, v, u=None, tol: float = 1e-12, maxit: int = 50) -> FrictionBatch:
         """:meth:`friction_dynamics` for every row of ``q`` (N x nq), ``v`` and ``u`` (N x nv; u
-        default zero), compiled, the rows split between Numba's threads, each loop from zero torques
+        default zero), compiled, the rows split between threads as there, each loop from zero torques
         and zero bristle states: a :class:`FrictionBatch` (the accelerations, and per state and
         friction joint the friction torque, the bearing loads, the slip rate and state, the joint's
         wrench). A row whose loop did not converge or whose Z is not positive definite raises
@@ -534,8 +566,8 @@ class Robot:
         while a < Q.shape[0]:
             b = min(Q.shape[0], a + max(chunk.size(), nt))
             chunk.start()
-            _arena.solve_batch(F, I, self._arena.L, Q[a:b], V[a:b], U[a:b], opts, out[a:b], info[a:b],
-                               fout[a:b] if outputs else fout)
+            _rows_on_threads(F, I, self._arena.L, Q[a:b], V[a:b], U[a:b], opts, out[a:b], info[a:b],
+                             fout[a:b] if outputs else fout)
             chunk.done(b - a)
             a = b
         status = info[:, _fr.INFO_STATUS]

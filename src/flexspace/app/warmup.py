@@ -206,7 +206,7 @@ JOBS = {
     "prescribed": ("the RK4 loop with a prescribed joint motion (the hybrid solve), without friction",
                    _prescribed),
     "robot": ("the Robot calls (forward, friction, inverse dynamics, Z, diagnostics)", _robot_calls),
-    "batch": ("the batched forward dynamics on Numba's threads (forward_dynamics_batch; the analyses use it)",
+    "batch": ("the batched forward and friction dynamics (forward_dynamics_batch; the analyses use it)",
               _batch_calls),
     "linear-columns": ("the complex-step inverse dynamics of the linear models (linearize's columns)",
                        _linear_columns),

@@ -11,15 +11,15 @@ fields a kernel does not read), so a call from Python costs the dispatch of ten 
 - :func:`solve`: forward dynamics with or without the friction loop (friction.friction_solve),
   the input checks (finite numbers, non-zero base quaternions) and the per-joint friction
   outputs, in one call.
-- :func:`solve_batch`: the same over a leading axis of states, the states split between the
-  threads (``prange``), each thread on its own copy of the arena (rows of ``F`` and ``I``), with
-  the per-joint outputs of each row when asked (Robot.friction_dynamics_batch).
+- :func:`solve_rows`: the same over a leading axis of states, without the GIL: Robot._solve_batch
+  splits the states between threads, each on its own copy of the arena (rows of ``F`` and ``I``),
+  with the per-joint outputs of each row when asked (Robot.friction_dynamics_batch).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from flexspace.dynamics._unpack import unpack
 from flexspace.dynamics.friction import INFO_STATUS, NOT_SPD, FrictionOptions, friction_outputs, friction_solve
@@ -104,25 +104,25 @@ def _joint_outputs(m, w, v, fout):
             fout[k, WRENCH_COLUMN + c] = w.fW[k, c]
 
 
-@njit(cache=True, parallel=True)
-def solve_batch(F, I, L, Q, V, U, opts, Ydd, info, fout):
+# (Not a prange loop: Numba compiled the parfor's body as a second function with the whole friction loop
+# linked in, 50 s of first compile; threads of Python, each calling this with the GIL released, run as
+# fast.)
+@njit(cache=True, nogil=True)
+def solve_rows(F, I, L, Q, V, U, opts, Ydd, info, fout):
     """:func:`solve` for every row of ``Q``, ``V``, ``U`` into the rows of ``Ydd``, ``info`` and, when
-    it has rows, ``fout`` (N x n_friction x N_SOLVE_OUTPUTS, as :func:`solve`'s); thread ``t`` of
-    ``F.shape[0]`` works on arena row ``t``. Each friction loop starts from zero torques and zero
-    bristle states (the rows are independent states). ``info[r, INFO_STATUS]`` is -1 for a row with
-    non-finite input."""
-    n = Q.shape[0]
-    nt = F.shape[0]
+    it has rows, ``fout`` (N x n_friction x N_SOLVE_OUTPUTS, as :func:`solve`'s), on the arena row
+    ``F``, ``I`` (a thread's own copy: Robot._solve_batch runs one call per thread on its share of the
+    rows, the GIL released). Each friction loop starts from zero torques and zero bristle states (the
+    rows are independent states). ``info[r, INFO_STATUS]`` is -1 for a row with non-finite input."""
+    m, w = unpack(F, I, L)
     fopt = FrictionOptions(int(opts[OPT_MODE]), opts[OPT_TOL], int(opts[OPT_MAXIT]))
-    for t in prange(nt):
-        m, w = unpack(F[t], I[t], L)
-        for r in range(t * n // nt, (t + 1) * n // nt):
-            if not _inputs_finite(m, Q[r], V[r], U[r]):
-                info[r, INFO_STATUS] = -1.0
-                continue
-            for k in range(w.fT.size):
-                w.fT[k] = 0.0
-                w.fzb[k] = 0.0
-            friction_solve(m, w, Q[r], V[r], U[r], w.fzb, fopt, Ydd[r], info[r])
-            if fout.shape[0] > 0 and info[r, INFO_STATUS] != NOT_SPD:
-                _joint_outputs(m, w, V[r], fout[r])
+    for r in range(Q.shape[0]):
+        if not _inputs_finite(m, Q[r], V[r], U[r]):
+            info[r, INFO_STATUS] = -1.0
+            continue
+        for k in range(w.fT.size):
+            w.fT[k] = 0.0
+            w.fzb[k] = 0.0
+        friction_solve(m, w, Q[r], V[r], U[r], w.fzb, fopt, Ydd[r], info[r])
+        if fout.shape[0] > 0 and info[r, INFO_STATUS] != NOT_SPD:
+            _joint_outputs(m, w, V[r], fout[r])
