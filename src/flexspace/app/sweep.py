@@ -419,7 +419,10 @@ def read_index(path) -> dict[str, dict]:
     try:
         with open(path, newline="") as f:
             rows = list(csv.DictReader(f))
-    except (OSError, UnicodeDecodeError, csv.Error) as err:
+    except UnicodeDecodeError as err:  # (the codec's own message named a codec and a position, not the file's fault)
+        raise OutputError(f"{path}: cannot read the sweep index (UnicodeDecodeError: not UTF-8 text, {err.reason} at "
+                          f"byte {err.start}); the file is damaged: rerun with --overwrite to start the sweep afresh") from None
+    except (OSError, csv.Error) as err:
         raise OutputError(f"{path}: cannot read the sweep index ({type(err).__name__}: {err}); "
                           "rerun with --overwrite to start the sweep afresh") from None
     bad = next((k for k, r in enumerate(rows) if not r.get("id") or r.get("status") not in ("ok", "failed")
@@ -428,6 +431,12 @@ def read_index(path) -> dict[str, dict]:
         raise OutputError(f"{path}: row {bad + 2} is not a sweep index row (columns id, status, error, the "
                           "parameters and metrics, as flexspace writes them); the file is damaged: rerun with "
                           "--overwrite to start the sweep afresh")
+    seen = {}
+    for k, r in enumerate(rows):  # a row copied in an editor: the later one was taken without a word
+        if r["id"] in seen:
+            raise OutputError(f"{path}: run '{r['id']}' has two rows (rows {seen[r['id']] + 2} and {k + 2}); the file "
+                              "was edited: remove one, or rerun with --overwrite to start the sweep afresh")
+        seen[r["id"]] = k
     return {r["id"]: r for r in rows}
 
 
@@ -574,8 +583,29 @@ def _check_metrics(sw: SweepFile, sw_path: Path, prep) -> None:
             raise ModelError(f"{sw_path}: metrics: '{m}' cannot be computed: {why}")
 
 
+def _input_digests(sc) -> list:
+    """(name, SHA-256) of each file the scenario reads besides its own text (its robot file, overlay, input and
+    motion tables, and the modal data files the robot file names): a robot file edited between a sweep and its
+    --resume made the rest of the runs with another robot, and --resume took the sweep for the same one."""
+    from flexspace.io.scenario import input_files, robot_dict
+
+    files = [p for p in input_files(sc)[1:] if p.is_file()]  # (a preset robot is no file here)
+    try:
+        data, path = robot_dict(sc)
+    except ModelError:
+        data, path = {}, None
+    if path is not None and any(p.resolve() == Path(path).resolve() for p in files):
+        bodies = data.get("bodies", []) if isinstance(data, dict) else []
+        for b in bodies if isinstance(bodies, list) else []:
+            if isinstance(b, dict) and isinstance(b.get("data"), str) and (Path(path).parent / b["data"]).is_file():
+                files.append(Path(path).parent / b["data"])
+    return [[p.name, hashlib.sha256(p.read_bytes()).hexdigest()] for p in files]
+
+
 def _definition(sw: SweepFile, sc) -> dict:
-    text = json.dumps({"sweep": sw.model_dump(mode="json"), "scenario": sc.text}, sort_keys=True)
+    digests = _input_digests(sc)  # (none for a preset robot: the hash of such a sweep is as before)
+    text = json.dumps({"sweep": sw.model_dump(mode="json"), "scenario": sc.text,
+                       **({"inputs": digests} if digests else {})}, sort_keys=True)
     return {"sweep": sw.name, "definition": hashlib.sha256(text.encode()).hexdigest()}
 
 
@@ -739,6 +769,40 @@ def run_sweep(path, out_dir, client=None, scheduler: str | None = None, resume: 
     if (out / "runs").exists() and not (out / "runs").is_dir():  # (before sweep.json is written)
         raise OutputError(f"{out / 'runs'}: is a file; a sweep writes its runs in the directory runs/ there (move "
                           "the file or choose another -o)")
+    with directory_lock(out):  # until the sweep ends: a second sweep started into out is refused, not interleaved
+        return _run_claimed(sw, sw_path, sc, out, client, scheduler, resume, progress, n_workers, overwrite)
+
+
+@contextlib.contextmanager
+def directory_lock(out: Path):
+    """Hold an exclusive lock on the directory ``out`` (flock on the directory itself: no file is added, and
+    the lock goes with the process, also when it is killed). OutputError when another process holds it: two
+    sweeps started at once into one directory both found it unclaimed, each removed the other's
+    half-written runs and wrote its own index and sweep.json over the other's."""
+    atomic.writable_dir(out)
+    try:
+        import fcntl
+    except ImportError:  # (no flock on this system: unlocked, as before)
+        yield
+        return
+    fd = os.open(out, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise OutputError(f"{out}: another flexspace sweep is writing into this directory now; wait for it to "
+                              "end (then --resume continues it), or choose another -o") from None
+        except OSError:  # a file system without locks (some network mounts): unlocked, as before
+            pass
+        yield
+    finally:
+        os.close(fd)
+
+
+def _run_claimed(sw, sw_path, sc, out, client, scheduler, resume, progress, n_workers, overwrite):
+    """run_sweep's part after its checks, with the directory locked."""
+    from distributed import Client, LocalCluster, as_completed
+
     claim_directory(out, _definition(sw, sc), resume, overwrite)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     index_path = out / "index.csv"
