@@ -116,6 +116,10 @@ def simulate_implicit(robot, t_end, q0, v0, inputs, dt, sample_dt, max_speed, fm
     stages = SCHEMES[method]
     rho_inf, newton_tol, newton_maxit = check_implicit_arguments(rho_inf, newton_tol, newton_maxit)
     error_tol = _number("error_tol", error_tol, nonneg=True)
+    if error_tol >= 1.0:  # (as SciPy's rtol and atol: an error of a whole radian or metre per step)
+        raise ModelError(f"error_tol: {error_tol:g} (rad or m) is a local error as large as a whole radian or metre "
+                         "per step: the error control would never redo a step; give a tolerance below 1 (e.g. 1e-6), "
+                         "or 0 for none")
     if stages == K.RADAU_IIA and error_tol > 0:
         raise ModelError(f"error_tol: method = {method!r} has no error control here (a fixed step; its local error "
                          "is third order); use method = 'implicit' for error control, or a smaller dt")
