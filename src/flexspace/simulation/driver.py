@@ -233,6 +233,8 @@ def simulate(robot, t_end: float, q0=None, v0=None, inputs=None, method: str = "
             raise ModelError(f"kink_substeps = {kink_substeps:g}: the run has no friction kinks to refine ("
                              + ("friction = 'off'" if nf else "the robot has no friction joints") + "); leave it out")
         path = _prescribed_path(robot, motion, nsteps * dt, dt, fmode != OFF) if motion else None
+        if path is not None:
+            refuse_inputs_on_prescribed(robot, inputs, table, path[0])
         if check_only:
             return None
         before = [w for w in [None if _ahead else step_warning(robot, dt, q0, v0)] if w] + control_warnings(inputs)
@@ -376,6 +378,25 @@ def _path_time_scale(path):
     if isinstance(path, tr.Trajectory):
         return "duration t_e", float(path.t_e)
     return None
+
+
+def refuse_inputs_on_prescribed(robot, inputs, table, prescribed) -> None:
+    """ModelError when a constant, sine or table input acts on a coordinate a motion prescribes: that coordinate's
+    force is solved for so that it follows its path (result.u holds the sum), so the input changed nothing in the
+    run, not even result.u, and was accepted without a word (issue 17, probe 7). Callables and controllers are not
+    looked into (their output at a coordinate is the same sum)."""
+    cols = []
+    if isinstance(inputs, SineInput):
+        u0, amp, _, _ = inputs.arrays(robot.nv)
+        cols = [(k, "inputs", max(abs(u0[k]), abs(amp[k]))) for k in prescribed]
+    if table is not None:
+        values = np.abs(np.asarray(table.coef, float)).max(axis=(0, 2)) if np.size(table.coef) else np.zeros(robot.nv)
+        cols += [(k, "inputs (the table)", values[k]) for k in prescribed]
+    for k, what, size in cols:
+        if size > 0.0:
+            raise ModelError(f"{what}: {size:g} on "
+                             f"'{robot.v_labels[k]}', which motion prescribes: the force there is solved for so that it "
+                             "follows its path (result.u holds it), so this input changes nothing; set it to 0 there")
 
 
 def _prescribed_path(robot, motion: dict, t_end: float, dt: float, friction: bool = True):
