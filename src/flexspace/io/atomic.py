@@ -93,11 +93,30 @@ def atomic_path(path, mkdir: bool = True):
     except OSError as err:
         tmp.unlink(missing_ok=True)
         raise OutputError(f"{path}: cannot write: {err.strerror or err} (the earlier file, if any, is unchanged)") from None
-    except BaseException:
+    except BaseException as err:
         tmp.unlink(missing_ok=True)
+        cause = _os_error_under(err)
+        if cause is not None:  # a writer whose clean-up failed on the OSError (matplotlib's PDF writer on a full
+            # disk raised AttributeError: 'Stream' object has no attribute 'pos': an internal error, exit 1)
+            raise OutputError(f"{path}: cannot write: {cause.strerror or cause} (the earlier file, if any, is "
+                              "unchanged)") from None
         raise
     _fsync_dir(path.parent)
     _remember(path)
+
+
+def _os_error_under(err: BaseException) -> OSError | None:
+    """The OSError an exception was raised while handling (its ``__context__`` chain), or None; never for a
+    KeyboardInterrupt, which stays the interrupt."""
+    if isinstance(err, (KeyboardInterrupt, SystemExit)):
+        return None
+    seen, e = set(), err.__context__
+    while e is not None and id(e) not in seen:
+        if isinstance(e, OSError):
+            return e
+        seen.add(id(e))
+        e = e.__context__
+    return None
 
 
 WRITTEN = ".flexspace-written"  # per directory, a line per file flexspace wrote: size, mtime_ns, name
