@@ -173,6 +173,15 @@ def check_parameters(parameters, friction: str | None = None) -> None:
                              f"fit: {where}: both scale '{ka}'; give each key once")
 
 
+def check_keys(data: dict, parameters, source: str) -> None:
+    """ModelError naming the parameter (not a scenario's ``overrides``, which the lookup is shared with) when one of
+    its keys names no number of the robot file ``data``."""
+    try:
+        scale_values(data, {k: 1.0 for p in parameters for k in _keys(p)}, source)
+    except ModelError as err:
+        raise ModelError(str(err).replace(": overrides.'", ": parameter '", 1)) from None
+
+
 MAX_SIMULATIONS = 10_000  # a fit's budget, at most: the search keeps every residual (a few thousand numbers each)
 
 
@@ -237,6 +246,7 @@ def simulate_record(data: dict, record: Record, factors: dict | None = None, fri
             raise ModelError(f"factors: {p!r}: a factor must be a positive finite number, not {f!r}")
     check_parameters(list(factors or {}))  # (a key twice would be dropped from this dict)
     scaled = {k: f for p, f in (factors or {}).items() for k in _keys(p)}
+    check_keys(data, list(factors or {}), source)
     robot = robot_from_dict(scale_values(data, scaled, source), source, base_dir)
     names = [j.name for j in robot.joints]
     if names != list(record.joints):
@@ -288,6 +298,7 @@ def fit(data: dict, record: Record, parameters, friction: str | None = None, dt:
                          "[1e-8, 0.1] (default 1e-3): a smaller one is lost in the simulations' round-off, a larger "
                          "one is no derivative")
     robot = robot_from_dict(data, source, base_dir)  # the robot's own problems named by its keys, before any scaling
+    check_keys(data, parameters, source)
     check_friction(robot, friction, "fit: friction")
     check_budget(max_simulations, len(parameters), "fit: max_simulations")
     check_step(record, dt)  # (a record's sampling a whole multiple of dt)

@@ -664,7 +664,10 @@ def cmd_linearize(args) -> int:
     q0 = _pose(pose, robot, at, "--at")
     out = atomic.writable_dir(args.output)
     atomic.files_free([out / n for n in ("linear_model.npz", "linear_model.md", "bode.png", "bode.pdf")], "linearize")
-    lm = linearize(robot, q0, friction=args.friction, inputs=inputs, outputs=args.outputs)
+    try:
+        lm = linearize(robot, q0, friction=args.friction, inputs=inputs, outputs=args.outputs)
+    except ModelError as err:  # the API's arguments named as the command line spells them (issue 17, probe 7)
+        raise ModelError(re.sub(r"^linearize: (inputs|outputs)( must be|:)", r"--\1\2", str(err), count=1)) from None
     pairs = []
     for item in args.bode or []:
         a, colon, b = item.partition(":")
@@ -706,8 +709,8 @@ def cmd_linearize(args) -> int:
 def cmd_fit(args) -> int:
     """``flexspace fit ROBOT RECORD --param KEY ...``: identification by least squares over
     simulations (docs/identification.md)."""
-    from flexspace.analysis.identify import (check_bounds, check_budget, check_friction, check_parameters,
-                                             check_step, fit)
+    from flexspace.analysis.identify import (check_bounds, check_budget, check_friction, check_keys,
+                                             check_parameters, check_step, fit)
     from flexspace.io import atomic, plots
     from flexspace.io.records import load_record
     from flexspace.model import preset_path, read_toml
@@ -729,6 +732,7 @@ def cmd_fit(args) -> int:
         raise ValueError("fit: give at least one --param KEY (e.g. --param joints.*.friction.mu)")
     try:  # the API's argument names in its messages, named as the command line spells them
         check_parameters(args.param, args.friction)  # before -o is made: a refused --param leaves nothing behind
+        check_keys(data, args.param, str(path))
         check_friction(robot, args.friction, "--friction")
         check_budget(args.max_simulations, len(args.param), "--max-simulations")
         record = load_record(args.record, [j.name for j in robot.joints])
@@ -765,7 +769,8 @@ def cmd_fit(args) -> int:
 # fit()'s messages name its arguments; the command line's options are named so (issue 17, probe 6)
 _FIT_OPTIONS = [(r"^fit: bounds:? (must be )?", "--bounds: must be "), (r"^fit: the record's sampling (.*) dt = ",
                 r"--dt: the record's sampling \1 --dt = "), (r"^fit: dt must be", "--dt: must be"),
-                (r"^fit: parameters? ", "--param "), (r"^fit: max_simulations", "--max-simulations"),
+                (r"^fit: parameters? ", "--param "), (r"^([^:]+): parameter '", r"\1: --param '"),
+                (r"^fit: max_simulations", "--max-simulations"),
                 (r"^fit: friction", "--friction")]
 
 
@@ -798,7 +803,9 @@ def cmd_export(args) -> int:
         except OutputError as err:  # the API's opt-in, named as the command line spells it
             raise OutputError(str(err).replace("overwrite=True to replace it", "--overwrite to replace it")) from None
         except ModelError as err:  # the API's format argument is the command line's -f
-            raise ModelError(str(err).replace("give format='urdf' or 'mjcf'", "give -f urdf or -f mjcf")) from None
+            msg = str(err).replace("give format='urdf' or 'mjcf'", "give -f urdf or -f mjcf")
+            raise ModelError(re.sub(r", but the format is (URDF|MJCF);", lambda m: f", but the format is {m[1]} (-f "
+                                    f"{m[1].lower()});", msg, count=1)) from None
     for w in caught:
         if issubclass(w.category, ExportWarning):
             print(f"flexspace: note: {w.message}", file=sys.stderr)
@@ -850,7 +857,11 @@ def cmd_warmup(args) -> int:
     if args.jobs is not None and not args.jobs.strip():  # --jobs "$JOBS" with JOBS unset: not every job silently
         raise ModelError("--jobs: an empty list; give job names (e.g. simulate,robot or demo), or leave --jobs out "
                          "for all")
-    warmup([j.strip() for j in args.jobs.split(",")] if args.jobs else None, args.workers)
+    jobs = [j.strip() for j in args.jobs.split(",")] if args.jobs else None
+    if jobs is not None and not all(jobs):  # "simulate,,robot": an empty name between commas
+        raise ModelError(f"--jobs: {args.jobs!r} has an empty job name; give names separated by single commas "
+                         "(e.g. simulate,robot)")
+    warmup(jobs, args.workers)
     return 0
 
 
@@ -1051,6 +1062,8 @@ def main(argv=None) -> int:
     args.debug = debug
     _refuse_repeated_options(sub.choices[args.cmd], argv)
     swallowed = _SwallowedCtrlC()
+    if not isinstance(sys.stdout, _NamedStdout):
+        sys.stdout = _NamedStdout(sys.stdout)
     try:
         _refuse_empty(args)
         with swallowed:
@@ -1115,6 +1128,36 @@ class _SwallowedCtrlC:
             threading.Timer(0.05, signal.pthread_kill, (threading.main_thread().ident, signal.SIGINT)).start()
             return
         self._old(unraisable)
+
+
+class _NamedStdout:
+    """sys.stdout whose write errors name it: a full device (`flexspace info r.toml > /dev/full`) was
+    "flexspace: error: [Errno 28] No space left on device", and a closed one (`>&-`, sys.stdout None) printed
+    nothing and exited 0. A broken pipe (`| head -1`) stays BrokenPipeError (the entry point ends quietly)."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def _named(self, call, *a):
+        if self._stream is None:
+            raise OSError(9, "it is closed (nothing can be printed)", "the standard output")
+        try:
+            return call(*a)
+        except BrokenPipeError:
+            raise
+        except OSError as err:
+            raise OSError(err.errno, err.strerror, "the standard output") from None
+
+    def write(self, text):
+        return self._named(lambda t: self._stream.write(t), text)
+
+    def flush(self):
+        return None if self._stream is None else self._named(self._stream.flush)
+
+    def __getattr__(self, name):
+        if self._stream is None:
+            raise OSError(9, "it is closed (nothing can be printed)", "the standard output")
+        return getattr(self._stream, name)
 
 
 def _one_line(err) -> str:
