@@ -555,8 +555,14 @@ class Robot:
         """``x`` as a C-contiguous float64 array of shape (rows, n), or ModelError naming ``name``."""
         _refuse_non_real(x, f"an array of shape (N, {n}) of real numbers", name)
         try:
-            a = np.ascontiguousarray(x, dtype=float)
-        except (TypeError, ValueError):
+            a = np.asarray(x, dtype=float)
+            if a.ndim == 0:  # (ascontiguousarray would make one number shape (1,), and the message say "got (1,)")
+                raise ModelError(f"{name}: must have shape ({rows if rows is not None else 'N'}, {n}), got one number "
+                                 f"({_short(x)}, shape ())")
+            a = np.ascontiguousarray(a)
+        except (TypeError, ValueError) as err:
+            if isinstance(err, ModelError):
+                raise
             raise ModelError(f"{name}: expected an array of shape (N, {n}), got {type(x).__name__}") from None
         except MemoryError:  # (a broadcast view of many rows is cheap until it is made contiguous)
             raise ModelError(f"{name}: {np.shape(x)[0]:,} rows of {n} numbers ({8 * np.prod(np.shape(x)) / 1e9:.3g} GB "

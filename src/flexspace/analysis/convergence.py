@@ -52,6 +52,11 @@ class ConvergenceStudy:
         return "\n".join(rows)
 
 
+def _short_text(x) -> str:
+    text = repr(str(x))
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def with_modes(data: dict, n: int, basis: str | None = None) -> dict:
     """A copy of the robot dict with ``n`` normal modes per flexible plane of every beam (and, when
     given, every beam's ``basis``: "interface", "craig-bampton" or "cantilever")."""
@@ -98,7 +103,11 @@ def mode_convergence(data: dict, counts=(1, 2, 3, 4, 6), t_end: float = 2.0, sou
         raise ModelError(f"counts: {counts[-1]} modes per plane is more than a beam gives ({MAX_MODES_PER_PLANE}: "
                          f"Euler-Bernoulli theory is not valid that high); give counts from 1 to {MAX_MODES_PER_PLANE}")
     if not isinstance(data, dict) or not isinstance(data.get("bodies"), list):
-        raise ModelError(f"{source}: a robot dict with 'bodies' (as read from its TOML file)")
+        got = (f"the text {_short_text(data)}" if isinstance(data, (str, Path))
+               else "a dict without a 'bodies' list" if isinstance(data, dict) else type(data).__name__)
+        hint = " (a path: read the file first, tomllib.load, and pass the dict with source=PATH)" \
+            if isinstance(data, (str, Path)) else ""
+        raise ModelError(f"{source}: a robot dict with 'bodies' (as read from its TOML file) for data, not {got}{hint}")
     import inspect
 
     known = set(inspect.signature(simulate).parameters) - {"robot", "t_end"}

@@ -534,7 +534,9 @@ def _inputs(robot: Robot, inp: Inputs, ctrl: ControllerSpec | None, q0, source: 
         c = ctrl or inp.controller
         goal = inp.trajectory.goal()
         if goal.size != nj:
-            raise ModelError(f"{source}: inputs.trajectory: {goal.size} targets for {nj} joints")
+            which = "targets_deg" if inp.trajectory.targets_deg is not None else "targets"
+            raise ModelError(f"{source}: inputs.trajectory.{which}: {goal.size} values for {nj} joints "
+                             f"({', '.join(j.name for j in robot.joints)}); give one target per joint")
         tr = trajectory.make(inp.trajectory.kind, robot.joint_angles(q0), goal, inp.trajectory.duration)
         key = "inputs.controller" if ctrl is None else "controller"  # prepare() names the variant
         if c.friction_compensation and "friction_compensation" in c.model_fields_set and not robot.model.fr_body.size:
