@@ -181,7 +181,8 @@ def test_resume_after_the_robot_file_was_edited_is_a_different_definition(tmp_pa
     assert before["sweep"] == after["sweep"] and before["definition"] != after["definition"]
     (tmp_path / "out").mkdir()
     (tmp_path / "out" / "sweep.json").write_text(__import__("json").dumps(before))
-    assert "holds sweep 'sw' with a different definition (parameters, scenario)" in _one_line(
+    assert ("holds sweep 'sw' with a different definition (parameters, scenario or a file it reads: robot, "
+            "tables)") in _one_line(
         lambda: sweep.claim_directory(tmp_path / "out", after, resume=True, overwrite=False), OutputError)
 
 
@@ -273,3 +274,25 @@ def test_a_standard_output_that_cannot_be_written_is_named(files):
     p = subprocess.run([sys.executable, "-c", code, str(files / "arm.toml")], env=env, capture_output=True, text=True,
                        timeout=120)
     assert p.returncode == 2 and "the standard output: " in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
+
+
+def test_a_joint_controller_on_prescribed_joints_only_is_refused(arm, tmp_path):
+    """A PD controller of the one joint a motion prescribes changed nothing (the joint's force is solved for) and was
+    accepted, in the API and in a scenario."""
+    from flexspace.simulation import control
+
+    ctl = control.JointPD(arm, _quintic(), control_dt=1e-3, kp=10.0, kd=1.0)
+    assert ("inputs: the JointPD controller drives the joints' motor angles only (hub.motor), and motion prescribes every "
+            "one of them") in _one_line(lambda: flexspace.simulate(arm, 0.05, dt=1e-3, friction="off",
+                                                                   motion={"hub.motor": _quintic()}, inputs=ctl,
+                                                                   check_only=True))
+    assert flexspace.simulate(arm, 0.05, dt=1e-3, friction="off", inputs=ctl, check_only=True) is None  # without motion
+    (tmp_path / "arm.toml").write_text(toml(small_robot()))
+    s = {"name": "s", "robot": "arm.toml", "duration": 0.05,
+         "inputs": {"type": "controller", "trajectory": {"kind": "quintic", "duration": 0.04, "targets_deg": [5.0]},
+                    "controller": {"type": "pd", "kp": 10.0, "kd": 1.0, "control_dt": 1e-3}},
+         "integrator": {"dt": 1e-3, "friction": "off"},
+         "motion": [{"coordinate": "hub.motor", "type": "quintic", "goal": 0.1, "duration": 0.02}]}
+    (tmp_path / "s.toml").write_text(toml(s))
+    assert "s.toml: inputs: the JointPD controller drives the joints' motor angles only" in _one_line(
+        lambda: flexspace.run_scenario(flexspace.load_scenario(tmp_path / "s.toml")))

@@ -385,6 +385,16 @@ def refuse_inputs_on_prescribed(robot, inputs, table, prescribed) -> None:
     force is solved for so that it follows its path (result.u holds the sum), so the input changed nothing in the
     run, not even result.u, and was accepted without a word (issue 17, probe 7). Callables and controllers are not
     looked into (their output at a coordinate is the same sum)."""
+    from flexspace.simulation.control import JointPD, RealisableComputedTorque
+
+    wrapped = inputs._fn if isinstance(inputs, CheckedInput) else inputs  # (the checked wrapper of a callable)
+    if isinstance(wrapped, (JointPD, RealisableComputedTorque)):  # they drive the joints' motor angles only
+        drives = [j.motor_v for j in robot.joints]
+        if drives and set(drives) <= set(int(k) for k in prescribed):
+            raise ModelError(f"inputs: the {type(wrapped).__name__} controller drives the joints' motor angles only ("
+                             + ", ".join(robot.v_labels[k] for k in drives) + "), and motion prescribes every one of "
+                             "them: their forces are solved for, so the controller changes nothing; leave it out or "
+                             "prescribe fewer joints")
     cols = []
     if isinstance(inputs, SineInput):
         u0, amp, _, _ = inputs.arrays(robot.nv)
