@@ -641,7 +641,8 @@ def claim_directory(out: Path, manifest: dict, resume: bool, overwrite: bool) ->
                    "sweep says they are a sweep's")
     elif old is not None and old != manifest:
         problem = (f"holds sweep '{old.get('sweep')}'" if old.get("sweep") != manifest["sweep"]
-                   else f"holds sweep '{manifest['sweep']}' with a different definition (parameters, scenario)")
+                   else f"holds sweep '{manifest['sweep']}' with a different definition (parameters, scenario or a "
+                        "file it reads: robot, tables)")
     elif old is not None and has_files and not resume:
         problem = f"already holds the results of sweep '{manifest['sweep']}' (--resume continues it)"
     else:
