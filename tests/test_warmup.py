@@ -25,7 +25,8 @@ def test_demo_group_names_jobs():
     from flexspace.app import warmup as wu
 
     assert set(wu.GROUPS["demo"]) <= set(wu.JOBS)
-    assert wu.job_names(["robot", "demo", "simulate"]) == ["simulate", "robot", "paper-controller"]
+    demo = sorted({"robot", "simulate", "paper-controller"}, key=lambda n: -wu.JOB_SECONDS[n])  # each once, longest first
+    assert wu.job_names(["robot", "demo", "simulate"]) == demo
     assert sorted(wu.job_names(None)) == sorted(wu.JOBS) and set(wu.JOB_SECONDS) == set(wu.JOBS)
     assert wu.job_names(None)[:2] == ["implicit", "linear-columns"]  # the longest, beside the one sharing no kernel
 

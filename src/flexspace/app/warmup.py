@@ -226,12 +226,13 @@ def _run(name: str) -> tuple[str, float]:
     return name, time.perf_counter() - t0
 
 
-# Each job's compile time alone in a worker (s, this 2-core machine, 2026-12-18, the other worker busy):
-# the jobs start longest first, so that the processes end together (a long job started last keeps one
-# core busy alone). (The realisable computed torque has no job: it runs in the paper controller's compiled
+# Each job's compile time in `flexspace warmup` (s, this 2-core machine, 2026-12-18, a fresh clone's .ci/run: the
+# other worker busy, the jobs after the opening pair loading the real-valued dynamics the implicit job compiled):
+# after OPENING the jobs start longest first, so that the processes end together (a long job started last keeps
+# one core busy alone). (The realisable computed torque has no job: it runs in the paper controller's compiled
 # loop, which a job of its own compiled a second time when the two ran at once: 43 s more in `make demo`.)
-JOB_SECONDS = {"implicit": 151, "linear-columns": 50, "linearize": 78, "simulate": 70, "batch": 55, "robot": 42, "paper-controller": 37,
-               "prescribed": 37, "pd": 23}
+JOB_SECONDS = {"implicit": 151, "linear-columns": 84, "prescribed": 40, "paper-controller": 39, "simulate": 38,
+               "robot": 27, "pd": 22, "linearize": 15, "batch": 15}
 
 
 # The jobs that start first, in this order, when asked for: the longest, and the one that shares no compiled
