@@ -215,8 +215,8 @@ JOBS = {
 
 
 # The jobs `flexspace demo` needs (its scenarios, the cross-check, the system modes: measured with an empty
-# cache, the demo then compiles two small kernels of 1 s): `make demo` warms only these, 116 s on two cores
-# against 221 s for all
+# cache, the demo then compiles two small kernels of 1 s): `make demo` warms only these, 91 s on two cores
+# against 223 s for all (a fresh clone, 2026-12-18)
 GROUPS = {"demo": ("simulate", "paper-controller", "robot")}
 
 
