@@ -18,6 +18,7 @@ import flexspace
 from flexspace.errors import ModelError, OutputError
 
 from test_bad_input import small_robot, toml
+from test_bad_input_probe6 import _cli_error
 from test_bad_input_probe5 import _one_line as one_line
 
 
@@ -225,16 +226,6 @@ def files(tmp_path_factory):
     rows = [f"{x:.3f},{0.01 * np.sin(50 * x):.9f},{1.0:.1f}" for x in t]
     (d / "rec.csv").write_text("t,hub.angle,hub.torque\n" + "\n".join(rows) + "\n")
     return d
-
-
-def _cli_error(argv, capsys) -> str:
-    from flexspace.app.cli import main as cli
-
-    capsys.readouterr()
-    assert cli([str(a) for a in argv]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("flexspace: error: "), err
-    return err[0].removeprefix("flexspace: error: ")
 
 
 @pytest.mark.parametrize("argv, expected", [

@@ -126,20 +126,16 @@ def apply_overrides(data: dict, overrides: dict, source: str) -> dict:
                 set_coefficient.add(id(table))
     out = Overridden(data)
     out.idle, out.zeroed = {}, set()
-    for path, table in _friction_tables(out):  # (the tables an override created are new)
-        if id(table) in set_coefficient or path in zeroed:
-            out.zeroed.add(path)
-            if _no_dry_friction(table):
-                taken = {k: table.pop(k) for k in DRY_ONLY_KEYS if k in table}
-                if taken:
-                    out.idle[path] = taken
-    for path, table in _beam_tables(out):  # a beam an override made rigid: its mode-only keys, the same way
-        if id(table) in set_coefficient or path in zeroed:
-            out.zeroed.add(path)
-            if _no_modes(table):
-                taken = {k: table.pop(k) for k in MODE_ONLY_KEYS if k in table}
-                if taken:
-                    out.idle[path] = taken
+    # (the tables an override created are new) friction tables without a dry coefficient, beams without modes
+    for tables, unread, keys in ((_friction_tables, _no_dry_friction, DRY_ONLY_KEYS),
+                                 (_beam_tables, _no_modes, MODE_ONLY_KEYS)):
+        for path, table in tables(out):
+            if id(table) in set_coefficient or path in zeroed:
+                out.zeroed.add(path)
+                if unread(table):
+                    taken = {k: table.pop(k) for k in keys if k in table}
+                    if taken:
+                        out.idle[path] = taken
     return out
 
 
