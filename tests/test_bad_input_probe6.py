@@ -103,12 +103,18 @@ def test_a_modal_key_on_a_beam_without_modes_is_refused(key, value):
 def test_the_rigid_link_variant_of_a_robot_drops_the_modal_keys():
     """with_beam_modes(d, 0) (rigid_links) is how the demo's cross-check, the benchmarks and the tests make the links
     rigid: the paper preset writes a damping ratio, a basis and the stiffening on each beam."""
+    import copy
     import tomllib
 
     from flexspace.model import preset_path
     from flexspace.model.overrides import rigid_links, with_beam_modes
 
     paper = tomllib.loads(preset_path("paper").read_text())
+    by_hand = copy.deepcopy(paper)  # only the counts set to 0: every key the beam writes named in one line
+    by_hand["bodies"][1].update(modes_y=0, modes_z=0)
+    assert ("p.toml: bodies[1].damping_ratio: damping_ratio = 0.005, basis = 'cantilever', geometric_stiffening = False "
+            "act on the beam's modes and it has none (modes_y = modes_z = 0: a rigid link); remove them, or give the beam "
+            "modes") in _one_line(lambda: flexspace.robot_from_dict(by_hand, "p.toml"))
     rigid = flexspace.robot_from_dict(rigid_links(paper))
     assert not rigid.modal_v and rigid.nv == flexspace.preset("paper").nv - 4  # (2 beams, 1 + 1 modes each)
     two = with_beam_modes(paper, 2)

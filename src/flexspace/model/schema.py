@@ -450,8 +450,10 @@ class BeamBody(_Strict):
             raise ValueError("damping_ratio must be < 1 (modal damping ratio, not a damping coefficient)")
         written = [k for k in MODE_ONLY_KEYS if k in self.model_fields_set]
         if written and self.modes_y == 0 and self.modes_z == 0:  # (issue 17, probe 6: a key nothing reads)
-            raise ValueError(f"[{written[0]}] {written[0]} = {getattr(self, written[0])!r} acts on the beam's modes and it "
-                             "has none (modes_y = modes_z = 0: a rigid link); remove it, or give the beam modes")
+            given = ", ".join(f"{k} = {getattr(self, k)!r}" for k in written)
+            raise ValueError(f"[{written[0]}] {given} act{'s' if len(written) == 1 else ''} on the beam's modes and it "
+                             f"has none (modes_y = modes_z = 0: a rigid link); remove {'it' if len(written) == 1 else 'them'}"
+                             ", or give the beam modes")
         check_beam_section(self.length, self.rhoA, self.rhoIy, self.rhoIz, self.EIy, self.EIz, self.modes_y,
                            self.modes_z)
         return self
