@@ -296,7 +296,7 @@ def _rows_on_threads(F, I, L, Q, V, U, opts, out, info, fout) -> None:
 
     def share(t):
         s = slice(cut[t], cut[t + 1])
-        _arena.solve_rows(F[t], I[t], L, Q[s], V[s], U[s], opts, out[s], info[s], fout[s] if fout.shape[0] else fout)
+        _arena.solve_rows(F[t], I[t], L, Q[s], V[s], U[s], opts, out[s], info[s], fout[s])  # (fout: no rows, or N)
 
     if nt == 1:
         return share(0)
@@ -566,8 +566,7 @@ class Robot:
         while a < Q.shape[0]:
             b = min(Q.shape[0], a + max(chunk.size(), nt))
             chunk.start()
-            _rows_on_threads(F, I, self._arena.L, Q[a:b], V[a:b], U[a:b], opts, out[a:b], info[a:b],
-                             fout[a:b] if outputs else fout)
+            _rows_on_threads(F, I, self._arena.L, Q[a:b], V[a:b], U[a:b], opts, out[a:b], info[a:b], fout[a:b])
             chunk.done(b - a)
             a = b
         status = info[:, _fr.INFO_STATUS]
